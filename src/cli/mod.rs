@@ -1,0 +1,56 @@
+//! Argument parsing and the subcommands. Raw arguments are parsed here and turned into validated
+//! settings before anything is built.
+
+mod bench;
+mod session;
+mod track;
+
+use anyhow::Result;
+use clap::{Args, Parser, Subcommand};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Finds the neon-pink ball in camera frames and recordings.
+#[derive(Parser, Debug)]
+#[command(name = "balltrack", version, about, propagate_version = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Track the ball through frames and write one CSV row per frame.
+    Track(track::TrackArgs),
+    /// Score the tracker against a ground-truth file.
+    Eval(track::EvalArgs),
+    /// Time the pipeline per stage on recorded frames (single thread).
+    Bench(bench::BenchArgs),
+}
+
+/// Options shared by every command that reads frames.
+#[derive(Args, Debug, Clone)]
+pub struct InputArgs {
+    /// A directory of .jpg/.png frames (sorted by name), one image, or an .mjpeg stream file.
+    #[arg(long, short)]
+    pub input: PathBuf,
+    /// The SVM colour model (JSON, scikit-learn layout). Default: the bundled 2015 model.
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Treat every frame as an independent image: no tracking state, no filter.
+    #[arg(long)]
+    pub stills: bool,
+    /// Process at most this many frames.
+    #[arg(long)]
+    pub max_frames: Option<usize>,
+}
+
+/// Parses the command line and runs the command.
+pub fn run() -> Result<ExitCode> {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Track(a) => track::track(&a),
+        Command::Eval(a) => track::eval(&a),
+        Command::Bench(a) => bench::bench(&a),
+    }
+}

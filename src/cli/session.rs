@@ -1,0 +1,79 @@
+//! Building the tracker from the arguments, and running it over a frame source.
+
+use super::InputArgs;
+use anyhow::{Context, Result};
+use balltrack::frames::{self, DecodeOptions, Frame, FrameSource};
+use balltrack::output::TrackRecord;
+use balltrack::tracking::{TrackResult, TrackState, Tracker, TrackerConfig};
+use balltrack::vision::detect::{Classifier, Detector, DetectorConfig, NoProbe, Probe};
+use balltrack::vision::svm::{default_model, SvmModel};
+
+/// The tracker built from the arguments.
+pub struct Session {
+    pub tracker: Tracker,
+    pub stills: bool,
+}
+
+impl Session {
+    pub fn new(args: &InputArgs) -> Result<Self> {
+        let model = match &args.model {
+            Some(p) => SvmModel::load(p)?,
+            None => default_model(),
+        };
+        let det = Detector::new(DetectorConfig::default(), Classifier::new(model));
+        Ok(Session { tracker: Tracker::new(det, TrackerConfig::default()), stills: args.stills })
+    }
+
+    /// Processes one frame: a whole-frame detection for stills, the tracker otherwise.
+    pub fn process(&mut self, frame: &Frame, probe: &mut dyn Probe) -> TrackResult {
+        if self.stills {
+            self.tracker.reset();
+        }
+        self.tracker.process(&frame.image, probe)
+    }
+}
+
+/// Opens the input named by the arguments.
+pub fn open_source(args: &InputArgs) -> Result<Box<dyn FrameSource>> {
+    frames::open(&args.input, DecodeOptions::default()).with_context(|| format!("opening --input {}", args.input.display()))
+}
+
+/// Counts of what a run did.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct RunStats {
+    pub frames: u64,
+    pub skipped: u64,
+    pub detected: u64,
+}
+
+/// Runs the session over every frame of `src`, calling `each` with the frame (when it decoded) and its record.
+pub fn run_frames(
+    session: &mut Session,
+    src: &mut dyn FrameSource,
+    max_frames: Option<usize>,
+    mut each: impl FnMut(Option<&Frame>, &TrackResult, &TrackRecord) -> Result<()>,
+) -> Result<RunStats> {
+    let mut stats = RunStats::default();
+    let empty = TrackResult { state: TrackState::Acquire, raw: None, filtered: None, searched: balltrack::vision::image::Rect::full(0, 0) };
+    while let Some(item) = src.next_frame() {
+        if max_frames.is_some_and(|m| stats.frames as usize >= m) {
+            break;
+        }
+        stats.frames += 1;
+        match item {
+            Ok(frame) => {
+                let res = session.process(&frame, &mut NoProbe);
+                let rec = TrackRecord::from_result(frame.index, &frame.source, frame.t_us, &res, session.stills);
+                stats.detected += rec.detected as u64;
+                each(Some(&frame), &res, &rec)?;
+            }
+            Err(e) => {
+                stats.skipped += 1;
+                eprintln!("balltrack: skipped {e}");
+                let rec = TrackRecord::skipped(e.index, &e.source_name, e.index as i64 * frames::DEFAULT_FRAME_US, &e.message);
+                each(None, &empty, &rec)?;
+            }
+        }
+    }
+    Ok(stats)
+}

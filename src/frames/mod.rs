@@ -1,0 +1,258 @@
+//! Where frames come from: image files, a directory of them, or an MJPEG stream file.
+//!
+//! Every source yields [`Frame`]s in order; a frame that cannot be decoded is an `Err` item carrying its
+//! index and name, so the caller can count it, log it and go on.
+
+pub mod jpeg;
+
+use crate::vision::image::{Image, PixelFormat};
+use std::path::{Path, PathBuf};
+
+/// Default frame period when a source has no timestamps: 30 fps.
+pub const DEFAULT_FRAME_US: i64 = 33_333;
+
+/// One decoded frame.
+#[derive(Debug, Clone)]
+pub struct Frame {
+    /// 0-based position in the source.
+    pub index: u64,
+    /// The file name (or `stream#N`) it came from.
+    pub source: String,
+    /// Capture time in microseconds (from the recording, else `index * frame period`).
+    pub t_us: i64,
+    /// The pixels.
+    pub image: Image,
+}
+
+/// A frame that could not be read or decoded.
+#[derive(Debug, Clone, thiserror::Error)]
+#[error("frame {index} ({source_name}): {message}")]
+pub struct FrameError {
+    /// 0-based position in the source.
+    pub index: u64,
+    /// Its name.
+    pub source_name: String,
+    /// What went wrong.
+    pub message: String,
+}
+
+/// Errors opening a source.
+#[derive(Debug, thiserror::Error)]
+pub enum SourceError {
+    /// The path does not exist or cannot be read.
+    #[error("cannot open input {path}: {source}")]
+    Io {
+        /// The path.
+        path: PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// A directory with no .jpg/.jpeg/.png/.mjpeg files.
+    #[error("no frames in {0} (looked for .jpg, .jpeg, .png, .mjpg and .mjpeg files)")]
+    Empty(PathBuf),
+}
+
+/// An ordered supply of frames.
+pub trait FrameSource {
+    /// The next frame, an error for a frame that was skipped, or `None` at the end.
+    fn next_frame(&mut self) -> Option<Result<Frame, FrameError>>;
+    /// How many frames there are, when known.
+    fn len_hint(&self) -> Option<usize>;
+}
+
+/// The pixel format a source should decode into.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct DecodeOptions {
+    /// `Rgb24` or `YCbCr24` for JPEG input (`YCbCr24` skips colour conversion).
+    pub format: PixelFormat,
+    /// Frame period used for timestamps when the source has none.
+    pub frame_us: i64,
+}
+
+impl Default for DecodeOptions {
+    fn default() -> Self {
+        DecodeOptions { format: PixelFormat::YCbCr24, frame_us: DEFAULT_FRAME_US }
+    }
+}
+
+fn is_image_file(p: &Path) -> bool {
+    matches!(
+        p.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).as_deref(),
+        Some("jpg" | "jpeg" | "png")
+    )
+}
+
+fn is_mjpeg_file(p: &Path) -> bool {
+    matches!(p.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).as_deref(), Some("mjpg" | "mjpeg"))
+}
+
+/// Decodes the bytes of an image file (JPEG or PNG).
+///
+/// # Errors
+/// A message saying why it could not be decoded.
+pub fn decode_image_bytes(bytes: &[u8], format: PixelFormat) -> Result<Image, String> {
+    if bytes.starts_with(&[0x89, b'P', b'N', b'G']) {
+        let img = image::load_from_memory_with_format(bytes, image::ImageFormat::Png).map_err(|e| format!("bad PNG: {e}"))?;
+        let rgb = img.to_rgb8();
+        let (w, h) = (rgb.width() as usize, rgb.height() as usize);
+        let im = Image::from_raw(w, h, PixelFormat::Rgb24, rgb.into_raw()).ok_or("empty PNG")?;
+        return Ok(match format {
+            PixelFormat::YCbCr24 => convert_rgb(&im, PixelFormat::YCbCr24),
+            _ => im,
+        });
+    }
+    jpeg::decode(bytes, format).map_err(|e| e.to_string())
+}
+
+/// Converts an RGB image into another format (for PNG input and for making YUYV test recordings).
+pub fn convert_rgb(rgb: &Image, format: PixelFormat) -> Image {
+    let space = format.colour_space();
+    match format {
+        PixelFormat::Rgb24 => rgb.clone(),
+        PixelFormat::YCbCr24 => {
+            let data = rgb.data.chunks_exact(3).flat_map(|p| space.channels_from_rgb([p[0], p[1], p[2]])).collect();
+            Image { data, ..rgb.clone() }
+        }
+        PixelFormat::Yuyv => {
+            let w = rgb.width;
+            let mut data = Vec::with_capacity(PixelFormat::Yuyv.row_bytes(w) * rgb.height);
+            for y in 0..rgb.height {
+                for x in (0..w).step_by(2) {
+                    let a = space.channels_from_rgb(rgb.rgb(x, y));
+                    let b = space.channels_from_rgb(rgb.rgb((x + 1).min(w - 1), y));
+                    let u = ((a[1] as u16 + b[1] as u16 + 1) / 2) as u8;
+                    let v = ((a[2] as u16 + b[2] as u16 + 1) / 2) as u8;
+                    data.extend_from_slice(&[a[0], u, b[0], v]);
+                }
+            }
+            Image { width: w, height: rgb.height, format, data }
+        }
+    }
+}
+
+/// Image files, in file-name order (a directory) or just one.
+pub struct ImageFiles {
+    files: Vec<PathBuf>,
+    next: usize,
+    opts: DecodeOptions,
+}
+
+impl ImageFiles {
+    /// Lists the image files of a directory, sorted by name.
+    ///
+    /// # Errors
+    /// [`SourceError`] if it cannot be listed or holds no image files.
+    pub fn open_dir(dir: &Path, opts: DecodeOptions) -> Result<Self, SourceError> {
+        let rd = std::fs::read_dir(dir).map_err(|source| SourceError::Io { path: dir.into(), source })?;
+        let mut files: Vec<PathBuf> = rd.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.is_file() && is_image_file(p)).collect();
+        files.sort();
+        if files.is_empty() {
+            return Err(SourceError::Empty(dir.into()));
+        }
+        Ok(ImageFiles { files, next: 0, opts })
+    }
+
+    /// One image file.
+    pub fn single(path: &Path, opts: DecodeOptions) -> Self {
+        ImageFiles { files: vec![path.into()], next: 0, opts }
+    }
+
+    /// The file names, in order.
+    pub fn files(&self) -> &[PathBuf] {
+        &self.files
+    }
+}
+
+impl FrameSource for ImageFiles {
+    fn next_frame(&mut self) -> Option<Result<Frame, FrameError>> {
+        let path = self.files.get(self.next)?.clone();
+        let index = self.next as u64;
+        self.next += 1;
+        let source = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let err = |message: String| FrameError { index, source_name: source.clone(), message };
+        let bytes = match std::fs::read(&path) {
+            Ok(b) => b,
+            Err(e) => return Some(Err(err(format!("cannot read: {e}")))),
+        };
+        Some(
+            decode_image_bytes(&bytes, self.opts.format)
+                .map(|image| Frame { index, source: source.clone(), t_us: index as i64 * self.opts.frame_us, image })
+                .map_err(err),
+        )
+    }
+
+    fn len_hint(&self) -> Option<usize> {
+        Some(self.files.len())
+    }
+}
+
+/// Concatenated JPEG frames in one file, as V4L2 MJPEG capture delivers them.
+pub struct MjpegFile {
+    data: Vec<u8>,
+    pos: usize,
+    index: u64,
+    opts: DecodeOptions,
+}
+
+impl MjpegFile {
+    /// Reads the whole stream file.
+    ///
+    /// # Errors
+    /// [`SourceError::Io`] if it cannot be read.
+    pub fn open(path: &Path, opts: DecodeOptions) -> Result<Self, SourceError> {
+        let data = std::fs::read(path).map_err(|source| SourceError::Io { path: path.into(), source })?;
+        Ok(MjpegFile { data, pos: 0, index: 0, opts })
+    }
+
+    /// A stream held in memory.
+    pub fn from_bytes(data: Vec<u8>, opts: DecodeOptions) -> Self {
+        MjpegFile { data, pos: 0, index: 0, opts }
+    }
+}
+
+impl FrameSource for MjpegFile {
+    fn next_frame(&mut self) -> Option<Result<Frame, FrameError>> {
+        let index = self.index;
+        let source = format!("stream#{index}");
+        match jpeg::next_jpeg(&self.data, self.pos)? {
+            Ok((a, b)) => {
+                self.pos = b;
+                self.index += 1;
+                Some(
+                    jpeg::decode(&self.data[a..b], self.opts.format)
+                        .map(|image| Frame { index, source: source.clone(), t_us: index as i64 * self.opts.frame_us, image })
+                        .map_err(|e| FrameError { index, source_name: source, message: e.to_string() }),
+                )
+            }
+            Err(start) => {
+                // A frame cut off at the end of the stream: report it once, then stop.
+                self.pos = self.data.len();
+                self.index += 1;
+                Some(Err(FrameError {
+                    index,
+                    source_name: source,
+                    message: format!("truncated frame at byte {start} (stream ends mid-frame)"),
+                }))
+            }
+        }
+    }
+
+    fn len_hint(&self) -> Option<usize> {
+        None
+    }
+}
+
+/// Opens whatever `path` is: a directory of images, an MJPEG stream (`.mjpg`/`.mjpeg`) or one image.
+///
+/// # Errors
+/// [`SourceError`] if it does not exist or holds no frames.
+pub fn open(path: &Path, opts: DecodeOptions) -> Result<Box<dyn FrameSource>, SourceError> {
+    let meta = std::fs::metadata(path).map_err(|source| SourceError::Io { path: path.into(), source })?;
+    if meta.is_dir() {
+        Ok(Box::new(ImageFiles::open_dir(path, opts)?))
+    } else if is_mjpeg_file(path) {
+        Ok(Box::new(MjpegFile::open(path, opts)?))
+    } else {
+        Ok(Box::new(ImageFiles::single(path, opts)))
+    }
+}

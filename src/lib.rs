@@ -1,0 +1,14 @@
+//! balltrack: finds a neon-pink ball in camera frames, fast enough for a BeagleBone Black.
+//!
+//! * [`vision`]: the per-frame kernels (colour table, morphology, blur, Hough, filter). No clocks, no devices.
+//! * [`tracking`]: the ACQUIRE / TRACK / LOST state machine around the detector.
+//! * [`frames`]: frame sources (image files, MJPEG streams) and JPEG handling.
+//! * [`truth`]: ground-truth files and scoring.
+//! * [`output`]: the per-frame CSV record.
+#![deny(missing_docs)]
+
+pub mod frames;
+pub mod output;
+pub mod tracking;
+pub mod truth;
+pub mod vision;

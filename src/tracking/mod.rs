@@ -1,0 +1,140 @@
+//! Frame-to-frame tracking: ACQUIRE (whole frame, coarse), TRACK (a window around the predicted
+//! position, subsampled to the ball's size), LOST (a widening window), and the lag-free filter.
+
+use crate::vision::detect::{Circle, Detector, Probe, Search};
+use crate::vision::filter::{BallFilter, BallState, FilterConfig};
+use crate::vision::image::{Image, Rect};
+use serde::{Deserialize, Serialize};
+
+/// What the tracker was doing on a frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TrackState {
+    /// Searching the whole frame.
+    Acquire,
+    /// Searching a window around the prediction.
+    Track,
+    /// The ball was missed recently: searching a wider window around the prediction.
+    Lost,
+}
+
+impl TrackState {
+    /// The lower-case name used in CSV and JSON.
+    pub fn name(self) -> &'static str {
+        match self {
+            TrackState::Acquire => "acquire",
+            TrackState::Track => "track",
+            TrackState::Lost => "lost",
+        }
+    }
+}
+
+/// Tracker settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrackerConfig {
+    /// The smoother.
+    pub filter: FilterConfig,
+    /// Frames in LOST (each with a wider window) before falling back to ACQUIRE.
+    pub lost_frames: u32,
+    /// The TRACK window reaches this many frames of the current speed beyond the prediction.
+    pub speed_margin_frames: f32,
+}
+
+impl Default for TrackerConfig {
+    fn default() -> Self {
+        TrackerConfig { filter: FilterConfig::default(), lost_frames: 2, speed_margin_frames: 2.0 }
+    }
+}
+
+/// The result for one frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackResult {
+    /// The state the frame was processed in.
+    pub state: TrackState,
+    /// The detection in this frame, unfiltered.
+    pub raw: Option<Circle>,
+    /// The filtered estimate for this frame (present when `raw` is).
+    pub filtered: Option<BallState>,
+    /// The region that was searched.
+    pub searched: Rect,
+}
+
+/// The tracker: a detector, a filter and the state machine.
+pub struct Tracker {
+    det: Detector,
+    cfg: TrackerConfig,
+    filter: BallFilter,
+    state: TrackState,
+    misses: u32,
+}
+
+impl Tracker {
+    /// A tracker starting in ACQUIRE.
+    pub fn new(det: Detector, cfg: TrackerConfig) -> Self {
+        let filter = BallFilter::new(cfg.filter.clone());
+        Tracker { det, cfg, filter, state: TrackState::Acquire, misses: 0 }
+    }
+
+    /// The detector.
+    pub fn detector(&mut self) -> &mut Detector {
+        &mut self.det
+    }
+
+    /// The state the next frame will be processed in.
+    pub fn state(&self) -> TrackState {
+        self.state
+    }
+
+    /// Forgets the ball (for a new, unrelated sequence).
+    pub fn reset(&mut self) {
+        self.filter.reset();
+        self.state = TrackState::Acquire;
+        self.misses = 0;
+    }
+
+    /// The search for the next frame in the current state.
+    fn search(&self, img: &Image) -> Search {
+        let acquire = self.det.acquire_search(img.width, img.height);
+        let Some(s) = self.filter.state().filter(|_| self.state != TrackState::Acquire) else { return acquire };
+        let p = s.predicted();
+        let widen = match self.state {
+            TrackState::Lost => (1 << self.misses.min(4)) as f32,
+            _ => 1.0,
+        };
+        let margin = (self.cfg.speed_margin_frames * s.speed() + 0.5 * p.r) * widen;
+        match self.det.refine_search(img.width, img.height, p.x, p.y, p.r, margin) {
+            Some(mut sr) => {
+                sr.r_min = (0.6 * p.r).max(self.det.config().min_radius_px * 0.75);
+                sr.r_max = 1.5 * p.r + 2.0;
+                sr
+            }
+            None => acquire,
+        }
+    }
+
+    /// Processes one frame.
+    pub fn process(&mut self, img: &Image, probe: &mut dyn Probe) -> TrackResult {
+        let state = self.state;
+        let search = self.search(img);
+        let raw = self.det.detect_in(img, &search, probe);
+        let filtered = match raw {
+            Some(c) => {
+                self.misses = 0;
+                self.state = TrackState::Track;
+                Some(self.filter.update(c.x, c.y, c.r))
+            }
+            None => {
+                self.filter.miss();
+                self.misses += 1;
+                self.state = if self.filter.state().is_none() || self.misses > self.cfg.lost_frames {
+                    TrackState::Acquire
+                } else {
+                    TrackState::Lost
+                };
+                None
+            }
+        };
+        TrackResult { state, raw, filtered, searched: search.rect }
+    }
+}

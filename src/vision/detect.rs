@@ -1,0 +1,449 @@
+//! One frame, one ball: classify, close+open, blur, Hough, verify, refine at full resolution.
+
+use super::blur::blur_mask_into;
+use super::hough::{edges_into, fit_circle, peaks, vote_into, Edge};
+use super::image::{Image, PixelFormat, Rect};
+use super::lut::{ColourSpace, ColourTable, SCORE_SCALE};
+use super::morphology::{close_open, MorphScratch};
+use super::plane::Plane;
+use super::svm::SvmModel;
+use serde::{Deserialize, Serialize};
+use std::sync::Arc;
+
+/// The stages of one detection pass, reported to a [`Probe`] as they start.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Stage {
+    /// Colour lookup of the working pixels.
+    Classify,
+    /// Close then open.
+    Morphology,
+    /// Gaussian blur.
+    Blur,
+    /// Edges, votes, peaks, radius fits and the inside/outside checks.
+    Hough,
+}
+
+/// Told when each stage of a pass starts and when the pass ends; lets a benchmark time the stages
+/// without the vision code ever reading a clock.
+pub trait Probe {
+    /// A stage starts.
+    fn stage(&mut self, stage: Stage);
+    /// The current stage ends.
+    fn end(&mut self);
+}
+
+/// A probe that records nothing.
+pub struct NoProbe;
+impl Probe for NoProbe {
+    fn stage(&mut self, _: Stage) {}
+    fn end(&mut self) {}
+}
+
+/// Detector settings. Every length is in pixels of the full frame unless its name says otherwise.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DetectorConfig {
+    /// Closing kernel side at a frame width of `kernel_ref_width` (the 2015 default, 21).
+    pub close_px: f32,
+    /// Opening kernel side at a frame width of `kernel_ref_width` (the 2015 default, 11).
+    pub open_px: f32,
+    /// The frame width the kernel sizes are given for; they scale with the working resolution.
+    pub kernel_ref_width: f32,
+    /// Smallest ball radius searched for.
+    pub min_radius_px: f32,
+    /// Largest ball radius searched for, as a fraction of the frame's shorter side.
+    pub max_radius_frac: f32,
+    /// A whole-frame search subsamples so the working image is at most this wide.
+    pub acquire_max_width: usize,
+    /// ... but never so coarsely that `min_radius_px` falls below this many working pixels.
+    pub acquire_min_radius_work: f32,
+    /// Refinement works at a subsample that gives the ball about this radius in working pixels.
+    pub refine_radius_work: f32,
+    /// Minimum Sobel magnitude (|gx|+|gy|) of an edge on the blurred 0..255 mask.
+    pub edge_min_mag: i16,
+    /// Centre candidates examined per pass.
+    pub max_candidates: usize,
+    /// Coarse candidates refined at full resolution.
+    pub max_refine: usize,
+    /// Minimum fraction of the circle's 24 sectors with supporting edges.
+    pub min_coverage: f32,
+    /// Minimum fraction of ball-coloured pixels inside 0.7 r.
+    pub min_fill: f32,
+    /// Maximum fraction of ball-coloured pixels in the ring between 1.3 r and 1.8 r.
+    pub max_ring: f32,
+    /// Minimum mean SVM decision value inside 0.7 r ("pink enough").
+    pub min_pinkness: f32,
+    /// The SVM decision value that counts as fully pink in the confidence.
+    pub full_pinkness: f32,
+    /// Minimum overall confidence (0..1) to report a ball.
+    pub min_confidence: f32,
+}
+
+impl Default for DetectorConfig {
+    fn default() -> Self {
+        DetectorConfig {
+            close_px: 21.0,
+            open_px: 11.0,
+            kernel_ref_width: 1920.0,
+            min_radius_px: 4.0,
+            max_radius_frac: 0.33,
+            acquire_max_width: 960,
+            acquire_min_radius_work: 2.5,
+            refine_radius_work: 14.0,
+            edge_min_mag: 96,
+            max_candidates: 16,
+            max_refine: 4,
+            min_coverage: 0.5,
+            min_fill: 0.6,
+            max_ring: 0.6,
+            min_pinkness: 0.2,
+            full_pinkness: 1.0,
+            min_confidence: 0.12,
+        }
+    }
+}
+
+impl DetectorConfig {
+    /// Checks that every field is in a usable range; names the first that is not.
+    ///
+    /// # Errors
+    /// A message naming the field and the allowed range.
+    pub fn validate(&self) -> Result<(), String> {
+        let pos = |name: &str, v: f32| if v.is_finite() && v > 0.0 { Ok(()) } else { Err(format!("detector.{name} must be > 0, got {v}")) };
+        let unit = |name: &str, v: f32| if (0.0..=1.0).contains(&v) { Ok(()) } else { Err(format!("detector.{name} must be in 0..1, got {v}")) };
+        pos("close_px", self.close_px)?;
+        pos("open_px", self.open_px)?;
+        pos("kernel_ref_width", self.kernel_ref_width)?;
+        pos("min_radius_px", self.min_radius_px)?;
+        pos("refine_radius_work", self.refine_radius_work)?;
+        pos("acquire_min_radius_work", self.acquire_min_radius_work)?;
+        unit("max_radius_frac", self.max_radius_frac)?;
+        unit("min_coverage", self.min_coverage)?;
+        unit("min_fill", self.min_fill)?;
+        unit("max_ring", self.max_ring)?;
+        unit("min_confidence", self.min_confidence)?;
+        pos("full_pinkness", self.full_pinkness)?;
+        if self.acquire_max_width < 16 {
+            return Err(format!("detector.acquire_max_width must be >= 16, got {}", self.acquire_max_width));
+        }
+        if self.max_candidates == 0 || self.max_refine == 0 {
+            return Err("detector.max_candidates and detector.max_refine must be >= 1".into());
+        }
+        Ok(())
+    }
+}
+
+/// Where and how finely to look: a rectangle of the frame, a subsampling step and a radius range.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Search {
+    /// The part of the frame to search.
+    pub rect: Rect,
+    /// Every `step`-th pixel of every `step`-th row is classified.
+    pub step: usize,
+    /// Smallest radius (full-frame pixels).
+    pub r_min: f32,
+    /// Largest radius (full-frame pixels).
+    pub r_max: f32,
+}
+
+/// A detected ball, in full-frame pixels.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Circle {
+    /// Centre column (OpenCV convention: the centre of the top-left pixel is 0, 0).
+    pub x: f32,
+    /// Centre row.
+    pub y: f32,
+    /// Radius.
+    pub r: f32,
+    /// Overall confidence, 0..1.
+    pub score: f32,
+    /// Supporting edges over the circumference.
+    pub support: f32,
+    /// Fraction of angular sectors with support.
+    pub coverage: f32,
+    /// Ball-coloured fraction inside.
+    pub fill: f32,
+    /// Ball-coloured fraction in the ring outside.
+    pub ring: f32,
+    /// Mean SVM decision value inside.
+    pub pinkness: f32,
+}
+
+/// The colour tables for each pixel format, compiled from one model.
+#[derive(Debug, Clone)]
+pub struct Classifier {
+    model: Arc<SvmModel>,
+    tables: [Arc<ColourTable>; 3],
+}
+
+impl Classifier {
+    /// Compiles `model` for all three colour spaces.
+    pub fn new(model: SvmModel) -> Self {
+        let t = |s| Arc::new(ColourTable::build(&model, s));
+        let tables = [t(ColourSpace::Rgb), t(ColourSpace::YCbCrFull), t(ColourSpace::YCbCrVideo)];
+        Classifier { model: Arc::new(model), tables }
+    }
+
+    /// The model it was compiled from.
+    pub fn model(&self) -> &SvmModel {
+        &self.model
+    }
+
+    /// The table for a colour space.
+    pub fn table(&self, space: ColourSpace) -> &ColourTable {
+        match space {
+            ColourSpace::Rgb => &self.tables[0],
+            ColourSpace::YCbCrFull => &self.tables[1],
+            ColourSpace::YCbCrVideo => &self.tables[2],
+        }
+    }
+}
+
+/// The detector: owns its working buffers, so nothing is allocated per frame once they have grown.
+pub struct Detector {
+    cfg: DetectorConfig,
+    classifier: Classifier,
+    raw: Plane<u8>,
+    mask: Plane<u8>,
+    spare: Plane<u8>,
+    blurred: Plane<u8>,
+    tmp16: Plane<u16>,
+    mag: Plane<i16>,
+    acc: Plane<u16>,
+    sum: Plane<u32>,
+    edges: Vec<Edge>,
+    morph: MorphScratch,
+}
+
+/// A verified candidate of one pass, in full-frame pixels.
+#[derive(Debug, Clone, Copy)]
+struct Candidate {
+    circle: Circle,
+}
+
+fn odd_at_most(v: f32, max: f32) -> usize {
+    let k = v.min(max).max(1.0).floor() as usize;
+    if k % 2 == 0 {
+        k - 1
+    } else {
+        k
+    }
+}
+
+impl Detector {
+    /// A detector with these settings and this classifier.
+    pub fn new(cfg: DetectorConfig, classifier: Classifier) -> Self {
+        Detector {
+            cfg,
+            classifier,
+            raw: Plane::default(),
+            mask: Plane::default(),
+            spare: Plane::default(),
+            blurred: Plane::default(),
+            tmp16: Plane::default(),
+            mag: Plane::default(),
+            acc: Plane::default(),
+            sum: Plane::default(),
+            edges: Vec::new(),
+            morph: MorphScratch::default(),
+        }
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &DetectorConfig {
+        &self.cfg
+    }
+
+    /// The classifier.
+    pub fn classifier(&self) -> &Classifier {
+        &self.classifier
+    }
+
+    /// The whole-frame search for a frame of this size.
+    pub fn acquire_search(&self, width: usize, height: usize) -> Search {
+        let r_min = self.cfg.min_radius_px;
+        let by_width = width.div_ceil(self.cfg.acquire_max_width).max(1);
+        let by_radius = (r_min / self.cfg.acquire_min_radius_work).floor().max(1.0) as usize;
+        Search {
+            rect: Rect::full(width, height),
+            step: by_width.min(by_radius),
+            r_min,
+            r_max: (width.min(height) as f32 * self.cfg.max_radius_frac).max(r_min + 1.0),
+        }
+    }
+
+    /// The search that refines a circle of radius `r` at `(x, y)`: a window of about 2.3 r around it,
+    /// subsampled so the ball has about `refine_radius_work` working pixels of radius.
+    pub fn refine_search(&self, width: usize, height: usize, x: f32, y: f32, r: f32, margin: f32) -> Option<Search> {
+        let step = (r / self.cfg.refine_radius_work).floor().max(1.0) as usize;
+        let rect = Rect::around(x, y, 2.3 * r + margin + 2.0 * step as f32, width, height)?;
+        Some(Search { rect, step, r_min: (0.7 * r).max(self.cfg.min_radius_px * 0.75), r_max: 1.35 * r + 1.0 })
+    }
+
+    /// The best ball in the frame, or `None`.
+    pub fn detect(&mut self, img: &Image, probe: &mut dyn Probe) -> Option<Circle> {
+        let s = self.acquire_search(img.width, img.height);
+        self.detect_in(img, &s, probe)
+    }
+
+    /// The best ball found by `search` and then refined, or `None`.
+    pub fn detect_in(&mut self, img: &Image, search: &Search, probe: &mut dyn Probe) -> Option<Circle> {
+        let mut coarse = self.pass(img, search, probe);
+        coarse.sort_by(|a, b| b.circle.score.total_cmp(&a.circle.score));
+        let mut best: Option<Circle> = None;
+        for c in coarse.iter().take(self.cfg.max_refine) {
+            let c = c.circle;
+            let refined = match self.refine_search(img.width, img.height, c.x, c.y, c.r, 0.0) {
+                Some(rs) if rs.step < search.step || rs.r_max < search.r_max || rs.rect != search.rect => {
+                    let mut found = self.pass(img, &rs, probe);
+                    found.retain(|f| (f.circle.x - c.x).hypot(f.circle.y - c.y) <= 0.5 * c.r.max(2.0));
+                    found.into_iter().map(|f| f.circle).max_by(|a, b| a.score.total_cmp(&b.score))
+                }
+                _ => Some(c),
+            };
+            if let Some(r) = refined.filter(|r| self.accept(r)) {
+                if best.is_none_or(|b| r.score > b.score) {
+                    best = Some(r);
+                }
+            }
+        }
+        best
+    }
+
+    fn accept(&self, c: &Circle) -> bool {
+        c.coverage >= self.cfg.min_coverage
+            && c.fill >= self.cfg.min_fill
+            && c.ring <= self.cfg.max_ring
+            && c.pinkness >= self.cfg.min_pinkness
+            && c.score >= self.cfg.min_confidence
+    }
+
+    /// One pass of the pipeline over `search`: every candidate circle with its checks, loosely filtered.
+    fn pass(&mut self, img: &Image, search: &Search, probe: &mut dyn Probe) -> Vec<Candidate> {
+        let step = search.step.max(1);
+        let rect = search.rect;
+        let (ww, wh) = (rect.w.div_ceil(step), rect.h.div_ceil(step));
+        let out = Vec::new();
+        if ww < 3 || wh < 3 {
+            return out;
+        }
+        probe.stage(Stage::Classify);
+        let table = self.classifier.table(img.format.colour_space());
+        classify_into(img, rect, step, table, &mut self.raw);
+        probe.stage(Stage::Morphology);
+        let r_min_w = search.r_min / step as f32;
+        let r_max_w = search.r_max / step as f32;
+        let scale = img.width as f32 / self.cfg.kernel_ref_width / step as f32;
+        let k_close = odd_at_most(self.cfg.close_px * scale, 2.0 * r_min_w + 1.0);
+        let k_open = odd_at_most(self.cfg.open_px * scale, 1.2 * r_min_w);
+        self.mask.reset(ww, wh);
+        self.mask.data.copy_from_slice(&self.raw.data);
+        close_open(&mut self.mask, &mut self.spare, k_close, k_open, &mut self.morph);
+        probe.stage(Stage::Blur);
+        blur_mask_into(&self.mask, &mut self.blurred, &mut self.tmp16);
+        probe.stage(Stage::Hough);
+        edges_into(&self.blurred, &mut self.edges, &mut self.mag, self.cfg.edge_min_mag);
+        let (rlo, rhi) = (r_min_w.max(1.0).floor() as usize, r_max_w.ceil().max(2.0) as usize);
+        vote_into(&self.edges, ww, wh, rlo, rhi, &mut self.acc);
+        let min_votes = (std::f32::consts::TAU * r_min_w.max(1.0) * 0.3) as u32;
+        let pk = peaks(&self.acc, &mut self.sum, self.cfg.max_candidates, min_votes, r_min_w.max(1.5));
+        let mut out = out;
+        for p in pk {
+            let Some(fit) = fit_circle(&self.edges, p.x, p.y, r_min_w.max(1.0), r_max_w) else { continue };
+            if fit.coverage < self.cfg.min_coverage * 0.8 {
+                continue;
+            }
+            let (fill, ring) = fill_and_ring(&self.raw, fit.x, fit.y, fit.r);
+            let x = rect.x as f32 + fit.x * step as f32;
+            let y = rect.y as f32 + fit.y * step as f32;
+            let r = fit.r * step as f32;
+            let pinkness = mean_score(img, table, x, y, r);
+            let pink = (pinkness / self.cfg.full_pinkness).clamp(0.0, 1.0);
+            let score = fit.support.min(1.0) * fit.coverage * fill * (1.0 - ring) * pink;
+            out.push(Candidate { circle: Circle { x, y, r, score, support: fit.support, coverage: fit.coverage, fill, ring, pinkness } });
+        }
+        probe.end();
+        out
+    }
+}
+
+/// Classifies every `step`-th pixel of `rect` into a 0/1 mask.
+pub fn classify_into(img: &Image, rect: Rect, step: usize, table: &ColourTable, mask: &mut Plane<u8>) {
+    let (ww, wh) = (rect.w.div_ceil(step), rect.h.div_ceil(step));
+    mask.reset(ww, wh);
+    let row_bytes = img.format.row_bytes(img.width);
+    for j in 0..wh {
+        let y = rect.y + j * step;
+        let row = &img.data[y * row_bytes..(y + 1) * row_bytes];
+        let out = mask.row_mut(j);
+        match img.format {
+            PixelFormat::Rgb24 | PixelFormat::YCbCr24 => {
+                let base = rect.x * 3;
+                for (i, o) in out.iter_mut().enumerate() {
+                    let p = base + i * step * 3;
+                    *o = table.is_ball(row[p], row[p + 1], row[p + 2]) as u8;
+                }
+            }
+            PixelFormat::Yuyv => {
+                for (i, o) in out.iter_mut().enumerate() {
+                    let x = rect.x + i * step;
+                    let m = (x & !1) * 2;
+                    *o = table.is_ball(row[x * 2], row[m + 1], row[m + 3]) as u8;
+                }
+            }
+        }
+    }
+}
+
+/// Ball-coloured fraction of the working mask inside 0.7 r, and in the ring 1.3 r .. 1.8 r
+/// (pixels outside the mask count as background).
+fn fill_and_ring(mask: &Plane<u8>, cx: f32, cy: f32, r: f32) -> (f32, f32) {
+    let (mut fin, mut nin, mut fout, mut nout) = (0u32, 0u32, 0u32, 0u32);
+    let (ri, ro0, ro1) = (0.7 * r, 1.3 * r, 1.8 * r);
+    let x0 = (cx - ro1).floor() as isize;
+    let x1 = (cx + ro1).ceil() as isize;
+    let y0 = (cy - ro1).floor() as isize;
+    let y1 = (cy + ro1).ceil() as isize;
+    for y in y0..=y1 {
+        for x in x0..=x1 {
+            let d = (x as f32 - cx).hypot(y as f32 - cy);
+            let inside = x >= 0 && y >= 0 && (x as usize) < mask.w && (y as usize) < mask.h;
+            let v = if inside { mask.at(x as usize, y as usize) as u32 } else { 0 };
+            if d <= ri {
+                fin += v;
+                nin += 1;
+            } else if d >= ro0 && d <= ro1 {
+                fout += v;
+                nout += 1;
+            }
+        }
+    }
+    let f = |a: u32, n: u32| if n == 0 { 0.0 } else { a as f32 / n as f32 };
+    (f(fin, nin), f(fout, nout))
+}
+
+/// Mean SVM decision value over up to about 400 full-resolution pixels inside 0.7 r.
+fn mean_score(img: &Image, table: &ColourTable, cx: f32, cy: f32, r: f32) -> f32 {
+    let ri = 0.7 * r;
+    let stride = ((2.0 * ri) / 20.0).floor().max(1.0);
+    let (mut sum, mut n) = (0i64, 0i64);
+    let mut y = cy - ri;
+    while y <= cy + ri {
+        let mut x = cx - ri;
+        while x <= cx + ri {
+            if (x - cx).hypot(y - cy) <= ri && x >= 0.0 && y >= 0.0 && (x as usize) < img.width && (y as usize) < img.height {
+                let c = img.channels(x.round() as usize, y.round() as usize);
+                sum += table.score(c[0], c[1], c[2]) as i64;
+                n += 1;
+            }
+            x += stride;
+        }
+        y += stride;
+    }
+    if n == 0 {
+        0.0
+    } else {
+        (sum as f64 / n as f64 / SCORE_SCALE) as f32
+    }
+}

@@ -1,0 +1,345 @@
+//! Gradient Hough circles on a blurred mask: Sobel edges with their gradient, votes along the gradient
+//! towards the inside of the mask for every radius in range, centre peaks, then per centre a radius
+//! from the histogram of distances of the edges that face it, and a least-squares fit for sub-pixel
+//! centre and radius.
+//!
+//! The mask is 255 inside the ball and 0 outside, so its gradient always points inwards: unlike
+//! OpenCV's HOUGH_GRADIENT, which does not know the sign of the contrast, we vote in one direction only.
+
+use super::plane::Plane;
+
+/// An edge pixel and its Sobel gradient.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Edge {
+    /// Column (working pixels).
+    pub x: u16,
+    /// Row.
+    pub y: u16,
+    /// Horizontal gradient.
+    pub gx: i16,
+    /// Vertical gradient.
+    pub gy: i16,
+}
+
+/// Sobel plus non-maximum suppression along the gradient: thin edges with `|gx| + |gy| >= min_mag`.
+pub fn edges_into(img: &Plane<u8>, edges: &mut Vec<Edge>, mag: &mut Plane<i16>, min_mag: i16) {
+    let (w, h) = (img.w, img.h);
+    edges.clear();
+    mag.reset(w, h);
+    if w < 3 || h < 3 {
+        return;
+    }
+    let p = |x: usize, y: usize| img.data[y * w + x] as i16;
+    for y in 1..h - 1 {
+        for x in 1..w - 1 {
+            let (a, b, c) = (p(x - 1, y - 1), p(x, y - 1), p(x + 1, y - 1));
+            let (d, f) = (p(x - 1, y), p(x + 1, y));
+            let (g, hh, i) = (p(x - 1, y + 1), p(x, y + 1), p(x + 1, y + 1));
+            let gx = (c + 2 * f + i) - (a + 2 * d + g);
+            let gy = (g + 2 * hh + i) - (a + 2 * b + c);
+            mag.data[y * w + x] = gx.abs() + gy.abs();
+        }
+    }
+    for y in 1..h - 1 {
+        for x in 1..w - 1 {
+            let m = mag.data[y * w + x];
+            if m < min_mag {
+                continue;
+            }
+            let (a, c) = (p(x - 1, y - 1), p(x + 1, y - 1));
+            let (b, d, f, hh) = (p(x, y - 1), p(x - 1, y), p(x + 1, y), p(x, y + 1));
+            let (g, i) = (p(x - 1, y + 1), p(x + 1, y + 1));
+            let gx = (c + 2 * f + i) - (a + 2 * d + g);
+            let gy = (g + 2 * hh + i) - (a + 2 * b + c);
+            let (ax, ay) = (gx.abs() as i32, gy.abs() as i32);
+            // Neighbours along the gradient direction, quantised to 45 degrees (tan 22.5 = 0.4142 ~ 106/256).
+            let (dx, dy): (isize, isize) = if ay * 256 <= ax * 106 {
+                (1, 0)
+            } else if ax * 256 <= ay * 106 {
+                (0, 1)
+            } else if (gx > 0) == (gy > 0) {
+                (1, 1)
+            } else {
+                (1, -1)
+            };
+            let at = |xx: isize, yy: isize| mag.data[yy as usize * w + xx as usize];
+            let (xi, yi) = (x as isize, y as isize);
+            let before = at(xi - dx, yi - dy);
+            let after = at(xi + dx, yi + dy);
+            if m > before && m >= after {
+                edges.push(Edge { x: x as u16, y: y as u16, gx, gy });
+            }
+        }
+    }
+}
+
+/// Adds, for every edge and every radius in `r_min..=r_max`, one vote at the point `r` pixels along the
+/// gradient. `acc` is cleared and sized to `w` x `h` first.
+pub fn vote_into(edges: &[Edge], w: usize, h: usize, r_min: usize, r_max: usize, acc: &mut Plane<u16>) {
+    acc.reset(w, h);
+    let (wl, hl) = ((w as i32) << 10, (h as i32) << 10);
+    for e in edges {
+        let len = ((e.gx as f32).powi(2) + (e.gy as f32).powi(2)).sqrt();
+        if len < 1.0 {
+            continue;
+        }
+        let sx = (e.gx as f32 * 1024.0 / len).round() as i32;
+        let sy = (e.gy as f32 * 1024.0 / len).round() as i32;
+        let mut px = ((e.x as i32) << 10) + 512 + sx * r_min as i32;
+        let mut py = ((e.y as i32) << 10) + 512 + sy * r_min as i32;
+        for _ in r_min..=r_max {
+            if px < 0 || py < 0 || px >= wl || py >= hl {
+                break;
+            }
+            let i = (py >> 10) as usize * w + (px >> 10) as usize;
+            acc.data[i] = acc.data[i].saturating_add(1);
+            px += sx;
+            py += sy;
+        }
+    }
+}
+
+/// A centre candidate: an accumulator peak (3x3 sums) with its sub-pixel centroid.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Peak {
+    /// Centre column (working pixels, sub-pixel).
+    pub x: f32,
+    /// Centre row.
+    pub y: f32,
+    /// Votes in the 3x3 cells around it.
+    pub votes: u32,
+}
+
+/// The `max_peaks` strongest local maxima of the 3x3-summed accumulator with at least `min_votes`,
+/// no two closer than `min_sep` working pixels.
+pub fn peaks(acc: &Plane<u16>, sum: &mut Plane<u32>, max_peaks: usize, min_votes: u32, min_sep: f32) -> Vec<Peak> {
+    let (w, h) = (acc.w, acc.h);
+    sum.reset(w, h);
+    let mut out: Vec<Peak> = Vec::new();
+    if w < 3 || h < 3 {
+        return out;
+    }
+    for y in 1..h - 1 {
+        for x in 1..w - 1 {
+            let mut s = 0u32;
+            for yy in y - 1..=y + 1 {
+                let r = &acc.data[yy * w + x - 1..yy * w + x + 2];
+                s += r[0] as u32 + r[1] as u32 + r[2] as u32;
+            }
+            sum.data[y * w + x] = s;
+        }
+    }
+    let mut cands: Vec<(u32, usize, usize)> = Vec::new();
+    for y in 1..h - 1 {
+        for x in 1..w - 1 {
+            let s = sum.data[y * w + x];
+            if s < min_votes.max(1) {
+                continue;
+            }
+            let n = |dx: isize, dy: isize| sum.data[(y as isize + dy) as usize * w + (x as isize + dx) as usize];
+            // Strict on one side, non-strict on the other, so a flat top yields one peak.
+            if s > n(-1, 0) && s >= n(1, 0) && s > n(0, -1) && s >= n(0, 1) && s > n(-1, -1) && s >= n(1, 1) && s > n(1, -1) && s >= n(-1, 1) {
+                cands.push((s, x, y));
+            }
+        }
+    }
+    cands.sort_by(|a, b| b.0.cmp(&a.0).then(a.2.cmp(&b.2)).then(a.1.cmp(&b.1)));
+    for (s, x, y) in cands {
+        if out.len() >= max_peaks {
+            break;
+        }
+        let (mut cx, mut cy, mut tot) = (0.0f32, 0.0f32, 0.0f32);
+        for yy in y - 1..=y + 1 {
+            for xx in x - 1..=x + 1 {
+                let v = acc.data[yy * w + xx] as f32;
+                cx += v * xx as f32;
+                cy += v * yy as f32;
+                tot += v;
+            }
+        }
+        let (px, py) = if tot > 0.0 { (cx / tot, cy / tot) } else { (x as f32, y as f32) };
+        if out.iter().all(|p| (p.x - px).hypot(p.y - py) >= min_sep) {
+            out.push(Peak { x: px, y: py, votes: s });
+        }
+    }
+    out
+}
+
+/// A circle supported by edges, in working pixels.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CircleFit {
+    /// Centre column.
+    pub x: f32,
+    /// Centre row.
+    pub y: f32,
+    /// Radius.
+    pub r: f32,
+    /// Supporting edges divided by the circumference (about 0.9 for a whole, clean circle).
+    pub support: f32,
+    /// Fraction of the 24 angular sectors that hold a supporting edge.
+    pub coverage: f32,
+    /// Number of supporting edges.
+    pub n: usize,
+}
+
+/// Minimum cosine between an edge's gradient and the direction to the centre for it to support the circle.
+const MIN_COS: f32 = 0.92;
+const SECTORS: usize = 24;
+
+/// Estimates the radius around `(cx, cy)` from the distance histogram of the edges that face the centre,
+/// then refines centre and radius by an algebraic least-squares fit to the supporting edges.
+pub fn fit_circle(edges: &[Edge], cx: f32, cy: f32, r_min: f32, r_max: f32) -> Option<CircleFit> {
+    const BINS_PER_PX: f32 = 2.0;
+    let lo = (r_min - 1.5).max(1.0);
+    let hi = r_max + 1.5;
+    let nbins = ((hi - lo) * BINS_PER_PX).ceil() as usize + 1;
+    let mut hist = vec![0u32; nbins];
+    for e in edges {
+        if let Some(d) = facing_distance(e, cx, cy, lo, hi) {
+            hist[((d - lo) * BINS_PER_PX) as usize] += 1;
+        }
+    }
+    // Best radius: the 1.5 px window with the most support per unit circumference.
+    let win = 3usize;
+    let mut best: Option<(f32, f32)> = None;
+    for i in 0..nbins.saturating_sub(win - 1) {
+        let c: u32 = hist[i..i + win].iter().sum();
+        if c == 0 {
+            continue;
+        }
+        let r = lo + (i as f32 + win as f32 / 2.0) / BINS_PER_PX;
+        let density = c as f32 / r;
+        if best.is_none_or(|(bd, _)| density > bd) {
+            best = Some((density, r));
+        }
+    }
+    let (_, mut r) = best?;
+    let (mut x, mut y) = (cx, cy);
+    let mut result = None;
+    for pass in 0..3 {
+        let tol = if pass == 0 { (0.15 * r).max(1.5) } else { (0.08 * r).max(1.0) };
+        let pts: Vec<(f32, f32)> = edges
+            .iter()
+            .filter_map(|e| facing_distance(e, x, y, r - tol, r + tol).map(|_| (e.x as f32, e.y as f32)))
+            .collect();
+        if pts.len() < 5 {
+            return result;
+        }
+        let mut sectors = [false; SECTORS];
+        for &(px, py) in &pts {
+            let a = (py - y).atan2(px - x);
+            let s = (((a + std::f32::consts::PI) / std::f32::consts::TAU) * SECTORS as f32) as usize;
+            sectors[s.min(SECTORS - 1)] = true;
+        }
+        let coverage = sectors.iter().filter(|&&s| s).count() as f32 / SECTORS as f32;
+        let support = pts.len() as f32 / (std::f32::consts::TAU * r);
+        result = Some(CircleFit { x, y, r, support, coverage, n: pts.len() });
+        match kasa_fit(&pts, x, y) {
+            Some((nx, ny, nr)) if nr > 0.5 && (nx - x).hypot(ny - y) < r.max(2.0) && nr >= lo && nr <= hi => {
+                x = nx;
+                y = ny;
+                r = nr;
+            }
+            _ => return result,
+        }
+    }
+    // Report the support of the final circle.
+    let tol = (0.08 * r).max(1.0);
+    let n = edges.iter().filter(|e| facing_distance(e, x, y, r - tol, r + tol).is_some()).count();
+    let mut sectors = [false; SECTORS];
+    for e in edges {
+        if facing_distance(e, x, y, r - tol, r + tol).is_some() {
+            let a = (e.y as f32 - y).atan2(e.x as f32 - x);
+            let s = (((a + std::f32::consts::PI) / std::f32::consts::TAU) * SECTORS as f32) as usize;
+            sectors[s.min(SECTORS - 1)] = true;
+        }
+    }
+    let coverage = sectors.iter().filter(|&&s| s).count() as f32 / SECTORS as f32;
+    Some(CircleFit { x, y, r, support: n as f32 / (std::f32::consts::TAU * r), coverage, n })
+}
+
+/// The distance from `e` to `(cx, cy)` when it lies in `[lo, hi]` and the edge's gradient points at the centre.
+#[inline]
+fn facing_distance(e: &Edge, cx: f32, cy: f32, lo: f32, hi: f32) -> Option<f32> {
+    let dx = cx - e.x as f32;
+    let dy = cy - e.y as f32;
+    let d2 = dx * dx + dy * dy;
+    if d2 < lo * lo || d2 > hi * hi {
+        return None;
+    }
+    let g2 = (e.gx as f32).powi(2) + (e.gy as f32).powi(2);
+    let dot = dx * e.gx as f32 + dy * e.gy as f32;
+    (dot > 0.0 && dot * dot >= MIN_COS * MIN_COS * d2 * g2).then(|| d2.sqrt())
+}
+
+/// Kåsa's algebraic circle fit, in coordinates relative to `(ox, oy)` for conditioning.
+fn kasa_fit(pts: &[(f32, f32)], ox: f32, oy: f32) -> Option<(f32, f32, f32)> {
+    use nalgebra::{Matrix3, Vector3};
+    let mut m = Matrix3::<f64>::zeros();
+    let mut v = Vector3::<f64>::zeros();
+    for &(px, py) in pts {
+        let (x, y) = ((px - ox) as f64, (py - oy) as f64);
+        let z = x * x + y * y;
+        let row = Vector3::new(x, y, 1.0);
+        m += row * row.transpose();
+        v += row * -z;
+    }
+    let sol = m.lu().solve(&v)?;
+    let (a, b, c) = (sol[0], sol[1], sol[2]);
+    let (cx, cy) = (-a / 2.0, -b / 2.0);
+    let r2 = cx * cx + cy * cy - c;
+    (r2 > 0.0 && r2.is_finite()).then(|| ((cx + ox as f64) as f32, (cy + oy as f64) as f32, r2.sqrt() as f32))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::vision::blur::blur_mask_into;
+
+    fn disc(w: usize, h: usize, cx: f32, cy: f32, r: f32) -> Plane<u8> {
+        let mut m = Plane::new(w, h);
+        for y in 0..h {
+            for x in 0..w {
+                m.data[y * w + x] = ((x as f32 - cx).hypot(y as f32 - cy) <= r) as u8;
+            }
+        }
+        m
+    }
+
+    #[test]
+    fn finds_a_disc_with_subpixel_accuracy() {
+        for &(cx, cy, r) in &[(40.3f32, 31.7f32, 12.0f32), (25.5, 30.25, 6.5), (60.0, 45.0, 25.0)] {
+            let m = disc(100, 80, cx, cy, r);
+            let mut b = Plane::new(0, 0);
+            blur_mask_into(&m, &mut b, &mut Plane::new(0, 0));
+            let mut edges = Vec::new();
+            edges_into(&b, &mut edges, &mut Plane::new(0, 0), 100);
+            let mut acc = Plane::new(0, 0);
+            vote_into(&edges, 100, 80, 3, 30, &mut acc);
+            let pk = peaks(&acc, &mut Plane::new(0, 0), 3, 5, 3.0);
+            assert!(!pk.is_empty());
+            assert!((pk[0].x - cx).hypot(pk[0].y - cy) < 1.5, "peak {:?} vs {cx},{cy}", pk[0]);
+            let fit = fit_circle(&edges, pk[0].x, pk[0].y, 3.0, 30.0).unwrap();
+            assert!((fit.x - cx).hypot(fit.y - cy) < 0.35, "fit {fit:?} vs {cx},{cy},{r}");
+            assert!((fit.r - r).abs() < 0.8, "fit {fit:?} vs r {r}");
+            assert!(fit.coverage > 0.95 && fit.support > 0.6, "{fit:?}");
+        }
+    }
+
+    #[test]
+    fn a_straight_edge_gives_no_circle_support() {
+        let mut m = Plane::new(60, 60);
+        for y in 0..60 {
+            for x in 30..60 {
+                m.data[y * 60 + x] = 1;
+            }
+        }
+        let mut b = Plane::new(0, 0);
+        blur_mask_into(&m, &mut b, &mut Plane::new(0, 0));
+        let mut edges = Vec::new();
+        edges_into(&b, &mut edges, &mut Plane::new(0, 0), 100);
+        if let Some(f) = fit_circle(&edges, 40.0, 30.0, 5.0, 20.0) {
+            assert!(f.coverage < 0.2, "{f:?}");
+        }
+    }
+}

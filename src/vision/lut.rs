@@ -1,0 +1,257 @@
+//! The SVM compiled into colour lookup tables, so no pixel ever evaluates `exp()`.
+//!
+//! Each channel is quantised to 6 bits (64^3 bins); the SVM is evaluated once per bin centre. A table
+//! holds both a bit per bin (the ball/not-ball class, 32 KiB, the hot per-pixel path) and a signed byte
+//! per bin (the decision value times [`SCORE_SCALE`], used to check how pink a candidate is inside).
+//! Tables exist per colour space, so RGB, JPEG YCbCr and V4L2 YUYV pixels are all classified by their
+//! own bytes, with no per-pixel colour conversion.
+
+use super::svm::SvmModel;
+
+/// Bits kept per channel.
+pub const BITS: u32 = 6;
+/// Bins per channel.
+pub const BINS: usize = 1 << BITS;
+/// Number of bins in a table.
+pub const ENTRIES: usize = BINS * BINS * BINS;
+/// The decision value is stored as `round(f * SCORE_SCALE)`, clamped to `i8`.
+pub const SCORE_SCALE: f64 = 32.0;
+
+/// The colour space whose three 8-bit channels index a table.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ColourSpace {
+    /// R, G, B.
+    Rgb,
+    /// Y, Cb, Cr, full range (JPEG).
+    YCbCrFull,
+    /// Y, Cb, Cr, video range BT.601 (UVC YUYV).
+    YCbCrVideo,
+}
+
+impl ColourSpace {
+    /// RGB (unclamped, 0..255 scale) from channel values of this space.
+    pub fn rgb_from_channels(self, c: [f64; 3]) -> [f64; 3] {
+        let clamp = |v: f64| v.clamp(0.0, 255.0);
+        match self {
+            ColourSpace::Rgb => c,
+            ColourSpace::YCbCrFull => {
+                let (y, cb, cr) = (c[0], c[1] - 128.0, c[2] - 128.0);
+                [clamp(y + 1.402 * cr), clamp(y - 0.344_136 * cb - 0.714_136 * cr), clamp(y + 1.772 * cb)]
+            }
+            ColourSpace::YCbCrVideo => {
+                let (y, cb, cr) = ((c[0] - 16.0) * 255.0 / 219.0, (c[1] - 128.0) * 255.0 / 224.0, (c[2] - 128.0) * 255.0 / 224.0);
+                [clamp(y + 1.402 * cr), clamp(y - 0.344_136 * cb - 0.714_136 * cr), clamp(y + 1.772 * cb)]
+            }
+        }
+    }
+
+    /// Channel values of this space from 8-bit RGB (used to build test frames and by the converters).
+    pub fn channels_from_rgb(self, rgb: [u8; 3]) -> [u8; 3] {
+        let (r, g, b) = (rgb[0] as f64, rgb[1] as f64, rgb[2] as f64);
+        let y = 0.299 * r + 0.587 * g + 0.114 * b;
+        let cb = -0.168_736 * r - 0.331_264 * g + 0.5 * b;
+        let cr = 0.5 * r - 0.418_688 * g - 0.081_312 * b;
+        let q = |v: f64| v.round().clamp(0.0, 255.0) as u8;
+        match self {
+            ColourSpace::Rgb => rgb,
+            ColourSpace::YCbCrFull => [q(y), q(cb + 128.0), q(cr + 128.0)],
+            ColourSpace::YCbCrVideo => [q(16.0 + y * 219.0 / 255.0), q(128.0 + cb * 224.0 / 255.0), q(128.0 + cr * 224.0 / 255.0)],
+        }
+    }
+}
+
+/// The table index of a pixel's three channels.
+#[inline(always)]
+pub fn index(c0: u8, c1: u8, c2: u8) -> usize {
+    ((c0 as usize >> 2) << 12) | ((c1 as usize >> 2) << 6) | (c2 as usize >> 2)
+}
+
+/// A compiled colour classifier for one colour space.
+#[derive(Clone)]
+pub struct ColourTable {
+    space: ColourSpace,
+    bits: Vec<u64>,
+    scores: Vec<i8>,
+    model_fingerprint: u64,
+}
+
+impl std::fmt::Debug for ColourTable {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "ColourTable({:?}, model {:016x})", self.space, self.model_fingerprint)
+    }
+}
+
+impl ColourTable {
+    /// Evaluates `model` at the centre of every bin of `space`.
+    pub fn build(model: &SvmModel, space: ColourSpace) -> Self {
+        let mut bits = vec![0u64; ENTRIES / 64];
+        let mut scores = vec![0i8; ENTRIES];
+        let centre = |q: usize| (q << 2) as f64 + 1.5;
+        for i in 0..ENTRIES {
+            let c = [centre(i >> 12), centre((i >> 6) & 63), centre(i & 63)];
+            let rgb = space.rgb_from_channels(c);
+            let f = model.decision([rgb[0] / 255.0, rgb[1] / 255.0, rgb[2] / 255.0]);
+            let s = (f * SCORE_SCALE).round().clamp(-127.0, 127.0) as i8;
+            if f > 0.0 {
+                bits[i >> 6] |= 1 << (i & 63);
+                scores[i] = s.max(1);
+            } else {
+                scores[i] = s.min(0);
+            }
+        }
+        ColourTable { space, bits, scores, model_fingerprint: model.fingerprint() }
+    }
+
+    /// The colour space this table is indexed by.
+    pub fn space(&self) -> ColourSpace {
+        self.space
+    }
+
+    /// The fingerprint of the model it was built from ([`SvmModel::fingerprint`]).
+    pub fn model_fingerprint(&self) -> u64 {
+        self.model_fingerprint
+    }
+
+    /// True when the bin of these channels is ball.
+    #[inline(always)]
+    pub fn is_ball(&self, c0: u8, c1: u8, c2: u8) -> bool {
+        let i = index(c0, c1, c2);
+        (self.bits[i >> 6] >> (i & 63)) & 1 == 1
+    }
+
+    /// The class bit of a precomputed [`index`].
+    #[inline(always)]
+    pub fn is_ball_index(&self, i: usize) -> bool {
+        (self.bits[i >> 6] >> (i & 63)) & 1 == 1
+    }
+
+    /// The stored decision value (times [`SCORE_SCALE`]) of these channels.
+    #[inline(always)]
+    pub fn score(&self, c0: u8, c1: u8, c2: u8) -> i8 {
+        self.scores[index(c0, c1, c2)]
+    }
+
+    /// The class bitset as bytes (little-endian words), for writing to a file.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let mut out = Vec::with_capacity(16 + ENTRIES / 8 + ENTRIES);
+        out.extend_from_slice(b"BTLUT1\0\0");
+        out.extend_from_slice(&self.model_fingerprint.to_le_bytes());
+        out.push(self.space as u8);
+        for w in &self.bits {
+            out.extend_from_slice(&w.to_le_bytes());
+        }
+        out.extend(self.scores.iter().map(|&s| s as u8));
+        out
+    }
+}
+
+/// How often a table disagrees with the exact SVM over a set of pixels.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct Disagreement {
+    /// Pixels compared.
+    pub pixels: u64,
+    /// Pixels the exact SVM calls ball.
+    pub exact_ball: u64,
+    /// Ball by the SVM, not by the table.
+    pub missed: u64,
+    /// Ball by the table, not by the SVM.
+    pub extra: u64,
+}
+
+impl Disagreement {
+    /// The fraction of pixels where the two differ.
+    pub fn rate(&self) -> f64 {
+        if self.pixels == 0 {
+            0.0
+        } else {
+            (self.missed + self.extra) as f64 / self.pixels as f64
+        }
+    }
+
+    /// Adds one image's pixels (RGB) to the count; the exact SVM is evaluated once per distinct colour.
+    pub fn add_rgb_pixels(&mut self, model: &SvmModel, table: &ColourTable, rgb: &[[u8; 3]], cache: &mut ExactCache) {
+        for &p in rgb {
+            let exact = cache.is_ball(model, p);
+            let c = table.space.channels_from_rgb(p);
+            let lut = table.is_ball(c[0], c[1], c[2]);
+            self.pixels += 1;
+            self.exact_ball += exact as u64;
+            self.missed += (exact && !lut) as u64;
+            self.extra += (!exact && lut) as u64;
+        }
+    }
+}
+
+/// Memoises the exact SVM per 24-bit colour (2 bits per colour: known, ball).
+pub struct ExactCache {
+    known: Vec<u64>,
+    ball: Vec<u64>,
+}
+
+impl Default for ExactCache {
+    fn default() -> Self {
+        ExactCache { known: vec![0; (1 << 24) / 64], ball: vec![0; (1 << 24) / 64] }
+    }
+}
+
+impl ExactCache {
+    /// The exact class of an RGB colour.
+    pub fn is_ball(&mut self, model: &SvmModel, p: [u8; 3]) -> bool {
+        let i = ((p[0] as usize) << 16) | ((p[1] as usize) << 8) | p[2] as usize;
+        let (w, b) = (i >> 6, 1u64 << (i & 63));
+        if self.known[w] & b == 0 {
+            self.known[w] |= b;
+            if model.is_ball_u8(p) {
+                self.ball[w] |= b;
+            }
+        }
+        self.ball[w] & b != 0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::vision::svm::default_model;
+
+    #[test]
+    fn table_agrees_with_svm_away_from_boundary() {
+        let m = default_model();
+        let t = ColourTable::build(&m, ColourSpace::Rgb);
+        let mut checked = 0;
+        for r in (0..256).step_by(7) {
+            for g in (0..256).step_by(7) {
+                for b in (0..256).step_by(7) {
+                    let f = m.decision_u8([r as u8, g as u8, b as u8]);
+                    if f.abs() > 0.3 {
+                        assert_eq!(t.is_ball(r as u8, g as u8, b as u8), f > 0.0, "rgb {r} {g} {b} f {f}");
+                        checked += 1;
+                    }
+                }
+            }
+        }
+        assert!(checked > 30_000);
+    }
+
+    #[test]
+    fn colour_space_round_trip_is_close() {
+        for space in [ColourSpace::YCbCrFull, ColourSpace::YCbCrVideo] {
+            for rgb in [[250u8, 60, 160], [10, 200, 30], [128, 128, 128], [200, 190, 20]] {
+                let c = space.channels_from_rgb(rgb);
+                let back = space.rgb_from_channels([c[0] as f64, c[1] as f64, c[2] as f64]);
+                for k in 0..3 {
+                    assert!((back[k] - rgb[k] as f64).abs() < 2.5, "{space:?} {rgb:?} -> {c:?} -> {back:?}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn scores_keep_the_class_sign() {
+        let t = ColourTable::build(&default_model(), ColourSpace::YCbCrFull);
+        for i in (0..ENTRIES).step_by(97) {
+            assert_eq!(t.is_ball_index(i), t.scores[i] > 0);
+        }
+    }
+}

@@ -1,0 +1,11 @@
+//! The vision core: pure functions and buffers, no clocks, devices or threads.
+
+pub mod blur;
+pub mod detect;
+pub mod filter;
+pub mod hough;
+pub mod image;
+pub mod lut;
+pub mod morphology;
+pub mod plane;
+pub mod svm;

@@ -1,0 +1,192 @@
+//! The RBF support-vector colour classifier, exactly as scikit-learn evaluates it.
+//!
+//! `f(x) = sum_i dual_coef[i] * exp(-gamma * |x - sv_i|^2) + intercept`, with `x` the pixel's RGB scaled
+//! to `[0, 1]`; `f > 0` means ball. This is the slow reference: the tracker only ever uses the
+//! [`ColourTable`](super::lut::ColourTable) compiled from it.
+
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Errors from loading or checking a model file.
+#[derive(Debug, thiserror::Error)]
+pub enum ModelError {
+    /// The file could not be read.
+    #[error("cannot read model file {path}: {source}")]
+    Read {
+        /// The file.
+        path: String,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// The JSON is malformed or a field is missing or has the wrong type.
+    #[error("model file {path} is not a valid SVM model: {message}")]
+    Parse {
+        /// The file.
+        path: String,
+        /// What serde said, naming the field.
+        message: String,
+    },
+    /// The fields parse but do not describe a usable RBF SVM.
+    #[error("model file {path} is inconsistent: {message}")]
+    Invalid {
+        /// The file.
+        path: String,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+/// A binary RBF SVM over RGB colours in `[0, 1]`, in the JSON layout of `../shared/data/svm/model.json`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct SvmModel {
+    /// Always `"rbf"`.
+    pub kernel: String,
+    /// RBF width: `exp(-gamma * d^2)`.
+    pub gamma: f64,
+    /// Support vectors, `[r, g, b]` in `[0, 1]`.
+    pub support_vectors: Vec<[f64; 3]>,
+    /// `y_i * alpha_i` for each support vector (scikit-learn's public `dual_coef_`).
+    pub dual_coef: Vec<f64>,
+    /// The bias term (scikit-learn's public `intercept_`).
+    pub intercept: f64,
+    /// Regularisation used for training, when known.
+    #[serde(default, rename = "C", skip_serializing_if = "Option::is_none")]
+    pub c: Option<f64>,
+}
+
+impl SvmModel {
+    /// Reads and validates a model file.
+    ///
+    /// # Errors
+    /// [`ModelError`] naming the file and the missing or bad field.
+    pub fn load(path: &Path) -> Result<Self, ModelError> {
+        let p = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| ModelError::Read { path: p.clone(), source })?;
+        Self::from_json(&text, &p)
+    }
+
+    /// Parses and validates a model from JSON text; `origin` names it in errors.
+    ///
+    /// # Errors
+    /// [`ModelError::Parse`] or [`ModelError::Invalid`].
+    pub fn from_json(text: &str, origin: &str) -> Result<Self, ModelError> {
+        let model: SvmModel = serde_json::from_str(text)
+            .map_err(|e| ModelError::Parse { path: origin.to_string(), message: e.to_string() })?;
+        model.validate().map_err(|message| ModelError::Invalid { path: origin.to_string(), message })?;
+        Ok(model)
+    }
+
+    fn validate(&self) -> Result<(), String> {
+        if self.kernel != "rbf" {
+            return Err(format!("kernel is {:?}, only \"rbf\" is supported", self.kernel));
+        }
+        if !(self.gamma.is_finite() && self.gamma > 0.0) {
+            return Err(format!("gamma must be a positive number, got {}", self.gamma));
+        }
+        if self.support_vectors.is_empty() {
+            return Err("support_vectors is empty".into());
+        }
+        if self.support_vectors.len() != self.dual_coef.len() {
+            return Err(format!(
+                "{} support_vectors but {} dual_coef",
+                self.support_vectors.len(),
+                self.dual_coef.len()
+            ));
+        }
+        let finite = self.support_vectors.iter().flatten().chain(&self.dual_coef).all(|v| v.is_finite());
+        if !finite || !self.intercept.is_finite() {
+            return Err("support_vectors, dual_coef and intercept must be finite numbers".into());
+        }
+        Ok(())
+    }
+
+    /// The decision value for an RGB colour given in `[0, 1]`.
+    pub fn decision(&self, rgb: [f64; 3]) -> f64 {
+        let mut f = self.intercept;
+        for (sv, a) in self.support_vectors.iter().zip(&self.dual_coef) {
+            let d2 = (rgb[0] - sv[0]).powi(2) + (rgb[1] - sv[1]).powi(2) + (rgb[2] - sv[2]).powi(2);
+            f += a * (-self.gamma * d2).exp();
+        }
+        f
+    }
+
+    /// The decision value for an 8-bit RGB colour.
+    pub fn decision_u8(&self, rgb: [u8; 3]) -> f64 {
+        self.decision([rgb[0] as f64 / 255.0, rgb[1] as f64 / 255.0, rgb[2] as f64 / 255.0])
+    }
+
+    /// True when the exact decision function calls this 8-bit colour ball.
+    pub fn is_ball_u8(&self, rgb: [u8; 3]) -> bool {
+        self.decision_u8(rgb) > 0.0
+    }
+
+    /// A stable 64-bit fingerprint of the model's numbers (FNV-1a over their bit patterns), stored in
+    /// compiled tables so a stale table is never used with a changed model.
+    pub fn fingerprint(&self) -> u64 {
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        let mut eat = |v: f64| {
+            for b in v.to_bits().to_le_bytes() {
+                h ^= b as u64;
+                h = h.wrapping_mul(0x100_0000_01b3);
+            }
+        };
+        eat(self.gamma);
+        eat(self.intercept);
+        for (sv, a) in self.support_vectors.iter().zip(&self.dual_coef) {
+            sv.iter().for_each(|&v| eat(v));
+            eat(*a);
+        }
+        h
+    }
+}
+
+/// The 2015 model, shipped in the binary so the tracker runs with no files beside it.
+pub const DEFAULT_MODEL_JSON: &str = include_str!("../../firmware/models/svm2015.json");
+
+/// Loads the bundled 2015 model.
+pub fn default_model() -> SvmModel {
+    // The bundled file is checked by a unit test, so this cannot fail in a released build.
+    SvmModel::from_json(DEFAULT_MODEL_JSON, "bundled svm2015.json").unwrap_or_else(|e| panic!("{e}"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bundled_model_loads_and_classifies_pink_and_grey() {
+        let m = default_model();
+        assert_eq!(m.support_vectors.len(), 26);
+        assert!(m.is_ball_u8([250, 60, 160]), "neon pink must be ball");
+        assert!(!m.is_ball_u8([128, 128, 128]), "grey must not be ball");
+        assert!(!m.is_ball_u8([40, 90, 200]), "sky blue must not be ball");
+    }
+
+    #[test]
+    fn missing_field_names_it() {
+        let err = SvmModel::from_json(r#"{"kernel":"rbf","gamma":4,"support_vectors":[[0,0,0]]}"#, "x.json")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("dual_coef"), "{err}");
+    }
+
+    #[test]
+    fn inconsistent_lengths_rejected() {
+        let err = SvmModel::from_json(
+            r#"{"kernel":"rbf","gamma":4,"support_vectors":[[0,0,0]],"dual_coef":[1,2],"intercept":0}"#,
+            "x.json",
+        )
+        .unwrap_err();
+        assert!(matches!(err, ModelError::Invalid { .. }), "{err}");
+    }
+
+    #[test]
+    fn bad_gamma_rejected() {
+        let err = SvmModel::from_json(
+            r#"{"kernel":"rbf","gamma":-1,"support_vectors":[[0,0,0]],"dual_coef":[1],"intercept":0}"#,
+            "x.json",
+        )
+        .unwrap_err();
+        assert!(err.to_string().contains("gamma"));
+    }
+}
