@@ -138,6 +138,11 @@ pub fn decode(data: &[u8], format: PixelFormat) -> Result<Image, JpegError> {
     use zune_core::colorspace::ColorSpace;
     use zune_core::options::DecoderOptions;
     let fixed = with_huffman_tables(data)?;
+    // The decoder fills a frame cut short with grey; a cut frame is an error here, never a picture.
+    match next_jpeg(&fixed, 0) {
+        Some(Ok(_)) => {}
+        _ => return Err(JpegError::Truncated("no end-of-image marker: the frame was cut off")),
+    }
     let cs = match format {
         PixelFormat::YCbCr24 => ColorSpace::YCbCr,
         _ => ColorSpace::RGB,

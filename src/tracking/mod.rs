@@ -94,8 +94,8 @@ impl Tracker {
     }
 
     /// The search for the next frame in the current state.
-    fn search(&self, img: &Image) -> Search {
-        let acquire = self.det.acquire_search(img.width, img.height);
+    fn search(&self, img: &Image) -> Vec<Search> {
+        let acquire = self.det.acquire_searches(img.width, img.height);
         let Some(s) = self.filter.state().filter(|_| self.state != TrackState::Acquire) else { return acquire };
         let p = s.predicted();
         let widen = match self.state {
@@ -107,7 +107,7 @@ impl Tracker {
             Some(mut sr) => {
                 sr.r_min = (0.6 * p.r).max(self.det.config().min_radius_px * 0.75);
                 sr.r_max = 1.5 * p.r + 2.0;
-                sr
+                vec![sr]
             }
             None => acquire,
         }
@@ -118,6 +118,7 @@ impl Tracker {
         let state = self.state;
         let search = self.search(img);
         let raw = self.det.detect_in(img, &search, probe);
+        let searched = search.first().map(|s| s.rect).unwrap_or(Rect::full(img.width, img.height));
         let filtered = match raw {
             Some(c) => {
                 self.misses = 0;
@@ -135,6 +136,6 @@ impl Tracker {
                 None
             }
         };
-        TrackResult { state, raw, filtered, searched: search.rect }
+        TrackResult { state, raw, filtered, searched }
     }
 }

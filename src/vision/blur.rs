@@ -61,7 +61,7 @@ mod tests {
         assert_eq!(out.at(0, 4), 0);
         assert_eq!(out.at(19, 4), 255);
         // The step between columns 9 and 10 blurs symmetrically: v(9) + v(10) = 256.
-        assert_eq!(out.at(9, 4) as u16 + out.at(10, 4) as u16, 256 - 1);
+        assert_eq!(out.at(9, 4) as u16 + out.at(10, 4) as u16, 256);
         assert!(out.at(8, 0) < out.at(9, 0) && out.at(9, 0) < out.at(10, 0));
     }
 }

@@ -1,7 +1,7 @@
 //! One frame, one ball: classify, close+open, blur, Hough, verify, refine at full resolution.
 
 use super::blur::blur_mask_into;
-use super::hough::{edges_into, fit_circle, peaks, vote_into, Edge};
+use super::hough::{edge_purity, edges_into, fit_circle, peaks, vote_into, Edge};
 use super::image::{Image, PixelFormat, Rect};
 use super::lut::{ColourSpace, ColourTable, SCORE_SCALE};
 use super::morphology::{close_open, MorphScratch};
@@ -74,7 +74,7 @@ pub struct DetectorConfig {
     pub max_ring: f32,
     /// Minimum mean SVM decision value inside 0.7 r ("pink enough").
     pub min_pinkness: f32,
-    /// The SVM decision value that counts as fully pink in the confidence.
+    /// The SVM decision value at which the confidence's pinkness factor `p / (p + full_pinkness)` is one half.
     pub full_pinkness: f32,
     /// Minimum overall confidence (0..1) to report a ball.
     pub min_confidence: f32,
@@ -96,10 +96,10 @@ impl Default for DetectorConfig {
             max_refine: 4,
             min_coverage: 0.5,
             min_fill: 0.6,
-            max_ring: 0.6,
+            max_ring: 0.8,
             min_pinkness: 0.2,
             full_pinkness: 1.0,
-            min_confidence: 0.12,
+            min_confidence: 0.1,
         }
     }
 }
@@ -168,6 +168,10 @@ pub struct Circle {
     pub ring: f32,
     /// Mean SVM decision value inside.
     pub pinkness: f32,
+    /// How much pinker the inside is than the ring around it: `(inside - ring) / inside`, 0..1.
+    pub contrast: f32,
+    /// Fraction of the edges near the circle that lie on it.
+    pub purity: f32,
 }
 
 /// The colour tables for each pixel format, compiled from one model.
@@ -222,6 +226,12 @@ struct Candidate {
     circle: Circle,
 }
 
+/// True when the circle (at 1.35 r) lies inside the rectangle.
+fn contains(rect: &Rect, c: &Circle) -> bool {
+    let m = 1.35 * c.r;
+    c.x - m >= rect.x as f32 && c.y - m >= rect.y as f32 && c.x + m <= (rect.x + rect.w) as f32 && c.y + m <= (rect.y + rect.h) as f32
+}
+
 fn odd_at_most(v: f32, max: f32) -> usize {
     let k = v.min(max).max(1.0).floor() as usize;
     if k % 2 == 0 {
@@ -260,17 +270,27 @@ impl Detector {
         &self.classifier
     }
 
-    /// The whole-frame search for a frame of this size.
-    pub fn acquire_search(&self, width: usize, height: usize) -> Search {
+    /// The whole-frame search for a frame of this size: one pass per octave of radius, each subsampled
+    /// so its radii span about `acquire_min_radius_work` to 4x that in working pixels.
+    pub fn acquire_searches(&self, width: usize, height: usize) -> Vec<Search> {
         let r_min = self.cfg.min_radius_px;
+        let r_max = (width.min(height) as f32 * self.cfg.max_radius_frac).max(r_min + 1.0);
+        let rw = self.cfg.acquire_min_radius_work;
         let by_width = width.div_ceil(self.cfg.acquire_max_width).max(1);
-        let by_radius = (r_min / self.cfg.acquire_min_radius_work).floor().max(1.0) as usize;
-        Search {
-            rect: Rect::full(width, height),
-            step: by_width.min(by_radius),
-            r_min,
-            r_max: (width.min(height) as f32 * self.cfg.max_radius_frac).max(r_min + 1.0),
+        let mut step = by_width.min((r_min / rw).floor().max(1.0) as usize);
+        let mut out = Vec::new();
+        loop {
+            let lo = r_min.max(rw * step as f32);
+            let hi = r_max.min(4.0 * rw * step as f32 + step as f32);
+            if lo < hi {
+                out.push(Search { rect: Rect::full(width, height), step, r_min: lo, r_max: hi });
+            }
+            if hi >= r_max || width / step < 16 || height / step < 16 {
+                break;
+            }
+            step *= 2;
         }
+        out
     }
 
     /// The search that refines a circle of radius `r` at `(x, y)`: a window of about 2.3 r around it,
@@ -283,32 +303,49 @@ impl Detector {
 
     /// The best ball in the frame, or `None`.
     pub fn detect(&mut self, img: &Image, probe: &mut dyn Probe) -> Option<Circle> {
-        let s = self.acquire_search(img.width, img.height);
+        let s = self.acquire_searches(img.width, img.height);
         self.detect_in(img, &s, probe)
     }
 
-    /// The best ball found by `search` and then refined, or `None`.
-    pub fn detect_in(&mut self, img: &Image, search: &Search, probe: &mut dyn Probe) -> Option<Circle> {
-        let mut coarse = self.pass(img, search, probe);
-        coarse.sort_by(|a, b| b.circle.score.total_cmp(&a.circle.score));
+    /// The best ball found by these searches and then refined, or `None`.
+    pub fn detect_in(&mut self, img: &Image, searches: &[Search], probe: &mut dyn Probe) -> Option<Circle> {
+        let mut coarse = Vec::new();
+        for s in searches {
+            coarse.extend(self.pass(img, s, probe).into_iter().map(|c| (c, *s)));
+        }
+        coarse.sort_by(|a, b| self.rank(&b.0.circle).total_cmp(&self.rank(&a.0.circle)));
+        let debug = std::env::var_os("BT_DEBUG").is_some();
         let mut best: Option<Circle> = None;
-        for c in coarse.iter().take(self.cfg.max_refine) {
+        for (c, search) in coarse.iter().take(self.cfg.max_refine) {
             let c = c.circle;
             let refined = match self.refine_search(img.width, img.height, c.x, c.y, c.r, 0.0) {
-                Some(rs) if rs.step < search.step || rs.r_max < search.r_max || rs.rect != search.rect => {
+                Some(rs) if rs.step < search.step || !contains(&search.rect, &c) => {
                     let mut found = self.pass(img, &rs, probe);
                     found.retain(|f| (f.circle.x - c.x).hypot(f.circle.y - c.y) <= 0.5 * c.r.max(2.0));
                     found.into_iter().map(|f| f.circle).max_by(|a, b| a.score.total_cmp(&b.score))
                 }
-                _ => Some(c),
+                _ => None,
             };
-            if let Some(r) = refined.filter(|r| self.accept(r)) {
-                if best.is_none_or(|b| r.score > b.score) {
-                    best = Some(r);
-                }
+            // The refined pass gives the geometry; the evidence is the stronger of the two scales.
+            let merged = match refined {
+                Some(r) if r.score >= c.score => r,
+                Some(r) => Circle { x: r.x, y: r.y, r: r.r, ..c },
+                None => c,
+            };
+            if debug {
+                eprintln!("candidate step {} {c:?}\n  refined {refined:?}", search.step);
+            }
+            if self.accept(&merged) && best.is_none_or(|b| self.rank(&merged) > self.rank(&b)) {
+                best = Some(merged);
             }
         }
         best
+    }
+
+    /// The order in which candidates are preferred: confidence, with a mild prior for larger balls
+    /// (more pixels of evidence), `r / (r + 4 px)`.
+    fn rank(&self, c: &Circle) -> f32 {
+        c.score * c.r / (c.r + 4.0)
     }
 
     fn accept(&self, c: &Circle) -> bool {
@@ -358,10 +395,15 @@ impl Detector {
             let x = rect.x as f32 + fit.x * step as f32;
             let y = rect.y as f32 + fit.y * step as f32;
             let r = fit.r * step as f32;
-            let pinkness = mean_score(img, table, x, y, r);
-            let pink = (pinkness / self.cfg.full_pinkness).clamp(0.0, 1.0);
-            let score = fit.support.min(1.0) * fit.coverage * fill * (1.0 - ring) * pink;
-            out.push(Candidate { circle: Circle { x, y, r, score, support: fit.support, coverage: fit.coverage, fill, ring, pinkness } });
+            let pinkness = mean_score(img, table, x, y, 0.0, 0.7 * r);
+            let around = mean_score(img, table, x, y, 1.3 * r, 1.8 * r).max(0.0);
+            let pink = pinkness.max(0.0) / (pinkness.max(0.0) + self.cfg.full_pinkness);
+            let contrast = if pinkness > 0.0 { ((pinkness - around) / pinkness).clamp(0.0, 1.0) } else { 0.0 };
+            let purity = edge_purity(&self.edges, fit.x, fit.y, fit.r);
+            let score = fit.support.min(1.0) * fit.coverage * fill * contrast * pink * purity;
+            out.push(Candidate {
+                circle: Circle { x, y, r, score, support: fit.support, coverage: fit.coverage, fill, ring, pinkness, contrast, purity },
+            });
         }
         probe.end();
         out
@@ -423,16 +465,17 @@ fn fill_and_ring(mask: &Plane<u8>, cx: f32, cy: f32, r: f32) -> (f32, f32) {
     (f(fin, nin), f(fout, nout))
 }
 
-/// Mean SVM decision value over up to about 400 full-resolution pixels inside 0.7 r.
-fn mean_score(img: &Image, table: &ColourTable, cx: f32, cy: f32, r: f32) -> f32 {
-    let ri = 0.7 * r;
+/// Mean SVM decision value over up to about 400 full-resolution pixels between radii `r0` and `r1`.
+fn mean_score(img: &Image, table: &ColourTable, cx: f32, cy: f32, r0: f32, r1: f32) -> f32 {
+    let ri = r1;
     let stride = ((2.0 * ri) / 20.0).floor().max(1.0);
     let (mut sum, mut n) = (0i64, 0i64);
     let mut y = cy - ri;
     while y <= cy + ri {
         let mut x = cx - ri;
         while x <= cx + ri {
-            if (x - cx).hypot(y - cy) <= ri && x >= 0.0 && y >= 0.0 && (x as usize) < img.width && (y as usize) < img.height {
+            let d = (x - cx).hypot(y - cy);
+            if d <= ri && d >= r0 && x >= 0.0 && y >= 0.0 && (x as usize) < img.width && (y as usize) < img.height {
                 let c = img.channels(x.round() as usize, y.round() as usize);
                 sum += table.score(c[0], c[1], c[2]) as i64;
                 n += 1;

@@ -25,7 +25,7 @@ pub struct FilterConfig {
 
 impl Default for FilterConfig {
     fn default() -> Self {
-        FilterConfig { a: 0.5, velocity_gain: None, reset_frac: 0.5, max_coast_frames: 5 }
+        FilterConfig { a: 0.5, velocity_gain: None, reset_frac: 0.25, max_coast_frames: 5 }
     }
 }
 

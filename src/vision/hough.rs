@@ -258,6 +258,28 @@ pub fn fit_circle(edges: &[Edge], cx: f32, cy: f32, r_min: f32, r_max: f32) -> O
     Some(CircleFit { x, y, r, support: n as f32 / (std::f32::consts::TAU * r), coverage, n })
 }
 
+/// Of the edges within 1.6 r of the centre, the fraction that support the circle (lie within
+/// max(1, 0.1 r) of it and face its centre). Letters, stripes and elongated blobs leave edges inside
+/// or near a circle that do not belong to it; a lone ball leaves almost none.
+pub fn edge_purity(edges: &[Edge], cx: f32, cy: f32, r: f32) -> f32 {
+    let tol = (0.1 * r).max(1.0);
+    let reach = 1.6 * r;
+    let (mut near, mut on) = (0u32, 0u32);
+    for e in edges {
+        let (dx, dy) = (e.x as f32 - cx, e.y as f32 - cy);
+        if dx.abs() > reach || dy.abs() > reach || dx * dx + dy * dy > reach * reach {
+            continue;
+        }
+        near += 1;
+        on += facing_distance(e, cx, cy, r - tol, r + tol).is_some() as u32;
+    }
+    if near == 0 {
+        0.0
+    } else {
+        on as f32 / near as f32
+    }
+}
+
 /// The distance from `e` to `(cx, cy)` when it lies in `[lo, hi]` and the edge's gradient points at the centre.
 #[inline]
 fn facing_distance(e: &Edge, cx: f32, cy: f32, lo: f32, hi: f32) -> Option<f32> {

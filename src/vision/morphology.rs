@@ -141,19 +141,19 @@ mod tests {
 
     #[test]
     fn close_fills_a_hole_and_open_removes_a_speck() {
-        let mut m = Plane::new(30, 30);
-        for y in 5..25 {
-            for x in 5..25 {
-                m.data[y * 30 + x] = 1;
+        let mut m = Plane::new(40, 40);
+        for y in 8..22 {
+            for x in 8..22 {
+                m.data[y * 40 + x] = 1;
             }
         }
-        m.data[15 * 30 + 15] = 0; // hole
-        m.data[2 * 30 + 28] = 1; // speck
+        m.data[15 * 40 + 15] = 0; // hole
+        m.data[5 * 40 + 33] = 1; // speck, away from the border (at the border OpenCV's rule keeps it)
         let mut spare = Plane::new(0, 0);
         close_open(&mut m, &mut spare, 5, 3, &mut MorphScratch::default());
         assert_eq!(m.at(15, 15), 1);
-        assert_eq!(m.at(28, 2), 0);
-        assert_eq!(m.at(5, 5), 1);
-        assert_eq!(m.data.iter().filter(|&&v| v == 1).count(), 400);
+        assert_eq!(m.at(33, 5), 0);
+        assert_eq!(m.at(8, 8), 1);
+        assert_eq!(m.data.iter().filter(|&&v| v == 1).count(), 14 * 14);
     }
 }

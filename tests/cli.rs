@@ -1,0 +1,105 @@
+//! End-to-end tests of the `balltrack` binary.
+
+mod common;
+use common::{balltrack, s};
+
+#[test]
+fn track_writes_one_row_per_frame_with_the_documented_header() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("out.csv");
+    let ov = dir.path().join("overlays");
+    let (code, _, err) = balltrack(&["track", "--input", s(&common::sample()), "--output", s(&csv), "--overlay", s(&ov)]);
+    assert_eq!(code, 0, "{err}");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    assert!(lines.next().unwrap().starts_with("frame,source,t_us,detected,x,y,r,score"));
+    let rows: Vec<&str> = lines.collect();
+    assert_eq!(rows.len(), 41);
+    assert!(rows[0].starts_with("0,frame_0000.jpg,0,1,"), "{}", rows[0]);
+    assert!(rows[10].contains(",track,"), "frame 10 should be tracked: {}", rows[10]);
+    assert_eq!(std::fs::read_dir(&ov).unwrap().count(), 41);
+}
+
+#[test]
+fn eval_scores_the_sample_as_json() {
+    let t = common::sample().join("truth.json");
+    let (code, out, err) = balltrack(&["eval", "--input", s(&common::sample()), "--truth", s(&t), "--json"]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(v["frames"], 5);
+    assert_eq!(v["detection_rate"], 1.0);
+    assert_eq!(v["false_rate"], 0.0);
+}
+
+#[test]
+fn bad_frames_are_counted_skips_and_tracking_goes_on() {
+    let bad = common::repo().join("tests/data/bad");
+    let (code, out, err) = balltrack(&["track", "--input", s(&bad), "--stills"]);
+    assert_eq!(code, 0, "{err}");
+    let rows: Vec<&str> = out.lines().skip(1).collect();
+    assert_eq!(rows.len(), 5);
+    let skipped: Vec<&&str> = rows.iter().filter(|r| r.contains(",skipped,")).collect();
+    assert_eq!(skipped.len(), 4, "{out}");
+    assert!(rows.iter().any(|r| r.contains("good.jpg") && r.contains(",1,")), "{out}");
+    assert!(out.contains("empty frame") && out.contains("not a JPEG"), "{out}");
+    assert!(err.contains("4 skipped"), "{err}");
+}
+
+#[test]
+fn an_mjpeg_stream_with_a_cut_last_frame_replays_up_to_the_cut() {
+    let dir = tempfile::tempdir().unwrap();
+    let stream = dir.path().join("cam.mjpeg");
+    let mut bytes = Vec::new();
+    for i in 0..3 {
+        bytes.extend(std::fs::read(common::sample().join(format!("frame_000{i}.jpg"))).unwrap());
+    }
+    let last = std::fs::read(common::sample().join("frame_0003.jpg")).unwrap();
+    bytes.extend_from_slice(&last[..last.len() / 2]);
+    std::fs::write(&stream, bytes).unwrap();
+    let (code, out, err) = balltrack(&["track", "--input", s(&stream)]);
+    assert_eq!(code, 0, "{err}");
+    let rows: Vec<&str> = out.lines().skip(1).collect();
+    assert_eq!(rows.len(), 4, "{out}");
+    assert!(rows[..3].iter().all(|r| r.contains(",1,")), "{out}");
+    assert!(rows[3].contains("truncated"), "{out}");
+}
+
+#[test]
+fn inputs_that_cannot_be_used_are_clear_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let (code, _, err) = balltrack(&["track", "--input", s(dir.path())]);
+    assert_ne!(code, 0);
+    assert!(err.contains("no frames"), "{err}");
+    let (code, _, err) = balltrack(&["track", "--input", "/no/such/place"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("/no/such/place"), "{err}");
+    let model = dir.path().join("m.json");
+    std::fs::write(&model, r#"{"kernel":"rbf","gamma":4,"support_vectors":[[0.1,0.2,0.3]],"intercept":1}"#).unwrap();
+    let (code, _, err) = balltrack(&["track", "--input", s(&common::sample()), "--model", s(&model)]);
+    assert_ne!(code, 0);
+    assert!(err.contains("dual_coef"), "{err}");
+    let (code, _, err) = balltrack(&["eval", "--input", s(&common::sample()), "--truth", s(&model)]);
+    assert_ne!(code, 0);
+    assert!(err.contains("truth file"), "{err}");
+}
+
+#[test]
+fn bench_reports_every_stage_as_json() {
+    let (code, out, err) = balltrack(&["bench", "--input", s(&common::sample()), "--repeat", "1", "--max-frames", "5", "--json"]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    for stage in ["decode", "classify", "morphology", "blur", "hough", "filter", "total"] {
+        assert!(v["all"][stage]["median_us"].as_f64().unwrap() >= 0.0, "{stage}");
+    }
+    assert!(v["all"]["decode"]["median_us"].as_f64().unwrap() > 0.0);
+    assert!(v["states"]["track"]["frames"].as_u64().unwrap() >= 3);
+}
+
+#[test]
+fn every_subcommand_has_help() {
+    for sub in ["track", "eval", "bench"] {
+        let (code, out, _) = balltrack(&[sub, "--help"]);
+        assert_eq!(code, 0);
+        assert!(out.contains("--input"), "{sub}: {out}");
+    }
+}
