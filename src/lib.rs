@@ -5,10 +5,12 @@
 //! * [`frames`]: frame sources (image files, MJPEG streams) and JPEG handling.
 //! * [`truth`]: ground-truth files and scoring.
 //! * [`output`]: the per-frame CSV record.
+//! * [`recording`]: recordings of camera payloads, replayable with their timestamps.
 #![deny(missing_docs)]
 
 pub mod frames;
 pub mod output;
+pub mod recording;
 pub mod tracking;
 pub mod truth;
 pub mod vision;

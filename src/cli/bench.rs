@@ -1,14 +1,19 @@
 //! `balltrack bench`: per-stage timings on recorded frames, single thread.
+//!
+//! Frames are streamed from the input on every pass (never all held in memory), so "decode" is the
+//! source's own cost: reading and decoding a JPEG, or wrapping a YUYV payload. On ARM the same command
+//! brackets work with the no-op marker syscalls the qemu instruction counter listens for (`--roi`).
 
 use super::session::{open_source, Session};
 use super::InputArgs;
-use anyhow::{bail, Result};
-use balltrack::frames::{self, Frame};
+use anyhow::{bail, Context, Result};
 use balltrack::tracking::TrackState;
 use balltrack::truth::percentile;
 use balltrack::vision::detect::{Probe, Stage};
-use clap::Args;
+use clap::{Args, ValueEnum};
 use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
@@ -22,19 +27,33 @@ pub struct BenchArgs {
     /// Print the results as one JSON object.
     #[arg(long)]
     pub json: bool,
+    /// Instruction-counter regions: one per frame (decode + vision), or one per stage.
+    #[arg(long, value_enum, default_value_t = RoiMode::Frame)]
+    pub roi: RoiMode,
+    /// Write one line per region (`pass,frame,state,stage`), in order, for matching the counter's log.
+    #[arg(long)]
+    pub roi_map: Option<PathBuf>,
 }
 
-/// Marks the start and end of a frame's work for the qemu instruction counter
-/// (`write(-1, NULL, 0x1CE0/0x1CE1)`; a harmless EBADF on real hardware).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum RoiMode {
+    Frame,
+    Stages,
+}
+
+/// The qemu counter's markers: `write(-1, NULL, 0x1CE0)` starts a region, `0x1CE1` ends it.
+/// Both fail harmlessly with EBADF on real hardware. Elsewhere they compile to nothing.
 #[cfg(target_arch = "arm")]
 mod roi {
     unsafe extern "C" {
         fn write(fd: i32, buf: *const u8, n: usize) -> isize;
     }
     pub fn start() {
+        // SAFETY: a write of zero-length intent to an invalid fd; the kernel returns EBADF.
         unsafe { write(-1, std::ptr::null(), 0x1CE0) };
     }
     pub fn stop() {
+        // SAFETY: as above.
         unsafe { write(-1, std::ptr::null(), 0x1CE1) };
     }
 }
@@ -44,20 +63,29 @@ mod roi {
     pub fn stop() {}
 }
 
-/// Accumulates wall time per stage for one frame.
+/// Times the stages of one frame and, in `Stages` mode, marks each as a counter region.
 struct StageTimer {
     current: Option<(Stage, Instant)>,
     totals: BTreeMap<Stage, f64>,
+    per_stage_roi: bool,
+    labels: Vec<&'static str>,
 }
 
 impl Probe for StageTimer {
     fn stage(&mut self, stage: Stage) {
         self.end();
+        if self.per_stage_roi {
+            self.labels.push(stage.name());
+            roi::start();
+        }
         self.current = Some((stage, Instant::now()));
     }
     fn end(&mut self) {
         if let Some((s, t)) = self.current.take() {
             *self.totals.entry(s).or_default() += t.elapsed().as_secs_f64() * 1e6;
+            if self.per_stage_roi {
+                roi::stop();
+            }
         }
     }
 }
@@ -65,70 +93,102 @@ impl Probe for StageTimer {
 const STAGES: [&str; 7] = ["decode", "classify", "morphology", "blur", "hough", "filter", "total"];
 
 pub fn bench(args: &BenchArgs) -> Result<ExitCode> {
-    let mut src = open_source(&args.input)?;
-    let mut raw_frames: Vec<(Frame, Option<Vec<u8>>)> = Vec::new();
-    let max = args.input.max_frames.unwrap_or(usize::MAX);
-    while let Some(f) = src.next_frame() {
-        if raw_frames.len() >= max {
-            break;
-        }
-        match f {
-            Ok(f) => raw_frames.push((f, None)),
-            Err(e) => eprintln!("balltrack: skipped {e}"),
-        }
-    }
-    if raw_frames.is_empty() {
-        bail!("no decodable frames in {}", args.input.input.display());
-    }
-    // Keep the compressed bytes of image files so decode can be timed too.
-    if args.input.input.is_dir() {
-        let files: Vec<_> = frames::ImageFiles::open_dir(&args.input.input, Default::default())?.files().to_vec();
-        for ((_, bytes), path) in raw_frames.iter_mut().zip(files) {
-            *bytes = std::fs::read(path).ok();
-        }
-    }
     let repeat = args.repeat.max(1);
-    let n = raw_frames.len();
-    // samples[frame][stage] = one value per pass
-    let mut samples = vec![vec![Vec::with_capacity(repeat); STAGES.len()]; n];
-    let mut states = vec![TrackState::Acquire; n];
+    let max = args.input.max_frames.unwrap_or(usize::MAX);
     let mut session = Session::new(&args.input)?;
-    for _ in 0..repeat {
+    // samples[frame][stage] = one value per pass
+    let mut samples: Vec<Vec<Vec<f64>>> = Vec::new();
+    let mut states: Vec<TrackState> = Vec::new();
+    let mut size = String::new();
+    let mut map = Vec::new();
+    let stages_roi = args.roi == RoiMode::Stages;
+    for pass in 0..repeat {
         session.tracker.reset();
-        for (i, (frame, bytes)) in raw_frames.iter().enumerate() {
+        let mut src = open_source(&args.input)?;
+        let mut i = 0usize;
+        loop {
+            if i >= max {
+                break;
+            }
             let t0 = Instant::now();
             roi::start();
-            let decode_us = match bytes {
-                Some(b) => {
-                    let _img = frames::decode_image_bytes(b, frame.image.format);
-                    t0.elapsed().as_secs_f64() * 1e6
+            let item = src.next_frame();
+            if stages_roi {
+                roi::stop();
+            }
+            let decode_us = t0.elapsed().as_secs_f64() * 1e6;
+            let Some(item) = item else {
+                if !stages_roi {
+                    roi::stop();
                 }
-                None => 0.0,
+                break;
             };
-            let mut timer = StageTimer { current: None, totals: BTreeMap::new() };
+            let frame = match item {
+                Ok(f) => f,
+                Err(e) => {
+                    if !stages_roi {
+                        roi::stop();
+                    }
+                    if pass == 0 {
+                        eprintln!("balltrack: skipped {e}");
+                    }
+                    continue;
+                }
+            };
+            let mut timer = StageTimer { current: None, totals: BTreeMap::new(), per_stage_roi: stages_roi, labels: Vec::new() };
             let t1 = Instant::now();
-            let res = session.process(frame, &mut timer);
+            let res = session.process(&frame, &mut timer);
             timer.end();
             let vision_us = t1.elapsed().as_secs_f64() * 1e6;
-            roi::stop();
-            let staged: f64 = timer.totals.values().sum();
+            if !stages_roi {
+                roi::stop();
+            }
+            let state = if args.input.stills { "still" } else { res.state.name() };
+            if stages_roi {
+                map.push(format!("{pass},{i},{state},decode"));
+                map.extend(timer.labels.iter().map(|l| format!("{pass},{i},{state},{l}")));
+            } else {
+                map.push(format!("{pass},{i},{state},frame"));
+            }
+            if samples.len() <= i {
+                samples.push(vec![Vec::with_capacity(repeat); STAGES.len()]);
+                states.push(res.state);
+            }
             states[i] = res.state;
+            size = format!("{}x{}", frame.image.width, frame.image.height);
             let get = |s: Stage| timer.totals.get(&s).copied().unwrap_or(0.0);
-            let vals = [decode_us, get(Stage::Classify), get(Stage::Morphology), get(Stage::Blur), get(Stage::Hough), (vision_us - staged).max(0.0), decode_us + vision_us];
+            let vals = [
+                decode_us,
+                get(Stage::Classify),
+                get(Stage::Morphology),
+                get(Stage::Blur),
+                get(Stage::Hough),
+                get(Stage::Filter),
+                decode_us + vision_us,
+            ];
             for (k, v) in vals.iter().enumerate() {
                 samples[i][k].push(*v);
             }
+            i += 1;
         }
     }
+    if samples.is_empty() {
+        bail!("no decodable frames in {}", args.input.input.display());
+    }
+    if let Some(p) = &args.roi_map {
+        let mut f = std::fs::File::create(p).with_context(|| format!("creating --roi-map {}", p.display()))?;
+        writeln!(f, "pass,frame,state,stage")?;
+        for l in &map {
+            writeln!(f, "{l}")?;
+        }
+    }
+    let n = samples.len();
     let per_frame: Vec<Vec<f64>> = samples.iter().map(|st| st.iter().map(|v| percentile(v, 50.0).unwrap_or(0.0)).collect()).collect();
     let summarise = |idx: &[usize]| -> serde_json::Value {
         let mut m = serde_json::Map::new();
         for (k, name) in STAGES.iter().enumerate() {
             let v: Vec<f64> = idx.iter().map(|&i| per_frame[i][k]).collect();
-            m.insert(
-                name.to_string(),
-                serde_json::json!({"median_us": round1(percentile(&v, 50.0)), "p99_us": round1(percentile(&v, 99.0))}),
-            );
+            m.insert(name.to_string(), serde_json::json!({"median_us": round1(percentile(&v, 50.0)), "p99_us": round1(percentile(&v, 99.0))}));
         }
         let vision: Vec<f64> = idx.iter().map(|&i| per_frame[i][6] - per_frame[i][0]).collect();
         let med = percentile(&vision, 50.0).unwrap_or(0.0);
@@ -141,21 +201,21 @@ pub fn bench(args: &BenchArgs) -> Result<ExitCode> {
     };
     let all: Vec<usize> = (0..n).collect();
     let mut by_state = serde_json::Map::new();
-    for st in [TrackState::Acquire, TrackState::Track, TrackState::Lost] {
-        let idx: Vec<usize> = (0..n).filter(|&i| states[i] == st && !args.input.stills).collect();
-        if !idx.is_empty() {
-            by_state.insert(st.name().into(), summarise(&idx));
+    if !args.input.stills {
+        for st in [TrackState::Acquire, TrackState::Track, TrackState::Lost] {
+            let idx: Vec<usize> = (0..n).filter(|&i| states[i] == st).collect();
+            if !idx.is_empty() {
+                by_state.insert(st.name().into(), summarise(&idx));
+            }
         }
     }
-    let (w, h) = (raw_frames[0].0.image.width, raw_frames[0].0.image.height);
     let report = serde_json::json!({
-        "frames": n, "size": format!("{w}x{h}"), "repeat": repeat,
-        "all": summarise(&all), "states": by_state,
+        "frames": n, "size": size, "repeat": repeat, "all": summarise(&all), "states": by_state,
     });
     if args.json {
         println!("{report}");
     } else {
-        println!("{} frames of {w}x{h}, {repeat} passes, single thread; per stage: median / p99 microseconds per frame", n);
+        println!("{n} frames of {size}, {repeat} passes, one thread; per stage: median / p99 µs per frame");
         print_table("all frames", &report["all"]);
         for (k, v) in by_state.iter() {
             print_table(k, v);
@@ -169,7 +229,7 @@ fn round1(v: Option<f64>) -> f64 {
 }
 
 fn print_table(title: &str, v: &serde_json::Value) {
-    print!("{title:<11} ({:>4} frames):", v["frames"]);
+    print!("{title:<10} ({:>4} frames):", v["frames"]);
     for s in STAGES {
         print!("  {s} {}/{}", v[s]["median_us"], v[s]["p99_us"]);
     }

@@ -242,13 +242,19 @@ impl FrameSource for MjpegFile {
     }
 }
 
-/// Opens whatever `path` is: a directory of images, an MJPEG stream (`.mjpg`/`.mjpeg`) or one image.
+/// Opens whatever `path` is: a recording (see [`crate::recording`]), a directory of images, an MJPEG stream (`.mjpg`/`.mjpeg`) or one image.
 ///
 /// # Errors
 /// [`SourceError`] if it does not exist or holds no frames.
 pub fn open(path: &Path, opts: DecodeOptions) -> Result<Box<dyn FrameSource>, SourceError> {
     let meta = std::fs::metadata(path).map_err(|source| SourceError::Io { path: path.into(), source })?;
-    if meta.is_dir() {
+    if meta.is_dir() && crate::recording::is_recording(path) {
+        let rec = crate::recording::Recording::open(path, opts.format).map_err(|e| SourceError::Io {
+            path: path.into(),
+            source: std::io::Error::new(std::io::ErrorKind::InvalidData, e.to_string()),
+        })?;
+        Ok(Box::new(rec))
+    } else if meta.is_dir() {
         Ok(Box::new(ImageFiles::open_dir(path, opts)?))
     } else if is_mjpeg_file(path) {
         Ok(Box::new(MjpegFile::open(path, opts)?))

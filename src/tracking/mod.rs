@@ -1,7 +1,7 @@
 //! Frame-to-frame tracking: ACQUIRE (whole frame, coarse), TRACK (a window around the predicted
 //! position, subsampled to the ball's size), LOST (a widening window), and the lag-free filter.
 
-use crate::vision::detect::{Circle, Detector, Probe, Search};
+use crate::vision::detect::{Circle, Detector, Probe, Search, Stage};
 use crate::vision::filter::{BallFilter, BallState, FilterConfig};
 use crate::vision::image::{Image, Rect};
 use serde::{Deserialize, Serialize};
@@ -118,6 +118,7 @@ impl Tracker {
         let state = self.state;
         let search = self.search(img);
         let raw = self.det.detect_in(img, &search, probe);
+        probe.stage(Stage::Filter);
         let searched = search.first().map(|s| s.rect).unwrap_or(Rect::full(img.width, img.height));
         let filtered = match raw {
             Some(c) => {
@@ -136,6 +137,7 @@ impl Tracker {
                 None
             }
         };
+        probe.end();
         TrackResult { state, raw, filtered, searched }
     }
 }

@@ -4,11 +4,11 @@ use super::blur::blur_mask_into;
 use super::hough::{edge_purity, edges_into, fit_circle, peaks, vote_into, Edge};
 use super::image::{Image, PixelFormat, Rect};
 use super::lut::{ColourSpace, ColourTable, SCORE_SCALE};
-use super::morphology::{close_open, MorphScratch};
+use super::morphology::{bit_close_open, BitPlane, BitScratch};
 use super::plane::Plane;
 use super::svm::SvmModel;
 use serde::{Deserialize, Serialize};
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 
 /// The stages of one detection pass, reported to a [`Probe`] as they start.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
@@ -22,6 +22,21 @@ pub enum Stage {
     Blur,
     /// Edges, votes, peaks, radius fits and the inside/outside checks.
     Hough,
+    /// The tracker's filter update (reported by the tracker, not the detector).
+    Filter,
+}
+
+impl Stage {
+    /// The lower-case name used in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Stage::Classify => "classify",
+            Stage::Morphology => "morphology",
+            Stage::Blur => "blur",
+            Stage::Hough => "hough",
+            Stage::Filter => "filter",
+        }
+    }
 }
 
 /// Told when each stage of a pass starts and when the pass ends; lets a benchmark time the stages
@@ -174,19 +189,18 @@ pub struct Circle {
     pub purity: f32,
 }
 
-/// The colour tables for each pixel format, compiled from one model.
+/// The colour tables for each pixel format, compiled from one model on first use (a table takes a
+/// fraction of a second to build on the Cortex-A8, and a run needs only its camera's colour space).
 #[derive(Debug, Clone)]
 pub struct Classifier {
     model: Arc<SvmModel>,
-    tables: [Arc<ColourTable>; 3],
+    tables: Arc<[OnceLock<ColourTable>; 3]>,
 }
 
 impl Classifier {
-    /// Compiles `model` for all three colour spaces.
+    /// A classifier for `model`; tables are compiled when first needed.
     pub fn new(model: SvmModel) -> Self {
-        let t = |s| Arc::new(ColourTable::build(&model, s));
-        let tables = [t(ColourSpace::Rgb), t(ColourSpace::YCbCrFull), t(ColourSpace::YCbCrVideo)];
-        Classifier { model: Arc::new(model), tables }
+        Classifier { model: Arc::new(model), tables: Arc::new([OnceLock::new(), OnceLock::new(), OnceLock::new()]) }
     }
 
     /// The model it was compiled from.
@@ -194,13 +208,14 @@ impl Classifier {
         &self.model
     }
 
-    /// The table for a colour space.
+    /// The table for a colour space, compiled now if it was not yet.
     pub fn table(&self, space: ColourSpace) -> &ColourTable {
-        match space {
-            ColourSpace::Rgb => &self.tables[0],
-            ColourSpace::YCbCrFull => &self.tables[1],
-            ColourSpace::YCbCrVideo => &self.tables[2],
-        }
+        let i = match space {
+            ColourSpace::Rgb => 0,
+            ColourSpace::YCbCrFull => 1,
+            ColourSpace::YCbCrVideo => 2,
+        };
+        self.tables[i].get_or_init(|| ColourTable::build(&self.model, space))
     }
 }
 
@@ -208,16 +223,16 @@ impl Classifier {
 pub struct Detector {
     cfg: DetectorConfig,
     classifier: Classifier,
-    raw: Plane<u8>,
+    raw: BitPlane,
+    packed: BitPlane,
     mask: Plane<u8>,
-    spare: Plane<u8>,
     blurred: Plane<u8>,
     tmp16: Plane<u16>,
     mag: Plane<i16>,
     acc: Plane<u16>,
     sum: Plane<u32>,
     edges: Vec<Edge>,
-    morph: MorphScratch,
+    morph: BitScratch,
 }
 
 /// A verified candidate of one pass, in full-frame pixels.
@@ -247,16 +262,16 @@ impl Detector {
         Detector {
             cfg,
             classifier,
-            raw: Plane::default(),
+            raw: BitPlane::default(),
+            packed: BitPlane::default(),
             mask: Plane::default(),
-            spare: Plane::default(),
             blurred: Plane::default(),
             tmp16: Plane::default(),
             mag: Plane::default(),
             acc: Plane::default(),
             sum: Plane::default(),
             edges: Vec::new(),
-            morph: MorphScratch::default(),
+            morph: BitScratch::default(),
         }
     }
 
@@ -366,7 +381,8 @@ impl Detector {
             return out;
         }
         probe.stage(Stage::Classify);
-        let table = self.classifier.table(img.format.colour_space());
+        let classifier = self.classifier.clone();
+        let table = classifier.table(img.format.colour_space());
         classify_into(img, rect, step, table, &mut self.raw);
         probe.stage(Stage::Morphology);
         let r_min_w = search.r_min / step as f32;
@@ -374,10 +390,10 @@ impl Detector {
         let scale = img.width as f32 / self.cfg.kernel_ref_width / step as f32;
         let k_close = odd_at_most(self.cfg.close_px * scale, 2.0 * r_min_w + 1.0);
         let k_open = odd_at_most(self.cfg.open_px * scale, 1.2 * r_min_w);
-        self.mask.reset(ww, wh);
-        self.mask.data.copy_from_slice(&self.raw.data);
-        close_open(&mut self.mask, &mut self.spare, k_close, k_open, &mut self.morph);
+        self.packed.clone_from(&self.raw);
+        bit_close_open(&mut self.packed, k_close, k_open, &mut self.morph);
         probe.stage(Stage::Blur);
+        self.packed.unpack_into(&mut self.mask);
         blur_mask_into(&self.mask, &mut self.blurred, &mut self.tmp16);
         probe.stage(Stage::Hough);
         edges_into(&self.blurred, &mut self.edges, &mut self.mag, self.cfg.edge_min_mag);
@@ -410,37 +426,44 @@ impl Detector {
     }
 }
 
-/// Classifies every `step`-th pixel of `rect` into a 0/1 mask.
-pub fn classify_into(img: &Image, rect: Rect, step: usize, table: &ColourTable, mask: &mut Plane<u8>) {
+/// Classifies every `step`-th pixel of `rect` into a packed mask.
+pub fn classify_into(img: &Image, rect: Rect, step: usize, table: &ColourTable, mask: &mut BitPlane) {
     let (ww, wh) = (rect.w.div_ceil(step), rect.h.div_ceil(step));
     mask.reset(ww, wh);
     let row_bytes = img.format.row_bytes(img.width);
+    let wpr = mask.wpr;
     for j in 0..wh {
         let y = rect.y + j * step;
         let row = &img.data[y * row_bytes..(y + 1) * row_bytes];
-        let out = mask.row_mut(j);
-        match img.format {
-            PixelFormat::Rgb24 | PixelFormat::YCbCr24 => {
-                let base = rect.x * 3;
-                for (i, o) in out.iter_mut().enumerate() {
-                    let p = base + i * step * 3;
-                    *o = table.is_ball(row[p], row[p + 1], row[p + 2]) as u8;
+        let out = &mut mask.data[j * wpr..(j + 1) * wpr];
+        for (wi, word) in out.iter_mut().enumerate() {
+            let mut bits = 0u64;
+            let n = (ww - wi * 64).min(64);
+            match img.format {
+                PixelFormat::Rgb24 | PixelFormat::YCbCr24 => {
+                    let mut p = (rect.x + wi * 64 * step) * 3;
+                    for b in 0..n {
+                        bits |= (table.is_ball(row[p], row[p + 1], row[p + 2]) as u64) << b;
+                        p += step * 3;
+                    }
+                }
+                PixelFormat::Yuyv => {
+                    let mut x = rect.x + wi * 64 * step;
+                    for b in 0..n {
+                        let m = (x & !1) * 2;
+                        bits |= (table.is_ball(row[x * 2], row[m + 1], row[m + 3]) as u64) << b;
+                        x += step;
+                    }
                 }
             }
-            PixelFormat::Yuyv => {
-                for (i, o) in out.iter_mut().enumerate() {
-                    let x = rect.x + i * step;
-                    let m = (x & !1) * 2;
-                    *o = table.is_ball(row[x * 2], row[m + 1], row[m + 3]) as u8;
-                }
-            }
+            *word = bits;
         }
     }
 }
 
 /// Ball-coloured fraction of the working mask inside 0.7 r, and in the ring 1.3 r .. 1.8 r
 /// (pixels outside the mask count as background).
-fn fill_and_ring(mask: &Plane<u8>, cx: f32, cy: f32, r: f32) -> (f32, f32) {
+fn fill_and_ring(mask: &BitPlane, cx: f32, cy: f32, r: f32) -> (f32, f32) {
     let (mut fin, mut nin, mut fout, mut nout) = (0u32, 0u32, 0u32, 0u32);
     let (ri, ro0, ro1) = (0.7 * r, 1.3 * r, 1.8 * r);
     let x0 = (cx - ro1).floor() as isize;
@@ -451,7 +474,7 @@ fn fill_and_ring(mask: &Plane<u8>, cx: f32, cy: f32, r: f32) -> (f32, f32) {
         for x in x0..=x1 {
             let d = (x as f32 - cx).hypot(y as f32 - cy);
             let inside = x >= 0 && y >= 0 && (x as usize) < mask.w && (y as usize) < mask.h;
-            let v = if inside { mask.at(x as usize, y as usize) as u32 } else { 0 };
+            let v = if inside { mask.get(x as usize, y as usize) as u32 } else { 0 };
             if d <= ri {
                 fin += v;
                 nin += 1;
