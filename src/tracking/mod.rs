@@ -103,12 +103,8 @@ impl Tracker {
             _ => 1.0,
         };
         let margin = (self.cfg.speed_margin_frames * s.speed() + 0.5 * p.r) * widen;
-        match self.det.refine_search(img.width, img.height, p.x, p.y, p.r, margin) {
-            Some(mut sr) => {
-                sr.r_min = (0.6 * p.r).max(self.det.config().min_radius_px * 0.75);
-                sr.r_max = 1.5 * p.r + 2.0;
-                vec![sr]
-            }
+        match self.det.track_search(img.width, img.height, p.x, p.y, p.r, margin) {
+            Some(sr) => vec![sr],
             None => acquire,
         }
     }
@@ -117,7 +113,14 @@ impl Tracker {
     pub fn process(&mut self, img: &Image, probe: &mut dyn Probe) -> TrackResult {
         let state = self.state;
         let search = self.search(img);
-        let raw = self.det.detect_in(img, &search, probe);
+        let mut raw = self.det.detect_in(img, &search, probe);
+        let mut state = state;
+        if raw.is_none() && state == TrackState::Track {
+            // The ball left the window (a sudden turn, a fast throw): look at the whole frame now
+            // rather than a frame later.
+            state = TrackState::Acquire;
+            raw = self.det.detect(img, probe);
+        }
         probe.stage(Stage::Filter);
         let searched = search.first().map(|s| s.rect).unwrap_or(Rect::full(img.width, img.height));
         let filtered = match raw {

@@ -73,8 +73,12 @@ pub struct DetectorConfig {
     pub acquire_max_width: usize,
     /// ... but never so coarsely that `min_radius_px` falls below this many working pixels.
     pub acquire_min_radius_work: f32,
-    /// Refinement works at a subsample that gives the ball about this radius in working pixels.
+    /// Refinement works at full resolution up to this radius, and subsampled to it beyond.
     pub refine_radius_work: f32,
+    /// TRACK subsamples so the ball has about this radius in working pixels (8-16 in practice).
+    pub track_radius_work: f32,
+    /// Centre candidates examined per TRACK pass.
+    pub track_candidates: usize,
     /// Minimum Sobel magnitude (|gx|+|gy|) of an edge on the blurred 0..255 mask.
     pub edge_min_mag: i16,
     /// Centre candidates examined per pass.
@@ -105,7 +109,9 @@ impl Default for DetectorConfig {
             max_radius_frac: 0.33,
             acquire_max_width: 960,
             acquire_min_radius_work: 2.5,
-            refine_radius_work: 14.0,
+            refine_radius_work: 16.0,
+            track_radius_work: 7.0,
+            track_candidates: 4,
             edge_min_mag: 96,
             max_candidates: 16,
             max_refine: 4,
@@ -114,7 +120,7 @@ impl Default for DetectorConfig {
             max_ring: 0.8,
             min_pinkness: 0.2,
             full_pinkness: 1.0,
-            min_confidence: 0.1,
+            min_confidence: 0.12,
         }
     }
 }
@@ -132,6 +138,7 @@ impl DetectorConfig {
         pos("kernel_ref_width", self.kernel_ref_width)?;
         pos("min_radius_px", self.min_radius_px)?;
         pos("refine_radius_work", self.refine_radius_work)?;
+        pos("track_radius_work", self.track_radius_work)?;
         pos("acquire_min_radius_work", self.acquire_min_radius_work)?;
         unit("max_radius_frac", self.max_radius_frac)?;
         unit("min_coverage", self.min_coverage)?;
@@ -142,8 +149,8 @@ impl DetectorConfig {
         if self.acquire_max_width < 16 {
             return Err(format!("detector.acquire_max_width must be >= 16, got {}", self.acquire_max_width));
         }
-        if self.max_candidates == 0 || self.max_refine == 0 {
-            return Err("detector.max_candidates and detector.max_refine must be >= 1".into());
+        if self.max_candidates == 0 || self.max_refine == 0 || self.track_candidates == 0 {
+            return Err("detector.max_candidates, max_refine and track_candidates must be >= 1".into());
         }
         Ok(())
     }
@@ -160,6 +167,11 @@ pub struct Search {
     pub r_min: f32,
     /// Largest radius (full-frame pixels).
     pub r_max: f32,
+    /// Centre candidates to examine.
+    pub max_candidates: usize,
+    /// Re-run the pipeline in a window around each candidate (whole-frame searches) before the radial
+    /// refinement; a TRACK search is already at the ball's scale and goes straight to the rays.
+    pub refine_pass: bool,
 }
 
 /// A detected ball, in full-frame pixels.
@@ -187,6 +199,8 @@ pub struct Circle {
     pub contrast: f32,
     /// Fraction of the edges near the circle that lie on it.
     pub purity: f32,
+    /// Fraction of the full-resolution rays whose colour boundary lies on the final circle.
+    pub roundness: f32,
 }
 
 /// The colour tables for each pixel format, compiled from one model on first use (a table takes a
@@ -228,7 +242,6 @@ pub struct Detector {
     mask: Plane<u8>,
     blurred: Plane<u8>,
     tmp16: Plane<u16>,
-    mag: Plane<i16>,
     acc: Plane<u16>,
     sum: Plane<u32>,
     edges: Vec<Edge>,
@@ -267,7 +280,6 @@ impl Detector {
             mask: Plane::default(),
             blurred: Plane::default(),
             tmp16: Plane::default(),
-            mag: Plane::default(),
             acc: Plane::default(),
             sum: Plane::default(),
             edges: Vec::new(),
@@ -298,7 +310,7 @@ impl Detector {
             let lo = r_min.max(rw * step as f32);
             let hi = r_max.min(4.0 * rw * step as f32 + step as f32);
             if lo < hi {
-                out.push(Search { rect: Rect::full(width, height), step, r_min: lo, r_max: hi });
+                out.push(Search { rect: Rect::full(width, height), step, r_min: lo, r_max: hi, max_candidates: self.cfg.max_candidates, refine_pass: true });
             }
             if hi >= r_max || width / step < 16 || height / step < 16 {
                 break;
@@ -308,12 +320,28 @@ impl Detector {
         out
     }
 
-    /// The search that refines a circle of radius `r` at `(x, y)`: a window of about 2.3 r around it,
-    /// subsampled so the ball has about `refine_radius_work` working pixels of radius.
-    pub fn refine_search(&self, width: usize, height: usize, x: f32, y: f32, r: f32, margin: f32) -> Option<Search> {
+    /// The search that refines a circle of radius `r` at `(x, y)`: a window reaching 1.9 r around it
+    /// (the ring check looks out to 1.8 r), at full resolution up to `refine_radius_work` px of radius
+    /// and subsampled beyond.
+    pub fn refine_search(&self, width: usize, height: usize, x: f32, y: f32, r: f32) -> Option<Search> {
         let step = (r / self.cfg.refine_radius_work).floor().max(1.0) as usize;
-        let rect = Rect::around(x, y, 2.3 * r + margin + 2.0 * step as f32, width, height)?;
-        Some(Search { rect, step, r_min: (0.7 * r).max(self.cfg.min_radius_px * 0.75), r_max: 1.35 * r + 1.0 })
+        let rect = Rect::around(x, y, 1.9 * r + 2.0 + 2.0 * step as f32, width, height)?;
+        Some(Search { rect, step, r_min: (0.75 * r).max(self.cfg.min_radius_px * 0.75), r_max: 1.3 * r + 1.0, max_candidates: 2, refine_pass: false })
+    }
+
+    /// The search that follows a ball predicted at `(x, y)` with radius `r`: a window reaching `margin`
+    /// beyond the ball, subsampled so the ball has about `track_radius_work` working pixels of radius.
+    pub fn track_search(&self, width: usize, height: usize, x: f32, y: f32, r: f32, margin: f32) -> Option<Search> {
+        let step = (r / self.cfg.track_radius_work).round().max(1.0) as usize;
+        let rect = Rect::around(x, y, 1.9 * r + margin + 2.0 * step as f32, width, height)?;
+        Some(Search {
+            rect,
+            step,
+            r_min: (0.6 * r).max(self.cfg.min_radius_px * 0.75),
+            r_max: 1.5 * r + 2.0,
+            max_candidates: self.cfg.track_candidates,
+            refine_pass: false,
+        })
     }
 
     /// The best ball in the frame, or `None`.
@@ -330,11 +358,12 @@ impl Detector {
         }
         coarse.sort_by(|a, b| self.rank(&b.0.circle).total_cmp(&self.rank(&a.0.circle)));
         let debug = std::env::var_os("BT_DEBUG").is_some();
+        let classifier = self.classifier.clone();
         let mut best: Option<Circle> = None;
         for (c, search) in coarse.iter().take(self.cfg.max_refine) {
             let c = c.circle;
-            let refined = match self.refine_search(img.width, img.height, c.x, c.y, c.r, 0.0) {
-                Some(rs) if rs.step < search.step || !contains(&search.rect, &c) => {
+            let refined = match self.refine_search(img.width, img.height, c.x, c.y, c.r) {
+                Some(rs) if search.refine_pass && (rs.step < search.step || !contains(&search.rect, &c)) => {
                     let mut found = self.pass(img, &rs, probe);
                     found.retain(|f| (f.circle.x - c.x).hypot(f.circle.y - c.y) <= 0.5 * c.r.max(2.0));
                     found.into_iter().map(|f| f.circle).max_by(|a, b| a.score.total_cmp(&b.score))
@@ -347,8 +376,14 @@ impl Detector {
                 Some(r) => Circle { x: r.x, y: r.y, r: r.r, ..c },
                 None => c,
             };
+            probe.stage(Stage::Hough);
+            let merged = match refine_radial(img, classifier.table(img.format.colour_space()), &merged) {
+                Some((x, y, r, roundness)) => Circle { x, y, r, roundness, ..merged },
+                None => Circle { roundness: 0.0, ..merged },
+            };
+            probe.end();
             if debug {
-                eprintln!("candidate step {} {c:?}\n  refined {refined:?}", search.step);
+                eprintln!("candidate step {} {c:?}\n  refined {refined:?}\n  final {merged:?}", search.step);
             }
             if self.accept(&merged) && best.is_none_or(|b| self.rank(&merged) > self.rank(&b)) {
                 best = Some(merged);
@@ -396,11 +431,11 @@ impl Detector {
         self.packed.unpack_into(&mut self.mask);
         blur_mask_into(&self.mask, &mut self.blurred, &mut self.tmp16);
         probe.stage(Stage::Hough);
-        edges_into(&self.blurred, &mut self.edges, &mut self.mag, self.cfg.edge_min_mag);
+        edges_into(&self.blurred, &mut self.edges, self.cfg.edge_min_mag);
         let (rlo, rhi) = (r_min_w.max(1.0).floor() as usize, r_max_w.ceil().max(2.0) as usize);
         vote_into(&self.edges, ww, wh, rlo, rhi, &mut self.acc);
         let min_votes = (std::f32::consts::TAU * r_min_w.max(1.0) * 0.3) as u32;
-        let pk = peaks(&self.acc, &mut self.sum, self.cfg.max_candidates, min_votes, r_min_w.max(1.5));
+        let pk = peaks(&self.acc, &mut self.sum, search.max_candidates, min_votes, r_min_w.max(1.5));
         let mut out = out;
         for p in pk {
             let Some(fit) = fit_circle(&self.edges, p.x, p.y, r_min_w.max(1.0), r_max_w) else { continue };
@@ -418,7 +453,7 @@ impl Detector {
             let purity = edge_purity(&self.edges, fit.x, fit.y, fit.r);
             let score = fit.support.min(1.0) * fit.coverage * fill * contrast * pink * purity;
             out.push(Candidate {
-                circle: Circle { x, y, r, score, support: fit.support, coverage: fit.coverage, fill, ring, pinkness, contrast, purity },
+                circle: Circle { x, y, r, score, support: fit.support, coverage: fit.coverage, fill, ring, pinkness, contrast, purity, roundness: 1.0 },
             });
         }
         probe.end();
@@ -470,15 +505,20 @@ fn fill_and_ring(mask: &BitPlane, cx: f32, cy: f32, r: f32) -> (f32, f32) {
     let x1 = (cx + ro1).ceil() as isize;
     let y0 = (cy - ro1).floor() as isize;
     let y1 = (cy + ro1).ceil() as isize;
-    for y in y0..=y1 {
-        for x in x0..=x1 {
-            let d = (x as f32 - cx).hypot(y as f32 - cy);
+    let (ri2, ro02, ro12) = (ri * ri, ro0 * ro0, ro1 * ro1);
+    // At most about 40 x 40 samples, whatever the radius.
+    let stride = ((x1 - x0) as usize / 40).max(1);
+    for y in (y0..=y1).step_by(stride) {
+        let dy = y as f32 - cy;
+        for x in (x0..=x1).step_by(stride) {
+            let dx = x as f32 - cx;
+            let d2 = dx * dx + dy * dy;
             let inside = x >= 0 && y >= 0 && (x as usize) < mask.w && (y as usize) < mask.h;
             let v = if inside { mask.get(x as usize, y as usize) as u32 } else { 0 };
-            if d <= ri {
+            if d2 <= ri2 {
                 fin += v;
                 nin += 1;
-            } else if d >= ro0 && d <= ro1 {
+            } else if d2 >= ro02 && d2 <= ro12 {
                 fout += v;
                 nout += 1;
             }
@@ -486,6 +526,82 @@ fn fill_and_ring(mask: &BitPlane, cx: f32, cy: f32, r: f32) -> (f32, f32) {
     }
     let f = |a: u32, n: u32| if n == 0 { 0.0 } else { a as f32 / n as f32 };
     (f(fin, nin), f(fout, nout))
+}
+
+/// Number of rays of the radial refinement.
+const RAYS: usize = 48;
+
+/// Refines a circle at full resolution along rays: on each of [`RAYS`] rays from the centre, the
+/// colour table's decision value is sampled every half pixel from 0.6 r to 1.4 r and the boundary is
+/// placed where it first crosses zero for good (interpolated between samples). A least-squares circle
+/// through the boundary points, refitted without the points that disagree with it (a hand, a stick, a
+/// pink neighbour), gives the centre and radius. Costs a few hundred table lookups.
+/// Returns `None` when too few rays find a boundary or the fit strays from the input.
+pub fn refine_radial(img: &Image, table: &ColourTable, c: &Circle) -> Option<(f32, f32, f32, f32)> {
+    let mut pts: Vec<(f32, f32)> = Vec::with_capacity(RAYS);
+    let t0 = 0.6 * c.r;
+    let n = ((0.8 * c.r) / 0.5).ceil() as usize + 1;
+    let (w, h) = (img.width as f32, img.height as f32);
+    for k in 0..RAYS {
+        let a = k as f32 * std::f32::consts::TAU / RAYS as f32;
+        let (dx, dy) = (a.cos(), a.sin());
+        let mut prev: Option<(f32, f32)> = None;
+        let mut crossing: Option<f32> = None;
+        let mut outside_run = 0;
+        for i in 0..n {
+            let t = t0 + 0.5 * i as f32;
+            let (x, y) = (c.x + t * dx, c.y + t * dy);
+            if x < 0.0 || y < 0.0 || x > w - 1.0 || y > h - 1.0 {
+                break;
+            }
+            let ch = img.channels(x.round() as usize, y.round() as usize);
+            let s = table.score(ch[0], ch[1], ch[2]) as f32;
+            if s > 0.0 {
+                outside_run = 0;
+                crossing = None;
+            } else {
+                if outside_run == 0 {
+                    crossing = Some(match prev {
+                        Some((tp, sp)) if sp > 0.0 => tp + 0.5 * sp / (sp - s),
+                        _ => t,
+                    });
+                }
+                outside_run += 1;
+                if outside_run >= 3 {
+                    break;
+                }
+            }
+            prev = Some((t, s));
+        }
+        // A ray that never saw the inside (starts outside) says nothing.
+        if let (Some(t), true, true) = (crossing, outside_run >= 3, t0 < crossing.unwrap_or(t0)) {
+            pts.push((c.x + t * dx, c.y + t * dy));
+        }
+    }
+    if pts.len() < RAYS / 3 {
+        return None;
+    }
+    let mut fit = kasa(&pts, c.x, c.y)?;
+    for _ in 0..2 {
+        let res: Vec<f32> = pts.iter().map(|p| ((p.0 - fit.0).hypot(p.1 - fit.1) - fit.2).abs()).collect();
+        let mut sorted = res.clone();
+        sorted.sort_by(f32::total_cmp);
+        let mad = sorted[sorted.len() / 2];
+        let tol = (2.5 * mad).max(0.75);
+        let kept: Vec<(f32, f32)> = pts.iter().zip(&res).filter(|(_, &r)| r <= tol).map(|(p, _)| *p).collect();
+        if kept.len() < RAYS / 3 {
+            break;
+        }
+        pts = kept;
+        fit = kasa(&pts, fit.0, fit.1)?;
+    }
+    let (x, y, r) = fit;
+    let roundness = pts.len() as f32 / RAYS as f32;
+    ((x - c.x).hypot(y - c.y) <= 0.3 * c.r.max(2.0) && r >= 0.75 * c.r && r <= 1.25 * c.r).then_some((x, y, r, roundness))
+}
+
+fn kasa(pts: &[(f32, f32)], ox: f32, oy: f32) -> Option<(f32, f32, f32)> {
+    super::hough::kasa_fit(pts, ox, oy)
 }
 
 /// Mean SVM decision value over up to about 400 full-resolution pixels between radii `r0` and `r1`.
@@ -497,8 +613,8 @@ fn mean_score(img: &Image, table: &ColourTable, cx: f32, cy: f32, r0: f32, r1: f
     while y <= cy + ri {
         let mut x = cx - ri;
         while x <= cx + ri {
-            let d = (x - cx).hypot(y - cy);
-            if d <= ri && d >= r0 && x >= 0.0 && y >= 0.0 && (x as usize) < img.width && (y as usize) < img.height {
+            let d2 = (x - cx) * (x - cx) + (y - cy) * (y - cy);
+            if d2 <= ri * ri && d2 >= r0 * r0 && x >= 0.0 && y >= 0.0 && (x as usize) < img.width && (y as usize) < img.height {
                 let c = img.channels(x.round() as usize, y.round() as usize);
                 sum += table.score(c[0], c[1], c[2]) as i64;
                 n += 1;

@@ -22,50 +22,54 @@ pub struct Edge {
 }
 
 /// Sobel plus non-maximum suppression along the gradient: thin edges with `|gx| + |gy| >= min_mag`.
-pub fn edges_into(img: &Plane<u8>, edges: &mut Vec<Edge>, mag: &mut Plane<i16>, min_mag: i16) {
+///
+/// Only pixels strictly between 0 and 255 can be edges of a blurred mask (the middle of every blurred
+/// step is), so flat pixels are skipped with one compare, and the neighbours' magnitudes for the
+/// suppression are computed only where needed.
+pub fn edges_into(img: &Plane<u8>, edges: &mut Vec<Edge>, min_mag: i16) {
     let (w, h) = (img.w, img.h);
     edges.clear();
-    mag.reset(w, h);
-    if w < 3 || h < 3 {
+    if w < 5 || h < 5 {
         return;
     }
-    let p = |x: usize, y: usize| img.data[y * w + x] as i16;
-    for y in 1..h - 1 {
-        for x in 1..w - 1 {
-            let (a, b, c) = (p(x - 1, y - 1), p(x, y - 1), p(x + 1, y - 1));
-            let (d, f) = (p(x - 1, y), p(x + 1, y));
-            let (g, hh, i) = (p(x - 1, y + 1), p(x, y + 1), p(x + 1, y + 1));
-            let gx = (c + 2 * f + i) - (a + 2 * d + g);
-            let gy = (g + 2 * hh + i) - (a + 2 * b + c);
-            mag.data[y * w + x] = gx.abs() + gy.abs();
-        }
-    }
-    for y in 1..h - 1 {
-        for x in 1..w - 1 {
-            let m = mag.data[y * w + x];
+    let d = &img.data;
+    let sobel = |i: usize| -> (i16, i16) {
+        let (a, b, c) = (d[i - w - 1] as i16, d[i - w] as i16, d[i - w + 1] as i16);
+        let (l, r) = (d[i - 1] as i16, d[i + 1] as i16);
+        let (g, hh, k) = (d[i + w - 1] as i16, d[i + w] as i16, d[i + w + 1] as i16);
+        ((c + 2 * r + k) - (a + 2 * l + g), (g + 2 * hh + k) - (a + 2 * b + c))
+    };
+    let mag = |i: usize| {
+        let (gx, gy) = sobel(i);
+        gx.abs() + gy.abs()
+    };
+    // Rows and columns 2..n-2, so the neighbours' Sobel windows stay inside.
+    for y in 2..h - 2 {
+        let row = &d[y * w..(y + 1) * w];
+        for x in 2..w - 2 {
+            let v = row[x];
+            if v == 0 || v == 255 {
+                continue;
+            }
+            let i = y * w + x;
+            let (gx, gy) = sobel(i);
+            let m = gx.abs() + gy.abs();
             if m < min_mag {
                 continue;
             }
-            let (a, c) = (p(x - 1, y - 1), p(x + 1, y - 1));
-            let (b, d, f, hh) = (p(x, y - 1), p(x - 1, y), p(x + 1, y), p(x, y + 1));
-            let (g, i) = (p(x - 1, y + 1), p(x + 1, y + 1));
-            let gx = (c + 2 * f + i) - (a + 2 * d + g);
-            let gy = (g + 2 * hh + i) - (a + 2 * b + c);
             let (ax, ay) = (gx.abs() as i32, gy.abs() as i32);
-            // Neighbours along the gradient direction, quantised to 45 degrees (tan 22.5 = 0.4142 ~ 106/256).
-            let (dx, dy): (isize, isize) = if ay * 256 <= ax * 106 {
-                (1, 0)
+            // Neighbours along the gradient direction, quantised to 45 degrees (tan 22.5 ~ 106/256).
+            let off: isize = if ay * 256 <= ax * 106 {
+                1
             } else if ax * 256 <= ay * 106 {
-                (0, 1)
+                w as isize
             } else if (gx > 0) == (gy > 0) {
-                (1, 1)
+                w as isize + 1
             } else {
-                (1, -1)
+                w as isize - 1
             };
-            let at = |xx: isize, yy: isize| mag.data[yy as usize * w + xx as usize];
-            let (xi, yi) = (x as isize, y as isize);
-            let before = at(xi - dx, yi - dy);
-            let after = at(xi + dx, yi + dy);
+            let before = mag((i as isize - off) as usize);
+            let after = mag((i as isize + off) as usize);
             if m > before && m >= after {
                 edges.push(Edge { x: x as u16, y: y as u16, gx, gy });
             }
@@ -119,15 +123,30 @@ pub fn peaks(acc: &Plane<u16>, sum: &mut Plane<u32>, max_peaks: usize, min_votes
     if w < 3 || h < 3 {
         return out;
     }
-    for y in 1..h - 1 {
+    // Separable 3x3 box sum: rows into `sum`, then columns in place row by row.
+    for y in 0..h {
+        let a = &acc.data[y * w..(y + 1) * w];
+        let o = &mut sum.data[y * w..(y + 1) * w];
         for x in 1..w - 1 {
-            let mut s = 0u32;
-            for yy in y - 1..=y + 1 {
-                let r = &acc.data[yy * w + x - 1..yy * w + x + 2];
-                s += r[0] as u32 + r[1] as u32 + r[2] as u32;
-            }
-            sum.data[y * w + x] = s;
+            o[x] = a[x - 1] as u32 + a[x] as u32 + a[x + 1] as u32;
         }
+    }
+    let mut prev: Vec<u32> = sum.data[..w].to_vec();
+    for y in 1..h - 1 {
+        let (head, tail) = sum.data.split_at_mut((y + 1) * w);
+        let cur = &mut head[y * w..];
+        let next = &tail[..w];
+        for x in 0..w {
+            let c = cur[x];
+            cur[x] = prev[x] + c + next[x];
+            prev[x] = c;
+        }
+    }
+    sum.data[..w].fill(0);
+    sum.data[(h - 1) * w..].fill(0);
+    for y in 1..h - 1 {
+        sum.data[y * w] = 0;
+        sum.data[y * w + w - 1] = 0;
     }
     let mut cands: Vec<(u32, usize, usize)> = Vec::new();
     for y in 1..h - 1 {
@@ -294,8 +313,8 @@ fn facing_distance(e: &Edge, cx: f32, cy: f32, lo: f32, hi: f32) -> Option<f32> 
     (dot > 0.0 && dot * dot >= MIN_COS * MIN_COS * d2 * g2).then(|| d2.sqrt())
 }
 
-/// Kåsa's algebraic circle fit, in coordinates relative to `(ox, oy)` for conditioning.
-fn kasa_fit(pts: &[(f32, f32)], ox: f32, oy: f32) -> Option<(f32, f32, f32)> {
+/// Kåsa's algebraic circle fit `(x, y, r)` through points, in coordinates relative to `(ox, oy)` for conditioning.
+pub fn kasa_fit(pts: &[(f32, f32)], ox: f32, oy: f32) -> Option<(f32, f32, f32)> {
     use nalgebra::{Matrix3, Vector3};
     let mut m = Matrix3::<f64>::zeros();
     let mut v = Vector3::<f64>::zeros();
@@ -335,7 +354,7 @@ mod tests {
             let mut b = Plane::new(0, 0);
             blur_mask_into(&m, &mut b, &mut Plane::new(0, 0));
             let mut edges = Vec::new();
-            edges_into(&b, &mut edges, &mut Plane::new(0, 0), 100);
+            edges_into(&b, &mut edges, 100);
             let mut acc = Plane::new(0, 0);
             vote_into(&edges, 100, 80, 3, 30, &mut acc);
             let pk = peaks(&acc, &mut Plane::new(0, 0), 3, 5, 3.0);
@@ -359,7 +378,7 @@ mod tests {
         let mut b = Plane::new(0, 0);
         blur_mask_into(&m, &mut b, &mut Plane::new(0, 0));
         let mut edges = Vec::new();
-        edges_into(&b, &mut edges, &mut Plane::new(0, 0), 100);
+        edges_into(&b, &mut edges, 100);
         if let Some(f) = fit_circle(&edges, 40.0, 30.0, 5.0, 20.0) {
             assert!(f.coverage < 0.2, "{f:?}");
         }
