@@ -102,6 +102,10 @@ pub fn bench(args: &BenchArgs) -> Result<ExitCode> {
     let mut size = String::new();
     let mut map = Vec::new();
     let stages_roi = args.roi == RoiMode::Stages;
+    // Compile the colour table for the input's pixel format before anything is timed or counted.
+    if let Some(Ok(first)) = open_source(&args.input)?.next_frame() {
+        session.tracker.detector().classifier().table(first.image.format.colour_space());
+    }
     for pass in 0..repeat {
         session.tracker.reset();
         let mut src = open_source(&args.input)?;
@@ -121,6 +125,7 @@ pub fn bench(args: &BenchArgs) -> Result<ExitCode> {
                 if !stages_roi {
                     roi::stop();
                 }
+                map.push(format!("{pass},{i},end,{}", if stages_roi { "decode" } else { "frame" }));
                 break;
             };
             let frame = match item {
@@ -129,6 +134,7 @@ pub fn bench(args: &BenchArgs) -> Result<ExitCode> {
                     if !stages_roi {
                         roi::stop();
                     }
+                    map.push(format!("{pass},{i},skipped,{}", if stages_roi { "decode" } else { "frame" }));
                     if pass == 0 {
                         eprintln!("balltrack: skipped {e}");
                     }

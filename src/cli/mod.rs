@@ -2,6 +2,7 @@
 //! settings before anything is built.
 
 mod bench;
+mod convert;
 mod session;
 mod track;
 
@@ -26,6 +27,8 @@ enum Command {
     Eval(track::EvalArgs),
     /// Time the pipeline per stage on recorded frames (single thread).
     Bench(bench::BenchArgs),
+    /// Turn image files or a stream into a recording (YUYV or MJPEG payloads with an index).
+    Convert(convert::ConvertArgs),
 }
 
 /// Options shared by every command that reads frames.
@@ -52,5 +55,6 @@ pub fn run() -> Result<ExitCode> {
         Command::Track(a) => track::track(&a),
         Command::Eval(a) => track::eval(&a),
         Command::Bench(a) => bench::bench(&a),
+        Command::Convert(a) => convert::convert(&a),
     }
 }

@@ -1,9 +1,9 @@
 //! One frame, one ball: classify, close+open, blur, Hough, verify, refine at full resolution.
 
-use super::blur::blur_mask_into;
+use super::blur::{blur_bits_into, Spans};
 use super::hough::{edge_purity, edges_into, fit_circle, peaks, vote_into, Edge};
 use super::image::{Image, PixelFormat, Rect};
-use super::lut::{ColourSpace, ColourTable, SCORE_SCALE};
+use super::lut::{index, ColourSpace, ColourTable, SCORE_SCALE};
 use super::morphology::{bit_close_open, BitPlane, BitScratch};
 use super::plane::Plane;
 use super::svm::SvmModel;
@@ -73,8 +73,6 @@ pub struct DetectorConfig {
     pub acquire_max_width: usize,
     /// ... but never so coarsely that `min_radius_px` falls below this many working pixels.
     pub acquire_min_radius_work: f32,
-    /// Refinement works at full resolution up to this radius, and subsampled to it beyond.
-    pub refine_radius_work: f32,
     /// TRACK subsamples so the ball has about this radius in working pixels (8-16 in practice).
     pub track_radius_work: f32,
     /// Centre candidates examined per TRACK pass.
@@ -83,7 +81,7 @@ pub struct DetectorConfig {
     pub edge_min_mag: i16,
     /// Centre candidates examined per pass.
     pub max_candidates: usize,
-    /// Coarse candidates refined at full resolution.
+    /// Best-ranked candidates refined at full resolution (radial boundary fit) and checked.
     pub max_refine: usize,
     /// Minimum fraction of the circle's 24 sectors with supporting edges.
     pub min_coverage: f32,
@@ -105,15 +103,14 @@ impl Default for DetectorConfig {
             close_px: 21.0,
             open_px: 11.0,
             kernel_ref_width: 1920.0,
-            min_radius_px: 4.0,
+            min_radius_px: 5.0,
             max_radius_frac: 0.33,
             acquire_max_width: 960,
             acquire_min_radius_work: 2.5,
-            refine_radius_work: 16.0,
             track_radius_work: 7.0,
             track_candidates: 4,
             edge_min_mag: 96,
-            max_candidates: 16,
+            max_candidates: 10,
             max_refine: 4,
             min_coverage: 0.5,
             min_fill: 0.6,
@@ -137,7 +134,6 @@ impl DetectorConfig {
         pos("open_px", self.open_px)?;
         pos("kernel_ref_width", self.kernel_ref_width)?;
         pos("min_radius_px", self.min_radius_px)?;
-        pos("refine_radius_work", self.refine_radius_work)?;
         pos("track_radius_work", self.track_radius_work)?;
         pos("acquire_min_radius_work", self.acquire_min_radius_work)?;
         unit("max_radius_frac", self.max_radius_frac)?;
@@ -169,9 +165,6 @@ pub struct Search {
     pub r_max: f32,
     /// Centre candidates to examine.
     pub max_candidates: usize,
-    /// Re-run the pipeline in a window around each candidate (whole-frame searches) before the radial
-    /// refinement; a TRACK search is already at the ball's scale and goes straight to the rays.
-    pub refine_pass: bool,
 }
 
 /// A detected ball, in full-frame pixels.
@@ -195,8 +188,6 @@ pub struct Circle {
     pub ring: f32,
     /// Mean SVM decision value inside.
     pub pinkness: f32,
-    /// How much pinker the inside is than the ring around it: `(inside - ring) / inside`, 0..1.
-    pub contrast: f32,
     /// Fraction of the edges near the circle that lie on it.
     pub purity: f32,
     /// Fraction of the full-resolution rays whose colour boundary lies on the final circle.
@@ -239,11 +230,10 @@ pub struct Detector {
     classifier: Classifier,
     raw: BitPlane,
     packed: BitPlane,
-    mask: Plane<u8>,
+    spans: Spans,
     blurred: Plane<u8>,
     tmp16: Plane<u16>,
     acc: Plane<u16>,
-    sum: Plane<u32>,
     edges: Vec<Edge>,
     morph: BitScratch,
 }
@@ -252,12 +242,6 @@ pub struct Detector {
 #[derive(Debug, Clone, Copy)]
 struct Candidate {
     circle: Circle,
-}
-
-/// True when the circle (at 1.35 r) lies inside the rectangle.
-fn contains(rect: &Rect, c: &Circle) -> bool {
-    let m = 1.35 * c.r;
-    c.x - m >= rect.x as f32 && c.y - m >= rect.y as f32 && c.x + m <= (rect.x + rect.w) as f32 && c.y + m <= (rect.y + rect.h) as f32
 }
 
 fn odd_at_most(v: f32, max: f32) -> usize {
@@ -277,11 +261,10 @@ impl Detector {
             classifier,
             raw: BitPlane::default(),
             packed: BitPlane::default(),
-            mask: Plane::default(),
+            spans: Vec::new(),
             blurred: Plane::default(),
             tmp16: Plane::default(),
             acc: Plane::default(),
-            sum: Plane::default(),
             edges: Vec::new(),
             morph: BitScratch::default(),
         }
@@ -304,13 +287,13 @@ impl Detector {
         let r_max = (width.min(height) as f32 * self.cfg.max_radius_frac).max(r_min + 1.0);
         let rw = self.cfg.acquire_min_radius_work;
         let by_width = width.div_ceil(self.cfg.acquire_max_width).max(1);
-        let mut step = by_width.min((r_min / rw).floor().max(1.0) as usize);
+        let mut step = by_width.max((r_min / rw).floor().max(1.0) as usize);
         let mut out = Vec::new();
         loop {
             let lo = r_min.max(rw * step as f32);
             let hi = r_max.min(4.0 * rw * step as f32 + step as f32);
             if lo < hi {
-                out.push(Search { rect: Rect::full(width, height), step, r_min: lo, r_max: hi, max_candidates: self.cfg.max_candidates, refine_pass: true });
+                out.push(Search { rect: Rect::full(width, height), step, r_min: lo, r_max: hi, max_candidates: self.cfg.max_candidates });
             }
             if hi >= r_max || width / step < 16 || height / step < 16 {
                 break;
@@ -318,15 +301,6 @@ impl Detector {
             step *= 2;
         }
         out
-    }
-
-    /// The search that refines a circle of radius `r` at `(x, y)`: a window reaching 1.9 r around it
-    /// (the ring check looks out to 1.8 r), at full resolution up to `refine_radius_work` px of radius
-    /// and subsampled beyond.
-    pub fn refine_search(&self, width: usize, height: usize, x: f32, y: f32, r: f32) -> Option<Search> {
-        let step = (r / self.cfg.refine_radius_work).floor().max(1.0) as usize;
-        let rect = Rect::around(x, y, 1.9 * r + 2.0 + 2.0 * step as f32, width, height)?;
-        Some(Search { rect, step, r_min: (0.75 * r).max(self.cfg.min_radius_px * 0.75), r_max: 1.3 * r + 1.0, max_candidates: 2, refine_pass: false })
     }
 
     /// The search that follows a ball predicted at `(x, y)` with radius `r`: a window reaching `margin`
@@ -340,7 +314,6 @@ impl Detector {
             r_min: (0.6 * r).max(self.cfg.min_radius_px * 0.75),
             r_max: 1.5 * r + 2.0,
             max_candidates: self.cfg.track_candidates,
-            refine_pass: false,
         })
     }
 
@@ -357,38 +330,21 @@ impl Detector {
             coarse.extend(self.pass(img, s, probe).into_iter().map(|c| (c, *s)));
         }
         coarse.sort_by(|a, b| self.rank(&b.0.circle).total_cmp(&self.rank(&a.0.circle)));
-        let debug = std::env::var_os("BT_DEBUG").is_some();
         let classifier = self.classifier.clone();
+        let table = classifier.table(img.format.colour_space());
         let mut best: Option<Circle> = None;
-        for (c, search) in coarse.iter().take(self.cfg.max_refine) {
+        probe.stage(Stage::Hough);
+        for (c, _) in coarse.iter().take(self.cfg.max_refine) {
             let c = c.circle;
-            let refined = match self.refine_search(img.width, img.height, c.x, c.y, c.r) {
-                Some(rs) if search.refine_pass && (rs.step < search.step || !contains(&search.rect, &c)) => {
-                    let mut found = self.pass(img, &rs, probe);
-                    found.retain(|f| (f.circle.x - c.x).hypot(f.circle.y - c.y) <= 0.5 * c.r.max(2.0));
-                    found.into_iter().map(|f| f.circle).max_by(|a, b| a.score.total_cmp(&b.score))
-                }
-                _ => None,
+            let refined = match refine_radial(img, table, &c) {
+                Some((x, y, r, roundness)) => Circle { x, y, r, roundness, ..c },
+                None => Circle { roundness: 0.0, ..c },
             };
-            // The refined pass gives the geometry; the evidence is the stronger of the two scales.
-            let merged = match refined {
-                Some(r) if r.score >= c.score => r,
-                Some(r) => Circle { x: r.x, y: r.y, r: r.r, ..c },
-                None => c,
-            };
-            probe.stage(Stage::Hough);
-            let merged = match refine_radial(img, classifier.table(img.format.colour_space()), &merged) {
-                Some((x, y, r, roundness)) => Circle { x, y, r, roundness, ..merged },
-                None => Circle { roundness: 0.0, ..merged },
-            };
-            probe.end();
-            if debug {
-                eprintln!("candidate step {} {c:?}\n  refined {refined:?}\n  final {merged:?}", search.step);
-            }
-            if self.accept(&merged) && best.is_none_or(|b| self.rank(&merged) > self.rank(&b)) {
-                best = Some(merged);
+            if self.accept(&refined) && best.is_none_or(|b| self.rank(&refined) > self.rank(&b)) {
+                best = Some(refined);
             }
         }
+        probe.end();
         best
     }
 
@@ -428,32 +384,36 @@ impl Detector {
         self.packed.clone_from(&self.raw);
         bit_close_open(&mut self.packed, k_close, k_open, &mut self.morph);
         probe.stage(Stage::Blur);
-        self.packed.unpack_into(&mut self.mask);
-        blur_mask_into(&self.mask, &mut self.blurred, &mut self.tmp16);
+        blur_bits_into(&self.packed, &mut self.blurred, &mut self.tmp16, &mut self.spans);
         probe.stage(Stage::Hough);
-        edges_into(&self.blurred, &mut self.edges, self.cfg.edge_min_mag);
+        edges_into(&self.blurred, &self.spans, &mut self.edges, self.cfg.edge_min_mag);
         let (rlo, rhi) = (r_min_w.max(1.0).floor() as usize, r_max_w.ceil().max(2.0) as usize);
         vote_into(&self.edges, ww, wh, rlo, rhi, &mut self.acc);
         let min_votes = (std::f32::consts::TAU * r_min_w.max(1.0) * 0.3) as u32;
-        let pk = peaks(&self.acc, &mut self.sum, search.max_candidates, min_votes, r_min_w.max(1.5));
+        let pk = peaks(&self.acc, search.max_candidates, min_votes, r_min_w.max(1.5));
         let mut out = out;
         for p in pk {
             let Some(fit) = fit_circle(&self.edges, p.x, p.y, r_min_w.max(1.0), r_max_w) else { continue };
             if fit.coverage < self.cfg.min_coverage * 0.8 {
                 continue;
             }
+            // Cheapest checks first; a candidate that fails one clearly is not examined further.
             let (fill, ring) = fill_and_ring(&self.raw, fit.x, fit.y, fit.r);
+            if fill < 0.8 * self.cfg.min_fill || ring > self.cfg.max_ring {
+                continue;
+            }
             let x = rect.x as f32 + fit.x * step as f32;
             let y = rect.y as f32 + fit.y * step as f32;
             let r = fit.r * step as f32;
-            let pinkness = mean_score(img, table, x, y, 0.0, 0.7 * r);
-            let around = mean_score(img, table, x, y, 1.3 * r, 1.8 * r).max(0.0);
-            let pink = pinkness.max(0.0) / (pinkness.max(0.0) + self.cfg.full_pinkness);
-            let contrast = if pinkness > 0.0 { ((pinkness - around) / pinkness).clamp(0.0, 1.0) } else { 0.0 };
+            let pinkness = mean_score(img, table, x, y, 0.7 * r);
+            if pinkness < self.cfg.min_pinkness {
+                continue;
+            }
+            let pink = pinkness / (pinkness + self.cfg.full_pinkness);
             let purity = edge_purity(&self.edges, fit.x, fit.y, fit.r);
-            let score = fit.support.min(1.0) * fit.coverage * fill * contrast * pink * purity;
+            let score = fit.support.min(1.0) * fit.coverage * fill * pink * purity;
             out.push(Candidate {
-                circle: Circle { x, y, r, score, support: fit.support, coverage: fit.coverage, fill, ring, pinkness, contrast, purity, roundness: 1.0 },
+                circle: Circle { x, y, r, score, support: fit.support, coverage: fit.coverage, fill, ring, pinkness, purity, roundness: 1.0 },
             });
         }
         probe.end();
@@ -472,26 +432,52 @@ pub fn classify_into(img: &Image, rect: Rect, step: usize, table: &ColourTable, 
         let row = &img.data[y * row_bytes..(y + 1) * row_bytes];
         let out = &mut mask.data[j * wpr..(j + 1) * wpr];
         for (wi, word) in out.iter_mut().enumerate() {
-            let mut bits = 0u64;
             let n = (ww - wi * 64).min(64);
+            let x0 = rect.x + wi * 64 * step;
+            // Two 32-bit halves: cheap shifts on a 32-bit core.
+            let mut lo = 0u32;
+            let mut hi = 0u32;
+            let mut put = |b: usize, bit: u32| {
+                if b < 32 {
+                    lo |= bit << b;
+                } else {
+                    hi |= bit << (b - 32);
+                }
+            };
             match img.format {
                 PixelFormat::Rgb24 | PixelFormat::YCbCr24 => {
-                    let mut p = (rect.x + wi * 64 * step) * 3;
-                    for b in 0..n {
-                        bits |= (table.is_ball(row[p], row[p + 1], row[p + 2]) as u64) << b;
-                        p += step * 3;
+                    let px = &row[x0 * 3..];
+                    for (b, p) in px.chunks_exact(3).step_by(step).take(n).enumerate() {
+                        put(b, table.bit(index(p[0], p[1], p[2])));
+                    }
+                }
+                PixelFormat::Yuyv if step % 2 == 0 && x0 % 2 == 0 => {
+                    // One pixel per macropixel (its first Y): no chroma shared between lookups.
+                    let mp = &row[x0 * 2..];
+                    for (b, m) in mp.chunks_exact(4).step_by(step / 2).take(n).enumerate() {
+                        put(b, table.bit(index(m[0], m[1], m[3])));
+                    }
+                }
+                PixelFormat::Yuyv if step == 1 && x0 % 2 == 0 => {
+                    // Both pixels of a macropixel share its chroma bits.
+                    let mp = &row[x0 * 2..];
+                    for (k, m) in mp.chunks_exact(4).take(n.div_ceil(2)).enumerate() {
+                        let uv = index(0, m[1], m[3]);
+                        put(2 * k, table.bit(uv | ((m[0] as usize >> 2) << 12)));
+                        if 2 * k + 1 < n {
+                            put(2 * k + 1, table.bit(uv | ((m[2] as usize >> 2) << 12)));
+                        }
                     }
                 }
                 PixelFormat::Yuyv => {
-                    let mut x = rect.x + wi * 64 * step;
                     for b in 0..n {
-                        let m = (x & !1) * 2;
-                        bits |= (table.is_ball(row[x * 2], row[m + 1], row[m + 3]) as u64) << b;
-                        x += step;
+                        let x = x0 + b * step;
+                        let m = &row[(x & !1) * 2..(x & !1) * 2 + 4];
+                        put(b, table.bit(index(m[(x & 1) * 2], m[1], m[3])));
                     }
                 }
             }
-            *word = bits;
+            *word = lo as u64 | ((hi as u64) << 32);
         }
     }
 }
@@ -507,7 +493,7 @@ fn fill_and_ring(mask: &BitPlane, cx: f32, cy: f32, r: f32) -> (f32, f32) {
     let y1 = (cy + ro1).ceil() as isize;
     let (ri2, ro02, ro12) = (ri * ri, ro0 * ro0, ro1 * ro1);
     // At most about 40 x 40 samples, whatever the radius.
-    let stride = ((x1 - x0) as usize / 40).max(1);
+    let stride = ((x1 - x0) as usize / 24).max(1);
     for y in (y0..=y1).step_by(stride) {
         let dy = y as f32 - cy;
         for x in (x0..=x1).step_by(stride) {
@@ -604,19 +590,18 @@ fn kasa(pts: &[(f32, f32)], ox: f32, oy: f32) -> Option<(f32, f32, f32)> {
     super::hough::kasa_fit(pts, ox, oy)
 }
 
-/// Mean SVM decision value over up to about 400 full-resolution pixels between radii `r0` and `r1`.
-fn mean_score(img: &Image, table: &ColourTable, cx: f32, cy: f32, r0: f32, r1: f32) -> f32 {
-    let ri = r1;
-    let stride = ((2.0 * ri) / 20.0).floor().max(1.0);
-    let (mut sum, mut n) = (0i64, 0i64);
+/// Mean SVM decision value over up to about 150 full-resolution pixels inside radius `ri`.
+fn mean_score(img: &Image, table: &ColourTable, cx: f32, cy: f32, ri: f32) -> f32 {
+    let stride = ((2.0 * ri) / 12.0).floor().max(1.0);
+    let (mut sum, mut n) = (0i32, 0i32);
     let mut y = cy - ri;
     while y <= cy + ri {
         let mut x = cx - ri;
         while x <= cx + ri {
             let d2 = (x - cx) * (x - cx) + (y - cy) * (y - cy);
-            if d2 <= ri * ri && d2 >= r0 * r0 && x >= 0.0 && y >= 0.0 && (x as usize) < img.width && (y as usize) < img.height {
+            if d2 <= ri * ri && x >= 0.0 && y >= 0.0 && (x as usize) < img.width && (y as usize) < img.height {
                 let c = img.channels(x.round() as usize, y.round() as usize);
-                sum += table.score(c[0], c[1], c[2]) as i64;
+                sum += table.score(c[0], c[1], c[2]) as i32;
                 n += 1;
             }
             x += stride;

@@ -23,10 +23,11 @@ pub struct Edge {
 
 /// Sobel plus non-maximum suppression along the gradient: thin edges with `|gx| + |gy| >= min_mag`.
 ///
-/// Only pixels strictly between 0 and 255 can be edges of a blurred mask (the middle of every blurred
+/// `spans` gives, per row, the columns that may be non-zero (see [`super::blur::blur_bits_into`]);
+/// an empty slice means every column. Only pixels strictly between 0 and 255 can be edges of a blurred mask (the middle of every blurred
 /// step is), so flat pixels are skipped with one compare, and the neighbours' magnitudes for the
 /// suppression are computed only where needed.
-pub fn edges_into(img: &Plane<u8>, edges: &mut Vec<Edge>, min_mag: i16) {
+pub fn edges_into(img: &Plane<u8>, spans: &[(usize, usize)], edges: &mut Vec<Edge>, min_mag: i16) {
     let (w, h) = (img.w, img.h);
     edges.clear();
     if w < 5 || h < 5 {
@@ -46,7 +47,8 @@ pub fn edges_into(img: &Plane<u8>, edges: &mut Vec<Edge>, min_mag: i16) {
     // Rows and columns 2..n-2, so the neighbours' Sobel windows stay inside.
     for y in 2..h - 2 {
         let row = &d[y * w..(y + 1) * w];
-        for x in 2..w - 2 {
+        let (lo, hi) = spans.get(y).copied().unwrap_or((0, w));
+        for x in lo.max(2)..hi.min(w - 2) {
             let v = row[x];
             if v == 0 || v == 255 {
                 continue;
@@ -115,49 +117,36 @@ pub struct Peak {
 }
 
 /// The `max_peaks` strongest local maxima of the 3x3-summed accumulator with at least `min_votes`,
-/// no two closer than `min_sep` working pixels.
-pub fn peaks(acc: &Plane<u16>, sum: &mut Plane<u32>, max_peaks: usize, min_votes: u32, min_sep: f32) -> Vec<Peak> {
+/// no two closer than `min_sep` working pixels. The accumulator is sparse, so sums are computed only
+/// around cells that hold votes.
+pub fn peaks(acc: &Plane<u16>, max_peaks: usize, min_votes: u32, min_sep: f32) -> Vec<Peak> {
     let (w, h) = (acc.w, acc.h);
-    sum.reset(w, h);
     let mut out: Vec<Peak> = Vec::new();
-    if w < 3 || h < 3 {
+    if w < 5 || h < 5 {
         return out;
     }
-    // Separable 3x3 box sum: rows into `sum`, then columns in place row by row.
-    for y in 0..h {
-        let a = &acc.data[y * w..(y + 1) * w];
-        let o = &mut sum.data[y * w..(y + 1) * w];
-        for x in 1..w - 1 {
-            o[x] = a[x - 1] as u32 + a[x] as u32 + a[x + 1] as u32;
-        }
-    }
-    let mut prev: Vec<u32> = sum.data[..w].to_vec();
-    for y in 1..h - 1 {
-        let (head, tail) = sum.data.split_at_mut((y + 1) * w);
-        let cur = &mut head[y * w..];
-        let next = &tail[..w];
-        for x in 0..w {
-            let c = cur[x];
-            cur[x] = prev[x] + c + next[x];
-            prev[x] = c;
-        }
-    }
-    sum.data[..w].fill(0);
-    sum.data[(h - 1) * w..].fill(0);
-    for y in 1..h - 1 {
-        sum.data[y * w] = 0;
-        sum.data[y * w + w - 1] = 0;
-    }
+    let a = &acc.data;
+    let sum3 = |i: usize| -> u32 {
+        let (u, d) = (i - w, i + w);
+        a[u - 1] as u32 + a[u] as u32 + a[u + 1] as u32 + a[i - 1] as u32 + a[i] as u32 + a[i + 1] as u32 + a[d - 1] as u32 + a[d] as u32 + a[d + 1] as u32
+    };
+    let min_votes = min_votes.max(1);
     let mut cands: Vec<(u32, usize, usize)> = Vec::new();
-    for y in 1..h - 1 {
-        for x in 1..w - 1 {
-            let s = sum.data[y * w + x];
-            if s < min_votes.max(1) {
+    for y in 2..h - 2 {
+        let row = &a[y * w..(y + 1) * w];
+        for x in 2..w - 2 {
+            if row[x] == 0 {
                 continue;
             }
-            let n = |dx: isize, dy: isize| sum.data[(y as isize + dy) as usize * w + (x as isize + dx) as usize];
+            let i = y * w + x;
+            let s = sum3(i);
+            if s < min_votes {
+                continue;
+            }
             // Strict on one side, non-strict on the other, so a flat top yields one peak.
-            if s > n(-1, 0) && s >= n(1, 0) && s > n(0, -1) && s >= n(0, 1) && s > n(-1, -1) && s >= n(1, 1) && s > n(1, -1) && s >= n(-1, 1) {
+            if s > sum3(i - 1) && s >= sum3(i + 1) && s > sum3(i - w) && s >= sum3(i + w)
+                && s > sum3(i - w - 1) && s >= sum3(i + w + 1) && s > sum3(i - w + 1) && s >= sum3(i + w - 1)
+            {
                 cands.push((s, x, y));
             }
         }
@@ -170,7 +159,7 @@ pub fn peaks(acc: &Plane<u16>, sum: &mut Plane<u32>, max_peaks: usize, min_votes
         let (mut cx, mut cy, mut tot) = (0.0f32, 0.0f32, 0.0f32);
         for yy in y - 1..=y + 1 {
             for xx in x - 1..=x + 1 {
-                let v = acc.data[yy * w + xx] as f32;
+                let v = a[yy * w + xx] as f32;
                 cx += v * xx as f32;
                 cy += v * yy as f32;
                 tot += v;
@@ -211,6 +200,8 @@ pub fn fit_circle(edges: &[Edge], cx: f32, cy: f32, r_min: f32, r_max: f32) -> O
     const BINS_PER_PX: f32 = 2.0;
     let lo = (r_min - 1.5).max(1.0);
     let hi = r_max + 1.5;
+    // The fit may move the centre by up to a radius: keep the rows that can matter.
+    let edges = rows_near(edges, cy, 2.0 * hi + 2.0);
     let nbins = ((hi - lo) * BINS_PER_PX).ceil() as usize + 1;
     let mut hist = vec![0u32; nbins];
     for e in edges {
@@ -246,9 +237,7 @@ pub fn fit_circle(edges: &[Edge], cx: f32, cy: f32, r_min: f32, r_max: f32) -> O
         }
         let mut sectors = [false; SECTORS];
         for &(px, py) in &pts {
-            let a = (py - y).atan2(px - x);
-            let s = (((a + std::f32::consts::PI) / std::f32::consts::TAU) * SECTORS as f32) as usize;
-            sectors[s.min(SECTORS - 1)] = true;
+            sectors[sector(px - x, py - y)] = true;
         }
         let coverage = sectors.iter().filter(|&&s| s).count() as f32 / SECTORS as f32;
         let support = pts.len() as f32 / (std::f32::consts::TAU * r);
@@ -268,9 +257,7 @@ pub fn fit_circle(edges: &[Edge], cx: f32, cy: f32, r_min: f32, r_max: f32) -> O
     let mut sectors = [false; SECTORS];
     for e in edges {
         if facing_distance(e, x, y, r - tol, r + tol).is_some() {
-            let a = (e.y as f32 - y).atan2(e.x as f32 - x);
-            let s = (((a + std::f32::consts::PI) / std::f32::consts::TAU) * SECTORS as f32) as usize;
-            sectors[s.min(SECTORS - 1)] = true;
+            sectors[sector(e.x as f32 - x, e.y as f32 - y)] = true;
         }
     }
     let coverage = sectors.iter().filter(|&&s| s).count() as f32 / SECTORS as f32;
@@ -283,6 +270,7 @@ pub fn fit_circle(edges: &[Edge], cx: f32, cy: f32, r_min: f32, r_max: f32) -> O
 pub fn edge_purity(edges: &[Edge], cx: f32, cy: f32, r: f32) -> f32 {
     let tol = (0.1 * r).max(1.0);
     let reach = 1.6 * r;
+    let edges = rows_near(edges, cy, reach + 1.0);
     let (mut near, mut on) = (0u32, 0u32);
     for e in edges {
         let (dx, dy) = (e.x as f32 - cx, e.y as f32 - cy);
@@ -297,6 +285,33 @@ pub fn edge_purity(edges: &[Edge], cx: f32, cy: f32, r: f32) -> f32 {
     } else {
         on as f32 / near as f32
     }
+}
+
+/// The angular sector (0..SECTORS) of a direction, from its "diamond angle" (0..4 around the circle,
+/// monotonic in the true angle, no trigonometry: atan2 is slow on the Cortex-A8's VFP).
+#[inline]
+fn sector(dx: f32, dy: f32) -> usize {
+    let s = dx.abs() + dy.abs();
+    if s == 0.0 {
+        return 0;
+    }
+    let d = if dy >= 0.0 {
+        if dx >= 0.0 { dy / s } else { 1.0 - dx / s }
+    } else if dx < 0.0 {
+        2.0 - dy / s
+    } else {
+        3.0 + dx / s
+    };
+    ((d * (SECTORS as f32 / 4.0)) as usize).min(SECTORS - 1)
+}
+
+/// The edges of rows within `reach` of row `cy`. Edges are found row by row, so the list is sorted by row.
+fn rows_near(edges: &[Edge], cy: f32, reach: f32) -> &[Edge] {
+    let y0 = (cy - reach).floor().max(0.0) as u16;
+    let y1 = (cy + reach).ceil().clamp(0.0, u16::MAX as f32) as u16;
+    let a = edges.partition_point(|e| e.y < y0);
+    let b = edges.partition_point(|e| e.y <= y1);
+    &edges[a..b.max(a)]
 }
 
 /// The distance from `e` to `(cx, cy)` when it lies in `[lo, hi]` and the edge's gradient points at the centre.
@@ -354,10 +369,10 @@ mod tests {
             let mut b = Plane::new(0, 0);
             blur_mask_into(&m, &mut b, &mut Plane::new(0, 0));
             let mut edges = Vec::new();
-            edges_into(&b, &mut edges, 100);
+            edges_into(&b, &[], &mut edges, 100);
             let mut acc = Plane::new(0, 0);
             vote_into(&edges, 100, 80, 3, 30, &mut acc);
-            let pk = peaks(&acc, &mut Plane::new(0, 0), 3, 5, 3.0);
+            let pk = peaks(&acc, 3, 5, 3.0);
             assert!(!pk.is_empty());
             assert!((pk[0].x - cx).hypot(pk[0].y - cy) < 1.5, "peak {:?} vs {cx},{cy}", pk[0]);
             let fit = fit_circle(&edges, pk[0].x, pk[0].y, 3.0, 30.0).unwrap();
@@ -378,7 +393,7 @@ mod tests {
         let mut b = Plane::new(0, 0);
         blur_mask_into(&m, &mut b, &mut Plane::new(0, 0));
         let mut edges = Vec::new();
-        edges_into(&b, &mut edges, 100);
+        edges_into(&b, &[], &mut edges, 100);
         if let Some(f) = fit_circle(&edges, 40.0, 30.0, 5.0, 20.0) {
             assert!(f.coverage < 0.2, "{f:?}");
         }

@@ -71,7 +71,7 @@ pub fn index(c0: u8, c1: u8, c2: u8) -> usize {
 #[derive(Clone)]
 pub struct ColourTable {
     space: ColourSpace,
-    bits: Vec<u64>,
+    bits: Vec<u32>,
     scores: Vec<i8>,
     model_fingerprint: u64,
 }
@@ -85,7 +85,7 @@ impl std::fmt::Debug for ColourTable {
 impl ColourTable {
     /// Evaluates `model` at the centre of every bin of `space`.
     pub fn build(model: &SvmModel, space: ColourSpace) -> Self {
-        let mut bits = vec![0u64; ENTRIES / 64];
+        let mut bits = vec![0u32; ENTRIES / 32];
         let mut scores = vec![0i8; ENTRIES];
         let centre = |q: usize| (q << 2) as f64 + 1.5;
         for i in 0..ENTRIES {
@@ -94,7 +94,7 @@ impl ColourTable {
             let f = model.decision([rgb[0] / 255.0, rgb[1] / 255.0, rgb[2] / 255.0]);
             let s = (f * SCORE_SCALE).round().clamp(-127.0, 127.0) as i8;
             if f > 0.0 {
-                bits[i >> 6] |= 1 << (i & 63);
+                bits[i >> 5] |= 1 << (i & 31);
                 scores[i] = s.max(1);
             } else {
                 scores[i] = s.min(0);
@@ -117,19 +117,26 @@ impl ColourTable {
     #[inline(always)]
     pub fn is_ball(&self, c0: u8, c1: u8, c2: u8) -> bool {
         let i = index(c0, c1, c2);
-        (self.bits[i >> 6] >> (i & 63)) & 1 == 1
+        (self.bits[i >> 5] >> (i & 31)) & 1 == 1
     }
 
     /// The class bit of a precomputed [`index`].
     #[inline(always)]
     pub fn is_ball_index(&self, i: usize) -> bool {
-        (self.bits[i >> 6] >> (i & 63)) & 1 == 1
+        (self.bits[i >> 5] >> (i & 31)) & 1 == 1
     }
 
     /// The stored decision value (times [`SCORE_SCALE`]) of these channels.
     #[inline(always)]
     pub fn score(&self, c0: u8, c1: u8, c2: u8) -> i8 {
         self.scores[index(c0, c1, c2)]
+    }
+
+    /// The class bit of a precomputed [`index`], as 0 or 1.
+    #[inline(always)]
+    pub fn bit(&self, i: usize) -> u32 {
+        // 32-bit words: one load and one shift on the Cortex-A8, where u64 shifts take several.
+        (self.bits[i >> 5] >> (i & 31)) & 1
     }
 
     /// The class bitset as bytes (little-endian words), for writing to a file.

@@ -1,0 +1,64 @@
+#!/usr/bin/env bash
+# Counts Cortex-A8 guest instructions per frame: cross-builds balltrack for armv7, runs `bench` under
+# qemu-arm -cpu cortex-a8 with the instruction-counting plugin (../shared/tools/arm-icount), and prints
+# the median instructions per frame per tracker state, and per stage.
+#
+#   scripts/arm-icount.sh [INPUT] [--size WxH] [--format yuyv|mjpeg] [--frames N]
+#
+# INPUT defaults to the bundled sample; it is first converted (on the host) to a recording of the given
+# format and size (default: 640x480 YUYV, as the C920 streams it). Counts are exact and repeatable:
+# qemu counts what the guest executes, whatever else the machine is doing.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+input=tests/data/sunny_sample; size=640x480; format=yuyv; frames=41
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --size) size=$2; shift 2;; --format) format=$2; shift 2;; --frames) frames=$2; shift 2;;
+    -h|--help) sed -n '2,10p' "$0"; exit 0;;
+    *) input=$1; shift;;
+  esac
+done
+target=armv7-unknown-linux-gnueabihf
+plugin_dir=${ICOUNT_DIR:-target/icount}
+tools=../shared/tools/arm-icount
+[ -f "$plugin_dir/libicount.so" ] || bash "$tools/build.sh" "$(realpath -m "$plugin_dir")" >/dev/null
+plugin=$(realpath "$plugin_dir/libicount.so")
+cargo build --release --quiet
+cargo build --release --quiet --target $target
+work=$(mktemp -d); trap 'rm -rf "$work"' EXIT
+./target/release/balltrack convert --input "$input" --out "$work/rec" --format "$format" --size "$size" --max-frames "$frames" 2>/dev/null
+for mode in frame stages; do
+  qemu-arm -L /usr/arm-linux-gnueabihf -cpu cortex-a8 \
+    -plugin "$plugin,roi=on,verbose=on" -d plugin -D "$work/icount-$mode.log" \
+    target/$target/release/balltrack bench --input "$work/rec" --repeat 1 --roi $mode --roi-map "$work/map-$mode.csv" --json \
+    > "$work/bench-$mode.json"
+done
+echo "Cortex-A8 guest instructions per frame, $format $size, $(grep -vc ',end,' "$work/map-frame.csv" | awk '{print $1-1}') frames (qemu-arm -cpu cortex-a8, exact counts):"
+python3 - "$work" <<'PY'
+import sys, re, statistics as st
+w = sys.argv[1]
+def load(mode):
+    counts = [int(m.group(1)) for m in re.finditer(r"icount: roi \d+ insns (\d+)", open(f"{w}/icount-{mode}.log").read())]
+    rows = [l.strip().split(",") for l in open(f"{w}/map-{mode}.csv").read().splitlines()[1:]]
+    assert len(counts) == len(rows), (mode, len(counts), len(rows))
+    return rows, counts
+rows, counts = load("frame")
+by = {}
+for (p, f, state, _), c in zip(rows, counts):
+    if state in ("end", "skipped"):
+        continue
+    by.setdefault(state, []).append(c)
+for state, v in sorted(by.items()):
+    print(f"  {state:8} frames {len(v):3}  median {st.median(v)/1e6:7.3f} M  max {max(v)/1e6:7.3f} M")
+rows, counts = load("stages")
+per = {}
+for (p, f, state, stage), c in zip(rows, counts):
+    if state in ("end", "skipped"):
+        continue
+    per.setdefault(state, {}).setdefault(f, {}).setdefault(stage, 0)
+    per[state][f][stage] += c
+print("  per stage (median over frames, M instructions):")
+for state, frames in sorted(per.items()):
+    stages = sorted({s for fr in frames.values() for s in fr})
+    print(f"    {state:8} " + "  ".join(f"{s} {st.median([fr.get(s, 0) for fr in frames.values()])/1e6:.3f}" for s in stages))
+PY

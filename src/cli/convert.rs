@@ -1,0 +1,97 @@
+//! `balltrack convert`: turns image files (or any input) into a recording, for tests, benchmarks and
+//! users with old footage.
+
+use super::session::open_source;
+use super::InputArgs;
+use anyhow::{bail, Context, Result};
+use balltrack::frames::convert_rgb;
+use balltrack::recording::{Header, PayloadFormat, RecordingWriter};
+use balltrack::vision::image::{Image, PixelFormat};
+use clap::Args;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+#[derive(Args, Debug)]
+pub struct ConvertArgs {
+    #[command(flatten)]
+    pub input: InputArgs,
+    /// The recording directory to create.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Payload format: raw `yuyv` (as the C920 streams 640x480) or `mjpeg`.
+    #[arg(long, value_parser = ["yuyv", "mjpeg"], default_value = "yuyv")]
+    pub format: String,
+    /// Resize every frame to WxH (e.g. 640x480) first.
+    #[arg(long, value_parser = parse_size)]
+    pub size: Option<(u32, u32)>,
+    /// Frame rate for the timestamps when the input has none of its own.
+    #[arg(long, default_value_t = 30.0)]
+    pub fps: f64,
+    /// JPEG quality for `mjpeg`.
+    #[arg(long, default_value_t = 90)]
+    pub quality: u8,
+}
+
+fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    let (w, h) = s.split_once('x').ok_or_else(|| format!("size must look like 640x480, got {s:?}"))?;
+    let p = |v: &str| v.parse::<u32>().ok().filter(|&v| v > 0 && v <= 8192).ok_or_else(|| format!("bad size {s:?}"));
+    Ok((p(w)?, p(h)?))
+}
+
+pub fn convert(args: &ConvertArgs) -> Result<ExitCode> {
+    if !(args.fps.is_finite() && args.fps > 0.0) {
+        bail!("--fps must be a positive number, got {}", args.fps);
+    }
+    let mut opts_input = args.input.clone();
+    opts_input.stills = true;
+    let mut src = open_source(&opts_input)?;
+    let mut writer: Option<RecordingWriter> = None;
+    let format = if args.format == "mjpeg" { PayloadFormat::Mjpeg } else { PayloadFormat::Yuyv };
+    let mut n = 0u64;
+    while let Some(item) = src.next_frame() {
+        if args.input.max_frames.is_some_and(|m| n as usize >= m) {
+            break;
+        }
+        let frame = match item {
+            Ok(f) => f,
+            Err(e) => {
+                eprintln!("balltrack: skipped {e}");
+                continue;
+            }
+        };
+        let mut rgb = frame.image.to_rgb();
+        if let Some((w, h)) = args.size {
+            let buf = image::RgbImage::from_raw(rgb.width as u32, rgb.height as u32, rgb.data).context("frame buffer")?;
+            let out = image::imageops::resize(&buf, w, h, image::imageops::FilterType::Triangle);
+            rgb = Image::from_raw(w as usize, h as usize, PixelFormat::Rgb24, out.into_raw()).context("resized frame")?;
+        }
+        if writer.is_none() {
+            let header = Header { version: 1, format, width: rgb.width, height: rgb.height, fps: args.fps };
+            writer = Some(RecordingWriter::create(&args.out, &header)?);
+        }
+        let payload = match format {
+            PayloadFormat::Yuyv => convert_rgb(&rgb, PixelFormat::Yuyv).data,
+            PayloadFormat::Mjpeg => {
+                let mut out = Vec::new();
+                image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, args.quality)
+                    .encode(&rgb.data, rgb.width as u32, rgb.height as u32, image::ExtendedColorType::Rgb8)
+                    .context("encoding JPEG")?;
+                out
+            }
+        };
+        let t_us = (n as f64 * 1e6 / args.fps).round() as i64;
+        if let Some(w) = writer.as_mut() {
+            w.append(n, t_us, &payload, Duration::from_secs_f64(1.0 / args.fps))?;
+        }
+        n += 1;
+    }
+    match writer {
+        Some(mut w) => {
+            w.sync()?;
+            eprintln!("balltrack: wrote {n} frames to {}", args.out.display());
+            Ok(ExitCode::SUCCESS)
+        }
+        None => bail!("no decodable frames in {}", args.input.input.display()),
+    }
+}
