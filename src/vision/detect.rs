@@ -421,6 +421,20 @@ impl Detector {
     }
 }
 
+/// Packs the class bits of up to 64 pixels, given their table indices in order.
+#[inline(always)]
+fn pack64(table: &ColourTable, n: usize, mut indices: impl Iterator<Item = usize>) -> u64 {
+    // Two 32-bit halves: variable u64 shifts take several instructions on a 32-bit core.
+    let (mut lo, mut hi) = (0u32, 0u32);
+    for (b, i) in (0..n.min(32)).zip(&mut indices) {
+        lo |= table.bit(i) << b;
+    }
+    for (b, i) in (0..n.saturating_sub(32)).zip(&mut indices) {
+        hi |= table.bit(i) << b;
+    }
+    lo as u64 | ((hi as u64) << 32)
+}
+
 /// Classifies every `step`-th pixel of `rect` into a packed mask.
 pub fn classify_into(img: &Image, rect: Rect, step: usize, table: &ColourTable, mask: &mut BitPlane) {
     let (ww, wh) = (rect.w.div_ceil(step), rect.h.div_ceil(step));
@@ -431,53 +445,77 @@ pub fn classify_into(img: &Image, rect: Rect, step: usize, table: &ColourTable, 
         let y = rect.y + j * step;
         let row = &img.data[y * row_bytes..(y + 1) * row_bytes];
         let out = &mut mask.data[j * wpr..(j + 1) * wpr];
-        for (wi, word) in out.iter_mut().enumerate() {
-            let n = (ww - wi * 64).min(64);
-            let x0 = rect.x + wi * 64 * step;
-            // Two 32-bit halves: cheap shifts on a 32-bit core.
-            let mut lo = 0u32;
-            let mut hi = 0u32;
-            let mut put = |b: usize, bit: u32| {
-                if b < 32 {
-                    lo |= bit << b;
-                } else {
-                    hi |= bit << (b - 32);
+        match img.format {
+            PixelFormat::Rgb24 | PixelFormat::YCbCr24 => {
+                let mut px = row[rect.x * 3..].chunks_exact(3).step_by(step).map(|p| index(p[0], p[1], p[2]));
+                for (wi, word) in out.iter_mut().enumerate() {
+                    *word = pack64(table, (ww - wi * 64).min(64), &mut px);
                 }
-            };
-            match img.format {
-                PixelFormat::Rgb24 | PixelFormat::YCbCr24 => {
-                    let px = &row[x0 * 3..];
-                    for (b, p) in px.chunks_exact(3).step_by(step).take(n).enumerate() {
-                        put(b, table.bit(index(p[0], p[1], p[2])));
-                    }
+            }
+            PixelFormat::Yuyv if step % 2 == 0 && rect.x % 2 == 0 => {
+                // One pixel per macropixel (its first Y).
+                let mut px = row[rect.x * 2..].chunks_exact(4).step_by(step / 2).map(|m| index(m[0], m[1], m[3]));
+                for (wi, word) in out.iter_mut().enumerate() {
+                    *word = pack64(table, (ww - wi * 64).min(64), &mut px);
                 }
-                PixelFormat::Yuyv if step % 2 == 0 && x0 % 2 == 0 => {
-                    // One pixel per macropixel (its first Y): no chroma shared between lookups.
-                    let mp = &row[x0 * 2..];
-                    for (b, m) in mp.chunks_exact(4).step_by(step / 2).take(n).enumerate() {
-                        put(b, table.bit(index(m[0], m[1], m[3])));
-                    }
+            }
+            PixelFormat::Yuyv if step == 1 && rect.x % 2 == 0 => {
+                // Both pixels of a macropixel share its chroma bits.
+                let mut px = row[rect.x * 2..].chunks_exact(4).flat_map(|m| {
+                    let uv = index(0, m[1], m[3]);
+                    [uv | ((m[0] as usize >> 2) << 12), uv | ((m[2] as usize >> 2) << 12)]
+                });
+                for (wi, word) in out.iter_mut().enumerate() {
+                    *word = pack64(table, (ww - wi * 64).min(64), &mut px);
                 }
-                PixelFormat::Yuyv if step == 1 && x0 % 2 == 0 => {
-                    // Both pixels of a macropixel share its chroma bits.
-                    let mp = &row[x0 * 2..];
-                    for (k, m) in mp.chunks_exact(4).take(n.div_ceil(2)).enumerate() {
-                        let uv = index(0, m[1], m[3]);
-                        put(2 * k, table.bit(uv | ((m[0] as usize >> 2) << 12)));
-                        if 2 * k + 1 < n {
-                            put(2 * k + 1, table.bit(uv | ((m[2] as usize >> 2) << 12)));
+            }
+            PixelFormat::Yuyv => {
+                let mut px = (0..ww).map(|i| {
+                    let x = rect.x + i * step;
+                    let m = (x & !1) * 2;
+                    index(row[x * 2], row[m + 1], row[m + 3])
+                });
+                for (wi, word) in out.iter_mut().enumerate() {
+                    *word = pack64(table, (ww - wi * 64).min(64), &mut px);
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod classify_tests {
+    use super::*;
+    use crate::frames::convert_rgb;
+    use crate::vision::svm::default_model;
+
+    #[test]
+    fn every_format_and_step_classifies_like_the_table() {
+        let c = Classifier::new(default_model());
+        let (w, h) = (150, 20);
+        let mut rgb = Vec::new();
+        for y in 0..h {
+            for x in 0..w {
+                // A mix of pink, skin-like and background colours.
+                rgb.extend_from_slice(&[(x * 7 % 256) as u8, ((x + y) * 3 % 200) as u8, (100 + y * 5) as u8]);
+            }
+        }
+        let rgb = Image::from_raw(w, h, PixelFormat::Rgb24, rgb).unwrap();
+        for format in [PixelFormat::Rgb24, PixelFormat::YCbCr24, PixelFormat::Yuyv] {
+            let img = convert_rgb(&rgb, format);
+            let table = c.table(format.colour_space());
+            for step in 1..5 {
+                for rect in [Rect::full(w, h), Rect { x: 3, y: 1, w: 130, h: 17 }, Rect { x: 4, y: 2, w: 70, h: 9 }] {
+                    let mut m = BitPlane::default();
+                    classify_into(&img, rect, step, table, &mut m);
+                    for j in 0..m.h {
+                        for i in 0..m.w {
+                            let ch = img.channels(rect.x + i * step, rect.y + j * step);
+                            assert_eq!(m.get(i, j), table.is_ball(ch[0], ch[1], ch[2]), "{format:?} step {step} {rect:?} at {i},{j}");
                         }
                     }
                 }
-                PixelFormat::Yuyv => {
-                    for b in 0..n {
-                        let x = x0 + b * step;
-                        let m = &row[(x & !1) * 2..(x & !1) * 2 + 4];
-                        put(b, table.bit(index(m[(x & 1) * 2], m[1], m[3])));
-                    }
-                }
             }
-            *word = lo as u64 | ((hi as u64) << 32);
         }
     }
 }

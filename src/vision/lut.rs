@@ -71,8 +71,8 @@ pub fn index(c0: u8, c1: u8, c2: u8) -> usize {
 #[derive(Clone)]
 pub struct ColourTable {
     space: ColourSpace,
-    bits: Vec<u32>,
-    scores: Vec<i8>,
+    bits: Box<[u32; ENTRIES / 32]>,
+    scores: Box<[i8; ENTRIES]>,
     model_fingerprint: u64,
 }
 
@@ -85,8 +85,9 @@ impl std::fmt::Debug for ColourTable {
 impl ColourTable {
     /// Evaluates `model` at the centre of every bin of `space`.
     pub fn build(model: &SvmModel, space: ColourSpace) -> Self {
-        let mut bits = vec![0u32; ENTRIES / 32];
-        let mut scores = vec![0i8; ENTRIES];
+        // Fixed-size arrays: an index() is provably in range, so lookups carry no bounds check.
+        let mut bits: Box<[u32; ENTRIES / 32]> = vec![0u32; ENTRIES / 32].into_boxed_slice().try_into().unwrap_or_else(|_| unreachable!());
+        let mut scores: Box<[i8; ENTRIES]> = vec![0i8; ENTRIES].into_boxed_slice().try_into().unwrap_or_else(|_| unreachable!());
         let centre = |q: usize| (q << 2) as f64 + 1.5;
         for i in 0..ENTRIES {
             let c = [centre(i >> 12), centre((i >> 6) & 63), centre(i & 63)];
@@ -145,7 +146,7 @@ impl ColourTable {
         out.extend_from_slice(b"BTLUT1\0\0");
         out.extend_from_slice(&self.model_fingerprint.to_le_bytes());
         out.push(self.space as u8);
-        for w in &self.bits {
+        for w in self.bits.iter() {
             out.extend_from_slice(&w.to_le_bytes());
         }
         out.extend(self.scores.iter().map(|&s| s as u8));
