@@ -88,7 +88,7 @@ fn bench_reports_every_stage_as_json() {
     let (code, out, err) = balltrack(&["bench", "--input", s(&common::sample()), "--repeat", "1", "--max-frames", "5", "--json"]);
     assert_eq!(code, 0, "{err}");
     let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
-    for stage in ["decode", "classify", "morphology", "blur", "hough", "filter", "total"] {
+    for stage in ["decode", "classify", "morphology", "blur", "hough", "refine", "filter", "total"] {
         assert!(v["all"][stage]["median_us"].as_f64().unwrap() >= 0.0, "{stage}");
     }
     assert!(v["all"]["decode"]["median_us"].as_f64().unwrap() > 0.0);

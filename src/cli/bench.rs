@@ -90,7 +90,7 @@ impl Probe for StageTimer {
     }
 }
 
-const STAGES: [&str; 7] = ["decode", "classify", "morphology", "blur", "hough", "filter", "total"];
+const STAGES: [&str; 8] = ["decode", "classify", "morphology", "blur", "hough", "refine", "filter", "total"];
 
 pub fn bench(args: &BenchArgs) -> Result<ExitCode> {
     let repeat = args.repeat.max(1);
@@ -169,6 +169,7 @@ pub fn bench(args: &BenchArgs) -> Result<ExitCode> {
                 get(Stage::Morphology),
                 get(Stage::Blur),
                 get(Stage::Hough),
+                get(Stage::Refine),
                 get(Stage::Filter),
                 decode_us + vision_us,
             ];
@@ -196,11 +197,11 @@ pub fn bench(args: &BenchArgs) -> Result<ExitCode> {
             let v: Vec<f64> = idx.iter().map(|&i| per_frame[i][k]).collect();
             m.insert(name.to_string(), serde_json::json!({"median_us": round1(percentile(&v, 50.0)), "p99_us": round1(percentile(&v, 99.0))}));
         }
-        let vision: Vec<f64> = idx.iter().map(|&i| per_frame[i][6] - per_frame[i][0]).collect();
+        let vision: Vec<f64> = idx.iter().map(|&i| per_frame[i][7] - per_frame[i][0]).collect();
         let med = percentile(&vision, 50.0).unwrap_or(0.0);
         m.insert("vision_median_us".into(), serde_json::json!(round1(Some(med))));
         m.insert("vision_fps".into(), serde_json::json!(if med > 0.0 { (1e6 / med).round() } else { 0.0 }));
-        let tot = percentile(&idx.iter().map(|&i| per_frame[i][6]).collect::<Vec<_>>(), 50.0).unwrap_or(0.0);
+        let tot = percentile(&idx.iter().map(|&i| per_frame[i][7]).collect::<Vec<_>>(), 50.0).unwrap_or(0.0);
         m.insert("fps_with_decode".into(), serde_json::json!(if tot > 0.0 { (1e6 / tot).round() } else { 0.0 }));
         m.insert("frames".into(), serde_json::json!(idx.len()));
         serde_json::Value::Object(m)

@@ -130,6 +130,17 @@ pub fn next_jpeg(data: &[u8], from: usize) -> Option<Result<(usize, usize), usiz
     }
 }
 
+/// True when the data ends with the EOI marker, allowing up to 64 bytes of zero or 0xFF padding after it
+/// (some cameras pad their payloads).
+pub fn ends_with_eoi(data: &[u8]) -> bool {
+    let mut end = data.len();
+    let stop = data.len().saturating_sub(64);
+    while end > stop && (data[end - 1] == 0 || (data[end - 1] == 0xFF && end >= 2 && data[end - 2] != 0xFF)) {
+        end -= 1;
+    }
+    end >= 2 && data[end - 2] == 0xFF && data[end - 1] == 0xD9
+}
+
 /// Decodes a JPEG into `format` (`Rgb24` or `YCbCr24`; the latter skips the decoder's colour conversion).
 ///
 /// # Errors
@@ -139,9 +150,9 @@ pub fn decode(data: &[u8], format: PixelFormat) -> Result<Image, JpegError> {
     use zune_core::options::DecoderOptions;
     let fixed = with_huffman_tables(data)?;
     // The decoder fills a frame cut short with grey; a cut frame is an error here, never a picture.
-    match next_jpeg(&fixed, 0) {
-        Some(Ok(_)) => {}
-        _ => return Err(JpegError::Truncated("no end-of-image marker: the frame was cut off")),
+    // FF D9 cannot occur inside entropy-coded data, so a frame that ends with it (bar padding) is whole.
+    if !ends_with_eoi(&fixed) {
+        return Err(JpegError::Truncated("no end-of-image marker: the frame was cut off"));
     }
     let cs = match format {
         PixelFormat::YCbCr24 => ColorSpace::YCbCr,

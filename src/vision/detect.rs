@@ -22,6 +22,8 @@ pub enum Stage {
     Blur,
     /// Edges, votes, peaks, radius fits and the inside/outside checks.
     Hough,
+    /// The full-resolution radial refinement of the best candidates.
+    Refine,
     /// The tracker's filter update (reported by the tracker, not the detector).
     Filter,
 }
@@ -34,6 +36,7 @@ impl Stage {
             Stage::Morphology => "morphology",
             Stage::Blur => "blur",
             Stage::Hough => "hough",
+            Stage::Refine => "refine",
             Stage::Filter => "filter",
         }
     }
@@ -108,7 +111,7 @@ impl Default for DetectorConfig {
             acquire_max_width: 960,
             acquire_min_radius_work: 2.5,
             track_radius_work: 7.0,
-            track_candidates: 4,
+            track_candidates: 2,
             edge_min_mag: 96,
             max_candidates: 10,
             max_refine: 4,
@@ -333,15 +336,18 @@ impl Detector {
         let classifier = self.classifier.clone();
         let table = classifier.table(img.format.colour_space());
         let mut best: Option<Circle> = None;
-        probe.stage(Stage::Hough);
+        probe.stage(Stage::Refine);
         for (c, _) in coarse.iter().take(self.cfg.max_refine) {
             let c = c.circle;
             let refined = match refine_radial(img, table, &c) {
                 Some((x, y, r, roundness)) => Circle { x, y, r, roundness, ..c },
                 None => Circle { roundness: 0.0, ..c },
             };
-            if self.accept(&refined) && best.is_none_or(|b| self.rank(&refined) > self.rank(&b)) {
+            // Candidates come in rank order and refinement hardly changes a rank: the first one
+            // that passes the checks is the answer.
+            if self.accept(&refined) {
                 best = Some(refined);
+                break;
             }
         }
         probe.end();

@@ -17,6 +17,9 @@ pub struct FilterConfig {
     pub a: f32,
     /// Velocity gain (beta of the alpha-beta filter); `None` = critically damped for `a`.
     pub velocity_gain: Option<f32>,
+    /// Residuals up to this fraction of the radius are treated as measurement noise and smoothed with
+    /// the full tap `a`; beyond it the measurement's weight rises linearly to 1 at `reset_frac`.
+    pub noise_frac: f32,
     /// A residual beyond this fraction of the radius re-seeds the filter from the measurement.
     pub reset_frac: f32,
     /// Missed frames the prediction coasts through before the state is dropped.
@@ -25,7 +28,7 @@ pub struct FilterConfig {
 
 impl Default for FilterConfig {
     fn default() -> Self {
-        FilterConfig { a: 0.5, velocity_gain: None, reset_frac: 0.25, max_coast_frames: 5 }
+        FilterConfig { a: 0.5, velocity_gain: None, noise_frac: 0.05, reset_frac: 0.25, max_coast_frames: 5 }
     }
 }
 
@@ -45,6 +48,9 @@ impl FilterConfig {
         }
         if !(self.reset_frac.is_finite() && self.reset_frac > 0.0) {
             return Err(format!("filter.reset_frac must be > 0, got {}", self.reset_frac));
+        }
+        if !(self.noise_frac.is_finite() && self.noise_frac >= 0.0 && self.noise_frac < self.reset_frac) {
+            return Err(format!("filter.noise_frac must be in 0..reset_frac, got {}", self.noise_frac));
         }
         Ok(())
     }
@@ -129,7 +135,12 @@ impl BallFilter {
                 // Coasted frames advanced the state already; the velocity is per frame.
                 let p = s.predicted();
                 let (ex, ey, er) = (x - p.x, y - p.y, r - p.r);
-                if ex.hypot(ey) > self.cfg.reset_frac * r.max(1.0) {
+                let e = ex.hypot(ey);
+                let (e0, e1) = (self.cfg.noise_frac * r.max(1.0), self.cfg.reset_frac * r.max(1.0));
+                // Noise-sized residuals get the configured tap; larger ones mean the ball moved
+                // differently from the prediction, and the measurement gets more weight.
+                let alpha = alpha + (1.0 - alpha) * ((e - e0) / (e1 - e0)).clamp(0.0, 1.0);
+                if e > e1 {
                     let n = (self.coasted + 1) as f32;
                     let (vx, vy) = if self.coasted <= 1 { ((x - s.x) / n, (y - s.y) / n) } else { (0.0, 0.0) };
                     BallState { x, y, r, vx, vy, vr: 0.0 }

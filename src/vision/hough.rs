@@ -138,6 +138,7 @@ pub fn peaks(acc: &Plane<u16>, max_peaks: usize, min_votes: u32, min_sep: f32) -
             if row[x] == 0 {
                 continue;
             }
+            // (The row is mostly zero; this test is the whole cost there.)
             let i = y * w + x;
             let s = sum3(i);
             if s < min_votes {
@@ -225,40 +226,36 @@ pub fn fit_circle(edges: &[Edge], cx: f32, cy: f32, r_min: f32, r_max: f32) -> O
     }
     let (_, mut r) = best?;
     let (mut x, mut y) = (cx, cy);
-    let mut result = None;
-    for pass in 0..3 {
-        let tol = if pass == 0 { (0.15 * r).max(1.5) } else { (0.08 * r).max(1.0) };
-        let pts: Vec<(f32, f32)> = edges
-            .iter()
-            .filter_map(|e| facing_distance(e, x, y, r - tol, r + tol).map(|_| (e.x as f32, e.y as f32)))
-            .collect();
+    let mut pts: Vec<(f32, f32)> = Vec::with_capacity(edges.len());
+    // Two least-squares passes: a wide band around the histogram radius, then a tight one.
+    for tol_frac in [0.15f32, 0.08] {
+        let tol = (tol_frac * r).max(if tol_frac > 0.1 { 1.5 } else { 1.0 });
+        pts.clear();
+        pts.extend(edges.iter().filter_map(|e| facing_distance(e, x, y, r - tol, r + tol).map(|_| (e.x as f32, e.y as f32))));
         if pts.len() < 5 {
-            return result;
+            break;
         }
-        let mut sectors = [false; SECTORS];
-        for &(px, py) in &pts {
-            sectors[sector(px - x, py - y)] = true;
-        }
-        let coverage = sectors.iter().filter(|&&s| s).count() as f32 / SECTORS as f32;
-        let support = pts.len() as f32 / (std::f32::consts::TAU * r);
-        result = Some(CircleFit { x, y, r, support, coverage, n: pts.len() });
         match kasa_fit(&pts, x, y) {
             Some((nx, ny, nr)) if nr > 0.5 && (nx - x).hypot(ny - y) < r.max(2.0) && nr >= lo && nr <= hi => {
                 x = nx;
                 y = ny;
                 r = nr;
             }
-            _ => return result,
+            _ => break,
         }
     }
-    // Report the support of the final circle.
+    // Support and coverage of the final circle, in one pass.
     let tol = (0.08 * r).max(1.0);
-    let n = edges.iter().filter(|e| facing_distance(e, x, y, r - tol, r + tol).is_some()).count();
     let mut sectors = [false; SECTORS];
+    let mut n = 0usize;
     for e in edges {
         if facing_distance(e, x, y, r - tol, r + tol).is_some() {
+            n += 1;
             sectors[sector(e.x as f32 - x, e.y as f32 - y)] = true;
         }
+    }
+    if n < 5 {
+        return None;
     }
     let coverage = sectors.iter().filter(|&&s| s).count() as f32 / SECTORS as f32;
     Some(CircleFit { x, y, r, support: n as f32 / (std::f32::consts::TAU * r), coverage, n })
