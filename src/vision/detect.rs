@@ -572,9 +572,13 @@ pub fn refine_radial(img: &Image, table: &ColourTable, c: &Circle) -> Option<(f3
     let t0 = 0.6 * c.r;
     let n = ((0.8 * c.r) / 0.5).ceil() as usize + 1;
     let (w, h) = (img.width as f32, img.height as f32);
-    for k in 0..RAYS {
-        let a = k as f32 * std::f32::consts::TAU / RAYS as f32;
-        let (dx, dy) = (a.cos(), a.sin());
+    // Ray directions by rotation: one sin/cos per call (they are slow library calls on the A8).
+    let (sd, cd) = (std::f32::consts::TAU / RAYS as f32).sin_cos();
+    let (mut dx, mut dy) = (1.0f32, 0.0f32);
+    for _ in 0..RAYS {
+        let (rdx, rdy) = (dx, dy);
+        (dx, dy) = (rdx * cd - rdy * sd, rdx * sd + rdy * cd);
+        let (dx, dy) = (rdx, rdy);
         let mut prev: Option<(f32, f32)> = None;
         let mut crossing: Option<f32> = None;
         let mut outside_run = 0;
@@ -584,7 +588,8 @@ pub fn refine_radial(img: &Image, table: &ColourTable, c: &Circle) -> Option<(f3
             if x < 0.0 || y < 0.0 || x > w - 1.0 || y > h - 1.0 {
                 break;
             }
-            let ch = img.channels(x.round() as usize, y.round() as usize);
+            // x, y >= 0 here, so adding a half and truncating rounds (roundf is a library call).
+            let ch = img.channels((x + 0.5) as usize, (y + 0.5) as usize);
             let s = table.score(ch[0], ch[1], ch[2]) as f32;
             if s > 0.0 {
                 outside_run = 0;
@@ -644,7 +649,7 @@ fn mean_score(img: &Image, table: &ColourTable, cx: f32, cy: f32, ri: f32) -> f3
         while x <= cx + ri {
             let d2 = (x - cx) * (x - cx) + (y - cy) * (y - cy);
             if d2 <= ri * ri && x >= 0.0 && y >= 0.0 && (x as usize) < img.width && (y as usize) < img.height {
-                let c = img.channels(x.round() as usize, y.round() as usize);
+                let c = img.channels((x + 0.5) as usize, (y + 0.5) as usize);
                 sum += table.score(c[0], c[1], c[2]) as i32;
                 n += 1;
             }
