@@ -27,12 +27,18 @@ cargo build --release --quiet
 cargo build --release --quiet --target $target
 work=$(mktemp -d); trap 'rm -rf "$work"' EXIT
 ./target/release/balltrack convert --input "$input" --out "$work/rec" --format "$format" --size "$size" --max-frames "$frames" 2>/dev/null
-for mode in frame stages; do
+run() { # mode, extra bench args...
+  local mode=$1; shift
   qemu-arm -L /usr/arm-linux-gnueabihf -cpu cortex-a8 \
     -plugin "$plugin,roi=on,verbose=on" -d plugin -D "$work/icount-$mode.log" \
-    target/$target/release/balltrack bench --input "$work/rec" --repeat 1 --roi $mode --roi-map "$work/map-$mode.csv" --json \
+    target/$target/release/balltrack bench --input "$work/rec" --repeat 1 --roi "${mode%-*}" --roi-map "$work/map-$mode.csv" --json "$@" \
     > "$work/bench-$mode.json"
-done
+}
+run frame
+run stages
+# Every frame searched whole (--stills), for ACQUIRE figures over all frames rather than the first.
+run frame-stills --stills
+run stages-stills --stills
 echo "Cortex-A8 guest instructions per frame, $format $size, $(grep -vc ',end,' "$work/map-frame.csv" | awk '{print $1-1}') frames (qemu-arm -cpu cortex-a8, exact counts):"
 python3 - "$work" <<'PY'
 import sys, re, statistics as st
@@ -43,14 +49,18 @@ def load(mode):
     assert len(counts) == len(rows), (mode, len(counts), len(rows))
     return rows, counts
 rows, counts = load("frame")
+r2, c2 = load("frame-stills")
+rows, counts = rows + [[p, f, "acquire(all frames, --stills)" if s == "still" else s, g] for p, f, s, g in r2], counts + c2
 by = {}
 for (p, f, state, _), c in zip(rows, counts):
     if state in ("end", "skipped"):
         continue
     by.setdefault(state, []).append(c)
 for state, v in sorted(by.items()):
-    print(f"  {state:8} frames {len(v):3}  median {st.median(v)/1e6:7.3f} M  max {max(v)/1e6:7.3f} M")
+    print(f"  {state:30} frames {len(v):3}  median {st.median(v)/1e6:7.3f} M  max {max(v)/1e6:7.3f} M")
 rows, counts = load("stages")
+r2, c2 = load("stages-stills")
+rows, counts = rows + [[p, f, "acquire(--stills)" if s == "still" else s, g] for p, f, s, g in r2], counts + c2
 per = {}
 for (p, f, state, stage), c in zip(rows, counts):
     if state in ("end", "skipped"):
@@ -60,5 +70,5 @@ for (p, f, state, stage), c in zip(rows, counts):
 print("  per stage (median over frames, M instructions):")
 for state, frames in sorted(per.items()):
     stages = sorted({s for fr in frames.values() for s in fr})
-    print(f"    {state:8} " + "  ".join(f"{s} {st.median([fr.get(s, 0) for fr in frames.values()])/1e6:.3f}" for s in stages))
+    print(f"    {state:18} " + "  ".join(f"{s} {st.median([fr.get(s, 0) for fr in frames.values()])/1e6:.3f}" for s in stages))
 PY
