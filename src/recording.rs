@@ -13,7 +13,7 @@
 //! most the last second. The reader accepts a recording cut at any byte: an index line that is incomplete,
 //! or that points past the end of `frames.bin`, ends the replay; everything before it replays.
 
-use crate::frames::{jpeg, Frame, FrameError, FrameSource};
+use crate::frames::{Frame, FrameError, FrameSource, MjpegDecoder};
 use crate::vision::image::{Image, PixelFormat};
 use serde::{Deserialize, Serialize};
 use std::fs::File;
@@ -215,7 +215,7 @@ pub struct Recording {
     dropped: usize,
     data: File,
     next: usize,
-    decode_to: PixelFormat,
+    decoder: MjpegDecoder,
     payload: Vec<u8>,
 }
 
@@ -239,7 +239,7 @@ impl Recording {
         let mut itext = String::new();
         BufReader::new(File::open(&ip).map_err(io(&ip))?).read_to_string(&mut itext).map_err(io(&ip))?;
         let (entries, dropped) = parse_index(&itext, data_len);
-        Ok(Recording { header, entries, dropped, data, next: 0, decode_to, payload: Vec::new() })
+        Ok(Recording { header, entries, dropped, data, next: 0, decoder: MjpegDecoder::new(decode_to), payload: Vec::new() })
     }
 
     /// The header.
@@ -271,6 +271,18 @@ impl Recording {
 }
 
 impl FrameSource for Recording {
+    fn set_region_hint(&mut self, region: Option<crate::vision::image::Rect>) {
+        self.decoder.set_region_hint(region);
+    }
+
+    fn recycle(&mut self, image: Image) {
+        match self.header.format {
+            // A YUYV frame's buffer becomes the next payload buffer.
+            PayloadFormat::Yuyv => self.payload = image.data,
+            PayloadFormat::Mjpeg => self.decoder.recycle(image),
+        }
+    }
+
     fn next_frame(&mut self) -> Option<Result<Frame, FrameError>> {
         let i = self.next;
         let e = *self.entries.get(i)?;
@@ -289,11 +301,12 @@ impl FrameSource for Recording {
                     return Some(Err(err(format!("YUYV payload of {} bytes, expected {want} for {w}x{h}", self.payload.len()))));
                 }
                 Image::from_raw(w, h, PixelFormat::Yuyv, std::mem::take(&mut self.payload))
+                    .map(|i| (i, None))
                     .ok_or_else(|| "bad YUYV frame".to_string())
             }
-            PayloadFormat::Mjpeg => jpeg::decode(&self.payload, self.decode_to).map_err(|e| e.to_string()),
+            PayloadFormat::Mjpeg => self.decoder.decode(&self.payload),
         };
-        Some(image.map(|image| Frame { index: i as u64, source: source.clone(), t_us: e.t_us, image }).map_err(err))
+        Some(image.map(|(image, valid)| Frame { index: i as u64, source: source.clone(), t_us: e.t_us, image, valid }).map_err(err))
     }
 
     fn len_hint(&self) -> Option<usize> {

@@ -97,9 +97,42 @@ fn bench_reports_every_stage_as_json() {
 
 #[test]
 fn every_subcommand_has_help() {
-    for sub in ["track", "eval", "bench"] {
+    for sub in ["track", "eval", "bench", "convert"] {
         let (code, out, _) = balltrack(&[sub, "--help"]);
         assert_eq!(code, 0);
         assert!(out.contains("--input"), "{sub}: {out}");
     }
+}
+
+#[test]
+fn a_converted_mjpeg_recording_replays_with_region_decoding_and_keeps_its_timestamps() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("rec");
+    let (code, _, err) = balltrack(&["convert", "--input", s(&common::sample()), "--out", s(&rec), "--format", "mjpeg", "--fps", "25"]);
+    assert_eq!(code, 0, "{err}");
+    let t = common::sample().join("truth.json");
+    // The recording's frames are named by sequence number; the truth matches them by frame index.
+    let (code, out, err) = balltrack(&["eval", "--input", s(&rec), "--truth", s(&t), "--json"]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(v["detection_rate"], 1.0, "{out}");
+    assert!(v["err_p90"].as_f64().unwrap() <= 4.0, "{out}");
+    let (code, out, _) = balltrack(&["track", "--input", s(&rec)]);
+    assert_eq!(code, 0);
+    let row3: Vec<&str> = out.lines().nth(4).unwrap().split(',').collect();
+    assert_eq!(row3[2], "120000", "t_us of frame 3 at 25 fps: {row3:?}");
+}
+
+#[test]
+fn a_yuyv_recording_tracks_like_the_jpeg_frames() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("rec");
+    let (code, _, err) = balltrack(&["convert", "--input", s(&common::sample()), "--out", s(&rec), "--format", "yuyv"]);
+    assert_eq!(code, 0, "{err}");
+    let t = common::sample().join("truth.json");
+    let (code, out, err) = balltrack(&["eval", "--input", s(&rec), "--truth", s(&t), "--json"]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(v["detection_rate"], 1.0, "{out}");
+    assert!(v["err_p50"].as_f64().unwrap() <= 1.5, "{out}");
 }

@@ -114,6 +114,7 @@ pub fn bench(args: &BenchArgs) -> Result<ExitCode> {
             if i >= max {
                 break;
             }
+            session.hint(src.as_mut());
             let t0 = Instant::now();
             roi::start();
             let item = src.next_frame();
@@ -176,6 +177,7 @@ pub fn bench(args: &BenchArgs) -> Result<ExitCode> {
             for (k, v) in vals.iter().enumerate() {
                 samples[i][k].push(*v);
             }
+            src.recycle(frame.image);
             i += 1;
         }
     }

@@ -12,6 +12,7 @@ use balltrack::vision::svm::{default_model, SvmModel};
 pub struct Session {
     pub tracker: Tracker,
     pub stills: bool,
+    last_size: (usize, usize),
 }
 
 impl Session {
@@ -21,7 +22,7 @@ impl Session {
             None => default_model(),
         };
         let det = Detector::new(DetectorConfig::default(), Classifier::new(model));
-        Ok(Session { tracker: Tracker::new(det, TrackerConfig::default()), stills: args.stills })
+        Ok(Session { tracker: Tracker::new(det, TrackerConfig::default()), stills: args.stills, last_size: (0, 0) })
     }
 
     /// Processes one frame: a whole-frame detection for stills, the tracker otherwise.
@@ -29,7 +30,14 @@ impl Session {
         if self.stills {
             self.tracker.reset();
         }
-        self.tracker.process(&frame.image, probe)
+        self.last_size = (frame.image.width, frame.image.height);
+        self.tracker.process_partial(&frame.image, frame.valid, probe)
+    }
+
+    /// Tells the source which part of the next frame the tracker will look at.
+    pub fn hint(&self, src: &mut dyn FrameSource) {
+        let region = if self.stills { None } else { self.tracker.next_region(self.last_size.0, self.last_size.1) };
+        src.set_region_hint(region);
     }
 }
 
@@ -55,7 +63,9 @@ pub fn run_frames(
 ) -> Result<RunStats> {
     let mut stats = RunStats::default();
     let empty = TrackResult { state: TrackState::Acquire, raw: None, filtered: None, searched: balltrack::vision::image::Rect::full(0, 0) };
-    while let Some(item) = src.next_frame() {
+    loop {
+        session.hint(src);
+        let Some(item) = src.next_frame() else { break };
         if max_frames.is_some_and(|m| stats.frames as usize >= m) {
             break;
         }
@@ -66,6 +76,7 @@ pub fn run_frames(
                 let rec = TrackRecord::from_result(frame.index, &frame.source, frame.t_us, &res, session.stills);
                 stats.detected += rec.detected as u64;
                 each(Some(&frame), &res, &rec)?;
+                src.recycle(frame.image);
             }
             Err(e) => {
                 stats.skipped += 1;

@@ -4,6 +4,8 @@
 //! index and name, so the caller can count it, log it and go on.
 
 pub mod jpeg;
+#[cfg(feature = "turbojpeg")]
+pub mod turbo;
 
 use crate::vision::image::{Image, PixelFormat};
 use std::path::{Path, PathBuf};
@@ -22,6 +24,9 @@ pub struct Frame {
     pub t_us: i64,
     /// The pixels.
     pub image: Image,
+    /// The part of `image` that holds this frame's pixels, when only a region was decoded
+    /// (see [`FrameSource::set_region_hint`]); `None` when all of it does.
+    pub valid: Option<crate::vision::image::Rect>,
 }
 
 /// A frame that could not be read or decoded.
@@ -58,6 +63,13 @@ pub trait FrameSource {
     fn next_frame(&mut self) -> Option<Result<Frame, FrameError>>;
     /// How many frames there are, when known.
     fn len_hint(&self) -> Option<usize>;
+    /// Only this region of the next frame will be looked at (`None`: all of it). A source that can
+    /// decode part of a frame (MJPEG with libjpeg-turbo) then decodes just that, and says so in
+    /// [`Frame::valid`]; others ignore the hint.
+    fn set_region_hint(&mut self, _region: Option<crate::vision::image::Rect>) {}
+    /// Hands a frame's pixel buffer back once it has been processed, so the source can decode the next
+    /// frame into it instead of allocating.
+    fn recycle(&mut self, _image: Image) {}
 }
 
 /// The pixel format a source should decode into.
@@ -176,7 +188,7 @@ impl FrameSource for ImageFiles {
         };
         Some(
             decode_image_bytes(&bytes, self.opts.format)
-                .map(|image| Frame { index, source: source.clone(), t_us: index as i64 * self.opts.frame_us, image })
+                .map(|image| Frame { index, source: source.clone(), t_us: index as i64 * self.opts.frame_us, image, valid: None })
                 .map_err(err),
         )
     }
@@ -186,12 +198,62 @@ impl FrameSource for ImageFiles {
     }
 }
 
+/// Decodes MJPEG payloads: with libjpeg-turbo (feature `turbojpeg`) only the hinted region, into a
+/// recycled full-size RGB buffer; otherwise whole, with zune-jpeg.
+pub struct MjpegDecoder {
+    format: PixelFormat,
+    region: Option<crate::vision::image::Rect>,
+    spare: Option<Image>,
+    #[cfg(feature = "turbojpeg")]
+    turbo: Option<turbo::TurboDecoder>,
+}
+
+impl MjpegDecoder {
+    /// A decoder; without libjpeg-turbo, frames decode into `format` (`Rgb24` or `YCbCr24`).
+    pub fn new(format: PixelFormat) -> Self {
+        MjpegDecoder {
+            format,
+            region: None,
+            spare: None,
+            #[cfg(feature = "turbojpeg")]
+            turbo: turbo::TurboDecoder::new().ok(),
+        }
+    }
+
+    /// Decodes one payload: the image and the part of it that was decoded (`None` = all).
+    ///
+    /// # Errors
+    /// A message saying why the payload is not a usable JPEG.
+    pub fn decode(&mut self, payload: &[u8]) -> Result<(Image, Option<crate::vision::image::Rect>), String> {
+        #[cfg(feature = "turbojpeg")]
+        if let Some(t) = self.turbo.as_mut() {
+            let mut img = self.spare.take().unwrap_or(Image { width: 0, height: 0, format: PixelFormat::Rgb24, data: Vec::new() });
+            let r = t.decode_region(payload, self.region.take(), &mut img).map_err(|e| e.to_string())?;
+            let valid = (r != crate::vision::image::Rect::full(img.width, img.height)).then_some(r);
+            return Ok((img, valid));
+        }
+        self.region = None;
+        jpeg::decode(payload, self.format).map(|i| (i, None)).map_err(|e| e.to_string())
+    }
+
+    /// See [`FrameSource::set_region_hint`].
+    pub fn set_region_hint(&mut self, region: Option<crate::vision::image::Rect>) {
+        self.region = region;
+    }
+
+    /// See [`FrameSource::recycle`].
+    pub fn recycle(&mut self, image: Image) {
+        self.spare = Some(image);
+    }
+}
+
 /// Concatenated JPEG frames in one file, as V4L2 MJPEG capture delivers them.
 pub struct MjpegFile {
     data: Vec<u8>,
     pos: usize,
     index: u64,
     opts: DecodeOptions,
+    decoder: MjpegDecoder,
 }
 
 impl MjpegFile {
@@ -201,16 +263,24 @@ impl MjpegFile {
     /// [`SourceError::Io`] if it cannot be read.
     pub fn open(path: &Path, opts: DecodeOptions) -> Result<Self, SourceError> {
         let data = std::fs::read(path).map_err(|source| SourceError::Io { path: path.into(), source })?;
-        Ok(MjpegFile { data, pos: 0, index: 0, opts })
+        Ok(MjpegFile { data, pos: 0, index: 0, opts, decoder: MjpegDecoder::new(opts.format) })
     }
 
     /// A stream held in memory.
     pub fn from_bytes(data: Vec<u8>, opts: DecodeOptions) -> Self {
-        MjpegFile { data, pos: 0, index: 0, opts }
+        MjpegFile { data, pos: 0, index: 0, opts, decoder: MjpegDecoder::new(opts.format) }
     }
 }
 
 impl FrameSource for MjpegFile {
+    fn set_region_hint(&mut self, region: Option<crate::vision::image::Rect>) {
+        self.decoder.set_region_hint(region);
+    }
+
+    fn recycle(&mut self, image: Image) {
+        self.decoder.recycle(image);
+    }
+
     fn next_frame(&mut self) -> Option<Result<Frame, FrameError>> {
         let index = self.index;
         let source = format!("stream#{index}");
@@ -219,9 +289,10 @@ impl FrameSource for MjpegFile {
                 self.pos = b;
                 self.index += 1;
                 Some(
-                    jpeg::decode(&self.data[a..b], self.opts.format)
-                        .map(|image| Frame { index, source: source.clone(), t_us: index as i64 * self.opts.frame_us, image })
-                        .map_err(|e| FrameError { index, source_name: source, message: e.to_string() }),
+                    self.decoder
+                        .decode(&self.data[a..b])
+                        .map(|(image, valid)| Frame { index, source: source.clone(), t_us: index as i64 * self.opts.frame_us, image, valid })
+                        .map_err(|message| FrameError { index, source_name: source, message }),
                 )
             }
             Err(start) => {

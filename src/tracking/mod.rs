@@ -109,13 +109,37 @@ impl Tracker {
         }
     }
 
+    /// The region of a `width` x `height` frame the next frame will search, when it is not the whole
+    /// frame (for sources that can decode part of a frame).
+    pub fn next_region(&self, width: usize, height: usize) -> Option<Rect> {
+        if self.state == TrackState::Acquire || self.filter.state().is_none() || width == 0 {
+            return None;
+        }
+        let probe = Image { width, height, format: crate::vision::image::PixelFormat::Rgb24, data: Vec::new() };
+        self.search(&probe).first().map(|s| s.rect).filter(|r| *r != Rect::full(width, height))
+    }
+
     /// Processes one frame.
     pub fn process(&mut self, img: &Image, probe: &mut dyn Probe) -> TrackResult {
+        self.process_partial(img, None, probe)
+    }
+
+    /// Processes a frame of which only `valid` was decoded (`None`: all of it).
+    pub fn process_partial(&mut self, img: &Image, valid: Option<Rect>, probe: &mut dyn Probe) -> TrackResult {
         let state = self.state;
         let search = self.search(img);
+        // A search outside the decoded part would read stale pixels: search the whole frame next time.
+        let inside = |r: &Rect, v: &Rect| r.x >= v.x && r.y >= v.y && r.x + r.w <= v.x + v.w && r.y + r.h <= v.y + v.h;
+        if let Some(v) = valid {
+            if !search.iter().all(|s| inside(&s.rect, &v)) {
+                self.state = TrackState::Acquire;
+                self.filter.miss();
+                return TrackResult { state, raw: None, filtered: None, searched: v };
+            }
+        }
         let mut raw = self.det.detect_in(img, &search, probe);
         let mut state = state;
-        if raw.is_none() && state == TrackState::Track {
+        if raw.is_none() && state == TrackState::Track && valid.is_none() {
             // The ball left the window (a sudden turn, a fast throw): look at the whole frame now
             // rather than a frame later.
             state = TrackState::Acquire;

@@ -1,0 +1,173 @@
+//! Partial JPEG decoding with libjpeg-turbo (NEON on the Cortex-A8): only the region the tracker will
+//! search is decoded, into its place in a full-size frame.
+//!
+//! The `turbojpeg` crate wraps whole-frame decoding but not TurboJPEG's cropping region, so this module
+//! talks to `turbojpeg-sys` directly; all of the unsafe code of the project's decoding is here.
+
+use super::jpeg::{ends_with_eoi, JpegError};
+use crate::vision::image::{Image, PixelFormat, Rect};
+use turbojpeg_sys as tj;
+
+/// A TurboJPEG decompressor and its scratch buffer, reused from frame to frame.
+pub struct TurboDecoder {
+    handle: tj::tjhandle,
+    scratch: Vec<u8>,
+}
+
+// SAFETY: a TurboJPEG handle is not tied to the thread that created it; it is only used through
+// `&mut self`, never from two threads at once.
+unsafe impl Send for TurboDecoder {}
+
+impl Drop for TurboDecoder {
+    fn drop(&mut self) {
+        // SAFETY: the handle came from tj3Init and is destroyed once.
+        unsafe { tj::tj3Destroy(self.handle) };
+    }
+}
+
+impl TurboDecoder {
+    /// A decompressor.
+    ///
+    /// # Errors
+    /// When TurboJPEG cannot be initialised (out of memory).
+    pub fn new() -> Result<Self, JpegError> {
+        // SAFETY: plain constructor call; a null result is handled.
+        let handle = unsafe { tj::tj3Init(tj::TJINIT_TJINIT_DECOMPRESS as i32) };
+        if handle.is_null() {
+            return Err(JpegError::Corrupt("cannot initialise TurboJPEG".into()));
+        }
+        Ok(TurboDecoder { handle, scratch: Vec::new() })
+    }
+
+    fn error(&self) -> JpegError {
+        // SAFETY: tj3GetErrorStr returns a NUL-terminated static or per-handle string.
+        let msg = unsafe { std::ffi::CStr::from_ptr(tj::tj3GetErrorStr(self.handle)) };
+        JpegError::Corrupt(msg.to_string_lossy().into_owned())
+    }
+
+    /// Decodes `region` of the JPEG (all of it when `None`) as RGB into `out`, which is resized to the
+    /// whole frame; pixels outside the decoded rectangle keep whatever they held. The region is widened
+    /// to whole MCUs, as the decoder requires. Returns the rectangle that was decoded.
+    ///
+    /// # Errors
+    /// [`JpegError`] for empty, truncated or corrupt data. Never panics.
+    pub fn decode_region(&mut self, data: &[u8], region: Option<Rect>, out: &mut Image) -> Result<Rect, JpegError> {
+        if data.is_empty() {
+            return Err(JpegError::Empty);
+        }
+        if data.len() < 4 || data[0] != 0xFF || data[1] != 0xD8 {
+            return Err(JpegError::NotJpeg);
+        }
+        if !ends_with_eoi(data) {
+            return Err(JpegError::Truncated("no end-of-image marker: the frame was cut off"));
+        }
+        let len = data.len() as _;
+        // SAFETY: data is a valid slice for the duration of the call.
+        if unsafe { tj::tj3DecompressHeader(self.handle, data.as_ptr(), len) } != 0 {
+            return Err(self.error());
+        }
+        // SAFETY: reading parameters of a handle whose header was just parsed.
+        let (w, h, subsamp) = unsafe {
+            (
+                tj::tj3Get(self.handle, tj::TJPARAM_TJPARAM_JPEGWIDTH as i32),
+                tj::tj3Get(self.handle, tj::TJPARAM_TJPARAM_JPEGHEIGHT as i32),
+                tj::tj3Get(self.handle, tj::TJPARAM_TJPARAM_SUBSAMP as i32),
+            )
+        };
+        if w <= 0 || h <= 0 {
+            return Err(JpegError::Corrupt(format!("bad size {w}x{h}")));
+        }
+        let (w, h) = (w as usize, h as usize);
+        let mcu_w = match subsamp as tj::TJSAMP {
+            tj::TJSAMP_TJSAMP_422 | tj::TJSAMP_TJSAMP_420 => 16,
+            tj::TJSAMP_TJSAMP_411 | tj::TJSAMP_TJSAMP_441 => 32,
+            _ => 8,
+        };
+        let full = Rect::full(w, h);
+        let crop = match region {
+            Some(r) if r.x < w && r.y < h && r.w > 0 && r.h > 0 => {
+                let x0 = r.x / mcu_w * mcu_w;
+                let x1 = (r.x + r.w).min(w);
+                let y1 = (r.y + r.h).min(h);
+                Rect { x: x0, y: r.y, w: x1 - x0, h: y1 - r.y }
+            }
+            _ => full,
+        };
+        let tjr = if crop == full {
+            tj::tjregion { x: 0, y: 0, w: 0, h: 0 }
+        } else {
+            tj::tjregion { x: crop.x as i32, y: crop.y as i32, w: crop.w as i32, h: crop.h as i32 }
+        };
+        // SAFETY: a plain parameter call on a live handle.
+        if unsafe { tj::tj3SetCroppingRegion(self.handle, tjr) } != 0 {
+            return Err(self.error());
+        }
+        if out.width != w || out.height != h || out.format != PixelFormat::Rgb24 {
+            *out = Image { width: w, height: h, format: PixelFormat::Rgb24, data: vec![0; w * h * 3] };
+        }
+        self.scratch.resize(crop.w * crop.h * 3, 0);
+        // SAFETY: scratch holds crop.h rows of crop.w * 3 bytes, the pitch given; data outlives the call.
+        let rc = unsafe {
+            tj::tj3Decompress8(self.handle, data.as_ptr(), len, self.scratch.as_mut_ptr(), (crop.w * 3) as i32, tj::TJPF_TJPF_RGB as i32)
+        };
+        if rc != 0 {
+            return Err(self.error());
+        }
+        for j in 0..crop.h {
+            let src = &self.scratch[j * crop.w * 3..(j + 1) * crop.w * 3];
+            let o = ((crop.y + j) * w + crop.x) * 3;
+            out.data[o..o + crop.w * 3].copy_from_slice(src);
+        }
+        Ok(crop)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample() -> Vec<u8> {
+        std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/sunny_sample/frame_0005.jpg")).unwrap()
+    }
+
+    #[test]
+    fn a_region_decodes_like_the_whole_frame_there() {
+        let data = sample();
+        let mut d = TurboDecoder::new().unwrap();
+        let mut whole = Image { width: 0, height: 0, format: PixelFormat::Rgb24, data: vec![] };
+        assert_eq!(d.decode_region(&data, None, &mut whole).unwrap(), Rect::full(720, 480));
+        let mut part = whole.clone();
+        part.data.iter_mut().for_each(|v| *v = 0);
+        let r = d.decode_region(&data, Some(Rect { x: 300, y: 100, w: 90, h: 70 }), &mut part).unwrap();
+        assert!(r.x <= 300 && r.x % 16 == 0 && r.x + r.w >= 390 && r.y == 100 && r.h == 70, "{r:?}");
+        let mut worst = 0;
+        for y in r.y + 2..r.y + r.h - 2 {
+            for x in r.x + 2..r.x + r.w - 2 {
+                for k in 0..3 {
+                    worst = worst.max((whole.rgb(x, y)[k] as i32 - part.rgb(x, y)[k] as i32).abs());
+                }
+            }
+        }
+        assert!(worst <= 2, "region differs from the whole decode by {worst}");
+        assert_eq!(part.rgb(10, 10), [0, 0, 0], "outside the region is untouched");
+        // And agrees with the pure-Rust decoder to within rounding.
+        let z = super::super::jpeg::decode(&data, PixelFormat::Rgb24).unwrap();
+        let diff = (0..720).map(|x| (z.rgb(x, 200)[0] as i32 - whole.rgb(x, 200)[0] as i32).abs()).max().unwrap();
+        assert!(diff <= 4, "{diff}");
+    }
+
+    #[test]
+    fn bad_data_is_an_error() {
+        let mut d = TurboDecoder::new().unwrap();
+        let mut img = Image { width: 0, height: 0, format: PixelFormat::Rgb24, data: vec![] };
+        assert!(d.decode_region(&[], None, &mut img).is_err());
+        assert!(d.decode_region(b"not a jpeg at all", None, &mut img).is_err());
+        let data = sample();
+        assert!(d.decode_region(&data[..data.len() / 2], None, &mut img).is_err());
+        let mut garbage = data.clone();
+        for b in garbage.iter_mut().skip(700).step_by(5).take(2000) {
+            *b = 0x33;
+        }
+        let _ = d.decode_region(&garbage, None, &mut img); // an error or a damaged picture, never a crash
+    }
+}
