@@ -1,6 +1,7 @@
 //! balltrack: finds a neon-pink ball in camera frames, fast enough for a BeagleBone Black.
 //!
 //! * [`vision`]: the per-frame kernels (colour table, morphology, blur, Hough, filter). No clocks, no devices.
+//! * [`control`]: the pointing law (PI on the angular error) and its closed-loop simulation.
 //! * [`tracking`]: the ACQUIRE / TRACK / LOST state machine around the detector.
 //! * [`frames`]: frame sources (image files, MJPEG streams) and JPEG handling.
 //! * [`truth`]: ground-truth files and scoring.
@@ -8,6 +9,7 @@
 //! * [`recording`]: recordings of camera payloads, replayable with their timestamps.
 #![deny(missing_docs)]
 
+pub mod control;
 pub mod frames;
 pub mod output;
 pub mod recording;

@@ -1,0 +1,282 @@
+//! The pointing law: from the ball's pixel position to pan/tilt commands that put the laser on it.
+//!
+//! The camera rides on the gimbal with the laser, so the ball's angular offset from the laser's aim point
+//! *is* the remaining pointing error. The controller turns it into a pan/tilt rate, proportional plus
+//! integral (the integral removes the lag on a steadily moving ball), with a deadband against jitter, a
+//! rate limit, and anti-windup (the integral stops while the rate is limited or the command sits at a
+//! limit). When the ball is lost the gimbal holds still for a while, then returns slowly to park.
+//! Gains are justified by the closed-loop simulation in [`sim`].
+
+pub mod sim;
+
+use serde::{Deserialize, Serialize};
+
+/// Pinhole intrinsics, in pixels of the frame they apply to.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Intrinsics {
+    /// Focal length in x, px.
+    pub fx: f64,
+    /// Focal length in y, px.
+    pub fy: f64,
+    /// Principal point x, px.
+    pub cx: f64,
+    /// Principal point y, px.
+    pub cy: f64,
+}
+
+impl Intrinsics {
+    /// The Logitech C920's (fx 1528, fy 1524, cx 967, cy 572 at 1920x1080), scaled to `width` x `height`.
+    pub fn c920(width: usize, height: usize) -> Self {
+        let (sx, sy) = (width as f64 / 1920.0, height as f64 / 1080.0);
+        Intrinsics { fx: 1528.0 * sx, fy: 1524.0 * sy, cx: 967.0 * sx, cy: 572.0 * sy }
+    }
+
+    /// The direction of a pixel as (pan, tilt) angles from the optical axis, degrees (pan positive
+    /// right, tilt positive down).
+    pub fn angles_from_pixel(&self, x: f64, y: f64) -> (f64, f64) {
+        let u = (x - self.cx) / self.fx;
+        let v = (y - self.cy) / self.fy;
+        (u.atan().to_degrees(), (v / (1.0 + u * u).sqrt()).atan().to_degrees())
+    }
+
+    /// The pixel of a direction given as (pan, tilt) degrees; the inverse of [`Self::angles_from_pixel`].
+    pub fn pixel_from_angles(&self, pan_deg: f64, tilt_deg: f64) -> (f64, f64) {
+        let u = pan_deg.to_radians().tan();
+        let v = tilt_deg.to_radians().tan() * (1.0 + u * u).sqrt();
+        (self.cx + u * self.fx, self.cy + v * self.fy)
+    }
+}
+
+/// Controller settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ControllerConfig {
+    /// Proportional gain, 1/s: the share of the position residual taken per second (`kp * dt` per frame).
+    pub kp: f64,
+    /// Integral gain, 1/s²: how fast the residual is integrated into the ball's rate estimate.
+    pub ki: f64,
+    /// How far ahead (s) the command leads the estimate: camera latency plus servo lag.
+    pub lead_s: f64,
+    /// Frames between the exposure of a frame and the command computed from it.
+    pub latency_frames: usize,
+    /// The servos' time constant (s): the controller follows where the gimbal really is, not where it
+    /// was told to be.
+    pub servo_tau_s: f64,
+    /// Errors smaller than this (degrees) are treated as zero, so a held ball does not make the servos hunt.
+    pub deadband_deg: f64,
+    /// Fastest commanded rate, degrees per second.
+    pub max_rate_deg_s: f64,
+    /// The laser's aim point relative to the camera axis, pan degrees (boresight calibration).
+    pub boresight_pan_deg: f64,
+    /// The laser's aim point relative to the camera axis, tilt degrees.
+    pub boresight_tilt_deg: f64,
+    /// After the ball is lost, hold this long (seconds) before returning to park.
+    pub lost_hold_s: f64,
+    /// Rate of the return to park, degrees per second.
+    pub park_rate_deg_s: f64,
+    /// Park pan angle, degrees.
+    pub park_pan_deg: f64,
+    /// Park tilt angle, degrees.
+    pub park_tilt_deg: f64,
+    /// Command limits (the servos clamp as well): lowest and highest pan, degrees.
+    pub pan_limits_deg: (f64, f64),
+    /// Lowest and highest tilt, degrees.
+    pub tilt_limits_deg: (f64, f64),
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        ControllerConfig {
+            // From the simulation's gain grid (`cargo test --release --lib sweep -- --ignored --nocapture`):
+            // 10 degree step settles in 0.17 s with < 1 % overshoot, a 30 degree/s swing is on target in
+            // every frame after the first second. The lead is latency + servo lag + the frame of hold.
+            kp: 9.0,
+            ki: 120.0,
+            lead_s: 0.1,
+            latency_frames: 1,
+            servo_tau_s: 0.04,
+            deadband_deg: 0.05,
+            max_rate_deg_s: 240.0,
+            boresight_pan_deg: 0.0,
+            boresight_tilt_deg: 0.0,
+            lost_hold_s: 1.0,
+            park_rate_deg_s: 10.0,
+            park_pan_deg: 0.0,
+            park_tilt_deg: 0.0,
+            pan_limits_deg: (-45.0, 45.0),
+            tilt_limits_deg: (-45.0, 45.0),
+        }
+    }
+}
+
+impl ControllerConfig {
+    /// Checks the ranges; the message names the field.
+    ///
+    /// # Errors
+    /// A message naming the bad field.
+    pub fn validate(&self) -> Result<(), String> {
+        let vals = [self.kp, self.ki, self.lead_s, self.servo_tau_s, self.deadband_deg, self.max_rate_deg_s, self.lost_hold_s, self.park_rate_deg_s];
+        if vals.iter().any(|v| !v.is_finite() || *v < 0.0) {
+            return Err("controller: kp, ki, lead_s, deadband_deg, max_rate_deg_s, lost_hold_s and park_rate_deg_s must be finite and >= 0".into());
+        }
+        for (name, (lo, hi)) in [("pan_limits_deg", self.pan_limits_deg), ("tilt_limits_deg", self.tilt_limits_deg)] {
+            if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+                return Err(format!("controller.{name}: need low < high, got ({lo}, {hi})"));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// What the controller asks for in one frame.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct PointingCommand {
+    /// Pan, degrees (always finite and inside the limits).
+    pub pan_deg: f64,
+    /// Tilt, degrees.
+    pub tilt_deg: f64,
+    /// The aim point lies inside the ball's disc in this frame.
+    pub on_target: bool,
+    /// The pointing error, degrees (pan, tilt), when the ball was seen.
+    pub error_deg: Option<(f64, f64)>,
+}
+
+/// The pointing controller.
+///
+/// Per axis it estimates where the ball is (the gimbal angle when the frame was taken, plus the error
+/// seen in it) and how fast it moves, with a proportional-integral update of that estimate (`kp` on the
+/// position residual, `ki` integrating the residual into the rate), and commands the estimate led by
+/// `lead_s` (camera latency plus servo lag), so a moving ball is not chased from behind.
+#[derive(Debug, Clone)]
+pub struct PointingController {
+    cfg: ControllerConfig,
+    cmd: (f64, f64),
+    /// Ball direction estimate (pan, tilt) and rate, degrees and degrees/s.
+    est: Option<[(f64, f64); 2]>,
+    /// Where the gimbal is believed to be (the commands through the servo model).
+    actual: (f64, f64),
+    /// Past values of `actual`, newest last, to know where the gimbal pointed when a frame was taken.
+    history: std::collections::VecDeque<(f64, f64)>,
+    lost_s: f64,
+}
+
+impl PointingController {
+    /// A controller starting at the park position.
+    pub fn new(cfg: ControllerConfig) -> Self {
+        let cmd = (cfg.park_pan_deg, cfg.park_tilt_deg);
+        PointingController { cfg, cmd, actual: cmd, est: None, history: std::collections::VecDeque::new(), lost_s: 0.0 }
+    }
+
+    /// The current command.
+    pub fn command(&self) -> (f64, f64) {
+        self.cmd
+    }
+
+    /// Starts from this gimbal position (e.g. the servos' current angles).
+    pub fn set_command(&mut self, pan_deg: f64, tilt_deg: f64) {
+        if pan_deg.is_finite() && tilt_deg.is_finite() {
+            self.cmd = (pan_deg.clamp(self.cfg.pan_limits_deg.0, self.cfg.pan_limits_deg.1), tilt_deg.clamp(self.cfg.tilt_limits_deg.0, self.cfg.tilt_limits_deg.1));
+            self.actual = self.cmd;
+            self.history.clear();
+        }
+    }
+
+    /// One frame: the ball at `(x, y)` with radius `r` px (`None` when not seen; non-finite values
+    /// count as not seen), `dt` seconds since the last frame.
+    pub fn update(&mut self, ball: Option<(f64, f64, f64)>, intr: &Intrinsics, dt: f64) -> PointingCommand {
+        let dt = if dt.is_finite() && dt > 0.0 { dt.min(0.5) } else { 0.0 };
+        let ball = ball.filter(|(x, y, r)| x.is_finite() && y.is_finite() && r.is_finite() && *r > 0.0);
+        let c = self.cfg.clone();
+        // Where the gimbal pointed when this frame was exposed.
+        let at_capture = self.history.iter().rev().nth(c.latency_frames).or(self.history.front()).copied().unwrap_or(self.actual);
+        let result = match ball {
+            None => {
+                self.lost_s += dt;
+                self.est = None;
+                if self.lost_s > c.lost_hold_s {
+                    let step = c.park_rate_deg_s * dt;
+                    self.cmd.0 += (c.park_pan_deg - self.cmd.0).clamp(-step, step);
+                    self.cmd.1 += (c.park_tilt_deg - self.cmd.1).clamp(-step, step);
+                }
+                PointingCommand { pan_deg: self.cmd.0, tilt_deg: self.cmd.1, on_target: false, error_deg: None }
+            }
+            Some((x, y, r)) => {
+                self.lost_s = 0.0;
+                let (bp, bt) = intr.angles_from_pixel(x, y);
+                let e = (bp - c.boresight_pan_deg, bt - c.boresight_tilt_deg);
+                let (ax, ay) = intr.pixel_from_angles(c.boresight_pan_deg, c.boresight_tilt_deg);
+                let on_target = (ax - x).hypot(ay - y) <= r;
+                let dead = |v: f64| if v.abs() < c.deadband_deg { 0.0 } else { v };
+                let seen = [at_capture.0 + dead(e.0), at_capture.1 + dead(e.1)];
+                let mut est = self.est.unwrap_or([(seen[0], 0.0), (seen[1], 0.0)]);
+                let mut target = [0.0; 2];
+                for k in 0..2 {
+                    let (pos, rate) = est[k];
+                    let pred = pos + rate * dt;
+                    let resid = seen[k] - pred;
+                    let new_rate = (rate + c.ki * resid * dt).clamp(-c.max_rate_deg_s, c.max_rate_deg_s);
+                    let new_pos = pred + (c.kp * dt).min(1.0) * resid;
+                    est[k] = (new_pos, new_rate);
+                    target[k] = new_pos + new_rate * c.lead_s;
+                }
+                self.est = Some(est);
+                // Slew limit on the command itself, then the position limits.
+                let lim = c.max_rate_deg_s * dt;
+                let step = |cur: f64, want: f64, (lo, hi): (f64, f64)| (cur + (want - cur).clamp(-lim, lim)).clamp(lo, hi);
+                let next = (step(self.cmd.0, target[0], c.pan_limits_deg), step(self.cmd.1, target[1], c.tilt_limits_deg));
+                // Anti-windup: an estimate that runs away beyond the reachable range is pulled back.
+                if let Some(e) = self.est.as_mut() {
+                    e[0].0 = e[0].0.clamp(c.pan_limits_deg.0 - 10.0, c.pan_limits_deg.1 + 10.0);
+                    e[1].0 = e[1].0.clamp(c.tilt_limits_deg.0 - 10.0, c.tilt_limits_deg.1 + 10.0);
+                }
+                self.cmd = next;
+                PointingCommand { pan_deg: next.0, tilt_deg: next.1, on_target, error_deg: Some(e) }
+            }
+        };
+        let k = if c.servo_tau_s > 0.0 { 1.0 - (-dt / c.servo_tau_s).exp() } else { 1.0 };
+        self.actual = (self.actual.0 + (self.cmd.0 - self.actual.0) * k, self.actual.1 + (self.cmd.1 - self.actual.1) * k);
+        self.history.push_back(self.actual);
+        while self.history.len() > 8 {
+            self.history.pop_front();
+        }
+        result
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pixel_and_angle_round_trip() {
+        let i = Intrinsics::c920(640, 480);
+        for (x, y) in [(320.0, 240.0), (10.0, 470.0), (630.0, 5.0)] {
+            let (p, t) = i.angles_from_pixel(x, y);
+            let (x2, y2) = i.pixel_from_angles(p, t);
+            assert!((x - x2).abs() < 1e-9 && (y - y2).abs() < 1e-9);
+        }
+        let (p, t) = i.angles_from_pixel(i.cx, i.cy);
+        assert!(p.abs() < 1e-12 && t.abs() < 1e-12);
+        let (p, _) = i.angles_from_pixel(i.cx + i.fx, i.cy);
+        assert!((p - 45.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn lost_ball_holds_then_returns_to_park_slowly() {
+        let cfg = ControllerConfig::default();
+        let mut c = PointingController::new(cfg.clone());
+        let i = Intrinsics::c920(640, 480);
+        c.set_command(20.0, -10.0);
+        for _ in 0..29 {
+            let o = c.update(None, &i, 1.0 / 30.0);
+            assert_eq!((o.pan_deg, o.tilt_deg), (20.0, -10.0), "holds for lost_hold_s");
+        }
+        let mut last = c.command();
+        for _ in 0..30 {
+            let o = c.update(Some((f64::NAN, 1.0, 1.0)), &i, 1.0 / 30.0);
+            assert!((last.0 - o.pan_deg).abs() <= cfg.park_rate_deg_s / 30.0 + 1e-9);
+            last = (o.pan_deg, o.tilt_deg);
+        }
+        assert!(last.0 < 20.0 && last.0 > 0.0);
+    }
+}
