@@ -97,10 +97,10 @@ fn bench_reports_every_stage_as_json() {
 
 #[test]
 fn every_subcommand_has_help() {
-    for sub in ["track", "eval", "bench", "convert"] {
+    for (sub, flag) in [("track", "--input"), ("eval", "--truth"), ("bench", "--repeat"), ("convert", "--out"), ("gimbal", "--pwm-root"), ("sim", "--json")] {
         let (code, out, _) = balltrack(&[sub, "--help"]);
         assert_eq!(code, 0);
-        assert!(out.contains("--input"), "{sub}: {out}");
+        assert!(out.contains("Usage:") && out.contains(flag), "{sub}: {out}");
     }
 }
 
@@ -135,4 +135,40 @@ fn a_yuyv_recording_tracks_like_the_jpeg_frames() {
     let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
     assert_eq!(v["detection_rate"], 1.0, "{out}");
     assert!(v["err_p50"].as_f64().unwrap() <= 1.5, "{out}");
+}
+
+#[test]
+fn gimbal_commands_write_the_fake_sysfs_tree_and_a_missing_chip_is_explained() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = dir.path().join("sys");
+    let r = s(&root);
+    let (code, out, err) = balltrack(&["gimbal", "--pwm-root", r, "--make-fake-tree", "set", "--pan", "20", "--tilt", "-90"]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(v["pan_deg"], 20.0);
+    assert_eq!(v["tilt_deg"], -45.0, "clamped to the limit");
+    let pan = root.join("devices/platform/ocp/48302000.epwmss/48302200.pwm/pwm/pwmchip4/pwm-4:0");
+    let tilt = root.join("devices/platform/ocp/48300000.epwmss/48300200.pwm/pwm/pwmchip1/pwm-1:1");
+    let read = |p: &std::path::Path| std::fs::read_to_string(p).unwrap().trim().to_string();
+    assert_eq!(read(&pan.join("period")), "20000000");
+    assert_eq!(read(&pan.join("duty_cycle")), "1722222");
+    assert_eq!(read(&tilt.join("duty_cycle")), "1000000");
+    assert_eq!(read(&pan.join("enable")), "1");
+    // A second run starts where the first left the servos and parks them.
+    let (code, _, err) = balltrack(&["gimbal", "--pwm-root", r, "park"]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(read(&pan.join("duty_cycle")), "1500000");
+    let (code, _, err) = balltrack(&["gimbal", "--pwm-root", s(&dir.path().join("empty")), "center"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("config-pin P9_14 pwm"), "{err}");
+}
+
+#[test]
+fn the_gimbal_simulation_meets_its_figures() {
+    let (code, out, err) = balltrack(&["sim", "--json"]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert!(v["step_10deg"]["settling_s"].as_f64().unwrap() <= 0.5, "{out}");
+    assert!(v["step_10deg"]["overshoot"].as_f64().unwrap() <= 0.10, "{out}");
+    assert!(v["swing_30deg_s"]["on_target"].as_f64().unwrap() >= 0.95, "{out}");
 }

@@ -99,6 +99,13 @@ impl ServoCalibration {
         self.centre_us + s * self.us_per_deg * deg
     }
 
+    /// The angle a pulse stands for, when it lies inside the limits.
+    pub fn angle_from_pulse_ns(&self, ns: u64) -> Option<f64> {
+        let s = if self.reversed { -1.0 } else { 1.0 };
+        let deg = (ns as f64 / 1000.0 - self.centre_us) / (s * self.us_per_deg);
+        (deg >= self.min_deg - 1e-6 && deg <= self.max_deg + 1e-6).then(|| deg.clamp(self.min_deg, self.max_deg))
+    }
+
     /// The pulse for an angle clamped to the limits, ns.
     pub fn pulse_ns(&self, deg: f64) -> u64 {
         (self.pulse_us(deg.clamp(self.min_deg, self.max_deg)) * 1000.0).round() as u64
@@ -118,11 +125,19 @@ impl<P: PwmChannel> Servo<P> {
     ///
     /// # Errors
     /// A bad calibration or the PWM's error.
+    /// When the output already runs at the calibrated period with a pulse inside the limits (a servo
+    /// left where a previous run put it), it stays there: no jump to park on start.
     pub fn new(mut pwm: P, cal: ServoCalibration) -> Result<Self, ServoError> {
         cal.validate()?;
-        pwm.configure(cal.period_ns, cal.pulse_ns(cal.park_deg))?;
+        let angle = match cal.angle_from_pulse_ns(pwm.duty_ns()) {
+            Some(a) if pwm.period_ns() == cal.period_ns => a,
+            _ => {
+                pwm.configure(cal.period_ns, cal.pulse_ns(cal.park_deg))?;
+                cal.park_deg
+            }
+        };
         pwm.set_enabled(true)?;
-        Ok(Servo { angle: cal.park_deg, pwm, cal })
+        Ok(Servo { angle, pwm, cal })
     }
 
     /// The angle last commanded (after clamping), degrees.

@@ -3,6 +3,7 @@
 
 mod bench;
 mod convert;
+mod gimbal_cmd;
 mod session;
 mod track;
 
@@ -29,6 +30,10 @@ enum Command {
     Bench(bench::BenchArgs),
     /// Turn image files or a stream into a recording (YUYV or MJPEG payloads with an index).
     Convert(convert::ConvertArgs),
+    /// Drive the laser gimbal's servos: sweep, center, park, set.
+    Gimbal(gimbal_cmd::GimbalArgs),
+    /// Run the closed-loop gimbal simulation and print its figures.
+    Sim(gimbal_cmd::SimArgs),
 }
 
 /// Options shared by every command that reads frames.
@@ -56,5 +61,7 @@ pub fn run() -> Result<ExitCode> {
         Command::Eval(a) => track::eval(&a),
         Command::Bench(a) => bench::bench(&a),
         Command::Convert(a) => convert::convert(&a),
+        Command::Gimbal(a) => gimbal_cmd::gimbal(&a),
+        Command::Sim(a) => gimbal_cmd::simulate(&a),
     }
 }

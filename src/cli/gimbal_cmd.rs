@@ -1,0 +1,148 @@
+//! `balltrack gimbal`: drive the laser gimbal's servos directly (sweep, center, park, set), against the
+//! board's sysfs or any directory laid out like it; and `balltrack sim`, the closed-loop simulation.
+
+use anyhow::{Context, Result};
+use balltrack::control::sim::{self, SimConfig};
+use balltrack::control::{ControllerConfig, PointingController};
+use clap::{Args, Subcommand};
+use gimbal::pwm::{fake, SysfsPwm};
+use gimbal::servo::{Servo, ServoCalibration};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+#[derive(Args, Debug)]
+pub struct GimbalArgs {
+    /// The sysfs root (`/sys` on the board; a fake tree made by `--make-fake-tree` elsewhere).
+    #[arg(long, default_value = "/sys")]
+    pub pwm_root: PathBuf,
+    /// Device address of the pan servo's PWM chip (EHRPWM1, P9_14).
+    #[arg(long, default_value = "48302200")]
+    pub pan_chip: String,
+    /// PWM channel of the pan servo.
+    #[arg(long, default_value_t = 0)]
+    pub pan_channel: u32,
+    /// Device address of the tilt servo's PWM chip (EHRPWM0, P9_21).
+    #[arg(long, default_value = "48300200")]
+    pub tilt_chip: String,
+    /// PWM channel of the tilt servo.
+    #[arg(long, default_value_t = 1)]
+    pub tilt_channel: u32,
+    /// First create a fake BeagleBone PWM tree at --pwm-root (for trying this on a desktop).
+    #[arg(long)]
+    pub make_fake_tree: bool,
+    #[command(subcommand)]
+    pub action: GimbalAction,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum GimbalAction {
+    /// Move both servos slowly across their whole range and back (like the 2015 servo test).
+    Sweep {
+        /// Sweep rate, degrees per second.
+        #[arg(long, default_value_t = 30.0)]
+        rate: f64,
+    },
+    /// Move both servos to 0 degrees.
+    Center,
+    /// Move both servos to the park position.
+    Park,
+    /// Move to the given angles (clamped to the calibrated limits).
+    Set {
+        /// Pan angle, degrees.
+        #[arg(long, allow_hyphen_values = true)]
+        pan: f64,
+        /// Tilt angle, degrees.
+        #[arg(long, allow_hyphen_values = true)]
+        tilt: f64,
+    },
+}
+
+const FRAME: Duration = Duration::from_millis(33);
+
+pub fn gimbal(args: &GimbalArgs) -> Result<ExitCode> {
+    if args.make_fake_tree {
+        fake::beaglebone(&args.pwm_root, fake::Naming::Beagle).with_context(|| format!("creating a fake PWM tree at {}", args.pwm_root.display()))?;
+    }
+    let open = |chip: &str, ch: u32| SysfsPwm::open(&args.pwm_root, chip, ch, Duration::from_secs(2));
+    let cal = ServoCalibration::default();
+    let mut pan = Servo::new(open(&args.pan_chip, args.pan_channel)?, cal.clone()).context("pan servo")?;
+    let mut tilt = Servo::new(open(&args.tilt_chip, args.tilt_channel)?, cal.clone()).context("tilt servo")?;
+    let mut go = |p: f64, t: f64, rate: f64| -> Result<()> {
+        let fast = ServoCalibration { max_slew_deg_s: rate, ..cal.clone() };
+        let step = fast.max_slew_deg_s * FRAME.as_secs_f64();
+        loop {
+            let dp = (p - pan.angle()).clamp(-step, step);
+            let dt = (t - tilt.angle()).clamp(-step, step);
+            pan.command(pan.angle() + dp, Duration::from_secs(1))?;
+            tilt.command(tilt.angle() + dt, Duration::from_secs(1))?;
+            if (pan.angle() - p.clamp(cal.min_deg, cal.max_deg)).abs() < 1e-9 && (tilt.angle() - t.clamp(cal.min_deg, cal.max_deg)).abs() < 1e-9 {
+                return Ok(());
+            }
+            std::thread::sleep(FRAME);
+        }
+    };
+    match &args.action {
+        GimbalAction::Sweep { rate } => {
+            anyhow::ensure!(rate.is_finite() && *rate > 0.0, "--rate must be a positive number");
+            for (p, t) in [(cal.min_deg, 0.0), (cal.max_deg, 0.0), (0.0, 0.0), (0.0, cal.min_deg), (0.0, cal.max_deg), (0.0, 0.0)] {
+                go(p, t, *rate)?;
+                eprintln!("balltrack: gimbal at pan {p:+.1} tilt {t:+.1} degrees");
+            }
+        }
+        GimbalAction::Center => go(0.0, 0.0, 60.0)?,
+        GimbalAction::Park => go(cal.park_deg, cal.park_deg, 60.0)?,
+        GimbalAction::Set { pan, tilt } => {
+            anyhow::ensure!(pan.is_finite() && tilt.is_finite(), "angles must be finite numbers");
+            go(*pan, *tilt, 60.0)?
+        }
+    }
+    println!(
+        "{}",
+        serde_json::json!({"pan_deg": pan.angle(), "tilt_deg": tilt.angle(), "pan_duty_ns": gimbal::pwm::PwmChannel::duty_ns(pan.pwm()), "tilt_duty_ns": gimbal::pwm::PwmChannel::duty_ns(tilt.pwm())})
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+#[derive(Args, Debug)]
+pub struct SimArgs {
+    /// Print the figures as one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Runs the closed-loop simulation cases and prints settling time, overshoot and on-target fraction.
+pub fn simulate(args: &SimArgs) -> Result<ExitCode> {
+    let cfg = SimConfig::default();
+    let target = 10.0f64;
+    let p = nalgebra::Vector3::new(8.0 * target.to_radians().sin(), 0.0, 8.0 * target.to_radians().cos());
+    let mut ctl = PointingController::new(ControllerConfig::default());
+    let step = sim::step_figures(&sim::run(&cfg, &mut ctl, |_| p, 2.0, (0.0, 0.0)), 0.0, target);
+    let mut ctl = PointingController::new(ControllerConfig::default());
+    let swing = |t: f64| {
+        let a = (15.0 * (2.0 * t).sin()).to_radians();
+        let e = (5.0 * (1.3 * t).sin()).to_radians();
+        nalgebra::Vector3::new(5.0 * a.sin() * e.cos(), 5.0 * e.sin(), 5.0 * a.cos() * e.cos())
+    };
+    let frames = sim::run(&SimConfig { ball_radius_m: 0.1, ..cfg }, &mut ctl, swing, 8.0, (0.0, 0.0));
+    let after: Vec<_> = frames.iter().filter(|f| f.t >= 1.0).collect();
+    let on = after.iter().filter(|f| f.on_target).count() as f64 / after.len() as f64;
+    let worst = after.iter().map(|f| f.error_deg).fold(0.0, f64::max);
+    let report = serde_json::json!({
+        "step_10deg": {"settling_s": step.settling_s, "overshoot": step.overshoot},
+        "swing_30deg_s": {"on_target": on, "worst_error_deg": worst, "ball_radius_deg": after[0].ball_deg, "frames": after.len()},
+    });
+    if args.json {
+        println!("{report}");
+    } else {
+        println!("10 degree step: settles in {:.3} s, overshoot {:.1} %", step.settling_s, 100.0 * step.overshoot);
+        println!(
+            "ball swinging at up to 30 degrees/s: on target in {:.1} % of {} frames after the first second (worst error {:.2} deg, ball radius {:.2} deg)",
+            100.0 * on,
+            after.len(),
+            worst,
+            after[0].ball_deg
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
