@@ -1,0 +1,239 @@
+//! The UNI-T UT390B laser rangefinder on a UART (BeagleBone UART1, P9_24/P9_26, 115200 8N1).
+//!
+//! * [`protocol`]: the pure packet parser and command encoder.
+//! * [`Ut390b`]: the driver, generic over the port (a real serial port, a pseudo-terminal, anything
+//!   `Read + Write`): non-blocking trigger and poll so the vision loop never waits on the laser, each
+//!   reading stamped on the monotonic clock when its last byte arrived less its transmission time,
+//!   timeouts and retries.
+//! * [`sim`]: a UT390B simulator on a pseudo-terminal, with realistic timing and fault modes; the real
+//!   driver runs against it in every test.
+//!
+//! # Troubleshooting
+//! * Nothing arrives: the meter must be switched on (serial cannot power it up) and wired TX to RX; its
+//!   logic is 2.7 V, so use a level shifter on the BBB's 3.3 V TX. Check `config-pin P9_24 uart` and
+//!   `config-pin P9_26 uart` (or the BB-UART1 overlay), and that the user is in group `dialout`.
+//! * Text but no distances: some firmware prints no framed packets; balltrack only trusts framed,
+//!   checksummed packets.
+
+pub mod protocol;
+pub mod sim;
+
+use protocol::{Command, Event, Parser};
+use serde::Serialize;
+use std::io::{ErrorKind, Read, Write};
+use std::time::Duration;
+
+/// Bits on the wire per byte at 8N1.
+const BITS_PER_BYTE: u64 = 10;
+
+/// One outcome of a shot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Reading {
+    /// A verified distance.
+    Distance {
+        /// Monotonic time of the measurement, µs (last byte's arrival less the transmission time).
+        t_us: u64,
+        /// Millimetres.
+        distance_mm: u32,
+        /// Rapid-fire index, if any.
+        index: Option<u16>,
+    },
+    /// The shot failed: out of range.
+    OutOfRange {
+        /// Monotonic time, µs.
+        t_us: u64,
+    },
+    /// The shot failed: weak signal or the device shook.
+    WeakSignal {
+        /// Monotonic time, µs.
+        t_us: u64,
+    },
+    /// No reply within the timeout (after the retries).
+    Timeout {
+        /// Monotonic time, µs.
+        t_us: u64,
+    },
+}
+
+/// Counters of what the line carried.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct LineStats {
+    /// Bytes read.
+    pub bytes: u64,
+    /// Framed packets rejected (bad checksum, length or cut by garbage).
+    pub bad_frames: u64,
+    /// Shots that timed out (each retry counts).
+    pub timeouts: u64,
+    /// Verified distances.
+    pub distances: u64,
+}
+
+/// Errors of the port itself (a reading that failed is a [`Reading`], not an error).
+#[derive(Debug, thiserror::Error)]
+pub enum LaserError {
+    /// The port failed or closed.
+    #[error("rangefinder port: {0}")]
+    Port(#[from] std::io::Error),
+}
+
+/// Driver settings.
+#[derive(Debug, Clone, PartialEq, serde::Deserialize, Serialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LaserConfig {
+    /// Time to wait for a single shot's reply.
+    pub shot_timeout: Duration,
+    /// Extra attempts after a timeout.
+    pub retries: u32,
+    /// Baud rate (for the transmission-time correction).
+    pub baud: u32,
+}
+
+impl Default for LaserConfig {
+    fn default() -> Self {
+        LaserConfig { shot_timeout: Duration::from_millis(2500), retries: 1, baud: 115_200 }
+    }
+}
+
+/// The UT390B driver over a port.
+pub struct Ut390b<P: Read + Write> {
+    port: P,
+    cfg: LaserConfig,
+    parser: Parser,
+    events: Vec<Event>,
+    buf: [u8; 256],
+    pending: Option<(Duration, u32)>,
+    rapid: bool,
+    stats: LineStats,
+}
+
+impl<P: Read + Write> Ut390b<P> {
+    /// A driver on an open port. The port should return promptly from `read` when no data is waiting
+    /// (a short timeout, or non-blocking).
+    pub fn new(port: P, cfg: LaserConfig) -> Self {
+        Ut390b { port, cfg, parser: Parser::new(), events: Vec::new(), buf: [0; 256], pending: None, rapid: false, stats: LineStats::default() }
+    }
+
+    /// Counters so far.
+    pub fn stats(&self) -> LineStats {
+        self.stats
+    }
+
+    /// Whether a single shot is awaiting its reply.
+    pub fn busy(&self) -> bool {
+        self.pending.is_some()
+    }
+
+    /// Sends a command.
+    ///
+    /// # Errors
+    /// The port's error.
+    pub fn send(&mut self, c: Command) -> Result<(), LaserError> {
+        self.port.write_all(c.bytes())?;
+        self.port.flush()?;
+        match c {
+            Command::RapidStart => self.rapid = true,
+            Command::RapidStop => self.rapid = false,
+            _ => {}
+        }
+        Ok(())
+    }
+
+    /// Triggers a single shot unless one is already awaited; returns at once.
+    ///
+    /// # Errors
+    /// The port's error.
+    pub fn trigger(&mut self, now: Duration) -> Result<bool, LaserError> {
+        if self.pending.is_some() {
+            return Ok(false);
+        }
+        self.send(Command::SingleShot)?;
+        self.pending = Some((now, 0));
+        Ok(true)
+    }
+
+    /// Reads what has arrived and returns the readings it completes; also reports a timed-out shot
+    /// (after retrying it). Never blocks longer than the port's read timeout.
+    ///
+    /// # Errors
+    /// [`LaserError::Port`] when the port fails or closes; readings already parsed are returned
+    /// by the earlier calls, nothing is lost.
+    pub fn poll(&mut self, now: Duration) -> Result<Vec<Reading>, LaserError> {
+        let mut out = Vec::new();
+        loop {
+            match self.port.read(&mut self.buf) {
+                Ok(0) => break,
+                Ok(n) => {
+                    self.stats.bytes += n as u64;
+                    self.events.clear();
+                    let (buf, events) = (&self.buf[..n], &mut self.events);
+                    self.parser.feed(buf, events);
+                    let evs = std::mem::take(&mut self.events);
+                    for e in &evs {
+                        self.on_event(e, now, &mut out);
+                    }
+                    self.events = evs;
+                    if n < self.buf.len() {
+                        break;
+                    }
+                }
+                Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::Interrupted) => break,
+                Err(e) => return Err(e.into()),
+            }
+        }
+        if let Some((since, tries)) = self.pending {
+            if now.saturating_sub(since) >= self.cfg.shot_timeout {
+                self.stats.timeouts += 1;
+                if tries < self.cfg.retries {
+                    self.send(Command::SingleShot)?;
+                    self.pending = Some((now, tries + 1));
+                } else {
+                    self.pending = None;
+                    out.push(Reading::Timeout { t_us: now.as_micros() as u64 });
+                }
+            }
+        }
+        Ok(out)
+    }
+
+    fn on_event(&mut self, e: &Event, now: Duration, out: &mut Vec<Reading>) {
+        let t = |bytes: usize| {
+            let tx_us = bytes as u64 * BITS_PER_BYTE * 1_000_000 / self.cfg.baud.max(1) as u64;
+            (now.as_micros() as u64).saturating_sub(tx_us)
+        };
+        match e {
+            Event::Distance { mm, index, bytes } => {
+                self.stats.distances += 1;
+                if index.is_none() {
+                    self.pending = None;
+                }
+                out.push(Reading::Distance { t_us: t(*bytes), distance_mm: *mm, index: *index });
+            }
+            Event::OutOfRange => {
+                self.pending = None;
+                out.push(Reading::OutOfRange { t_us: t(0) });
+            }
+            Event::WeakSignal => {
+                self.pending = None;
+                out.push(Reading::WeakSignal { t_us: t(0) });
+            }
+            Event::BadFrame => self.stats.bad_frames += 1,
+            Event::Ack | Event::Rejected | Event::OtherPacket(_) => {}
+        }
+    }
+}
+
+/// Opens a serial device (or pseudo-terminal) at 115200 8N1 with a short read timeout.
+///
+/// # Errors
+/// The port's error, naming the path.
+pub fn open_port(path: &str) -> Result<Box<dyn serialport::SerialPort>, String> {
+    serialport::new(path, 115_200)
+        .data_bits(serialport::DataBits::Eight)
+        .parity(serialport::Parity::None)
+        .stop_bits(serialport::StopBits::One)
+        .flow_control(serialport::FlowControl::None)
+        .timeout(Duration::from_millis(20))
+        .open()
+        .map_err(|e| format!("cannot open rangefinder port {path}: {e} (is the user in group dialout? is UART1 enabled with config-pin P9_24 uart / P9_26 uart?)"))
+}
