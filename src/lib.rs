@@ -2,6 +2,7 @@
 //!
 //! * [`vision`]: the per-frame kernels (colour table, morphology, blur, Hough, filter). No clocks, no devices.
 //! * [`control`]: the pointing law (PI on the angular error) and its closed-loop simulation.
+//! * [`geometry`]: frames, and the ball's 3-D position from gimbal angles and laser range.
 //! * [`tracking`]: the ACQUIRE / TRACK / LOST state machine around the detector.
 //! * [`frames`]: frame sources (image files, MJPEG streams) and JPEG handling.
 //! * [`truth`]: ground-truth files and scoring.
@@ -11,6 +12,7 @@
 
 pub mod control;
 pub mod frames;
+pub mod geometry;
 pub mod output;
 pub mod recording;
 pub mod tracking;

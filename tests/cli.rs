@@ -97,7 +97,7 @@ fn bench_reports_every_stage_as_json() {
 
 #[test]
 fn every_subcommand_has_help() {
-    for (sub, flag) in [("track", "--input"), ("eval", "--truth"), ("bench", "--repeat"), ("convert", "--out"), ("gimbal", "--pwm-root"), ("sim", "--json")] {
+    for (sub, flag) in [("track", "--input"), ("eval", "--truth"), ("bench", "--repeat"), ("convert", "--out"), ("gimbal", "--pwm-root"), ("sim", "--json"), ("laser", "--port"), ("laser-sim", "--fault")] {
         let (code, out, _) = balltrack(&[sub, "--help"]);
         assert_eq!(code, 0);
         assert!(out.contains("Usage:") && out.contains(flag), "{sub}: {out}");
@@ -171,4 +171,27 @@ fn the_gimbal_simulation_meets_its_figures() {
     assert!(v["step_10deg"]["settling_s"].as_f64().unwrap() <= 0.5, "{out}");
     assert!(v["step_10deg"]["overshoot"].as_f64().unwrap() <= 0.10, "{out}");
     assert!(v["swing_30deg_s"]["on_target"].as_f64().unwrap() >= 0.95, "{out}");
+}
+
+#[test]
+fn laser_measure_reads_the_simulator_over_a_pseudo_terminal() {
+    use gimbal::rangefinder::sim::{Fault, SimSettings, Simulator};
+    use std::time::Duration;
+    let settings = |fault| SimSettings { single_delay: Duration::from_millis(60), distances_mm: vec![1500, 2500, 3500], fault, ..Default::default() };
+    let sim = Simulator::start(settings(Fault::None)).unwrap();
+    let (code, out, err) = balltrack(&["laser", "--port", sim.path(), "measure", "--count", "3"]);
+    assert_eq!(code, 0, "{err}");
+    let rows: Vec<serde_json::Value> = out.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    let mm: Vec<u64> = rows.iter().map(|r| r["distance_mm"].as_u64().unwrap()).collect();
+    assert_eq!(mm, vec![1500, 2500, 3500]);
+    assert!(rows.windows(2).all(|w| w[1]["t_us"].as_u64() > w[0]["t_us"].as_u64()));
+    drop(sim);
+    // Out of range every time: error objects and a non-zero exit.
+    let sim = Simulator::start(settings(Fault::OutOfRange)).unwrap();
+    let (code, out, _) = balltrack(&["laser", "--port", sim.path(), "measure", "--count", "2"]);
+    assert_ne!(code, 0);
+    assert_eq!(out.lines().filter(|l| l.contains("out_of_range")).count(), 2, "{out}");
+    let (code, _, err) = balltrack(&["laser", "--port", "/dev/no-such-tty", "measure"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("/dev/no-such-tty") && err.contains("dialout"), "{err}");
 }

@@ -4,6 +4,7 @@
 mod bench;
 mod convert;
 mod gimbal_cmd;
+mod laser_cmd;
 mod session;
 mod track;
 
@@ -34,6 +35,10 @@ enum Command {
     Gimbal(gimbal_cmd::GimbalArgs),
     /// Run the closed-loop gimbal simulation and print its figures.
     Sim(gimbal_cmd::SimArgs),
+    /// Read the UT390B laser rangefinder: single shots or rapid fire, one JSON object per reading.
+    Laser(laser_cmd::LaserArgs),
+    /// Run a UT390B simulator on a pseudo-terminal (prints its path) for trying `laser` without the device.
+    LaserSim(laser_cmd::LaserSimArgs),
 }
 
 /// Options shared by every command that reads frames.
@@ -63,5 +68,7 @@ pub fn run() -> Result<ExitCode> {
         Command::Convert(a) => convert::convert(&a),
         Command::Gimbal(a) => gimbal_cmd::gimbal(&a),
         Command::Sim(a) => gimbal_cmd::simulate(&a),
+        Command::Laser(a) => laser_cmd::laser(&a),
+        Command::LaserSim(a) => laser_cmd::laser_sim(&a),
     }
 }
