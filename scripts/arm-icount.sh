@@ -67,6 +67,9 @@ for (p, f, state, stage), c in zip(rows, counts):
         continue
     per.setdefault(state, {}).setdefault(f, {}).setdefault(stage, 0)
     per[state][f][stage] += c
+import json
+heap = json.loads([l for l in open(f"{w}/bench-frame.json").read().splitlines() if l.startswith("{")][-1])["peak_heap_bytes"]
+print(f"  peak heap in the ARM bench: {heap/1e6:.2f} MB (Rust allocations; libjpeg-turbo's own malloc is not counted)")
 print("  per stage (median over frames, M instructions):")
 for state, frames in sorted(per.items()):
     stages = sorted({s for fr in frames.values() for s in fr})

@@ -3,6 +3,37 @@ use std::process::ExitCode;
 
 mod cli;
 
+/// Counts live and peak heap bytes, so `bench` can report the pipeline's memory on any target
+/// (including under qemu, where the host's resident size says nothing about the guest).
+pub struct CountingAlloc;
+
+static LIVE: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+static PEAK: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+
+// SAFETY: forwards to the system allocator unchanged; only adds atomic counters.
+unsafe impl std::alloc::GlobalAlloc for CountingAlloc {
+    unsafe fn alloc(&self, l: std::alloc::Layout) -> *mut u8 {
+        let p = unsafe { std::alloc::System.alloc(l) };
+        if !p.is_null() {
+            let now = LIVE.fetch_add(l.size(), std::sync::atomic::Ordering::Relaxed) + l.size();
+            PEAK.fetch_max(now, std::sync::atomic::Ordering::Relaxed);
+        }
+        p
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: std::alloc::Layout) {
+        unsafe { std::alloc::System.dealloc(p, l) };
+        LIVE.fetch_sub(l.size(), std::sync::atomic::Ordering::Relaxed);
+    }
+}
+
+#[global_allocator]
+static ALLOC: CountingAlloc = CountingAlloc;
+
+/// The largest number of heap bytes live at once so far.
+pub fn peak_heap_bytes() -> usize {
+    PEAK.load(std::sync::atomic::Ordering::Relaxed)
+}
+
 fn main() -> ExitCode {
     match cli::run() {
         Ok(code) => code,

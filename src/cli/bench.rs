@@ -220,11 +220,12 @@ pub fn bench(args: &BenchArgs) -> Result<ExitCode> {
     }
     let report = serde_json::json!({
         "frames": n, "size": size, "repeat": repeat, "all": summarise(&all), "states": by_state,
+        "peak_heap_bytes": crate::peak_heap_bytes(),
     });
     if args.json {
         println!("{report}");
     } else {
-        println!("{n} frames of {size}, {repeat} passes, one thread; per stage: median / p99 µs per frame");
+        println!("{n} frames of {size}, {repeat} passes, one thread; per stage: median / p99 µs per frame; peak heap {:.1} MB", crate::peak_heap_bytes() as f64 / 1e6);
         print_table("all frames", &report["all"]);
         for (k, v) in by_state.iter() {
             print_table(k, v);
