@@ -3,7 +3,7 @@
 
 mod common;
 
-use balltrack::frames::{self, DecodeOptions, FrameSource};
+use balltrack::frames::{self, DecodeOptions};
 use balltrack::tracking::{Tracker, TrackerConfig};
 use balltrack::truth::{self, Detection, Score};
 use balltrack::vision::detect::{Classifier, Detector, DetectorConfig, NoProbe};

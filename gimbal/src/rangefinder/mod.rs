@@ -87,11 +87,13 @@ pub struct LaserConfig {
     pub retries: u32,
     /// Baud rate (for the transmission-time correction).
     pub baud: u32,
+    /// Trigger shots only while the gimbal reports the laser on target ([`Ut390b::trigger_when`]).
+    pub gate_on_target: bool,
 }
 
 impl Default for LaserConfig {
     fn default() -> Self {
-        LaserConfig { shot_timeout: Duration::from_millis(2500), retries: 1, baud: 115_200 }
+        LaserConfig { shot_timeout: Duration::from_millis(2500), retries: 1, baud: 115_200, gate_on_target: true }
     }
 }
 
@@ -150,6 +152,18 @@ impl<P: Read + Write> Ut390b<P> {
         self.send(Command::SingleShot)?;
         self.pending = Some((now, 0));
         Ok(true)
+    }
+
+    /// Triggers a shot if none is awaited and, when gating is on, only if `on_target` (the gimbal's
+    /// on-target flag for the current frame): a shot taken off target measures the background.
+    ///
+    /// # Errors
+    /// The port's error.
+    pub fn trigger_when(&mut self, now: Duration, on_target: bool) -> Result<bool, LaserError> {
+        if self.cfg.gate_on_target && !on_target {
+            return Ok(false);
+        }
+        self.trigger(now)
     }
 
     /// Reads what has arrived and returns the readings it completes; also reports a timed-out shot
@@ -236,4 +250,58 @@ pub fn open_port(path: &str) -> Result<Box<dyn serialport::SerialPort>, String> 
         .timeout(Duration::from_millis(20))
         .open()
         .map_err(|e| format!("cannot open rangefinder port {path}: {e} (is the user in group dialout? is UART1 enabled with config-pin P9_24 uart / P9_26 uart?)"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A port that records what is written and reads from a script.
+    struct ScriptPort {
+        written: Vec<u8>,
+        input: std::collections::VecDeque<u8>,
+    }
+
+    impl Read for ScriptPort {
+        fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+            let n = buf.len().min(self.input.len());
+            for b in buf.iter_mut().take(n) {
+                *b = self.input.pop_front().unwrap_or(0);
+            }
+            Ok(n)
+        }
+    }
+
+    impl Write for ScriptPort {
+        fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+            self.written.extend_from_slice(b);
+            Ok(b.len())
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn gated_shots_fire_only_on_target_and_never_twice() {
+        let port = ScriptPort { written: Vec::new(), input: Default::default() };
+        let mut d = Ut390b::new(port, LaserConfig::default());
+        assert!(!d.trigger_when(Duration::ZERO, false).unwrap());
+        assert!(d.port.written.is_empty());
+        assert!(d.trigger_when(Duration::ZERO, true).unwrap());
+        assert!(!d.trigger_when(Duration::from_millis(10), true).unwrap(), "one shot at a time");
+        assert_eq!(d.port.written, b"*00004#");
+    }
+
+    #[test]
+    fn the_timestamp_is_the_arrival_less_the_transmission_time() {
+        let pk = protocol::distance_packet(2500);
+        let port = ScriptPort { written: Vec::new(), input: pk.iter().copied().collect() };
+        let mut d = Ut390b::new(port, LaserConfig::default());
+        d.trigger(Duration::ZERO).unwrap();
+        let r = d.poll(Duration::from_millis(1000)).unwrap();
+        // 18 bytes at 115200 8N1 = 1562 us.
+        assert_eq!(r, vec![Reading::Distance { t_us: 1_000_000 - 1562, distance_mm: 2500, index: None }]);
+        assert!(!d.busy());
+    }
 }
