@@ -1,6 +1,7 @@
 //! balltrack: finds a neon-pink ball in camera frames, fast enough for a BeagleBone Black.
 //!
 //! * [`vision`]: the per-frame kernels (colour table, morphology, blur, Hough, filter). No clocks, no devices.
+//! * [`config`]: the TOML configuration of `balltrack run`.
 //! * [`control`]: the pointing law (PI on the angular error) and its closed-loop simulation.
 //! * [`geometry`]: frames, and the ball's 3-D position from gimbal angles and laser range.
 //! * [`tracking`]: the ACQUIRE / TRACK / LOST state machine around the detector.
@@ -10,6 +11,7 @@
 //! * [`recording`]: recordings of camera payloads, replayable with their timestamps.
 #![deny(missing_docs)]
 
+pub mod config;
 pub mod control;
 pub mod frames;
 pub mod geometry;

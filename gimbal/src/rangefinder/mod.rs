@@ -81,8 +81,8 @@ pub enum LaserError {
 #[derive(Debug, Clone, PartialEq, serde::Deserialize, Serialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct LaserConfig {
-    /// Time to wait for a single shot's reply.
-    pub shot_timeout: Duration,
+    /// Time to wait for a single shot's reply, ms.
+    pub shot_timeout_ms: u64,
     /// Extra attempts after a timeout.
     pub retries: u32,
     /// Baud rate (for the transmission-time correction).
@@ -93,7 +93,7 @@ pub struct LaserConfig {
 
 impl Default for LaserConfig {
     fn default() -> Self {
-        LaserConfig { shot_timeout: Duration::from_millis(2500), retries: 1, baud: 115_200, gate_on_target: true }
+        LaserConfig { shot_timeout_ms: 2500, retries: 1, baud: 115_200, gate_on_target: true }
     }
 }
 
@@ -196,7 +196,7 @@ impl<P: Read + Write> Ut390b<P> {
             }
         }
         if let Some((since, tries)) = self.pending {
-            if now.saturating_sub(since) >= self.cfg.shot_timeout {
+            if now.saturating_sub(since) >= Duration::from_millis(self.cfg.shot_timeout_ms) {
                 self.stats.timeouts += 1;
                 if tries < self.cfg.retries {
                     self.send(Command::SingleShot)?;

@@ -209,7 +209,7 @@ mod tests {
     use std::time::Instant;
 
     fn cfg() -> LaserConfig {
-        LaserConfig { shot_timeout: Duration::from_millis(400), retries: 1, baud: 115_200, gate_on_target: false }
+        LaserConfig { shot_timeout_ms: 400, retries: 1, baud: 115_200, gate_on_target: false }
     }
 
     fn settings(fault: Fault) -> SimSettings {

@@ -1,0 +1,222 @@
+//! The one configuration file of `balltrack run` (TOML), with documented defaults for everything.
+//! `balltrack config check FILE` validates it and reports every problem with its key.
+
+use crate::control::ControllerConfig;
+use crate::geometry::Mounting;
+use crate::tracking::TrackerConfig;
+use crate::vision::detect::DetectorConfig;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// Where frames come from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CameraConfig {
+    /// A recording directory, image directory or MJPEG file to replay (V4L2 capture is not built yet).
+    pub input: PathBuf,
+    /// Replay at the recording's own pace (as a camera would deliver it) instead of as fast as possible.
+    pub realtime: bool,
+    /// Replay the input this many times (0 = forever, for soak runs).
+    pub loops: u32,
+}
+
+impl Default for CameraConfig {
+    fn default() -> Self {
+        CameraConfig { input: PathBuf::from("tests/data/sunny_sample"), realtime: false, loops: 1 }
+    }
+}
+
+/// The servos' PWM outputs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PwmConfig {
+    /// The sysfs root (`/sys` on the board).
+    pub root: PathBuf,
+    /// Device address of the pan servo's chip (EHRPWM1 for P9_14).
+    pub pan_chip: String,
+    /// Pan channel.
+    pub pan_channel: u32,
+    /// Device address of the tilt servo's chip (EHRPWM0 for P9_21).
+    pub tilt_chip: String,
+    /// Tilt channel.
+    pub tilt_channel: u32,
+}
+
+impl Default for PwmConfig {
+    fn default() -> Self {
+        PwmConfig { root: PathBuf::from("/sys"), pan_chip: "48302200".into(), pan_channel: 0, tilt_chip: "48300200".into(), tilt_channel: 1 }
+    }
+}
+
+/// How the laser is used.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LaserMode {
+    /// Not used.
+    Off,
+    /// Single shots, one after another, while on target.
+    Single,
+    /// Rapid fire.
+    Rapid,
+}
+
+/// The rangefinder.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LaserSection {
+    /// Serial device (`/dev/ttyS1`, `/dev/bone/uart/1`) or pseudo-terminal; empty = no laser.
+    pub port: String,
+    /// How to use it.
+    pub mode: LaserMode,
+    /// A distance older than this (ms) is not used for the 3-D position.
+    pub max_age_ms: u64,
+    /// Driver settings.
+    #[serde(flatten)]
+    pub driver: gimbal::rangefinder::LaserConfig,
+}
+
+impl Default for LaserSection {
+    fn default() -> Self {
+        LaserSection { port: String::new(), mode: LaserMode::Single, max_age_ms: 1500, driver: Default::default() }
+    }
+}
+
+/// Logs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LogConfig {
+    /// Directory for the run directories (`run-0001`, ...).
+    pub dir: PathBuf,
+    /// Flush and fsync at least this often, ms.
+    pub flush_ms: u64,
+    /// Records that may wait for the writer before new ones are dropped (and counted).
+    pub queue: usize,
+}
+
+impl Default for LogConfig {
+    fn default() -> Self {
+        LogConfig { dir: PathBuf::from("logs"), flush_ms: 1000, queue: 4096 }
+    }
+}
+
+/// Everything `balltrack run` needs.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Config {
+    /// Frame source.
+    pub camera: CameraConfig,
+    /// The SVM colour model; empty = the bundled 2015 model.
+    pub model: Option<PathBuf>,
+    /// Detector settings.
+    pub detector: DetectorConfig,
+    /// Tracker and filter settings.
+    pub tracker: TrackerConfig,
+    /// PWM outputs.
+    pub pwm: PwmConfig,
+    /// Pan servo calibration.
+    pub pan_servo: gimbal::servo::ServoCalibration,
+    /// Tilt servo calibration.
+    pub tilt_servo: gimbal::servo::ServoCalibration,
+    /// Pointing controller.
+    pub controller: ControllerConfig,
+    /// Rangefinder.
+    pub laser: LaserSection,
+    /// Laser and gimbal mounting.
+    pub mounting: Mounting,
+    /// Logs.
+    pub log: LogConfig,
+}
+
+impl Config {
+    /// Reads and parses a config file; relative paths in it are taken relative to the file.
+    ///
+    /// # Errors
+    /// A message naming the file, and the key and line of a parse error.
+    pub fn load(path: &Path) -> Result<Self, String> {
+        let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read config {}: {e}", path.display()))?;
+        let mut c: Config = toml::from_str(&text).map_err(|e| format!("config {}: {e}", path.display()))?;
+        let base = path.parent().unwrap_or(Path::new("."));
+        let fix = |p: &mut PathBuf| {
+            if p.is_relative() && !p.as_os_str().is_empty() {
+                *p = base.join(&*p);
+            }
+        };
+        fix(&mut c.camera.input);
+        fix(&mut c.log.dir);
+        if let Some(m) = c.model.as_mut() {
+            fix(m);
+        }
+        Ok(c)
+    }
+
+    /// Every problem, each with its key.
+    pub fn problems(&self) -> Vec<String> {
+        let mut p = Vec::new();
+        if let Err(e) = self.detector.validate() {
+            p.push(e);
+        }
+        if let Err(e) = self.tracker.filter.validate() {
+            p.push(e);
+        }
+        if let Err(e) = self.controller.validate() {
+            p.push(e);
+        }
+        for (k, c) in [("pan_servo", &self.pan_servo), ("tilt_servo", &self.tilt_servo)] {
+            if let Err(e) = c.validate() {
+                p.push(format!("{k}: {e}"));
+            }
+        }
+        if !self.camera.input.exists() {
+            p.push(format!("camera.input: {} does not exist", self.camera.input.display()));
+        }
+        if let Some(m) = &self.model {
+            if let Err(e) = crate::vision::svm::SvmModel::load(m) {
+                p.push(format!("model: {e}"));
+            }
+        }
+        if self.log.flush_ms == 0 || self.log.flush_ms > 10_000 {
+            p.push(format!("log.flush_ms must be 1..10000, got {}", self.log.flush_ms));
+        }
+        if self.log.queue == 0 {
+            p.push("log.queue must be >= 1".into());
+        }
+        if self.laser.mode != LaserMode::Off && self.laser.port.is_empty() {
+            p.push("laser.port is empty but laser.mode is not \"off\"".into());
+        }
+        if self.laser.driver.shot_timeout_ms == 0 {
+            p.push("laser.shot_timeout_ms must be > 0".into());
+        }
+        p
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_shipped_default_config_is_valid() {
+        let path = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/firmware/balltrack.toml"));
+        let c = Config::load(path).unwrap();
+        let problems: Vec<String> = c.problems().into_iter().filter(|p| !p.starts_with("camera.input")).collect();
+        assert!(problems.is_empty(), "{problems:?}");
+        assert_eq!(c.pwm.root, PathBuf::from("/sys"));
+    }
+
+    #[test]
+    fn every_problem_is_reported_with_its_key() {
+        let dir = tempfile::tempdir().unwrap();
+        let f = dir.path().join("bad.toml");
+        std::fs::write(&f, "[pan_servo]\nmin_deg = 10.0\nmax_deg = -10.0\n[controller]\nkp = -1.0\n[log]\nflush_ms = 0\n[laser]\nmode = \"single\"\n").unwrap();
+        let c = Config::load(&f).unwrap();
+        let p = c.problems().join("\n");
+        for key in ["pan_servo", "controller", "log.flush_ms", "laser.port", "camera.input"] {
+            assert!(p.contains(key), "{key} missing in {p}");
+        }
+        std::fs::write(&f, "[camera]\nrealtime = \"yes\"\n").unwrap();
+        let e = Config::load(&f).unwrap_err();
+        assert!(e.contains("realtime") && e.contains("line"), "{e}");
+        std::fs::write(&f, "[camera]\nspeed = 3\n").unwrap();
+        assert!(Config::load(&f).unwrap_err().contains("speed"));
+    }
+}
