@@ -5,6 +5,7 @@ mod bench;
 mod convert;
 mod gimbal_cmd;
 mod laser_cmd;
+mod run;
 mod session;
 mod track;
 
@@ -39,6 +40,10 @@ enum Command {
     Laser(laser_cmd::LaserArgs),
     /// Run a UT390B simulator on a pseudo-terminal (prints its path) for trying `laser` without the device.
     LaserSim(laser_cmd::LaserSimArgs),
+    /// The onboard program: camera, tracker, pointing loop, servos, laser and logs, from a config file.
+    Run(run::RunArgs),
+    /// Configuration files: `config check FILE`.
+    Config(run::ConfigArgs),
 }
 
 /// Options shared by every command that reads frames.
@@ -70,5 +75,7 @@ pub fn run() -> Result<ExitCode> {
         Command::Sim(a) => gimbal_cmd::simulate(&a),
         Command::Laser(a) => laser_cmd::laser(&a),
         Command::LaserSim(a) => laser_cmd::laser_sim(&a),
+        Command::Run(a) => run::run(&a),
+        Command::Config(a) => run::config(&a),
     }
 }

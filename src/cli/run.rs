@@ -1,0 +1,373 @@
+//! `balltrack run --config FILE`: the onboard program. Frames → tracker → pointing loop → servos, with
+//! the laser thread and the log writer beside it. Bounded queues: a slow laser or a slow disk never
+//! stalls the vision loop, and a record that cannot be queued is counted, never silently lost.
+//! SIGINT/SIGTERM park the servos, stop the laser, and flush and close the logs.
+
+use anyhow::{bail, Context, Result};
+use balltrack::config::{Config, LaserMode};
+use balltrack::control::{Intrinsics, PointingController};
+use balltrack::frames::{self, DecodeOptions, FrameSource};
+use balltrack::geometry::ball_in_mount;
+use balltrack::tracking::Tracker;
+use balltrack::vision::detect::{Classifier, Detector, NoProbe};
+use balltrack::vision::svm::{default_model, SvmModel};
+use clap::{Args, Subcommand};
+use gimbal::clock::{Clock, MonotonicClock};
+use gimbal::pwm::SysfsPwm;
+use gimbal::rangefinder::protocol::Command as LaserCommand;
+use gimbal::rangefinder::{open_port, Reading, Ut390b};
+use gimbal::servo::Servo;
+use serde::Serialize;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+#[derive(Args, Debug)]
+pub struct RunArgs {
+    /// The configuration file (see firmware/balltrack.toml).
+    #[arg(long)]
+    pub config: PathBuf,
+}
+
+#[derive(Args, Debug)]
+pub struct ConfigArgs {
+    #[command(subcommand)]
+    pub action: ConfigAction,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum ConfigAction {
+    /// Validate a configuration file and report every problem with its key.
+    Check {
+        /// The file.
+        file: PathBuf,
+    },
+}
+
+pub fn config(args: &ConfigArgs) -> Result<ExitCode> {
+    let ConfigAction::Check { file } = &args.action;
+    let c = Config::load(file).map_err(anyhow::Error::msg)?;
+    let p = c.problems();
+    if p.is_empty() {
+        println!("{}: ok", file.display());
+        Ok(ExitCode::SUCCESS)
+    } else {
+        for line in &p {
+            println!("{}: {line}", file.display());
+        }
+        Ok(ExitCode::from(1))
+    }
+}
+
+/// One line of `frames.csv`.
+#[derive(Debug, Serialize)]
+struct FrameLog {
+    frame: u64,
+    t_us: i64,
+    mono_us: u64,
+    state: &'static str,
+    detected: u8,
+    x: Option<f32>,
+    y: Option<f32>,
+    r: Option<f32>,
+    raw_x: Option<f32>,
+    raw_y: Option<f32>,
+    raw_r: Option<f32>,
+    score: Option<f32>,
+    pan_deg: f64,
+    tilt_deg: f64,
+    on_target: u8,
+    distance_mm: Option<u32>,
+    distance_age_ms: Option<u64>,
+    ball_mount_x_m: Option<f64>,
+    ball_mount_y_m: Option<f64>,
+    ball_mount_z_m: Option<f64>,
+}
+
+/// One line of `laser.csv`.
+#[derive(Debug, Serialize)]
+struct LaserLog {
+    t_us: u64,
+    kind: &'static str,
+    distance_mm: Option<u32>,
+    index: Option<u16>,
+}
+
+enum LogMsg {
+    Frame(FrameLog),
+    Laser(LaserLog),
+}
+
+/// Counters, shared by the threads.
+#[derive(Default)]
+struct Health {
+    frames: AtomicU64,
+    skipped: AtomicU64,
+    detected: AtomicU64,
+    distances: AtomicU64,
+    laser_errors: AtomicU64,
+    log_dropped: AtomicU64,
+    pwm_errors: AtomicU64,
+    log_errors: AtomicU64,
+}
+
+fn next_run_dir(base: &Path) -> Result<PathBuf> {
+    std::fs::create_dir_all(base).with_context(|| format!("creating log directory {}", base.display()))?;
+    for i in 1..100_000 {
+        let d = base.join(format!("run-{i:04}"));
+        if std::fs::create_dir(&d).is_ok() {
+            return Ok(d);
+        }
+    }
+    bail!("no free run directory under {}", base.display())
+}
+
+/// Writes records, flushing and syncing at least every `flush`; returns when the channel closes.
+fn logger(dir: PathBuf, rx: Receiver<LogMsg>, flush: Duration, health: Arc<Health>) {
+    let open = |name: &str| std::fs::File::create(dir.join(name)).map(|f| csv::Writer::from_writer(std::io::BufWriter::new(f)));
+    let (Ok(mut frames), Ok(mut laser)) = (open("frames.csv"), open("laser.csv")) else {
+        eprintln!("balltrack: cannot create the log files in {}", dir.display());
+        health.log_errors.fetch_add(1, Ordering::Relaxed);
+        for _ in rx {}
+        return;
+    };
+    let sync = |frames: &mut csv::Writer<std::io::BufWriter<std::fs::File>>, laser: &mut csv::Writer<std::io::BufWriter<std::fs::File>>| {
+        for w in [frames, laser] {
+            let ok = w.flush().is_ok() && w.get_ref().get_ref().sync_data().is_ok();
+            if !ok {
+                health.log_errors.fetch_add(1, Ordering::Relaxed);
+            }
+        }
+    };
+    let mut since_sync = 0u32;
+    loop {
+        match rx.recv_timeout(flush) {
+            Ok(LogMsg::Frame(f)) => {
+                if frames.serialize(&f).is_err() {
+                    health.log_errors.fetch_add(1, Ordering::Relaxed);
+                }
+            }
+            Ok(LogMsg::Laser(l)) => {
+                if laser.serialize(&l).is_err() {
+                    health.log_errors.fetch_add(1, Ordering::Relaxed);
+                }
+            }
+            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => sync(&mut frames, &mut laser),
+            Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => break,
+        }
+        // Also sync on a steady stream, not only when idle (a record per frame at 30 fps: every 30).
+        since_sync += 1;
+        if since_sync >= 30 {
+            since_sync = 0;
+            sync(&mut frames, &mut laser);
+        }
+    }
+    sync(&mut frames, &mut laser);
+}
+
+fn send(tx: &SyncSender<LogMsg>, m: LogMsg, health: &Health) {
+    if let Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) = tx.try_send(m) {
+        health.log_dropped.fetch_add(1, Ordering::Relaxed);
+    }
+}
+
+pub fn run(args: &RunArgs) -> Result<ExitCode> {
+    let cfg = Config::load(&args.config).map_err(anyhow::Error::msg)?;
+    let problems = cfg.problems();
+    if !problems.is_empty() {
+        bail!("{} has problems:\n  {}", args.config.display(), problems.join("\n  "));
+    }
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
+        signal_hook::flag::register(sig, stop.clone()).context("installing the signal handlers")?;
+    }
+    let clock = Arc::new(MonotonicClock::default());
+    let health = Arc::new(Health::default());
+    let run_dir = next_run_dir(&cfg.log.dir)?;
+    eprintln!("balltrack: logging to {}", run_dir.display());
+    let (tx, rx) = sync_channel::<LogMsg>(cfg.log.queue);
+    let flush = Duration::from_millis(cfg.log.flush_ms);
+    let logger_thread = {
+        let (d, h) = (run_dir.clone(), health.clone());
+        std::thread::spawn(move || logger(d, rx, flush, h))
+    };
+
+    // Servos first: a gimbal that cannot be driven is a hard error before anything moves.
+    let open = |chip: &str, ch: u32| SysfsPwm::open(&cfg.pwm.root, chip, ch, Duration::from_secs(2));
+    let mut pan = Servo::new(open(&cfg.pwm.pan_chip, cfg.pwm.pan_channel)?, cfg.pan_servo.clone()).context("pan servo")?;
+    let mut tilt = Servo::new(open(&cfg.pwm.tilt_chip, cfg.pwm.tilt_channel)?, cfg.tilt_servo.clone()).context("tilt servo")?;
+    let mut ctl = PointingController::new(cfg.controller.clone());
+    ctl.set_command(pan.angle(), tilt.angle());
+
+    // The laser thread.
+    let on_target = Arc::new(AtomicBool::new(false));
+    let latest: Arc<Mutex<Option<(u64, u32)>>> = Arc::new(Mutex::new(None));
+    let laser_thread = if cfg.laser.mode != LaserMode::Off {
+        let port = open_port(&cfg.laser.port).map_err(anyhow::Error::msg)?;
+        let mut dev = Ut390b::new(port, cfg.laser.driver.clone());
+        let (stop, on, latest, tx, clock, health, mode) = (stop.clone(), on_target.clone(), latest.clone(), tx.clone(), clock.clone(), health.clone(), cfg.laser.mode);
+        Some(std::thread::spawn(move || {
+            if mode == LaserMode::Rapid && dev.send(LaserCommand::RapidStart).is_err() {
+                health.laser_errors.fetch_add(1, Ordering::Relaxed);
+            }
+            while !stop.load(Ordering::Relaxed) {
+                let now = clock.now();
+                if mode == LaserMode::Single && dev.trigger_when(now, on.load(Ordering::Relaxed)).is_err() {
+                    health.laser_errors.fetch_add(1, Ordering::Relaxed);
+                }
+                match dev.poll(now) {
+                    Ok(rs) => {
+                        for r in rs {
+                            let log = match r {
+                                Reading::Distance { t_us, distance_mm, index } => {
+                                    health.distances.fetch_add(1, Ordering::Relaxed);
+                                    if let Ok(mut l) = latest.lock() {
+                                        *l = Some((t_us, distance_mm));
+                                    }
+                                    LaserLog { t_us, kind: "distance", distance_mm: Some(distance_mm), index }
+                                }
+                                Reading::OutOfRange { t_us } => LaserLog { t_us, kind: "out_of_range", distance_mm: None, index: None },
+                                Reading::WeakSignal { t_us } => LaserLog { t_us, kind: "weak_signal", distance_mm: None, index: None },
+                                Reading::Timeout { t_us } => LaserLog { t_us, kind: "timeout", distance_mm: None, index: None },
+                            };
+                            send(&tx, LogMsg::Laser(log), &health);
+                        }
+                    }
+                    Err(e) => {
+                        // The port failed (unplugged, closed): count it, keep the vision running, retry slowly.
+                        health.laser_errors.fetch_add(1, Ordering::Relaxed);
+                        eprintln!("balltrack: laser: {e}");
+                        std::thread::sleep(Duration::from_millis(500));
+                    }
+                }
+                std::thread::sleep(Duration::from_millis(5));
+            }
+            let _ = dev.send(if mode == LaserMode::Rapid { LaserCommand::RapidStop } else { LaserCommand::LaserOff });
+        }))
+    } else {
+        None
+    };
+
+    let model = match &cfg.model {
+        Some(p) => SvmModel::load(p)?,
+        None => default_model(),
+    };
+    let mut tracker = Tracker::new(Detector::new(cfg.detector.clone(), Classifier::new(model)), cfg.tracker.clone());
+    let mut last_health = clock.now();
+    let mut frames_at_last = 0u64;
+    let mut loops_done = 0u32;
+    let mut last_size = (0usize, 0usize);
+    'outer: loop {
+        let mut src: Box<dyn FrameSource> = frames::open(&cfg.camera.input, DecodeOptions::default()).with_context(|| format!("opening camera.input {}", cfg.camera.input.display()))?;
+        tracker.reset();
+        let replay_start = clock.now();
+        let mut first_t: Option<i64> = None;
+        let mut prev_t: Option<i64> = None;
+        loop {
+            if stop.load(Ordering::Relaxed) {
+                break 'outer;
+            }
+            src.set_region_hint(tracker.next_region(last_size.0, last_size.1));
+            let Some(item) = src.next_frame() else { break };
+            let frame = match item {
+                Ok(f) => f,
+                Err(e) => {
+                    health.skipped.fetch_add(1, Ordering::Relaxed);
+                    eprintln!("balltrack: skipped {e}");
+                    continue;
+                }
+            };
+            if cfg.camera.realtime {
+                let t0 = *first_t.get_or_insert(frame.t_us);
+                let due = replay_start + Duration::from_micros((frame.t_us - t0).max(0) as u64);
+                let now = clock.now();
+                if due > now {
+                    std::thread::sleep(due - now);
+                }
+            }
+            let dt = prev_t.map(|p| (frame.t_us - p) as f64 / 1e6).filter(|d| *d > 0.0 && *d < 1.0).unwrap_or(1.0 / 30.0);
+            prev_t = Some(frame.t_us);
+            last_size = (frame.image.width, frame.image.height);
+            let res = tracker.process_partial(&frame.image, frame.valid, &mut NoProbe);
+            let intr = Intrinsics::c920(frame.image.width, frame.image.height);
+            let meas = res.filtered.map(|s| (s.x as f64, s.y as f64, s.r as f64));
+            let cmd = ctl.update(meas, &intr, dt);
+            on_target.store(cmd.on_target, Ordering::Relaxed);
+            let d = Duration::from_secs_f64(dt);
+            if pan.command(cmd.pan_deg, d).is_err() | tilt.command(cmd.tilt_deg, d).is_err() {
+                health.pwm_errors.fetch_add(1, Ordering::Relaxed);
+            }
+            health.frames.fetch_add(1, Ordering::Relaxed);
+            health.detected.fetch_add(res.raw.is_some() as u64, Ordering::Relaxed);
+            let now_us = clock.now().as_micros() as u64;
+            let fresh = latest.lock().ok().and_then(|l| *l).map(|(t, mm)| (mm, now_us.saturating_sub(t) / 1000));
+            let usable = fresh.filter(|(_, age)| *age <= cfg.laser.max_age_ms && cmd.on_target);
+            let pos = usable.map(|(mm, _)| ball_in_mount(pan.angle(), tilt.angle(), mm as f64, &cfg.mounting));
+            let r2 = |v: f32| (v * 100.0).round() / 100.0;
+            send(
+                &tx,
+                LogMsg::Frame(FrameLog {
+                    frame: frame.index,
+                    t_us: frame.t_us,
+                    mono_us: now_us,
+                    state: res.state.name(),
+                    detected: res.raw.is_some() as u8,
+                    x: res.filtered.map(|s| r2(s.x)),
+                    y: res.filtered.map(|s| r2(s.y)),
+                    r: res.filtered.map(|s| r2(s.r)),
+                    raw_x: res.raw.map(|c| r2(c.x)),
+                    raw_y: res.raw.map(|c| r2(c.y)),
+                    raw_r: res.raw.map(|c| r2(c.r)),
+                    score: res.raw.map(|c| c.score),
+                    pan_deg: pan.angle(),
+                    tilt_deg: tilt.angle(),
+                    on_target: cmd.on_target as u8,
+                    distance_mm: fresh.map(|f| f.0),
+                    distance_age_ms: fresh.map(|f| f.1),
+                    ball_mount_x_m: pos.map(|p| p.x),
+                    ball_mount_y_m: pos.map(|p| p.y),
+                    ball_mount_z_m: pos.map(|p| p.z),
+                }),
+                &health,
+            );
+            src.recycle(frame.image);
+            let now = clock.now();
+            if now - last_health >= Duration::from_secs(1) {
+                let f = health.frames.load(Ordering::Relaxed);
+                let fps = (f - frames_at_last) as f64 / (now - last_health).as_secs_f64();
+                eprintln!(
+                    "{}",
+                    serde_json::json!({"health": {"fps": (fps * 10.0).round() / 10.0, "frames": f, "skipped": health.skipped.load(Ordering::Relaxed),
+                        "detected": health.detected.load(Ordering::Relaxed), "state": res.state.name(), "distances": health.distances.load(Ordering::Relaxed),
+                        "laser_errors": health.laser_errors.load(Ordering::Relaxed), "log_dropped": health.log_dropped.load(Ordering::Relaxed),
+                        "pwm_errors": health.pwm_errors.load(Ordering::Relaxed), "heap_bytes": crate::peak_heap_bytes()}})
+                );
+                last_health = now;
+                frames_at_last = f;
+            }
+        }
+        loops_done += 1;
+        if cfg.camera.loops != 0 && loops_done >= cfg.camera.loops {
+            break;
+        }
+    }
+    // Stop: park the servos first, then the laser, then the logs.
+    let parked = pan.park().is_ok() & tilt.park().is_ok();
+    stop.store(true, Ordering::Relaxed);
+    if let Some(t) = laser_thread {
+        let _ = t.join();
+    }
+    drop(tx);
+    let _ = logger_thread.join();
+    let summary = serde_json::json!({"summary": {"frames": health.frames.load(Ordering::Relaxed), "skipped": health.skipped.load(Ordering::Relaxed),
+        "detected": health.detected.load(Ordering::Relaxed), "distances": health.distances.load(Ordering::Relaxed),
+        "log_dropped": health.log_dropped.load(Ordering::Relaxed), "log_errors": health.log_errors.load(Ordering::Relaxed),
+        "pwm_errors": health.pwm_errors.load(Ordering::Relaxed), "parked": parked, "logs": run_dir}});
+    eprintln!("{summary}");
+    let _ = std::io::stderr().flush();
+    Ok(if parked { ExitCode::SUCCESS } else { ExitCode::from(3) })
+}
