@@ -17,6 +17,7 @@
 
 pub mod protocol;
 pub mod sim;
+pub mod tty;
 
 use protocol::{Command, Event, Parser};
 use serde::Serialize;
@@ -240,15 +241,9 @@ impl<P: Read + Write> Ut390b<P> {
 /// Opens a serial device (or pseudo-terminal) at 115200 8N1 with a short read timeout.
 ///
 /// # Errors
-/// The port's error, naming the path.
-pub fn open_port(path: &str) -> Result<Box<dyn serialport::SerialPort>, String> {
-    serialport::new(path, 115_200)
-        .data_bits(serialport::DataBits::Eight)
-        .parity(serialport::Parity::None)
-        .stop_bits(serialport::StopBits::One)
-        .flow_control(serialport::FlowControl::None)
-        .timeout(Duration::from_millis(20))
-        .open()
+/// The port's error, naming the path and the usual fixes.
+pub fn open_port(path: &str) -> Result<tty::Tty, String> {
+    tty::Tty::open(std::path::Path::new(path), 115_200, Duration::from_millis(20))
         .map_err(|e| format!("cannot open rangefinder port {path}: {e} (is the user in group dialout? is UART1 enabled with config-pin P9_24 uart / P9_26 uart?)"))
 }
 

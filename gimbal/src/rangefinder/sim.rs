@@ -3,7 +3,7 @@
 //! exactly as it opens `/dev/ttyS1` on the board.
 
 use super::protocol::{distance_packet, rapid_packet};
-use serialport::{SerialPort, TTYPort};
+use super::tty::{pty_pair, Tty};
 use std::io::{Read, Write};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -68,10 +68,7 @@ impl Simulator {
     /// # Errors
     /// When no pseudo-terminal can be created.
     pub fn start(s: SimSettings) -> std::io::Result<Self> {
-        let (mut master, slave) = TTYPort::pair().map_err(std::io::Error::other)?;
-        let path = slave.name().ok_or_else(|| std::io::Error::other("pty has no name"))?;
-        drop(slave);
-        master.set_timeout(Duration::from_millis(10)).map_err(std::io::Error::other)?;
+        let (master, path) = pty_pair(Duration::from_millis(10))?;
         let stop = Arc::new(AtomicBool::new(false));
         let st = stop.clone();
         let thread = std::thread::spawn(move || run(master, s, st));
@@ -99,7 +96,7 @@ impl Drop for Simulator {
     }
 }
 
-fn run(mut port: TTYPort, s: SimSettings, stop: Arc<AtomicBool>) -> u32 {
+fn run(mut port: Tty, s: SimSettings, stop: Arc<AtomicBool>) -> u32 {
     let mut buf = [0u8; 64];
     let mut cmd = Vec::new();
     let (mut sent, mut replies, mut k) = (0u32, 0u32, 0usize);
