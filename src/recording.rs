@@ -314,6 +314,30 @@ impl FrameSource for Recording {
     }
 }
 
+/// Records from a capture session until `max_frames` frames (if given) or until `stop` is set:
+/// payloads exactly as delivered, with the driver's sequence numbers and timestamps.
+///
+/// # Errors
+/// [`RecordingError`] when writing fails (a full disk); what was synced before stays readable.
+pub fn record<O: gimbal::camera::CameraOpener>(
+    cap: &mut gimbal::camera::Capture<O>,
+    w: &mut RecordingWriter,
+    max_frames: Option<u64>,
+    stop: &std::sync::atomic::AtomicBool,
+) -> Result<gimbal::camera::CaptureStats, RecordingError> {
+    let mut buf = Vec::new();
+    let mut last_t: Option<u64> = None;
+    while !stop.load(std::sync::atomic::Ordering::Relaxed) && max_frames.is_none_or(|m| w.frames_written() < m) {
+        if let gimbal::camera::CaptureEvent::Frame(meta) = cap.next(&mut buf) {
+            let elapsed = last_t.map(|t| Duration::from_micros(meta.t_us.saturating_sub(t))).unwrap_or_default();
+            last_t = Some(meta.t_us);
+            w.append(meta.sequence as u64, meta.t_us as i64, &buf[..meta.len], elapsed)?;
+        }
+    }
+    w.sync()?;
+    Ok(cap.stats())
+}
+
 /// Reads `index.csv` line by line (for tools that only need timestamps).
 ///
 /// # Errors
@@ -386,6 +410,31 @@ mod tests {
         let mut r = Recording::open(&d, PixelFormat::Rgb24).unwrap();
         assert!(r.next_frame().unwrap().unwrap_err().message.contains("expected 16"));
         assert!(r.next_frame().unwrap().is_ok());
+    }
+
+    #[test]
+    fn recording_from_a_capture_keeps_payloads_sequences_and_timestamps() {
+        use gimbal::camera::{Capture, CameraFormat, MockOpener, MockStep, Mode};
+        let payload = |n: u8| vec![n; 16];
+        let steps = vec![
+            MockStep::Frame { sequence: 5, t_us: 1_000_000, payload: payload(1) },
+            MockStep::Timeout,
+            MockStep::Frame { sequence: 6, t_us: 1_033_333, payload: payload(2) },
+            MockStep::Frame { sequence: 9, t_us: 1_133_333, payload: payload(3) },
+        ];
+        let mode = Mode { format: CameraFormat::Yuyv, width: 4, height: 2, fps: 30.0 };
+        let mut cap = Capture::open(MockOpener { opens: vec![Some((None, steps))].into() }, mode, Duration::from_millis(1), 1).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path().join("rec");
+        let mut w = RecordingWriter::create(&d, &header(PayloadFormat::Yuyv)).unwrap();
+        let stats = record(&mut cap, &mut w, Some(3), &std::sync::atomic::AtomicBool::new(false)).unwrap();
+        assert_eq!((stats.frames, stats.dropped, stats.timeouts), (3, 2, 1));
+        drop(w);
+        let mut r = Recording::open(&d, PixelFormat::Rgb24).unwrap();
+        let f: Vec<Frame> = std::iter::from_fn(|| r.next_frame()).map(|f| f.unwrap()).collect();
+        assert_eq!(f.iter().map(|f| f.t_us).collect::<Vec<_>>(), vec![1_000_000, 1_033_333, 1_133_333]);
+        assert_eq!(f.iter().map(|f| f.source.as_str()).collect::<Vec<_>>(), vec!["seq5", "seq6", "seq9"]);
+        assert_eq!(f[2].image.data, payload(3));
     }
 
     #[test]

@@ -4,9 +4,12 @@
 //!   injectable root so tests run it against a fake tree) and a recording fake ([`pwm::MockPwm`]).
 //! * [`servo`]: a hobby servo on a PWM output: calibration, limits, slew, angle to pulse.
 //! * [`rangefinder`]: the UT390B laser rangefinder on a UART: protocol, driver, pty simulator.
+//! * [`camera`]: the camera trait, the V4L2 backend (feature `v4l2`), a scripted fake, and capture
+//!   logic that survives timeouts, dropped frames and unplugging.
 //! * [`clock`]: the one monotonic clock, with a manual fake.
 #![deny(missing_docs)]
 
+pub mod camera;
 pub mod clock;
 pub mod pwm;
 pub mod rangefinder;

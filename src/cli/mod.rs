@@ -2,6 +2,8 @@
 //! settings before anything is built.
 
 mod bench;
+#[cfg(feature = "v4l2")]
+mod capture_cmd;
 mod convert;
 mod gimbal_cmd;
 mod laser_cmd;
@@ -44,6 +46,12 @@ enum Command {
     Run(run::RunArgs),
     /// Configuration files: `config check FILE`.
     Config(run::ConfigArgs),
+    /// Record from a V4L2 camera: payloads exactly as delivered, with sequence numbers and timestamps.
+    #[cfg(feature = "v4l2")]
+    Record(capture_cmd::RecordArgs),
+    /// List video devices with their formats, sizes and frame rates.
+    #[cfg(feature = "v4l2")]
+    Probe,
 }
 
 /// Options shared by every command that reads frames.
@@ -77,5 +85,9 @@ pub fn run() -> Result<ExitCode> {
         Command::LaserSim(a) => laser_cmd::laser_sim(&a),
         Command::Run(a) => run::run(&a),
         Command::Config(a) => run::config(&a),
+        #[cfg(feature = "v4l2")]
+        Command::Record(a) => capture_cmd::record_cmd(&a),
+        #[cfg(feature = "v4l2")]
+        Command::Probe => capture_cmd::probe(),
     }
 }
