@@ -104,19 +104,28 @@ fn every_subcommand_has_help() {
     }
 }
 
-#[test]
-fn a_converted_mjpeg_recording_replays_with_region_decoding_and_keeps_its_timestamps() {
+/// Converts the sample into a recording of `format` and scores it against the sample's truth.
+fn convert_and_eval(format: &str, extra: &[&str]) -> (tempfile::TempDir, std::path::PathBuf, serde_json::Value) {
     let dir = tempfile::tempdir().unwrap();
     let rec = dir.path().join("rec");
-    let (code, _, err) = balltrack(&["convert", "--input", s(&common::sample()), "--out", s(&rec), "--format", "mjpeg", "--fps", "25"]);
+    let sample = common::sample();
+    let mut args = vec!["convert", "--input", s(&sample), "--out", s(&rec), "--format", format];
+    args.extend_from_slice(extra);
+    let (code, _, err) = balltrack(&args);
     assert_eq!(code, 0, "{err}");
     let t = common::sample().join("truth.json");
     // The recording's frames are named by sequence number; the truth matches them by frame index.
     let (code, out, err) = balltrack(&["eval", "--input", s(&rec), "--truth", s(&t), "--json"]);
     assert_eq!(code, 0, "{err}");
-    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
-    assert_eq!(v["detection_rate"], 1.0, "{out}");
-    assert!(v["err_p90"].as_f64().unwrap() <= 4.0, "{out}");
+    let v = serde_json::from_str(out.trim()).unwrap();
+    (dir, rec, v)
+}
+
+#[test]
+fn a_converted_mjpeg_recording_replays_with_region_decoding_and_keeps_its_timestamps() {
+    let (_dir, rec, v) = convert_and_eval("mjpeg", &["--fps", "25"]);
+    assert_eq!(v["detection_rate"], 1.0, "{v}");
+    assert!(v["err_p90"].as_f64().unwrap() <= 4.0, "{v}");
     let (code, out, _) = balltrack(&["track", "--input", s(&rec)]);
     assert_eq!(code, 0);
     let row3: Vec<&str> = out.lines().nth(4).unwrap().split(',').collect();
@@ -125,16 +134,9 @@ fn a_converted_mjpeg_recording_replays_with_region_decoding_and_keeps_its_timest
 
 #[test]
 fn a_yuyv_recording_tracks_like_the_jpeg_frames() {
-    let dir = tempfile::tempdir().unwrap();
-    let rec = dir.path().join("rec");
-    let (code, _, err) = balltrack(&["convert", "--input", s(&common::sample()), "--out", s(&rec), "--format", "yuyv"]);
-    assert_eq!(code, 0, "{err}");
-    let t = common::sample().join("truth.json");
-    let (code, out, err) = balltrack(&["eval", "--input", s(&rec), "--truth", s(&t), "--json"]);
-    assert_eq!(code, 0, "{err}");
-    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
-    assert_eq!(v["detection_rate"], 1.0, "{out}");
-    assert!(v["err_p50"].as_f64().unwrap() <= 1.5, "{out}");
+    let (_dir, _rec, v) = convert_and_eval("yuyv", &[]);
+    assert_eq!(v["detection_rate"], 1.0, "{v}");
+    assert!(v["err_p50"].as_f64().unwrap() <= 1.5, "{v}");
 }
 
 #[test]

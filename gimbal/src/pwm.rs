@@ -85,6 +85,28 @@ pub enum PwmError {
     },
 }
 
+/// The writes that take an output from (`period`, `duty`) to (`new_period`, `new_duty`) without the
+/// duty ever exceeding the period: duty first when the period shrinks below it, unchanged values not
+/// rewritten. Shared by every backend so they cannot disagree.
+pub fn ordered_writes(period: u64, duty: u64, new_period: u64, new_duty: u64) -> Result<Vec<(&'static str, u64)>, PwmError> {
+    if new_duty > new_period {
+        return Err(PwmError::DutyExceedsPeriod { duty_ns: new_duty, period_ns: new_period });
+    }
+    let mut w = Vec::with_capacity(3);
+    let mut duty = duty;
+    if new_period < duty {
+        w.push(("duty_cycle", new_duty));
+        duty = new_duty;
+    }
+    if new_period != period {
+        w.push(("period", new_period));
+    }
+    if new_duty != duty {
+        w.push(("duty_cycle", new_duty));
+    }
+    Ok(w)
+}
+
 /// One PWM output.
 pub trait PwmChannel {
     /// Sets period and duty cycle (ns) together, in an order that never makes the duty exceed the period.
@@ -228,21 +250,13 @@ fn channel_dir(chip: &Path, channel: u32) -> Option<PathBuf> {
 
 impl PwmChannel for SysfsPwm {
     fn configure(&mut self, period_ns: u64, duty_ns: u64) -> Result<(), PwmError> {
-        if duty_ns > period_ns {
-            return Err(PwmError::DutyExceedsPeriod { duty_ns, period_ns });
-        }
-        // Never let the kernel see duty > period: shrink the duty first when the period shrinks below it.
-        if period_ns < self.duty_ns {
-            self.write_checked("duty_cycle", duty_ns)?;
-            self.duty_ns = duty_ns;
-        }
-        if period_ns != self.period_ns {
-            self.write_checked("period", period_ns)?;
-            self.period_ns = period_ns;
-        }
-        if duty_ns != self.duty_ns {
-            self.write_checked("duty_cycle", duty_ns)?;
-            self.duty_ns = duty_ns;
+        for (file, v) in ordered_writes(self.period_ns, self.duty_ns, period_ns, duty_ns)? {
+            self.write_checked(file, v)?;
+            if file == "period" {
+                self.period_ns = v;
+            } else {
+                self.duty_ns = v;
+            }
         }
         Ok(())
     }
@@ -300,20 +314,13 @@ impl MockPwm {
 impl PwmChannel for MockPwm {
     fn configure(&mut self, period_ns: u64, duty_ns: u64) -> Result<(), PwmError> {
         self.check()?;
-        if duty_ns > period_ns {
-            return Err(PwmError::DutyExceedsPeriod { duty_ns, period_ns });
-        }
-        if period_ns < self.duty {
-            self.writes.push(("duty_cycle", duty_ns));
-            self.duty = duty_ns;
-        }
-        if period_ns != self.period {
-            self.writes.push(("period", period_ns));
-            self.period = period_ns;
-        }
-        if duty_ns != self.duty {
-            self.writes.push(("duty_cycle", duty_ns));
-            self.duty = duty_ns;
+        for (file, v) in ordered_writes(self.period, self.duty, period_ns, duty_ns)? {
+            self.writes.push((file, v));
+            if file == "period" {
+                self.period = v;
+            } else {
+                self.duty = v;
+            }
         }
         Ok(())
     }

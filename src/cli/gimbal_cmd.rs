@@ -3,7 +3,7 @@
 
 use anyhow::{Context, Result};
 use balltrack::control::sim::{self, SimConfig};
-use balltrack::control::{ControllerConfig, PointingController};
+use balltrack::control::ControllerConfig;
 use clap::{Args, Subcommand};
 use gimbal::pwm::{fake, SysfsPwm};
 use gimbal::servo::{Servo, ServoCalibration};
@@ -113,24 +113,11 @@ pub struct SimArgs {
 
 /// Runs the closed-loop simulation cases and prints settling time, overshoot and on-target fraction.
 pub fn simulate(args: &SimArgs) -> Result<ExitCode> {
-    let cfg = SimConfig::default();
-    let target = 10.0f64;
-    let p = nalgebra::Vector3::new(8.0 * target.to_radians().sin(), 0.0, 8.0 * target.to_radians().cos());
-    let mut ctl = PointingController::new(ControllerConfig::default());
-    let step = sim::step_figures(&sim::run(&cfg, &mut ctl, |_| p, 2.0, (0.0, 0.0)), 0.0, target);
-    let mut ctl = PointingController::new(ControllerConfig::default());
-    let swing = |t: f64| {
-        let a = (15.0 * (2.0 * t).sin()).to_radians();
-        let e = (5.0 * (1.3 * t).sin()).to_radians();
-        nalgebra::Vector3::new(5.0 * a.sin() * e.cos(), 5.0 * e.sin(), 5.0 * a.cos() * e.cos())
-    };
-    let frames = sim::run(&SimConfig { ball_radius_m: 0.1, ..cfg }, &mut ctl, swing, 8.0, (0.0, 0.0));
-    let after: Vec<_> = frames.iter().filter(|f| f.t >= 1.0).collect();
-    let on = after.iter().filter(|f| f.on_target).count() as f64 / after.len() as f64;
-    let worst = after.iter().map(|f| f.error_deg).fold(0.0, f64::max);
+    let (step, on, worst, ball_deg) = sim::standard_cases(&ControllerConfig::default());
+    let frames_after = (7.0 * SimConfig::default().fps).round() as usize;
     let report = serde_json::json!({
         "step_10deg": {"settling_s": step.settling_s, "overshoot": step.overshoot},
-        "swing_30deg_s": {"on_target": on, "worst_error_deg": worst, "ball_radius_deg": after[0].ball_deg, "frames": after.len()},
+        "swing_30deg_s": {"on_target": on, "worst_error_deg": worst, "ball_radius_deg": ball_deg, "frames": frames_after},
     });
     if args.json {
         println!("{report}");
@@ -139,9 +126,9 @@ pub fn simulate(args: &SimArgs) -> Result<ExitCode> {
         println!(
             "ball swinging at up to 30 degrees/s: on target in {:.1} % of {} frames after the first second (worst error {:.2} deg, ball radius {:.2} deg)",
             100.0 * on,
-            after.len(),
+            frames_after,
             worst,
-            after[0].ball_deg
+            ball_deg
         );
     }
     Ok(ExitCode::SUCCESS)

@@ -157,41 +157,45 @@ pub fn step_figures(frames: &[SimFrame], start_deg: f64, target_deg: f64) -> Ste
     StepFigures { settling_s: settling + 1.0 / 30.0, overshoot: past / step.abs() }
 }
 
+/// A still ball `deg` degrees right of the boresight, 8 m away (the step-response case).
+pub fn still_ball(deg: f64) -> impl Fn(f64) -> Vector3<f64> {
+    let p = Vector3::new(8.0 * deg.to_radians().sin(), 0.0, 8.0 * deg.to_radians().cos());
+    move |_| p
+}
+
+/// A ball 5 m away swinging +-15 degrees across the view with a peak rate of 30 degrees/s (15 sin 2t),
+/// and +-5 degrees vertically (the tracking case; use with a 0.1 m ball).
+pub fn swing_30deg_s(t: f64) -> Vector3<f64> {
+    let a = (15.0 * (2.0 * t).sin()).to_radians();
+    let e = (5.0 * (1.3 * t).sin()).to_radians();
+    Vector3::new(5.0 * a.sin() * e.cos(), 5.0 * e.sin(), 5.0 * a.cos() * e.cos())
+}
+
+/// The two cases the gains are judged by: the 10-degree step's figures, and the fraction of frames on
+/// target (with the worst error and the ball's angular radius, degrees) after the first second of the swing.
+pub fn standard_cases(ctl: &super::ControllerConfig) -> (StepFigures, f64, f64, f64) {
+    let cfg = SimConfig::default();
+    let mut c = PointingController::new(ctl.clone());
+    let step = step_figures(&run(&cfg, &mut c, still_ball(10.0), 2.0, (0.0, 0.0)), 0.0, 10.0);
+    let mut c = PointingController::new(ctl.clone());
+    let frames = run(&SimConfig { ball_radius_m: 0.1, ..cfg }, &mut c, swing_30deg_s, 8.0, (0.0, 0.0));
+    let after: Vec<&SimFrame> = frames.iter().filter(|f| f.t >= 1.0).collect();
+    let on = after.iter().filter(|f| f.on_target).count() as f64 / after.len().max(1) as f64;
+    let worst = after.iter().map(|f| f.error_deg).fold(0.0, f64::max);
+    (step, on, worst, after.first().map(|f| f.ball_deg).unwrap_or(0.0))
+}
+
 #[cfg(test)]
 mod tests {
     use super::super::ControllerConfig;
     use super::*;
 
     #[test]
-    fn a_ten_degree_step_settles_fast_without_overshoot() {
-        let cfg = SimConfig::default();
-        let mut ctl = PointingController::new(ControllerConfig::default());
-        // A still ball 10 degrees right of the boresight, 8 m away.
-        let target = 10.0f64;
-        let p = Vector3::new(8.0 * target.to_radians().sin(), 0.0, 8.0 * target.to_radians().cos());
-        let frames = run(&cfg, &mut ctl, |_| p, 2.0, (0.0, 0.0));
-        let f = step_figures(&frames, 0.0, target);
-        eprintln!("step 10 deg: {f:?}");
+    fn a_ten_degree_step_settles_fast_without_overshoot_and_a_30_deg_s_swing_is_held() {
+        let (f, on, worst, ball) = standard_cases(&ControllerConfig::default());
+        eprintln!("step 10 deg: {f:?}; swing: on target {on:.3}, worst {worst:.2} deg, ball {ball:.2} deg");
         assert!(f.settling_s <= 0.5, "{f:?}");
         assert!(f.overshoot <= 0.10, "{f:?}");
-    }
-
-    #[test]
-    fn a_ball_crossing_at_thirty_degrees_per_second_is_held() {
-        let cfg = SimConfig::default();
-        let mut ctl = PointingController::new(ControllerConfig::default());
-        // A 20 cm ball 5 m away swinging +-15 degrees across the view with a peak rate of 30 degrees/s
-        // (15 sin 2t), and a slower +-5 degree vertical swing.
-        let ball = |t: f64| {
-            let a = (15.0 * (2.0 * t).sin()).to_radians();
-            let e = (5.0 * (1.3 * t).sin()).to_radians();
-            Vector3::new(5.0 * a.sin() * e.cos(), 5.0 * e.sin(), 5.0 * a.cos() * e.cos())
-        };
-        let frames = run(&SimConfig { ball_radius_m: 0.1, ..cfg }, &mut ctl, ball, 8.0, (0.0, 0.0));
-        let after: Vec<&SimFrame> = frames.iter().filter(|f| f.t >= 1.0).collect();
-        let on = after.iter().filter(|f| f.on_target).count() as f64 / after.len() as f64;
-        let worst = after.iter().map(|f| f.error_deg).fold(0.0, f64::max);
-        eprintln!("30 deg/s: on target {on:.3}, worst error {worst:.2} deg, ball {:.2} deg", after[0].ball_deg);
         assert!(on >= 0.95, "on target only {on}");
     }
 
@@ -223,6 +227,7 @@ mod tests {
 mod sweep {
     use super::super::ControllerConfig;
     use super::*;
+
     /// The gain grid behind the defaults: prints settling time, overshoot and on-target fraction.
     #[test]
     #[ignore]
@@ -230,23 +235,8 @@ mod sweep {
         for kp in [6.0, 9.0, 12.0, 18.0, 24.0] {
             for ki in [20.0, 40.0, 60.0, 90.0, 120.0] {
                 for lead in [0.0, 0.035, 0.07, 0.1] {
-                    let cc = ControllerConfig { kp, ki, lead_s: lead, ..Default::default() };
-                    let cfg = SimConfig::default();
-                    let mut ctl = PointingController::new(cc.clone());
-                    let p = Vector3::new(8.0 * 10f64.to_radians().sin(), 0.0, 8.0 * 10f64.to_radians().cos());
-                    let f = step_figures(&run(&cfg, &mut ctl, |_| p, 2.0, (0.0, 0.0)), 0.0, 10.0);
-                    let mut ctl = PointingController::new(cc);
-                    let ball = |t: f64| {
-                        let a = (15.0 * (2.0 * t).sin()).to_radians();
-                        let e = (5.0 * (1.3 * t).sin()).to_radians();
-                        Vector3::new(5.0 * a.sin() * e.cos(), 5.0 * e.sin(), 5.0 * a.cos() * e.cos())
-                    };
-                    let fr = run(&SimConfig { ball_radius_m: 0.1, ..cfg }, &mut ctl, ball, 8.0, (0.0, 0.0));
-                    let after: Vec<&SimFrame> = fr.iter().filter(|f| f.t >= 1.0).collect();
-                    let on = after.iter().filter(|f| f.on_target).count() as f64 / after.len() as f64;
-                    if true {
-                        println!("kp {kp} ki {ki} lead {lead}: settle {:.3} over {:.3} on {on:.3}", f.settling_s, f.overshoot);
-                    }
+                    let (f, on, _, _) = standard_cases(&ControllerConfig { kp, ki, lead_s: lead, ..Default::default() });
+                    println!("kp {kp} ki {ki} lead {lead}: settle {:.3} over {:.3} on {on:.3}", f.settling_s, f.overshoot);
                 }
             }
         }
