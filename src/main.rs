@@ -35,6 +35,12 @@ pub fn peak_heap_bytes() -> usize {
 }
 
 fn main() -> ExitCode {
+    // A closed pipe (`balltrack ... | head`) ends the program quietly, as it does for other tools,
+    // instead of a panic in println!.
+    // SAFETY: restoring the default disposition of one signal before any thread starts.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     match cli::run() {
         Ok(code) => code,
         Err(e) => {
