@@ -9,6 +9,7 @@ mod gimbal_cmd;
 mod laser_cmd;
 mod run;
 mod session;
+mod sync_cmd;
 mod track;
 
 use anyhow::Result;
@@ -46,6 +47,8 @@ enum Command {
     Run(run::RunArgs),
     /// Configuration files: `config check FILE`.
     Config(run::ConfigArgs),
+    /// Find the Pixhawk power LED's turn-on in a start-up recording: LED frame, on-time, Pixhawk time zero.
+    Sync(sync_cmd::SyncArgs),
     /// Record from a V4L2 camera: payloads exactly as delivered, with sequence numbers and timestamps.
     #[cfg(feature = "v4l2")]
     Record(capture_cmd::RecordArgs),
@@ -85,6 +88,7 @@ pub fn run() -> Result<ExitCode> {
         Command::LaserSim(a) => laser_cmd::laser_sim(&a),
         Command::Run(a) => run::run(&a),
         Command::Config(a) => run::config(&a),
+        Command::Sync(a) => sync_cmd::sync(&a),
         #[cfg(feature = "v4l2")]
         Command::Record(a) => capture_cmd::record_cmd(&a),
         #[cfg(feature = "v4l2")]

@@ -123,7 +123,7 @@ pub fn convert_rgb(rgb: &Image, format: PixelFormat) -> Image {
         PixelFormat::Rgb24 => rgb.clone(),
         PixelFormat::YCbCr24 => {
             let data = rgb.data.chunks_exact(3).flat_map(|p| space.channels_from_rgb([p[0], p[1], p[2]])).collect();
-            Image { data, ..rgb.clone() }
+            Image { data, format, ..rgb.clone() }
         }
         PixelFormat::Yuyv => {
             let w = rgb.width;
@@ -331,5 +331,28 @@ pub fn open(path: &Path, opts: DecodeOptions) -> Result<Box<dyn FrameSource>, So
         Ok(Box::new(MjpegFile::open(path, opts)?))
     } else {
         Ok(Box::new(ImageFiles::single(path, opts)))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn conversions_label_their_output_format() {
+        let rgb = Image::from_raw(4, 2, PixelFormat::Rgb24, vec![200, 40, 150, 200, 40, 150, 10, 20, 30, 0, 0, 0, 1, 2, 3, 9, 8, 7, 50, 60, 70, 90, 80, 70]).unwrap();
+        for f in [PixelFormat::Rgb24, PixelFormat::YCbCr24, PixelFormat::Yuyv] {
+            let c = convert_rgb(&rgb, f);
+            assert_eq!(c.format, f);
+            assert_eq!(c.data.len(), f.row_bytes(4) * 2);
+            let back = c.rgb(0, 0);
+            assert!(back.iter().zip([200u8, 40, 150]).all(|(a, b)| (*a as i32 - b as i32).abs() <= 12), "{f:?} {back:?}");
+        }
+        // A PNG decodes into the requested format.
+        let mut png = Vec::new();
+        image::RgbImage::from_raw(4, 2, rgb.data.clone()).unwrap().write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png).unwrap();
+        let d = decode_image_bytes(&png, PixelFormat::YCbCr24).unwrap();
+        assert_eq!(d.format, PixelFormat::YCbCr24);
+        assert!(d.rgb(2, 0).iter().zip([10u8, 20, 30]).all(|(a, b)| (*a as i32 - b as i32).abs() <= 2), "{:?}", d.rgb(2, 0));
     }
 }
