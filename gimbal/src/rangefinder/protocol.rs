@@ -241,8 +241,13 @@ mod tests {
         proptest::collection::vec(prop_oneof![any::<u8>(), Just(b'*'), Just(b'#'), Just(b'0'), Just(b'\n')], 0..40)
     }
 
+    /// 2000 cases in the normal suite; `BT_FUZZ_CASES=N` for a long fuzzing run.
+    fn cases() -> u32 {
+        std::env::var("BT_FUZZ_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(2000)
+    }
+
     proptest! {
-        #![proptest_config(ProptestConfig::with_cases(2000))]
+        #![proptest_config(ProptestConfig::with_cases(cases()))]
         /// Valid packets embedded in random bytes: every one is found (unless garbage ran into it),
         /// nothing is invented, nothing panics.
         #[test]
