@@ -5,6 +5,7 @@
 //! * [`control`]: the pointing law (PI on the angular error) and its closed-loop simulation.
 //! * [`geometry`]: frames, and the ball's 3-D position from gimbal angles and laser range.
 //! * [`sync`]: Pixhawk time from the power LED filmed at start-up.
+//! * [`telemetry`]: reading logs back, whole or cut by a crash.
 //! * [`tracking`]: the ACQUIRE / TRACK / LOST state machine around the detector.
 //! * [`frames`]: frame sources (image files, MJPEG streams) and JPEG handling.
 //! * [`truth`]: ground-truth files and scoring.
@@ -19,6 +20,7 @@ pub mod geometry;
 pub mod output;
 pub mod recording;
 pub mod sync;
+pub mod telemetry;
 pub mod tracking;
 pub mod truth;
 pub mod vision;

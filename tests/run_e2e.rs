@@ -102,3 +102,103 @@ fn sigterm_mid_run_parks_the_servos_and_keeps_the_logs_up_to_the_signal() {
     let logged: u64 = summary.split("\"frames\":").nth(1).and_then(|s| s.split(|c: char| !c.is_ascii_digit()).next()).and_then(|v| v.parse().ok()).unwrap_or(0);
     assert_eq!(n as u64, logged, "{err}");
 }
+
+#[test]
+fn sigkill_leaves_logs_readable_up_to_the_last_flush() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = Simulator::start(SimSettings { single_delay: Duration::from_millis(30), ..Default::default() }).unwrap();
+    let cfg = config(dir.path(), sim.path(), true, 0);
+    let mut child = common::command(env!("CARGO_BIN_EXE_balltrack"), &["run", "--config", s(&cfg)]).stderr(std::process::Stdio::null()).spawn().unwrap();
+    let frames_csv = dir.path().join("logs/run-0001/frames.csv");
+    let t0 = std::time::Instant::now();
+    while t0.elapsed() < Duration::from_secs(60) && std::fs::read_to_string(&frames_csv).map(|t| t.lines().count()).unwrap_or(0) < 40 {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    // An arbitrary moment between flushes.
+    std::thread::sleep(Duration::from_millis(137));
+    child.kill().unwrap();
+    let _ = child.wait();
+    let (rows, _partial) = balltrack::telemetry::read_csv_log(&frames_csv).unwrap();
+    assert!(rows.len() >= 39, "{} records survived", rows.len());
+    for (i, r) in rows.iter().enumerate() {
+        assert_eq!(r.len(), 20, "record {i} has all its fields");
+        assert_eq!(&r[0], (i % 41).to_string().as_str(), "records in order, none lost before the cut");
+    }
+}
+
+#[test]
+fn corrupt_and_truncated_frames_in_the_recording_are_skipped_and_counted() {
+    use balltrack::recording::{Header, PayloadFormat, RecordingWriter};
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("rec");
+    let mut w = RecordingWriter::create(&rec, &Header { version: 1, format: PayloadFormat::Mjpeg, width: 720, height: 480, fps: 30.0 }).unwrap();
+    for i in 0..20u64 {
+        let mut p = std::fs::read(common::sample().join(format!("frame_{i:04}.jpg"))).unwrap();
+        match i {
+            5 => p.truncate(p.len() / 2),                                          // cut off
+            9 => p.iter_mut().skip(700).step_by(3).take(3000).for_each(|b| *b = 0x5A), // garbage inside
+            13 => p = b"not a jpeg".to_vec(),
+            _ => {}
+        }
+        w.append(i, i as i64 * 33_333, &p, Duration::from_millis(33)).unwrap();
+    }
+    drop(w);
+    let sim = Simulator::start(SimSettings { single_delay: Duration::from_millis(30), ..Default::default() }).unwrap();
+    let cfg = config(dir.path(), sim.path(), false, 1);
+    let text = std::fs::read_to_string(&cfg).unwrap().replace(s(&common::sample()), s(&rec));
+    std::fs::write(&cfg, text).unwrap();
+    let (code, _, err) = balltrack(&["run", "--config", s(&cfg)]);
+    assert_eq!(code, 0, "{err}");
+    let summary = err.lines().find(|l| l.contains("\"summary\"")).unwrap();
+    let v: serde_json::Value = serde_json::from_str(summary).unwrap();
+    let skipped = v["summary"]["skipped"].as_u64().unwrap();
+    let frames = v["summary"]["frames"].as_u64().unwrap();
+    assert!((2..=3).contains(&skipped), "{summary}");
+    assert_eq!(frames + skipped, 20, "{summary}");
+    assert_eq!(rows(&dir.path().join("logs/run-0001/frames.csv")).len() as u64, frames);
+    assert!(err.contains("skipped"), "each skip is logged: {err}");
+}
+
+#[test]
+fn a_noisy_or_silent_laser_never_stalls_the_vision_loop() {
+    use gimbal::rangefinder::sim::Fault;
+    for (fault, kind) in [(Fault::Garbage, "distance"), (Fault::Silent, "timeout")] {
+        let dir = tempfile::tempdir().unwrap();
+        let sim = Simulator::start(SimSettings { single_delay: Duration::from_millis(30), fault, ..Default::default() }).unwrap();
+        let cfg = config(dir.path(), sim.path(), true, 1);
+        let (code, _, err) = balltrack(&["run", "--config", s(&cfg)]);
+        assert_eq!(code, 0, "{fault:?}: {err}");
+        let run = dir.path().join("logs/run-0001");
+        assert_eq!(rows(&run.join("frames.csv")).len(), 41, "{fault:?}");
+        let laser = rows(&run.join("laser.csv"));
+        assert!(laser.iter().any(|r| &r[1] == kind), "{fault:?}: {laser:?}");
+        assert!(laser.iter().filter(|r| &r[1] == "distance").all(|r| &r[2] == "4321"), "{fault:?}: nothing invented");
+    }
+}
+
+#[test]
+fn pwm_files_that_become_unwritable_are_counted_and_the_run_goes_on() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = Simulator::start(SimSettings { single_delay: Duration::from_millis(30), ..Default::default() }).unwrap();
+    let cfg = config(dir.path(), sim.path(), true, 1);
+    let child = common::command(env!("CARGO_BIN_EXE_balltrack"), &["run", "--config", s(&cfg)]).stderr(std::process::Stdio::piped()).spawn().unwrap();
+    let frames_csv = dir.path().join("logs/run-0001/frames.csv");
+    let t0 = std::time::Instant::now();
+    while t0.elapsed() < Duration::from_secs(60) && std::fs::read_to_string(&frames_csv).map(|t| t.lines().count()).unwrap_or(0) < 12 {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    // The pan channel's duty file turns into something that cannot be written (as an overlay unload
+    // or a driver fault would leave it).
+    let duty = dir.path().join("sys/devices/platform/ocp/48302000.epwmss/48302200.pwm/pwm/pwmchip4/pwm-4:0/duty_cycle");
+    std::fs::remove_file(&duty).unwrap();
+    std::fs::create_dir(&duty).unwrap();
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    let summary = err.lines().find(|l| l.contains("\"summary\"")).unwrap_or_default();
+    let v: serde_json::Value = serde_json::from_str(summary).unwrap_or_default();
+    assert_eq!(v["summary"]["frames"], 41, "every frame still processed: {err}");
+    assert!(v["summary"]["pwm_errors"].as_u64().unwrap_or(0) > 0, "{summary}");
+    assert_eq!(v["summary"]["parked"], false, "{summary}");
+    assert_eq!(out.status.code(), Some(3), "a failed park is the exit status");
+    assert_eq!(rows(&frames_csv).len(), 41);
+}
