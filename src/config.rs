@@ -91,11 +91,15 @@ pub struct LogConfig {
     pub flush_ms: u64,
     /// Records that may wait for the writer before new ones are dropped (and counted).
     pub queue: usize,
+    /// Start a new log file when one reaches this size, MB.
+    pub rotate_mb: u64,
+    /// Keep at most this many files per log (the oldest are deleted).
+    pub keep_files: usize,
 }
 
 impl Default for LogConfig {
     fn default() -> Self {
-        LogConfig { dir: PathBuf::from("logs"), flush_ms: 1000, queue: 4096 }
+        LogConfig { dir: PathBuf::from("logs"), flush_ms: 1000, queue: 4096, rotate_mb: 64, keep_files: 32 }
     }
 }
 
@@ -176,6 +180,9 @@ impl Config {
         }
         if self.log.flush_ms == 0 || self.log.flush_ms > 10_000 {
             p.push(format!("log.flush_ms must be 1..10000, got {}", self.log.flush_ms));
+        }
+        if self.log.keep_files == 0 || self.log.rotate_mb == 0 {
+            p.push("log.rotate_mb and log.keep_files must be >= 1".into());
         }
         if self.log.queue == 0 {
             p.push("log.queue must be >= 1".into());

@@ -37,3 +37,122 @@ mod tests {
         }
     }
 }
+
+/// A byte-counting writer.
+struct Counting<W: std::io::Write> {
+    inner: W,
+    bytes: u64,
+}
+
+impl<W: std::io::Write> std::io::Write for Counting<W> {
+    fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+        let n = self.inner.write(b)?;
+        self.bytes += n as u64;
+        Ok(n)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.inner.flush()
+    }
+}
+
+/// A CSV log that starts a new file (with its own header) when the current one passes `max_bytes`,
+/// and deletes the oldest files beyond `max_files`, so a long day of flights cannot fill the card.
+/// Files are `STEM.csv`, then `STEM.1.csv`, `STEM.2.csv`, ...
+pub struct RotatingCsv {
+    dir: std::path::PathBuf,
+    stem: String,
+    max_bytes: u64,
+    max_files: usize,
+    index: usize,
+    writer: csv::Writer<Counting<std::io::BufWriter<std::fs::File>>>,
+}
+
+fn file_name(stem: &str, i: usize) -> String {
+    if i == 0 {
+        format!("{stem}.csv")
+    } else {
+        format!("{stem}.{i}.csv")
+    }
+}
+
+impl RotatingCsv {
+    /// Creates `dir/STEM.csv`.
+    ///
+    /// # Errors
+    /// The OS error, naming the file.
+    pub fn create(dir: &Path, stem: &str, max_bytes: u64, max_files: usize) -> Result<Self, String> {
+        let writer = Self::open(dir, stem, 0)?;
+        Ok(RotatingCsv { dir: dir.to_path_buf(), stem: stem.into(), max_bytes: max_bytes.max(1024), max_files: max_files.max(1), index: 0, writer })
+    }
+
+    fn open(dir: &Path, stem: &str, i: usize) -> Result<csv::Writer<Counting<std::io::BufWriter<std::fs::File>>>, String> {
+        let p = dir.join(file_name(stem, i));
+        let f = std::fs::File::create(&p).map_err(|e| format!("cannot create {}: {e}", p.display()))?;
+        // A small csv buffer, so the byte count (taken below it) stays close to what is in the file.
+        Ok(csv::WriterBuilder::new().buffer_capacity(256).from_writer(Counting { inner: std::io::BufWriter::new(f), bytes: 0 }))
+    }
+
+    /// Appends a record (rotating first when the file is full).
+    ///
+    /// # Errors
+    /// The write error (e.g. a full disk); earlier records stay as they were.
+    pub fn write<T: serde::Serialize>(&mut self, rec: &T) -> Result<(), String> {
+        if self.writer.get_ref().bytes >= self.max_bytes {
+            self.sync().map_err(|e| e.to_string())?;
+            self.index += 1;
+            self.writer = Self::open(&self.dir, &self.stem, self.index)?;
+            if self.index >= self.max_files {
+                let _ = std::fs::remove_file(self.dir.join(file_name(&self.stem, self.index - self.max_files)));
+            }
+        }
+        self.writer.serialize(rec).map_err(|e| e.to_string())
+    }
+
+    /// Flushes and fsyncs the current file.
+    ///
+    /// # Errors
+    /// The OS error.
+    pub fn sync(&mut self) -> std::io::Result<()> {
+        self.writer.flush()?;
+        self.writer.get_ref().inner.get_ref().sync_data()
+    }
+
+    /// The files kept, oldest first.
+    pub fn files(&self) -> Vec<std::path::PathBuf> {
+        (self.index.saturating_sub(self.max_files - 1)..=self.index).map(|i| self.dir.join(file_name(&self.stem, i))).filter(|p| p.exists()).collect()
+    }
+}
+
+#[cfg(test)]
+mod rotation_tests {
+    use super::*;
+
+    #[derive(serde::Serialize)]
+    struct Rec {
+        frame: u64,
+        x: f32,
+    }
+
+    #[test]
+    fn rotation_keeps_the_newest_files_each_with_a_header() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut w = RotatingCsv::create(dir.path(), "frames", 2048, 3).unwrap();
+        for i in 0..2000u64 {
+            w.write(&Rec { frame: i, x: i as f32 * 0.5 }).unwrap();
+        }
+        w.sync().unwrap();
+        let files = w.files();
+        assert_eq!(files.len(), 3, "{files:?}");
+        let on_disk = std::fs::read_dir(dir.path()).unwrap().count();
+        assert_eq!(on_disk, 3, "older files deleted");
+        let mut frames = Vec::new();
+        for f in &files {
+            assert!(std::fs::metadata(f).unwrap().len() <= 2048 + 64);
+            let (rows, partial) = read_csv_log(f).unwrap();
+            assert!(!partial);
+            frames.extend(rows.iter().map(|r| r[0].parse::<u64>().unwrap()));
+        }
+        assert_eq!(*frames.last().unwrap(), 1999, "the newest record is kept");
+        assert!(frames.windows(2).all(|w| w[1] == w[0] + 1), "contiguous, in order");
+    }
+}

@@ -8,6 +8,7 @@ use balltrack::config::{Config, LaserMode};
 use balltrack::control::{Intrinsics, PointingController};
 use balltrack::frames::{self, DecodeOptions, FrameSource};
 use balltrack::geometry::ball_in_mount;
+use balltrack::telemetry::RotatingCsv;
 use balltrack::tracking::Tracker;
 use balltrack::vision::detect::{Classifier, Detector, NoProbe};
 use balltrack::vision::svm::{default_model, SvmModel};
@@ -127,43 +128,39 @@ fn next_run_dir(base: &Path) -> Result<PathBuf> {
 }
 
 /// Writes records, flushing and syncing at least every `flush`; returns when the channel closes.
-fn logger(dir: PathBuf, rx: Receiver<LogMsg>, flush: Duration, health: Arc<Health>) {
-    let open = |name: &str| std::fs::File::create(dir.join(name)).map(|f| csv::Writer::from_writer(std::io::BufWriter::new(f)));
-    let (Ok(mut frames), Ok(mut laser)) = (open("frames.csv"), open("laser.csv")) else {
-        eprintln!("balltrack: cannot create the log files in {}", dir.display());
-        health.log_errors.fetch_add(1, Ordering::Relaxed);
-        for _ in rx {}
-        return;
+fn logger(dir: PathBuf, rx: Receiver<LogMsg>, flush: Duration, rotate: (u64, usize), health: Arc<Health>, clock: Arc<MonotonicClock>) {
+    let open = |stem: &str| RotatingCsv::create(&dir, stem, rotate.0, rotate.1);
+    let (mut frames, mut laser) = match (open("frames"), open("laser")) {
+        (Ok(f), Ok(l)) => (f, l),
+        (Err(e), _) | (_, Err(e)) => {
+            eprintln!("balltrack: {e}");
+            health.log_errors.fetch_add(1, Ordering::Relaxed);
+            for _ in rx {}
+            return;
+        }
     };
-    let sync = |frames: &mut csv::Writer<std::io::BufWriter<std::fs::File>>, laser: &mut csv::Writer<std::io::BufWriter<std::fs::File>>| {
+    let sync = |frames: &mut RotatingCsv, laser: &mut RotatingCsv| {
         for w in [frames, laser] {
-            let ok = w.flush().is_ok() && w.get_ref().get_ref().sync_data().is_ok();
-            if !ok {
+            if w.sync().is_err() {
                 health.log_errors.fetch_add(1, Ordering::Relaxed);
             }
         }
     };
-    let mut since_sync = 0u32;
+    let mut last_sync = clock.now();
     loop {
-        match rx.recv_timeout(flush) {
-            Ok(LogMsg::Frame(f)) => {
-                if frames.serialize(&f).is_err() {
-                    health.log_errors.fetch_add(1, Ordering::Relaxed);
-                }
-            }
-            Ok(LogMsg::Laser(l)) => {
-                if laser.serialize(&l).is_err() {
-                    health.log_errors.fetch_add(1, Ordering::Relaxed);
-                }
-            }
-            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => sync(&mut frames, &mut laser),
+        let r = match rx.recv_timeout(flush) {
+            Ok(LogMsg::Frame(f)) => frames.write(&f),
+            Ok(LogMsg::Laser(l)) => laser.write(&l),
+            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => Ok(()),
             Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => break,
+        };
+        if r.is_err() {
+            // A full disk: count it and keep going; what was synced stays readable.
+            health.log_errors.fetch_add(1, Ordering::Relaxed);
         }
-        // Also sync on a steady stream, not only when idle (a record per frame at 30 fps: every 30).
-        since_sync += 1;
-        if since_sync >= 30 {
-            since_sync = 0;
+        if clock.now() - last_sync >= flush {
             sync(&mut frames, &mut laser);
+            last_sync = clock.now();
         }
     }
     sync(&mut frames, &mut laser);
@@ -192,8 +189,9 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     let (tx, rx) = sync_channel::<LogMsg>(cfg.log.queue);
     let flush = Duration::from_millis(cfg.log.flush_ms);
     let logger_thread = {
-        let (d, h) = (run_dir.clone(), health.clone());
-        std::thread::spawn(move || logger(d, rx, flush, h))
+        let (d, h, c) = (run_dir.clone(), health.clone(), clock.clone());
+        let rotate = (cfg.log.rotate_mb.max(1) * 1_000_000, cfg.log.keep_files);
+        std::thread::spawn(move || logger(d, rx, flush, rotate, h, c))
     };
 
     // Servos first: a gimbal that cannot be driven is a hard error before anything moves.
