@@ -18,11 +18,33 @@ pub struct CameraConfig {
     pub realtime: bool,
     /// Replay the input this many times (0 = forever, for soak runs).
     pub loops: u32,
+    /// A V4L2 camera to capture from instead of `input` (e.g. `/dev/v4l/by-id/...-video-index0`).
+    pub device: Option<PathBuf>,
+    /// Capture format: `yuyv` or `mjpeg`.
+    pub format: gimbal::camera::CameraFormat,
+    /// Capture width, px.
+    pub width: u32,
+    /// Capture height, px.
+    pub height: u32,
+    /// Capture frame rate.
+    pub fps: u32,
+    /// Always process the newest frame, skipping queued older ones.
+    pub newest: bool,
 }
 
 impl Default for CameraConfig {
     fn default() -> Self {
-        CameraConfig { input: PathBuf::from("tests/data/sunny_sample"), realtime: false, loops: 1 }
+        CameraConfig {
+            input: PathBuf::from("tests/data/sunny_sample"),
+            realtime: false,
+            loops: 1,
+            device: None,
+            format: gimbal::camera::CameraFormat::Yuyv,
+            width: 640,
+            height: 480,
+            fps: 30,
+            newest: true,
+        }
     }
 }
 
@@ -170,7 +192,7 @@ impl Config {
                 p.push(format!("{k}: {e}"));
             }
         }
-        if !self.camera.input.exists() {
+        if self.camera.device.is_none() && !self.camera.input.exists() {
             p.push(format!("camera.input: {} does not exist", self.camera.input.display()));
         }
         if let Some(m) = &self.model {

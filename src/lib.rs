@@ -9,6 +9,7 @@
 //! * [`tracking`]: the ACQUIRE / TRACK / LOST state machine around the detector.
 //! * [`frames`]: frame sources (image files, MJPEG streams) and JPEG handling.
 //! * [`truth`]: ground-truth files and scoring.
+//! * [`live`]: a camera capture session as a frame source.
 //! * [`output`]: the per-frame CSV record.
 //! * [`recording`]: recordings of camera payloads, replayable with their timestamps.
 #![deny(missing_docs)]
@@ -17,6 +18,7 @@ pub mod config;
 pub mod control;
 pub mod frames;
 pub mod geometry;
+pub mod live;
 pub mod output;
 pub mod recording;
 pub mod sync;

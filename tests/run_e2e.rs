@@ -202,3 +202,16 @@ fn pwm_files_that_become_unwritable_are_counted_and_the_run_goes_on() {
     assert_eq!(out.status.code(), Some(3), "a failed park is the exit status");
     assert_eq!(rows(&frames_csv).len(), 41);
 }
+
+#[test]
+fn a_camera_that_is_not_there_is_a_clear_error_before_anything_moves() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = Simulator::start(SimSettings::default()).unwrap();
+    let cfg = config(dir.path(), sim.path(), false, 1);
+    let text = std::fs::read_to_string(&cfg).unwrap().replace("[camera]\n", "[camera]\ndevice = \"/dev/video-not-here\"\n");
+    std::fs::write(&cfg, text).unwrap();
+    let (code, _, err) = balltrack(&["run", "--config", s(&cfg)]);
+    assert_ne!(code, 0);
+    assert!(err.contains("/dev/video-not-here"), "{err}");
+    assert_eq!(std::fs::read_to_string(dir.path().join("sys/devices/platform/ocp/48302000.epwmss/48302200.pwm/pwm/pwmchip4/pwm-4:0/enable")).unwrap().trim(), "0", "the servos were never started");
+}

@@ -172,6 +172,28 @@ fn send(tx: &SyncSender<LogMsg>, m: LogMsg, health: &Health) {
     }
 }
 
+fn open_camera(cfg: &Config) -> Result<Box<dyn FrameSource>> {
+    match &cfg.camera.device {
+        Some(dev) => live_source(dev, cfg),
+        None => frames::open(&cfg.camera.input, DecodeOptions::default()).with_context(|| format!("opening camera.input {}", cfg.camera.input.display())),
+    }
+}
+
+#[cfg(feature = "v4l2")]
+fn live_source(dev: &Path, cfg: &Config) -> Result<Box<dyn FrameSource>> {
+    use gimbal::camera::{Capture, Mode};
+    let c = &cfg.camera;
+    let mode = Mode { format: c.format, width: c.width, height: c.height, fps: c.fps as f64 };
+    let opener = gimbal::camera::v4l2::V4lOpener { path: dev.to_path_buf(), newest: c.newest };
+    let cap = Capture::open(opener, mode, Duration::from_millis(500), 4).with_context(|| format!("opening camera.device {}", dev.display()))?;
+    Ok(Box::new(balltrack::live::CameraSource::new(cap)))
+}
+
+#[cfg(not(feature = "v4l2"))]
+fn live_source(dev: &Path, _cfg: &Config) -> Result<Box<dyn FrameSource>> {
+    bail!("camera.device {} is set but this build has no V4L2 support (build with the v4l2 feature)", dev.display())
+}
+
 pub fn run(args: &RunArgs) -> Result<ExitCode> {
     let cfg = Config::load(&args.config).map_err(anyhow::Error::msg)?;
     let problems = cfg.problems();
@@ -194,7 +216,9 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         std::thread::spawn(move || logger(d, rx, flush, rotate, h, c))
     };
 
-    // Servos first: a gimbal that cannot be driven is a hard error before anything moves.
+    // The camera first, then the servos: a camera or a gimbal that is not there is a hard error before
+    // anything moves.
+    let mut first_source = Some(open_camera(&cfg)?);
     let open = |chip: &str, ch: u32| SysfsPwm::open(&cfg.pwm.root, chip, ch, Duration::from_secs(2));
     let mut pan = Servo::new(open(&cfg.pwm.pan_chip, cfg.pwm.pan_channel)?, cfg.pan_servo.clone()).context("pan servo")?;
     let mut tilt = Servo::new(open(&cfg.pwm.tilt_chip, cfg.pwm.tilt_channel)?, cfg.tilt_servo.clone()).context("tilt servo")?;
@@ -260,7 +284,10 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     let mut loops_done = 0u32;
     let mut last_size = (0usize, 0usize);
     'outer: loop {
-        let mut src: Box<dyn FrameSource> = frames::open(&cfg.camera.input, DecodeOptions::default()).with_context(|| format!("opening camera.input {}", cfg.camera.input.display()))?;
+        let mut src: Box<dyn FrameSource> = match first_source.take() {
+            Some(s) => s,
+            None => open_camera(&cfg)?,
+        };
         tracker.reset();
         let replay_start = clock.now();
         let mut first_t: Option<i64> = None;
