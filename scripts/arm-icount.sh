@@ -48,23 +48,19 @@ def load(mode):
     rows = [l.strip().split(",") for l in open(f"{w}/map-{mode}.csv").read().splitlines()[1:]]
     assert len(counts) == len(rows), (mode, len(counts), len(rows))
     return rows, counts
-rows, counts = load("frame")
-r2, c2 = load("frame-stills")
-rows, counts = rows + [[p, f, "acquire(all frames, --stills)" if s == "still" else s, g] for p, f, s, g in r2], counts + c2
+def both(mode, still_label):
+    """The tracked run and the --stills run of a mode, regions that are not frames left out."""
+    rows, counts = load(mode)
+    r2, c2 = load(mode + "-stills")
+    rows += [[p, f, still_label if s == "still" else s, g] for p, f, s, g in r2]
+    return [(r, c) for r, c in zip(rows, counts + c2) if r[2] not in ("end", "skipped")]
 by = {}
-for (p, f, state, _), c in zip(rows, counts):
-    if state in ("end", "skipped"):
-        continue
+for (p, f, state, _), c in both("frame", "acquire(all frames, --stills)"):
     by.setdefault(state, []).append(c)
 for state, v in sorted(by.items()):
     print(f"  {state:30} frames {len(v):3}  median {st.median(v)/1e6:7.3f} M  max {max(v)/1e6:7.3f} M")
-rows, counts = load("stages")
-r2, c2 = load("stages-stills")
-rows, counts = rows + [[p, f, "acquire(--stills)" if s == "still" else s, g] for p, f, s, g in r2], counts + c2
 per = {}
-for (p, f, state, stage), c in zip(rows, counts):
-    if state in ("end", "skipped"):
-        continue
+for (p, f, state, stage), c in both("stages", "acquire(--stills)"):
     per.setdefault(state, {}).setdefault(f, {}).setdefault(stage, 0)
     per[state][f][stage] += c
 import json
