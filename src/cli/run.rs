@@ -116,6 +116,18 @@ struct Health {
     log_errors: AtomicU64,
 }
 
+/// CPU time used by this process so far, seconds (utime + stime from /proc/self/stat).
+fn cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // Fields after the command name in parentheses; utime and stime are the 14th and 15th fields.
+    let rest = stat.rsplit_once(')')?.1;
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let (u, s) = (f.get(11)?.parse::<f64>().ok()?, f.get(12)?.parse::<f64>().ok()?);
+    // SAFETY: sysconf has no preconditions.
+    let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) }.max(1) as f64;
+    Some((u + s) / hz)
+}
+
 fn next_run_dir(base: &Path) -> Result<PathBuf> {
     std::fs::create_dir_all(base).with_context(|| format!("creating log directory {}", base.display()))?;
     for i in 1..100_000 {
@@ -280,6 +292,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     };
     let mut tracker = Tracker::new(Detector::new(cfg.detector.clone(), Classifier::new(model)), cfg.tracker.clone());
     let mut last_health = clock.now();
+    let mut cpu_at_last = cpu_seconds().unwrap_or(0.0);
     let mut frames_at_last = 0u64;
     let mut loops_done = 0u32;
     let mut last_size = (0usize, 0usize);
@@ -363,10 +376,14 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
             let now = clock.now();
             if now - last_health >= Duration::from_secs(1) {
                 let f = health.frames.load(Ordering::Relaxed);
-                let fps = (f - frames_at_last) as f64 / (now - last_health).as_secs_f64();
+                let span = (now - last_health).as_secs_f64();
+                let fps = (f - frames_at_last) as f64 / span;
+                let cpu = cpu_seconds().unwrap_or(cpu_at_last);
+                let load = ((cpu - cpu_at_last) / span * 100.0).round();
+                cpu_at_last = cpu;
                 eprintln!(
                     "{}",
-                    serde_json::json!({"health": {"fps": (fps * 10.0).round() / 10.0, "frames": f, "skipped": health.skipped.load(Ordering::Relaxed),
+                    serde_json::json!({"health": {"fps": (fps * 10.0).round() / 10.0, "cpu_percent": load, "frames": f, "skipped": health.skipped.load(Ordering::Relaxed),
                         "detected": health.detected.load(Ordering::Relaxed), "state": res.state.name(), "distances": health.distances.load(Ordering::Relaxed),
                         "laser_errors": health.laser_errors.load(Ordering::Relaxed), "log_dropped": health.log_dropped.load(Ordering::Relaxed),
                         "pwm_errors": health.pwm_errors.load(Ordering::Relaxed), "heap_bytes": crate::peak_heap_bytes()}})
