@@ -66,7 +66,13 @@ pub struct PwmConfig {
 
 impl Default for PwmConfig {
     fn default() -> Self {
-        PwmConfig { root: PathBuf::from("/sys"), pan_chip: "48302200".into(), pan_channel: 0, tilt_chip: "48300200".into(), tilt_channel: 1 }
+        PwmConfig {
+            root: PathBuf::from("/sys"),
+            pan_chip: "48302200".into(),
+            pan_channel: 0,
+            tilt_chip: "48300200".into(),
+            tilt_channel: 1,
+        }
     }
 }
 
@@ -99,7 +105,12 @@ pub struct LaserSection {
 
 impl Default for LaserSection {
     fn default() -> Self {
-        LaserSection { port: String::new(), mode: LaserMode::Single, max_age_ms: 1500, driver: Default::default() }
+        LaserSection {
+            port: String::new(),
+            mode: LaserMode::Single,
+            max_age_ms: 1500,
+            driver: Default::default(),
+        }
     }
 }
 
@@ -121,7 +132,40 @@ pub struct LogConfig {
 
 impl Default for LogConfig {
     fn default() -> Self {
-        LogConfig { dir: PathBuf::from("logs"), flush_ms: 1000, queue: 4096, rotate_mb: 64, keep_files: 32 }
+        LogConfig {
+            dir: PathBuf::from("logs"),
+            flush_ms: 1000,
+            queue: 4096,
+            rotate_mb: 64,
+            keep_files: 32,
+        }
+    }
+}
+
+/// The Pixhawk LED sync at start-up. Off by default: in a busy scene, a region that brightens and stays
+/// bright can pass for the LED, and a wrong sync is worse than none; give `led_roi` where the LED is.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SyncConfig {
+    /// Look for the LED in the first frames.
+    pub enabled: bool,
+
+    /// How many frames to watch.
+    pub frames: usize,
+    /// The LED's region [x, y, w, h], px (default: searched on a grid).
+    pub led_roi: Option<[usize; 4]>,
+    /// Pixhawk log time zero after the LED lights, ms.
+    pub delay_ms: f64,
+}
+
+impl Default for SyncConfig {
+    fn default() -> Self {
+        SyncConfig {
+            enabled: false,
+            frames: 150,
+            led_roi: None,
+            delay_ms: 343.67,
+        }
     }
 }
 
@@ -151,6 +195,8 @@ pub struct Config {
     pub mounting: Mounting,
     /// Logs.
     pub log: LogConfig,
+    /// LED sync.
+    pub sync: SyncConfig,
 }
 
 impl Config {
@@ -159,8 +205,10 @@ impl Config {
     /// # Errors
     /// A message naming the file, and the key and line of a parse error.
     pub fn load(path: &Path) -> Result<Self, String> {
-        let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read config {}: {e}", path.display()))?;
-        let mut c: Config = toml::from_str(&text).map_err(|e| format!("config {}: {e}", path.display()))?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| format!("cannot read config {}: {e}", path.display()))?;
+        let mut c: Config =
+            toml::from_str(&text).map_err(|e| format!("config {}: {e}", path.display()))?;
         let base = path.parent().unwrap_or(Path::new("."));
         let fix = |p: &mut PathBuf| {
             if p.is_relative() && !p.as_os_str().is_empty() {
@@ -187,13 +235,19 @@ impl Config {
         if let Err(e) = self.controller.validate() {
             p.push(e);
         }
-        for (k, c) in [("pan_servo", &self.pan_servo), ("tilt_servo", &self.tilt_servo)] {
+        for (k, c) in [
+            ("pan_servo", &self.pan_servo),
+            ("tilt_servo", &self.tilt_servo),
+        ] {
             if let Err(e) = c.validate() {
                 p.push(format!("{k}: {e}"));
             }
         }
         if self.camera.device.is_none() && !self.camera.input.exists() {
-            p.push(format!("camera.input: {} does not exist", self.camera.input.display()));
+            p.push(format!(
+                "camera.input: {} does not exist",
+                self.camera.input.display()
+            ));
         }
         if let Some(m) = &self.model {
             if let Err(e) = crate::vision::svm::SvmModel::load(m) {
@@ -201,10 +255,16 @@ impl Config {
             }
         }
         if self.log.flush_ms == 0 || self.log.flush_ms > 10_000 {
-            p.push(format!("log.flush_ms must be 1..10000, got {}", self.log.flush_ms));
+            p.push(format!(
+                "log.flush_ms must be 1..10000, got {}",
+                self.log.flush_ms
+            ));
         }
         if self.log.keep_files == 0 || self.log.rotate_mb == 0 {
             p.push("log.rotate_mb and log.keep_files must be >= 1".into());
+        }
+        if self.sync.enabled && (self.sync.frames < 6 || !self.sync.delay_ms.is_finite()) {
+            p.push("sync.frames must be >= 6 and sync.delay_ms a number".into());
         }
         if self.log.queue == 0 {
             p.push("log.queue must be >= 1".into());
@@ -225,9 +285,16 @@ mod tests {
 
     #[test]
     fn the_shipped_default_config_is_valid() {
-        let path = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/firmware/balltrack.toml"));
+        let path = Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/firmware/balltrack.toml"
+        ));
         let c = Config::load(path).unwrap();
-        let problems: Vec<String> = c.problems().into_iter().filter(|p| !p.starts_with("camera.input")).collect();
+        let problems: Vec<String> = c
+            .problems()
+            .into_iter()
+            .filter(|p| !p.starts_with("camera.input"))
+            .collect();
         assert!(problems.is_empty(), "{problems:?}");
         assert_eq!(c.pwm.root, PathBuf::from("/sys"));
     }
@@ -239,7 +306,13 @@ mod tests {
         std::fs::write(&f, "[pan_servo]\nmin_deg = 10.0\nmax_deg = -10.0\n[controller]\nkp = -1.0\n[log]\nflush_ms = 0\n[laser]\nmode = \"single\"\n").unwrap();
         let c = Config::load(&f).unwrap();
         let p = c.problems().join("\n");
-        for key in ["pan_servo", "controller", "log.flush_ms", "laser.port", "camera.input"] {
+        for key in [
+            "pan_servo",
+            "controller",
+            "log.flush_ms",
+            "laser.port",
+            "camera.input",
+        ] {
             assert!(p.contains(key), "{key} missing in {p}");
         }
         std::fs::write(&f, "[camera]\nrealtime = \"yes\"\n").unwrap();

@@ -25,7 +25,12 @@ pub struct Mounting {
 
 impl Default for Mounting {
     fn default() -> Self {
-        Mounting { laser_offset_m: [0.0; 3], range_offset_mm: 0.0, pivot_in_body_m: [0.0; 3], mount_rpy_deg: [0.0; 3] }
+        Mounting {
+            laser_offset_m: [0.0; 3],
+            range_offset_mm: 0.0,
+            pivot_in_body_m: [0.0; 3],
+            mount_rpy_deg: [0.0; 3],
+        }
     }
 }
 
@@ -39,7 +44,9 @@ pub fn mount_from_gimbal(pan_deg: f64, tilt_deg: f64) -> Rotation3<f64> {
 /// The fixed rotation from camera axes (x right, y down, z forward) to body axes (x forward, y right,
 /// z down), followed by the mount's extra roll, pitch and yaw.
 pub fn body_from_mount(m: &Mounting) -> Rotation3<f64> {
-    let axes = Rotation3::from_matrix_unchecked(nalgebra::Matrix3::new(0.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0));
+    let axes = Rotation3::from_matrix_unchecked(nalgebra::Matrix3::new(
+        0.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0,
+    ));
     let [r, p, y] = m.mount_rpy_deg.map(f64::to_radians);
     Rotation3::from_euler_angles(r, p, y) * axes
 }
@@ -52,7 +59,8 @@ pub fn ball_in_mount(pan_deg: f64, tilt_deg: f64, range_mm: f64, m: &Mounting) -
 
 /// The ball's position in the body frame, metres.
 pub fn ball_in_body(pan_deg: f64, tilt_deg: f64, range_mm: f64, m: &Mounting) -> Vector3<f64> {
-    body_from_mount(m) * ball_in_mount(pan_deg, tilt_deg, range_mm, m) + Vector3::from(m.pivot_in_body_m)
+    body_from_mount(m) * ball_in_mount(pan_deg, tilt_deg, range_mm, m)
+        + Vector3::from(m.pivot_in_body_m)
 }
 
 #[cfg(test)]
@@ -73,25 +81,39 @@ mod tests {
         close(ball_in_mount(90.0, 0.0, 2000.0, &m), [2.0, 0.0, 0.0]);
         close(ball_in_body(90.0, 0.0, 2000.0, &m), [0.0, 2.0, 0.0]);
         // Pan 30: (sin 30, 0, cos 30) * 4 m.
-        close(ball_in_mount(30.0, 0.0, 4000.0, &m), [2.0, 0.0, 4.0 * 30f64.to_radians().cos()]);
+        close(
+            ball_in_mount(30.0, 0.0, 4000.0, &m),
+            [2.0, 0.0, 4.0 * 30f64.to_radians().cos()],
+        );
         // Pure tilt: 90 degrees down is +y in the mount, +z (down) in the body.
         close(ball_in_mount(0.0, 90.0, 3000.0, &m), [0.0, 3.0, 0.0]);
         close(ball_in_body(0.0, 90.0, 3000.0, &m), [0.0, 0.0, 3.0]);
         // Tilt 30 up: (0, -sin 30, cos 30) * 2 m.
-        close(ball_in_mount(0.0, -30.0, 2000.0, &m), [0.0, -1.0, 2.0 * 30f64.to_radians().cos()]);
+        close(
+            ball_in_mount(0.0, -30.0, 2000.0, &m),
+            [0.0, -1.0, 2.0 * 30f64.to_radians().cos()],
+        );
     }
 
     #[test]
     fn mounting_offsets() {
         // Laser 5 cm right of and 2 cm below the pivot, range offset -20 mm; pivot 10 cm ahead of and
         // 15 cm below the body origin.
-        let m = Mounting { laser_offset_m: [0.05, 0.02, 0.0], range_offset_mm: -20.0, pivot_in_body_m: [0.10, 0.0, 0.15], ..Default::default() };
+        let m = Mounting {
+            laser_offset_m: [0.05, 0.02, 0.0],
+            range_offset_mm: -20.0,
+            pivot_in_body_m: [0.10, 0.0, 0.15],
+            ..Default::default()
+        };
         close(ball_in_mount(0.0, 0.0, 1020.0, &m), [0.05, 0.02, 1.0]);
         close(ball_in_body(0.0, 0.0, 1020.0, &m), [1.10, 0.05, 0.17]);
         // Panned 90 right, the laser's right offset now points backwards (-z in the mount).
         close(ball_in_mount(90.0, 0.0, 1020.0, &m), [1.0, 0.02, -0.05]);
         // A camera mounted pitched 90 degrees down looks along body +z.
-        let down = Mounting { mount_rpy_deg: [0.0, -90.0, 0.0], ..Default::default() };
+        let down = Mounting {
+            mount_rpy_deg: [0.0, -90.0, 0.0],
+            ..Default::default()
+        };
         close(ball_in_body(0.0, 0.0, 1000.0, &down), [0.0, 0.0, 1.0]);
     }
 }

@@ -18,7 +18,13 @@ pub struct CameraSource<O: CameraOpener> {
 impl<O: CameraOpener> CameraSource<O> {
     /// Wraps a capture session.
     pub fn new(cap: Capture<O>) -> Self {
-        CameraSource { cap, buf: Vec::new(), decoder: MjpegDecoder::new(PixelFormat::YCbCr24), spare: Vec::new(), index: 0 }
+        CameraSource {
+            cap,
+            buf: Vec::new(),
+            decoder: MjpegDecoder::new(PixelFormat::YCbCr24),
+            spare: Vec::new(),
+            index: 0,
+        }
     }
 
     /// The capture counters.
@@ -34,8 +40,16 @@ impl<O: CameraOpener> FrameSource for CameraSource<O> {
         let meta = match self.cap.next(&mut self.buf) {
             CaptureEvent::Frame(m) => m,
             CaptureEvent::Nothing => {
-                let why = if self.cap.connected() { "no frame (timeout or damaged payload)" } else { "camera away, reconnecting" };
-                return Some(Err(FrameError { index, source_name: source, message: why.into() }));
+                let why = if self.cap.connected() {
+                    "no frame (timeout or damaged payload)"
+                } else {
+                    "camera away, reconnecting"
+                };
+                return Some(Err(FrameError {
+                    index,
+                    source_name: source,
+                    message: why.into(),
+                }));
             }
         };
         self.index += 1;
@@ -46,14 +60,26 @@ impl<O: CameraOpener> FrameSource for CameraSource<O> {
                 let mut data = std::mem::take(&mut self.spare);
                 data.clear();
                 data.extend_from_slice(&self.buf[..meta.len]);
-                Image::from_raw(w, h, PixelFormat::Yuyv, data).map(|i| (i, None)).ok_or_else(|| format!("YUYV payload of {} bytes for {w}x{h}", meta.len))
+                Image::from_raw(w, h, PixelFormat::Yuyv, data)
+                    .map(|i| (i, None))
+                    .ok_or_else(|| format!("YUYV payload of {} bytes for {w}x{h}", meta.len))
             }
             CameraFormat::Mjpeg => self.decoder.decode(&self.buf[..meta.len]),
         };
         Some(
             image
-                .map(|(image, valid)| Frame { index, source: source.clone(), t_us: meta.t_us as i64, image, valid })
-                .map_err(|message| FrameError { index, source_name: source, message }),
+                .map(|(image, valid)| Frame {
+                    index,
+                    source: source.clone(),
+                    t_us: meta.t_us as i64,
+                    image,
+                    valid,
+                })
+                .map_err(|message| FrameError {
+                    index,
+                    source_name: source,
+                    message,
+                }),
         )
     }
 
@@ -81,26 +107,65 @@ mod tests {
 
     #[test]
     fn a_fake_camera_feeds_the_tracker_like_a_recording() {
-        let jpg = std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/sunny_sample/frame_0000.jpg")).unwrap();
+        let jpg = std::fs::read(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/tests/data/sunny_sample/frame_0000.jpg"
+        ))
+        .unwrap();
         let steps = vec![
-            MockStep::Frame { sequence: 1, t_us: 5_000_000, payload: jpg.clone() },
+            MockStep::Frame {
+                sequence: 1,
+                t_us: 5_000_000,
+                payload: jpg.clone(),
+            },
             MockStep::Timeout,
-            MockStep::Frame { sequence: 2, t_us: 5_033_333, payload: jpg[..jpg.len() / 2].to_vec() },
-            MockStep::Frame { sequence: 3, t_us: 5_066_666, payload: jpg.clone() },
+            MockStep::Frame {
+                sequence: 2,
+                t_us: 5_033_333,
+                payload: jpg[..jpg.len() / 2].to_vec(),
+            },
+            MockStep::Frame {
+                sequence: 3,
+                t_us: 5_066_666,
+                payload: jpg.clone(),
+            },
         ];
-        let mode = Mode { format: CameraFormat::Mjpeg, width: 720, height: 480, fps: 30.0 };
-        let cap = Capture::open(MockOpener { opens: vec![Some((None, steps))].into() }, mode, Duration::from_millis(1), 1).unwrap();
+        let mode = Mode {
+            format: CameraFormat::Mjpeg,
+            width: 720,
+            height: 480,
+            fps: 30.0,
+        };
+        let cap = Capture::open(
+            MockOpener {
+                opens: vec![Some((None, steps))].into(),
+            },
+            mode,
+            Duration::from_millis(1),
+            1,
+        )
+        .unwrap();
         let mut src = CameraSource::new(cap);
-        let items: Vec<Result<Frame, FrameError>> = (0..4).filter_map(|_| src.next_frame()).collect();
+        let items: Vec<Result<Frame, FrameError>> =
+            (0..4).filter_map(|_| src.next_frame()).collect();
         assert!(items[0].is_ok() && items[1].is_err() && items[2].is_err() && items[3].is_ok());
         let f = items[3].as_ref().unwrap();
-        assert_eq!((f.t_us, f.image.width, f.image.height), (5_066_666, 720, 480));
+        assert_eq!(
+            (f.t_us, f.image.width, f.image.height),
+            (5_066_666, 720, 480)
+        );
         let s = src.stats();
         assert_eq!((s.frames, s.truncated, s.timeouts), (2, 1, 1));
-        let det = crate::vision::detect::Detector::new(Default::default(), crate::vision::detect::Classifier::new(crate::vision::svm::default_model()));
+        let det = crate::vision::detect::Detector::new(
+            Default::default(),
+            crate::vision::detect::Classifier::new(crate::vision::svm::default_model()),
+        );
         let mut t = crate::tracking::Tracker::new(det, Default::default());
         let r = t.process(&f.image, &mut crate::vision::detect::NoProbe);
         let c = r.raw.expect("the ball");
-        assert!((c.x - 330.6).abs() < 4.0 && (c.y - 128.8).abs() < 4.0, "{c:?}");
+        assert!(
+            (c.x - 330.6).abs() < 4.0 && (c.y - 128.8).abs() < 4.0,
+            "{c:?}"
+        );
     }
 }

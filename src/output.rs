@@ -40,9 +40,19 @@ fn round2(v: f32) -> f32 {
 
 impl TrackRecord {
     /// The record of a processed frame. With `stills`, the raw detection is reported as the estimate.
-    pub fn from_result(frame: u64, source: &str, t_us: i64, res: &TrackResult, stills: bool) -> Self {
+    pub fn from_result(
+        frame: u64,
+        source: &str,
+        t_us: i64,
+        res: &TrackResult,
+        stills: bool,
+    ) -> Self {
         let raw = res.raw;
-        let est = if stills { raw.map(|c| (c.x, c.y, c.r)) } else { res.filtered.map(|s| (s.x, s.y, s.r)) };
+        let est = if stills {
+            raw.map(|c| (c.x, c.y, c.r))
+        } else {
+            res.filtered.map(|s| (s.x, s.y, s.r))
+        };
         TrackRecord {
             frame,
             source: source.to_string(),

@@ -68,7 +68,10 @@ pub enum RecordingError {
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> RecordingError + '_ {
-    move |source| RecordingError::Io { path: path.to_path_buf(), source }
+    move |source| RecordingError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
 }
 
 /// True when `dir` holds a recording.
@@ -98,16 +101,24 @@ impl RecordingWriter {
         if hp.exists() {
             return Err(RecordingError::Io {
                 path: hp,
-                source: std::io::Error::new(std::io::ErrorKind::AlreadyExists, "a recording is already there"),
+                source: std::io::Error::new(
+                    std::io::ErrorKind::AlreadyExists,
+                    "a recording is already there",
+                ),
             });
         }
-        let text = serde_json::to_string(header).map_err(|e| RecordingError::Header { path: hp.clone(), message: e.to_string() })?;
+        let text = serde_json::to_string(header).map_err(|e| RecordingError::Header {
+            path: hp.clone(),
+            message: e.to_string(),
+        })?;
         std::fs::write(&hp, text + "\n").map_err(io(&hp))?;
         let fp = dir.join("frames.bin");
         let ip = dir.join("index.csv");
         let frames = BufWriter::new(File::create(&fp).map_err(io(&fp))?);
         let mut index = BufWriter::new(File::create(&ip).map_err(io(&ip))?);
-        index.write_all(b"seq,t_us,offset,length\n").map_err(io(&ip))?;
+        index
+            .write_all(b"seq,t_us,offset,length\n")
+            .map_err(io(&ip))?;
         Ok(RecordingWriter {
             dir: dir.to_path_buf(),
             frames,
@@ -124,7 +135,13 @@ impl RecordingWriter {
     ///
     /// # Errors
     /// [`RecordingError::Io`] (e.g. a full disk); what was synced before stays readable.
-    pub fn append(&mut self, seq: u64, t_us: i64, payload: &[u8], elapsed: Duration) -> Result<(), RecordingError> {
+    pub fn append(
+        &mut self,
+        seq: u64,
+        t_us: i64,
+        payload: &[u8],
+        elapsed: Duration,
+    ) -> Result<(), RecordingError> {
         let fp = self.dir.join("frames.bin");
         self.frames.write_all(payload).map_err(io(&fp))?;
         let line = format!("{seq},{t_us},{},{}\n", self.offset, payload.len());
@@ -197,10 +214,21 @@ pub fn parse_index(text: &str, data_len: u64) -> (Vec<IndexEntry>, usize) {
             if f.len() != 4 {
                 return None;
             }
-            Some(IndexEntry { seq: f[0].parse().ok()?, t_us: f[1].parse().ok()?, offset: f[2].parse().ok()?, length: f[3].parse().ok()? })
+            Some(IndexEntry {
+                seq: f[0].parse().ok()?,
+                t_us: f[1].parse().ok()?,
+                offset: f[2].parse().ok()?,
+                length: f[3].parse().ok()?,
+            })
         })();
         match parsed {
-            Some(e) if e.offset.checked_add(e.length).is_some_and(|end| end <= data_len) => out.push(e),
+            Some(e)
+                if e.offset
+                    .checked_add(e.length)
+                    .is_some_and(|end| end <= data_len) =>
+            {
+                out.push(e)
+            }
             _ => break,
         }
     }
@@ -228,18 +256,34 @@ impl Recording {
     pub fn open(dir: &Path, decode_to: PixelFormat) -> Result<Self, RecordingError> {
         let hp = dir.join("recording.json");
         let text = std::fs::read_to_string(&hp).map_err(io(&hp))?;
-        let header: Header = serde_json::from_str(&text).map_err(|e| RecordingError::Header { path: hp.clone(), message: e.to_string() })?;
+        let header: Header = serde_json::from_str(&text).map_err(|e| RecordingError::Header {
+            path: hp.clone(),
+            message: e.to_string(),
+        })?;
         if header.version != 1 || header.width == 0 || header.height == 0 {
-            return Err(RecordingError::Header { path: hp, message: format!("unsupported version {} or empty size", header.version) });
+            return Err(RecordingError::Header {
+                path: hp,
+                message: format!("unsupported version {} or empty size", header.version),
+            });
         }
         let fp = dir.join("frames.bin");
         let data = File::open(&fp).map_err(io(&fp))?;
         let data_len = data.metadata().map_err(io(&fp))?.len();
         let ip = dir.join("index.csv");
         let mut itext = String::new();
-        BufReader::new(File::open(&ip).map_err(io(&ip))?).read_to_string(&mut itext).map_err(io(&ip))?;
+        BufReader::new(File::open(&ip).map_err(io(&ip))?)
+            .read_to_string(&mut itext)
+            .map_err(io(&ip))?;
         let (entries, dropped) = parse_index(&itext, data_len);
-        Ok(Recording { header, entries, dropped, data, next: 0, decoder: MjpegDecoder::new(decode_to), payload: Vec::new() })
+        Ok(Recording {
+            header,
+            entries,
+            dropped,
+            data,
+            next: 0,
+            decoder: MjpegDecoder::new(decode_to),
+            payload: Vec::new(),
+        })
     }
 
     /// The header.
@@ -288,9 +332,17 @@ impl FrameSource for Recording {
         let e = *self.entries.get(i)?;
         self.next += 1;
         let source = format!("seq{}", e.seq);
-        let err = |message: String| FrameError { index: i as u64, source_name: source.clone(), message };
+        let err = |message: String| FrameError {
+            index: i as u64,
+            source_name: source.clone(),
+            message,
+        };
         self.payload.resize(e.length as usize, 0);
-        if let Err(x) = self.data.seek(SeekFrom::Start(e.offset)).and_then(|_| self.data.read_exact(&mut self.payload)) {
+        if let Err(x) = self
+            .data
+            .seek(SeekFrom::Start(e.offset))
+            .and_then(|_| self.data.read_exact(&mut self.payload))
+        {
             return Some(Err(err(format!("cannot read payload: {x}"))));
         }
         let (w, h) = (self.header.width, self.header.height);
@@ -298,7 +350,10 @@ impl FrameSource for Recording {
             PayloadFormat::Yuyv => {
                 let want = PixelFormat::Yuyv.row_bytes(w) * h;
                 if self.payload.len() != want {
-                    return Some(Err(err(format!("YUYV payload of {} bytes, expected {want} for {w}x{h}", self.payload.len()))));
+                    return Some(Err(err(format!(
+                        "YUYV payload of {} bytes, expected {want} for {w}x{h}",
+                        self.payload.len()
+                    ))));
                 }
                 Image::from_raw(w, h, PixelFormat::Yuyv, std::mem::take(&mut self.payload))
                     .map(|i| (i, None))
@@ -306,7 +361,17 @@ impl FrameSource for Recording {
             }
             PayloadFormat::Mjpeg => self.decoder.decode(&self.payload),
         };
-        Some(image.map(|(image, valid)| Frame { index: i as u64, source: source.clone(), t_us: e.t_us, image, valid }).map_err(err))
+        Some(
+            image
+                .map(|(image, valid)| Frame {
+                    index: i as u64,
+                    source: source.clone(),
+                    t_us: e.t_us,
+                    image,
+                    valid,
+                })
+                .map_err(err),
+        )
     }
 
     fn len_hint(&self) -> Option<usize> {
@@ -327,11 +392,20 @@ pub fn record<O: gimbal::camera::CameraOpener>(
 ) -> Result<gimbal::camera::CaptureStats, RecordingError> {
     let mut buf = Vec::new();
     let mut last_t: Option<u64> = None;
-    while !stop.load(std::sync::atomic::Ordering::Relaxed) && max_frames.is_none_or(|m| w.frames_written() < m) {
+    while !stop.load(std::sync::atomic::Ordering::Relaxed)
+        && max_frames.is_none_or(|m| w.frames_written() < m)
+    {
         if let gimbal::camera::CaptureEvent::Frame(meta) = cap.next(&mut buf) {
-            let elapsed = last_t.map(|t| Duration::from_micros(meta.t_us.saturating_sub(t))).unwrap_or_default();
+            let elapsed = last_t
+                .map(|t| Duration::from_micros(meta.t_us.saturating_sub(t)))
+                .unwrap_or_default();
             last_t = Some(meta.t_us);
-            w.append(meta.sequence as u64, meta.t_us as i64, &buf[..meta.len], elapsed)?;
+            w.append(
+                meta.sequence as u64,
+                meta.t_us as i64,
+                &buf[..meta.len],
+                elapsed,
+            )?;
         }
     }
     w.sync()?;
@@ -343,7 +417,9 @@ pub fn record<O: gimbal::camera::CameraOpener>(
 /// # Errors
 /// The OS error.
 pub fn read_index(dir: &Path) -> std::io::Result<Vec<String>> {
-    BufReader::new(File::open(dir.join("index.csv"))?).lines().collect()
+    BufReader::new(File::open(dir.join("index.csv"))?)
+        .lines()
+        .collect()
 }
 
 #[cfg(test)]
@@ -351,7 +427,13 @@ mod tests {
     use super::*;
 
     fn header(format: PayloadFormat) -> Header {
-        Header { version: 1, format, width: 4, height: 2, fps: 30.0 }
+        Header {
+            version: 1,
+            format,
+            width: 4,
+            height: 2,
+            fps: 30.0,
+        }
     }
 
     #[test]
@@ -359,9 +441,17 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let d = dir.path().join("rec");
         let mut w = RecordingWriter::create(&d, &header(PayloadFormat::Yuyv)).unwrap();
-        let payloads: Vec<Vec<u8>> = (0..5u8).map(|i| (0..16).map(|k| k * 3 + i).collect()).collect();
+        let payloads: Vec<Vec<u8>> = (0..5u8)
+            .map(|i| (0..16).map(|k| k * 3 + i).collect())
+            .collect();
         for (i, p) in payloads.iter().enumerate() {
-            w.append(100 + i as u64 * 2, 1_000_000 + i as i64 * 33_333, p, Duration::from_millis(33)).unwrap();
+            w.append(
+                100 + i as u64 * 2,
+                1_000_000 + i as i64 * 33_333,
+                p,
+                Duration::from_millis(33),
+            )
+            .unwrap();
         }
         drop(w);
         let mut r = Recording::open(&d, PixelFormat::Rgb24).unwrap();
@@ -369,7 +459,9 @@ mod tests {
         for i in 0..5 {
             assert_eq!(r.payload(i).unwrap(), payloads[i]);
         }
-        let f: Vec<Frame> = std::iter::from_fn(|| r.next_frame()).map(|f| f.unwrap()).collect();
+        let f: Vec<Frame> = std::iter::from_fn(|| r.next_frame())
+            .map(|f| f.unwrap())
+            .collect();
         assert_eq!(f.len(), 5);
         assert_eq!(f[3].t_us, 1_000_000 + 3 * 33_333);
         assert_eq!(f[3].source, "seq106");
@@ -382,7 +474,8 @@ mod tests {
         let d = dir.path().join("rec");
         let mut w = RecordingWriter::create(&d, &header(PayloadFormat::Yuyv)).unwrap();
         for i in 0..4u8 {
-            w.append(i as u64, i as i64 * 10, &[i; 16], Duration::ZERO).unwrap();
+            w.append(i as u64, i as i64 * 10, &[i; 16], Duration::ZERO)
+                .unwrap();
         }
         drop(w);
         let full_index = std::fs::read_to_string(d.join("index.csv")).unwrap();
@@ -408,32 +501,76 @@ mod tests {
         w.append(1, 33, &[0; 16], Duration::ZERO).unwrap();
         drop(w);
         let mut r = Recording::open(&d, PixelFormat::Rgb24).unwrap();
-        assert!(r.next_frame().unwrap().unwrap_err().message.contains("expected 16"));
+        assert!(r
+            .next_frame()
+            .unwrap()
+            .unwrap_err()
+            .message
+            .contains("expected 16"));
         assert!(r.next_frame().unwrap().is_ok());
     }
 
     #[test]
     fn recording_from_a_capture_keeps_payloads_sequences_and_timestamps() {
-        use gimbal::camera::{Capture, CameraFormat, MockOpener, MockStep, Mode};
+        use gimbal::camera::{CameraFormat, Capture, MockOpener, MockStep, Mode};
         let payload = |n: u8| vec![n; 16];
         let steps = vec![
-            MockStep::Frame { sequence: 5, t_us: 1_000_000, payload: payload(1) },
+            MockStep::Frame {
+                sequence: 5,
+                t_us: 1_000_000,
+                payload: payload(1),
+            },
             MockStep::Timeout,
-            MockStep::Frame { sequence: 6, t_us: 1_033_333, payload: payload(2) },
-            MockStep::Frame { sequence: 9, t_us: 1_133_333, payload: payload(3) },
+            MockStep::Frame {
+                sequence: 6,
+                t_us: 1_033_333,
+                payload: payload(2),
+            },
+            MockStep::Frame {
+                sequence: 9,
+                t_us: 1_133_333,
+                payload: payload(3),
+            },
         ];
-        let mode = Mode { format: CameraFormat::Yuyv, width: 4, height: 2, fps: 30.0 };
-        let mut cap = Capture::open(MockOpener { opens: vec![Some((None, steps))].into() }, mode, Duration::from_millis(1), 1).unwrap();
+        let mode = Mode {
+            format: CameraFormat::Yuyv,
+            width: 4,
+            height: 2,
+            fps: 30.0,
+        };
+        let mut cap = Capture::open(
+            MockOpener {
+                opens: vec![Some((None, steps))].into(),
+            },
+            mode,
+            Duration::from_millis(1),
+            1,
+        )
+        .unwrap();
         let dir = tempfile::tempdir().unwrap();
         let d = dir.path().join("rec");
         let mut w = RecordingWriter::create(&d, &header(PayloadFormat::Yuyv)).unwrap();
-        let stats = record(&mut cap, &mut w, Some(3), &std::sync::atomic::AtomicBool::new(false)).unwrap();
+        let stats = record(
+            &mut cap,
+            &mut w,
+            Some(3),
+            &std::sync::atomic::AtomicBool::new(false),
+        )
+        .unwrap();
         assert_eq!((stats.frames, stats.dropped, stats.timeouts), (3, 2, 1));
         drop(w);
         let mut r = Recording::open(&d, PixelFormat::Rgb24).unwrap();
-        let f: Vec<Frame> = std::iter::from_fn(|| r.next_frame()).map(|f| f.unwrap()).collect();
-        assert_eq!(f.iter().map(|f| f.t_us).collect::<Vec<_>>(), vec![1_000_000, 1_033_333, 1_133_333]);
-        assert_eq!(f.iter().map(|f| f.source.as_str()).collect::<Vec<_>>(), vec!["seq5", "seq6", "seq9"]);
+        let f: Vec<Frame> = std::iter::from_fn(|| r.next_frame())
+            .map(|f| f.unwrap())
+            .collect();
+        assert_eq!(
+            f.iter().map(|f| f.t_us).collect::<Vec<_>>(),
+            vec![1_000_000, 1_033_333, 1_133_333]
+        );
+        assert_eq!(
+            f.iter().map(|f| f.source.as_str()).collect::<Vec<_>>(),
+            vec!["seq5", "seq6", "seq9"]
+        );
         assert_eq!(f[2].image.data, payload(3));
     }
 
@@ -441,7 +578,9 @@ mod tests {
     fn bad_headers_are_errors() {
         let dir = tempfile::tempdir().unwrap();
         std::fs::write(dir.path().join("recording.json"), "{\"version\":1}").unwrap();
-        let e = Recording::open(dir.path(), PixelFormat::Rgb24).err().unwrap();
+        let e = Recording::open(dir.path(), PixelFormat::Rgb24)
+            .err()
+            .unwrap();
         assert!(e.to_string().contains("bad header"), "{e}");
         assert!(RecordingWriter::create(dir.path(), &header(PayloadFormat::Mjpeg)).is_err());
     }

@@ -9,11 +9,18 @@ use std::path::Path;
 /// A message when the file cannot be read or a complete record does not parse.
 pub fn read_csv_log(path: &Path) -> Result<(Vec<csv::StringRecord>, bool), String> {
     let bytes = std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-    let complete = bytes.iter().rposition(|&b| b == b'\n').map(|i| i + 1).unwrap_or(0);
+    let complete = bytes
+        .iter()
+        .rposition(|&b| b == b'\n')
+        .map(|i| i + 1)
+        .unwrap_or(0);
     let partial = complete < bytes.len();
-    let mut r = csv::ReaderBuilder::new().has_headers(true).from_reader(&bytes[..complete]);
+    let mut r = csv::ReaderBuilder::new()
+        .has_headers(true)
+        .from_reader(&bytes[..complete]);
     let rows: Result<Vec<_>, _> = r.records().collect();
-    rows.map(|v| (v, partial)).map_err(|e| format!("{}: {e}", path.display()))
+    rows.map(|v| (v, partial))
+        .map_err(|e| format!("{}: {e}", path.display()))
 }
 
 #[cfg(test)]
@@ -30,7 +37,11 @@ mod tests {
             let (rows, partial) = read_csv_log(&p).unwrap();
             let complete_lines = full[..cut].matches('\n').count();
             assert_eq!(rows.len(), complete_lines.saturating_sub(1), "cut {cut}");
-            assert_eq!(partial, !full[..cut].is_empty() && !full[..cut].ends_with('\n'), "cut {cut}");
+            assert_eq!(
+                partial,
+                !full[..cut].is_empty() && !full[..cut].ends_with('\n'),
+                "cut {cut}"
+            );
             for (i, r) in rows.iter().enumerate() {
                 assert_eq!(&r[0], i.to_string().as_str());
             }
@@ -80,16 +91,38 @@ impl RotatingCsv {
     ///
     /// # Errors
     /// The OS error, naming the file.
-    pub fn create(dir: &Path, stem: &str, max_bytes: u64, max_files: usize) -> Result<Self, String> {
+    pub fn create(
+        dir: &Path,
+        stem: &str,
+        max_bytes: u64,
+        max_files: usize,
+    ) -> Result<Self, String> {
         let writer = Self::open(dir, stem, 0)?;
-        Ok(RotatingCsv { dir: dir.to_path_buf(), stem: stem.into(), max_bytes: max_bytes.max(1024), max_files: max_files.max(1), index: 0, writer })
+        Ok(RotatingCsv {
+            dir: dir.to_path_buf(),
+            stem: stem.into(),
+            max_bytes: max_bytes.max(1024),
+            max_files: max_files.max(1),
+            index: 0,
+            writer,
+        })
     }
 
-    fn open(dir: &Path, stem: &str, i: usize) -> Result<csv::Writer<Counting<std::io::BufWriter<std::fs::File>>>, String> {
+    fn open(
+        dir: &Path,
+        stem: &str,
+        i: usize,
+    ) -> Result<csv::Writer<Counting<std::io::BufWriter<std::fs::File>>>, String> {
         let p = dir.join(file_name(stem, i));
-        let f = std::fs::File::create(&p).map_err(|e| format!("cannot create {}: {e}", p.display()))?;
+        let f =
+            std::fs::File::create(&p).map_err(|e| format!("cannot create {}: {e}", p.display()))?;
         // A small csv buffer, so the byte count (taken below it) stays close to what is in the file.
-        Ok(csv::WriterBuilder::new().buffer_capacity(256).from_writer(Counting { inner: std::io::BufWriter::new(f), bytes: 0 }))
+        Ok(csv::WriterBuilder::new()
+            .buffer_capacity(256)
+            .from_writer(Counting {
+                inner: std::io::BufWriter::new(f),
+                bytes: 0,
+            }))
     }
 
     /// Appends a record (rotating first when the file is full).
@@ -102,7 +135,10 @@ impl RotatingCsv {
             self.index += 1;
             self.writer = Self::open(&self.dir, &self.stem, self.index)?;
             if self.index >= self.max_files {
-                let _ = std::fs::remove_file(self.dir.join(file_name(&self.stem, self.index - self.max_files)));
+                let _ = std::fs::remove_file(
+                    self.dir
+                        .join(file_name(&self.stem, self.index - self.max_files)),
+                );
             }
         }
         self.writer.serialize(rec).map_err(|e| e.to_string())
@@ -119,7 +155,10 @@ impl RotatingCsv {
 
     /// The files kept, oldest first.
     pub fn files(&self) -> Vec<std::path::PathBuf> {
-        (self.index.saturating_sub(self.max_files - 1)..=self.index).map(|i| self.dir.join(file_name(&self.stem, i))).filter(|p| p.exists()).collect()
+        (self.index.saturating_sub(self.max_files - 1)..=self.index)
+            .map(|i| self.dir.join(file_name(&self.stem, i)))
+            .filter(|p| p.exists())
+            .collect()
     }
 }
 
@@ -138,7 +177,11 @@ mod rotation_tests {
         let dir = tempfile::tempdir().unwrap();
         let mut w = RotatingCsv::create(dir.path(), "frames", 2048, 3).unwrap();
         for i in 0..2000u64 {
-            w.write(&Rec { frame: i, x: i as f32 * 0.5 }).unwrap();
+            w.write(&Rec {
+                frame: i,
+                x: i as f32 * 0.5,
+            })
+            .unwrap();
         }
         w.sync().unwrap();
         let files = w.files();
@@ -153,6 +196,9 @@ mod rotation_tests {
             frames.extend(rows.iter().map(|r| r[0].parse::<u64>().unwrap()));
         }
         assert_eq!(*frames.last().unwrap(), 1999, "the newest record is kept");
-        assert!(frames.windows(2).all(|w| w[1] == w[0] + 1), "contiguous, in order");
+        assert!(
+            frames.windows(2).all(|w| w[1] == w[0] + 1),
+            "contiguous, in order"
+        );
     }
 }

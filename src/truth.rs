@@ -30,14 +30,22 @@ pub struct TruthEntry {
 /// # Errors
 /// A message naming the file and what is wrong with it.
 pub fn load(path: &Path) -> Result<Vec<TruthEntry>, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read truth file {}: {e}", path.display()))?;
-    let entries: Vec<TruthEntry> = serde_json::from_str(&text).map_err(|e| format!("truth file {} is not valid: {e}", path.display()))?;
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| format!("cannot read truth file {}: {e}", path.display()))?;
+    let entries: Vec<TruthEntry> = serde_json::from_str(&text)
+        .map_err(|e| format!("truth file {} is not valid: {e}", path.display()))?;
     for (i, e) in entries.iter().enumerate() {
         if e.present && (e.x.is_none() || e.y.is_none() || e.r.is_none()) {
-            return Err(format!("truth file {}: entry {i} is present but lacks x, y or r", path.display()));
+            return Err(format!(
+                "truth file {}: entry {i} is present but lacks x, y or r",
+                path.display()
+            ));
         }
         if e.file.is_none() && e.frame.is_none() {
-            return Err(format!("truth file {}: entry {i} has neither file nor frame", path.display()));
+            return Err(format!(
+                "truth file {}: entry {i} has neither file nor frame",
+                path.display()
+            ));
         }
     }
     Ok(entries)
@@ -93,9 +101,15 @@ pub fn score(truth: &[TruthEntry], dets: &[Detection]) -> Score {
     let (mut n_true, mut n_false) = (0usize, 0usize);
     let (mut errs, mut rerrs, mut lines) = (Vec::new(), Vec::new(), Vec::new());
     for t in truth {
-        let by_source = t.file.as_ref().and_then(|f| dets.iter().find(|d| &d.source == f));
+        let by_source = t
+            .file
+            .as_ref()
+            .and_then(|f| dets.iter().find(|d| &d.source == f));
         let d = by_source.or_else(|| t.frame.and_then(|f| dets.iter().find(|d| d.frame == f)));
-        let name = t.file.clone().unwrap_or_else(|| format!("frame {}", t.frame.unwrap_or(0)));
+        let name = t
+            .file
+            .clone()
+            .unwrap_or_else(|| format!("frame {}", t.frame.unwrap_or(0)));
         let outcome = match (d.and_then(|d| d.found), t.present) {
             (None, true) => "miss".to_string(),
             (None, false) => "ok (absent)".to_string(),
@@ -117,7 +131,10 @@ pub fn score(truth: &[TruthEntry], dets: &[Detection]) -> Score {
                 }
             }
         };
-        lines.push(format!("  {name:<22} {outcome}{}", if d.is_none() { " (no row)" } else { "" }));
+        lines.push(format!(
+            "  {name:<22} {outcome}{}",
+            if d.is_none() { " (no row)" } else { "" }
+        ));
     }
     let present = truth.iter().filter(|t| t.present).count();
     let r4 = |v: f64| (v * 1e4).round() / 1e4;

@@ -15,7 +15,14 @@ use std::path::Path;
 fn run(dir: &Path, stills: bool, format: PixelFormat) -> Vec<Detection> {
     let det = Detector::new(DetectorConfig::default(), Classifier::new(default_model()));
     let mut tracker = Tracker::new(det, TrackerConfig::default());
-    let mut src = frames::open(dir, DecodeOptions { format, ..Default::default() }).unwrap();
+    let mut src = frames::open(
+        dir,
+        DecodeOptions {
+            format,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     let mut out = Vec::new();
     while let Some(f) = src.next_frame() {
         let f = f.unwrap();
@@ -28,7 +35,11 @@ fn run(dir: &Path, stills: bool, format: PixelFormat) -> Vec<Detection> {
         } else {
             res.filtered.map(|s| (s.x as f64, s.y as f64, s.r as f64))
         };
-        out.push(Detection { frame: f.index, source: f.source.clone(), found });
+        out.push(Detection {
+            frame: f.index,
+            source: f.source.clone(),
+            found,
+        });
     }
     out
 }
@@ -38,10 +49,26 @@ fn check(name: &str, s: &Score, min_det: f64, max_false: f64, max_p50: f64, max_
         eprintln!("{name}: {l}");
     }
     eprintln!("{name}: {s:?}");
-    assert!(s.detection_rate.unwrap() >= min_det, "{name}: detection {:?} < {min_det}", s.detection_rate);
-    assert!(s.false_rate.unwrap() <= max_false, "{name}: false {:?} > {max_false}", s.false_rate);
-    assert!(s.err_p50.unwrap() <= max_p50, "{name}: centre error p50 {:?} > {max_p50}", s.err_p50);
-    assert!(s.err_p90.unwrap() <= max_p90, "{name}: centre error p90 {:?} > {max_p90}", s.err_p90);
+    assert!(
+        s.detection_rate.unwrap() >= min_det,
+        "{name}: detection {:?} < {min_det}",
+        s.detection_rate
+    );
+    assert!(
+        s.false_rate.unwrap() <= max_false,
+        "{name}: false {:?} > {max_false}",
+        s.false_rate
+    );
+    assert!(
+        s.err_p50.unwrap() <= max_p50,
+        "{name}: centre error p50 {:?} > {max_p50}",
+        s.err_p50
+    );
+    assert!(
+        s.err_p90.unwrap() <= max_p90,
+        "{name}: centre error p90 {:?} > {max_p90}",
+        s.err_p90
+    );
 }
 
 #[test]
@@ -50,18 +77,42 @@ fn bundled_sample_is_tracked_within_the_targets() {
     let t = truth::load(&dir.join("truth.json")).unwrap();
     for stills in [true, false] {
         let s = truth::score(&t, &run(&dir, stills, PixelFormat::YCbCr24));
-        check(if stills { "sample stills" } else { "sample tracked" }, &s, 0.97, 0.02, 1.5, 4.0);
+        check(
+            if stills {
+                "sample stills"
+            } else {
+                "sample tracked"
+            },
+            &s,
+            0.97,
+            0.02,
+            1.5,
+            4.0,
+        );
     }
 }
 
 #[test]
 fn shared_recording_meets_the_targets_with_and_without_the_filter() {
-    let Some(data) = common::shared_data() else { return };
+    let Some(data) = common::shared_data() else {
+        return;
+    };
     let dir = data.join("recordings/sunny_720x480");
     let t = truth::load(&dir.join("truth.json")).unwrap();
-    for (stills, format) in [(true, PixelFormat::YCbCr24), (false, PixelFormat::YCbCr24), (false, PixelFormat::Rgb24)] {
+    for (stills, format) in [
+        (true, PixelFormat::YCbCr24),
+        (false, PixelFormat::YCbCr24),
+        (false, PixelFormat::Rgb24),
+    ] {
         let s = truth::score(&t, &run(&dir, stills, format));
-        check(&format!("sunny stills={stills} {format:?}"), &s, 0.97, 0.02, 1.5, 4.0);
+        check(
+            &format!("sunny stills={stills} {format:?}"),
+            &s,
+            0.97,
+            0.02,
+            1.5,
+            4.0,
+        );
     }
 }
 
@@ -69,7 +120,9 @@ fn shared_recording_meets_the_targets_with_and_without_the_filter() {
 /// model on two of the twelve): this pins what is reached so it cannot silently get worse.
 #[test]
 fn shared_stills_do_not_regress() {
-    let Some(data) = common::shared_data() else { return };
+    let Some(data) = common::shared_data() else {
+        return;
+    };
     let dir = data.join("stills");
     let t = truth::load(&dir.join("truth.json")).unwrap();
     let s = truth::score(&t, &run(&dir, true, PixelFormat::YCbCr24));
@@ -87,10 +140,21 @@ fn colour_tables_agree_with_the_exact_svm() {
     let model = default_model();
     let classifier = Classifier::new(model.clone());
     let mut cache = ExactCache::default();
-    for space in [ColourSpace::Rgb, ColourSpace::YCbCrFull, ColourSpace::YCbCrVideo] {
+    for space in [
+        ColourSpace::Rgb,
+        ColourSpace::YCbCrFull,
+        ColourSpace::YCbCrVideo,
+    ] {
         let mut d = Disagreement::default();
         for dir in &dirs {
-            let mut src = frames::open(dir, DecodeOptions { format: PixelFormat::Rgb24, ..Default::default() }).unwrap();
+            let mut src = frames::open(
+                dir,
+                DecodeOptions {
+                    format: PixelFormat::Rgb24,
+                    ..Default::default()
+                },
+            )
+            .unwrap();
             let mut i = 0;
             while let Some(f) = src.next_frame() {
                 i += 1;
@@ -98,12 +162,21 @@ fn colour_tables_agree_with_the_exact_svm() {
                     continue;
                 }
                 let f = f.unwrap();
-                let px: Vec<[u8; 3]> = f.image.data.chunks_exact(3).map(|p| [p[0], p[1], p[2]]).collect();
+                let px: Vec<[u8; 3]> = f
+                    .image
+                    .data
+                    .chunks_exact(3)
+                    .map(|p| [p[0], p[1], p[2]])
+                    .collect();
                 d.add_rgb_pixels(&model, classifier.table(space), &px, &mut cache);
             }
         }
         eprintln!("{space:?}: {d:?} rate {:.4} %", 100.0 * d.rate());
         assert!(d.pixels > 1_000_000);
-        assert!(d.rate() <= 0.005, "{space:?} disagrees on {:.3} % of pixels", 100.0 * d.rate());
+        assert!(
+            d.rate() <= 0.005,
+            "{space:?} disagrees on {:.3} % of pixels",
+            100.0 * d.rate()
+        );
     }
 }

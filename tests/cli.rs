@@ -8,22 +8,44 @@ fn track_writes_one_row_per_frame_with_the_documented_header() {
     let dir = tempfile::tempdir().unwrap();
     let csv = dir.path().join("out.csv");
     let ov = dir.path().join("overlays");
-    let (code, _, err) = balltrack(&["track", "--input", s(&common::sample()), "--output", s(&csv), "--overlay", s(&ov)]);
+    let (code, _, err) = balltrack(&[
+        "track",
+        "--input",
+        s(&common::sample()),
+        "--output",
+        s(&csv),
+        "--overlay",
+        s(&ov),
+    ]);
     assert_eq!(code, 0, "{err}");
     let text = std::fs::read_to_string(&csv).unwrap();
     let mut lines = text.lines();
-    assert!(lines.next().unwrap().starts_with("frame,source,t_us,detected,x,y,r,score"));
+    assert!(lines
+        .next()
+        .unwrap()
+        .starts_with("frame,source,t_us,detected,x,y,r,score"));
     let rows: Vec<&str> = lines.collect();
     assert_eq!(rows.len(), 41);
     assert!(rows[0].starts_with("0,frame_0000.jpg,0,1,"), "{}", rows[0]);
-    assert!(rows[10].contains(",track,"), "frame 10 should be tracked: {}", rows[10]);
+    assert!(
+        rows[10].contains(",track,"),
+        "frame 10 should be tracked: {}",
+        rows[10]
+    );
     assert_eq!(std::fs::read_dir(&ov).unwrap().count(), 41);
 }
 
 #[test]
 fn eval_scores_the_sample_as_json() {
     let t = common::sample().join("truth.json");
-    let (code, out, err) = balltrack(&["eval", "--input", s(&common::sample()), "--truth", s(&t), "--json"]);
+    let (code, out, err) = balltrack(&[
+        "eval",
+        "--input",
+        s(&common::sample()),
+        "--truth",
+        s(&t),
+        "--json",
+    ]);
     assert_eq!(code, 0, "{err}");
     let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
     assert_eq!(v["frames"], 5);
@@ -40,8 +62,15 @@ fn bad_frames_are_counted_skips_and_tracking_goes_on() {
     assert_eq!(rows.len(), 5);
     let skipped: Vec<&&str> = rows.iter().filter(|r| r.contains(",skipped,")).collect();
     assert_eq!(skipped.len(), 4, "{out}");
-    assert!(rows.iter().any(|r| r.contains("good.jpg") && r.contains(",1,")), "{out}");
-    assert!(out.contains("empty frame") && out.contains("not a JPEG"), "{out}");
+    assert!(
+        rows.iter()
+            .any(|r| r.contains("good.jpg") && r.contains(",1,")),
+        "{out}"
+    );
+    assert!(
+        out.contains("empty frame") && out.contains("not a JPEG"),
+        "{out}"
+    );
     assert!(err.contains("4 skipped"), "{err}");
 }
 
@@ -74,22 +103,59 @@ fn inputs_that_cannot_be_used_are_clear_errors() {
     assert_ne!(code, 0);
     assert!(err.contains("/no/such/place"), "{err}");
     let model = dir.path().join("m.json");
-    std::fs::write(&model, r#"{"kernel":"rbf","gamma":4,"support_vectors":[[0.1,0.2,0.3]],"intercept":1}"#).unwrap();
-    let (code, _, err) = balltrack(&["track", "--input", s(&common::sample()), "--model", s(&model)]);
+    std::fs::write(
+        &model,
+        r#"{"kernel":"rbf","gamma":4,"support_vectors":[[0.1,0.2,0.3]],"intercept":1}"#,
+    )
+    .unwrap();
+    let (code, _, err) = balltrack(&[
+        "track",
+        "--input",
+        s(&common::sample()),
+        "--model",
+        s(&model),
+    ]);
     assert_ne!(code, 0);
     assert!(err.contains("dual_coef"), "{err}");
-    let (code, _, err) = balltrack(&["eval", "--input", s(&common::sample()), "--truth", s(&model)]);
+    let (code, _, err) = balltrack(&[
+        "eval",
+        "--input",
+        s(&common::sample()),
+        "--truth",
+        s(&model),
+    ]);
     assert_ne!(code, 0);
     assert!(err.contains("truth file"), "{err}");
 }
 
 #[test]
 fn bench_reports_every_stage_as_json() {
-    let (code, out, err) = balltrack(&["bench", "--input", s(&common::sample()), "--repeat", "1", "--max-frames", "5", "--json"]);
+    let (code, out, err) = balltrack(&[
+        "bench",
+        "--input",
+        s(&common::sample()),
+        "--repeat",
+        "1",
+        "--max-frames",
+        "5",
+        "--json",
+    ]);
     assert_eq!(code, 0, "{err}");
     let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
-    for stage in ["decode", "classify", "morphology", "blur", "hough", "refine", "filter", "total"] {
-        assert!(v["all"][stage]["median_us"].as_f64().unwrap() >= 0.0, "{stage}");
+    for stage in [
+        "decode",
+        "classify",
+        "morphology",
+        "blur",
+        "hough",
+        "refine",
+        "filter",
+        "total",
+    ] {
+        assert!(
+            v["all"][stage]["median_us"].as_f64().unwrap() >= 0.0,
+            "{stage}"
+        );
     }
     assert!(v["all"]["decode"]["median_us"].as_f64().unwrap() > 0.0);
     assert!(v["states"]["track"]["frames"].as_u64().unwrap() >= 3);
@@ -97,7 +163,18 @@ fn bench_reports_every_stage_as_json() {
 
 #[test]
 fn every_subcommand_has_help() {
-    for (sub, flag) in [("track", "--input"), ("eval", "--truth"), ("bench", "--repeat"), ("convert", "--out"), ("gimbal", "--pwm-root"), ("sim", "--json"), ("laser", "--port"), ("laser-sim", "--fault"), ("sync", "--led-roi"), ("run", "--config")] {
+    for (sub, flag) in [
+        ("track", "--input"),
+        ("eval", "--truth"),
+        ("bench", "--repeat"),
+        ("convert", "--out"),
+        ("gimbal", "--pwm-root"),
+        ("sim", "--json"),
+        ("laser", "--port"),
+        ("laser-sim", "--fault"),
+        ("sync", "--led-roi"),
+        ("run", "--config"),
+    ] {
         let (code, out, _) = balltrack(&[sub, "--help"]);
         assert_eq!(code, 0);
         assert!(out.contains("Usage:") && out.contains(flag), "{sub}: {out}");
@@ -105,11 +182,22 @@ fn every_subcommand_has_help() {
 }
 
 /// Converts the sample into a recording of `format` and scores it against the sample's truth.
-fn convert_and_eval(format: &str, extra: &[&str]) -> (tempfile::TempDir, std::path::PathBuf, serde_json::Value) {
+fn convert_and_eval(
+    format: &str,
+    extra: &[&str],
+) -> (tempfile::TempDir, std::path::PathBuf, serde_json::Value) {
     let dir = tempfile::tempdir().unwrap();
     let rec = dir.path().join("rec");
     let sample = common::sample();
-    let mut args = vec!["convert", "--input", s(&sample), "--out", s(&rec), "--format", format];
+    let mut args = vec![
+        "convert",
+        "--input",
+        s(&sample),
+        "--out",
+        s(&rec),
+        "--format",
+        format,
+    ];
     args.extend_from_slice(extra);
     let (code, _, err) = balltrack(&args);
     assert_eq!(code, 0, "{err}");
@@ -144,7 +232,17 @@ fn gimbal_commands_write_the_fake_sysfs_tree_and_a_missing_chip_is_explained() {
     let dir = tempfile::tempdir().unwrap();
     let root = dir.path().join("sys");
     let r = s(&root);
-    let (code, out, err) = balltrack(&["gimbal", "--pwm-root", r, "--make-fake-tree", "set", "--pan", "20", "--tilt", "-90"]);
+    let (code, out, err) = balltrack(&[
+        "gimbal",
+        "--pwm-root",
+        r,
+        "--make-fake-tree",
+        "set",
+        "--pan",
+        "20",
+        "--tilt",
+        "-90",
+    ]);
     assert_eq!(code, 0, "{err}");
     let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
     assert_eq!(v["pan_deg"], 20.0);
@@ -160,7 +258,12 @@ fn gimbal_commands_write_the_fake_sysfs_tree_and_a_missing_chip_is_explained() {
     let (code, _, err) = balltrack(&["gimbal", "--pwm-root", r, "park"]);
     assert_eq!(code, 0, "{err}");
     assert_eq!(read(&pan.join("duty_cycle")), "1500000");
-    let (code, _, err) = balltrack(&["gimbal", "--pwm-root", s(&dir.path().join("empty")), "center"]);
+    let (code, _, err) = balltrack(&[
+        "gimbal",
+        "--pwm-root",
+        s(&dir.path().join("empty")),
+        "center",
+    ]);
     assert_ne!(code, 0);
     assert!(err.contains("config-pin P9_14 pwm"), "{err}");
 }
@@ -170,32 +273,61 @@ fn the_gimbal_simulation_meets_its_figures() {
     let (code, out, err) = balltrack(&["sim", "--json"]);
     assert_eq!(code, 0, "{err}");
     let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
-    assert!(v["step_10deg"]["settling_s"].as_f64().unwrap() <= 0.5, "{out}");
-    assert!(v["step_10deg"]["overshoot"].as_f64().unwrap() <= 0.10, "{out}");
-    assert!(v["swing_30deg_s"]["on_target"].as_f64().unwrap() >= 0.95, "{out}");
+    assert!(
+        v["step_10deg"]["settling_s"].as_f64().unwrap() <= 0.5,
+        "{out}"
+    );
+    assert!(
+        v["step_10deg"]["overshoot"].as_f64().unwrap() <= 0.10,
+        "{out}"
+    );
+    assert!(
+        v["swing_30deg_s"]["on_target"].as_f64().unwrap() >= 0.95,
+        "{out}"
+    );
 }
 
 #[test]
 fn laser_measure_reads_the_simulator_over_a_pseudo_terminal() {
     use gimbal::rangefinder::sim::{Fault, SimSettings, Simulator};
     use std::time::Duration;
-    let settings = |fault| SimSettings { single_delay: Duration::from_millis(60), distances_mm: vec![1500, 2500, 3500], fault, ..Default::default() };
+    let settings = |fault| SimSettings {
+        single_delay: Duration::from_millis(60),
+        distances_mm: vec![1500, 2500, 3500],
+        fault,
+        ..Default::default()
+    };
     let sim = Simulator::start(settings(Fault::None)).unwrap();
     let (code, out, err) = balltrack(&["laser", "--port", sim.path(), "measure", "--count", "3"]);
     assert_eq!(code, 0, "{err}");
-    let rows: Vec<serde_json::Value> = out.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
-    let mm: Vec<u64> = rows.iter().map(|r| r["distance_mm"].as_u64().unwrap()).collect();
+    let rows: Vec<serde_json::Value> = out
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let mm: Vec<u64> = rows
+        .iter()
+        .map(|r| r["distance_mm"].as_u64().unwrap())
+        .collect();
     assert_eq!(mm, vec![1500, 2500, 3500]);
-    assert!(rows.windows(2).all(|w| w[1]["t_us"].as_u64() > w[0]["t_us"].as_u64()));
+    assert!(rows
+        .windows(2)
+        .all(|w| w[1]["t_us"].as_u64() > w[0]["t_us"].as_u64()));
     drop(sim);
     // Out of range every time: error objects and a non-zero exit.
     let sim = Simulator::start(settings(Fault::OutOfRange)).unwrap();
     let (code, out, _) = balltrack(&["laser", "--port", sim.path(), "measure", "--count", "2"]);
     assert_ne!(code, 0);
-    assert_eq!(out.lines().filter(|l| l.contains("out_of_range")).count(), 2, "{out}");
+    assert_eq!(
+        out.lines().filter(|l| l.contains("out_of_range")).count(),
+        2,
+        "{out}"
+    );
     let (code, _, err) = balltrack(&["laser", "--port", "/dev/no-such-tty", "measure"]);
     assert_ne!(code, 0);
-    assert!(err.contains("/dev/no-such-tty") && err.contains("dialout"), "{err}");
+    assert!(
+        err.contains("/dev/no-such-tty") && err.contains("dialout"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -205,7 +337,9 @@ fn sync_finds_the_pixhawk_led_in_a_start_up_recording() {
     let dir = tempfile::tempdir().unwrap();
     let frames = dir.path().join("frames");
     std::fs::create_dir(&frames).unwrap();
-    let base = image::open(common::sample().join("frame_0000.jpg")).unwrap().to_rgb8();
+    let base = image::open(common::sample().join("frame_0000.jpg"))
+        .unwrap()
+        .to_rgb8();
     let on_us = 13.0 * 33_333.0 + 23_333.0;
     for k in 0..30 {
         let t0 = k as f64 * 33_333.0;
@@ -222,13 +356,27 @@ fn sync_finds_the_pixhawk_led_in_a_start_up_recording() {
         im.save(frames.join(format!("f{k:03}.png"))).unwrap();
     }
     let rec = dir.path().join("rec");
-    let (code, _, err) = balltrack(&["convert", "--input", s(&frames), "--out", s(&rec), "--format", "yuyv"]);
+    let (code, _, err) = balltrack(&[
+        "convert",
+        "--input",
+        s(&frames),
+        "--out",
+        s(&rec),
+        "--format",
+        "yuyv",
+    ]);
     assert_eq!(code, 0, "{err}");
     let (code, out, err) = balltrack(&["sync", "--input", s(&rec), "--json"]);
     assert_eq!(code, 0, "{err}");
     let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
     assert_eq!(v["led_frame"], 13, "{out}");
     let on = v["led_on_us"].as_f64().unwrap();
-    assert!((on - on_us).abs() <= 5_000.0, "LED on at {on} us, truth {on_us}");
-    assert!((v["pixhawk_zero_us"].as_f64().unwrap() - on - 343_670.0).abs() < 2.0, "{out}");
+    assert!(
+        (on - on_us).abs() <= 5_000.0,
+        "LED on at {on} us, truth {on_us}"
+    );
+    assert!(
+        (v["pixhawk_zero_us"].as_f64().unwrap() - on - 343_670.0).abs() < 2.0,
+        "{out}"
+    );
 }

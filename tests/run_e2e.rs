@@ -12,7 +12,7 @@ fn config(dir: &Path, laser_port: &str, realtime: bool, loops: u32) -> std::path
     let root = dir.join("sys");
     fake::beaglebone(&root, fake::Naming::Beagle).unwrap();
     let cfg = format!(
-        "[camera]\ninput = \"{}\"\nrealtime = {realtime}\nloops = {loops}\n\n[pwm]\nroot = \"{}\"\n\n[laser]\nport = \"{laser_port}\"\nmode = \"single\"\n# A replayed recording does not follow the gimbal, so the laser is not gated on target here.\ngate_on_target = false\nshot_timeout_ms = 500\n\n[log]\ndir = \"{}\"\nflush_ms = 200\n",
+        "[camera]\ninput = \"{}\"\nrealtime = {realtime}\nloops = {loops}\n\n[pwm]\nroot = \"{}\"\n\n[laser]\nport = \"{laser_port}\"\nmode = \"single\"\n# A replayed recording does not follow the gimbal, so the laser is not gated on target here.\ngate_on_target = false\nshot_timeout_ms = 500\n\n[log]\ndir = \"{}\"\nflush_ms = 200\n\n[sync]\nenabled = true\nled_roi = [0, 0, 16, 16]\n",
         s(&common::sample()),
         s(&root),
         s(&dir.join("logs"))
@@ -23,23 +23,42 @@ fn config(dir: &Path, laser_port: &str, realtime: bool, loops: u32) -> std::path
 }
 
 fn duty(dir: &Path, pan: bool) -> u64 {
-    let p = if pan { "sys/devices/platform/ocp/48302000.epwmss/48302200.pwm/pwm/pwmchip4/pwm-4:0/duty_cycle" } else { "sys/devices/platform/ocp/48300000.epwmss/48300200.pwm/pwm/pwmchip1/pwm-1:1/duty_cycle" };
-    std::fs::read_to_string(dir.join(p)).unwrap().trim().parse().unwrap()
+    let p = if pan {
+        "sys/devices/platform/ocp/48302000.epwmss/48302200.pwm/pwm/pwmchip4/pwm-4:0/duty_cycle"
+    } else {
+        "sys/devices/platform/ocp/48300000.epwmss/48300200.pwm/pwm/pwmchip1/pwm-1:1/duty_cycle"
+    };
+    std::fs::read_to_string(dir.join(p))
+        .unwrap()
+        .trim()
+        .parse()
+        .unwrap()
 }
 
 fn rows(p: &Path) -> Vec<csv::StringRecord> {
-    csv::Reader::from_path(p).unwrap().records().map(|r| r.unwrap()).collect()
+    csv::Reader::from_path(p)
+        .unwrap()
+        .records()
+        .map(|r| r.unwrap())
+        .collect()
 }
 
 #[test]
 fn a_run_logs_every_frame_moves_the_servos_reads_the_laser_and_parks() {
     let dir = tempfile::tempdir().unwrap();
-    let sim = Simulator::start(SimSettings { single_delay: Duration::from_millis(30), distances_mm: vec![5000, 5100], ..Default::default() }).unwrap();
+    let sim = Simulator::start(SimSettings {
+        single_delay: Duration::from_millis(30),
+        distances_mm: vec![5000, 5100],
+        ..Default::default()
+    })
+    .unwrap();
     let cfg = config(dir.path(), sim.path(), false, 1);
     let (code, _, err) = balltrack(&["config", "check", s(&cfg)]);
     assert_eq!(code, 0, "{err}");
     // Replaying as fast as possible is quicker than the laser: slow it to about 60 fps so some shots land.
-    let cfg_text = std::fs::read_to_string(&cfg).unwrap().replace("realtime = false", "realtime = true");
+    let cfg_text = std::fs::read_to_string(&cfg)
+        .unwrap()
+        .replace("realtime = false", "realtime = true");
     std::fs::write(&cfg, cfg_text).unwrap();
     let (code, _, err) = balltrack(&["run", "--config", s(&cfg)]);
     assert_eq!(code, 0, "{err}");
@@ -58,8 +77,16 @@ fn a_run_logs_every_frame_moves_the_servos_reads_the_laser_and_parks() {
     let laser = rows(&run.join("laser.csv"));
     let dist: Vec<&csv::StringRecord> = laser.iter().filter(|r| &r[1] == "distance").collect();
     assert!(!dist.is_empty(), "distances logged: {laser:?}");
-    assert!(dist.iter().all(|r| &r[2] == "5000" || &r[2] == "5100"), "no invented distances");
-    assert!(dist.windows(2).all(|w| w[1][0].parse::<u64>().unwrap() > w[0][0].parse::<u64>().unwrap()));
+    assert!(
+        dist.iter().all(|r| &r[2] == "5000" || &r[2] == "5100"),
+        "no invented distances"
+    );
+    assert!(dist
+        .windows(2)
+        .all(|w| w[1][0].parse::<u64>().unwrap() > w[0][0].parse::<u64>().unwrap()));
+    // The start-up LED sync ran over the first frames (this recording has no LED: it says so).
+    let sync = std::fs::read_to_string(run.join("sync.json")).unwrap();
+    assert!(sync.contains("\"found\":false"), "{sync}");
     assert_eq!(duty(dir.path(), true), 1_500_000, "pan parked at the end");
     assert_eq!(duty(dir.path(), false), 1_500_000, "tilt parked at the end");
 }
@@ -67,15 +94,26 @@ fn a_run_logs_every_frame_moves_the_servos_reads_the_laser_and_parks() {
 #[test]
 fn sigterm_mid_run_parks_the_servos_and_keeps_the_logs_up_to_the_signal() {
     let dir = tempfile::tempdir().unwrap();
-    let sim = Simulator::start(SimSettings { single_delay: Duration::from_millis(30), ..Default::default() }).unwrap();
+    let sim = Simulator::start(SimSettings {
+        single_delay: Duration::from_millis(30),
+        ..Default::default()
+    })
+    .unwrap();
     let cfg = config(dir.path(), sim.path(), true, 0);
     let bin = env!("CARGO_BIN_EXE_balltrack");
-    let mut child = common::command(bin, &["run", "--config", s(&cfg)]).stderr(std::process::Stdio::piped()).spawn().unwrap();
+    let mut child = common::command(bin, &["run", "--config", s(&cfg)])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
     let frames_csv = dir.path().join("logs/run-0001/frames.csv");
     // Wait until it has logged a while (the replay runs at 30 fps, forever).
     let t0 = std::time::Instant::now();
     while t0.elapsed() < Duration::from_secs(60) {
-        if std::fs::read_to_string(&frames_csv).map(|t| t.lines().count()).unwrap_or(0) > 25 {
+        if std::fs::read_to_string(&frames_csv)
+            .map(|t| t.lines().count())
+            .unwrap_or(0)
+            > 25
+        {
             break;
         }
         std::thread::sleep(Duration::from_millis(100));
@@ -98,20 +136,43 @@ fn sigterm_mid_run_parks_the_servos_and_keeps_the_logs_up_to_the_signal() {
     let n = rows(&frames_csv).len();
     assert!(n > 25, "{n} records");
     // Every record the run counted was written.
-    let summary = err.lines().find(|l| l.contains("\"summary\"")).unwrap_or_default();
-    let logged: u64 = summary.split("\"frames\":").nth(1).and_then(|s| s.split(|c: char| !c.is_ascii_digit()).next()).and_then(|v| v.parse().ok()).unwrap_or(0);
+    let summary = err
+        .lines()
+        .find(|l| l.contains("\"summary\""))
+        .unwrap_or_default();
+    let logged: u64 = summary
+        .split("\"frames\":")
+        .nth(1)
+        .and_then(|s| s.split(|c: char| !c.is_ascii_digit()).next())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(0);
     assert_eq!(n as u64, logged, "{err}");
 }
 
 #[test]
 fn sigkill_leaves_logs_readable_up_to_the_last_flush() {
     let dir = tempfile::tempdir().unwrap();
-    let sim = Simulator::start(SimSettings { single_delay: Duration::from_millis(30), ..Default::default() }).unwrap();
+    let sim = Simulator::start(SimSettings {
+        single_delay: Duration::from_millis(30),
+        ..Default::default()
+    })
+    .unwrap();
     let cfg = config(dir.path(), sim.path(), true, 0);
-    let mut child = common::command(env!("CARGO_BIN_EXE_balltrack"), &["run", "--config", s(&cfg)]).stderr(std::process::Stdio::null()).spawn().unwrap();
+    let mut child = common::command(
+        env!("CARGO_BIN_EXE_balltrack"),
+        &["run", "--config", s(&cfg)],
+    )
+    .stderr(std::process::Stdio::null())
+    .spawn()
+    .unwrap();
     let frames_csv = dir.path().join("logs/run-0001/frames.csv");
     let t0 = std::time::Instant::now();
-    while t0.elapsed() < Duration::from_secs(60) && std::fs::read_to_string(&frames_csv).map(|t| t.lines().count()).unwrap_or(0) < 40 {
+    while t0.elapsed() < Duration::from_secs(60)
+        && std::fs::read_to_string(&frames_csv)
+            .map(|t| t.lines().count())
+            .unwrap_or(0)
+            < 40
+    {
         std::thread::sleep(Duration::from_millis(50));
     }
     // An arbitrary moment between flushes.
@@ -121,8 +182,12 @@ fn sigkill_leaves_logs_readable_up_to_the_last_flush() {
     let (rows, _partial) = balltrack::telemetry::read_csv_log(&frames_csv).unwrap();
     assert!(rows.len() >= 39, "{} records survived", rows.len());
     for (i, r) in rows.iter().enumerate() {
-        assert_eq!(r.len(), 20, "record {i} has all its fields");
-        assert_eq!(&r[0], (i % 41).to_string().as_str(), "records in order, none lost before the cut");
+        assert_eq!(r.len(), 21, "record {i} has all its fields");
+        assert_eq!(
+            &r[0],
+            (i % 41).to_string().as_str(),
+            "records in order, none lost before the cut"
+        );
     }
 }
 
@@ -131,21 +196,43 @@ fn corrupt_and_truncated_frames_in_the_recording_are_skipped_and_counted() {
     use balltrack::recording::{Header, PayloadFormat, RecordingWriter};
     let dir = tempfile::tempdir().unwrap();
     let rec = dir.path().join("rec");
-    let mut w = RecordingWriter::create(&rec, &Header { version: 1, format: PayloadFormat::Mjpeg, width: 720, height: 480, fps: 30.0 }).unwrap();
+    let mut w = RecordingWriter::create(
+        &rec,
+        &Header {
+            version: 1,
+            format: PayloadFormat::Mjpeg,
+            width: 720,
+            height: 480,
+            fps: 30.0,
+        },
+    )
+    .unwrap();
     for i in 0..20u64 {
         let mut p = std::fs::read(common::sample().join(format!("frame_{i:04}.jpg"))).unwrap();
         match i {
-            5 => p.truncate(p.len() / 2),                                          // cut off
-            9 => p.iter_mut().skip(700).step_by(3).take(3000).for_each(|b| *b = 0x5A), // garbage inside
+            5 => p.truncate(p.len() / 2), // cut off
+            9 => p
+                .iter_mut()
+                .skip(700)
+                .step_by(3)
+                .take(3000)
+                .for_each(|b| *b = 0x5A), // garbage inside
             13 => p = b"not a jpeg".to_vec(),
             _ => {}
         }
-        w.append(i, i as i64 * 33_333, &p, Duration::from_millis(33)).unwrap();
+        w.append(i, i as i64 * 33_333, &p, Duration::from_millis(33))
+            .unwrap();
     }
     drop(w);
-    let sim = Simulator::start(SimSettings { single_delay: Duration::from_millis(30), ..Default::default() }).unwrap();
+    let sim = Simulator::start(SimSettings {
+        single_delay: Duration::from_millis(30),
+        ..Default::default()
+    })
+    .unwrap();
     let cfg = config(dir.path(), sim.path(), false, 1);
-    let text = std::fs::read_to_string(&cfg).unwrap().replace(s(&common::sample()), s(&rec));
+    let text = std::fs::read_to_string(&cfg)
+        .unwrap()
+        .replace(s(&common::sample()), s(&rec));
     std::fs::write(&cfg, text).unwrap();
     let (code, _, err) = balltrack(&["run", "--config", s(&cfg)]);
     assert_eq!(code, 0, "{err}");
@@ -155,7 +242,10 @@ fn corrupt_and_truncated_frames_in_the_recording_are_skipped_and_counted() {
     let frames = v["summary"]["frames"].as_u64().unwrap();
     assert!((2..=3).contains(&skipped), "{summary}");
     assert_eq!(frames + skipped, 20, "{summary}");
-    assert_eq!(rows(&dir.path().join("logs/run-0001/frames.csv")).len() as u64, frames);
+    assert_eq!(
+        rows(&dir.path().join("logs/run-0001/frames.csv")).len() as u64,
+        frames
+    );
     assert!(err.contains("skipped"), "each skip is logged: {err}");
 }
 
@@ -164,7 +254,12 @@ fn a_noisy_or_silent_laser_never_stalls_the_vision_loop() {
     use gimbal::rangefinder::sim::Fault;
     for (fault, kind) in [(Fault::Garbage, "distance"), (Fault::Silent, "timeout")] {
         let dir = tempfile::tempdir().unwrap();
-        let sim = Simulator::start(SimSettings { single_delay: Duration::from_millis(30), fault, ..Default::default() }).unwrap();
+        let sim = Simulator::start(SimSettings {
+            single_delay: Duration::from_millis(30),
+            fault,
+            ..Default::default()
+        })
+        .unwrap();
         let cfg = config(dir.path(), sim.path(), true, 1);
         let (code, _, err) = balltrack(&["run", "--config", s(&cfg)]);
         assert_eq!(code, 0, "{fault:?}: {err}");
@@ -172,34 +267,70 @@ fn a_noisy_or_silent_laser_never_stalls_the_vision_loop() {
         assert_eq!(rows(&run.join("frames.csv")).len(), 41, "{fault:?}");
         let laser = rows(&run.join("laser.csv"));
         assert!(laser.iter().any(|r| &r[1] == kind), "{fault:?}: {laser:?}");
-        assert!(laser.iter().filter(|r| &r[1] == "distance").all(|r| &r[2] == "4321"), "{fault:?}: nothing invented");
+        assert!(
+            laser
+                .iter()
+                .filter(|r| &r[1] == "distance")
+                .all(|r| &r[2] == "4321"),
+            "{fault:?}: nothing invented"
+        );
     }
 }
 
 #[test]
 fn pwm_files_that_become_unwritable_are_counted_and_the_run_goes_on() {
     let dir = tempfile::tempdir().unwrap();
-    let sim = Simulator::start(SimSettings { single_delay: Duration::from_millis(30), ..Default::default() }).unwrap();
+    let sim = Simulator::start(SimSettings {
+        single_delay: Duration::from_millis(30),
+        ..Default::default()
+    })
+    .unwrap();
     let cfg = config(dir.path(), sim.path(), true, 1);
-    let child = common::command(env!("CARGO_BIN_EXE_balltrack"), &["run", "--config", s(&cfg)]).stderr(std::process::Stdio::piped()).spawn().unwrap();
+    let child = common::command(
+        env!("CARGO_BIN_EXE_balltrack"),
+        &["run", "--config", s(&cfg)],
+    )
+    .stderr(std::process::Stdio::piped())
+    .spawn()
+    .unwrap();
     let frames_csv = dir.path().join("logs/run-0001/frames.csv");
     let t0 = std::time::Instant::now();
-    while t0.elapsed() < Duration::from_secs(60) && std::fs::read_to_string(&frames_csv).map(|t| t.lines().count()).unwrap_or(0) < 12 {
+    while t0.elapsed() < Duration::from_secs(60)
+        && std::fs::read_to_string(&frames_csv)
+            .map(|t| t.lines().count())
+            .unwrap_or(0)
+            < 12
+    {
         std::thread::sleep(Duration::from_millis(20));
     }
     // The pan channel's duty file turns into something that cannot be written (as an overlay unload
     // or a driver fault would leave it).
-    let duty = dir.path().join("sys/devices/platform/ocp/48302000.epwmss/48302200.pwm/pwm/pwmchip4/pwm-4:0/duty_cycle");
+    let duty = dir.path().join(
+        "sys/devices/platform/ocp/48302000.epwmss/48302200.pwm/pwm/pwmchip4/pwm-4:0/duty_cycle",
+    );
     std::fs::remove_file(&duty).unwrap();
     std::fs::create_dir(&duty).unwrap();
     let out = child.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
-    let summary = err.lines().find(|l| l.contains("\"summary\"")).unwrap_or_default();
+    let summary = err
+        .lines()
+        .find(|l| l.contains("\"summary\""))
+        .unwrap_or_default();
     let v: serde_json::Value = serde_json::from_str(summary).unwrap_or_default();
-    assert_eq!(v["summary"]["frames"], 41, "every frame still processed: {err}");
-    assert!(v["summary"]["pwm_errors"].as_u64().unwrap_or(0) > 0, "{summary}");
+    assert_eq!(
+        v["summary"]["frames"], 41,
+        "every frame still processed: {err}"
+    );
+    assert!(
+        v["summary"]["pwm_errors"].as_u64().unwrap_or(0) > 0,
+        "{summary}"
+    );
     assert_eq!(v["summary"]["parked"], false, "{summary}");
-    assert_eq!(out.status.code(), Some(3), "a failed park is the exit status");
+    assert_eq!(
+        out.status.code(),
+        Some(3),
+        "a failed park is the exit status"
+    );
     assert_eq!(rows(&frames_csv).len(), 41);
 }
 
@@ -208,10 +339,20 @@ fn a_camera_that_is_not_there_is_a_clear_error_before_anything_moves() {
     let dir = tempfile::tempdir().unwrap();
     let sim = Simulator::start(SimSettings::default()).unwrap();
     let cfg = config(dir.path(), sim.path(), false, 1);
-    let text = std::fs::read_to_string(&cfg).unwrap().replace("[camera]\n", "[camera]\ndevice = \"/dev/video-not-here\"\n");
+    let text = std::fs::read_to_string(&cfg)
+        .unwrap()
+        .replace("[camera]\n", "[camera]\ndevice = \"/dev/video-not-here\"\n");
     std::fs::write(&cfg, text).unwrap();
     let (code, _, err) = balltrack(&["run", "--config", s(&cfg)]);
     assert_ne!(code, 0);
     assert!(err.contains("/dev/video-not-here"), "{err}");
-    assert_eq!(std::fs::read_to_string(dir.path().join("sys/devices/platform/ocp/48302000.epwmss/48302200.pwm/pwm/pwmchip4/pwm-4:0/enable")).unwrap().trim(), "0", "the servos were never started");
+    assert_eq!(
+        std::fs::read_to_string(dir.path().join(
+            "sys/devices/platform/ocp/48302000.epwmss/48302200.pwm/pwm/pwmchip4/pwm-4:0/enable"
+        ))
+        .unwrap()
+        .trim(),
+        "0",
+        "the servos were never started"
+    );
 }

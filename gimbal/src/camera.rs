@@ -88,7 +88,11 @@ pub trait Camera {
     ///
     /// # Errors
     /// [`CameraError`].
-    fn next_frame(&mut self, timeout: Duration, out: &mut Vec<u8>) -> Result<FrameMeta, CameraError>;
+    fn next_frame(
+        &mut self,
+        timeout: Duration,
+        out: &mut Vec<u8>,
+    ) -> Result<FrameMeta, CameraError>;
 }
 
 /// Opens cameras, so a vanished one can be opened again.
@@ -154,13 +158,27 @@ impl<O: CameraOpener> Capture<O> {
     /// # Errors
     /// The first open's error: a camera that is not there at start, or will not take the mode, is a
     /// configuration problem to report, not to retry silently.
-    pub fn open(mut opener: O, mode: Mode, timeout: Duration, retry_every: u32) -> Result<Self, CameraError> {
+    pub fn open(
+        mut opener: O,
+        mode: Mode,
+        timeout: Duration,
+        retry_every: u32,
+    ) -> Result<Self, CameraError> {
         let cam = opener.open(&mode)?;
         let got = cam.mode();
         if got.format != mode.format || got.width != mode.width || got.height != mode.height {
             return Err(CameraError::WrongFormat { asked: mode, got });
         }
-        Ok(Capture { opener, mode: got, camera: Some(cam), last_seq: None, stats: CaptureStats::default(), timeout, retry_every: retry_every.max(1), away_calls: 0 })
+        Ok(Capture {
+            opener,
+            mode: got,
+            camera: Some(cam),
+            last_seq: None,
+            stats: CaptureStats::default(),
+            timeout,
+            retry_every: retry_every.max(1),
+            away_calls: 0,
+        })
     }
 
     /// The mode in use.
@@ -185,7 +203,10 @@ impl<O: CameraOpener> Capture<O> {
             if self.away_calls % self.retry_every == 0 {
                 if let Ok(c) = self.opener.open(&self.mode) {
                     let m = c.mode();
-                    if m.format == self.mode.format && m.width == self.mode.width && m.height == self.mode.height {
+                    if m.format == self.mode.format
+                        && m.width == self.mode.width
+                        && m.height == self.mode.height
+                    {
                         self.camera = Some(c);
                         self.stats.reopens += 1;
                         self.last_seq = None;
@@ -253,12 +274,24 @@ impl Camera for MockCamera {
         self.mode
     }
 
-    fn next_frame(&mut self, timeout: Duration, out: &mut Vec<u8>) -> Result<FrameMeta, CameraError> {
+    fn next_frame(
+        &mut self,
+        timeout: Duration,
+        out: &mut Vec<u8>,
+    ) -> Result<FrameMeta, CameraError> {
         match self.steps.pop_front() {
-            Some(MockStep::Frame { sequence, t_us, payload }) => {
+            Some(MockStep::Frame {
+                sequence,
+                t_us,
+                payload,
+            }) => {
                 out.clear();
                 out.extend_from_slice(&payload);
-                Ok(FrameMeta { sequence, t_us, len: payload.len() })
+                Ok(FrameMeta {
+                    sequence,
+                    t_us,
+                    len: payload.len(),
+                })
             }
             Some(MockStep::Timeout) | None => Err(CameraError::Timeout(timeout)),
             Some(MockStep::Gone) => Err(CameraError::Gone("ENODEV (scripted)".into())),
@@ -276,7 +309,10 @@ pub struct MockOpener {
 impl CameraOpener for MockOpener {
     fn open(&mut self, mode: &Mode) -> Result<Box<dyn Camera>, CameraError> {
         match self.opens.pop_front().flatten() {
-            Some((set, steps)) => Ok(Box::new(MockCamera { mode: set.unwrap_or(*mode), steps: steps.into() })),
+            Some((set, steps)) => Ok(Box::new(MockCamera {
+                mode: set.unwrap_or(*mode),
+                steps: steps.into(),
+            })),
             None => Err(CameraError::Gone("no such device (scripted)".into())),
         }
     }
@@ -290,7 +326,12 @@ mod tests {
     use super::*;
 
     fn mode(format: CameraFormat) -> Mode {
-        Mode { format, width: 640, height: 480, fps: 30.0 }
+        Mode {
+            format,
+            width: 640,
+            height: 480,
+            fps: 30.0,
+        }
     }
 
     fn jpeg(n: u8) -> Vec<u8> {
@@ -298,7 +339,11 @@ mod tests {
     }
 
     fn frame(sequence: u32, payload: Vec<u8>) -> MockStep {
-        MockStep::Frame { sequence, t_us: sequence as u64 * 33_333, payload }
+        MockStep::Frame {
+            sequence,
+            t_us: sequence as u64 * 33_333,
+            payload,
+        }
     }
 
     fn drain(c: &mut Capture<MockOpener>, calls: usize) -> Vec<(FrameMeta, Vec<u8>)> {
@@ -314,11 +359,29 @@ mod tests {
 
     #[test]
     fn timeouts_gaps_and_truncated_payloads_are_counted_not_fatal() {
-        let steps = vec![frame(10, jpeg(1)), MockStep::Timeout, frame(11, jpeg(2)), frame(14, jpeg(3)), frame(15, vec![0xFF, 0xD8, 7, 7, 7]), frame(16, jpeg(4))];
-        let opener = MockOpener { opens: vec![Some((None, steps))].into() };
-        let mut c = Capture::open(opener, mode(CameraFormat::Mjpeg), Duration::from_millis(5), 3).unwrap();
+        let steps = vec![
+            frame(10, jpeg(1)),
+            MockStep::Timeout,
+            frame(11, jpeg(2)),
+            frame(14, jpeg(3)),
+            frame(15, vec![0xFF, 0xD8, 7, 7, 7]),
+            frame(16, jpeg(4)),
+        ];
+        let opener = MockOpener {
+            opens: vec![Some((None, steps))].into(),
+        };
+        let mut c = Capture::open(
+            opener,
+            mode(CameraFormat::Mjpeg),
+            Duration::from_millis(5),
+            3,
+        )
+        .unwrap();
         let got = drain(&mut c, 8);
-        assert_eq!(got.iter().map(|g| g.0.sequence).collect::<Vec<_>>(), vec![10, 11, 14, 16]);
+        assert_eq!(
+            got.iter().map(|g| g.0.sequence).collect::<Vec<_>>(),
+            vec![10, 11, 14, 16]
+        );
         assert_eq!(got[1].1, jpeg(2), "payload byte-exact");
         let s = c.stats();
         assert_eq!((s.frames, s.dropped, s.truncated), (4, 2, 1), "{s:?}");
@@ -329,15 +392,27 @@ mod tests {
     fn a_camera_that_vanishes_is_reopened_when_it_comes_back() {
         let opener = MockOpener {
             opens: vec![
-                Some((None, vec![frame(1, jpeg(1)), frame(2, jpeg(2)), MockStep::Gone])),
+                Some((
+                    None,
+                    vec![frame(1, jpeg(1)), frame(2, jpeg(2)), MockStep::Gone],
+                )),
                 None, // still unplugged at the first retry
                 Some((None, vec![frame(1, jpeg(9))])),
             ]
             .into(),
         };
-        let mut c = Capture::open(opener, mode(CameraFormat::Mjpeg), Duration::from_millis(1), 2).unwrap();
+        let mut c = Capture::open(
+            opener,
+            mode(CameraFormat::Mjpeg),
+            Duration::from_millis(1),
+            2,
+        )
+        .unwrap();
         let got = drain(&mut c, 12);
-        assert_eq!(got.iter().map(|g| g.1[2]).collect::<Vec<_>>(), vec![1, 2, 9]);
+        assert_eq!(
+            got.iter().map(|g| g.1[2]).collect::<Vec<_>>(),
+            vec![1, 2, 9]
+        );
         let s = c.stats();
         assert_eq!((s.disconnects, s.reopens), (1, 1), "{s:?}");
         assert_eq!(s.dropped, 0, "a new session's sequence numbers start over");
@@ -345,12 +420,34 @@ mod tests {
 
     #[test]
     fn a_driver_that_sets_another_format_is_reported() {
-        let got = Mode { format: CameraFormat::Mjpeg, ..mode(CameraFormat::Yuyv) };
-        let opener = MockOpener { opens: vec![Some((Some(got), vec![]))].into() };
-        let e = Capture::open(opener, mode(CameraFormat::Yuyv), Duration::from_millis(1), 1).err().unwrap();
+        let got = Mode {
+            format: CameraFormat::Mjpeg,
+            ..mode(CameraFormat::Yuyv)
+        };
+        let opener = MockOpener {
+            opens: vec![Some((Some(got), vec![]))].into(),
+        };
+        let e = Capture::open(
+            opener,
+            mode(CameraFormat::Yuyv),
+            Duration::from_millis(1),
+            1,
+        )
+        .err()
+        .unwrap();
         assert!(matches!(e, CameraError::WrongFormat { .. }), "{e}");
         assert!(e.to_string().contains("balltrack probe"));
-        let opener = MockOpener { opens: vec![None].into() };
-        assert!(matches!(Capture::open(opener, mode(CameraFormat::Yuyv), Duration::from_millis(1), 1), Err(CameraError::Gone(_))));
+        let opener = MockOpener {
+            opens: vec![None].into(),
+        };
+        assert!(matches!(
+            Capture::open(
+                opener,
+                mode(CameraFormat::Yuyv),
+                Duration::from_millis(1),
+                1
+            ),
+            Err(CameraError::Gone(_))
+        ));
     }
 }

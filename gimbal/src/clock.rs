@@ -19,7 +19,9 @@ pub struct MonotonicClock {
 
 impl Default for MonotonicClock {
     fn default() -> Self {
-        MonotonicClock { epoch: Instant::now() }
+        MonotonicClock {
+            epoch: Instant::now(),
+        }
     }
 }
 

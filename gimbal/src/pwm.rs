@@ -88,9 +88,17 @@ pub enum PwmError {
 /// The writes that take an output from (`period`, `duty`) to (`new_period`, `new_duty`) without the
 /// duty ever exceeding the period: duty first when the period shrinks below it, unchanged values not
 /// rewritten. Shared by every backend so they cannot disagree.
-pub fn ordered_writes(period: u64, duty: u64, new_period: u64, new_duty: u64) -> Result<Vec<(&'static str, u64)>, PwmError> {
+pub fn ordered_writes(
+    period: u64,
+    duty: u64,
+    new_period: u64,
+    new_duty: u64,
+) -> Result<Vec<(&'static str, u64)>, PwmError> {
     if new_duty > new_period {
-        return Err(PwmError::DutyExceedsPeriod { duty_ns: new_duty, period_ns: new_period });
+        return Err(PwmError::DutyExceedsPeriod {
+            duty_ns: new_duty,
+            period_ns: new_period,
+        });
     }
     let mut w = Vec::with_capacity(3);
     let mut duty = duty;
@@ -138,17 +146,28 @@ fn io_err(op: impl Into<String>, path: &Path, source: std::io::Error) -> PwmErro
         std::io::ErrorKind::NotFound => " (file missing: is the PWM overlay loaded and the channel exported?)",
         _ => "",
     };
-    PwmError::Io { op: op.into(), path: path.to_path_buf(), source, hint }
+    PwmError::Io {
+        op: op.into(),
+        path: path.to_path_buf(),
+        source,
+        hint,
+    }
 }
 
 fn write_value(path: &Path, v: impl std::fmt::Display) -> Result<(), PwmError> {
     let text = v.to_string();
-    let mut f = fs::OpenOptions::new().write(true).open(path).map_err(|e| io_err(format!("opening for writing {text} to"), path, e))?;
-    f.write_all(text.as_bytes()).map_err(|e| io_err(format!("writing {text} to"), path, e))
+    let mut f = fs::OpenOptions::new()
+        .write(true)
+        .open(path)
+        .map_err(|e| io_err(format!("opening for writing {text} to"), path, e))?;
+    f.write_all(text.as_bytes())
+        .map_err(|e| io_err(format!("writing {text} to"), path, e))
 }
 
 fn read_value(path: &Path) -> Result<String, PwmError> {
-    fs::read_to_string(path).map(|s| s.trim().to_string()).map_err(|e| io_err("reading", path, e))
+    fs::read_to_string(path)
+        .map(|s| s.trim().to_string())
+        .map_err(|e| io_err("reading", path, e))
 }
 
 /// Finds the PWM chip of a device: the `pwmchipN` under `root/class/pwm` whose real path contains the
@@ -172,7 +191,13 @@ pub fn find_chip(root: &Path, address: &str) -> Result<PathBuf, PwmError> {
         }
     }
     found.sort();
-    found.into_iter().next().ok_or_else(|| PwmError::ChipNotFound { address: address.into(), root: root.into() })
+    found
+        .into_iter()
+        .next()
+        .ok_or_else(|| PwmError::ChipNotFound {
+            address: address.into(),
+            root: root.into(),
+        })
 }
 
 /// One channel of a sysfs PWM chip.
@@ -190,11 +215,20 @@ impl SysfsPwm {
     ///
     /// # Errors
     /// [`PwmError`] naming the path and the fix.
-    pub fn open(root: &Path, address: &str, channel: u32, export_timeout: Duration) -> Result<Self, PwmError> {
+    pub fn open(
+        root: &Path,
+        address: &str,
+        channel: u32,
+        export_timeout: Duration,
+    ) -> Result<Self, PwmError> {
         let chip = find_chip(root, address)?;
         let npwm: u32 = read_value(&chip.join("npwm"))?.parse().unwrap_or(0);
         if channel >= npwm {
-            return Err(PwmError::NoChannel { chip, npwm, channel });
+            return Err(PwmError::NoChannel {
+                chip,
+                npwm,
+                channel,
+            });
         }
         let dir = match channel_dir(&chip, channel) {
             Some(d) => d,
@@ -203,12 +237,20 @@ impl SysfsPwm {
                 let t0 = Instant::now();
                 loop {
                     if let Some(d) = channel_dir(&chip, channel) {
-                        if fs::OpenOptions::new().write(true).open(d.join("period")).is_ok() {
+                        if fs::OpenOptions::new()
+                            .write(true)
+                            .open(d.join("period"))
+                            .is_ok()
+                        {
                             break d;
                         }
                     }
                     if t0.elapsed() >= export_timeout {
-                        return Err(PwmError::ExportTimeout { chip, channel, waited: export_timeout });
+                        return Err(PwmError::ExportTimeout {
+                            chip,
+                            channel,
+                            waited: export_timeout,
+                        });
                     }
                     std::thread::sleep(Duration::from_millis(10));
                 }
@@ -216,8 +258,15 @@ impl SysfsPwm {
         };
         let period_ns = read_value(&dir.join("period"))?.parse().unwrap_or(0);
         let duty_ns = read_value(&dir.join("duty_cycle"))?.parse().unwrap_or(0);
-        let enabled = read_value(&dir.join("enable")).map(|v| v == "1").unwrap_or(false);
-        Ok(SysfsPwm { dir, period_ns, duty_ns, enabled })
+        let enabled = read_value(&dir.join("enable"))
+            .map(|v| v == "1")
+            .unwrap_or(false);
+        Ok(SysfsPwm {
+            dir,
+            period_ns,
+            duty_ns,
+            enabled,
+        })
     }
 
     /// The channel's directory.
@@ -230,7 +279,11 @@ impl SysfsPwm {
         write_value(&p, v)?;
         let back = read_value(&p)?;
         if back.parse::<u64>().ok() != Some(v) {
-            return Err(PwmError::Readback { path: p, wrote: v, read: back });
+            return Err(PwmError::Readback {
+                path: p,
+                wrote: v,
+                read: back,
+            });
         }
         Ok(())
     }
@@ -243,9 +296,16 @@ fn channel_dir(chip: &Path, channel: u32) -> Option<PathBuf> {
         return Some(plain);
     }
     let suffix = format!(":{channel}");
-    fs::read_dir(chip).ok()?.flatten().map(|e| e.path()).find(|p| {
-        p.is_dir() && p.file_name().and_then(|n| n.to_str()).is_some_and(|n| n.starts_with("pwm-") && n.ends_with(&suffix))
-    })
+    fs::read_dir(chip)
+        .ok()?
+        .flatten()
+        .map(|e| e.path())
+        .find(|p| {
+            p.is_dir()
+                && p.file_name()
+                    .and_then(|n| n.to_str())
+                    .is_some_and(|n| n.starts_with("pwm-") && n.ends_with(&suffix))
+        })
 }
 
 impl PwmChannel for SysfsPwm {
@@ -263,7 +323,10 @@ impl PwmChannel for SysfsPwm {
 
     fn set_duty_ns(&mut self, duty_ns: u64) -> Result<(), PwmError> {
         if duty_ns > self.period_ns {
-            return Err(PwmError::DutyExceedsPeriod { duty_ns, period_ns: self.period_ns });
+            return Err(PwmError::DutyExceedsPeriod {
+                duty_ns,
+                period_ns: self.period_ns,
+            });
         }
         if duty_ns != self.duty_ns {
             self.write_checked("duty_cycle", duty_ns)?;
@@ -305,7 +368,11 @@ pub struct MockPwm {
 impl MockPwm {
     fn check(&self) -> Result<(), PwmError> {
         if self.fail {
-            return Err(io_err("writing to", Path::new("mock"), std::io::Error::other("injected failure")));
+            return Err(io_err(
+                "writing to",
+                Path::new("mock"),
+                std::io::Error::other("injected failure"),
+            ));
         }
         Ok(())
     }
@@ -328,7 +395,10 @@ impl PwmChannel for MockPwm {
     fn set_duty_ns(&mut self, duty_ns: u64) -> Result<(), PwmError> {
         self.check()?;
         if duty_ns > self.period {
-            return Err(PwmError::DutyExceedsPeriod { duty_ns, period_ns: self.period });
+            return Err(PwmError::DutyExceedsPeriod {
+                duty_ns,
+                period_ns: self.period,
+            });
         }
         if duty_ns != self.duty {
             self.writes.push(("duty_cycle", duty_ns));
@@ -377,8 +447,17 @@ pub mod fake {
     ///
     /// # Errors
     /// The OS error.
-    pub fn add_chip(root: &Path, module: &str, address: &str, chip: u32, naming: Naming, exported: bool) -> std::io::Result<PathBuf> {
-        let dev = root.join(format!("devices/platform/ocp/{module}.epwmss/{address}.pwm/pwm/pwmchip{chip}"));
+    pub fn add_chip(
+        root: &Path,
+        module: &str,
+        address: &str,
+        chip: u32,
+        naming: Naming,
+        exported: bool,
+    ) -> std::io::Result<PathBuf> {
+        let dev = root.join(format!(
+            "devices/platform/ocp/{module}.epwmss/{address}.pwm/pwm/pwmchip{chip}"
+        ));
         fs::create_dir_all(&dev)?;
         fs::write(dev.join("npwm"), "2\n")?;
         fs::write(dev.join("export"), "")?;
@@ -401,13 +480,23 @@ pub mod fake {
     ///
     /// # Errors
     /// The OS error.
-    pub fn export_channel(chip_dir: &Path, chip: u32, channel: u32, naming: Naming) -> std::io::Result<PathBuf> {
+    pub fn export_channel(
+        chip_dir: &Path,
+        chip: u32,
+        channel: u32,
+        naming: Naming,
+    ) -> std::io::Result<PathBuf> {
         let d = match naming {
             Naming::Plain => chip_dir.join(format!("pwm{channel}")),
             Naming::Beagle => chip_dir.join(format!("pwm-{chip}:{channel}")),
         };
         fs::create_dir_all(&d)?;
-        for (f, v) in [("period", "0\n"), ("duty_cycle", "0\n"), ("enable", "0\n"), ("polarity", "normal\n")] {
+        for (f, v) in [
+            ("period", "0\n"),
+            ("duty_cycle", "0\n"),
+            ("enable", "0\n"),
+            ("polarity", "normal\n"),
+        ] {
             fs::write(d.join(f), v)?;
         }
         Ok(d)
@@ -439,8 +528,13 @@ mod tests {
         for naming in [Naming::Plain, Naming::Beagle] {
             let t = tempfile::tempdir().unwrap();
             fake::beaglebone(t.path(), naming).unwrap();
-            let mut p = SysfsPwm::open(t.path(), "48302200", 0, Duration::from_millis(100)).unwrap();
-            let expect_dir = if naming == Naming::Plain { "pwm0" } else { "pwm-4:0" };
+            let mut p =
+                SysfsPwm::open(t.path(), "48302200", 0, Duration::from_millis(100)).unwrap();
+            let expect_dir = if naming == Naming::Plain {
+                "pwm0"
+            } else {
+                "pwm-4:0"
+            };
             assert!(p.dir().ends_with(expect_dir), "{:?}", p.dir());
             assert!(p.dir().to_string_lossy().contains("48302200.pwm"));
             p.configure(20_000_000, 1_500_000).unwrap();
@@ -458,13 +552,25 @@ mod tests {
     fn write_order_never_lets_duty_exceed_period() {
         let mut m = MockPwm::default();
         m.configure(20_000_000, 1_500_000).unwrap();
-        assert_eq!(m.writes, vec![("period", 20_000_000), ("duty_cycle", 1_500_000)]);
+        assert_eq!(
+            m.writes,
+            vec![("period", 20_000_000), ("duty_cycle", 1_500_000)]
+        );
         m.writes.clear();
         // Shrinking the period below the current duty: duty first.
         m.configure(1_000_000, 500_000).unwrap();
-        assert_eq!(m.writes, vec![("duty_cycle", 500_000), ("period", 1_000_000)]);
-        assert!(matches!(m.set_duty_ns(2_000_000), Err(PwmError::DutyExceedsPeriod { .. })));
-        assert!(matches!(m.configure(10, 20), Err(PwmError::DutyExceedsPeriod { .. })));
+        assert_eq!(
+            m.writes,
+            vec![("duty_cycle", 500_000), ("period", 1_000_000)]
+        );
+        assert!(matches!(
+            m.set_duty_ns(2_000_000),
+            Err(PwmError::DutyExceedsPeriod { .. })
+        ));
+        assert!(matches!(
+            m.configure(10, 20),
+            Err(PwmError::DutyExceedsPeriod { .. })
+        ));
         // Unchanged values are not rewritten.
         m.writes.clear();
         m.set_duty_ns(500_000).unwrap();
@@ -477,8 +583,12 @@ mod tests {
         // Numbers as another image would assign them.
         fake::add_chip(t.path(), "48302000", "48302200", 0, Naming::Plain, true).unwrap();
         fake::add_chip(t.path(), "48300000", "48300200", 3, Naming::Plain, true).unwrap();
-        assert!(find_chip(t.path(), "48302200").unwrap().ends_with("48302200.pwm/pwm/pwmchip0"));
-        assert!(find_chip(t.path(), "48300200").unwrap().ends_with("pwmchip3"));
+        assert!(find_chip(t.path(), "48302200")
+            .unwrap()
+            .ends_with("48302200.pwm/pwm/pwmchip0"));
+        assert!(find_chip(t.path(), "48300200")
+            .unwrap()
+            .ends_with("pwmchip3"));
     }
 
     #[test]
@@ -495,12 +605,17 @@ mod tests {
     #[test]
     fn export_waits_for_the_channel_to_appear() {
         let t = tempfile::tempdir().unwrap();
-        let chip = fake::add_chip(t.path(), "48302000", "48302200", 4, Naming::Beagle, false).unwrap();
+        let chip =
+            fake::add_chip(t.path(), "48302000", "48302200", 4, Naming::Beagle, false).unwrap();
         // Plays the kernel and udev: when "0" is written to export, the channel appears a little later.
         let c = chip.clone();
         let kernel = std::thread::spawn(move || {
             for _ in 0..200 {
-                if fs::read_to_string(c.join("export")).unwrap_or_default().trim() == "0" {
+                if fs::read_to_string(c.join("export"))
+                    .unwrap_or_default()
+                    .trim()
+                    == "0"
+                {
                     std::thread::sleep(Duration::from_millis(30));
                     fake::export_channel(&c, 4, 0, Naming::Beagle).unwrap();
                     return true;
@@ -535,7 +650,12 @@ mod tests {
             // Running as root: simulate with a directory in place of the file instead.
             fs::remove_file(&period).unwrap();
             fs::create_dir(&period).unwrap();
-            let mut p = SysfsPwm { dir: p.dir().to_path_buf(), period_ns: 0, duty_ns: 0, enabled: false };
+            let mut p = SysfsPwm {
+                dir: p.dir().to_path_buf(),
+                period_ns: 0,
+                duty_ns: 0,
+                enabled: false,
+            };
             let e = p.configure(20_000_000, 1_500_000).unwrap_err();
             assert!(e.to_string().contains("period"), "{e}");
         }
@@ -552,7 +672,16 @@ mod tests {
         fs::remove_file(&duty).unwrap();
         std::os::unix::fs::symlink("/dev/null", &duty).unwrap();
         let e = p.set_duty_ns(1_600_000).unwrap_err();
-        assert!(matches!(e, PwmError::Readback { wrote: 1_600_000, .. }), "{e}");
+        assert!(
+            matches!(
+                e,
+                PwmError::Readback {
+                    wrote: 1_600_000,
+                    ..
+                }
+            ),
+            "{e}"
+        );
         // The failed value is not remembered as written.
         assert_eq!(p.duty_ns(), 1_500_000);
     }

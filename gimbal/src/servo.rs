@@ -68,7 +68,14 @@ impl ServoCalibration {
     /// [`ServoError::Calibration`].
     pub fn validate(&self) -> Result<(), ServoError> {
         let bad = |m: String| Err(ServoError::Calibration(m));
-        let finite = [self.centre_us, self.us_per_deg, self.min_deg, self.max_deg, self.max_slew_deg_s, self.park_deg];
+        let finite = [
+            self.centre_us,
+            self.us_per_deg,
+            self.min_deg,
+            self.max_deg,
+            self.max_slew_deg_s,
+            self.park_deg,
+        ];
         if finite.iter().any(|v| !v.is_finite()) {
             return bad("every field must be a finite number".into());
         }
@@ -76,7 +83,10 @@ impl ServoCalibration {
             return bad(format!("period_ns {} is outside 1..100 ms", self.period_ns));
         }
         if self.min_deg >= self.max_deg {
-            return bad(format!("min_deg {} must be below max_deg {}", self.min_deg, self.max_deg));
+            return bad(format!(
+                "min_deg {} must be below max_deg {}",
+                self.min_deg, self.max_deg
+            ));
         }
         if self.us_per_deg <= 0.0 || self.max_slew_deg_s <= 0.0 {
             return bad("us_per_deg and max_slew_deg_s must be > 0".into());
@@ -103,7 +113,8 @@ impl ServoCalibration {
     pub fn angle_from_pulse_ns(&self, ns: u64) -> Option<f64> {
         let s = if self.reversed { -1.0 } else { 1.0 };
         let deg = (ns as f64 / 1000.0 - self.centre_us) / (s * self.us_per_deg);
-        (deg >= self.min_deg - 1e-6 && deg <= self.max_deg + 1e-6).then(|| deg.clamp(self.min_deg, self.max_deg))
+        (deg >= self.min_deg - 1e-6 && deg <= self.max_deg + 1e-6)
+            .then(|| deg.clamp(self.min_deg, self.max_deg))
     }
 
     /// The pulse for an angle clamped to the limits, ns.
@@ -166,7 +177,8 @@ impl<P: PwmChannel> Servo<P> {
         }
         let step = self.cal.max_slew_deg_s * dt.as_secs_f64();
         let target = deg.clamp(self.cal.min_deg, self.cal.max_deg);
-        let next = (self.angle + (target - self.angle).clamp(-step, step)).clamp(self.cal.min_deg, self.cal.max_deg);
+        let next = (self.angle + (target - self.angle).clamp(-step, step))
+            .clamp(self.cal.min_deg, self.cal.max_deg);
         self.write(next)?;
         Ok(next)
     }
@@ -208,7 +220,10 @@ mod tests {
         assert_eq!(c.pulse_ns(45.0), 2_000_000);
         assert_eq!(c.pulse_ns(-45.0), 1_000_000);
         assert_eq!(c.pulse_ns(90.0), 2_000_000, "clamped");
-        let r = ServoCalibration { reversed: true, ..c };
+        let r = ServoCalibration {
+            reversed: true,
+            ..c
+        };
         assert_eq!(r.pulse_ns(45.0), 1_000_000);
     }
 
@@ -216,7 +231,10 @@ mod tests {
     fn nan_is_refused_and_nothing_is_written() {
         let mut s = Servo::new(MockPwm::default(), ServoCalibration::default()).unwrap();
         let n = s.pwm().writes.len();
-        assert!(matches!(s.command(f64::NAN, Duration::from_millis(33)), Err(ServoError::NotFinite(_))));
+        assert!(matches!(
+            s.command(f64::NAN, Duration::from_millis(33)),
+            Err(ServoError::NotFinite(_))
+        ));
         assert!(s.command(f64::INFINITY, Duration::from_millis(33)).is_err());
         assert_eq!(s.pwm().writes.len(), n);
         assert_eq!(s.angle(), 0.0);
@@ -226,7 +244,10 @@ mod tests {
     fn slew_is_limited_and_unchanged_pulses_are_not_rewritten() {
         let mut s = Servo::new(MockPwm::default(), ServoCalibration::default()).unwrap();
         let a = s.command(40.0, Duration::from_millis(10)).unwrap();
-        assert!((a - 3.0).abs() < 1e-9, "300 deg/s for 10 ms = 3 deg, got {a}");
+        assert!(
+            (a - 3.0).abs() < 1e-9,
+            "300 deg/s for 10 ms = 3 deg, got {a}"
+        );
         let n = s.pwm().writes.len();
         s.command(a, Duration::from_millis(10)).unwrap();
         assert_eq!(s.pwm().writes.len(), n);
@@ -235,12 +256,28 @@ mod tests {
     #[test]
     fn bad_calibrations_are_refused() {
         for c in [
-            ServoCalibration { min_deg: 10.0, max_deg: -10.0, ..Default::default() },
-            ServoCalibration { us_per_deg: f64::NAN, ..Default::default() },
-            ServoCalibration { max_deg: 200.0, ..Default::default() },
-            ServoCalibration { park_deg: 60.0, ..Default::default() },
+            ServoCalibration {
+                min_deg: 10.0,
+                max_deg: -10.0,
+                ..Default::default()
+            },
+            ServoCalibration {
+                us_per_deg: f64::NAN,
+                ..Default::default()
+            },
+            ServoCalibration {
+                max_deg: 200.0,
+                ..Default::default()
+            },
+            ServoCalibration {
+                park_deg: 60.0,
+                ..Default::default()
+            },
         ] {
-            assert!(matches!(Servo::new(MockPwm::default(), c).unwrap_err(), ServoError::Calibration(_)));
+            assert!(matches!(
+                Servo::new(MockPwm::default(), c).unwrap_err(),
+                ServoError::Calibration(_)
+            ));
         }
     }
 

@@ -90,7 +90,16 @@ impl Probe for StageTimer {
     }
 }
 
-const STAGES: [&str; 8] = ["decode", "classify", "morphology", "blur", "hough", "refine", "filter", "total"];
+const STAGES: [&str; 8] = [
+    "decode",
+    "classify",
+    "morphology",
+    "blur",
+    "hough",
+    "refine",
+    "filter",
+    "total",
+];
 
 pub fn bench(args: &BenchArgs) -> Result<ExitCode> {
     let repeat = args.repeat.max(1);
@@ -104,7 +113,11 @@ pub fn bench(args: &BenchArgs) -> Result<ExitCode> {
     let stages_roi = args.roi == RoiMode::Stages;
     // Compile the colour table for the input's pixel format before anything is timed or counted.
     if let Some(Ok(first)) = open_source(&args.input)?.next_frame() {
-        session.tracker.detector().classifier().table(first.image.format.colour_space());
+        session
+            .tracker
+            .detector()
+            .classifier()
+            .table(first.image.format.colour_space());
     }
     for pass in 0..repeat {
         session.tracker.reset();
@@ -126,7 +139,10 @@ pub fn bench(args: &BenchArgs) -> Result<ExitCode> {
                 if !stages_roi {
                     roi::stop();
                 }
-                map.push(format!("{pass},{i},end,{}", if stages_roi { "decode" } else { "frame" }));
+                map.push(format!(
+                    "{pass},{i},end,{}",
+                    if stages_roi { "decode" } else { "frame" }
+                ));
                 break;
             };
             let frame = match item {
@@ -135,14 +151,22 @@ pub fn bench(args: &BenchArgs) -> Result<ExitCode> {
                     if !stages_roi {
                         roi::stop();
                     }
-                    map.push(format!("{pass},{i},skipped,{}", if stages_roi { "decode" } else { "frame" }));
+                    map.push(format!(
+                        "{pass},{i},skipped,{}",
+                        if stages_roi { "decode" } else { "frame" }
+                    ));
                     if pass == 0 {
                         eprintln!("balltrack: skipped {e}");
                     }
                     continue;
                 }
             };
-            let mut timer = StageTimer { current: None, totals: BTreeMap::new(), per_stage_roi: stages_roi, labels: Vec::new() };
+            let mut timer = StageTimer {
+                current: None,
+                totals: BTreeMap::new(),
+                per_stage_roi: stages_roi,
+                labels: Vec::new(),
+            };
             let t1 = Instant::now();
             let res = session.process(&frame, &mut timer);
             timer.end();
@@ -150,10 +174,19 @@ pub fn bench(args: &BenchArgs) -> Result<ExitCode> {
             if !stages_roi {
                 roi::stop();
             }
-            let state = if args.input.stills { "still" } else { res.state.name() };
+            let state = if args.input.stills {
+                "still"
+            } else {
+                res.state.name()
+            };
             if stages_roi {
                 map.push(format!("{pass},{i},{state},decode"));
-                map.extend(timer.labels.iter().map(|l| format!("{pass},{i},{state},{l}")));
+                map.extend(
+                    timer
+                        .labels
+                        .iter()
+                        .map(|l| format!("{pass},{i},{state},{l}")),
+                );
             } else {
                 map.push(format!("{pass},{i},{state},frame"));
             }
@@ -185,26 +218,50 @@ pub fn bench(args: &BenchArgs) -> Result<ExitCode> {
         bail!("no decodable frames in {}", args.input.input.display());
     }
     if let Some(p) = &args.roi_map {
-        let mut f = std::fs::File::create(p).with_context(|| format!("creating --roi-map {}", p.display()))?;
+        let mut f = std::fs::File::create(p)
+            .with_context(|| format!("creating --roi-map {}", p.display()))?;
         writeln!(f, "pass,frame,state,stage")?;
         for l in &map {
             writeln!(f, "{l}")?;
         }
     }
     let n = samples.len();
-    let per_frame: Vec<Vec<f64>> = samples.iter().map(|st| st.iter().map(|v| percentile(v, 50.0).unwrap_or(0.0)).collect()).collect();
+    let per_frame: Vec<Vec<f64>> = samples
+        .iter()
+        .map(|st| {
+            st.iter()
+                .map(|v| percentile(v, 50.0).unwrap_or(0.0))
+                .collect()
+        })
+        .collect();
     let summarise = |idx: &[usize]| -> serde_json::Value {
         let mut m = serde_json::Map::new();
         for (k, name) in STAGES.iter().enumerate() {
             let v: Vec<f64> = idx.iter().map(|&i| per_frame[i][k]).collect();
             m.insert(name.to_string(), serde_json::json!({"median_us": round1(percentile(&v, 50.0)), "p99_us": round1(percentile(&v, 99.0))}));
         }
-        let vision: Vec<f64> = idx.iter().map(|&i| per_frame[i][7] - per_frame[i][0]).collect();
+        let vision: Vec<f64> = idx
+            .iter()
+            .map(|&i| per_frame[i][7] - per_frame[i][0])
+            .collect();
         let med = percentile(&vision, 50.0).unwrap_or(0.0);
-        m.insert("vision_median_us".into(), serde_json::json!(round1(Some(med))));
-        m.insert("vision_fps".into(), serde_json::json!(if med > 0.0 { (1e6 / med).round() } else { 0.0 }));
-        let tot = percentile(&idx.iter().map(|&i| per_frame[i][7]).collect::<Vec<_>>(), 50.0).unwrap_or(0.0);
-        m.insert("fps_with_decode".into(), serde_json::json!(if tot > 0.0 { (1e6 / tot).round() } else { 0.0 }));
+        m.insert(
+            "vision_median_us".into(),
+            serde_json::json!(round1(Some(med))),
+        );
+        m.insert(
+            "vision_fps".into(),
+            serde_json::json!(if med > 0.0 { (1e6 / med).round() } else { 0.0 }),
+        );
+        let tot = percentile(
+            &idx.iter().map(|&i| per_frame[i][7]).collect::<Vec<_>>(),
+            50.0,
+        )
+        .unwrap_or(0.0);
+        m.insert(
+            "fps_with_decode".into(),
+            serde_json::json!(if tot > 0.0 { (1e6 / tot).round() } else { 0.0 }),
+        );
         m.insert("frames".into(), serde_json::json!(idx.len()));
         serde_json::Value::Object(m)
     };
@@ -243,5 +300,8 @@ fn print_table(title: &str, v: &serde_json::Value) {
     for s in STAGES {
         print!("  {s} {}/{}", v[s]["median_us"], v[s]["p99_us"]);
     }
-    println!("  | vision {} fps, with decode {} fps", v["vision_fps"], v["fps_with_decode"]);
+    println!(
+        "  | vision {} fps, with decode {} fps",
+        v["vision_fps"], v["fps_with_decode"]
+    );
 }

@@ -3,7 +3,7 @@
 use anyhow::{bail, Context, Result};
 use balltrack::recording::{record, Header, PayloadFormat, RecordingWriter};
 use clap::{Args, ValueEnum};
-use gimbal::camera::{Capture, CameraFormat, Mode};
+use gimbal::camera::{CameraFormat, Capture, Mode};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::atomic::AtomicBool;
@@ -42,7 +42,11 @@ pub struct RecordArgs {
 }
 
 pub fn record_cmd(args: &RecordArgs) -> Result<ExitCode> {
-    let (w, h) = args.size.split_once('x').and_then(|(a, b)| Some((a.parse::<u32>().ok()?, b.parse::<u32>().ok()?))).context("--size must look like 640x480")?;
+    let (w, h) = args
+        .size
+        .split_once('x')
+        .and_then(|(a, b)| Some((a.parse::<u32>().ok()?, b.parse::<u32>().ok()?)))
+        .context("--size must look like 640x480")?;
     if w == 0 || h == 0 || args.fps == 0 {
         bail!("--size and --fps must be positive");
     }
@@ -50,26 +54,57 @@ pub fn record_cmd(args: &RecordArgs) -> Result<ExitCode> {
         Fmt::Yuyv => CameraFormat::Yuyv,
         Fmt::Mjpeg => CameraFormat::Mjpeg,
     };
-    let mode = Mode { format, width: w, height: h, fps: args.fps as f64 };
+    let mode = Mode {
+        format,
+        width: w,
+        height: h,
+        fps: args.fps as f64,
+    };
     let stop = Arc::new(AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
         signal_hook::flag::register(sig, stop.clone())?;
     }
-    let opener = gimbal::camera::v4l2::V4lOpener { path: args.device.clone(), newest: args.newest };
-    let mut cap = Capture::open(opener, mode, Duration::from_secs(2), 5).with_context(|| format!("opening {}", args.device.display()))?;
+    let opener = gimbal::camera::v4l2::V4lOpener {
+        path: args.device.clone(),
+        newest: args.newest,
+    };
+    let mut cap = Capture::open(opener, mode, Duration::from_secs(2), 5)
+        .with_context(|| format!("opening {}", args.device.display()))?;
     let m = cap.mode();
-    eprintln!("balltrack: recording {:?} {}x{} at {:.1} fps from {}", m.format, m.width, m.height, m.fps, args.device.display());
-    let header = Header { version: 1, format: if format == CameraFormat::Yuyv { PayloadFormat::Yuyv } else { PayloadFormat::Mjpeg }, width: m.width as usize, height: m.height as usize, fps: m.fps };
+    eprintln!(
+        "balltrack: recording {:?} {}x{} at {:.1} fps from {}",
+        m.format,
+        m.width,
+        m.height,
+        m.fps,
+        args.device.display()
+    );
+    let header = Header {
+        version: 1,
+        format: if format == CameraFormat::Yuyv {
+            PayloadFormat::Yuyv
+        } else {
+            PayloadFormat::Mjpeg
+        },
+        width: m.width as usize,
+        height: m.height as usize,
+        fps: m.fps,
+    };
     let mut wr = RecordingWriter::create(&args.out, &header)?;
     let stats = record(&mut cap, &mut wr, args.frames, &stop)?;
-    eprintln!("{}", serde_json::json!({"recorded": wr.frames_written(), "capture": stats}));
+    eprintln!(
+        "{}",
+        serde_json::json!({"recorded": wr.frames_written(), "capture": stats})
+    );
     Ok(ExitCode::SUCCESS)
 }
 
 pub fn probe() -> Result<ExitCode> {
     let lines = gimbal::camera::v4l2::probe();
     if lines.is_empty() {
-        println!("no video devices (is the camera plugged in? see `lsusb`, `dmesg | grep uvcvideo`)");
+        println!(
+            "no video devices (is the camera plugged in? see `lsusb`, `dmesg | grep uvcvideo`)"
+        );
         return Ok(ExitCode::from(1));
     }
     for l in lines {

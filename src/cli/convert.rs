@@ -34,8 +34,15 @@ pub struct ConvertArgs {
 }
 
 fn parse_size(s: &str) -> Result<(u32, u32), String> {
-    let (w, h) = s.split_once('x').ok_or_else(|| format!("size must look like 640x480, got {s:?}"))?;
-    let p = |v: &str| v.parse::<u32>().ok().filter(|&v| v > 0 && v <= 8192).ok_or_else(|| format!("bad size {s:?}"));
+    let (w, h) = s
+        .split_once('x')
+        .ok_or_else(|| format!("size must look like 640x480, got {s:?}"))?;
+    let p = |v: &str| {
+        v.parse::<u32>()
+            .ok()
+            .filter(|&v| v > 0 && v <= 8192)
+            .ok_or_else(|| format!("bad size {s:?}"))
+    };
     Ok((p(w)?, p(h)?))
 }
 
@@ -47,7 +54,11 @@ pub fn convert(args: &ConvertArgs) -> Result<ExitCode> {
     opts_input.stills = true;
     let mut src = open_source(&opts_input)?;
     let mut writer: Option<RecordingWriter> = None;
-    let format = if args.format == "mjpeg" { PayloadFormat::Mjpeg } else { PayloadFormat::Yuyv };
+    let format = if args.format == "mjpeg" {
+        PayloadFormat::Mjpeg
+    } else {
+        PayloadFormat::Yuyv
+    };
     let mut n = 0u64;
     while let Some(item) = src.next_frame() {
         if args.input.max_frames.is_some_and(|m| n as usize >= m) {
@@ -62,12 +73,20 @@ pub fn convert(args: &ConvertArgs) -> Result<ExitCode> {
         };
         let mut rgb = frame.image.to_rgb();
         if let Some((w, h)) = args.size {
-            let buf = image::RgbImage::from_raw(rgb.width as u32, rgb.height as u32, rgb.data).context("frame buffer")?;
+            let buf = image::RgbImage::from_raw(rgb.width as u32, rgb.height as u32, rgb.data)
+                .context("frame buffer")?;
             let out = image::imageops::resize(&buf, w, h, image::imageops::FilterType::Triangle);
-            rgb = Image::from_raw(w as usize, h as usize, PixelFormat::Rgb24, out.into_raw()).context("resized frame")?;
+            rgb = Image::from_raw(w as usize, h as usize, PixelFormat::Rgb24, out.into_raw())
+                .context("resized frame")?;
         }
         if writer.is_none() {
-            let header = Header { version: 1, format, width: rgb.width, height: rgb.height, fps: args.fps };
+            let header = Header {
+                version: 1,
+                format,
+                width: rgb.width,
+                height: rgb.height,
+                fps: args.fps,
+            };
             writer = Some(RecordingWriter::create(&args.out, &header)?);
         }
         let payload = match format {
@@ -75,7 +94,12 @@ pub fn convert(args: &ConvertArgs) -> Result<ExitCode> {
             PayloadFormat::Mjpeg => {
                 let mut out = Vec::new();
                 image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, args.quality)
-                    .encode(&rgb.data, rgb.width as u32, rgb.height as u32, image::ExtendedColorType::Rgb8)
+                    .encode(
+                        &rgb.data,
+                        rgb.width as u32,
+                        rgb.height as u32,
+                        image::ExtendedColorType::Rgb8,
+                    )
                     .context("encoding JPEG")?;
                 out
             }

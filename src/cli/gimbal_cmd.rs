@@ -62,21 +62,30 @@ const FRAME: Duration = Duration::from_millis(33);
 
 pub fn gimbal(args: &GimbalArgs) -> Result<ExitCode> {
     if args.make_fake_tree {
-        fake::beaglebone(&args.pwm_root, fake::Naming::Beagle).with_context(|| format!("creating a fake PWM tree at {}", args.pwm_root.display()))?;
+        fake::beaglebone(&args.pwm_root, fake::Naming::Beagle)
+            .with_context(|| format!("creating a fake PWM tree at {}", args.pwm_root.display()))?;
     }
-    let open = |chip: &str, ch: u32| SysfsPwm::open(&args.pwm_root, chip, ch, Duration::from_secs(2));
+    let open =
+        |chip: &str, ch: u32| SysfsPwm::open(&args.pwm_root, chip, ch, Duration::from_secs(2));
     let cal = ServoCalibration::default();
-    let mut pan = Servo::new(open(&args.pan_chip, args.pan_channel)?, cal.clone()).context("pan servo")?;
-    let mut tilt = Servo::new(open(&args.tilt_chip, args.tilt_channel)?, cal.clone()).context("tilt servo")?;
+    let mut pan =
+        Servo::new(open(&args.pan_chip, args.pan_channel)?, cal.clone()).context("pan servo")?;
+    let mut tilt =
+        Servo::new(open(&args.tilt_chip, args.tilt_channel)?, cal.clone()).context("tilt servo")?;
     let mut go = |p: f64, t: f64, rate: f64| -> Result<()> {
-        let fast = ServoCalibration { max_slew_deg_s: rate, ..cal.clone() };
+        let fast = ServoCalibration {
+            max_slew_deg_s: rate,
+            ..cal.clone()
+        };
         let step = fast.max_slew_deg_s * FRAME.as_secs_f64();
         loop {
             let dp = (p - pan.angle()).clamp(-step, step);
             let dt = (t - tilt.angle()).clamp(-step, step);
             pan.command(pan.angle() + dp, Duration::from_secs(1))?;
             tilt.command(tilt.angle() + dt, Duration::from_secs(1))?;
-            if (pan.angle() - p.clamp(cal.min_deg, cal.max_deg)).abs() < 1e-9 && (tilt.angle() - t.clamp(cal.min_deg, cal.max_deg)).abs() < 1e-9 {
+            if (pan.angle() - p.clamp(cal.min_deg, cal.max_deg)).abs() < 1e-9
+                && (tilt.angle() - t.clamp(cal.min_deg, cal.max_deg)).abs() < 1e-9
+            {
                 return Ok(());
             }
             std::thread::sleep(FRAME);
@@ -84,8 +93,18 @@ pub fn gimbal(args: &GimbalArgs) -> Result<ExitCode> {
     };
     match &args.action {
         GimbalAction::Sweep { rate } => {
-            anyhow::ensure!(rate.is_finite() && *rate > 0.0, "--rate must be a positive number");
-            for (p, t) in [(cal.min_deg, 0.0), (cal.max_deg, 0.0), (0.0, 0.0), (0.0, cal.min_deg), (0.0, cal.max_deg), (0.0, 0.0)] {
+            anyhow::ensure!(
+                rate.is_finite() && *rate > 0.0,
+                "--rate must be a positive number"
+            );
+            for (p, t) in [
+                (cal.min_deg, 0.0),
+                (cal.max_deg, 0.0),
+                (0.0, 0.0),
+                (0.0, cal.min_deg),
+                (0.0, cal.max_deg),
+                (0.0, 0.0),
+            ] {
                 go(p, t, *rate)?;
                 eprintln!("balltrack: gimbal at pan {p:+.1} tilt {t:+.1} degrees");
             }
@@ -93,7 +112,10 @@ pub fn gimbal(args: &GimbalArgs) -> Result<ExitCode> {
         GimbalAction::Center => go(0.0, 0.0, 60.0)?,
         GimbalAction::Park => go(cal.park_deg, cal.park_deg, 60.0)?,
         GimbalAction::Set { pan, tilt } => {
-            anyhow::ensure!(pan.is_finite() && tilt.is_finite(), "angles must be finite numbers");
+            anyhow::ensure!(
+                pan.is_finite() && tilt.is_finite(),
+                "angles must be finite numbers"
+            );
             go(*pan, *tilt, 60.0)?
         }
     }
@@ -122,7 +144,11 @@ pub fn simulate(args: &SimArgs) -> Result<ExitCode> {
     if args.json {
         println!("{report}");
     } else {
-        println!("10 degree step: settles in {:.3} s, overshoot {:.1} %", step.settling_s, 100.0 * step.overshoot);
+        println!(
+            "10 degree step: settles in {:.3} s, overshoot {:.1} %",
+            step.settling_s,
+            100.0 * step.overshoot
+        );
         println!(
             "ball swinging at up to 30 degrees/s: on target in {:.1} % of {} frames after the first second (worst error {:.2} deg, ball radius {:.2} deg)",
             100.0 * on,

@@ -37,7 +37,11 @@ pub enum LaserAction {
 
 fn print(r: &Reading) {
     let v = match r {
-        Reading::Distance { t_us, distance_mm, index } => serde_json::json!({"t_us": t_us, "distance_mm": distance_mm, "index": index}),
+        Reading::Distance {
+            t_us,
+            distance_mm,
+            index,
+        } => serde_json::json!({"t_us": t_us, "distance_mm": distance_mm, "index": index}),
         Reading::OutOfRange { t_us } => serde_json::json!({"t_us": t_us, "error": "out_of_range"}),
         Reading::WeakSignal { t_us } => serde_json::json!({"t_us": t_us, "error": "weak_signal"}),
         Reading::Timeout { t_us } => serde_json::json!({"t_us": t_us, "error": "timeout"}),
@@ -80,8 +84,15 @@ pub fn laser(args: &LaserArgs) -> Result<ExitCode> {
         }
     }
     let s = dev.stats();
-    eprintln!("balltrack: {got} distances, {} bad frames, {} timeouts, {} bytes", s.bad_frames, s.timeouts, s.bytes);
-    Ok(if got > 0 { ExitCode::SUCCESS } else { ExitCode::from(1) })
+    eprintln!(
+        "balltrack: {got} distances, {} bad frames, {} timeouts, {} bytes",
+        s.bad_frames, s.timeouts, s.bytes
+    );
+    Ok(if got > 0 {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
 }
 
 #[derive(Args, Debug)]
@@ -119,12 +130,21 @@ pub fn laser_sim(args: &LaserSimArgs) -> Result<ExitCode> {
         SimFault::Silent => Fault::Silent,
         SimFault::Close => Fault::CloseAfter(3),
     };
-    let sim = Simulator::start(SimSettings { distances_mm: args.distances_mm.clone(), fault, single_delay: Duration::from_millis(args.single_ms), ..Default::default() })?;
+    let sim = Simulator::start(SimSettings {
+        distances_mm: args.distances_mm.clone(),
+        fault,
+        single_delay: Duration::from_millis(args.single_ms),
+        ..Default::default()
+    })?;
     // The path on stdout, alone, so scripts can read it.
     println!("{}", sim.path());
     use std::io::Write;
     std::io::stdout().flush()?;
-    eprintln!("balltrack: UT390B simulator on {} (fault: {:?})", sim.path(), args.fault);
+    eprintln!(
+        "balltrack: UT390B simulator on {} (fault: {:?})",
+        sim.path(),
+        args.fault
+    );
     let secs = args.seconds.unwrap_or(f64::INFINITY);
     let clock = MonotonicClock::default();
     while clock.now().as_secs_f64() < secs {

@@ -87,6 +87,8 @@ struct FrameLog {
     ball_mount_x_m: Option<f64>,
     ball_mount_y_m: Option<f64>,
     ball_mount_z_m: Option<f64>,
+    /// Pixhawk log time, µs, once the LED sync has been found.
+    pixhawk_us: Option<i64>,
 }
 
 /// One line of `laser.csv`.
@@ -122,14 +124,18 @@ fn cpu_seconds() -> Option<f64> {
     // Fields after the command name in parentheses; utime and stime are the 14th and 15th fields.
     let rest = stat.rsplit_once(')')?.1;
     let f: Vec<&str> = rest.split_whitespace().collect();
-    let (u, s) = (f.get(11)?.parse::<f64>().ok()?, f.get(12)?.parse::<f64>().ok()?);
+    let (u, s) = (
+        f.get(11)?.parse::<f64>().ok()?,
+        f.get(12)?.parse::<f64>().ok()?,
+    );
     // SAFETY: sysconf has no preconditions.
     let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) }.max(1) as f64;
     Some((u + s) / hz)
 }
 
 fn next_run_dir(base: &Path) -> Result<PathBuf> {
-    std::fs::create_dir_all(base).with_context(|| format!("creating log directory {}", base.display()))?;
+    std::fs::create_dir_all(base)
+        .with_context(|| format!("creating log directory {}", base.display()))?;
     for i in 1..100_000 {
         let d = base.join(format!("run-{i:04}"));
         if std::fs::create_dir(&d).is_ok() {
@@ -140,7 +146,14 @@ fn next_run_dir(base: &Path) -> Result<PathBuf> {
 }
 
 /// Writes records, flushing and syncing at least every `flush`; returns when the channel closes.
-fn logger(dir: PathBuf, rx: Receiver<LogMsg>, flush: Duration, rotate: (u64, usize), health: Arc<Health>, clock: Arc<MonotonicClock>) {
+fn logger(
+    dir: PathBuf,
+    rx: Receiver<LogMsg>,
+    flush: Duration,
+    rotate: (u64, usize),
+    health: Arc<Health>,
+    clock: Arc<MonotonicClock>,
+) {
     let open = |stem: &str| RotatingCsv::create(&dir, stem, rotate.0, rotate.1);
     let (mut frames, mut laser) = match (open("frames"), open("laser")) {
         (Ok(f), Ok(l)) => (f, l),
@@ -187,7 +200,8 @@ fn send(tx: &SyncSender<LogMsg>, m: LogMsg, health: &Health) {
 fn open_camera(cfg: &Config) -> Result<Box<dyn FrameSource>> {
     match &cfg.camera.device {
         Some(dev) => live_source(dev, cfg),
-        None => frames::open(&cfg.camera.input, DecodeOptions::default()).with_context(|| format!("opening camera.input {}", cfg.camera.input.display())),
+        None => frames::open(&cfg.camera.input, DecodeOptions::default())
+            .with_context(|| format!("opening camera.input {}", cfg.camera.input.display())),
     }
 }
 
@@ -195,22 +209,64 @@ fn open_camera(cfg: &Config) -> Result<Box<dyn FrameSource>> {
 fn live_source(dev: &Path, cfg: &Config) -> Result<Box<dyn FrameSource>> {
     use gimbal::camera::{Capture, Mode};
     let c = &cfg.camera;
-    let mode = Mode { format: c.format, width: c.width, height: c.height, fps: c.fps as f64 };
-    let opener = gimbal::camera::v4l2::V4lOpener { path: dev.to_path_buf(), newest: c.newest };
-    let cap = Capture::open(opener, mode, Duration::from_millis(500), 4).with_context(|| format!("opening camera.device {}", dev.display()))?;
+    let mode = Mode {
+        format: c.format,
+        width: c.width,
+        height: c.height,
+        fps: c.fps as f64,
+    };
+    let opener = gimbal::camera::v4l2::V4lOpener {
+        path: dev.to_path_buf(),
+        newest: c.newest,
+    };
+    let cap = Capture::open(opener, mode, Duration::from_millis(500), 4)
+        .with_context(|| format!("opening camera.device {}", dev.display()))?;
     Ok(Box::new(balltrack::live::CameraSource::new(cap)))
 }
 
 #[cfg(not(feature = "v4l2"))]
 fn live_source(dev: &Path, _cfg: &Config) -> Result<Box<dyn FrameSource>> {
-    bail!("camera.device {} is set but this build has no V4L2 support (build with the v4l2 feature)", dev.display())
+    bail!(
+        "camera.device {} is set but this build has no V4L2 support (build with the v4l2 feature)",
+        dev.display()
+    )
+}
+
+/// Logs the LED sync (stderr and `sync.json`) and returns the Pixhawk zero when found.
+fn report_sync(
+    found: Option<(balltrack::vision::image::Rect, balltrack::sync::LedSync)>,
+    run_dir: &Path,
+    frames: usize,
+) -> Option<f64> {
+    let (v, zero) = match found {
+        Some((r, s)) => (
+            serde_json::json!({"sync": {"led_roi": [r.x, r.y, r.w, r.h], "led_frame": s.frame, "led_on_us": s.led_on_us.round(), "sigma_us": s.sigma_us.round(), "pixhawk_zero_us": s.pixhawk_zero_us.round()}}),
+            Some(s.pixhawk_zero_us),
+        ),
+        None => (
+            serde_json::json!({"sync": {"found": false, "frames": frames}}),
+            None,
+        ),
+    };
+    eprintln!("{v}");
+    if std::fs::write(run_dir.join("sync.json"), format!("{v}\n")).is_err() {
+        eprintln!(
+            "balltrack: cannot write {}",
+            run_dir.join("sync.json").display()
+        );
+    }
+    zero
 }
 
 pub fn run(args: &RunArgs) -> Result<ExitCode> {
     let cfg = Config::load(&args.config).map_err(anyhow::Error::msg)?;
     let problems = cfg.problems();
     if !problems.is_empty() {
-        bail!("{} has problems:\n  {}", args.config.display(), problems.join("\n  "));
+        bail!(
+            "{} has problems:\n  {}",
+            args.config.display(),
+            problems.join("\n  ")
+        );
     }
     let stop = Arc::new(AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
@@ -231,9 +287,18 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     // The camera first, then the servos: a camera or a gimbal that is not there is a hard error before
     // anything moves.
     let mut first_source = Some(open_camera(&cfg)?);
-    let open = |chip: &str, ch: u32| SysfsPwm::open(&cfg.pwm.root, chip, ch, Duration::from_secs(2));
-    let mut pan = Servo::new(open(&cfg.pwm.pan_chip, cfg.pwm.pan_channel)?, cfg.pan_servo.clone()).context("pan servo")?;
-    let mut tilt = Servo::new(open(&cfg.pwm.tilt_chip, cfg.pwm.tilt_channel)?, cfg.tilt_servo.clone()).context("tilt servo")?;
+    let open =
+        |chip: &str, ch: u32| SysfsPwm::open(&cfg.pwm.root, chip, ch, Duration::from_secs(2));
+    let mut pan = Servo::new(
+        open(&cfg.pwm.pan_chip, cfg.pwm.pan_channel)?,
+        cfg.pan_servo.clone(),
+    )
+    .context("pan servo")?;
+    let mut tilt = Servo::new(
+        open(&cfg.pwm.tilt_chip, cfg.pwm.tilt_channel)?,
+        cfg.tilt_servo.clone(),
+    )
+    .context("tilt servo")?;
     let mut ctl = PointingController::new(cfg.controller.clone());
     ctl.set_command(pan.angle(), tilt.angle());
 
@@ -243,30 +308,64 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     let laser_thread = if cfg.laser.mode != LaserMode::Off {
         let port = open_port(&cfg.laser.port).map_err(anyhow::Error::msg)?;
         let mut dev = Ut390b::new(port, cfg.laser.driver.clone());
-        let (stop, on, latest, tx, clock, health, mode) = (stop.clone(), on_target.clone(), latest.clone(), tx.clone(), clock.clone(), health.clone(), cfg.laser.mode);
+        let (stop, on, latest, tx, clock, health, mode) = (
+            stop.clone(),
+            on_target.clone(),
+            latest.clone(),
+            tx.clone(),
+            clock.clone(),
+            health.clone(),
+            cfg.laser.mode,
+        );
         Some(std::thread::spawn(move || {
             if mode == LaserMode::Rapid && dev.send(LaserCommand::RapidStart).is_err() {
                 health.laser_errors.fetch_add(1, Ordering::Relaxed);
             }
             while !stop.load(Ordering::Relaxed) {
                 let now = clock.now();
-                if mode == LaserMode::Single && dev.trigger_when(now, on.load(Ordering::Relaxed)).is_err() {
+                if mode == LaserMode::Single
+                    && dev.trigger_when(now, on.load(Ordering::Relaxed)).is_err()
+                {
                     health.laser_errors.fetch_add(1, Ordering::Relaxed);
                 }
                 match dev.poll(now) {
                     Ok(rs) => {
                         for r in rs {
                             let log = match r {
-                                Reading::Distance { t_us, distance_mm, index } => {
+                                Reading::Distance {
+                                    t_us,
+                                    distance_mm,
+                                    index,
+                                } => {
                                     health.distances.fetch_add(1, Ordering::Relaxed);
                                     if let Ok(mut l) = latest.lock() {
                                         *l = Some((t_us, distance_mm));
                                     }
-                                    LaserLog { t_us, kind: "distance", distance_mm: Some(distance_mm), index }
+                                    LaserLog {
+                                        t_us,
+                                        kind: "distance",
+                                        distance_mm: Some(distance_mm),
+                                        index,
+                                    }
                                 }
-                                Reading::OutOfRange { t_us } => LaserLog { t_us, kind: "out_of_range", distance_mm: None, index: None },
-                                Reading::WeakSignal { t_us } => LaserLog { t_us, kind: "weak_signal", distance_mm: None, index: None },
-                                Reading::Timeout { t_us } => LaserLog { t_us, kind: "timeout", distance_mm: None, index: None },
+                                Reading::OutOfRange { t_us } => LaserLog {
+                                    t_us,
+                                    kind: "out_of_range",
+                                    distance_mm: None,
+                                    index: None,
+                                },
+                                Reading::WeakSignal { t_us } => LaserLog {
+                                    t_us,
+                                    kind: "weak_signal",
+                                    distance_mm: None,
+                                    index: None,
+                                },
+                                Reading::Timeout { t_us } => LaserLog {
+                                    t_us,
+                                    kind: "timeout",
+                                    distance_mm: None,
+                                    index: None,
+                                },
                             };
                             send(&tx, LogMsg::Laser(log), &health);
                         }
@@ -280,7 +379,11 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
                 }
                 std::thread::sleep(Duration::from_millis(5));
             }
-            let _ = dev.send(if mode == LaserMode::Rapid { LaserCommand::RapidStop } else { LaserCommand::LaserOff });
+            let _ = dev.send(if mode == LaserMode::Rapid {
+                LaserCommand::RapidStop
+            } else {
+                LaserCommand::LaserOff
+            });
         }))
     } else {
         None
@@ -290,12 +393,29 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         Some(p) => SvmModel::load(p)?,
         None => default_model(),
     };
-    let mut tracker = Tracker::new(Detector::new(cfg.detector.clone(), Classifier::new(model)), cfg.tracker.clone());
+    let mut tracker = Tracker::new(
+        Detector::new(cfg.detector.clone(), Classifier::new(model)),
+        cfg.tracker.clone(),
+    );
     let mut last_health = clock.now();
     let mut cpu_at_last = cpu_seconds().unwrap_or(0.0);
     let mut frames_at_last = 0u64;
     let mut loops_done = 0u32;
     let mut last_size = (0usize, 0usize);
+    let mut led = cfg.sync.enabled.then(|| {
+        let roi = cfg
+            .sync
+            .led_roi
+            .map(|[x, y, w, h]| balltrack::vision::image::Rect { x, y, w, h });
+        balltrack::sync::LedWatcher::new(
+            roi,
+            16,
+            cfg.sync.frames,
+            33_333.0,
+            cfg.sync.delay_ms * 1000.0,
+        )
+    });
+    let mut pixhawk_zero: Option<f64> = None;
     'outer: loop {
         let mut src: Box<dyn FrameSource> = match first_source.take() {
             Some(s) => s,
@@ -327,9 +447,18 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
                     std::thread::sleep(due - now);
                 }
             }
-            let dt = prev_t.map(|p| (frame.t_us - p) as f64 / 1e6).filter(|d| *d > 0.0 && *d < 1.0).unwrap_or(1.0 / 30.0);
+            let dt = prev_t
+                .map(|p| (frame.t_us - p) as f64 / 1e6)
+                .filter(|d| *d > 0.0 && *d < 1.0)
+                .unwrap_or(1.0 / 30.0);
             prev_t = Some(frame.t_us);
             last_size = (frame.image.width, frame.image.height);
+            if let Some(w) = led.as_mut() {
+                if let Some(found) = w.push(frame.t_us, &frame.image) {
+                    pixhawk_zero = report_sync(found, &run_dir, cfg.sync.frames);
+                    led = None;
+                }
+            }
             let res = tracker.process_partial(&frame.image, frame.valid, &mut NoProbe);
             let intr = Intrinsics::c920(frame.image.width, frame.image.height);
             let meas = res.filtered.map(|s| (s.x as f64, s.y as f64, s.r as f64));
@@ -340,11 +469,18 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
                 health.pwm_errors.fetch_add(1, Ordering::Relaxed);
             }
             health.frames.fetch_add(1, Ordering::Relaxed);
-            health.detected.fetch_add(res.raw.is_some() as u64, Ordering::Relaxed);
+            health
+                .detected
+                .fetch_add(res.raw.is_some() as u64, Ordering::Relaxed);
             let now_us = clock.now().as_micros() as u64;
-            let fresh = latest.lock().ok().and_then(|l| *l).map(|(t, mm)| (mm, now_us.saturating_sub(t) / 1000));
+            let fresh = latest
+                .lock()
+                .ok()
+                .and_then(|l| *l)
+                .map(|(t, mm)| (mm, now_us.saturating_sub(t) / 1000));
             let usable = fresh.filter(|(_, age)| *age <= cfg.laser.max_age_ms && cmd.on_target);
-            let pos = usable.map(|(mm, _)| ball_in_mount(pan.angle(), tilt.angle(), mm as f64, &cfg.mounting));
+            let pos = usable
+                .map(|(mm, _)| ball_in_mount(pan.angle(), tilt.angle(), mm as f64, &cfg.mounting));
             let r2 = |v: f32| (v * 100.0).round() / 100.0;
             send(
                 &tx,
@@ -369,6 +505,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
                     ball_mount_x_m: pos.map(|p| p.x),
                     ball_mount_y_m: pos.map(|p| p.y),
                     ball_mount_z_m: pos.map(|p| p.z),
+                    pixhawk_us: pixhawk_zero.map(|z| frame.t_us - z.round() as i64),
                 }),
                 &health,
             );
@@ -397,6 +534,9 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
             break;
         }
     }
+    if let Some(found) = led.as_mut().and_then(|w| w.finish()) {
+        report_sync(found, &run_dir, cfg.sync.frames);
+    }
     // Stop: park the servos first, then the laser, then the logs.
     let parked = pan.park().is_ok() & tilt.park().is_ok();
     stop.store(true, Ordering::Relaxed);
@@ -411,5 +551,9 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         "pwm_errors": health.pwm_errors.load(Ordering::Relaxed), "parked": parked, "logs": run_dir}});
     eprintln!("{summary}");
     let _ = std::io::stderr().flush();
-    Ok(if parked { ExitCode::SUCCESS } else { ExitCode::from(3) })
+    Ok(if parked {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(3)
+    })
 }

@@ -22,7 +22,11 @@ impl Session {
             None => default_model(),
         };
         let det = Detector::new(DetectorConfig::default(), Classifier::new(model));
-        Ok(Session { tracker: Tracker::new(det, TrackerConfig::default()), stills: args.stills, last_size: (0, 0) })
+        Ok(Session {
+            tracker: Tracker::new(det, TrackerConfig::default()),
+            stills: args.stills,
+            last_size: (0, 0),
+        })
     }
 
     /// Processes one frame: a whole-frame detection for stills, the tracker otherwise.
@@ -31,19 +35,25 @@ impl Session {
             self.tracker.reset();
         }
         self.last_size = (frame.image.width, frame.image.height);
-        self.tracker.process_partial(&frame.image, frame.valid, probe)
+        self.tracker
+            .process_partial(&frame.image, frame.valid, probe)
     }
 
     /// Tells the source which part of the next frame the tracker will look at.
     pub fn hint(&self, src: &mut dyn FrameSource) {
-        let region = if self.stills { None } else { self.tracker.next_region(self.last_size.0, self.last_size.1) };
+        let region = if self.stills {
+            None
+        } else {
+            self.tracker.next_region(self.last_size.0, self.last_size.1)
+        };
         src.set_region_hint(region);
     }
 }
 
 /// Opens the input named by the arguments.
 pub fn open_source(args: &InputArgs) -> Result<Box<dyn FrameSource>> {
-    frames::open(&args.input, DecodeOptions::default()).with_context(|| format!("opening --input {}", args.input.display()))
+    frames::open(&args.input, DecodeOptions::default())
+        .with_context(|| format!("opening --input {}", args.input.display()))
 }
 
 /// Counts of what a run did.
@@ -62,7 +72,12 @@ pub fn run_frames(
     mut each: impl FnMut(Option<&Frame>, &TrackResult, &TrackRecord) -> Result<()>,
 ) -> Result<RunStats> {
     let mut stats = RunStats::default();
-    let empty = TrackResult { state: TrackState::Acquire, raw: None, filtered: None, searched: balltrack::vision::image::Rect::full(0, 0) };
+    let empty = TrackResult {
+        state: TrackState::Acquire,
+        raw: None,
+        filtered: None,
+        searched: balltrack::vision::image::Rect::full(0, 0),
+    };
     loop {
         session.hint(src);
         let Some(item) = src.next_frame() else { break };
@@ -73,7 +88,13 @@ pub fn run_frames(
         match item {
             Ok(frame) => {
                 let res = session.process(&frame, &mut NoProbe);
-                let rec = TrackRecord::from_result(frame.index, &frame.source, frame.t_us, &res, session.stills);
+                let rec = TrackRecord::from_result(
+                    frame.index,
+                    &frame.source,
+                    frame.t_us,
+                    &res,
+                    session.stills,
+                );
                 stats.detected += rec.detected as u64;
                 each(Some(&frame), &res, &rec)?;
                 src.recycle(frame.image);
@@ -81,7 +102,12 @@ pub fn run_frames(
             Err(e) => {
                 stats.skipped += 1;
                 eprintln!("balltrack: skipped {e}");
-                let rec = TrackRecord::skipped(e.index, &e.source_name, e.index as i64 * frames::DEFAULT_FRAME_US, &e.message);
+                let rec = TrackRecord::skipped(
+                    e.index,
+                    &e.source_name,
+                    e.index as i64 * frames::DEFAULT_FRAME_US,
+                    &e.message,
+                );
                 each(None, &empty, &rec)?;
             }
         }

@@ -49,12 +49,29 @@ pub fn sync(args: &SyncArgs) -> Result<ExitCode> {
             None => bail!("no LED found: no region brightens and stays bright in the first {} frames (give --led-roi)", frames.len()),
         },
     };
-    let mut gaps: Vec<i64> = frames.windows(2).map(|w| w[1].0 - w[0].0).filter(|g| *g > 0).collect();
+    let mut gaps: Vec<i64> = frames
+        .windows(2)
+        .map(|w| w[1].0 - w[0].0)
+        .filter(|g| *g > 0)
+        .collect();
     gaps.sort();
     let period = gaps.get(gaps.len() / 2).copied().unwrap_or(33_333) as f64;
-    let samples: Vec<LedSample> = frames.iter().map(|(t, img)| LedSample { t_us: *t, led: mean_luma(img, roi), scene: mean_luma(img, Rect::full(img.width, img.height)) }).collect();
+    let samples: Vec<LedSample> = frames
+        .iter()
+        .map(|(t, img)| LedSample {
+            t_us: *t,
+            led: mean_luma(img, roi),
+            scene: mean_luma(img, Rect::full(img.width, img.height)),
+        })
+        .collect();
     let Some(s) = find_led_on(&samples, period, args.delay_ms * 1000.0) else {
-        bail!("no clear LED-on step in the region {},{},{},{}", roi.x, roi.y, roi.w, roi.h);
+        bail!(
+            "no clear LED-on step in the region {},{},{},{}",
+            roi.x,
+            roi.y,
+            roi.w,
+            roi.h
+        );
     };
     let v = serde_json::json!({"led_roi": [roi.x, roi.y, roi.w, roi.h], "led_frame": s.frame, "led_on_us": s.led_on_us.round(),
         "sigma_us": s.sigma_us.round(), "pixhawk_zero_us": s.pixhawk_zero_us.round(), "contrast": (s.contrast * 10.0).round() / 10.0});

@@ -39,10 +39,14 @@ pub fn track(args: &TrackArgs) -> Result<ExitCode> {
     let mut session = Session::new(&args.input)?;
     let mut src = open_source(&args.input)?;
     if let Some(dir) = &args.overlay {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating --overlay directory {}", dir.display()))?;
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("creating --overlay directory {}", dir.display()))?;
     }
     let out: Box<dyn Write> = match &args.output {
-        Some(p) => Box::new(std::fs::File::create(p).with_context(|| format!("creating --output {}", p.display()))?),
+        Some(p) => Box::new(
+            std::fs::File::create(p)
+                .with_context(|| format!("creating --output {}", p.display()))?,
+        ),
         None => Box::new(std::io::stdout().lock()),
     };
     let mut csv = csv::Writer::from_writer(std::io::BufWriter::new(out));
@@ -51,36 +55,57 @@ pub fn track(args: &TrackArgs) -> Result<ExitCode> {
         _ => indicatif::ProgressBar::hidden(),
     };
     bar.set_style(
-        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} frames {per_sec} eta {eta}").unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} frames {per_sec} eta {eta}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
-    let stats = run_frames(&mut session, src.as_mut(), args.input.max_frames, |frame, res, rec| {
-        csv.serialize(rec).context("writing the CSV")?;
-        if let (Some(dir), Some(frame)) = (&args.overlay, frame) {
-            write_overlay(dir, frame, res)?;
-        }
-        bar.inc(1);
-        Ok(())
-    })?;
+    let stats = run_frames(
+        &mut session,
+        src.as_mut(),
+        args.input.max_frames,
+        |frame, res, rec| {
+            csv.serialize(rec).context("writing the CSV")?;
+            if let (Some(dir), Some(frame)) = (&args.overlay, frame) {
+                write_overlay(dir, frame, res)?;
+            }
+            bar.inc(1);
+            Ok(())
+        },
+    )?;
     csv.flush().context("writing the CSV")?;
     bar.finish_and_clear();
-    eprintln!("balltrack: {} frames, {} with the ball, {} skipped", stats.frames, stats.detected, stats.skipped);
+    eprintln!(
+        "balltrack: {} frames, {} with the ball, {} skipped",
+        stats.frames, stats.detected, stats.skipped
+    );
     Ok(ExitCode::SUCCESS)
 }
 
 fn write_overlay(dir: &Path, frame: &Frame, res: &TrackResult) -> Result<()> {
     let rgb = frame.image.to_rgb();
-    let mut img = image::RgbImage::from_raw(rgb.width as u32, rgb.height as u32, rgb.data).context("overlay buffer")?;
+    let mut img = image::RgbImage::from_raw(rgb.width as u32, rgb.height as u32, rgb.data)
+        .context("overlay buffer")?;
     let s = res.searched;
-    draw_rect(&mut img, s.x as f32, s.y as f32, s.w as f32, s.h as f32, [80, 80, 255]);
+    draw_rect(
+        &mut img,
+        s.x as f32,
+        s.y as f32,
+        s.w as f32,
+        s.h as f32,
+        [80, 80, 255],
+    );
     if let Some(c) = res.raw {
         draw_circle(&mut img, c.x, c.y, c.r, [0, 255, 0]);
     }
     if let Some(f) = res.filtered {
         draw_circle(&mut img, f.x, f.y, 2.0, [255, 255, 0]);
     }
-    let stem = Path::new(&frame.source).file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| format!("frame_{:05}", frame.index));
+    let stem = Path::new(&frame.source)
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| format!("frame_{:05}", frame.index));
     let path = dir.join(format!("{stem}.jpg"));
-    img.save_with_format(&path, image::ImageFormat::Jpeg).with_context(|| format!("writing overlay {}", path.display()))
+    img.save_with_format(&path, image::ImageFormat::Jpeg)
+        .with_context(|| format!("writing overlay {}", path.display()))
 }
 
 fn put(img: &mut image::RgbImage, x: f32, y: f32, c: [u8; 3]) {
@@ -93,7 +118,12 @@ fn draw_circle(img: &mut image::RgbImage, cx: f32, cy: f32, r: f32, c: [u8; 3]) 
     let n = (std::f32::consts::TAU * r * 2.0).max(16.0) as usize;
     for i in 0..n {
         let a = i as f32 / n as f32 * std::f32::consts::TAU;
-        put(img, (cx + r * a.cos()).round(), (cy + r * a.sin()).round(), c);
+        put(
+            img,
+            (cx + r * a.cos()).round(),
+            (cy + r * a.sin()).round(),
+            c,
+        );
     }
     for d in -3..=3 {
         put(img, cx.round() + d as f32, cy.round(), c);
@@ -120,14 +150,23 @@ pub fn eval(args: &EvalArgs) -> Result<ExitCode> {
     let mut session = Session::new(&args.input)?;
     let mut src = open_source(&args.input)?;
     let mut dets = Vec::new();
-    run_frames(&mut session, src.as_mut(), args.input.max_frames, |_, _, rec| {
-        let found = match (rec.x, rec.y, rec.r) {
-            (Some(x), Some(y), Some(r)) => Some((x as f64, y as f64, r as f64)),
-            _ => None,
-        };
-        dets.push(Detection { frame: rec.frame, source: rec.source.clone(), found });
-        Ok(())
-    })?;
+    run_frames(
+        &mut session,
+        src.as_mut(),
+        args.input.max_frames,
+        |_, _, rec| {
+            let found = match (rec.x, rec.y, rec.r) {
+                (Some(x), Some(y), Some(r)) => Some((x as f64, y as f64, r as f64)),
+                _ => None,
+            };
+            dets.push(Detection {
+                frame: rec.frame,
+                source: rec.source.clone(),
+                found,
+            });
+            Ok(())
+        },
+    )?;
     let s = truth::score(&truth, &dets);
     if args.json {
         println!("{}", serde_json::to_string(&s)?);
@@ -135,7 +174,10 @@ pub fn eval(args: &EvalArgs) -> Result<ExitCode> {
         for l in &s.lines {
             println!("{l}");
         }
-        let pct = |v: Option<f64>| v.map(|v| format!("{:.1} %", v * 100.0)).unwrap_or("-".into());
+        let pct = |v: Option<f64>| {
+            v.map(|v| format!("{:.1} %", v * 100.0))
+                .unwrap_or("-".into())
+        };
         let px = |v: Option<f64>| v.map(|v| format!("{v:.2} px")).unwrap_or("-".into());
         println!(
             "frames {}  present {}  detection {}  false {}  centre error p50 {} p90 {}  radius error p50 {}",

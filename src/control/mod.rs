@@ -28,7 +28,12 @@ impl Intrinsics {
     /// The Logitech C920's (fx 1528, fy 1524, cx 967, cy 572 at 1920x1080), scaled to `width` x `height`.
     pub fn c920(width: usize, height: usize) -> Self {
         let (sx, sy) = (width as f64 / 1920.0, height as f64 / 1080.0);
-        Intrinsics { fx: 1528.0 * sx, fy: 1524.0 * sy, cx: 967.0 * sx, cy: 572.0 * sy }
+        Intrinsics {
+            fx: 1528.0 * sx,
+            fy: 1524.0 * sy,
+            cx: 967.0 * sx,
+            cy: 572.0 * sy,
+        }
     }
 
     /// The direction of a pixel as (pan, tilt) angles from the optical axis, degrees (pan positive
@@ -36,7 +41,10 @@ impl Intrinsics {
     pub fn angles_from_pixel(&self, x: f64, y: f64) -> (f64, f64) {
         let u = (x - self.cx) / self.fx;
         let v = (y - self.cy) / self.fy;
-        (u.atan().to_degrees(), (v / (1.0 + u * u).sqrt()).atan().to_degrees())
+        (
+            u.atan().to_degrees(),
+            (v / (1.0 + u * u).sqrt()).atan().to_degrees(),
+        )
     }
 
     /// The pixel of a direction given as (pan, tilt) degrees; the inverse of [`Self::angles_from_pixel`].
@@ -115,13 +123,27 @@ impl ControllerConfig {
     /// # Errors
     /// A message naming the bad field.
     pub fn validate(&self) -> Result<(), String> {
-        let vals = [self.kp, self.ki, self.lead_s, self.servo_tau_s, self.deadband_deg, self.max_rate_deg_s, self.lost_hold_s, self.park_rate_deg_s];
+        let vals = [
+            self.kp,
+            self.ki,
+            self.lead_s,
+            self.servo_tau_s,
+            self.deadband_deg,
+            self.max_rate_deg_s,
+            self.lost_hold_s,
+            self.park_rate_deg_s,
+        ];
         if vals.iter().any(|v| !v.is_finite() || *v < 0.0) {
             return Err("controller: kp, ki, lead_s, deadband_deg, max_rate_deg_s, lost_hold_s and park_rate_deg_s must be finite and >= 0".into());
         }
-        for (name, (lo, hi)) in [("pan_limits_deg", self.pan_limits_deg), ("tilt_limits_deg", self.tilt_limits_deg)] {
+        for (name, (lo, hi)) in [
+            ("pan_limits_deg", self.pan_limits_deg),
+            ("tilt_limits_deg", self.tilt_limits_deg),
+        ] {
             if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-                return Err(format!("controller.{name}: need low < high, got ({lo}, {hi})"));
+                return Err(format!(
+                    "controller.{name}: need low < high, got ({lo}, {hi})"
+                ));
             }
         }
         Ok(())
@@ -164,7 +186,14 @@ impl PointingController {
     /// A controller starting at the park position.
     pub fn new(cfg: ControllerConfig) -> Self {
         let cmd = (cfg.park_pan_deg, cfg.park_tilt_deg);
-        PointingController { cfg, cmd, actual: cmd, est: None, history: std::collections::VecDeque::new(), lost_s: 0.0 }
+        PointingController {
+            cfg,
+            cmd,
+            actual: cmd,
+            est: None,
+            history: std::collections::VecDeque::new(),
+            lost_s: 0.0,
+        }
     }
 
     /// The current command.
@@ -175,7 +204,10 @@ impl PointingController {
     /// Starts from this gimbal position (e.g. the servos' current angles).
     pub fn set_command(&mut self, pan_deg: f64, tilt_deg: f64) {
         if pan_deg.is_finite() && tilt_deg.is_finite() {
-            self.cmd = (pan_deg.clamp(self.cfg.pan_limits_deg.0, self.cfg.pan_limits_deg.1), tilt_deg.clamp(self.cfg.tilt_limits_deg.0, self.cfg.tilt_limits_deg.1));
+            self.cmd = (
+                pan_deg.clamp(self.cfg.pan_limits_deg.0, self.cfg.pan_limits_deg.1),
+                tilt_deg.clamp(self.cfg.tilt_limits_deg.0, self.cfg.tilt_limits_deg.1),
+            );
             self.actual = self.cmd;
             self.history.clear();
         }
@@ -183,12 +215,29 @@ impl PointingController {
 
     /// One frame: the ball at `(x, y)` with radius `r` px (`None` when not seen; non-finite values
     /// count as not seen), `dt` seconds since the last frame.
-    pub fn update(&mut self, ball: Option<(f64, f64, f64)>, intr: &Intrinsics, dt: f64) -> PointingCommand {
-        let dt = if dt.is_finite() && dt > 0.0 { dt.min(0.5) } else { 0.0 };
-        let ball = ball.filter(|(x, y, r)| x.is_finite() && y.is_finite() && r.is_finite() && *r > 0.0);
+    pub fn update(
+        &mut self,
+        ball: Option<(f64, f64, f64)>,
+        intr: &Intrinsics,
+        dt: f64,
+    ) -> PointingCommand {
+        let dt = if dt.is_finite() && dt > 0.0 {
+            dt.min(0.5)
+        } else {
+            0.0
+        };
+        let ball =
+            ball.filter(|(x, y, r)| x.is_finite() && y.is_finite() && r.is_finite() && *r > 0.0);
         let c = self.cfg.clone();
         // Where the gimbal pointed when this frame was exposed.
-        let at_capture = self.history.iter().rev().nth(c.latency_frames).or(self.history.front()).copied().unwrap_or(self.actual);
+        let at_capture = self
+            .history
+            .iter()
+            .rev()
+            .nth(c.latency_frames)
+            .or(self.history.front())
+            .copied()
+            .unwrap_or(self.actual);
         let result = match ball {
             None => {
                 self.lost_s += dt;
@@ -198,7 +247,12 @@ impl PointingController {
                     self.cmd.0 += (c.park_pan_deg - self.cmd.0).clamp(-step, step);
                     self.cmd.1 += (c.park_tilt_deg - self.cmd.1).clamp(-step, step);
                 }
-                PointingCommand { pan_deg: self.cmd.0, tilt_deg: self.cmd.1, on_target: false, error_deg: None }
+                PointingCommand {
+                    pan_deg: self.cmd.0,
+                    tilt_deg: self.cmd.1,
+                    on_target: false,
+                    error_deg: None,
+                }
             }
             Some((x, y, r)) => {
                 self.lost_s = 0.0;
@@ -214,7 +268,8 @@ impl PointingController {
                     let (pos, rate) = est[k];
                     let pred = pos + rate * dt;
                     let resid = seen[k] - pred;
-                    let new_rate = (rate + c.ki * resid * dt).clamp(-c.max_rate_deg_s, c.max_rate_deg_s);
+                    let new_rate =
+                        (rate + c.ki * resid * dt).clamp(-c.max_rate_deg_s, c.max_rate_deg_s);
                     let new_pos = pred + (c.kp * dt).min(1.0) * resid;
                     est[k] = (new_pos, new_rate);
                     target[k] = new_pos + new_rate * c.lead_s;
@@ -222,19 +277,40 @@ impl PointingController {
                 self.est = Some(est);
                 // Slew limit on the command itself, then the position limits.
                 let lim = c.max_rate_deg_s * dt;
-                let step = |cur: f64, want: f64, (lo, hi): (f64, f64)| (cur + (want - cur).clamp(-lim, lim)).clamp(lo, hi);
-                let next = (step(self.cmd.0, target[0], c.pan_limits_deg), step(self.cmd.1, target[1], c.tilt_limits_deg));
+                let step = |cur: f64, want: f64, (lo, hi): (f64, f64)| {
+                    (cur + (want - cur).clamp(-lim, lim)).clamp(lo, hi)
+                };
+                let next = (
+                    step(self.cmd.0, target[0], c.pan_limits_deg),
+                    step(self.cmd.1, target[1], c.tilt_limits_deg),
+                );
                 // Anti-windup: an estimate that runs away beyond the reachable range is pulled back.
                 if let Some(e) = self.est.as_mut() {
-                    e[0].0 = e[0].0.clamp(c.pan_limits_deg.0 - 10.0, c.pan_limits_deg.1 + 10.0);
-                    e[1].0 = e[1].0.clamp(c.tilt_limits_deg.0 - 10.0, c.tilt_limits_deg.1 + 10.0);
+                    e[0].0 = e[0]
+                        .0
+                        .clamp(c.pan_limits_deg.0 - 10.0, c.pan_limits_deg.1 + 10.0);
+                    e[1].0 = e[1]
+                        .0
+                        .clamp(c.tilt_limits_deg.0 - 10.0, c.tilt_limits_deg.1 + 10.0);
                 }
                 self.cmd = next;
-                PointingCommand { pan_deg: next.0, tilt_deg: next.1, on_target, error_deg: Some(e) }
+                PointingCommand {
+                    pan_deg: next.0,
+                    tilt_deg: next.1,
+                    on_target,
+                    error_deg: Some(e),
+                }
             }
         };
-        let k = if c.servo_tau_s > 0.0 { 1.0 - (-dt / c.servo_tau_s).exp() } else { 1.0 };
-        self.actual = (self.actual.0 + (self.cmd.0 - self.actual.0) * k, self.actual.1 + (self.cmd.1 - self.actual.1) * k);
+        let k = if c.servo_tau_s > 0.0 {
+            1.0 - (-dt / c.servo_tau_s).exp()
+        } else {
+            1.0
+        };
+        self.actual = (
+            self.actual.0 + (self.cmd.0 - self.actual.0) * k,
+            self.actual.1 + (self.cmd.1 - self.actual.1) * k,
+        );
         self.history.push_back(self.actual);
         while self.history.len() > 8 {
             self.history.pop_front();
@@ -269,7 +345,11 @@ mod tests {
         c.set_command(20.0, -10.0);
         for _ in 0..29 {
             let o = c.update(None, &i, 1.0 / 30.0);
-            assert_eq!((o.pan_deg, o.tilt_deg), (20.0, -10.0), "holds for lost_hold_s");
+            assert_eq!(
+                (o.pan_deg, o.tilt_deg),
+                (20.0, -10.0),
+                "holds for lost_hold_s"
+            );
         }
         let mut last = c.command();
         for _ in 0..30 {

@@ -67,7 +67,10 @@ pub struct SimFrame {
 
 /// The ball's direction as (pan, tilt) degrees from the mount's forward axis (x right, y down, z forward).
 pub fn angles_of(p: &Vector3<f64>) -> (f64, f64) {
-    (p.x.atan2(p.z).to_degrees(), p.y.atan2(p.x.hypot(p.z)).to_degrees())
+    (
+        p.x.atan2(p.z).to_degrees(),
+        p.y.atan2(p.x.hypot(p.z)).to_degrees(),
+    )
 }
 
 fn camera_from_mount(pan_deg: f64, tilt_deg: f64) -> Rotation3<f64> {
@@ -79,11 +82,18 @@ fn camera_from_mount(pan_deg: f64, tilt_deg: f64) -> Rotation3<f64> {
 
 /// Runs `seconds` of simulation of a ball at `ball(t)` (metres, mount frame), starting with the gimbal
 /// at (`pan0`, `tilt0`).
-pub fn run(cfg: &SimConfig, ctl: &mut PointingController, ball: impl Fn(f64) -> Vector3<f64>, seconds: f64, start: (f64, f64)) -> Vec<SimFrame> {
+pub fn run(
+    cfg: &SimConfig,
+    ctl: &mut PointingController,
+    ball: impl Fn(f64) -> Vector3<f64>,
+    seconds: f64,
+    start: (f64, f64),
+) -> Vec<SimFrame> {
     let dt = 1.0 / cfg.fps;
     let n = (seconds * cfg.fps).round() as usize;
     let (mut pan, mut tilt) = start;
-    let mut pending: std::collections::VecDeque<Option<(f64, f64, f64)>> = std::collections::VecDeque::new();
+    let mut pending: std::collections::VecDeque<Option<(f64, f64, f64)>> =
+        std::collections::VecDeque::new();
     let mut out = Vec::with_capacity(n);
     let mut rng: u64 = 0x9E37_79B9_7F4A_7C15;
     let mut noise = || {
@@ -103,14 +113,20 @@ pub fn run(cfg: &SimConfig, ctl: &mut PointingController, ball: impl Fn(f64) -> 
             let y = intr.cy + intr.fy * pc.y / pc.z + cfg.noise_px * noise();
             (x, y, intr.fx * cfg.ball_radius_m / pc.z)
         });
-        let seen = seen.filter(|(x, y, _)| *x >= 0.0 && *y >= 0.0 && *x < cfg.width as f64 && *y < cfg.height as f64);
+        let seen = seen.filter(|(x, y, _)| {
+            *x >= 0.0 && *y >= 0.0 && *x < cfg.width as f64 && *y < cfg.height as f64
+        });
         let (bp, bt) = angles_of(&p);
         let aim = camera_from_mount(pan, tilt).inverse() * Vector3::z();
         let err = aim.angle(&p.normalize()).to_degrees();
         let ball_deg = (cfg.ball_radius_m / p.norm()).asin().to_degrees();
         let _ = (bp, bt);
         pending.push_back(seen);
-        let meas = if pending.len() > cfg.latency_frames { pending.pop_front().flatten() } else { None };
+        let meas = if pending.len() > cfg.latency_frames {
+            pending.pop_front().flatten()
+        } else {
+            None
+        };
         let cmd = ctl.update(meas, &intr, dt);
         out.push(SimFrame {
             t,
@@ -153,13 +169,23 @@ pub fn step_figures(frames: &[SimFrame], start_deg: f64, target_deg: f64) -> Ste
             settling = f.t;
         }
     }
-    let past = frames.iter().map(|f| (f.pan_deg - target_deg) * step.signum()).fold(0.0f64, f64::max);
-    StepFigures { settling_s: settling + 1.0 / 30.0, overshoot: past / step.abs() }
+    let past = frames
+        .iter()
+        .map(|f| (f.pan_deg - target_deg) * step.signum())
+        .fold(0.0f64, f64::max);
+    StepFigures {
+        settling_s: settling + 1.0 / 30.0,
+        overshoot: past / step.abs(),
+    }
 }
 
 /// A still ball `deg` degrees right of the boresight, 8 m away (the step-response case).
 pub fn still_ball(deg: f64) -> impl Fn(f64) -> Vector3<f64> {
-    let p = Vector3::new(8.0 * deg.to_radians().sin(), 0.0, 8.0 * deg.to_radians().cos());
+    let p = Vector3::new(
+        8.0 * deg.to_radians().sin(),
+        0.0,
+        8.0 * deg.to_radians().cos(),
+    );
     move |_| p
 }
 
@@ -168,7 +194,11 @@ pub fn still_ball(deg: f64) -> impl Fn(f64) -> Vector3<f64> {
 pub fn swing_30deg_s(t: f64) -> Vector3<f64> {
     let a = (15.0 * (2.0 * t).sin()).to_radians();
     let e = (5.0 * (1.3 * t).sin()).to_radians();
-    Vector3::new(5.0 * a.sin() * e.cos(), 5.0 * e.sin(), 5.0 * a.cos() * e.cos())
+    Vector3::new(
+        5.0 * a.sin() * e.cos(),
+        5.0 * e.sin(),
+        5.0 * a.cos() * e.cos(),
+    )
 }
 
 /// The two cases the gains are judged by: the 10-degree step's figures, and the fraction of frames on
@@ -176,13 +206,31 @@ pub fn swing_30deg_s(t: f64) -> Vector3<f64> {
 pub fn standard_cases(ctl: &super::ControllerConfig) -> (StepFigures, f64, f64, f64) {
     let cfg = SimConfig::default();
     let mut c = PointingController::new(ctl.clone());
-    let step = step_figures(&run(&cfg, &mut c, still_ball(10.0), 2.0, (0.0, 0.0)), 0.0, 10.0);
+    let step = step_figures(
+        &run(&cfg, &mut c, still_ball(10.0), 2.0, (0.0, 0.0)),
+        0.0,
+        10.0,
+    );
     let mut c = PointingController::new(ctl.clone());
-    let frames = run(&SimConfig { ball_radius_m: 0.1, ..cfg }, &mut c, swing_30deg_s, 8.0, (0.0, 0.0));
+    let frames = run(
+        &SimConfig {
+            ball_radius_m: 0.1,
+            ..cfg
+        },
+        &mut c,
+        swing_30deg_s,
+        8.0,
+        (0.0, 0.0),
+    );
     let after: Vec<&SimFrame> = frames.iter().filter(|f| f.t >= 1.0).collect();
     let on = after.iter().filter(|f| f.on_target).count() as f64 / after.len().max(1) as f64;
     let worst = after.iter().map(|f| f.error_deg).fold(0.0, f64::max);
-    (step, on, worst, after.first().map(|f| f.ball_deg).unwrap_or(0.0))
+    (
+        step,
+        on,
+        worst,
+        after.first().map(|f| f.ball_deg).unwrap_or(0.0),
+    )
 }
 
 #[cfg(test)]
@@ -206,7 +254,9 @@ mod tests {
         let i = Intrinsics::c920(640, 480);
         let mut rng = 12345u64;
         for _ in 0..20_000 {
-            rng = rng.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            rng = rng
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             let pick = |s: u64| match s % 7 {
                 0 => f64::NAN,
                 1 => f64::INFINITY,
@@ -214,8 +264,16 @@ mod tests {
                 3 => 1e12,
                 _ => (s % 2000) as f64 - 500.0,
             };
-            let m = if rng % 5 == 0 { None } else { Some((pick(rng >> 3), pick(rng >> 17), pick(rng >> 31))) };
-            let dt = if rng % 11 == 0 { f64::NAN } else { ((rng >> 40) % 100) as f64 / 1000.0 };
+            let m = if rng % 5 == 0 {
+                None
+            } else {
+                Some((pick(rng >> 3), pick(rng >> 17), pick(rng >> 31)))
+            };
+            let dt = if rng % 11 == 0 {
+                f64::NAN
+            } else {
+                ((rng >> 40) % 100) as f64 / 1000.0
+            };
             let o = ctl.update(m, &i, dt);
             assert!(o.pan_deg.is_finite() && o.tilt_deg.is_finite());
             assert!(o.pan_deg >= cfg.pan_limits_deg.0 && o.pan_deg <= cfg.pan_limits_deg.1);
@@ -235,8 +293,16 @@ mod sweep {
         for kp in [6.0, 9.0, 12.0, 18.0, 24.0] {
             for ki in [20.0, 40.0, 60.0, 90.0, 120.0] {
                 for lead in [0.0, 0.035, 0.07, 0.1] {
-                    let (f, on, _, _) = standard_cases(&ControllerConfig { kp, ki, lead_s: lead, ..Default::default() });
-                    println!("kp {kp} ki {ki} lead {lead}: settle {:.3} over {:.3} on {on:.3}", f.settling_s, f.overshoot);
+                    let (f, on, _, _) = standard_cases(&ControllerConfig {
+                        kp,
+                        ki,
+                        lead_s: lead,
+                        ..Default::default()
+                    });
+                    println!(
+                        "kp {kp} ki {ki} lead {lead}: settle {:.3} over {:.3} on {on:.3}",
+                        f.settling_s, f.overshoot
+                    );
                 }
             }
         }

@@ -59,7 +59,9 @@ fn scan_headers(data: &[u8]) -> Result<(bool, usize), JpegError> {
         }
         let len = ((data[i + 2] as usize) << 8) | data[i + 3] as usize;
         if len < 2 {
-            return Err(JpegError::Corrupt(format!("segment length {len} at byte {i}")));
+            return Err(JpegError::Corrupt(format!(
+                "segment length {len} at byte {i}"
+            )));
         }
         i += 2 + len;
     }
@@ -86,7 +88,8 @@ pub fn with_huffman_tables(data: &[u8]) -> Result<std::borrow::Cow<'_, [u8]>, Jp
 /// marker segments so that markers inside headers (e.g. an EXIF thumbnail) do not end it early.
 /// Returns `Err(start)` if a JPEG starts at `start` but its end is not in `data` (cut off).
 pub fn next_jpeg(data: &[u8], from: usize) -> Option<Result<(usize, usize), usize>> {
-    let start = (from..data.len().saturating_sub(1)).find(|&i| data[i] == 0xFF && data[i + 1] == 0xD8)?;
+    let start =
+        (from..data.len().saturating_sub(1)).find(|&i| data[i] == 0xFF && data[i + 1] == 0xD8)?;
     let mut i = start + 2;
     // Header segments.
     loop {
@@ -135,7 +138,9 @@ pub fn next_jpeg(data: &[u8], from: usize) -> Option<Result<(usize, usize), usiz
 pub fn ends_with_eoi(data: &[u8]) -> bool {
     let mut end = data.len();
     let stop = data.len().saturating_sub(64);
-    while end > stop && (data[end - 1] == 0 || (data[end - 1] == 0xFF && end >= 2 && data[end - 2] != 0xFF)) {
+    while end > stop
+        && (data[end - 1] == 0 || (data[end - 1] == 0xFF && end >= 2 && data[end - 2] != 0xFF))
+    {
         end -= 1;
     }
     end >= 2 && data[end - 2] == 0xFF && data[end - 1] == 0xD9
@@ -152,20 +157,28 @@ pub fn decode(data: &[u8], format: PixelFormat) -> Result<Image, JpegError> {
     // The decoder fills a frame cut short with grey; a cut frame is an error here, never a picture.
     // FF D9 cannot occur inside entropy-coded data, so a frame that ends with it (bar padding) is whole.
     if !ends_with_eoi(&fixed) {
-        return Err(JpegError::Truncated("no end-of-image marker: the frame was cut off"));
+        return Err(JpegError::Truncated(
+            "no end-of-image marker: the frame was cut off",
+        ));
     }
     let cs = match format {
         PixelFormat::YCbCr24 => ColorSpace::YCbCr,
         _ => ColorSpace::RGB,
     };
-    let opts = DecoderOptions::default().jpeg_set_out_colorspace(cs).set_strict_mode(true);
+    let opts = DecoderOptions::default()
+        .jpeg_set_out_colorspace(cs)
+        .set_strict_mode(true);
     let mut dec = zune_jpeg::JpegDecoder::new_with_options(std::io::Cursor::new(&fixed[..]), opts);
     let pixels = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| dec.decode()))
         .map_err(|_| JpegError::Corrupt("decoder panicked".into()))?
         .map_err(|e| JpegError::Corrupt(format!("{e:?}")))?;
     let info = dec.info().ok_or(JpegError::Truncated("no frame header"))?;
     let (w, h) = (info.width as usize, info.height as usize);
-    let fmt = if cs == ColorSpace::YCbCr { PixelFormat::YCbCr24 } else { PixelFormat::Rgb24 };
+    let fmt = if cs == ColorSpace::YCbCr {
+        PixelFormat::YCbCr24
+    } else {
+        PixelFormat::Rgb24
+    };
     if pixels.len() == w * h {
         // Greyscale JPEG: expand to three channels.
         let data = match fmt {
@@ -174,7 +187,8 @@ pub fn decode(data: &[u8], format: PixelFormat) -> Result<Image, JpegError> {
         };
         return Image::from_raw(w, h, fmt, data).ok_or(JpegError::Corrupt("bad size".into()));
     }
-    Image::from_raw(w, h, fmt, pixels).ok_or_else(|| JpegError::Corrupt(format!("unexpected output size for {w}x{h}")))
+    Image::from_raw(w, h, fmt, pixels)
+        .ok_or_else(|| JpegError::Corrupt(format!("unexpected output size for {w}x{h}")))
 }
 
 #[cfg(test)]
@@ -187,7 +201,9 @@ mod tests {
             *p = image::Rgb([(x * 5) as u8, (y * 7) as u8, 200 - (x + y) as u8]);
         }
         let mut out = Vec::new();
-        image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, 90).encode_image(&img).unwrap();
+        image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, 90)
+            .encode_image(&img)
+            .unwrap();
         out
     }
 
@@ -221,11 +237,20 @@ mod tests {
 
     #[test]
     fn bad_inputs_are_errors_not_panics() {
-        assert_eq!(decode(&[], PixelFormat::Rgb24).unwrap_err(), JpegError::Empty);
-        assert_eq!(decode(b"hello world", PixelFormat::Rgb24).unwrap_err(), JpegError::NotJpeg);
+        assert_eq!(
+            decode(&[], PixelFormat::Rgb24).unwrap_err(),
+            JpegError::Empty
+        );
+        assert_eq!(
+            decode(b"hello world", PixelFormat::Rgb24).unwrap_err(),
+            JpegError::NotJpeg
+        );
         let j = sample_jpeg();
         for cut in [3, 10, 100, j.len() / 2, j.len() - 3] {
-            assert!(decode(&j[..cut], PixelFormat::Rgb24).is_err(), "cut at {cut} decoded");
+            assert!(
+                decode(&j[..cut], PixelFormat::Rgb24).is_err(),
+                "cut at {cut} decoded"
+            );
         }
         let mut garbage = j.clone();
         for b in garbage.iter_mut().skip(200).step_by(3) {

@@ -83,19 +83,31 @@ pub struct DecodeOptions {
 
 impl Default for DecodeOptions {
     fn default() -> Self {
-        DecodeOptions { format: PixelFormat::YCbCr24, frame_us: DEFAULT_FRAME_US }
+        DecodeOptions {
+            format: PixelFormat::YCbCr24,
+            frame_us: DEFAULT_FRAME_US,
+        }
     }
 }
 
 fn is_image_file(p: &Path) -> bool {
     matches!(
-        p.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).as_deref(),
+        p.extension()
+            .and_then(|e| e.to_str())
+            .map(|e| e.to_ascii_lowercase())
+            .as_deref(),
         Some("jpg" | "jpeg" | "png")
     )
 }
 
 fn is_mjpeg_file(p: &Path) -> bool {
-    matches!(p.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).as_deref(), Some("mjpg" | "mjpeg"))
+    matches!(
+        p.extension()
+            .and_then(|e| e.to_str())
+            .map(|e| e.to_ascii_lowercase())
+            .as_deref(),
+        Some("mjpg" | "mjpeg")
+    )
 }
 
 /// Decodes the bytes of an image file (JPEG or PNG).
@@ -104,7 +116,8 @@ fn is_mjpeg_file(p: &Path) -> bool {
 /// A message saying why it could not be decoded.
 pub fn decode_image_bytes(bytes: &[u8], format: PixelFormat) -> Result<Image, String> {
     if bytes.starts_with(&[0x89, b'P', b'N', b'G']) {
-        let img = image::load_from_memory_with_format(bytes, image::ImageFormat::Png).map_err(|e| format!("bad PNG: {e}"))?;
+        let img = image::load_from_memory_with_format(bytes, image::ImageFormat::Png)
+            .map_err(|e| format!("bad PNG: {e}"))?;
         let rgb = img.to_rgb8();
         let (w, h) = (rgb.width() as usize, rgb.height() as usize);
         let im = Image::from_raw(w, h, PixelFormat::Rgb24, rgb.into_raw()).ok_or("empty PNG")?;
@@ -122,8 +135,16 @@ pub fn convert_rgb(rgb: &Image, format: PixelFormat) -> Image {
     match format {
         PixelFormat::Rgb24 => rgb.clone(),
         PixelFormat::YCbCr24 => {
-            let data = rgb.data.chunks_exact(3).flat_map(|p| space.channels_from_rgb([p[0], p[1], p[2]])).collect();
-            Image { data, format, ..rgb.clone() }
+            let data = rgb
+                .data
+                .chunks_exact(3)
+                .flat_map(|p| space.channels_from_rgb([p[0], p[1], p[2]]))
+                .collect();
+            Image {
+                data,
+                format,
+                ..rgb.clone()
+            }
         }
         PixelFormat::Yuyv => {
             let w = rgb.width;
@@ -137,7 +158,12 @@ pub fn convert_rgb(rgb: &Image, format: PixelFormat) -> Image {
                     data.extend_from_slice(&[a[0], u, b[0], v]);
                 }
             }
-            Image { width: w, height: rgb.height, format, data }
+            Image {
+                width: w,
+                height: rgb.height,
+                format,
+                data,
+            }
         }
     }
 }
@@ -155,18 +181,32 @@ impl ImageFiles {
     /// # Errors
     /// [`SourceError`] if it cannot be listed or holds no image files.
     pub fn open_dir(dir: &Path, opts: DecodeOptions) -> Result<Self, SourceError> {
-        let rd = std::fs::read_dir(dir).map_err(|source| SourceError::Io { path: dir.into(), source })?;
-        let mut files: Vec<PathBuf> = rd.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.is_file() && is_image_file(p)).collect();
+        let rd = std::fs::read_dir(dir).map_err(|source| SourceError::Io {
+            path: dir.into(),
+            source,
+        })?;
+        let mut files: Vec<PathBuf> = rd
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.is_file() && is_image_file(p))
+            .collect();
         files.sort();
         if files.is_empty() {
             return Err(SourceError::Empty(dir.into()));
         }
-        Ok(ImageFiles { files, next: 0, opts })
+        Ok(ImageFiles {
+            files,
+            next: 0,
+            opts,
+        })
     }
 
     /// One image file.
     pub fn single(path: &Path, opts: DecodeOptions) -> Self {
-        ImageFiles { files: vec![path.into()], next: 0, opts }
+        ImageFiles {
+            files: vec![path.into()],
+            next: 0,
+            opts,
+        }
     }
 
     /// The file names, in order.
@@ -180,15 +220,28 @@ impl FrameSource for ImageFiles {
         let path = self.files.get(self.next)?.clone();
         let index = self.next as u64;
         self.next += 1;
-        let source = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-        let err = |message: String| FrameError { index, source_name: source.clone(), message };
+        let source = path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let err = |message: String| FrameError {
+            index,
+            source_name: source.clone(),
+            message,
+        };
         let bytes = match std::fs::read(&path) {
             Ok(b) => b,
             Err(e) => return Some(Err(err(format!("cannot read: {e}")))),
         };
         Some(
             decode_image_bytes(&bytes, self.opts.format)
-                .map(|image| Frame { index, source: source.clone(), t_us: index as i64 * self.opts.frame_us, image, valid: None })
+                .map(|image| Frame {
+                    index,
+                    source: source.clone(),
+                    t_us: index as i64 * self.opts.frame_us,
+                    image,
+                    valid: None,
+                })
                 .map_err(err),
         )
     }
@@ -224,16 +277,28 @@ impl MjpegDecoder {
     ///
     /// # Errors
     /// A message saying why the payload is not a usable JPEG.
-    pub fn decode(&mut self, payload: &[u8]) -> Result<(Image, Option<crate::vision::image::Rect>), String> {
+    pub fn decode(
+        &mut self,
+        payload: &[u8],
+    ) -> Result<(Image, Option<crate::vision::image::Rect>), String> {
         #[cfg(feature = "turbojpeg")]
         if let Some(t) = self.turbo.as_mut() {
-            let mut img = self.spare.take().unwrap_or(Image { width: 0, height: 0, format: PixelFormat::Rgb24, data: Vec::new() });
-            let r = t.decode_region(payload, self.region.take(), &mut img).map_err(|e| e.to_string())?;
+            let mut img = self.spare.take().unwrap_or(Image {
+                width: 0,
+                height: 0,
+                format: PixelFormat::Rgb24,
+                data: Vec::new(),
+            });
+            let r = t
+                .decode_region(payload, self.region.take(), &mut img)
+                .map_err(|e| e.to_string())?;
             let valid = (r != crate::vision::image::Rect::full(img.width, img.height)).then_some(r);
             return Ok((img, valid));
         }
         self.region = None;
-        jpeg::decode(payload, self.format).map(|i| (i, None)).map_err(|e| e.to_string())
+        jpeg::decode(payload, self.format)
+            .map(|i| (i, None))
+            .map_err(|e| e.to_string())
     }
 
     /// See [`FrameSource::set_region_hint`].
@@ -262,13 +327,28 @@ impl MjpegFile {
     /// # Errors
     /// [`SourceError::Io`] if it cannot be read.
     pub fn open(path: &Path, opts: DecodeOptions) -> Result<Self, SourceError> {
-        let data = std::fs::read(path).map_err(|source| SourceError::Io { path: path.into(), source })?;
-        Ok(MjpegFile { data, pos: 0, index: 0, opts, decoder: MjpegDecoder::new(opts.format) })
+        let data = std::fs::read(path).map_err(|source| SourceError::Io {
+            path: path.into(),
+            source,
+        })?;
+        Ok(MjpegFile {
+            data,
+            pos: 0,
+            index: 0,
+            opts,
+            decoder: MjpegDecoder::new(opts.format),
+        })
     }
 
     /// A stream held in memory.
     pub fn from_bytes(data: Vec<u8>, opts: DecodeOptions) -> Self {
-        MjpegFile { data, pos: 0, index: 0, opts, decoder: MjpegDecoder::new(opts.format) }
+        MjpegFile {
+            data,
+            pos: 0,
+            index: 0,
+            opts,
+            decoder: MjpegDecoder::new(opts.format),
+        }
     }
 }
 
@@ -291,8 +371,18 @@ impl FrameSource for MjpegFile {
                 Some(
                     self.decoder
                         .decode(&self.data[a..b])
-                        .map(|(image, valid)| Frame { index, source: source.clone(), t_us: index as i64 * self.opts.frame_us, image, valid })
-                        .map_err(|message| FrameError { index, source_name: source, message }),
+                        .map(|(image, valid)| Frame {
+                            index,
+                            source: source.clone(),
+                            t_us: index as i64 * self.opts.frame_us,
+                            image,
+                            valid,
+                        })
+                        .map_err(|message| FrameError {
+                            index,
+                            source_name: source,
+                            message,
+                        }),
                 )
             }
             Err(start) => {
@@ -318,12 +408,16 @@ impl FrameSource for MjpegFile {
 /// # Errors
 /// [`SourceError`] if it does not exist or holds no frames.
 pub fn open(path: &Path, opts: DecodeOptions) -> Result<Box<dyn FrameSource>, SourceError> {
-    let meta = std::fs::metadata(path).map_err(|source| SourceError::Io { path: path.into(), source })?;
+    let meta = std::fs::metadata(path).map_err(|source| SourceError::Io {
+        path: path.into(),
+        source,
+    })?;
     if meta.is_dir() && crate::recording::is_recording(path) {
-        let rec = crate::recording::Recording::open(path, opts.format).map_err(|e| SourceError::Io {
-            path: path.into(),
-            source: std::io::Error::new(std::io::ErrorKind::InvalidData, e.to_string()),
-        })?;
+        let rec =
+            crate::recording::Recording::open(path, opts.format).map_err(|e| SourceError::Io {
+                path: path.into(),
+                source: std::io::Error::new(std::io::ErrorKind::InvalidData, e.to_string()),
+            })?;
         Ok(Box::new(rec))
     } else if meta.is_dir() {
         Ok(Box::new(ImageFiles::open_dir(path, opts)?))
@@ -340,19 +434,43 @@ mod tests {
 
     #[test]
     fn conversions_label_their_output_format() {
-        let rgb = Image::from_raw(4, 2, PixelFormat::Rgb24, vec![200, 40, 150, 200, 40, 150, 10, 20, 30, 0, 0, 0, 1, 2, 3, 9, 8, 7, 50, 60, 70, 90, 80, 70]).unwrap();
+        let rgb = Image::from_raw(
+            4,
+            2,
+            PixelFormat::Rgb24,
+            vec![
+                200, 40, 150, 200, 40, 150, 10, 20, 30, 0, 0, 0, 1, 2, 3, 9, 8, 7, 50, 60, 70, 90,
+                80, 70,
+            ],
+        )
+        .unwrap();
         for f in [PixelFormat::Rgb24, PixelFormat::YCbCr24, PixelFormat::Yuyv] {
             let c = convert_rgb(&rgb, f);
             assert_eq!(c.format, f);
             assert_eq!(c.data.len(), f.row_bytes(4) * 2);
             let back = c.rgb(0, 0);
-            assert!(back.iter().zip([200u8, 40, 150]).all(|(a, b)| (*a as i32 - b as i32).abs() <= 12), "{f:?} {back:?}");
+            assert!(
+                back.iter()
+                    .zip([200u8, 40, 150])
+                    .all(|(a, b)| (*a as i32 - b as i32).abs() <= 12),
+                "{f:?} {back:?}"
+            );
         }
         // A PNG decodes into the requested format.
         let mut png = Vec::new();
-        image::RgbImage::from_raw(4, 2, rgb.data.clone()).unwrap().write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png).unwrap();
+        image::RgbImage::from_raw(4, 2, rgb.data.clone())
+            .unwrap()
+            .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+            .unwrap();
         let d = decode_image_bytes(&png, PixelFormat::YCbCr24).unwrap();
         assert_eq!(d.format, PixelFormat::YCbCr24);
-        assert!(d.rgb(2, 0).iter().zip([10u8, 20, 30]).all(|(a, b)| (*a as i32 - b as i32).abs() <= 2), "{:?}", d.rgb(2, 0));
+        assert!(
+            d.rgb(2, 0)
+                .iter()
+                .zip([10u8, 20, 30])
+                .all(|(a, b)| (*a as i32 - b as i32).abs() <= 2),
+            "{:?}",
+            d.rgb(2, 0)
+        );
     }
 }

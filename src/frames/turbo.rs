@@ -36,7 +36,10 @@ impl TurboDecoder {
         if handle.is_null() {
             return Err(JpegError::Corrupt("cannot initialise TurboJPEG".into()));
         }
-        Ok(TurboDecoder { handle, scratch: Vec::new() })
+        Ok(TurboDecoder {
+            handle,
+            scratch: Vec::new(),
+        })
     }
 
     fn error(&self) -> JpegError {
@@ -51,7 +54,12 @@ impl TurboDecoder {
     ///
     /// # Errors
     /// [`JpegError`] for empty, truncated or corrupt data. Never panics.
-    pub fn decode_region(&mut self, data: &[u8], region: Option<Rect>, out: &mut Image) -> Result<Rect, JpegError> {
+    pub fn decode_region(
+        &mut self,
+        data: &[u8],
+        region: Option<Rect>,
+        out: &mut Image,
+    ) -> Result<Rect, JpegError> {
         if data.is_empty() {
             return Err(JpegError::Empty);
         }
@@ -59,7 +67,9 @@ impl TurboDecoder {
             return Err(JpegError::NotJpeg);
         }
         if !ends_with_eoi(data) {
-            return Err(JpegError::Truncated("no end-of-image marker: the frame was cut off"));
+            return Err(JpegError::Truncated(
+                "no end-of-image marker: the frame was cut off",
+            ));
         }
         let len = data.len() as _;
         // SAFETY: data is a valid slice for the duration of the call.
@@ -89,26 +99,53 @@ impl TurboDecoder {
                 let x0 = r.x / mcu_w * mcu_w;
                 let x1 = (r.x + r.w).min(w);
                 let y1 = (r.y + r.h).min(h);
-                Rect { x: x0, y: r.y, w: x1 - x0, h: y1 - r.y }
+                Rect {
+                    x: x0,
+                    y: r.y,
+                    w: x1 - x0,
+                    h: y1 - r.y,
+                }
             }
             _ => full,
         };
         let tjr = if crop == full {
-            tj::tjregion { x: 0, y: 0, w: 0, h: 0 }
+            tj::tjregion {
+                x: 0,
+                y: 0,
+                w: 0,
+                h: 0,
+            }
         } else {
-            tj::tjregion { x: crop.x as i32, y: crop.y as i32, w: crop.w as i32, h: crop.h as i32 }
+            tj::tjregion {
+                x: crop.x as i32,
+                y: crop.y as i32,
+                w: crop.w as i32,
+                h: crop.h as i32,
+            }
         };
         // SAFETY: a plain parameter call on a live handle.
         if unsafe { tj::tj3SetCroppingRegion(self.handle, tjr) } != 0 {
             return Err(self.error());
         }
         if out.width != w || out.height != h || out.format != PixelFormat::Rgb24 {
-            *out = Image { width: w, height: h, format: PixelFormat::Rgb24, data: vec![0; w * h * 3] };
+            *out = Image {
+                width: w,
+                height: h,
+                format: PixelFormat::Rgb24,
+                data: vec![0; w * h * 3],
+            };
         }
         self.scratch.resize(crop.w * crop.h * 3, 0);
         // SAFETY: scratch holds crop.h rows of crop.w * 3 bytes, the pitch given; data outlives the call.
         let rc = unsafe {
-            tj::tj3Decompress8(self.handle, data.as_ptr(), len, self.scratch.as_mut_ptr(), (crop.w * 3) as i32, tj::TJPF_TJPF_RGB as i32)
+            tj::tj3Decompress8(
+                self.handle,
+                data.as_ptr(),
+                len,
+                self.scratch.as_mut_ptr(),
+                (crop.w * 3) as i32,
+                tj::TJPF_TJPF_RGB as i32,
+            )
         };
         if rc != 0 {
             return Err(self.error());
@@ -127,19 +164,45 @@ mod tests {
     use super::*;
 
     fn sample() -> Vec<u8> {
-        std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/sunny_sample/frame_0005.jpg")).unwrap()
+        std::fs::read(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/tests/data/sunny_sample/frame_0005.jpg"
+        ))
+        .unwrap()
     }
 
     #[test]
     fn a_region_decodes_like_the_whole_frame_there() {
         let data = sample();
         let mut d = TurboDecoder::new().unwrap();
-        let mut whole = Image { width: 0, height: 0, format: PixelFormat::Rgb24, data: vec![] };
-        assert_eq!(d.decode_region(&data, None, &mut whole).unwrap(), Rect::full(720, 480));
+        let mut whole = Image {
+            width: 0,
+            height: 0,
+            format: PixelFormat::Rgb24,
+            data: vec![],
+        };
+        assert_eq!(
+            d.decode_region(&data, None, &mut whole).unwrap(),
+            Rect::full(720, 480)
+        );
         let mut part = whole.clone();
         part.data.iter_mut().for_each(|v| *v = 0);
-        let r = d.decode_region(&data, Some(Rect { x: 300, y: 100, w: 90, h: 70 }), &mut part).unwrap();
-        assert!(r.x <= 300 && r.x % 16 == 0 && r.x + r.w >= 390 && r.y == 100 && r.h == 70, "{r:?}");
+        let r = d
+            .decode_region(
+                &data,
+                Some(Rect {
+                    x: 300,
+                    y: 100,
+                    w: 90,
+                    h: 70,
+                }),
+                &mut part,
+            )
+            .unwrap();
+        assert!(
+            r.x <= 300 && r.x % 16 == 0 && r.x + r.w >= 390 && r.y == 100 && r.h == 70,
+            "{r:?}"
+        );
         let mut worst = 0;
         for y in r.y + 2..r.y + r.h - 2 {
             for x in r.x + 2..r.x + r.w - 2 {
@@ -148,22 +211,41 @@ mod tests {
                 }
             }
         }
-        assert!(worst <= 2, "region differs from the whole decode by {worst}");
-        assert_eq!(part.rgb(10, 10), [0, 0, 0], "outside the region is untouched");
+        assert!(
+            worst <= 2,
+            "region differs from the whole decode by {worst}"
+        );
+        assert_eq!(
+            part.rgb(10, 10),
+            [0, 0, 0],
+            "outside the region is untouched"
+        );
         // And agrees with the pure-Rust decoder to within rounding.
         let z = super::super::jpeg::decode(&data, PixelFormat::Rgb24).unwrap();
-        let diff = (0..720).map(|x| (z.rgb(x, 200)[0] as i32 - whole.rgb(x, 200)[0] as i32).abs()).max().unwrap();
+        let diff = (0..720)
+            .map(|x| (z.rgb(x, 200)[0] as i32 - whole.rgb(x, 200)[0] as i32).abs())
+            .max()
+            .unwrap();
         assert!(diff <= 4, "{diff}");
     }
 
     #[test]
     fn bad_data_is_an_error() {
         let mut d = TurboDecoder::new().unwrap();
-        let mut img = Image { width: 0, height: 0, format: PixelFormat::Rgb24, data: vec![] };
+        let mut img = Image {
+            width: 0,
+            height: 0,
+            format: PixelFormat::Rgb24,
+            data: vec![],
+        };
         assert!(d.decode_region(&[], None, &mut img).is_err());
-        assert!(d.decode_region(b"not a jpeg at all", None, &mut img).is_err());
+        assert!(d
+            .decode_region(b"not a jpeg at all", None, &mut img)
+            .is_err());
         let data = sample();
-        assert!(d.decode_region(&data[..data.len() / 2], None, &mut img).is_err());
+        assert!(d
+            .decode_region(&data[..data.len() / 2], None, &mut img)
+            .is_err());
         let mut garbage = data.clone();
         for b in garbage.iter_mut().skip(700).step_by(5).take(2000) {
             *b = 0x33;

@@ -43,7 +43,11 @@ pub struct TrackerConfig {
 
 impl Default for TrackerConfig {
     fn default() -> Self {
-        TrackerConfig { filter: FilterConfig::default(), lost_frames: 2, speed_margin_frames: 2.0 }
+        TrackerConfig {
+            filter: FilterConfig::default(),
+            lost_frames: 2,
+            speed_margin_frames: 2.0,
+        }
     }
 }
 
@@ -73,7 +77,13 @@ impl Tracker {
     /// A tracker starting in ACQUIRE.
     pub fn new(det: Detector, cfg: TrackerConfig) -> Self {
         let filter = BallFilter::new(cfg.filter.clone());
-        Tracker { det, cfg, filter, state: TrackState::Acquire, misses: 0 }
+        Tracker {
+            det,
+            cfg,
+            filter,
+            state: TrackState::Acquire,
+            misses: 0,
+        }
     }
 
     /// The detector.
@@ -96,14 +106,23 @@ impl Tracker {
     /// The search for the next frame in the current state.
     fn search(&self, img: &Image) -> Vec<Search> {
         let acquire = self.det.acquire_searches(img.width, img.height);
-        let Some(s) = self.filter.state().filter(|_| self.state != TrackState::Acquire) else { return acquire };
+        let Some(s) = self
+            .filter
+            .state()
+            .filter(|_| self.state != TrackState::Acquire)
+        else {
+            return acquire;
+        };
         let p = s.predicted();
         let widen = match self.state {
             TrackState::Lost => (1 << self.misses.min(4)) as f32,
             _ => 1.0,
         };
         let margin = (self.cfg.speed_margin_frames * s.speed() + 0.5 * p.r) * widen;
-        match self.det.track_search(img.width, img.height, p.x, p.y, p.r, margin) {
+        match self
+            .det
+            .track_search(img.width, img.height, p.x, p.y, p.r, margin)
+        {
             Some(sr) => vec![sr],
             None => acquire,
         }
@@ -115,8 +134,16 @@ impl Tracker {
         if self.state == TrackState::Acquire || self.filter.state().is_none() || width == 0 {
             return None;
         }
-        let probe = Image { width, height, format: crate::vision::image::PixelFormat::Rgb24, data: Vec::new() };
-        self.search(&probe).first().map(|s| s.rect).filter(|r| *r != Rect::full(width, height))
+        let probe = Image {
+            width,
+            height,
+            format: crate::vision::image::PixelFormat::Rgb24,
+            data: Vec::new(),
+        };
+        self.search(&probe)
+            .first()
+            .map(|s| s.rect)
+            .filter(|r| *r != Rect::full(width, height))
     }
 
     /// Processes one frame.
@@ -125,16 +152,28 @@ impl Tracker {
     }
 
     /// Processes a frame of which only `valid` was decoded (`None`: all of it).
-    pub fn process_partial(&mut self, img: &Image, valid: Option<Rect>, probe: &mut dyn Probe) -> TrackResult {
+    pub fn process_partial(
+        &mut self,
+        img: &Image,
+        valid: Option<Rect>,
+        probe: &mut dyn Probe,
+    ) -> TrackResult {
         let state = self.state;
         let search = self.search(img);
         // A search outside the decoded part would read stale pixels: search the whole frame next time.
-        let inside = |r: &Rect, v: &Rect| r.x >= v.x && r.y >= v.y && r.x + r.w <= v.x + v.w && r.y + r.h <= v.y + v.h;
+        let inside = |r: &Rect, v: &Rect| {
+            r.x >= v.x && r.y >= v.y && r.x + r.w <= v.x + v.w && r.y + r.h <= v.y + v.h
+        };
         if let Some(v) = valid {
             if !search.iter().all(|s| inside(&s.rect, &v)) {
                 self.state = TrackState::Acquire;
                 self.filter.miss();
-                return TrackResult { state, raw: None, filtered: None, searched: v };
+                return TrackResult {
+                    state,
+                    raw: None,
+                    filtered: None,
+                    searched: v,
+                };
             }
         }
         let mut raw = self.det.detect_in(img, &search, probe);
@@ -146,7 +185,10 @@ impl Tracker {
             raw = self.det.detect(img, probe);
         }
         probe.stage(Stage::Filter);
-        let searched = search.first().map(|s| s.rect).unwrap_or(Rect::full(img.width, img.height));
+        let searched = search
+            .first()
+            .map(|s| s.rect)
+            .unwrap_or(Rect::full(img.width, img.height));
         let filtered = match raw {
             Some(c) => {
                 self.misses = 0;
@@ -156,7 +198,8 @@ impl Tracker {
             None => {
                 self.filter.miss();
                 self.misses += 1;
-                self.state = if self.filter.state().is_none() || self.misses > self.cfg.lost_frames {
+                self.state = if self.filter.state().is_none() || self.misses > self.cfg.lost_frames
+                {
                     TrackState::Acquire
                 } else {
                     TrackState::Lost
@@ -165,6 +208,11 @@ impl Tracker {
             }
         };
         probe.end();
-        TrackResult { state, raw, filtered, searched }
+        TrackResult {
+            state,
+            raw,
+            filtered,
+            searched,
+        }
     }
 }

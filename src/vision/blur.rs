@@ -17,7 +17,11 @@ pub fn blur_mask_into(mask: &Plane<u8>, dst: &mut Plane<u8>, tmp: &mut Plane<u16
         let out = tmp.row_mut(y);
         if w >= 5 {
             for x in 2..w - 2 {
-                out[x] = row[x - 2] as u16 + 4 * row[x - 1] as u16 + 6 * row[x] as u16 + 4 * row[x + 1] as u16 + row[x + 2] as u16;
+                out[x] = row[x - 2] as u16
+                    + 4 * row[x - 1] as u16
+                    + 6 * row[x] as u16
+                    + 4 * row[x + 1] as u16
+                    + row[x + 2] as u16;
             }
         }
         for x in (0..w.min(2)).chain(w.saturating_sub(2).max(2.min(w))..w) {
@@ -32,7 +36,13 @@ pub fn blur_mask_into(mask: &Plane<u8>, dst: &mut Plane<u8>, tmp: &mut Plane<u16
     let clampy = |y: isize| y.clamp(0, h as isize - 1) as usize;
     for y in 0..h {
         let yi = y as isize;
-        let (a, b, c, d, e) = (clampy(yi - 2), clampy(yi - 1), y, clampy(yi + 1), clampy(yi + 2));
+        let (a, b, c, d, e) = (
+            clampy(yi - 2),
+            clampy(yi - 1),
+            y,
+            clampy(yi + 1),
+            clampy(yi + 2),
+        );
         let (w0, w1) = (w * a, w * b);
         let (w2, w3, w4) = (w * c, w * d, w * e);
         let t = &tmp.data;
@@ -71,7 +81,12 @@ pub type Spans = Vec<(usize, usize)>;
 
 /// [`blur_mask_into`] for a packed mask, touching only the rows and columns near set pixels (most of
 /// a whole-frame mask is empty). `spans` receives, per output row, the columns that may be non-zero.
-pub fn blur_bits_into(bits: &super::morphology::BitPlane, dst: &mut Plane<u8>, tmp: &mut Plane<u16>, spans: &mut Spans) {
+pub fn blur_bits_into(
+    bits: &super::morphology::BitPlane,
+    dst: &mut Plane<u8>,
+    tmp: &mut Plane<u16>,
+    spans: &mut Spans,
+) {
     let (w, h) = (bits.w, bits.h);
     tmp.reset(w, h);
     dst.reset(w, h);
@@ -86,7 +101,9 @@ pub fn blur_bits_into(bits: &super::morphology::BitPlane, dst: &mut Plane<u8>, t
     let mut hspan = vec![(0usize, 0usize); h];
     for y in 0..h {
         let words = &bits.data[y * wpr..(y + 1) * wpr];
-        let Some(first) = words.iter().position(|&v| v != 0) else { continue };
+        let Some(first) = words.iter().position(|&v| v != 0) else {
+            continue;
+        };
         let last = words.iter().rposition(|&v| v != 0).unwrap_or(first);
         let lo = (first * 64 + words[first].trailing_zeros() as usize).saturating_sub(2);
         let hi = (last * 64 + 64 - words[last].leading_zeros() as usize + 2).min(w);
@@ -135,9 +152,12 @@ mod bits_tests {
             let mut m = Plane::new(w, h);
             for y in 0..h {
                 for x in 0..w {
-                    rng = rng.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                    rng = rng
+                        .wrapping_mul(6364136223846793005)
+                        .wrapping_add(1442695040888963407);
                     // Sparse blobs, like a mask.
-                    m.data[y * w + x] = ((rng >> 60) == 0 || (x > w / 2 && x < w / 2 + 5 && y > 2 && y < 6)) as u8;
+                    m.data[y * w + x] =
+                        ((rng >> 60) == 0 || (x > w / 2 && x < w / 2 + 5 && y > 2 && y < 6)) as u8;
                 }
             }
             let mut a = Plane::new(0, 0);
@@ -150,7 +170,11 @@ mod bits_tests {
             assert_eq!(a, c, "{w}x{h}");
             for y in 0..h {
                 let (lo, hi) = spans[y];
-                assert!(c.row(y).iter().enumerate().all(|(x, &v)| v == 0 || (x >= lo && x < hi)));
+                assert!(c
+                    .row(y)
+                    .iter()
+                    .enumerate()
+                    .all(|(x, &v)| v == 0 || (x >= lo && x < hi)));
             }
         }
     }

@@ -131,8 +131,20 @@ impl DetectorConfig {
     /// # Errors
     /// A message naming the field and the allowed range.
     pub fn validate(&self) -> Result<(), String> {
-        let pos = |name: &str, v: f32| if v.is_finite() && v > 0.0 { Ok(()) } else { Err(format!("detector.{name} must be > 0, got {v}")) };
-        let unit = |name: &str, v: f32| if (0.0..=1.0).contains(&v) { Ok(()) } else { Err(format!("detector.{name} must be in 0..1, got {v}")) };
+        let pos = |name: &str, v: f32| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(format!("detector.{name} must be > 0, got {v}"))
+            }
+        };
+        let unit = |name: &str, v: f32| {
+            if (0.0..=1.0).contains(&v) {
+                Ok(())
+            } else {
+                Err(format!("detector.{name} must be in 0..1, got {v}"))
+            }
+        };
         pos("close_px", self.close_px)?;
         pos("open_px", self.open_px)?;
         pos("kernel_ref_width", self.kernel_ref_width)?;
@@ -146,10 +158,15 @@ impl DetectorConfig {
         unit("min_confidence", self.min_confidence)?;
         pos("full_pinkness", self.full_pinkness)?;
         if self.acquire_max_width < 16 {
-            return Err(format!("detector.acquire_max_width must be >= 16, got {}", self.acquire_max_width));
+            return Err(format!(
+                "detector.acquire_max_width must be >= 16, got {}",
+                self.acquire_max_width
+            ));
         }
         if self.max_candidates == 0 || self.max_refine == 0 || self.track_candidates == 0 {
-            return Err("detector.max_candidates, max_refine and track_candidates must be >= 1".into());
+            return Err(
+                "detector.max_candidates, max_refine and track_candidates must be >= 1".into(),
+            );
         }
         Ok(())
     }
@@ -208,7 +225,10 @@ pub struct Classifier {
 impl Classifier {
     /// A classifier for `model`; tables are compiled when first needed.
     pub fn new(model: SvmModel) -> Self {
-        Classifier { model: Arc::new(model), tables: Arc::new([OnceLock::new(), OnceLock::new(), OnceLock::new()]) }
+        Classifier {
+            model: Arc::new(model),
+            tables: Arc::new([OnceLock::new(), OnceLock::new(), OnceLock::new()]),
+        }
     }
 
     /// The model it was compiled from.
@@ -296,7 +316,13 @@ impl Detector {
             let lo = r_min.max(rw * step as f32);
             let hi = r_max.min(4.0 * rw * step as f32 + step as f32);
             if lo < hi {
-                out.push(Search { rect: Rect::full(width, height), step, r_min: lo, r_max: hi, max_candidates: self.cfg.max_candidates });
+                out.push(Search {
+                    rect: Rect::full(width, height),
+                    step,
+                    r_min: lo,
+                    r_max: hi,
+                    max_candidates: self.cfg.max_candidates,
+                });
             }
             if hi >= r_max || width / step < 16 || height / step < 16 {
                 break;
@@ -308,7 +334,15 @@ impl Detector {
 
     /// The search that follows a ball predicted at `(x, y)` with radius `r`: a window reaching `margin`
     /// beyond the ball, subsampled so the ball has about `track_radius_work` working pixels of radius.
-    pub fn track_search(&self, width: usize, height: usize, x: f32, y: f32, r: f32, margin: f32) -> Option<Search> {
+    pub fn track_search(
+        &self,
+        width: usize,
+        height: usize,
+        x: f32,
+        y: f32,
+        r: f32,
+        margin: f32,
+    ) -> Option<Search> {
         let step = (r / self.cfg.track_radius_work).round().max(1.0) as usize;
         let rect = Rect::around(x, y, 1.9 * r + margin + 2.0 * step as f32, width, height)?;
         Some(Search {
@@ -327,7 +361,12 @@ impl Detector {
     }
 
     /// The best ball found by these searches and then refined, or `None`.
-    pub fn detect_in(&mut self, img: &Image, searches: &[Search], probe: &mut dyn Probe) -> Option<Circle> {
+    pub fn detect_in(
+        &mut self,
+        img: &Image,
+        searches: &[Search],
+        probe: &mut dyn Probe,
+    ) -> Option<Circle> {
         let mut coarse = Vec::new();
         for s in searches {
             coarse.extend(self.pass(img, s, probe).into_iter().map(|c| (c, *s)));
@@ -340,8 +379,17 @@ impl Detector {
         for (c, _) in coarse.iter().take(self.cfg.max_refine) {
             let c = c.circle;
             let refined = match refine_radial(img, table, &c) {
-                Some((x, y, r, roundness)) => Circle { x, y, r, roundness, ..c },
-                None => Circle { roundness: 0.0, ..c },
+                Some((x, y, r, roundness)) => Circle {
+                    x,
+                    y,
+                    r,
+                    roundness,
+                    ..c
+                },
+                None => Circle {
+                    roundness: 0.0,
+                    ..c
+                },
             };
             // Candidates come in rank order and refinement hardly changes a rank: the first one
             // that passes the checks is the answer.
@@ -390,16 +438,36 @@ impl Detector {
         self.packed.clone_from(&self.raw);
         bit_close_open(&mut self.packed, k_close, k_open, &mut self.morph);
         probe.stage(Stage::Blur);
-        blur_bits_into(&self.packed, &mut self.blurred, &mut self.tmp16, &mut self.spans);
+        blur_bits_into(
+            &self.packed,
+            &mut self.blurred,
+            &mut self.tmp16,
+            &mut self.spans,
+        );
         probe.stage(Stage::Hough);
-        edges_into(&self.blurred, &self.spans, &mut self.edges, self.cfg.edge_min_mag);
-        let (rlo, rhi) = (r_min_w.max(1.0).floor() as usize, r_max_w.ceil().max(2.0) as usize);
+        edges_into(
+            &self.blurred,
+            &self.spans,
+            &mut self.edges,
+            self.cfg.edge_min_mag,
+        );
+        let (rlo, rhi) = (
+            r_min_w.max(1.0).floor() as usize,
+            r_max_w.ceil().max(2.0) as usize,
+        );
         vote_into(&self.edges, ww, wh, rlo, rhi, &mut self.acc);
         let min_votes = (std::f32::consts::TAU * r_min_w.max(1.0) * 0.3) as u32;
-        let pk = peaks(&self.acc, search.max_candidates, min_votes, r_min_w.max(1.5));
+        let pk = peaks(
+            &self.acc,
+            search.max_candidates,
+            min_votes,
+            r_min_w.max(1.5),
+        );
         let mut out = out;
         for p in pk {
-            let Some(fit) = fit_circle(&self.edges, p.x, p.y, r_min_w.max(1.0), r_max_w) else { continue };
+            let Some(fit) = fit_circle(&self.edges, p.x, p.y, r_min_w.max(1.0), r_max_w) else {
+                continue;
+            };
             if fit.coverage < self.cfg.min_coverage * 0.8 {
                 continue;
             }
@@ -419,7 +487,19 @@ impl Detector {
             let purity = edge_purity(&self.edges, fit.x, fit.y, fit.r);
             let score = fit.support.min(1.0) * fit.coverage * fill * pink * purity;
             out.push(Candidate {
-                circle: Circle { x, y, r, score, support: fit.support, coverage: fit.coverage, fill, ring, pinkness, purity, roundness: 1.0 },
+                circle: Circle {
+                    x,
+                    y,
+                    r,
+                    score,
+                    support: fit.support,
+                    coverage: fit.coverage,
+                    fill,
+                    ring,
+                    pinkness,
+                    purity,
+                    roundness: 1.0,
+                },
             });
         }
         probe.end();
@@ -442,7 +522,13 @@ fn pack64(table: &ColourTable, n: usize, mut indices: impl Iterator<Item = usize
 }
 
 /// Classifies every `step`-th pixel of `rect` into a packed mask.
-pub fn classify_into(img: &Image, rect: Rect, step: usize, table: &ColourTable, mask: &mut BitPlane) {
+pub fn classify_into(
+    img: &Image,
+    rect: Rect,
+    step: usize,
+    table: &ColourTable,
+    mask: &mut BitPlane,
+) {
     let (ww, wh) = (rect.w.div_ceil(step), rect.h.div_ceil(step));
     mask.reset(ww, wh);
     let row_bytes = img.format.row_bytes(img.width);
@@ -453,14 +539,20 @@ pub fn classify_into(img: &Image, rect: Rect, step: usize, table: &ColourTable, 
         let out = &mut mask.data[j * wpr..(j + 1) * wpr];
         match img.format {
             PixelFormat::Rgb24 | PixelFormat::YCbCr24 => {
-                let mut px = row[rect.x * 3..].chunks_exact(3).step_by(step).map(|p| index(p[0], p[1], p[2]));
+                let mut px = row[rect.x * 3..]
+                    .chunks_exact(3)
+                    .step_by(step)
+                    .map(|p| index(p[0], p[1], p[2]));
                 for (wi, word) in out.iter_mut().enumerate() {
                     *word = pack64(table, (ww - wi * 64).min(64), &mut px);
                 }
             }
             PixelFormat::Yuyv if step % 2 == 0 && rect.x % 2 == 0 => {
                 // One pixel per macropixel (its first Y).
-                let mut px = row[rect.x * 2..].chunks_exact(4).step_by(step / 2).map(|m| index(m[0], m[1], m[3]));
+                let mut px = row[rect.x * 2..]
+                    .chunks_exact(4)
+                    .step_by(step / 2)
+                    .map(|m| index(m[0], m[1], m[3]));
                 for (wi, word) in out.iter_mut().enumerate() {
                     *word = pack64(table, (ww - wi * 64).min(64), &mut px);
                 }
@@ -469,7 +561,10 @@ pub fn classify_into(img: &Image, rect: Rect, step: usize, table: &ColourTable, 
                 // Both pixels of a macropixel share its chroma bits.
                 let mut px = row[rect.x * 2..].chunks_exact(4).flat_map(|m| {
                     let uv = index(0, m[1], m[3]);
-                    [uv | ((m[0] as usize >> 2) << 12), uv | ((m[2] as usize >> 2) << 12)]
+                    [
+                        uv | ((m[0] as usize >> 2) << 12),
+                        uv | ((m[2] as usize >> 2) << 12),
+                    ]
                 });
                 for (wi, word) in out.iter_mut().enumerate() {
                     *word = pack64(table, (ww - wi * 64).min(64), &mut px);
@@ -503,7 +598,11 @@ mod classify_tests {
         for y in 0..h {
             for x in 0..w {
                 // A mix of pink, skin-like and background colours.
-                rgb.extend_from_slice(&[(x * 7 % 256) as u8, ((x + y) * 3 % 200) as u8, (100 + y * 5) as u8]);
+                rgb.extend_from_slice(&[
+                    (x * 7 % 256) as u8,
+                    ((x + y) * 3 % 200) as u8,
+                    (100 + y * 5) as u8,
+                ]);
             }
         }
         let rgb = Image::from_raw(w, h, PixelFormat::Rgb24, rgb).unwrap();
@@ -511,13 +610,31 @@ mod classify_tests {
             let img = convert_rgb(&rgb, format);
             let table = c.table(format.colour_space());
             for step in 1..5 {
-                for rect in [Rect::full(w, h), Rect { x: 3, y: 1, w: 130, h: 17 }, Rect { x: 4, y: 2, w: 70, h: 9 }] {
+                for rect in [
+                    Rect::full(w, h),
+                    Rect {
+                        x: 3,
+                        y: 1,
+                        w: 130,
+                        h: 17,
+                    },
+                    Rect {
+                        x: 4,
+                        y: 2,
+                        w: 70,
+                        h: 9,
+                    },
+                ] {
                     let mut m = BitPlane::default();
                     classify_into(&img, rect, step, table, &mut m);
                     for j in 0..m.h {
                         for i in 0..m.w {
                             let ch = img.channels(rect.x + i * step, rect.y + j * step);
-                            assert_eq!(m.get(i, j), table.is_ball(ch[0], ch[1], ch[2]), "{format:?} step {step} {rect:?} at {i},{j}");
+                            assert_eq!(
+                                m.get(i, j),
+                                table.is_ball(ch[0], ch[1], ch[2]),
+                                "{format:?} step {step} {rect:?} at {i},{j}"
+                            );
                         }
                     }
                 }
@@ -544,7 +661,11 @@ fn fill_and_ring(mask: &BitPlane, cx: f32, cy: f32, r: f32) -> (f32, f32) {
             let dx = x as f32 - cx;
             let d2 = dx * dx + dy * dy;
             let inside = x >= 0 && y >= 0 && (x as usize) < mask.w && (y as usize) < mask.h;
-            let v = if inside { mask.get(x as usize, y as usize) as u32 } else { 0 };
+            let v = if inside {
+                mask.get(x as usize, y as usize) as u32
+            } else {
+                0
+            };
             if d2 <= ri2 {
                 fin += v;
                 nin += 1;
@@ -618,12 +739,20 @@ pub fn refine_radial(img: &Image, table: &ColourTable, c: &Circle) -> Option<(f3
     }
     let mut fit = kasa(&pts, c.x, c.y)?;
     for _ in 0..2 {
-        let res: Vec<f32> = pts.iter().map(|p| ((p.0 - fit.0).hypot(p.1 - fit.1) - fit.2).abs()).collect();
+        let res: Vec<f32> = pts
+            .iter()
+            .map(|p| ((p.0 - fit.0).hypot(p.1 - fit.1) - fit.2).abs())
+            .collect();
         let mut sorted = res.clone();
         sorted.sort_by(f32::total_cmp);
         let mad = sorted[sorted.len() / 2];
         let tol = (2.5 * mad).max(0.75);
-        let kept: Vec<(f32, f32)> = pts.iter().zip(&res).filter(|(_, &r)| r <= tol).map(|(p, _)| *p).collect();
+        let kept: Vec<(f32, f32)> = pts
+            .iter()
+            .zip(&res)
+            .filter(|(_, &r)| r <= tol)
+            .map(|(p, _)| *p)
+            .collect();
         if kept.len() < RAYS / 3 {
             break;
         }
@@ -632,7 +761,8 @@ pub fn refine_radial(img: &Image, table: &ColourTable, c: &Circle) -> Option<(f3
     }
     let (x, y, r) = fit;
     let roundness = pts.len() as f32 / RAYS as f32;
-    ((x - c.x).hypot(y - c.y) <= 0.3 * c.r.max(2.0) && r >= 0.75 * c.r && r <= 1.25 * c.r).then_some((x, y, r, roundness))
+    ((x - c.x).hypot(y - c.y) <= 0.3 * c.r.max(2.0) && r >= 0.75 * c.r && r <= 1.25 * c.r)
+        .then_some((x, y, r, roundness))
 }
 
 fn kasa(pts: &[(f32, f32)], ox: f32, oy: f32) -> Option<(f32, f32, f32)> {
@@ -648,7 +778,12 @@ fn mean_score(img: &Image, table: &ColourTable, cx: f32, cy: f32, ri: f32) -> f3
         let mut x = cx - ri;
         while x <= cx + ri {
             let d2 = (x - cx) * (x - cx) + (y - cy) * (y - cy);
-            if d2 <= ri * ri && x >= 0.0 && y >= 0.0 && (x as usize) < img.width && (y as usize) < img.height {
+            if d2 <= ri * ri
+                && x >= 0.0
+                && y >= 0.0
+                && (x as usize) < img.width
+                && (y as usize) < img.height
+            {
                 let c = img.channels((x + 0.5) as usize, (y + 0.5) as usize);
                 sum += table.score(c[0], c[1], c[2]) as i32;
                 n += 1;

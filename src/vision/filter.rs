@@ -28,7 +28,13 @@ pub struct FilterConfig {
 
 impl Default for FilterConfig {
     fn default() -> Self {
-        FilterConfig { a: 0.5, velocity_gain: None, noise_frac: 0.05, reset_frac: 0.25, max_coast_frames: 5 }
+        FilterConfig {
+            a: 0.5,
+            velocity_gain: None,
+            noise_frac: 0.05,
+            reset_frac: 0.25,
+            max_coast_frames: 5,
+        }
     }
 }
 
@@ -47,10 +53,19 @@ impl FilterConfig {
             }
         }
         if !(self.reset_frac.is_finite() && self.reset_frac > 0.0) {
-            return Err(format!("filter.reset_frac must be > 0, got {}", self.reset_frac));
+            return Err(format!(
+                "filter.reset_frac must be > 0, got {}",
+                self.reset_frac
+            ));
         }
-        if !(self.noise_frac.is_finite() && self.noise_frac >= 0.0 && self.noise_frac < self.reset_frac) {
-            return Err(format!("filter.noise_frac must be in 0..reset_frac, got {}", self.noise_frac));
+        if !(self.noise_frac.is_finite()
+            && self.noise_frac >= 0.0
+            && self.noise_frac < self.reset_frac)
+        {
+            return Err(format!(
+                "filter.noise_frac must be in 0..reset_frac, got {}",
+                self.noise_frac
+            ));
         }
         Ok(())
     }
@@ -81,7 +96,12 @@ pub struct BallState {
 impl BallState {
     /// The state one frame ahead.
     pub fn predicted(&self) -> BallState {
-        BallState { x: self.x + self.vx, y: self.y + self.vy, r: (self.r + self.vr).max(1.0), ..*self }
+        BallState {
+            x: self.x + self.vx,
+            y: self.y + self.vy,
+            r: (self.r + self.vr).max(1.0),
+            ..*self
+        }
     }
 
     /// Speed in px per frame.
@@ -101,7 +121,11 @@ pub struct BallFilter {
 impl BallFilter {
     /// A filter with no state.
     pub fn new(cfg: FilterConfig) -> Self {
-        BallFilter { cfg, state: None, coasted: 0 }
+        BallFilter {
+            cfg,
+            state: None,
+            coasted: 0,
+        }
     }
 
     /// The current estimate.
@@ -125,25 +149,53 @@ impl BallFilter {
     pub fn update(&mut self, x: f32, y: f32, r: f32) -> BallState {
         if !(x.is_finite() && y.is_finite() && r.is_finite()) {
             self.miss();
-            return self.state.unwrap_or(BallState { x: 0.0, y: 0.0, r: 0.0, vx: 0.0, vy: 0.0, vr: 0.0 });
+            return self.state.unwrap_or(BallState {
+                x: 0.0,
+                y: 0.0,
+                r: 0.0,
+                vx: 0.0,
+                vy: 0.0,
+                vr: 0.0,
+            });
         }
         let alpha = 1.0 - self.cfg.a;
         let beta = self.cfg.beta();
         let next = match self.state {
-            None => BallState { x, y, r, vx: 0.0, vy: 0.0, vr: 0.0 },
+            None => BallState {
+                x,
+                y,
+                r,
+                vx: 0.0,
+                vy: 0.0,
+                vr: 0.0,
+            },
             Some(s) => {
                 // Coasted frames advanced the state already; the velocity is per frame.
                 let p = s.predicted();
                 let (ex, ey, er) = (x - p.x, y - p.y, r - p.r);
                 let e = ex.hypot(ey);
-                let (e0, e1) = (self.cfg.noise_frac * r.max(1.0), self.cfg.reset_frac * r.max(1.0));
+                let (e0, e1) = (
+                    self.cfg.noise_frac * r.max(1.0),
+                    self.cfg.reset_frac * r.max(1.0),
+                );
                 // Noise-sized residuals get the configured tap; larger ones mean the ball moved
                 // differently from the prediction, and the measurement gets more weight.
                 let alpha = alpha + (1.0 - alpha) * ((e - e0) / (e1 - e0)).clamp(0.0, 1.0);
                 if e > e1 {
                     let n = (self.coasted + 1) as f32;
-                    let (vx, vy) = if self.coasted <= 1 { ((x - s.x) / n, (y - s.y) / n) } else { (0.0, 0.0) };
-                    BallState { x, y, r, vx, vy, vr: 0.0 }
+                    let (vx, vy) = if self.coasted <= 1 {
+                        ((x - s.x) / n, (y - s.y) / n)
+                    } else {
+                        (0.0, 0.0)
+                    };
+                    BallState {
+                        x,
+                        y,
+                        r,
+                        vx,
+                        vy,
+                        vr: 0.0,
+                    }
                 } else {
                     BallState {
                         x: p.x + alpha * ex,

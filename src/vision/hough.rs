@@ -38,7 +38,10 @@ pub fn edges_into(img: &Plane<u8>, spans: &[(usize, usize)], edges: &mut Vec<Edg
         let (a, b, c) = (d[i - w - 1] as i16, d[i - w] as i16, d[i - w + 1] as i16);
         let (l, r) = (d[i - 1] as i16, d[i + 1] as i16);
         let (g, hh, k) = (d[i + w - 1] as i16, d[i + w] as i16, d[i + w + 1] as i16);
-        ((c + 2 * r + k) - (a + 2 * l + g), (g + 2 * hh + k) - (a + 2 * b + c))
+        (
+            (c + 2 * r + k) - (a + 2 * l + g),
+            (g + 2 * hh + k) - (a + 2 * b + c),
+        )
     };
     let mag = |i: usize| {
         let (gx, gy) = sobel(i);
@@ -73,7 +76,12 @@ pub fn edges_into(img: &Plane<u8>, spans: &[(usize, usize)], edges: &mut Vec<Edg
             let before = mag((i as isize - off) as usize);
             let after = mag((i as isize + off) as usize);
             if m > before && m >= after {
-                edges.push(Edge { x: x as u16, y: y as u16, gx, gy });
+                edges.push(Edge {
+                    x: x as u16,
+                    y: y as u16,
+                    gx,
+                    gy,
+                });
             }
         }
     }
@@ -81,7 +89,14 @@ pub fn edges_into(img: &Plane<u8>, spans: &[(usize, usize)], edges: &mut Vec<Edg
 
 /// Adds, for every edge and every radius in `r_min..=r_max`, one vote at the point `r` pixels along the
 /// gradient. `acc` is cleared and sized to `w` x `h` first.
-pub fn vote_into(edges: &[Edge], w: usize, h: usize, r_min: usize, r_max: usize, acc: &mut Plane<u16>) {
+pub fn vote_into(
+    edges: &[Edge],
+    w: usize,
+    h: usize,
+    r_min: usize,
+    r_max: usize,
+    acc: &mut Plane<u16>,
+) {
     acc.reset(w, h);
     let (wl, hl) = ((w as i32) << 10, (h as i32) << 10);
     for e in edges {
@@ -128,7 +143,15 @@ pub fn peaks(acc: &Plane<u16>, max_peaks: usize, min_votes: u32, min_sep: f32) -
     let a = &acc.data;
     let sum3 = |i: usize| -> u32 {
         let (u, d) = (i - w, i + w);
-        a[u - 1] as u32 + a[u] as u32 + a[u + 1] as u32 + a[i - 1] as u32 + a[i] as u32 + a[i + 1] as u32 + a[d - 1] as u32 + a[d] as u32 + a[d + 1] as u32
+        a[u - 1] as u32
+            + a[u] as u32
+            + a[u + 1] as u32
+            + a[i - 1] as u32
+            + a[i] as u32
+            + a[i + 1] as u32
+            + a[d - 1] as u32
+            + a[d] as u32
+            + a[d + 1] as u32
     };
     let min_votes = min_votes.max(1);
     let mut cands: Vec<(u32, usize, usize)> = Vec::new();
@@ -145,8 +168,14 @@ pub fn peaks(acc: &Plane<u16>, max_peaks: usize, min_votes: u32, min_sep: f32) -
                 continue;
             }
             // Strict on one side, non-strict on the other, so a flat top yields one peak.
-            if s > sum3(i - 1) && s >= sum3(i + 1) && s > sum3(i - w) && s >= sum3(i + w)
-                && s > sum3(i - w - 1) && s >= sum3(i + w + 1) && s > sum3(i - w + 1) && s >= sum3(i + w - 1)
+            if s > sum3(i - 1)
+                && s >= sum3(i + 1)
+                && s > sum3(i - w)
+                && s >= sum3(i + w)
+                && s > sum3(i - w - 1)
+                && s >= sum3(i + w + 1)
+                && s > sum3(i - w + 1)
+                && s >= sum3(i + w - 1)
             {
                 cands.push((s, x, y));
             }
@@ -166,9 +195,17 @@ pub fn peaks(acc: &Plane<u16>, max_peaks: usize, min_votes: u32, min_sep: f32) -
                 tot += v;
             }
         }
-        let (px, py) = if tot > 0.0 { (cx / tot, cy / tot) } else { (x as f32, y as f32) };
+        let (px, py) = if tot > 0.0 {
+            (cx / tot, cy / tot)
+        } else {
+            (x as f32, y as f32)
+        };
         if out.iter().all(|p| (p.x - px).hypot(p.y - py) >= min_sep) {
-            out.push(Peak { x: px, y: py, votes: s });
+            out.push(Peak {
+                x: px,
+                y: py,
+                votes: s,
+            });
         }
     }
     out
@@ -231,12 +268,16 @@ pub fn fit_circle(edges: &[Edge], cx: f32, cy: f32, r_min: f32, r_max: f32) -> O
     for tol_frac in [0.15f32, 0.08] {
         let tol = (tol_frac * r).max(if tol_frac > 0.1 { 1.5 } else { 1.0 });
         pts.clear();
-        pts.extend(edges.iter().filter_map(|e| facing_distance(e, x, y, r - tol, r + tol).map(|_| (e.x as f32, e.y as f32))));
+        pts.extend(edges.iter().filter_map(|e| {
+            facing_distance(e, x, y, r - tol, r + tol).map(|_| (e.x as f32, e.y as f32))
+        }));
         if pts.len() < 5 {
             break;
         }
         match kasa_fit(&pts, x, y) {
-            Some((nx, ny, nr)) if nr > 0.5 && (nx - x).hypot(ny - y) < r.max(2.0) && nr >= lo && nr <= hi => {
+            Some((nx, ny, nr))
+                if nr > 0.5 && (nx - x).hypot(ny - y) < r.max(2.0) && nr >= lo && nr <= hi =>
+            {
                 x = nx;
                 y = ny;
                 r = nr;
@@ -258,7 +299,14 @@ pub fn fit_circle(edges: &[Edge], cx: f32, cy: f32, r_min: f32, r_max: f32) -> O
         return None;
     }
     let coverage = sectors.iter().filter(|&&s| s).count() as f32 / SECTORS as f32;
-    Some(CircleFit { x, y, r, support: n as f32 / (std::f32::consts::TAU * r), coverage, n })
+    Some(CircleFit {
+        x,
+        y,
+        r,
+        support: n as f32 / (std::f32::consts::TAU * r),
+        coverage,
+        n,
+    })
 }
 
 /// Of the edges within 1.6 r of the centre, the fraction that support the circle (lie within
@@ -293,7 +341,11 @@ fn sector(dx: f32, dy: f32) -> usize {
         return 0;
     }
     let d = if dy >= 0.0 {
-        if dx >= 0.0 { dy / s } else { 1.0 - dx / s }
+        if dx >= 0.0 {
+            dy / s
+        } else {
+            1.0 - dx / s
+        }
     } else if dx < 0.0 {
         2.0 - dy / s
     } else {
@@ -341,7 +393,13 @@ pub fn kasa_fit(pts: &[(f32, f32)], ox: f32, oy: f32) -> Option<(f32, f32, f32)>
     let (a, b, c) = (sol[0], sol[1], sol[2]);
     let (cx, cy) = (-a / 2.0, -b / 2.0);
     let r2 = cx * cx + cy * cy - c;
-    (r2 > 0.0 && r2.is_finite()).then(|| ((cx + ox as f64) as f32, (cy + oy as f64) as f32, r2.sqrt() as f32))
+    (r2 > 0.0 && r2.is_finite()).then(|| {
+        (
+            (cx + ox as f64) as f32,
+            (cy + oy as f64) as f32,
+            r2.sqrt() as f32,
+        )
+    })
 }
 
 #[cfg(test)]
@@ -361,7 +419,11 @@ mod tests {
 
     #[test]
     fn finds_a_disc_with_subpixel_accuracy() {
-        for &(cx, cy, r) in &[(40.3f32, 31.7f32, 12.0f32), (25.5, 30.25, 6.5), (60.0, 45.0, 25.0)] {
+        for &(cx, cy, r) in &[
+            (40.3f32, 31.7f32, 12.0f32),
+            (25.5, 30.25, 6.5),
+            (60.0, 45.0, 25.0),
+        ] {
             let m = disc(100, 80, cx, cy, r);
             let mut b = Plane::new(0, 0);
             blur_mask_into(&m, &mut b, &mut Plane::new(0, 0));
@@ -371,9 +433,16 @@ mod tests {
             vote_into(&edges, 100, 80, 3, 30, &mut acc);
             let pk = peaks(&acc, 3, 5, 3.0);
             assert!(!pk.is_empty());
-            assert!((pk[0].x - cx).hypot(pk[0].y - cy) < 1.5, "peak {:?} vs {cx},{cy}", pk[0]);
+            assert!(
+                (pk[0].x - cx).hypot(pk[0].y - cy) < 1.5,
+                "peak {:?} vs {cx},{cy}",
+                pk[0]
+            );
             let fit = fit_circle(&edges, pk[0].x, pk[0].y, 3.0, 30.0).unwrap();
-            assert!((fit.x - cx).hypot(fit.y - cy) < 0.35, "fit {fit:?} vs {cx},{cy},{r}");
+            assert!(
+                (fit.x - cx).hypot(fit.y - cy) < 0.35,
+                "fit {fit:?} vs {cx},{cy},{r}"
+            );
             assert!((fit.r - r).abs() < 0.8, "fit {fit:?} vs r {r}");
             assert!(fit.coverage > 0.95 && fit.support > 0.6, "{fit:?}");
         }

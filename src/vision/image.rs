@@ -47,9 +47,20 @@ pub struct Image {
 
 impl Image {
     /// Wraps pixel bytes, or returns `None` if their length does not match the size and format.
-    pub fn from_raw(width: usize, height: usize, format: PixelFormat, data: Vec<u8>) -> Option<Self> {
-        (width > 0 && height > 0 && data.len() == format.row_bytes(width) * height)
-            .then_some(Image { width, height, format, data })
+    pub fn from_raw(
+        width: usize,
+        height: usize,
+        format: PixelFormat,
+        data: Vec<u8>,
+    ) -> Option<Self> {
+        (width > 0 && height > 0 && data.len() == format.row_bytes(width) * height).then_some(
+            Image {
+                width,
+                height,
+                format,
+                data,
+            },
+        )
     }
 
     /// The three colour channels of pixel `(x, y)`, in the format's own colour space.
@@ -74,7 +85,10 @@ impl Image {
     /// The pixel as 8-bit RGB (converting from YCbCr when needed), for drawing and training.
     pub fn rgb(&self, x: usize, y: usize) -> [u8; 3] {
         let c = self.channels(x, y);
-        self.format.colour_space().rgb_from_channels([c[0] as f64, c[1] as f64, c[2] as f64]).map(|v| v.round() as u8)
+        self.format
+            .colour_space()
+            .rgb_from_channels([c[0] as f64, c[1] as f64, c[2] as f64])
+            .map(|v| v.round() as u8)
     }
 
     /// The whole frame converted to RGB, e.g. for writing an overlay.
@@ -88,7 +102,12 @@ impl Image {
                 data.extend_from_slice(&self.rgb(x, y));
             }
         }
-        Image { width: self.width, height: self.height, format: PixelFormat::Rgb24, data }
+        Image {
+            width: self.width,
+            height: self.height,
+            format: PixelFormat::Rgb24,
+            data,
+        }
     }
 }
 
@@ -108,7 +127,12 @@ pub struct Rect {
 impl Rect {
     /// The whole of a `width` x `height` frame.
     pub fn full(width: usize, height: usize) -> Self {
-        Rect { x: 0, y: 0, w: width, h: height }
+        Rect {
+            x: 0,
+            y: 0,
+            w: width,
+            h: height,
+        }
     }
 
     /// The square of half-size `half` around `(cx, cy)`, clipped to a `width` x `height` frame.

@@ -37,11 +37,23 @@ impl ColourSpace {
             ColourSpace::Rgb => c,
             ColourSpace::YCbCrFull => {
                 let (y, cb, cr) = (c[0], c[1] - 128.0, c[2] - 128.0);
-                [clamp(y + 1.402 * cr), clamp(y - 0.344_136 * cb - 0.714_136 * cr), clamp(y + 1.772 * cb)]
+                [
+                    clamp(y + 1.402 * cr),
+                    clamp(y - 0.344_136 * cb - 0.714_136 * cr),
+                    clamp(y + 1.772 * cb),
+                ]
             }
             ColourSpace::YCbCrVideo => {
-                let (y, cb, cr) = ((c[0] - 16.0) * 255.0 / 219.0, (c[1] - 128.0) * 255.0 / 224.0, (c[2] - 128.0) * 255.0 / 224.0);
-                [clamp(y + 1.402 * cr), clamp(y - 0.344_136 * cb - 0.714_136 * cr), clamp(y + 1.772 * cb)]
+                let (y, cb, cr) = (
+                    (c[0] - 16.0) * 255.0 / 219.0,
+                    (c[1] - 128.0) * 255.0 / 224.0,
+                    (c[2] - 128.0) * 255.0 / 224.0,
+                );
+                [
+                    clamp(y + 1.402 * cr),
+                    clamp(y - 0.344_136 * cb - 0.714_136 * cr),
+                    clamp(y + 1.772 * cb),
+                ]
             }
         }
     }
@@ -56,7 +68,11 @@ impl ColourSpace {
         match self {
             ColourSpace::Rgb => rgb,
             ColourSpace::YCbCrFull => [q(y), q(cb + 128.0), q(cr + 128.0)],
-            ColourSpace::YCbCrVideo => [q(16.0 + y * 219.0 / 255.0), q(128.0 + cb * 224.0 / 255.0), q(128.0 + cr * 224.0 / 255.0)],
+            ColourSpace::YCbCrVideo => [
+                q(16.0 + y * 219.0 / 255.0),
+                q(128.0 + cb * 224.0 / 255.0),
+                q(128.0 + cr * 224.0 / 255.0),
+            ],
         }
     }
 }
@@ -78,7 +94,11 @@ pub struct ColourTable {
 
 impl std::fmt::Debug for ColourTable {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "ColourTable({:?}, model {:016x})", self.space, self.model_fingerprint)
+        write!(
+            f,
+            "ColourTable({:?}, model {:016x})",
+            self.space, self.model_fingerprint
+        )
     }
 }
 
@@ -86,8 +106,14 @@ impl ColourTable {
     /// Evaluates `model` at the centre of every bin of `space`.
     pub fn build(model: &SvmModel, space: ColourSpace) -> Self {
         // Fixed-size arrays: an index() is provably in range, so lookups carry no bounds check.
-        let mut bits: Box<[u32; ENTRIES / 32]> = vec![0u32; ENTRIES / 32].into_boxed_slice().try_into().unwrap_or_else(|_| unreachable!());
-        let mut scores: Box<[i8; ENTRIES]> = vec![0i8; ENTRIES].into_boxed_slice().try_into().unwrap_or_else(|_| unreachable!());
+        let mut bits: Box<[u32; ENTRIES / 32]> = vec![0u32; ENTRIES / 32]
+            .into_boxed_slice()
+            .try_into()
+            .unwrap_or_else(|_| unreachable!());
+        let mut scores: Box<[i8; ENTRIES]> = vec![0i8; ENTRIES]
+            .into_boxed_slice()
+            .try_into()
+            .unwrap_or_else(|_| unreachable!());
         let centre = |q: usize| (q << 2) as f64 + 1.5;
         for i in 0..ENTRIES {
             let c = [centre(i >> 12), centre((i >> 6) & 63), centre(i & 63)];
@@ -101,7 +127,12 @@ impl ColourTable {
                 scores[i] = s.min(0);
             }
         }
-        ColourTable { space, bits, scores, model_fingerprint: model.fingerprint() }
+        ColourTable {
+            space,
+            bits,
+            scores,
+            model_fingerprint: model.fingerprint(),
+        }
     }
 
     /// The colour space this table is indexed by.
@@ -178,7 +209,13 @@ impl Disagreement {
     }
 
     /// Adds one image's pixels (RGB) to the count; the exact SVM is evaluated once per distinct colour.
-    pub fn add_rgb_pixels(&mut self, model: &SvmModel, table: &ColourTable, rgb: &[[u8; 3]], cache: &mut ExactCache) {
+    pub fn add_rgb_pixels(
+        &mut self,
+        model: &SvmModel,
+        table: &ColourTable,
+        rgb: &[[u8; 3]],
+        cache: &mut ExactCache,
+    ) {
         for &p in rgb {
             let exact = cache.is_ball(model, p);
             let c = table.space.channels_from_rgb(p);
@@ -199,7 +236,10 @@ pub struct ExactCache {
 
 impl Default for ExactCache {
     fn default() -> Self {
-        ExactCache { known: vec![0; (1 << 24) / 64], ball: vec![0; (1 << 24) / 64] }
+        ExactCache {
+            known: vec![0; (1 << 24) / 64],
+            ball: vec![0; (1 << 24) / 64],
+        }
     }
 }
 
@@ -233,7 +273,11 @@ mod tests {
                 for b in (0..256).step_by(7) {
                     let f = m.decision_u8([r as u8, g as u8, b as u8]);
                     if f.abs() > 0.6 {
-                        assert_eq!(t.is_ball(r as u8, g as u8, b as u8), f > 0.0, "rgb {r} {g} {b} f {f}");
+                        assert_eq!(
+                            t.is_ball(r as u8, g as u8, b as u8),
+                            f > 0.0,
+                            "rgb {r} {g} {b} f {f}"
+                        );
                         checked += 1;
                     }
                 }
@@ -245,11 +289,19 @@ mod tests {
     #[test]
     fn colour_space_round_trip_is_close() {
         for space in [ColourSpace::YCbCrFull, ColourSpace::YCbCrVideo] {
-            for rgb in [[250u8, 60, 160], [10, 200, 30], [128, 128, 128], [200, 190, 20]] {
+            for rgb in [
+                [250u8, 60, 160],
+                [10, 200, 30],
+                [128, 128, 128],
+                [200, 190, 20],
+            ] {
                 let c = space.channels_from_rgb(rgb);
                 let back = space.rgb_from_channels([c[0] as f64, c[1] as f64, c[2] as f64]);
                 for k in 0..3 {
-                    assert!((back[k] - rgb[k] as f64).abs() < 2.5, "{space:?} {rgb:?} -> {c:?} -> {back:?}");
+                    assert!(
+                        (back[k] - rgb[k] as f64).abs() < 2.5,
+                        "{space:?} {rgb:?} -> {c:?} -> {back:?}"
+                    );
                 }
             }
         }

@@ -28,7 +28,11 @@ pub fn naive(src: &Plane<u8>, k: usize, dilate: bool) -> Plane<u8> {
                     }
                 }
             }
-            out.data[y as usize * src.w + x as usize] = if dilate { any_one as u8 } else { (!any_zero) as u8 };
+            out.data[y as usize * src.w + x as usize] = if dilate {
+                any_one as u8
+            } else {
+                (!any_zero) as u8
+            };
         }
     }
     out
@@ -176,17 +180,31 @@ pub fn bit_close_open(m: &mut BitPlane, close: usize, open: usize, s: &mut BitSc
 fn shift_row(src: &[u64], dst: &mut [u64], s: isize, fill: u64) {
     let n = src.len() as isize;
     let (ws, bs) = (s.div_euclid(64), s.rem_euclid(64) as u32);
-    let word = |j: isize| if j >= 0 && j < n { src[j as usize] } else { fill };
+    let word = |j: isize| {
+        if j >= 0 && j < n {
+            src[j as usize]
+        } else {
+            fill
+        }
+    };
     for (j, d) in dst.iter_mut().enumerate() {
         let j = j as isize + ws;
-        *d = if bs == 0 { word(j) } else { (word(j) >> bs) | (word(j + 1) << (64 - bs)) };
+        *d = if bs == 0 {
+            word(j)
+        } else {
+            (word(j) >> bs) | (word(j + 1) << (64 - bs))
+        };
     }
 }
 
 /// Dilation (`dilate`) or erosion of a packed mask by a `k` x `k` square, in place, by doubling runs:
 /// about 2 log2(k) word operations per 64 pixels in each direction.
 pub fn bit_morph(m: &mut BitPlane, k: usize, dilate: bool, scratch: &mut BitScratch) {
-    let BitScratch { a: tmp, b: tmp2, c: shifted } = scratch;
+    let BitScratch {
+        a: tmp,
+        b: tmp2,
+        c: shifted,
+    } = scratch;
     if k <= 1 || m.w == 0 || m.h == 0 {
         return;
     }
@@ -235,7 +253,9 @@ pub fn bit_morph(m: &mut BitPlane, k: usize, dilate: bool, scratch: &mut BitScra
     // row y of the result covers frame rows [y - r, y + r]. Rows below the frame are `fill` too.
     let h = m.h;
     let r = r as usize;
-    let edge_fill: Vec<u64> = (0..wpr).map(|j| fill & tail_or_full(j, wpr, tail)).collect();
+    let edge_fill: Vec<u64> = (0..wpr)
+        .map(|j| fill & tail_or_full(j, wpr, tail))
+        .collect();
     let ext = tmp;
     ext.clear();
     for _ in 0..r {
@@ -246,7 +266,11 @@ pub fn bit_morph(m: &mut BitPlane, k: usize, dilate: bool, scratch: &mut BitScra
     let combine = |ext: &mut Vec<u64>, off: usize| {
         for y in 0..rows {
             for j in 0..wpr {
-                let b = if y + off < rows { ext[(y + off) * wpr + j] } else { edge_fill[j] };
+                let b = if y + off < rows {
+                    ext[(y + off) * wpr + j]
+                } else {
+                    edge_fill[j]
+                };
                 ext[y * wpr + j] = comb(ext[y * wpr + j], b);
             }
         }

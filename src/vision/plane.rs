@@ -14,7 +14,11 @@ pub struct Plane<T> {
 impl<T: Copy + Default> Plane<T> {
     /// A plane of `w` x `h` default values.
     pub fn new(w: usize, h: usize) -> Self {
-        Plane { w, h, data: vec![T::default(); w * h] }
+        Plane {
+            w,
+            h,
+            data: vec![T::default(); w * h],
+        }
     }
 
     /// Resizes to `w` x `h` (reusing the allocation when it is big enough) and fills with the default.

@@ -61,7 +61,10 @@ impl SvmModel {
     /// [`ModelError`] naming the file and the missing or bad field.
     pub fn load(path: &Path) -> Result<Self, ModelError> {
         let p = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| ModelError::Read { path: p.clone(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| ModelError::Read {
+            path: p.clone(),
+            source,
+        })?;
         Self::from_json(&text, &p)
     }
 
@@ -70,18 +73,29 @@ impl SvmModel {
     /// # Errors
     /// [`ModelError::Parse`] or [`ModelError::Invalid`].
     pub fn from_json(text: &str, origin: &str) -> Result<Self, ModelError> {
-        let model: SvmModel = serde_json::from_str(text)
-            .map_err(|e| ModelError::Parse { path: origin.to_string(), message: e.to_string() })?;
-        model.validate().map_err(|message| ModelError::Invalid { path: origin.to_string(), message })?;
+        let model: SvmModel = serde_json::from_str(text).map_err(|e| ModelError::Parse {
+            path: origin.to_string(),
+            message: e.to_string(),
+        })?;
+        model.validate().map_err(|message| ModelError::Invalid {
+            path: origin.to_string(),
+            message,
+        })?;
         Ok(model)
     }
 
     fn validate(&self) -> Result<(), String> {
         if self.kernel != "rbf" {
-            return Err(format!("kernel is {:?}, only \"rbf\" is supported", self.kernel));
+            return Err(format!(
+                "kernel is {:?}, only \"rbf\" is supported",
+                self.kernel
+            ));
         }
         if !(self.gamma.is_finite() && self.gamma > 0.0) {
-            return Err(format!("gamma must be a positive number, got {}", self.gamma));
+            return Err(format!(
+                "gamma must be a positive number, got {}",
+                self.gamma
+            ));
         }
         if self.support_vectors.is_empty() {
             return Err("support_vectors is empty".into());
@@ -93,7 +107,12 @@ impl SvmModel {
                 self.dual_coef.len()
             ));
         }
-        let finite = self.support_vectors.iter().flatten().chain(&self.dual_coef).all(|v| v.is_finite());
+        let finite = self
+            .support_vectors
+            .iter()
+            .flatten()
+            .chain(&self.dual_coef)
+            .all(|v| v.is_finite());
         if !finite || !self.intercept.is_finite() {
             return Err("support_vectors, dual_coef and intercept must be finite numbers".into());
         }
@@ -112,7 +131,11 @@ impl SvmModel {
 
     /// The decision value for an 8-bit RGB colour.
     pub fn decision_u8(&self, rgb: [u8; 3]) -> f64 {
-        self.decision([rgb[0] as f64 / 255.0, rgb[1] as f64 / 255.0, rgb[2] as f64 / 255.0])
+        self.decision([
+            rgb[0] as f64 / 255.0,
+            rgb[1] as f64 / 255.0,
+            rgb[2] as f64 / 255.0,
+        ])
     }
 
     /// True when the exact decision function calls this 8-bit colour ball.
@@ -146,7 +169,8 @@ pub const DEFAULT_MODEL_JSON: &str = include_str!("../../firmware/models/svm2015
 /// Loads the bundled 2015 model.
 pub fn default_model() -> SvmModel {
     // The bundled file is checked by a unit test, so this cannot fail in a released build.
-    SvmModel::from_json(DEFAULT_MODEL_JSON, "bundled svm2015.json").unwrap_or_else(|e| panic!("{e}"))
+    SvmModel::from_json(DEFAULT_MODEL_JSON, "bundled svm2015.json")
+        .unwrap_or_else(|e| panic!("{e}"))
 }
 
 #[cfg(test)]
@@ -164,9 +188,12 @@ mod tests {
 
     #[test]
     fn missing_field_names_it() {
-        let err = SvmModel::from_json(r#"{"kernel":"rbf","gamma":4,"support_vectors":[[0,0,0]]}"#, "x.json")
-            .unwrap_err()
-            .to_string();
+        let err = SvmModel::from_json(
+            r#"{"kernel":"rbf","gamma":4,"support_vectors":[[0,0,0]]}"#,
+            "x.json",
+        )
+        .unwrap_err()
+        .to_string();
         assert!(err.contains("dual_coef"), "{err}");
     }
 

@@ -27,7 +27,9 @@ pub fn shared_data() -> Option<PathBuf> {
 
 /// Runs the balltrack binary; returns (exit code, stdout, stderr).
 pub fn balltrack(args: &[&str]) -> (i32, String, String) {
-    let out = command(env!("CARGO_BIN_EXE_balltrack"), args).output().expect("run balltrack");
+    let out = command(env!("CARGO_BIN_EXE_balltrack"), args)
+        .output()
+        .expect("run balltrack");
     (
         out.status.code().unwrap_or(-1),
         String::from_utf8_lossy(&out.stdout).into_owned(),
@@ -38,7 +40,9 @@ pub fn balltrack(args: &[&str]) -> (i32, String, String) {
 /// A command for a binary built by this test run. Under qemu-user (the armv7 test run) the host
 /// cannot execute an ARM binary directly (no binfmt), so it goes through qemu-arm like the test itself.
 pub fn command(bin: &str, args: &[&str]) -> std::process::Command {
-    if cfg!(target_arch = "arm") && !std::path::Path::new("/proc/sys/fs/binfmt_misc/qemu-arm").exists() {
+    if cfg!(target_arch = "arm")
+        && !std::path::Path::new("/proc/sys/fs/binfmt_misc/qemu-arm").exists()
+    {
         let probe = std::process::Command::new(bin).arg("--version").output();
         // The exec fails with ENOEXEC; through qemu's emulated posix_spawn that surfaces as exit 127.
         let cannot_exec = match &probe {
@@ -47,7 +51,8 @@ pub fn command(bin: &str, args: &[&str]) -> std::process::Command {
         };
         if cannot_exec {
             let mut c = std::process::Command::new("qemu-arm");
-            c.args(["-L", "/usr/arm-linux-gnueabihf", "-cpu", "cortex-a8", bin]).args(args);
+            c.args(["-L", "/usr/arm-linux-gnueabihf", "-cpu", "cortex-a8", bin])
+                .args(args);
             return c;
         }
     }

@@ -45,14 +45,35 @@ impl V4lCamera {
             b"MJPG" => CameraFormat::Mjpeg,
             _ => mode.format,
         };
-        let params = dev.set_params(&v4l::video::capture::Parameters::with_fps(mode.fps.round().max(1.0) as u32)).map_err(err)?;
-        let fps = if params.interval.numerator > 0 { params.interval.denominator as f64 / params.interval.numerator as f64 } else { mode.fps };
-        let got = Mode { format, width: set.width, height: set.height, fps };
-        if set.fourcc.repr != mode.format.fourcc() || set.width != mode.width || set.height != mode.height {
+        let params = dev
+            .set_params(&v4l::video::capture::Parameters::with_fps(
+                mode.fps.round().max(1.0) as u32,
+            ))
+            .map_err(err)?;
+        let fps = if params.interval.numerator > 0 {
+            params.interval.denominator as f64 / params.interval.numerator as f64
+        } else {
+            mode.fps
+        };
+        let got = Mode {
+            format,
+            width: set.width,
+            height: set.height,
+            fps,
+        };
+        if set.fourcc.repr != mode.format.fourcc()
+            || set.width != mode.width
+            || set.height != mode.height
+        {
             return Err(CameraError::WrongFormat { asked: *mode, got });
         }
         let stream = Stream::with_buffers(&dev, Type::VideoCapture, 4).map_err(err)?;
-        Ok(V4lCamera { stream: Some(stream), _dev: dev, mode: got, newest })
+        Ok(V4lCamera {
+            stream: Some(stream),
+            _dev: dev,
+            mode: got,
+            newest,
+        })
     }
 }
 
@@ -73,20 +94,32 @@ impl Camera for V4lCamera {
         self.mode
     }
 
-    fn next_frame(&mut self, timeout: Duration, out: &mut Vec<u8>) -> Result<FrameMeta, CameraError> {
-        let stream = self.stream.as_mut().ok_or_else(|| CameraError::Gone("stream closed".into()))?;
+    fn next_frame(
+        &mut self,
+        timeout: Duration,
+        out: &mut Vec<u8>,
+    ) -> Result<FrameMeta, CameraError> {
+        let stream = self
+            .stream
+            .as_mut()
+            .ok_or_else(|| CameraError::Gone("stream closed".into()))?;
         stream.set_timeout(timeout);
-        let take = |stream: &mut Stream<'static>, out: &mut Vec<u8>| -> Result<FrameMeta, CameraError> {
-            let (buf, meta) = CaptureStream::next(stream).map_err(|e| match err(e) {
-                CameraError::Timeout(_) => CameraError::Timeout(timeout),
-                other => other,
-            })?;
-            let len = (meta.bytesused as usize).min(buf.len());
-            out.clear();
-            out.extend_from_slice(&buf[..len]);
-            let t_us = meta.timestamp.sec as u64 * 1_000_000 + meta.timestamp.usec as u64;
-            Ok(FrameMeta { sequence: meta.sequence, t_us, len })
-        };
+        let take =
+            |stream: &mut Stream<'static>, out: &mut Vec<u8>| -> Result<FrameMeta, CameraError> {
+                let (buf, meta) = CaptureStream::next(stream).map_err(|e| match err(e) {
+                    CameraError::Timeout(_) => CameraError::Timeout(timeout),
+                    other => other,
+                })?;
+                let len = (meta.bytesused as usize).min(buf.len());
+                out.clear();
+                out.extend_from_slice(&buf[..len]);
+                let t_us = meta.timestamp.sec as u64 * 1_000_000 + meta.timestamp.usec as u64;
+                Ok(FrameMeta {
+                    sequence: meta.sequence,
+                    t_us,
+                    len,
+                })
+            };
         let mut meta = take(stream, out)?;
         if self.newest {
             // Anything already waiting is newer: take it instead (the skipped ones show as sequence gaps).
@@ -133,14 +166,26 @@ pub fn probe() -> Vec<String> {
                         .unwrap_or_default()
                         .iter()
                         .filter_map(|i| match i.interval {
-                            v4l::frameinterval::FrameIntervalEnum::Discrete(fr) if fr.numerator > 0 => Some(format!("{:.0}", fr.denominator as f64 / fr.numerator as f64)),
+                            v4l::frameinterval::FrameIntervalEnum::Discrete(fr)
+                                if fr.numerator > 0 =>
+                            {
+                                Some(format!(
+                                    "{:.0}",
+                                    fr.denominator as f64 / fr.numerator as f64
+                                ))
+                            }
                             _ => None,
                         })
                         .collect();
                     sizes.push(format!("{}x{}@{}", d.width, d.height, rates.join("/")));
                 }
             }
-            out.push(format!("  {} ({}): {}", f.fourcc, f.description, sizes.join(" ")));
+            out.push(format!(
+                "  {} ({}): {}",
+                f.fourcc,
+                f.description,
+                sizes.join(" ")
+            ));
         }
     }
     out

@@ -94,7 +94,12 @@ pub struct LaserConfig {
 
 impl Default for LaserConfig {
     fn default() -> Self {
-        LaserConfig { shot_timeout_ms: 2500, retries: 1, baud: 115_200, gate_on_target: true }
+        LaserConfig {
+            shot_timeout_ms: 2500,
+            retries: 1,
+            baud: 115_200,
+            gate_on_target: true,
+        }
     }
 }
 
@@ -114,7 +119,16 @@ impl<P: Read + Write> Ut390b<P> {
     /// A driver on an open port. The port should return promptly from `read` when no data is waiting
     /// (a short timeout, or non-blocking).
     pub fn new(port: P, cfg: LaserConfig) -> Self {
-        Ut390b { port, cfg, parser: Parser::new(), events: Vec::new(), buf: [0; 256], pending: None, rapid: false, stats: LineStats::default() }
+        Ut390b {
+            port,
+            cfg,
+            parser: Parser::new(),
+            events: Vec::new(),
+            buf: [0; 256],
+            pending: None,
+            rapid: false,
+            stats: LineStats::default(),
+        }
     }
 
     /// Counters so far.
@@ -192,7 +206,14 @@ impl<P: Read + Write> Ut390b<P> {
                         break;
                     }
                 }
-                Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::Interrupted) => break,
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::Interrupted
+                    ) =>
+                {
+                    break
+                }
                 Err(e) => return Err(e.into()),
             }
         }
@@ -204,7 +225,9 @@ impl<P: Read + Write> Ut390b<P> {
                     self.pending = Some((now, tries + 1));
                 } else {
                     self.pending = None;
-                    out.push(Reading::Timeout { t_us: now.as_micros() as u64 });
+                    out.push(Reading::Timeout {
+                        t_us: now.as_micros() as u64,
+                    });
                 }
             }
         }
@@ -222,7 +245,11 @@ impl<P: Read + Write> Ut390b<P> {
                 if index.is_none() {
                     self.pending = None;
                 }
-                out.push(Reading::Distance { t_us: t(*bytes), distance_mm: *mm, index: *index });
+                out.push(Reading::Distance {
+                    t_us: t(*bytes),
+                    distance_mm: *mm,
+                    index: *index,
+                });
             }
             Event::OutOfRange => {
                 self.pending = None;
@@ -279,24 +306,40 @@ mod tests {
 
     #[test]
     fn gated_shots_fire_only_on_target_and_never_twice() {
-        let port = ScriptPort { written: Vec::new(), input: Default::default() };
+        let port = ScriptPort {
+            written: Vec::new(),
+            input: Default::default(),
+        };
         let mut d = Ut390b::new(port, LaserConfig::default());
         assert!(!d.trigger_when(Duration::ZERO, false).unwrap());
         assert!(d.port.written.is_empty());
         assert!(d.trigger_when(Duration::ZERO, true).unwrap());
-        assert!(!d.trigger_when(Duration::from_millis(10), true).unwrap(), "one shot at a time");
+        assert!(
+            !d.trigger_when(Duration::from_millis(10), true).unwrap(),
+            "one shot at a time"
+        );
         assert_eq!(d.port.written, b"*00004#");
     }
 
     #[test]
     fn the_timestamp_is_the_arrival_less_the_transmission_time() {
         let pk = protocol::distance_packet(2500);
-        let port = ScriptPort { written: Vec::new(), input: pk.iter().copied().collect() };
+        let port = ScriptPort {
+            written: Vec::new(),
+            input: pk.iter().copied().collect(),
+        };
         let mut d = Ut390b::new(port, LaserConfig::default());
         d.trigger(Duration::ZERO).unwrap();
         let r = d.poll(Duration::from_millis(1000)).unwrap();
         // 18 bytes at 115200 8N1 = 1562 us.
-        assert_eq!(r, vec![Reading::Distance { t_us: 1_000_000 - 1562, distance_mm: 2500, index: None }]);
+        assert_eq!(
+            r,
+            vec![Reading::Distance {
+                t_us: 1_000_000 - 1562,
+                distance_mm: 2500,
+                index: None
+            }]
+        );
         assert!(!d.busy());
     }
 }

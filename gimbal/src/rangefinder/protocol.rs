@@ -53,13 +53,31 @@ pub fn frame(ty: u8, payload: &[u8]) -> Vec<u8> {
 /// A single-shot distance packet (type 40).
 pub fn distance_packet(mm: u32) -> Vec<u8> {
     let d = mm.min(99_999_999);
-    frame(40, &[(d / 1_000_000 % 100) as u8, (d / 10_000 % 100) as u8, (d / 100 % 100) as u8, (d % 100) as u8])
+    frame(
+        40,
+        &[
+            (d / 1_000_000 % 100) as u8,
+            (d / 10_000 % 100) as u8,
+            (d / 100 % 100) as u8,
+            (d % 100) as u8,
+        ],
+    )
 }
 
 /// A rapid-fire packet (type 45): running index, distance.
 pub fn rapid_packet(index: u16, mm: u32) -> Vec<u8> {
     let d = mm.min(99_999_999);
-    frame(45, &[(index / 100 % 100) as u8, (index % 100) as u8, (d / 1_000_000 % 100) as u8, (d / 10_000 % 100) as u8, (d / 100 % 100) as u8, (d % 100) as u8])
+    frame(
+        45,
+        &[
+            (index / 100 % 100) as u8,
+            (index % 100) as u8,
+            (d / 1_000_000 % 100) as u8,
+            (d / 10_000 % 100) as u8,
+            (d / 100 % 100) as u8,
+            (d % 100) as u8,
+        ],
+    )
 }
 
 /// What the device said.
@@ -161,7 +179,10 @@ impl Parser {
         if d.len() < 8 || d.len() % 2 != 0 {
             return Event::BadFrame;
         }
-        let pairs: Vec<u32> = d.chunks_exact(2).map(|p| (p[0] * 10 + p[1]) as u32).collect();
+        let pairs: Vec<u32> = d
+            .chunks_exact(2)
+            .map(|p| (p[0] * 10 + p[1]) as u32)
+            .collect();
         let len = (pairs[0] * 100 + pairs[1]) as usize;
         if len != pairs.len() - 2 {
             return Event::BadFrame;
@@ -175,8 +196,16 @@ impl Parser {
         let bytes = d.len() + 2;
         let mm = |p: &[u32]| p.iter().fold(0u32, |a, &v| a * 100 + v);
         match (ty, payload.len()) {
-            (40, 4) => Event::Distance { mm: mm(payload), index: None, bytes },
-            (45, 6) => Event::Distance { mm: mm(&payload[2..]), index: Some((payload[0] * 100 + payload[1]) as u16), bytes },
+            (40, 4) => Event::Distance {
+                mm: mm(payload),
+                index: None,
+                bytes,
+            },
+            (45, 6) => Event::Distance {
+                mm: mm(&payload[2..]),
+                index: Some((payload[0] * 100 + payload[1]) as u16),
+                bytes,
+            },
             (60, 0) => Event::Ack,
             (0, 0) => Event::Rejected,
             (40, _) | (45, _) => Event::BadFrame,
@@ -211,9 +240,30 @@ mod tests {
 
     #[test]
     fn the_published_frames_decode() {
-        assert_eq!(parse(b"*0006400000112784#"), vec![Event::Distance { mm: 1127, index: None, bytes: 18 }]);
-        assert_eq!(parse(b"*0006400000319269#"), vec![Event::Distance { mm: 3192, index: None, bytes: 18 }]);
-        assert_eq!(parse(b"*00084500750000060539#"), vec![Event::Distance { mm: 605, index: Some(75), bytes: 22 }]);
+        assert_eq!(
+            parse(b"*0006400000112784#"),
+            vec![Event::Distance {
+                mm: 1127,
+                index: None,
+                bytes: 18
+            }]
+        );
+        assert_eq!(
+            parse(b"*0006400000319269#"),
+            vec![Event::Distance {
+                mm: 3192,
+                index: None,
+                bytes: 18
+            }]
+        );
+        assert_eq!(
+            parse(b"*00084500750000060539#"),
+            vec![Event::Distance {
+                mm: 605,
+                index: Some(75),
+                bytes: 22
+            }]
+        );
         assert_eq!(parse(b"*00026062#"), vec![Event::Ack]);
         assert_eq!(parse(b"*00020002#"), vec![Event::Rejected]);
         assert_eq!(parse(b"*000720150000000042#"), vec![Event::OtherPacket(20)]);
@@ -225,7 +275,19 @@ mod tests {
     fn text_and_glued_packets_as_the_firmware_prints_them() {
         let s = b"Dist: 1127,curtemp =22\r\nV2.0\r\n\r\nnDist: 1127,tempDv=0 \r\n*0006400000112784#*00026062#pInitDataWrite TRUE\r\nOUT_RAN dist = 30\r\nMEDIUM2 AND THIN NOT MATCH\r\n";
         let e = parse(s);
-        assert_eq!(e, vec![Event::Distance { mm: 1127, index: None, bytes: 18 }, Event::Ack, Event::OutOfRange, Event::WeakSignal]);
+        assert_eq!(
+            e,
+            vec![
+                Event::Distance {
+                    mm: 1127,
+                    index: None,
+                    bytes: 18
+                },
+                Event::Ack,
+                Event::OutOfRange,
+                Event::WeakSignal
+            ]
+        );
     }
 
     #[test]
@@ -233,17 +295,43 @@ mod tests {
         assert_eq!(parse(b"*0006400000112785#"), vec![Event::BadFrame]);
         assert_eq!(parse(b"*000640000011278#"), vec![Event::BadFrame]);
         assert_eq!(parse(b"*0007400000112784#"), vec![Event::BadFrame]);
-        assert_eq!(parse(b"*00064000x0112784#*0006400000112784#"), vec![Event::BadFrame, Event::Distance { mm: 1127, index: None, bytes: 18 }]);
-        assert_eq!(parse(b"*000640*0006400000112784#"), vec![Event::BadFrame, Event::Distance { mm: 1127, index: None, bytes: 18 }]);
+        assert_eq!(
+            parse(b"*00064000x0112784#*0006400000112784#"),
+            vec![
+                Event::BadFrame,
+                Event::Distance {
+                    mm: 1127,
+                    index: None,
+                    bytes: 18
+                }
+            ]
+        );
+        assert_eq!(
+            parse(b"*000640*0006400000112784#"),
+            vec![
+                Event::BadFrame,
+                Event::Distance {
+                    mm: 1127,
+                    index: None,
+                    bytes: 18
+                }
+            ]
+        );
     }
 
     fn garbage() -> impl Strategy<Value = Vec<u8>> {
-        proptest::collection::vec(prop_oneof![any::<u8>(), Just(b'*'), Just(b'#'), Just(b'0'), Just(b'\n')], 0..40)
+        proptest::collection::vec(
+            prop_oneof![any::<u8>(), Just(b'*'), Just(b'#'), Just(b'0'), Just(b'\n')],
+            0..40,
+        )
     }
 
     /// 2000 cases in the normal suite; `BT_FUZZ_CASES=N` for a long fuzzing run.
     fn cases() -> u32 {
-        std::env::var("BT_FUZZ_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(2000)
+        std::env::var("BT_FUZZ_CASES")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(2000)
     }
 
     proptest! {

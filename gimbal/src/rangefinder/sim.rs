@@ -72,7 +72,11 @@ impl Simulator {
         let stop = Arc::new(AtomicBool::new(false));
         let st = stop.clone();
         let thread = std::thread::spawn(move || run(master, s, st));
-        Ok(Simulator { path, stop, thread: Some(thread) })
+        Ok(Simulator {
+            path,
+            stop,
+            thread: Some(thread),
+        })
     }
 
     /// The pseudo-terminal to open as the rangefinder port.
@@ -156,12 +160,14 @@ fn run(mut port: Tty, s: SimSettings, stop: Arc<AtomicBool>) -> u32 {
                 }
             }
             if s.fault == Fault::Garbage {
-                let junk: Vec<u8> = (0..24).map(|_| {
-                    rng ^= rng << 13;
-                    rng ^= rng >> 7;
-                    rng ^= rng << 17;
-                    (rng & 0xFF) as u8
-                }).collect();
+                let junk: Vec<u8> = (0..24)
+                    .map(|_| {
+                        rng ^= rng << 13;
+                        rng ^= rng >> 7;
+                        rng ^= rng << 17;
+                        (rng & 0xFF) as u8
+                    })
+                    .collect();
                 let _ = port.write_all(&junk);
                 let _ = port.write_all(b"\n");
             }
@@ -174,12 +180,21 @@ fn run(mut port: Tty, s: SimSettings, stop: Arc<AtomicBool>) -> u32 {
 }
 
 /// One reply, and whether it carries a valid distance.
-fn packet(s: &SimSettings, k: &mut usize, index: Option<u16>, replies: &mut u32) -> (Vec<u8>, bool) {
+fn packet(
+    s: &SimSettings,
+    k: &mut usize,
+    index: Option<u16>,
+    replies: &mut u32,
+) -> (Vec<u8>, bool) {
     *replies += 1;
     if s.fault == Fault::OutOfRange {
         return (b"OUT_RAN dist = 30\r\n".to_vec(), false);
     }
-    let mm = s.distances_mm.get(*k % s.distances_mm.len().max(1)).copied().unwrap_or(0);
+    let mm = s
+        .distances_mm
+        .get(*k % s.distances_mm.len().max(1))
+        .copied()
+        .unwrap_or(0);
     *k += 1;
     let mut p = match index {
         Some(i) => rapid_packet(i, mm),
@@ -192,7 +207,8 @@ fn packet(s: &SimSettings, k: &mut usize, index: Option<u16>, replies: &mut u32)
         p[n - 2] = if p[n - 2] == b'9' { b'0' } else { p[n - 2] + 1 };
     }
     if s.chatty && index.is_none() {
-        let mut out = format!("Dist: {mm},curtemp =22\r\nV2.0\r\n\r\nnDist: {mm},tempDv=0 \r\n").into_bytes();
+        let mut out =
+            format!("Dist: {mm},curtemp =22\r\nV2.0\r\n\r\nnDist: {mm},tempDv=0 \r\n").into_bytes();
         out.extend_from_slice(&p);
         return (out, !corrupt);
     }
@@ -206,11 +222,22 @@ mod tests {
     use std::time::Instant;
 
     fn cfg() -> LaserConfig {
-        LaserConfig { shot_timeout_ms: 400, retries: 1, baud: 115_200, gate_on_target: false }
+        LaserConfig {
+            shot_timeout_ms: 400,
+            retries: 1,
+            baud: 115_200,
+            gate_on_target: false,
+        }
     }
 
     fn settings(fault: Fault) -> SimSettings {
-        SimSettings { single_delay: Duration::from_millis(40), rapid_period: Duration::from_millis(30), distances_mm: vec![1127, 3192, 25_000, 605], fault, chatty: true }
+        SimSettings {
+            single_delay: Duration::from_millis(40),
+            rapid_period: Duration::from_millis(30),
+            distances_mm: vec![1127, 3192, 25_000, 605],
+            fault,
+            chatty: true,
+        }
     }
 
     /// Fires `n` single shots one after another over the pty; returns the readings.
@@ -236,7 +263,15 @@ mod tests {
     }
 
     fn distances(r: &[Reading]) -> Vec<u32> {
-        r.iter().filter_map(|r| if let Reading::Distance { distance_mm, .. } = r { Some(*distance_mm) } else { None }).collect()
+        r.iter()
+            .filter_map(|r| {
+                if let Reading::Distance { distance_mm, .. } = r {
+                    Some(*distance_mm)
+                } else {
+                    None
+                }
+            })
+            .collect()
     }
 
     #[test]
@@ -244,7 +279,16 @@ mod tests {
         let (r, stats, sent) = shots(Fault::None, 4);
         assert_eq!(distances(&r), vec![1127, 3192, 25_000, 605], "{r:?}");
         assert_eq!(sent, 4);
-        let ts: Vec<u64> = r.iter().map(|r| if let Reading::Distance { t_us, .. } = r { *t_us } else { 0 }).collect();
+        let ts: Vec<u64> = r
+            .iter()
+            .map(|r| {
+                if let Reading::Distance { t_us, .. } = r {
+                    *t_us
+                } else {
+                    0
+                }
+            })
+            .collect();
         assert!(ts.windows(2).all(|w| w[1] > w[0]), "{ts:?}");
         assert_eq!(stats.bad_frames, 0);
     }
@@ -270,7 +314,10 @@ mod tests {
     #[test]
     fn out_of_range_and_silence_are_readings_not_distances() {
         let (r, _, _) = shots(Fault::OutOfRange, 2);
-        assert!(r.iter().all(|r| matches!(r, Reading::OutOfRange { .. })), "{r:?}");
+        assert!(
+            r.iter().all(|r| matches!(r, Reading::OutOfRange { .. })),
+            "{r:?}"
+        );
         let (r, stats, _) = shots(Fault::Silent, 1);
         assert!(matches!(r[..], [Reading::Timeout { .. }]), "{r:?}");
         assert_eq!(stats.timeouts, 2, "one retry, then given up");
@@ -286,15 +333,31 @@ mod tests {
     fn rapid_fire_streams_indexed_readings() {
         let sim = Simulator::start(settings(Fault::None)).unwrap();
         let mut laser = Ut390b::new(open_port(sim.path()).unwrap(), cfg());
-        laser.send(super::super::protocol::Command::RapidStart).unwrap();
+        laser
+            .send(super::super::protocol::Command::RapidStart)
+            .unwrap();
         let t0 = Instant::now();
         let mut got = Vec::new();
         while got.len() < 5 && t0.elapsed() < Duration::from_secs(3) {
             got.extend(laser.poll(t0.elapsed()).unwrap());
             std::thread::sleep(Duration::from_millis(5));
         }
-        laser.send(super::super::protocol::Command::RapidStop).unwrap();
-        let idx: Vec<u16> = got.iter().filter_map(|r| if let Reading::Distance { index, .. } = r { *index } else { None }).collect();
-        assert!(idx.len() >= 5 && idx.windows(2).all(|w| w[1] == w[0] + 1), "{got:?}");
+        laser
+            .send(super::super::protocol::Command::RapidStop)
+            .unwrap();
+        let idx: Vec<u16> = got
+            .iter()
+            .filter_map(|r| {
+                if let Reading::Distance { index, .. } = r {
+                    *index
+                } else {
+                    None
+                }
+            })
+            .collect();
+        assert!(
+            idx.len() >= 5 && idx.windows(2).all(|w| w[1] == w[0] + 1),
+            "{got:?}"
+        );
     }
 }

@@ -27,7 +27,12 @@ fn baud(b: u32) -> io::Result<BaudRate> {
         57600 => BaudRate::B57600,
         115_200 => BaudRate::B115200,
         230_400 => BaudRate::B230400,
-        _ => return Err(io::Error::new(io::ErrorKind::InvalidInput, format!("unsupported baud rate {b}"))),
+        _ => {
+            return Err(io::Error::new(
+                io::ErrorKind::InvalidInput,
+                format!("unsupported baud rate {b}"),
+            ))
+        }
     })
 }
 
@@ -54,7 +59,11 @@ impl Tty {
     /// # Errors
     /// The OS error (ENOENT: no such device; EACCES: not in group dialout).
     pub fn open(path: &Path, rate: u32, timeout: Duration) -> io::Result<Self> {
-        let file = OpenOptions::new().read(true).write(true).custom_flags(libc_flags()).open(path)?;
+        let file = OpenOptions::new()
+            .read(true)
+            .write(true)
+            .custom_flags(libc_flags())
+            .open(path)?;
         make_raw(&file, rate)?;
         Ok(Tty { file, timeout })
     }
@@ -66,7 +75,8 @@ impl Tty {
     pub fn from_fd(fd: OwnedFd, rate: u32, timeout: Duration) -> io::Result<Self> {
         let file = File::from(fd);
         let _ = make_raw(&file, rate); // a pty master may refuse termios; it is raw enough then
-        let flags = nix::fcntl::fcntl(&file, nix::fcntl::FcntlArg::F_GETFL).map_err(io::Error::from)?;
+        let flags =
+            nix::fcntl::fcntl(&file, nix::fcntl::FcntlArg::F_GETFL).map_err(io::Error::from)?;
         let flags = nix::fcntl::OFlag::from_bits_truncate(flags) | nix::fcntl::OFlag::O_NONBLOCK;
         nix::fcntl::fcntl(&file, nix::fcntl::FcntlArg::F_SETFL(flags)).map_err(io::Error::from)?;
         Ok(Tty { file, timeout })
@@ -91,7 +101,9 @@ impl Read for Tty {
             return Err(io::Error::new(io::ErrorKind::TimedOut, "no data"));
         }
         match self.file.read(buf) {
-            Err(e) if e.kind() == io::ErrorKind::WouldBlock => Err(io::Error::new(io::ErrorKind::TimedOut, "no data")),
+            Err(e) if e.kind() == io::ErrorKind::WouldBlock => {
+                Err(io::Error::new(io::ErrorKind::TimedOut, "no data"))
+            }
             r => r,
         }
     }
