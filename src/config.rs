@@ -30,6 +30,9 @@ pub struct CameraConfig {
     pub fps: u32,
     /// Always process the newest frame, skipping queued older ones.
     pub newest: bool,
+    /// Camera controls by their driver names (`v4l2-ctl -l`), set at every open, e.g.
+    /// `{ "Exposure, Auto" = 1, "Exposure (Absolute)" = 100, "Focus, Auto" = 0 }`.
+    pub controls: std::collections::BTreeMap<String, i64>,
 }
 
 impl Default for CameraConfig {
@@ -44,6 +47,7 @@ impl Default for CameraConfig {
             height: 480,
             fps: 30,
             newest: true,
+            controls: Default::default(),
         }
     }
 }

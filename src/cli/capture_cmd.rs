@@ -67,6 +67,7 @@ pub fn record_cmd(args: &RecordArgs) -> Result<ExitCode> {
     let opener = gimbal::camera::v4l2::V4lOpener {
         path: args.device.clone(),
         newest: args.newest,
+        controls: Vec::new(),
     };
     let mut cap = Capture::open(opener, mode, Duration::from_secs(2), 5)
         .with_context(|| format!("opening {}", args.device.display()))?;

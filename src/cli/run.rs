@@ -218,6 +218,7 @@ fn live_source(dev: &Path, cfg: &Config) -> Result<Box<dyn FrameSource>> {
     let opener = gimbal::camera::v4l2::V4lOpener {
         path: dev.to_path_buf(),
         newest: c.newest,
+        controls: c.controls.iter().map(|(k, v)| (k.clone(), *v)).collect(),
     };
     let cap = Capture::open(opener, mode, Duration::from_millis(500), 4)
         .with_context(|| format!("opening camera.device {}", dev.display()))?;

@@ -34,7 +34,47 @@ impl V4lCamera {
     /// # Errors
     /// [`CameraError`] naming what failed.
     pub fn open(path: &std::path::Path, mode: &Mode, newest: bool) -> Result<Self, CameraError> {
+        Self::open_with_controls(path, mode, newest, &[])
+    }
+
+    /// [`V4lCamera::open`], then sets camera controls by their driver names, case-insensitively
+    /// (e.g. `("Exposure, Auto", 1)`, `("White Balance Temperature, Auto", 0)`, `("Focus, Auto", 0)`;
+    /// `v4l2-ctl -l` lists them). A control the camera lacks is an error naming it.
+    ///
+    /// # Errors
+    /// [`CameraError`] naming what failed.
+    pub fn open_with_controls(
+        path: &std::path::Path,
+        mode: &Mode,
+        newest: bool,
+        controls: &[(String, i64)],
+    ) -> Result<Self, CameraError> {
         let dev = Device::with_path(path).map_err(err)?;
+        if !controls.is_empty() {
+            let known = dev.query_controls().map_err(err)?;
+            for (name, value) in controls {
+                let d = known
+                    .iter()
+                    .find(|d| d.name.eq_ignore_ascii_case(name))
+                    .ok_or_else(|| {
+                        let names: Vec<&str> = known.iter().map(|d| d.name.as_str()).collect();
+                        CameraError::Io(std::io::Error::new(
+                            std::io::ErrorKind::NotFound,
+                            format!(
+                                "camera has no control {name:?} (it has: {})",
+                                names.join(", ")
+                            ),
+                        ))
+                    })?;
+                let v = if matches!(d.typ, v4l::control::Type::Boolean) {
+                    v4l::control::Value::Boolean(*value != 0)
+                } else {
+                    v4l::control::Value::Integer(*value)
+                };
+                dev.set_control(v4l::control::Control { id: d.id, value: v })
+                    .map_err(err)?;
+            }
+        }
         let mut fmt = dev.format().map_err(err)?;
         fmt.width = mode.width;
         fmt.height = mode.height;
@@ -138,11 +178,18 @@ pub struct V4lOpener {
     pub path: PathBuf,
     /// Always hand out the newest frame.
     pub newest: bool,
+    /// Controls to set at every open, by driver name.
+    pub controls: Vec<(String, i64)>,
 }
 
 impl CameraOpener for V4lOpener {
     fn open(&mut self, mode: &Mode) -> Result<Box<dyn Camera>, CameraError> {
-        Ok(Box::new(V4lCamera::open(&self.path, mode, self.newest)?))
+        Ok(Box::new(V4lCamera::open_with_controls(
+            &self.path,
+            mode,
+            self.newest,
+            &self.controls,
+        )?))
     }
 }
 
