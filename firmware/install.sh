@@ -1,7 +1,7 @@
 #!/bin/sh
 # Installs a cross-built balltrack and its files on the BeagleBone. Run on the board as root:
 #   sudo ./install.sh ./balltrack
-# (build it with `cargo build --release --target armv7-unknown-linux-gnueabihf` and copy this folder
+# (build it with `cargo build --release --features board --target armv7-unknown-linux-gnueabihf`, copy this folder
 # and target/armv7-unknown-linux-gnueabihf/release/balltrack to the board).
 set -eu
 bin=${1:?usage: install.sh PATH_TO_BALLTRACK_BINARY}

@@ -23,8 +23,8 @@ plugin_dir=${ICOUNT_DIR:-target/icount}
 tools=../shared/tools/arm-icount
 [ -f "$plugin_dir/libicount.so" ] || bash "$tools/build.sh" "$(realpath -m "$plugin_dir")" >/dev/null
 plugin=$(realpath "$plugin_dir/libicount.so")
-cargo build --release --quiet
-cargo build --release --quiet --target $target
+cargo build --release --quiet --features board
+cargo build --release --quiet --features board --target $target
 work=$(mktemp -d); trap 'rm -rf "$work"' EXIT
 ./target/release/balltrack convert --input "$input" --out "$work/rec" --format "$format" --size "$size" --max-frames "$frames" 2>/dev/null
 run() { # mode, extra bench args...

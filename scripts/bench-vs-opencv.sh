@@ -15,7 +15,7 @@ while [ $# -gt 0 ]; do
 done
 base=../shared/tools/baseline
 python3 -c "import cv2, sklearn" 2>/dev/null || python3 -m pip install -q -r "$base/requirements.txt"
-cargo build --release --quiet
+cargo build --release --quiet --features board
 input=$(realpath "$input")
 work=$(mktemp -d); trap 'rm -rf "$work"' EXIT
 for k in $(seq "$rounds"); do
