@@ -35,6 +35,19 @@ fn duty(dir: &Path, pan: bool) -> u64 {
         .unwrap()
 }
 
+/// Waits (at most a minute) until the file has more than `lines` lines.
+fn wait_for_lines(p: &Path, lines: usize) {
+    let t0 = std::time::Instant::now();
+    while t0.elapsed() < Duration::from_secs(60)
+        && std::fs::read_to_string(p)
+            .map(|t| t.lines().count())
+            .unwrap_or(0)
+            <= lines
+    {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
 fn rows(p: &Path) -> Vec<csv::StringRecord> {
     csv::Reader::from_path(p)
         .unwrap()
@@ -107,17 +120,7 @@ fn sigterm_mid_run_parks_the_servos_and_keeps_the_logs_up_to_the_signal() {
         .unwrap();
     let frames_csv = dir.path().join("logs/run-0001/frames.csv");
     // Wait until it has logged a while (the replay runs at 30 fps, forever).
-    let t0 = std::time::Instant::now();
-    while t0.elapsed() < Duration::from_secs(60) {
-        if std::fs::read_to_string(&frames_csv)
-            .map(|t| t.lines().count())
-            .unwrap_or(0)
-            > 25
-        {
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(100));
-    }
+    wait_for_lines(&frames_csv, 25);
     // The servos moved off centre before the signal.
     assert_ne!(duty(dir.path(), true), 1_500_000);
     let pid = child.id() as i32;
@@ -166,15 +169,7 @@ fn sigkill_leaves_logs_readable_up_to_the_last_flush() {
     .spawn()
     .unwrap();
     let frames_csv = dir.path().join("logs/run-0001/frames.csv");
-    let t0 = std::time::Instant::now();
-    while t0.elapsed() < Duration::from_secs(60)
-        && std::fs::read_to_string(&frames_csv)
-            .map(|t| t.lines().count())
-            .unwrap_or(0)
-            < 40
-    {
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    wait_for_lines(&frames_csv, 39);
     // An arbitrary moment between flushes.
     std::thread::sleep(Duration::from_millis(137));
     child.kill().unwrap();
@@ -294,15 +289,7 @@ fn pwm_files_that_become_unwritable_are_counted_and_the_run_goes_on() {
     .spawn()
     .unwrap();
     let frames_csv = dir.path().join("logs/run-0001/frames.csv");
-    let t0 = std::time::Instant::now();
-    while t0.elapsed() < Duration::from_secs(60)
-        && std::fs::read_to_string(&frames_csv)
-            .map(|t| t.lines().count())
-            .unwrap_or(0)
-            < 12
-    {
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    wait_for_lines(&frames_csv, 11);
     // The pan channel's duty file turns into something that cannot be written (as an overlay unload
     // or a driver fault would leave it).
     let duty = dir.path().join(

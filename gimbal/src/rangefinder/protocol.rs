@@ -319,6 +319,14 @@ mod tests {
         );
     }
 
+    /// The packet the device sends for a distance (rapid fire when indexed).
+    fn packet(mm: u32, index: Option<u16>) -> Vec<u8> {
+        match index {
+            Some(i) => rapid_packet(i, mm),
+            None => distance_packet(mm),
+        }
+    }
+
     fn garbage() -> impl Strategy<Value = Vec<u8>> {
         proptest::collection::vec(
             prop_oneof![any::<u8>(), Just(b'*'), Just(b'#'), Just(b'0'), Just(b'\n')],
@@ -347,7 +355,7 @@ mod tests {
                 // with a newline first, as a line of text would.
                 stream.extend_from_slice(g);
                 stream.push(b'\n');
-                let pk = match idx { Some(i) => rapid_packet(*i, *mm), None => distance_packet(*mm) };
+                let pk = packet(*mm, *idx);
                 stream.extend_from_slice(&pk);
                 sent.push((*mm, *idx));
             }
@@ -368,7 +376,7 @@ mod tests {
             for e in parse(&bytes) {
                 if let Event::Distance { mm, index, .. } = e {
                     // It verified: re-encoding it must give a substring of the input.
-                    let pk = match index { Some(i) => rapid_packet(i, mm), None => distance_packet(mm) };
+                    let pk = packet(mm, index);
                     prop_assert!(bytes.windows(pk.len()).any(|w| w == &pk[..]));
                 }
             }
