@@ -37,6 +37,27 @@ pub fn mean_luma(img: &Image, r: Rect) -> f64 {
     }
 }
 
+/// Each frame's overall brightness: what the LED's brightness is measured against.
+pub fn scene_luma(frames: &[(i64, Image)]) -> Vec<f64> {
+    frames
+        .iter()
+        .map(|(_, img)| mean_luma(img, Rect::full(img.width, img.height)))
+        .collect()
+}
+
+/// The sync samples of `roi` over `frames`, given their [`scene_luma`].
+pub fn led_samples(frames: &[(i64, Image)], roi: Rect, scene: &[f64]) -> Vec<LedSample> {
+    frames
+        .iter()
+        .zip(scene)
+        .map(|((t, img), &scene)| LedSample {
+            t_us: *t,
+            led: mean_luma(img, roi),
+            scene,
+        })
+        .collect()
+}
+
 /// One frame's measurements for the sync.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LedSample {
@@ -145,6 +166,8 @@ pub fn find_led_on(samples: &[LedSample], exposure_us: f64, delay_us: f64) -> Op
 pub fn find_led_roi(frames: &[(i64, Image)], block: usize) -> Option<Rect> {
     let (w, h) = (frames.first()?.1.width, frames.first()?.1.height);
     let block = block.max(2);
+    // The whole-frame brightness is the same for every block: once per frame.
+    let scene = scene_luma(frames);
     let mut best: Option<(f64, Rect)> = None;
     for by in (0..h.saturating_sub(block - 1)).step_by(block) {
         for bx in (0..w.saturating_sub(block - 1)).step_by(block) {
@@ -154,15 +177,7 @@ pub fn find_led_roi(frames: &[(i64, Image)], block: usize) -> Option<Rect> {
                 w: block,
                 h: block,
             };
-            let s: Vec<LedSample> = frames
-                .iter()
-                .map(|(t, img)| LedSample {
-                    t_us: *t,
-                    led: mean_luma(img, r),
-                    scene: mean_luma(img, Rect::full(w, h)),
-                })
-                .collect();
-            if let Some(sync) = find_led_on(&s, 33_333.0, 0.0) {
+            if let Some(sync) = find_led_on(&led_samples(frames, r, &scene), 33_333.0, 0.0) {
                 if best.is_none_or(|b| sync.contrast > b.0) {
                     best = Some((sync.contrast, r));
                 }
@@ -243,15 +258,7 @@ mod tests {
     }
 
     fn sync(fr: &[(i64, Image)], roi: Rect) -> LedSync {
-        let s: Vec<LedSample> = fr
-            .iter()
-            .map(|(t, i)| LedSample {
-                t_us: *t,
-                led: mean_luma(i, roi),
-                scene: mean_luma(i, Rect::full(i.width, i.height)),
-            })
-            .collect();
-        find_led_on(&s, 33_333.0, 343_670.0).expect("a step")
+        find_led_on(&led_samples(fr, roi, &scene_luma(fr)), 33_333.0, 343_670.0).expect("a step")
     }
 
     #[test]
@@ -316,22 +323,16 @@ mod tests {
     #[test]
     fn no_led_no_answer() {
         let fr = frames(1e12, 0.2, 100.0, 3.0);
-        let s: Vec<LedSample> = fr
-            .iter()
-            .map(|(t, i)| LedSample {
-                t_us: *t,
-                led: mean_luma(
-                    i,
-                    Rect {
-                        x: 40,
-                        y: 10,
-                        w: 6,
-                        h: 6,
-                    },
-                ),
-                scene: mean_luma(i, Rect::full(64, 48)),
-            })
-            .collect();
+        let s = led_samples(
+            &fr,
+            Rect {
+                x: 40,
+                y: 10,
+                w: 6,
+                h: 6,
+            },
+            &scene_luma(&fr),
+        );
         assert_eq!(find_led_on(&s, 33_333.0, 0.0), None);
     }
 }

@@ -71,23 +71,24 @@ fn check(name: &str, s: &Score, min_det: f64, max_false: f64, max_p50: f64, max_
     );
 }
 
+/// The vision-core issue's targets: detection >= 97 %, false <= 2 %, centre error p50 <= 1.5 px, p90 <= 4 px.
+fn meets_the_issue_targets(name: &str, s: &Score) {
+    check(name, s, 0.97, 0.02, 1.5, 4.0);
+}
+
 #[test]
 fn bundled_sample_is_tracked_within_the_targets() {
     let dir = common::sample();
     let t = truth::load(&dir.join("truth.json")).unwrap();
     for stills in [true, false] {
         let s = truth::score(&t, &run(&dir, stills, PixelFormat::YCbCr24));
-        check(
+        meets_the_issue_targets(
             if stills {
                 "sample stills"
             } else {
                 "sample tracked"
             },
             &s,
-            0.97,
-            0.02,
-            1.5,
-            4.0,
         );
     }
 }
@@ -105,14 +106,7 @@ fn shared_recording_meets_the_targets_with_and_without_the_filter() {
         (false, PixelFormat::Rgb24),
     ] {
         let s = truth::score(&t, &run(&dir, stills, format));
-        check(
-            &format!("sunny stills={stills} {format:?}"),
-            &s,
-            0.97,
-            0.02,
-            1.5,
-            4.0,
-        );
+        meets_the_issue_targets(&format!("sunny stills={stills} {format:?}"), &s);
     }
 }
 

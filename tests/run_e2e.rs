@@ -4,7 +4,7 @@
 mod common;
 use common::{balltrack, s};
 use gimbal::pwm::fake;
-use gimbal::rangefinder::sim::{SimSettings, Simulator};
+use gimbal::rangefinder::sim::{Fault, SimSettings, Simulator};
 use std::path::Path;
 use std::time::Duration;
 
@@ -46,6 +46,37 @@ fn wait_for_lines(p: &Path, lines: usize) {
     {
         std::thread::sleep(Duration::from_millis(20));
     }
+}
+
+/// A UT390B simulator answering single shots after 30 ms.
+fn laser_sim(fault: Fault) -> Simulator {
+    Simulator::start(SimSettings {
+        single_delay: Duration::from_millis(30),
+        fault,
+        ..Default::default()
+    })
+    .unwrap()
+}
+
+/// Starts `balltrack run --config cfg` in the background.
+fn spawn_run(cfg: &Path, stderr: std::process::Stdio) -> std::process::Child {
+    common::command(
+        env!("CARGO_BIN_EXE_balltrack"),
+        &["run", "--config", s(cfg)],
+    )
+    .stderr(stderr)
+    .spawn()
+    .unwrap()
+}
+
+/// The `summary` object a run prints last on stderr (`null` when there is none).
+fn summary(stderr: &str) -> serde_json::Value {
+    stderr
+        .lines()
+        .find(|l| l.contains("\"summary\""))
+        .and_then(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .map(|v| v["summary"].clone())
+        .unwrap_or_default()
 }
 
 fn rows(p: &Path) -> Vec<csv::StringRecord> {
@@ -107,17 +138,9 @@ fn a_run_logs_every_frame_moves_the_servos_reads_the_laser_and_parks() {
 #[test]
 fn sigterm_mid_run_parks_the_servos_and_keeps_the_logs_up_to_the_signal() {
     let dir = tempfile::tempdir().unwrap();
-    let sim = Simulator::start(SimSettings {
-        single_delay: Duration::from_millis(30),
-        ..Default::default()
-    })
-    .unwrap();
+    let sim = laser_sim(Fault::None);
     let cfg = config(dir.path(), sim.path(), true, 0);
-    let bin = env!("CARGO_BIN_EXE_balltrack");
-    let mut child = common::command(bin, &["run", "--config", s(&cfg)])
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut child = spawn_run(&cfg, std::process::Stdio::piped());
     let frames_csv = dir.path().join("logs/run-0001/frames.csv");
     // Wait until it has logged a while (the replay runs at 30 fps, forever).
     wait_for_lines(&frames_csv, 25);
@@ -139,35 +162,16 @@ fn sigterm_mid_run_parks_the_servos_and_keeps_the_logs_up_to_the_signal() {
     let n = rows(&frames_csv).len();
     assert!(n > 25, "{n} records");
     // Every record the run counted was written.
-    let summary = err
-        .lines()
-        .find(|l| l.contains("\"summary\""))
-        .unwrap_or_default();
-    let logged: u64 = summary
-        .split("\"frames\":")
-        .nth(1)
-        .and_then(|s| s.split(|c: char| !c.is_ascii_digit()).next())
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(0);
+    let logged = summary(&err)["frames"].as_u64().unwrap_or(0);
     assert_eq!(n as u64, logged, "{err}");
 }
 
 #[test]
 fn sigkill_leaves_logs_readable_up_to_the_last_flush() {
     let dir = tempfile::tempdir().unwrap();
-    let sim = Simulator::start(SimSettings {
-        single_delay: Duration::from_millis(30),
-        ..Default::default()
-    })
-    .unwrap();
+    let sim = laser_sim(Fault::None);
     let cfg = config(dir.path(), sim.path(), true, 0);
-    let mut child = common::command(
-        env!("CARGO_BIN_EXE_balltrack"),
-        &["run", "--config", s(&cfg)],
-    )
-    .stderr(std::process::Stdio::null())
-    .spawn()
-    .unwrap();
+    let mut child = spawn_run(&cfg, std::process::Stdio::null());
     let frames_csv = dir.path().join("logs/run-0001/frames.csv");
     wait_for_lines(&frames_csv, 39);
     // An arbitrary moment between flushes.
@@ -219,11 +223,7 @@ fn corrupt_and_truncated_frames_in_the_recording_are_skipped_and_counted() {
             .unwrap();
     }
     drop(w);
-    let sim = Simulator::start(SimSettings {
-        single_delay: Duration::from_millis(30),
-        ..Default::default()
-    })
-    .unwrap();
+    let sim = laser_sim(Fault::None);
     let cfg = config(dir.path(), sim.path(), false, 1);
     let text = std::fs::read_to_string(&cfg)
         .unwrap()
@@ -231,12 +231,11 @@ fn corrupt_and_truncated_frames_in_the_recording_are_skipped_and_counted() {
     std::fs::write(&cfg, text).unwrap();
     let (code, _, err) = balltrack(&["run", "--config", s(&cfg)]);
     assert_eq!(code, 0, "{err}");
-    let summary = err.lines().find(|l| l.contains("\"summary\"")).unwrap();
-    let v: serde_json::Value = serde_json::from_str(summary).unwrap();
-    let skipped = v["summary"]["skipped"].as_u64().unwrap();
-    let frames = v["summary"]["frames"].as_u64().unwrap();
-    assert!((2..=3).contains(&skipped), "{summary}");
-    assert_eq!(frames + skipped, 20, "{summary}");
+    let v = summary(&err);
+    let skipped = v["skipped"].as_u64().unwrap();
+    let frames = v["frames"].as_u64().unwrap();
+    assert!((2..=3).contains(&skipped), "{v}");
+    assert_eq!(frames + skipped, 20, "{v}");
     assert_eq!(
         rows(&dir.path().join("logs/run-0001/frames.csv")).len() as u64,
         frames
@@ -246,15 +245,9 @@ fn corrupt_and_truncated_frames_in_the_recording_are_skipped_and_counted() {
 
 #[test]
 fn a_noisy_or_silent_laser_never_stalls_the_vision_loop() {
-    use gimbal::rangefinder::sim::Fault;
     for (fault, kind) in [(Fault::Garbage, "distance"), (Fault::Silent, "timeout")] {
         let dir = tempfile::tempdir().unwrap();
-        let sim = Simulator::start(SimSettings {
-            single_delay: Duration::from_millis(30),
-            fault,
-            ..Default::default()
-        })
-        .unwrap();
+        let sim = laser_sim(fault);
         let cfg = config(dir.path(), sim.path(), true, 1);
         let (code, _, err) = balltrack(&["run", "--config", s(&cfg)]);
         assert_eq!(code, 0, "{fault:?}: {err}");
@@ -275,19 +268,9 @@ fn a_noisy_or_silent_laser_never_stalls_the_vision_loop() {
 #[test]
 fn pwm_files_that_become_unwritable_are_counted_and_the_run_goes_on() {
     let dir = tempfile::tempdir().unwrap();
-    let sim = Simulator::start(SimSettings {
-        single_delay: Duration::from_millis(30),
-        ..Default::default()
-    })
-    .unwrap();
+    let sim = laser_sim(Fault::None);
     let cfg = config(dir.path(), sim.path(), true, 1);
-    let child = common::command(
-        env!("CARGO_BIN_EXE_balltrack"),
-        &["run", "--config", s(&cfg)],
-    )
-    .stderr(std::process::Stdio::piped())
-    .spawn()
-    .unwrap();
+    let child = spawn_run(&cfg, std::process::Stdio::piped());
     let frames_csv = dir.path().join("logs/run-0001/frames.csv");
     wait_for_lines(&frames_csv, 11);
     // The pan channel's duty file turns into something that cannot be written (as an overlay unload
@@ -299,20 +282,10 @@ fn pwm_files_that_become_unwritable_are_counted_and_the_run_goes_on() {
     std::fs::create_dir(&duty).unwrap();
     let out = child.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
-    let summary = err
-        .lines()
-        .find(|l| l.contains("\"summary\""))
-        .unwrap_or_default();
-    let v: serde_json::Value = serde_json::from_str(summary).unwrap_or_default();
-    assert_eq!(
-        v["summary"]["frames"], 41,
-        "every frame still processed: {err}"
-    );
-    assert!(
-        v["summary"]["pwm_errors"].as_u64().unwrap_or(0) > 0,
-        "{summary}"
-    );
-    assert_eq!(v["summary"]["parked"], false, "{summary}");
+    let v = summary(&err);
+    assert_eq!(v["frames"], 41, "every frame still processed: {err}");
+    assert!(v["pwm_errors"].as_u64().unwrap_or(0) > 0, "{v}");
+    assert_eq!(v["parked"], false, "{v}");
     assert_eq!(
         out.status.code(),
         Some(3),

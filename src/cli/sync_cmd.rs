@@ -3,7 +3,7 @@
 use super::session::open_source;
 use super::InputArgs;
 use anyhow::{bail, Result};
-use balltrack::sync::{find_led_on, find_led_roi, mean_luma, LedSample};
+use balltrack::sync::{find_led_on, find_led_roi, led_samples, scene_luma};
 use balltrack::vision::image::Rect;
 use clap::Args;
 use std::process::ExitCode;
@@ -56,14 +56,7 @@ pub fn sync(args: &SyncArgs) -> Result<ExitCode> {
         .collect();
     gaps.sort();
     let period = gaps.get(gaps.len() / 2).copied().unwrap_or(33_333) as f64;
-    let samples: Vec<LedSample> = frames
-        .iter()
-        .map(|(t, img)| LedSample {
-            t_us: *t,
-            led: mean_luma(img, roi),
-            scene: mean_luma(img, Rect::full(img.width, img.height)),
-        })
-        .collect();
+    let samples = led_samples(&frames, roi, &scene_luma(&frames));
     let Some(s) = find_led_on(&samples, period, args.delay_ms * 1000.0) else {
         bail!(
             "no clear LED-on step in the region {},{},{},{}",
