@@ -181,6 +181,9 @@ pub struct Config {
     pub camera: CameraConfig,
     /// The SVM colour model; empty = the bundled 2015 model.
     pub model: Option<PathBuf>,
+    /// Colour tables compiled from `model` by `balltrack lut build` (start-up without compiling them;
+    /// refused if built from another model). Empty = compile at start-up.
+    pub lut: Option<PathBuf>,
     /// Detector settings.
     pub detector: DetectorConfig,
     /// Tracker and filter settings.
@@ -224,6 +227,9 @@ impl Config {
         if let Some(m) = c.model.as_mut() {
             fix(m);
         }
+        if let Some(m) = c.lut.as_mut() {
+            fix(m);
+        }
         Ok(c)
     }
 
@@ -253,10 +259,10 @@ impl Config {
                 self.camera.input.display()
             ));
         }
-        if let Some(m) = &self.model {
-            if let Err(e) = crate::vision::svm::SvmModel::load(m) {
-                p.push(format!("model: {e}"));
-            }
+        match load_classifier(self.model.as_deref(), self.lut.as_deref()) {
+            Err(e) if self.lut.is_some() => p.push(format!("model/lut: {e}")),
+            Err(e) => p.push(format!("model: {e}")),
+            Ok(_) => {}
         }
         if self.log.flush_ms == 0 || self.log.flush_ms > 10_000 {
             p.push(format!(
@@ -325,4 +331,28 @@ mod tests {
         std::fs::write(&f, "[camera]\nspeed = 3\n").unwrap();
         assert!(Config::load(&f).unwrap_err().contains("speed"));
     }
+}
+
+/// The colour classifier from a model file (or the bundled 2015 model) and, optionally, a table file
+/// compiled from it (checked: a table built from another model is refused, never used).
+///
+/// # Errors
+/// A message naming the file and what is wrong.
+pub fn load_classifier(
+    model: Option<&Path>,
+    lut: Option<&Path>,
+) -> Result<crate::vision::detect::Classifier, String> {
+    use crate::vision::{detect::Classifier, lut::tables_from_bytes, svm};
+    let m = match model {
+        Some(p) => svm::SvmModel::load(p).map_err(|e| e.to_string())?,
+        None => svm::default_model(),
+    };
+    let Some(path) = lut else {
+        return Ok(Classifier::new(m));
+    };
+    let bytes = std::fs::read(path)
+        .map_err(|e| format!("cannot read colour table file {}: {e}", path.display()))?;
+    let tables =
+        tables_from_bytes(&bytes, Some(&m)).map_err(|e| format!("{}: {e}", path.display()))?;
+    Classifier::with_tables(m, tables).map_err(|e| format!("{}: {e}", path.display()))
 }

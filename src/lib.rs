@@ -6,6 +6,7 @@
 //! * [`geometry`]: frames, and the ball's 3-D position from gimbal angles and laser range.
 //! * [`sync`]: Pixhawk time from the power LED filmed at start-up.
 //! * [`telemetry`]: reading logs back, whole or cut by a crash.
+//! * [`training`]: training the colour classifier (SVM), labelling from truth, hard negative mining.
 //! * [`tracking`]: the ACQUIRE / TRACK / LOST state machine around the detector.
 //! * [`frames`]: frame sources (image files, MJPEG streams) and JPEG handling.
 //! * [`truth`]: ground-truth files and scoring.
@@ -24,5 +25,6 @@ pub mod recording;
 pub mod sync;
 pub mod telemetry;
 pub mod tracking;
+pub mod training;
 pub mod truth;
 pub mod vision;

@@ -66,6 +66,9 @@ pub struct InputArgs {
     /// The SVM colour model (JSON, scikit-learn layout). Default: the bundled 2015 model.
     #[arg(long)]
     pub model: Option<PathBuf>,
+    /// Colour tables compiled from --model by `balltrack lut build` (refused if stale).
+    #[arg(long)]
+    pub lut: Option<PathBuf>,
     /// Treat every frame as an independent image: no tracking state, no filter.
     #[arg(long)]
     pub stills: bool,

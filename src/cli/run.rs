@@ -10,8 +10,7 @@ use balltrack::frames::{self, DecodeOptions, FrameSource};
 use balltrack::geometry::ball_in_mount;
 use balltrack::telemetry::RotatingCsv;
 use balltrack::tracking::Tracker;
-use balltrack::vision::detect::{Classifier, Detector, NoProbe};
-use balltrack::vision::svm::{default_model, SvmModel};
+use balltrack::vision::detect::{Detector, NoProbe};
 use clap::{Args, Subcommand};
 use gimbal::clock::{Clock, MonotonicClock};
 use gimbal::pwm::SysfsPwm;
@@ -390,12 +389,10 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         None
     };
 
-    let model = match &cfg.model {
-        Some(p) => SvmModel::load(p)?,
-        None => default_model(),
-    };
+    let classifier = balltrack::config::load_classifier(cfg.model.as_deref(), cfg.lut.as_deref())
+        .map_err(anyhow::Error::msg)?;
     let mut tracker = Tracker::new(
-        Detector::new(cfg.detector.clone(), Classifier::new(model)),
+        Detector::new(cfg.detector.clone(), classifier),
         cfg.tracker.clone(),
     );
     let mut last_health = clock.now();

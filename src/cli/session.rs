@@ -5,8 +5,7 @@ use anyhow::{Context, Result};
 use balltrack::frames::{self, DecodeOptions, Frame, FrameSource};
 use balltrack::output::TrackRecord;
 use balltrack::tracking::{TrackResult, TrackState, Tracker, TrackerConfig};
-use balltrack::vision::detect::{Classifier, Detector, DetectorConfig, NoProbe, Probe};
-use balltrack::vision::svm::{default_model, SvmModel};
+use balltrack::vision::detect::{Detector, DetectorConfig, NoProbe, Probe};
 
 /// The tracker built from the arguments.
 pub struct Session {
@@ -17,11 +16,10 @@ pub struct Session {
 
 impl Session {
     pub fn new(args: &InputArgs) -> Result<Self> {
-        let model = match &args.model {
-            Some(p) => SvmModel::load(p)?,
-            None => default_model(),
-        };
-        let det = Detector::new(DetectorConfig::default(), Classifier::new(model));
+        let classifier =
+            balltrack::config::load_classifier(args.model.as_deref(), args.lut.as_deref())
+                .map_err(anyhow::Error::msg)?;
+        let det = Detector::new(DetectorConfig::default(), classifier);
         Ok(Session {
             tracker: Tracker::new(det, TrackerConfig::default()),
             stills: args.stills,

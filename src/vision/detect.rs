@@ -3,7 +3,7 @@
 use super::blur::{blur_bits_into, Spans};
 use super::hough::{edge_purity, edges_into, fit_circle, peaks, vote_into, Edge};
 use super::image::{Image, PixelFormat, Rect};
-use super::lut::{index, ColourSpace, ColourTable, SCORE_SCALE};
+use super::lut::{index, ColourSpace, ColourTable, TableFileError, SCORE_SCALE};
 use super::morphology::{bit_close_open, BitPlane, BitScratch};
 use super::plane::Plane;
 use super::svm::SvmModel;
@@ -236,14 +236,37 @@ impl Classifier {
         &self.model
     }
 
-    /// The table for a colour space, compiled now if it was not yet.
-    pub fn table(&self, space: ColourSpace) -> &ColourTable {
-        let i = match space {
+    /// A classifier using tables compiled beforehand (`balltrack lut build`), so a model with many
+    /// support vectors starts at once on the board. Spaces the tables lack are compiled on first use.
+    ///
+    /// # Errors
+    /// [`TableFileError::Stale`] when a table was not compiled from `model`.
+    pub fn with_tables(model: SvmModel, tables: Vec<ColourTable>) -> Result<Self, TableFileError> {
+        let c = Self::new(model);
+        let fp = c.model.fingerprint();
+        for t in tables {
+            if t.model_fingerprint() != fp {
+                return Err(TableFileError::Stale {
+                    table: t.model_fingerprint(),
+                    model: fp,
+                });
+            }
+            let _ = c.tables[Self::slot(t.space())].set(t);
+        }
+        Ok(c)
+    }
+
+    fn slot(space: ColourSpace) -> usize {
+        match space {
             ColourSpace::Rgb => 0,
             ColourSpace::YCbCrFull => 1,
             ColourSpace::YCbCrVideo => 2,
-        };
-        self.tables[i].get_or_init(|| ColourTable::build(&self.model, space))
+        }
+    }
+
+    /// The table for a colour space, compiled now if it was not yet.
+    pub fn table(&self, space: ColourSpace) -> &ColourTable {
+        self.tables[Self::slot(space)].get_or_init(|| ColourTable::build(&self.model, space))
     }
 }
 

@@ -171,18 +171,146 @@ impl ColourTable {
         (self.bits[i >> 5] >> (i & 31)) & 1
     }
 
-    /// The class bitset as bytes (little-endian words), for writing to a file.
-    pub fn to_bytes(&self) -> Vec<u8> {
-        let mut out = Vec::with_capacity(16 + ENTRIES / 8 + ENTRIES);
-        out.extend_from_slice(b"BTLUT1\0\0");
-        out.extend_from_slice(&self.model_fingerprint.to_le_bytes());
-        out.push(self.space as u8);
-        for w in self.bits.iter() {
+    fn space_code(space: ColourSpace) -> u8 {
+        match space {
+            ColourSpace::Rgb => 0,
+            ColourSpace::YCbCrFull => 1,
+            ColourSpace::YCbCrVideo => 2,
+        }
+    }
+
+    fn space_of(code: u8) -> Option<ColourSpace> {
+        match code {
+            0 => Some(ColourSpace::Rgb),
+            1 => Some(ColourSpace::YCbCrFull),
+            2 => Some(ColourSpace::YCbCrVideo),
+            _ => None,
+        }
+    }
+}
+
+/// Bytes of one table in a table file: the space code, the class bits, the scores.
+const TABLE_BYTES: usize = 1 + ENTRIES / 8 + ENTRIES;
+/// The first bytes of a table file.
+pub const TABLE_FILE_MAGIC: &[u8; 8] = b"BTLUT2\0\0";
+
+/// Why a table file was refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TableFileError {
+    /// Not a table file, or one of another version.
+    #[error("not a balltrack colour table file (expected it to start with BTLUT2; build one with `balltrack lut build`)")]
+    Magic,
+    /// Its length is not that of its header's table count.
+    #[error("colour table file is {got} bytes, expected {expected}: truncated or corrupt")]
+    Length {
+        /// Bytes found.
+        got: usize,
+        /// Bytes its header implies.
+        expected: usize,
+    },
+    /// The checksum does not match the contents.
+    #[error("colour table file checksum mismatch: the file is corrupt; rebuild it with `balltrack lut build`")]
+    Checksum,
+    /// A table names an unknown colour space.
+    #[error("colour table file holds an unknown colour space code {0}")]
+    Space(u8),
+    /// Built from another model.
+    #[error("colour table file was built from model {table:016x}, but the model in use is {model:016x}: the table is stale; rebuild it with `balltrack lut build --model ...`")]
+    Stale {
+        /// Fingerprint stored in the file.
+        table: u64,
+        /// Fingerprint of the model in use.
+        model: u64,
+    },
+}
+
+/// FNV-1a, 64 bit.
+fn fnv1a(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in bytes {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x100_0000_01b3);
+    }
+    h
+}
+
+/// Tables compiled from one model, as written to and read from a table file: the magic, the model
+/// fingerprint, the number of tables, each table, and a checksum of all that precedes it.
+pub fn tables_to_bytes(tables: &[&ColourTable]) -> Vec<u8> {
+    let fp = tables.first().map(|t| t.model_fingerprint).unwrap_or(0);
+    let mut out = Vec::with_capacity(25 + tables.len() * TABLE_BYTES);
+    out.extend_from_slice(TABLE_FILE_MAGIC);
+    out.extend_from_slice(&fp.to_le_bytes());
+    out.push(tables.len() as u8);
+    for t in tables {
+        out.push(ColourTable::space_code(t.space));
+        for w in t.bits.iter() {
             out.extend_from_slice(&w.to_le_bytes());
         }
-        out.extend(self.scores.iter().map(|&s| s as u8));
-        out
+        out.extend(t.scores.iter().map(|&s| s as u8));
     }
+    let sum = fnv1a(&out);
+    out.extend_from_slice(&sum.to_le_bytes());
+    out
+}
+
+/// Reads a table file, checking its checksum and, when `model` is given, that it was built from it.
+///
+/// # Errors
+/// [`TableFileError`] saying what is wrong.
+pub fn tables_from_bytes(
+    bytes: &[u8],
+    model: Option<&SvmModel>,
+) -> Result<Vec<ColourTable>, TableFileError> {
+    if bytes.len() < 17 || &bytes[..8] != TABLE_FILE_MAGIC {
+        return Err(TableFileError::Magic);
+    }
+    let n = bytes[16] as usize;
+    let expected = 17 + n * TABLE_BYTES + 8;
+    if bytes.len() != expected {
+        return Err(TableFileError::Length {
+            got: bytes.len(),
+            expected,
+        });
+    }
+    let (body, sum) = bytes.split_at(expected - 8);
+    if fnv1a(body) != u64::from_le_bytes(sum.try_into().unwrap_or_default()) {
+        return Err(TableFileError::Checksum);
+    }
+    let fp = u64::from_le_bytes(bytes[8..16].try_into().unwrap_or_default());
+    if let Some(m) = model {
+        if m.fingerprint() != fp {
+            return Err(TableFileError::Stale {
+                table: fp,
+                model: m.fingerprint(),
+            });
+        }
+    }
+    let mut out = Vec::with_capacity(n);
+    for chunk in body[17..].chunks_exact(TABLE_BYTES) {
+        let space = ColourTable::space_of(chunk[0]).ok_or(TableFileError::Space(chunk[0]))?;
+        let mut bits: Box<[u32; ENTRIES / 32]> = vec![0u32; ENTRIES / 32]
+            .into_boxed_slice()
+            .try_into()
+            .unwrap_or_else(|_| unreachable!());
+        for (w, b) in bits.iter_mut().zip(chunk[1..1 + ENTRIES / 8].chunks_exact(4)) {
+            *w = u32::from_le_bytes([b[0], b[1], b[2], b[3]]);
+        }
+        let mut scores: Box<[i8; ENTRIES]> = vec![0i8; ENTRIES]
+            .into_boxed_slice()
+            .try_into()
+            .unwrap_or_else(|_| unreachable!());
+        for (s, &b) in scores.iter_mut().zip(&chunk[1 + ENTRIES / 8..]) {
+            *s = b as i8;
+        }
+        out.push(ColourTable {
+            space,
+            bits,
+            scores,
+            model_fingerprint: fp,
+        });
+    }
+    Ok(out)
 }
 
 /// How often a table disagrees with the exact SVM over a set of pixels.
@@ -305,6 +433,34 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn table_files_round_trip_and_refuse_corruption_and_stale_models() {
+        let m = default_model();
+        let a = ColourTable::build(&m, ColourSpace::YCbCrFull);
+        let b = ColourTable::build(&m, ColourSpace::Rgb);
+        let bytes = tables_to_bytes(&[&a, &b]);
+        let back = tables_from_bytes(&bytes, Some(&m)).unwrap();
+        assert_eq!(back.len(), 2);
+        assert_eq!(back[0].space, ColourSpace::YCbCrFull);
+        assert_eq!(back[1].space, ColourSpace::Rgb);
+        assert!(back[0].bits == a.bits && back[0].scores == a.scores);
+        assert!(back[1].bits == b.bits && back[1].scores == b.scores);
+        let mut bad = bytes.clone();
+        bad[5000] ^= 1;
+        assert_eq!(tables_from_bytes(&bad, None).unwrap_err(), TableFileError::Checksum);
+        assert!(matches!(
+            tables_from_bytes(&bytes[..bytes.len() - 1], None),
+            Err(TableFileError::Length { .. })
+        ));
+        assert_eq!(tables_from_bytes(b"hello", None).unwrap_err(), TableFileError::Magic);
+        let mut other = m.clone();
+        other.intercept += 0.01;
+        assert!(matches!(
+            tables_from_bytes(&bytes, Some(&other)),
+            Err(TableFileError::Stale { .. })
+        ));
     }
 
     #[test]

@@ -1,0 +1,153 @@
+//! Hard negative mining: run the tracker with the current model over annotated frames, take the
+//! pixels it calls ball where the truth says there is no ball, add them to the background and
+//! retrain; repeat, reporting the false detections of every round.
+
+use super::samples::{CircleLabelling, ColourSet};
+use super::{train, TrainError, TrainParams, TrainReport};
+use crate::truth::{self, Detection, Score, TruthEntry};
+use crate::tracking::{Tracker, TrackerConfig};
+use crate::vision::detect::{Classifier, Detector, DetectorConfig, NoProbe};
+use crate::vision::image::Image;
+use crate::vision::svm::SvmModel;
+use serde::Serialize;
+
+/// A decoded frame with its truth entry.
+#[derive(Debug, Clone)]
+pub struct LabelledFrame {
+    /// Frame index in its source.
+    pub index: u64,
+    /// Its name (file name), matched against the truth.
+    pub source: String,
+    /// The pixels.
+    pub image: Image,
+    /// Its truth.
+    pub truth: TruthEntry,
+}
+
+/// Runs the tracker on every frame as a still (no state carried between frames) and scores it.
+pub fn evaluate(classifier: &Classifier, frames: &[LabelledFrame]) -> Score {
+    let det = Detector::new(DetectorConfig::default(), classifier.clone());
+    let mut tracker = Tracker::new(det, TrackerConfig::default());
+    let mut dets = Vec::with_capacity(frames.len());
+    for f in frames {
+        tracker.reset();
+        let r = tracker.process(&f.image, &mut NoProbe);
+        dets.push(Detection {
+            frame: f.index,
+            source: f.source.clone(),
+            found: r.raw.map(|c| (c.x as f64, c.y as f64, c.r as f64)),
+        });
+    }
+    let truth: Vec<TruthEntry> = frames.iter().map(|f| f.truth.clone()).collect();
+    truth::score(&truth, &dets)
+}
+
+/// False detections (a detection where there is no ball, or too far from it) in a score.
+pub fn false_detections(s: &Score) -> usize {
+    (s.false_rate.unwrap_or(0.0) * s.frames as f64).round() as usize
+}
+
+/// True detections in a score.
+pub fn true_detections(s: &Score) -> usize {
+    (s.detection_rate.unwrap_or(0.0) * s.present as f64).round() as usize
+}
+
+/// The pixels the model's compiled table calls ball in the labelled background of the frames (the
+/// table, not the exact SVM: that is what the tracker runs).
+pub fn false_positive_pixels(
+    classifier: &Classifier,
+    frames: &[LabelledFrame],
+    labelling: &CircleLabelling,
+) -> ColourSet {
+    let mut out = ColourSet::new();
+    for f in frames {
+        let img = &f.image;
+        let table = classifier.table(img.format.colour_space());
+        let circle = match (f.truth.present, f.truth.x, f.truth.y, f.truth.r) {
+            (true, Some(x), Some(y), Some(r)) => Some((x, y, r)),
+            _ => None,
+        };
+        for py in 0..img.height {
+            for px in 0..img.width {
+                let c = img.channels(px, py);
+                if !table.is_ball(c[0], c[1], c[2]) {
+                    continue;
+                }
+                let background = match circle {
+                    None => true,
+                    Some((x, y, r)) => {
+                        labelling.class_at(px as f64, py as f64, x, y, r) == Some(false)
+                    }
+                };
+                if background {
+                    out.add(img.rgb(px, py));
+                }
+            }
+        }
+    }
+    out
+}
+
+/// One round of mining.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Round {
+    /// 0 is the model before mining.
+    pub round: usize,
+    /// Frames scored.
+    pub frames: usize,
+    /// Frames with the ball present.
+    pub present: usize,
+    /// Correct detections.
+    pub true_detections: usize,
+    /// False detections.
+    pub false_detections: usize,
+    /// False-positive background pixels found with this round's model (mined for the next round).
+    pub false_positive_pixels: u64,
+    /// Support vectors of this round's model.
+    pub support_vectors: usize,
+    /// Median centre error of the correct detections, px.
+    pub err_p50: Option<f64>,
+}
+
+/// Trains, then mines for up to `rounds` rounds; returns the final model, its training report and a
+/// line per round (round 0 = before mining). Stops early when a round finds no false-positive pixel.
+/// `progress` is called after every round.
+///
+/// # Errors
+/// Whatever [`train`] refuses.
+pub fn mine(
+    ball: &ColourSet,
+    background: &ColourSet,
+    frames: &[LabelledFrame],
+    params: &TrainParams,
+    rounds: usize,
+    labelling: &CircleLabelling,
+    mut progress: impl FnMut(&Round),
+) -> Result<(SvmModel, TrainReport, Vec<Round>), TrainError> {
+    let mut bg = background.clone();
+    let (mut model, mut report) = train(ball, &bg, params)?;
+    let mut log = Vec::new();
+    for round in 0..=rounds {
+        let classifier = Classifier::new(model.clone());
+        let score = evaluate(&classifier, frames);
+        let fp = false_positive_pixels(&classifier, frames, labelling);
+        let r = Round {
+            round,
+            frames: score.frames,
+            present: score.present,
+            true_detections: true_detections(&score),
+            false_detections: false_detections(&score),
+            false_positive_pixels: fp.pixels(),
+            support_vectors: model.support_vectors.len(),
+            err_p50: score.err_p50,
+        };
+        progress(&r);
+        log.push(r);
+        if round == rounds || fp.is_empty() {
+            break;
+        }
+        bg.merge(&fp);
+        (model, report) = train(ball, &bg, params)?;
+    }
+    Ok((model, report, log))
+}
