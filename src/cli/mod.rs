@@ -11,6 +11,7 @@ mod run;
 mod session;
 mod sync_cmd;
 mod track;
+mod train_cmd;
 
 use anyhow::Result;
 use clap::{Args, Parser, Subcommand};
@@ -47,6 +48,10 @@ enum Command {
     Run(run::RunArgs),
     /// Configuration files: `config check FILE`.
     Config(run::ConfigArgs),
+    /// Train the colour classifier (RBF SVM) from patches or annotated frames, with hard negative mining.
+    Train(train_cmd::TrainArgs),
+    /// Colour table files: `lut build` compiles a model, `lut check` verifies a file against its model.
+    Lut(train_cmd::LutArgs),
     /// Find the Pixhawk power LED's turn-on in a start-up recording: LED frame, on-time, Pixhawk time zero.
     Sync(sync_cmd::SyncArgs),
     /// Record from a V4L2 camera: payloads exactly as delivered, with sequence numbers and timestamps.
@@ -92,6 +97,8 @@ pub fn run() -> Result<ExitCode> {
         Command::Run(a) => run::run(&a),
         Command::Config(a) => run::config(&a),
         Command::Sync(a) => sync_cmd::sync(&a),
+        Command::Train(a) => train_cmd::train(&a),
+        Command::Lut(a) => train_cmd::lut(&a),
         #[cfg(feature = "v4l2")]
         Command::Record(a) => capture_cmd::record_cmd(&a),
         #[cfg(feature = "v4l2")]

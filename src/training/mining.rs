@@ -4,8 +4,8 @@
 
 use super::samples::{CircleLabelling, ColourSet};
 use super::{train, TrainError, TrainParams, TrainReport};
-use crate::truth::{self, Detection, Score, TruthEntry};
 use crate::tracking::{Tracker, TrackerConfig};
+use crate::truth::{self, Detection, Score, TruthEntry};
 use crate::vision::detect::{Classifier, Detector, DetectorConfig, NoProbe};
 use crate::vision::image::Image;
 use crate::vision::svm::SvmModel;
@@ -125,7 +125,12 @@ pub fn mine(
     mut progress: impl FnMut(&Round),
 ) -> Result<(SvmModel, TrainReport, Vec<Round>), TrainError> {
     let mut bg = background.clone();
-    let (mut model, mut report) = train(ball, &bg, params)?;
+    // Cross-validate only the final model.
+    let round_params = TrainParams {
+        folds: 0,
+        ..params.clone()
+    };
+    let (mut model, mut report) = train(ball, &bg, &round_params)?;
     let mut log = Vec::new();
     for round in 0..=rounds {
         let classifier = Classifier::new(model.clone());
@@ -147,7 +152,10 @@ pub fn mine(
             break;
         }
         bg.merge(&fp);
-        (model, report) = train(ball, &bg, params)?;
+        (model, report) = train(ball, &bg, &round_params)?;
+    }
+    if params.folds >= 2 {
+        report.cross_validation = Some(super::cross_validation(ball, &bg, params));
     }
     Ok((model, report, log))
 }

@@ -28,7 +28,7 @@ pub struct TrainParams {
     pub gamma: f64,
     /// Weigh both classes equally in total (scikit-learn's `class_weight="balanced"`).
     pub balanced: bool,
-    /// At most this many distinct colours per class are trained on (see [`ColourSet::capped`]).
+    /// At most this many distinct colours per class are trained on (see [`samples::cap_both`]).
     pub max_colours: usize,
     /// Folds of cross-validation; 0 or 1 skips it.
     pub folds: usize,
@@ -154,22 +154,32 @@ impl TrainParams {
     }
 }
 
-/// The samples for the solver, with class weights applied.
+/// Pixels up to which C applies per pixel, as in scikit-learn; beyond, the weights are scaled as if
+/// a random sample of this many pixels had been drawn, so that C keeps its meaning whatever the
+/// amount of footage (otherwise a few annotated frames, millions of pixels, would train an almost
+/// hard-margin machine).
+pub const PIXEL_BUDGET: f64 = 20_000.0;
+
+/// The samples for the solver. A colour's bound is C times its weight: its pixel count (so a colour
+/// seen k times trains exactly as k copies of it would, the result scikit-learn gives on the raw
+/// pixels), times its class weight when balancing (each class then weighs half, and the mean weight
+/// per pixel stays 1), scaled down past [`PIXEL_BUDGET`] pixels.
 fn solver_samples(ball: &ColourSet, background: &ColourSet, p: &TrainParams) -> Vec<smo::Sample> {
     let (nb, ng) = (ball.pixels() as f64, background.pixels() as f64);
+    let total = nb + ng;
     let (wb, wg) = if p.balanced {
-        let total = nb + ng;
         (total / (2.0 * nb), total / (2.0 * ng))
     } else {
         (1.0, 1.0)
     };
+    let scale = (PIXEL_BUDGET / total).min(1.0);
     let mut v = Vec::with_capacity(ball.distinct() + background.distinct());
     for (set, ball_class, w) in [(ball, true, wb), (background, false, wg)] {
-        for (c, n) in set.entries() {
+        for (c, count) in set.entries() {
             v.push(smo::Sample {
                 x: c.map(|v| v as f32 / 255.0),
                 ball: ball_class,
-                c: p.c * w * n as f64,
+                c: p.c * w * scale * count as f64,
             });
         }
     }
@@ -245,11 +255,8 @@ pub fn train(
     if background.is_empty() {
         return Err(TrainError::NoBackground);
     }
-    let mut notes = Vec::new();
-    let (ball_c, note) = ball.capped(p.max_colours);
-    notes.extend(note.map(|n| format!("ball: {n}")));
-    let (bg_c, note) = background.capped(p.max_colours);
-    notes.extend(note.map(|n| format!("background: {n}")));
+    let (ball_c, bg_c, note) = samples::cap_both(ball, background, p.max_colours);
+    let mut notes: Vec<String> = note.into_iter().collect();
     let conflicting_colours = ball_c
         .entries()
         .iter()
@@ -297,6 +304,16 @@ fn counted_samples(ball: &ColourSet, background: &ColourSet) -> Vec<(smo::Sample
         }
     }
     v
+}
+
+/// Cross-validation of the training that [`train`] would do on these sets (after the same capping).
+pub fn cross_validation(
+    ball: &ColourSet,
+    background: &ColourSet,
+    p: &TrainParams,
+) -> CrossValidation {
+    let (b, g, _) = samples::cap_both(ball, background, p.max_colours);
+    cross_validate(&b, &g, p)
 }
 
 /// Stratified k-fold cross-validation over distinct colours.
@@ -422,10 +439,31 @@ mod tests {
         let empty = ColourSet::new();
         let p = TrainParams::default();
         assert_eq!(train(&empty, &bg, &p).unwrap_err(), TrainError::NoBall);
-        assert_eq!(train(&ball, &empty, &p).unwrap_err(), TrainError::NoBackground);
-        for (c, gamma) in [(0.0, 4.0), (f64::NAN, 4.0), (1e9, 4.0), (30.0, -1.0), (30.0, 1e7)] {
-            let e = train(&ball, &bg, &TrainParams { c, gamma, ..p.clone() }).unwrap_err();
-            assert!(matches!(e, TrainError::Parameter { .. }), "{c} {gamma}: {e}");
+        assert_eq!(
+            train(&ball, &empty, &p).unwrap_err(),
+            TrainError::NoBackground
+        );
+        for (c, gamma) in [
+            (0.0, 4.0),
+            (f64::NAN, 4.0),
+            (1e9, 4.0),
+            (30.0, -1.0),
+            (30.0, 1e7),
+        ] {
+            let e = train(
+                &ball,
+                &bg,
+                &TrainParams {
+                    c,
+                    gamma,
+                    ..p.clone()
+                },
+            )
+            .unwrap_err();
+            assert!(
+                matches!(e, TrainError::Parameter { .. }),
+                "{c} {gamma}: {e}"
+            );
         }
     }
 
@@ -442,8 +480,21 @@ mod tests {
         let p = TrainParams::default();
         let v = solver_samples(&ball, &bg, &p);
         assert!((total(&v, true) - total(&v, false)).abs() < 1e-6);
-        let u = solver_samples(&ball, &bg, &TrainParams { balanced: false, ..p });
+        // 605 pixels: C per pixel.
+        assert!((total(&v, true) + total(&v, false) - 30.0 * 605.0).abs() < 1e-6);
+        let u = solver_samples(
+            &ball,
+            &bg,
+            &TrainParams {
+                balanced: false,
+                ..p.clone()
+            },
+        );
         assert_eq!(total(&u, true), 30.0 * 5.0);
         assert_eq!(total(&u, false), 30.0 * 600.0);
+        // Past the budget, the weights total C per budgeted pixel.
+        bg.add_n([10, 10, 10], 1_000_000);
+        let w = solver_samples(&ball, &bg, &p);
+        assert!((total(&w, true) + total(&w, false) - 30.0 * PIXEL_BUDGET).abs() < 1e-6);
     }
 }

@@ -72,57 +72,118 @@ impl ColourSet {
         v
     }
 
-    /// The set reduced to at most `max` colours: first by merging colours that share a cell of the
-    /// 64^3 lookup table (lossless for the deployed classifier, which sees only those cells; the
-    /// cell's pixel-weighted mean colour is kept), then, if still too many, by keeping the `max`
-    /// most frequent cells. Returns the set and what was done, for the user.
-    pub fn capped(&self, max: usize) -> (ColourSet, Option<String>) {
-        if self.distinct() <= max {
-            return (self.clone(), None);
-        }
+    /// Colours merged into cells of `256 >> shift` levels per channel, each keeping its
+    /// pixel-weighted mean colour and its total count.
+    fn merged(&self, shift: u8) -> ColourSet {
         let mut cells: HashMap<[u8; 3], ([u64; 3], u64)> = HashMap::new();
         for (&c, &n) in &self.counts {
-            let e = cells.entry([c[0] >> 2, c[1] >> 2, c[2] >> 2]).or_default();
+            let e = cells
+                .entry([c[0] >> shift, c[1] >> shift, c[2] >> shift])
+                .or_default();
             for k in 0..3 {
                 e.0[k] += c[k] as u64 * n;
             }
             e.1 += n;
         }
-        let mut merged: Vec<([u8; 3], u64)> = cells
-            .values()
-            .map(|&(s, n)| {
-                let m = |k: usize| ((s[k] + n / 2) / n).min(255) as u8;
-                ([m(0), m(1), m(2)], n)
-            })
-            .collect();
-        let cells_n = merged.len();
-        let mut note = format!(
-            "{} distinct colours merged into {} lookup-table cells",
-            self.distinct(),
-            cells_n
-        );
-        if cells_n > max {
-            merged.sort_unstable_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(&b.0)));
-            let kept: u64 = merged[..max].iter().map(|e| e.1).sum();
-            let total: u64 = merged.iter().map(|e| e.1).sum();
-            merged.truncate(max);
-            note.push_str(&format!(
-                ", of which the {max} most frequent are kept ({:.1} % of the pixels; raise --max-colours to keep more)",
-                100.0 * kept as f64 / total.max(1) as f64
-            ));
-        }
         let mut out = ColourSet::new();
-        for (c, n) in merged {
-            out.add_n(c, n);
+        for (s, n) in cells.into_values() {
+            let m = |k: usize| ((s[k] + n / 2) / n).min(255) as u8;
+            out.add_n([m(0), m(1), m(2)], n);
         }
-        (out, Some(note))
+        out
     }
+}
+
+/// Both classes reduced to at most `max` colours each: the exact colours if they fit, else the 64^3
+/// cells of the lookup table (lossless for the deployed classifier, which sees only those cells).
+/// If the background still does not fit, the background cells nearest to a ball colour (the hard
+/// ones, where the boundary is drawn) stay at that resolution and the far ones are merged into
+/// coarse cells: an RBF machine calls a colour far from every support vector by the sign of its
+/// bias alone, so far colours need only be represented, not resolved. Merging keeps every pixel's
+/// count. Returns the sets and, when it merged, what it did, for the user.
+pub fn cap_both(
+    ball: &ColourSet,
+    background: &ColourSet,
+    max: usize,
+) -> (ColourSet, ColourSet, Option<String>) {
+    if ball.distinct() <= max && background.distinct() <= max {
+        return (ball.clone(), background.clone(), None);
+    }
+    let mut ball_shift = 2u8;
+    let mut b = ball.merged(ball_shift);
+    while b.distinct() > max && ball_shift < 7 {
+        ball_shift += 1;
+        b = ball.merged(ball_shift);
+    }
+    let g64 = background.merged(2);
+    let mut note = format!(
+        "{} ball colours merged into {} cells of a {}^3 grid; ",
+        ball.distinct(),
+        b.distinct(),
+        256 >> ball_shift
+    );
+    if g64.distinct() <= max {
+        note.push_str(&format!(
+            "{} background colours into {} cells of the 64^3 grid",
+            background.distinct(),
+            g64.distinct()
+        ));
+        return (b, g64, Some(note));
+    }
+    // Background cells by distance to the nearest ball colour.
+    let ball_colours: Vec<[f32; 3]> = b
+        .entries()
+        .iter()
+        .map(|(c, _)| c.map(|v| v as f32))
+        .collect();
+    let mut cells: Vec<(f32, [u8; 3], u64)> = g64
+        .entries()
+        .into_iter()
+        .map(|(c, n)| {
+            let x = c.map(|v| v as f32);
+            let d = ball_colours
+                .iter()
+                .map(|p| (p[0] - x[0]).powi(2) + (p[1] - x[1]).powi(2) + (p[2] - x[2]).powi(2))
+                .fold(f32::INFINITY, f32::min);
+            (d, c, n)
+        })
+        .collect();
+    cells.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    for coarse_shift in 4..=7u8 {
+        let mut keep = max.min(cells.len());
+        loop {
+            let mut far = ColourSet::new();
+            for &(_, c, n) in &cells[keep..] {
+                far.add_n(c, n);
+            }
+            let far = far.merged(coarse_shift);
+            if keep + far.distinct() <= max || keep == 0 {
+                if keep + far.distinct() > max && coarse_shift < 7 {
+                    break;
+                }
+                let mut g = far;
+                for &(_, c, n) in &cells[..keep] {
+                    g.add_n(c, n);
+                }
+                note.push_str(&format!(
+                    "{} background colours into {} cells: the {keep} nearest to a ball colour at 64^3, the rest on a {}^3 grid (limit --max-colours {max})",
+                    background.distinct(),
+                    g.distinct(),
+                    256 >> coarse_shift
+                ));
+                return (b, g, Some(note));
+            }
+            keep = max.saturating_sub(far.distinct()).min(keep - 1);
+        }
+    }
+    unreachable!("a 2^3 grid always fits")
 }
 
 /// Which pixels of an annotated frame belong to which class.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CircleLabelling {
-    /// Ball pixels lie within this fraction of the truth radius (the rim blends with the background).
+    /// Ball pixels lie within this fraction of the truth radius: the rim blends with the background
+    /// (blur, and JPEG's half-resolution chroma bleeds a pixel or two across it).
     pub ball_inside: f64,
     /// Background pixels lie beyond this multiple of the radius plus [`margin_px`](Self::margin_px)
     /// (labels are hand-made and the ball casts a halo).
@@ -134,7 +195,7 @@ pub struct CircleLabelling {
 impl Default for CircleLabelling {
     fn default() -> Self {
         CircleLabelling {
-            ball_inside: 0.85,
+            ball_inside: 0.7,
             background_outside: 1.3,
             margin_px: 3.0,
         }
@@ -201,24 +262,47 @@ mod tests {
     }
 
     #[test]
-    fn capping_merges_table_cells_then_keeps_the_most_frequent() {
+    fn capping_merges_both_classes_on_one_grid_keeping_every_pixel() {
         let mut s = ColourSet::new();
-        // Four colours in one cell, two in another, one in a third seen often.
+        // Four colours in one table cell, two in another, one in a third seen often.
         for c in [[0, 0, 0], [1, 0, 0], [2, 1, 3], [3, 3, 3]] {
             s.add(c);
         }
         s.add_n([100, 100, 100], 2);
         s.add([101, 101, 101]);
         s.add_n([200, 0, 0], 10);
-        let (m, note) = s.capped(3);
+        let mut other = ColourSet::new();
+        other.add([250, 250, 250]);
+        other.add([251, 250, 250]);
+        let (m, o, note) = cap_both(&s, &other, 3);
         assert_eq!(m.distinct(), 3);
         assert_eq!(m.pixels(), s.pixels());
-        assert!(note.unwrap().contains("merged"));
-        let (k, note) = s.capped(2);
+        assert_eq!(m.count([200, 0, 0]), 10);
+        assert_eq!(m.count([2, 1, 2]), 4, "{m:?}");
+        assert_eq!(o.distinct(), 1, "merged on the table's grid too");
+        assert!(note.unwrap().contains("64^3"));
+        // Two cells need a grid where 0..3 and 100 share a cell but 200 does not.
+        let (k, _, note) = cap_both(&s, &other, 2);
         assert_eq!(k.distinct(), 2);
-        assert_eq!(k.count([200, 0, 0]), 10);
-        assert!(note.unwrap().contains("most frequent"));
-        let (same, none) = s.capped(100);
+        assert_eq!(k.pixels(), s.pixels());
+        assert!(note.unwrap().contains("2^3"), "{k:?}");
+        // A background too big: the cells near the ball stay fine, the far ones are merged.
+        let mut ball = ColourSet::new();
+        ball.add([220, 40, 140]);
+        let mut bg = ColourSet::new();
+        for k in 0..8u8 {
+            bg.add([200 + 4 * k, 60, 150]); // near the ball, in distinct table cells
+            bg.add([2 * k, 200, 8]); // far, in four table cells but one 16^3 cell
+        }
+        let (_, g, note) = cap_both(&ball, &bg, 9);
+        assert!(g.distinct() <= 9);
+        assert_eq!(g.pixels(), bg.pixels());
+        for k in 0..8u8 {
+            assert_eq!(g.count([200 + 4 * k, 60, 150]), 1, "near cells kept: {g:?}");
+        }
+        assert!(note.unwrap().contains("nearest"));
+        let (same, o2, none) = cap_both(&s, &other, 100);
+        assert_eq!(o2, other);
         assert_eq!(same, s);
         assert!(none.is_none());
     }
@@ -230,7 +314,11 @@ mod tests {
         for y in 0..h {
             for x in 0..w {
                 let d = ((x as f64 + 0.5 - 20.0).powi(2) + (y as f64 + 0.5 - 15.0).powi(2)).sqrt();
-                data.extend_from_slice(if d < 6.0 { &[250, 50, 150] } else { &[40, 90, 200] });
+                data.extend_from_slice(if d < 6.0 {
+                    &[250, 50, 150]
+                } else {
+                    &[40, 90, 200]
+                });
             }
         }
         let img = Image::from_raw(w, h, PixelFormat::Rgb24, data).unwrap();
@@ -249,6 +337,11 @@ mod tests {
         assert_eq!(ball.entries()[0].0, [250, 50, 150]);
         assert_eq!(bg.entries().len(), 1);
         assert_eq!(bg.entries()[0].0, [40, 90, 200]);
-        assert!(ball.pixels() > 60 && bg.pixels() > 700, "{} {}", ball.pixels(), bg.pixels());
+        assert!(
+            ball.pixels() > 40 && bg.pixels() > 700,
+            "{} {}",
+            ball.pixels(),
+            bg.pixels()
+        );
     }
 }

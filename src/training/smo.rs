@@ -334,7 +334,11 @@ mod tests {
             .map(|(s, a)| if s.ball { *a } else { -a })
             .sum();
         assert!(sum.abs() < 1e-9, "sum y a = {sum}");
-        assert!(sol.alpha.iter().zip(&v).all(|(a, s)| *a >= 0.0 && *a <= s.c));
+        assert!(sol
+            .alpha
+            .iter()
+            .zip(&v)
+            .all(|(a, s)| *a >= 0.0 && *a <= s.c));
         for p in &v {
             let f = decision(&v, &sol, opts.gamma, p.x);
             assert_eq!(f > 0.0, p.ball, "{p:?} f = {f}");

@@ -293,7 +293,10 @@ pub fn tables_from_bytes(
             .into_boxed_slice()
             .try_into()
             .unwrap_or_else(|_| unreachable!());
-        for (w, b) in bits.iter_mut().zip(chunk[1..1 + ENTRIES / 8].chunks_exact(4)) {
+        for (w, b) in bits
+            .iter_mut()
+            .zip(chunk[1..1 + ENTRIES / 8].chunks_exact(4))
+        {
             *w = u32::from_le_bytes([b[0], b[1], b[2], b[3]]);
         }
         let mut scores: Box<[i8; ENTRIES]> = vec![0i8; ENTRIES]
@@ -449,12 +452,18 @@ mod tests {
         assert!(back[1].bits == b.bits && back[1].scores == b.scores);
         let mut bad = bytes.clone();
         bad[5000] ^= 1;
-        assert_eq!(tables_from_bytes(&bad, None).unwrap_err(), TableFileError::Checksum);
+        assert_eq!(
+            tables_from_bytes(&bad, None).unwrap_err(),
+            TableFileError::Checksum
+        );
         assert!(matches!(
             tables_from_bytes(&bytes[..bytes.len() - 1], None),
             Err(TableFileError::Length { .. })
         ));
-        assert_eq!(tables_from_bytes(b"hello", None).unwrap_err(), TableFileError::Magic);
+        assert_eq!(
+            tables_from_bytes(b"hello", None).unwrap_err(),
+            TableFileError::Magic
+        );
         let mut other = m.clone();
         other.intercept += 0.01;
         assert!(matches!(
