@@ -207,9 +207,9 @@ fn mining_on_annotated_frames_removes_false_positives_round_by_round() {
     target_arch = "arm",
     ignore = "minutes of table compilation under qemu; runs natively"
 )]
-fn a_model_trained_on_the_recording_does_no_worse_on_the_unseen_stills() {
+fn a_model_mined_on_the_recording_stays_within_a_frame_of_the_2015_model_on_the_unseen_stills() {
     // Held out: truth circles and mining on the sunny recording only, scored on the stills
-    // (cloudy, indoor, tiny and blurred balls), against the 2015 model.
+    // (cloudy, indoor, tiny and blurred balls) against the 2015 model, trained on patches of them.
     let Some(data) = common::shared_data() else {
         return;
     };
@@ -228,14 +228,19 @@ fn a_model_trained_on_the_recording_does_no_worse_on_the_unseen_stills() {
     let first = rounds.first().unwrap().false_positive_pixels;
     let last = rounds.last().unwrap().false_positive_pixels;
     assert!(last < first, "{rounds:?}");
+    assert_eq!(rounds.last().unwrap().false_detections, 0, "{rounds:?}");
     let stills = data.join("stills");
     let held_out = labelled(&stills, &stills.join("truth.json"));
     let new = mining::evaluate(&Classifier::new(model), &held_out);
     let old = mining::evaluate(&Classifier::new(default_model()), &held_out);
     eprintln!("stills: trained {new:?}\n2015 {old:?}");
-    assert!(new.false_rate <= old.false_rate, "{new:?} vs {old:?}");
+    let one_frame = 1.0 / held_out.len() as f64 + 1e-3;
     assert!(
-        new.detection_rate.unwrap() >= old.detection_rate.unwrap() - 0.1,
+        new.false_rate.unwrap() <= old.false_rate.unwrap() + one_frame,
+        "{new:?} vs {old:?}"
+    );
+    assert!(
+        new.detection_rate.unwrap() >= old.detection_rate.unwrap() - one_frame,
         "{new:?} vs {old:?}"
     );
 }
