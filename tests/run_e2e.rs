@@ -316,3 +316,76 @@ fn a_camera_that_is_not_there_is_a_clear_error_before_anything_moves() {
         "the servos were never started"
     );
 }
+
+/// Sends SIGTERM to a child.
+fn sigterm(child: &std::process::Child) {
+    unsafe extern "C" {
+        fn kill(pid: i32, sig: i32) -> i32;
+    }
+    // SAFETY: sending a signal to our own child.
+    assert_eq!(unsafe { kill(child.id() as i32, 15) }, 0);
+}
+
+#[test]
+fn a_camera_that_vanishes_for_two_seconds_is_reopened_and_the_run_goes_on() {
+    let dir = tempfile::tempdir().unwrap();
+    // The fake camera device: a recording named as camera.device, played through the capture path.
+    let rec = dir.path().join("camera");
+    let (code, _, err) = balltrack(&[
+        "convert",
+        "--input",
+        s(&common::sample()),
+        "--out",
+        s(&rec),
+        "--format",
+        "mjpeg",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let sim = laser_sim(Fault::None);
+    let cfg = config(dir.path(), sim.path(), false, 0);
+    let text = std::fs::read_to_string(&cfg).unwrap().replace(
+        "[camera]\n",
+        &format!("[camera]\ndevice = \"{}\"\n", s(&rec)),
+    );
+    std::fs::write(&cfg, text).unwrap();
+    let mut child = spawn_run(&cfg, std::process::Stdio::piped());
+    let frames_csv = dir.path().join("logs/run-0001/frames.csv");
+    wait_for_lines(&frames_csv, 30);
+    // Unplug: the device disappears for two seconds, then comes back.
+    let away = dir.path().join("camera.unplugged");
+    std::fs::rename(&rec, &away).unwrap();
+    let before = rows(&frames_csv).len();
+    std::thread::sleep(Duration::from_secs(2));
+    std::fs::rename(&away, &rec).unwrap();
+    wait_for_lines(&frames_csv, before + 60);
+    sigterm(&child);
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    let sum = summary(&err);
+    let cam = &sum["camera"];
+    assert!(cam["disconnects"].as_u64() >= Some(1), "{err}");
+    assert!(cam["reopens"].as_u64() >= Some(1), "{err}");
+    assert!(
+        sum["skipped"].as_u64() >= Some(5),
+        "camera-away calls are counted: {err}"
+    );
+    assert!(err.contains("camera away, reconnecting"), "{err}");
+    // Every record before, during and after is in the log, in order; the gap is the unplugged time.
+    let r = rows(&frames_csv);
+    assert_eq!(r.len() as u64, sum["frames"].as_u64().unwrap(), "{err}");
+    assert!(r.len() > before + 60);
+    let mono: Vec<u64> = r.iter().map(|x| x[2].parse().unwrap()).collect();
+    let gap = mono.windows(2).map(|w| w[1] - w[0]).max().unwrap();
+    assert!(
+        (1_500_000..4_000_000).contains(&gap),
+        "the longest gap between frames is the unplugged time: {gap} µs"
+    );
+    // Tracking resumed after the camera came back.
+    let detected_after = r[r.len() - 30..].iter().filter(|x| &x[4] == "1").count();
+    assert!(
+        detected_after > 20,
+        "{detected_after} of the last 30 frames detected"
+    );
+    assert!(err.contains("\"parked\":true"), "{err}");
+}

@@ -196,12 +196,25 @@ fn send(tx: &SyncSender<LogMsg>, m: LogMsg, health: &Health) {
     }
 }
 
-fn open_camera(cfg: &Config) -> Result<Box<dyn FrameSource>> {
+fn open_camera(cfg: &Config, clock: &MonotonicClock) -> Result<Box<dyn FrameSource>> {
     match &cfg.camera.device {
+        Some(dev) if balltrack::recording::is_recording(dev) => replay_device(dev, clock),
         Some(dev) => live_source(dev, cfg),
         None => frames::open(&cfg.camera.input, DecodeOptions::default())
             .with_context(|| format!("opening camera.input {}", cfg.camera.input.display())),
     }
+}
+
+/// A recording directory named as `camera.device`: played as a camera (the fake device), through the
+/// same capture, reconnection and counters as V4L2.
+fn replay_device(dir: &Path, clock: &MonotonicClock) -> Result<Box<dyn FrameSource>> {
+    use gimbal::camera::Capture;
+    let mode = balltrack::live::ReplayOpener::mode_of(dir)
+        .with_context(|| format!("opening camera.device {}", dir.display()))?;
+    let opener = balltrack::live::ReplayOpener::new(dir.to_path_buf(), clock.clone());
+    let cap = Capture::open(opener, mode, Duration::from_millis(500), 4)
+        .with_context(|| format!("opening camera.device {}", dir.display()))?;
+    Ok(Box::new(balltrack::live::CameraSource::new(cap)))
 }
 
 #[cfg(feature = "v4l2")]
@@ -286,7 +299,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
 
     // The camera first, then the servos: a camera or a gimbal that is not there is a hard error before
     // anything moves.
-    let mut first_source = Some(open_camera(&cfg)?);
+    let mut first_source = Some(open_camera(&cfg, &clock)?);
     let open =
         |chip: &str, ch: u32| SysfsPwm::open(&cfg.pwm.root, chip, ch, Duration::from_secs(2));
     let mut pan = Servo::new(
@@ -414,10 +427,11 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         )
     });
     let mut pixhawk_zero: Option<f64> = None;
+    let mut capture_stats: Option<gimbal::camera::CaptureStats>;
     'outer: loop {
         let mut src: Box<dyn FrameSource> = match first_source.take() {
             Some(s) => s,
-            None => open_camera(&cfg)?,
+            None => open_camera(&cfg, &clock)?,
         };
         tracker.reset();
         let replay_start = clock.now();
@@ -425,10 +439,14 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         let mut prev_t: Option<i64> = None;
         loop {
             if stop.load(Ordering::Relaxed) {
+                capture_stats = src.capture_stats();
                 break 'outer;
             }
             src.set_region_hint(tracker.next_region(last_size.0, last_size.1));
-            let Some(item) = src.next_frame() else { break };
+            let Some(item) = src.next_frame() else {
+                capture_stats = src.capture_stats();
+                break;
+            };
             let frame = match item {
                 Ok(f) => f,
                 Err(e) => {
@@ -546,7 +564,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     let summary = serde_json::json!({"summary": {"frames": health.frames.load(Ordering::Relaxed), "skipped": health.skipped.load(Ordering::Relaxed),
         "detected": health.detected.load(Ordering::Relaxed), "distances": health.distances.load(Ordering::Relaxed),
         "log_dropped": health.log_dropped.load(Ordering::Relaxed), "log_errors": health.log_errors.load(Ordering::Relaxed),
-        "pwm_errors": health.pwm_errors.load(Ordering::Relaxed), "parked": parked, "logs": run_dir}});
+        "pwm_errors": health.pwm_errors.load(Ordering::Relaxed), "parked": parked, "camera": capture_stats, "logs": run_dir}});
     eprintln!("{summary}");
     let _ = std::io::stderr().flush();
     Ok(if parked {

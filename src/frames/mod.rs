@@ -70,6 +70,10 @@ pub trait FrameSource {
     /// Hands a frame's pixel buffer back once it has been processed, so the source can decode the next
     /// frame into it instead of allocating.
     fn recycle(&mut self, _image: Image) {}
+    /// A camera's capture counters (frames, timeouts, disconnects, reopenings); `None` for files.
+    fn capture_stats(&self) -> Option<gimbal::camera::CaptureStats> {
+        None
+    }
 }
 
 /// The pixel format a source should decode into.
