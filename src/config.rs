@@ -212,6 +212,14 @@ impl Config {
     /// # Errors
     /// A message naming the file, and the key and line of a parse error.
     pub fn load(path: &Path) -> Result<Self, String> {
+        let meta = std::fs::metadata(path)
+            .map_err(|e| format!("cannot read config {}: {e}", path.display()))?;
+        if !meta.is_file() || meta.len() > 1 << 20 {
+            return Err(format!(
+                "config {} is not a regular file of at most 1 MiB",
+                path.display()
+            ));
+        }
         let text = std::fs::read_to_string(path)
             .map_err(|e| format!("cannot read config {}: {e}", path.display()))?;
         let mut c: Config =
@@ -350,6 +358,14 @@ pub fn load_classifier(
     let Some(path) = lut else {
         return Ok(Classifier::new(m));
     };
+    let meta = std::fs::metadata(path)
+        .map_err(|e| format!("cannot read colour table file {}: {e}", path.display()))?;
+    if !meta.is_file() || meta.len() > 4 << 20 {
+        return Err(format!(
+            "colour table file {} is not a regular file of at most 4 MiB",
+            path.display()
+        ));
+    }
     let bytes = std::fs::read(path)
         .map_err(|e| format!("cannot read colour table file {}: {e}", path.display()))?;
     let tables =

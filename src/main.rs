@@ -37,9 +37,12 @@ pub fn peak_heap_bytes() -> usize {
 fn main() -> ExitCode {
     // A closed pipe (`balltrack ... | head`) ends the program quietly, as it does for other tools,
     // instead of a panic in println!.
-    // SAFETY: restoring the default disposition of one signal before any thread starts.
+    // A file grown past the size limit (RLIMIT_FSIZE, or a filesystem's maximum) must fail the write
+    // with EFBIG, which the logs handle like a full disk, instead of killing the process.
+    // SAFETY: setting the dispositions of two signals before any thread starts.
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+        libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
     }
     match cli::run() {
         Ok(code) => code,

@@ -76,7 +76,14 @@ pub struct RotatingCsv {
     max_files: usize,
     index: usize,
     writer: csv::Writer<Counting<std::io::BufWriter<std::fs::File>>>,
+    /// Set when a write failed (disk full): records are refused, and a new file is tried every
+    /// [`RETRY_EVERY`] records, so logging resumes by itself once there is room again.
+    failed: bool,
+    refused: u64,
 }
+
+/// Records refused between attempts to start a new file after a write error (about a second of frames).
+pub const RETRY_EVERY: u64 = 30;
 
 fn file_name(stem: &str, i: usize) -> String {
     if i == 0 {
@@ -105,6 +112,8 @@ impl RotatingCsv {
             max_files: max_files.max(1),
             index: 0,
             writer,
+            failed: false,
+            refused: 0,
         })
     }
 
@@ -127,21 +136,55 @@ impl RotatingCsv {
 
     /// Appends a record (rotating first when the file is full).
     ///
+    /// After a write error (a full disk) the file is left as it is: everything synced before stays
+    /// readable, and a record cut by the error is its last line, which [`read_csv_log`] drops. Records
+    /// are then refused (an error each, for the caller to count) and a new file, with its own header,
+    /// is tried every [`RETRY_EVERY`] records, so logging resumes once there is room again.
+    ///
     /// # Errors
-    /// The write error (e.g. a full disk); earlier records stay as they were.
+    /// The write error, or that the record was refused while the disk is full.
     pub fn write<T: serde::Serialize>(&mut self, rec: &T) -> Result<(), String> {
-        if self.writer.get_ref().bytes >= self.max_bytes {
-            self.sync().map_err(|e| e.to_string())?;
-            self.index += 1;
-            self.writer = Self::open(&self.dir, &self.stem, self.index)?;
-            if self.index >= self.max_files {
-                let _ = std::fs::remove_file(
-                    self.dir
-                        .join(file_name(&self.stem, self.index - self.max_files)),
-                );
+        if self.failed {
+            self.refused += 1;
+            if self.refused % RETRY_EVERY != 0 {
+                return Err("log disk full: record not written".into());
             }
+            self.rotate()?;
+            self.failed = false;
+        } else if self.writer.get_ref().bytes >= self.max_bytes {
+            if let Err(e) = self.sync() {
+                self.failed = true;
+                return Err(e.to_string());
+            }
+            self.rotate()?;
         }
-        self.writer.serialize(rec).map_err(|e| e.to_string())
+        // Serialise, then make sure the whole record reached the file buffer: a record is either
+        // written whole or marks the file as failed.
+        let r = self
+            .writer
+            .serialize(rec)
+            .and_then(|_| Ok(self.writer.flush()?));
+        if let Err(e) = r {
+            self.failed = true;
+            return Err(e.to_string());
+        }
+        Ok(())
+    }
+
+    /// Starts the next file (deleting the oldest beyond the limit).
+    fn rotate(&mut self) -> Result<(), String> {
+        let next = Self::open(&self.dir, &self.stem, self.index + 1)?;
+        self.index += 1;
+        // Dropping the old writer flushes what it still holds (a record cut by a full disk is then
+        // completed if there is room again, or stays the file's cut last line).
+        drop(std::mem::replace(&mut self.writer, next));
+        if self.index >= self.max_files {
+            let _ = std::fs::remove_file(
+                self.dir
+                    .join(file_name(&self.stem, self.index - self.max_files)),
+            );
+        }
+        Ok(())
     }
 
     /// Flushes and fsyncs the current file.
@@ -149,6 +192,9 @@ impl RotatingCsv {
     /// # Errors
     /// The OS error.
     pub fn sync(&mut self) -> std::io::Result<()> {
+        if self.failed {
+            return Ok(());
+        }
         self.writer.flush()?;
         self.writer.get_ref().inner.get_ref().sync_data()
     }
@@ -200,5 +246,50 @@ mod rotation_tests {
             frames.windows(2).all(|w| w[1] == w[0] + 1),
             "contiguous, in order"
         );
+    }
+}
+
+#[cfg(test)]
+mod full_disk_tests {
+    use super::*;
+
+    #[derive(serde::Serialize)]
+    struct Rec {
+        frame: u64,
+        note: &'static str,
+    }
+
+    #[test]
+    fn after_a_write_error_records_are_refused_then_a_new_file_resumes_the_log() {
+        // /dev/full fails every write with ENOSPC: point the first file at it.
+        let dir = tempfile::tempdir().unwrap();
+        if std::os::unix::fs::symlink("/dev/full", dir.path().join("frames.csv")).is_err()
+            || !Path::new("/dev/full").exists()
+        {
+            return;
+        }
+        let mut w = RotatingCsv::create(dir.path(), "frames", 1 << 20, 3).unwrap();
+        let mut results = Vec::new();
+        for i in 0..RETRY_EVERY + 5 {
+            results.push(
+                w.write(&Rec {
+                    frame: i,
+                    note: "x",
+                })
+                .is_ok(),
+            );
+        }
+        assert!(!results[0], "the full disk is reported");
+        let first_ok = results.iter().position(|&ok| ok).expect("logging resumed");
+        assert_eq!(
+            first_ok as u64, RETRY_EVERY,
+            "a new file after RETRY_EVERY refusals"
+        );
+        assert!(results[first_ok..].iter().all(|&ok| ok));
+        w.sync().unwrap();
+        let (rows, partial) = read_csv_log(&dir.path().join("frames.1.csv")).unwrap();
+        assert!(!partial);
+        assert_eq!(rows.len(), 5);
+        assert_eq!(&rows[0][0], RETRY_EVERY.to_string().as_str());
     }
 }

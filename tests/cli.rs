@@ -380,3 +380,29 @@ fn sync_finds_the_pixhawk_led_in_a_start_up_recording() {
         "{out}"
     );
 }
+
+#[test]
+fn device_files_as_model_config_or_table_are_refused_not_read_forever() {
+    for args in [
+        vec![
+            "track",
+            "--input",
+            "tests/data/sunny_sample",
+            "--model",
+            "/dev/zero",
+        ],
+        vec![
+            "track",
+            "--input",
+            "tests/data/sunny_sample",
+            "--lut",
+            "/dev/zero",
+        ],
+        vec!["config", "check", "/dev/zero"],
+        vec!["run", "--config", "/dev/zero"],
+    ] {
+        let (code, _, err) = balltrack(&args);
+        assert_ne!(code, 0, "{args:?}");
+        assert!(err.contains("regular file"), "{args:?}: {err}");
+    }
+}

@@ -389,3 +389,84 @@ fn a_camera_that_vanishes_for_two_seconds_is_reopened_and_the_run_goes_on() {
     );
     assert!(err.contains("\"parked\":true"), "{err}");
 }
+
+#[test]
+fn a_full_log_disk_is_counted_the_log_so_far_stays_readable_and_logging_resumes() {
+    use std::os::unix::process::CommandExt;
+    let dir = tempfile::tempdir().unwrap();
+    let sim = laser_sim(Fault::None);
+    let cfg = config(dir.path(), sim.path(), true, 0);
+    // The disk "fills" at 16 kB per file: RLIMIT_FSIZE makes writes past it fail (EFBIG), through the
+    // same error path as ENOSPC.
+    const LIMIT: u64 = 16_000;
+    let mut cmd = common::command(
+        env!("CARGO_BIN_EXE_balltrack"),
+        &["run", "--config", s(&cfg)],
+    );
+    cmd.stderr(std::process::Stdio::piped());
+    // SAFETY: only async-signal-safe setrlimit between fork and exec.
+    unsafe {
+        cmd.pre_exec(|| {
+            let lim = libc::rlimit {
+                rlim_cur: LIMIT as libc::rlim_t,
+                rlim_max: LIMIT as libc::rlim_t,
+            };
+            if libc::setrlimit(libc::RLIMIT_FSIZE, &lim) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        });
+    }
+    let mut child = cmd.spawn().unwrap();
+    let logs = dir.path().join("logs/run-0001");
+    let resumed = logs.join("frames.2.csv");
+    let t0 = std::time::Instant::now();
+    while !resumed.exists() && t0.elapsed() < Duration::from_secs(60) {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    assert!(
+        resumed.exists(),
+        "logging resumed in new files after the disk filled"
+    );
+    std::thread::sleep(Duration::from_millis(300));
+    sigterm(&child);
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("\"parked\":true"), "{err}");
+    let sum = summary(&err);
+    let errors = sum["log_errors"].as_u64().unwrap();
+    assert!(errors >= 30, "refused records are counted: {err}");
+    // Each file: at most the limit, every record whole and in order (a cut last line is dropped).
+    let mut total = 0u64;
+    let mut last_frame = None;
+    for name in ["frames.csv", "frames.1.csv", "frames.2.csv"] {
+        let p = logs.join(name);
+        assert!(std::fs::metadata(&p).unwrap().len() <= LIMIT);
+        let (rows, _partial) = balltrack::telemetry::read_csv_log(&p).unwrap();
+        let least = if name == "frames.2.csv" { 1 } else { 20 };
+        assert!(rows.len() >= least, "{name}: {} records", rows.len());
+        for w in rows.windows(2) {
+            let (a, b): (u64, u64) = (w[0][2].parse().unwrap(), w[1][2].parse().unwrap());
+            assert!(b > a, "{name}: records in time order");
+        }
+        for r in &rows {
+            assert_eq!(r.len(), 21, "{name}: whole records");
+        }
+        if let Some(prev) = last_frame {
+            let first: u64 = rows[0][2].parse().unwrap();
+            assert!(first > prev, "{name} continues after the previous file");
+        }
+        last_frame = rows.last().map(|r| r[2].parse::<u64>().unwrap());
+        total += rows.len() as u64;
+    }
+    let frames = sum["frames"].as_u64().unwrap();
+    assert!(
+        total < frames,
+        "some records were refused while the disk was full"
+    );
+    assert!(
+        total + errors + 2 >= frames,
+        "every frame is either in the log or counted as lost: {total} + {errors} vs {frames}"
+    );
+}

@@ -36,6 +36,9 @@ pub enum ModelError {
     },
 }
 
+/// The largest model file read (a model with 100,000 support vectors is about 10 MiB).
+pub const MAX_MODEL_BYTES: u64 = 64 << 20;
+
 /// A binary RBF SVM over RGB colours in `[0, 1]`, in the JSON layout of `../shared/data/svm/model.json`.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct SvmModel {
@@ -61,10 +64,22 @@ impl SvmModel {
     /// [`ModelError`] naming the file and the missing or bad field.
     pub fn load(path: &Path) -> Result<Self, ModelError> {
         let p = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| ModelError::Read {
+        let read_err = |source| ModelError::Read {
             path: p.clone(),
             source,
-        })?;
+        };
+        // A model is a small regular file: refuse a device (/dev/zero would never end) or a huge file.
+        let meta = std::fs::metadata(path).map_err(read_err)?;
+        if !meta.is_file() || meta.len() > MAX_MODEL_BYTES {
+            return Err(ModelError::Invalid {
+                path: p,
+                message: format!(
+                    "not a regular file of at most {} MiB",
+                    MAX_MODEL_BYTES >> 20
+                ),
+            });
+        }
+        let text = std::fs::read_to_string(path).map_err(read_err)?;
         Self::from_json(&text, &p)
     }
 
