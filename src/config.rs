@@ -66,6 +66,9 @@ pub struct PwmConfig {
     pub tilt_chip: String,
     /// Tilt channel.
     pub tilt_channel: u32,
+    /// Park the servos when the run loop has not completed a stage for this long, ms (a stuck camera
+    /// driver, decoder or write); 0 = no watchdog.
+    pub watchdog_ms: u64,
 }
 
 impl Default for PwmConfig {
@@ -76,6 +79,7 @@ impl Default for PwmConfig {
             pan_channel: 0,
             tilt_chip: "48300200".into(),
             tilt_channel: 1,
+            watchdog_ms: 1500,
         }
     }
 }
@@ -271,6 +275,12 @@ impl Config {
             Err(e) if self.lut.is_some() => p.push(format!("model/lut: {e}")),
             Err(e) => p.push(format!("model: {e}")),
             Ok(_) => {}
+        }
+        if self.pwm.watchdog_ms != 0 && !(200..=60_000).contains(&self.pwm.watchdog_ms) {
+            p.push(format!(
+                "pwm.watchdog_ms = {}: 0 (off) or 200 ..= 60000 (longer than the camera timeout of 500 ms plus a reopen)",
+                self.pwm.watchdog_ms
+            ));
         }
         if self.log.flush_ms == 0 || self.log.flush_ms > 10_000 {
             p.push(format!(

@@ -113,7 +113,9 @@ impl<O: CameraOpener> FrameSource for CameraSource<O> {
 /// The fake camera device: a recording played as a camera, through the same [`Capture`] as V4L2
 /// (pacing at the recording's frame rate, sequence numbers, monotonic timestamps, looping forever).
 /// The device "vanishes" when its directory does, as `/dev/video0` does when the C920 drops off the
-/// USB bus, and can be opened again when it is back: what the end-to-end fault tests unplug.
+/// USB bus, and can be opened again when it is back: what the end-to-end fault tests unplug. While a
+/// file named `STALL` exists in the directory, a dequeue hangs, ignoring its timeout, as a wedged
+/// driver's does: what the watchdog test needs.
 pub struct ReplayOpener {
     /// The recording directory.
     pub dir: PathBuf,
@@ -204,6 +206,10 @@ impl Camera for ReplayCamera {
                 "{} vanished",
                 self.dir.display()
             )));
+        }
+        while self.dir.join("STALL").exists() {
+            std::thread::sleep(Duration::from_millis(10));
+            self.due = self.clock.now();
         }
         let now = self.clock.now();
         if self.due > now {

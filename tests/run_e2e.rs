@@ -470,3 +470,66 @@ fn a_full_log_disk_is_counted_the_log_so_far_stays_readable_and_logging_resumes(
         "every frame is either in the log or counted as lost: {total} + {errors} vs {frames}"
     );
 }
+
+#[test]
+fn a_stuck_camera_driver_trips_the_watchdog_which_parks_the_servos() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("camera");
+    let (code, _, err) = balltrack(&[
+        "convert",
+        "--input",
+        s(&common::sample()),
+        "--out",
+        s(&rec),
+        "--format",
+        "mjpeg",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let sim = laser_sim(Fault::None);
+    let cfg = config(dir.path(), sim.path(), false, 0);
+    let text = std::fs::read_to_string(&cfg)
+        .unwrap()
+        .replace(
+            "[camera]\n",
+            &format!("[camera]\ndevice = \"{}\"\n", s(&rec)),
+        )
+        .replace("[pwm]\n", "[pwm]\nwatchdog_ms = 400\n");
+    std::fs::write(&cfg, text).unwrap();
+    let mut child = spawn_run(&cfg, std::process::Stdio::piped());
+    let frames_csv = dir.path().join("logs/run-0001/frames.csv");
+    wait_for_lines(&frames_csv, 30);
+    assert_ne!(
+        duty(dir.path(), true),
+        1_500_000,
+        "tracking moved the pan servo"
+    );
+    // The driver wedges: dequeues hang past their timeout.
+    std::fs::write(rec.join("STALL"), b"").unwrap();
+    let t0 = std::time::Instant::now();
+    while duty(dir.path(), true) != 1_500_000 && t0.elapsed() < Duration::from_secs(10) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let parked_after = t0.elapsed();
+    if duty(dir.path(), true) != 1_500_000 {
+        child.kill().unwrap();
+        let out = child.wait_with_output().unwrap();
+        panic!("not parked: {}", String::from_utf8_lossy(&out.stderr));
+    }
+    assert_eq!(duty(dir.path(), false), 1_500_000, "tilt parked too");
+    assert!(parked_after < Duration::from_secs(3), "{parked_after:?}");
+    // It comes back: the loop takes over and tracks again.
+    std::fs::remove_file(rec.join("STALL")).unwrap();
+    let n = rows(&frames_csv).len();
+    wait_for_lines(&frames_csv, n + 40);
+    sigterm(&child);
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("watchdog: no progress for"), "{err}");
+    assert!(err.contains("in stage capture"), "{err}");
+    assert!(err.contains("running again"), "{err}");
+    assert!(summary(&err)["watchdog_trips"].as_u64() >= Some(1), "{err}");
+    let r = rows(&frames_csv);
+    let moved_again = r[n..].iter().any(|x| &x[4] == "1");
+    assert!(moved_again, "tracking resumed after the stall");
+}

@@ -274,6 +274,22 @@ impl SysfsPwm {
         &self.dir
     }
 
+    /// Reads period, duty cycle and enable back from sysfs: for a second handle on a channel that
+    /// another one drives (the watchdog's), whose remembered values may be stale.
+    ///
+    /// # Errors
+    /// [`PwmError`] naming the file.
+    pub fn resync(&mut self) -> Result<(), PwmError> {
+        self.period_ns = read_value(&self.dir.join("period"))?.parse().unwrap_or(0);
+        self.duty_ns = read_value(&self.dir.join("duty_cycle"))?
+            .parse()
+            .unwrap_or(0);
+        self.enabled = read_value(&self.dir.join("enable"))
+            .map(|v| v == "1")
+            .unwrap_or(false);
+        Ok(())
+    }
+
     fn write_checked(&self, file: &str, v: u64) -> Result<(), PwmError> {
         let p = self.dir.join(file);
         write_value(&p, v)?;

@@ -5,6 +5,7 @@
 
 use anyhow::{bail, Context, Result};
 use balltrack::config::{Config, LaserMode};
+use balltrack::control::watchdog::Stage;
 use balltrack::control::{Intrinsics, PointingController};
 use balltrack::frames::{self, DecodeOptions, FrameSource};
 use balltrack::geometry::ball_in_mount;
@@ -115,6 +116,38 @@ struct Health {
     log_dropped: AtomicU64,
     pwm_errors: AtomicU64,
     log_errors: AtomicU64,
+    /// Set by the watchdog when it parked the servos, cleared by the loop when it takes over again.
+    watchdog_parked: AtomicBool,
+}
+
+/// The watchdog's own handles on the PWM outputs: parking must not wait for the stuck loop.
+struct ParkServos {
+    outputs: Vec<(SysfsPwm, u64)>,
+    health: Arc<Health>,
+}
+
+impl balltrack::control::watchdog::WatchdogActions for ParkServos {
+    fn tripped(&mut self, stage: balltrack::control::watchdog::Stage, silent: Duration) {
+        use gimbal::pwm::PwmChannel;
+        let mut ok = true;
+        for (pwm, park_ns) in &mut self.outputs {
+            ok &= pwm.resync().is_ok() && pwm.set_duty_ns(*park_ns).is_ok();
+        }
+        self.health.watchdog_parked.store(true, Ordering::Relaxed);
+        eprintln!(
+            "balltrack: watchdog: no progress for {} ms in stage {}; servos parked{}",
+            silent.as_millis(),
+            stage.name(),
+            if ok { "" } else { " (a PWM write failed)" }
+        );
+    }
+
+    fn recovered(&mut self, stage: balltrack::control::watchdog::Stage) {
+        eprintln!(
+            "balltrack: watchdog: the loop is running again ({})",
+            stage.name()
+        );
+    }
 }
 
 /// CPU time used by this process so far, seconds (utime + stime from /proc/self/stat).
@@ -315,6 +348,35 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     let mut ctl = PointingController::new(cfg.controller.clone());
     ctl.set_command(pan.angle(), tilt.angle());
 
+    // The watchdog, with handles of its own on the two outputs.
+    let heartbeat = Arc::new(balltrack::control::watchdog::Heartbeat::default());
+    heartbeat.beat(clock.now(), Stage::Capture);
+    let watchdog = if cfg.pwm.watchdog_ms > 0 {
+        let outputs = vec![
+            (
+                open(&cfg.pwm.pan_chip, cfg.pwm.pan_channel)?,
+                cfg.pan_servo.pulse_ns(cfg.pan_servo.park_deg),
+            ),
+            (
+                open(&cfg.pwm.tilt_chip, cfg.pwm.tilt_channel)?,
+                cfg.tilt_servo.pulse_ns(cfg.tilt_servo.park_deg),
+            ),
+        ];
+        let clock: Arc<dyn gimbal::clock::Clock> = clock.clone();
+        Some(balltrack::control::watchdog::spawn(
+            heartbeat.clone(),
+            clock,
+            Duration::from_millis(cfg.pwm.watchdog_ms),
+            stop.clone(),
+            Box::new(ParkServos {
+                outputs,
+                health: health.clone(),
+            }),
+        ))
+    } else {
+        None
+    };
+
     // The laser thread.
     let on_target = Arc::new(AtomicBool::new(false));
     let latest: Arc<Mutex<Option<(u64, u32)>>> = Arc::new(Mutex::new(None));
@@ -442,6 +504,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
                 capture_stats = src.capture_stats();
                 break 'outer;
             }
+            heartbeat.beat(clock.now(), Stage::Capture);
             src.set_region_hint(tracker.next_region(last_size.0, last_size.1));
             let Some(item) = src.next_frame() else {
                 capture_stats = src.capture_stats();
@@ -475,7 +538,14 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
                     led = None;
                 }
             }
+            heartbeat.beat(clock.now(), Stage::Track);
             let res = tracker.process_partial(&frame.image, frame.valid, &mut NoProbe);
+            heartbeat.beat(clock.now(), Stage::Control);
+            if health.watchdog_parked.swap(false, Ordering::Relaxed) {
+                // The watchdog parked the servos behind our back: start again from there.
+                let _ = pan.park().is_ok() & tilt.park().is_ok();
+                ctl.set_command(pan.angle(), tilt.angle());
+            }
             let intr = Intrinsics::c920(frame.image.width, frame.image.height);
             let meas = res.filtered.map(|s| (s.x as f64, s.y as f64, s.r as f64));
             let cmd = ctl.update(meas, &intr, dt);
@@ -498,6 +568,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
             let pos = usable
                 .map(|(mm, _)| ball_in_mount(pan.angle(), tilt.angle(), mm as f64, &cfg.mounting));
             let r2 = |v: f32| (v * 100.0).round() / 100.0;
+            heartbeat.beat(clock.now(), Stage::Log);
             send(
                 &tx,
                 LogMsg::Frame(FrameLog {
@@ -556,6 +627,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     // Stop: park the servos first, then the laser, then the logs.
     let parked = pan.park().is_ok() & tilt.park().is_ok();
     stop.store(true, Ordering::Relaxed);
+    let watchdog_trips = watchdog.map(|w| w.join().unwrap_or(0)).unwrap_or(0);
     if let Some(t) = laser_thread {
         let _ = t.join();
     }
@@ -564,7 +636,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     let summary = serde_json::json!({"summary": {"frames": health.frames.load(Ordering::Relaxed), "skipped": health.skipped.load(Ordering::Relaxed),
         "detected": health.detected.load(Ordering::Relaxed), "distances": health.distances.load(Ordering::Relaxed),
         "log_dropped": health.log_dropped.load(Ordering::Relaxed), "log_errors": health.log_errors.load(Ordering::Relaxed),
-        "pwm_errors": health.pwm_errors.load(Ordering::Relaxed), "parked": parked, "camera": capture_stats, "logs": run_dir}});
+        "pwm_errors": health.pwm_errors.load(Ordering::Relaxed), "parked": parked, "watchdog_trips": watchdog_trips, "camera": capture_stats, "logs": run_dir}});
     eprintln!("{summary}");
     let _ = std::io::stderr().flush();
     Ok(if parked {

@@ -8,6 +8,7 @@
 //! Gains are justified by the closed-loop simulation in [`sim`].
 
 pub mod sim;
+pub mod watchdog;
 
 use serde::{Deserialize, Serialize};
 
