@@ -16,6 +16,7 @@ use std::time::Duration;
 /// camera away) yields an `Err` item that the caller counts and skips.
 pub struct CameraSource<O: CameraOpener> {
     cap: Capture<O>,
+    clock: MonotonicClock,
     buf: Vec<u8>,
     decoder: MjpegDecoder,
     spare: Vec<u8>,
@@ -23,10 +24,11 @@ pub struct CameraSource<O: CameraOpener> {
 }
 
 impl<O: CameraOpener> CameraSource<O> {
-    /// Wraps a capture session.
-    pub fn new(cap: Capture<O>) -> Self {
+    /// Wraps a capture session; frames are stamped on `clock` (from the kernel's buffer timestamps).
+    pub fn new(cap: Capture<O>, clock: MonotonicClock) -> Self {
         CameraSource {
             cap,
+            clock,
             buf: Vec::new(),
             decoder: MjpegDecoder::new(PixelFormat::YCbCr24),
             spare: Vec::new(),
@@ -78,7 +80,7 @@ impl<O: CameraOpener> FrameSource for CameraSource<O> {
                 .map(|(image, valid)| Frame {
                     index,
                     source: source.clone(),
-                    t_us: meta.t_us as i64,
+                    t_us: self.clock.from_kernel_us(meta.t_us),
                     image,
                     valid,
                 })
@@ -236,7 +238,8 @@ impl Camera for ReplayCamera {
         out.extend_from_slice(&payload);
         Ok(FrameMeta {
             sequence: self.sequence,
-            t_us: self.clock.now().as_micros() as u64,
+            // Kernel CLOCK_MONOTONIC, as V4L2 stamps buffers.
+            t_us: gimbal::clock::kernel_monotonic_us(),
             len: payload.len(),
         })
     }
@@ -288,14 +291,16 @@ mod tests {
             1,
         )
         .unwrap();
-        let mut src = CameraSource::new(cap);
+        let clock = MonotonicClock::default();
+        let mut src = CameraSource::new(cap, clock.clone());
         let items: Vec<Result<Frame, FrameError>> =
             (0..4).filter_map(|_| src.next_frame()).collect();
         assert!(items[0].is_ok() && items[1].is_err() && items[2].is_err() && items[3].is_ok());
         let f = items[3].as_ref().unwrap();
         assert_eq!(
             (f.t_us, f.image.width, f.image.height),
-            (5_066_666, 720, 480)
+            (clock.from_kernel_us(5_066_666), 720, 480),
+            "kernel timestamps put on the run's clock"
         );
         let s = src.stats();
         assert_eq!((s.frames, s.truncated, s.timeouts), (2, 1, 1));

@@ -187,6 +187,74 @@ impl RotatingCsv {
         Ok(())
     }
 
+    /// Fills column `dst` of every record of the current file that has it empty with `src - zero`
+    /// (integer µs): the records written before the Pixhawk time was known, stamped once it is. The
+    /// file is rewritten beside itself, fsynced and renamed over the original, so a crash leaves
+    /// either the old or the new file, whole. Returns the records stamped.
+    ///
+    /// # Errors
+    /// A missing column, or the I/O error (the original file is then untouched).
+    pub fn restamp(&mut self, src: &str, dst: &str, zero: f64) -> Result<usize, String> {
+        if self.failed {
+            return Err("log disk full: not restamped".into());
+        }
+        if self.writer.get_ref().bytes == 0 {
+            return Ok(0); // nothing written yet, not even the header
+        }
+        self.sync().map_err(|e| e.to_string())?;
+        let path = self.dir.join(file_name(&self.stem, self.index));
+        let tmp = path.with_extension("restamp");
+        let err = |e: &dyn std::fmt::Display| format!("restamping {}: {e}", path.display());
+        let mut rd = csv::ReaderBuilder::new()
+            .flexible(true)
+            .from_path(&path)
+            .map_err(|e| err(&e))?;
+        let headers = rd.headers().map_err(|e| err(&e))?.clone();
+        let col = |name: &str| {
+            headers
+                .iter()
+                .position(|h| h == name)
+                .ok_or_else(|| err(&format!("no column {name}")))
+        };
+        let (si, di) = (col(src)?, col(dst)?);
+        let mut w = csv::Writer::from_path(&tmp).map_err(|e| err(&e))?;
+        w.write_record(&headers).map_err(|e| err(&e))?;
+        let mut stamped = 0;
+        for rec in rd.records() {
+            // A record cut by a crash or a full disk can only be the last: stop there.
+            let Ok(rec) = rec else { break };
+            if rec.len() != headers.len() {
+                break;
+            }
+            let mut fields: Vec<String> = rec.iter().map(str::to_string).collect();
+            if fields[di].is_empty() {
+                if let Ok(t) = fields[si].parse::<f64>() {
+                    fields[di] = format!("{}", (t - zero).round() as i64);
+                    stamped += 1;
+                }
+            }
+            w.write_record(&fields).map_err(|e| err(&e))?;
+        }
+        let file = w.into_inner().map_err(|e| err(&e.error()))?;
+        file.sync_all().map_err(|e| err(&e))?;
+        drop(file);
+        std::fs::rename(&tmp, &path).map_err(|e| err(&e))?;
+        // Go on appending to the new file (no second header).
+        let f = std::fs::OpenOptions::new()
+            .append(true)
+            .open(&path)
+            .map_err(|e| err(&e))?;
+        let bytes = f.metadata().map(|m| m.len()).unwrap_or(0);
+        self.writer = csv::WriterBuilder::new()
+            .buffer_capacity(256)
+            .has_headers(false)
+            .from_writer(Counting {
+                inner: std::io::BufWriter::new(f),
+                bytes,
+            });
+        Ok(stamped)
+    }
+
     /// Flushes and fsyncs the current file.
     ///
     /// # Errors
@@ -246,6 +314,54 @@ mod rotation_tests {
             frames.windows(2).all(|w| w[1] == w[0] + 1),
             "contiguous, in order"
         );
+    }
+}
+
+#[cfg(test)]
+mod restamp_tests {
+    use super::*;
+
+    #[derive(serde::Serialize)]
+    struct Rec {
+        t_us: i64,
+        x: f32,
+        pixhawk_us: Option<i64>,
+    }
+
+    #[test]
+    fn records_before_the_sync_are_stamped_and_later_ones_appended_after_them() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut w = RotatingCsv::create(dir.path(), "frames", 1 << 20, 3).unwrap();
+        for i in 0..10 {
+            w.write(&Rec {
+                t_us: i * 1000,
+                x: 1.5,
+                pixhawk_us: None,
+            })
+            .unwrap();
+        }
+        assert_eq!(w.restamp("t_us", "pixhawk_us", 3400.0).unwrap(), 10);
+        for i in 10..13 {
+            w.write(&Rec {
+                t_us: i * 1000,
+                x: 1.5,
+                pixhawk_us: Some(i * 1000 - 3400),
+            })
+            .unwrap();
+        }
+        w.sync().unwrap();
+        let (rows, partial) = read_csv_log(&dir.path().join("frames.csv")).unwrap();
+        assert!(!partial);
+        assert_eq!(rows.len(), 13, "nothing dropped, one header");
+        for (i, r) in rows.iter().enumerate() {
+            assert_eq!(&r[0], (i * 1000).to_string().as_str());
+            assert_eq!(
+                &r[2],
+                (i as i64 * 1000 - 3400).to_string().as_str(),
+                "row {i}"
+            );
+        }
+        assert!(!dir.path().join("frames.restamp").exists());
     }
 }
 

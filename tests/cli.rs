@@ -332,40 +332,8 @@ fn laser_measure_reads_the_simulator_over_a_pseudo_terminal() {
 
 #[test]
 fn sync_finds_the_pixhawk_led_in_a_start_up_recording() {
-    // 30 frames of the sample's first frame with an 8x8 "LED" at (100, 400) lighting at 433.3 + 10 ms,
-    // 30 % lit in its first frame (frame 13 starts at 433.3 ms; exposure = the frame period).
     let dir = tempfile::tempdir().unwrap();
-    let frames = dir.path().join("frames");
-    std::fs::create_dir(&frames).unwrap();
-    let base = image::open(common::sample().join("frame_0000.jpg"))
-        .unwrap()
-        .to_rgb8();
-    let on_us = 13.0 * 33_333.0 + 23_333.0;
-    for k in 0..30 {
-        let t0 = k as f64 * 33_333.0;
-        let lit = ((t0 + 33_333.0 - on_us) / 33_333.0).clamp(0.0, 1.0);
-        let mut im = base.clone();
-        for y in 400..408 {
-            for x in 100..108 {
-                let p = im.get_pixel_mut(x, y);
-                for c in p.0.iter_mut() {
-                    *c = (*c as f64 * 0.5 + 100.0 * lit) as u8;
-                }
-            }
-        }
-        im.save(frames.join(format!("f{k:03}.png"))).unwrap();
-    }
-    let rec = dir.path().join("rec");
-    let (code, _, err) = balltrack(&[
-        "convert",
-        "--input",
-        s(&frames),
-        "--out",
-        s(&rec),
-        "--format",
-        "yuyv",
-    ]);
-    assert_eq!(code, 0, "{err}");
+    let (rec, on_us) = common::led_recording(dir.path());
     let (code, out, err) = balltrack(&["sync", "--input", s(&rec), "--json"]);
     assert_eq!(code, 0, "{err}");
     let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();

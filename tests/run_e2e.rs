@@ -533,3 +533,47 @@ fn a_stuck_camera_driver_trips_the_watchdog_which_parks_the_servos() {
     let moved_again = r[n..].iter().any(|x| &x[4] == "1");
     assert!(moved_again, "tracking resumed after the stall");
 }
+
+#[test]
+fn records_before_the_led_sync_are_re_stamped_with_pixhawk_time_and_none_is_dropped() {
+    let dir = tempfile::tempdir().unwrap();
+    let (rec, on_us) = common::led_recording(dir.path());
+    let sim = laser_sim(Fault::None);
+    let cfg = config(dir.path(), sim.path(), true, 1);
+    let text = std::fs::read_to_string(&cfg)
+        .unwrap()
+        .replace(s(&common::sample()), s(&rec))
+        .replace(
+            "led_roi = [0, 0, 16, 16]",
+            "led_roi = [96, 396, 16, 16]\nframes = 30",
+        );
+    std::fs::write(&cfg, text).unwrap();
+    let (code, _, err) = balltrack(&["run", "--config", s(&cfg)]);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("re-stamped with Pixhawk time"), "{err}");
+    let logs = dir.path().join("logs/run-0001");
+    let sync: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(logs.join("sync.json")).unwrap()).unwrap();
+    let zero = sync["sync"]["pixhawk_zero_us"]
+        .as_f64()
+        .expect("sync found");
+    assert!((zero - on_us - 343_670.0).abs() < 5_000.0, "{sync}");
+    let frames = rows(&logs.join("frames.csv"));
+    assert_eq!(frames.len(), 30, "every frame logged once");
+    for r in &frames {
+        let t: f64 = r[1].parse().unwrap();
+        let px: i64 = r[20]
+            .parse()
+            .unwrap_or_else(|_| panic!("no Pixhawk time in {r:?}"));
+        // sync.json rounds the zero to the µs.
+        assert!((px - (t - zero).round() as i64).abs() <= 1, "{r:?}");
+    }
+    // The first frames are before Pixhawk time zero (the LED lit, then 343.67 ms).
+    assert!(frames[0][20].starts_with('-'));
+    let laser = rows(&logs.join("laser.csv"));
+    assert!(!laser.is_empty());
+    assert!(
+        laser.iter().all(|r| !r[4].is_empty()),
+        "laser records carry Pixhawk time too: {laser:?}"
+    );
+}

@@ -98,11 +98,28 @@ struct LaserLog {
     kind: &'static str,
     distance_mm: Option<u32>,
     index: Option<u16>,
+    /// Pixhawk log time, µs, once the LED sync has been found.
+    pixhawk_us: Option<i64>,
 }
 
 enum LogMsg {
     Frame(FrameLog),
     Laser(LaserLog),
+    /// The LED sync was found: Pixhawk time zero on the frames' clock and on the run's clock. The
+    /// records already written get their Pixhawk time.
+    Sync {
+        frame_zero_us: f64,
+        mono_zero_us: f64,
+    },
+}
+
+/// Pixhawk time zero on the run's clock, µs, shared with the laser thread; `i64::MIN` until known.
+static PIXHAWK_ZERO_MONO_US: std::sync::atomic::AtomicI64 =
+    std::sync::atomic::AtomicI64::new(i64::MIN);
+
+fn pixhawk_from_mono(t_us: u64) -> Option<i64> {
+    let z = PIXHAWK_ZERO_MONO_US.load(Ordering::Relaxed);
+    (z != i64::MIN).then(|| t_us as i64 - z)
 }
 
 /// Counters, shared by the threads.
@@ -208,6 +225,21 @@ fn logger(
         let r = match rx.recv_timeout(flush) {
             Ok(LogMsg::Frame(f)) => frames.write(&f),
             Ok(LogMsg::Laser(l)) => laser.write(&l),
+            Ok(LogMsg::Sync {
+                frame_zero_us,
+                mono_zero_us,
+            }) => {
+                // Records written before the sync get their Pixhawk time now; none is dropped.
+                let a = frames.restamp("t_us", "pixhawk_us", frame_zero_us);
+                let b = laser.restamp("t_us", "pixhawk_us", mono_zero_us);
+                match (&a, &b) {
+                    (Ok(f), Ok(l)) => {
+                        eprintln!("balltrack: {f} frame and {l} laser records re-stamped with Pixhawk time");
+                        Ok(())
+                    }
+                    _ => a.and(b).map(|_| ()),
+                }
+            }
             Err(std::sync::mpsc::RecvTimeoutError::Timeout) => Ok(()),
             Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => break,
         };
@@ -223,6 +255,29 @@ fn logger(
     sync(&mut frames, &mut laser);
 }
 
+/// Tells the laser thread and the logger that Pixhawk time is known (`zero` on the frames' clock).
+fn announce_sync(
+    zero: Option<f64>,
+    frame_to_mono_us: f64,
+    tx: &SyncSender<LogMsg>,
+    health: &Health,
+) {
+    if let Some(z) = zero {
+        let mono = z + frame_to_mono_us;
+        PIXHAWK_ZERO_MONO_US.store(mono.round() as i64, Ordering::Relaxed);
+        // Blocking: this one message must not be dropped on a full queue.
+        if tx
+            .send(LogMsg::Sync {
+                frame_zero_us: z,
+                mono_zero_us: mono,
+            })
+            .is_err()
+        {
+            health.log_dropped.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+}
+
 fn send(tx: &SyncSender<LogMsg>, m: LogMsg, health: &Health) {
     if let Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) = tx.try_send(m) {
         health.log_dropped.fetch_add(1, Ordering::Relaxed);
@@ -232,7 +287,7 @@ fn send(tx: &SyncSender<LogMsg>, m: LogMsg, health: &Health) {
 fn open_camera(cfg: &Config, clock: &MonotonicClock) -> Result<Box<dyn FrameSource>> {
     match &cfg.camera.device {
         Some(dev) if balltrack::recording::is_recording(dev) => replay_device(dev, clock),
-        Some(dev) => live_source(dev, cfg),
+        Some(dev) => live_source(dev, cfg, clock),
         None => frames::open(&cfg.camera.input, DecodeOptions::default())
             .with_context(|| format!("opening camera.input {}", cfg.camera.input.display())),
     }
@@ -247,11 +302,14 @@ fn replay_device(dir: &Path, clock: &MonotonicClock) -> Result<Box<dyn FrameSour
     let opener = balltrack::live::ReplayOpener::new(dir.to_path_buf(), clock.clone());
     let cap = Capture::open(opener, mode, Duration::from_millis(500), 4)
         .with_context(|| format!("opening camera.device {}", dir.display()))?;
-    Ok(Box::new(balltrack::live::CameraSource::new(cap)))
+    Ok(Box::new(balltrack::live::CameraSource::new(
+        cap,
+        clock.clone(),
+    )))
 }
 
 #[cfg(feature = "v4l2")]
-fn live_source(dev: &Path, cfg: &Config) -> Result<Box<dyn FrameSource>> {
+fn live_source(dev: &Path, cfg: &Config, clock: &MonotonicClock) -> Result<Box<dyn FrameSource>> {
     use gimbal::camera::{Capture, Mode};
     let c = &cfg.camera;
     let mode = Mode {
@@ -267,11 +325,14 @@ fn live_source(dev: &Path, cfg: &Config) -> Result<Box<dyn FrameSource>> {
     };
     let cap = Capture::open(opener, mode, Duration::from_millis(500), 4)
         .with_context(|| format!("opening camera.device {}", dev.display()))?;
-    Ok(Box::new(balltrack::live::CameraSource::new(cap)))
+    Ok(Box::new(balltrack::live::CameraSource::new(
+        cap,
+        clock.clone(),
+    )))
 }
 
 #[cfg(not(feature = "v4l2"))]
-fn live_source(dev: &Path, _cfg: &Config) -> Result<Box<dyn FrameSource>> {
+fn live_source(dev: &Path, _cfg: &Config, _clock: &MonotonicClock) -> Result<Box<dyn FrameSource>> {
     bail!(
         "camera.device {} is set but this build has no V4L2 support (build with the v4l2 feature)",
         dev.display()
@@ -421,6 +482,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
                                         kind: "distance",
                                         distance_mm: Some(distance_mm),
                                         index,
+                                        pixhawk_us: pixhawk_from_mono(t_us),
                                     }
                                 }
                                 Reading::OutOfRange { t_us } => LaserLog {
@@ -428,18 +490,21 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
                                     kind: "out_of_range",
                                     distance_mm: None,
                                     index: None,
+                                    pixhawk_us: pixhawk_from_mono(t_us),
                                 },
                                 Reading::WeakSignal { t_us } => LaserLog {
                                     t_us,
                                     kind: "weak_signal",
                                     distance_mm: None,
                                     index: None,
+                                    pixhawk_us: pixhawk_from_mono(t_us),
                                 },
                                 Reading::Timeout { t_us } => LaserLog {
                                     t_us,
                                     kind: "timeout",
                                     distance_mm: None,
                                     index: None,
+                                    pixhawk_us: pixhawk_from_mono(t_us),
                                 },
                             };
                             send(&tx, LogMsg::Laser(log), &health);
@@ -489,6 +554,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         )
     });
     let mut pixhawk_zero: Option<f64> = None;
+    let mut frame_to_mono_us = 0.0;
     let mut capture_stats: Option<gimbal::camera::CaptureStats>;
     'outer: loop {
         let mut src: Box<dyn FrameSource> = match first_source.take() {
@@ -533,8 +599,11 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
             prev_t = Some(frame.t_us);
             last_size = (frame.image.width, frame.image.height);
             if let Some(w) = led.as_mut() {
+                // The frames' clock is the run's for a camera, the recording's for a replay.
+                frame_to_mono_us = clock.now().as_micros() as f64 - frame.t_us as f64;
                 if let Some(found) = w.push(frame.t_us, &frame.image) {
                     pixhawk_zero = report_sync(found, &run_dir, cfg.sync.frames);
+                    announce_sync(pixhawk_zero, frame_to_mono_us, &tx, &health);
                     led = None;
                 }
             }
@@ -592,7 +661,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
                     ball_mount_x_m: pos.map(|p| p.x),
                     ball_mount_y_m: pos.map(|p| p.y),
                     ball_mount_z_m: pos.map(|p| p.z),
-                    pixhawk_us: pixhawk_zero.map(|z| frame.t_us - z.round() as i64),
+                    pixhawk_us: pixhawk_zero.map(|z| (frame.t_us as f64 - z).round() as i64),
                 }),
                 &health,
             );
@@ -622,7 +691,8 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         }
     }
     if let Some(found) = led.as_mut().and_then(|w| w.finish()) {
-        report_sync(found, &run_dir, cfg.sync.frames);
+        let z = report_sync(found, &run_dir, cfg.sync.frames);
+        announce_sync(z, frame_to_mono_us, &tx, &health);
     }
     // Stop: park the servos first, then the laser, then the logs.
     let parked = pan.park().is_ok() & tilt.park().is_ok();

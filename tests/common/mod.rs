@@ -65,3 +65,41 @@ pub fn command(bin: &str, args: &[&str]) -> std::process::Command {
 pub fn s(p: &Path) -> &str {
     p.to_str().expect("utf-8 path")
 }
+
+/// A start-up recording (YUYV) of 30 frames: the sample's first frame with an 8x8 "LED" at
+/// (100, 400) lighting 10 ms into frame 13 (30 % lit in that frame: exposure = the frame period).
+/// Returns the recording and the true LED-on time, µs.
+pub fn led_recording(dir: &Path) -> (PathBuf, f64) {
+    let frames = dir.join("led_frames");
+    std::fs::create_dir_all(&frames).unwrap();
+    let base = image::open(sample().join("frame_0000.jpg"))
+        .unwrap()
+        .to_rgb8();
+    let on_us = 13.0 * 33_333.0 + 23_333.0;
+    for k in 0..30 {
+        let t0 = k as f64 * 33_333.0;
+        let lit = ((t0 + 33_333.0 - on_us) / 33_333.0).clamp(0.0, 1.0);
+        let mut im = base.clone();
+        for y in 400..408 {
+            for x in 100..108 {
+                let p = im.get_pixel_mut(x, y);
+                for c in p.0.iter_mut() {
+                    *c = (*c as f64 * 0.5 + 100.0 * lit) as u8;
+                }
+            }
+        }
+        im.save(frames.join(format!("f{k:03}.png"))).unwrap();
+    }
+    let rec = dir.join("led_rec");
+    let (code, _, err) = balltrack(&[
+        "convert",
+        "--input",
+        s(&frames),
+        "--out",
+        s(&rec),
+        "--format",
+        "yuyv",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    (rec, on_us)
+}
