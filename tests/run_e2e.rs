@@ -576,4 +576,43 @@ fn records_before_the_led_sync_are_re_stamped_with_pixhawk_time_and_none_is_drop
         laser.iter().all(|r| !r[4].is_empty()),
         "laser records carry Pixhawk time too: {laser:?}"
     );
+
+    // Offline: locate the ball with a Pixhawk attitude log (facing east at 30 m up, 10 m north).
+    let att = dir.path().join("att.csv");
+    std::fs::write(
+        &att,
+        "time_us,roll_deg,pitch_deg,yaw_deg,north_m,east_m,down_m\n-2000000,0,0,90,10,0,-30\n5000000,0,0,90,10,0,-30\n",
+    )
+    .unwrap();
+    let out = dir.path().join("located.csv");
+    let (code, _, err) = balltrack(&[
+        "locate",
+        "--track",
+        s(&logs.join("frames.csv")),
+        "--attitude",
+        s(&att),
+        "--size",
+        "720x480",
+        "--out",
+        s(&out),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let located = rows(&out);
+    let detected = frames.iter().filter(|r| &r[4] == "1").count();
+    assert_eq!(located.len(), detected, "{err}");
+    for r in &located {
+        let v = |i: usize| -> f64 { r[i].parse().unwrap() };
+        let rel = [v(12) - 10.0, v(13), v(14) + 30.0];
+        let d = (rel[0] * rel[0] + rel[1] * rel[1] + rel[2] * rel[2]).sqrt();
+        let cam = (v(3) * v(3) + v(4) * v(4) + v(5) * v(5)).sqrt();
+        assert!((d - cam).abs() < 1e-6, "same range in every frame: {r:?}");
+        if &r[2] == "baseline" {
+            assert!((d - 10.0).abs() < 1e-6, "{r:?}");
+            assert!(
+                v(18) > 5.0,
+                "long along the ray (east) without the laser: {r:?}"
+            );
+        }
+        assert!(rel[1] > rel[0].abs(), "the camera looks east: {r:?}");
+    }
 }

@@ -7,6 +7,7 @@ mod capture_cmd;
 mod convert;
 mod gimbal_cmd;
 mod laser_cmd;
+mod locate_cmd;
 mod run;
 mod session;
 mod sync_cmd;
@@ -48,6 +49,9 @@ enum Command {
     Run(run::RunArgs),
     /// Configuration files: `config check FILE`.
     Config(run::ConfigArgs),
+    /// Locate the ball in the body, vehicle and inertial frames (with covariance) from a run's frames.csv
+    /// and a Pixhawk attitude log.
+    Locate(locate_cmd::LocateArgs),
     /// Train the colour classifier (RBF SVM) from patches or annotated frames, with hard negative mining.
     Train(train_cmd::TrainArgs),
     /// Colour table files: `lut build` compiles a model, `lut check` verifies a file against its model.
@@ -98,6 +102,7 @@ pub fn run() -> Result<ExitCode> {
         Command::Config(a) => run::config(&a),
         Command::Sync(a) => sync_cmd::sync(&a),
         Command::Train(a) => train_cmd::train(&a),
+        Command::Locate(a) => locate_cmd::locate_cmd(&a),
         Command::Lut(a) => train_cmd::lut(&a),
         #[cfg(feature = "v4l2")]
         Command::Record(a) => capture_cmd::record_cmd(&a),

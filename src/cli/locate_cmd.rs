@@ -1,0 +1,277 @@
+//! `balltrack locate`: the ball's position in the body, vehicle and inertial frames, with covariance,
+//! from a run's `frames.csv` and a Pixhawk attitude (and position) log.
+
+use anyhow::{bail, Context, Result};
+use balltrack::config::Config;
+use balltrack::control::Intrinsics;
+use balltrack::geometry::{ball_in_camera, locate, LocateSettings, Mounting};
+use clap::Args;
+use serde::Serialize;
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Args, Debug)]
+pub struct LocateArgs {
+    /// A run's frames.csv (it must carry Pixhawk time: the LED sync found).
+    #[arg(long)]
+    pub track: PathBuf,
+    /// Pixhawk attitude log, CSV with a header: `time_us` (Pixhawk log time, µs), `roll_deg`,
+    /// `pitch_deg`, `yaw_deg`, and optionally `north_m`, `east_m`, `down_m` (the vehicle's position);
+    /// other columns are ignored. Rows in time order.
+    #[arg(long)]
+    pub attitude: PathBuf,
+    /// The run's configuration, for `[mounting]` (default: an untilted camera at the body origin).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Frame size the x, y columns refer to.
+    #[arg(long, default_value = "640x480")]
+    pub size: String,
+    /// A laser reading counts when on target and at most this old, ms.
+    #[arg(long, default_value_t = 200)]
+    pub max_age_ms: u64,
+    /// Range assumed without a laser reading, m.
+    #[arg(long, default_value_t = LocateSettings::default().baseline_m)]
+    pub baseline_m: f64,
+    /// Centre error of a detection, px (one sigma).
+    #[arg(long, default_value_t = LocateSettings::default().sigma_px)]
+    pub sigma_px: f64,
+    /// Output CSV (default: standard output).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// One attitude sample.
+#[derive(Debug, Clone, Copy)]
+struct Attitude {
+    t_us: f64,
+    rpy: [f64; 3],
+    ned: [f64; 3],
+}
+
+#[derive(Serialize)]
+struct Row {
+    frame: u64,
+    pixhawk_us: i64,
+    range: &'static str,
+    cam_x_m: f64,
+    cam_y_m: f64,
+    cam_z_m: f64,
+    body_x_m: f64,
+    body_y_m: f64,
+    body_z_m: f64,
+    vehicle_n_m: f64,
+    vehicle_e_m: f64,
+    vehicle_d_m: f64,
+    north_m: f64,
+    east_m: f64,
+    down_m: f64,
+    cov_nn: f64,
+    cov_ne: f64,
+    cov_nd: f64,
+    cov_ee: f64,
+    cov_ed: f64,
+    cov_dd: f64,
+}
+
+fn read_attitude(path: &PathBuf) -> Result<Vec<Attitude>> {
+    let mut rd = csv::Reader::from_path(path)
+        .with_context(|| format!("reading --attitude {}", path.display()))?;
+    let h = rd.headers()?.clone();
+    let col = |n: &str| h.iter().position(|c| c.trim() == n);
+    let need = |n: &str| {
+        col(n).with_context(|| {
+            format!(
+                "--attitude {}: no column {n} (expected time_us, roll_deg, pitch_deg, yaw_deg)",
+                path.display()
+            )
+        })
+    };
+    let (t, r, p, y) = (
+        need("time_us")?,
+        need("roll_deg")?,
+        need("pitch_deg")?,
+        need("yaw_deg")?,
+    );
+    let pos = [col("north_m"), col("east_m"), col("down_m")];
+    let mut out: Vec<Attitude> = Vec::new();
+    for (i, rec) in rd.records().enumerate() {
+        let rec = rec.with_context(|| format!("--attitude {}: row {}", path.display(), i + 2))?;
+        let num = |k: usize| -> Result<f64> {
+            let v: f64 = rec.get(k).unwrap_or("").trim().parse().with_context(|| {
+                format!("--attitude {}: row {}: not a number", path.display(), i + 2)
+            })?;
+            if !v.is_finite() {
+                bail!("--attitude {}: row {}: not finite", path.display(), i + 2);
+            }
+            Ok(v)
+        };
+        let a = Attitude {
+            t_us: num(t)?,
+            rpy: [num(r)?, num(p)?, num(y)?],
+            ned: [
+                pos[0].map(num).transpose()?.unwrap_or(0.0),
+                pos[1].map(num).transpose()?.unwrap_or(0.0),
+                pos[2].map(num).transpose()?.unwrap_or(0.0),
+            ],
+        };
+        if out.last().is_some_and(|l| a.t_us <= l.t_us) {
+            bail!(
+                "--attitude {}: row {}: time goes backwards",
+                path.display(),
+                i + 2
+            );
+        }
+        out.push(a);
+    }
+    if out.len() < 2 {
+        bail!("--attitude {}: needs at least two rows", path.display());
+    }
+    Ok(out)
+}
+
+/// Linear interpolation of the attitude at `t` (yaw the short way round); `None` outside the log.
+fn attitude_at(log: &[Attitude], t: f64) -> Option<Attitude> {
+    let i = log.partition_point(|a| a.t_us <= t);
+    if i == 0 || i == log.len() && t > log[log.len() - 1].t_us {
+        return None;
+    }
+    let (a, b) = (log[i - 1], log[i.min(log.len() - 1)]);
+    if b.t_us <= a.t_us {
+        return Some(a);
+    }
+    let w = (t - a.t_us) / (b.t_us - a.t_us);
+    let lerp = |x: f64, y: f64| x + (y - x) * w;
+    let dyaw = (b.rpy[2] - a.rpy[2] + 540.0).rem_euclid(360.0) - 180.0;
+    Some(Attitude {
+        t_us: t,
+        rpy: [
+            lerp(a.rpy[0], b.rpy[0]),
+            lerp(a.rpy[1], b.rpy[1]),
+            a.rpy[2] + dyaw * w,
+        ],
+        ned: [
+            lerp(a.ned[0], b.ned[0]),
+            lerp(a.ned[1], b.ned[1]),
+            lerp(a.ned[2], b.ned[2]),
+        ],
+    })
+}
+
+pub fn locate_cmd(a: &LocateArgs) -> Result<ExitCode> {
+    let (w, h) = a
+        .size
+        .split_once('x')
+        .and_then(|(w, h)| Some((w.parse::<usize>().ok()?, h.parse::<usize>().ok()?)))
+        .filter(|&(w, h)| w > 0 && h > 0)
+        .with_context(|| format!("--size {}: expected WxH, e.g. 640x480", a.size))?;
+    if !(a.baseline_m.is_finite() && a.baseline_m > 0.0)
+        || !(a.sigma_px.is_finite() && a.sigma_px > 0.0)
+    {
+        bail!("--baseline-m and --sigma-px must be positive numbers");
+    }
+    let mounting: Mounting = match &a.config {
+        Some(p) => Config::load(p).map_err(anyhow::Error::msg)?.mounting,
+        None => Mounting::default(),
+    };
+    let settings = LocateSettings {
+        baseline_m: a.baseline_m,
+        sigma_px: a.sigma_px,
+        ..LocateSettings::default()
+    };
+    let att = read_attitude(&a.attitude)?;
+    let intr = Intrinsics::c920(w, h);
+    let (rows, partial) =
+        balltrack::telemetry::read_csv_log(&a.track).map_err(anyhow::Error::msg)?;
+    let mut rd = csv::Reader::from_path(&a.track)?;
+    let hdr = rd.headers()?.clone();
+    let col = |n: &str| {
+        hdr.iter().position(|c| c == n).with_context(|| {
+            format!(
+                "--track {}: no column {n} (a frames.csv of `balltrack run`?)",
+                a.track.display()
+            )
+        })
+    };
+    let c = [
+        col("frame")?,
+        col("x")?,
+        col("y")?,
+        col("pan_deg")?,
+        col("tilt_deg")?,
+        col("on_target")?,
+        col("distance_mm")?,
+        col("distance_age_ms")?,
+        col("pixhawk_us")?,
+    ];
+    let out: Box<dyn Write> = match &a.out {
+        Some(p) => Box::new(
+            std::fs::File::create(p).with_context(|| format!("creating --out {}", p.display()))?,
+        ),
+        None => Box::new(std::io::stdout().lock()),
+    };
+    let mut wtr = csv::Writer::from_writer(out);
+    let (mut written, mut no_ball, mut no_time, mut outside) = (0usize, 0usize, 0usize, 0usize);
+    for r in &rows {
+        let f = |k: usize| r.get(c[k]).unwrap_or("");
+        let (Ok(x), Ok(y)) = (f(1).parse::<f64>(), f(2).parse::<f64>()) else {
+            no_ball += 1;
+            continue;
+        };
+        let Ok(px_us) = f(8).parse::<i64>() else {
+            no_time += 1;
+            continue;
+        };
+        let Some(at) = attitude_at(&att, px_us as f64) else {
+            outside += 1;
+            continue;
+        };
+        let (pan, tilt): (f64, f64) = (f(3).parse().unwrap_or(0.0), f(4).parse().unwrap_or(0.0));
+        let laser = match (f(5), f(6).parse::<f64>(), f(7).parse::<u64>()) {
+            ("1", Ok(mm), Ok(age)) if age <= a.max_age_ms => {
+                Some((mm + mounting.range_offset_mm) / 1000.0)
+            }
+            _ => None,
+        };
+        let cam = ball_in_camera(x, y, &intr, laser, &settings);
+        let l = locate(cam, pan, tilt, &mounting, at.rpy, at.ned);
+        let (cm, b, v, n, k) = (
+            l.camera.mean,
+            l.body.mean,
+            l.vehicle.mean,
+            l.inertial.mean,
+            l.inertial.cov,
+        );
+        wtr.serialize(Row {
+            frame: f(0).parse().unwrap_or(0),
+            pixhawk_us: px_us,
+            range: if laser.is_some() { "laser" } else { "baseline" },
+            cam_x_m: cm.x,
+            cam_y_m: cm.y,
+            cam_z_m: cm.z,
+            body_x_m: b.x,
+            body_y_m: b.y,
+            body_z_m: b.z,
+            vehicle_n_m: v.x,
+            vehicle_e_m: v.y,
+            vehicle_d_m: v.z,
+            north_m: n.x,
+            east_m: n.y,
+            down_m: n.z,
+            cov_nn: k[(0, 0)],
+            cov_ne: k[(0, 1)],
+            cov_nd: k[(0, 2)],
+            cov_ee: k[(1, 1)],
+            cov_ed: k[(1, 2)],
+            cov_dd: k[(2, 2)],
+        })?;
+        written += 1;
+    }
+    wtr.flush()?;
+    eprintln!(
+        "located {written} of {} records; skipped {no_ball} without a ball, {no_time} without Pixhawk time, {outside} outside the attitude log{}",
+        rows.len(),
+        if partial { " (the track file's last record was cut and dropped)" } else { "" }
+    );
+    Ok(ExitCode::SUCCESS)
+}
