@@ -608,10 +608,19 @@ fn records_before_the_led_sync_are_re_stamped_with_pixhawk_time_and_none_is_drop
         assert!((d - cam).abs() < 1e-6, "same range in every frame: {r:?}");
         if &r[2] == "baseline" {
             assert!((d - 10.0).abs() < 1e-6, "{r:?}");
-            assert!(
-                v(18) > 5.0,
-                "long along the ray (east) without the laser: {r:?}"
-            );
+            // Variance along the ray: (30 % of 10 m)^2, without the laser.
+            let u = [rel[0] / d, rel[1] / d, rel[2] / d];
+            let c = [
+                [v(15), v(16), v(17)],
+                [v(16), v(18), v(19)],
+                [v(17), v(19), v(20)],
+            ];
+            let along: f64 = (0..3)
+                .map(|i| (0..3).map(|j| u[i] * c[i][j] * u[j]).sum::<f64>())
+                .sum();
+            assert!((along - 9.0).abs() < 1e-3, "{along}: {r:?}");
+            let trace = v(15) + v(18) + v(20);
+            assert!(trace - along < 0.01, "tight across the ray: {r:?}");
         }
         assert!(rel[1] > rel[0].abs(), "the camera looks east: {r:?}");
     }
