@@ -622,6 +622,11 @@ fn records_before_the_led_sync_are_re_stamped_with_pixhawk_time_and_none_is_drop
             let trace = v(15) + v(18) + v(20);
             assert!(trace - along < 0.01, "tight across the ray: {r:?}");
         }
-        assert!(rel[1] > rel[0].abs(), "the camera looks east: {r:?}");
+        // Facing east: north = -body right, east = body forward, down = body down.
+        assert!(
+            (v(9) + v(7)).abs() < 1e-9 && (v(10) - v(6)).abs() < 1e-9,
+            "{r:?}"
+        );
+        assert!((v(11) - v(8)).abs() < 1e-9, "{r:?}");
     }
 }
