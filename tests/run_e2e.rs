@@ -629,4 +629,26 @@ fn records_before_the_led_sync_are_re_stamped_with_pixhawk_time_and_none_is_drop
         );
         assert!((v(11) - v(8)).abs() < 1e-9, "{r:?}");
     }
+
+    // And a picture of it.
+    let svg = dir.path().join("flight.svg");
+    let (code, stdout, err) = balltrack(&[
+        "plot",
+        "--track",
+        s(&logs.join("frames.csv")),
+        "--located",
+        s(&out),
+        "--size",
+        "720x480",
+        "--out",
+        s(&svg),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        stdout.contains(&format!("{} located", located.len())),
+        "{stdout}"
+    );
+    let text = std::fs::read_to_string(&svg).unwrap();
+    assert!(text.starts_with("<svg") && text.contains("seen from above"));
+    assert!(text.matches("<circle").count() >= 2 * located.len());
 }

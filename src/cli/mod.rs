@@ -8,6 +8,7 @@ mod convert;
 mod gimbal_cmd;
 mod laser_cmd;
 mod locate_cmd;
+mod plot_cmd;
 mod run;
 mod session;
 mod sync_cmd;
@@ -52,6 +53,8 @@ enum Command {
     /// Locate the ball in the body, vehicle and inertial frames (with covariance) from a run's frames.csv
     /// and a Pixhawk attitude log.
     Locate(locate_cmd::LocateArgs),
+    /// Draw a flight at a glance (SVG): the ball in the image, seen from above, and the laser distance.
+    Plot(plot_cmd::PlotArgs),
     /// Train the colour classifier (RBF SVM) from patches or annotated frames, with hard negative mining.
     Train(train_cmd::TrainArgs),
     /// Colour table files: `lut build` compiles a model, `lut check` verifies a file against its model.
@@ -103,6 +106,7 @@ pub fn run() -> Result<ExitCode> {
         Command::Sync(a) => sync_cmd::sync(&a),
         Command::Train(a) => train_cmd::train(&a),
         Command::Locate(a) => locate_cmd::locate_cmd(&a),
+        Command::Plot(a) => plot_cmd::plot(&a),
         Command::Lut(a) => train_cmd::lut(&a),
         #[cfg(feature = "v4l2")]
         Command::Record(a) => capture_cmd::record_cmd(&a),
