@@ -204,6 +204,8 @@ pub struct Config {
     pub laser: LaserSection,
     /// Laser and gimbal mounting.
     pub mounting: Mounting,
+    /// How sure a located ball is (pixel error, laser and baseline ranges).
+    pub locate: crate::geometry::LocateSettings,
     /// Logs.
     pub log: LogConfig,
     /// LED sync.
@@ -275,6 +277,18 @@ impl Config {
             Err(e) if self.lut.is_some() => p.push(format!("model/lut: {e}")),
             Err(e) => p.push(format!("model: {e}")),
             Ok(_) => {}
+        }
+        let l = &self.locate;
+        if ![
+            l.sigma_px,
+            l.sigma_laser_m,
+            l.baseline_m,
+            l.baseline_sigma_frac,
+        ]
+        .iter()
+        .all(|v| v.is_finite() && *v > 0.0)
+        {
+            p.push("locate: sigma_px, sigma_laser_m, baseline_m and baseline_sigma_frac must be positive numbers".into());
         }
         if self.pwm.watchdog_ms != 0 && !(200..=60_000).contains(&self.pwm.watchdog_ms) {
             p.push(format!(

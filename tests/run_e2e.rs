@@ -181,7 +181,7 @@ fn sigkill_leaves_logs_readable_up_to_the_last_flush() {
     let (rows, _partial) = balltrack::telemetry::read_csv_log(&frames_csv).unwrap();
     assert!(rows.len() >= 39, "{} records survived", rows.len());
     for (i, r) in rows.iter().enumerate() {
-        assert_eq!(r.len(), 21, "record {i} has all its fields");
+        assert_eq!(r.len(), 34, "record {i} has all its fields");
         assert_eq!(
             &r[0],
             (i % 41).to_string().as_str(),
@@ -451,7 +451,7 @@ fn a_full_log_disk_is_counted_the_log_so_far_stays_readable_and_logging_resumes(
             assert!(b > a, "{name}: records in time order");
         }
         for r in &rows {
-            assert_eq!(r.len(), 21, "{name}: whole records");
+            assert_eq!(r.len(), 34, "{name}: whole records");
         }
         if let Some(prev) = last_frame {
             let first: u64 = rows[0][2].parse().unwrap();
@@ -567,6 +567,18 @@ fn records_before_the_led_sync_are_re_stamped_with_pixhawk_time_and_none_is_drop
             .unwrap_or_else(|_| panic!("no Pixhawk time in {r:?}"));
         // sync.json rounds the zero to the µs.
         assert!((px - (t - zero).round() as i64).abs() <= 1, "{r:?}");
+    }
+    // Detected frames carry the ball in the camera and body frames with its covariance.
+    for r in frames.iter().filter(|r| &r[4] == "1") {
+        assert!(&r[21] == "laser" || &r[21] == "baseline", "{r:?}");
+        let v = |i: usize| -> f64 { r[i].parse().unwrap() };
+        let cam = (v(22).powi(2) + v(23).powi(2) + v(24).powi(2)).sqrt();
+        let body = (v(25).powi(2) + v(26).powi(2) + v(27).powi(2)).sqrt();
+        assert!((cam - body).abs() < 1e-6 && cam > 0.5, "{r:?}");
+        assert!(
+            v(28) >= 0.0 && v(31) >= 0.0 && v(33) >= 0.0,
+            "variances: {r:?}"
+        );
     }
     // The first frames are before Pixhawk time zero (the LED lit, then 343.67 ms).
     assert!(frames[0][20].starts_with('-'));

@@ -30,12 +30,12 @@ pub struct LocateArgs {
     /// A laser reading counts when on target and at most this old, ms.
     #[arg(long, default_value_t = 200)]
     pub max_age_ms: u64,
-    /// Range assumed without a laser reading, m.
-    #[arg(long, default_value_t = LocateSettings::default().baseline_m)]
-    pub baseline_m: f64,
-    /// Centre error of a detection, px (one sigma).
-    #[arg(long, default_value_t = LocateSettings::default().sigma_px)]
-    pub sigma_px: f64,
+    /// Range assumed without a laser reading, m (default: the config's `[locate]`, else 10).
+    #[arg(long)]
+    pub baseline_m: Option<f64>,
+    /// Centre error of a detection, px, one sigma (default: the config's `[locate]`, else 1.5).
+    #[arg(long)]
+    pub sigma_px: Option<f64>,
     /// Output CSV (default: standard output).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -165,20 +165,23 @@ pub fn locate_cmd(a: &LocateArgs) -> Result<ExitCode> {
         .and_then(|(w, h)| Some((w.parse::<usize>().ok()?, h.parse::<usize>().ok()?)))
         .filter(|&(w, h)| w > 0 && h > 0)
         .with_context(|| format!("--size {}: expected WxH, e.g. 640x480", a.size))?;
-    if !(a.baseline_m.is_finite() && a.baseline_m > 0.0)
-        || !(a.sigma_px.is_finite() && a.sigma_px > 0.0)
+    let (mounting, from_config): (Mounting, LocateSettings) = match &a.config {
+        Some(p) => {
+            let c = Config::load(p).map_err(anyhow::Error::msg)?;
+            (c.mounting, c.locate)
+        }
+        None => (Mounting::default(), LocateSettings::default()),
+    };
+    let settings = LocateSettings {
+        baseline_m: a.baseline_m.unwrap_or(from_config.baseline_m),
+        sigma_px: a.sigma_px.unwrap_or(from_config.sigma_px),
+        ..from_config
+    };
+    if !(settings.baseline_m.is_finite() && settings.baseline_m > 0.0)
+        || !(settings.sigma_px.is_finite() && settings.sigma_px > 0.0)
     {
         bail!("--baseline-m and --sigma-px must be positive numbers");
     }
-    let mounting: Mounting = match &a.config {
-        Some(p) => Config::load(p).map_err(anyhow::Error::msg)?.mounting,
-        None => Mounting::default(),
-    };
-    let settings = LocateSettings {
-        baseline_m: a.baseline_m,
-        sigma_px: a.sigma_px,
-        ..LocateSettings::default()
-    };
     let att = read_attitude(&a.attitude)?;
     let intr = Intrinsics::c920(w, h);
     let (rows, partial) =

@@ -89,6 +89,22 @@ struct FrameLog {
     ball_mount_z_m: Option<f64>,
     /// Pixhawk log time, µs, once the LED sync has been found.
     pixhawk_us: Option<i64>,
+    /// What the 3-D position below rests on: `laser` (a fresh on-target reading) or `baseline`.
+    range_source: Option<&'static str>,
+    /// The ball in the camera frame (x right, y down, z forward), m.
+    cam_x_m: Option<f64>,
+    cam_y_m: Option<f64>,
+    cam_z_m: Option<f64>,
+    /// The ball in the body frame (x forward, y right, z down), m, and its covariance, m².
+    body_x_m: Option<f64>,
+    body_y_m: Option<f64>,
+    body_z_m: Option<f64>,
+    body_cov_xx: Option<f64>,
+    body_cov_xy: Option<f64>,
+    body_cov_xz: Option<f64>,
+    body_cov_yy: Option<f64>,
+    body_cov_yz: Option<f64>,
+    body_cov_zz: Option<f64>,
 }
 
 /// One line of `laser.csv`.
@@ -634,6 +650,28 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
                 .and_then(|l| *l)
                 .map(|(t, mm)| (mm, now_us.saturating_sub(t) / 1000));
             let usable = fresh.filter(|(_, age)| *age <= cfg.laser.max_age_ms && cmd.on_target);
+            // The ball with its uncertainty in the camera and body frames (the attitude is applied
+            // offline by `balltrack locate`).
+            let located = res.filtered.map(|b| {
+                let range =
+                    usable.map(|(mm, _)| (mm as f64 + cfg.mounting.range_offset_mm) / 1000.0);
+                let cam = balltrack::geometry::ball_in_camera(
+                    b.x as f64,
+                    b.y as f64,
+                    &intr,
+                    range,
+                    &cfg.locate,
+                );
+                let l = balltrack::geometry::locate(
+                    cam,
+                    pan.angle(),
+                    tilt.angle(),
+                    &cfg.mounting,
+                    [0.0; 3],
+                    [0.0; 3],
+                );
+                (l, range.is_some())
+            });
             let pos = usable
                 .map(|(mm, _)| ball_in_mount(pan.angle(), tilt.angle(), mm as f64, &cfg.mounting));
             let r2 = |v: f32| (v * 100.0).round() / 100.0;
@@ -662,6 +700,20 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
                     ball_mount_y_m: pos.map(|p| p.y),
                     ball_mount_z_m: pos.map(|p| p.z),
                     pixhawk_us: pixhawk_zero.map(|z| (frame.t_us as f64 - z).round() as i64),
+                    range_source: located
+                        .map(|(_, laser)| if laser { "laser" } else { "baseline" }),
+                    cam_x_m: located.map(|(l, _)| l.camera.mean.x),
+                    cam_y_m: located.map(|(l, _)| l.camera.mean.y),
+                    cam_z_m: located.map(|(l, _)| l.camera.mean.z),
+                    body_x_m: located.map(|(l, _)| l.body.mean.x),
+                    body_y_m: located.map(|(l, _)| l.body.mean.y),
+                    body_z_m: located.map(|(l, _)| l.body.mean.z),
+                    body_cov_xx: located.map(|(l, _)| l.body.cov[(0, 0)]),
+                    body_cov_xy: located.map(|(l, _)| l.body.cov[(0, 1)]),
+                    body_cov_xz: located.map(|(l, _)| l.body.cov[(0, 2)]),
+                    body_cov_yy: located.map(|(l, _)| l.body.cov[(1, 1)]),
+                    body_cov_yz: located.map(|(l, _)| l.body.cov[(1, 2)]),
+                    body_cov_zz: located.map(|(l, _)| l.body.cov[(2, 2)]),
                 }),
                 &health,
             );
