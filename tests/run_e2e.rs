@@ -326,11 +326,14 @@ fn sigterm(child: &std::process::Child) {
     assert_eq!(unsafe { kill(child.id() as i32, 15) }, 0);
 }
 
-#[test]
-fn a_camera_that_vanishes_for_two_seconds_is_reopened_and_the_run_goes_on() {
-    let dir = tempfile::tempdir().unwrap();
-    // The fake camera device: a recording named as camera.device, played through the capture path.
-    let rec = dir.path().join("camera");
+/// A config whose camera is the fake camera device: the bundled sample as an MJPEG recording named
+/// as `camera.device`, played through the capture path. `pwm_extra` is added to `[pwm]`.
+fn camera_device_config(
+    dir: &Path,
+    laser_port: &str,
+    pwm_extra: &str,
+) -> (std::path::PathBuf, std::path::PathBuf) {
+    let rec = dir.join("camera");
     let (code, _, err) = balltrack(&[
         "convert",
         "--input",
@@ -341,13 +344,23 @@ fn a_camera_that_vanishes_for_two_seconds_is_reopened_and_the_run_goes_on() {
         "mjpeg",
     ]);
     assert_eq!(code, 0, "{err}");
-    let sim = laser_sim(Fault::None);
-    let cfg = config(dir.path(), sim.path(), false, 0);
-    let text = std::fs::read_to_string(&cfg).unwrap().replace(
-        "[camera]\n",
-        &format!("[camera]\ndevice = \"{}\"\n", s(&rec)),
-    );
+    let cfg = config(dir, laser_port, false, 0);
+    let text = std::fs::read_to_string(&cfg)
+        .unwrap()
+        .replace(
+            "[camera]\n",
+            &format!("[camera]\ndevice = \"{}\"\n", s(&rec)),
+        )
+        .replace("[pwm]\n", &format!("[pwm]\n{pwm_extra}"));
     std::fs::write(&cfg, text).unwrap();
+    (cfg, rec)
+}
+
+#[test]
+fn a_camera_that_vanishes_for_two_seconds_is_reopened_and_the_run_goes_on() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = laser_sim(Fault::None);
+    let (cfg, rec) = camera_device_config(dir.path(), sim.path(), "");
     let mut child = spawn_run(&cfg, std::process::Stdio::piped());
     let frames_csv = dir.path().join("logs/run-0001/frames.csv");
     wait_for_lines(&frames_csv, 30);
@@ -474,27 +487,8 @@ fn a_full_log_disk_is_counted_the_log_so_far_stays_readable_and_logging_resumes(
 #[test]
 fn a_stuck_camera_driver_trips_the_watchdog_which_parks_the_servos() {
     let dir = tempfile::tempdir().unwrap();
-    let rec = dir.path().join("camera");
-    let (code, _, err) = balltrack(&[
-        "convert",
-        "--input",
-        s(&common::sample()),
-        "--out",
-        s(&rec),
-        "--format",
-        "mjpeg",
-    ]);
-    assert_eq!(code, 0, "{err}");
     let sim = laser_sim(Fault::None);
-    let cfg = config(dir.path(), sim.path(), false, 0);
-    let text = std::fs::read_to_string(&cfg)
-        .unwrap()
-        .replace(
-            "[camera]\n",
-            &format!("[camera]\ndevice = \"{}\"\n", s(&rec)),
-        )
-        .replace("[pwm]\n", "[pwm]\nwatchdog_ms = 400\n");
-    std::fs::write(&cfg, text).unwrap();
+    let (cfg, rec) = camera_device_config(dir.path(), sim.path(), "watchdog_ms = 400\n");
     let mut child = spawn_run(&cfg, std::process::Stdio::piped());
     let frames_csv = dir.path().join("logs/run-0001/frames.csv");
     wait_for_lines(&frames_csv, 30);

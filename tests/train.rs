@@ -261,50 +261,26 @@ fn train_refuses_bad_input_with_clear_errors() {
     std::fs::create_dir(&empty).unwrap();
     let junk = write(d.path(), "junk.jpg", b"not a jpeg at all");
     let sample = common::sample();
+    let (ball_s, bg_s) = (common::s(&ball), common::s(&bg));
+    let both = |extra: &[&'static str]| {
+        let mut v = vec!["--ball", ball_s, "--background", bg_s];
+        v.extend_from_slice(extra);
+        v
+    };
     let cases: Vec<(Vec<&str>, &str)> = vec![
         (
-            vec!["--ball", common::s(&empty), "--background", common::s(&bg)],
+            vec!["--ball", common::s(&empty), "--background", bg_s],
             "no frames",
         ),
-        (vec!["--ball", common::s(&ball)], "no background pixels"),
-        (vec!["--background", common::s(&bg)], "no ball pixels"),
+        (vec!["--ball", ball_s], "no background pixels"),
+        (vec!["--background", bg_s], "no ball pixels"),
         (
-            vec!["--ball", common::s(&junk), "--background", common::s(&bg)],
+            vec!["--ball", common::s(&junk), "--background", bg_s],
             "junk.jpg",
         ),
-        (
-            vec![
-                "--ball",
-                common::s(&ball),
-                "--background",
-                common::s(&bg),
-                "--c",
-                "0",
-            ],
-            "--c",
-        ),
-        (
-            vec![
-                "--ball",
-                common::s(&ball),
-                "--background",
-                common::s(&bg),
-                "--gamma",
-                "1e9",
-            ],
-            "--gamma",
-        ),
-        (
-            vec![
-                "--ball",
-                common::s(&ball),
-                "--background",
-                common::s(&bg),
-                "--gamma",
-                "nan",
-            ],
-            "--gamma",
-        ),
+        (both(&["--c", "0"]), "--c"),
+        (both(&["--gamma", "1e9"]), "--gamma"),
+        (both(&["--gamma", "nan"]), "--gamma"),
         (vec!["--frames", common::s(&sample)], "--truth"),
         (vec![], "nothing to train on"),
     ];
