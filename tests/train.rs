@@ -58,6 +58,21 @@ fn labelled(dir: &Path, truth_file: &Path) -> Vec<LabelledFrame> {
     out
 }
 
+/// Trains from the truth circles of the frames, then mines on them for `rounds` rounds.
+fn train_and_mine(frames: &[LabelledFrame], rounds: usize) -> (SvmModel, Vec<mining::Round>) {
+    let labelling = CircleLabelling::default();
+    let (mut ball, mut bg) = (ColourSet::new(), ColourSet::new());
+    for f in frames {
+        labelling.add_frame(&f.image, &f.truth, &mut ball, &mut bg);
+    }
+    let p = TrainParams {
+        folds: 0,
+        ..TrainParams::default()
+    };
+    let (model, _, log) = mining::mine(&ball, &bg, frames, &p, rounds, &labelling, |_| {}).unwrap();
+    (model, log)
+}
+
 #[test]
 fn train_reproduces_scikit_learn_on_the_same_pixels() {
     // tests/data/patches2015: the 2015 patches decoded once and stored losslessly, with the model
@@ -176,16 +191,7 @@ fn mining_on_annotated_frames_removes_false_positives_round_by_round() {
     let s = common::sample();
     let frames = labelled(&s, &s.join("truth.json"));
     assert!(frames.len() >= 5);
-    let labelling = CircleLabelling::default();
-    let (mut ball, mut bg) = (ColourSet::new(), ColourSet::new());
-    for f in &frames {
-        labelling.add_frame(&f.image, &f.truth, &mut ball, &mut bg);
-    }
-    let p = TrainParams {
-        folds: 0,
-        ..TrainParams::default()
-    };
-    let (model, _, rounds) = mining::mine(&ball, &bg, &frames, &p, 2, &labelling, |_| {}).unwrap();
+    let (model, rounds) = train_and_mine(&frames, 2);
     assert!(rounds.len() >= 2, "{rounds:?}");
     for w in rounds.windows(2) {
         assert!(
@@ -215,16 +221,7 @@ fn a_model_mined_on_the_recording_stays_within_a_frame_of_the_2015_model_on_the_
     };
     let rec = data.join("recordings/sunny_720x480");
     let frames = labelled(&rec, &rec.join("truth.json"));
-    let labelling = CircleLabelling::default();
-    let (mut ball, mut bg) = (ColourSet::new(), ColourSet::new());
-    for f in &frames {
-        labelling.add_frame(&f.image, &f.truth, &mut ball, &mut bg);
-    }
-    let p = TrainParams {
-        folds: 0,
-        ..TrainParams::default()
-    };
-    let (model, _, rounds) = mining::mine(&ball, &bg, &frames, &p, 2, &labelling, |_| {}).unwrap();
+    let (model, rounds) = train_and_mine(&frames, 2);
     let first = rounds.first().unwrap().false_positive_pixels;
     let last = rounds.last().unwrap().false_positive_pixels;
     assert!(last < first, "{rounds:?}");
