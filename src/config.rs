@@ -136,6 +136,8 @@ pub struct LogConfig {
     pub rotate_mb: u64,
     /// Keep at most this many files per log (the oldest are deleted).
     pub keep_files: usize,
+    /// Also write every record as JSON lines (`frames.jsonl`, `laser.jsonl`).
+    pub json_lines: bool,
 }
 
 impl Default for LogConfig {
@@ -146,6 +148,7 @@ impl Default for LogConfig {
             queue: 4096,
             rotate_mb: 64,
             keep_files: 32,
+            json_lines: false,
         }
     }
 }

@@ -66,16 +66,69 @@ impl<W: std::io::Write> std::io::Write for Counting<W> {
     }
 }
 
-/// A CSV log that starts a new file (with its own header) when the current one passes `max_bytes`,
-/// and deletes the oldest files beyond `max_files`, so a long day of flights cannot fill the card.
-/// Files are `STEM.csv`, then `STEM.1.csv`, `STEM.2.csv`, ...
-pub struct RotatingCsv {
+/// The format of a log file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LogFormat {
+    /// CSV with a header line.
+    Csv,
+    /// One JSON object per line.
+    JsonLines,
+}
+
+impl LogFormat {
+    fn ext(self) -> &'static str {
+        match self {
+            LogFormat::Csv => "csv",
+            LogFormat::JsonLines => "jsonl",
+        }
+    }
+}
+
+type FileSink = Counting<std::io::BufWriter<std::fs::File>>;
+
+/// Where records go: a CSV writer (which owns the header) or plain lines.
+enum Sink {
+    Csv(csv::Writer<FileSink>),
+    Lines(FileSink),
+}
+
+impl Sink {
+    fn bytes(&self) -> u64 {
+        match self {
+            Sink::Csv(w) => w.get_ref().bytes,
+            Sink::Lines(w) => w.bytes,
+        }
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        use std::io::Write;
+        match self {
+            Sink::Csv(w) => w.flush(),
+            Sink::Lines(w) => w.flush(),
+        }
+    }
+
+    fn file(&self) -> &std::fs::File {
+        match self {
+            Sink::Csv(w) => w.get_ref().inner.get_ref(),
+            Sink::Lines(w) => w.inner.get_ref(),
+        }
+    }
+}
+
+/// A log (CSV, or JSON lines) that starts a new file (a CSV with its own header) when the current one
+/// passes `max_bytes`, and deletes the oldest files beyond `max_files`, so a long day of flights cannot
+/// fill the card. Files are `STEM.csv`, then `STEM.1.csv`, `STEM.2.csv`, ... (`.jsonl` likewise).
+/// Every record reaches the kernel whole when written (a killed process loses none); [`sync`]
+/// (Self::sync) makes them durable.
+pub struct RotatingLog {
     dir: std::path::PathBuf,
     stem: String,
+    format: LogFormat,
     max_bytes: u64,
     max_files: usize,
     index: usize,
-    writer: csv::Writer<Counting<std::io::BufWriter<std::fs::File>>>,
+    sink: Sink,
     /// Set when a write failed (disk full): records are refused, and a new file is tried every
     /// [`RETRY_EVERY`] records, so logging resumes by itself once there is room again.
     failed: bool,
@@ -85,15 +138,16 @@ pub struct RotatingCsv {
 /// Records refused between attempts to start a new file after a write error (about a second of frames).
 pub const RETRY_EVERY: u64 = 30;
 
-fn file_name(stem: &str, i: usize) -> String {
+fn file_name(stem: &str, i: usize, format: LogFormat) -> String {
+    let ext = format.ext();
     if i == 0 {
-        format!("{stem}.csv")
+        format!("{stem}.{ext}")
     } else {
-        format!("{stem}.{i}.csv")
+        format!("{stem}.{i}.{ext}")
     }
 }
 
-impl RotatingCsv {
+impl RotatingLog {
     /// Creates `dir/STEM.csv`.
     ///
     /// # Errors
@@ -104,42 +158,69 @@ impl RotatingCsv {
         max_bytes: u64,
         max_files: usize,
     ) -> Result<Self, String> {
-        let writer = Self::open(dir, stem, 0)?;
-        Ok(RotatingCsv {
+        Self::create_as(LogFormat::Csv, dir, stem, max_bytes, max_files)
+    }
+
+    /// Creates `dir/STEM.csv` or `dir/STEM.jsonl`.
+    ///
+    /// # Errors
+    /// The OS error, naming the file.
+    pub fn create_as(
+        format: LogFormat,
+        dir: &Path,
+        stem: &str,
+        max_bytes: u64,
+        max_files: usize,
+    ) -> Result<Self, String> {
+        let sink = Self::open(dir, stem, 0, format)?;
+        Ok(RotatingLog {
             dir: dir.to_path_buf(),
             stem: stem.into(),
+            format,
             max_bytes: max_bytes.max(1024),
             max_files: max_files.max(1),
             index: 0,
-            writer,
+            sink,
             failed: false,
             refused: 0,
         })
     }
 
-    fn open(
-        dir: &Path,
-        stem: &str,
-        i: usize,
-    ) -> Result<csv::Writer<Counting<std::io::BufWriter<std::fs::File>>>, String> {
-        let p = dir.join(file_name(stem, i));
+    fn sink_for(format: LogFormat, f: std::fs::File, bytes: u64, header: bool) -> Sink {
+        let inner = Counting {
+            inner: std::io::BufWriter::new(f),
+            bytes,
+        };
+        match format {
+            // A small csv buffer, so the byte count (taken below it) stays close to the file's.
+            LogFormat::Csv => Sink::Csv(
+                csv::WriterBuilder::new()
+                    .buffer_capacity(256)
+                    .has_headers(header)
+                    .from_writer(inner),
+            ),
+            LogFormat::JsonLines => Sink::Lines(inner),
+        }
+    }
+
+    fn open(dir: &Path, stem: &str, i: usize, format: LogFormat) -> Result<Sink, String> {
+        let p = dir.join(file_name(stem, i, format));
         let f =
             std::fs::File::create(&p).map_err(|e| format!("cannot create {}: {e}", p.display()))?;
-        // A small csv buffer, so the byte count (taken below it) stays close to what is in the file.
-        Ok(csv::WriterBuilder::new()
-            .buffer_capacity(256)
-            .from_writer(Counting {
-                inner: std::io::BufWriter::new(f),
-                bytes: 0,
-            }))
+        Ok(Self::sink_for(format, f, 0, true))
+    }
+
+    fn path(&self) -> std::path::PathBuf {
+        self.dir
+            .join(file_name(&self.stem, self.index, self.format))
     }
 
     /// Appends a record (rotating first when the file is full).
     ///
     /// After a write error (a full disk) the file is left as it is: everything synced before stays
     /// readable, and a record cut by the error is its last line, which [`read_csv_log`] drops. Records
-    /// are then refused (an error each, for the caller to count) and a new file, with its own header,
-    /// is tried every [`RETRY_EVERY`] records, so logging resumes once there is room again.
+    /// are then refused (an error each, for the caller to count) and a new file (a CSV with its own
+    /// header) is tried every [`RETRY_EVERY`] records, so logging resumes once there is room again.
     ///
     /// # Errors
     /// The write error, or that the record was refused while the disk is full.
@@ -151,46 +232,60 @@ impl RotatingCsv {
             }
             self.rotate()?;
             self.failed = false;
-        } else if self.writer.get_ref().bytes >= self.max_bytes {
+        } else if self.sink.bytes() >= self.max_bytes {
             if let Err(e) = self.sync() {
                 self.failed = true;
                 return Err(e.to_string());
             }
             self.rotate()?;
         }
-        // Serialise, then make sure the whole record reached the file buffer: a record is either
-        // written whole or marks the file as failed.
-        let r = self
-            .writer
-            .serialize(rec)
-            .and_then(|_| Ok(self.writer.flush()?));
+        // Serialise, then make sure the whole record reached the file: a record is either written
+        // whole or marks the file as failed.
+        let r: Result<(), String> = match &mut self.sink {
+            Sink::Csv(w) => w
+                .serialize(rec)
+                .and_then(|_| Ok(w.flush()?))
+                .map_err(|e| e.to_string()),
+            Sink::Lines(w) => {
+                use std::io::Write;
+                serde_json::to_vec(rec)
+                    .map_err(|e| e.to_string())
+                    .and_then(|mut line| {
+                        line.push(b'\n');
+                        w.write_all(&line)
+                            .and_then(|_| w.flush())
+                            .map_err(|e| e.to_string())
+                    })
+            }
+        };
         if let Err(e) = r {
             self.failed = true;
-            return Err(e.to_string());
+            return Err(e);
         }
         Ok(())
     }
 
     /// Starts the next file (deleting the oldest beyond the limit).
     fn rotate(&mut self) -> Result<(), String> {
-        let next = Self::open(&self.dir, &self.stem, self.index + 1)?;
+        let next = Self::open(&self.dir, &self.stem, self.index + 1, self.format)?;
         self.index += 1;
         // Dropping the old writer flushes what it still holds (a record cut by a full disk is then
         // completed if there is room again, or stays the file's cut last line).
-        drop(std::mem::replace(&mut self.writer, next));
+        drop(std::mem::replace(&mut self.sink, next));
         if self.index >= self.max_files {
-            let _ = std::fs::remove_file(
-                self.dir
-                    .join(file_name(&self.stem, self.index - self.max_files)),
-            );
+            let _ = std::fs::remove_file(self.dir.join(file_name(
+                &self.stem,
+                self.index - self.max_files,
+                self.format,
+            )));
         }
         Ok(())
     }
 
-    /// Fills column `dst` of every record of the current file that has it empty with `src - zero`
-    /// (integer µs): the records written before the Pixhawk time was known, stamped once it is. The
-    /// file is rewritten beside itself, fsynced and renamed over the original, so a crash leaves
-    /// either the old or the new file, whole. Returns the records stamped.
+    /// Fills field `dst` of every record of the current file that has it empty (CSV) or null/absent
+    /// (JSON lines) with `src - zero` (integer µs): the records written before the Pixhawk time was
+    /// known, stamped once it is. The file is rewritten beside itself, fsynced and renamed over the
+    /// original, so a crash leaves either the old or the new file, whole. Returns the records stamped.
     ///
     /// # Errors
     /// A missing column, or the I/O error (the original file is then untouched).
@@ -198,46 +293,76 @@ impl RotatingCsv {
         if self.failed {
             return Err("log disk full: not restamped".into());
         }
-        if self.writer.get_ref().bytes == 0 {
-            return Ok(0); // nothing written yet, not even the header
+        if self.sink.bytes() == 0 {
+            return Ok(0); // nothing written yet, not even a header
         }
         self.sync().map_err(|e| e.to_string())?;
-        let path = self.dir.join(file_name(&self.stem, self.index));
+        let path = self.path();
         let tmp = path.with_extension("restamp");
         let err = |e: &dyn std::fmt::Display| format!("restamping {}: {e}", path.display());
-        let mut rd = csv::ReaderBuilder::new()
-            .flexible(true)
-            .from_path(&path)
-            .map_err(|e| err(&e))?;
-        let headers = rd.headers().map_err(|e| err(&e))?.clone();
-        let col = |name: &str| {
-            headers
-                .iter()
-                .position(|h| h == name)
-                .ok_or_else(|| err(&format!("no column {name}")))
-        };
-        let (si, di) = (col(src)?, col(dst)?);
-        let mut w = csv::Writer::from_path(&tmp).map_err(|e| err(&e))?;
-        w.write_record(&headers).map_err(|e| err(&e))?;
-        let mut stamped = 0;
-        for rec in rd.records() {
-            // A record cut by a crash or a full disk can only be the last: stop there.
-            let Ok(rec) = rec else { break };
-            if rec.len() != headers.len() {
-                break;
-            }
-            let mut fields: Vec<String> = rec.iter().map(str::to_string).collect();
-            if fields[di].is_empty() {
-                if let Ok(t) = fields[si].parse::<f64>() {
-                    fields[di] = format!("{}", (t - zero).round() as i64);
-                    stamped += 1;
+        let stamp = |t: f64| (t - zero).round() as i64;
+        let stamped = match self.format {
+            LogFormat::Csv => {
+                let mut rd = csv::ReaderBuilder::new()
+                    .flexible(true)
+                    .from_path(&path)
+                    .map_err(|e| err(&e))?;
+                let headers = rd.headers().map_err(|e| err(&e))?.clone();
+                let col = |name: &str| {
+                    headers
+                        .iter()
+                        .position(|h| h == name)
+                        .ok_or_else(|| err(&format!("no column {name}")))
+                };
+                let (si, di) = (col(src)?, col(dst)?);
+                let mut w = csv::Writer::from_path(&tmp).map_err(|e| err(&e))?;
+                w.write_record(&headers).map_err(|e| err(&e))?;
+                let mut n = 0;
+                for rec in rd.records() {
+                    // A record cut by a crash or a full disk can only be the last: stop there.
+                    let Ok(rec) = rec else { break };
+                    if rec.len() != headers.len() {
+                        break;
+                    }
+                    let mut fields: Vec<String> = rec.iter().map(str::to_string).collect();
+                    if fields[di].is_empty() {
+                        if let Ok(t) = fields[si].parse::<f64>() {
+                            fields[di] = stamp(t).to_string();
+                            n += 1;
+                        }
+                    }
+                    w.write_record(&fields).map_err(|e| err(&e))?;
                 }
+                let f = w.into_inner().map_err(|e| err(&e.error()))?;
+                f.sync_all().map_err(|e| err(&e))?;
+                n
             }
-            w.write_record(&fields).map_err(|e| err(&e))?;
-        }
-        let file = w.into_inner().map_err(|e| err(&e.error()))?;
-        file.sync_all().map_err(|e| err(&e))?;
-        drop(file);
+            LogFormat::JsonLines => {
+                use std::io::Write;
+                let text = std::fs::read_to_string(&path).map_err(|e| err(&e))?;
+                let mut out = Vec::with_capacity(text.len() + 64);
+                let mut n = 0;
+                // Only whole lines: a cut last line is dropped here as a reader would drop it.
+                for line in text.split_inclusive('\n').filter(|l| l.ends_with('\n')) {
+                    let mut v: serde_json::Value =
+                        serde_json::from_str(line).map_err(|e| err(&e))?;
+                    let t = v.get(src).and_then(|t| t.as_f64());
+                    if let (Some(obj), Some(t)) = (v.as_object_mut(), t) {
+                        if obj.get(dst).is_none_or(|d| d.is_null()) {
+                            obj.insert(dst.into(), stamp(t).into());
+                            n += 1;
+                        }
+                    }
+                    serde_json::to_writer(&mut out, &v).map_err(|e| err(&e))?;
+                    out.push(b'\n');
+                }
+                let mut f = std::fs::File::create(&tmp).map_err(|e| err(&e))?;
+                f.write_all(&out)
+                    .and_then(|_| f.sync_all())
+                    .map_err(|e| err(&e))?;
+                n
+            }
+        };
         std::fs::rename(&tmp, &path).map_err(|e| err(&e))?;
         // Go on appending to the new file (no second header).
         let f = std::fs::OpenOptions::new()
@@ -245,13 +370,7 @@ impl RotatingCsv {
             .open(&path)
             .map_err(|e| err(&e))?;
         let bytes = f.metadata().map(|m| m.len()).unwrap_or(0);
-        self.writer = csv::WriterBuilder::new()
-            .buffer_capacity(256)
-            .has_headers(false)
-            .from_writer(Counting {
-                inner: std::io::BufWriter::new(f),
-                bytes,
-            });
+        self.sink = Self::sink_for(self.format, f, bytes, false);
         Ok(stamped)
     }
 
@@ -263,14 +382,14 @@ impl RotatingCsv {
         if self.failed {
             return Ok(());
         }
-        self.writer.flush()?;
-        self.writer.get_ref().inner.get_ref().sync_data()
+        self.sink.flush()?;
+        self.sink.file().sync_data()
     }
 
     /// The files kept, oldest first.
     pub fn files(&self) -> Vec<std::path::PathBuf> {
         (self.index.saturating_sub(self.max_files - 1)..=self.index)
-            .map(|i| self.dir.join(file_name(&self.stem, i)))
+            .map(|i| self.dir.join(file_name(&self.stem, i, self.format)))
             .filter(|p| p.exists())
             .collect()
     }
@@ -289,7 +408,7 @@ mod rotation_tests {
     #[test]
     fn rotation_keeps_the_newest_files_each_with_a_header() {
         let dir = tempfile::tempdir().unwrap();
-        let mut w = RotatingCsv::create(dir.path(), "frames", 2048, 3).unwrap();
+        let mut w = RotatingLog::create(dir.path(), "frames", 2048, 3).unwrap();
         for i in 0..2000u64 {
             w.write(&Rec {
                 frame: i,
@@ -331,7 +450,7 @@ mod restamp_tests {
     #[test]
     fn records_before_the_sync_are_stamped_and_later_ones_appended_after_them() {
         let dir = tempfile::tempdir().unwrap();
-        let mut w = RotatingCsv::create(dir.path(), "frames", 1 << 20, 3).unwrap();
+        let mut w = RotatingLog::create(dir.path(), "frames", 1 << 20, 3).unwrap();
         for i in 0..10 {
             w.write(&Rec {
                 t_us: i * 1000,
@@ -384,7 +503,7 @@ mod full_disk_tests {
         {
             return;
         }
-        let mut w = RotatingCsv::create(dir.path(), "frames", 1 << 20, 3).unwrap();
+        let mut w = RotatingLog::create(dir.path(), "frames", 1 << 20, 3).unwrap();
         let mut results = Vec::new();
         for i in 0..RETRY_EVERY + 5 {
             results.push(
@@ -407,5 +526,56 @@ mod full_disk_tests {
         assert!(!partial);
         assert_eq!(rows.len(), 5);
         assert_eq!(&rows[0][0], RETRY_EVERY.to_string().as_str());
+    }
+}
+
+#[cfg(test)]
+mod json_lines_tests {
+    use super::*;
+
+    #[derive(serde::Serialize)]
+    struct Rec {
+        t_us: i64,
+        pixhawk_us: Option<i64>,
+    }
+
+    #[test]
+    fn json_lines_rotate_and_restamp_like_csv() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut w =
+            RotatingLog::create_as(LogFormat::JsonLines, dir.path(), "frames", 1024, 5).unwrap();
+        for i in 0..5 {
+            w.write(&Rec {
+                t_us: i * 10,
+                pixhawk_us: None,
+            })
+            .unwrap();
+        }
+        assert_eq!(w.restamp("t_us", "pixhawk_us", 5.0).unwrap(), 5);
+        w.write(&Rec {
+            t_us: 50,
+            pixhawk_us: Some(45),
+        })
+        .unwrap();
+        for i in 6..100 {
+            w.write(&Rec {
+                t_us: i * 10,
+                pixhawk_us: Some(i * 10 - 5),
+            })
+            .unwrap();
+        }
+        w.sync().unwrap();
+        let files = w.files();
+        assert!(files.len() > 1, "rotated: {files:?}");
+        let mut all = Vec::new();
+        for f in &files {
+            for l in std::fs::read_to_string(f).unwrap().lines() {
+                all.push(serde_json::from_str::<serde_json::Value>(l).unwrap());
+            }
+        }
+        assert_eq!(all.len(), 100);
+        for (i, v) in all.iter().enumerate() {
+            assert_eq!(v["pixhawk_us"].as_i64(), Some(i as i64 * 10 - 5), "{v}");
+        }
     }
 }

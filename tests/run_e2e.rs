@@ -540,7 +540,8 @@ fn records_before_the_led_sync_are_re_stamped_with_pixhawk_time_and_none_is_drop
         .replace(
             "led_roi = [0, 0, 16, 16]",
             "led_roi = [96, 396, 16, 16]\nframes = 30",
-        );
+        )
+        .replace("[log]\n", "[log]\njson_lines = true\n");
     std::fs::write(&cfg, text).unwrap();
     let (code, _, err) = balltrack(&["run", "--config", s(&cfg)]);
     assert_eq!(code, 0, "{err}");
@@ -572,6 +573,21 @@ fn records_before_the_led_sync_are_re_stamped_with_pixhawk_time_and_none_is_drop
         assert!(
             v(28) >= 0.0 && v(31) >= 0.0 && v(33) >= 0.0,
             "variances: {r:?}"
+        );
+    }
+    // The same records as JSON lines, re-stamped alike.
+    let jsonl = std::fs::read_to_string(logs.join("frames.jsonl")).unwrap();
+    let objs: Vec<serde_json::Value> = jsonl
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(objs.len(), frames.len());
+    for (o, r) in objs.iter().zip(&frames) {
+        assert_eq!(o["frame"].as_u64().unwrap().to_string(), r[0].to_string());
+        assert_eq!(
+            o["pixhawk_us"].as_i64().unwrap().to_string(),
+            r[20].to_string(),
+            "{o}"
         );
     }
     // The first frames are before Pixhawk time zero (the LED lit, then 343.67 ms).

@@ -9,7 +9,7 @@ use balltrack::control::watchdog::Stage;
 use balltrack::control::{Intrinsics, PointingController};
 use balltrack::frames::{self, DecodeOptions, FrameSource};
 use balltrack::geometry::ball_in_mount;
-use balltrack::telemetry::RotatingCsv;
+use balltrack::telemetry::{LogFormat, RotatingLog};
 use balltrack::tracking::Tracker;
 use balltrack::vision::detect::{Detector, NoProbe};
 use clap::{Args, Subcommand};
@@ -210,16 +210,27 @@ fn next_run_dir(base: &Path) -> Result<PathBuf> {
     bail!("no free run directory under {}", base.display())
 }
 
-/// Writes records, flushing and syncing at least every `flush`; returns when the channel closes.
+/// Writes records (CSV, and JSON lines too when `json_lines`), flushing and syncing at least every
+/// `flush`; returns when the channel closes.
 fn logger(
     dir: PathBuf,
     rx: Receiver<LogMsg>,
     flush: Duration,
     rotate: (u64, usize),
+    json_lines: bool,
     health: Arc<Health>,
     clock: Arc<MonotonicClock>,
 ) {
-    let open = |stem: &str| RotatingCsv::create(&dir, stem, rotate.0, rotate.1);
+    let mut formats = vec![LogFormat::Csv];
+    if json_lines {
+        formats.push(LogFormat::JsonLines);
+    }
+    let open = |stem: &str| -> Result<Vec<RotatingLog>, String> {
+        formats
+            .iter()
+            .map(|&f| RotatingLog::create_as(f, &dir, stem, rotate.0, rotate.1))
+            .collect()
+    };
     let (mut frames, mut laser) = match (open("frames"), open("laser")) {
         (Ok(f), Ok(l)) => (f, l),
         (Err(e), _) | (_, Err(e)) => {
@@ -229,46 +240,53 @@ fn logger(
             return;
         }
     };
-    let sync = |frames: &mut RotatingCsv, laser: &mut RotatingCsv| {
-        for w in [frames, laser] {
-            if w.sync().is_err() {
-                health.log_errors.fetch_add(1, Ordering::Relaxed);
-            }
+    let count = |r: Result<(), String>| {
+        if r.is_err() {
+            // A full disk: count it and keep going; what was synced stays readable.
+            health.log_errors.fetch_add(1, Ordering::Relaxed);
+        }
+    };
+    let sync_all = |frames: &mut [RotatingLog], laser: &mut [RotatingLog]| {
+        for w in frames.iter_mut().chain(laser.iter_mut()) {
+            count(w.sync().map_err(|e| e.to_string()));
         }
     };
     let mut last_sync = clock.now();
     loop {
-        let r = match rx.recv_timeout(flush) {
-            Ok(LogMsg::Frame(f)) => frames.write(&f),
-            Ok(LogMsg::Laser(l)) => laser.write(&l),
+        match rx.recv_timeout(flush) {
+            Ok(LogMsg::Frame(f)) => frames.iter_mut().for_each(|w| count(w.write(&f))),
+            Ok(LogMsg::Laser(l)) => laser.iter_mut().for_each(|w| count(w.write(&l))),
             Ok(LogMsg::Sync {
                 frame_zero_us,
                 mono_zero_us,
             }) => {
                 // Records written before the sync get their Pixhawk time now; none is dropped.
-                let a = frames.restamp("t_us", "pixhawk_us", frame_zero_us);
-                let b = laser.restamp("t_us", "pixhawk_us", mono_zero_us);
-                match (&a, &b) {
-                    (Ok(f), Ok(l)) => {
-                        eprintln!("balltrack: {f} frame and {l} laser records re-stamped with Pixhawk time");
-                        Ok(())
+                let (mut nf, mut nl) = (0, 0);
+                for w in &mut frames {
+                    match w.restamp("t_us", "pixhawk_us", frame_zero_us) {
+                        Ok(n) => nf = n,
+                        Err(e) => count(Err(e)),
                     }
-                    _ => a.and(b).map(|_| ()),
                 }
+                for w in &mut laser {
+                    match w.restamp("t_us", "pixhawk_us", mono_zero_us) {
+                        Ok(n) => nl = n,
+                        Err(e) => count(Err(e)),
+                    }
+                }
+                eprintln!(
+                    "balltrack: {nf} frame and {nl} laser records re-stamped with Pixhawk time"
+                );
             }
-            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => Ok(()),
+            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {}
             Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => break,
-        };
-        if r.is_err() {
-            // A full disk: count it and keep going; what was synced stays readable.
-            health.log_errors.fetch_add(1, Ordering::Relaxed);
         }
         if clock.now() - last_sync >= flush {
-            sync(&mut frames, &mut laser);
+            sync_all(&mut frames, &mut laser);
             last_sync = clock.now();
         }
     }
-    sync(&mut frames, &mut laser);
+    sync_all(&mut frames, &mut laser);
 }
 
 /// Tells the laser thread and the logger that Pixhawk time is known (`zero` on the frames' clock).
@@ -404,7 +422,8 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     let logger_thread = {
         let (d, h, c) = (run_dir.clone(), health.clone(), clock.clone());
         let rotate = (cfg.log.rotate_mb.max(1) * 1_000_000, cfg.log.keep_files);
-        std::thread::spawn(move || logger(d, rx, flush, rotate, h, c))
+        let json = cfg.log.json_lines;
+        std::thread::spawn(move || logger(d, rx, flush, rotate, json, h, c))
     };
 
     // The camera first, then the servos: a camera or a gimbal that is not there is a hard error before
