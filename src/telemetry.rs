@@ -88,7 +88,7 @@ type FileSink = Counting<std::io::BufWriter<std::fs::File>>;
 
 /// Where records go: a CSV writer (which owns the header) or plain lines.
 enum Sink {
-    Csv(csv::Writer<FileSink>),
+    Csv(Box<csv::Writer<FileSink>>),
     Lines(FileSink),
 }
 
@@ -193,12 +193,12 @@ impl RotatingLog {
         };
         match format {
             // A small csv buffer, so the byte count (taken below it) stays close to the file's.
-            LogFormat::Csv => Sink::Csv(
+            LogFormat::Csv => Sink::Csv(Box::new(
                 csv::WriterBuilder::new()
                     .buffer_capacity(256)
                     .has_headers(header)
                     .from_writer(inner),
-            ),
+            )),
             LogFormat::JsonLines => Sink::Lines(inner),
         }
     }
@@ -227,7 +227,7 @@ impl RotatingLog {
     pub fn write<T: serde::Serialize>(&mut self, rec: &T) -> Result<(), String> {
         if self.failed {
             self.refused += 1;
-            if self.refused % RETRY_EVERY != 0 {
+            if !self.refused.is_multiple_of(RETRY_EVERY) {
                 return Err("log disk full: record not written".into());
             }
             self.rotate()?;

@@ -177,9 +177,8 @@ pub fn locate_cmd(a: &LocateArgs) -> Result<ExitCode> {
         sigma_px: a.sigma_px.unwrap_or(from_config.sigma_px),
         ..from_config
     };
-    if !(settings.baseline_m.is_finite() && settings.baseline_m > 0.0)
-        || !(settings.sigma_px.is_finite() && settings.sigma_px > 0.0)
-    {
+    let positive = |v: f64| v.is_finite() && v > 0.0;
+    if !(positive(settings.baseline_m) && positive(settings.sigma_px)) {
         bail!("--baseline-m and --sigma-px must be positive numbers");
     }
     let att = read_attitude(&a.attitude)?;

@@ -80,8 +80,8 @@ impl ColourSet {
             let e = cells
                 .entry([c[0] >> shift, c[1] >> shift, c[2] >> shift])
                 .or_default();
-            for k in 0..3 {
-                e.0[k] += c[k] as u64 * n;
+            for (sum, &v) in e.0.iter_mut().zip(&c) {
+                *sum += v as u64 * n;
             }
             e.1 += n;
         }
