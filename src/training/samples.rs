@@ -5,6 +5,9 @@ use crate::truth::TruthEntry;
 use crate::vision::image::Image;
 use std::collections::HashMap;
 
+/// The most distinct colours a set holds before merging into lookup-table cells (about 40 MB).
+pub const MAX_DISTINCT: usize = 1 << 20;
+
 /// Distinct 8-bit colours of one class with how often each was seen.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct ColourSet {
@@ -22,10 +25,15 @@ impl ColourSet {
         self.add_n(rgb, 1);
     }
 
-    /// Adds a colour seen `n` times.
+    /// Adds a colour seen `n` times. Past [`MAX_DISTINCT`] distinct colours (noisy footage can
+    /// approach all 16.7 M), the set is merged into the cells of the 64^3 lookup table, which the
+    /// tracker cannot see inside anyway, so memory stays bounded on the board.
     pub fn add_n(&mut self, rgb: [u8; 3], n: u64) {
         if n > 0 {
             *self.counts.entry(rgb).or_insert(0) += n;
+            if self.counts.len() > MAX_DISTINCT {
+                self.counts = self.merged(2).counts;
+            }
         }
     }
 
@@ -249,6 +257,20 @@ impl CircleLabelling {
 mod tests {
     use super::*;
     use crate::vision::image::PixelFormat;
+
+    #[test]
+    fn a_set_of_every_colour_stays_bounded_and_keeps_every_pixel() {
+        let mut s = ColourSet::new();
+        for r in 0..=255u8 {
+            for g in 0..=255u8 {
+                for b in (0..=255u8).step_by(8) {
+                    s.add([r, g, b]);
+                }
+            }
+        }
+        assert!(s.distinct() <= MAX_DISTINCT, "{}", s.distinct());
+        assert_eq!(s.pixels(), 256 * 256 * 32);
+    }
 
     #[test]
     fn counts_repeats_once_per_colour() {
