@@ -12,6 +12,7 @@ use balltrack::geometry::ball_in_mount;
 use balltrack::telemetry::{LogFormat, RotatingLog};
 use balltrack::tracking::Tracker;
 use balltrack::vision::detect::{Detector, NoProbe};
+use balltrack::vision::lut::ColourSpace;
 use clap::{Args, Subcommand};
 use gimbal::clock::{Clock, MonotonicClock};
 use gimbal::pwm::SysfsPwm;
@@ -444,6 +445,17 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     let mut ctl = PointingController::new(cfg.controller.clone());
     ctl.set_command(pan.angle(), tilt.angle());
 
+    // The colour tables, compiled now for the camera's colour space (unless a table file has them):
+    // a model with thousands of support vectors takes a minute on the board, which must not happen
+    // inside the first frame, under the watchdog.
+    let classifier = balltrack::config::load_classifier(cfg.model.as_deref(), cfg.lut.as_deref())
+        .map_err(anyhow::Error::msg)?;
+    let space = match (&cfg.camera.device, cfg.camera.format) {
+        (Some(_), gimbal::camera::CameraFormat::Yuyv) => ColourSpace::YCbCrVideo,
+        _ => ColourSpace::YCbCrFull,
+    };
+    classifier.table(space);
+
     // The watchdog, with handles of its own on the two outputs.
     let heartbeat = Arc::new(balltrack::control::watchdog::Heartbeat::default());
     heartbeat.beat(clock.now(), Stage::Capture);
@@ -564,8 +576,6 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         None
     };
 
-    let classifier = balltrack::config::load_classifier(cfg.model.as_deref(), cfg.lut.as_deref())
-        .map_err(anyhow::Error::msg)?;
     let mut tracker = Tracker::new(
         Detector::new(cfg.detector.clone(), classifier),
         cfg.tracker.clone(),
