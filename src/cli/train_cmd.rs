@@ -74,6 +74,10 @@ pub struct TrainArgs {
     /// Do not write the colour table file.
     #[arg(long)]
     pub no_lut: bool,
+    /// Colour spaces to compile into the table file (default: all three; on the board, name only the
+    /// camera's: a model with thousands of support vectors takes about a minute per table there).
+    #[arg(long, value_enum, num_args = 1..)]
+    pub lut_space: Vec<SpaceArg>,
     /// Print the report as one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -318,7 +322,12 @@ pub fn train(a: &TrainArgs) -> Result<ExitCode> {
     if let Some(p) = &lut_path {
         // Compile what the file says, exactly as a run will read it.
         let written = SvmModel::load(&a.out)?;
-        write_tables(p, &written, &ALL_SPACES)?;
+        let spaces: Vec<ColourSpace> = if a.lut_space.is_empty() {
+            ALL_SPACES.to_vec()
+        } else {
+            a.lut_space.iter().map(|&s| s.into()).collect()
+        };
+        write_tables(p, &written, &spaces)?;
     }
 
     let out = Report {
