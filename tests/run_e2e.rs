@@ -160,7 +160,8 @@ fn sigterm_mid_run_parks_the_servos_and_keeps_the_logs_up_to_the_signal() {
     let text = std::fs::read_to_string(&frames_csv).unwrap();
     assert!(text.ends_with('\n'), "the last record is complete");
     let n = rows(&frames_csv).len();
-    assert!(n > 25, "{n} records");
+    // Every record on disk when the signal was sent (25 and the header) is still there.
+    assert!(n >= 25, "{n} records");
     // Every record the run counted was written.
     let logged = summary(&err)["frames"].as_u64().unwrap_or(0);
     assert_eq!(n as u64, logged, "{err}");
