@@ -140,18 +140,13 @@ fn sigterm_mid_run_parks_the_servos_and_keeps_the_logs_up_to_the_signal() {
     let dir = tempfile::tempdir().unwrap();
     let sim = laser_sim(Fault::None);
     let cfg = config(dir.path(), sim.path(), true, 0);
-    let mut child = spawn_run(&cfg, std::process::Stdio::piped());
+    let child = spawn_run(&cfg, std::process::Stdio::piped());
     let frames_csv = dir.path().join("logs/run-0001/frames.csv");
     // Wait until it has logged a while (the replay runs at 30 fps, forever).
     wait_for_lines(&frames_csv, 25);
     // The servos moved off centre before the signal.
     assert_ne!(duty(dir.path(), true), 1_500_000);
-    let pid = child.id() as i32;
-    // SAFETY: sending a signal to our own child.
-    unsafe extern "C" {
-        fn kill(pid: i32, sig: i32) -> i32;
-    }
-    assert_eq!(unsafe { kill(pid, 15) }, 0);
+    sigterm(&child);
     let out = child.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{err}");
@@ -362,7 +357,7 @@ fn a_camera_that_vanishes_for_two_seconds_is_reopened_and_the_run_goes_on() {
     let dir = tempfile::tempdir().unwrap();
     let sim = laser_sim(Fault::None);
     let (cfg, rec) = camera_device_config(dir.path(), sim.path(), "");
-    let mut child = spawn_run(&cfg, std::process::Stdio::piped());
+    let child = spawn_run(&cfg, std::process::Stdio::piped());
     let frames_csv = dir.path().join("logs/run-0001/frames.csv");
     wait_for_lines(&frames_csv, 30);
     // Unplug: the device disappears for two seconds, then comes back.
@@ -431,7 +426,7 @@ fn a_full_log_disk_is_counted_the_log_so_far_stays_readable_and_logging_resumes(
             Ok(())
         });
     }
-    let mut child = cmd.spawn().unwrap();
+    let child = cmd.spawn().unwrap();
     let logs = dir.path().join("logs/run-0001");
     let resumed = logs.join("frames.2.csv");
     let t0 = std::time::Instant::now();
