@@ -75,21 +75,12 @@ impl<O: CameraOpener> FrameSource for CameraSource<O> {
             }
             CameraFormat::Mjpeg => self.decoder.decode(&self.buf[..meta.len]),
         };
-        Some(
-            image
-                .map(|(image, valid)| Frame {
-                    index,
-                    source: source.clone(),
-                    t_us: self.clock.from_kernel_us(meta.t_us),
-                    image,
-                    valid,
-                })
-                .map_err(|message| FrameError {
-                    index,
-                    source_name: source,
-                    message,
-                }),
-        )
+        Some(Frame::from_decoded(
+            index,
+            source,
+            self.clock.from_kernel_us(meta.t_us),
+            image,
+        ))
     }
 
     fn len_hint(&self) -> Option<usize> {

@@ -361,17 +361,7 @@ impl FrameSource for Recording {
             }
             PayloadFormat::Mjpeg => self.decoder.decode(&self.payload),
         };
-        Some(
-            image
-                .map(|(image, valid)| Frame {
-                    index: i as u64,
-                    source: source.clone(),
-                    t_us: e.t_us,
-                    image,
-                    valid,
-                })
-                .map_err(err),
-        )
+        Some(Frame::from_decoded(i as u64, source, e.t_us, image))
     }
 
     fn len_hint(&self) -> Option<usize> {

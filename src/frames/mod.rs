@@ -29,6 +29,31 @@ pub struct Frame {
     pub valid: Option<crate::vision::image::Rect>,
 }
 
+impl Frame {
+    /// A decoder's result (pixels and the region that holds them, or why not) as a source's item.
+    pub fn from_decoded(
+        index: u64,
+        source: String,
+        t_us: i64,
+        decoded: Result<(Image, Option<crate::vision::image::Rect>), String>,
+    ) -> Result<Frame, FrameError> {
+        match decoded {
+            Ok((image, valid)) => Ok(Frame {
+                index,
+                source,
+                t_us,
+                image,
+                valid,
+            }),
+            Err(message) => Err(FrameError {
+                index,
+                source_name: source,
+                message,
+            }),
+        }
+    }
+}
+
 /// A frame that could not be read or decoded.
 #[derive(Debug, Clone, thiserror::Error)]
 #[error("frame {index} ({source_name}): {message}")]
@@ -237,17 +262,12 @@ impl FrameSource for ImageFiles {
             Ok(b) => b,
             Err(e) => return Some(Err(err(format!("cannot read: {e}")))),
         };
-        Some(
-            decode_image_bytes(&bytes, self.opts.format)
-                .map(|image| Frame {
-                    index,
-                    source: source.clone(),
-                    t_us: index as i64 * self.opts.frame_us,
-                    image,
-                    valid: None,
-                })
-                .map_err(err),
-        )
+        Some(Frame::from_decoded(
+            index,
+            source,
+            index as i64 * self.opts.frame_us,
+            decode_image_bytes(&bytes, self.opts.format).map(|i| (i, None)),
+        ))
     }
 
     fn len_hint(&self) -> Option<usize> {
@@ -372,22 +392,12 @@ impl FrameSource for MjpegFile {
             Ok((a, b)) => {
                 self.pos = b;
                 self.index += 1;
-                Some(
-                    self.decoder
-                        .decode(&self.data[a..b])
-                        .map(|(image, valid)| Frame {
-                            index,
-                            source: source.clone(),
-                            t_us: index as i64 * self.opts.frame_us,
-                            image,
-                            valid,
-                        })
-                        .map_err(|message| FrameError {
-                            index,
-                            source_name: source,
-                            message,
-                        }),
-                )
+                Some(Frame::from_decoded(
+                    index,
+                    source,
+                    index as i64 * self.opts.frame_us,
+                    self.decoder.decode(&self.data[a..b]),
+                ))
             }
             Err(start) => {
                 // A frame cut off at the end of the stream: report it once, then stop.
