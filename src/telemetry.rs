@@ -8,6 +8,46 @@ use std::path::Path;
 /// # Errors
 /// A message when the file cannot be read or a complete record does not parse.
 pub fn read_csv_log(path: &Path) -> Result<(Vec<csv::StringRecord>, bool), String> {
+    read_csv_log_with_headers(path).map(|(_, rows, partial)| (rows, partial))
+}
+
+/// Rows of numbers, one `Option` per requested column.
+pub type NumericRows = Vec<Vec<Option<f64>>>;
+
+/// The named columns of a CSV log, as numbers (`None` where a field is empty or not a finite
+/// number), one row per complete record, and whether a partial last record was dropped.
+///
+/// # Errors
+/// A message when the file cannot be read, a record does not parse, or a column is missing.
+pub fn read_csv_columns(path: &Path, names: &[&str]) -> Result<(NumericRows, bool), String> {
+    let (headers, rows, partial) = read_csv_log_with_headers(path)?;
+    let idx: Vec<usize> = names
+        .iter()
+        .map(|n| {
+            headers
+                .iter()
+                .position(|c| c == *n)
+                .ok_or_else(|| format!("{}: no column {n}", path.display()))
+        })
+        .collect::<Result<_, _>>()?;
+    let values = rows
+        .iter()
+        .map(|r| {
+            idx.iter()
+                .map(|&i| {
+                    r.get(i)
+                        .and_then(|v| v.parse::<f64>().ok())
+                        .filter(|v| v.is_finite())
+                })
+                .collect()
+        })
+        .collect();
+    Ok((values, partial))
+}
+
+fn read_csv_log_with_headers(
+    path: &Path,
+) -> Result<(csv::StringRecord, Vec<csv::StringRecord>, bool), String> {
     let bytes = std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
     let complete = bytes
         .iter()
@@ -18,8 +58,12 @@ pub fn read_csv_log(path: &Path) -> Result<(Vec<csv::StringRecord>, bool), Strin
     let mut r = csv::ReaderBuilder::new()
         .has_headers(true)
         .from_reader(&bytes[..complete]);
+    let headers = r
+        .headers()
+        .map_err(|e| format!("{}: {e}", path.display()))?
+        .clone();
     let rows: Result<Vec<_>, _> = r.records().collect();
-    rows.map(|v| (v, partial))
+    rows.map(|v| (headers, v, partial))
         .map_err(|e| format!("{}: {e}", path.display()))
 }
 

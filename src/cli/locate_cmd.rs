@@ -183,29 +183,21 @@ pub fn locate_cmd(a: &LocateArgs) -> Result<ExitCode> {
     }
     let att = read_attitude(&a.attitude)?;
     let intr = Intrinsics::c920(w, h);
-    let (rows, partial) =
-        balltrack::telemetry::read_csv_log(&a.track).map_err(anyhow::Error::msg)?;
-    let mut rd = csv::Reader::from_path(&a.track)?;
-    let hdr = rd.headers()?.clone();
-    let col = |n: &str| {
-        hdr.iter().position(|c| c == n).with_context(|| {
-            format!(
-                "--track {}: no column {n} (a frames.csv of `balltrack run`?)",
-                a.track.display()
-            )
-        })
-    };
-    let c = [
-        col("frame")?,
-        col("x")?,
-        col("y")?,
-        col("pan_deg")?,
-        col("tilt_deg")?,
-        col("on_target")?,
-        col("distance_mm")?,
-        col("distance_age_ms")?,
-        col("pixhawk_us")?,
-    ];
+    let (rows, partial) = balltrack::telemetry::read_csv_columns(
+        &a.track,
+        &[
+            "frame",
+            "x",
+            "y",
+            "pan_deg",
+            "tilt_deg",
+            "on_target",
+            "distance_mm",
+            "distance_age_ms",
+            "pixhawk_us",
+        ],
+    )
+    .map_err(|e| anyhow::anyhow!("--track: {e} (a frames.csv of `balltrack run`?)"))?;
     let out: Box<dyn Write> = match &a.out {
         Some(p) => Box::new(
             std::fs::File::create(p).with_context(|| format!("creating --out {}", p.display()))?,
@@ -215,12 +207,11 @@ pub fn locate_cmd(a: &LocateArgs) -> Result<ExitCode> {
     let mut wtr = csv::Writer::from_writer(out);
     let (mut written, mut no_ball, mut no_time, mut outside) = (0usize, 0usize, 0usize, 0usize);
     for r in &rows {
-        let f = |k: usize| r.get(c[k]).unwrap_or("");
-        let (Ok(x), Ok(y)) = (f(1).parse::<f64>(), f(2).parse::<f64>()) else {
+        let (Some(x), Some(y)) = (r[1], r[2]) else {
             no_ball += 1;
             continue;
         };
-        let Ok(px_us) = f(8).parse::<i64>() else {
+        let Some(px_us) = r[8].map(|t| t as i64) else {
             no_time += 1;
             continue;
         };
@@ -228,9 +219,9 @@ pub fn locate_cmd(a: &LocateArgs) -> Result<ExitCode> {
             outside += 1;
             continue;
         };
-        let (pan, tilt): (f64, f64) = (f(3).parse().unwrap_or(0.0), f(4).parse().unwrap_or(0.0));
-        let laser = match (f(5), f(6).parse::<f64>(), f(7).parse::<u64>()) {
-            ("1", Ok(mm), Ok(age)) if age <= a.max_age_ms => {
+        let (pan, tilt) = (r[3].unwrap_or(0.0), r[4].unwrap_or(0.0));
+        let laser = match (r[5], r[6], r[7]) {
+            (Some(on), Some(mm), Some(age)) if on == 1.0 && age <= a.max_age_ms as f64 => {
                 Some((mm + mounting.range_offset_mm) / 1000.0)
             }
             _ => None,
@@ -245,7 +236,7 @@ pub fn locate_cmd(a: &LocateArgs) -> Result<ExitCode> {
             l.inertial.cov,
         );
         wtr.serialize(Row {
-            frame: f(0).parse().unwrap_or(0),
+            frame: r[0].unwrap_or(0.0) as u64,
             pixhawk_us: px_us,
             range: if laser.is_some() { "laser" } else { "baseline" },
             cam_x_m: cm.x,

@@ -24,32 +24,10 @@ pub struct PlotArgs {
     pub out: PathBuf,
 }
 
-/// The named columns of a log as numbers per record (`None` where empty or not a number).
-fn columns(path: &Path, names: &[&str]) -> Result<Vec<Vec<Option<f64>>>> {
-    let (rows, _) = balltrack::telemetry::read_csv_log(path).map_err(anyhow::Error::msg)?;
-    let mut rd =
-        csv::Reader::from_path(path).with_context(|| format!("reading {}", path.display()))?;
-    let h = rd.headers()?.clone();
-    let idx: Vec<usize> = names
-        .iter()
-        .map(|n| {
-            h.iter()
-                .position(|c| c == *n)
-                .with_context(|| format!("{}: no column {n}", path.display()))
-        })
-        .collect::<Result<_>>()?;
-    Ok(rows
-        .iter()
-        .map(|r| {
-            idx.iter()
-                .map(|&i| {
-                    r.get(i)
-                        .and_then(|v| v.parse::<f64>().ok())
-                        .filter(|v| v.is_finite())
-                })
-                .collect()
-        })
-        .collect())
+fn columns(path: &Path, names: &[&str]) -> Result<balltrack::telemetry::NumericRows> {
+    Ok(balltrack::telemetry::read_csv_columns(path, names)
+        .map_err(anyhow::Error::msg)?
+        .0)
 }
 
 fn range(v: impl Iterator<Item = f64>) -> (f64, f64) {
