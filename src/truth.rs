@@ -79,6 +79,12 @@ pub struct Score {
     pub err_p90: Option<f64>,
     /// Median radius error, px.
     pub radius_err_p50: Option<f64>,
+    /// TRUE detections (not in score.py's JSON).
+    #[serde(skip)]
+    pub true_detections: usize,
+    /// FALSE detections (not in score.py's JSON).
+    #[serde(skip)]
+    pub false_detections: usize,
     /// One line per entry.
     #[serde(skip)]
     pub lines: Vec<String>,
@@ -147,6 +153,8 @@ pub fn score(truth: &[TruthEntry], dets: &[Detection]) -> Score {
         err_p50: r3(percentile(&errs, 50.0)),
         err_p90: r3(percentile(&errs, 90.0)),
         radius_err_p50: r3(percentile(&rerrs, 50.0)),
+        true_detections: n_true,
+        false_detections: n_false,
         lines,
     }
 }

@@ -2,28 +2,17 @@
 
 mod common;
 
-use balltrack::frames::{self, DecodeOptions};
 use balltrack::training::mining::{self, LabelledFrame};
 use balltrack::training::samples::{CircleLabelling, ColourSet};
 use balltrack::training::{train, Agreement, TrainParams};
 use balltrack::truth;
 use balltrack::vision::detect::Classifier;
-use balltrack::vision::image::PixelFormat;
 use balltrack::vision::svm::{default_model, SvmModel};
 use std::path::{Path, PathBuf};
 
 /// Every pixel of the images at a path, as RGB.
 fn pixels(path: &Path) -> ColourSet {
-    let opts = DecodeOptions {
-        format: PixelFormat::Rgb24,
-        ..DecodeOptions::default()
-    };
-    let mut set = ColourSet::new();
-    let mut src = frames::open(path, opts).unwrap();
-    while let Some(f) = src.next_frame() {
-        set.add_image(&f.unwrap().image);
-    }
-    set
+    ColourSet::from_images(path).unwrap()
 }
 
 fn params_2015() -> TrainParams {
@@ -38,24 +27,9 @@ fn params_2015() -> TrainParams {
 
 /// Labelled frames of a source whose truth file names them.
 fn labelled(dir: &Path, truth_file: &Path) -> Vec<LabelledFrame> {
-    let t = truth::load(truth_file).unwrap();
-    let mut src = frames::open(dir, DecodeOptions::default()).unwrap();
-    let mut out = Vec::new();
-    while let Some(f) = src.next_frame() {
-        let f = f.unwrap();
-        if let Some(e) = t
-            .iter()
-            .find(|e| e.file.as_deref() == Some(f.source.as_str()))
-        {
-            out.push(LabelledFrame {
-                index: f.index,
-                source: f.source,
-                image: f.image,
-                truth: e.clone(),
-            });
-        }
-    }
-    out
+    mining::labelled_frames(dir, &truth::load(truth_file).unwrap())
+        .unwrap()
+        .0
 }
 
 /// Trains from the truth circles of the frames, then mines on them for `rounds` rounds.

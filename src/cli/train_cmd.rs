@@ -7,7 +7,6 @@ use balltrack::training::mining::{self, LabelledFrame, Round};
 use balltrack::training::samples::{CircleLabelling, ColourSet};
 use balltrack::training::{self, Agreement, TrainParams, TrainReport};
 use balltrack::truth::{self, TruthEntry};
-use balltrack::vision::detect::Classifier;
 use balltrack::vision::image::PixelFormat;
 use balltrack::vision::lut::{tables_from_bytes, tables_to_bytes, ColourSpace, ColourTable};
 use balltrack::vision::svm::{default_model, SvmModel};
@@ -111,54 +110,17 @@ struct Report {
 fn patches(paths: &[PathBuf], what: &str) -> Result<ColourSet> {
     let mut set = ColourSet::new();
     for p in paths {
-        let opts = DecodeOptions {
-            format: PixelFormat::Rgb24,
-            ..DecodeOptions::default()
-        };
-        let mut src = frames::open(p, opts).with_context(|| format!("--{what} {}", p.display()))?;
-        while let Some(f) = src.next_frame() {
-            let f = f.map_err(|e| {
-                anyhow::anyhow!("--{what} {}: {}: {}", p.display(), e.source_name, e.message)
-            })?;
-            set.add_image(&f.image);
-        }
+        let one = ColourSet::from_images(p)
+            .map_err(|e| anyhow::anyhow!("--{what} {}: {e}", p.display()))?;
+        set.merge(&one);
     }
     Ok(set)
 }
 
 /// The frames of a source that have a truth entry, decoded as the tracker decodes them.
 fn labelled_frames(path: &Path, truth: &[TruthEntry], what: &str) -> Result<Vec<LabelledFrame>> {
-    let mut src = frames::open(path, DecodeOptions::default())
-        .with_context(|| format!("--{what} {}", path.display()))?;
-    let mut out = Vec::new();
-    let mut unlabelled = 0usize;
-    while let Some(f) = src.next_frame() {
-        let f = f.map_err(|e| {
-            anyhow::anyhow!(
-                "--{what} {}: {}: {}",
-                path.display(),
-                e.source_name,
-                e.message
-            )
-        })?;
-        let t = truth
-            .iter()
-            .find(|t| t.file.as_deref() == Some(f.source.as_str()))
-            .or_else(|| {
-                truth
-                    .iter()
-                    .find(|t| t.file.is_none() && t.frame == Some(f.index))
-            });
-        match t {
-            Some(t) => out.push(LabelledFrame {
-                index: f.index,
-                source: f.source,
-                image: f.image,
-                truth: t.clone(),
-            }),
-            None => unlabelled += 1,
-        }
-    }
+    let (out, unlabelled) = mining::labelled_frames(path, truth)
+        .map_err(|e| anyhow::anyhow!("--{what} {}: {e}", path.display()))?;
     if out.is_empty() {
         bail!(
             "--{what} {}: none of its {unlabelled} frames has an entry in the truth file",
@@ -253,19 +215,7 @@ pub fn train(a: &TrainArgs) -> Result<ExitCode> {
     let (model, report, rounds, compare_round) = match (&a.mine, &truth) {
         (Some(dir), Some(t)) => {
             let frames = labelled_frames(dir, t, "mine")?;
-            let reference = Classifier::new(compare.clone());
-            let s = mining::evaluate(&reference, &frames);
-            let fp = mining::false_positive_pixels(&reference, &frames, &labelling);
-            let cr = Round {
-                round: 0,
-                frames: s.frames,
-                present: s.present,
-                true_detections: mining::true_detections(&s),
-                false_detections: mining::false_detections(&s),
-                false_positive_pixels: fp.pixels(),
-                support_vectors: compare.support_vectors.len(),
-                err_p50: s.err_p50,
-            };
+            let (cr, _) = mining::score_round(0, &compare, &frames, &labelling);
             print_round("compared", &cr);
             let (m, r, log) = mining::mine(
                 &ball,

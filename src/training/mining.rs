@@ -24,6 +24,42 @@ pub struct LabelledFrame {
     pub truth: TruthEntry,
 }
 
+/// The frames of a source that have a truth entry (by file name, or by frame index for entries
+/// that name no file), decoded as the tracker decodes them, and how many frames had none.
+///
+/// # Errors
+/// The source's error, or the first frame that cannot be read, named.
+pub fn labelled_frames(
+    path: &std::path::Path,
+    truth: &[TruthEntry],
+) -> Result<(Vec<LabelledFrame>, usize), String> {
+    let mut src = crate::frames::open(path, crate::frames::DecodeOptions::default())
+        .map_err(|e| e.to_string())?;
+    let mut out = Vec::new();
+    let mut unlabelled = 0usize;
+    while let Some(f) = src.next_frame() {
+        let f = f.map_err(|e| format!("{}: {}", e.source_name, e.message))?;
+        let t = truth
+            .iter()
+            .find(|t| t.file.as_deref() == Some(f.source.as_str()))
+            .or_else(|| {
+                truth
+                    .iter()
+                    .find(|t| t.file.is_none() && t.frame == Some(f.index))
+            });
+        match t {
+            Some(t) => out.push(LabelledFrame {
+                index: f.index,
+                source: f.source,
+                image: f.image,
+                truth: t.clone(),
+            }),
+            None => unlabelled += 1,
+        }
+    }
+    Ok((out, unlabelled))
+}
+
 /// Runs the tracker on every frame as a still (no state carried between frames) and scores it.
 pub fn evaluate(classifier: &Classifier, frames: &[LabelledFrame]) -> Score {
     let det = Detector::new(DetectorConfig::default(), classifier.clone());
@@ -40,16 +76,6 @@ pub fn evaluate(classifier: &Classifier, frames: &[LabelledFrame]) -> Score {
     }
     let truth: Vec<TruthEntry> = frames.iter().map(|f| f.truth.clone()).collect();
     truth::score(&truth, &dets)
-}
-
-/// False detections (a detection where there is no ball, or too far from it) in a score.
-pub fn false_detections(s: &Score) -> usize {
-    (s.false_rate.unwrap_or(0.0) * s.frames as f64).round() as usize
-}
-
-/// True detections in a score.
-pub fn true_detections(s: &Score) -> usize {
-    (s.detection_rate.unwrap_or(0.0) * s.present as f64).round() as usize
 }
 
 /// The pixels the model's compiled table calls ball in the labelled background of the frames (the
@@ -86,6 +112,29 @@ pub fn false_positive_pixels(
         }
     }
     out
+}
+
+/// Scores a model on the frames as one round of mining, with the false-positive pixels it leaves.
+pub fn score_round(
+    round: usize,
+    model: &SvmModel,
+    frames: &[LabelledFrame],
+    labelling: &CircleLabelling,
+) -> (Round, ColourSet) {
+    let classifier = Classifier::new(model.clone());
+    let score = evaluate(&classifier, frames);
+    let fp = false_positive_pixels(&classifier, frames, labelling);
+    let r = Round {
+        round,
+        frames: score.frames,
+        present: score.present,
+        true_detections: score.true_detections,
+        false_detections: score.false_detections,
+        false_positive_pixels: fp.pixels(),
+        support_vectors: model.support_vectors.len(),
+        err_p50: score.err_p50,
+    };
+    (r, fp)
 }
 
 /// One round of mining.
@@ -133,19 +182,7 @@ pub fn mine(
     let (mut model, mut report) = train(ball, &bg, &round_params)?;
     let mut log = Vec::new();
     for round in 0..=rounds {
-        let classifier = Classifier::new(model.clone());
-        let score = evaluate(&classifier, frames);
-        let fp = false_positive_pixels(&classifier, frames, labelling);
-        let r = Round {
-            round,
-            frames: score.frames,
-            present: score.present,
-            true_detections: true_detections(&score),
-            false_detections: false_detections(&score),
-            false_positive_pixels: fp.pixels(),
-            support_vectors: model.support_vectors.len(),
-            err_p50: score.err_p50,
-        };
+        let (r, fp) = score_round(round, &model, frames, labelling);
         progress(&r);
         log.push(r);
         if round == rounds || fp.is_empty() {

@@ -46,6 +46,26 @@ impl ColourSet {
         }
     }
 
+    /// Every pixel of the images at `path` (an image, a directory of them, a stream or a recording).
+    ///
+    /// # Errors
+    /// The source's error, or the first frame that cannot be read, named.
+    pub fn from_images(path: &std::path::Path) -> Result<ColourSet, String> {
+        let opts = crate::frames::DecodeOptions {
+            format: crate::vision::image::PixelFormat::Rgb24,
+            ..crate::frames::DecodeOptions::default()
+        };
+        let mut src = crate::frames::open(path, opts).map_err(|e| e.to_string())?;
+        let mut set = ColourSet::new();
+        while let Some(f) = src.next_frame() {
+            set.add_image(
+                &f.map_err(|e| format!("{}: {}", e.source_name, e.message))?
+                    .image,
+            );
+        }
+        Ok(set)
+    }
+
     /// Adds every colour of another set.
     pub fn merge(&mut self, other: &ColourSet) {
         for (&c, &n) in &other.counts {
