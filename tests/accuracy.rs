@@ -110,8 +110,9 @@ fn shared_recording_meets_the_targets_with_and_without_the_filter() {
     }
 }
 
-/// The stills do not all meet the targets yet (skin and a pink streak fool the 2015 colour
-/// model on two of the twelve): this pins what is reached so it cannot silently get worse.
+/// The stills meet the detection and error targets; the false-detection target is not met
+/// yet (an orange-red streak on a sports field, pink enough for the 2015 colour model, passes as a
+/// small ball on one of the twelve): this pins what is reached so it cannot silently get worse.
 #[test]
 fn shared_stills_do_not_regress() {
     let Some(data) = common::shared_data() else {
@@ -120,7 +121,7 @@ fn shared_stills_do_not_regress() {
     let dir = data.join("stills");
     let t = truth::load(&dir.join("truth.json")).unwrap();
     let s = truth::score(&t, &run(&dir, true, PixelFormat::YCbCr24));
-    check("stills", &s, 0.90, 0.09, 1.5, 4.0);
+    check("stills", &s, 0.97, 0.09, 1.5, 4.0);
 }
 
 /// The compiled tables disagree with the exact SVM on at most 0.5 % of the pixels of the shared frames

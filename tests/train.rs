@@ -134,15 +134,17 @@ fn retrained_2015_model_agrees_with_the_2015_model_and_tracks_as_well() {
             c.detection_rate.unwrap(),
             c.false_rate.unwrap()
         );
+        // zune-jpeg and libjpeg decode the tiny patches a level or two apart; that may move one
+        // marginal frame (sunny_test_1, a ball held up to a face, both skin-coloured enough for the
+        // model) between a find, a miss and a wrong find. On libjpeg's pixels the scores are the
+        // 2015 model's exactly.
+        let one_frame = 1.0 / frames.len() as f64 + 1e-3; // rates are rounded to 4 places
+        let present = frames.iter().filter(|f| f.truth.present).count();
         assert!(
-            (da - db).abs() <= 0.01 + 1e-9,
+            (da - db).abs() <= 1.0 / present as f64 + 1e-3,
             "{}: detection {da} vs {db}",
             dir.display()
         );
-        // zune-jpeg and libjpeg decode the tiny patches a level or two apart; that may move one
-        // frame that both models fail from a miss to a wrong find. On libjpeg's pixels the scores
-        // are the 2015 model's exactly.
-        let one_frame = 1.0 / frames.len() as f64 + 1e-3; // rates are rounded to 4 places
         assert!(
             (fa - fb).abs() <= one_frame,
             "{}: false {fa} vs {fb}",

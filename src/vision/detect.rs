@@ -392,37 +392,103 @@ impl Detector {
     ) -> Option<Circle> {
         let mut coarse = Vec::new();
         for s in searches {
-            coarse.extend(self.pass(img, s, probe).into_iter().map(|c| (c, *s)));
+            coarse.extend(self.pass(img, s, 0, probe).into_iter().map(|c| (c, *s)));
         }
         coarse.sort_by(|a, b| self.rank(&b.0.circle).total_cmp(&self.rank(&a.0.circle)));
+        coarse.truncate(self.cfg.max_refine);
         let classifier = self.classifier.clone();
         let table = classifier.table(img.format.colour_space());
         let mut best: Option<Circle> = None;
         probe.stage(Stage::Refine);
-        for (c, _) in coarse.iter().take(self.cfg.max_refine) {
-            let c = c.circle;
-            let refined = match refine_radial(img, table, &c) {
-                Some((x, y, r, roundness)) => Circle {
-                    x,
-                    y,
-                    r,
-                    roundness,
-                    ..c
-                },
-                None => Circle {
-                    roundness: 0.0,
-                    ..c
-                },
+        for (c, s) in coarse {
+            let Some(c) = self.verify(img, table, c.circle, &s, probe) else {
+                continue;
             };
-            // Candidates come in rank order and refinement hardly changes a rank: the first one
-            // that passes the checks is the answer.
-            if self.accept(&refined) {
-                best = Some(refined);
-                break;
+            if self.accept(&c) && best.is_none_or(|b| self.rank(&c) > self.rank(&b)) {
+                best = Some(c);
             }
         }
         probe.end();
         best
+    }
+
+    /// Refines a candidate at full resolution. When it fails the checks and its boundary lies where
+    /// the colour falls to half its inside value rather than at the model's zero, the ball may touch
+    /// a less pink neighbour that the mask merged with it (a hand, a face), and the coarse evidence was
+    /// measured on that merged blob: the neighbourhood is searched again on a mask cut at that level,
+    /// and the candidate is judged on what that search finds there. `None` when the re-search finds
+    /// no circle at the spot.
+    fn verify(
+        &mut self,
+        img: &Image,
+        table: &ColourTable,
+        c: Circle,
+        search: &Search,
+        probe: &mut dyn Probe,
+    ) -> Option<Circle> {
+        let Some(rf) = refine_radial(img, table, &c) else {
+            return Some(Circle {
+                roundness: 0.0,
+                ..c
+            });
+        };
+        let refined = |evidence: Circle| Circle {
+            x: rf.x,
+            y: rf.y,
+            r: rf.r,
+            roundness: rf.roundness,
+            ..evidence
+        };
+        let first = refined(c);
+        let Some(level) = rf.level.filter(|_| !self.accept(&first)) else {
+            return Some(first);
+        };
+        let step = search.step;
+        let local = Search {
+            rect: Rect::around(
+                rf.x,
+                rf.y,
+                2.0 * rf.r + 3.0 * step as f32,
+                img.width,
+                img.height,
+            )?,
+            step,
+            r_min: (0.7 * rf.r).max(step as f32),
+            r_max: 1.3 * rf.r + step as f32,
+            max_candidates: 2,
+        };
+        let level = (level * SCORE_SCALE as f32).clamp(0.0, 126.0) as i8;
+        let found = self.pass(img, &local, level, probe);
+        probe.stage(Stage::Refine);
+        let k = found
+            .into_iter()
+            .map(|k| k.circle)
+            .filter(|k| (k.x - rf.x).hypot(k.y - rf.y) <= 0.3 * rf.r)
+            .max_by(|a, b| self.rank(a).total_cmp(&self.rank(b)))?;
+        // The working-resolution edges still see the neighbour where it is nearly as pink as the
+        // half level; the full-resolution rays, which found the edge against it, count as well.
+        let coverage = k.coverage.max(rf.roundness);
+        let purity = k.purity.max(rf.agreement);
+        Some(refined(Circle {
+            coverage,
+            purity,
+            score: self.confidence(k.support, coverage, k.fill, k.pinkness, purity),
+            ..k
+        }))
+    }
+
+    /// The overall confidence of a circle: the product of its supporting-edge density (capped at
+    /// one), angular coverage, fill, edge purity and the pinkness factor `p / (p + full_pinkness)`.
+    fn confidence(
+        &self,
+        support: f32,
+        coverage: f32,
+        fill: f32,
+        pinkness: f32,
+        purity: f32,
+    ) -> f32 {
+        let pink = pinkness / (pinkness + self.cfg.full_pinkness);
+        support.min(1.0) * coverage * fill * pink * purity
     }
 
     /// The order in which candidates are preferred: confidence, with a mild prior for larger balls
@@ -440,7 +506,15 @@ impl Detector {
     }
 
     /// One pass of the pipeline over `search`: every candidate circle with its checks, loosely filtered.
-    fn pass(&mut self, img: &Image, search: &Search, probe: &mut dyn Probe) -> Vec<Candidate> {
+    /// The mask is the model's classes at `level` 0, else the pixels whose decision value (in
+    /// [`SCORE_SCALE`] units) exceeds `level`.
+    fn pass(
+        &mut self,
+        img: &Image,
+        search: &Search,
+        level: i8,
+        probe: &mut dyn Probe,
+    ) -> Vec<Candidate> {
         let step = search.step.max(1);
         let rect = search.rect;
         let (ww, wh) = (rect.w.div_ceil(step), rect.h.div_ceil(step));
@@ -451,7 +525,11 @@ impl Detector {
         probe.stage(Stage::Classify);
         let classifier = self.classifier.clone();
         let table = classifier.table(img.format.colour_space());
-        classify_into(img, rect, step, table, &mut self.raw);
+        if level == 0 {
+            classify_into(img, rect, step, table, &mut self.raw);
+        } else {
+            classify_above_into(img, rect, step, table, level, &mut self.raw);
+        }
         probe.stage(Stage::Morphology);
         let r_min_w = search.r_min / step as f32;
         let r_max_w = search.r_max / step as f32;
@@ -506,9 +584,8 @@ impl Detector {
             if pinkness < self.cfg.min_pinkness {
                 continue;
             }
-            let pink = pinkness / (pinkness + self.cfg.full_pinkness);
             let purity = edge_purity(&self.edges, fit.x, fit.y, fit.r);
-            let score = fit.support.min(1.0) * fit.coverage * fill * pink * purity;
+            let score = self.confidence(fit.support, fit.coverage, fill, pinkness, purity);
             out.push(Candidate {
                 circle: Circle {
                     x,
@@ -532,24 +609,54 @@ impl Detector {
 
 /// Packs the class bits of up to 64 pixels, given their table indices in order.
 #[inline(always)]
-fn pack64(table: &ColourTable, n: usize, mut indices: impl Iterator<Item = usize>) -> u64 {
+fn pack64(bit: impl Fn(usize) -> u32, n: usize, mut indices: impl Iterator<Item = usize>) -> u64 {
     // Two 32-bit halves: variable u64 shifts take several instructions on a 32-bit core.
     let (mut lo, mut hi) = (0u32, 0u32);
     for (b, i) in (0..n.min(32)).zip(&mut indices) {
-        lo |= table.bit(i) << b;
+        lo |= bit(i) << b;
     }
     for (b, i) in (0..n.saturating_sub(32)).zip(&mut indices) {
-        hi |= table.bit(i) << b;
+        hi |= bit(i) << b;
     }
     lo as u64 | ((hi as u64) << 32)
 }
 
-/// Classifies every `step`-th pixel of `rect` into a packed mask.
+/// Classifies every `step`-th pixel of `rect` into a packed mask (ball where the model says ball).
 pub fn classify_into(
     img: &Image,
     rect: Rect,
     step: usize,
     table: &ColourTable,
+    mask: &mut BitPlane,
+) {
+    classify_with(img, rect, step, |i| table.bit(i), mask);
+}
+
+/// Like [`classify_into`], but a pixel is set only where the stored decision value exceeds `level`
+/// (in [`SCORE_SCALE`] units; level 0 is the model's own boundary).
+pub fn classify_above_into(
+    img: &Image,
+    rect: Rect,
+    step: usize,
+    table: &ColourTable,
+    level: i8,
+    mask: &mut BitPlane,
+) {
+    classify_with(
+        img,
+        rect,
+        step,
+        |i| (table.score_index(i) > level) as u32,
+        mask,
+    );
+}
+
+#[inline(always)]
+fn classify_with(
+    img: &Image,
+    rect: Rect,
+    step: usize,
+    bit: impl Fn(usize) -> u32 + Copy,
     mask: &mut BitPlane,
 ) {
     let (ww, wh) = (rect.w.div_ceil(step), rect.h.div_ceil(step));
@@ -567,7 +674,7 @@ pub fn classify_into(
                     .step_by(step)
                     .map(|p| index(p[0], p[1], p[2]));
                 for (wi, word) in out.iter_mut().enumerate() {
-                    *word = pack64(table, (ww - wi * 64).min(64), &mut px);
+                    *word = pack64(bit, (ww - wi * 64).min(64), &mut px);
                 }
             }
             PixelFormat::Yuyv if step % 2 == 0 && rect.x % 2 == 0 => {
@@ -577,7 +684,7 @@ pub fn classify_into(
                     .step_by(step / 2)
                     .map(|m| index(m[0], m[1], m[3]));
                 for (wi, word) in out.iter_mut().enumerate() {
-                    *word = pack64(table, (ww - wi * 64).min(64), &mut px);
+                    *word = pack64(bit, (ww - wi * 64).min(64), &mut px);
                 }
             }
             PixelFormat::Yuyv if step == 1 && rect.x % 2 == 0 => {
@@ -590,7 +697,7 @@ pub fn classify_into(
                     ]
                 });
                 for (wi, word) in out.iter_mut().enumerate() {
-                    *word = pack64(table, (ww - wi * 64).min(64), &mut px);
+                    *word = pack64(bit, (ww - wi * 64).min(64), &mut px);
                 }
             }
             PixelFormat::Yuyv => {
@@ -600,7 +707,7 @@ pub fn classify_into(
                     index(row[x * 2], row[m + 1], row[m + 3])
                 });
                 for (wi, word) in out.iter_mut().enumerate() {
-                    *word = pack64(table, (ww - wi * 64).min(64), &mut px);
+                    *word = pack64(bit, (ww - wi * 64).min(64), &mut px);
                 }
             }
         }
@@ -705,14 +812,54 @@ fn fill_and_ring(mask: &BitPlane, cx: f32, cy: f32, r: f32) -> (f32, f32) {
 /// Number of rays of the radial refinement.
 const RAYS: usize = 48;
 
+/// Where a ray leaves the ball, under one of two boundary hypotheses.
+#[derive(Default)]
+struct RayCrossing {
+    /// Distance from the centre where the colour's decision value is interpolated to cross `level`.
+    at: Option<f32>,
+    /// Consecutive samples below `level` since then.
+    run: u32,
+}
+
+impl RayCrossing {
+    /// Feeds the sample `s` at distance `t` (the previous sample was `prev`); returns true once the
+    /// ray has been below `level` for three samples.
+    fn feed(&mut self, level: f32, t: f32, s: f32, prev: Option<(f32, f32)>) -> bool {
+        if s > level {
+            self.run = 0;
+            self.at = None;
+        } else {
+            if self.run == 0 {
+                self.at = Some(match prev {
+                    Some((tp, sp)) if sp > level => tp + 0.5 * (sp - level) / (sp - s),
+                    _ => t,
+                });
+            }
+            self.run += 1;
+        }
+        self.run >= 3
+    }
+
+    /// The boundary, when the ray started inside and left for good.
+    fn boundary(&self, t0: f32) -> Option<f32> {
+        self.at.filter(|&t| self.run >= 3 && t > t0)
+    }
+}
+
 /// Refines a circle at full resolution along rays: on each of [`RAYS`] rays from the centre, the
-/// colour table's decision value is sampled every half pixel from 0.6 r to 1.4 r and the boundary is
-/// placed where it first crosses zero for good (interpolated between samples). A least-squares circle
-/// through the boundary points, refitted without the points that disagree with it (a hand, a stick, a
-/// pink neighbour), gives the centre and radius. Costs a few hundred table lookups.
+/// colour table's decision value is sampled every half pixel from 0.6 r to 1.4 r. Two boundaries are
+/// found per ray: where the value crosses zero for good (the classifier's ball/background edge), and
+/// where it falls below half the candidate's mean inside value (an edge against a neighbour that is
+/// also classified ball but much less pink: a hand, a face, blossom). A robust least-squares circle is
+/// fitted to each set; the half-level set is used only when more of its rays agree with its circle,
+/// so a ball against plain background is fitted exactly as by the zero level alone, and the ball's
+/// own shading (which makes the half-level boundary ragged) cannot pull the fit in.
 /// Returns `None` when too few rays find a boundary or the fit strays from the input.
-pub fn refine_radial(img: &Image, table: &ColourTable, c: &Circle) -> Option<(f32, f32, f32, f32)> {
-    let mut pts: Vec<(f32, f32)> = Vec::with_capacity(RAYS);
+pub fn refine_radial(img: &Image, table: &ColourTable, c: &Circle) -> Option<Refined> {
+    let mut zero_pts: Vec<(f32, f32)> = Vec::with_capacity(RAYS);
+    let mut half_pts: Vec<(f32, f32)> = Vec::with_capacity(RAYS);
+    // A weakly pink inside has no level to halve that stands clear of the noise.
+    let half = (c.pinkness >= 1.0).then_some(0.5 * c.pinkness);
     let t0 = 0.6 * c.r;
     let n = ((0.8 * c.r) / 0.5).ceil() as usize + 1;
     let (w, h) = (img.width as f32, img.height as f32);
@@ -724,8 +871,7 @@ pub fn refine_radial(img: &Image, table: &ColourTable, c: &Circle) -> Option<(f3
         (dx, dy) = (rdx * cd - rdy * sd, rdx * sd + rdy * cd);
         let (dx, dy) = (rdx, rdy);
         let mut prev: Option<(f32, f32)> = None;
-        let mut crossing: Option<f32> = None;
-        let mut outside_run = 0;
+        let (mut zero, mut halfway) = (RayCrossing::default(), RayCrossing::default());
         for i in 0..n {
             let t = t0 + 0.5 * i as f32;
             let (x, y) = (c.x + t * dx, c.y + t * dy);
@@ -734,30 +880,66 @@ pub fn refine_radial(img: &Image, table: &ColourTable, c: &Circle) -> Option<(f3
             }
             // x, y >= 0 here, so adding a half and truncating rounds (roundf is a library call).
             let ch = img.channels((x + 0.5) as usize, (y + 0.5) as usize);
-            let s = table.score(ch[0], ch[1], ch[2]) as f32;
-            if s > 0.0 {
-                outside_run = 0;
-                crossing = None;
-            } else {
-                if outside_run == 0 {
-                    crossing = Some(match prev {
-                        Some((tp, sp)) if sp > 0.0 => tp + 0.5 * sp / (sp - s),
-                        _ => t,
-                    });
-                }
-                outside_run += 1;
-                if outside_run >= 3 {
-                    break;
-                }
+            let s = table.score(ch[0], ch[1], ch[2]) as f32 * (1.0 / SCORE_SCALE as f32);
+            if let Some(level) = half {
+                halfway.feed(level, t, s, prev);
+            }
+            // Below zero is below half too, so the ray is done once it has left the ball for good.
+            if zero.feed(0.0, t, s, prev) {
+                break;
             }
             prev = Some((t, s));
         }
         // A ray that never saw the inside (starts outside) says nothing.
-        if let (Some(t), true, true) = (crossing, outside_run >= 3, t0 < crossing.unwrap_or(t0)) {
-            pts.push((c.x + t * dx, c.y + t * dy));
-        }
+        let at = |t: f32| (c.x + t * dx, c.y + t * dy);
+        zero_pts.extend(zero.boundary(t0).map(at));
+        half_pts.extend(halfway.boundary(t0).map(at));
     }
-    if pts.len() < RAYS / 3 {
+    let by_zero = robust_circle(zero_pts, c);
+    let by_half = robust_circle(half_pts, c);
+    // The half level must win clearly: on a small or blurred ball the two boundaries are a pixel
+    // apart and fit about equally well, and the zero level is the model's own edge.
+    let (best, level) = match (by_zero, by_half) {
+        (Some(z), Some(hf)) if hf.3 >= z.3 + RAYS / 8 => (hf, half),
+        (None, Some(hf)) => (hf, half),
+        (Some(z), _) => (z, None),
+        (None, None) => return None,
+    };
+    let (x, y, r, kept, found) = best;
+    ((x - c.x).hypot(y - c.y) <= 0.3 * c.r.max(2.0) && r >= 0.75 * c.r && r <= 1.25 * c.r)
+        .then_some(Refined {
+            x,
+            y,
+            r,
+            roundness: kept as f32 / RAYS as f32,
+            agreement: kept as f32 / found as f32,
+            level,
+        })
+}
+
+/// A circle refined by [`refine_radial`], in full-frame pixels.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Refined {
+    /// Centre column.
+    pub x: f32,
+    /// Centre row.
+    pub y: f32,
+    /// Radius.
+    pub r: f32,
+    /// Fraction of the rays whose boundary lies on the circle.
+    pub roundness: f32,
+    /// Fraction of the boundaries found that lie on the circle.
+    pub agreement: f32,
+    /// The decision value the boundary was found at, when it is not the model's zero (the ball
+    /// touches a neighbour the model also calls ball, but much less pink).
+    pub level: Option<f32>,
+}
+
+/// A least-squares circle through boundary points, refitted twice without the points that disagree
+/// with it (a stick, a pink neighbour): centre, radius, the number of points kept and of points given.
+fn robust_circle(mut pts: Vec<(f32, f32)>, c: &Circle) -> Option<(f32, f32, f32, usize, usize)> {
+    let given = pts.len();
+    if given < RAYS / 3 {
         return None;
     }
     let mut fit = kasa(&pts, c.x, c.y)?;
@@ -782,10 +964,7 @@ pub fn refine_radial(img: &Image, table: &ColourTable, c: &Circle) -> Option<(f3
         pts = kept;
         fit = kasa(&pts, fit.0, fit.1)?;
     }
-    let (x, y, r) = fit;
-    let roundness = pts.len() as f32 / RAYS as f32;
-    ((x - c.x).hypot(y - c.y) <= 0.3 * c.r.max(2.0) && r >= 0.75 * c.r && r <= 1.25 * c.r)
-        .then_some((x, y, r, roundness))
+    Some((fit.0, fit.1, fit.2, pts.len(), given))
 }
 
 fn kasa(pts: &[(f32, f32)], ox: f32, oy: f32) -> Option<(f32, f32, f32)> {
@@ -819,5 +998,83 @@ fn mean_score(img: &Image, table: &ColourTable, cx: f32, cy: f32, ri: f32) -> f3
         0.0
     } else {
         (sum as f64 / n as f64 / SCORE_SCALE) as f32
+    }
+}
+
+#[cfg(test)]
+mod detect_tests {
+    use super::*;
+    use crate::vision::svm::default_model;
+
+    /// The 2015 model's decision values for these colours: ball 3.2, skin 0.8, shirt -1.8.
+    const BALL: [u8; 3] = [176, 105, 140];
+    const SKIN: [u8; 3] = [118, 96, 108];
+    const SHIRT: [u8; 3] = [66, 74, 100];
+
+    /// A ball held up to a face: a disc with a block of skin (hands) over its lower part reaching
+    /// well beyond it, and a skin block (a face) touching it from above.
+    fn held_ball(cx: f32, cy: f32, r: f32) -> Image {
+        let (w, h) = (240, 200);
+        let mut rgb = Vec::with_capacity(w * h * 3);
+        for y in 0..h {
+            for x in 0..w {
+                let (dx, dy) = (x as f32 - cx, y as f32 - cy);
+                let face = (-0.5 * r..1.1 * r).contains(&dx) && (-3.0 * r..-0.75 * r).contains(&dy);
+                let hands = face || (dy > 0.7 * r && dx.abs() < 2.2 * r);
+                let c = if hands {
+                    SKIN
+                } else if dx * dx + dy * dy <= r * r {
+                    BALL
+                } else {
+                    SHIRT
+                };
+                rgb.extend_from_slice(&c);
+            }
+        }
+        Image::from_raw(w, h, PixelFormat::Rgb24, rgb).unwrap()
+    }
+
+    #[test]
+    fn a_ball_merged_with_less_pink_skin_is_found_at_its_own_edge() {
+        let table = ColourTable::build(&default_model(), ColourSpace::Rgb);
+        let img = held_ball(110.0, 80.0, 20.0);
+        assert!(
+            table.is_ball(SKIN[0], SKIN[1], SKIN[2]),
+            "skin must fool the model here"
+        );
+        let mut det = Detector::new(DetectorConfig::default(), Classifier::new(default_model()));
+        let c = det
+            .detect(&img, &mut NoProbe)
+            .expect("the held ball is found");
+        assert!(
+            (c.x - 110.0).abs() <= 1.5 && (c.y - 80.0).abs() <= 1.5,
+            "{c:?}"
+        );
+        assert!((c.r - 20.0).abs() <= 2.0, "{c:?}");
+    }
+
+    #[test]
+    fn a_ball_on_plain_background_is_refined_at_the_model_zero() {
+        let table = ColourTable::build(&default_model(), ColourSpace::Rgb);
+        // No hands: the skin block is moved out of the frame.
+        let img = held_ball(110.0, 80.0, 20.0);
+        let mut plain = img.clone();
+        for y in 0..plain.height {
+            for x in 0..plain.width {
+                let (dx, dy) = (x as f32 - 110.0, y as f32 - 80.0);
+                let c = if dx * dx + dy * dy <= 400.0 {
+                    BALL
+                } else {
+                    SHIRT
+                };
+                let i = (y * plain.width + x) * 3;
+                plain.data[i..i + 3].copy_from_slice(&c);
+            }
+        }
+        let mut det = Detector::new(DetectorConfig::default(), Classifier::new(default_model()));
+        let c = det.detect(&plain, &mut NoProbe).expect("found");
+        let rf = refine_radial(&plain, &table, &c).expect("refined");
+        assert_eq!(rf.level, None, "{rf:?}");
+        assert!((rf.r - 20.0).abs() <= 1.0 && rf.roundness > 0.9, "{rf:?}");
     }
 }

@@ -164,6 +164,12 @@ impl ColourTable {
         self.scores[index(c0, c1, c2)]
     }
 
+    /// The stored decision value (times [`SCORE_SCALE`]) of a precomputed [`index`].
+    #[inline(always)]
+    pub fn score_index(&self, i: usize) -> i8 {
+        self.scores[i]
+    }
+
     /// The class bit of a precomputed [`index`], as 0 or 1.
     #[inline(always)]
     pub fn bit(&self, i: usize) -> u32 {
