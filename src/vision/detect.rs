@@ -404,8 +404,11 @@ impl Detector {
             let Some(c) = self.verify(img, table, c.circle, &s, probe) else {
                 continue;
             };
-            if self.accept(&c) && best.is_none_or(|b| self.rank(&c) > self.rank(&b)) {
+            // Candidates come in rank order and refinement hardly changes a rank: the first one
+            // that passes the checks is the answer.
+            if self.accept(&c) {
                 best = Some(c);
+                break;
             }
         }
         probe.end();
@@ -440,7 +443,11 @@ impl Detector {
             ..evidence
         };
         let first = refined(c);
-        let Some(level) = rf.level.filter(|_| !self.accept(&first)) else {
+        // Worth a second search only when the rays found a round edge at that level.
+        let Some(level) = rf
+            .level
+            .filter(|_| rf.roundness >= self.cfg.min_coverage && !self.accept(&first))
+        else {
             return Some(first);
         };
         let step = search.step;
@@ -629,7 +636,7 @@ pub fn classify_into(
     table: &ColourTable,
     mask: &mut BitPlane,
 ) {
-    classify_with(img, rect, step, |i| table.bit(i), mask);
+    classify_with(img, rect, step, move |i| table.bit(i), mask);
 }
 
 /// Like [`classify_into`], but a pixel is set only where the stored decision value exceeds `level`
@@ -646,7 +653,7 @@ pub fn classify_above_into(
         img,
         rect,
         step,
-        |i| (table.score_index(i) > level) as u32,
+        move |i| (table.score_index(i) > level) as u32,
         mask,
     );
 }
