@@ -743,6 +743,7 @@ mod classify_tests {
             }
         }
         let rgb = Image::from_raw(w, h, PixelFormat::Rgb24, rgb).unwrap();
+        let mut strong = 0;
         for format in [PixelFormat::Rgb24, PixelFormat::YCbCr24, PixelFormat::Yuyv] {
             let img = convert_rgb(&rgb, format);
             let table = c.table(format.colour_space());
@@ -764,6 +765,8 @@ mod classify_tests {
                 ] {
                     let mut m = BitPlane::default();
                     classify_into(&img, rect, step, table, &mut m);
+                    let mut above = BitPlane::default();
+                    classify_above_into(&img, rect, step, table, 40, &mut above);
                     for j in 0..m.h {
                         for i in 0..m.w {
                             let ch = img.channels(rect.x + i * step, rect.y + j * step);
@@ -772,11 +775,21 @@ mod classify_tests {
                                 table.is_ball(ch[0], ch[1], ch[2]),
                                 "{format:?} step {step} {rect:?} at {i},{j}"
                             );
+                            assert_eq!(
+                                above.get(i, j),
+                                table.score(ch[0], ch[1], ch[2]) > 40,
+                                "level 40: {format:?} step {step} {rect:?} at {i},{j}"
+                            );
+                            strong += above.get(i, j) as usize;
                         }
                     }
                 }
             }
         }
+        assert!(
+            strong > 0,
+            "no pixel above level 40: the level test tests nothing"
+        );
     }
 }
 
