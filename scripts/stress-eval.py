@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Accuracy under conditions the shared frames do not show: every frame of a truth-labelled set is
-re-made darker, brighter, colder, warmer, smaller (as from altitude), motion-blurred and recompressed,
-with its truth moved to match, and each variant is scored with `balltrack eval`.
+re-made darker, brighter, colder, warmer, smaller (as from altitude), motion-blurred, recompressed and
+noisy, with its truth moved to match, and once with the ball painted out (a false-alarm check: every
+frame is then ball-absent); each variant is scored with `balltrack eval`.
 
     scripts/stress-eval.py [--input DIR] [--stills] [--bin BALLTRACK ...] [--keep DIR]
 
@@ -37,7 +38,16 @@ def variants():
         "motion blur 9px": motion(9),
         "jpeg q30": jpeg(30),
         "noise sd 8": noise(8),
+        "ball removed": lambda im: (im, 1.0),
     }
+
+def remove_ball(im, t):
+    """The frame with the ball painted out (OpenCV inpainting over 1.5 r), and its truth: absent."""
+    if not t.get("present"):
+        return im, t
+    mask = np.zeros(im.shape[:2], np.uint8)
+    cv2.circle(mask, (int(round(t["x"])), int(round(t["y"]))), int(np.ceil(1.5 * t["r"] + 3)), 255, -1)
+    return cv2.inpaint(im, mask, 5, cv2.INPAINT_TELEA), dict(t, present=False, x=None, y=None, r=None)
 
 def main():
     ap = argparse.ArgumentParser()
@@ -59,6 +69,8 @@ def main():
             im = cv2.imread(os.path.join(a.input, t["file"]))
             if im is None:
                 continue
+            if name.startswith("ball removed"):
+                im, t = remove_ball(im, t)
             out, s = f(im)
             cv2.imwrite(os.path.join(d, os.path.splitext(t["file"])[0] + ".png"), out)
             t2 = dict(t, file=os.path.splitext(t["file"])[0] + ".png")
@@ -77,15 +89,19 @@ def main():
             row.append((v["detection_rate"], v["false_rate"], v.get("err_p50")))
         rows.append(row)
     print("%-16s" % "variant" + "".join("  %-38s" % b[-38:] for b in bins))
-    tot = [[0, 0] for _ in bins]
+    tot = [[[], []] for _ in bins]
     for row in rows:
         cells = []
         for i, (det, fal, p50) in enumerate(row[1:]):
-            tot[i][0] += det; tot[i][1] += fal
-            cells.append("  det %5.1f%% false %5.1f%% p50 %-5s" % (100 * det, 100 * fal, "%.2f" % p50 if p50 is not None else "-"))
+            if det is not None:
+                tot[i][0].append(det)
+            tot[i][1].append(fal)
+            cells.append("  det %6s false %5.1f%% p50 %-5s" % (
+                "%.1f%%" % (100 * det) if det is not None else "-", 100 * fal,
+                "%.2f" % p50 if p50 is not None else "-"))
         print("%-16s" % row[0] + "".join(cells))
-    n = len(rows)
-    print("%-16s" % "mean" + "".join("  det %5.1f%% false %5.1f%%          " % (100 * d / n, 100 * f / n) for d, f in tot))
+    mean = lambda v: 100 * sum(v) / max(len(v), 1)
+    print("%-16s" % "mean" + "".join("  det %5.1f%% false %5.1f%%           " % (mean(d), mean(f)) for d, f in tot))
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -27,6 +27,12 @@ for m in retrained2015 svm2015; do
     score "$model" "$out/$m.lut" $R $R/truth.json
     score "$model" "$out/$m.lut" $R $R/truth.json --stills
 done
+echo "== every 2015 patch (skin, jacket, shirt, sky... as background), balanced: firmware/models/patches2015-all.json"
+"$bt" train --ball $T/ball_*.jpg --background $(ls $T/*.jpg | grep -v '/ball_') --out "$out/patches2015-all.json"
+cmp -s "$out/patches2015-all.json" firmware/models/patches2015-all.json && echo "-- same as the bundled one" \
+    || echo "-- DIFFERS from firmware/models/patches2015-all.json"
+score "$out/patches2015-all.json" "$out/patches2015-all.lut" $S/stills $S/stills/truth.json --stills
+score "$out/patches2015-all.json" "$out/patches2015-all.lut" $R $R/truth.json
 echo "== truth circles of the stills + mining on the stills (in-sample)"
 "$bt" train --frames $S/stills --truth $S/stills/truth.json --mine $S/stills --rounds 3 --folds 0 \
     --out "$out/mined_stills.json"

@@ -350,3 +350,61 @@ fn train_writes_a_model_and_its_tables_that_track_runs_with() {
     assert_eq!(code, 1);
     assert!(err.contains("checksum"), "{err}");
 }
+
+/// The bundled `firmware/models/patches2015-all.json` is what `balltrack train` makes from every 2015
+/// patch (all ball patches against all background ones, skin, jacket, shirt, sky... included) with the
+/// 2015 parameters and balanced classes; on the shared frames it trades the tiniest balls for no false
+/// detection on the stills.
+#[test]
+#[cfg_attr(
+    target_arch = "arm",
+    ignore = "minutes of training and table compilation under qemu; runs natively"
+)]
+fn the_bundled_all_patches_model_is_reproducible_and_makes_no_false_detection_on_the_stills() {
+    let Some(data) = common::shared_data() else {
+        return;
+    };
+    let t = data.join("svm/train");
+    let (mut ball, mut bg) = (ColourSet::new(), ColourSet::new());
+    for e in std::fs::read_dir(&t).unwrap() {
+        let p = e.unwrap().path();
+        let name = p.file_name().unwrap().to_string_lossy().to_string();
+        if name.starts_with("ball") {
+            ball.merge(&pixels(&p));
+        } else {
+            bg.merge(&pixels(&p));
+        }
+    }
+    let params = TrainParams {
+        c: 30.0,
+        gamma: 4.0,
+        balanced: true,
+        folds: 0,
+        ..TrainParams::default()
+    };
+    let (model, _) = train(&ball, &bg, &params).unwrap();
+    let bundled =
+        SvmModel::load(&common::repo().join("firmware/models/patches2015-all.json")).unwrap();
+    assert_eq!(
+        model.fingerprint(),
+        bundled.fingerprint(),
+        "retrain it with scripts/train-figures.sh"
+    );
+
+    let stills = data.join("stills");
+    let s = mining::evaluate(
+        &Classifier::new(bundled.clone()),
+        &labelled(&stills, &stills.join("truth.json")),
+    );
+    assert_eq!(s.false_rate, Some(0.0), "{s:?}");
+    assert!(s.detection_rate.unwrap() >= 0.8, "{s:?}");
+    let rec = data.join("recordings/sunny_720x480");
+    let s = mining::evaluate(
+        &Classifier::new(bundled),
+        &labelled(&rec, &rec.join("truth.json")),
+    );
+    assert!(
+        s.detection_rate.unwrap() >= 0.95 && s.false_rate.unwrap() <= 0.04,
+        "{s:?}"
+    );
+}
