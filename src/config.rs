@@ -380,6 +380,7 @@ pub fn load_classifier(
     use crate::vision::{detect::Classifier, lut::tables_from_bytes, svm};
     let m = match model {
         Some(p) => svm::SvmModel::load(p).map_err(|e| e.to_string())?,
+        None if lut.is_none() => return Ok(Classifier::bundled()),
         None => svm::default_model(),
     };
     let Some(path) = lut else {
@@ -397,5 +398,10 @@ pub fn load_classifier(
         .map_err(|e| format!("cannot read colour table file {}: {e}", path.display()))?;
     let tables =
         tables_from_bytes(&bytes, Some(&m)).map_err(|e| format!("{}: {e}", path.display()))?;
-    Classifier::with_tables(m, tables).map_err(|e| format!("{}: {e}", path.display()))
+    let c = Classifier::with_tables(m, tables).map_err(|e| format!("{}: {e}", path.display()))?;
+    // The bundled model keeps its bundled confirming model, whatever table file it is read from.
+    Ok(match model {
+        None => c.with_confirm(Classifier::bundled_confirm()),
+        Some(_) => c,
+    })
 }

@@ -13,7 +13,7 @@ use balltrack::vision::svm::default_model;
 use std::path::Path;
 
 fn run(dir: &Path, stills: bool, format: PixelFormat) -> Vec<Detection> {
-    let det = Detector::new(DetectorConfig::default(), Classifier::new(default_model()));
+    let det = Detector::new(DetectorConfig::default(), Classifier::bundled());
     let mut tracker = Tracker::new(det, TrackerConfig::default());
     let mut src = frames::open(
         dir,

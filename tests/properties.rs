@@ -5,7 +5,6 @@ use balltrack::control::{ControllerConfig, Intrinsics, PointingController};
 use balltrack::tracking::{Tracker, TrackerConfig};
 use balltrack::vision::detect::{Classifier, Detector, DetectorConfig, NoProbe};
 use balltrack::vision::image::{Image, PixelFormat};
-use balltrack::vision::svm::default_model;
 use gimbal::pwm::MockPwm;
 use gimbal::servo::{Servo, ServoCalibration};
 use proptest::prelude::*;
@@ -66,7 +65,7 @@ proptest! {
         frames in proptest::collection::vec(frame(), 1..6),
         dt_ms in 1u64..200,
     ) {
-        let det = Detector::new(DetectorConfig::default(), Classifier::new(default_model()));
+        let det = Detector::new(DetectorConfig::default(), Classifier::bundled());
         let mut tracker = Tracker::new(det, TrackerConfig::default());
         let mut ctl = PointingController::new(ControllerConfig::default());
         let cal = ServoCalibration { min_deg: -30.0, max_deg: 20.0, ..ServoCalibration::default() };

@@ -455,6 +455,9 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         _ => ColourSpace::YCbCrFull,
     };
     classifier.table(space);
+    if let Some(confirm) = classifier.confirm() {
+        confirm.table(space);
+    }
 
     // The watchdog, with handles of its own on the two outputs.
     let heartbeat = Arc::new(balltrack::control::watchdog::Heartbeat::default());

@@ -98,6 +98,11 @@ pub struct DetectorConfig {
     pub full_pinkness: f32,
     /// Minimum overall confidence (0..1) to report a ball.
     pub min_confidence: f32,
+    /// A ball is refused when the classifier's confirming model (see [`Classifier::bundled`]) gives its
+    /// inside a mean decision value at or below this: halfway from its boundary to its background
+    /// margin by default, so only what it is sure of is refused (an underexposed ball is only a
+    /// little below zero; hands and arms are well below).
+    pub confirm_below: f32,
 }
 
 impl Default for DetectorConfig {
@@ -121,6 +126,7 @@ impl Default for DetectorConfig {
             min_pinkness: 0.2,
             full_pinkness: 1.0,
             min_confidence: 0.12,
+            confirm_below: -0.5,
         }
     }
 }
@@ -157,6 +163,12 @@ impl DetectorConfig {
         unit("max_ring", self.max_ring)?;
         unit("min_confidence", self.min_confidence)?;
         pos("full_pinkness", self.full_pinkness)?;
+        if !self.confirm_below.is_finite() {
+            return Err(format!(
+                "detector.confirm_below must be a number, got {}",
+                self.confirm_below
+            ));
+        }
         if self.acquire_max_width < 16 {
             return Err(format!(
                 "detector.acquire_max_width must be >= 16, got {}",
@@ -216,10 +228,13 @@ pub struct Circle {
 
 /// The colour tables for each pixel format, compiled from one model on first use (a table takes a
 /// fraction of a second to build on the Cortex-A8, and a run needs only its camera's colour space).
+/// It may carry a second, confirming classifier: a ball found with the first is refused when the
+/// confirming one calls its inside background.
 #[derive(Debug, Clone)]
 pub struct Classifier {
     model: Arc<SvmModel>,
     tables: Arc<[OnceLock<ColourTable>; 3]>,
+    confirm: Option<Arc<Classifier>>,
 }
 
 impl Classifier {
@@ -228,7 +243,36 @@ impl Classifier {
         Classifier {
             model: Arc::new(model),
             tables: Arc::new([OnceLock::new(), OnceLock::new(), OnceLock::new()]),
+            confirm: None,
         }
+    }
+
+    /// The product's default: the bundled 2015 model, confirmed by the bundled model trained on every
+    /// 2015 patch (skin, clothing, sky and stone as background, which the 2015 model never saw). The
+    /// 2015 model finds small and blurred balls that the stricter one loses; the stricter one refuses
+    /// the hands, arms and maroon clothing the 2015 model calls ball. The confirming tables are
+    /// compiled once per process (445 support vectors: about 10 G Cortex-A8 instructions a table).
+    pub fn bundled() -> Self {
+        Classifier::new(super::svm::default_model()).with_confirm(Self::bundled_confirm())
+    }
+
+    /// The bundled confirming classifier, shared by every classifier of the process.
+    pub fn bundled_confirm() -> Classifier {
+        static CONFIRM: OnceLock<Classifier> = OnceLock::new();
+        CONFIRM
+            .get_or_init(|| Classifier::new(super::svm::confirm_model()))
+            .clone()
+    }
+
+    /// This classifier, with `confirm` as its confirming classifier.
+    pub fn with_confirm(mut self, confirm: Classifier) -> Self {
+        self.confirm = Some(Arc::new(confirm));
+        self
+    }
+
+    /// The confirming classifier, if any.
+    pub fn confirm(&self) -> Option<&Classifier> {
+        self.confirm.as_deref()
     }
 
     /// The model it was compiled from.
@@ -406,7 +450,7 @@ impl Detector {
             };
             // Candidates come in rank order and refinement hardly changes a rank: the first one
             // that passes the checks is the answer.
-            if self.accept(&c) {
+            if self.accept(&c) && self.confirmed(img, &c) {
                 best = Some(c);
                 break;
             }
@@ -482,6 +526,15 @@ impl Detector {
             score: self.confidence(k.support, coverage, k.fill, k.pinkness, purity),
             ..k
         }))
+    }
+
+    /// False when the classifier's confirming classifier is sure the inside of `c` is background (its
+    /// mean decision value within 0.7 r is at most `confirm_below`); true when there is none.
+    fn confirmed(&self, img: &Image, c: &Circle) -> bool {
+        self.classifier.confirm().is_none_or(|k| {
+            let table = k.table(img.format.colour_space());
+            mean_score(img, table, c.x, c.y, 0.7 * c.r) > self.cfg.confirm_below
+        })
     }
 
     /// The overall confidence of a circle: the product of its supporting-edge density (capped at
@@ -1096,5 +1149,47 @@ mod detect_tests {
         let rf = refine_radial(&plain, &table, &c).expect("refined");
         assert_eq!(rf.level, None, "{rf:?}");
         assert!((rf.r - 20.0).abs() <= 1.0 && rf.roundness > 0.9, "{rf:?}");
+    }
+}
+
+#[cfg(test)]
+mod confirm_tests {
+    use super::*;
+    use crate::vision::svm::default_model;
+
+    fn disc(colour: [u8; 3]) -> Image {
+        let (w, h) = (160, 120);
+        let mut rgb = Vec::with_capacity(w * h * 3);
+        for y in 0..h {
+            for x in 0..w {
+                let (dx, dy) = (x as f32 - 80.0, y as f32 - 60.0);
+                let c = if dx * dx + dy * dy <= 400.0 {
+                    colour
+                } else {
+                    [66, 74, 100]
+                };
+                rgb.extend_from_slice(&c);
+            }
+        }
+        Image::from_raw(w, h, PixelFormat::Rgb24, rgb).unwrap()
+    }
+
+    #[test]
+    fn the_confirming_model_refuses_a_round_patch_of_skin_and_keeps_the_ball() {
+        let skin = disc([118, 96, 108]);
+        let ball = disc([176, 105, 140]);
+        let cfg = DetectorConfig::default();
+        let mut alone = Detector::new(cfg.clone(), Classifier::new(default_model()));
+        assert!(
+            alone.detect(&skin, &mut NoProbe).is_some(),
+            "the 2015 model alone takes the skin disc for a ball"
+        );
+        let mut confirmed = Detector::new(cfg, Classifier::bundled());
+        assert_eq!(confirmed.detect(&skin, &mut NoProbe), None);
+        let c = confirmed.detect(&ball, &mut NoProbe).expect("the ball");
+        assert!(
+            (c.x - 80.0).abs() < 1.0 && (c.y - 60.0).abs() < 1.0,
+            "{c:?}"
+        );
     }
 }

@@ -188,9 +188,30 @@ pub fn default_model() -> SvmModel {
         .unwrap_or_else(|e| panic!("{e}"))
 }
 
+/// The JSON of the bundled confirming model: every 2015 patch (skin, jacket, shirt, sky... as
+/// background), C 30, gamma 4, balanced classes.
+pub const CONFIRM_MODEL_JSON: &str = include_str!("../../firmware/models/patches2015-all.json");
+
+/// Loads the bundled confirming model.
+pub fn confirm_model() -> SvmModel {
+    // Checked by a unit test, like the default model.
+    SvmModel::from_json(CONFIRM_MODEL_JSON, "bundled patches2015-all.json")
+        .unwrap_or_else(|e| panic!("{e}"))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_bundled_confirming_model_loads() {
+        let m = confirm_model();
+        assert!(
+            m.decision([0.69, 0.41, 0.55]) > 0.0,
+            "a sunlit ball colour is ball"
+        );
+        assert!(m.decision([0.46, 0.38, 0.42]) < 0.0, "a skin colour is not");
+    }
 
     #[test]
     fn bundled_model_loads_and_classifies_pink_and_grey() {
