@@ -448,16 +448,15 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     // The colour tables, compiled now for the camera's colour space (unless a table file has them):
     // a model with thousands of support vectors takes a minute on the board, which must not happen
     // inside the first frame, under the watchdog.
-    let classifier = balltrack::config::load_classifier(cfg.model.as_deref(), cfg.lut.as_deref())
-        .map_err(anyhow::Error::msg)?;
+    let mut classifier =
+        balltrack::config::load_classifier(cfg.model.as_deref(), cfg.lut.as_deref())
+            .map_err(anyhow::Error::msg)?;
     let space = match (&cfg.camera.device, cfg.camera.format) {
         (Some(_), gimbal::camera::CameraFormat::Yuyv) => ColourSpace::YCbCrVideo,
         _ => ColourSpace::YCbCrFull,
     };
     classifier.table(space);
-    if let Some(confirm) = classifier.confirm() {
-        confirm.table(space);
-    }
+    classifier.confirm_in_background(space);
 
     // The watchdog, with handles of its own on the two outputs.
     let heartbeat = Arc::new(balltrack::control::watchdog::Heartbeat::default());

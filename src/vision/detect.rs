@@ -235,6 +235,8 @@ pub struct Classifier {
     model: Arc<SvmModel>,
     tables: Arc<[OnceLock<ColourTable>; 3]>,
     confirm: Option<Arc<Classifier>>,
+    /// False once the confirming tables are being compiled in the background.
+    confirm_waits: bool,
 }
 
 impl Classifier {
@@ -244,6 +246,7 @@ impl Classifier {
             model: Arc::new(model),
             tables: Arc::new([OnceLock::new(), OnceLock::new(), OnceLock::new()]),
             confirm: None,
+            confirm_waits: true,
         }
     }
 
@@ -311,6 +314,25 @@ impl Classifier {
     /// The table for a colour space, compiled now if it was not yet.
     pub fn table(&self, space: ColourSpace) -> &ColourTable {
         self.tables[Self::slot(space)].get_or_init(|| ColourTable::build(&self.model, space))
+    }
+
+    /// The table for a colour space if it is compiled already (never waits).
+    pub fn table_if_ready(&self, space: ColourSpace) -> Option<&ColourTable> {
+        self.tables[Self::slot(space)].get()
+    }
+
+    /// Compiles the confirming classifier's table for `space` on a thread of its own, and from then
+    /// on confirms only once it is ready (until then every ball passes): the onboard program cannot
+    /// wait the seconds a table of hundreds of support vectors takes on the board before its first
+    /// frame.
+    pub fn confirm_in_background(&mut self, space: ColourSpace) {
+        if let Some(k) = &self.confirm {
+            let k = Arc::clone(k);
+            std::thread::spawn(move || {
+                k.table(space);
+            });
+            self.confirm_waits = false;
+        }
     }
 }
 
@@ -532,8 +554,12 @@ impl Detector {
     /// mean decision value within 0.7 r is at most `confirm_below`); true when there is none.
     fn confirmed(&self, img: &Image, c: &Circle) -> bool {
         self.classifier.confirm().is_none_or(|k| {
-            let table = k.table(img.format.colour_space());
-            mean_score(img, table, c.x, c.y, 0.7 * c.r) > self.cfg.confirm_below
+            let space = img.format.colour_space();
+            let table = match self.classifier.confirm_waits {
+                true => Some(k.table(space)),
+                false => k.table_if_ready(space),
+            };
+            table.is_none_or(|t| mean_score(img, t, c.x, c.y, 0.7 * c.r) > self.cfg.confirm_below)
         })
     }
 
