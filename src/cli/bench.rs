@@ -113,11 +113,12 @@ pub fn bench(args: &BenchArgs) -> Result<ExitCode> {
     let stages_roi = args.roi == RoiMode::Stages;
     // Compile the colour table for the input's pixel format before anything is timed or counted.
     if let Some(Ok(first)) = open_source(&args.input)?.next_frame() {
-        session
-            .tracker
-            .detector()
-            .classifier()
-            .table(first.image.format.colour_space());
+        let space = first.image.format.colour_space();
+        let classifier = session.tracker.detector().classifier();
+        classifier.table(space);
+        if let Some(confirm) = classifier.confirm() {
+            confirm.table(space);
+        }
     }
     for pass in 0..repeat {
         session.tracker.reset();
