@@ -456,7 +456,17 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         _ => ColourSpace::YCbCrFull,
     };
     classifier.table(space);
-    classifier.confirm_in_background(space);
+    if let Some(confirm) = classifier.defer_confirm() {
+        // At the lowest priority: on the board's single core it must not take frames from the tracker.
+        std::thread::Builder::new()
+            .name("confirm-table".into())
+            .spawn(move || {
+                // SAFETY: setpriority has no memory effects; on Linux `who` 0 is the calling thread.
+                unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, 19) };
+                confirm.table(space);
+            })
+            .context("starting the confirming-table thread")?;
+    }
 
     // The watchdog, with handles of its own on the two outputs.
     let heartbeat = Arc::new(balltrack::control::watchdog::Heartbeat::default());

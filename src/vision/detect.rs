@@ -321,18 +321,14 @@ impl Classifier {
         self.tables[Self::slot(space)].get()
     }
 
-    /// Compiles the confirming classifier's table for `space` on a thread of its own, and from then
-    /// on confirms only once it is ready (until then every ball passes): the onboard program cannot
-    /// wait the seconds a table of hundreds of support vectors takes on the board before its first
-    /// frame.
-    pub fn confirm_in_background(&mut self, space: ColourSpace) {
-        if let Some(k) = &self.confirm {
-            let k = Arc::clone(k);
-            std::thread::spawn(move || {
-                k.table(space);
-            });
-            self.confirm_waits = false;
-        }
+    /// From now on, confirms only with confirming tables that are ready (until then every ball
+    /// passes) instead of compiling them on first use; returns the confirming classifier, for the
+    /// caller to compile its table elsewhere. The onboard program cannot wait, before its first frame,
+    /// the seconds a table of hundreds of support vectors takes on the board.
+    pub fn defer_confirm(&mut self) -> Option<Arc<Classifier>> {
+        let k = self.confirm.clone()?;
+        self.confirm_waits = false;
+        Some(k)
     }
 }
 
