@@ -4,7 +4,9 @@ re-made darker, brighter, colder, warmer, smaller (as from altitude), motion-blu
 noisy, with its truth moved to match, and once with the ball painted out (a false-alarm check: every
 frame is then ball-absent); each variant is scored with `balltrack eval`.
 
-    scripts/stress-eval.py [--input DIR] [--stills] [--bin BALLTRACK ...] [--keep DIR]
+    scripts/stress-eval.py [--input DIR] [--bin BALLTRACK ...] [--keep DIR]
+
+Every frame is scored as a still (`eval --stills`).
 
 Several --bin binaries are scored on the same variants side by side (e.g. before and after a change).
 Needs python3 with numpy and opencv-python-headless.
@@ -53,7 +55,6 @@ def main():
     ap = argparse.ArgumentParser()
     here = os.path.dirname(os.path.abspath(__file__))
     ap.add_argument("--input", default=os.path.join(here, "../../shared/data/stills"))
-    ap.add_argument("--stills", action="store_true", default=True)
     ap.add_argument("--bin", action="append")
     ap.add_argument("--keep")
     a = ap.parse_args()

@@ -380,26 +380,28 @@ pub fn load_classifier(
     use crate::vision::{detect::Classifier, lut::tables_from_bytes, svm};
     let m = match model {
         Some(p) => svm::SvmModel::load(p).map_err(|e| e.to_string())?,
-        None if lut.is_none() => return Ok(Classifier::bundled()),
         None => svm::default_model(),
     };
-    let Some(path) = lut else {
-        return Ok(Classifier::new(m));
+    let c = match lut {
+        None => Classifier::new(m),
+        Some(path) => {
+            let meta = std::fs::metadata(path)
+                .map_err(|e| format!("cannot read colour table file {}: {e}", path.display()))?;
+            if !meta.is_file() || meta.len() > 4 << 20 {
+                return Err(format!(
+                    "colour table file {} is not a regular file of at most 4 MiB",
+                    path.display()
+                ));
+            }
+            let bytes = std::fs::read(path)
+                .map_err(|e| format!("cannot read colour table file {}: {e}", path.display()))?;
+            let tables = tables_from_bytes(&bytes, Some(&m))
+                .map_err(|e| format!("{}: {e}", path.display()))?;
+            Classifier::with_tables(m, tables).map_err(|e| format!("{}: {e}", path.display()))?
+        }
     };
-    let meta = std::fs::metadata(path)
-        .map_err(|e| format!("cannot read colour table file {}: {e}", path.display()))?;
-    if !meta.is_file() || meta.len() > 4 << 20 {
-        return Err(format!(
-            "colour table file {} is not a regular file of at most 4 MiB",
-            path.display()
-        ));
-    }
-    let bytes = std::fs::read(path)
-        .map_err(|e| format!("cannot read colour table file {}: {e}", path.display()))?;
-    let tables =
-        tables_from_bytes(&bytes, Some(&m)).map_err(|e| format!("{}: {e}", path.display()))?;
-    let c = Classifier::with_tables(m, tables).map_err(|e| format!("{}: {e}", path.display()))?;
-    // The bundled model keeps its bundled confirming model, whatever table file it is read from.
+    // The bundled model comes with its bundled confirming model (see `Classifier::bundled`),
+    // whatever table file it is read from; a model of the user's own is used alone.
     Ok(match model {
         None => c.with_confirm(Classifier::bundled_confirm()),
         Some(_) => c,

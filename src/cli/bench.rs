@@ -111,14 +111,13 @@ pub fn bench(args: &BenchArgs) -> Result<ExitCode> {
     let mut size = String::new();
     let mut map = Vec::new();
     let stages_roi = args.roi == RoiMode::Stages;
-    // Compile the colour table for the input's pixel format before anything is timed or counted.
+    // Compile the colour tables for the input's pixel format before anything is timed or counted.
     if let Some(Ok(first)) = open_source(&args.input)?.next_frame() {
-        let space = first.image.format.colour_space();
-        let classifier = session.tracker.detector().classifier();
-        classifier.table(space);
-        if let Some(confirm) = classifier.confirm() {
-            confirm.table(space);
-        }
+        session
+            .tracker
+            .detector()
+            .classifier()
+            .prepare(first.image.format.colour_space());
     }
     for pass in 0..repeat {
         session.tracker.reset();

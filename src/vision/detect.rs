@@ -316,6 +316,15 @@ impl Classifier {
         self.tables[Self::slot(space)].get_or_init(|| ColourTable::build(&self.model, space))
     }
 
+    /// Compiles now the tables for `space` that a frame will need: this classifier's and its
+    /// confirming classifier's.
+    pub fn prepare(&self, space: ColourSpace) {
+        self.table(space);
+        if let Some(k) = &self.confirm {
+            k.table(space);
+        }
+    }
+
     /// The table for a colour space if it is compiled already (never waits).
     pub fn table_if_ready(&self, space: ColourSpace) -> Option<&ColourTable> {
         self.tables[Self::slot(space)].get()
