@@ -103,6 +103,11 @@ pub struct DetectorConfig {
     /// margin by default, so only what it is sure of is refused (an underexposed ball is only a
     /// little below zero; hands and arms are well below).
     pub confirm_below: f32,
+    /// Pixels the confirming model scores at or below this are left out of the mask the circles are
+    /// found in: -1 by default, its background margin, where its background support vectors (skin,
+    /// clothing, sky) lie. A ball held in a hand or before a face then stands out of the mask on its own
+    /// instead of as a bump on a skin-coloured blob; colours it is less sure of stay to the first model.
+    pub mask_confirm_below: f32,
 }
 
 impl Default for DetectorConfig {
@@ -127,6 +132,7 @@ impl Default for DetectorConfig {
             full_pinkness: 1.0,
             min_confidence: 0.12,
             confirm_below: -0.5,
+            mask_confirm_below: -1.0,
         }
     }
 }
@@ -163,11 +169,13 @@ impl DetectorConfig {
         unit("max_ring", self.max_ring)?;
         unit("min_confidence", self.min_confidence)?;
         pos("full_pinkness", self.full_pinkness)?;
-        if !self.confirm_below.is_finite() {
-            return Err(format!(
-                "detector.confirm_below must be a number, got {}",
-                self.confirm_below
-            ));
+        for (name, v) in [
+            ("confirm_below", self.confirm_below),
+            ("mask_confirm_below", self.mask_confirm_below),
+        ] {
+            if !v.is_finite() {
+                return Err(format!("detector.{name} must be a number, got {v}"));
+            }
         }
         if self.acquire_max_width < 16 {
             return Err(format!(
@@ -325,6 +333,16 @@ impl Classifier {
         }
     }
 
+    /// The confirming classifier's table for a colour space: `None` without a confirming classifier,
+    /// or while it is compiled elsewhere after [`Classifier::defer_confirm`].
+    pub fn confirm_table(&self, space: ColourSpace) -> Option<&ColourTable> {
+        let k = self.confirm.as_deref()?;
+        match self.confirm_waits {
+            true => Some(k.table(space)),
+            false => k.table_if_ready(space),
+        }
+    }
+
     /// The table for a colour space if it is compiled already (never waits).
     pub fn table_if_ready(&self, space: ColourSpace) -> Option<&ColourTable> {
         self.tables[Self::slot(space)].get()
@@ -353,6 +371,9 @@ pub struct Detector {
     acc: Plane<u16>,
     edges: Vec<Edge>,
     morph: BitScratch,
+    /// Per colour space, the mask table: the classifier's classes without what its confirming model
+    /// calls background ([`DetectorConfig::mask_confirm_below`]); built once the confirming table is.
+    mask_tables: [Option<Arc<ColourTable>>; 3],
 }
 
 /// A verified candidate of one pass, in full-frame pixels.
@@ -384,7 +405,25 @@ impl Detector {
             acc: Plane::default(),
             edges: Vec::new(),
             morph: BitScratch::default(),
+            mask_tables: [None, None, None],
         }
+    }
+
+    /// The table the mask of a level-0 pass is classified with, when it is not the classifier's own:
+    /// its own vetoed by its confirming table, once that is ready.
+    fn mask_table(&mut self, space: ColourSpace) -> Option<Arc<ColourTable>> {
+        let slot = Classifier::slot(space);
+        if let Some(t) = &self.mask_tables[slot] {
+            return Some(t.clone());
+        }
+        let own = self.classifier.table(space);
+        let confirm = self.classifier.confirm_table(space)?;
+        let below = (self.cfg.mask_confirm_below * SCORE_SCALE as f32)
+            .round()
+            .clamp(-128.0, 127.0) as i8;
+        let t = Arc::new(own.without(confirm, below));
+        self.mask_tables[slot] = Some(t.clone());
+        Some(t)
     }
 
     /// The settings.
@@ -558,14 +597,10 @@ impl Detector {
     /// False when the classifier's confirming classifier is sure the inside of `c` is background (its
     /// mean decision value within 0.7 r is at most `confirm_below`); true when there is none.
     fn confirmed(&self, img: &Image, c: &Circle) -> bool {
-        self.classifier.confirm().is_none_or(|k| {
-            let space = img.format.colour_space();
-            let table = match self.classifier.confirm_waits {
-                true => Some(k.table(space)),
-                false => k.table_if_ready(space),
-            };
-            table.is_none_or(|t| mean_score(img, t, c.x, c.y, 0.7 * c.r) > self.cfg.confirm_below)
-        })
+        let space = img.format.colour_space();
+        self.classifier
+            .confirm_table(space)
+            .is_none_or(|t| mean_score(img, t, c.x, c.y, 0.7 * c.r) > self.cfg.confirm_below)
     }
 
     /// The overall confidence of a circle: the product of its supporting-edge density (capped at
@@ -617,7 +652,14 @@ impl Detector {
         let classifier = self.classifier.clone();
         let table = classifier.table(img.format.colour_space());
         if level == 0 {
-            classify_into(img, rect, step, table, &mut self.raw);
+            let mask = self.mask_table(img.format.colour_space());
+            classify_into(
+                img,
+                rect,
+                step,
+                mask.as_deref().unwrap_or(table),
+                &mut self.raw,
+            );
         } else {
             classify_above_into(img, rect, step, table, level, &mut self.raw);
         }
@@ -1117,7 +1159,7 @@ mod detect_tests {
 
     /// A ball held up to a face: a disc with a block of skin (hands) over its lower part reaching
     /// well beyond it, and a skin block (a face) touching it from above.
-    fn held_ball(cx: f32, cy: f32, r: f32) -> Image {
+    pub(super) fn held_ball(cx: f32, cy: f32, r: f32) -> Image {
         let (w, h) = (240, 200);
         let mut rgb = Vec::with_capacity(w * h * 3);
         for y in 0..h {
@@ -1185,6 +1227,7 @@ mod detect_tests {
 
 #[cfg(test)]
 mod confirm_tests {
+    use super::detect_tests::held_ball;
     use super::*;
     use crate::vision::svm::default_model;
 
@@ -1206,10 +1249,51 @@ mod confirm_tests {
     }
 
     #[test]
+    fn the_mask_leaves_out_what_the_confirming_model_calls_background() {
+        let img = held_ball(110.0, 80.0, 20.0);
+        let search = Search {
+            rect: Rect {
+                x: 0,
+                y: 0,
+                w: img.width,
+                h: img.height,
+            },
+            step: 1,
+            r_min: 5.0,
+            r_max: 60.0,
+            max_candidates: 4,
+        };
+        let mask_at = |cfg: DetectorConfig, x: usize, y: usize| {
+            let mut det = Detector::new(cfg, Classifier::bundled());
+            det.pass(&img, &search, 0, &mut NoProbe);
+            det.raw.get(x, y)
+        };
+        let (ball, hand) = ((110, 80), (110, 110));
+        let cfg = DetectorConfig::default();
+        assert!(
+            mask_at(cfg.clone(), ball.0, ball.1),
+            "the ball is in the mask"
+        );
+        assert!(!mask_at(cfg, hand.0, hand.1), "the hand is not");
+        let off = DetectorConfig {
+            mask_confirm_below: -1000.0,
+            ..DetectorConfig::default()
+        };
+        assert!(
+            mask_at(off, hand.0, hand.1),
+            "without the veto the 2015 model's hand is in it"
+        );
+    }
+
+    #[test]
     fn the_confirming_model_refuses_a_round_patch_of_skin_and_keeps_the_ball() {
         let skin = disc([118, 96, 108]);
         let ball = disc([176, 105, 140]);
-        let cfg = DetectorConfig::default();
+        // The mask's own veto off, so it is the check of the found circle that refuses the skin.
+        let cfg = DetectorConfig {
+            mask_confirm_below: -1000.0,
+            ..DetectorConfig::default()
+        };
         let mut alone = Detector::new(cfg.clone(), Classifier::new(default_model()));
         assert!(
             alone.detect(&skin, &mut NoProbe).is_some(),

@@ -135,6 +135,20 @@ impl ColourTable {
         }
     }
 
+    /// This table with every bin that `other` (of the same colour space) scores at or below `below`
+    /// (in [`SCORE_SCALE`] units) made background.
+    pub fn without(&self, other: &ColourTable, below: i8) -> ColourTable {
+        debug_assert_eq!(self.space, other.space);
+        let mut t = self.clone();
+        for (i, &s) in other.scores.iter().enumerate() {
+            if s <= below {
+                t.bits[i >> 5] &= !(1 << (i & 31));
+                t.scores[i] = t.scores[i].min(0);
+            }
+        }
+        t
+    }
+
     /// The colour space this table is indexed by.
     pub fn space(&self) -> ColourSpace {
         self.space
@@ -421,6 +435,30 @@ mod tests {
             }
         }
         assert!(checked > 25_000, "{checked}");
+    }
+
+    #[test]
+    fn without_clears_exactly_the_bins_the_other_table_scores_at_or_below_the_level() {
+        let t = ColourTable::build(&default_model(), ColourSpace::Rgb);
+        // The table against itself, at a level inside the ball class: only its strongest bins stay.
+        let strong = t.without(&t, 40);
+        let (mut kept, mut cleared) = (0, 0);
+        for i in 0..ENTRIES {
+            let expect = t.is_ball_index(i) && t.score_index(i) > 40;
+            assert_eq!(strong.is_ball_index(i), expect, "bin {i}");
+            assert!(strong.score_index(i) <= t.score_index(i));
+            kept += expect as usize;
+            cleared += (t.is_ball_index(i) && !expect) as usize;
+        }
+        assert!(
+            kept > 1000 && cleared > 1000,
+            "{kept} kept, {cleared} cleared"
+        );
+        assert_eq!(
+            t.without(&t, -128).bits[..],
+            t.bits[..],
+            "a level below every score clears nothing"
+        );
     }
 
     #[test]
