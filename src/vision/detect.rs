@@ -598,9 +598,9 @@ impl Detector {
     /// mean decision value within 0.7 r is at most `confirm_below`); true when there is none.
     fn confirmed(&self, img: &Image, c: &Circle) -> bool {
         let space = img.format.colour_space();
-        self.classifier
-            .confirm_table(space)
-            .is_none_or(|t| mean_score(img, t, c.x, c.y, 0.7 * c.r) > self.cfg.confirm_below)
+        self.classifier.confirm_table(space).is_none_or(|t| {
+            inside_colour(img, t, c.x, c.y, 0.7 * c.r).mean > self.cfg.confirm_below
+        })
     }
 
     /// The overall confidence of a circle: the product of its supporting-edge density (capped at
@@ -707,17 +707,35 @@ impl Detector {
             }
             // Cheapest checks first; a candidate that fails one clearly is not examined further.
             let (fill, ring) = fill_and_ring(&self.raw, fit.x, fit.y, fit.r);
-            if fill < 0.8 * self.cfg.min_fill || ring > self.cfg.max_ring {
+            if ring > self.cfg.max_ring {
                 continue;
             }
             let x = rect.x as f32 + fit.x * step as f32;
             let y = rect.y as f32 + fit.y * step as f32;
             let r = fit.r * step as f32;
-            let pinkness = mean_score(img, table, x, y, 0.7 * r);
-            if pinkness < self.cfg.min_pinkness {
+            let inside = inside_colour(img, table, x, y, 0.7 * r);
+            // Glare or overexposure inside the ball is not ball-coloured, but it is the ball.
+            let fill = (fill + inside.highlight).min(1.0);
+            let pinkness = inside.mean;
+            if fill < 0.8 * self.cfg.min_fill || pinkness < self.cfg.min_pinkness {
                 continue;
             }
-            let purity = edge_purity(&self.edges, fit.x, fit.y, fit.r);
+            // The edges of glare inside the ball are the ball's too: those within 0.8 r whose outer
+            // side (against their gradient, which points into the mask) is a highlight.
+            let space = img.format.colour_space();
+            let glare = |e: &Edge| {
+                let (ex, ey) = (e.x as f32 - fit.x, e.y as f32 - fit.y);
+                if inside.highlight == 0.0 || ex * ex + ey * ey > 0.64 * fit.r * fit.r {
+                    return false;
+                }
+                let g = (e.gx as f32).hypot(e.gy as f32).max(1.0);
+                let (hx, hy) = (
+                    rect.x as f32 + (e.x as f32 - 1.5 * e.gx as f32 / g) * step as f32,
+                    rect.y as f32 + (e.y as f32 - 1.5 * e.gy as f32 / g) * step as f32,
+                );
+                hx >= 0.0 && hy >= 0.0 && space.is_highlight(img.channels(hx as usize, hy as usize))
+            };
+            let purity = edge_purity(&self.edges, fit.x, fit.y, fit.r, glare);
             let score = self.confidence(fit.support, fit.coverage, fill, pinkness, purity);
             out.push(Candidate {
                 circle: Circle {
@@ -1000,6 +1018,8 @@ impl RayCrossing {
 /// fitted to each set; the half-level set is used only when more of its rays agree with its circle,
 /// so a ball against plain background is fitted exactly as by the zero level alone, and the ball's
 /// own shading (which makes the half-level boundary ragged) cannot pull the fit in.
+/// Glare (highlights, [`ColourSpace::is_highlight`]) where a ray starts is skipped until it meets
+/// colour, so an overexposed centre does not end the ray.
 /// Returns `None` when too few rays find a boundary or the fit strays from the input.
 pub fn refine_radial(img: &Image, table: &ColourTable, c: &Circle) -> Option<Refined> {
     let mut zero_pts: Vec<(f32, f32)> = Vec::with_capacity(RAYS);
@@ -1009,6 +1029,7 @@ pub fn refine_radial(img: &Image, table: &ColourTable, c: &Circle) -> Option<Ref
     let t0 = 0.6 * c.r;
     let n = ((0.8 * c.r) / 0.5).ceil() as usize + 1;
     let (w, h) = (img.width as f32, img.height as f32);
+    let space = img.format.colour_space();
     // Ray directions by rotation: one sin/cos per call (they are slow library calls on the A8).
     let (sd, cd) = (std::f32::consts::TAU / RAYS as f32).sin_cos();
     let (mut dx, mut dy) = (1.0f32, 0.0f32);
@@ -1018,6 +1039,8 @@ pub fn refine_radial(img: &Image, table: &ColourTable, c: &Circle) -> Option<Ref
         let (dx, dy) = (rdx, rdy);
         let mut prev: Option<(f32, f32)> = None;
         let (mut zero, mut halfway) = (RayCrossing::default(), RayCrossing::default());
+        // Glare at the centre of the ball is skipped until the ray first meets colour.
+        let mut in_glare = true;
         for i in 0..n {
             let t = t0 + 0.5 * i as f32;
             let (x, y) = (c.x + t * dx, c.y + t * dy);
@@ -1026,6 +1049,10 @@ pub fn refine_radial(img: &Image, table: &ColourTable, c: &Circle) -> Option<Ref
             }
             // x, y >= 0 here, so adding a half and truncating rounds (roundf is a library call).
             let ch = img.channels((x + 0.5) as usize, (y + 0.5) as usize);
+            in_glare = in_glare && space.is_highlight(ch);
+            if in_glare {
+                continue;
+            }
             let s = table.score(ch[0], ch[1], ch[2]) as f32 * (1.0 / SCORE_SCALE as f32);
             if let Some(level) = half {
                 halfway.feed(level, t, s, prev);
@@ -1117,10 +1144,19 @@ fn kasa(pts: &[(f32, f32)], ox: f32, oy: f32) -> Option<(f32, f32, f32)> {
     super::hough::kasa_fit(pts, ox, oy)
 }
 
-/// Mean SVM decision value over up to about 150 full-resolution pixels inside radius `ri`.
-fn mean_score(img: &Image, table: &ColourTable, cx: f32, cy: f32, ri: f32) -> f32 {
+/// The colour inside a circle, from up to about 150 full-resolution pixels.
+struct Inside {
+    /// The mean SVM decision value of the pixels that are not highlights (0 when all are).
+    mean: f32,
+    /// The fraction of the pixels that are highlights ([`ColourSpace::is_highlight`]).
+    highlight: f32,
+}
+
+/// The colour inside radius `ri` of a centre ([`Inside`]).
+fn inside_colour(img: &Image, table: &ColourTable, cx: f32, cy: f32, ri: f32) -> Inside {
+    let space = img.format.colour_space();
     let stride = ((2.0 * ri) / 12.0).floor().max(1.0);
-    let (mut sum, mut n) = (0i32, 0i32);
+    let (mut sum, mut n, mut lit) = (0i32, 0i32, 0i32);
     let mut y = cy - ri;
     while y <= cy + ri {
         let mut x = cx - ri;
@@ -1133,17 +1169,26 @@ fn mean_score(img: &Image, table: &ColourTable, cx: f32, cy: f32, ri: f32) -> f3
                 && (y as usize) < img.height
             {
                 let c = img.channels((x + 0.5) as usize, (y + 0.5) as usize);
-                sum += table.score(c[0], c[1], c[2]) as i32;
-                n += 1;
+                if space.is_highlight(c) {
+                    lit += 1;
+                } else {
+                    sum += table.score(c[0], c[1], c[2]) as i32;
+                    n += 1;
+                }
             }
             x += stride;
         }
         y += stride;
     }
-    if n == 0 {
-        0.0
-    } else {
-        (sum as f64 / n as f64 / SCORE_SCALE) as f32
+    Inside {
+        mean: match n {
+            0 => 0.0,
+            _ => (sum as f64 / n as f64 / SCORE_SCALE) as f32,
+        },
+        highlight: match n + lit {
+            0 => 0.0,
+            _ => lit as f32 / (n + lit) as f32,
+        },
     }
 }
 
@@ -1197,6 +1242,40 @@ mod detect_tests {
             "{c:?}"
         );
         assert!((c.r - 20.0).abs() <= 2.0, "{c:?}");
+    }
+
+    #[test]
+    fn an_overexposed_ball_with_glare_over_most_of_its_inside_is_found() {
+        let (w, h, cx, cy, r) = (200usize, 160usize, 96.0f32, 84.0f32, 24.0f32);
+        let mut rgb = Vec::with_capacity(w * h * 3);
+        for y in 0..h {
+            for x in 0..w {
+                let d = (x as f32 - cx).hypot(y as f32 - cy);
+                let c = match d {
+                    d if d <= 0.65 * r => [250, 244, 250],
+                    d if d <= r => BALL,
+                    _ => SHIRT,
+                };
+                rgb.extend_from_slice(&c);
+            }
+        }
+        let img = Image::from_raw(w, h, PixelFormat::Rgb24, rgb).unwrap();
+        let mut det = Detector::new(DetectorConfig::default(), Classifier::bundled());
+        let c = det.detect(&img, &mut NoProbe).expect("the ball with glare");
+        assert!((c.x - cx).abs() <= 1.5 && (c.y - cy).abs() <= 1.5, "{c:?}");
+        assert!((c.r - r).abs() <= 2.0, "{c:?}");
+        // The same frame without the ball's colour around the glare: a white disc is no ball.
+        let white: Vec<u8> = (0..w * h)
+            .flat_map(|i| {
+                let (x, y) = ((i % w) as f32, (i / w) as f32);
+                match (x - cx).hypot(y - cy) <= r {
+                    true => [250, 244, 250],
+                    false => SHIRT,
+                }
+            })
+            .collect();
+        let img = Image::from_raw(w, h, PixelFormat::Rgb24, white).unwrap();
+        assert_eq!(det.detect(&img, &mut NoProbe), None);
     }
 
     #[test]

@@ -311,15 +311,22 @@ pub fn fit_circle(edges: &[Edge], cx: f32, cy: f32, r_min: f32, r_max: f32) -> O
 
 /// Of the edges within 1.6 r of the centre, the fraction that support the circle (lie within
 /// max(1, 0.1 r) of it and face its centre). Letters, stripes and elongated blobs leave edges inside
-/// or near a circle that do not belong to it; a lone ball leaves almost none.
-pub fn edge_purity(edges: &[Edge], cx: f32, cy: f32, r: f32) -> f32 {
+/// or near a circle that do not belong to it; a lone ball leaves almost none. Edges for which
+/// `ignore` is true are not counted at all (the caller's glare on the ball).
+pub fn edge_purity(
+    edges: &[Edge],
+    cx: f32,
+    cy: f32,
+    r: f32,
+    ignore: impl Fn(&Edge) -> bool,
+) -> f32 {
     let tol = (0.1 * r).max(1.0);
     let reach = 1.6 * r;
     let edges = rows_near(edges, cy, reach + 1.0);
     let (mut near, mut on) = (0u32, 0u32);
     for e in edges {
         let (dx, dy) = (e.x as f32 - cx, e.y as f32 - cy);
-        if dx.abs() > reach || dy.abs() > reach || dx * dx + dy * dy > reach * reach {
+        if dx.abs() > reach || dy.abs() > reach || dx * dx + dy * dy > reach * reach || ignore(e) {
             continue;
         }
         near += 1;

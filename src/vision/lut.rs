@@ -58,6 +58,32 @@ impl ColourSpace {
         }
     }
 
+    /// True for a bright, nearly colourless pixel: a specular highlight or an overexposed patch, whose
+    /// colour says nothing about the surface under it (full-range luma at least 210 of 255 and both
+    /// chroma channels within 16 of neutral). Integer arithmetic, no table.
+    #[inline]
+    pub fn is_highlight(self, c: [u8; 3]) -> bool {
+        let (y, cb, cr) = match self {
+            ColourSpace::Rgb => {
+                let (r, g, b) = (c[0] as i32, c[1] as i32, c[2] as i32);
+                // BT.601 in 8.8 fixed point.
+                (
+                    (77 * r + 150 * g + 29 * b) >> 8,
+                    (-43 * r - 85 * g + 128 * b) >> 8,
+                    (128 * r - 107 * g - 21 * b) >> 8,
+                )
+            }
+            ColourSpace::YCbCrFull => (c[0] as i32, c[1] as i32 - 128, c[2] as i32 - 128),
+            // Video range: luma 16..235 and chroma 16..240 scaled to full range.
+            ColourSpace::YCbCrVideo => (
+                ((c[0] as i32 - 16) * 298) >> 8,
+                ((c[1] as i32 - 128) * 291) >> 8,
+                ((c[2] as i32 - 128) * 291) >> 8,
+            ),
+        };
+        y >= HIGHLIGHT_LUMA && cb.abs() <= HIGHLIGHT_CHROMA && cr.abs() <= HIGHLIGHT_CHROMA
+    }
+
     /// Channel values of this space from 8-bit RGB (used to build test frames and by the converters).
     pub fn channels_from_rgb(self, rgb: [u8; 3]) -> [u8; 3] {
         let (r, g, b) = (rgb[0] as f64, rgb[1] as f64, rgb[2] as f64);
@@ -76,6 +102,11 @@ impl ColourSpace {
         }
     }
 }
+
+/// Least full-range luma of a highlight ([`ColourSpace::is_highlight`]).
+pub const HIGHLIGHT_LUMA: i32 = 210;
+/// Largest distance of a highlight's chroma channels from neutral (full range).
+pub const HIGHLIGHT_CHROMA: i32 = 16;
 
 /// The table index of a pixel's three channels.
 #[inline(always)]
@@ -459,6 +490,28 @@ mod tests {
             t.bits[..],
             "a level below every score clears nothing"
         );
+    }
+
+    #[test]
+    fn highlights_are_bright_and_colourless_in_every_space() {
+        let cases: [([u8; 3], bool); 6] = [
+            ([255, 240, 255], true),  // an overexposed pink ball's centre
+            ([235, 235, 235], true),  // white
+            ([176, 105, 140], false), // the ball
+            ([255, 150, 220], false), // a clipped but coloured pink
+            ([200, 200, 200], false), // grey, not bright enough
+            ([240, 240, 160], false), // bright yellow
+        ];
+        for space in [
+            ColourSpace::Rgb,
+            ColourSpace::YCbCrFull,
+            ColourSpace::YCbCrVideo,
+        ] {
+            for (rgb, want) in cases {
+                let c = space.channels_from_rgb(rgb);
+                assert_eq!(space.is_highlight(c), want, "{space:?} {rgb:?} as {c:?}");
+            }
+        }
     }
 
     #[test]
