@@ -116,7 +116,6 @@ pub fn bench(args: &BenchArgs) -> Result<ExitCode> {
         session
             .tracker
             .detector()
-            .classifier()
             .prepare(first.image.format.colour_space());
     }
     for pass in 0..repeat {

@@ -409,6 +409,22 @@ impl Detector {
         }
     }
 
+    /// Compiles now every table a frame of this colour space will need (the classifier's, its
+    /// confirming classifier's and the mask's), so that none is compiled while a frame is timed.
+    pub fn prepare(&mut self, space: ColourSpace) {
+        self.classifier.prepare(space);
+        self.mask_table(space);
+    }
+
+    /// The classifier's table for `space` without what `confirm` (its confirming table for that
+    /// space) scores at or below [`DetectorConfig::mask_confirm_below`].
+    fn vetoed(&self, space: ColourSpace, confirm: &ColourTable) -> Arc<ColourTable> {
+        let below = (self.cfg.mask_confirm_below * SCORE_SCALE as f32)
+            .round()
+            .clamp(-128.0, 127.0) as i8;
+        Arc::new(self.classifier.table(space).without(confirm, below))
+    }
+
     /// The table the mask of a level-0 pass is classified with, when it is not the classifier's own:
     /// its own vetoed by its confirming table, once that is ready.
     fn mask_table(&mut self, space: ColourSpace) -> Option<Arc<ColourTable>> {
@@ -416,12 +432,7 @@ impl Detector {
         if let Some(t) = &self.mask_tables[slot] {
             return Some(t.clone());
         }
-        let own = self.classifier.table(space);
-        let confirm = self.classifier.confirm_table(space)?;
-        let below = (self.cfg.mask_confirm_below * SCORE_SCALE as f32)
-            .round()
-            .clamp(-128.0, 127.0) as i8;
-        let t = Arc::new(own.without(confirm, below));
+        let t = self.vetoed(space, self.classifier.confirm_table(space)?);
         self.mask_tables[slot] = Some(t.clone());
         Some(t)
     }
