@@ -262,7 +262,7 @@ impl Classifier {
     /// 2015 patch (skin, clothing, sky and stone as background, which the 2015 model never saw). The
     /// 2015 model finds small and blurred balls that the stricter one loses; the stricter one refuses
     /// the hands, arms and maroon clothing the 2015 model calls ball. The confirming tables are
-    /// compiled once per process (445 support vectors: about 10 G Cortex-A8 instructions a table).
+    /// compiled once per process (445 support vectors: about 1.3 G Cortex-A8 instructions a table).
     pub fn bundled() -> Self {
         Classifier::new(super::svm::default_model()).with_confirm(Self::bundled_confirm())
     }

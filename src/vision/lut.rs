@@ -108,6 +108,63 @@ pub const HIGHLIGHT_LUMA: i32 = 210;
 /// Largest distance of a highlight's chroma channels from neutral (full range).
 pub const HIGHLIGHT_CHROMA: i32 = 16;
 
+/// The channel value (0..255 scale) at the centre of bin `q`.
+fn bin_centre(q: usize) -> f64 {
+    (q << 2) as f64 + 1.5
+}
+
+/// The decision values of `model` at the centre of every RGB bin, indexed like [`index`]. The RBF
+/// kernel factors per channel, `exp(-g |x - s|^2) = exp(-g dr^2) exp(-g dg^2) exp(-g db^2)`, so each
+/// support vector costs 3 x 64 `exp` and then two multiply-adds per bin, instead of an `exp` per bin.
+fn rgb_grid(model: &SvmModel) -> Vec<f64> {
+    let mut grid = vec![model.intercept; ENTRIES];
+    let mut e = [[0f64; BINS]; 3];
+    for (sv, &a) in model.support_vectors.iter().zip(&model.dual_coef) {
+        for (ch, e) in e.iter_mut().enumerate() {
+            for (q, v) in e.iter_mut().enumerate() {
+                let d = bin_centre(q) / 255.0 - sv[ch];
+                *v = (-model.gamma * d * d).exp();
+            }
+        }
+        for (i, &er) in e[0].iter().enumerate() {
+            let ai = a * er;
+            for (j, &eg) in e[1].iter().enumerate() {
+                let aij = ai * eg;
+                let row = &mut grid[(i << 12) | (j << 6)..][..BINS];
+                for (v, &eb) in row.iter_mut().zip(&e[2]) {
+                    *v += aij * eb;
+                }
+            }
+        }
+    }
+    grid
+}
+
+/// The decision value at an RGB colour (0..255 scale), trilinearly interpolated in [`rgb_grid`]
+/// (linearly extrapolated in the edge cells for the last 1.5 levels of each channel).
+fn interpolate(grid: &[f64], rgb: [f64; 3]) -> f64 {
+    let mut base = [0usize; 3];
+    let mut t = [0f64; 3];
+    for ch in 0..3 {
+        let u = (rgb[ch] - 1.5) / 4.0;
+        let q = u.floor().clamp(0.0, (BINS - 2) as f64);
+        base[ch] = q as usize;
+        t[ch] = u - q;
+    }
+    let mut f = 0.0;
+    for corner in 0..8usize {
+        let mut w = 1.0;
+        let mut i = 0;
+        for ch in 0..3 {
+            let up = (corner >> ch) & 1;
+            w *= if up == 1 { t[ch] } else { 1.0 - t[ch] };
+            i |= (base[ch] + up) << (6 * (2 - ch));
+        }
+        f += w * grid[i];
+    }
+    f
+}
+
 /// The table index of a pixel's three channels.
 #[inline(always)]
 pub fn index(c0: u8, c1: u8, c2: u8) -> usize {
@@ -134,7 +191,12 @@ impl std::fmt::Debug for ColourTable {
 }
 
 impl ColourTable {
-    /// Evaluates `model` at the centre of every bin of `space`.
+    /// Evaluates `model` at the centre of every bin of `space`: exactly (to rounding) for RGB,
+    /// where the RBF kernel is separable per channel ([`rgb_grid`]), and for the YCbCr spaces by
+    /// trilinear interpolation of that RGB grid at each bin centre's RGB colour (the decision function
+    /// varies over a scale of `1/sqrt(gamma)`, some 30 RGB bins for the 2015 model, so the
+    /// interpolation error is far below the table's score step; the disagreement with the exact SVM is
+    /// measured by the accuracy tests).
     pub fn build(model: &SvmModel, space: ColourSpace) -> Self {
         // Fixed-size arrays: an index() is provably in range, so lookups carry no bounds check.
         let mut bits: Box<[u32; ENTRIES / 32]> = vec![0u32; ENTRIES / 32]
@@ -145,11 +207,19 @@ impl ColourTable {
             .into_boxed_slice()
             .try_into()
             .unwrap_or_else(|_| unreachable!());
-        let centre = |q: usize| (q << 2) as f64 + 1.5;
+        let grid = rgb_grid(model);
         for i in 0..ENTRIES {
-            let c = [centre(i >> 12), centre((i >> 6) & 63), centre(i & 63)];
-            let rgb = space.rgb_from_channels(c);
-            let f = model.decision([rgb[0] / 255.0, rgb[1] / 255.0, rgb[2] / 255.0]);
+            let f = match space {
+                ColourSpace::Rgb => grid[i],
+                _ => {
+                    let c = [
+                        bin_centre(i >> 12),
+                        bin_centre((i >> 6) & 63),
+                        bin_centre(i & 63),
+                    ];
+                    interpolate(&grid, space.rgb_from_channels(c))
+                }
+            };
             let s = (f * SCORE_SCALE).round().clamp(-127.0, 127.0) as i8;
             if f > 0.0 {
                 bits[i >> 5] |= 1 << (i & 31);
@@ -510,6 +580,47 @@ mod tests {
             for (rgb, want) in cases {
                 let c = space.channels_from_rgb(rgb);
                 assert_eq!(space.is_highlight(c), want, "{space:?} {rgb:?} as {c:?}");
+            }
+        }
+    }
+
+    /// The fast build against the exact decision function at every seventh bin centre (the 2015 model
+    /// and the 445-vector confirming model): RGB to rounding, the YCbCr spaces within a small fraction of a
+    /// score step, and bins whose class differs only where the exact value is within that of zero.
+    #[test]
+    fn the_separable_build_matches_the_exact_svm_at_every_bin_centre() {
+        for model in [default_model(), crate::vision::svm::confirm_model()] {
+            let grid = rgb_grid(&model);
+            for space in [
+                ColourSpace::Rgb,
+                ColourSpace::YCbCrFull,
+                ColourSpace::YCbCrVideo,
+            ] {
+                let tol = match space {
+                    ColourSpace::Rgb => 1e-9,
+                    _ => 1.0 / SCORE_SCALE,
+                };
+                let (mut worst, mut flipped) = (0f64, 0);
+                for i in (0..ENTRIES).step_by(7) {
+                    let c = [
+                        bin_centre(i >> 12),
+                        bin_centre((i >> 6) & 63),
+                        bin_centre(i & 63),
+                    ];
+                    let rgb = space.rgb_from_channels(c);
+                    let exact = model.decision([rgb[0] / 255.0, rgb[1] / 255.0, rgb[2] / 255.0]);
+                    let fast = match space {
+                        ColourSpace::Rgb => grid[i],
+                        _ => interpolate(&grid, rgb),
+                    };
+                    worst = worst.max((fast - exact).abs());
+                    if (fast > 0.0) != (exact > 0.0) {
+                        flipped += 1;
+                        assert!(exact.abs() < tol, "{space:?} bin {i}: {fast} vs {exact}");
+                    }
+                }
+                eprintln!("{space:?}: worst |error| {worst:.2e}, {flipped} bins flipped");
+                assert!(worst < tol, "{space:?}: {worst}");
             }
         }
     }
