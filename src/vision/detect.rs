@@ -1256,6 +1256,30 @@ mod detect_tests {
     }
 
     #[test]
+    fn a_veto_level_that_is_not_a_number_is_refused_by_name() {
+        for (cfg, name) in [
+            (
+                DetectorConfig {
+                    mask_confirm_below: f32::NAN,
+                    ..DetectorConfig::default()
+                },
+                "mask_confirm_below",
+            ),
+            (
+                DetectorConfig {
+                    confirm_below: f32::INFINITY,
+                    ..DetectorConfig::default()
+                },
+                "confirm_below",
+            ),
+        ] {
+            let e = cfg.validate().unwrap_err();
+            assert!(e.contains(&format!("detector.{name}")), "{e}");
+        }
+        assert_eq!(DetectorConfig::default().validate(), Ok(()));
+    }
+
+    #[test]
     fn an_overexposed_ball_with_glare_over_most_of_its_inside_is_found() {
         let (w, h, cx, cy, r) = (200usize, 160usize, 96.0f32, 84.0f32, 24.0f32);
         let mut rgb = Vec::with_capacity(w * h * 3);
