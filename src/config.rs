@@ -324,6 +324,46 @@ impl Config {
     }
 }
 
+/// The colour classifier from a model file (or the bundled 2015 model) and, optionally, a table file
+/// compiled from it (checked: a table built from another model is refused, never used).
+///
+/// # Errors
+/// A message naming the file and what is wrong.
+pub fn load_classifier(
+    model: Option<&Path>,
+    lut: Option<&Path>,
+) -> Result<crate::vision::detect::Classifier, String> {
+    use crate::vision::{detect::Classifier, lut::tables_from_bytes, svm};
+    let m = match model {
+        Some(p) => svm::SvmModel::load(p).map_err(|e| e.to_string())?,
+        None => svm::default_model(),
+    };
+    let c = match lut {
+        None => Classifier::new(m),
+        Some(path) => {
+            let meta = std::fs::metadata(path)
+                .map_err(|e| format!("cannot read colour table file {}: {e}", path.display()))?;
+            if !meta.is_file() || meta.len() > 4 << 20 {
+                return Err(format!(
+                    "colour table file {} is not a regular file of at most 4 MiB",
+                    path.display()
+                ));
+            }
+            let bytes = std::fs::read(path)
+                .map_err(|e| format!("cannot read colour table file {}: {e}", path.display()))?;
+            let tables = tables_from_bytes(&bytes, Some(&m))
+                .map_err(|e| format!("{}: {e}", path.display()))?;
+            Classifier::with_tables(m, tables).map_err(|e| format!("{}: {e}", path.display()))?
+        }
+    };
+    // The bundled model comes with its bundled confirming model (see `Classifier::bundled`),
+    // whatever table file it is read from; a model of the user's own is used alone.
+    Ok(match model {
+        None => c.with_confirm(Classifier::bundled_confirm()),
+        Some(_) => c,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -366,44 +406,4 @@ mod tests {
         std::fs::write(&f, "[camera]\nspeed = 3\n").unwrap();
         assert!(Config::load(&f).unwrap_err().contains("speed"));
     }
-}
-
-/// The colour classifier from a model file (or the bundled 2015 model) and, optionally, a table file
-/// compiled from it (checked: a table built from another model is refused, never used).
-///
-/// # Errors
-/// A message naming the file and what is wrong.
-pub fn load_classifier(
-    model: Option<&Path>,
-    lut: Option<&Path>,
-) -> Result<crate::vision::detect::Classifier, String> {
-    use crate::vision::{detect::Classifier, lut::tables_from_bytes, svm};
-    let m = match model {
-        Some(p) => svm::SvmModel::load(p).map_err(|e| e.to_string())?,
-        None => svm::default_model(),
-    };
-    let c = match lut {
-        None => Classifier::new(m),
-        Some(path) => {
-            let meta = std::fs::metadata(path)
-                .map_err(|e| format!("cannot read colour table file {}: {e}", path.display()))?;
-            if !meta.is_file() || meta.len() > 4 << 20 {
-                return Err(format!(
-                    "colour table file {} is not a regular file of at most 4 MiB",
-                    path.display()
-                ));
-            }
-            let bytes = std::fs::read(path)
-                .map_err(|e| format!("cannot read colour table file {}: {e}", path.display()))?;
-            let tables = tables_from_bytes(&bytes, Some(&m))
-                .map_err(|e| format!("{}: {e}", path.display()))?;
-            Classifier::with_tables(m, tables).map_err(|e| format!("{}: {e}", path.display()))?
-        }
-    };
-    // The bundled model comes with its bundled confirming model (see `Classifier::bundled`),
-    // whatever table file it is read from; a model of the user's own is used alone.
-    Ok(match model {
-        None => c.with_confirm(Classifier::bundled_confirm()),
-        Some(_) => c,
-    })
 }

@@ -200,7 +200,7 @@ impl<O: CameraOpener> Capture<O> {
     pub fn next(&mut self, out: &mut Vec<u8>) -> CaptureEvent {
         let Some(cam) = self.camera.as_mut() else {
             self.away_calls += 1;
-            if self.away_calls % self.retry_every == 0 {
+            if self.away_calls.is_multiple_of(self.retry_every) {
                 if let Ok(c) = self.opener.open(&self.mode) {
                     let m = c.mode();
                     if m.format == self.mode.format

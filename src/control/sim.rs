@@ -264,12 +264,12 @@ mod tests {
                 3 => 1e12,
                 _ => (s % 2000) as f64 - 500.0,
             };
-            let m = if rng % 5 == 0 {
+            let m = if rng.is_multiple_of(5) {
                 None
             } else {
                 Some((pick(rng >> 3), pick(rng >> 17), pick(rng >> 31)))
             };
-            let dt = if rng % 11 == 0 {
+            let dt = if rng.is_multiple_of(11) {
                 f64::NAN
             } else {
                 ((rng >> 40) % 100) as f64 / 1000.0

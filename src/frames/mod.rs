@@ -182,8 +182,8 @@ pub fn convert_rgb(rgb: &Image, format: PixelFormat) -> Image {
                 for x in (0..w).step_by(2) {
                     let a = space.channels_from_rgb(rgb.rgb(x, y));
                     let b = space.channels_from_rgb(rgb.rgb((x + 1).min(w - 1), y));
-                    let u = ((a[1] as u16 + b[1] as u16 + 1) / 2) as u8;
-                    let v = ((a[2] as u16 + b[2] as u16 + 1) / 2) as u8;
+                    let u = (a[1] as u16 + b[1] as u16).div_ceil(2) as u8;
+                    let v = (a[2] as u16 + b[2] as u16).div_ceil(2) as u8;
                     data.extend_from_slice(&[a[0], u, b[0], v]);
                 }
             }

@@ -384,7 +384,7 @@ struct Candidate {
 
 fn odd_at_most(v: f32, max: f32) -> usize {
     let k = v.min(max).max(1.0).floor() as usize;
-    if k % 2 == 0 {
+    if k.is_multiple_of(2) {
         k - 1
     } else {
         k
@@ -839,7 +839,7 @@ fn classify_with(
                     *word = pack64(bit, (ww - wi * 64).min(64), &mut px);
                 }
             }
-            PixelFormat::Yuyv if step % 2 == 0 && rect.x % 2 == 0 => {
+            PixelFormat::Yuyv if step.is_multiple_of(2) && rect.x.is_multiple_of(2) => {
                 // One pixel per macropixel (its first Y).
                 let mut px = row[rect.x * 2..]
                     .chunks_exact(4)
@@ -849,7 +849,7 @@ fn classify_with(
                     *word = pack64(bit, (ww - wi * 64).min(64), &mut px);
                 }
             }
-            PixelFormat::Yuyv if step == 1 && rect.x % 2 == 0 => {
+            PixelFormat::Yuyv if step == 1 && rect.x.is_multiple_of(2) => {
                 // Both pixels of a macropixel share its chroma bits.
                 let mut px = row[rect.x * 2..].chunks_exact(4).flat_map(|m| {
                     let uv = index(0, m[1], m[3]);

@@ -145,7 +145,7 @@ impl Rect {
         let y0 = (cy - half).floor().max(0.0);
         let x1 = (cx + half).ceil().min(width as f32);
         let y1 = (cy + half).ceil().min(height as f32);
-        (x1 > x0 + 1.0 && y1 > y0 + 1.0).then(|| Rect {
+        (x1 > x0 + 1.0 && y1 > y0 + 1.0).then_some(Rect {
             x: x0 as usize,
             y: y0 as usize,
             w: (x1 - x0) as usize,

@@ -176,7 +176,7 @@ impl Parser {
 
     fn finish_frame(&mut self) -> Event {
         let d = std::mem::take(&mut self.digits);
-        if d.len() < 8 || d.len() % 2 != 0 {
+        if d.len() < 8 || !d.len().is_multiple_of(2) {
             return Event::BadFrame;
         }
         let pairs: Vec<u32> = d

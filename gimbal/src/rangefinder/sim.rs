@@ -200,7 +200,7 @@ fn packet(
         Some(i) => rapid_packet(i, mm),
         None => distance_packet(mm),
     };
-    let corrupt = s.fault == Fault::BadChecksum && *replies % 2 == 0;
+    let corrupt = s.fault == Fault::BadChecksum && (*replies).is_multiple_of(2);
     if corrupt {
         // Corrupt the checksum digit.
         let n = p.len();
