@@ -416,15 +416,6 @@ impl Detector {
         self.mask_table(space);
     }
 
-    /// The classifier's table for `space` without what `confirm` (its confirming table for that
-    /// space) scores at or below [`DetectorConfig::mask_confirm_below`].
-    fn vetoed(&self, space: ColourSpace, confirm: &ColourTable) -> Arc<ColourTable> {
-        let below = (self.cfg.mask_confirm_below * SCORE_SCALE as f32)
-            .round()
-            .clamp(-128.0, 127.0) as i8;
-        Arc::new(self.classifier.table(space).without(confirm, below))
-    }
-
     /// The table the mask of a level-0 pass is classified with, when it is not the classifier's own:
     /// its own vetoed by its confirming table, once that is ready.
     fn mask_table(&mut self, space: ColourSpace) -> Option<Arc<ColourTable>> {
@@ -432,7 +423,11 @@ impl Detector {
         if let Some(t) = &self.mask_tables[slot] {
             return Some(t.clone());
         }
-        let t = self.vetoed(space, self.classifier.confirm_table(space)?);
+        let confirm = self.classifier.confirm_table(space)?;
+        let below = (self.cfg.mask_confirm_below * SCORE_SCALE as f32)
+            .round()
+            .clamp(-128.0, 127.0) as i8;
+        let t = Arc::new(self.classifier.table(space).without(confirm, below));
         self.mask_tables[slot] = Some(t.clone());
         Some(t)
     }
@@ -661,9 +656,10 @@ impl Detector {
         }
         probe.stage(Stage::Classify);
         let classifier = self.classifier.clone();
-        let table = classifier.table(img.format.colour_space());
+        let space = img.format.colour_space();
+        let table = classifier.table(space);
         if level == 0 {
-            let mask = self.mask_table(img.format.colour_space());
+            let mask = self.mask_table(space);
             classify_into(
                 img,
                 rect,
@@ -733,7 +729,6 @@ impl Detector {
             }
             // The edges of glare inside the ball are the ball's too: those within 0.8 r whose outer
             // side (against their gradient, which points into the mask) is a highlight.
-            let space = img.format.colour_space();
             let glare = |e: &Edge| {
                 let (ex, ey) = (e.x as f32 - fit.x, e.y as f32 - fit.y);
                 if inside.highlight == 0.0 || ex * ex + ey * ey > 0.64 * fit.r * fit.r {

@@ -194,9 +194,10 @@ impl ColourTable {
     /// Evaluates `model` at the centre of every bin of `space`: exactly (to rounding) for RGB,
     /// where the RBF kernel is separable per channel ([`rgb_grid`]), and for the YCbCr spaces by
     /// trilinear interpolation of that RGB grid at each bin centre's RGB colour (the decision function
-    /// varies over a scale of `1/sqrt(gamma)`, some 30 RGB bins for the 2015 model, so the
-    /// interpolation error is far below the table's score step; the disagreement with the exact SVM is
-    /// measured by the accuracy tests).
+    /// varies over a scale of `1/sqrt(gamma)`, some 30 bins at gamma 4, so the interpolation error
+    /// stays within one score step: 0.012 for the 2015 model and 0.021 for the confirming one, against
+    /// a step of 1/32, test `the_separable_build_matches_the_exact_svm_at_every_bin_centre`; the
+    /// disagreement with the exact SVM on real pixels is measured by the accuracy tests).
     pub fn build(model: &SvmModel, space: ColourSpace) -> Self {
         // Fixed-size arrays: an index() is provably in range, so lookups carry no bounds check.
         let mut bits: Box<[u32; ENTRIES / 32]> = vec![0u32; ENTRIES / 32]
