@@ -169,6 +169,14 @@ pub fn decode(data: &[u8], format: PixelFormat) -> Result<Image, JpegError> {
         .jpeg_set_out_colorspace(cs)
         .set_strict_mode(true);
     let mut dec = zune_jpeg::JpegDecoder::new_with_options(std::io::Cursor::new(&fixed[..]), opts);
+    // A greyscale JPEG decodes to its one channel (expanded below): the decoder has no mapping from
+    // luma to YCbCr.
+    let headers = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| dec.decode_headers()))
+        .map_err(|_| JpegError::Corrupt("decoder panicked".into()))?;
+    headers.map_err(|e| JpegError::Corrupt(format!("{e:?}")))?;
+    if dec.input_colorspace() == Some(ColorSpace::Luma) {
+        dec.set_options(opts.jpeg_set_out_colorspace(ColorSpace::Luma));
+    }
     let pixels = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| dec.decode()))
         .map_err(|_| JpegError::Corrupt("decoder panicked".into()))?
         .map_err(|e| JpegError::Corrupt(format!("{e:?}")))?;
@@ -257,6 +265,31 @@ mod tests {
             *b = 0x5A;
         }
         let _ = decode(&garbage, PixelFormat::Rgb24); // must not panic; may or may not decode
+    }
+
+    #[test]
+    fn a_greyscale_jpeg_decodes_to_grey_in_either_format() {
+        let img = image::GrayImage::from_fn(40, 24, |x, y| image::Luma([(x * 6 + y) as u8]));
+        let mut j = Vec::new();
+        image::codecs::jpeg::JpegEncoder::new_with_quality(&mut j, 95)
+            .encode_image(&img)
+            .unwrap();
+        for format in [PixelFormat::Rgb24, PixelFormat::YCbCr24] {
+            let d = decode(&j, format).unwrap_or_else(|e| panic!("{format:?}: {e}"));
+            assert_eq!((d.width, d.height, d.format), (40, 24, format));
+            for (x, y) in [(0, 0), (20, 12), (39, 23)] {
+                let want = img.get_pixel(x as u32, y as u32)[0] as i32;
+                let c = d.channels(x, y);
+                let grey = match format {
+                    PixelFormat::YCbCr24 => [c[0], 128, 128] == c,
+                    _ => c[0] == c[1] && c[1] == c[2],
+                };
+                assert!(
+                    grey && (c[0] as i32 - want).abs() <= 3,
+                    "{format:?} {c:?} vs {want}"
+                );
+            }
+        }
     }
 
     #[test]
