@@ -221,15 +221,8 @@ impl Config {
     /// # Errors
     /// A message naming the file, and the key and line of a parse error.
     pub fn load(path: &Path) -> Result<Self, String> {
-        let meta = std::fs::metadata(path)
-            .map_err(|e| format!("cannot read config {}: {e}", path.display()))?;
-        if !meta.is_file() || meta.len() > 1 << 20 {
-            return Err(format!(
-                "config {} is not a regular file of at most 1 MiB",
-                path.display()
-            ));
-        }
-        let text = std::fs::read_to_string(path)
+        let bytes = read_small_file(path, "config", 1)?;
+        let text = String::from_utf8(bytes)
             .map_err(|e| format!("cannot read config {}: {e}", path.display()))?;
         let mut c: Config =
             toml::from_str(&text).map_err(|e| format!("config {}: {e}", path.display()))?;
@@ -324,6 +317,20 @@ impl Config {
     }
 }
 
+/// The bytes of a file that must be a regular file of at most `max_mib` MiB (a device such as
+/// /dev/zero would never end, a huge file would fill the memory); `what` names it in errors.
+fn read_small_file(path: &Path, what: &str, max_mib: u64) -> Result<Vec<u8>, String> {
+    let meta = std::fs::metadata(path)
+        .map_err(|e| format!("cannot read {what} {}: {e}", path.display()))?;
+    if !meta.is_file() || meta.len() > max_mib << 20 {
+        return Err(format!(
+            "{what} {} is not a regular file of at most {max_mib} MiB",
+            path.display()
+        ));
+    }
+    std::fs::read(path).map_err(|e| format!("cannot read {what} {}: {e}", path.display()))
+}
+
 /// The colour classifier from a model file (or the bundled 2015 model) and, optionally, a table file
 /// compiled from it (checked: a table built from another model is refused, never used).
 ///
@@ -341,16 +348,7 @@ pub fn load_classifier(
     let c = match lut {
         None => Classifier::new(m),
         Some(path) => {
-            let meta = std::fs::metadata(path)
-                .map_err(|e| format!("cannot read colour table file {}: {e}", path.display()))?;
-            if !meta.is_file() || meta.len() > 4 << 20 {
-                return Err(format!(
-                    "colour table file {} is not a regular file of at most 4 MiB",
-                    path.display()
-                ));
-            }
-            let bytes = std::fs::read(path)
-                .map_err(|e| format!("cannot read colour table file {}: {e}", path.display()))?;
+            let bytes = read_small_file(path, "colour table file", 4)?;
             let tables = tables_from_bytes(&bytes, Some(&m))
                 .map_err(|e| format!("{}: {e}", path.display()))?;
             Classifier::with_tables(m, tables).map_err(|e| format!("{}: {e}", path.display()))?
