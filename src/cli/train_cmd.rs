@@ -372,10 +372,7 @@ const ALL_SPACES: [ColourSpace; 3] = [
 ];
 
 fn write_tables(path: &Path, model: &SvmModel, spaces: &[ColourSpace]) -> Result<()> {
-    let tables: Vec<ColourTable> = spaces
-        .iter()
-        .map(|&s| ColourTable::build(model, s))
-        .collect();
+    let tables = ColourTable::build_all(model, spaces);
     let refs: Vec<&ColourTable> = tables.iter().collect();
     write_atomically(path, &tables_to_bytes(&refs))
 }

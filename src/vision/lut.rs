@@ -199,6 +199,21 @@ impl ColourTable {
     /// a step of 1/32, test `the_separable_build_matches_the_exact_svm_at_every_bin_centre`; the
     /// disagreement with the exact SVM on real pixels is measured by the accuracy tests).
     pub fn build(model: &SvmModel, space: ColourSpace) -> Self {
+        Self::from_grid(&rgb_grid(model), model.fingerprint(), space)
+    }
+
+    /// [`ColourTable::build`] for several colour spaces, sharing the one RGB grid they all need.
+    pub fn build_all(model: &SvmModel, spaces: &[ColourSpace]) -> Vec<Self> {
+        let grid = rgb_grid(model);
+        let fp = model.fingerprint();
+        spaces
+            .iter()
+            .map(|&s| Self::from_grid(&grid, fp, s))
+            .collect()
+    }
+
+    /// The table of `space` from the RGB grid of decision values ([`rgb_grid`]).
+    fn from_grid(grid: &[f64], model_fingerprint: u64, space: ColourSpace) -> Self {
         // Fixed-size arrays: an index() is provably in range, so lookups carry no bounds check.
         let mut bits: Box<[u32; ENTRIES / 32]> = vec![0u32; ENTRIES / 32]
             .into_boxed_slice()
@@ -208,7 +223,6 @@ impl ColourTable {
             .into_boxed_slice()
             .try_into()
             .unwrap_or_else(|_| unreachable!());
-        let grid = rgb_grid(model);
         for i in 0..ENTRIES {
             let f = match space {
                 ColourSpace::Rgb => grid[i],
@@ -218,7 +232,7 @@ impl ColourTable {
                         bin_centre((i >> 6) & 63),
                         bin_centre(i & 63),
                     ];
-                    interpolate(&grid, space.rgb_from_channels(c))
+                    interpolate(grid, space.rgb_from_channels(c))
                 }
             };
             let s = (f * SCORE_SCALE).round().clamp(-127.0, 127.0) as i8;
@@ -233,7 +247,7 @@ impl ColourTable {
             space,
             bits,
             scores,
-            model_fingerprint: model.fingerprint(),
+            model_fingerprint,
         }
     }
 
