@@ -87,6 +87,10 @@ pub struct InputArgs {
     /// Process at most this many frames.
     #[arg(long)]
     pub max_frames: Option<usize>,
+    /// Classify every frame as if lit by daylight: no correction of the colour tables for a warm
+    /// cast of the light (tungsten, sunset) estimated from the frame's white patch.
+    #[arg(long)]
+    pub no_white_balance: bool,
 }
 
 /// Parses the command line and runs the command.

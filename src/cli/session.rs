@@ -19,7 +19,11 @@ impl Session {
         let classifier =
             balltrack::config::load_classifier(args.model.as_deref(), args.lut.as_deref())
                 .map_err(anyhow::Error::msg)?;
-        let det = Detector::new(DetectorConfig::default(), classifier);
+        let cfg = DetectorConfig {
+            white_balance: !args.no_white_balance,
+            ..DetectorConfig::default()
+        };
+        let det = Detector::new(cfg, classifier);
         Ok(Session {
             tracker: Tracker::new(det, TrackerConfig::default()),
             stills: args.stills,

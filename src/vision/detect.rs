@@ -7,6 +7,7 @@ use super::lut::{index, ColourSpace, ColourTable, TableFileError, SCORE_SCALE};
 use super::morphology::{bit_close_open, BitPlane, BitScratch};
 use super::plane::Plane;
 use super::svm::SvmModel;
+use super::white;
 use serde::{Deserialize, Serialize};
 use std::sync::{Arc, OnceLock};
 
@@ -108,6 +109,12 @@ pub struct DetectorConfig {
     /// clothing, sky) lie. A ball held in a hand or before a face then stands out of the mask on its own
     /// instead of as a bump on a skin-coloured blob; colours it is less sure of stay to the first model.
     pub mask_confirm_below: f32,
+    /// Corrects the colour tables for warm light: each whole-frame search first estimates the cast of
+    /// the frame's light from its white patch ([`white::warm_cast`]) and classifies with the tables
+    /// of the nearest correction step ([`white::correction_step`]; casts within
+    /// [`white::DEAD_ZONE`] and cool casts are left alone); a window that follows the ball keeps the
+    /// step of the last whole-frame search.
+    pub white_balance: bool,
 }
 
 impl Default for DetectorConfig {
@@ -133,6 +140,7 @@ impl Default for DetectorConfig {
             min_confidence: 0.12,
             confirm_below: -0.5,
             mask_confirm_below: -1.0,
+            white_balance: true,
         }
     }
 }
@@ -245,17 +253,57 @@ pub struct Classifier {
     confirm: Option<Arc<Classifier>>,
     /// False once the confirming tables are being compiled in the background.
     confirm_waits: bool,
+    /// The warm cast its tables correct for ([`ColourTable::build_warm_corrected`]).
+    warm: f64,
+    /// Its variants for warm light, one per correction step from 1 ([`Classifier::warm_corrected`]),
+    /// shared by its clones.
+    corrected: Arc<[OnceLock<Classifier>; white::MAX_STEPS]>,
 }
 
 impl Classifier {
     /// A classifier for `model`; tables are compiled when first needed.
     pub fn new(model: SvmModel) -> Self {
+        Self::with_model(Arc::new(model), 0.0)
+    }
+
+    fn with_model(model: Arc<SvmModel>, warm: f64) -> Self {
         Classifier {
-            model: Arc::new(model),
+            model,
             tables: Arc::new([OnceLock::new(), OnceLock::new(), OnceLock::new()]),
             confirm: None,
             confirm_waits: true,
+            warm,
+            corrected: Arc::new(std::array::from_fn(|_| OnceLock::new())),
         }
+    }
+
+    /// This classifier for frames lit by warm light, correction step `step` ([`white::correction_step`]):
+    /// the same model (and confirming model) whose tables classify each colour as it would look
+    /// under neutral light. Step 0 is this classifier; steps beyond [`white::MAX_STEPS`] are that one.
+    /// Made once per step and shared by every clone; its tables are compiled when first needed.
+    pub fn warm_corrected(&self, step: usize) -> &Classifier {
+        if step == 0 || self.warm != 0.0 {
+            return self;
+        }
+        let step = step.min(white::MAX_STEPS);
+        self.corrected[step - 1].get_or_init(|| {
+            let mut c = Self::with_model(self.model.clone(), white::step_cast(step));
+            c.confirm = self
+                .confirm
+                .as_ref()
+                .map(|k| Arc::new(k.warm_corrected(step).clone()));
+            c.confirm_waits = self.confirm_waits;
+            c
+        })
+    }
+
+    /// True when this classifier's tables for `space` (and its confirming classifier's) are compiled.
+    pub fn is_ready(&self, space: ColourSpace) -> bool {
+        self.table_if_ready(space).is_some()
+            && self
+                .confirm
+                .as_deref()
+                .is_none_or(|k| k.table_if_ready(space).is_some())
     }
 
     /// The product's default: the bundled 2015 model, confirmed by the bundled model trained on every
@@ -321,7 +369,8 @@ impl Classifier {
 
     /// The table for a colour space, compiled now if it was not yet.
     pub fn table(&self, space: ColourSpace) -> &ColourTable {
-        self.tables[Self::slot(space)].get_or_init(|| ColourTable::build(&self.model, space))
+        self.tables[Self::slot(space)]
+            .get_or_init(|| ColourTable::build_warm_corrected(&self.model, space, self.warm))
     }
 
     /// Compiles now the tables for `space` that a frame will need: this classifier's and its
@@ -373,7 +422,10 @@ pub struct Detector {
     morph: BitScratch,
     /// Per colour space, the mask table: the classifier's classes without what its confirming model
     /// calls background ([`DetectorConfig::mask_confirm_below`]); built once the confirming table is.
-    mask_tables: [Option<Arc<ColourTable>>; 3],
+    /// One set per warm-light correction step.
+    mask_tables: [[Option<Arc<ColourTable>>; 3]; white::MAX_STEPS + 1],
+    /// The warm-light correction step in use ([`DetectorConfig::white_balance`]).
+    warm_step: usize,
 }
 
 /// A verified candidate of one pass, in full-frame pixels.
@@ -405,7 +457,8 @@ impl Detector {
             acc: Plane::default(),
             edges: Vec::new(),
             morph: BitScratch::default(),
-            mask_tables: [None, None, None],
+            mask_tables: Default::default(),
+            warm_step: 0,
         }
     }
 
@@ -420,16 +473,38 @@ impl Detector {
     /// its own vetoed by its confirming table, once that is ready.
     fn mask_table(&mut self, space: ColourSpace) -> Option<Arc<ColourTable>> {
         let slot = Classifier::slot(space);
-        if let Some(t) = &self.mask_tables[slot] {
+        if let Some(t) = &self.mask_tables[self.warm_step][slot] {
             return Some(t.clone());
         }
-        let confirm = self.classifier.confirm_table(space)?;
+        let classifier = self.active();
+        let confirm = classifier.confirm_table(space)?;
         let below = (self.cfg.mask_confirm_below * SCORE_SCALE as f32)
             .round()
             .clamp(-128.0, 127.0) as i8;
-        let t = Arc::new(self.classifier.table(space).without(confirm, below));
-        self.mask_tables[slot] = Some(t.clone());
+        let t = Arc::new(classifier.table(space).without(confirm, below));
+        self.mask_tables[self.warm_step][slot] = Some(t.clone());
         Some(t)
+    }
+
+    /// The classifier the frames are classified with now: for the warm-light step in use.
+    fn active(&self) -> Classifier {
+        self.classifier.warm_corrected(self.warm_step).clone()
+    }
+
+    /// The warm-light correction step in use ([`DetectorConfig::white_balance`]), 0 for none.
+    pub fn warm_step(&self) -> usize {
+        self.warm_step
+    }
+
+    /// Chooses the warm-light correction for this frame from the cast of its light. While the
+    /// confirming tables are compiled elsewhere ([`Classifier::defer_confirm`], on the board), a
+    /// correction is used only once its tables are ready there too.
+    fn white_balance(&mut self, img: &Image) {
+        let step = white::correction_step(white::warm_cast(img));
+        let space = img.format.colour_space();
+        let ready =
+            self.classifier.confirm_waits || self.classifier.warm_corrected(step).is_ready(space);
+        self.warm_step = if ready { step } else { 0 };
     }
 
     /// The settings.
@@ -506,13 +581,18 @@ impl Detector {
         searches: &[Search],
         probe: &mut dyn Probe,
     ) -> Option<Circle> {
+        let whole = Rect::full(img.width, img.height);
+        if self.cfg.white_balance && searches.iter().any(|s| s.rect == whole) {
+            probe.stage(Stage::Classify);
+            self.white_balance(img);
+        }
         let mut coarse = Vec::new();
         for s in searches {
             coarse.extend(self.pass(img, s, 0, probe).into_iter().map(|c| (c, *s)));
         }
         coarse.sort_by(|a, b| self.rank(&b.0.circle).total_cmp(&self.rank(&a.0.circle)));
         coarse.truncate(self.cfg.max_refine);
-        let classifier = self.classifier.clone();
+        let classifier = self.active();
         let table = classifier.table(img.format.colour_space());
         let mut best: Option<Circle> = None;
         probe.stage(Stage::Refine);
@@ -604,7 +684,7 @@ impl Detector {
     /// mean decision value within 0.7 r is at most `confirm_below`); true when there is none.
     fn confirmed(&self, img: &Image, c: &Circle) -> bool {
         let space = img.format.colour_space();
-        self.classifier.confirm_table(space).is_none_or(|t| {
+        self.active().confirm_table(space).is_none_or(|t| {
             inside_colour(img, t, c.x, c.y, 0.7 * c.r).mean > self.cfg.confirm_below
         })
     }
@@ -655,7 +735,7 @@ impl Detector {
             return out;
         }
         probe.stage(Stage::Classify);
-        let classifier = self.classifier.clone();
+        let classifier = self.active();
         let space = img.format.colour_space();
         let table = classifier.table(space);
         if level == 0 {

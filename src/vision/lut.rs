@@ -84,6 +84,32 @@ impl ColourSpace {
         y >= HIGHLIGHT_LUMA && cb.abs() <= HIGHLIGHT_CHROMA && cr.abs() <= HIGHLIGHT_CHROMA
     }
 
+    /// 8-bit RGB from channel values of this space in 8.8 fixed point (within 1 level of
+    /// [`ColourSpace::rgb_from_channels`]), for frame statistics on the board.
+    #[inline]
+    pub fn rgb_u8(self, c: [u8; 3]) -> [u8; 3] {
+        // Luma and chroma in 8.8 fixed point, then the BT.601 matrix in 8.8: 16.16, rounded.
+        let (y, cb, cr) = match self {
+            ColourSpace::Rgb => return c,
+            ColourSpace::YCbCrFull => (
+                (c[0] as i32) << 8,
+                (c[1] as i32 - 128) << 8,
+                (c[2] as i32 - 128) << 8,
+            ),
+            ColourSpace::YCbCrVideo => (
+                (c[0] as i32 - 16) * 298,
+                (c[1] as i32 - 128) * 291,
+                (c[2] as i32 - 128) * 291,
+            ),
+        };
+        let q = |v: i32| ((v + (1 << 15)) >> 16).clamp(0, 255) as u8;
+        [
+            q((y << 8) + 359 * cr),
+            q((y << 8) - 88 * cb - 183 * cr),
+            q((y << 8) + 454 * cb),
+        ]
+    }
+
     /// Channel values of this space from 8-bit RGB (used to build test frames and by the converters).
     pub fn channels_from_rgb(self, rgb: [u8; 3]) -> [u8; 3] {
         let (r, g, b) = (rgb[0] as f64, rgb[1] as f64, rgb[2] as f64);
@@ -199,7 +225,7 @@ impl ColourTable {
     /// a step of 1/32, test `the_separable_build_matches_the_exact_svm_at_every_bin_centre`; the
     /// disagreement with the exact SVM on real pixels is measured by the accuracy tests).
     pub fn build(model: &SvmModel, space: ColourSpace) -> Self {
-        Self::from_grid(&rgb_grid(model), model.fingerprint(), space)
+        Self::build_warm_corrected(model, space, 0.0)
     }
 
     /// [`ColourTable::build`] for several colour spaces, sharing the one RGB grid they all need.
@@ -208,12 +234,22 @@ impl ColourTable {
         let fp = model.fingerprint();
         spaces
             .iter()
-            .map(|&s| Self::from_grid(&grid, fp, s))
+            .map(|&s| Self::from_grid(&grid, fp, s, 0.0))
             .collect()
     }
 
-    /// The table of `space` from the RGB grid of decision values ([`rgb_grid`]).
-    fn from_grid(grid: &[f64], model_fingerprint: u64, space: ColourSpace) -> Self {
+    /// The table of `space` for pixels seen under a warm colour cast of `warm` (the natural log of
+    /// the factor by which the light raised red against blue, see [`super::white`]): each bin is
+    /// classified as the colour it would have under neutral light, red divided and blue multiplied by
+    /// `exp(warm / 2)`. `warm` 0 is [`ColourTable::build`]. The table keeps the model's fingerprint
+    /// (it is never written to a table file).
+    pub fn build_warm_corrected(model: &SvmModel, space: ColourSpace, warm: f64) -> Self {
+        Self::from_grid(&rgb_grid(model), model.fingerprint(), space, warm)
+    }
+
+    /// The table of `space` from the RGB grid of decision values ([`rgb_grid`]), for a warm cast of
+    /// `warm` ([`ColourTable::build_warm_corrected`]).
+    fn from_grid(grid: &[f64], model_fingerprint: u64, space: ColourSpace, warm: f64) -> Self {
         // Fixed-size arrays: an index() is provably in range, so lookups carry no bounds check.
         let mut bits: Box<[u32; ENTRIES / 32]> = vec![0u32; ENTRIES / 32]
             .into_boxed_slice()
@@ -223,16 +259,26 @@ impl ColourTable {
             .into_boxed_slice()
             .try_into()
             .unwrap_or_else(|_| unreachable!());
+        let (red, blue) = ((-0.5 * warm).exp(), (0.5 * warm).exp());
         for i in 0..ENTRIES {
+            let c = [
+                bin_centre(i >> 12),
+                bin_centre((i >> 6) & 63),
+                bin_centre(i & 63),
+            ];
             let f = match space {
-                ColourSpace::Rgb => grid[i],
+                ColourSpace::Rgb if warm == 0.0 => grid[i],
                 _ => {
-                    let c = [
-                        bin_centre(i >> 12),
-                        bin_centre((i >> 6) & 63),
-                        bin_centre(i & 63),
-                    ];
-                    interpolate(grid, space.rgb_from_channels(c))
+                    let rgb = space.rgb_from_channels(c);
+                    let rgb = match warm == 0.0 {
+                        true => rgb,
+                        false => [
+                            (rgb[0] * red).min(255.0),
+                            rgb[1],
+                            (rgb[2] * blue).min(255.0),
+                        ],
+                    };
+                    interpolate(grid, rgb)
                 }
             };
             let s = (f * SCORE_SCALE).round().clamp(-127.0, 127.0) as i8;
@@ -636,6 +682,28 @@ mod tests {
                 }
                 eprintln!("{space:?}: worst |error| {worst:.2e}, {flipped} bins flipped");
                 assert!(worst < tol, "{space:?}: {worst}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_fixed_point_conversion_to_rgb_is_within_one_level() {
+        for space in [ColourSpace::YCbCrFull, ColourSpace::YCbCrVideo] {
+            for (a, b, c) in (0..=255u8).step_by(5).flat_map(|a| {
+                (0..=255u8)
+                    .step_by(15)
+                    .flat_map(move |b| (0..=255u8).step_by(15).map(move |c| (a, b, c)))
+            }) {
+                let exact = space.rgb_from_channels([a as f64, b as f64, c as f64]);
+                let fixed = space.rgb_u8([a, b, c]);
+                for ch in 0..3 {
+                    let d = (fixed[ch] as f64 - exact[ch].round()).abs();
+                    assert!(
+                        d <= 1.0,
+                        "{space:?} {:?}: {fixed:?} vs {exact:?}",
+                        [a, b, c]
+                    );
+                }
             }
         }
     }

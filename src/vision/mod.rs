@@ -9,3 +9,4 @@ pub mod lut;
 pub mod morphology;
 pub mod plane;
 pub mod svm;
+pub mod white;
