@@ -13,19 +13,43 @@ use balltrack::vision::svm::default_model;
 use std::path::Path;
 
 fn run(dir: &Path, stills: bool, format: PixelFormat) -> Vec<Detection> {
-    let det = Detector::new(DetectorConfig::default(), Classifier::bundled());
+    run_with(dir, stills, format, DetectorConfig::default(), None)
+}
+
+/// [`run`] with these detector settings, and with every frame first re-lit by `light` (red, green
+/// and blue gains) when given.
+fn run_with(
+    dir: &Path,
+    stills: bool,
+    format: PixelFormat,
+    cfg: DetectorConfig,
+    light: Option<[f32; 3]>,
+) -> Vec<Detection> {
+    let det = Detector::new(cfg, Classifier::bundled());
     let mut tracker = Tracker::new(det, TrackerConfig::default());
+    let decode = match light {
+        Some(_) => PixelFormat::Rgb24,
+        None => format,
+    };
     let mut src = frames::open(
         dir,
         DecodeOptions {
-            format,
+            format: decode,
             ..Default::default()
         },
     )
     .unwrap();
     let mut out = Vec::new();
     while let Some(f) = src.next_frame() {
-        let f = f.unwrap();
+        let mut f = f.unwrap();
+        if let Some(light) = light {
+            for px in f.image.data.chunks_exact_mut(3) {
+                for (v, g) in px.iter_mut().zip(light) {
+                    *v = (*v as f32 * g).round().min(255.0) as u8;
+                }
+            }
+            f.image = frames::convert_rgb(&f.image, format);
+        }
         if stills {
             tracker.reset();
         }
@@ -108,6 +132,32 @@ fn shared_recording_meets_the_targets_with_and_without_the_filter() {
         let s = truth::score(&t, &run(&dir, stills, format));
         meets_the_issue_targets(&format!("sunny stills={stills} {format:?}"), &s);
     }
+}
+
+/// Under warm light (red x1.08, green x0.95, blue x0.78: tungsten-like) the 2015 model calls the
+/// ball background; with the tables corrected for the cast read from the frames' white patch the
+/// bundled sample is still tracked nearly throughout, and with the correction off it is not.
+#[test]
+fn the_bundled_sample_under_warm_light_is_tracked_with_white_balance() {
+    let dir = common::sample();
+    let t = truth::load(&dir.join("truth.json")).unwrap();
+    let warm = Some([1.08, 0.95, 0.78]);
+    let cfg = DetectorConfig::default();
+    let with = truth::score(
+        &t,
+        &run_with(&dir, false, PixelFormat::YCbCr24, cfg.clone(), warm),
+    );
+    let off = DetectorConfig {
+        white_balance: false,
+        ..cfg
+    };
+    let without = truth::score(&t, &run_with(&dir, false, PixelFormat::YCbCr24, off, warm));
+    check("warm light, white balance", &with, 0.9, 0.05, 1.5, 4.0);
+    assert!(
+        without.detection_rate.unwrap() < 0.5,
+        "without white balance the ball is found in {:?} of the frames: the light is not warm enough to test",
+        without.detection_rate
+    );
 }
 
 /// The stills meet the issue's detection and error targets; the false-detection target is not met

@@ -456,16 +456,27 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         _ => ColourSpace::YCbCrFull,
     };
     classifier.table(space);
-    if let Some(confirm) = classifier.defer_confirm() {
+    let confirm = classifier.defer_confirm();
+    // The warm-light variants (a few seconds on the board) after the confirming tables: until then
+    // frames are classified as if lit by daylight.
+    let warm = cfg.detector.white_balance.then(|| classifier.defer_warm());
+    if confirm.is_some() || warm.is_some() {
         // At the lowest priority: on the board's single core it must not take frames from the tracker.
         std::thread::Builder::new()
-            .name("confirm-table".into())
+            .name("colour-tables".into())
             .spawn(move || {
                 // SAFETY: setpriority has no memory effects; on Linux `who` 0 is the calling thread.
                 unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, 19) };
-                confirm.table(space);
+                if let Some(k) = confirm {
+                    k.table(space);
+                }
+                for step in 1..=balltrack::vision::white::MAX_STEPS {
+                    if let Some(w) = &warm {
+                        w.warm_corrected(step).prepare(space);
+                    }
+                }
             })
-            .context("starting the confirming-table thread")?;
+            .context("starting the colour-table thread")?;
     }
 
     // The watchdog, with handles of its own on the two outputs.

@@ -253,6 +253,8 @@ pub struct Classifier {
     confirm: Option<Arc<Classifier>>,
     /// False once the confirming tables are being compiled in the background.
     confirm_waits: bool,
+    /// False once the warm-light variants' tables are being compiled in the background.
+    warm_waits: bool,
     /// The warm cast its tables correct for ([`ColourTable::build_warm_corrected`]).
     warm: f64,
     /// Its variants for warm light, one per correction step from 1 ([`Classifier::warm_corrected`]),
@@ -272,6 +274,7 @@ impl Classifier {
             tables: Arc::new([OnceLock::new(), OnceLock::new(), OnceLock::new()]),
             confirm: None,
             confirm_waits: true,
+            warm_waits: true,
             warm,
             corrected: Arc::new(std::array::from_fn(|_| OnceLock::new())),
         }
@@ -406,6 +409,14 @@ impl Classifier {
         self.confirm_waits = false;
         Some(k)
     }
+
+    /// From now on, a detector uses a warm-light variant ([`Classifier::warm_corrected`]) only once
+    /// its tables are compiled, instead of compiling them when a frame first needs them; returns
+    /// this classifier, whose variants (shared with it) the caller compiles elsewhere.
+    pub fn defer_warm(&mut self) -> Classifier {
+        self.warm_waits = false;
+        self.clone()
+    }
 }
 
 /// The detector: owns its working buffers, so nothing is allocated per frame once they have grown.
@@ -496,14 +507,14 @@ impl Detector {
         self.warm_step
     }
 
-    /// Chooses the warm-light correction for this frame from the cast of its light. While the
-    /// confirming tables are compiled elsewhere ([`Classifier::defer_confirm`], on the board), a
-    /// correction is used only once its tables are ready there too.
+    /// Chooses the warm-light correction for this frame from the cast of its light. When the
+    /// variants' tables are compiled elsewhere ([`Classifier::defer_warm`], on the board), a
+    /// correction is used only once its tables are ready.
     fn white_balance(&mut self, img: &Image) {
         let step = white::correction_step(white::warm_cast(img));
         let space = img.format.colour_space();
         let ready =
-            self.classifier.confirm_waits || self.classifier.warm_corrected(step).is_ready(space);
+            self.classifier.warm_waits || self.classifier.warm_corrected(step).is_ready(space);
         self.warm_step = if ready { step } else { 0 };
     }
 
@@ -1309,6 +1320,55 @@ mod detect_tests {
             }
         }
         Image::from_raw(w, h, PixelFormat::Rgb24, rgb).unwrap()
+    }
+
+    /// A ball before a wall of grey steps under light that scales red, green and blue by `light`.
+    fn lit_ball(light: [f32; 3]) -> Image {
+        let (w, h, r) = (200, 150, 18.0);
+        let mut rgb = Vec::with_capacity(w * h * 3);
+        for y in 0..h {
+            for x in 0..w {
+                let v = 50.0 + 170.0 * ((x / 20) as f32 / 9.0);
+                let (dx, dy) = (x as f32 - 120.0, y as f32 - 70.0);
+                let c = match dx * dx + dy * dy <= r * r {
+                    true => [200.0, 80.0, 130.0],
+                    false => [v, v, v],
+                };
+                rgb.extend((0..3).map(|k| (c[k] * light[k]).round().min(255.0) as u8));
+            }
+        }
+        Image::from_raw(w, h, PixelFormat::Rgb24, rgb).unwrap()
+    }
+
+    #[test]
+    fn a_ball_under_warm_light_is_found_only_with_white_balance() {
+        let tungsten = [1.08, 0.95, 0.78];
+        let with = DetectorConfig::default();
+        assert!(with.white_balance, "white balance is on by default");
+        let without = DetectorConfig {
+            white_balance: false,
+            ..with.clone()
+        };
+        let found = |cfg: &DetectorConfig, img: &Image| {
+            let mut det = Detector::new(cfg.clone(), Classifier::bundled());
+            let c = det.detect(img, &mut NoProbe);
+            (
+                c.filter(|c| (c.x - 120.0).hypot(c.y - 70.0) < 1.5),
+                det.warm_step(),
+            )
+        };
+        let daylight = lit_ball([1.0, 1.0, 1.0]);
+        let warm = lit_ball(tungsten);
+        assert_eq!(found(&with, &daylight).1, 0, "daylight is left alone");
+        assert!(found(&with, &daylight).0.is_some(), "ball in daylight");
+        assert!(found(&without, &daylight).0.is_some(), "ball in daylight");
+        assert!(
+            found(&without, &warm).0.is_none(),
+            "the 2015 model must lose this ball under warm light, or the test tests nothing"
+        );
+        let (ball, step) = found(&with, &warm);
+        assert!(step >= 2, "cast ln(1.08 / 0.78) = 0.33 read as step {step}");
+        assert!(ball.is_some(), "ball under warm light with white balance");
     }
 
     #[test]

@@ -645,6 +645,40 @@ mod tests {
         }
     }
 
+    /// A table corrected for a warm cast scores each bin centre as the exact model scores that
+    /// colour with the cast taken out (red down, blue up, by half the cast each in log units).
+    #[test]
+    fn a_warm_corrected_table_scores_the_colour_under_neutral_light() {
+        let model = default_model();
+        let cast = 0.3f64;
+        let (red, blue) = ((-0.5 * cast).exp(), (0.5 * cast).exp());
+        for space in [ColourSpace::Rgb, ColourSpace::YCbCrVideo] {
+            let plain = ColourTable::build(&model, space);
+            let warm = ColourTable::build_warm_corrected(&model, space, cast);
+            let mut changed = 0;
+            for i in (0..ENTRIES).step_by(101) {
+                let centre = [i >> 12, (i >> 6) & 63, i & 63].map(bin_centre);
+                let c = centre.map(|v| v as u8);
+                let rgb = space.rgb_from_channels(centre);
+                let neutral = [
+                    (rgb[0] * red).min(255.0),
+                    rgb[1],
+                    (rgb[2] * blue).min(255.0),
+                ];
+                let want = model.decision(neutral.map(|v| v / 255.0));
+                let got = warm.score(c[0], c[1], c[2]) as f64 / SCORE_SCALE;
+                let tol = 1.5 / SCORE_SCALE;
+                assert!(
+                    (got - want.clamp(-127.0 / SCORE_SCALE, 127.0 / SCORE_SCALE)).abs() <= tol,
+                    "{space:?} bin {c:?}: corrected {got}, exact {want}"
+                );
+                changed +=
+                    (warm.is_ball(c[0], c[1], c[2]) != plain.is_ball(c[0], c[1], c[2])) as u32;
+            }
+            assert!(changed > 0, "{space:?}: the correction changed no class");
+        }
+    }
+
     /// The fast build against the exact decision function at every seventh bin centre (the 2015 model
     /// and the 445-vector confirming model): RGB to rounding, the YCbCr spaces within a small fraction of a
     /// score step, and bins whose class differs only where the exact value is within that of zero.
