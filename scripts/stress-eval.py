@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Accuracy under conditions the shared frames do not show: every frame of a truth-labelled set is
-re-made darker, brighter, colder, warmer, smaller (as from altitude), motion-blurred, recompressed and
+re-made darker, brighter, colder, warmer (twice: a mild tint and tungsten-like light), smaller (as from altitude), motion-blurred, recompressed and
 noisy, with its truth moved to match, and once with the ball painted out (a false-alarm check: every
 frame is then ball-absent); each variant is scored with `balltrack eval`.
 
@@ -36,6 +36,7 @@ def variants():
         "bright x1.3": gain(1.3),
         "cool": tint(1.12, 0.88),
         "warm": tint(0.88, 1.12),
+        "tungsten": lambda im: (np.clip(im.astype(np.float32) * np.array([0.78, 0.95, 1.08], np.float32), 0, 255).astype(np.uint8), 1.0),
         "half size": scale(0.5),
         "motion blur 9px": motion(9),
         "jpeg q30": jpeg(30),
