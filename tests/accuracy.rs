@@ -138,7 +138,7 @@ fn shared_recording_meets_the_targets_with_and_without_the_filter() {
 /// ball background; with the tables corrected for the cast read from the frames' white patch the
 /// bundled sample is still tracked nearly throughout, and with the correction off it is not.
 #[test]
-fn the_bundled_sample_under_warm_light_is_tracked_with_white_balance() {
+fn the_bundled_sample_under_warm_light_is_tracked_with_light_correction() {
     let dir = common::sample();
     let t = truth::load(&dir.join("truth.json")).unwrap();
     let warm = Some([1.08, 0.95, 0.78]);
@@ -148,14 +148,14 @@ fn the_bundled_sample_under_warm_light_is_tracked_with_white_balance() {
         &run_with(&dir, false, PixelFormat::YCbCr24, cfg.clone(), warm),
     );
     let off = DetectorConfig {
-        white_balance: false,
+        light_correction: false,
         ..cfg
     };
     let without = truth::score(&t, &run_with(&dir, false, PixelFormat::YCbCr24, off, warm));
-    check("warm light, white balance", &with, 0.9, 0.05, 1.5, 4.0);
+    check("warm light, light correction", &with, 0.9, 0.05, 1.5, 4.0);
     assert!(
         without.detection_rate.unwrap() < 0.5,
-        "without white balance the ball is found in {:?} of the frames: the light is not warm enough to test",
+        "without light correction the ball is found in {:?} of the frames: the light is not warm enough to test",
         without.detection_rate
     );
 }

@@ -87,10 +87,10 @@ pub struct InputArgs {
     /// Process at most this many frames.
     #[arg(long)]
     pub max_frames: Option<usize>,
-    /// Classify every frame as if lit by daylight: no correction of the colour tables for a warm
-    /// cast of the light (tungsten, sunset) estimated from the frame's white patch.
+    /// Classify every frame as if in daylight: no correction of the colour tables for warm light
+    /// (tungsten, a late sun) or a dim exposure, read from the frame's white patch.
     #[arg(long)]
-    pub no_white_balance: bool,
+    pub no_light_correction: bool,
 }
 
 /// Parses the command line and runs the command.

@@ -457,10 +457,14 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     };
     classifier.table(space);
     let confirm = classifier.defer_confirm();
-    // The warm-light variants (a few seconds on the board) after the confirming tables: until then
-    // frames are classified as if lit by daylight.
-    let warm = cfg.detector.white_balance.then(|| classifier.defer_warm());
-    if confirm.is_some() || warm.is_some() {
+    // Tables corrected for the light (warm, dim) as the tracker asks for them, a second or two each on
+    // the board: until one is ready, frames are classified as if in daylight.
+    let corrections = cfg
+        .detector
+        .light_correction
+        .then(|| classifier.defer_corrections());
+    if confirm.is_some() || corrections.is_some() {
+        let stop = stop.clone();
         // At the lowest priority: on the board's single core it must not take frames from the tracker.
         std::thread::Builder::new()
             .name("colour-tables".into())
@@ -470,10 +474,12 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
                 if let Some(k) = confirm {
                     k.table(space);
                 }
-                for step in 1..=balltrack::vision::white::MAX_STEPS {
-                    if let Some(w) = &warm {
-                        w.warm_corrected(step).prepare(space);
+                let Some(c) = corrections else { return };
+                while !stop.load(Ordering::Relaxed) {
+                    for want in c.take_requests() {
+                        c.corrected(want).prepare(space);
                     }
+                    std::thread::sleep(Duration::from_millis(100));
                 }
             })
             .context("starting the colour-table thread")?;

@@ -20,7 +20,7 @@ impl Session {
             balltrack::config::load_classifier(args.model.as_deref(), args.lut.as_deref())
                 .map_err(anyhow::Error::msg)?;
         let cfg = DetectorConfig {
-            white_balance: !args.no_white_balance,
+            light_correction: !args.no_light_correction,
             ..DetectorConfig::default()
         };
         let det = Detector::new(cfg, classifier);

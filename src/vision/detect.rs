@@ -7,8 +7,9 @@ use super::lut::{index, ColourSpace, ColourTable, TableFileError, SCORE_SCALE};
 use super::morphology::{bit_close_open, BitPlane, BitScratch};
 use super::plane::Plane;
 use super::svm::SvmModel;
-use super::white;
+use super::white::{self, Correction};
 use serde::{Deserialize, Serialize};
+use std::sync::atomic::{AtomicU32, Ordering};
 use std::sync::{Arc, OnceLock};
 
 /// The stages of one detection pass, reported to a [`Probe`] as they start.
@@ -109,12 +110,12 @@ pub struct DetectorConfig {
     /// clothing, sky) lie. A ball held in a hand or before a face then stands out of the mask on its own
     /// instead of as a bump on a skin-coloured blob; colours it is less sure of stay to the first model.
     pub mask_confirm_below: f32,
-    /// Corrects the colour tables for warm light: each whole-frame search first estimates the cast of
-    /// the frame's light from its white patch ([`white::warm_cast`]) and classifies with the tables
-    /// of the nearest correction step ([`white::correction_step`]; casts within
-    /// [`white::DEAD_ZONE`] and cool casts are left alone); a window that follows the ball keeps the
-    /// step of the last whole-frame search.
-    pub white_balance: bool,
+    /// Corrects the colour tables for the light: each whole-frame search first reads the frame's
+    /// white patch ([`white::white_patch`]) and classifies with the tables of the nearest correction
+    /// ([`Correction::for_patch`]: a warm cast beyond [`white::DEAD_ZONE`] taken out, a white patch
+    /// darker than [`white::WHITE_LUMA`] brightened; cool casts are left alone); a window that
+    /// follows the ball keeps the correction of the last whole-frame search.
+    pub light_correction: bool,
 }
 
 impl Default for DetectorConfig {
@@ -140,7 +141,7 @@ impl Default for DetectorConfig {
             min_confidence: 0.12,
             confirm_below: -0.5,
             mask_confirm_below: -1.0,
-            white_balance: true,
+            light_correction: true,
         }
     }
 }
@@ -253,48 +254,51 @@ pub struct Classifier {
     confirm: Option<Arc<Classifier>>,
     /// False once the confirming tables are being compiled in the background.
     confirm_waits: bool,
-    /// False once the warm-light variants' tables are being compiled in the background.
-    warm_waits: bool,
-    /// The warm cast its tables correct for ([`ColourTable::build_warm_corrected`]).
-    warm: f64,
-    /// Its variants for warm light, one per correction step from 1 ([`Classifier::warm_corrected`]),
-    /// shared by its clones.
-    corrected: Arc<[OnceLock<Classifier>; white::MAX_STEPS]>,
+    /// False once the light-corrected variants' tables are being compiled in the background.
+    corrections_wait: bool,
+    /// The light its tables correct for ([`ColourTable::build_corrected`]).
+    correction: Correction,
+    /// Its variants for other light, by [`Correction::index`] ([`Classifier::corrected`]), shared
+    /// by its clones.
+    corrected: Arc<[OnceLock<Classifier>; Correction::COUNT]>,
+    /// The variants a detector asked for while they were not compiled, one bit per
+    /// [`Correction::index`] ([`Classifier::defer_corrections`]).
+    requests: Arc<AtomicU32>,
 }
 
 impl Classifier {
     /// A classifier for `model`; tables are compiled when first needed.
     pub fn new(model: SvmModel) -> Self {
-        Self::with_model(Arc::new(model), 0.0)
+        Self::with_model(Arc::new(model), Correction::NONE)
     }
 
-    fn with_model(model: Arc<SvmModel>, warm: f64) -> Self {
+    fn with_model(model: Arc<SvmModel>, correction: Correction) -> Self {
         Classifier {
             model,
             tables: Arc::new([OnceLock::new(), OnceLock::new(), OnceLock::new()]),
             confirm: None,
             confirm_waits: true,
-            warm_waits: true,
-            warm,
+            corrections_wait: true,
+            correction,
             corrected: Arc::new(std::array::from_fn(|_| OnceLock::new())),
+            requests: Arc::new(AtomicU32::new(0)),
         }
     }
 
-    /// This classifier for frames lit by warm light, correction step `step` ([`white::correction_step`]):
-    /// the same model (and confirming model) whose tables classify each colour as it would look
-    /// under neutral light. Step 0 is this classifier; steps beyond [`white::MAX_STEPS`] are that one.
-    /// Made once per step and shared by every clone; its tables are compiled when first needed.
-    pub fn warm_corrected(&self, step: usize) -> &Classifier {
-        if step == 0 || self.warm != 0.0 {
+    /// This classifier for frames in light that `correction` corrects for ([`white`]): the same
+    /// model (and confirming model) whose tables classify each colour as it would look under
+    /// neutral, well-exposed light. [`Correction::NONE`] is this classifier. Made once per
+    /// correction and shared by every clone; its tables are compiled when first needed.
+    pub fn corrected(&self, correction: Correction) -> &Classifier {
+        if correction == Correction::NONE || self.correction != Correction::NONE {
             return self;
         }
-        let step = step.min(white::MAX_STEPS);
-        self.corrected[step - 1].get_or_init(|| {
-            let mut c = Self::with_model(self.model.clone(), white::step_cast(step));
+        self.corrected[correction.index()].get_or_init(|| {
+            let mut c = Self::with_model(self.model.clone(), correction);
             c.confirm = self
                 .confirm
                 .as_ref()
-                .map(|k| Arc::new(k.warm_corrected(step).clone()));
+                .map(|k| Arc::new(k.corrected(correction).clone()));
             c.confirm_waits = self.confirm_waits;
             c
         })
@@ -373,7 +377,7 @@ impl Classifier {
     /// The table for a colour space, compiled now if it was not yet.
     pub fn table(&self, space: ColourSpace) -> &ColourTable {
         self.tables[Self::slot(space)]
-            .get_or_init(|| ColourTable::build_warm_corrected(&self.model, space, self.warm))
+            .get_or_init(|| ColourTable::build_corrected(&self.model, space, self.correction))
     }
 
     /// Compiles now the tables for `space` that a frame will need: this classifier's and its
@@ -410,12 +414,28 @@ impl Classifier {
         Some(k)
     }
 
-    /// From now on, a detector uses a warm-light variant ([`Classifier::warm_corrected`]) only once
-    /// its tables are compiled, instead of compiling them when a frame first needs them; returns
-    /// this classifier, whose variants (shared with it) the caller compiles elsewhere.
-    pub fn defer_warm(&mut self) -> Classifier {
-        self.warm_waits = false;
+    /// From now on, a detector uses a light-corrected variant ([`Classifier::corrected`]) only once
+    /// its tables are compiled, instead of compiling them when a frame first needs them, and asks for
+    /// it instead ([`Classifier::take_requests`]); returns this classifier, whose variants (shared
+    /// with it) the caller compiles elsewhere.
+    pub fn defer_corrections(&mut self) -> Classifier {
+        self.corrections_wait = false;
         self.clone()
+    }
+
+    /// Asks for the variant of `correction` to be compiled ([`Classifier::defer_corrections`]).
+    fn request(&self, correction: Correction) {
+        self.requests
+            .fetch_or(1 << correction.index(), Ordering::Relaxed);
+    }
+
+    /// The corrections asked for since the last call, whose variants are not compiled yet.
+    pub fn take_requests(&self) -> Vec<Correction> {
+        let bits = self.requests.swap(0, Ordering::Relaxed);
+        (0..Correction::COUNT)
+            .filter(|i| bits & (1 << i) != 0)
+            .map(Correction::from_index)
+            .collect()
     }
 }
 
@@ -433,10 +453,10 @@ pub struct Detector {
     morph: BitScratch,
     /// Per colour space, the mask table: the classifier's classes without what its confirming model
     /// calls background ([`DetectorConfig::mask_confirm_below`]); built once the confirming table is.
-    /// One set per warm-light correction step.
-    mask_tables: [[Option<Arc<ColourTable>>; 3]; white::MAX_STEPS + 1],
-    /// The warm-light correction step in use ([`DetectorConfig::white_balance`]).
-    warm_step: usize,
+    /// One set per light correction, by [`Correction::index`].
+    mask_tables: [[Option<Arc<ColourTable>>; 3]; Correction::COUNT],
+    /// The light correction in use ([`DetectorConfig::light_correction`]).
+    correction: Correction,
 }
 
 /// A verified candidate of one pass, in full-frame pixels.
@@ -469,7 +489,7 @@ impl Detector {
             edges: Vec::new(),
             morph: BitScratch::default(),
             mask_tables: Default::default(),
-            warm_step: 0,
+            correction: Correction::NONE,
         }
     }
 
@@ -484,7 +504,7 @@ impl Detector {
     /// its own vetoed by its confirming table, once that is ready.
     fn mask_table(&mut self, space: ColourSpace) -> Option<Arc<ColourTable>> {
         let slot = Classifier::slot(space);
-        if let Some(t) = &self.mask_tables[self.warm_step][slot] {
+        if let Some(t) = &self.mask_tables[self.correction.index()][slot] {
             return Some(t.clone());
         }
         let classifier = self.active();
@@ -493,29 +513,32 @@ impl Detector {
             .round()
             .clamp(-128.0, 127.0) as i8;
         let t = Arc::new(classifier.table(space).without(confirm, below));
-        self.mask_tables[self.warm_step][slot] = Some(t.clone());
+        self.mask_tables[self.correction.index()][slot] = Some(t.clone());
         Some(t)
     }
 
-    /// The classifier the frames are classified with now: for the warm-light step in use.
+    /// The classifier the frames are classified with now: for the light correction in use.
     fn active(&self) -> Classifier {
-        self.classifier.warm_corrected(self.warm_step).clone()
+        self.classifier.corrected(self.correction).clone()
     }
 
-    /// The warm-light correction step in use ([`DetectorConfig::white_balance`]), 0 for none.
-    pub fn warm_step(&self) -> usize {
-        self.warm_step
+    /// The light correction in use ([`DetectorConfig::light_correction`]).
+    pub fn correction(&self) -> Correction {
+        self.correction
     }
 
-    /// Chooses the warm-light correction for this frame from the cast of its light. When the
-    /// variants' tables are compiled elsewhere ([`Classifier::defer_warm`], on the board), a
-    /// correction is used only once its tables are ready.
-    fn white_balance(&mut self, img: &Image) {
-        let step = white::correction_step(white::warm_cast(img));
+    /// Chooses the light correction for this frame from its white patch. When the variants' tables
+    /// are compiled elsewhere ([`Classifier::defer_corrections`], on the board), a correction is used
+    /// only once its tables are ready, and asked for until then.
+    fn correct_light(&mut self, img: &Image) {
+        let c = Correction::for_patch(white::white_patch(img));
         let space = img.format.colour_space();
         let ready =
-            self.classifier.warm_waits || self.classifier.warm_corrected(step).is_ready(space);
-        self.warm_step = if ready { step } else { 0 };
+            self.classifier.corrections_wait || self.classifier.corrected(c).is_ready(space);
+        if !ready {
+            self.classifier.request(c);
+        }
+        self.correction = if ready { c } else { Correction::NONE };
     }
 
     /// The settings.
@@ -593,9 +616,9 @@ impl Detector {
         probe: &mut dyn Probe,
     ) -> Option<Circle> {
         let whole = Rect::full(img.width, img.height);
-        if self.cfg.white_balance && searches.iter().any(|s| s.rect == whole) {
+        if self.cfg.light_correction && searches.iter().any(|s| s.rect == whole) {
             probe.stage(Stage::Classify);
-            self.white_balance(img);
+            self.correct_light(img);
         }
         let mut coarse = Vec::new();
         for s in searches {
@@ -1341,12 +1364,12 @@ mod detect_tests {
     }
 
     #[test]
-    fn a_ball_under_warm_light_is_found_only_with_white_balance() {
+    fn a_ball_under_warm_light_is_found_only_with_light_correction() {
         let tungsten = [1.08, 0.95, 0.78];
         let with = DetectorConfig::default();
-        assert!(with.white_balance, "white balance is on by default");
+        assert!(with.light_correction, "light correction is on by default");
         let without = DetectorConfig {
-            white_balance: false,
+            light_correction: false,
             ..with.clone()
         };
         let found = |cfg: &DetectorConfig, img: &Image| {
@@ -1354,21 +1377,28 @@ mod detect_tests {
             let c = det.detect(img, &mut NoProbe);
             (
                 c.filter(|c| (c.x - 120.0).hypot(c.y - 70.0) < 1.5),
-                det.warm_step(),
+                det.correction(),
             )
         };
         let daylight = lit_ball([1.0, 1.0, 1.0]);
         let warm = lit_ball(tungsten);
-        assert_eq!(found(&with, &daylight).1, 0, "daylight is left alone");
+        assert_eq!(
+            found(&with, &daylight).1,
+            Correction::NONE,
+            "daylight is left alone"
+        );
         assert!(found(&with, &daylight).0.is_some(), "ball in daylight");
         assert!(found(&without, &daylight).0.is_some(), "ball in daylight");
         assert!(
             found(&without, &warm).0.is_none(),
             "the 2015 model must lose this ball under warm light, or the test tests nothing"
         );
-        let (ball, step) = found(&with, &warm);
-        assert!(step >= 2, "cast ln(1.08 / 0.78) = 0.33 read as step {step}");
-        assert!(ball.is_some(), "ball under warm light with white balance");
+        let (ball, c) = found(&with, &warm);
+        assert!(c.warm >= 2, "cast ln(1.08 / 0.78) = 0.33 read as {c:?}");
+        assert!(
+            ball.is_some(),
+            "ball under warm light with light correction"
+        );
     }
 
     #[test]
@@ -1538,9 +1568,11 @@ mod confirm_tests {
     fn the_confirming_model_refuses_a_round_patch_of_skin_and_keeps_the_ball() {
         let skin = disc([118, 96, 108]);
         let ball = disc([176, 105, 140]);
-        // The mask's own veto off, so it is the check of the found circle that refuses the skin.
+        // The mask's own veto off, so it is the check of the found circle that refuses the skin; and
+        // no light correction: in this scene without white the skin is the brightest grey.
         let cfg = DetectorConfig {
             mask_confirm_below: -1000.0,
+            light_correction: false,
             ..DetectorConfig::default()
         };
         let mut alone = Detector::new(cfg.clone(), Classifier::new(default_model()));

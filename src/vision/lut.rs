@@ -7,6 +7,7 @@
 //! own bytes, with no per-pixel colour conversion.
 
 use super::svm::SvmModel;
+use super::white::Correction;
 
 /// Bits kept per channel.
 pub const BITS: u32 = 6;
@@ -225,7 +226,7 @@ impl ColourTable {
     /// a step of 1/32, test `the_separable_build_matches_the_exact_svm_at_every_bin_centre`; the
     /// disagreement with the exact SVM on real pixels is measured by the accuracy tests).
     pub fn build(model: &SvmModel, space: ColourSpace) -> Self {
-        Self::build_warm_corrected(model, space, 0.0)
+        Self::build_corrected(model, space, Correction::NONE)
     }
 
     /// [`ColourTable::build`] for several colour spaces, sharing the one RGB grid they all need.
@@ -234,22 +235,26 @@ impl ColourTable {
         let fp = model.fingerprint();
         spaces
             .iter()
-            .map(|&s| Self::from_grid(&grid, fp, s, 0.0))
+            .map(|&s| Self::from_grid(&grid, fp, s, Correction::NONE))
             .collect()
     }
 
-    /// The table of `space` for pixels seen under a warm colour cast of `warm` (the natural log of
-    /// the factor by which the light raised red against blue, see [`super::white`]): each bin is
-    /// classified as the colour it would have under neutral light, red divided and blue multiplied by
-    /// `exp(warm / 2)`. `warm` 0 is [`ColourTable::build`]. The table keeps the model's fingerprint
-    /// (it is never written to a table file).
-    pub fn build_warm_corrected(model: &SvmModel, space: ColourSpace, warm: f64) -> Self {
-        Self::from_grid(&rgb_grid(model), model.fingerprint(), space, warm)
+    /// The table of `space` for pixels seen in light that `correction` corrects for
+    /// ([`super::white`]): each bin is classified as the colour it would have under neutral,
+    /// well-exposed light ([`Correction::apply`]). [`Correction::NONE`] is [`ColourTable::build`].
+    /// The table keeps the model's fingerprint (it is never written to a table file).
+    pub fn build_corrected(model: &SvmModel, space: ColourSpace, correction: Correction) -> Self {
+        Self::from_grid(&rgb_grid(model), model.fingerprint(), space, correction)
     }
 
-    /// The table of `space` from the RGB grid of decision values ([`rgb_grid`]), for a warm cast of
-    /// `warm` ([`ColourTable::build_warm_corrected`]).
-    fn from_grid(grid: &[f64], model_fingerprint: u64, space: ColourSpace, warm: f64) -> Self {
+    /// The table of `space` from the RGB grid of decision values ([`rgb_grid`]), for light that
+    /// `correction` corrects for ([`ColourTable::build_corrected`]).
+    fn from_grid(
+        grid: &[f64],
+        model_fingerprint: u64,
+        space: ColourSpace,
+        correction: Correction,
+    ) -> Self {
         // Fixed-size arrays: an index() is provably in range, so lookups carry no bounds check.
         let mut bits: Box<[u32; ENTRIES / 32]> = vec![0u32; ENTRIES / 32]
             .into_boxed_slice()
@@ -259,7 +264,7 @@ impl ColourTable {
             .into_boxed_slice()
             .try_into()
             .unwrap_or_else(|_| unreachable!());
-        let (red, blue) = ((-0.5 * warm).exp(), (0.5 * warm).exp());
+        let exact = correction == Correction::NONE;
         for i in 0..ENTRIES {
             let c = [
                 bin_centre(i >> 12),
@@ -267,19 +272,8 @@ impl ColourTable {
                 bin_centre(i & 63),
             ];
             let f = match space {
-                ColourSpace::Rgb if warm == 0.0 => grid[i],
-                _ => {
-                    let rgb = space.rgb_from_channels(c);
-                    let rgb = match warm == 0.0 {
-                        true => rgb,
-                        false => [
-                            (rgb[0] * red).min(255.0),
-                            rgb[1],
-                            (rgb[2] * blue).min(255.0),
-                        ],
-                    };
-                    interpolate(grid, rgb)
-                }
+                ColourSpace::Rgb if exact => grid[i],
+                _ => interpolate(grid, correction.apply(space.rgb_from_channels(c))),
             };
             let s = (f * SCORE_SCALE).round().clamp(-127.0, 127.0) as i8;
             if f > 0.0 {
@@ -645,16 +639,17 @@ mod tests {
         }
     }
 
-    /// A table corrected for a warm cast scores each bin centre as the exact model scores that
-    /// colour with the cast taken out (red down, blue up, by half the cast each in log units).
+    /// A table corrected for the light scores each bin centre as the exact model scores that colour
+    /// with the cast taken out (red down, blue up, by half the cast each in log units) and brightened.
     #[test]
-    fn a_warm_corrected_table_scores_the_colour_under_neutral_light() {
+    fn a_corrected_table_scores_the_colour_under_neutral_light() {
         let model = default_model();
-        let cast = 0.3f64;
-        let (red, blue) = ((-0.5 * cast).exp(), (0.5 * cast).exp());
+        let correction = Correction { warm: 3, gain: 2 };
+        let (g, cast) = (correction.gain(), correction.warm_cast());
+        let (red, blue) = (g * (-0.5 * cast).exp(), g * (0.5 * cast).exp());
         for space in [ColourSpace::Rgb, ColourSpace::YCbCrVideo] {
             let plain = ColourTable::build(&model, space);
-            let warm = ColourTable::build_warm_corrected(&model, space, cast);
+            let warm = ColourTable::build_corrected(&model, space, correction);
             let mut changed = 0;
             for i in (0..ENTRIES).step_by(101) {
                 let centre = [i >> 12, (i >> 6) & 63, i & 63].map(bin_centre);
@@ -662,7 +657,7 @@ mod tests {
                 let rgb = space.rgb_from_channels(centre);
                 let neutral = [
                     (rgb[0] * red).min(255.0),
-                    rgb[1],
+                    (rgb[1] * g).min(255.0),
                     (rgb[2] * blue).min(255.0),
                 ];
                 let want = model.decision(neutral.map(|v| v / 255.0));

@@ -1,110 +1,197 @@
-//! The colour cast of a frame's light, estimated from its white patch, so the colour tables can be
-//! corrected for warm light (tungsten, sunset, a camera whose white balance lags): the 2015 colour
-//! model was trained on daylight frames, and a pink ball under warm light turns orange-red, which it
-//! calls background.
+//! The colour and level of a frame's light, read from its white patch, so the colour tables can be
+//! corrected for it: the 2015 colour model was trained on sunlit, well-exposed frames, and a pink ball
+//! under warm light (tungsten, a late sun, a camera whose white balance lags) turns orange-red, and
+//! in an underexposed frame (manual exposure under cloud) dark purple, both of which it calls
+//! background.
 //!
 //! The estimate is the classic white-patch one, restricted to grey: among a sparse grid of pixels
 //! (about [`SAMPLES`]), those that are nearly colourless (max - min channel at most
-//! [`GREY_SPREAD`] of max), neither dark nor clipped, are ranked by luma, and the brightest
-//! [`WHITE_FRACTION`] of them are taken as white. Under neutral light they are white, so the log of
-//! their red-to-blue ratio is the cast. Saturated colours (the ball itself, a red jacket, the sky's
-//! blue) never enter, so a large pink ball does not read as warm light.
+//! [`GREY_SPREAD_PERCENT`] of max), neither dark nor clipped, are ranked by luma, and the brightest
+//! [`WHITE_PERCENT`] of them are taken as white: the log of their red-to-blue ratio is the warm cast,
+//! and their luma the exposure. Saturated colours (the ball itself, a red jacket, the sky's blue)
+//! never enter, so a large pink ball does not read as warm light.
+//!
+//! A frame is corrected in steps ([`Correction`]), each with its own tables: only a warm cast beyond
+//! [`DEAD_ZONE`] (on well-balanced daylight frames the estimate stays within about -0.2..0.02; the
+//! brightest grey is often a slightly blue sky, and correcting that towards warm would turn grey
+//! pink), and only a white patch darker than [`WHITE_LUMA`].
 
-use super::image::Image;
+use super::image::{Image, PixelFormat};
 
 /// About this many pixels are sampled, on a regular grid, whatever the frame size.
-pub const SAMPLES: usize = 5000;
-/// A sample is grey when its channels spread at most this fraction of its largest channel.
-pub const GREY_SPREAD: f32 = 0.4;
-/// The brightest fraction of the grey samples taken as the white patch.
-pub const WHITE_FRACTION: f32 = 0.05;
-/// Fewer white samples than this: no estimate (0).
-pub const MIN_WHITE: u32 = 20;
-
-/// Casts up to this are left alone: on well-balanced daylight frames the estimate stays within
-/// about -0.2..0.02 (the brightest grey is often a slightly blue sky), and only a warm cast is
-/// corrected (correcting towards warm turns sky-lit grey pink).
+pub const SAMPLES: usize = 1536;
+/// A sample is grey when its channels spread at most this percentage of its largest channel.
+pub const GREY_SPREAD_PERCENT: u32 = 40;
+/// The brightest percentage of the grey samples taken as the white patch.
+pub const WHITE_PERCENT: u32 = 5;
+/// Fewer white samples than this: no estimate.
+pub const MIN_WHITE: u32 = 8;
+/// Warm casts up to this (natural log of red over blue) are left alone.
 pub const DEAD_ZONE: f32 = 0.1;
-/// Corrections come in steps of this many log units, each with its own colour tables.
-pub const STEP: f32 = 0.1;
-/// The largest correction, in steps (0.4: red against blue raised by half).
-pub const MAX_STEPS: usize = 4;
+/// Warm corrections come in steps of this many log units...
+pub const WARM_STEP: f32 = 0.1;
+/// ... at most this many (0.4: red against blue raised by half).
+pub const MAX_WARM: u8 = 4;
+/// A white patch at least this bright (full-range luma) is well exposed; a darker one is brightened
+/// to it.
+pub const WHITE_LUMA: f32 = 200.0;
+/// Gains come in steps of this many log units (x1.16)...
+pub const GAIN_STEP: f32 = 0.15;
+/// ... at most this many (x1.57: a frame without anything white in it is not brightened beyond).
+pub const MAX_GAIN: u8 = 3;
 
-/// The correction step for a frame whose light has this warm cast ([`warm_cast`]): the part of the
-/// cast beyond [`DEAD_ZONE`], in [`STEP`]s, at most [`MAX_STEPS`]; 0 for none.
-pub fn correction_step(cast: f32) -> usize {
-    if !cast.is_finite() {
-        return 0;
-    }
-    ((cast - DEAD_ZONE) / STEP)
-        .round()
-        .clamp(0.0, MAX_STEPS as f32) as usize
+/// What the white patch says about the light.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WhitePatch {
+    /// `ln(R / B)` of the white patch (mean red over mean blue): positive when the light is warm.
+    pub warm: f32,
+    /// Its mean full-range luma, 0..255.
+    pub luma: f32,
 }
 
-/// The warm cast that correction step `step` removes, in log units.
-pub fn step_cast(step: usize) -> f64 {
-    step as f64 * STEP as f64
-}
-
-/// The warm cast of a frame's light: `ln(R / B)` of its white patch (mean red over mean blue),
-/// positive when the light is warm; 0 when the frame has too few usable grey pixels.
-pub fn warm_cast(img: &Image) -> f32 {
+/// The white patch of a frame ([`WhitePatch`]), or `None` when it has too few usable grey pixels.
+/// About [`SAMPLES`] pixel reads and no allocation.
+pub fn white_patch(img: &Image) -> Option<WhitePatch> {
     if img.width == 0 || img.height == 0 {
-        return 0.0;
+        return None;
     }
     let space = img.format.colour_space();
-    let step = (((img.width * img.height) as f32 / SAMPLES as f32).sqrt() as usize).max(1);
-    // The grey samples' luma and red and blue, found once on the grid.
-    let grey = |x: usize, y: usize| -> Option<(u8, u32, u32)> {
-        let c = img.channels(x, y);
-        let [r, g, b] = space.rgb_u8(c);
-        let (mx, mn) = (r.max(g).max(b), r.min(g).min(b));
-        let luma = ((77 * r as u32 + 150 * g as u32 + 29 * b as u32) >> 8) as u8;
-        (mx < 250 && luma > 30 && ((mx - mn) as f32) <= GREY_SPREAD * mx as f32)
-            .then_some((luma, r as u32, b as u32))
-    };
-    let grid = || {
-        (step / 2..img.height)
-            .step_by(step)
-            .flat_map(move |y| (step / 2..img.width).step_by(step).map(move |x| (x, y)))
-    };
+    let step = ((img.width * img.height) as f64 / SAMPLES as f64)
+        .sqrt()
+        .ceil()
+        .max(1.0) as usize;
+    // The grey samples, packed luma << 16 | red << 8 | blue.
+    let mut grey = [0u32; 2 * SAMPLES];
+    let mut n = 0usize;
     let mut hist = [0u32; 256];
-    let mut n = 0u32;
-    for (x, y) in grid() {
-        if let Some((l, _, _)) = grey(x, y) {
-            hist[l as usize] += 1;
-            n += 1;
+    let row_bytes = img.format.row_bytes(img.width);
+    for y in (step / 2..img.height).step_by(step) {
+        let row = &img.data[y * row_bytes..][..row_bytes];
+        for x in (step / 2..img.width).step_by(step) {
+            let c = match img.format {
+                PixelFormat::Rgb24 | PixelFormat::YCbCr24 => {
+                    [row[3 * x], row[3 * x + 1], row[3 * x + 2]]
+                }
+                PixelFormat::Yuyv => {
+                    let m = (x & !1) * 2;
+                    [row[2 * x], row[m + 1], row[m + 3]]
+                }
+            };
+            let [r, g, b] = space.rgb_u8(c).map(u32::from);
+            let (mx, mn) = (r.max(g).max(b), r.min(g).min(b));
+            let luma = (77 * r + 150 * g + 29 * b) >> 8;
+            if mx < 250
+                && luma > 30
+                && 100 * (mx - mn) <= GREY_SPREAD_PERCENT * mx
+                && n < grey.len()
+            {
+                grey[n] = luma << 16 | r << 8 | b;
+                hist[luma as usize] += 1;
+                n += 1;
+            }
         }
     }
-    // The luma above which the brightest WHITE_FRACTION of the grey samples lie.
-    let want = ((n as f32 * WHITE_FRACTION).ceil() as u32).max(1);
+    // The luma at and above which the brightest WHITE_PERCENT of the grey samples lie.
+    let want = (n as u32 * WHITE_PERCENT).div_ceil(100).max(1);
     let (mut above, mut cut) = (0u32, 255usize);
     while cut > 0 && above + hist[cut] < want {
         above += hist[cut];
         cut -= 1;
     }
-    let (mut sr, mut sb, mut k) = (0u64, 0u64, 0u32);
-    for (x, y) in grid() {
-        if let Some((_, r, b)) = grey(x, y).filter(|g| g.0 as usize >= cut) {
-            sr += r as u64;
-            sb += b as u64;
-            k += 1;
+    let (mut sl, mut sr, mut sb, mut k) = (0u32, 0u32, 0u32, 0u32);
+    for &p in grey[..n].iter().filter(|&&p| (p >> 16) as usize >= cut) {
+        sl += p >> 16;
+        sr += (p >> 8) & 255;
+        sb += p & 255;
+        k += 1;
+    }
+    (k >= MIN_WHITE && sr > 0 && sb > 0).then(|| WhitePatch {
+        warm: (sr as f32 / sb as f32).ln(),
+        luma: sl as f32 / k as f32,
+    })
+}
+
+/// A correction of the colour tables for the light: `warm` steps of [`WARM_STEP`] of warm cast taken
+/// out, and the colours brightened by `gain` steps of [`GAIN_STEP`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Correction {
+    /// Warm steps, 0..=[`MAX_WARM`].
+    pub warm: u8,
+    /// Gain steps, 0..=[`MAX_GAIN`].
+    pub gain: u8,
+}
+
+impl Correction {
+    /// No correction: daylight, well exposed.
+    pub const NONE: Correction = Correction { warm: 0, gain: 0 };
+    /// The number of distinct corrections.
+    pub const COUNT: usize = (MAX_WARM as usize + 1) * (MAX_GAIN as usize + 1);
+
+    /// The correction for a frame with this white patch (none without one): the part of the warm cast
+    /// beyond [`DEAD_ZONE`] and the gain that brings the patch to [`WHITE_LUMA`], each to the nearest
+    /// step and at most the largest.
+    pub fn for_patch(patch: Option<WhitePatch>) -> Correction {
+        let Some(p) = patch.filter(|p| p.warm.is_finite() && p.luma.is_finite() && p.luma > 0.0)
+        else {
+            return Correction::NONE;
+        };
+        let steps = |v: f32, step: f32, max: u8| (v / step).round().clamp(0.0, max as f32) as u8;
+        Correction {
+            warm: steps(p.warm - DEAD_ZONE, WARM_STEP, MAX_WARM),
+            gain: steps((WHITE_LUMA / p.luma).ln(), GAIN_STEP, MAX_GAIN),
         }
     }
-    if k < MIN_WHITE || sr == 0 || sb == 0 {
-        return 0.0;
+
+    /// A dense index, 0 for [`Correction::NONE`], below [`Correction::COUNT`].
+    pub fn index(self) -> usize {
+        let (w, g) = (
+            self.warm.min(MAX_WARM) as usize,
+            self.gain.min(MAX_GAIN) as usize,
+        );
+        w * (MAX_GAIN as usize + 1) + g
     }
-    (sr as f32 / sb as f32).ln()
+
+    /// The correction of a dense index ([`Correction::index`]).
+    pub fn from_index(i: usize) -> Correction {
+        let i = i % Correction::COUNT;
+        Correction {
+            warm: (i / (MAX_GAIN as usize + 1)) as u8,
+            gain: (i % (MAX_GAIN as usize + 1)) as u8,
+        }
+    }
+
+    /// The warm cast taken out, in log units of red over blue.
+    pub fn warm_cast(self) -> f64 {
+        self.warm.min(MAX_WARM) as f64 * WARM_STEP as f64
+    }
+
+    /// The factor the colours are brightened by.
+    pub fn gain(self) -> f64 {
+        (self.gain.min(MAX_GAIN) as f64 * GAIN_STEP as f64).exp()
+    }
+
+    /// The colour (RGB, 0..255 scale) an observed colour would have under neutral, well-exposed light.
+    pub fn apply(self, rgb: [f64; 3]) -> [f64; 3] {
+        if self == Correction::NONE {
+            return rgb;
+        }
+        let (g, w) = (self.gain(), self.warm_cast());
+        let (red, blue) = (g * (-0.5 * w).exp(), g * (0.5 * w).exp());
+        [
+            (rgb[0] * red).min(255.0),
+            (rgb[1] * g).min(255.0),
+            (rgb[2] * blue).min(255.0),
+        ]
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::vision::image::PixelFormat;
 
     /// A frame of grey steps (dark to light) with a pink disc in the middle, under light that
-    /// multiplies red and blue by these gains, in `format`.
-    fn scene(red: f32, blue: f32, format: PixelFormat) -> Image {
+    /// multiplies red, green and blue by these gains, in `format`.
+    fn scene(light: [f32; 3], format: PixelFormat) -> Image {
         let (w, h) = (160, 120);
         let mut rgb = Vec::with_capacity(w * h * 3);
         for y in 0..h {
@@ -116,7 +203,7 @@ mod tests {
                 } else {
                     [v, v, v]
                 };
-                for (ch, g) in c.iter().zip([red, 1.0, blue]) {
+                for (ch, g) in c.iter().zip(light) {
                     rgb.push((ch * g).round().clamp(0.0, 255.0) as u8);
                 }
             }
@@ -126,39 +213,64 @@ mod tests {
     }
 
     #[test]
-    fn the_cast_of_tinted_light_is_read_from_the_grey_pixels() {
+    fn the_light_is_read_from_the_grey_pixels() {
         for format in [PixelFormat::Rgb24, PixelFormat::YCbCr24, PixelFormat::Yuyv] {
-            let neutral = warm_cast(&scene(1.0, 1.0, format));
+            let neutral = white_patch(&scene([1.0; 3], format)).unwrap();
             assert!(
-                neutral.abs() < 0.03,
-                "{format:?}: neutral light read as {neutral}"
+                neutral.warm.abs() < 0.03,
+                "{format:?}: neutral light read as {neutral:?}"
             );
-            let warm = warm_cast(&scene(1.08, 0.8, format));
+            assert!(
+                (neutral.luma - 212.0).abs() < 8.0,
+                "{format:?}: {neutral:?}"
+            );
+            let warm = white_patch(&scene([1.08, 1.0, 0.8], format)).unwrap();
             let want = (1.08f32 / 0.8).ln();
             assert!(
-                (warm - want).abs() < 0.04,
-                "{format:?}: warm light {warm}, want {want}"
+                (warm.warm - want).abs() < 0.04,
+                "{format:?}: warm light {warm:?}, want {want}"
             );
-            let cool = warm_cast(&scene(0.9, 1.1, format));
-            assert!(cool < -0.1, "{format:?}: cool light read as {cool}");
+            let cool = white_patch(&scene([0.9, 1.0, 1.1], format)).unwrap();
+            assert!(cool.warm < -0.1, "{format:?}: cool light read as {cool:?}");
+            let dark = white_patch(&scene([0.6; 3], format)).unwrap();
+            assert!(
+                (dark.luma / neutral.luma - 0.6).abs() < 0.03,
+                "{format:?}: {dark:?}"
+            );
         }
     }
 
     #[test]
-    fn only_warm_casts_beyond_the_dead_zone_are_corrected() {
-        assert_eq!(correction_step(-0.3), 0);
-        assert_eq!(correction_step(DEAD_ZONE), 0);
-        assert_eq!(correction_step(DEAD_ZONE + STEP), 1);
-        assert_eq!(correction_step(DEAD_ZONE + 2.4 * STEP), 2);
-        assert_eq!(correction_step(5.0), MAX_STEPS);
-        assert_eq!(correction_step(f32::NAN), 0);
-        assert_eq!(correction_step(f32::INFINITY), 0);
+    fn only_warm_casts_beyond_the_dead_zone_and_dim_white_are_corrected() {
+        let c = |warm: f32, luma: f32| Correction::for_patch(Some(WhitePatch { warm, luma }));
+        assert_eq!(c(-0.3, 230.0), Correction::NONE);
+        assert_eq!(c(DEAD_ZONE, WHITE_LUMA), Correction::NONE);
+        assert_eq!(
+            c(DEAD_ZONE + WARM_STEP, 250.0),
+            Correction { warm: 1, gain: 0 }
+        );
+        assert_eq!(c(DEAD_ZONE + 2.4 * WARM_STEP, 255.0).warm, 2);
+        assert_eq!(
+            c(5.0, 1.0),
+            Correction {
+                warm: MAX_WARM,
+                gain: MAX_GAIN
+            }
+        );
+        assert_eq!(c(0.0, WHITE_LUMA * (-2.0 * GAIN_STEP).exp()).gain, 2);
+        assert_eq!(c(f32::NAN, 100.0), Correction::NONE);
+        assert_eq!(c(0.5, f32::INFINITY), Correction::NONE);
+        assert_eq!(Correction::for_patch(None), Correction::NONE);
+        for i in 0..Correction::COUNT {
+            assert_eq!(Correction::from_index(i).index(), i);
+        }
+        assert_eq!(Correction::NONE.index(), 0);
     }
 
     #[test]
-    fn a_frame_without_grey_has_no_cast() {
+    fn a_frame_without_grey_has_no_white_patch() {
         let rgb = [235u8, 110, 175].repeat(64 * 48);
         let img = Image::from_raw(64, 48, PixelFormat::Rgb24, rgb).unwrap();
-        assert_eq!(warm_cast(&img), 0.0);
+        assert_eq!(white_patch(&img), None);
     }
 }
