@@ -134,30 +134,39 @@ fn shared_recording_meets_the_targets_with_and_without_the_filter() {
     }
 }
 
-/// Under warm light (red x1.08, green x0.95, blue x0.78: tungsten-like) the 2015 model calls the
-/// ball background; with the tables corrected for the cast read from the frames' white patch the
-/// bundled sample is still tracked nearly throughout, and with the correction off it is not.
+/// Under warm light (red x1.08, green x0.95, blue x0.78: tungsten-like) and in a dim exposure (x0.55)
+/// the 2015 model calls the ball background; with the tables corrected for the light read from the
+/// frames' white patch the bundled sample is still tracked nearly throughout, and with the correction
+/// off it is not.
 #[test]
-fn the_bundled_sample_under_warm_light_is_tracked_with_light_correction() {
+fn the_bundled_sample_in_warm_or_dim_light_is_tracked_with_light_correction() {
     let dir = common::sample();
     let t = truth::load(&dir.join("truth.json")).unwrap();
-    let warm = Some([1.08, 0.95, 0.78]);
     let cfg = DetectorConfig::default();
-    let with = truth::score(
-        &t,
-        &run_with(&dir, false, PixelFormat::YCbCr24, cfg.clone(), warm),
-    );
     let off = DetectorConfig {
         light_correction: false,
-        ..cfg
+        ..cfg.clone()
     };
-    let without = truth::score(&t, &run_with(&dir, false, PixelFormat::YCbCr24, off, warm));
-    check("warm light, light correction", &with, 0.9, 0.05, 1.5, 4.0);
-    assert!(
-        without.detection_rate.unwrap() < 0.5,
-        "without light correction the ball is found in {:?} of the frames: the light is not warm enough to test",
-        without.detection_rate
-    );
+    for (name, light) in [("warm", [1.08, 0.95, 0.78]), ("dim", [0.55; 3])] {
+        let run = |cfg: &DetectorConfig| {
+            let found = run_with(&dir, false, PixelFormat::YCbCr24, cfg.clone(), Some(light));
+            truth::score(&t, &found)
+        };
+        check(
+            &format!("{name} light, corrected"),
+            &run(&cfg),
+            0.9,
+            0.05,
+            1.5,
+            4.0,
+        );
+        let without = run(&off);
+        assert!(
+            without.detection_rate.unwrap() < 0.5,
+            "{name} light without correction: the ball is found in {:?} of the frames, so this light does not test the correction",
+            without.detection_rate
+        );
+    }
 }
 
 /// The stills meet the detection and error targets; the false-detection target is not met

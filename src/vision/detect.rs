@@ -1402,6 +1402,31 @@ mod detect_tests {
     }
 
     #[test]
+    fn with_deferred_corrections_a_variant_is_asked_for_and_used_once_compiled() {
+        let mut classifier = Classifier::bundled();
+        let compiler = classifier.defer_corrections();
+        let mut det = Detector::new(DetectorConfig::default(), classifier);
+        let warm = lit_ball([1.08, 0.95, 0.78]);
+        assert_eq!(det.detect(&warm, &mut NoProbe), None, "not yet corrected");
+        assert_eq!(det.correction(), Correction::NONE);
+        let asked = compiler.take_requests();
+        assert_eq!(asked.len(), 1, "{asked:?}");
+        assert!(asked[0].warm >= 2, "{asked:?}");
+        assert!(
+            compiler.take_requests().is_empty(),
+            "a request is taken once"
+        );
+        compiler
+            .corrected(asked[0])
+            .prepare(warm.format.colour_space());
+        assert!(
+            det.detect(&warm, &mut NoProbe).is_some(),
+            "found once compiled"
+        );
+        assert_eq!(det.correction(), asked[0]);
+    }
+
+    #[test]
     fn a_ball_merged_with_less_pink_skin_is_found_at_its_own_edge() {
         let table = ColourTable::build(&default_model(), ColourSpace::Rgb);
         let img = held_ball(110.0, 80.0, 20.0);
