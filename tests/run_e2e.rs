@@ -670,3 +670,51 @@ fn records_before_the_led_sync_are_re_stamped_with_pixhawk_time_and_none_is_drop
     assert!(text.starts_with("<svg") && text.contains("seen from above"));
     assert!(text.matches("<circle").count() >= 2 * located.len());
 }
+
+/// The bundled recording re-lit by tungsten-like light (red x1.08, green x0.95, blue x0.78), which
+/// the 2015 model calls background: the tracker asks for colour tables corrected for the light, the
+/// low-priority table thread compiles them, and from then on the ball is found; with the correction
+/// off it is not.
+#[test]
+fn in_warm_light_the_run_compiles_corrected_tables_and_finds_the_ball() {
+    let dir = tempfile::tempdir().unwrap();
+    let warm = dir.path().join("warm");
+    std::fs::create_dir(&warm).unwrap();
+    for e in std::fs::read_dir(common::sample()).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_some_and(|x| x == "jpg") {
+            let mut im = image::open(&p).unwrap().to_rgb8();
+            for px in im.pixels_mut() {
+                for (v, g) in px.0.iter_mut().zip([1.08f32, 0.95, 0.78]) {
+                    *v = (*v as f32 * g).round().min(255.0) as u8;
+                }
+            }
+            im.save(warm.join(p.with_extension("png").file_name().unwrap()))
+                .unwrap();
+        }
+    }
+    let sim = laser_sim(Fault::None);
+    // Frames of the last of three replays with the ball found.
+    let last_loop_found = |name: &str, correct: bool| {
+        let d = dir.path().join(name);
+        std::fs::create_dir(&d).unwrap();
+        let cfg = config(&d, sim.path(), true, 3);
+        let text = std::fs::read_to_string(&cfg)
+            .unwrap()
+            .replace(s(&common::sample()), s(&warm))
+            + &format!("\n[detector]\nlight_correction = {correct}\n");
+        std::fs::write(&cfg, text).unwrap();
+        let (code, _, err) = balltrack(&["run", "--config", s(&cfg)]);
+        assert_eq!(code, 0, "{err}");
+        let frames = rows(&d.join("logs/run-0001/frames.csv"));
+        assert_eq!(frames.len(), 3 * 41, "a record per frame: {err}");
+        frames[82..].iter().filter(|r| &r[4] == "1").count()
+    };
+    let corrected = last_loop_found("corrected", true);
+    let uncorrected = last_loop_found("uncorrected", false);
+    assert!(corrected >= 37, "with light correction {corrected} of 41");
+    assert!(
+        uncorrected < 20,
+        "without it {uncorrected} of 41: the light does not test the correction"
+    );
+}
