@@ -26,8 +26,10 @@ pub const GREY_SPREAD_PERCENT: u32 = 40;
 pub const WHITE_PERCENT: u32 = 5;
 /// Fewer white samples than this: no estimate.
 pub const MIN_WHITE: u32 = 8;
-/// Warm casts up to this (natural log of red over blue) are left alone.
-pub const DEAD_ZONE: f32 = 0.1;
+/// Warm casts up to this (natural log of red over blue) are left alone: above the daylight frames'
+/// estimates (at most 0.02 on the shared ones), and a correction one step too strong is harmless
+/// (the tracker loses nothing on frames shifted 0.24 towards cool).
+pub const DEAD_ZONE: f32 = 0.05;
 /// Warm corrections come in steps of this many log units...
 pub const WARM_STEP: f32 = 0.1;
 /// ... at most this many (0.4: red against blue raised by half).
