@@ -30,6 +30,10 @@ pub struct TrackRecord {
     pub raw_y: Option<f32>,
     /// Unfiltered detection, radius.
     pub raw_r: Option<f32>,
+    /// The warm cast (ln red/blue) the colour tables took out for this frame (light correction).
+    pub warm_cast: Option<f32>,
+    /// The gain the colour tables applied for this frame (light correction).
+    pub gain: Option<f32>,
     /// Why the frame has no detection when it could not be processed (decode error), else empty.
     pub error: Option<String>,
 }
@@ -66,6 +70,8 @@ impl TrackRecord {
             raw_x: raw.map(|c| round2(c.x)),
             raw_y: raw.map(|c| round2(c.y)),
             raw_r: raw.map(|c| round2(c.r)),
+            warm_cast: Some(round2(res.correction.warm_cast() as f32)),
+            gain: Some(round2(res.correction.gain() as f32)),
             error: None,
         }
     }
@@ -85,6 +91,8 @@ impl TrackRecord {
             raw_x: None,
             raw_y: None,
             raw_r: None,
+            warm_cast: None,
+            gain: None,
             error: Some(error.to_string()),
         }
     }

@@ -20,13 +20,18 @@ fn track_writes_one_row_per_frame_with_the_documented_header() {
     assert_eq!(code, 0, "{err}");
     let text = std::fs::read_to_string(&csv).unwrap();
     let mut lines = text.lines();
-    assert!(lines
-        .next()
-        .unwrap()
-        .starts_with("frame,source,t_us,detected,x,y,r,score"));
+    assert_eq!(
+        lines.next().unwrap(),
+        "frame,source,t_us,detected,x,y,r,score,state,raw_x,raw_y,raw_r,warm_cast,gain,error"
+    );
     let rows: Vec<&str> = lines.collect();
     assert_eq!(rows.len(), 41);
     assert!(rows[0].starts_with("0,frame_0000.jpg,0,1,"), "{}", rows[0]);
+    assert!(
+        rows[0].ends_with(",0.0,1.0,"),
+        "daylight: no light correction: {}",
+        rows[0]
+    );
     assert!(
         rows[10].contains(",track,"),
         "frame 10 should be tracked: {}",

@@ -79,6 +79,7 @@ pub fn run_frames(
         raw: None,
         filtered: None,
         searched: balltrack::vision::image::Rect::full(0, 0),
+        correction: Default::default(),
     };
     loop {
         session.hint(src);

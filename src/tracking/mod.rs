@@ -4,6 +4,7 @@
 use crate::vision::detect::{Circle, Detector, Probe, Search, Stage};
 use crate::vision::filter::{BallFilter, BallState, FilterConfig};
 use crate::vision::image::{Image, Rect};
+use crate::vision::white::Correction;
 use serde::{Deserialize, Serialize};
 
 /// What the tracker was doing on a frame.
@@ -62,6 +63,8 @@ pub struct TrackResult {
     pub filtered: Option<BallState>,
     /// The region that was searched.
     pub searched: Rect,
+    /// The light correction the frame was classified with ([`crate::vision::white`]).
+    pub correction: Correction,
 }
 
 /// The tracker: a detector, a filter and the state machine.
@@ -173,6 +176,7 @@ impl Tracker {
                     raw: None,
                     filtered: None,
                     searched: v,
+                    correction: self.det.correction(),
                 };
             }
         }
@@ -213,6 +217,7 @@ impl Tracker {
             raw,
             filtered,
             searched,
+            correction: self.det.correction(),
         }
     }
 }
