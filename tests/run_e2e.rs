@@ -177,7 +177,7 @@ fn sigkill_leaves_logs_readable_up_to_the_last_flush() {
     let (rows, _partial) = balltrack::telemetry::read_csv_log(&frames_csv).unwrap();
     assert!(rows.len() >= 39, "{} records survived", rows.len());
     for (i, r) in rows.iter().enumerate() {
-        assert_eq!(r.len(), 34, "record {i} has all its fields");
+        assert_eq!(r.len(), 36, "record {i} has all its fields");
         assert_eq!(
             &r[0],
             (i % 41).to_string().as_str(),
@@ -460,7 +460,7 @@ fn a_full_log_disk_is_counted_the_log_so_far_stays_readable_and_logging_resumes(
             assert!(b > a, "{name}: records in time order");
         }
         for r in &rows {
-            assert_eq!(r.len(), 34, "{name}: whole records");
+            assert_eq!(r.len(), 36, "{name}: whole records");
         }
         if let Some(prev) = last_frame {
             let first: u64 = rows[0][2].parse().unwrap();
@@ -712,7 +712,7 @@ fn in_warm_light_the_run_compiles_corrected_tables_and_finds_the_ball() {
     let (cfg, frames_csv) = warm_config("corrected", true, 1000);
     let child = spawn_run(&cfg, std::process::Stdio::piped());
     let t0 = std::time::Instant::now();
-    let mut best = 0;
+    let (mut best, mut logged_cast) = (0, 0.0f64);
     while t0.elapsed() < Duration::from_secs(120) && best < 37 {
         std::thread::sleep(Duration::from_millis(250));
         // Read while it is written: a last line cut short is left out.
@@ -727,6 +727,10 @@ fn in_warm_light_the_run_compiles_corrected_tables_and_finds_the_ball() {
         if rows.len() >= 41 {
             best = best.max(found(&rows[rows.len() - 41..]));
         }
+        // The correction each frame was classified with is logged (warm_cast, next to last column).
+        for r in &rows {
+            logged_cast = logged_cast.max(r[r.len() - 2].parse().unwrap_or(0.0));
+        }
     }
     sigterm(&child);
     let out = child.wait_with_output().unwrap();
@@ -734,6 +738,11 @@ fn in_warm_light_the_run_compiles_corrected_tables_and_finds_the_ball() {
         best >= 37,
         "with light correction at best {best} of 41 frames in a row: {}",
         String::from_utf8_lossy(&out.stderr)
+    );
+
+    assert!(
+        logged_cast >= 0.2,
+        "frames.csv logs the warm cast taken out: {logged_cast}"
     );
 
     let (cfg, frames_csv) = warm_config("uncorrected", false, 1);

@@ -106,6 +106,9 @@ struct FrameLog {
     body_cov_yy: Option<f64>,
     body_cov_yz: Option<f64>,
     body_cov_zz: Option<f64>,
+    /// The light correction the frame was classified with: warm cast taken out (ln red/blue) and gain.
+    warm_cast: f32,
+    gain: f32,
 }
 
 /// One line of `laser.csv`.
@@ -772,6 +775,8 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
                     body_cov_yy: located.map(|(l, _)| l.body.cov[(1, 1)]),
                     body_cov_yz: located.map(|(l, _)| l.body.cov[(1, 2)]),
                     body_cov_zz: located.map(|(l, _)| l.body.cov[(2, 2)]),
+                    warm_cast: r2(res.correction.warm_cast() as f32),
+                    gain: r2(res.correction.gain() as f32),
                 }),
                 &health,
             );
