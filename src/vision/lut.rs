@@ -266,14 +266,12 @@ impl ColourTable {
             .unwrap_or_else(|_| unreachable!());
         let exact = correction == Correction::NONE;
         for i in 0..ENTRIES {
-            let c = [
-                bin_centre(i >> 12),
-                bin_centre((i >> 6) & 63),
-                bin_centre(i & 63),
-            ];
             let f = match space {
                 ColourSpace::Rgb if exact => grid[i],
-                _ => interpolate(grid, correction.apply(space.rgb_from_channels(c))),
+                _ => {
+                    let c = [i >> 12, (i >> 6) & 63, i & 63].map(bin_centre);
+                    interpolate(grid, correction.apply(space.rgb_from_channels(c)))
+                }
             };
             let s = (f * SCORE_SCALE).round().clamp(-127.0, 127.0) as i8;
             if f > 0.0 {
