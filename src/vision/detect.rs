@@ -101,9 +101,11 @@ pub struct DetectorConfig {
     /// Minimum overall confidence (0..1) to report a ball.
     pub min_confidence: f32,
     /// A ball is refused when the classifier's confirming model (see [`Classifier::bundled`]) gives its
-    /// inside a mean decision value at or below this: halfway from its boundary to its background
-    /// margin by default, so only what it is sure of is refused (an underexposed ball is only a
-    /// little below zero; hands and arms are well below).
+    /// inside a mean decision value at or below this: -0.3 by default, a third of the way from its
+    /// boundary to its background margin, so only what it leans clearly against is refused (hands
+    /// and arms are well below; a tiny blurred ball in off-daylight light can be a little below
+    /// zero). It was -0.5 before the light correction, when underexposed and warm-lit balls reached
+    /// the check uncorrected.
     pub confirm_below: f32,
     /// Pixels the confirming model scores at or below this are left out of the mask the circles are
     /// found in: -1 by default, its background margin, where its background support vectors (skin,
@@ -139,7 +141,7 @@ impl Default for DetectorConfig {
             min_pinkness: 0.2,
             full_pinkness: 1.0,
             min_confidence: 0.12,
-            confirm_below: -0.5,
+            confirm_below: -0.3,
             mask_confirm_below: -1.0,
             light_correction: true,
         }
