@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """Accuracy under conditions the shared frames do not show: every frame of a truth-labelled set is
-re-made darker, brighter, colder, warmer (twice: a mild tint and tungsten-like light), smaller (as from altitude), motion-blurred, recompressed and
+re-made darker (twice), brighter, colder, warmer (three ways: two tints and tungsten-like light), dim and
+warm at once, hazy (twice), smaller (as from altitude), motion-blurred, recompressed and
 noisy, with its truth moved to match, and once with the ball painted out (a false-alarm check: every
 frame is then ball-absent); each variant is scored with `balltrack eval`.
 
@@ -20,6 +21,11 @@ def variants():
         return lambda im: (np.clip(im.astype(np.float32) * g, 0, 255).astype(np.uint8), 1.0)
     def tint(b, r):
         return lambda im: (np.clip(im.astype(np.float32) * np.array([b, 1.0, r], np.float32), 0, 255).astype(np.uint8), 1.0)
+    def gains(bgr):
+        return lambda im: (np.clip(im.astype(np.float32) * np.array(bgr, np.float32), 0, 255).astype(np.uint8), 1.0)
+    def veil(f):
+        # Haze: a light grey veil over a fraction f of every pixel.
+        return lambda im: (np.clip(im.astype(np.float32) * (1 - f) + f * np.array([225, 215, 205], np.float32), 0, 255).astype(np.uint8), 1.0)
     def scale(s):
         return lambda im: (cv2.resize(im, None, fx=s, fy=s, interpolation=cv2.INTER_AREA), s)
     def motion(n):
@@ -36,7 +42,12 @@ def variants():
         "bright x1.3": gain(1.3),
         "cool": tint(1.12, 0.88),
         "warm": tint(0.88, 1.12),
-        "tungsten": lambda im: (np.clip(im.astype(np.float32) * np.array([0.78, 0.95, 1.08], np.float32), 0, 255).astype(np.uint8), 1.0),
+        "tungsten": gains([0.78, 0.95, 1.08]),
+        "mild warm": gains([0.92, 1.0, 1.06]),
+        "dark x0.7": gain(0.7),
+        "dim warm": gains([0.7, 0.78, 0.85]),
+        "haze": veil(0.25),
+        "haze strong": veil(0.4),
         "half size": scale(0.5),
         "motion blur 9px": motion(9),
         "jpeg q30": jpeg(30),
