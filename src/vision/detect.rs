@@ -535,8 +535,9 @@ impl Detector {
     fn correct_light(&mut self, img: &Image) {
         let c = Correction::for_patch(white::white_patch(img));
         let space = img.format.colour_space();
-        let ready =
-            self.classifier.corrections_wait || self.classifier.corrected(c).is_ready(space);
+        let ready = c == Correction::NONE
+            || self.classifier.corrections_wait
+            || self.classifier.corrected(c).is_ready(space);
         if !ready {
             self.classifier.request(c);
         }

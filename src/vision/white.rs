@@ -16,7 +16,7 @@
 //! brightest grey is often a slightly blue sky, and correcting that towards warm would turn grey
 //! pink), and only a white patch darker than [`WHITE_LUMA`].
 
-use super::image::{Image, PixelFormat};
+use super::image::Image;
 
 /// About this many pixels are sampled, on a regular grid, whatever the frame size.
 pub const SAMPLES: usize = 1536;
@@ -66,20 +66,9 @@ pub fn white_patch(img: &Image) -> Option<WhitePatch> {
     let mut grey = [0u32; 2 * SAMPLES];
     let mut n = 0usize;
     let mut hist = [0u32; 256];
-    let row_bytes = img.format.row_bytes(img.width);
     for y in (step / 2..img.height).step_by(step) {
-        let row = &img.data[y * row_bytes..][..row_bytes];
         for x in (step / 2..img.width).step_by(step) {
-            let c = match img.format {
-                PixelFormat::Rgb24 | PixelFormat::YCbCr24 => {
-                    [row[3 * x], row[3 * x + 1], row[3 * x + 2]]
-                }
-                PixelFormat::Yuyv => {
-                    let m = (x & !1) * 2;
-                    [row[2 * x], row[m + 1], row[m + 3]]
-                }
-            };
-            let [r, g, b] = space.rgb_u8(c).map(u32::from);
+            let [r, g, b] = space.rgb_u8(img.channels(x, y)).map(u32::from);
             let (mx, mn) = (r.max(g).max(b), r.min(g).min(b));
             let luma = (77 * r + 150 * g + 29 * b) >> 8;
             if mx < 250
@@ -190,6 +179,7 @@ impl Correction {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::vision::image::PixelFormat;
 
     /// A frame of grey steps (dark to light) with a pink disc in the middle, under light that
     /// multiplies red, green and blue by these gains, in `format`.
