@@ -20,8 +20,11 @@ pub struct TrackRecord {
     pub y: Option<f32>,
     /// Best estimate of the radius, px.
     pub r: Option<f32>,
-    /// Detection confidence 0..1.
+    /// Detection confidence 0..1 (the detector's hand-made score).
     pub score: Option<f32>,
+    /// The verifier's probability that the most likely candidate searched is the ball, reported
+    /// or not (empty when nothing was found).
+    pub p_ball: Option<f32>,
     /// Tracker state for the frame (`acquire`, `track`, `lost`, or `still`).
     pub state: &'static str,
     /// Unfiltered detection, column.
@@ -66,6 +69,7 @@ impl TrackRecord {
             y: est.map(|e| round2(e.1)),
             r: est.map(|e| round2(e.2)),
             score: raw.map(|c| (c.score * 1000.0).round() / 1000.0),
+            p_ball: res.p_ball.map(|p| (p * 1000.0).round() / 1000.0),
             state: if stills { "still" } else { res.state.name() },
             raw_x: raw.map(|c| round2(c.x)),
             raw_y: raw.map(|c| round2(c.y)),
@@ -87,6 +91,7 @@ impl TrackRecord {
             y: None,
             r: None,
             score: None,
+            p_ball: None,
             state: "skipped",
             raw_x: None,
             raw_y: None,

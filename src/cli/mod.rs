@@ -14,6 +14,7 @@ mod session;
 mod sync_cmd;
 mod track;
 mod train_cmd;
+mod verifier_cmd;
 
 use anyhow::Result;
 use clap::{Args, Parser, Subcommand};
@@ -57,6 +58,9 @@ enum Command {
     Plot(plot_cmd::PlotArgs),
     /// Train the colour classifier (RBF SVM) from patches or annotated frames, with hard negative mining.
     Train(train_cmd::TrainArgs),
+    /// Rebuild the candidate verifier (the model that says "no ball") from labelled frames, with
+    /// grouped cross-validation and its precision-recall curve.
+    TrainVerifier(verifier_cmd::VerifierArgs),
     /// Colour table files: `lut build` compiles a model, `lut check` verifies a file against its model.
     Lut(train_cmd::LutArgs),
     /// Find the Pixhawk power LED's turn-on in a start-up recording: LED frame, on-time, Pixhawk time zero.
@@ -81,6 +85,9 @@ pub struct InputArgs {
     /// Colour tables compiled from --model by `balltrack lut build` (refused if stale).
     #[arg(long)]
     pub lut: Option<PathBuf>,
+    /// The candidate verifier (JSON, from `balltrack train-verifier`). Default: the bundled one.
+    #[arg(long)]
+    pub verifier: Option<PathBuf>,
     /// Treat every frame as an independent image: no tracking state, no filter.
     #[arg(long)]
     pub stills: bool,
@@ -112,6 +119,7 @@ pub fn run() -> Result<ExitCode> {
         Command::Locate(a) => locate_cmd::locate_cmd(&a),
         Command::Plot(a) => plot_cmd::plot(&a),
         Command::Lut(a) => train_cmd::lut(&a),
+        Command::TrainVerifier(a) => verifier_cmd::train_verifier(&a),
         #[cfg(feature = "v4l2")]
         Command::Record(a) => capture_cmd::record_cmd(&a),
         #[cfg(feature = "v4l2")]

@@ -6,6 +6,7 @@ use balltrack::frames::{self, DecodeOptions, Frame, FrameSource};
 use balltrack::output::TrackRecord;
 use balltrack::tracking::{TrackResult, TrackState, Tracker, TrackerConfig};
 use balltrack::vision::detect::{Detector, DetectorConfig, NoProbe, Probe};
+use balltrack::vision::verifier::Verifier;
 
 /// The tracker built from the arguments.
 pub struct Session {
@@ -23,7 +24,11 @@ impl Session {
             light_correction: !args.no_light_correction,
             ..DetectorConfig::default()
         };
-        let det = Detector::new(cfg, classifier);
+        let mut det = Detector::new(cfg, classifier);
+        if let Some(path) = &args.verifier {
+            let v = Verifier::load(path).with_context(|| format!("--verifier {}", path.display()))?;
+            det = det.with_verifier(v);
+        }
         Ok(Session {
             tracker: Tracker::new(det, TrackerConfig::default()),
             stills: args.stills,
@@ -80,6 +85,7 @@ pub fn run_frames(
         filtered: None,
         searched: balltrack::vision::image::Rect::full(0, 0),
         correction: Default::default(),
+        p_ball: None,
     };
     loop {
         session.hint(src);

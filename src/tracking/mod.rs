@@ -65,7 +65,22 @@ pub struct TrackResult {
     pub searched: Rect,
     /// The light correction the frame was classified with ([`crate::vision::white`]).
     pub correction: Correction,
+    /// The verifier's `p_ball` of the most likely candidate searched, reported or not.
+    pub p_ball: Option<f32>,
 }
+
+/// A candidate below the single-frame operating point, kept to be confirmed by the next frames.
+#[derive(Debug, Clone, Copy)]
+struct Pending {
+    circle: Circle,
+    /// Frames ago, counted when the next frame is processed.
+    age: u32,
+}
+
+/// Frames a weak candidate waits for a consistent one (2 of 3 frames).
+const CONFIRM_WITHIN: u32 = 2;
+/// The smoothing of a track's running `p_ball` (a miss counts as 0).
+const TRACK_P_ALPHA: f32 = 0.4;
 
 /// The tracker: a detector, a filter and the state machine.
 pub struct Tracker {
@@ -74,6 +89,10 @@ pub struct Tracker {
     filter: BallFilter,
     state: TrackState,
     misses: u32,
+    /// Weak candidates of the last frames in ACQUIRE, newest last.
+    pending: Vec<Pending>,
+    /// The running `p_ball` of the current track.
+    track_p: f32,
 }
 
 impl Tracker {
@@ -86,6 +105,8 @@ impl Tracker {
             filter,
             state: TrackState::Acquire,
             misses: 0,
+            pending: Vec::new(),
+            track_p: 0.0,
         }
     }
 
@@ -104,6 +125,40 @@ impl Tracker {
         self.filter.reset();
         self.state = TrackState::Acquire;
         self.misses = 0;
+        self.pending.clear();
+        self.track_p = 0.0;
+    }
+
+    /// Whether the most likely candidate of a search, found in `state`, is reported as the ball.
+    /// One frame alone reports it when its `p_ball` reaches the verifier's operating point. Below
+    /// that, down to its weak threshold, it is reported when it continues the track (TRACK, or LOST
+    /// at the track's size) or, in ACQUIRE, when a candidate of a consistent position and size was
+    /// seen in one of the two frames before (2 of 3 frames).
+    fn judge(&mut self, state: TrackState, found: Option<Circle>) -> Option<Circle> {
+        let v = self.det.verifier();
+        let (strong, weak) = (v.threshold as f32, v.weak_threshold as f32);
+        self.pending.iter_mut().for_each(|p| p.age += 1);
+        self.pending.retain(|p| p.age <= CONFIRM_WITHIN);
+        let c = found.filter(|c| c.p_ball >= weak)?;
+        if c.p_ball >= strong {
+            return Some(c);
+        }
+        let track = self.filter.state().map(|s| s.predicted());
+        let same_size = |r: f32, c: &Circle| c.r >= 0.7 * r && c.r <= 1.4 * r;
+        let continues = match (state, track) {
+            (TrackState::Track, Some(_)) => true,
+            (TrackState::Lost, Some(t)) => same_size(t.r, &c),
+            _ => false,
+        };
+        let confirmed = self.pending.iter().any(|p| {
+            let reach = 2.0 * p.circle.r.max(c.r) + 4.0;
+            same_size(p.circle.r, &c) && (p.circle.x - c.x).hypot(p.circle.y - c.y) <= reach
+        });
+        if continues || confirmed {
+            return Some(c);
+        }
+        self.pending.push(Pending { circle: c, age: 0 });
+        None
     }
 
     /// The search for the next frame in the current state.
@@ -177,32 +232,48 @@ impl Tracker {
                     filtered: None,
                     searched: v,
                     correction: self.det.correction(),
+                    p_ball: None,
                 };
             }
         }
-        let mut raw = self.det.detect_in(img, &search, probe);
+        let mut found = self.det.detect_in(img, &search, probe);
+        let mut raw = self.judge(state, found);
         let mut state = state;
         if raw.is_none() && state == TrackState::Track && valid.is_none() {
             // The ball left the window (a sudden turn, a fast throw): look at the whole frame now
             // rather than a frame later.
             state = TrackState::Acquire;
-            raw = self.det.detect(img, probe);
+            let whole = self.det.acquire_searches(img.width, img.height);
+            found = self.det.detect_in(img, &whole, probe);
+            raw = self.judge(state, found);
         }
+        let p_ball = found.map(|c| c.p_ball);
         probe.stage(Stage::Filter);
         let searched = search
             .first()
             .map(|s| s.rect)
             .unwrap_or(Rect::full(img.width, img.height));
+        let p_now = raw.map_or(0.0, |c| c.p_ball);
+        self.track_p = if state == TrackState::Acquire && raw.is_some() {
+            p_now
+        } else {
+            self.track_p + TRACK_P_ALPHA * (p_now - self.track_p)
+        };
         let filtered = match raw {
             Some(c) => {
                 self.misses = 0;
                 self.state = TrackState::Track;
+                self.pending.clear();
                 Some(self.filter.update(c.x, c.y, c.r))
             }
             None => {
                 self.filter.miss();
                 self.misses += 1;
-                self.state = if self.filter.state().is_none() || self.misses > self.cfg.lost_frames
+                // A track whose p_ball has stayed low is dropped, whatever its misses.
+                let weak = self.det.verifier().weak_threshold as f32;
+                self.state = if self.filter.state().is_none()
+                    || self.misses > self.cfg.lost_frames
+                    || self.track_p < weak
                 {
                     TrackState::Acquire
                 } else {
@@ -218,6 +289,7 @@ impl Tracker {
             filtered,
             searched,
             correction: self.det.correction(),
+            p_ball,
         }
     }
 }

@@ -12,6 +12,8 @@
 pub mod mining;
 pub mod samples;
 pub mod smo;
+pub mod variants;
+pub mod verifier;
 
 use crate::vision::svm::SvmModel;
 use rand::seq::SliceRandom;

@@ -7,6 +7,7 @@ use super::lut::{index, ColourSpace, ColourTable, TableFileError, SCORE_SCALE};
 use super::morphology::{bit_close_open, BitPlane, BitScratch};
 use super::plane::Plane;
 use super::svm::SvmModel;
+use super::verifier::{Evidence, Features, RegionColour, Verifier};
 use super::white::{self, Correction};
 use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicU32, Ordering};
@@ -100,13 +101,6 @@ pub struct DetectorConfig {
     pub full_pinkness: f32,
     /// Minimum overall confidence (0..1) to report a ball.
     pub min_confidence: f32,
-    /// A ball is refused when the classifier's confirming model (see [`Classifier::bundled`]) gives its
-    /// inside a mean decision value at or below this: -0.3 by default, a third of the way from its
-    /// boundary to its background margin, so only what it leans clearly against is refused (hands
-    /// and arms are well below; a tiny blurred ball in off-daylight light can be a little below
-    /// zero). It was -0.5 before the light correction, when underexposed and warm-lit balls reached
-    /// the check uncorrected.
-    pub confirm_below: f32,
     /// Pixels the confirming model scores at or below this are left out of the mask the circles are
     /// found in: -1 by default, its background margin, where its background support vectors (skin,
     /// clothing, sky) lie. A ball held in a hand or before a face then stands out of the mask on its own
@@ -141,7 +135,6 @@ impl Default for DetectorConfig {
             min_pinkness: 0.2,
             full_pinkness: 1.0,
             min_confidence: 0.12,
-            confirm_below: -0.3,
             mask_confirm_below: -1.0,
             light_correction: true,
         }
@@ -180,13 +173,11 @@ impl DetectorConfig {
         unit("max_ring", self.max_ring)?;
         unit("min_confidence", self.min_confidence)?;
         pos("full_pinkness", self.full_pinkness)?;
-        for (name, v) in [
-            ("confirm_below", self.confirm_below),
-            ("mask_confirm_below", self.mask_confirm_below),
-        ] {
-            if !v.is_finite() {
-                return Err(format!("detector.{name} must be a number, got {v}"));
-            }
+        if !self.mask_confirm_below.is_finite() {
+            return Err(format!(
+                "detector.mask_confirm_below must be a number, got {}",
+                self.mask_confirm_below
+            ));
         }
         if self.acquire_max_width < 16 {
             return Err(format!(
@@ -243,6 +234,17 @@ pub struct Circle {
     pub purity: f32,
     /// Fraction of the full-resolution rays whose colour boundary lies on the final circle.
     pub roundness: f32,
+    /// The verifier's probability that this is the ball ([`Verifier::p_ball`]; 0 until verified).
+    pub p_ball: f32,
+}
+
+/// A refined candidate with the features the verifier judged it on.
+#[derive(Debug, Clone, Copy)]
+pub struct Scored {
+    /// The circle, its `p_ball` set.
+    pub circle: Circle,
+    /// Its features.
+    pub features: Features,
 }
 
 /// The colour tables for each pixel format, compiled from one model on first use (a table takes a
@@ -459,6 +461,8 @@ pub struct Detector {
     mask_tables: [[Option<Arc<ColourTable>>; 3]; Correction::COUNT],
     /// The light correction in use ([`DetectorConfig::light_correction`]).
     correction: Correction,
+    /// Judges every refined candidate.
+    verifier: Arc<Verifier>,
 }
 
 /// A verified candidate of one pass, in full-frame pixels.
@@ -492,7 +496,19 @@ impl Detector {
             morph: BitScratch::default(),
             mask_tables: Default::default(),
             correction: Correction::NONE,
+            verifier: Arc::new(Verifier::bundled()),
         }
+    }
+
+    /// The same detector judging its candidates with this verifier instead of the bundled one.
+    pub fn with_verifier(mut self, verifier: Verifier) -> Self {
+        self.verifier = Arc::new(verifier);
+        self
+    }
+
+    /// The verifier.
+    pub fn verifier(&self) -> &Verifier {
+        &self.verifier
     }
 
     /// Compiles now every table a frame of this colour space will need (the classifier's, its
@@ -605,19 +621,37 @@ impl Detector {
         })
     }
 
-    /// The best ball in the frame, or `None`.
+    /// The ball in the frame, or `None`: the most likely candidate of a whole-frame search when its
+    /// `p_ball` reaches the verifier's operating point ([`Verifier::threshold`]).
     pub fn detect(&mut self, img: &Image, probe: &mut dyn Probe) -> Option<Circle> {
         let s = self.acquire_searches(img.width, img.height);
+        let threshold = self.verifier.threshold as f32;
         self.detect_in(img, &s, probe)
+            .filter(|c| c.p_ball >= threshold)
     }
 
-    /// The best ball found by these searches and then refined, or `None`.
+    /// The most likely candidate found by these searches, refined and verified, whatever its
+    /// `p_ball` (the caller sets the bar: see [`crate::tracking`]), or `None` when there is none.
     pub fn detect_in(
         &mut self,
         img: &Image,
         searches: &[Search],
         probe: &mut dyn Probe,
     ) -> Option<Circle> {
+        self.candidates(img, searches, probe)
+            .into_iter()
+            .map(|s| s.circle)
+            .max_by(|a, b| a.p_ball.total_cmp(&b.p_ball))
+    }
+
+    /// Every candidate these searches find, refined at full resolution and verified: the
+    /// `max_refine` best-ranked circles of the passes, each with its features and `p_ball`.
+    pub fn candidates(
+        &mut self,
+        img: &Image,
+        searches: &[Search],
+        probe: &mut dyn Probe,
+    ) -> Vec<Scored> {
         let whole = Rect::full(img.width, img.height);
         if self.cfg.light_correction && searches.iter().any(|s| s.rect == whole) {
             probe.stage(Stage::Classify);
@@ -630,22 +664,54 @@ impl Detector {
         coarse.sort_by(|a, b| self.rank(&b.0.circle).total_cmp(&self.rank(&a.0.circle)));
         coarse.truncate(self.cfg.max_refine);
         let classifier = self.active();
-        let table = classifier.table(img.format.colour_space());
-        let mut best: Option<Circle> = None;
+        let space = img.format.colour_space();
+        let table = classifier.table(space);
+        let confirm = classifier.confirm_table(space);
+        let mut out = Vec::with_capacity(coarse.len());
         probe.stage(Stage::Refine);
         for (c, s) in coarse {
             let Some(c) = self.verify(img, table, c.circle, &s, probe) else {
                 continue;
             };
-            // Candidates come in rank order and refinement hardly changes a rank: the first one
-            // that passes the checks is the answer.
-            if self.accept(&c) && self.confirmed(img, &c) {
-                best = Some(c);
-                break;
-            }
+            let features = self.features(img, table, confirm, &c, s.step);
+            let circle = Circle {
+                p_ball: self.verifier.p_ball(&features),
+                ..c
+            };
+            out.push(Scored { circle, features });
         }
         probe.end();
-        best
+        out
+    }
+
+    /// The verifier's features of a refined candidate.
+    fn features(
+        &self,
+        img: &Image,
+        table: &ColourTable,
+        confirm: Option<&ColourTable>,
+        c: &Circle,
+        step: usize,
+    ) -> Features {
+        let at = (c.x, c.y);
+        let inside = RegionColour::of(img, table, confirm, at, 0.0, 0.7 * c.r);
+        let ring = RegionColour::of(img, table, confirm, at, 1.3 * c.r, 1.8 * c.r);
+        let e = Evidence {
+            x: c.x,
+            y: c.y,
+            r: c.r,
+            step,
+            fill: c.fill,
+            ring: c.ring,
+            coverage: c.coverage,
+            support: c.support,
+            purity: c.purity,
+            roundness: c.roundness,
+            score: c.score,
+            warm: self.correction.warm,
+            gain: self.correction.gain,
+        };
+        Features::of(&e, &inside, &ring, img.width, img.height)
     }
 
     /// Refines a candidate at full resolution. When it fails the checks and its boundary lies where
@@ -715,15 +781,6 @@ impl Detector {
             score: self.confidence(k.support, coverage, k.fill, k.pinkness, purity),
             ..k
         }))
-    }
-
-    /// False when the classifier's confirming classifier is sure the inside of `c` is background (its
-    /// mean decision value within 0.7 r is at most `confirm_below`); true when there is none.
-    fn confirmed(&self, img: &Image, c: &Circle) -> bool {
-        let space = img.format.colour_space();
-        self.active().confirm_table(space).is_none_or(|t| {
-            inside_colour(img, t, c.x, c.y, 0.7 * c.r).mean > self.cfg.confirm_below
-        })
     }
 
     /// The overall confidence of a circle: the product of its supporting-edge density (capped at
@@ -873,6 +930,7 @@ impl Detector {
                     pinkness,
                     purity,
                     roundness: 1.0,
+                    p_ball: 0.0,
                 },
             });
         }
@@ -1450,22 +1508,13 @@ mod detect_tests {
 
     #[test]
     fn a_veto_level_that_is_not_a_number_is_refused_by_name() {
-        for (cfg, name) in [
-            (
-                DetectorConfig {
-                    mask_confirm_below: f32::NAN,
-                    ..DetectorConfig::default()
-                },
-                "mask_confirm_below",
-            ),
-            (
-                DetectorConfig {
-                    confirm_below: f32::INFINITY,
-                    ..DetectorConfig::default()
-                },
-                "confirm_below",
-            ),
-        ] {
+        for (cfg, name) in [(
+            DetectorConfig {
+                mask_confirm_below: f32::NAN,
+                ..DetectorConfig::default()
+            },
+            "mask_confirm_below",
+        )] {
             let e = cfg.validate().unwrap_err();
             assert!(e.contains(&format!("detector.{name}")), "{e}");
         }

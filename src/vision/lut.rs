@@ -64,10 +64,17 @@ impl ColourSpace {
     /// chroma channels within 16 of neutral). Integer arithmetic, no table.
     #[inline]
     pub fn is_highlight(self, c: [u8; 3]) -> bool {
-        let (y, cb, cr) = match self {
+        let (y, cb, cr) = self.ycc(c);
+        y >= HIGHLIGHT_LUMA && cb.abs() <= HIGHLIGHT_CHROMA && cr.abs() <= HIGHLIGHT_CHROMA
+    }
+
+    /// Full-range luma (0..255) and chroma (centred on 0) of channel values of this space, BT.601
+    /// in 8.8 fixed point. Integer arithmetic, no table.
+    #[inline]
+    pub fn ycc(self, c: [u8; 3]) -> (i32, i32, i32) {
+        match self {
             ColourSpace::Rgb => {
                 let (r, g, b) = (c[0] as i32, c[1] as i32, c[2] as i32);
-                // BT.601 in 8.8 fixed point.
                 (
                     (77 * r + 150 * g + 29 * b) >> 8,
                     (-43 * r - 85 * g + 128 * b) >> 8,
@@ -81,8 +88,7 @@ impl ColourSpace {
                 ((c[1] as i32 - 128) * 291) >> 8,
                 ((c[2] as i32 - 128) * 291) >> 8,
             ),
-        };
-        y >= HIGHLIGHT_LUMA && cb.abs() <= HIGHLIGHT_CHROMA && cr.abs() <= HIGHLIGHT_CHROMA
+        }
     }
 
     /// 8-bit RGB from channel values of this space in 8.8 fixed point (within 1 level of

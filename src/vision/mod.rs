@@ -8,5 +8,6 @@ pub mod image;
 pub mod lut;
 pub mod morphology;
 pub mod plane;
+pub mod verifier;
 pub mod svm;
 pub mod white;

@@ -1,0 +1,296 @@
+//! `balltrack train-verifier`: rebuilds the candidate verifier from labelled frames.
+
+use anyhow::{bail, Context, Result};
+use balltrack::frames::decode_image_bytes;
+use balltrack::training::verifier::{
+    build_dataset, choose_thresholds, cross_validate, fit_logistic, frame_figures, pr_curve,
+    Dataset, FrameFigures, Instance, LabelledFrame, PrPoint, Search,
+};
+use balltrack::vision::detect::{Detector, DetectorConfig};
+use balltrack::vision::image::{Image, PixelFormat};
+use clap::Args;
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+#[derive(Args, Debug)]
+pub struct VerifierArgs {
+    /// A directory of labelled frames with its truth.json (repeat for several sets).
+    #[arg(long = "set", required = true, value_name = "DIR")]
+    pub sets: Vec<PathBuf>,
+    /// A directory of background patches (.jpg) pasted into composites (e.g. the 2015 training
+    /// patches); files named ball* are left out.
+    #[arg(long, value_name = "DIR")]
+    pub patches: Option<PathBuf>,
+    /// Where to write the verifier (JSON).
+    #[arg(long, short)]
+    pub output: PathBuf,
+    /// Folds of the grouped cross-validation (all variants of a frame in one fold).
+    #[arg(long, default_value_t = 5)]
+    pub folds: usize,
+    /// Seed of the variants, composites and folds.
+    #[arg(long, default_value_t = 2015)]
+    pub seed: u64,
+    /// Also draw the out-of-fold precision-recall curve of the candidates (SVG).
+    #[arg(long, value_name = "FILE.svg")]
+    pub pr_curve: Option<PathBuf>,
+    /// Print the report as one JSON object.
+    #[arg(long)]
+    pub json: bool,
+    /// Also write every candidate (its image, label, out-of-fold p_ball and features) as CSV.
+    #[arg(long, value_name = "FILE.csv")]
+    pub dump: Option<PathBuf>,
+}
+
+/// Regularisation strengths tried; the one with the lowest out-of-fold log loss is kept.
+const LAMBDAS: [f64; 3] = [1e-3, 1e-2, 1e-1];
+
+#[derive(Serialize)]
+struct Report {
+    groups: usize,
+    instances: usize,
+    candidates: usize,
+    ball_candidates: usize,
+    lambda: f64,
+    threshold: f64,
+    weak_threshold: f64,
+    /// Out of sample (grouped CV) at the operating point, by variant.
+    out_of_sample: BTreeMap<String, FrameFigures>,
+    /// The final model on its own training data, by variant.
+    in_sample: BTreeMap<String, FrameFigures>,
+    pr_curve: Vec<PrPoint>,
+}
+
+pub fn train_verifier(a: &VerifierArgs) -> Result<ExitCode> {
+    if a.folds < 2 {
+        bail!("--folds must be at least 2, got {}", a.folds);
+    }
+    let mut frames = Vec::new();
+    for dir in &a.sets {
+        frames.extend(load_set(dir)?);
+    }
+    let patches = match &a.patches {
+        Some(d) => load_patches(d)?,
+        None => Vec::new(),
+    };
+    eprintln!(
+        "balltrack: {} labelled frames, {} patches; making variants and composites",
+        frames.len(),
+        patches.len()
+    );
+    let mut det = Detector::new(DetectorConfig::default(), balltrack::config::load_classifier(None, None).map_err(anyhow::Error::msg)?);
+    let bar = indicatif::ProgressBar::new(frames.len() as u64);
+    let ds = build_dataset(&frames, &patches, &mut det, a.seed, |i| bar.set_position(i as u64));
+    bar.finish_and_clear();
+    let positives = ds.samples.iter().filter(|s| s.label).count();
+    if positives == 0 || positives == ds.samples.len() {
+        bail!("the sets gave {positives} ball candidates of {}: both kinds are needed", ds.samples.len());
+    }
+    let (lambda, oof) = LAMBDAS
+        .iter()
+        .map(|&l| (l, cross_validate(&ds, a.folds, a.seed, l)))
+        .min_by(|x, y| log_loss(&ds, &x.1).total_cmp(&log_loss(&ds, &y.1)))
+        .expect("LAMBDAS is not empty");
+    let (threshold, weak) = choose_thresholds(&ds, &oof);
+    let all: Vec<_> = ds.samples.iter().collect();
+    let mut model = fit_logistic(&all, lambda);
+    model.threshold = threshold;
+    model.weak_threshold = weak;
+    let fitted: Vec<f32> = ds.samples.iter().map(|s| model.p_ball(&s.features)).collect();
+    let report = Report {
+        groups: ds.groups.len(),
+        instances: ds.instances.len(),
+        candidates: ds.samples.len(),
+        ball_candidates: positives,
+        lambda,
+        threshold,
+        weak_threshold: weak,
+        out_of_sample: by_variant(&ds, &oof, threshold),
+        in_sample: by_variant(&ds, &fitted, threshold),
+        pr_curve: pr_curve(&ds, &oof),
+    };
+    model.trained = serde_json::json!({
+        "by": "balltrack train-verifier",
+        "sets": a.sets.iter().map(|p| file_name(p)).collect::<Vec<_>>(),
+        "seed": a.seed, "folds": a.folds, "lambda": lambda,
+        "groups": report.groups, "candidates": report.candidates, "ball_candidates": positives,
+    });
+    model.validate().context("the trained verifier")?;
+    let text = serde_json::to_string_pretty(&model)? + "\n";
+    std::fs::write(&a.output, text).with_context(|| format!("writing {}", a.output.display()))?;
+    if let Some(svg) = &a.pr_curve {
+        draw_pr(svg, &report.pr_curve, threshold, &ds, &oof)?;
+    }
+    if let Some(path) = &a.dump {
+        dump(path, &ds, &oof)?;
+    }
+    print_report(&report, a.json)?;
+    Ok(ExitCode::SUCCESS)
+}
+
+fn file_name(p: &Path) -> String {
+    p.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()
+}
+
+fn log_loss(ds: &Dataset, p: &[f32]) -> f64 {
+    let pos = ds.samples.iter().filter(|s| s.label).count().max(1) as f64;
+    let neg = (ds.samples.len() as f64 - pos).max(1.0);
+    ds.samples
+        .iter()
+        .zip(p)
+        .map(|(s, &q)| {
+            let q = (q as f64).clamp(1e-6, 1.0 - 1e-6);
+            if s.label {
+                -q.ln() / pos
+            } else {
+                -(1.0 - q).ln() / neg
+            }
+        })
+        .sum()
+}
+
+/// Whole-frame figures by variant ("ALL" for every variant, "window" for the window searches).
+fn by_variant(ds: &Dataset, p: &[f32], t: f64) -> BTreeMap<String, FrameFigures> {
+    let mut names: Vec<&str> = ds.instances.iter().map(|i| i.variant.as_str()).collect();
+    names.sort();
+    names.dedup();
+    let whole = |i: &Instance| i.search == Search::Whole;
+    let mut out: BTreeMap<String, FrameFigures> = names
+        .into_iter()
+        .map(|n| (n.to_string(), frame_figures(ds, p, t, |i| whole(i) && i.variant == n)))
+        .collect();
+    out.insert("ALL".into(), frame_figures(ds, p, t, whole));
+    out.insert("window".into(), frame_figures(ds, p, t, |i| !whole(i)));
+    out
+}
+
+fn print_report(r: &Report, json: bool) -> Result<()> {
+    if json {
+        println!("{}", serde_json::to_string(r)?);
+        return Ok(());
+    }
+    println!(
+        "{} frames, {} images searched, {} candidates ({} of them the ball); lambda {}",
+        r.groups, r.instances, r.candidates, r.ball_candidates, r.lambda
+    );
+    println!("operating point p_ball >= {:.2}; confirmed over time >= {:.2}", r.threshold, r.weak_threshold);
+    println!("{:<26} {:>22} {:>22}", "variant", "out of sample det/false", "in sample det/false");
+    for (name, o) in &r.out_of_sample {
+        let i = &r.in_sample[name];
+        let pct = |f: &FrameFigures| {
+            format!("{:5.1} % / {:4.1} %", 100.0 * f.detection_rate(), 100.0 * f.false_rate())
+        };
+        println!("{name:<26} {:>22} {:>22}", pct(o), pct(i));
+    }
+    Ok(())
+}
+
+fn draw_pr(path: &Path, pr: &[PrPoint], t: f64, ds: &Dataset, p: &[f32]) -> Result<()> {
+    use plotters::prelude::*;
+    let root = SVGBackend::new(path, (640, 480)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption("verifier, out of sample: candidates' precision vs recall", ("sans-serif", 18))
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(46)
+        .build_cartesian_2d(0.0f64..1.0, 0.0f64..1.0)
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    chart
+        .configure_mesh()
+        .x_desc("recall")
+        .y_desc("precision")
+        .draw()
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    chart
+        .draw_series(LineSeries::new(pr.iter().map(|q| (q.recall, q.precision)), &BLUE))
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let op = pr
+        .iter()
+        .min_by(|a, b| (a.threshold - t).abs().total_cmp(&(b.threshold - t).abs()));
+    if let Some(q) = op {
+        chart
+            .draw_series(std::iter::once(Circle::new((q.recall, q.precision), 5, RED.filled())))
+            .map_err(|e| anyhow::anyhow!("{e}"))?
+            .label(format!("operating point p_ball >= {t:.2}"))
+            .legend(|(x, y)| Circle::new((x, y), 4, RED.filled()));
+    }
+    let _ = (ds, p);
+    chart
+        .configure_series_labels()
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    root.present().map_err(|e| anyhow::anyhow!("{e}"))?;
+    Ok(())
+}
+
+fn load_set(dir: &Path) -> Result<Vec<LabelledFrame>> {
+    let truth_path = dir.join("truth.json");
+    let truth = balltrack::truth::load(&truth_path).map_err(anyhow::Error::msg)?;
+    let set = file_name(dir);
+    let mut out = Vec::new();
+    for e in truth {
+        let Some(file) = &e.file else {
+            bail!("{}: an entry has no \"file\"", truth_path.display());
+        };
+        let path = dir.join(file);
+        let bytes = std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
+        let rgb = decode_image_bytes(&bytes, PixelFormat::Rgb24)
+            .map_err(|m| anyhow::anyhow!("{}: {m}", path.display()))?;
+        let ball = match (e.present, e.x, e.y, e.r) {
+            (true, Some(x), Some(y), Some(r)) => Some((x as f32, y as f32, r as f32)),
+            _ => None,
+        };
+        out.push(LabelledFrame {
+            group: format!("{set}/{file}"),
+            rgb,
+            ball,
+        });
+    }
+    Ok(out)
+}
+
+fn load_patches(dir: &Path) -> Result<Vec<Image>> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .with_context(|| format!("reading --patches {}", dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            let name = file_name(p);
+            name.ends_with(".jpg") && !name.starts_with("ball")
+        })
+        .collect();
+    files.sort();
+    files
+        .iter()
+        .map(|p| {
+            let bytes = std::fs::read(p).with_context(|| format!("reading {}", p.display()))?;
+            decode_image_bytes(&bytes, PixelFormat::Rgb24)
+                .map_err(|m| anyhow::anyhow!("{}: {m}", p.display()))
+        })
+        .collect()
+}
+
+fn dump(path: &Path, ds: &Dataset, oof: &[f32]) -> Result<()> {
+    use balltrack::vision::verifier::FEATURE_NAMES;
+    let mut w = csv::Writer::from_path(path).with_context(|| format!("creating {}", path.display()))?;
+    let mut head = vec!["frame", "variant", "search", "present", "label", "p_oof"];
+    head.extend(FEATURE_NAMES);
+    w.write_record(&head)?;
+    for (s, p) in ds.samples.iter().zip(oof) {
+        let i = &ds.instances[s.instance];
+        let mut row = vec![
+            ds.groups[i.group].clone(),
+            i.variant.clone(),
+            format!("{:?}", i.search).to_lowercase(),
+            (i.present as u8).to_string(),
+            (s.label as u8).to_string(),
+            format!("{p:.4}"),
+        ];
+        row.extend(s.features.values.iter().map(|v| format!("{v:.4}")));
+        w.write_record(&row)?;
+    }
+    w.flush()?;
+    Ok(())
+}

@@ -1,0 +1,545 @@
+//! Training the candidate verifier ([`crate::vision::verifier`]) from labelled frames.
+//!
+//! 1. [`build_dataset`]: every labelled frame is re-made ([`super::variants`]: light, size, blur,
+//!    noise, compression), once with its ball painted out, and as composites with distractors pasted
+//!    in. The detector runs on each (a whole-frame search, and a window search where the ball is or
+//!    was, as TRACK would look); every candidate it refines becomes a sample: its features, and
+//!    whether it matches the truth (centre within max(3 px, r / 2), as [`crate::truth::score`] counts).
+//! 2. [`cross_validate`]: grouped k-fold; all the variants and composites of one source frame are in
+//!    the same fold, so each frame is judged by a model that never saw it.
+//! 3. [`fit_logistic`]: L2-regularised logistic regression on standardised features, by Newton's
+//!    method, classes weighed equally.
+//! 4. The operating point is read off the out-of-fold predictions ([`choose_thresholds`]).
+
+use super::variants::{self, SplitMix, DISTRACTORS};
+use crate::frames::convert_rgb;
+use crate::vision::detect::{Detector, NoProbe};
+use crate::vision::image::{Image, PixelFormat};
+use crate::vision::verifier::{Features, Verifier, FEATURE_NAMES, N_FEATURES};
+use nalgebra::{DMatrix, DVector};
+use serde::Serialize;
+
+/// A labelled frame: RGB pixels and the ball (x, y, r) when present.
+pub struct LabelledFrame {
+    /// A name for the frame (its set and file); the unit of cross-validation.
+    pub group: String,
+    /// The pixels, RGB.
+    pub rgb: Image,
+    /// The ball, full-frame pixels, when present.
+    pub ball: Option<(f32, f32, f32)>,
+}
+
+/// How an instance was searched.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Search {
+    /// The whole frame, as ACQUIRE and `--stills` search it.
+    Whole,
+    /// A window where the ball is or was, as TRACK searches it.
+    Window,
+}
+
+/// One searched image.
+#[derive(Debug, Clone, Serialize)]
+pub struct Instance {
+    /// Index into [`Dataset::groups`].
+    pub group: usize,
+    /// The variant's name (`original`, `dark x0.55`, ..., `ball removed`, `composite`, ...).
+    pub variant: String,
+    /// Whether the ball is in the image.
+    pub present: bool,
+    /// How it was searched.
+    pub search: Search,
+}
+
+/// One candidate: its features and whether it is the ball.
+#[derive(Debug, Clone)]
+pub struct Sample {
+    /// Index into [`Dataset::instances`].
+    pub instance: usize,
+    /// Its features.
+    pub features: Features,
+    /// True when it matches the truth.
+    pub label: bool,
+}
+
+/// Everything the verifier is trained and scored on.
+#[derive(Debug, Default)]
+pub struct Dataset {
+    /// The source frames' names.
+    pub groups: Vec<String>,
+    /// The searched images.
+    pub instances: Vec<Instance>,
+    /// The candidates.
+    pub samples: Vec<Sample>,
+}
+
+/// Composites made of each frame: this many with the ball left in, as many with it painted out.
+const COMPOSITES_EACH: usize = 2;
+/// Small-ball composites made of each frame with a ball.
+const SMALL_BALLS_EACH: usize = 3;
+/// Distractors pasted into each composite.
+const DISTRACTORS_EACH: usize = 3;
+
+impl Dataset {
+    fn add(
+        &mut self,
+        det: &mut Detector,
+        group: usize,
+        variant: &str,
+        rgb: &Image,
+        ball: Option<(f32, f32, f32)>,
+        window_at: Option<(f32, f32, f32)>,
+    ) {
+        let img = convert_rgb(rgb, PixelFormat::YCbCr24);
+        let whole = det.acquire_searches(img.width, img.height);
+        self.collect(det, &img, &whole, group, variant, ball, Search::Whole);
+        if let Some((x, y, r)) = window_at {
+            let s = det.track_search(img.width, img.height, x, y, r, 0.5 * r);
+            if let Some(s) = s {
+                self.collect(det, &img, &[s], group, variant, ball, Search::Window);
+            }
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn collect(
+        &mut self,
+        det: &mut Detector,
+        img: &Image,
+        searches: &[crate::vision::detect::Search],
+        group: usize,
+        variant: &str,
+        ball: Option<(f32, f32, f32)>,
+        search: Search,
+    ) {
+        let instance = self.instances.len();
+        self.instances.push(Instance {
+            group,
+            variant: variant.to_string(),
+            present: ball.is_some(),
+            search,
+        });
+        for s in det.candidates(img, searches, &mut NoProbe) {
+            let c = s.circle;
+            let label = ball.is_some_and(|(x, y, r)| {
+                ((c.x - x).hypot(c.y - y) as f64) <= (3.0f64).max(r as f64 / 2.0)
+            });
+            self.samples.push(Sample {
+                instance,
+                features: s.features,
+                label,
+            });
+        }
+    }
+}
+
+/// Builds the dataset from labelled frames and background patches (RGB), deterministically.
+pub fn build_dataset(
+    frames: &[LabelledFrame],
+    patches: &[Image],
+    det: &mut Detector,
+    seed: u64,
+    mut progress: impl FnMut(usize),
+) -> Dataset {
+    let mut ds = Dataset::default();
+    for (g, f) in frames.iter().enumerate() {
+        ds.groups.push(f.group.clone());
+        let mut rng = SplitMix::new(seed ^ (g as u64).wrapping_mul(0x9e37_79b9));
+        for (name, v) in variants::training_variants() {
+            let (img, s) = v.apply(&f.rgb, &mut rng);
+            let ball = f.ball.map(|(x, y, r)| (x * s, y * s, r * s));
+            ds.add(det, g, name, &img, ball, ball);
+        }
+        let removed = match f.ball {
+            Some((x, y, r)) => {
+                let img = variants::paint_out(&f.rgb, x, y, 1.5 * r + 3.0);
+                ds.add(det, g, "ball removed", &img, None, f.ball);
+                img
+            }
+            None => f.rgb.clone(),
+        };
+        if let Some(ball) = f.ball {
+            small_balls(&mut ds, det, g, &f.rgb, &removed, ball, &mut rng);
+        }
+        for k in 0..2 * COMPOSITES_EACH {
+            let (base, ball) = if k < COMPOSITES_EACH {
+                (&f.rgb, f.ball)
+            } else {
+                (&removed, None)
+            };
+            let mut img = base.clone();
+            let mut placed = Vec::new();
+            for _ in 0..DISTRACTORS_EACH {
+                if let Some(at) = place(&img, f.ball, &placed, &mut rng) {
+                    let kind = DISTRACTORS[rng.below(DISTRACTORS.len())];
+                    variants::paste(&mut img, kind, (at.0, at.1), at.2, patches, &mut rng);
+                    placed.push(at);
+                }
+            }
+            let name = if ball.is_some() {
+                "composite"
+            } else {
+                "composite, ball removed"
+            };
+            ds.add(det, g, name, &img, ball, placed.first().copied().or(f.ball));
+        }
+        progress(g + 1);
+    }
+    ds
+}
+
+/// Small-ball composites: the frame's own ball shrunk to 3.5 .. 12 px of radius (as from
+/// altitude) and pasted elsewhere into the frame with the ball painted out.
+fn small_balls(
+    ds: &mut Dataset,
+    det: &mut Detector,
+    g: usize,
+    rgb: &Image,
+    removed: &Image,
+    ball: (f32, f32, f32),
+    rng: &mut SplitMix,
+) {
+    for _ in 0..SMALL_BALLS_EACH {
+        let target = (3.5f32.ln() + rng.unit() * (12.0f32.ln() - 3.5f32.ln())).exp();
+        let at = place(removed, None, &[], rng);
+        if ball.2 < target * 1.25 {
+            continue;
+        }
+        let Some((x, y, _)) = at else { continue };
+        let mut img = removed.clone();
+        let r = variants::paste_ball(&mut img, rgb, ball, target / ball.2, (x, y));
+        let b = Some((x, y, r));
+        ds.add(det, g, "small ball", &img, b, b);
+    }
+}
+
+/// A place and size for a distractor: away from the ball and from the others, inside the frame.
+fn place(
+    img: &Image,
+    ball: Option<(f32, f32, f32)>,
+    placed: &[(f32, f32, f32)],
+    rng: &mut SplitMix,
+) -> Option<(f32, f32, f32)> {
+    let short = img.width.min(img.height) as f32;
+    let (lo, hi) = (4.0f32, (0.12 * short).clamp(6.0, 60.0));
+    for _ in 0..20 {
+        let r = (lo.ln() + rng.unit() * (hi.ln() - lo.ln())).exp();
+        let m = 2.2 * r;
+        if img.width as f32 <= 2.0 * m || img.height as f32 <= 2.0 * m {
+            continue;
+        }
+        let (x, y) = (
+            rng.range(m, img.width as f32 - m),
+            rng.range(m, img.height as f32 - m),
+        );
+        let clear = ball
+            .iter()
+            .chain(placed)
+            .all(|&(bx, by, br)| (x - bx).hypot(y - by) > 2.0 * br + 2.5 * r);
+        if clear {
+            return Some((x, y, r));
+        }
+    }
+    None
+}
+
+/// Standardisation of the features: means and scales (standard deviations with a floor).
+fn standardise(samples: &[&Sample]) -> (Vec<f64>, Vec<f64>) {
+    let n = samples.len().max(1) as f64;
+    let mut mean = vec![0.0; N_FEATURES];
+    let mut sq = vec![0.0; N_FEATURES];
+    for s in samples {
+        for (k, &v) in s.features.values.iter().enumerate() {
+            let v = if v.is_finite() { v as f64 } else { 0.0 };
+            mean[k] += v / n;
+            sq[k] += v * v / n;
+        }
+    }
+    let scale = mean
+        .iter()
+        .zip(&sq)
+        .map(|(m, q)| (q - m * m).max(0.0).sqrt().max(1e-3))
+        .collect();
+    (mean, scale)
+}
+
+/// Fits an L2-regularised logistic regression (penalty `lambda` per unit of total sample weight,
+/// on the standardised weights, not the bias), classes weighed equally.
+pub fn fit_logistic(samples: &[&Sample], lambda: f64) -> Verifier {
+    let (mean, scale) = standardise(samples);
+    let d = N_FEATURES + 1;
+    let n = samples.len();
+    let x = DMatrix::from_fn(n, d, |i, k| {
+        if k == N_FEATURES {
+            return 1.0;
+        }
+        let v = samples[i].features.values[k];
+        let v = if v.is_finite() { v as f64 } else { mean[k] };
+        (v - mean[k]) / scale[k]
+    });
+    let pos = samples.iter().filter(|s| s.label).count().max(1) as f64;
+    let neg = (n as f64 - pos).max(1.0);
+    let wt: Vec<f64> = samples
+        .iter()
+        .map(|s| if s.label { 0.5 / pos } else { 0.5 / neg })
+        .collect();
+    let mut beta = DVector::<f64>::zeros(d);
+    for _ in 0..50 {
+        let z = &x * &beta;
+        let mut g = DVector::<f64>::zeros(d);
+        let mut h = DMatrix::<f64>::zeros(d, d);
+        for i in 0..n {
+            let p = 1.0 / (1.0 + (-z[i].clamp(-40.0, 40.0)).exp());
+            let y = samples[i].label as u8 as f64;
+            let row = x.row(i);
+            g += row.transpose() * (wt[i] * (p - y));
+            h += row.transpose() * row * (wt[i] * p * (1.0 - p));
+        }
+        for k in 0..N_FEATURES {
+            g[k] += lambda * beta[k];
+            h[(k, k)] += lambda;
+        }
+        h[(N_FEATURES, N_FEATURES)] += 1e-9;
+        let Some(step) = h.cholesky().map(|c| c.solve(&g)) else {
+            break;
+        };
+        beta -= &step;
+        if step.amax() < 1e-10 {
+            break;
+        }
+    }
+    Verifier {
+        kind: "logistic".into(),
+        features: FEATURE_NAMES.iter().map(|s| s.to_string()).collect(),
+        mean,
+        scale,
+        weights: beta.iter().take(N_FEATURES).copied().collect(),
+        bias: beta[N_FEATURES],
+        threshold: 0.5,
+        weak_threshold: 0.5,
+        trained: serde_json::Value::Null,
+    }
+}
+
+/// The fold of each group: the groups in name order, dealt round-robin after a seeded shuffle.
+pub fn folds_of(groups: &[String], k: usize, seed: u64) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..groups.len()).collect();
+    order.sort_by(|&a, &b| groups[a].cmp(&groups[b]));
+    let mut rng = SplitMix::new(seed);
+    for i in (1..order.len()).rev() {
+        order.swap(i, rng.below(i + 1));
+    }
+    let mut fold = vec![0; groups.len()];
+    for (i, &g) in order.iter().enumerate() {
+        fold[g] = i % k.max(1);
+    }
+    fold
+}
+
+/// Out-of-fold `p_ball` of every sample: each predicted by a model fitted without its group's fold.
+pub fn cross_validate(ds: &Dataset, k: usize, seed: u64, lambda: f64) -> Vec<f32> {
+    let fold = folds_of(&ds.groups, k, seed);
+    let fold_of = |s: &Sample| fold[ds.instances[s.instance].group];
+    let mut out = vec![0.0f32; ds.samples.len()];
+    for f in 0..k {
+        let train: Vec<&Sample> = ds.samples.iter().filter(|s| fold_of(s) != f).collect();
+        let m = fit_logistic(&train, lambda);
+        for (i, s) in ds.samples.iter().enumerate() {
+            if fold_of(s) == f {
+                out[i] = m.p_ball(&s.features);
+            }
+        }
+    }
+    out
+}
+
+/// Frame-level figures at one threshold: the detector reports the most likely candidate of an
+/// image when its `p_ball` reaches the threshold.
+#[derive(Debug, Clone, Copy, Default, Serialize, PartialEq)]
+pub struct FrameFigures {
+    /// Images counted.
+    pub frames: usize,
+    /// Images with the ball.
+    pub present: usize,
+    /// Images where the ball was reported.
+    pub detected: usize,
+    /// Images where something else was reported.
+    pub false_detections: usize,
+}
+
+impl FrameFigures {
+    /// Detected over present.
+    pub fn detection_rate(&self) -> f64 {
+        self.detected as f64 / self.present.max(1) as f64
+    }
+
+    /// False detections over frames.
+    pub fn false_rate(&self) -> f64 {
+        self.false_detections as f64 / self.frames.max(1) as f64
+    }
+}
+
+/// The figures of the instances `keep` selects, with these per-sample probabilities.
+pub fn frame_figures(
+    ds: &Dataset,
+    p: &[f32],
+    threshold: f64,
+    keep: impl Fn(&Instance) -> bool,
+) -> FrameFigures {
+    let mut best: Vec<Option<(f32, bool)>> = vec![None; ds.instances.len()];
+    for (s, &pi) in ds.samples.iter().zip(p) {
+        let b = &mut best[s.instance];
+        if b.is_none_or(|(q, _)| pi > q) {
+            *b = Some((pi, s.label));
+        }
+    }
+    let mut f = FrameFigures::default();
+    for (inst, b) in ds.instances.iter().zip(&best) {
+        if !keep(inst) {
+            continue;
+        }
+        f.frames += 1;
+        f.present += inst.present as usize;
+        match b {
+            Some((q, true)) if *q as f64 >= threshold => f.detected += 1,
+            Some((q, false)) if *q as f64 >= threshold => f.false_detections += 1,
+            _ => {}
+        }
+    }
+    f
+}
+
+/// One point of the candidate-level precision-recall curve.
+#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
+pub struct PrPoint {
+    /// The threshold.
+    pub threshold: f64,
+    /// Of the candidates at or above it, the fraction that are the ball.
+    pub precision: f64,
+    /// Of the ball candidates, the fraction at or above it.
+    pub recall: f64,
+}
+
+/// The precision-recall curve of the candidates at thresholds 0.02, 0.04, ..., 0.98.
+pub fn pr_curve(ds: &Dataset, p: &[f32]) -> Vec<PrPoint> {
+    let positives = ds.samples.iter().filter(|s| s.label).count().max(1) as f64;
+    (1..50)
+        .map(|i| {
+            let t = i as f64 / 50.0;
+            let (mut tp, mut fp) = (0usize, 0usize);
+            for (s, &pi) in ds.samples.iter().zip(p) {
+                if pi as f64 >= t {
+                    if s.label {
+                        tp += 1;
+                    } else {
+                        fp += 1;
+                    }
+                }
+            }
+            PrPoint {
+                threshold: t,
+                precision: if tp + fp == 0 { 1.0 } else { tp as f64 / (tp + fp) as f64 },
+                recall: tp as f64 / positives,
+            }
+        })
+        .collect()
+}
+
+/// The operating points, read off out-of-fold probabilities over a grid of 0.02 steps:
+/// `threshold` (one frame alone, whole-frame searches) maximises detection minus four times the
+/// false rate (a false lock costs a wrong distance and a lost ball, a miss only a frame);
+/// `weak_threshold` (a window that follows a track, or a candidate confirmed over time) does the
+/// the same over the window searches, kept between half of `threshold` and `threshold` (a window
+/// is where clutter is met when the ball has left: its bar may be lower, not much lower).
+pub fn choose_thresholds(ds: &Dataset, p: &[f32]) -> (f64, f64) {
+    let best = |cost: f64, search: Search| {
+        let mut arg = (f64::NEG_INFINITY, 0.5);
+        for i in 1..50 {
+            let t = i as f64 / 50.0;
+            let f = frame_figures(ds, p, t, |i| i.search == search);
+            let v = f.detection_rate() - cost * f.false_rate();
+            if v > arg.0 + 1e-12 {
+                arg = (v, t);
+            }
+        }
+        arg.1
+    };
+    let strong = best(4.0, Search::Whole);
+    let weak = best(4.0, Search::Window).clamp(0.5 * strong, strong);
+    (strong, weak)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample(instance: usize, v: f32, label: bool) -> Sample {
+        let mut features = Features::default();
+        features.values[0] = v;
+        features.values[1] = 0.3 * v * v;
+        Sample {
+            instance,
+            features,
+            label,
+        }
+    }
+
+    #[test]
+    fn logistic_regression_learns_a_separating_feature_and_is_deterministic() {
+        let samples: Vec<Sample> = (0..200)
+            .map(|i| {
+                let v = (i as f32 / 200.0) * 4.0 - 2.0;
+                sample(0, v, v + 0.3 * ((i * 7919) % 13) as f32 / 13.0 > 0.2)
+            })
+            .collect();
+        let refs: Vec<&Sample> = samples.iter().collect();
+        let m = fit_logistic(&refs, 1e-3);
+        assert!(m.validate().is_ok());
+        assert!(m.weights[0] > 1.0, "{:?}", m.weights);
+        let hi = m.p_ball(&sample(0, 1.5, true).features);
+        let lo = m.p_ball(&sample(0, -1.5, false).features);
+        assert!(hi > 0.9 && lo < 0.1, "{hi} {lo}");
+        assert_eq!(m, fit_logistic(&refs, 1e-3));
+    }
+
+    #[test]
+    fn every_group_lands_in_one_fold_and_folds_are_balanced() {
+        let groups: Vec<String> = (0..10).map(|i| format!("g{i}")).collect();
+        let f = folds_of(&groups, 5, 1);
+        for k in 0..5 {
+            assert_eq!(f.iter().filter(|&&x| x == k).count(), 2);
+        }
+        assert_eq!(f, folds_of(&groups, 5, 1));
+    }
+
+    #[test]
+    fn frame_figures_count_the_most_likely_candidate_of_each_image() {
+        let mut ds = Dataset {
+            groups: vec!["a".into()],
+            ..Dataset::default()
+        };
+        for present in [true, true, false] {
+            ds.instances.push(Instance {
+                group: 0,
+                variant: "x".into(),
+                present,
+                search: Search::Whole,
+            });
+        }
+        ds.samples = vec![
+            sample(0, 0.0, true),
+            sample(0, 0.0, false),
+            sample(1, 0.0, false),
+            sample(2, 0.0, false),
+        ];
+        let p = [0.9, 0.6, 0.7, 0.4];
+        let f = frame_figures(&ds, &p, 0.5, |_| true);
+        assert_eq!((f.frames, f.present, f.detected, f.false_detections), (3, 2, 1, 1));
+        let f = frame_figures(&ds, &p, 0.8, |_| true);
+        assert_eq!((f.detected, f.false_detections), (1, 0));
+        let pr = pr_curve(&ds, &p);
+        assert_eq!(pr[0].recall, 1.0);
+        assert!(pr.iter().all(|q| (0.0..=1.0).contains(&q.precision)));
+    }
+}
