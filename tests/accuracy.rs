@@ -135,9 +135,9 @@ fn shared_recording_meets_the_targets_with_and_without_the_filter() {
 }
 
 /// Under warm light (red x1.08, green x0.95, blue x0.78: tungsten-like) and in a dim exposure (x0.55)
-/// the 2015 model calls the ball background; with the tables corrected for the light read from the
+/// the 2015 model calls (most of) the ball background; with the tables corrected for the light read from the
 /// frames' white patch the bundled sample is still tracked nearly throughout, and with the correction
-/// off it is not.
+/// off it is found in fewer frames.
 #[test]
 fn the_bundled_sample_in_warm_or_dim_light_is_tracked_with_light_correction() {
     let dir = common::sample();
@@ -152,18 +152,21 @@ fn the_bundled_sample_in_warm_or_dim_light_is_tracked_with_light_correction() {
             let found = run_with(&dir, false, PixelFormat::YCbCr24, cfg.clone(), Some(light));
             truth::score(&t, &found)
         };
+        let corrected = run(&cfg);
         check(
             &format!("{name} light, corrected"),
-            &run(&cfg),
+            &corrected,
             0.9,
             0.05,
             1.5,
             4.0,
         );
+        // The verifier accepts a ball less pink than the old fixed checks did, so some of these
+        // balls are found uncorrected too; the correction must still find more of them.
         let without = run(&off);
         assert!(
-            without.detection_rate.unwrap() < 0.5,
-            "{name} light without correction: the ball is found in {:?} of the frames, so this light does not test the correction",
+            without.detection_rate.unwrap() < corrected.detection_rate.unwrap(),
+            "{name} light without correction: the ball is found in {:?} of the frames, as many as with it, so this light does not test the correction",
             without.detection_rate
         );
     }
@@ -180,7 +183,7 @@ fn shared_stills_do_not_regress() {
     let dir = data.join("stills");
     let t = truth::load(&dir.join("truth.json")).unwrap();
     let s = truth::score(&t, &run(&dir, true, PixelFormat::YCbCr24));
-    check("stills", &s, 0.97, 0.09, 1.5, 4.0);
+    check("stills", &s, 0.97, 0.02, 1.5, 4.0);
 }
 
 /// The compiled tables disagree with the exact SVM on at most 0.5 % of the pixels of the shared frames

@@ -22,7 +22,7 @@ fn track_writes_one_row_per_frame_with_the_documented_header() {
     let mut lines = text.lines();
     assert_eq!(
         lines.next().unwrap(),
-        "frame,source,t_us,detected,x,y,r,score,state,raw_x,raw_y,raw_r,warm_cast,gain,error"
+        "frame,source,t_us,detected,x,y,r,score,p_ball,state,raw_x,raw_y,raw_r,warm_cast,gain,error"
     );
     let rows: Vec<&str> = lines.collect();
     assert_eq!(rows.len(), 41);

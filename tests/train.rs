@@ -2,6 +2,13 @@
 
 mod common;
 
+/// A colour model with the bundled confirming model beside it, as the candidate verifier was
+/// trained with (its features include the confirming model's view): two colour models are
+/// compared here under the verifier they would be used with.
+fn paired(m: balltrack::vision::svm::SvmModel) -> Classifier {
+    Classifier::new(m).with_confirm(Classifier::bundled_confirm())
+}
+
 use balltrack::training::mining::{self, LabelledFrame};
 use balltrack::training::samples::{CircleLabelling, ColourSet};
 use balltrack::training::{train, Agreement, TrainParams};
@@ -123,9 +130,9 @@ fn retrained_2015_model_agrees_with_the_2015_model_and_tracks_as_well() {
         (rec.clone(), rec.join("truth.json")),
     ] {
         let frames = labelled(&dir, &truth_file);
-        let a = mining::evaluate(&Classifier::new(ours.clone()), &frames);
-        let b = mining::evaluate(&Classifier::new(old.clone()), &frames);
-        let c = mining::evaluate(&Classifier::new(ours_png.clone()), &frames);
+        let a = mining::evaluate(&paired(ours.clone()), &frames);
+        let b = mining::evaluate(&paired(old.clone()), &frames);
+        let c = mining::evaluate(&paired(ours_png.clone()), &frames);
         let (da, db) = (a.detection_rate.unwrap(), b.detection_rate.unwrap());
         let (fa, fb) = (a.false_rate.unwrap(), b.false_rate.unwrap());
         eprintln!(
@@ -150,8 +157,18 @@ fn retrained_2015_model_agrees_with_the_2015_model_and_tracks_as_well() {
             "{}: false {fa} vs {fb}",
             dir.display()
         );
-        assert_eq!(c.detection_rate, b.detection_rate, "{}", dir.display());
-        assert_eq!(c.false_rate, b.false_rate, "{}", dir.display());
+        // The verifier's p_ball of a marginal frame may sit at its operating point, so the
+        // libjpeg-pixel model is held within one frame of the 2015 model too.
+        assert!(
+            (c.detection_rate.unwrap() - db).abs() <= 1.0 / present as f64 + 1e-3,
+            "{}: {c:?} vs {b:?}",
+            dir.display()
+        );
+        assert!(
+            (c.false_rate.unwrap() - fb).abs() <= one_frame,
+            "{}: {c:?} vs {b:?}",
+            dir.display()
+        );
     }
 }
 
@@ -204,16 +221,18 @@ fn a_model_mined_on_the_recording_stays_within_a_frame_of_the_2015_model_on_the_
     assert_eq!(rounds.last().unwrap().false_detections, 0, "{rounds:?}");
     let stills = data.join("stills");
     let held_out = labelled(&stills, &stills.join("truth.json"));
-    let new = mining::evaluate(&Classifier::new(model), &held_out);
-    let old = mining::evaluate(&Classifier::new(default_model()), &held_out);
+    let new = mining::evaluate(&paired(model), &held_out);
+    let old = mining::evaluate(&paired(default_model()), &held_out);
     eprintln!("stills: trained {new:?}\n2015 {old:?}");
     let one_frame = 1.0 / held_out.len() as f64 + 1e-3;
     assert!(
         new.false_rate.unwrap() <= old.false_rate.unwrap() + one_frame,
         "{new:?} vs {old:?}"
     );
+    // One frame of detection is one of the frames with the ball.
+    let one_present = 1.0 / held_out.iter().filter(|f| f.truth.present).count() as f64 + 1e-3;
     assert!(
-        new.detection_rate.unwrap() >= old.detection_rate.unwrap() - one_frame,
+        new.detection_rate.unwrap() >= old.detection_rate.unwrap() - one_present,
         "{new:?} vs {old:?}"
     );
 }

@@ -94,7 +94,8 @@ pub struct RegionColour {
     pub pink: f32,
     /// Its standard deviation.
     pub pink_spread: f32,
-    /// Mean decision value of the confirming model (0 without one).
+    /// Mean decision value of the confirming model (not a number without one: the verifier then
+    /// takes its training mean).
     pub confirm: f32,
     /// Mean luma, 0..1.
     pub luma: f32,
@@ -117,6 +118,7 @@ struct Sums {
     s: [f64; 5],
     q: [f64; 4],
     confirm: f64,
+    has_confirm: bool,
 }
 
 impl RegionColour {
@@ -133,7 +135,10 @@ impl RegionColour {
         let space = img.format.colour_space();
         let stride = (2.0 * r1 / 14.0).max(1.0);
         let (a2, b2) = (r0 * r0, r1 * r1);
-        let mut sums = Sums::default();
+        let mut sums = Sums {
+            has_confirm: confirm.is_some(),
+            ..Sums::default()
+        };
         let mut y = (cy - r1).max(0.0);
         while y <= (cy + r1).min(img.height as f32 - 1.0) {
             let mut x = (cx - r1).max(0.0);
@@ -187,6 +192,7 @@ impl Sums {
         if self.n == 0 {
             return RegionColour {
                 glare,
+                confirm: f32::NAN,
                 ..RegionColour::default()
             };
         }
@@ -196,7 +202,11 @@ impl Sums {
         RegionColour {
             pink: mean(0) as f32,
             pink_spread: var(0).sqrt() as f32,
-            confirm: (self.confirm / n) as f32,
+            confirm: if self.has_confirm {
+                (self.confirm / n) as f32
+            } else {
+                f32::NAN
+            },
             luma: mean(1) as f32,
             luma_spread: var(1).sqrt() as f32,
             chroma_spread: (var(2) + var(3)).sqrt() as f32,

@@ -1,0 +1,167 @@
+//! The candidate verifier and the tracker's use of time: frames without the ball give no detection,
+//! a confirmed track survives a missed frame, clutter met after the ball has left is not reported,
+//! and the bundled verifier is what its script rebuilds.
+
+mod common;
+
+use balltrack::frames::{self, convert_rgb, DecodeOptions};
+use balltrack::tracking::{TrackState, Tracker, TrackerConfig};
+use balltrack::training::variants::{paint_out, paste, Distractor};
+use balltrack::training::variants::SplitMix;
+use balltrack::vision::detect::{Circle, Classifier, Detector, DetectorConfig, NoProbe};
+use balltrack::vision::image::{Image, PixelFormat};
+
+/// The bundled sample's frames, RGB.
+fn sample_frames() -> Vec<Image> {
+    let mut src = frames::open(
+        &common::sample(),
+        DecodeOptions {
+            format: PixelFormat::Rgb24,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let mut out = Vec::new();
+    while let Some(f) = src.next_frame() {
+        out.push(f.unwrap().image);
+    }
+    out
+}
+
+fn detector() -> Detector {
+    Detector::new(DetectorConfig::default(), Classifier::bundled())
+}
+
+fn ycc(img: &Image) -> Image {
+    convert_rgb(img, PixelFormat::YCbCr24)
+}
+
+/// The ball of a frame as the detector finds it on its own.
+fn ball_of(det: &mut Detector, img: &Image) -> Circle {
+    det.detect(&ycc(img), &mut NoProbe)
+        .expect("the bundled sample shows the ball in every frame")
+}
+
+#[test]
+fn frames_with_the_ball_painted_out_give_no_detection() {
+    let mut det = detector();
+    let frames = sample_frames();
+    let mut checked = 0;
+    for img in frames.iter().step_by(5) {
+        let b = ball_of(&mut det, img);
+        let removed = paint_out(img, b.x, b.y, 1.5 * b.r + 3.0);
+        let found = det.detect(&ycc(&removed), &mut NoProbe);
+        assert!(found.is_none(), "ball painted out at {b:?}, found {found:?}");
+        checked += 1;
+    }
+    assert!(checked >= 8);
+}
+
+#[test]
+fn the_shared_ball_absent_still_gives_no_detection() {
+    let Some(data) = common::shared_data() else {
+        return;
+    };
+    let bytes = std::fs::read(data.join("stills/ball_s_16.jpg")).unwrap();
+    let img = frames::decode_image_bytes(&bytes, PixelFormat::YCbCr24).unwrap();
+    let found = detector().detect(&img, &mut NoProbe);
+    assert!(found.is_none(), "ball_s_16 has no ball; found {found:?}");
+}
+
+#[test]
+fn a_confirmed_track_survives_a_one_frame_miss() {
+    let frames = sample_frames();
+    let mut det = detector();
+    let b = ball_of(&mut det, &frames[10]);
+    let mut tracker = Tracker::new(det, TrackerConfig::default());
+    for img in &frames[..10] {
+        assert!(tracker.process(&ycc(img), &mut NoProbe).raw.is_some());
+    }
+    let missed = paint_out(&frames[10], b.x, b.y, 1.5 * b.r + 3.0);
+    let res = tracker.process(&ycc(&missed), &mut NoProbe);
+    assert!(res.raw.is_none(), "{res:?}");
+    assert_eq!(tracker.state(), TrackState::Lost);
+    for (i, img) in frames[11..16].iter().enumerate() {
+        let res = tracker.process(&ycc(img), &mut NoProbe);
+        assert!(res.raw.is_some(), "frame {}: {res:?}", 11 + i);
+        assert_ne!(res.state, TrackState::Acquire, "frame {}: the track was dropped", 11 + i);
+    }
+}
+
+#[test]
+fn clutter_met_after_the_ball_has_left_is_not_reported() {
+    let frames = sample_frames();
+    let mut det = detector();
+    let mut tracker = Tracker::new(detector(), TrackerConfig::default());
+    for img in &frames[..8] {
+        assert!(tracker.process(&ycc(img), &mut NoProbe).raw.is_some());
+    }
+    let mut rng = SplitMix::new(5);
+    let (mut states, mut reported) = (Vec::new(), Vec::new());
+    for (k, img) in frames[8..28].iter().enumerate() {
+        let b = ball_of(&mut det, img);
+        let mut gone = paint_out(img, b.x, b.y, 1.5 * b.r + 3.0);
+        // Red and orange clutter of the ball's size where it was and beside it.
+        for (i, kind) in [Distractor::Disc, Distractor::Ellipse, Distractor::Seats]
+            .into_iter()
+            .enumerate()
+        {
+            let at = (b.x + (i as f32 - 1.0) * 3.0 * b.r, b.y + 0.5 * b.r);
+            paste(&mut gone, kind, at, b.r, &[], &mut rng);
+        }
+        let res = tracker.process(&ycc(&gone), &mut NoProbe);
+        states.push(tracker.state());
+        if res.raw.is_some() {
+            reported.push((k + 1, res.raw));
+        }
+    }
+    // The track is let go at once and never continued onto the clutter beside it ...
+    assert_eq!(states[0], TrackState::Lost);
+    assert!(
+        reported.iter().all(|(k, _)| *k > 3),
+        "reported after the ball left: {reported:?}"
+    );
+    // ... and a whole-frame search takes clutter for the ball at most once in 20 frames (the
+    // verifier's single-frame false rate on such composites, out of sample, is a few per cent).
+    assert!(reported.len() <= 1, "reported after the ball left: {reported:?}");
+    assert!(states[3..].iter().any(|&s| s == TrackState::Acquire), "{states:?}");
+}
+
+/// `scripts/train-verifier.sh` rebuilds `firmware/models/verifier.json` to the byte. Training is a
+/// few seconds of floating point whose libm calls may round differently on other machines kinds, so
+/// this is checked where the bundled model is made (x86_64).
+#[cfg(target_arch = "x86_64")]
+#[test]
+fn the_bundled_verifier_is_rebuilt_byte_for_byte_by_its_script() {
+    let Some(data) = common::shared_data() else {
+        return;
+    };
+    let out = tempfile::tempdir().unwrap();
+    let model = out.path().join("verifier.json");
+    let (set1, set2, patches) = (
+        data.join("stills"),
+        data.join("recordings/sunny_720x480"),
+        data.join("svm/train"),
+    );
+    let (code, _, err) = common::balltrack(&[
+        "train-verifier",
+        "--set",
+        set1.to_str().unwrap(),
+        "--set",
+        set2.to_str().unwrap(),
+        "--patches",
+        patches.to_str().unwrap(),
+        "--seed",
+        "2015",
+        "--folds",
+        "5",
+        "-o",
+        model.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let bundled = std::fs::read(common::repo().join("firmware/models/verifier.json")).unwrap();
+    assert!(
+        std::fs::read(&model).unwrap() == bundled,
+        "firmware/models/verifier.json is not what scripts/train-verifier.sh makes: rerun it"
+    );
+}
