@@ -165,3 +165,27 @@ fn the_bundled_verifier_is_rebuilt_byte_for_byte_by_its_script() {
         "firmware/models/verifier.json is not what scripts/train-verifier.sh makes: rerun it"
     );
 }
+
+#[test]
+fn the_known_ball_size_limits_the_radii_searched() {
+    use balltrack::tracking::ball::BallSize;
+    let frames = sample_frames();
+    // The sample's ball has a radius of about 22 px at 720 px wide (focal length 573 px): a 0.3 m
+    // ball at about 3.9 m.
+    let track = |range_m: [f64; 2]| {
+        let cfg = TrackerConfig {
+            ball: Some(BallSize {
+                diameter_m: 0.3,
+                range_m,
+            }),
+            ..TrackerConfig::default()
+        };
+        let mut tracker = Tracker::new(detector(), cfg);
+        frames[..10]
+            .iter()
+            .filter(|img| tracker.process(&ycc(img), &mut NoProbe).raw.is_some())
+            .count()
+    };
+    assert_eq!(track([3.0, 6.0]), 10);
+    assert_eq!(track([20.0, 40.0]), 0, "a ball 20-40 m away is a few pixels across");
+}

@@ -88,6 +88,15 @@ pub struct InputArgs {
     /// The candidate verifier (JSON, from `balltrack train-verifier`). Default: the bundled one.
     #[arg(long)]
     pub verifier: Option<PathBuf>,
+    /// The ball's diameter, metres: with --range, only the radii it can have are searched.
+    #[arg(long, value_name = "METRES", requires = "range")]
+    pub ball_diameter: Option<f64>,
+    /// The nearest and farthest range the ball is expected at, metres (with --ball-diameter).
+    #[arg(long, num_args = 2, value_names = ["NEAR", "FAR"], requires = "ball_diameter")]
+    pub range: Option<Vec<f64>>,
+    /// The camera's focal length in pixels at the frames' size (default: the C920's, scaled).
+    #[arg(long, value_name = "PX")]
+    pub focal_px: Option<f64>,
     /// Treat every frame as an independent image: no tracking state, no filter.
     #[arg(long)]
     pub stills: bool,

@@ -6,6 +6,7 @@ use balltrack::frames::{self, DecodeOptions, Frame, FrameSource};
 use balltrack::output::TrackRecord;
 use balltrack::tracking::{TrackResult, TrackState, Tracker, TrackerConfig};
 use balltrack::vision::detect::{Detector, DetectorConfig, NoProbe, Probe};
+use balltrack::tracking::ball::BallSize;
 use balltrack::vision::verifier::Verifier;
 
 /// The tracker built from the arguments.
@@ -29,8 +30,27 @@ impl Session {
             let v = Verifier::load(path).with_context(|| format!("--verifier {}", path.display()))?;
             det = det.with_verifier(v);
         }
+        let ball = match (args.ball_diameter, args.range.as_deref()) {
+            (Some(d), Some(&[near, far])) => {
+                let b = BallSize {
+                    diameter_m: d,
+                    range_m: [near, far],
+                };
+                b.validate().map_err(|m| anyhow::anyhow!("--ball-diameter/--range: {m}"))?;
+                Some(b)
+            }
+            _ => None,
+        };
+        if let Some(f) = args.focal_px.filter(|f| !(f.is_finite() && *f > 0.0)) {
+            anyhow::bail!("--focal-px must be > 0, got {f}");
+        }
+        let tracker_cfg = TrackerConfig {
+            ball,
+            focal_px: args.focal_px,
+            ..TrackerConfig::default()
+        };
         Ok(Session {
-            tracker: Tracker::new(det, TrackerConfig::default()),
+            tracker: Tracker::new(det, tracker_cfg),
             stills: args.stills,
             last_size: (0, 0),
         })

@@ -1,6 +1,8 @@
 //! Frame-to-frame tracking: ACQUIRE (whole frame, coarse), TRACK (a window around the predicted
 //! position, subsampled to the ball's size), LOST (a widening window), and the lag-free filter.
 
+pub mod ball;
+
 use crate::vision::detect::{Circle, Detector, Probe, Search, Stage};
 use crate::vision::filter::{BallFilter, BallState, FilterConfig};
 use crate::vision::image::{Image, Rect};
@@ -40,6 +42,14 @@ pub struct TrackerConfig {
     pub lost_frames: u32,
     /// The TRACK window reaches this many frames of the current speed beyond the prediction.
     pub speed_margin_frames: f32,
+    /// The ball's known size and range band: only the radii it can have are searched (set from the
+    /// config's `[ball]` or `--ball-diameter`, not from `[tracker]`).
+    #[serde(skip)]
+    pub ball: Option<ball::BallSize>,
+    /// The camera's focal length in pixels at the frames' width, for `ball` (default: the C920's,
+    /// 1528 px at 1920 wide, scaled to the frame).
+    #[serde(skip)]
+    pub focal_px: Option<f64>,
 }
 
 impl Default for TrackerConfig {
@@ -48,6 +58,8 @@ impl Default for TrackerConfig {
             filter: FilterConfig::default(),
             lost_frames: 2,
             speed_margin_frames: 2.0,
+            ball: None,
+            focal_px: None,
         }
     }
 }
@@ -76,6 +88,9 @@ struct Pending {
     /// Frames ago, counted when the next frame is processed.
     age: u32,
 }
+
+/// The Logitech C920's focal length, pixels, at 1920 x 1080.
+pub const C920_FOCAL_PX_AT_1920: f64 = 1528.0;
 
 /// Frames a weak candidate waits for a consistent one (2 of 3 frames).
 const CONFIRM_WITHIN: u32 = 2;
@@ -209,6 +224,13 @@ impl Tracker {
         self.process_partial(img, None, probe)
     }
 
+    /// The focal length in pixels for frames `width` wide ([`TrackerConfig::focal_px`]).
+    pub fn focal_px(&self, width: usize) -> f64 {
+        self.cfg
+            .focal_px
+            .unwrap_or(C920_FOCAL_PX_AT_1920 * width as f64 / 1920.0)
+    }
+
     /// Processes a frame of which only `valid` was decoded (`None`: all of it).
     pub fn process_partial(
         &mut self,
@@ -216,6 +238,10 @@ impl Tracker {
         valid: Option<Rect>,
         probe: &mut dyn Probe,
     ) -> TrackResult {
+        if let Some(b) = self.cfg.ball {
+            let band = b.radius_band(self.focal_px(img.width));
+            self.det.set_radius_band(Some(band));
+        }
         let state = self.state;
         let search = self.search(img);
         // A search outside the decoded part would read stale pixels: search the whole frame next time.

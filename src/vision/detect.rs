@@ -463,6 +463,8 @@ pub struct Detector {
     correction: Correction,
     /// Judges every refined candidate.
     verifier: Arc<Verifier>,
+    /// The radii the ball can have (full-frame pixels), when its size and range are known.
+    radius_band: Option<(f32, f32)>,
 }
 
 /// A verified candidate of one pass, in full-frame pixels.
@@ -497,7 +499,19 @@ impl Detector {
             mask_tables: Default::default(),
             correction: Correction::NONE,
             verifier: Arc::new(Verifier::bundled()),
+            radius_band: None,
         }
+    }
+
+    /// Searches only radii in `lo..=hi` full-frame pixels (the ball's known size over its range
+    /// band), or every radius the settings allow (`None`).
+    pub fn set_radius_band(&mut self, band: Option<(f32, f32)>) {
+        self.radius_band = band.filter(|(lo, hi)| lo.is_finite() && hi.is_finite() && lo < hi);
+    }
+
+    /// The radius band searched ([`Detector::set_radius_band`]).
+    pub fn radius_band(&self) -> Option<(f32, f32)> {
+        self.radius_band
     }
 
     /// The same detector judging its candidates with this verifier instead of the bundled one.
@@ -573,8 +587,11 @@ impl Detector {
     /// The whole-frame search for a frame of this size: one pass per octave of radius, each subsampled
     /// so its radii span about `acquire_min_radius_work` to 4x that in working pixels.
     pub fn acquire_searches(&self, width: usize, height: usize) -> Vec<Search> {
-        let r_min = self.cfg.min_radius_px;
-        let r_max = (width.min(height) as f32 * self.cfg.max_radius_frac).max(r_min + 1.0);
+        let (band_lo, band_hi) = self.radius_band.unwrap_or((0.0, f32::INFINITY));
+        let r_min = self.cfg.min_radius_px.max(band_lo);
+        let r_max = (width.min(height) as f32 * self.cfg.max_radius_frac)
+            .min(band_hi)
+            .max(r_min + 1.0);
         let rw = self.cfg.acquire_min_radius_work;
         let by_width = width.div_ceil(self.cfg.acquire_max_width).max(1);
         let mut step = by_width.max((r_min / rw).floor().max(1.0) as usize);
@@ -612,11 +629,13 @@ impl Detector {
     ) -> Option<Search> {
         let step = (r / self.cfg.track_radius_work).round().max(1.0) as usize;
         let rect = Rect::around(x, y, 1.9 * r + margin + 2.0 * step as f32, width, height)?;
+        let (lo, hi) = self.radius_band.unwrap_or((0.0, f32::INFINITY));
+        let r_min = (0.6 * r).max(self.cfg.min_radius_px * 0.75).max(lo);
         Some(Search {
             rect,
             step,
-            r_min: (0.6 * r).max(self.cfg.min_radius_px * 0.75),
-            r_max: 1.5 * r + 2.0,
+            r_min,
+            r_max: (1.5 * r + 2.0).min(hi).max(r_min + 1.0),
             max_candidates: self.cfg.track_candidates,
         })
     }
