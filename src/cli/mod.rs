@@ -9,6 +9,7 @@ mod gimbal_cmd;
 mod laser_cmd;
 mod locate_cmd;
 mod plot_cmd;
+mod pr_plot;
 mod run;
 mod session;
 mod sync_cmd;

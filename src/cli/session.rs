@@ -106,6 +106,7 @@ pub fn run_frames(
         searched: balltrack::vision::image::Rect::full(0, 0),
         correction: Default::default(),
         p_ball: None,
+        best: None,
     };
     loop {
         session.hint(src);

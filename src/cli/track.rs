@@ -5,6 +5,7 @@ use super::InputArgs;
 use anyhow::{bail, Context, Result};
 use balltrack::frames::Frame;
 use balltrack::tracking::TrackResult;
+use balltrack::training::verifier::PrPoint;
 use balltrack::truth::{self, Detection};
 use clap::Args;
 use std::io::Write;
@@ -30,9 +31,13 @@ pub struct EvalArgs {
     /// Ground truth in the format of ../shared/data/*/truth.json.
     #[arg(long)]
     pub truth: PathBuf,
-    /// Print the scores as one JSON object.
+    /// Print the scores as one JSON object (with the precision-recall points).
     #[arg(long)]
     pub json: bool,
+    /// Draw the precision-recall curve of the verifier's single-frame decisions (SVG): each frame's
+    /// most likely candidate, reported at thresholds 0.02 .. 0.98 of its p_ball.
+    #[arg(long, value_name = "FILE.svg")]
+    pub pr_curve: Option<PathBuf>,
 }
 
 pub fn track(args: &TrackArgs) -> Result<ExitCode> {
@@ -150,11 +155,19 @@ pub fn eval(args: &EvalArgs) -> Result<ExitCode> {
     let mut session = Session::new(&args.input)?;
     let mut src = open_source(&args.input)?;
     let mut dets = Vec::new();
+    let mut best = Vec::new();
+    let mut best_p = Vec::new();
     run_frames(
         &mut session,
         src.as_mut(),
         args.input.max_frames,
-        |_, _, rec| {
+        |_, res, rec| {
+            best.push(Detection {
+                frame: rec.frame,
+                source: rec.source.clone(),
+                found: res.best.map(|c| (c.x as f64, c.y as f64, c.r as f64)),
+            });
+            best_p.push(res.best.map_or(0.0, |c| c.p_ball));
             let found = match (rec.x, rec.y, rec.r) {
                 (Some(x), Some(y), Some(r)) => Some((x as f64, y as f64, r as f64)),
                 _ => None,
@@ -168,8 +181,16 @@ pub fn eval(args: &EvalArgs) -> Result<ExitCode> {
         },
     )?;
     let s = truth::score(&truth, &dets);
+    let pr = pr_points(&truth, &best, &best_p);
+    let threshold = session.tracker.detector().verifier().threshold;
+    if let Some(svg) = &args.pr_curve {
+        super::pr_plot::draw(svg, "verifier: precision vs recall per frame", &pr, threshold)?;
+    }
     if args.json {
-        println!("{}", serde_json::to_string(&s)?);
+        let mut v = serde_json::to_value(&s)?;
+        v["pr_curve"] = serde_json::to_value(&pr)?;
+        v["threshold"] = threshold.into();
+        println!("{v}");
     } else {
         for l in &s.lines {
             println!("{l}");
@@ -191,4 +212,33 @@ pub fn eval(args: &EvalArgs) -> Result<ExitCode> {
         );
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The precision and recall of reporting each frame's most likely candidate when its `p_ball`
+/// reaches a threshold, at thresholds 0.02 .. 0.98 (scored like [`truth::score`]).
+fn pr_points(truth: &[truth::TruthEntry], best: &[Detection], p: &[f32]) -> Vec<PrPoint> {
+    (1..50)
+        .map(|i| {
+            let t = i as f64 / 50.0;
+            let dets: Vec<Detection> = best
+                .iter()
+                .zip(p)
+                .map(|(d, &q)| Detection {
+                    found: d.found.filter(|_| q as f64 >= t),
+                    ..d.clone()
+                })
+                .collect();
+            let s = truth::score(truth, &dets);
+            let reported = s.true_detections + s.false_detections;
+            PrPoint {
+                threshold: t,
+                precision: if reported == 0 {
+                    1.0
+                } else {
+                    s.true_detections as f64 / reported as f64
+                },
+                recall: s.detection_rate.unwrap_or(0.0),
+            }
+        })
+        .collect()
 }

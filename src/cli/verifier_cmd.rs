@@ -120,7 +120,12 @@ pub fn train_verifier(a: &VerifierArgs) -> Result<ExitCode> {
     let text = serde_json::to_string_pretty(&model)? + "\n";
     std::fs::write(&a.output, text).with_context(|| format!("writing {}", a.output.display()))?;
     if let Some(svg) = &a.pr_curve {
-        draw_pr(svg, &report.pr_curve, threshold, &ds, &oof)?;
+        super::pr_plot::draw(
+            svg,
+            "verifier, out of sample: candidates' precision vs recall",
+            &report.pr_curve,
+            threshold,
+        )?;
     }
     if let Some(path) = &a.dump {
         dump(path, &ds, &oof)?;
@@ -186,46 +191,6 @@ fn print_report(r: &Report, json: bool) -> Result<()> {
     Ok(())
 }
 
-fn draw_pr(path: &Path, pr: &[PrPoint], t: f64, ds: &Dataset, p: &[f32]) -> Result<()> {
-    use plotters::prelude::*;
-    let root = SVGBackend::new(path, (640, 480)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| anyhow::anyhow!("{e}"))?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption("verifier, out of sample: candidates' precision vs recall", ("sans-serif", 18))
-        .margin(12)
-        .x_label_area_size(36)
-        .y_label_area_size(46)
-        .build_cartesian_2d(0.0f64..1.0, 0.0f64..1.0)
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
-    chart
-        .configure_mesh()
-        .x_desc("recall")
-        .y_desc("precision")
-        .draw()
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
-    chart
-        .draw_series(LineSeries::new(pr.iter().map(|q| (q.recall, q.precision)), &BLUE))
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
-    let op = pr
-        .iter()
-        .min_by(|a, b| (a.threshold - t).abs().total_cmp(&(b.threshold - t).abs()));
-    if let Some(q) = op {
-        chart
-            .draw_series(std::iter::once(Circle::new((q.recall, q.precision), 5, RED.filled())))
-            .map_err(|e| anyhow::anyhow!("{e}"))?
-            .label(format!("operating point p_ball >= {t:.2}"))
-            .legend(|(x, y)| Circle::new((x, y), 4, RED.filled()));
-    }
-    let _ = (ds, p);
-    chart
-        .configure_series_labels()
-        .border_style(BLACK)
-        .draw()
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
-    root.present().map_err(|e| anyhow::anyhow!("{e}"))?;
-    Ok(())
-}
-
 fn load_set(dir: &Path) -> Result<Vec<LabelledFrame>> {
     let truth_path = dir.join("truth.json");
     let truth = balltrack::truth::load(&truth_path).map_err(anyhow::Error::msg)?;
@@ -275,12 +240,14 @@ fn load_patches(dir: &Path) -> Result<Vec<Image>> {
 fn dump(path: &Path, ds: &Dataset, oof: &[f32]) -> Result<()> {
     use balltrack::vision::verifier::FEATURE_NAMES;
     let mut w = csv::Writer::from_path(path).with_context(|| format!("creating {}", path.display()))?;
-    let mut head = vec!["frame", "variant", "search", "present", "label", "p_oof"];
+    let mut head = vec!["image", "frame", "variant", "search", "present", "label", "p_oof"];
     head.extend(FEATURE_NAMES);
+    head.extend(["x", "y"]);
     w.write_record(&head)?;
     for (s, p) in ds.samples.iter().zip(oof) {
         let i = &ds.instances[s.instance];
         let mut row = vec![
+            s.instance.to_string(),
             ds.groups[i.group].clone(),
             i.variant.clone(),
             format!("{:?}", i.search).to_lowercase(),
@@ -289,6 +256,7 @@ fn dump(path: &Path, ds: &Dataset, oof: &[f32]) -> Result<()> {
             format!("{p:.4}"),
         ];
         row.extend(s.features.values.iter().map(|v| format!("{v:.4}")));
+        row.extend([format!("{:.1}", s.x), format!("{:.1}", s.y)]);
         w.write_record(&row)?;
     }
     w.flush()?;

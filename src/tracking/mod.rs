@@ -79,6 +79,8 @@ pub struct TrackResult {
     pub correction: Correction,
     /// The verifier's `p_ball` of the most likely candidate searched, reported or not.
     pub p_ball: Option<f32>,
+    /// That candidate (for scoring the verifier's decisions against truth).
+    pub best: Option<Circle>,
 }
 
 /// A candidate below the single-frame operating point, kept to be confirmed by the next frames.
@@ -259,6 +261,7 @@ impl Tracker {
                     searched: v,
                     correction: self.det.correction(),
                     p_ball: None,
+                    best: None,
                 };
             }
         }
@@ -316,6 +319,7 @@ impl Tracker {
             searched,
             correction: self.det.correction(),
             p_ball,
+            best: found,
         }
     }
 }

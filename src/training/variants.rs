@@ -275,17 +275,20 @@ pub const DISTRACTORS: [Distractor; 6] = [
     Distractor::Seats,
 ];
 
-/// Colours of things that are not the ball but that a colour model may take for it.
-const CLUTTER: [[f32; 3]; 8] = [
+/// Colours of things that are not the ball but that a colour model may take for it: red, orange,
+/// coral, maroon, red-orange, skin. (A round, shaded disc of a pink or magenta shade is a ball of
+/// another shade, not a distractor; those shades are used only for shapes no ball has.)
+const CLUTTER: [[f32; 3]; 6] = [
     [200.0, 35.0, 40.0],
     [235.0, 120.0, 35.0],
     [250.0, 128.0, 100.0],
     [130.0, 20.0, 40.0],
-    [185.0, 70.0, 90.0],
     [225.0, 90.0, 70.0],
-    [210.0, 60.0, 110.0],
     [240.0, 160.0, 130.0],
 ];
+
+/// Lip, sign and fabric shades nearer the ball's, for flattened ellipses, dots and checks.
+const PINKISH: [[f32; 3]; 2] = [[185.0, 70.0, 90.0], [210.0, 60.0, 110.0]];
 
 /// Pastes a distractor of size about `r` at `(cx, cy)` into an RGB frame. `patches` are the RGB
 /// background patches drawn from for [`Distractor::Patch`].
@@ -297,7 +300,11 @@ pub fn paste(
     patches: &[Image],
     rng: &mut SplitMix,
 ) {
-    let colour = CLUTTER[rng.below(CLUTTER.len())];
+    let pick = rng.below(CLUTTER.len() + PINKISH.len());
+    let colour = match (kind, pick.checked_sub(CLUTTER.len())) {
+        (Distractor::Ellipse | Distractor::Dots | Distractor::Checks, Some(k)) => PINKISH[k],
+        _ => CLUTTER[pick % CLUTTER.len()],
+    };
     let light = [245.0, 240.0, 235.0];
     let dark = colour.map(|v| v * 0.35);
     let patch = (!patches.is_empty()).then(|| &patches[rng.below(patches.len())]);

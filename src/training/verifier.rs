@@ -61,6 +61,10 @@ pub struct Sample {
     pub features: Features,
     /// True when it matches the truth.
     pub label: bool,
+    /// Its centre, full-frame pixels of the searched image.
+    pub x: f32,
+    /// Its centre row.
+    pub y: f32,
 }
 
 /// Everything the verifier is trained and scored on.
@@ -129,6 +133,8 @@ impl Dataset {
                 instance,
                 features: s.features,
                 label,
+                x: c.x,
+                y: c.y,
             });
         }
     }
@@ -482,6 +488,8 @@ mod tests {
             instance,
             features,
             label,
+            x: 0.0,
+            y: 0.0,
         }
     }
 
