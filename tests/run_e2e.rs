@@ -751,8 +751,10 @@ fn in_warm_light_the_run_compiles_corrected_tables_and_finds_the_ball() {
     let rows = rows(&frames_csv);
     assert_eq!(rows.len(), 41, "a record per frame: {err}");
     let without = found(&rows);
+    // The verifier accepts a ball less pink than the old fixed checks did (28 of 41 are found
+    // uncorrected, 4 before it): the correction must still find clearly more.
     assert!(
-        without < 20,
-        "without it {without} of 41: the light does not test the correction"
+        without + 5 <= best,
+        "without it {without} of 41, with it {best}: the light does not test the correction"
     );
 }

@@ -6,8 +6,8 @@ mod common;
 
 use balltrack::frames::{self, convert_rgb, DecodeOptions};
 use balltrack::tracking::{TrackState, Tracker, TrackerConfig};
-use balltrack::training::variants::{paint_out, paste, Distractor};
 use balltrack::training::variants::SplitMix;
+use balltrack::training::variants::{paint_out, paste, Distractor};
 use balltrack::vision::detect::{Circle, Classifier, Detector, DetectorConfig, NoProbe};
 use balltrack::vision::image::{Image, PixelFormat};
 
@@ -51,7 +51,10 @@ fn frames_with_the_ball_painted_out_give_no_detection() {
         let b = ball_of(&mut det, img);
         let removed = paint_out(img, b.x, b.y, 1.5 * b.r + 3.0);
         let found = det.detect(&ycc(&removed), &mut NoProbe);
-        assert!(found.is_none(), "ball painted out at {b:?}, found {found:?}");
+        assert!(
+            found.is_none(),
+            "ball painted out at {b:?}, found {found:?}"
+        );
         checked += 1;
     }
     assert!(checked >= 8);
@@ -84,7 +87,12 @@ fn a_confirmed_track_survives_a_one_frame_miss() {
     for (i, img) in frames[11..16].iter().enumerate() {
         let res = tracker.process(&ycc(img), &mut NoProbe);
         assert!(res.raw.is_some(), "frame {}: {res:?}", 11 + i);
-        assert_ne!(res.state, TrackState::Acquire, "frame {}: the track was dropped", 11 + i);
+        assert_ne!(
+            res.state,
+            TrackState::Acquire,
+            "frame {}: the track was dropped",
+            11 + i
+        );
     }
 }
 
@@ -123,8 +131,11 @@ fn clutter_met_after_the_ball_has_left_is_not_reported() {
     );
     // ... and a whole-frame search takes clutter for the ball at most once in 20 frames (the
     // verifier's single-frame false rate on such composites, out of sample, is a few per cent).
-    assert!(reported.len() <= 1, "reported after the ball left: {reported:?}");
-    assert!(states[3..].iter().any(|&s| s == TrackState::Acquire), "{states:?}");
+    assert!(
+        reported.len() <= 1,
+        "reported after the ball left: {reported:?}"
+    );
+    assert!(states[3..].contains(&TrackState::Acquire), "{states:?}");
 }
 
 /// `scripts/train-verifier.sh` rebuilds `firmware/models/verifier.json` to the byte. Training is a
@@ -187,5 +198,9 @@ fn the_known_ball_size_limits_the_radii_searched() {
             .count()
     };
     assert_eq!(track([3.0, 6.0]), 10);
-    assert_eq!(track([20.0, 40.0]), 0, "a ball 20-40 m away is a few pixels across");
+    assert_eq!(
+        track([20.0, 40.0]),
+        0,
+        "a ball 20-40 m away is a few pixels across"
+    );
 }

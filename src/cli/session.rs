@@ -4,9 +4,9 @@ use super::InputArgs;
 use anyhow::{Context, Result};
 use balltrack::frames::{self, DecodeOptions, Frame, FrameSource};
 use balltrack::output::TrackRecord;
+use balltrack::tracking::ball::BallSize;
 use balltrack::tracking::{TrackResult, TrackState, Tracker, TrackerConfig};
 use balltrack::vision::detect::{Detector, DetectorConfig, NoProbe, Probe};
-use balltrack::tracking::ball::BallSize;
 use balltrack::vision::verifier::Verifier;
 
 /// The tracker built from the arguments.
@@ -27,7 +27,8 @@ impl Session {
         };
         let mut det = Detector::new(cfg, classifier);
         if let Some(path) = &args.verifier {
-            let v = Verifier::load(path).with_context(|| format!("--verifier {}", path.display()))?;
+            let v =
+                Verifier::load(path).with_context(|| format!("--verifier {}", path.display()))?;
             det = det.with_verifier(v);
         }
         let ball = match (args.ball_diameter, args.range.as_deref()) {
@@ -36,7 +37,8 @@ impl Session {
                     diameter_m: d,
                     range_m: [near, far],
                 };
-                b.validate().map_err(|m| anyhow::anyhow!("--ball-diameter/--range: {m}"))?;
+                b.validate()
+                    .map_err(|m| anyhow::anyhow!("--ball-diameter/--range: {m}"))?;
                 Some(b)
             }
             _ => None,

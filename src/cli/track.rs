@@ -184,7 +184,12 @@ pub fn eval(args: &EvalArgs) -> Result<ExitCode> {
     let pr = pr_points(&truth, &best, &best_p);
     let threshold = session.tracker.detector().verifier().threshold;
     if let Some(svg) = &args.pr_curve {
-        super::pr_plot::draw(svg, "verifier: precision vs recall per frame", &pr, threshold)?;
+        super::pr_plot::draw(
+            svg,
+            "verifier: precision vs recall per frame",
+            &pr,
+            threshold,
+        )?;
     }
     if args.json {
         let mut v = serde_json::to_value(&s)?;

@@ -79,13 +79,21 @@ pub fn train_verifier(a: &VerifierArgs) -> Result<ExitCode> {
         frames.len(),
         patches.len()
     );
-    let mut det = Detector::new(DetectorConfig::default(), balltrack::config::load_classifier(None, None).map_err(anyhow::Error::msg)?);
+    let mut det = Detector::new(
+        DetectorConfig::default(),
+        balltrack::config::load_classifier(None, None).map_err(anyhow::Error::msg)?,
+    );
     let bar = indicatif::ProgressBar::new(frames.len() as u64);
-    let ds = build_dataset(&frames, &patches, &mut det, a.seed, |i| bar.set_position(i as u64));
+    let ds = build_dataset(&frames, &patches, &mut det, a.seed, |i| {
+        bar.set_position(i as u64)
+    });
     bar.finish_and_clear();
     let positives = ds.samples.iter().filter(|s| s.label).count();
     if positives == 0 || positives == ds.samples.len() {
-        bail!("the sets gave {positives} ball candidates of {}: both kinds are needed", ds.samples.len());
+        bail!(
+            "the sets gave {positives} ball candidates of {}: both kinds are needed",
+            ds.samples.len()
+        );
     }
     let (lambda, oof) = LAMBDAS
         .iter()
@@ -97,7 +105,11 @@ pub fn train_verifier(a: &VerifierArgs) -> Result<ExitCode> {
     let mut model = fit_logistic(&all, lambda);
     model.threshold = threshold;
     model.weak_threshold = weak;
-    let fitted: Vec<f32> = ds.samples.iter().map(|s| model.p_ball(&s.features)).collect();
+    let fitted: Vec<f32> = ds
+        .samples
+        .iter()
+        .map(|s| model.p_ball(&s.features))
+        .collect();
     let report = Report {
         groups: ds.groups.len(),
         instances: ds.instances.len(),
@@ -135,7 +147,9 @@ pub fn train_verifier(a: &VerifierArgs) -> Result<ExitCode> {
 }
 
 fn file_name(p: &Path) -> String {
-    p.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()
+    p.file_name()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default()
 }
 
 fn log_loss(ds: &Dataset, p: &[f32]) -> f64 {
@@ -163,7 +177,12 @@ fn by_variant(ds: &Dataset, p: &[f32], t: f64) -> BTreeMap<String, FrameFigures>
     let whole = |i: &Instance| i.search == Search::Whole;
     let mut out: BTreeMap<String, FrameFigures> = names
         .into_iter()
-        .map(|n| (n.to_string(), frame_figures(ds, p, t, |i| whole(i) && i.variant == n)))
+        .map(|n| {
+            (
+                n.to_string(),
+                frame_figures(ds, p, t, |i| whole(i) && i.variant == n),
+            )
+        })
         .collect();
     out.insert("ALL".into(), frame_figures(ds, p, t, whole));
     out.insert("window".into(), frame_figures(ds, p, t, |i| !whole(i)));
@@ -179,12 +198,22 @@ fn print_report(r: &Report, json: bool) -> Result<()> {
         "{} frames, {} images searched, {} candidates ({} of them the ball); lambda {}",
         r.groups, r.instances, r.candidates, r.ball_candidates, r.lambda
     );
-    println!("operating point p_ball >= {:.2}; confirmed over time >= {:.2}", r.threshold, r.weak_threshold);
-    println!("{:<26} {:>22} {:>22}", "variant", "out of sample det/false", "in sample det/false");
+    println!(
+        "operating point p_ball >= {:.2}; confirmed over time >= {:.2}",
+        r.threshold, r.weak_threshold
+    );
+    println!(
+        "{:<26} {:>22} {:>22}",
+        "variant", "out of sample det/false", "in sample det/false"
+    );
     for (name, o) in &r.out_of_sample {
         let i = &r.in_sample[name];
         let pct = |f: &FrameFigures| {
-            format!("{:5.1} % / {:4.1} %", 100.0 * f.detection_rate(), 100.0 * f.false_rate())
+            format!(
+                "{:5.1} % / {:4.1} %",
+                100.0 * f.detection_rate(),
+                100.0 * f.false_rate()
+            )
         };
         println!("{name:<26} {:>22} {:>22}", pct(o), pct(i));
     }
@@ -239,8 +268,11 @@ fn load_patches(dir: &Path) -> Result<Vec<Image>> {
 
 fn dump(path: &Path, ds: &Dataset, oof: &[f32]) -> Result<()> {
     use balltrack::vision::verifier::FEATURE_NAMES;
-    let mut w = csv::Writer::from_path(path).with_context(|| format!("creating {}", path.display()))?;
-    let mut head = vec!["image", "frame", "variant", "search", "present", "label", "p_oof"];
+    let mut w =
+        csv::Writer::from_path(path).with_context(|| format!("creating {}", path.display()))?;
+    let mut head = vec![
+        "image", "frame", "variant", "search", "present", "label", "p_oof",
+    ];
     head.extend(FEATURE_NAMES);
     head.extend(["x", "y"]);
     w.write_record(&head)?;

@@ -28,7 +28,10 @@ impl BallSize {
     pub fn validate(&self) -> Result<(), String> {
         let [near, far] = self.range_m;
         if !(self.diameter_m.is_finite() && self.diameter_m > 0.0) {
-            return Err(format!("ball.diameter_m must be > 0, got {}", self.diameter_m));
+            return Err(format!(
+                "ball.diameter_m must be > 0, got {}",
+                self.diameter_m
+            ));
         }
         if !(near.is_finite() && far.is_finite() && near > 0.0 && far >= near) {
             return Err(format!(
@@ -57,7 +60,7 @@ impl BallSize {
     pub fn range_consistent(&self, r_px: f64, distance_m: f64, focal_px: f64) -> bool {
         let implied = self.radius_at(distance_m, focal_px);
         let ratio = r_px / implied;
-        ratio.is_finite() && ratio <= RANGE_AGREEMENT && ratio >= 1.0 / RANGE_AGREEMENT
+        (1.0 / RANGE_AGREEMENT..=RANGE_AGREEMENT).contains(&ratio)
     }
 }
 

@@ -58,7 +58,10 @@ fn map_rgb(img: &Image, mut f: impl FnMut([f32; 3]) -> [f32; 3]) -> Image {
         .chunks_exact(3)
         .flat_map(|p| f([p[0] as f32, p[1] as f32, p[2] as f32]).map(clamp8))
         .collect();
-    Image { data, ..img.clone() }
+    Image {
+        data,
+        ..img.clone()
+    }
 }
 
 /// A photometric or geometric re-make of a frame, with the factor its coordinates scale by.
@@ -107,7 +110,10 @@ impl Variant {
     pub fn apply(self, img: &Image, rng: &mut SplitMix) -> (Image, f32) {
         match self {
             Variant::Original => (img.clone(), 1.0),
-            Variant::Gains(g) => (map_rgb(img, |p| [p[0] * g[0], p[1] * g[1], p[2] * g[2]]), 1.0),
+            Variant::Gains(g) => (
+                map_rgb(img, |p| [p[0] * g[0], p[1] * g[1], p[2] * g[2]]),
+                1.0,
+            ),
             Variant::Veil(f) => {
                 let grey = [205.0, 215.0, 225.0];
                 (
@@ -170,7 +176,10 @@ pub fn motion(img: &Image, n: usize) -> Image {
             data.extend(acc.map(|a| ((a + m / 2) / m) as u8));
         }
     }
-    Image { data, ..img.clone() }
+    Image {
+        data,
+        ..img.clone()
+    }
 }
 
 /// Encoded as JPEG at quality `q` and decoded again.
@@ -198,11 +207,15 @@ pub fn recompress(img: &Image, q: u8) -> Image {
 /// repeated averaging (a membrane), so no ball colour is left and no hard edge is made.
 pub fn paint_out(img: &Image, cx: f32, cy: f32, r: f32) -> Image {
     let mut out = img.clone();
-    let (x0, x1) = ((cx - r - 1.0).max(0.0) as usize, ((cx + r + 2.0) as usize).min(img.width));
-    let (y0, y1) = ((cy - r - 1.0).max(0.0) as usize, ((cy + r + 2.0) as usize).min(img.height));
-    let inside = |x: usize, y: usize| {
-        (x as f32 - cx).powi(2) + (y as f32 - cy).powi(2) <= r * r
-    };
+    let (x0, x1) = (
+        (cx - r - 1.0).max(0.0) as usize,
+        ((cx + r + 2.0) as usize).min(img.width),
+    );
+    let (y0, y1) = (
+        (cy - r - 1.0).max(0.0) as usize,
+        ((cy + r + 2.0) as usize).min(img.height),
+    );
+    let inside = |x: usize, y: usize| (x as f32 - cx).powi(2) + (y as f32 - cy).powi(2) <= r * r;
     let mut pts: Vec<(usize, usize)> = Vec::new();
     for y in y0..y1 {
         for x in x0..x1 {
@@ -244,7 +257,8 @@ pub fn paint_out(img: &Image, cx: f32, cy: f32, r: f32) -> Image {
 fn mean_rgb(px: &[[u8; 3]]) -> [u8; 3] {
     let n = px.len().max(1) as u32;
     let mut acc = [0u32; 3];
-    px.iter().for_each(|p| (0..3).for_each(|k| acc[k] += p[k] as u32));
+    px.iter()
+        .for_each(|p| (0..3).for_each(|k| acc[k] += p[k] as u32));
     acc.map(|a| (a / n) as u8)
 }
 
@@ -316,8 +330,14 @@ pub fn paste(
         Distractor::Ellipse => (r * aspect.sqrt(), r / aspect.sqrt()),
         Distractor::Dots | Distractor::Checks | Distractor::Seats => (2.0 * r, 1.5 * r),
     };
-    let (x0, x1) = ((cx - half_w - 1.0).max(0.0) as usize, ((cx + half_w + 2.0) as usize).min(img.width));
-    let (y0, y1) = ((cy - half_h - 1.0).max(0.0) as usize, ((cy + half_h + 2.0) as usize).min(img.height));
+    let (x0, x1) = (
+        (cx - half_w - 1.0).max(0.0) as usize,
+        ((cx + half_w + 2.0) as usize).min(img.width),
+    );
+    let (y0, y1) = (
+        (cy - half_h - 1.0).max(0.0) as usize,
+        ((cy + half_h + 2.0) as usize).min(img.height),
+    );
     for y in y0..y1 {
         for x in x0..x1 {
             let (dx, dy) = (x as f32 - cx, y as f32 - cy);
@@ -346,7 +366,10 @@ pub fn paste(
                     }
                 }),
                 Distractor::Dots => (rect <= 1.0).then(|| {
-                    let (gx, gy) = ((dx / cell + phase).rem_euclid(1.0), (dy / cell).rem_euclid(1.0));
+                    let (gx, gy) = (
+                        (dx / cell + phase).rem_euclid(1.0),
+                        (dy / cell).rem_euclid(1.0),
+                    );
                     let d = (gx - 0.5).hypot(gy - 0.5);
                     if d < 0.3 {
                         colour
@@ -355,7 +378,10 @@ pub fn paste(
                     }
                 }),
                 Distractor::Checks => (rect <= 1.0).then(|| {
-                    let (i, j) = ((dx / cell + phase).floor() as i32, (dy / cell).floor() as i32);
+                    let (i, j) = (
+                        (dx / cell + phase).floor() as i32,
+                        (dy / cell).floor() as i32,
+                    );
                     if (i + j).rem_euclid(2) == 0 {
                         colour
                     } else {
@@ -363,7 +389,10 @@ pub fn paste(
                     }
                 }),
                 Distractor::Seats => (rect <= 1.0).then(|| {
-                    let (gx, gy) = ((dx / cell + phase).rem_euclid(1.0), (dy / (0.7 * cell)).rem_euclid(1.0));
+                    let (gx, gy) = (
+                        (dx / cell + phase).rem_euclid(1.0),
+                        (dy / (0.7 * cell)).rem_euclid(1.0),
+                    );
                     if gx < 0.8 && gy < 0.65 {
                         [235.0, 115.0, 30.0].map(|c| c * (0.85 + 0.15 * gy))
                     } else {
@@ -391,15 +420,22 @@ pub fn paste_ball(
 ) -> f32 {
     let (bx, by, br) = ball;
     let half = (1.4 * br).ceil() as usize + 1;
-    let (x0, y0) = ((bx as isize - half as isize).max(0) as usize, (by as isize - half as isize).max(0) as usize);
-    let (x1, y1) = (((bx as usize) + half).min(src.width), ((by as usize) + half).min(src.height));
+    let (x0, y0) = (
+        (bx as isize - half as isize).max(0) as usize,
+        (by as isize - half as isize).max(0) as usize,
+    );
+    let (x1, y1) = (
+        ((bx as usize) + half).min(src.width),
+        ((by as usize) + half).min(src.height),
+    );
     if x1 <= x0 + 1 || y1 <= y0 + 1 {
         return 0.0;
     }
     let crop_data: Vec<u8> = (y0..y1)
         .flat_map(|y| (x0..x1).flat_map(move |x| src.rgb(x, y)))
         .collect();
-    let crop = Image::from_raw(x1 - x0, y1 - y0, PixelFormat::Rgb24, crop_data).expect("sizes match");
+    let crop =
+        Image::from_raw(x1 - x0, y1 - y0, PixelFormat::Rgb24, crop_data).expect("sizes match");
     let small = scale(&crop, s);
     let (cx, cy) = ((bx - x0 as f32) * s, (by - y0 as f32) * s);
     let r = br * s;
@@ -433,10 +469,12 @@ mod tests {
 
     #[test]
     fn the_stream_is_fixed_by_its_seed() {
-        let a: Vec<u64> = (0..4).map({
-            let mut s = SplitMix::new(7);
-            move |_| s.next_u64()
-        }).collect();
+        let a: Vec<u64> = (0..4)
+            .map({
+                let mut s = SplitMix::new(7);
+                move |_| s.next_u64()
+            })
+            .collect();
         let mut s = SplitMix::new(7);
         assert_eq!(a, (0..4).map(|_| s.next_u64()).collect::<Vec<_>>());
         assert_ne!(SplitMix::new(8).next_u64(), a[0]);
@@ -474,7 +512,14 @@ mod tests {
         for kind in DISTRACTORS {
             let mut img = grey(120, 100, 128);
             let patches = [grey(5, 5, 20)];
-            paste(&mut img, kind, (60.0, 50.0), 10.0, &patches, &mut SplitMix::new(3));
+            paste(
+                &mut img,
+                kind,
+                (60.0, 50.0),
+                10.0,
+                &patches,
+                &mut SplitMix::new(3),
+            );
             let changed = |x: usize, y: usize| img.rgb(x, y) != [128, 128, 128];
             assert!(changed(60, 50) || changed(61, 51), "{kind:?}");
             assert!(!changed(5, 5) && !changed(115, 95), "{kind:?}");

@@ -445,7 +445,11 @@ pub fn pr_curve(ds: &Dataset, p: &[f32]) -> Vec<PrPoint> {
             }
             PrPoint {
                 threshold: t,
-                precision: if tp + fp == 0 { 1.0 } else { tp as f64 / (tp + fp) as f64 },
+                precision: if tp + fp == 0 {
+                    1.0
+                } else {
+                    tp as f64 / (tp + fp) as f64
+                },
                 recall: tp as f64 / positives,
             }
         })
@@ -543,7 +547,10 @@ mod tests {
         ];
         let p = [0.9, 0.6, 0.7, 0.4];
         let f = frame_figures(&ds, &p, 0.5, |_| true);
-        assert_eq!((f.frames, f.present, f.detected, f.false_detections), (3, 2, 1, 1));
+        assert_eq!(
+            (f.frames, f.present, f.detected, f.false_detections),
+            (3, 2, 1, 1)
+        );
         let f = frame_figures(&ds, &p, 0.8, |_| true);
         assert_eq!((f.detected, f.false_detections), (1, 0));
         let pr = pr_curve(&ds, &p);

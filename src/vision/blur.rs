@@ -81,6 +81,8 @@ pub type Spans = Vec<(usize, usize)>;
 
 /// [`blur_mask_into`] for a packed mask, touching only the rows and columns near set pixels (most of
 /// a whole-frame mask is empty). `spans` receives, per output row, the columns that may be non-zero.
+// The row index also addresses the bit plane, the spans and the output rows.
+#[allow(clippy::needless_range_loop)]
 pub fn blur_bits_into(
     bits: &super::morphology::BitPlane,
     dst: &mut Plane<u8>,
@@ -146,6 +148,8 @@ mod bits_tests {
     use crate::vision::morphology::BitPlane;
 
     #[test]
+    // The row index also addresses the blurred plane.
+    #[allow(clippy::needless_range_loop)]
     fn packed_blur_equals_the_byte_blur() {
         let mut rng = 7u64;
         for (w, h) in [(70, 9), (5, 5), (130, 40), (1, 3)] {

@@ -1,17 +1,19 @@
 //! One frame, one ball: classify, close+open, blur, Hough, verify, refine at full resolution.
 
 use super::blur::{blur_bits_into, Spans};
+pub use super::circle::{Circle, Scored, Search};
+pub use super::classifier::Classifier;
+pub use super::classify::{classify_above_into, classify_into};
 use super::hough::{edge_purity, edges_into, fit_circle, peaks, vote_into, Edge};
-use super::image::{Image, PixelFormat, Rect};
-use super::lut::{index, ColourSpace, ColourTable, TableFileError, SCORE_SCALE};
+use super::image::{Image, Rect};
+use super::lut::{ColourSpace, ColourTable, SCORE_SCALE};
 use super::morphology::{bit_close_open, BitPlane, BitScratch};
 use super::plane::Plane;
-use super::svm::SvmModel;
+pub use super::refine::{refine_radial, Refined};
 use super::verifier::{Evidence, Features, RegionColour, Verifier};
 use super::white::{self, Correction};
 use serde::{Deserialize, Serialize};
-use std::sync::atomic::{AtomicU32, Ordering};
-use std::sync::{Arc, OnceLock};
+use std::sync::Arc;
 
 /// The stages of one detection pass, reported to a [`Probe`] as they start.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
@@ -191,255 +193,6 @@ impl DetectorConfig {
             );
         }
         Ok(())
-    }
-}
-
-/// Where and how finely to look: a rectangle of the frame, a subsampling step and a radius range.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Search {
-    /// The part of the frame to search.
-    pub rect: Rect,
-    /// Every `step`-th pixel of every `step`-th row is classified.
-    pub step: usize,
-    /// Smallest radius (full-frame pixels).
-    pub r_min: f32,
-    /// Largest radius (full-frame pixels).
-    pub r_max: f32,
-    /// Centre candidates to examine.
-    pub max_candidates: usize,
-}
-
-/// A detected ball, in full-frame pixels.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct Circle {
-    /// Centre column (OpenCV convention: the centre of the top-left pixel is 0, 0).
-    pub x: f32,
-    /// Centre row.
-    pub y: f32,
-    /// Radius.
-    pub r: f32,
-    /// Overall confidence, 0..1.
-    pub score: f32,
-    /// Supporting edges over the circumference.
-    pub support: f32,
-    /// Fraction of angular sectors with support.
-    pub coverage: f32,
-    /// Ball-coloured fraction inside.
-    pub fill: f32,
-    /// Ball-coloured fraction in the ring outside.
-    pub ring: f32,
-    /// Mean SVM decision value inside.
-    pub pinkness: f32,
-    /// Fraction of the edges near the circle that lie on it.
-    pub purity: f32,
-    /// Fraction of the full-resolution rays whose colour boundary lies on the final circle.
-    pub roundness: f32,
-    /// The verifier's probability that this is the ball ([`Verifier::p_ball`]; 0 until verified).
-    pub p_ball: f32,
-}
-
-/// A refined candidate with the features the verifier judged it on.
-#[derive(Debug, Clone, Copy)]
-pub struct Scored {
-    /// The circle, its `p_ball` set.
-    pub circle: Circle,
-    /// Its features.
-    pub features: Features,
-}
-
-/// The colour tables for each pixel format, compiled from one model on first use (a table takes a
-/// fraction of a second to build on the Cortex-A8, and a run needs only its camera's colour space).
-/// It may carry a second, confirming classifier: a ball found with the first is refused when the
-/// confirming one calls its inside background.
-#[derive(Debug, Clone)]
-pub struct Classifier {
-    model: Arc<SvmModel>,
-    tables: Arc<[OnceLock<ColourTable>; 3]>,
-    confirm: Option<Arc<Classifier>>,
-    /// False once the confirming tables are being compiled in the background.
-    confirm_waits: bool,
-    /// False once the light-corrected variants' tables are being compiled in the background.
-    corrections_wait: bool,
-    /// The light its tables correct for ([`ColourTable::build_corrected`]).
-    correction: Correction,
-    /// Its variants for other light, by [`Correction::index`] ([`Classifier::corrected`]), shared
-    /// by its clones.
-    corrected: Arc<[OnceLock<Classifier>; Correction::COUNT]>,
-    /// The variants a detector asked for while they were not compiled, one bit per
-    /// [`Correction::index`] ([`Classifier::defer_corrections`]).
-    requests: Arc<AtomicU32>,
-}
-
-impl Classifier {
-    /// A classifier for `model`; tables are compiled when first needed.
-    pub fn new(model: SvmModel) -> Self {
-        Self::with_model(Arc::new(model), Correction::NONE)
-    }
-
-    fn with_model(model: Arc<SvmModel>, correction: Correction) -> Self {
-        Classifier {
-            model,
-            tables: Arc::new([OnceLock::new(), OnceLock::new(), OnceLock::new()]),
-            confirm: None,
-            confirm_waits: true,
-            corrections_wait: true,
-            correction,
-            corrected: Arc::new(std::array::from_fn(|_| OnceLock::new())),
-            requests: Arc::new(AtomicU32::new(0)),
-        }
-    }
-
-    /// This classifier for frames in light that `correction` corrects for ([`white`]): the same
-    /// model (and confirming model) whose tables classify each colour as it would look under
-    /// neutral, well-exposed light. [`Correction::NONE`] is this classifier. Made once per
-    /// correction and shared by every clone; its tables are compiled when first needed.
-    pub fn corrected(&self, correction: Correction) -> &Classifier {
-        if correction == Correction::NONE || self.correction != Correction::NONE {
-            return self;
-        }
-        self.corrected[correction.index()].get_or_init(|| {
-            let mut c = Self::with_model(self.model.clone(), correction);
-            c.confirm = self
-                .confirm
-                .as_ref()
-                .map(|k| Arc::new(k.corrected(correction).clone()));
-            c.confirm_waits = self.confirm_waits;
-            c
-        })
-    }
-
-    /// True when this classifier's tables for `space` (and its confirming classifier's) are compiled.
-    pub fn is_ready(&self, space: ColourSpace) -> bool {
-        self.table_if_ready(space).is_some()
-            && self
-                .confirm
-                .as_deref()
-                .is_none_or(|k| k.table_if_ready(space).is_some())
-    }
-
-    /// The product's default: the bundled 2015 model, confirmed by the bundled model trained on every
-    /// 2015 patch (skin, clothing, sky and stone as background, which the 2015 model never saw). The
-    /// 2015 model finds small and blurred balls that the stricter one loses; the stricter one refuses
-    /// the hands, arms and maroon clothing the 2015 model calls ball. The confirming tables are
-    /// compiled once per process (445 support vectors: about 1.3 G Cortex-A8 instructions a table).
-    pub fn bundled() -> Self {
-        Classifier::new(super::svm::default_model()).with_confirm(Self::bundled_confirm())
-    }
-
-    /// The bundled confirming classifier, shared by every classifier of the process.
-    pub fn bundled_confirm() -> Classifier {
-        static CONFIRM: OnceLock<Classifier> = OnceLock::new();
-        CONFIRM
-            .get_or_init(|| Classifier::new(super::svm::confirm_model()))
-            .clone()
-    }
-
-    /// This classifier, with `confirm` as its confirming classifier.
-    pub fn with_confirm(mut self, confirm: Classifier) -> Self {
-        self.confirm = Some(Arc::new(confirm));
-        self
-    }
-
-    /// The confirming classifier, if any.
-    pub fn confirm(&self) -> Option<&Classifier> {
-        self.confirm.as_deref()
-    }
-
-    /// The model it was compiled from.
-    pub fn model(&self) -> &SvmModel {
-        &self.model
-    }
-
-    /// A classifier using tables compiled beforehand (`balltrack lut build`), so a model with many
-    /// support vectors starts at once on the board. Spaces the tables lack are compiled on first use.
-    ///
-    /// # Errors
-    /// [`TableFileError::Stale`] when a table was not compiled from `model`.
-    pub fn with_tables(model: SvmModel, tables: Vec<ColourTable>) -> Result<Self, TableFileError> {
-        let c = Self::new(model);
-        let fp = c.model.fingerprint();
-        for t in tables {
-            if t.model_fingerprint() != fp {
-                return Err(TableFileError::Stale {
-                    table: t.model_fingerprint(),
-                    model: fp,
-                });
-            }
-            let _ = c.tables[Self::slot(t.space())].set(t);
-        }
-        Ok(c)
-    }
-
-    fn slot(space: ColourSpace) -> usize {
-        match space {
-            ColourSpace::Rgb => 0,
-            ColourSpace::YCbCrFull => 1,
-            ColourSpace::YCbCrVideo => 2,
-        }
-    }
-
-    /// The table for a colour space, compiled now if it was not yet.
-    pub fn table(&self, space: ColourSpace) -> &ColourTable {
-        self.tables[Self::slot(space)]
-            .get_or_init(|| ColourTable::build_corrected(&self.model, space, self.correction))
-    }
-
-    /// Compiles now the tables for `space` that a frame will need: this classifier's and its
-    /// confirming classifier's.
-    pub fn prepare(&self, space: ColourSpace) {
-        self.table(space);
-        if let Some(k) = &self.confirm {
-            k.table(space);
-        }
-    }
-
-    /// The confirming classifier's table for a colour space: `None` without a confirming classifier,
-    /// or while it is compiled elsewhere after [`Classifier::defer_confirm`].
-    pub fn confirm_table(&self, space: ColourSpace) -> Option<&ColourTable> {
-        let k = self.confirm.as_deref()?;
-        match self.confirm_waits {
-            true => Some(k.table(space)),
-            false => k.table_if_ready(space),
-        }
-    }
-
-    /// The table for a colour space if it is compiled already (never waits).
-    pub fn table_if_ready(&self, space: ColourSpace) -> Option<&ColourTable> {
-        self.tables[Self::slot(space)].get()
-    }
-
-    /// From now on, confirms only with confirming tables that are ready (until then every ball
-    /// passes) instead of compiling them on first use; returns the confirming classifier, for the
-    /// caller to compile its table elsewhere. The onboard program cannot wait, before its first frame,
-    /// the seconds a table of hundreds of support vectors takes on the board.
-    pub fn defer_confirm(&mut self) -> Option<Arc<Classifier>> {
-        let k = self.confirm.clone()?;
-        self.confirm_waits = false;
-        Some(k)
-    }
-
-    /// From now on, a detector uses a light-corrected variant ([`Classifier::corrected`]) only once
-    /// its tables are compiled, instead of compiling them when a frame first needs them, and asks for
-    /// it instead ([`Classifier::take_requests`]); returns this classifier, whose variants (shared
-    /// with it) the caller compiles elsewhere.
-    pub fn defer_corrections(&mut self) -> Classifier {
-        self.corrections_wait = false;
-        self.clone()
-    }
-
-    /// Asks for the variant of `correction` to be compiled ([`Classifier::defer_corrections`]).
-    fn request(&self, correction: Correction) {
-        self.requests
-            .fetch_or(1 << correction.index(), Ordering::Relaxed);
-    }
-
-    /// The corrections asked for since the last call, whose variants are not compiled yet.
-    pub fn take_requests(&self) -> Vec<Correction> {
-        let bits = self.requests.swap(0, Ordering::Relaxed);
-        (0..Correction::COUNT)
-            .filter(|i| bits & (1 << i) != 0)
-            .map(Correction::from_index)
-            .collect()
     }
 }
 
@@ -958,185 +711,6 @@ impl Detector {
     }
 }
 
-/// Packs the class bits of up to 64 pixels, given their table indices in order.
-#[inline(always)]
-fn pack64(bit: impl Fn(usize) -> u32, n: usize, mut indices: impl Iterator<Item = usize>) -> u64 {
-    // Two 32-bit halves: variable u64 shifts take several instructions on a 32-bit core.
-    let (mut lo, mut hi) = (0u32, 0u32);
-    for (b, i) in (0..n.min(32)).zip(&mut indices) {
-        lo |= bit(i) << b;
-    }
-    for (b, i) in (0..n.saturating_sub(32)).zip(&mut indices) {
-        hi |= bit(i) << b;
-    }
-    lo as u64 | ((hi as u64) << 32)
-}
-
-/// Classifies every `step`-th pixel of `rect` into a packed mask (ball where the model says ball).
-pub fn classify_into(
-    img: &Image,
-    rect: Rect,
-    step: usize,
-    table: &ColourTable,
-    mask: &mut BitPlane,
-) {
-    classify_with(img, rect, step, move |i| table.bit(i), mask);
-}
-
-/// Like [`classify_into`], but a pixel is set only where the stored decision value exceeds `level`
-/// (in [`SCORE_SCALE`] units; level 0 is the model's own boundary).
-pub fn classify_above_into(
-    img: &Image,
-    rect: Rect,
-    step: usize,
-    table: &ColourTable,
-    level: i8,
-    mask: &mut BitPlane,
-) {
-    classify_with(
-        img,
-        rect,
-        step,
-        move |i| (table.score_index(i) > level) as u32,
-        mask,
-    );
-}
-
-#[inline(always)]
-fn classify_with(
-    img: &Image,
-    rect: Rect,
-    step: usize,
-    bit: impl Fn(usize) -> u32 + Copy,
-    mask: &mut BitPlane,
-) {
-    let (ww, wh) = (rect.w.div_ceil(step), rect.h.div_ceil(step));
-    mask.reset(ww, wh);
-    let row_bytes = img.format.row_bytes(img.width);
-    let wpr = mask.wpr;
-    for j in 0..wh {
-        let y = rect.y + j * step;
-        let row = &img.data[y * row_bytes..(y + 1) * row_bytes];
-        let out = &mut mask.data[j * wpr..(j + 1) * wpr];
-        match img.format {
-            PixelFormat::Rgb24 | PixelFormat::YCbCr24 => {
-                let mut px = row[rect.x * 3..]
-                    .chunks_exact(3)
-                    .step_by(step)
-                    .map(|p| index(p[0], p[1], p[2]));
-                for (wi, word) in out.iter_mut().enumerate() {
-                    *word = pack64(bit, (ww - wi * 64).min(64), &mut px);
-                }
-            }
-            PixelFormat::Yuyv if step.is_multiple_of(2) && rect.x.is_multiple_of(2) => {
-                // One pixel per macropixel (its first Y).
-                let mut px = row[rect.x * 2..]
-                    .chunks_exact(4)
-                    .step_by(step / 2)
-                    .map(|m| index(m[0], m[1], m[3]));
-                for (wi, word) in out.iter_mut().enumerate() {
-                    *word = pack64(bit, (ww - wi * 64).min(64), &mut px);
-                }
-            }
-            PixelFormat::Yuyv if step == 1 && rect.x.is_multiple_of(2) => {
-                // Both pixels of a macropixel share its chroma bits.
-                let mut px = row[rect.x * 2..].chunks_exact(4).flat_map(|m| {
-                    let uv = index(0, m[1], m[3]);
-                    [
-                        uv | ((m[0] as usize >> 2) << 12),
-                        uv | ((m[2] as usize >> 2) << 12),
-                    ]
-                });
-                for (wi, word) in out.iter_mut().enumerate() {
-                    *word = pack64(bit, (ww - wi * 64).min(64), &mut px);
-                }
-            }
-            PixelFormat::Yuyv => {
-                let mut px = (0..ww).map(|i| {
-                    let x = rect.x + i * step;
-                    let m = (x & !1) * 2;
-                    index(row[x * 2], row[m + 1], row[m + 3])
-                });
-                for (wi, word) in out.iter_mut().enumerate() {
-                    *word = pack64(bit, (ww - wi * 64).min(64), &mut px);
-                }
-            }
-        }
-    }
-}
-
-#[cfg(test)]
-mod classify_tests {
-    use super::*;
-    use crate::frames::convert_rgb;
-    use crate::vision::svm::default_model;
-
-    #[test]
-    fn every_format_and_step_classifies_like_the_table() {
-        let c = Classifier::new(default_model());
-        let (w, h) = (150, 20);
-        let mut rgb = Vec::new();
-        for y in 0..h {
-            for x in 0..w {
-                // A mix of pink, skin-like and background colours.
-                rgb.extend_from_slice(&[
-                    (x * 7 % 256) as u8,
-                    ((x + y) * 3 % 200) as u8,
-                    (100 + y * 5) as u8,
-                ]);
-            }
-        }
-        let rgb = Image::from_raw(w, h, PixelFormat::Rgb24, rgb).unwrap();
-        let mut strong = 0;
-        for format in [PixelFormat::Rgb24, PixelFormat::YCbCr24, PixelFormat::Yuyv] {
-            let img = convert_rgb(&rgb, format);
-            let table = c.table(format.colour_space());
-            for step in 1..5 {
-                for rect in [
-                    Rect::full(w, h),
-                    Rect {
-                        x: 3,
-                        y: 1,
-                        w: 130,
-                        h: 17,
-                    },
-                    Rect {
-                        x: 4,
-                        y: 2,
-                        w: 70,
-                        h: 9,
-                    },
-                ] {
-                    let mut m = BitPlane::default();
-                    classify_into(&img, rect, step, table, &mut m);
-                    let mut above = BitPlane::default();
-                    classify_above_into(&img, rect, step, table, 40, &mut above);
-                    for j in 0..m.h {
-                        for i in 0..m.w {
-                            let ch = img.channels(rect.x + i * step, rect.y + j * step);
-                            assert_eq!(
-                                m.get(i, j),
-                                table.is_ball(ch[0], ch[1], ch[2]),
-                                "{format:?} step {step} {rect:?} at {i},{j}"
-                            );
-                            assert_eq!(
-                                above.get(i, j),
-                                table.score(ch[0], ch[1], ch[2]) > 40,
-                                "level 40: {format:?} step {step} {rect:?} at {i},{j}"
-                            );
-                            strong += above.get(i, j) as usize;
-                        }
-                    }
-                }
-            }
-        }
-        assert!(
-            strong > 0,
-            "no pixel above level 40: the level test tests nothing"
-        );
-    }
-}
-
 /// Ball-coloured fraction of the working mask inside 0.7 r, and in the ring 1.3 r .. 1.8 r
 /// (pixels outside the mask count as background).
 fn fill_and_ring(mask: &BitPlane, cx: f32, cy: f32, r: f32) -> (f32, f32) {
@@ -1171,177 +745,6 @@ fn fill_and_ring(mask: &BitPlane, cx: f32, cy: f32, r: f32) -> (f32, f32) {
     }
     let f = |a: u32, n: u32| if n == 0 { 0.0 } else { a as f32 / n as f32 };
     (f(fin, nin), f(fout, nout))
-}
-
-/// Number of rays of the radial refinement.
-const RAYS: usize = 48;
-
-/// Where a ray leaves the ball, under one of two boundary hypotheses.
-#[derive(Default)]
-struct RayCrossing {
-    /// Distance from the centre where the colour's decision value is interpolated to cross `level`.
-    at: Option<f32>,
-    /// Consecutive samples below `level` since then.
-    run: u32,
-}
-
-impl RayCrossing {
-    /// Feeds the sample `s` at distance `t` (the previous sample was `prev`); returns true once the
-    /// ray has been below `level` for three samples.
-    fn feed(&mut self, level: f32, t: f32, s: f32, prev: Option<(f32, f32)>) -> bool {
-        if s > level {
-            self.run = 0;
-            self.at = None;
-        } else {
-            if self.run == 0 {
-                self.at = Some(match prev {
-                    Some((tp, sp)) if sp > level => tp + 0.5 * (sp - level) / (sp - s),
-                    _ => t,
-                });
-            }
-            self.run += 1;
-        }
-        self.run >= 3
-    }
-
-    /// The boundary, when the ray started inside and left for good.
-    fn boundary(&self, t0: f32) -> Option<f32> {
-        self.at.filter(|&t| self.run >= 3 && t > t0)
-    }
-}
-
-/// Refines a circle at full resolution along rays: on each of [`RAYS`] rays from the centre, the
-/// colour table's decision value is sampled every half pixel from 0.6 r to 1.4 r. Two boundaries are
-/// found per ray: where the value crosses zero for good (the classifier's ball/background edge), and
-/// where it falls below half the candidate's mean inside value (an edge against a neighbour that is
-/// also classified ball but much less pink: a hand, a face, blossom). A robust least-squares circle is
-/// fitted to each set; the half-level set is used only when more of its rays agree with its circle,
-/// so a ball against plain background is fitted exactly as by the zero level alone, and the ball's
-/// own shading (which makes the half-level boundary ragged) cannot pull the fit in.
-/// Glare (highlights, [`ColourSpace::is_highlight`]) where a ray starts is skipped until it meets
-/// colour, so an overexposed centre does not end the ray.
-/// Returns `None` when too few rays find a boundary or the fit strays from the input.
-pub fn refine_radial(img: &Image, table: &ColourTable, c: &Circle) -> Option<Refined> {
-    let mut zero_pts: Vec<(f32, f32)> = Vec::with_capacity(RAYS);
-    let mut half_pts: Vec<(f32, f32)> = Vec::with_capacity(RAYS);
-    // A weakly pink inside has no level to halve that stands clear of the noise.
-    let half = (c.pinkness >= 1.0).then_some(0.5 * c.pinkness);
-    let t0 = 0.6 * c.r;
-    let n = ((0.8 * c.r) / 0.5).ceil() as usize + 1;
-    let (w, h) = (img.width as f32, img.height as f32);
-    let space = img.format.colour_space();
-    // Ray directions by rotation: one sin/cos per call (they are slow library calls on the A8).
-    let (sd, cd) = (std::f32::consts::TAU / RAYS as f32).sin_cos();
-    let (mut dx, mut dy) = (1.0f32, 0.0f32);
-    for _ in 0..RAYS {
-        let (rdx, rdy) = (dx, dy);
-        (dx, dy) = (rdx * cd - rdy * sd, rdx * sd + rdy * cd);
-        let (dx, dy) = (rdx, rdy);
-        let mut prev: Option<(f32, f32)> = None;
-        let (mut zero, mut halfway) = (RayCrossing::default(), RayCrossing::default());
-        // Glare at the centre of the ball is skipped until the ray first meets colour.
-        let mut in_glare = true;
-        for i in 0..n {
-            let t = t0 + 0.5 * i as f32;
-            let (x, y) = (c.x + t * dx, c.y + t * dy);
-            if x < 0.0 || y < 0.0 || x > w - 1.0 || y > h - 1.0 {
-                break;
-            }
-            // x, y >= 0 here, so adding a half and truncating rounds (roundf is a library call).
-            let ch = img.channels((x + 0.5) as usize, (y + 0.5) as usize);
-            in_glare = in_glare && space.is_highlight(ch);
-            if in_glare {
-                continue;
-            }
-            let s = table.score(ch[0], ch[1], ch[2]) as f32 * (1.0 / SCORE_SCALE as f32);
-            if let Some(level) = half {
-                halfway.feed(level, t, s, prev);
-            }
-            // Below zero is below half too, so the ray is done once it has left the ball for good.
-            if zero.feed(0.0, t, s, prev) {
-                break;
-            }
-            prev = Some((t, s));
-        }
-        // A ray that never saw the inside (starts outside) says nothing.
-        let at = |t: f32| (c.x + t * dx, c.y + t * dy);
-        zero_pts.extend(zero.boundary(t0).map(at));
-        half_pts.extend(halfway.boundary(t0).map(at));
-    }
-    let by_zero = robust_circle(zero_pts, c);
-    let by_half = robust_circle(half_pts, c);
-    // The half level must win clearly: on a small or blurred ball the two boundaries are a pixel
-    // apart and fit about equally well, and the zero level is the model's own edge.
-    let (best, level) = match (by_zero, by_half) {
-        (Some(z), Some(hf)) if hf.3 >= z.3 + RAYS / 8 => (hf, half),
-        (None, Some(hf)) => (hf, half),
-        (Some(z), _) => (z, None),
-        (None, None) => return None,
-    };
-    let (x, y, r, kept, found) = best;
-    ((x - c.x).hypot(y - c.y) <= 0.3 * c.r.max(2.0) && r >= 0.75 * c.r && r <= 1.25 * c.r)
-        .then_some(Refined {
-            x,
-            y,
-            r,
-            roundness: kept as f32 / RAYS as f32,
-            agreement: kept as f32 / found as f32,
-            level,
-        })
-}
-
-/// A circle refined by [`refine_radial`], in full-frame pixels.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Refined {
-    /// Centre column.
-    pub x: f32,
-    /// Centre row.
-    pub y: f32,
-    /// Radius.
-    pub r: f32,
-    /// Fraction of the rays whose boundary lies on the circle.
-    pub roundness: f32,
-    /// Fraction of the boundaries found that lie on the circle.
-    pub agreement: f32,
-    /// The decision value the boundary was found at, when it is not the model's zero (the ball
-    /// touches a neighbour the model also calls ball, but much less pink).
-    pub level: Option<f32>,
-}
-
-/// A least-squares circle through boundary points, refitted twice without the points that disagree
-/// with it (a stick, a pink neighbour): centre, radius, the number of points kept and of points given.
-fn robust_circle(mut pts: Vec<(f32, f32)>, c: &Circle) -> Option<(f32, f32, f32, usize, usize)> {
-    let given = pts.len();
-    if given < RAYS / 3 {
-        return None;
-    }
-    let mut fit = kasa(&pts, c.x, c.y)?;
-    for _ in 0..2 {
-        let res: Vec<f32> = pts
-            .iter()
-            .map(|p| ((p.0 - fit.0).hypot(p.1 - fit.1) - fit.2).abs())
-            .collect();
-        let mut sorted = res.clone();
-        sorted.sort_by(f32::total_cmp);
-        let mad = sorted[sorted.len() / 2];
-        let tol = (2.5 * mad).max(0.75);
-        let kept: Vec<(f32, f32)> = pts
-            .iter()
-            .zip(&res)
-            .filter(|(_, &r)| r <= tol)
-            .map(|(p, _)| *p)
-            .collect();
-        if kept.len() < RAYS / 3 {
-            break;
-        }
-        pts = kept;
-        fit = kasa(&pts, fit.0, fit.1)?;
-    }
-    Some((fit.0, fit.1, fit.2, pts.len(), given))
-}
-
-fn kasa(pts: &[(f32, f32)], ox: f32, oy: f32) -> Option<(f32, f32, f32)> {
-    super::hough::kasa_fit(pts, ox, oy)
 }
 
 /// The colour inside a circle, from up to about 150 full-resolution pixels.
@@ -1395,6 +798,7 @@ fn inside_colour(img: &Image, table: &ColourTable, cx: f32, cy: f32, ri: f32) ->
 #[cfg(test)]
 mod detect_tests {
     use super::*;
+    use crate::vision::image::PixelFormat;
     use crate::vision::svm::default_model;
 
     /// The 2015 model's decision values for these colours: ball 3.2, skin 0.8, shirt -1.8.
@@ -1527,16 +931,12 @@ mod detect_tests {
 
     #[test]
     fn a_veto_level_that_is_not_a_number_is_refused_by_name() {
-        for (cfg, name) in [(
-            DetectorConfig {
-                mask_confirm_below: f32::NAN,
-                ..DetectorConfig::default()
-            },
-            "mask_confirm_below",
-        )] {
-            let e = cfg.validate().unwrap_err();
-            assert!(e.contains(&format!("detector.{name}")), "{e}");
-        }
+        let cfg = DetectorConfig {
+            mask_confirm_below: f32::NAN,
+            ..DetectorConfig::default()
+        };
+        let e = cfg.validate().unwrap_err();
+        assert!(e.contains("detector.mask_confirm_below"), "{e}");
         assert_eq!(DetectorConfig::default().validate(), Ok(()));
     }
 
@@ -1604,6 +1004,7 @@ mod detect_tests {
 mod confirm_tests {
     use super::detect_tests::held_ball;
     use super::*;
+    use crate::vision::image::PixelFormat;
     use crate::vision::svm::default_model;
 
     fn disc(colour: [u8; 3]) -> Image {

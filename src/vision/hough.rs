@@ -27,6 +27,8 @@ pub struct Edge {
 /// an empty slice means every column. Only pixels strictly between 0 and 255 can be edges of a blurred mask (the middle of every blurred
 /// step is), so flat pixels are skipped with one compare, and the neighbours' magnitudes for the
 /// suppression are computed only where needed.
+// The column index is also the flat pixel index of the Sobel window (hot loop).
+#[allow(clippy::needless_range_loop)]
 pub fn edges_into(img: &Plane<u8>, spans: &[(usize, usize)], edges: &mut Vec<Edge>, min_mag: i16) {
     let (w, h) = (img.w, img.h);
     edges.clear();
@@ -134,6 +136,8 @@ pub struct Peak {
 /// The `max_peaks` strongest local maxima of the 3x3-summed accumulator with at least `min_votes`,
 /// no two closer than `min_sep` working pixels. The accumulator is sparse, so sums are computed only
 /// around cells that hold votes.
+// The column index is also the flat accumulator index (hot loop).
+#[allow(clippy::needless_range_loop)]
 pub fn peaks(acc: &Plane<u16>, max_peaks: usize, min_votes: u32, min_sep: f32) -> Vec<Peak> {
     let (w, h) = (acc.w, acc.h);
     let mut out: Vec<Peak> = Vec::new();

@@ -228,9 +228,14 @@ impl Features {
         height: usize,
     ) -> Self {
         let r = e.r.max(0.5);
-        let border = [e.x, e.y, width as f32 - 1.0 - e.x, height as f32 - 1.0 - e.y]
-            .into_iter()
-            .fold(f32::INFINITY, f32::min);
+        let border = [
+            e.x,
+            e.y,
+            width as f32 - 1.0 - e.x,
+            height as f32 - 1.0 - e.y,
+        ]
+        .into_iter()
+        .fold(f32::INFINITY, f32::min);
         let values = [
             inside.pink,
             inside.pink_spread,
@@ -484,7 +489,10 @@ mod tests {
         let ring = RegionColour::of(&img, t, None, (32.0, 32.0), 1.3 * 12.0, 1.8 * 12.0);
         assert!(inside.pink > 0.5 && ring.pink < 0.0, "{inside:?} {ring:?}");
         assert!(inside.pink_spread < 0.05 && inside.luma_spread < 0.01);
-        assert!(inside.cr > 0.3 && ring.cr.abs() < 0.02, "{inside:?} {ring:?}");
+        assert!(
+            inside.cr > 0.3 && ring.cr.abs() < 0.02,
+            "{inside:?} {ring:?}"
+        );
         assert!((ring.luma - 128.0 / 255.0).abs() < 0.01);
         assert_eq!(inside.glare, 0.0);
     }
