@@ -185,6 +185,23 @@ fn by_variant(ds: &Dataset, p: &[f32], t: f64) -> BTreeMap<String, FrameFigures>
         })
         .collect();
     out.insert("ALL".into(), frame_figures(ds, p, t, whole));
+    // The frames as they were shot, set by set.
+    let set = |i: &Instance| {
+        ds.groups[i.group]
+            .split('/')
+            .next()
+            .unwrap_or("")
+            .to_string()
+    };
+    let mut sets: Vec<String> = ds.instances.iter().map(set).collect();
+    sets.sort();
+    sets.dedup();
+    for name in sets {
+        let f = frame_figures(ds, p, t, |i| {
+            whole(i) && i.variant == "original" && set(i) == name
+        });
+        out.insert(format!("original, {name}"), f);
+    }
     out.insert("window".into(), frame_figures(ds, p, t, |i| !whole(i)));
     out
 }
