@@ -204,3 +204,29 @@ fn the_known_ball_size_limits_the_radii_searched() {
         "a ball 20-40 m away is a few pixels across"
     );
 }
+
+#[test]
+fn a_laser_distance_that_disagrees_with_the_radius_lowers_p_ball() {
+    use balltrack::tracking::ball::BallSize;
+    let frames = sample_frames();
+    let cfg = TrackerConfig {
+        ball: Some(BallSize {
+            diameter_m: 0.3,
+            range_m: [2.0, 30.0],
+        }),
+        ..TrackerConfig::default()
+    };
+    let img = ycc(&frames[0]);
+    let p_at = |range: Option<f64>| {
+        let mut t = Tracker::new(detector(), cfg.clone());
+        t.observe_range(range);
+        let res = t.process(&img, &mut NoProbe);
+        (res.p_ball.unwrap(), res.range_consistent)
+    };
+    let (p0, none) = p_at(None);
+    let (p_ok, ok) = p_at(Some(3.9));
+    let (p_bad, bad) = p_at(Some(15.0));
+    assert_eq!((none, ok, bad), (None, Some(true), Some(false)));
+    assert_eq!(p_ok, p0);
+    assert!((p_bad - 0.5 * p0).abs() < 1e-6, "{p_bad} vs {p0}");
+}

@@ -109,6 +109,7 @@ pub fn run_frames(
         correction: Default::default(),
         p_ball: None,
         best: None,
+        range_consistent: None,
     };
     loop {
         session.hint(src);

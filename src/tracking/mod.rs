@@ -81,6 +81,9 @@ pub struct TrackResult {
     pub p_ball: Option<f32>,
     /// That candidate (for scoring the verifier's decisions against truth).
     pub best: Option<Circle>,
+    /// Whether its radius agrees with the fresh laser distance given by [`Tracker::observe_range`]
+    /// (when the ball's size is known); a disagreement halves its `p_ball`.
+    pub range_consistent: Option<bool>,
 }
 
 /// A candidate below the single-frame operating point, kept to be confirmed by the next frames.
@@ -110,6 +113,8 @@ pub struct Tracker {
     pending: Vec<Pending>,
     /// The running `p_ball` of the current track.
     track_p: f32,
+    /// A fresh laser distance to the ball, metres, for the next frame.
+    range_m: Option<f64>,
 }
 
 impl Tracker {
@@ -124,6 +129,7 @@ impl Tracker {
             misses: 0,
             pending: Vec::new(),
             track_p: 0.0,
+            range_m: None,
         }
     }
 
@@ -226,6 +232,24 @@ impl Tracker {
         self.process_partial(img, None, probe)
     }
 
+    /// A fresh, on-target laser distance (metres) for the next frame, or `None`: with the ball's size
+    /// known, a candidate whose radius disagrees with it is half as likely to be the ball.
+    pub fn observe_range(&mut self, range_m: Option<f64>) {
+        self.range_m = range_m.filter(|d| d.is_finite() && *d > 0.0);
+    }
+
+    /// Whether `c` agrees with the laser distance, and `c` with its `p_ball` lowered if not.
+    fn check_range(&self, c: Option<Circle>, width: usize) -> (Option<Circle>, Option<bool>) {
+        let (Some(mut c), Some(ball), Some(d)) = (c, self.cfg.ball, self.range_m) else {
+            return (c, None);
+        };
+        let ok = ball.range_consistent(c.r as f64, d, self.focal_px(width));
+        if !ok {
+            c.p_ball *= 0.5;
+        }
+        (Some(c), Some(ok))
+    }
+
     /// The focal length in pixels for frames `width` wide ([`TrackerConfig::focal_px`]).
     pub fn focal_px(&self, width: usize) -> f64 {
         self.cfg
@@ -262,10 +286,12 @@ impl Tracker {
                     correction: self.det.correction(),
                     p_ball: None,
                     best: None,
+                    range_consistent: None,
                 };
             }
         }
-        let mut found = self.det.detect_in(img, &search, probe);
+        let found = self.det.detect_in(img, &search, probe);
+        let (mut found, mut range_consistent) = self.check_range(found, img.width);
         let mut raw = self.judge(state, found);
         let mut state = state;
         if raw.is_none() && state == TrackState::Track && valid.is_none() {
@@ -273,7 +299,8 @@ impl Tracker {
             // rather than a frame later.
             state = TrackState::Acquire;
             let whole = self.det.acquire_searches(img.width, img.height);
-            found = self.det.detect_in(img, &whole, probe);
+            let again = self.det.detect_in(img, &whole, probe);
+            (found, range_consistent) = self.check_range(again, img.width);
             raw = self.judge(state, found);
         }
         let p_ball = found.map(|c| c.p_ball);
@@ -320,6 +347,7 @@ impl Tracker {
             correction: self.det.correction(),
             p_ball,
             best: found,
+            range_consistent,
         }
     }
 }
