@@ -203,18 +203,20 @@ pub fn recompress(img: &Image, q: u8) -> Image {
     }
 }
 
+/// The pixel indices `lo..hi` within `half` (and a pixel) of `c`, clipped to `0..n`.
+fn reach(c: f32, half: f32, n: usize) -> (usize, usize) {
+    (
+        (c - half - 1.0).max(0.0) as usize,
+        ((c + half + 2.0).max(0.0) as usize).min(n),
+    )
+}
+
 /// The frame with a disc of radius `r` around `(cx, cy)` painted out: filled from its border by
 /// repeated averaging (a membrane), so no ball colour is left and no hard edge is made.
 pub fn paint_out(img: &Image, cx: f32, cy: f32, r: f32) -> Image {
     let mut out = img.clone();
-    let (x0, x1) = (
-        (cx - r - 1.0).max(0.0) as usize,
-        ((cx + r + 2.0) as usize).min(img.width),
-    );
-    let (y0, y1) = (
-        (cy - r - 1.0).max(0.0) as usize,
-        ((cy + r + 2.0) as usize).min(img.height),
-    );
+    let (x0, x1) = reach(cx, r, img.width);
+    let (y0, y1) = reach(cy, r, img.height);
     let inside = |x: usize, y: usize| (x as f32 - cx).powi(2) + (y as f32 - cy).powi(2) <= r * r;
     let mut pts: Vec<(usize, usize)> = Vec::new();
     for y in y0..y1 {
@@ -330,14 +332,8 @@ pub fn paste(
         Distractor::Ellipse => (r * aspect.sqrt(), r / aspect.sqrt()),
         Distractor::Dots | Distractor::Checks | Distractor::Seats => (2.0 * r, 1.5 * r),
     };
-    let (x0, x1) = (
-        (cx - half_w - 1.0).max(0.0) as usize,
-        ((cx + half_w + 2.0) as usize).min(img.width),
-    );
-    let (y0, y1) = (
-        (cy - half_h - 1.0).max(0.0) as usize,
-        ((cy + half_h + 2.0) as usize).min(img.height),
-    );
+    let (x0, x1) = reach(cx, half_w, img.width);
+    let (y0, y1) = reach(cy, half_h, img.height);
     for y in y0..y1 {
         for x in x0..x1 {
             let (dx, dy) = (x as f32 - cx, y as f32 - cy);
