@@ -94,6 +94,15 @@ struct Pending {
     age: u32,
 }
 
+/// What the search of one frame found: the state it was searched in, the most likely candidate,
+/// what is reported, and whether the candidate agreed with the laser.
+struct Sight {
+    state: TrackState,
+    found: Option<Circle>,
+    raw: Option<Circle>,
+    range_consistent: Option<bool>,
+}
+
 /// The Logitech C920's focal length, pixels, at 1920 x 1080.
 pub const C920_FOCAL_PX_AT_1920: f64 = 1528.0;
 
@@ -115,6 +124,8 @@ pub struct Tracker {
     track_p: f32,
     /// A fresh laser distance to the ball, metres, for the next frame.
     range_m: Option<f64>,
+    /// The searches of a frame (kept, so nothing is allocated per frame).
+    searches: Vec<Search>,
 }
 
 impl Tracker {
@@ -130,6 +141,7 @@ impl Tracker {
             pending: Vec::new(),
             track_p: 0.0,
             range_m: None,
+            searches: Vec::new(),
         }
     }
 
@@ -184,45 +196,38 @@ impl Tracker {
         None
     }
 
-    /// The search for the next frame in the current state.
-    fn search(&self, img: &Image) -> Vec<Search> {
-        let acquire = self.det.acquire_searches(img.width, img.height);
-        let Some(s) = self
+    /// The window around the prediction the next frame searches in TRACK and LOST, or `None` when
+    /// it searches the whole frame.
+    fn window(&self, width: usize, height: usize) -> Option<Search> {
+        let s = self
             .filter
             .state()
-            .filter(|_| self.state != TrackState::Acquire)
-        else {
-            return acquire;
-        };
+            .filter(|_| self.state != TrackState::Acquire)?;
         let p = s.predicted();
         let widen = match self.state {
             TrackState::Lost => (1 << self.misses.min(4)) as f32,
             _ => 1.0,
         };
         let margin = (self.cfg.speed_margin_frames * s.speed() + 0.5 * p.r) * widen;
-        match self
-            .det
-            .track_search(img.width, img.height, p.x, p.y, p.r, margin)
-        {
-            Some(sr) => vec![sr],
-            None => acquire,
+        self.det.track_search(width, height, p.x, p.y, p.r, margin)
+    }
+
+    /// The searches of the next frame in the current state, into `out`.
+    fn search_into(&self, width: usize, height: usize, out: &mut Vec<Search>) {
+        out.clear();
+        match self.window(width, height) {
+            Some(w) => out.push(w),
+            None => self.det.acquire_searches_into(width, height, out),
         }
     }
 
     /// The region of a `width` x `height` frame the next frame will search, when it is not the whole
     /// frame (for sources that can decode part of a frame).
     pub fn next_region(&self, width: usize, height: usize) -> Option<Rect> {
-        if self.state == TrackState::Acquire || self.filter.state().is_none() || width == 0 {
+        if width == 0 || height == 0 {
             return None;
         }
-        let probe = Image {
-            width,
-            height,
-            format: crate::vision::image::PixelFormat::Rgb24,
-            data: Vec::new(),
-        };
-        self.search(&probe)
-            .first()
+        self.window(width, height)
             .map(|s| s.rect)
             .filter(|r| *r != Rect::full(width, height))
     }
@@ -268,86 +273,108 @@ impl Tracker {
             let band = b.radius_band(self.focal_px(img.width));
             self.det.set_radius_band(Some(band));
         }
-        let state = self.state;
-        let search = self.search(img);
+        let mut searches = std::mem::take(&mut self.searches);
+        self.search_into(img.width, img.height, &mut searches);
+        let full = Rect::full(img.width, img.height);
+        let searched = searches.first().map_or(full, |s| s.rect);
         // A search outside the decoded part would read stale pixels: search the whole frame next time.
         let inside = |r: &Rect, v: &Rect| {
             r.x >= v.x && r.y >= v.y && r.x + r.w <= v.x + v.w && r.y + r.h <= v.y + v.h
         };
-        if let Some(v) = valid {
-            if !search.iter().all(|s| inside(&s.rect, &v)) {
-                self.state = TrackState::Acquire;
-                self.filter.miss();
-                return TrackResult {
-                    state,
-                    raw: None,
-                    filtered: None,
-                    searched: v,
-                    correction: self.det.correction(),
-                    p_ball: None,
-                    best: None,
-                    range_consistent: None,
-                };
-            }
+        let stale = valid.filter(|v| !searches.iter().all(|s| inside(&s.rect, v)));
+        let sight = match stale {
+            None => Some(self.find(img, valid.is_none(), &mut searches, probe)),
+            Some(_) => None,
+        };
+        self.searches = searches;
+        let Some(sight) = sight else {
+            let state = self.state;
+            self.state = TrackState::Acquire;
+            self.filter.miss();
+            return TrackResult {
+                state,
+                raw: None,
+                filtered: None,
+                searched: stale.unwrap_or(full),
+                correction: self.det.correction(),
+                p_ball: None,
+                best: None,
+                range_consistent: None,
+            };
+        };
+        probe.stage(Stage::Filter);
+        let filtered = self.update(sight.state, sight.raw);
+        probe.end();
+        TrackResult {
+            state: sight.state,
+            raw: sight.raw,
+            filtered,
+            searched,
+            correction: self.det.correction(),
+            p_ball: sight.found.map(|c| c.p_ball),
+            best: sight.found,
+            range_consistent: sight.range_consistent,
         }
-        let found = self.det.detect_in(img, &search, probe);
+    }
+
+    /// Searches the frame in the current state; in TRACK a miss in the window searches the whole
+    /// frame at once when all of it was decoded (`whole_decoded`). `searches` is the current
+    /// state's, and is reused for that whole-frame search.
+    fn find(
+        &mut self,
+        img: &Image,
+        whole_decoded: bool,
+        searches: &mut Vec<Search>,
+        probe: &mut dyn Probe,
+    ) -> Sight {
+        let mut state = self.state;
+        let found = self.det.detect_in(img, searches, probe);
         let (mut found, mut range_consistent) = self.check_range(found, img.width);
         let mut raw = self.judge(state, found);
-        let mut state = state;
-        if raw.is_none() && state == TrackState::Track && valid.is_none() {
+        if raw.is_none() && state == TrackState::Track && whole_decoded {
             // The ball left the window (a sudden turn, a fast throw): look at the whole frame now
             // rather than a frame later.
             state = TrackState::Acquire;
-            let whole = self.det.acquire_searches(img.width, img.height);
-            let again = self.det.detect_in(img, &whole, probe);
+            self.det
+                .acquire_searches_into(img.width, img.height, searches);
+            let again = self.det.detect_in(img, searches, probe);
             (found, range_consistent) = self.check_range(again, img.width);
             raw = self.judge(state, found);
         }
-        let p_ball = found.map(|c| c.p_ball);
-        probe.stage(Stage::Filter);
-        let searched = search
-            .first()
-            .map(|s| s.rect)
-            .unwrap_or(Rect::full(img.width, img.height));
+        Sight {
+            state,
+            found,
+            raw,
+            range_consistent,
+        }
+    }
+
+    /// The filter and the state machine after a frame searched in `state` that reported `raw`.
+    fn update(&mut self, state: TrackState, raw: Option<Circle>) -> Option<BallState> {
         let p_now = raw.map_or(0.0, |c| c.p_ball);
         self.track_p = if state == TrackState::Acquire && raw.is_some() {
             p_now
         } else {
             self.track_p + TRACK_P_ALPHA * (p_now - self.track_p)
         };
-        let filtered = match raw {
-            Some(c) => {
-                self.misses = 0;
-                self.state = TrackState::Track;
-                self.pending.clear();
-                Some(self.filter.update(c.x, c.y, c.r))
-            }
-            None => {
-                self.filter.miss();
-                self.misses += 1;
-                // A track whose p_ball has stayed low is dropped, whatever its misses.
-                let weak = self.det.verifier().weak_threshold as f32;
-                self.state = if self.filter.state().is_none()
-                    || self.misses > self.cfg.lost_frames
-                    || self.track_p < weak
-                {
-                    TrackState::Acquire
-                } else {
-                    TrackState::Lost
-                };
-                None
-            }
-        };
-        probe.end();
-        TrackResult {
-            state,
-            raw,
-            filtered,
-            searched,
-            correction: self.det.correction(),
-            p_ball,
-            best: found,
-            range_consistent,
+        if let Some(c) = raw {
+            self.misses = 0;
+            self.state = TrackState::Track;
+            self.pending.clear();
+            return Some(self.filter.update(c.x, c.y, c.r));
         }
+        self.filter.miss();
+        self.misses += 1;
+        // A track whose p_ball has stayed low is dropped, whatever its misses.
+        let weak = self.det.verifier().weak_threshold as f32;
+        self.state = if self.filter.state().is_none()
+            || self.misses > self.cfg.lost_frames
+            || self.track_p < weak
+        {
+            TrackState::Acquire
+        } else {
+            TrackState::Lost
+        };
+        None
     }
 }

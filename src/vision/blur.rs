@@ -80,7 +80,8 @@ mod tests {
 pub type Spans = Vec<(usize, usize)>;
 
 /// [`blur_mask_into`] for a packed mask, touching only the rows and columns near set pixels (most of
-/// a whole-frame mask is empty). `spans` receives, per output row, the columns that may be non-zero.
+/// a whole-frame mask is empty). `spans` receives, per output row, the columns that may be non-zero;
+/// `hspans` is a buffer of the horizontal pass (kept by the caller, so nothing is allocated per frame).
 // The row index also addresses the bit plane, the spans and the output rows.
 #[allow(clippy::needless_range_loop)]
 pub fn blur_bits_into(
@@ -88,6 +89,7 @@ pub fn blur_bits_into(
     dst: &mut Plane<u8>,
     tmp: &mut Plane<u16>,
     spans: &mut Spans,
+    hspans: &mut Spans,
 ) {
     let (w, h) = (bits.w, bits.h);
     tmp.reset(w, h);
@@ -100,7 +102,9 @@ pub fn blur_bits_into(
     let wpr = bits.wpr;
     let bit = |y: usize, x: usize| ((bits.data[y * wpr + x / 64] >> (x % 64)) & 1) as u16;
     // Horizontal pass over the set span of each row, widened by the kernel's reach.
-    let mut hspan = vec![(0usize, 0usize); h];
+    hspans.clear();
+    hspans.resize(h, (0, 0));
+    let hspan = hspans;
     for y in 0..h {
         let words = &bits.data[y * wpr..(y + 1) * wpr];
         let Some(first) = words.iter().position(|&v| v != 0) else {
@@ -170,7 +174,13 @@ mod bits_tests {
             b.pack_from(&m);
             let mut c = Plane::new(0, 0);
             let mut spans = Vec::new();
-            blur_bits_into(&b, &mut c, &mut Plane::new(0, 0), &mut spans);
+            blur_bits_into(
+                &b,
+                &mut c,
+                &mut Plane::new(0, 0),
+                &mut spans,
+                &mut Vec::new(),
+            );
             assert_eq!(a, c, "{w}x{h}");
             for y in 0..h {
                 let (lo, hi) = spans[y];

@@ -4,7 +4,9 @@ use super::blur::{blur_bits_into, Spans};
 pub use super::circle::{Circle, Scored, Search};
 pub use super::classifier::Classifier;
 pub use super::classify::{classify_above_into, classify_into};
-use super::hough::{edge_purity, edges_into, fit_circle, peaks, vote_into, Edge};
+use super::hough::{
+    edge_purity, edges_into, fit_circle_with, peaks_into, vote_into, Edge, HoughScratch, Peak,
+};
 use super::image::{Image, Rect};
 use super::lut::{ColourSpace, ColourTable, SCORE_SCALE};
 use super::morphology::{bit_close_open, BitPlane, BitScratch};
@@ -218,12 +220,35 @@ pub struct Detector {
     verifier: Arc<Verifier>,
     /// The radii the ball can have (full-frame pixels), when its size and range are known.
     radius_band: Option<(f32, f32)>,
+    /// Per-frame lists, kept so that nothing is allocated per frame once they have grown.
+    scratch: Scratch,
+}
+
+/// The detector's per-frame lists.
+#[derive(Default)]
+struct Scratch {
+    /// The candidates of a frame's passes.
+    coarse: Vec<Candidate>,
+    /// The candidates of a local re-search ([`Detector::verify`]).
+    local: Vec<Candidate>,
+    /// The verified candidates of [`Detector::detect_in`].
+    scored: Vec<Scored>,
+    /// The whole-frame searches of [`Detector::detect`].
+    searches: Vec<Search>,
+    /// Accumulator peaks of a pass.
+    peaks: Vec<Peak>,
+    /// The peak search's and the circle fit's buffers.
+    hough: HoughScratch,
+    /// The blur's horizontal spans.
+    hspans: Spans,
 }
 
 /// A verified candidate of one pass, in full-frame pixels.
 #[derive(Debug, Clone, Copy)]
 struct Candidate {
     circle: Circle,
+    /// The search that found it.
+    search: Search,
 }
 
 fn odd_at_most(v: f32, max: f32) -> usize {
@@ -253,6 +278,7 @@ impl Detector {
             correction: Correction::NONE,
             verifier: Arc::new(Verifier::bundled()),
             radius_band: None,
+            scratch: Scratch::default(),
         }
     }
 
@@ -340,6 +366,14 @@ impl Detector {
     /// The whole-frame search for a frame of this size: one pass per octave of radius, each subsampled
     /// so its radii span about `acquire_min_radius_work` to 4x that in working pixels.
     pub fn acquire_searches(&self, width: usize, height: usize) -> Vec<Search> {
+        let mut out = Vec::new();
+        self.acquire_searches_into(width, height, &mut out);
+        out
+    }
+
+    /// [`Detector::acquire_searches`] into `out` (cleared first).
+    pub fn acquire_searches_into(&self, width: usize, height: usize, out: &mut Vec<Search>) {
+        out.clear();
         let (band_lo, band_hi) = self.radius_band.unwrap_or((0.0, f32::INFINITY));
         let r_min = self.cfg.min_radius_px.max(band_lo);
         let r_max = (width.min(height) as f32 * self.cfg.max_radius_frac)
@@ -348,7 +382,6 @@ impl Detector {
         let rw = self.cfg.acquire_min_radius_work;
         let by_width = width.div_ceil(self.cfg.acquire_max_width).max(1);
         let mut step = by_width.max((r_min / rw).floor().max(1.0) as usize);
-        let mut out = Vec::new();
         loop {
             let lo = r_min.max(rw * step as f32);
             let hi = r_max.min(4.0 * rw * step as f32 + step as f32);
@@ -366,7 +399,6 @@ impl Detector {
             }
             step *= 2;
         }
-        out
     }
 
     /// The search that follows a ball predicted at `(x, y)` with radius `r`: a window reaching `margin`
@@ -396,10 +428,12 @@ impl Detector {
     /// The ball in the frame, or `None`: the most likely candidate of a whole-frame search when its
     /// `p_ball` reaches the verifier's operating point ([`Verifier::threshold`]).
     pub fn detect(&mut self, img: &Image, probe: &mut dyn Probe) -> Option<Circle> {
-        let s = self.acquire_searches(img.width, img.height);
+        let mut searches = std::mem::take(&mut self.scratch.searches);
+        self.acquire_searches_into(img.width, img.height, &mut searches);
         let threshold = self.verifier.threshold as f32;
-        self.detect_in(img, &s, probe)
-            .filter(|c| c.p_ball >= threshold)
+        let found = self.detect_in(img, &searches, probe);
+        self.scratch.searches = searches;
+        found.filter(|c| c.p_ball >= threshold)
     }
 
     /// The most likely candidate found by these searches, refined and verified, whatever its
@@ -410,10 +444,14 @@ impl Detector {
         searches: &[Search],
         probe: &mut dyn Probe,
     ) -> Option<Circle> {
-        self.candidates(img, searches, probe)
-            .into_iter()
+        let mut scored = std::mem::take(&mut self.scratch.scored);
+        self.candidates_into(img, searches, probe, &mut scored);
+        let best = scored
+            .iter()
             .map(|s| s.circle)
-            .max_by(|a, b| a.p_ball.total_cmp(&b.p_ball))
+            .max_by(|a, b| a.p_ball.total_cmp(&b.p_ball));
+        self.scratch.scored = scored;
+        best
     }
 
     /// Every candidate these searches find, refined at full resolution and verified: the
@@ -424,36 +462,65 @@ impl Detector {
         searches: &[Search],
         probe: &mut dyn Probe,
     ) -> Vec<Scored> {
+        let mut out = Vec::new();
+        self.candidates_into(img, searches, probe, &mut out);
+        out
+    }
+
+    /// [`Detector::candidates`] into `out` (cleared first).
+    pub fn candidates_into(
+        &mut self,
+        img: &Image,
+        searches: &[Search],
+        probe: &mut dyn Probe,
+        out: &mut Vec<Scored>,
+    ) {
+        out.clear();
         let whole = Rect::full(img.width, img.height);
         if self.cfg.light_correction && searches.iter().any(|s| s.rect == whole) {
             probe.stage(Stage::Classify);
             self.correct_light(img);
         }
-        let mut coarse = Vec::new();
+        let mut coarse = std::mem::take(&mut self.scratch.coarse);
+        coarse.clear();
         for s in searches {
-            coarse.extend(self.pass(img, s, 0, probe).into_iter().map(|c| (c, *s)));
+            self.pass_into(img, s, 0, probe, &mut coarse);
         }
-        coarse.sort_by(|a, b| self.rank(&b.0.circle).total_cmp(&self.rank(&a.0.circle)));
-        coarse.truncate(self.cfg.max_refine);
+        self.keep_best_ranked(&mut coarse);
         let classifier = self.active();
         let space = img.format.colour_space();
         let table = classifier.table(space);
         let confirm = classifier.confirm_table(space);
-        let mut out = Vec::with_capacity(coarse.len());
         probe.stage(Stage::Refine);
-        for (c, s) in coarse {
-            let Some(c) = self.verify(img, table, c.circle, &s, probe) else {
+        for c in &coarse {
+            let Some(v) = self.verify(img, table, c.circle, &c.search, probe) else {
                 continue;
             };
-            let features = self.features(img, table, confirm, &c, s.step);
+            let features = self.features(img, table, confirm, &v, c.search.step);
             let circle = Circle {
                 p_ball: self.verifier.p_ball(&features),
-                ..c
+                ..v
             };
             out.push(Scored { circle, features });
         }
+        self.scratch.coarse = coarse;
         probe.end();
-        out
+    }
+
+    /// Keeps the `max_refine` best-ranked candidates, best first, in the order they were found
+    /// where ranks tie (a stable selection, allocating nothing).
+    fn keep_best_ranked(&self, coarse: &mut Vec<Candidate>) {
+        let keep = self.cfg.max_refine.min(coarse.len());
+        for k in 0..keep {
+            let mut best = k;
+            for i in k + 1..coarse.len() {
+                if self.rank(&coarse[i].circle) > self.rank(&coarse[best].circle) {
+                    best = i;
+                }
+            }
+            coarse[k..=best].rotate_right(1);
+        }
+        coarse.truncate(keep);
     }
 
     /// The verifier's features of a refined candidate.
@@ -536,13 +603,17 @@ impl Detector {
             max_candidates: 2,
         };
         let level = (level * SCORE_SCALE as f32).clamp(0.0, 126.0) as i8;
-        let found = self.pass(img, &local, level, probe);
+        let mut found = std::mem::take(&mut self.scratch.local);
+        found.clear();
+        self.pass_into(img, &local, level, probe, &mut found);
         probe.stage(Stage::Refine);
         let k = found
-            .into_iter()
+            .iter()
             .map(|k| k.circle)
             .filter(|k| (k.x - rf.x).hypot(k.y - rf.y) <= 0.3 * rf.r)
-            .max_by(|a, b| self.rank(a).total_cmp(&self.rank(b)))?;
+            .max_by(|a, b| self.rank(a).total_cmp(&self.rank(b)));
+        self.scratch.local = found;
+        let k = k?;
         // The working-resolution edges still see the neighbour where it is nearly as pink as the
         // half level; the full-resolution rays, which found the edge against it, count as well.
         let coverage = k.coverage.max(rf.roundness);
@@ -586,19 +657,20 @@ impl Detector {
     /// One pass of the pipeline over `search`: every candidate circle with its checks, loosely filtered.
     /// The mask is the model's classes at `level` 0, else the pixels whose decision value (in
     /// [`SCORE_SCALE`] units) exceeds `level`.
-    fn pass(
+    /// The candidates are added to `out`.
+    fn pass_into(
         &mut self,
         img: &Image,
         search: &Search,
         level: i8,
         probe: &mut dyn Probe,
-    ) -> Vec<Candidate> {
+        out: &mut Vec<Candidate>,
+    ) {
         let step = search.step.max(1);
         let rect = search.rect;
         let (ww, wh) = (rect.w.div_ceil(step), rect.h.div_ceil(step));
-        let out = Vec::new();
         if ww < 3 || wh < 3 {
-            return out;
+            return;
         }
         probe.stage(Stage::Classify);
         let classifier = self.active();
@@ -630,6 +702,7 @@ impl Detector {
             &mut self.blurred,
             &mut self.tmp16,
             &mut self.spans,
+            &mut self.scratch.hspans,
         );
         probe.stage(Stage::Hough);
         edges_into(
@@ -644,15 +717,18 @@ impl Detector {
         );
         vote_into(&self.edges, ww, wh, rlo, rhi, &mut self.acc);
         let min_votes = (std::f32::consts::TAU * r_min_w.max(1.0) * 0.3) as u32;
-        let pk = peaks(
+        peaks_into(
             &self.acc,
             search.max_candidates,
             min_votes,
             r_min_w.max(1.5),
+            &mut self.scratch.hough,
+            &mut self.scratch.peaks,
         );
-        let mut out = out;
-        for p in pk {
-            let Some(fit) = fit_circle(&self.edges, p.x, p.y, r_min_w.max(1.0), r_max_w) else {
+        for i in 0..self.scratch.peaks.len() {
+            let p = self.scratch.peaks[i];
+            let (r_lo, hough) = (r_min_w.max(1.0), &mut self.scratch.hough);
+            let Some(fit) = fit_circle_with(&self.edges, (p.x, p.y), r_lo, r_max_w, hough) else {
                 continue;
             };
             if fit.coverage < self.cfg.min_coverage * 0.8 {
@@ -704,10 +780,10 @@ impl Detector {
                     roundness: 1.0,
                     p_ball: 0.0,
                 },
+                search: *search,
             });
         }
         probe.end();
-        out
     }
 }
 
@@ -1041,7 +1117,7 @@ mod confirm_tests {
         };
         let mask_at = |cfg: DetectorConfig, x: usize, y: usize| {
             let mut det = Detector::new(cfg, Classifier::bundled());
-            det.pass(&img, &search, 0, &mut NoProbe);
+            det.pass_into(&img, &search, 0, &mut NoProbe, &mut Vec::new());
             det.raw.get(x, y)
         };
         let (ball, hand) = ((110, 80), (110, 110));

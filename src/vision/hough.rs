@@ -136,13 +136,43 @@ pub struct Peak {
 /// The `max_peaks` strongest local maxima of the 3x3-summed accumulator with at least `min_votes`,
 /// no two closer than `min_sep` working pixels. The accumulator is sparse, so sums are computed only
 /// around cells that hold votes.
+pub fn peaks(acc: &Plane<u16>, max_peaks: usize, min_votes: u32, min_sep: f32) -> Vec<Peak> {
+    let mut out = Vec::new();
+    peaks_into(
+        acc,
+        max_peaks,
+        min_votes,
+        min_sep,
+        &mut HoughScratch::default(),
+        &mut out,
+    );
+    out
+}
+
+/// Buffers of the peak search and the circle fit, kept between calls so that nothing is allocated
+/// per frame once they have grown.
+#[derive(Debug, Default)]
+pub struct HoughScratch {
+    cands: Vec<(u32, usize, usize)>,
+    hist: Vec<u32>,
+    pts: Vec<(f32, f32)>,
+}
+
+/// [`peaks`] into `out` (cleared first), with the caller's buffers.
 // The column index is also the flat accumulator index (hot loop).
 #[allow(clippy::needless_range_loop)]
-pub fn peaks(acc: &Plane<u16>, max_peaks: usize, min_votes: u32, min_sep: f32) -> Vec<Peak> {
+pub fn peaks_into(
+    acc: &Plane<u16>,
+    max_peaks: usize,
+    min_votes: u32,
+    min_sep: f32,
+    scratch: &mut HoughScratch,
+    out: &mut Vec<Peak>,
+) {
     let (w, h) = (acc.w, acc.h);
-    let mut out: Vec<Peak> = Vec::new();
+    out.clear();
     if w < 5 || h < 5 {
-        return out;
+        return;
     }
     let a = &acc.data;
     let sum3 = |i: usize| -> u32 {
@@ -158,7 +188,8 @@ pub fn peaks(acc: &Plane<u16>, max_peaks: usize, min_votes: u32, min_sep: f32) -
             + a[d + 1] as u32
     };
     let min_votes = min_votes.max(1);
-    let mut cands: Vec<(u32, usize, usize)> = Vec::new();
+    let cands = &mut scratch.cands;
+    cands.clear();
     for y in 2..h - 2 {
         let row = &a[y * w..(y + 1) * w];
         for x in 2..w - 2 {
@@ -185,8 +216,10 @@ pub fn peaks(acc: &Plane<u16>, max_peaks: usize, min_votes: u32, min_sep: f32) -
             }
         }
     }
-    cands.sort_by(|a, b| b.0.cmp(&a.0).then(a.2.cmp(&b.2)).then(a.1.cmp(&b.1)));
-    for (s, x, y) in cands {
+    // A total order (votes, then row, then column), so the unstable sort (which allocates nothing)
+    // gives the one result.
+    cands.sort_unstable_by(|a, b| b.0.cmp(&a.0).then(a.2.cmp(&b.2)).then(a.1.cmp(&b.1)));
+    for &(s, x, y) in cands.iter() {
         if out.len() >= max_peaks {
             break;
         }
@@ -212,7 +245,6 @@ pub fn peaks(acc: &Plane<u16>, max_peaks: usize, min_votes: u32, min_sep: f32) -
             });
         }
     }
-    out
 }
 
 /// A circle supported by edges, in working pixels.
@@ -239,13 +271,26 @@ const SECTORS: usize = 24;
 /// Estimates the radius around `(cx, cy)` from the distance histogram of the edges that face the centre,
 /// then refines centre and radius by an algebraic least-squares fit to the supporting edges.
 pub fn fit_circle(edges: &[Edge], cx: f32, cy: f32, r_min: f32, r_max: f32) -> Option<CircleFit> {
+    fit_circle_with(edges, (cx, cy), r_min, r_max, &mut HoughScratch::default())
+}
+
+/// [`fit_circle`] with the caller's buffers.
+pub fn fit_circle_with(
+    edges: &[Edge],
+    (cx, cy): (f32, f32),
+    r_min: f32,
+    r_max: f32,
+    scratch: &mut HoughScratch,
+) -> Option<CircleFit> {
     const BINS_PER_PX: f32 = 2.0;
     let lo = (r_min - 1.5).max(1.0);
     let hi = r_max + 1.5;
     // The fit may move the centre by up to a radius: keep the rows that can matter.
     let edges = rows_near(edges, cy, 2.0 * hi + 2.0);
     let nbins = ((hi - lo) * BINS_PER_PX).ceil() as usize + 1;
-    let mut hist = vec![0u32; nbins];
+    let hist = &mut scratch.hist;
+    hist.clear();
+    hist.resize(nbins, 0);
     for e in edges {
         if let Some(d) = facing_distance(e, cx, cy, lo, hi) {
             hist[((d - lo) * BINS_PER_PX) as usize] += 1;
@@ -267,7 +312,7 @@ pub fn fit_circle(edges: &[Edge], cx: f32, cy: f32, r_min: f32, r_max: f32) -> O
     }
     let (_, mut r) = best?;
     let (mut x, mut y) = (cx, cy);
-    let mut pts: Vec<(f32, f32)> = Vec::with_capacity(edges.len());
+    let pts = &mut scratch.pts;
     // Two least-squares passes: a wide band around the histogram radius, then a tight one.
     for tol_frac in [0.15f32, 0.08] {
         let tol = (tol_frac * r).max(if tol_frac > 0.1 { 1.5 } else { 1.0 });
@@ -278,7 +323,7 @@ pub fn fit_circle(edges: &[Edge], cx: f32, cy: f32, r_min: f32, r_max: f32) -> O
         if pts.len() < 5 {
             break;
         }
-        match kasa_fit(&pts, x, y) {
+        match kasa_fit(pts, x, y) {
             Some((nx, ny, nr))
                 if nr > 0.5 && (nx - x).hypot(ny - y) < r.max(2.0) && nr >= lo && nr <= hi =>
             {

@@ -96,7 +96,7 @@ mod tests {
 
 /// A binary mask packed 64 pixels to a word: bit `x % 64` of word `x / 64` of a row is pixel `x`.
 /// Bits past the width are kept at zero.
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Default, PartialEq)]
 pub struct BitPlane {
     /// Width in pixels.
     pub w: usize,
@@ -106,6 +106,21 @@ pub struct BitPlane {
     pub wpr: usize,
     /// The bits, `h * wpr` words.
     pub data: Vec<u64>,
+}
+
+impl Clone for BitPlane {
+    fn clone(&self) -> Self {
+        BitPlane {
+            data: self.data.clone(),
+            ..*self
+        }
+    }
+
+    /// Copies `source` into this plane's buffer (no allocation once it is large enough).
+    fn clone_from(&mut self, source: &Self) {
+        (self.w, self.h, self.wpr) = (source.w, source.h, source.wpr);
+        self.data.clone_from(&source.data);
+    }
 }
 
 impl BitPlane {
@@ -253,13 +268,11 @@ pub fn bit_morph(m: &mut BitPlane, k: usize, dilate: bool, scratch: &mut BitScra
     // row y of the result covers frame rows [y - r, y + r]. Rows below the frame are `fill` too.
     let h = m.h;
     let r = r as usize;
-    let edge_fill: Vec<u64> = (0..wpr)
-        .map(|j| fill & tail_or_full(j, wpr, tail))
-        .collect();
+    let edge_fill = |j: usize| fill & tail_or_full(j, wpr, tail);
     let ext = tmp;
     ext.clear();
     for _ in 0..r {
-        ext.extend_from_slice(&edge_fill);
+        ext.extend((0..wpr).map(edge_fill));
     }
     ext.extend_from_slice(&m.data);
     let rows = h + r;
@@ -269,7 +282,7 @@ pub fn bit_morph(m: &mut BitPlane, k: usize, dilate: bool, scratch: &mut BitScra
                 let b = if y + off < rows {
                     ext[(y + off) * wpr + j]
                 } else {
-                    edge_fill[j]
+                    edge_fill(j)
                 };
                 ext[y * wpr + j] = comb(ext[y * wpr + j], b);
             }

@@ -53,8 +53,7 @@ impl RayCrossing {
 /// colour, so an overexposed centre does not end the ray.
 /// Returns `None` when too few rays find a boundary or the fit strays from the input.
 pub fn refine_radial(img: &Image, table: &ColourTable, c: &Circle) -> Option<Refined> {
-    let mut zero_pts: Vec<(f32, f32)> = Vec::with_capacity(RAYS);
-    let mut half_pts: Vec<(f32, f32)> = Vec::with_capacity(RAYS);
+    let (mut zero_pts, mut half_pts) = (Points::default(), Points::default());
     // A weakly pink inside has no level to halve that stands clear of the noise.
     let half = (c.pinkness >= 1.0).then_some(0.5 * c.pinkness);
     let t0 = 0.6 * c.r;
@@ -139,36 +138,66 @@ pub struct Refined {
     pub level: Option<f32>,
 }
 
+/// Up to one boundary point per ray, on the stack.
+#[derive(Clone, Copy)]
+struct Points {
+    p: [(f32, f32); RAYS],
+    n: usize,
+}
+
+impl Default for Points {
+    fn default() -> Self {
+        Points {
+            p: [(0.0, 0.0); RAYS],
+            n: 0,
+        }
+    }
+}
+
+impl Points {
+    fn extend(&mut self, q: Option<(f32, f32)>) {
+        if let Some(q) = q.filter(|_| self.n < RAYS) {
+            self.p[self.n] = q;
+            self.n += 1;
+        }
+    }
+
+    fn as_slice(&self) -> &[(f32, f32)] {
+        &self.p[..self.n]
+    }
+}
+
 /// A least-squares circle through boundary points, refitted twice without the points that disagree
 /// with it (a stick, a pink neighbour): centre, radius, the number of points kept and of points given.
-fn robust_circle(mut pts: Vec<(f32, f32)>, c: &Circle) -> Option<(f32, f32, f32, usize, usize)> {
-    let given = pts.len();
+fn robust_circle(mut pts: Points, c: &Circle) -> Option<(f32, f32, f32, usize, usize)> {
+    let given = pts.n;
     if given < RAYS / 3 {
         return None;
     }
-    let mut fit = kasa(&pts, c.x, c.y)?;
+    let mut fit = kasa(pts.as_slice(), c.x, c.y)?;
     for _ in 0..2 {
-        let res: Vec<f32> = pts
-            .iter()
-            .map(|p| ((p.0 - fit.0).hypot(p.1 - fit.1) - fit.2).abs())
-            .collect();
-        let mut sorted = res.clone();
-        sorted.sort_by(f32::total_cmp);
-        let mad = sorted[sorted.len() / 2];
+        let mut res = [0.0f32; RAYS];
+        for (r, p) in res.iter_mut().zip(pts.as_slice()) {
+            *r = ((p.0 - fit.0).hypot(p.1 - fit.1) - fit.2).abs();
+        }
+        let mut sorted = res;
+        let n = pts.n;
+        // The median residual (the same value whatever the order of equal ones).
+        let (_, &mut mad, _) = sorted[..n].select_nth_unstable_by(n / 2, f32::total_cmp);
         let tol = (2.5 * mad).max(0.75);
-        let kept: Vec<(f32, f32)> = pts
-            .iter()
-            .zip(&res)
-            .filter(|(_, &r)| r <= tol)
-            .map(|(p, _)| *p)
-            .collect();
-        if kept.len() < RAYS / 3 {
+        let mut kept = Points::default();
+        for (p, &r) in pts.as_slice().iter().zip(&res) {
+            if r <= tol {
+                kept.extend(Some(*p));
+            }
+        }
+        if kept.n < RAYS / 3 {
             break;
         }
         pts = kept;
-        fit = kasa(&pts, fit.0, fit.1)?;
+        fit = kasa(pts.as_slice(), fit.0, fit.1)?;
     }
-    Some((fit.0, fit.1, fit.2, pts.len(), given))
+    Some((fit.0, fit.1, fit.2, pts.n, given))
 }
 
 fn kasa(pts: &[(f32, f32)], ox: f32, oy: f32) -> Option<(f32, f32, f32)> {
