@@ -3,6 +3,7 @@
 //! * [`vision`]: the per-frame kernels (colour table, morphology, blur, Hough, filter). No clocks, no devices.
 //! * [`config`]: the TOML configuration of `balltrack run`.
 //! * [`control`]: the pointing law (PI on the angular error) and its closed-loop simulation.
+//! * [`flight`]: the onboard loop of `balltrack run` as a library, generic over its devices and clock.
 //! * [`geometry`]: frames, and the ball's 3-D position from gimbal angles and laser range.
 //! * [`sync`]: Pixhawk time from the power LED filmed at start-up.
 //! * [`telemetry`]: reading logs back, whole or cut by a crash.
@@ -17,6 +18,7 @@
 
 pub mod config;
 pub mod control;
+pub mod flight;
 pub mod frames;
 pub mod geometry;
 pub mod live;

@@ -151,7 +151,7 @@ struct ReplayCamera {
     next: usize,
     sequence: u32,
     period: Duration,
-    due: Duration,
+    due: gimbal::clock::Timestamp,
     clock: MonotonicClock,
 }
 

@@ -337,6 +337,20 @@ mod tests {
     }
 }
 
+/// What the LED watcher decided.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum LedOutcome {
+    /// The LED came on in `roi`.
+    Found {
+        /// The region it was seen in.
+        roi: Rect,
+        /// When it came on, and Pixhawk time zero.
+        sync: LedSync,
+    },
+    /// No clear LED-on step in the frames watched.
+    NotFound,
+}
+
 /// Watches the first frames of a run for the LED, keeping only block brightnesses (not the frames).
 #[derive(Debug, Clone)]
 pub struct LedWatcher {
@@ -349,7 +363,7 @@ pub struct LedWatcher {
     scene: Vec<f64>,
     blocks: Vec<Vec<f64>>,
     grid: Vec<Rect>,
-    result: Option<Option<(Rect, LedSync)>>,
+    result: Option<LedOutcome>,
 }
 
 impl LedWatcher {
@@ -376,7 +390,7 @@ impl LedWatcher {
     }
 
     /// Takes one frame; returns the sync once, when the watched frames are all in.
-    pub fn push(&mut self, t_us: i64, img: &Image) -> Option<Option<(Rect, LedSync)>> {
+    pub fn push(&mut self, t_us: i64, img: &Image) -> Option<LedOutcome> {
         if self.result.is_some() {
             return None;
         }
@@ -408,7 +422,7 @@ impl LedWatcher {
     }
 
     /// Decides with the frames seen so far (when the input ends before `max_frames`); once only.
-    pub fn finish(&mut self) -> Option<Option<(Rect, LedSync)>> {
+    pub fn finish(&mut self) -> Option<LedOutcome> {
         if self.result.is_some() {
             return None;
         }
@@ -428,8 +442,12 @@ impl LedWatcher {
             }
         }
         self.blocks.clear();
-        self.result = Some(best);
-        Some(best)
+        let outcome = match best {
+            Some((roi, sync)) => LedOutcome::Found { roi, sync },
+            None => LedOutcome::NotFound,
+        };
+        self.result = Some(outcome);
+        Some(outcome)
     }
 }
 
@@ -461,10 +479,12 @@ mod watcher_tests {
             }
             let img = Image::from_raw(w, h, PixelFormat::Rgb24, data).unwrap();
             if let Some(r) = watch.push(t as i64, &img) {
-                out = r;
+                out = Some(r);
             }
         }
-        let (roi, s) = out.expect("found");
+        let Some(LedOutcome::Found { roi, sync: s }) = out else {
+            panic!("not found: {out:?}")
+        };
         assert_eq!(
             roi,
             Rect {

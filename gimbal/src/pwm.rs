@@ -136,6 +136,14 @@ pub trait PwmChannel {
     fn period_ns(&self) -> u64;
     /// The duty cycle last set, ns.
     fn duty_ns(&self) -> u64;
+    /// Reads the output's state back from the hardware, for a second handle on a channel that another
+    /// one drives (the watchdog's), whose remembered values may be stale. Nothing to do by default.
+    ///
+    /// # Errors
+    /// [`PwmError`] from the backend.
+    fn resync(&mut self) -> Result<(), PwmError> {
+        Ok(())
+    }
 }
 
 fn io_err(op: impl Into<String>, path: &Path, source: std::io::Error) -> PwmError {
@@ -325,6 +333,10 @@ fn channel_dir(chip: &Path, channel: u32) -> Option<PathBuf> {
 }
 
 impl PwmChannel for SysfsPwm {
+    fn resync(&mut self) -> Result<(), PwmError> {
+        SysfsPwm::resync(self)
+    }
+
     fn configure(&mut self, period_ns: u64, duty_ns: u64) -> Result<(), PwmError> {
         for (file, v) in ordered_writes(self.period_ns, self.duty_ns, period_ns, duty_ns)? {
             self.write_checked(file, v)?;

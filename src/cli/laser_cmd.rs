@@ -147,7 +147,7 @@ pub fn laser_sim(args: &LaserSimArgs) -> Result<ExitCode> {
     );
     let secs = args.seconds.unwrap_or(f64::INFINITY);
     let clock = MonotonicClock::default();
-    while clock.now().as_secs_f64() < secs {
+    while clock.now().since_epoch().as_secs_f64() < secs {
         std::thread::sleep(Duration::from_millis(50));
     }
     let sent = sim.stop();

@@ -8,7 +8,6 @@
 //! Gains are justified by the closed-loop simulation in [`sim`].
 
 pub mod sim;
-pub mod watchdog;
 
 use serde::{Deserialize, Serialize};
 

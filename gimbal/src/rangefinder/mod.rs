@@ -19,6 +19,7 @@ pub mod protocol;
 pub mod sim;
 pub mod tty;
 
+use crate::clock::Timestamp;
 use protocol::{Command, Event, Parser};
 use serde::Serialize;
 use std::io::{ErrorKind, Read, Write};
@@ -110,7 +111,7 @@ pub struct Ut390b<P: Read + Write> {
     parser: Parser,
     events: Vec<Event>,
     buf: [u8; 256],
-    pending: Option<(Duration, u32)>,
+    pending: Option<(Timestamp, u32)>,
     rapid: bool,
     stats: LineStats,
 }
@@ -160,7 +161,7 @@ impl<P: Read + Write> Ut390b<P> {
     ///
     /// # Errors
     /// The port's error.
-    pub fn trigger(&mut self, now: Duration) -> Result<bool, LaserError> {
+    pub fn trigger(&mut self, now: Timestamp) -> Result<bool, LaserError> {
         if self.pending.is_some() {
             return Ok(false);
         }
@@ -174,7 +175,7 @@ impl<P: Read + Write> Ut390b<P> {
     ///
     /// # Errors
     /// The port's error.
-    pub fn trigger_when(&mut self, now: Duration, on_target: bool) -> Result<bool, LaserError> {
+    pub fn trigger_when(&mut self, now: Timestamp, on_target: bool) -> Result<bool, LaserError> {
         if self.cfg.gate_on_target && !on_target {
             return Ok(false);
         }
@@ -187,7 +188,7 @@ impl<P: Read + Write> Ut390b<P> {
     /// # Errors
     /// [`LaserError::Port`] when the port fails or closes; readings already parsed are returned
     /// by the earlier calls, nothing is lost.
-    pub fn poll(&mut self, now: Duration) -> Result<Vec<Reading>, LaserError> {
+    pub fn poll(&mut self, now: Timestamp) -> Result<Vec<Reading>, LaserError> {
         let mut out = Vec::new();
         loop {
             match self.port.read(&mut self.buf) {
@@ -218,7 +219,7 @@ impl<P: Read + Write> Ut390b<P> {
             }
         }
         if let Some((since, tries)) = self.pending {
-            if now.saturating_sub(since) >= Duration::from_millis(self.cfg.shot_timeout_ms) {
+            if now.saturating_since(since) >= Duration::from_millis(self.cfg.shot_timeout_ms) {
                 self.stats.timeouts += 1;
                 if tries < self.cfg.retries {
                     self.send(Command::SingleShot)?;
@@ -226,7 +227,7 @@ impl<P: Read + Write> Ut390b<P> {
                 } else {
                     self.pending = None;
                     out.push(Reading::Timeout {
-                        t_us: now.as_micros() as u64,
+                        t_us: now.as_micros(),
                     });
                 }
             }
@@ -234,10 +235,10 @@ impl<P: Read + Write> Ut390b<P> {
         Ok(out)
     }
 
-    fn on_event(&mut self, e: &Event, now: Duration, out: &mut Vec<Reading>) {
+    fn on_event(&mut self, e: &Event, now: Timestamp, out: &mut Vec<Reading>) {
         let t = |bytes: usize| {
             let tx_us = bytes as u64 * BITS_PER_BYTE * 1_000_000 / self.cfg.baud.max(1) as u64;
-            (now.as_micros() as u64).saturating_sub(tx_us)
+            now.as_micros().saturating_sub(tx_us)
         };
         match e {
             Event::Distance { mm, index, bytes } => {
@@ -311,11 +312,12 @@ mod tests {
             input: Default::default(),
         };
         let mut d = Ut390b::new(port, LaserConfig::default());
-        assert!(!d.trigger_when(Duration::ZERO, false).unwrap());
+        assert!(!d.trigger_when(Timestamp::ZERO, false).unwrap());
         assert!(d.port.written.is_empty());
-        assert!(d.trigger_when(Duration::ZERO, true).unwrap());
+        assert!(d.trigger_when(Timestamp::ZERO, true).unwrap());
         assert!(
-            !d.trigger_when(Duration::from_millis(10), true).unwrap(),
+            !d.trigger_when(Timestamp::from_micros(10_000), true)
+                .unwrap(),
             "one shot at a time"
         );
         assert_eq!(d.port.written, b"*00004#");
@@ -329,8 +331,8 @@ mod tests {
             input: pk.iter().copied().collect(),
         };
         let mut d = Ut390b::new(port, LaserConfig::default());
-        d.trigger(Duration::ZERO).unwrap();
-        let r = d.poll(Duration::from_millis(1000)).unwrap();
+        d.trigger(Timestamp::ZERO).unwrap();
+        let r = d.poll(Timestamp::from_micros(1_000_000)).unwrap();
         // 18 bytes at 115200 8N1 = 1562 us.
         assert_eq!(
             r,

@@ -219,7 +219,7 @@ fn packet(
 mod tests {
     use super::super::{open_port, LaserConfig, Reading, Ut390b};
     use super::*;
-    use std::time::Instant;
+    use crate::clock::{Clock, MonotonicClock, Timestamp};
 
     fn cfg() -> LaserConfig {
         LaserConfig {
@@ -245,11 +245,11 @@ mod tests {
         let sim = Simulator::start(settings(fault)).unwrap();
         let port = open_port(sim.path()).unwrap();
         let mut laser = Ut390b::new(port, cfg());
-        let t0 = Instant::now();
+        let clock = MonotonicClock::default();
         let mut out = Vec::new();
-        let deadline = Duration::from_secs(6);
-        while out.len() < n && t0.elapsed() < deadline {
-            let now = t0.elapsed();
+        let deadline = Timestamp::ZERO + Duration::from_secs(6);
+        while out.len() < n && clock.now() < deadline {
+            let now = clock.now();
             laser.trigger(now).unwrap();
             match laser.poll(now) {
                 Ok(r) => out.extend(r),
@@ -336,10 +336,10 @@ mod tests {
         laser
             .send(super::super::protocol::Command::RapidStart)
             .unwrap();
-        let t0 = Instant::now();
+        let clock = MonotonicClock::default();
         let mut got = Vec::new();
-        while got.len() < 5 && t0.elapsed() < Duration::from_secs(3) {
-            got.extend(laser.poll(t0.elapsed()).unwrap());
+        while got.len() < 5 && clock.now() < Timestamp::ZERO + Duration::from_secs(3) {
+            got.extend(laser.poll(clock.now()).unwrap());
             std::thread::sleep(Duration::from_millis(5));
         }
         laser

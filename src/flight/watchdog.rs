@@ -3,7 +3,7 @@
 //! dequeue, a decoder looping, a sysfs write that hangs), parks the servos through handles of its own
 //! and says which stage was stuck. When beats come again it says so, and the loop takes over.
 
-use gimbal::clock::Clock;
+use gimbal::clock::{Clock, Timestamp};
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicU8, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
@@ -52,10 +52,9 @@ pub struct Heartbeat {
 
 impl Heartbeat {
     /// Records that the loop entered `stage` at `now` (on the watchdog's clock).
-    pub fn beat(&self, now: Duration, stage: Stage) {
+    pub fn beat(&self, now: Timestamp, stage: Stage) {
         self.stage.store(stage as u8, Ordering::Relaxed);
-        self.last_us
-            .store(now.as_micros() as u64, Ordering::Release);
+        self.last_us.store(now.as_micros(), Ordering::Release);
     }
 
     /// The stage last entered.
@@ -63,9 +62,8 @@ impl Heartbeat {
         Stage::from_u8(self.stage.load(Ordering::Relaxed))
     }
 
-    fn age(&self, now: Duration) -> Duration {
-        let last = self.last_us.load(Ordering::Acquire);
-        Duration::from_micros((now.as_micros() as u64).saturating_sub(last))
+    fn age(&self, now: Timestamp) -> Duration {
+        now - Timestamp::from_micros(self.last_us.load(Ordering::Acquire))
     }
 }
 
@@ -77,6 +75,13 @@ pub trait WatchdogActions: Send {
     fn recovered(&mut self, stage: Stage);
 }
 
+/// The watchdog looks this many times per timeout...
+const CHECKS_PER_TIMEOUT: u32 = 4;
+/// ...but not more often than this...
+const MIN_TICK: Duration = Duration::from_millis(5);
+/// ...nor less often than this.
+const MAX_TICK: Duration = Duration::from_millis(100);
+
 /// Watches `hb` until `stop` is set; returns how many times it tripped.
 pub fn watch(
     hb: &Heartbeat,
@@ -85,12 +90,18 @@ pub fn watch(
     stop: &AtomicBool,
     actions: &mut dyn WatchdogActions,
 ) -> u64 {
-    let tick = (timeout / 4).clamp(Duration::from_millis(5), Duration::from_millis(100));
+    let tick = (timeout / CHECKS_PER_TIMEOUT).clamp(MIN_TICK, MAX_TICK);
     let mut tripped = false;
     let mut trips = 0;
+    let mut next = clock.now() + tick;
     while !stop.load(Ordering::Relaxed) {
-        std::thread::sleep(tick);
-        let age = hb.age(clock.now());
+        clock.sleep_until(next);
+        let now = clock.now();
+        if now < next {
+            continue;
+        }
+        next = now + tick;
+        let age = hb.age(now);
         if !tripped && age > timeout {
             tripped = true;
             trips += 1;
@@ -117,62 +128,95 @@ pub fn spawn(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use gimbal::clock::MonotonicClock;
-    use std::sync::Mutex;
+    use gimbal::clock::{ManualClock, ManualTime};
+    use std::sync::mpsc::{channel, Receiver, Sender};
 
-    #[derive(Clone, Default)]
-    struct Log(Arc<Mutex<Vec<String>>>);
+    /// Sends what the watchdog does to the test.
+    struct Events(Sender<String>);
 
-    impl WatchdogActions for Log {
+    impl WatchdogActions for Events {
         fn tripped(&mut self, stage: Stage, silent: Duration) {
-            assert!(silent > Duration::from_millis(50));
-            self.0
-                .lock()
-                .unwrap()
-                .push(format!("trip {}", stage.name()));
+            let _ = self
+                .0
+                .send(format!("trip {} {}", stage.name(), silent.as_millis()));
         }
         fn recovered(&mut self, stage: Stage) {
-            self.0
-                .lock()
-                .unwrap()
-                .push(format!("back {}", stage.name()));
+            let _ = self.0.send(format!("back {}", stage.name()));
+        }
+    }
+
+    fn next(rx: &Receiver<String>) -> String {
+        // A bound for a broken build, not a wait the test relies on: the event comes at once.
+        rx.recv_timeout(Duration::from_secs(10))
+            .unwrap_or_else(|_| "nothing".into())
+    }
+
+    /// Moves the manual time in `steps` of `step`, beating through every stage at each.
+    fn healthy(
+        hb: &Heartbeat,
+        clock: &ManualClock,
+        time: &ManualTime,
+        steps: usize,
+        step: Duration,
+    ) {
+        let stages = [Stage::Capture, Stage::Track, Stage::Control, Stage::Log];
+        for i in 0..steps {
+            time.advance(step);
+            hb.beat(clock.now(), stages[i % 4]);
         }
     }
 
     #[test]
     fn a_stuck_stage_trips_once_naming_it_and_recovery_is_reported() {
-        let clock: Arc<dyn Clock> = Arc::new(MonotonicClock::default());
+        let (clock, time) = ManualClock::new();
         let hb = Arc::new(Heartbeat::default());
         let stop = Arc::new(AtomicBool::new(false));
-        let log = Log::default();
+        let (tx, rx) = channel();
         hb.beat(clock.now(), Stage::Capture);
         let dog = spawn(
             hb.clone(),
-            clock.clone(),
+            Arc::new(clock.clone()),
             Duration::from_millis(50),
             stop.clone(),
-            Box::new(log.clone()),
+            Box::new(Events(tx)),
         );
-        // A healthy loop: beats every 5 ms through every stage, for 200 ms.
-        let stages = [Stage::Capture, Stage::Track, Stage::Control, Stage::Log];
-        for i in 0..40 {
-            hb.beat(clock.now(), stages[i % 4]);
-            std::thread::sleep(Duration::from_millis(5));
-        }
-        assert!(log.0.lock().unwrap().is_empty(), "no trip while beating");
+        assert!(
+            time.wait_for_sleeper(Timestamp::ZERO, Duration::from_secs(10)),
+            "watching"
+        );
+        // A healthy loop: beats every 5 ms (of manual time) through every stage, for 200 ms.
+        healthy(&hb, &clock, &time, 40, Duration::from_millis(5));
         // The tracker hangs for 300 ms.
         hb.beat(clock.now(), Stage::Track);
-        std::thread::sleep(Duration::from_millis(300));
-        for i in 0..20 {
-            hb.beat(clock.now(), stages[i % 4]);
-            std::thread::sleep(Duration::from_millis(5));
-        }
+        time.advance(Duration::from_millis(300));
+        let trip = next(&rx);
+        assert!(trip.starts_with("trip track "), "{trip}");
+        let silent: u64 = trip.rsplit(' ').next().unwrap().parse().unwrap();
+        assert!(silent > 50, "{trip}");
+        healthy(&hb, &clock, &time, 20, Duration::from_millis(5));
+        assert!(next(&rx).starts_with("back"));
         stop.store(true, Ordering::Relaxed);
-        let trips = dog.join().unwrap();
-        assert_eq!(trips, 1);
-        let got = log.0.lock().unwrap().clone();
-        assert_eq!(got.len(), 2, "{got:?}");
-        assert_eq!(got[0], "trip track");
-        assert!(got[1].starts_with("back"), "{got:?}");
+        assert_eq!(dog.join().unwrap(), 1, "tripped once");
+        assert!(rx.try_recv().is_err(), "nothing else happened");
+    }
+
+    #[test]
+    fn a_loop_that_beats_in_time_never_trips() {
+        let (clock, time) = ManualClock::new();
+        let hb = Heartbeat::default();
+        let stop = AtomicBool::new(false);
+        let (tx, rx) = channel();
+        hb.beat(clock.now(), Stage::Capture);
+        std::thread::scope(|s| {
+            let dog = s.spawn(|| {
+                let mut events = Events(tx);
+                watch(&hb, &clock, Duration::from_millis(50), &stop, &mut events)
+            });
+            // Beats 40 ms apart (within the 50 ms timeout) for 4 s of manual time.
+            healthy(&hb, &clock, &time, 100, Duration::from_millis(40));
+            stop.store(true, Ordering::Relaxed);
+            assert_eq!(dog.join().unwrap(), 0);
+        });
+        assert!(rx.try_recv().is_err());
     }
 }

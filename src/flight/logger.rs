@@ -1,0 +1,199 @@
+//! The log writer: a thread of its own behind a bounded queue, so a slow disk never stalls the loop.
+//! A record that does not fit in the queue is counted (`log_dropped`), never silently lost; a write
+//! that fails (a full disk) is counted (`log_errors`) and logging resumes when it can.
+
+use super::health::Health;
+use super::record::{FrameRecord, LaserRecord};
+use crate::config::LogConfig;
+use crate::telemetry::{LogFormat, RotatingLog};
+use gimbal::clock::Clock;
+use std::path::{Path, PathBuf};
+use std::sync::mpsc::{sync_channel, Receiver, RecvTimeoutError, SyncSender, TrySendError};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+/// Bytes in the `log.rotate_mb` megabyte.
+const BYTES_PER_MB: u64 = 1_000_000;
+
+/// What the loop and the laser thread hand the logger.
+#[derive(Debug, Clone)]
+pub enum LogMsg {
+    /// A frame's record, for `frames.csv`.
+    Frame(FrameRecord),
+    /// A laser reading, for `laser.csv`.
+    Laser(LaserRecord),
+    /// The LED sync was found: Pixhawk time zero on the frames' clock and on the run's clock, µs.
+    /// The records already written get their Pixhawk time.
+    Sync {
+        /// On the frames' clock.
+        frame_zero_us: f64,
+        /// On the run's clock.
+        mono_zero_us: f64,
+    },
+}
+
+/// How the logs are written.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LogSettings {
+    /// The run's log directory.
+    pub dir: PathBuf,
+    /// Flush and sync at least this often.
+    pub flush: Duration,
+    /// Start a new file beyond this size, bytes.
+    pub rotate_bytes: u64,
+    /// Keep this many files per log.
+    pub keep_files: usize,
+    /// Also write JSON lines.
+    pub json_lines: bool,
+}
+
+impl LogSettings {
+    /// The settings of `cfg` for the run directory `dir`.
+    pub fn new(cfg: &LogConfig, dir: &Path) -> LogSettings {
+        LogSettings {
+            dir: dir.to_path_buf(),
+            flush: Duration::from_millis(cfg.flush_ms),
+            rotate_bytes: cfg.rotate_mb.max(1) * BYTES_PER_MB,
+            keep_files: cfg.keep_files,
+            json_lines: cfg.json_lines,
+        }
+    }
+}
+
+/// The sending end of the log queue; clones share the queue.
+#[derive(Debug, Clone)]
+pub struct LogQueue {
+    tx: SyncSender<LogMsg>,
+    health: Arc<Health>,
+}
+
+impl LogQueue {
+    /// Queues a message without waiting; counts it as dropped when the queue is full.
+    pub fn send(&self, m: LogMsg) {
+        if let Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) = self.tx.try_send(m) {
+            Health::count(&self.health.log_dropped);
+        }
+    }
+
+    /// Queues a message that must not be dropped, waiting for room.
+    pub fn send_blocking(&self, m: LogMsg) {
+        if self.tx.send(m).is_err() {
+            Health::count(&self.health.log_dropped);
+        }
+    }
+}
+
+/// Starts the logger on a thread of its own with a queue of `queue` messages. It returns when every
+/// [`LogQueue`] is dropped, after writing what was queued and syncing.
+pub fn spawn<C: Clock + 'static>(
+    settings: LogSettings,
+    queue: usize,
+    health: Arc<Health>,
+    clock: C,
+) -> (LogQueue, JoinHandle<()>) {
+    let (tx, rx) = sync_channel(queue);
+    let h = health.clone();
+    let thread = std::thread::spawn(move || {
+        if let Some(mut sinks) = Sinks::open(&settings, &h) {
+            sinks.drain(rx, settings.flush, &clock);
+        } else {
+            for _ in rx {}
+        }
+    });
+    (LogQueue { tx, health }, thread)
+}
+
+/// The open log files: CSV, and JSON lines too when asked for.
+struct Sinks {
+    frames: Vec<RotatingLog>,
+    laser: Vec<RotatingLog>,
+    health: Arc<Health>,
+}
+
+impl Sinks {
+    fn open(s: &LogSettings, health: &Arc<Health>) -> Option<Sinks> {
+        let mut formats = vec![LogFormat::Csv];
+        if s.json_lines {
+            formats.push(LogFormat::JsonLines);
+        }
+        let open = |stem: &str| -> Result<Vec<RotatingLog>, String> {
+            formats
+                .iter()
+                .map(|&f| RotatingLog::create_as(f, &s.dir, stem, s.rotate_bytes, s.keep_files))
+                .collect()
+        };
+        match (open("frames"), open("laser")) {
+            (Ok(frames), Ok(laser)) => Some(Sinks {
+                frames,
+                laser,
+                health: health.clone(),
+            }),
+            (Err(e), _) | (_, Err(e)) => {
+                eprintln!("balltrack: {e}");
+                Health::count(&health.log_errors);
+                None
+            }
+        }
+    }
+
+    /// Writes what comes until the channel closes, syncing at least every `flush`.
+    fn drain<C: Clock>(&mut self, rx: Receiver<LogMsg>, flush: Duration, clock: &C) {
+        let mut last_sync = clock.now();
+        loop {
+            match rx.recv_timeout(flush) {
+                Ok(LogMsg::Frame(f)) => write_all(&mut self.frames, &f, &self.health),
+                Ok(LogMsg::Laser(l)) => write_all(&mut self.laser, &l, &self.health),
+                Ok(LogMsg::Sync {
+                    frame_zero_us,
+                    mono_zero_us,
+                }) => self.restamp(frame_zero_us, mono_zero_us),
+                Err(RecvTimeoutError::Timeout) => {}
+                Err(RecvTimeoutError::Disconnected) => break,
+            }
+            if clock.now() - last_sync >= flush {
+                self.sync();
+                last_sync = clock.now();
+            }
+        }
+        self.sync();
+    }
+
+    /// Records written before the sync get their Pixhawk time now; none is dropped.
+    fn restamp(&mut self, frame_zero_us: f64, mono_zero_us: f64) {
+        let nf = restamp_all(&mut self.frames, frame_zero_us, &self.health);
+        let nl = restamp_all(&mut self.laser, mono_zero_us, &self.health);
+        eprintln!("balltrack: {nf} frame and {nl} laser records re-stamped with Pixhawk time");
+    }
+
+    fn sync(&mut self) {
+        for w in self.frames.iter_mut().chain(self.laser.iter_mut()) {
+            count_error(w.sync().map_err(|e| e.to_string()), &self.health);
+        }
+    }
+}
+
+/// A full disk: count it and keep going; what was synced stays readable.
+fn count_error<T>(r: Result<T, String>, health: &Health) -> Option<T> {
+    if r.is_err() {
+        Health::count(&health.log_errors);
+    }
+    r.ok()
+}
+
+fn write_all<T: serde::Serialize>(sinks: &mut [RotatingLog], rec: &T, health: &Health) {
+    for w in sinks {
+        count_error(w.write(rec), health);
+    }
+}
+
+/// Re-stamps every sink; returns how many records the last one re-stamped.
+fn restamp_all(sinks: &mut [RotatingLog], zero_us: f64, health: &Health) -> usize {
+    let mut n = 0;
+    for w in sinks {
+        if let Some(k) = count_error(w.restamp("t_us", "pixhawk_us", zero_us), health) {
+            n = k;
+        }
+    }
+    n
+}

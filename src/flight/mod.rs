@@ -1,0 +1,576 @@
+//! The onboard loop as a library: frames → tracker → pointing law → servos, with the laser, the
+//! logger, the colour-table compiler and the watchdog on threads of their own beside it.
+//!
+//! A [`Flight`] is built from its [`Parts`] (a frame source, the two servos, the rangefinder, the
+//! clock) and the validated [`Config`]; each [`Flight::step`] processes one frame and returns its
+//! record; [`Flight::finish`] parks the servos, stops the threads and flushes the logs. `balltrack
+//! run` builds the real parts (V4L2 or a recording, sysfs PWM, the UT390B, the monotonic clock);
+//! tests build fakes and a [`gimbal::clock::ManualClock`].
+//!
+//! Data flow: the loop hands each [`FrameRecord`] to the [logger](logger) through a bounded queue
+//! (a slow disk never stalls it; a record that does not fit is counted), tells the
+//! [laser thread](laser) whether it is on target, and reads the latest distance from it without
+//! waiting. The [watchdog] parks the servos through handles of its own when the loop stops beating.
+
+pub mod health;
+pub mod laser;
+pub mod led;
+pub mod logger;
+pub mod park;
+pub mod record;
+pub mod tables;
+pub mod watchdog;
+
+#[cfg(test)]
+mod tests;
+
+use crate::config::{CameraConfig, Config, LaserMode};
+use crate::control::{Intrinsics, PointingController};
+use crate::frames::{Frame, FrameSource};
+use crate::geometry::{ball_in_camera, ball_in_mount, locate};
+use crate::tracking::{TrackResult, Tracker};
+use crate::vision::detect::{Classifier, Detector, NoProbe};
+use crate::vision::filter::BallState;
+use crate::vision::lut::ColourSpace;
+use gimbal::camera::{CameraFormat, CaptureStats};
+use gimbal::clock::{Clock, Timestamp};
+use gimbal::pwm::PwmChannel;
+use gimbal::rangefinder::Ut390b;
+use gimbal::servo::Servo;
+use health::{Health, HealthMeter};
+use laser::{LaserLink, LaserThread};
+use led::{LedSyncer, PixhawkZero};
+use logger::{LogMsg, LogQueue, LogSettings};
+use park::{park_both, ParkOutput, ParkServos};
+use record::{FrameFacts, FrameRecord, LaserFix, Position};
+use std::io::{Read, Write};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::Duration;
+use watchdog::{Heartbeat, Stage};
+
+/// An error from a part, with its causes.
+pub type BoxError = Box<dyn std::error::Error + Send + Sync>;
+
+/// Opens the frame source again: the next replay of a recording, or the camera after its source
+/// ended.
+pub type SourceOpener = Box<dyn FnMut() -> Result<Box<dyn FrameSource>, BoxError>>;
+
+/// The frame period assumed for the first frame of a replay and after a gap, s (30 fps).
+const DEFAULT_FRAME_DT_S: f64 = 1.0 / 30.0;
+/// A frame interval this long or longer (a pause, a reconnection) is not a frame period, s.
+const MAX_FRAME_DT_S: f64 = 1.0;
+/// The attitude is applied offline (`balltrack locate`): onboard the vehicle is taken as level...
+const LEVEL_RPY_DEG: [f64; 3] = [0.0; 3];
+/// ...and at the origin.
+const ORIGIN_NED_M: [f64; 3] = [0.0; 3];
+
+/// A failure of the flight loop.
+#[derive(Debug, thiserror::Error)]
+pub enum FlightError {
+    /// The frame source could not be opened again.
+    #[error(transparent)]
+    Source(BoxError),
+    /// The colour-table thread could not be started.
+    #[error("starting the colour-table thread")]
+    TableThread(#[source] std::io::Error),
+}
+
+/// One of each for the two axes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct PanTilt<T> {
+    /// The pan axis.
+    pub pan: T,
+    /// The tilt axis.
+    pub tilt: T,
+}
+
+/// What a [`Flight`] is built from.
+pub struct Parts<P: PwmChannel, L: Read + Write, C> {
+    /// The frame source, already open (a camera or a file that is not there is an error before
+    /// anything moves).
+    pub source: Box<dyn FrameSource>,
+    /// Opens it again when it ends and another replay is due.
+    pub reopen: SourceOpener,
+    /// The servos.
+    pub servos: PanTilt<Servo<P>>,
+    /// Second handles on the servos' PWM outputs, for the watchdog (none: no watchdog).
+    pub watchdog_outputs: Option<PanTilt<P>>,
+    /// The rangefinder (none: no laser).
+    pub laser: Option<Ut390b<L>>,
+    /// The colour classifier.
+    pub classifier: Classifier,
+    /// The run's clock.
+    pub clock: C,
+    /// Set (by a signal handler) to stop the run.
+    pub stop: Arc<AtomicBool>,
+    /// The run's log directory.
+    pub run_dir: PathBuf,
+    /// The program's peak heap, for the health line.
+    pub heap_bytes: fn() -> usize,
+}
+
+/// What one [`Flight::step`] did.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Step {
+    /// A frame was processed: its record (queued for the log as well).
+    Frame(Box<FrameRecord>),
+    /// The source had no frame this time (a timeout, the camera away, a frame that could not be
+    /// decoded): counted as skipped.
+    Skipped,
+    /// The source ended; the next step opens it again.
+    Reopening,
+    /// Every replay asked for (`camera.loops`) is done.
+    Done,
+    /// Stop was asked for.
+    Stopped,
+}
+
+/// How the run went, printed as its last line.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Summary {
+    /// Frames processed.
+    pub frames: u64,
+    /// Frames skipped.
+    pub skipped: u64,
+    /// Frames with a detection.
+    pub detected: u64,
+    /// Laser distances read.
+    pub distances: u64,
+    /// Records that did not fit in the log queue.
+    pub log_dropped: u64,
+    /// Log writes that failed.
+    pub log_errors: u64,
+    /// Frames whose servo writes failed.
+    pub pwm_errors: u64,
+    /// Whether the final park worked.
+    pub parked: bool,
+    /// How often the watchdog parked the servos.
+    pub watchdog_trips: u64,
+    /// The camera's capture counters (none for files).
+    pub camera: Option<CaptureStats>,
+    /// The run's log directory.
+    pub logs: PathBuf,
+}
+
+/// The colour space frames from this camera configuration arrive in.
+pub fn colour_space(camera: &CameraConfig) -> ColourSpace {
+    match (&camera.device, camera.format) {
+        (Some(_), CameraFormat::Yuyv) => ColourSpace::YCbCrVideo,
+        _ => ColourSpace::YCbCrFull,
+    }
+}
+
+/// Blocks for `d` on `clock`, or until `stop` is set.
+pub fn sleep_for<C: Clock + ?Sized>(clock: &C, d: Duration, stop: &AtomicBool) {
+    sleep_until(clock, clock.now() + d, stop)
+}
+
+fn sleep_until<C: Clock + ?Sized>(clock: &C, due: Timestamp, stop: &AtomicBool) {
+    while !stop.load(Ordering::Relaxed) && clock.now() < due {
+        clock.sleep_until(due);
+    }
+}
+
+/// One pass through the source (one replay).
+#[derive(Debug, Clone, Copy)]
+struct Pass {
+    started: Timestamp,
+    first_t_us: Option<i64>,
+    prev_t_us: Option<i64>,
+}
+
+impl Pass {
+    fn new(started: Timestamp) -> Pass {
+        Pass {
+            started,
+            first_t_us: None,
+            prev_t_us: None,
+        }
+    }
+
+    /// When a frame captured at `t_us` is due in a replay at the recording's own pace.
+    fn due(&mut self, t_us: i64) -> Timestamp {
+        let t0 = *self.first_t_us.get_or_insert(t_us);
+        self.started + Duration::from_micros((t_us - t0).max(0) as u64)
+    }
+
+    /// The time since the previous frame, s (a default for the first and after a gap).
+    fn frame_dt(&mut self, t_us: i64) -> f64 {
+        let dt = self
+            .prev_t_us
+            .map(|p| (t_us - p) as f64 / 1e6)
+            .filter(|d| *d > 0.0 && *d < MAX_FRAME_DT_S)
+            .unwrap_or(DEFAULT_FRAME_DT_S);
+        self.prev_t_us = Some(t_us);
+        dt
+    }
+}
+
+/// The threads beside the loop.
+struct Threads {
+    logger: JoinHandle<()>,
+    watchdog: Option<JoinHandle<u64>>,
+    laser: Option<JoinHandle<()>>,
+}
+
+/// The onboard loop.
+pub struct Flight<P: PwmChannel, C: Clock> {
+    cfg: Config,
+    clock: C,
+    stop: Arc<AtomicBool>,
+    health: Arc<Health>,
+    source: Option<Box<dyn FrameSource>>,
+    reopen: SourceOpener,
+    pass: Option<Pass>,
+    ended: Option<Step>,
+    tracker: Tracker,
+    ctl: PointingController,
+    servos: PanTilt<Servo<P>>,
+    heartbeat: Arc<Heartbeat>,
+    log: LogQueue,
+    laser: LaserLink,
+    led: LedSyncer,
+    meter: HealthMeter,
+    last_size: (usize, usize),
+    loops_done: u32,
+    capture_stats: Option<CaptureStats>,
+    threads: Threads,
+    run_dir: PathBuf,
+}
+
+impl<P, C> Flight<P, C>
+where
+    P: PwmChannel + Send + 'static,
+    C: Clock + Clone + 'static,
+{
+    /// Starts the logger, compiles the colour tables for the camera's colour space (a big model takes
+    /// a minute on the board, which must not happen inside the first frame, under the watchdog),
+    /// starts the table thread, the watchdog and the laser thread.
+    ///
+    /// # Errors
+    /// [`FlightError::TableThread`] when the OS refuses a thread.
+    pub fn new<L: Read + Write + Send + 'static>(
+        parts: Parts<P, L, C>,
+        cfg: &Config,
+    ) -> Result<Self, FlightError> {
+        let Parts {
+            source,
+            reopen,
+            servos,
+            watchdog_outputs,
+            laser,
+            classifier,
+            clock,
+            stop,
+            run_dir,
+            heap_bytes,
+        } = parts;
+        let health = Arc::new(Health::default());
+        let settings = LogSettings::new(&cfg.log, &run_dir);
+        let (log, logger) = logger::spawn(settings, cfg.log.queue, health.clone(), clock.clone());
+        let mut ctl = PointingController::new(cfg.controller.clone());
+        ctl.set_command(servos.pan.angle(), servos.tilt.angle());
+        let classifier = prepare_tables(classifier, cfg, &clock, &stop)?;
+        let heartbeat = Arc::new(Heartbeat::default());
+        heartbeat.beat(clock.now(), Stage::Capture);
+        let watchdog = watchdog_outputs
+            .filter(|_| cfg.pwm.watchdog_ms > 0)
+            .map(|o| spawn_watchdog(o, cfg, &heartbeat, &clock, &stop, &health));
+        let pixhawk = PixhawkZero::default();
+        let link = LaserLink::default();
+        let laser = laser
+            .filter(|_| cfg.laser.mode != LaserMode::Off)
+            .map(|dev| {
+                LaserThread {
+                    mode: cfg.laser.mode,
+                    clock: clock.clone(),
+                    stop: stop.clone(),
+                    link: link.clone(),
+                    log: log.clone(),
+                    pixhawk: pixhawk.clone(),
+                    health: health.clone(),
+                }
+                .spawn(dev)
+            });
+        let tracker = Tracker::new(
+            Detector::new(cfg.detector.clone(), classifier),
+            cfg.tracker.clone(),
+        );
+        Ok(Flight {
+            meter: HealthMeter::new(clock.now(), heap_bytes),
+            led: LedSyncer::new(&cfg.sync, &run_dir, pixhawk),
+            cfg: cfg.clone(),
+            clock,
+            stop,
+            health,
+            source: Some(source),
+            reopen,
+            pass: None,
+            ended: None,
+            tracker,
+            ctl,
+            servos,
+            heartbeat,
+            log,
+            laser: link,
+            last_size: (0, 0),
+            loops_done: 0,
+            capture_stats: None,
+            threads: Threads {
+                logger,
+                watchdog,
+                laser,
+            },
+            run_dir,
+        })
+    }
+
+    /// The run's counters.
+    pub fn health(&self) -> &Health {
+        &self.health
+    }
+
+    /// The servos.
+    pub fn servos(&self) -> &PanTilt<Servo<P>> {
+        &self.servos
+    }
+
+    /// Steps until the source is done or stop is asked for.
+    ///
+    /// # Errors
+    /// As [`Flight::step`].
+    pub fn run(&mut self) -> Result<(), FlightError> {
+        loop {
+            if let Step::Done | Step::Stopped = self.step()? {
+                return Ok(());
+            }
+        }
+    }
+
+    /// Processes the next frame (opening the source again first when the last replay ended). Once
+    /// [`Step::Done`] or [`Step::Stopped`], every later step says so again.
+    ///
+    /// # Errors
+    /// [`FlightError::Source`] when the source cannot be opened again.
+    pub fn step(&mut self) -> Result<Step, FlightError> {
+        if let Some(end) = &self.ended {
+            return Ok(end.clone());
+        }
+        if self.pass.is_none() {
+            self.begin_pass()?;
+        }
+        let Some(src) = self.source.as_mut() else {
+            return Ok(Step::Reopening);
+        };
+        if self.stop.load(Ordering::Relaxed) {
+            self.capture_stats = src.capture_stats();
+            self.ended = Some(Step::Stopped);
+            return Ok(Step::Stopped);
+        }
+        self.heartbeat.beat(self.clock.now(), Stage::Capture);
+        src.set_region_hint(self.tracker.next_region(self.last_size.0, self.last_size.1));
+        match src.next_frame() {
+            None => Ok(self.end_pass()),
+            Some(Err(e)) => {
+                Health::count(&self.health.skipped);
+                eprintln!("balltrack: skipped {e}");
+                Ok(Step::Skipped)
+            }
+            Some(Ok(frame)) => Ok(Step::Frame(Box::new(self.process(frame)))),
+        }
+    }
+
+    fn begin_pass(&mut self) -> Result<(), FlightError> {
+        if self.source.is_none() {
+            self.source = Some((self.reopen)().map_err(FlightError::Source)?);
+        }
+        self.tracker.reset();
+        self.pass = Some(Pass::new(self.clock.now()));
+        Ok(())
+    }
+
+    fn end_pass(&mut self) -> Step {
+        self.capture_stats = self.source.take().and_then(|s| s.capture_stats());
+        self.pass = None;
+        self.loops_done += 1;
+        let loops = self.cfg.camera.loops;
+        if loops != 0 && self.loops_done >= loops {
+            self.ended = Some(Step::Done);
+            return Step::Done;
+        }
+        Step::Reopening
+    }
+
+    /// One frame through the tracker, the pointing law and the servos; its record to the log.
+    fn process(&mut self, frame: Frame) -> FrameRecord {
+        let mut pass = self.pass.unwrap_or_else(|| Pass::new(self.clock.now()));
+        if self.cfg.camera.realtime {
+            sleep_until(&self.clock, pass.due(frame.t_us), &self.stop);
+        }
+        let dt = pass.frame_dt(frame.t_us);
+        self.pass = Some(pass);
+        let (width, height) = (frame.image.width, frame.image.height);
+        self.last_size = (width, height);
+        self.led
+            .push(frame.t_us, &frame.image, self.clock.now(), &self.log);
+        self.heartbeat.beat(self.clock.now(), Stage::Track);
+        let res = self
+            .tracker
+            .process_partial(&frame.image, frame.valid, &mut NoProbe);
+        self.heartbeat.beat(self.clock.now(), Stage::Control);
+        let intr = Intrinsics::c920(width, height);
+        let on_target = self.point(&res, &intr, dt);
+        Health::count(&self.health.frames);
+        if res.raw.is_some() {
+            Health::count(&self.health.detected);
+        }
+        let now = self.clock.now();
+        let laser = self.laser.latest(now);
+        let usable = laser.filter(|f| f.age_ms <= self.cfg.laser.max_age_ms && on_target);
+        let (pan_deg, tilt_deg) = (self.servos.pan.angle(), self.servos.tilt.angle());
+        let facts = FrameFacts {
+            frame: frame.index,
+            t_us: frame.t_us,
+            mono_us: now.as_micros(),
+            track: &res,
+            pan_deg,
+            tilt_deg,
+            on_target,
+            laser,
+            mount_m: usable.map(|f| {
+                let p = ball_in_mount(pan_deg, tilt_deg, f.distance_mm as f64, &self.cfg.mounting);
+                [p.x, p.y, p.z]
+            }),
+            pixhawk_zero_us: self.led.zero_us(),
+            position: res.filtered.map(|b| self.position(b, usable, &intr)),
+        };
+        let rec = FrameRecord::new(&facts);
+        self.heartbeat.beat(self.clock.now(), Stage::Log);
+        self.log.send(LogMsg::Frame(rec.clone()));
+        if let Some(src) = self.source.as_mut() {
+            src.recycle(frame.image);
+        }
+        self.meter
+            .tick(self.clock.now(), &self.health, res.state.name());
+        rec
+    }
+
+    /// The pointing law and the servo writes; returns the on-target flag.
+    fn point(&mut self, res: &TrackResult, intr: &Intrinsics, dt: f64) -> bool {
+        let PanTilt { pan, tilt } = &mut self.servos;
+        if self.health.watchdog_parked.swap(false, Ordering::Relaxed) {
+            // The watchdog parked the servos behind our back: start again from there.
+            let _ = park_both(pan, tilt);
+            self.ctl.set_command(pan.angle(), tilt.angle());
+        }
+        let ball = res.filtered.map(|s| (s.x as f64, s.y as f64, s.r as f64));
+        let cmd = self.ctl.update(ball, intr, dt);
+        self.laser.set_on_target(cmd.on_target);
+        let d = Duration::from_secs_f64(dt);
+        if pan.command(cmd.pan_deg, d).is_err() | tilt.command(cmd.tilt_deg, d).is_err() {
+            Health::count(&self.health.pwm_errors);
+        }
+        cmd.on_target
+    }
+
+    /// The ball with its uncertainty in the camera and body frames, on the laser's range when it is
+    /// usable.
+    fn position(&self, b: BallState, usable: Option<LaserFix>, intr: &Intrinsics) -> Position {
+        let m = &self.cfg.mounting;
+        let range_m = usable.map(|f| (f.distance_mm as f64 + m.range_offset_mm) / 1000.0);
+        let cam = ball_in_camera(b.x as f64, b.y as f64, intr, range_m, &self.cfg.locate);
+        let (pan, tilt) = (self.servos.pan.angle(), self.servos.tilt.angle());
+        Position {
+            located: locate(cam, pan, tilt, m, LEVEL_RPY_DEG, ORIGIN_NED_M),
+            from_laser: range_m.is_some(),
+        }
+    }
+
+    /// Ends the run: decides the LED sync if still open, parks the servos, then stops the laser and
+    /// the watchdog, then flushes and closes the logs.
+    pub fn finish(mut self) -> Summary {
+        self.led.finish(&self.log);
+        let parked = park_both(&mut self.servos.pan, &mut self.servos.tilt);
+        self.stop.store(true, Ordering::Relaxed);
+        let watchdog_trips = self
+            .threads
+            .watchdog
+            .map(|w| w.join().unwrap_or(0))
+            .unwrap_or(0);
+        if let Some(t) = self.threads.laser {
+            let _ = t.join();
+        }
+        drop(self.log);
+        let _ = self.threads.logger.join();
+        let h = &self.health;
+        let g = Health::get;
+        Summary {
+            frames: g(&h.frames),
+            skipped: g(&h.skipped),
+            detected: g(&h.detected),
+            distances: g(&h.distances),
+            log_dropped: g(&h.log_dropped),
+            log_errors: g(&h.log_errors),
+            pwm_errors: g(&h.pwm_errors),
+            parked,
+            watchdog_trips,
+            camera: self.capture_stats,
+            logs: self.run_dir,
+        }
+    }
+}
+
+/// Compiles the tables for the camera's colour space now and hands the rest (the confirming model's,
+/// the light-corrected variants as the tracker asks for them) to the low-priority table thread.
+fn prepare_tables<C: Clock + Clone + 'static>(
+    mut classifier: Classifier,
+    cfg: &Config,
+    clock: &C,
+    stop: &Arc<AtomicBool>,
+) -> Result<Classifier, FlightError> {
+    let space = colour_space(&cfg.camera);
+    classifier.table(space);
+    let work = tables::TableWork {
+        confirm: classifier.defer_confirm(),
+        // Until a corrected table is ready, frames are classified as if in daylight.
+        corrections: cfg
+            .detector
+            .light_correction
+            .then(|| classifier.defer_corrections()),
+        space,
+    };
+    work.spawn(clock.clone(), stop.clone())
+        .map_err(FlightError::TableThread)?;
+    Ok(classifier)
+}
+
+fn spawn_watchdog<P: PwmChannel + Send + 'static, C: Clock + Clone + 'static>(
+    outputs: PanTilt<P>,
+    cfg: &Config,
+    heartbeat: &Arc<Heartbeat>,
+    clock: &C,
+    stop: &Arc<AtomicBool>,
+    health: &Arc<Health>,
+) -> JoinHandle<u64> {
+    let park = |pwm, cal: &gimbal::servo::ServoCalibration| ParkOutput {
+        pwm,
+        park_ns: cal.pulse_ns(cal.park_deg),
+    };
+    let actions = ParkServos {
+        outputs: vec![
+            park(outputs.pan, &cfg.pan_servo),
+            park(outputs.tilt, &cfg.tilt_servo),
+        ],
+        health: health.clone(),
+    };
+    watchdog::spawn(
+        heartbeat.clone(),
+        Arc::new(clock.clone()),
+        Duration::from_millis(cfg.pwm.watchdog_ms),
+        stop.clone(),
+        Box::new(actions),
+    )
+}

@@ -1,0 +1,222 @@
+//! What the loop logs: one [`FrameRecord`] per frame (`frames.csv`) and one [`LaserRecord`] per
+//! rangefinder reading (`laser.csv`). The field order is the column order of the logs.
+
+use crate::geometry::Located;
+use crate::tracking::TrackResult;
+use gimbal::rangefinder::Reading;
+use serde::Serialize;
+
+/// One line of `frames.csv`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FrameRecord {
+    /// 0-based position in the source.
+    pub frame: u64,
+    /// Capture time on the frames' clock, µs.
+    pub t_us: i64,
+    /// When the record was made, on the run's clock, µs.
+    pub mono_us: u64,
+    /// The tracker state the frame was processed in.
+    pub state: &'static str,
+    /// 1 when the detector found the ball.
+    pub detected: u8,
+    /// The filtered estimate, px.
+    pub x: Option<f32>,
+    /// The filtered estimate, px.
+    pub y: Option<f32>,
+    /// The filtered radius, px.
+    pub r: Option<f32>,
+    /// The unfiltered detection, px.
+    pub raw_x: Option<f32>,
+    /// The unfiltered detection, px.
+    pub raw_y: Option<f32>,
+    /// The unfiltered radius, px.
+    pub raw_r: Option<f32>,
+    /// The detection's confidence, 0..1.
+    pub score: Option<f32>,
+    /// The pan angle after this frame's command, degrees.
+    pub pan_deg: f64,
+    /// The tilt angle after this frame's command, degrees.
+    pub tilt_deg: f64,
+    /// 1 when the gimbal points at the ball.
+    pub on_target: u8,
+    /// The latest laser distance, mm.
+    pub distance_mm: Option<u32>,
+    /// Its age, ms.
+    pub distance_age_ms: Option<u64>,
+    /// The ball in the mount frame from the laser, m.
+    pub ball_mount_x_m: Option<f64>,
+    /// The ball in the mount frame from the laser, m.
+    pub ball_mount_y_m: Option<f64>,
+    /// The ball in the mount frame from the laser, m.
+    pub ball_mount_z_m: Option<f64>,
+    /// Pixhawk log time, µs, once the LED sync has been found.
+    pub pixhawk_us: Option<i64>,
+    /// What the 3-D position below rests on: `laser` (a fresh on-target reading) or `baseline`.
+    pub range_source: Option<&'static str>,
+    /// The ball in the camera frame (x right, y down, z forward), m.
+    pub cam_x_m: Option<f64>,
+    /// The ball in the camera frame, m.
+    pub cam_y_m: Option<f64>,
+    /// The ball in the camera frame, m.
+    pub cam_z_m: Option<f64>,
+    /// The ball in the body frame (x forward, y right, z down), m, and its covariance, m².
+    pub body_x_m: Option<f64>,
+    /// The ball in the body frame, m.
+    pub body_y_m: Option<f64>,
+    /// The ball in the body frame, m.
+    pub body_z_m: Option<f64>,
+    /// Covariance of the body-frame position, m².
+    pub body_cov_xx: Option<f64>,
+    /// Covariance of the body-frame position, m².
+    pub body_cov_xy: Option<f64>,
+    /// Covariance of the body-frame position, m².
+    pub body_cov_xz: Option<f64>,
+    /// Covariance of the body-frame position, m².
+    pub body_cov_yy: Option<f64>,
+    /// Covariance of the body-frame position, m².
+    pub body_cov_yz: Option<f64>,
+    /// Covariance of the body-frame position, m².
+    pub body_cov_zz: Option<f64>,
+    /// The light correction the frame was classified with: warm cast taken out (ln red/blue) and gain.
+    pub warm_cast: f32,
+    /// The brightening of that correction.
+    pub gain: f32,
+}
+
+/// A laser reading as the loop used it for a frame: the latest distance and how old it was.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LaserFix {
+    /// The distance, mm.
+    pub distance_mm: u32,
+    /// Its age when the frame was logged, ms.
+    pub age_ms: u64,
+}
+
+/// The ball's 3-D position for a frame, and whether the laser gave its range.
+#[derive(Debug, Clone, Copy)]
+pub struct Position {
+    /// Camera and body frames, with covariance.
+    pub located: Located,
+    /// True when the range is the laser's (else the baseline's guess from the apparent size).
+    pub from_laser: bool,
+}
+
+/// Everything a frame's record is made of, by name.
+#[derive(Debug, Clone, Copy)]
+pub struct FrameFacts<'a> {
+    /// The frame's index.
+    pub frame: u64,
+    /// Its capture time on the frames' clock, µs.
+    pub t_us: i64,
+    /// Now, on the run's clock, µs.
+    pub mono_us: u64,
+    /// What the tracker made of it.
+    pub track: &'a TrackResult,
+    /// The gimbal's angles after this frame's command, degrees.
+    pub pan_deg: f64,
+    /// The gimbal's angles after this frame's command, degrees.
+    pub tilt_deg: f64,
+    /// The pointing law's on-target flag.
+    pub on_target: bool,
+    /// The latest laser distance.
+    pub laser: Option<LaserFix>,
+    /// The ball in the mount frame from a fresh on-target laser distance, m.
+    pub mount_m: Option<[f64; 3]>,
+    /// Pixhawk time zero on the frames' clock, µs, once known.
+    pub pixhawk_zero_us: Option<f64>,
+    /// The ball's 3-D position.
+    pub position: Option<Position>,
+}
+
+/// Pixel values are logged to 1/100 px.
+fn centi(v: f32) -> f32 {
+    (v * 100.0).round() / 100.0
+}
+
+impl FrameRecord {
+    /// The record of a frame.
+    pub fn new(f: &FrameFacts) -> FrameRecord {
+        let (res, pos) = (f.track, f.position);
+        let cam = |i: usize| pos.map(|p| p.located.camera.mean[i]);
+        let body = |i: usize| pos.map(|p| p.located.body.mean[i]);
+        let cov = |i: usize, j: usize| pos.map(|p| p.located.body.cov[(i, j)]);
+        FrameRecord {
+            frame: f.frame,
+            t_us: f.t_us,
+            mono_us: f.mono_us,
+            state: res.state.name(),
+            detected: res.raw.is_some() as u8,
+            x: res.filtered.map(|s| centi(s.x)),
+            y: res.filtered.map(|s| centi(s.y)),
+            r: res.filtered.map(|s| centi(s.r)),
+            raw_x: res.raw.map(|c| centi(c.x)),
+            raw_y: res.raw.map(|c| centi(c.y)),
+            raw_r: res.raw.map(|c| centi(c.r)),
+            score: res.raw.map(|c| c.score),
+            pan_deg: f.pan_deg,
+            tilt_deg: f.tilt_deg,
+            on_target: f.on_target as u8,
+            distance_mm: f.laser.map(|l| l.distance_mm),
+            distance_age_ms: f.laser.map(|l| l.age_ms),
+            ball_mount_x_m: f.mount_m.map(|p| p[0]),
+            ball_mount_y_m: f.mount_m.map(|p| p[1]),
+            ball_mount_z_m: f.mount_m.map(|p| p[2]),
+            pixhawk_us: f
+                .pixhawk_zero_us
+                .map(|z| (f.t_us as f64 - z).round() as i64),
+            range_source: pos.map(|p| if p.from_laser { "laser" } else { "baseline" }),
+            cam_x_m: cam(0),
+            cam_y_m: cam(1),
+            cam_z_m: cam(2),
+            body_x_m: body(0),
+            body_y_m: body(1),
+            body_z_m: body(2),
+            body_cov_xx: cov(0, 0),
+            body_cov_xy: cov(0, 1),
+            body_cov_xz: cov(0, 2),
+            body_cov_yy: cov(1, 1),
+            body_cov_yz: cov(1, 2),
+            body_cov_zz: cov(2, 2),
+            warm_cast: centi(res.correction.warm_cast() as f32),
+            gain: centi(res.correction.gain() as f32),
+        }
+    }
+}
+
+/// One line of `laser.csv`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LaserRecord {
+    /// When the reading was taken, on the run's clock, µs.
+    pub t_us: u64,
+    /// `distance`, `out_of_range`, `weak_signal` or `timeout`.
+    pub kind: &'static str,
+    /// The distance, mm.
+    pub distance_mm: Option<u32>,
+    /// The reading's index in rapid mode.
+    pub index: Option<u16>,
+    /// Pixhawk log time, µs, once the LED sync has been found.
+    pub pixhawk_us: Option<i64>,
+}
+
+impl LaserRecord {
+    /// The record of a reading; `pixhawk_us` maps the run's clock to Pixhawk time once it is known.
+    pub fn new(r: &Reading, pixhawk_us: impl Fn(u64) -> Option<i64>) -> LaserRecord {
+        let (t_us, kind, distance_mm, index) = match *r {
+            Reading::Distance {
+                t_us,
+                distance_mm,
+                index,
+            } => (t_us, "distance", Some(distance_mm), index),
+            Reading::OutOfRange { t_us } => (t_us, "out_of_range", None, None),
+            Reading::WeakSignal { t_us } => (t_us, "weak_signal", None, None),
+            Reading::Timeout { t_us } => (t_us, "timeout", None, None),
+        };
+        LaserRecord {
+            t_us,
+            kind,
+            distance_mm,
+            index,
+            pixhawk_us: pixhawk_us(t_us),
+        }
+    }
+}

@@ -1,0 +1,472 @@
+//! The flight loop in-process, on fakes and a manual clock: no camera, no sysfs, no serial port and
+//! no real sleeps. Every wait below is for an event the fakes report (a PWM write, a laser command),
+//! bounded only so that a broken build fails instead of hanging.
+
+use super::*;
+use crate::frames::{DecodeOptions, FrameError};
+use gimbal::clock::{ManualClock, ManualTime};
+use gimbal::pwm::{MockPwm, PwmError};
+use gimbal::rangefinder::protocol::{distance_packet, Command};
+use gimbal::rangefinder::LaserConfig;
+use std::collections::VecDeque;
+use std::sync::mpsc::{channel, Receiver, Sender};
+use std::sync::Mutex;
+
+/// What a test waits at most for an event that should come at once.
+const EVENT_BOUND: Duration = Duration::from_secs(10);
+
+/// A PWM output shared by every handle on it, as two handles on one sysfs channel are; reports each
+/// duty written.
+#[derive(Clone)]
+struct SharedPwm {
+    pwm: Arc<Mutex<MockPwm>>,
+    duties: Sender<u64>,
+}
+
+impl SharedPwm {
+    fn new() -> (SharedPwm, Receiver<u64>) {
+        let (duties, rx) = channel();
+        let pwm = Arc::new(Mutex::new(MockPwm::default()));
+        (SharedPwm { pwm, duties }, rx)
+    }
+
+    fn duty(&self) -> u64 {
+        self.pwm.lock().unwrap().duty_ns()
+    }
+}
+
+impl PwmChannel for SharedPwm {
+    fn configure(&mut self, period_ns: u64, duty_ns: u64) -> Result<(), PwmError> {
+        self.pwm.lock().unwrap().configure(period_ns, duty_ns)
+    }
+    fn set_duty_ns(&mut self, duty_ns: u64) -> Result<(), PwmError> {
+        let r = self.pwm.lock().unwrap().set_duty_ns(duty_ns);
+        let _ = self.duties.send(duty_ns);
+        r
+    }
+    fn set_enabled(&mut self, on: bool) -> Result<(), PwmError> {
+        self.pwm.lock().unwrap().set_enabled(on)
+    }
+    fn period_ns(&self) -> u64 {
+        self.pwm.lock().unwrap().period_ns()
+    }
+    fn duty_ns(&self) -> u64 {
+        self.duty()
+    }
+}
+
+/// What a scripted source does on a call.
+#[derive(Debug, Clone, Copy)]
+enum Cue {
+    /// The next of the bundled sample's frames.
+    Frame,
+    /// The camera is away: an error item, as the capture path yields while it reconnects.
+    Away,
+}
+
+/// A camera played from a script over the bundled sample's frames; ends with the script.
+struct ScriptedCamera {
+    frames: VecDeque<Frame>,
+    script: VecDeque<Cue>,
+    stats: CaptureStats,
+}
+
+impl ScriptedCamera {
+    fn new(frames: &[Frame], script: &[Cue]) -> ScriptedCamera {
+        ScriptedCamera {
+            frames: frames.iter().cloned().collect(),
+            script: script.iter().copied().collect(),
+            stats: CaptureStats::default(),
+        }
+    }
+}
+
+impl FrameSource for ScriptedCamera {
+    fn next_frame(&mut self) -> Option<Result<Frame, FrameError>> {
+        match self.script.pop_front()? {
+            Cue::Frame => {
+                self.stats.frames += 1;
+                self.frames.pop_front().map(Ok)
+            }
+            Cue::Away => {
+                self.stats.timeouts += 1;
+                Some(Err(FrameError {
+                    index: self.stats.frames,
+                    source_name: "scripted".into(),
+                    message: "camera away, reconnecting".into(),
+                }))
+            }
+        }
+    }
+    fn len_hint(&self) -> Option<usize> {
+        None
+    }
+    fn capture_stats(&self) -> Option<CaptureStats> {
+        Some(self.stats)
+    }
+}
+
+/// A UT390B that never answers, unless given a reply; reports every command written to it.
+struct FakeLaserPort {
+    commands: Sender<Vec<u8>>,
+    replies: Arc<Mutex<VecDeque<u8>>>,
+}
+
+impl Read for FakeLaserPort {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let mut r = self.replies.lock().unwrap();
+        let n = buf.len().min(r.len());
+        for b in buf.iter_mut().take(n) {
+            *b = r.pop_front().unwrap_or(0);
+        }
+        Ok(n)
+    }
+}
+
+impl Write for FakeLaserPort {
+    fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+        let _ = self.commands.send(b.to_vec());
+        Ok(b.len())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+/// The first `n` frames of the bundled sample.
+fn sample_frames(n: usize) -> Vec<Frame> {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/sunny_sample");
+    let mut src = crate::frames::open(&dir, DecodeOptions::default()).unwrap();
+    (0..n).map(|_| src.next_frame().unwrap().unwrap()).collect()
+}
+
+/// The 2015 model alone, no light correction: nothing left for the table thread, so the tracker's
+/// output does not depend on when a thread gets to run.
+fn test_config() -> Config {
+    let mut cfg = Config::default();
+    cfg.camera.realtime = false;
+    cfg.camera.loops = 1;
+    cfg.detector.light_correction = false;
+    cfg.sync.enabled = false;
+    cfg.laser.mode = LaserMode::Off;
+    cfg.pwm.watchdog_ms = 0;
+    cfg
+}
+
+fn classifier() -> Classifier {
+    let model =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("firmware/models/svm2015.json");
+    crate::config::load_classifier(Some(&model), None).unwrap()
+}
+
+/// A flight on fakes, and the handles a test looks through.
+struct Rig {
+    flight: Flight<SharedPwm, ManualClock>,
+    time: ManualTime,
+    stop: Arc<AtomicBool>,
+    pan: SharedPwm,
+    tilt: SharedPwm,
+    pan_duties: Receiver<u64>,
+    dir: tempfile::TempDir,
+    reopened: Arc<Mutex<u32>>,
+}
+
+fn rig(cfg: &Config, source: ScriptedCamera, laser: Option<FakeLaserPort>) -> Rig {
+    let (clock, time) = ManualClock::new();
+    let (pan, pan_duties) = SharedPwm::new();
+    let (tilt, _) = SharedPwm::new();
+    let dir = tempfile::tempdir().unwrap();
+    let stop = Arc::new(AtomicBool::new(false));
+    let reopened = Arc::new(Mutex::new(0));
+    let reopen: SourceOpener = {
+        let reopened = reopened.clone();
+        let frames = sample_frames(3);
+        Box::new(move || {
+            *reopened.lock().unwrap() += 1;
+            Ok(Box::new(ScriptedCamera::new(&frames, &[Cue::Frame; 3])) as Box<dyn FrameSource>)
+        })
+    };
+    let parts = Parts {
+        source: Box::new(source),
+        reopen,
+        servos: PanTilt {
+            pan: Servo::new(pan.clone(), cfg.pan_servo.clone()).unwrap(),
+            tilt: Servo::new(tilt.clone(), cfg.tilt_servo.clone()).unwrap(),
+        },
+        watchdog_outputs: Some(PanTilt {
+            pan: pan.clone(),
+            tilt: tilt.clone(),
+        }),
+        laser: laser.map(|p| Ut390b::new(p, cfg.laser.driver.clone())),
+        classifier: classifier(),
+        clock,
+        stop: stop.clone(),
+        run_dir: dir.path().to_path_buf(),
+        heap_bytes: || 0,
+    };
+    Rig {
+        flight: Flight::new(parts, cfg).unwrap(),
+        time,
+        stop,
+        pan,
+        tilt,
+        pan_duties,
+        dir,
+        reopened,
+    }
+}
+
+fn park_ns(cfg: &Config) -> (u64, u64) {
+    let (p, t) = (&cfg.pan_servo, &cfg.tilt_servo);
+    (p.pulse_ns(p.park_deg), t.pulse_ns(t.park_deg))
+}
+
+fn frames_csv(dir: &std::path::Path) -> Vec<csv::StringRecord> {
+    csv::Reader::from_path(dir.join("frames.csv"))
+        .unwrap()
+        .records()
+        .map(|r| r.unwrap())
+        .collect()
+}
+
+/// Steps until `n` frames are processed; returns their records.
+fn frames(f: &mut Flight<SharedPwm, ManualClock>, n: usize) -> Vec<FrameRecord> {
+    let mut out = Vec::new();
+    while out.len() < n {
+        match f.step().unwrap() {
+            Step::Frame(r) => out.push(*r),
+            Step::Skipped | Step::Reopening => {}
+            other => panic!("ended early: {other:?}"),
+        }
+    }
+    out
+}
+
+#[test]
+fn a_stop_request_parks_both_servos_and_every_frame_processed_is_logged() {
+    let cfg = test_config();
+    let src = ScriptedCamera::new(&sample_frames(12), &[Cue::Frame; 12]);
+    let mut r = rig(&cfg, src, None);
+    let recs = frames(&mut r.flight, 8);
+    assert!(recs.iter().all(|x| x.detected == 1), "the ball is tracked");
+    let (pan_park, tilt_park) = park_ns(&cfg);
+    assert_ne!(r.pan.duty(), pan_park, "tracking moved the pan servo");
+    // SIGTERM: the signal handler sets the flag.
+    r.stop.store(true, Ordering::Relaxed);
+    assert_eq!(r.flight.step().unwrap(), Step::Stopped);
+    assert_eq!(r.flight.step().unwrap(), Step::Stopped, "and stays stopped");
+    let s = r.flight.finish();
+    assert!(s.parked);
+    assert_eq!((r.pan.duty(), r.tilt.duty()), (pan_park, tilt_park));
+    assert_eq!((s.frames, s.detected, s.skipped), (8, 8, 0));
+    let logged = frames_csv(r.dir.path());
+    assert_eq!(logged.len(), 8, "every record written, the logs closed");
+    let first: Vec<&str> = logged[0].iter().take(5).collect();
+    let want = recs[0].frame.to_string();
+    assert_eq!(first[0], want);
+    assert_eq!(first[3], recs[0].state);
+}
+
+#[test]
+fn the_watchdog_parks_a_stuck_loop_through_its_own_handles_and_the_loop_takes_over() {
+    let mut cfg = test_config();
+    cfg.pwm.watchdog_ms = 400;
+    let src = ScriptedCamera::new(&sample_frames(12), &[Cue::Frame; 12]);
+    let mut r = rig(&cfg, src, None);
+    let before = frames(&mut r.flight, 6);
+    let (pan_park, _) = park_ns(&cfg);
+    assert_ne!(r.pan.duty(), pan_park);
+    // What the servo may move in one frame (the sample's 30 fps).
+    let slew_deg = cfg.pan_servo.max_slew_deg_s / 30.0 + 1e-6;
+    let from_park = |deg: f64| (deg - cfg.pan_servo.park_deg).abs();
+    assert!(
+        from_park(before[5].pan_deg) > slew_deg,
+        "premise: far from park"
+    );
+    assert!(
+        !r.flight.health().watchdog_parked.load(Ordering::Relaxed),
+        "no trip while beating"
+    );
+    while r.pan_duties.try_recv().is_ok() {}
+    assert!(
+        r.time.wait_for_sleeper(Timestamp::ZERO, EVENT_BOUND),
+        "the watchdog watches"
+    );
+    // The loop hangs (nothing calls step) while a second passes.
+    r.time.advance(Duration::from_secs(1));
+    let parked = (0..1000)
+        .map(|_| r.pan_duties.recv_timeout(EVENT_BOUND).unwrap())
+        .any(|d| d == pan_park);
+    assert!(parked, "the watchdog wrote the park pulse");
+    assert_eq!(r.tilt.duty(), park_ns(&cfg).1, "tilt parked too");
+    assert!(r.flight.health().watchdog_parked.load(Ordering::Relaxed));
+    // Frames again: the loop takes over from the parked position and tracks.
+    let recs = frames(&mut r.flight, 4);
+    assert!(!r.flight.health().watchdog_parked.load(Ordering::Relaxed));
+    assert!(recs.iter().all(|x| x.detected == 1));
+    assert!(
+        from_park(recs[0].pan_deg) <= slew_deg,
+        "from park: {}",
+        recs[0].pan_deg
+    );
+    r.stop.store(true, Ordering::Relaxed);
+    r.flight.step().unwrap();
+    assert_eq!(r.flight.finish().watchdog_trips, 1);
+}
+
+/// Lets the laser thread run its pass at the manual time `at` (it sleeps until then, after the
+/// pass before), and waits until that pass is done (it sleeps again, until the next).
+fn laser_pass_at(time: &ManualTime, at: Duration) {
+    time.set(Timestamp::ZERO + at);
+    let next = Timestamp::ZERO + at + laser::POLL_PERIOD;
+    assert!(
+        time.wait_for_sleeper(next, EVENT_BOUND),
+        "the pass at {at:?} is done"
+    );
+}
+
+fn laser_config(shot_timeout_ms: u64) -> Config {
+    let mut cfg = test_config();
+    cfg.laser.mode = LaserMode::Single;
+    cfg.laser.driver = LaserConfig {
+        shot_timeout_ms,
+        retries: 0,
+        gate_on_target: false,
+        ..LaserConfig::default()
+    };
+    cfg
+}
+
+#[test]
+fn a_laser_that_never_answers_logs_a_timeout_and_the_loop_never_waits_for_it() {
+    let cfg = laser_config(500);
+    let (tx, commands) = channel();
+    let port = FakeLaserPort {
+        commands: tx,
+        replies: Default::default(),
+    };
+    let src = ScriptedCamera::new(&sample_frames(12), &[Cue::Frame; 12]);
+    let mut r = rig(&cfg, src, Some(port));
+    laser_pass_at(&r.time, Duration::ZERO);
+    let shot = Command::SingleShot.bytes().to_vec();
+    assert_eq!(
+        commands.try_recv().ok(),
+        Some(shot.clone()),
+        "a shot at once"
+    );
+    // Frames flow while the shot is outstanding.
+    let before = frames(&mut r.flight, 3);
+    assert!(before.iter().all(|x| x.distance_mm.is_none()));
+    laser_pass_at(&r.time, Duration::from_millis(400));
+    assert!(commands.try_recv().is_err(), "still waiting for the reply");
+    laser_pass_at(&r.time, Duration::from_millis(600));
+    // Timed out: reported, and the next pass fires again.
+    laser_pass_at(&r.time, Duration::from_millis(605));
+    assert_eq!(
+        commands.try_recv().ok(),
+        Some(shot),
+        "fired again after the timeout"
+    );
+    frames(&mut r.flight, 3);
+    r.stop.store(true, Ordering::Relaxed);
+    r.flight.step().unwrap();
+    let s = r.flight.finish();
+    assert_eq!((s.frames, s.distances), (6, 0));
+    let off = Command::LaserOff.bytes().to_vec();
+    assert_eq!(
+        commands.try_iter().last(),
+        Some(off),
+        "laser switched off at the end"
+    );
+    let laser = std::fs::read_to_string(r.dir.path().join("laser.csv")).unwrap();
+    let lines: Vec<&str> = laser.lines().collect();
+    assert_eq!(lines.len(), 2, "{laser}");
+    assert_eq!(lines[1], "600000,timeout,,,", "stamped on the manual clock");
+}
+
+#[test]
+fn a_distance_reaches_the_frame_records_with_its_age() {
+    let cfg = laser_config(2500);
+    let (tx, _commands) = channel();
+    let replies: Arc<Mutex<VecDeque<u8>>> = Default::default();
+    let port = FakeLaserPort {
+        commands: tx,
+        replies: replies.clone(),
+    };
+    let src = ScriptedCamera::new(&sample_frames(6), &[Cue::Frame; 6]);
+    let mut r = rig(&cfg, src, Some(port));
+    laser_pass_at(&r.time, Duration::ZERO);
+    let packet = distance_packet(5123);
+    // Stamped at its first byte: the arrival less its transmission time (10 bits a byte at 115200 baud).
+    let tx_us = packet.len() as u64 * 10 * 1_000_000 / 115_200;
+    replies.lock().unwrap().extend(packet);
+    laser_pass_at(&r.time, Duration::from_millis(30));
+    r.time.set(Timestamp::from_micros(100_000));
+    let rec = frames(&mut r.flight, 1).remove(0);
+    assert_eq!(rec.distance_mm, Some(5123));
+    assert_eq!(
+        rec.distance_age_ms,
+        Some((100_000 - (30_000 - tx_us)) / 1000)
+    );
+    r.stop.store(true, Ordering::Relaxed);
+    r.flight.step().unwrap();
+    assert_eq!(r.flight.finish().distances, 1);
+}
+
+#[test]
+fn a_camera_that_goes_away_is_skipped_meanwhile_and_the_ball_is_tracked_again() {
+    let cfg = test_config();
+    let mut script = vec![Cue::Frame; 5];
+    script.extend([Cue::Away; 20]);
+    script.extend([Cue::Frame; 5]);
+    let src = ScriptedCamera::new(&sample_frames(10), &script);
+    let mut r = rig(&cfg, src, None);
+    let mut steps = Vec::new();
+    loop {
+        match r.flight.step().unwrap() {
+            Step::Done => break,
+            s => steps.push(s),
+        }
+    }
+    let skipped = steps.iter().filter(|s| **s == Step::Skipped).count();
+    let recs: Vec<&FrameRecord> = steps
+        .iter()
+        .filter_map(|s| match s {
+            Step::Frame(r) => Some(r.as_ref()),
+            _ => None,
+        })
+        .collect();
+    assert_eq!((skipped, recs.len()), (20, 10));
+    assert!(recs[5..].iter().all(|x| x.detected == 1), "tracked again");
+    let s = r.flight.finish();
+    assert_eq!((s.frames, s.skipped), (10, 20));
+    let cam = s.camera.expect("the camera's counters");
+    assert_eq!((cam.frames, cam.timeouts), (10, 20));
+    assert_eq!(
+        *r.reopened.lock().unwrap(),
+        0,
+        "loops = 1: no second replay"
+    );
+}
+
+#[test]
+fn a_source_that_ends_is_opened_again_for_each_replay_asked_for() {
+    let mut cfg = test_config();
+    cfg.camera.loops = 3;
+    let src = ScriptedCamera::new(&sample_frames(3), &[Cue::Frame; 3]);
+    let mut r = rig(&cfg, src, None);
+    let mut replays = 0;
+    let mut n = 0;
+    loop {
+        match r.flight.step().unwrap() {
+            Step::Frame(_) => n += 1,
+            Step::Reopening => replays += 1,
+            Step::Done => break,
+            s => panic!("{s:?}"),
+        }
+    }
+    assert_eq!((n, replays), (9, 2));
+    assert_eq!(*r.reopened.lock().unwrap(), 2);
+    assert_eq!(r.flight.step().unwrap(), Step::Done);
+    assert_eq!(r.flight.finish().frames, 9);
+}
