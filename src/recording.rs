@@ -446,8 +446,8 @@ mod tests {
         drop(w);
         let mut r = Recording::open(&d, PixelFormat::Rgb24).unwrap();
         assert_eq!(r.entries().len(), 5);
-        for i in 0..5 {
-            assert_eq!(r.payload(i).unwrap(), payloads[i]);
+        for (i, p) in payloads.iter().enumerate() {
+            assert_eq!(&r.payload(i).unwrap(), p);
         }
         let f: Vec<Frame> = std::iter::from_fn(|| r.next_frame())
             .map(|f| f.unwrap())

@@ -17,6 +17,8 @@ use std::time::Duration;
 const BYTES_PER_MB: u64 = 1_000_000;
 
 /// What the loop and the laser thread hand the logger.
+// Records travel by value: boxing the frame record would allocate once per frame.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone)]
 pub enum LogMsg {
     /// A frame's record, for `frames.csv`.

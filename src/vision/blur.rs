@@ -99,7 +99,7 @@ pub fn blur_bits_into(
     let bit = |y: usize, x: usize| ((bits.data[y * wpr + x / 64] >> (x % 64)) & 1) as u16;
     // Horizontal pass over the set span of each row, widened by the kernel's reach.
     let mut hspan = vec![(0usize, 0usize); h];
-    for y in 0..h {
+    for (y, span) in hspan.iter_mut().enumerate() {
         let words = &bits.data[y * wpr..(y + 1) * wpr];
         let Some(first) = words.iter().position(|&v| v != 0) else {
             continue;
@@ -107,7 +107,7 @@ pub fn blur_bits_into(
         let last = words.iter().rposition(|&v| v != 0).unwrap_or(first);
         let lo = (first * 64 + words[first].trailing_zeros() as usize).saturating_sub(2);
         let hi = (last * 64 + 64 - words[last].leading_zeros() as usize + 2).min(w);
-        hspan[y] = (lo, hi);
+        *span = (lo, hi);
         let out = tmp.row_mut(y);
         for (x, o) in out.iter_mut().enumerate().take(hi).skip(lo) {
             let at = |d: isize| bit(y, (x as isize + d).clamp(0, w as isize - 1) as usize);
@@ -115,7 +115,7 @@ pub fn blur_bits_into(
         }
     }
     // Vertical pass where any of the five rows it reads has a span.
-    for y in 0..h {
+    for (y, span) in spans.iter_mut().enumerate() {
         let (mut lo, mut hi) = (usize::MAX, 0usize);
         for d in -2isize..=2 {
             let yy = (y as isize + d).clamp(0, h as isize - 1) as usize;
@@ -136,7 +136,7 @@ pub fn blur_bits_into(
             let v = t[r0 + x] + 4 * t[r1 + x] + 6 * t[r2 + x] + 4 * t[r3 + x] + t[r4 + x];
             out[x] = v.min(255) as u8;
         }
-        spans[y] = (lo, hi);
+        *span = (lo, hi);
     }
 }
 
@@ -168,8 +168,7 @@ mod bits_tests {
             let mut spans = Vec::new();
             blur_bits_into(&b, &mut c, &mut Plane::new(0, 0), &mut spans);
             assert_eq!(a, c, "{w}x{h}");
-            for y in 0..h {
-                let (lo, hi) = spans[y];
+            for (y, &(lo, hi)) in spans.iter().enumerate() {
                 assert!(c
                     .row(y)
                     .iter()

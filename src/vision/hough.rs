@@ -27,6 +27,10 @@ pub struct Edge {
 /// an empty slice means every column. Only pixels strictly between 0 and 255 can be edges of a blurred mask (the middle of every blurred
 /// step is), so flat pixels are skipped with one compare, and the neighbours' magnitudes for the
 /// suppression are computed only where needed.
+// `x` is the pixel's column in the flat index `y * w + x` of the Sobel window as well as the index
+// into the row: the index loop is kept as it is (the kernel's Cortex-A8 instruction counts are
+// measured on this form).
+#[allow(clippy::needless_range_loop)]
 pub fn edges_into(img: &Plane<u8>, spans: &[(usize, usize)], edges: &mut Vec<Edge>, min_mag: i16) {
     let (w, h) = (img.w, img.h);
     edges.clear();
@@ -134,6 +138,8 @@ pub struct Peak {
 /// The `max_peaks` strongest local maxima of the 3x3-summed accumulator with at least `min_votes`,
 /// no two closer than `min_sep` working pixels. The accumulator is sparse, so sums are computed only
 /// around cells that hold votes.
+// As in `edges_into`: `x` is also the column of the flat index of the 3x3 window.
+#[allow(clippy::needless_range_loop)]
 pub fn peaks(acc: &Plane<u16>, max_peaks: usize, min_votes: u32, min_sep: f32) -> Vec<Peak> {
     let (w, h) = (acc.w, acc.h);
     let mut out: Vec<Peak> = Vec::new();
