@@ -1,7 +1,7 @@
 //! Safety invariants of the run loop's pipeline (tracker → pointing law → servos) as property tests:
 //! no frame content makes it panic, and no frame content moves a servo outside its calibrated limits.
 
-use balltrack::control::{ControllerConfig, Intrinsics, PointingController};
+use balltrack::control::{BallSighting, ControllerConfig, Intrinsics, PointingController};
 use balltrack::tracking::{Tracker, TrackerConfig};
 use balltrack::vision::detect::{Classifier, Detector, DetectorConfig, NoProbe};
 use balltrack::vision::image::{Image, PixelFormat};
@@ -79,7 +79,7 @@ proptest! {
                 prop_assert!(b.x.is_finite() && b.y.is_finite() && b.r.is_finite() && b.r > 0.0);
             }
             let intr = Intrinsics::c920(img.width, img.height);
-            let meas = res.filtered.map(|s| (s.x as f64, s.y as f64, s.r as f64));
+            let meas = res.filtered.map(|s| BallSighting::new(s.x as f64, s.y as f64, s.r as f64));
             let cmd = ctl.update(meas, &intr, dt_ms as f64 / 1000.0);
             let d = Duration::from_millis(dt_ms);
             // The servo refuses a non-finite angle (an error, nothing written) and clamps the rest.

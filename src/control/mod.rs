@@ -150,6 +150,44 @@ impl ControllerConfig {
     }
 }
 
+/// Pan and tilt angles, degrees.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct GimbalAngles {
+    /// Pan, degrees.
+    pub pan_deg: f64,
+    /// Tilt, degrees.
+    pub tilt_deg: f64,
+}
+
+impl GimbalAngles {
+    /// These angles.
+    pub const fn new(pan_deg: f64, tilt_deg: f64) -> GimbalAngles {
+        GimbalAngles { pan_deg, tilt_deg }
+    }
+}
+
+/// The ball as seen in a frame: centre and radius, px of that frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BallSighting {
+    /// Centre column, px.
+    pub x_px: f64,
+    /// Centre row, px.
+    pub y_px: f64,
+    /// Radius, px.
+    pub r_px: f64,
+}
+
+impl BallSighting {
+    /// A sighting at `(x, y)` with radius `r`, px.
+    pub const fn new(x_px: f64, y_px: f64, r_px: f64) -> BallSighting {
+        BallSighting { x_px, y_px, r_px }
+    }
+
+    fn is_usable(&self) -> bool {
+        self.x_px.is_finite() && self.y_px.is_finite() && self.r_px.is_finite() && self.r_px > 0.0
+    }
+}
+
 /// What the controller asks for in one frame.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct PointingCommand {
@@ -159,9 +197,25 @@ pub struct PointingCommand {
     pub tilt_deg: f64,
     /// The aim point lies inside the ball's disc in this frame.
     pub on_target: bool,
-    /// The pointing error, degrees (pan, tilt), when the ball was seen.
-    pub error_deg: Option<(f64, f64)>,
+    /// The pointing error when the ball was seen, degrees.
+    pub error_deg: Option<GimbalAngles>,
 }
+
+/// One axis of the ball's direction estimate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct AxisEstimate {
+    /// Direction, degrees.
+    pos_deg: f64,
+    /// Rate, degrees/s.
+    rate_deg_s: f64,
+}
+
+/// The longest frame interval the controller integrates over, s.
+const MAX_DT_S: f64 = 0.5;
+/// Gimbal positions remembered, to know where it pointed when a frame was taken.
+const HISTORY_LEN: usize = 8;
+/// How far beyond the reachable range the estimate may run before anti-windup pulls it back, degrees.
+const WINDUP_MARGIN_DEG: f64 = 10.0;
 
 /// The pointing controller.
 ///
@@ -172,20 +226,20 @@ pub struct PointingCommand {
 #[derive(Debug, Clone)]
 pub struct PointingController {
     cfg: ControllerConfig,
-    cmd: (f64, f64),
-    /// Ball direction estimate (pan, tilt) and rate, degrees and degrees/s.
-    est: Option<[(f64, f64); 2]>,
+    cmd: GimbalAngles,
+    /// Ball direction estimate, pan and tilt.
+    est: Option<[AxisEstimate; 2]>,
     /// Where the gimbal is believed to be (the commands through the servo model).
-    actual: (f64, f64),
+    actual: GimbalAngles,
     /// Past values of `actual`, newest last, to know where the gimbal pointed when a frame was taken.
-    history: std::collections::VecDeque<(f64, f64)>,
+    history: std::collections::VecDeque<GimbalAngles>,
     lost_s: f64,
 }
 
 impl PointingController {
     /// A controller starting at the park position.
     pub fn new(cfg: ControllerConfig) -> Self {
-        let cmd = (cfg.park_pan_deg, cfg.park_tilt_deg);
+        let cmd = GimbalAngles::new(cfg.park_pan_deg, cfg.park_tilt_deg);
         PointingController {
             cfg,
             cmd,
@@ -197,14 +251,14 @@ impl PointingController {
     }
 
     /// The current command.
-    pub fn command(&self) -> (f64, f64) {
+    pub fn command(&self) -> GimbalAngles {
         self.cmd
     }
 
     /// Starts from this gimbal position (e.g. the servos' current angles).
     pub fn set_command(&mut self, pan_deg: f64, tilt_deg: f64) {
         if pan_deg.is_finite() && tilt_deg.is_finite() {
-            self.cmd = (
+            self.cmd = GimbalAngles::new(
                 pan_deg.clamp(self.cfg.pan_limits_deg.0, self.cfg.pan_limits_deg.1),
                 tilt_deg.clamp(self.cfg.tilt_limits_deg.0, self.cfg.tilt_limits_deg.1),
             );
@@ -213,109 +267,135 @@ impl PointingController {
         }
     }
 
-    /// One frame: the ball at `(x, y)` with radius `r` px (`None` when not seen; non-finite values
-    /// count as not seen), `dt` seconds since the last frame.
+    /// One frame: the ball as seen (`None` when not seen; non-finite values count as not seen), `dt`
+    /// seconds since the last frame.
     pub fn update(
         &mut self,
-        ball: Option<(f64, f64, f64)>,
+        ball: Option<BallSighting>,
         intr: &Intrinsics,
         dt: f64,
     ) -> PointingCommand {
         let dt = if dt.is_finite() && dt > 0.0 {
-            dt.min(0.5)
+            dt.min(MAX_DT_S)
         } else {
             0.0
         };
-        let ball =
-            ball.filter(|(x, y, r)| x.is_finite() && y.is_finite() && r.is_finite() && *r > 0.0);
-        let c = self.cfg.clone();
-        // Where the gimbal pointed when this frame was exposed.
-        let at_capture = self
-            .history
+        let result = match ball.filter(BallSighting::is_usable) {
+            None => self.lost(dt),
+            Some(b) => self.seen(b, intr, dt),
+        };
+        self.follow_servos(dt);
+        result
+    }
+
+    /// Where the gimbal pointed when this frame was exposed.
+    fn at_capture(&self) -> GimbalAngles {
+        self.history
             .iter()
             .rev()
-            .nth(c.latency_frames)
+            .nth(self.cfg.latency_frames)
             .or(self.history.front())
             .copied()
-            .unwrap_or(self.actual);
-        let result = match ball {
-            None => {
-                self.lost_s += dt;
-                self.est = None;
-                if self.lost_s > c.lost_hold_s {
-                    let step = c.park_rate_deg_s * dt;
-                    self.cmd.0 += (c.park_pan_deg - self.cmd.0).clamp(-step, step);
-                    self.cmd.1 += (c.park_tilt_deg - self.cmd.1).clamp(-step, step);
-                }
-                PointingCommand {
-                    pan_deg: self.cmd.0,
-                    tilt_deg: self.cmd.1,
-                    on_target: false,
-                    error_deg: None,
-                }
-            }
-            Some((x, y, r)) => {
-                self.lost_s = 0.0;
-                let (bp, bt) = intr.angles_from_pixel(x, y);
-                let e = (bp - c.boresight_pan_deg, bt - c.boresight_tilt_deg);
-                let (ax, ay) = intr.pixel_from_angles(c.boresight_pan_deg, c.boresight_tilt_deg);
-                let on_target = (ax - x).hypot(ay - y) <= r;
-                let dead = |v: f64| if v.abs() < c.deadband_deg { 0.0 } else { v };
-                let seen = [at_capture.0 + dead(e.0), at_capture.1 + dead(e.1)];
-                let mut est = self.est.unwrap_or([(seen[0], 0.0), (seen[1], 0.0)]);
-                let mut target = [0.0; 2];
-                for k in 0..2 {
-                    let (pos, rate) = est[k];
-                    let pred = pos + rate * dt;
-                    let resid = seen[k] - pred;
-                    let new_rate =
-                        (rate + c.ki * resid * dt).clamp(-c.max_rate_deg_s, c.max_rate_deg_s);
-                    let new_pos = pred + (c.kp * dt).min(1.0) * resid;
-                    est[k] = (new_pos, new_rate);
-                    target[k] = new_pos + new_rate * c.lead_s;
-                }
-                self.est = Some(est);
-                // Slew limit on the command itself, then the position limits.
-                let lim = c.max_rate_deg_s * dt;
-                let step = |cur: f64, want: f64, (lo, hi): (f64, f64)| {
-                    (cur + (want - cur).clamp(-lim, lim)).clamp(lo, hi)
-                };
-                let next = (
-                    step(self.cmd.0, target[0], c.pan_limits_deg),
-                    step(self.cmd.1, target[1], c.tilt_limits_deg),
-                );
-                // Anti-windup: an estimate that runs away beyond the reachable range is pulled back.
-                if let Some(e) = self.est.as_mut() {
-                    e[0].0 = e[0]
-                        .0
-                        .clamp(c.pan_limits_deg.0 - 10.0, c.pan_limits_deg.1 + 10.0);
-                    e[1].0 = e[1]
-                        .0
-                        .clamp(c.tilt_limits_deg.0 - 10.0, c.tilt_limits_deg.1 + 10.0);
-                }
-                self.cmd = next;
-                PointingCommand {
-                    pan_deg: next.0,
-                    tilt_deg: next.1,
-                    on_target,
-                    error_deg: Some(e),
-                }
-            }
+            .unwrap_or(self.actual)
+    }
+
+    /// No ball: hold for `lost_hold_s`, then return slowly to park.
+    fn lost(&mut self, dt: f64) -> PointingCommand {
+        let c = &self.cfg;
+        self.lost_s += dt;
+        self.est = None;
+        if self.lost_s > c.lost_hold_s {
+            let step = c.park_rate_deg_s * dt;
+            self.cmd.pan_deg += (c.park_pan_deg - self.cmd.pan_deg).clamp(-step, step);
+            self.cmd.tilt_deg += (c.park_tilt_deg - self.cmd.tilt_deg).clamp(-step, step);
+        }
+        PointingCommand {
+            pan_deg: self.cmd.pan_deg,
+            tilt_deg: self.cmd.tilt_deg,
+            on_target: false,
+            error_deg: None,
+        }
+    }
+
+    /// The ball seen: update the estimate and command it, led by `lead_s`.
+    fn seen(&mut self, b: BallSighting, intr: &Intrinsics, dt: f64) -> PointingCommand {
+        let at_capture = self.at_capture();
+        let c = &self.cfg;
+        self.lost_s = 0.0;
+        let (x, y, r) = (b.x_px, b.y_px, b.r_px);
+        let (bp, bt) = intr.angles_from_pixel(x, y);
+        let e = GimbalAngles::new(bp - c.boresight_pan_deg, bt - c.boresight_tilt_deg);
+        let (ax, ay) = intr.pixel_from_angles(c.boresight_pan_deg, c.boresight_tilt_deg);
+        let on_target = (ax - x).hypot(ay - y) <= r;
+        let dead = |v: f64| if v.abs() < c.deadband_deg { 0.0 } else { v };
+        let seen = [
+            at_capture.pan_deg + dead(e.pan_deg),
+            at_capture.tilt_deg + dead(e.tilt_deg),
+        ];
+        let fresh = |pos_deg| AxisEstimate {
+            pos_deg,
+            rate_deg_s: 0.0,
         };
+        let mut est = self.est.unwrap_or([fresh(seen[0]), fresh(seen[1])]);
+        let mut target = [0.0; 2];
+        for k in 0..2 {
+            let AxisEstimate {
+                pos_deg: pos,
+                rate_deg_s: rate,
+            } = est[k];
+            let pred = pos + rate * dt;
+            let resid = seen[k] - pred;
+            let new_rate = (rate + c.ki * resid * dt).clamp(-c.max_rate_deg_s, c.max_rate_deg_s);
+            let new_pos = pred + (c.kp * dt).min(1.0) * resid;
+            est[k] = AxisEstimate {
+                pos_deg: new_pos,
+                rate_deg_s: new_rate,
+            };
+            target[k] = new_pos + new_rate * c.lead_s;
+        }
+        // Slew limit on the command itself, then the position limits.
+        let lim = c.max_rate_deg_s * dt;
+        let step = |cur: f64, want: f64, (lo, hi): (f64, f64)| {
+            (cur + (want - cur).clamp(-lim, lim)).clamp(lo, hi)
+        };
+        let next = GimbalAngles::new(
+            step(self.cmd.pan_deg, target[0], c.pan_limits_deg),
+            step(self.cmd.tilt_deg, target[1], c.tilt_limits_deg),
+        );
+        // Anti-windup: an estimate that runs away beyond the reachable range is pulled back.
+        let m = WINDUP_MARGIN_DEG;
+        est[0].pos_deg = est[0]
+            .pos_deg
+            .clamp(c.pan_limits_deg.0 - m, c.pan_limits_deg.1 + m);
+        est[1].pos_deg = est[1]
+            .pos_deg
+            .clamp(c.tilt_limits_deg.0 - m, c.tilt_limits_deg.1 + m);
+        self.est = Some(est);
+        self.cmd = next;
+        PointingCommand {
+            pan_deg: next.pan_deg,
+            tilt_deg: next.tilt_deg,
+            on_target,
+            error_deg: Some(e),
+        }
+    }
+
+    /// Moves the believed gimbal position through the servo model and remembers it.
+    fn follow_servos(&mut self, dt: f64) {
+        let c = &self.cfg;
         let k = if c.servo_tau_s > 0.0 {
             1.0 - (-dt / c.servo_tau_s).exp()
         } else {
             1.0
         };
-        self.actual = (
-            self.actual.0 + (self.cmd.0 - self.actual.0) * k,
-            self.actual.1 + (self.cmd.1 - self.actual.1) * k,
+        self.actual = GimbalAngles::new(
+            self.actual.pan_deg + (self.cmd.pan_deg - self.actual.pan_deg) * k,
+            self.actual.tilt_deg + (self.cmd.tilt_deg - self.actual.tilt_deg) * k,
         );
         self.history.push_back(self.actual);
-        while self.history.len() > 8 {
+        while self.history.len() > HISTORY_LEN {
             self.history.pop_front();
         }
-        result
     }
 }
 
@@ -351,12 +431,12 @@ mod tests {
                 "holds for lost_hold_s"
             );
         }
-        let mut last = c.command();
+        let mut last = c.command().pan_deg;
         for _ in 0..30 {
-            let o = c.update(Some((f64::NAN, 1.0, 1.0)), &i, 1.0 / 30.0);
-            assert!((last.0 - o.pan_deg).abs() <= cfg.park_rate_deg_s / 30.0 + 1e-9);
-            last = (o.pan_deg, o.tilt_deg);
+            let o = c.update(Some(BallSighting::new(f64::NAN, 1.0, 1.0)), &i, 1.0 / 30.0);
+            assert!((last - o.pan_deg).abs() <= cfg.park_rate_deg_s / 30.0 + 1e-9);
+            last = o.pan_deg;
         }
-        assert!(last.0 < 20.0 && last.0 > 0.0);
+        assert!(last < 20.0 && last > 0.0);
     }
 }

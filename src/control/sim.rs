@@ -2,7 +2,7 @@
 //! and camera (pinhole projection with the intrinsics, one frame of camera latency, servo slew and
 //! first-order lag), feeding the real [`PointingController`] frame by frame.
 
-use super::{Intrinsics, PointingController};
+use super::{BallSighting, Intrinsics, PointingController};
 use nalgebra::{Rotation3, Vector3};
 
 /// The simulated hardware.
@@ -92,7 +92,7 @@ pub fn run(
     let dt = 1.0 / cfg.fps;
     let n = (seconds * cfg.fps).round() as usize;
     let (mut pan, mut tilt) = start;
-    let mut pending: std::collections::VecDeque<Option<(f64, f64, f64)>> =
+    let mut pending: std::collections::VecDeque<Option<BallSighting>> =
         std::collections::VecDeque::new();
     let mut out = Vec::with_capacity(n);
     let mut rng: u64 = 0x9E37_79B9_7F4A_7C15;
@@ -111,10 +111,13 @@ pub fn run(
         let seen = (pc.z > 0.1).then(|| {
             let x = intr.cx + intr.fx * pc.x / pc.z + cfg.noise_px * noise();
             let y = intr.cy + intr.fy * pc.y / pc.z + cfg.noise_px * noise();
-            (x, y, intr.fx * cfg.ball_radius_m / pc.z)
+            BallSighting::new(x, y, intr.fx * cfg.ball_radius_m / pc.z)
         });
-        let seen = seen.filter(|(x, y, _)| {
-            *x >= 0.0 && *y >= 0.0 && *x < cfg.width as f64 && *y < cfg.height as f64
+        let seen = seen.filter(|b| {
+            b.x_px >= 0.0
+                && b.y_px >= 0.0
+                && b.x_px < cfg.width as f64
+                && b.y_px < cfg.height as f64
         });
         let (bp, bt) = angles_of(&p);
         let aim = camera_from_mount(pan, tilt).inverse() * Vector3::z();
@@ -267,7 +270,11 @@ mod tests {
             let m = if rng.is_multiple_of(5) {
                 None
             } else {
-                Some((pick(rng >> 3), pick(rng >> 17), pick(rng >> 31)))
+                Some(BallSighting::new(
+                    pick(rng >> 3),
+                    pick(rng >> 17),
+                    pick(rng >> 31),
+                ))
             };
             let dt = if rng.is_multiple_of(11) {
                 f64::NAN

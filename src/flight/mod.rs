@@ -25,7 +25,7 @@ pub mod watchdog;
 mod tests;
 
 use crate::config::{CameraConfig, Config, LaserMode};
-use crate::control::{Intrinsics, PointingController};
+use crate::control::{BallSighting, Intrinsics, PointingController};
 use crate::frames::{Frame, FrameSource};
 use crate::geometry::{ball_in_camera, ball_in_mount, locate};
 use crate::tracking::{TrackResult, Tracker};
@@ -466,7 +466,9 @@ where
             let _ = park_both(pan, tilt);
             self.ctl.set_command(pan.angle(), tilt.angle());
         }
-        let ball = res.filtered.map(|s| (s.x as f64, s.y as f64, s.r as f64));
+        let ball = res
+            .filtered
+            .map(|s| BallSighting::new(s.x as f64, s.y as f64, s.r as f64));
         let cmd = self.ctl.update(ball, intr, dt);
         self.laser.set_on_target(cmd.on_target);
         let d = Duration::from_secs_f64(dt);

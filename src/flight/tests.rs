@@ -167,6 +167,7 @@ struct Rig {
     pan: SharedPwm,
     tilt: SharedPwm,
     pan_duties: Receiver<u64>,
+    tilt_duties: Receiver<u64>,
     dir: tempfile::TempDir,
     reopened: Arc<Mutex<u32>>,
 }
@@ -174,7 +175,7 @@ struct Rig {
 fn rig(cfg: &Config, source: ScriptedCamera, laser: Option<FakeLaserPort>) -> Rig {
     let (clock, time) = ManualClock::new();
     let (pan, pan_duties) = SharedPwm::new();
-    let (tilt, _) = SharedPwm::new();
+    let (tilt, tilt_duties) = SharedPwm::new();
     let dir = tempfile::tempdir().unwrap();
     let stop = Arc::new(AtomicBool::new(false));
     let reopened = Arc::new(Mutex::new(0));
@@ -211,6 +212,7 @@ fn rig(cfg: &Config, source: ScriptedCamera, laser: Option<FakeLaserPort>) -> Ri
         pan,
         tilt,
         pan_duties,
+        tilt_duties,
         dir,
         reopened,
     }
@@ -294,11 +296,22 @@ fn the_watchdog_parks_a_stuck_loop_through_its_own_handles_and_the_loop_takes_ov
     );
     // The loop hangs (nothing calls step) while a second passes.
     r.time.advance(Duration::from_secs(1));
-    let parked = (0..1000)
-        .map(|_| r.pan_duties.recv_timeout(EVENT_BOUND).unwrap())
-        .any(|d| d == pan_park);
-    assert!(parked, "the watchdog wrote the park pulse");
-    assert_eq!(r.tilt.duty(), park_ns(&cfg).1, "tilt parked too");
+    let parked = |duties: &Receiver<u64>, park: u64| {
+        (0..1000)
+            .map(|_| duties.recv_timeout(EVENT_BOUND).unwrap())
+            .any(|d| d == park)
+    };
+    assert!(
+        parked(&r.pan_duties, pan_park),
+        "the watchdog wrote the park pulse"
+    );
+    assert!(parked(&r.tilt_duties, park_ns(&cfg).1), "tilt parked too");
+    // It tells the loop right after the writes.
+    let told = std::time::Instant::now();
+    while !r.flight.health().watchdog_parked.load(Ordering::Relaxed) && told.elapsed() < EVENT_BOUND
+    {
+        std::thread::yield_now();
+    }
     assert!(r.flight.health().watchdog_parked.load(Ordering::Relaxed));
     // Frames again: the loop takes over from the parked position and tracks.
     let recs = frames(&mut r.flight, 4);
