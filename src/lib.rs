@@ -13,7 +13,7 @@
 //! * [`truth`]: ground-truth files and scoring.
 //! * [`live`]: a camera capture session as a frame source.
 //! * [`output`]: the per-frame CSV record.
-//! * [`recording`]: recordings of camera payloads, replayable with their timestamps.
+//! * [`recording`]: recordings of camera payloads, replayable with their timestamps (in [`frames`]).
 #![deny(missing_docs)]
 
 pub mod config;
@@ -23,7 +23,7 @@ pub mod frames;
 pub mod geometry;
 pub mod live;
 pub mod output;
-pub mod recording;
+pub use frames::recording;
 pub mod sync;
 pub mod telemetry;
 pub mod tracking;

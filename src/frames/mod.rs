@@ -1,123 +1,23 @@
-//! Where frames come from: image files, a directory of them, or an MJPEG stream file.
+//! Where frames come from: image files, a directory of them, an MJPEG stream file, or a recording.
+//!
+//! The types every source shares live in `source` (below the sources, which import them); [`open`]
+//! sits above them all and picks one for a path.
 //!
 //! Every source yields [`Frame`]s in order; a frame that cannot be decoded is an `Err` item carrying its
 //! index and name, so the caller can count it, log it and go on.
 
 pub mod jpeg;
+mod mjpeg;
+pub mod recording;
+mod source;
 #[cfg(feature = "turbojpeg")]
 pub mod turbo;
 
+pub use mjpeg::MjpegDecoder;
+pub use source::{DecodeOptions, Frame, FrameError, FrameSource, SourceError, DEFAULT_FRAME_US};
+
 use crate::vision::image::{Image, PixelFormat};
 use std::path::{Path, PathBuf};
-
-/// Default frame period when a source has no timestamps: 30 fps.
-pub const DEFAULT_FRAME_US: i64 = 33_333;
-
-/// One decoded frame.
-#[derive(Debug, Clone)]
-pub struct Frame {
-    /// 0-based position in the source.
-    pub index: u64,
-    /// The file name (or `stream#N`) it came from.
-    pub source: String,
-    /// Capture time in microseconds (from the recording, else `index * frame period`).
-    pub t_us: i64,
-    /// The pixels.
-    pub image: Image,
-    /// The part of `image` that holds this frame's pixels, when only a region was decoded
-    /// (see [`FrameSource::set_region_hint`]); `None` when all of it does.
-    pub valid: Option<crate::vision::image::Rect>,
-}
-
-impl Frame {
-    /// A decoder's result (pixels and the region that holds them, or why not) as a source's item.
-    pub fn from_decoded(
-        index: u64,
-        source: String,
-        t_us: i64,
-        decoded: Result<(Image, Option<crate::vision::image::Rect>), String>,
-    ) -> Result<Frame, FrameError> {
-        match decoded {
-            Ok((image, valid)) => Ok(Frame {
-                index,
-                source,
-                t_us,
-                image,
-                valid,
-            }),
-            Err(message) => Err(FrameError {
-                index,
-                source_name: source,
-                message,
-            }),
-        }
-    }
-}
-
-/// A frame that could not be read or decoded.
-#[derive(Debug, Clone, thiserror::Error)]
-#[error("frame {index} ({source_name}): {message}")]
-pub struct FrameError {
-    /// 0-based position in the source.
-    pub index: u64,
-    /// Its name.
-    pub source_name: String,
-    /// What went wrong.
-    pub message: String,
-}
-
-/// Errors opening a source.
-#[derive(Debug, thiserror::Error)]
-pub enum SourceError {
-    /// The path does not exist or cannot be read.
-    #[error("cannot open input {path}: {source}")]
-    Io {
-        /// The path.
-        path: PathBuf,
-        /// The OS error.
-        source: std::io::Error,
-    },
-    /// A directory with no .jpg/.jpeg/.png/.mjpeg files.
-    #[error("no frames in {0} (looked for .jpg, .jpeg, .png, .mjpg and .mjpeg files)")]
-    Empty(PathBuf),
-}
-
-/// An ordered supply of frames.
-pub trait FrameSource {
-    /// The next frame, an error for a frame that was skipped, or `None` at the end.
-    fn next_frame(&mut self) -> Option<Result<Frame, FrameError>>;
-    /// How many frames there are, when known.
-    fn len_hint(&self) -> Option<usize>;
-    /// Only this region of the next frame will be looked at (`None`: all of it). A source that can
-    /// decode part of a frame (MJPEG with libjpeg-turbo) then decodes just that, and says so in
-    /// [`Frame::valid`]; others ignore the hint.
-    fn set_region_hint(&mut self, _region: Option<crate::vision::image::Rect>) {}
-    /// Hands a frame's pixel buffer back once it has been processed, so the source can decode the next
-    /// frame into it instead of allocating.
-    fn recycle(&mut self, _image: Image) {}
-    /// A camera's capture counters (frames, timeouts, disconnects, reopenings); `None` for files.
-    fn capture_stats(&self) -> Option<gimbal::camera::CaptureStats> {
-        None
-    }
-}
-
-/// The pixel format a source should decode into.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct DecodeOptions {
-    /// `Rgb24` or `YCbCr24` for JPEG input (`YCbCr24` skips colour conversion).
-    pub format: PixelFormat,
-    /// Frame period used for timestamps when the source has none.
-    pub frame_us: i64,
-}
-
-impl Default for DecodeOptions {
-    fn default() -> Self {
-        DecodeOptions {
-            format: PixelFormat::YCbCr24,
-            frame_us: DEFAULT_FRAME_US,
-        }
-    }
-}
 
 fn is_image_file(p: &Path) -> bool {
     matches!(
@@ -275,67 +175,6 @@ impl FrameSource for ImageFiles {
     }
 }
 
-/// Decodes MJPEG payloads: with libjpeg-turbo (feature `turbojpeg`) only the hinted region, into a
-/// recycled full-size RGB buffer; otherwise whole, with zune-jpeg.
-pub struct MjpegDecoder {
-    format: PixelFormat,
-    region: Option<crate::vision::image::Rect>,
-    spare: Option<Image>,
-    #[cfg(feature = "turbojpeg")]
-    turbo: Option<turbo::TurboDecoder>,
-}
-
-impl MjpegDecoder {
-    /// A decoder; without libjpeg-turbo, frames decode into `format` (`Rgb24` or `YCbCr24`).
-    pub fn new(format: PixelFormat) -> Self {
-        MjpegDecoder {
-            format,
-            region: None,
-            spare: None,
-            #[cfg(feature = "turbojpeg")]
-            turbo: turbo::TurboDecoder::new().ok(),
-        }
-    }
-
-    /// Decodes one payload: the image and the part of it that was decoded (`None` = all).
-    ///
-    /// # Errors
-    /// A message saying why the payload is not a usable JPEG.
-    pub fn decode(
-        &mut self,
-        payload: &[u8],
-    ) -> Result<(Image, Option<crate::vision::image::Rect>), String> {
-        #[cfg(feature = "turbojpeg")]
-        if let Some(t) = self.turbo.as_mut() {
-            let mut img = self.spare.take().unwrap_or(Image {
-                width: 0,
-                height: 0,
-                format: PixelFormat::Rgb24,
-                data: Vec::new(),
-            });
-            let r = t
-                .decode_region(payload, self.region.take(), &mut img)
-                .map_err(|e| e.to_string())?;
-            let valid = (r != crate::vision::image::Rect::full(img.width, img.height)).then_some(r);
-            return Ok((img, valid));
-        }
-        self.region = None;
-        jpeg::decode(payload, self.format)
-            .map(|i| (i, None))
-            .map_err(|e| e.to_string())
-    }
-
-    /// See [`FrameSource::set_region_hint`].
-    pub fn set_region_hint(&mut self, region: Option<crate::vision::image::Rect>) {
-        self.region = region;
-    }
-
-    /// See [`FrameSource::recycle`].
-    pub fn recycle(&mut self, image: Image) {
-        self.spare = Some(image);
-    }
-}
-
 /// Concatenated JPEG frames in one file, as V4L2 MJPEG capture delivers them.
 pub struct MjpegFile {
     data: Vec<u8>,
@@ -426,12 +265,11 @@ pub fn open(path: &Path, opts: DecodeOptions) -> Result<Box<dyn FrameSource>, So
         path: path.into(),
         source,
     })?;
-    if meta.is_dir() && crate::recording::is_recording(path) {
-        let rec =
-            crate::recording::Recording::open(path, opts.format).map_err(|e| SourceError::Io {
-                path: path.into(),
-                source: std::io::Error::new(std::io::ErrorKind::InvalidData, e.to_string()),
-            })?;
+    if meta.is_dir() && recording::is_recording(path) {
+        let rec = recording::Recording::open(path, opts.format).map_err(|e| SourceError::Io {
+            path: path.into(),
+            source: std::io::Error::new(std::io::ErrorKind::InvalidData, e.to_string()),
+        })?;
         Ok(Box::new(rec))
     } else if meta.is_dir() {
         Ok(Box::new(ImageFiles::open_dir(path, opts)?))

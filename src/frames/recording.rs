@@ -13,7 +13,8 @@
 //! most the last second. The reader accepts a recording cut at any byte: an index line that is incomplete,
 //! or that points past the end of `frames.bin`, ends the replay; everything before it replays.
 
-use crate::frames::{Frame, FrameError, FrameSource, MjpegDecoder};
+use super::mjpeg::MjpegDecoder;
+use super::source::{Frame, FrameError, FrameSource};
 use crate::vision::image::{Image, PixelFormat};
 use serde::{Deserialize, Serialize};
 use std::fs::File;

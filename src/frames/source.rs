@@ -1,0 +1,113 @@
+//! What every frame source shares: the frame, its errors, the source trait and the decode options.
+
+use crate::vision::image::{Image, PixelFormat};
+use std::path::PathBuf;
+
+/// Default frame period when a source has no timestamps: 30 fps.
+pub const DEFAULT_FRAME_US: i64 = 33_333;
+
+/// One decoded frame.
+#[derive(Debug, Clone)]
+pub struct Frame {
+    /// 0-based position in the source.
+    pub index: u64,
+    /// The file name (or `stream#N`) it came from.
+    pub source: String,
+    /// Capture time in microseconds (from the recording, else `index * frame period`).
+    pub t_us: i64,
+    /// The pixels.
+    pub image: Image,
+    /// The part of `image` that holds this frame's pixels, when only a region was decoded
+    /// (see [`FrameSource::set_region_hint`]); `None` when all of it does.
+    pub valid: Option<crate::vision::image::Rect>,
+}
+
+impl Frame {
+    /// A decoder's result (pixels and the region that holds them, or why not) as a source's item.
+    pub fn from_decoded(
+        index: u64,
+        source: String,
+        t_us: i64,
+        decoded: Result<(Image, Option<crate::vision::image::Rect>), String>,
+    ) -> Result<Frame, FrameError> {
+        match decoded {
+            Ok((image, valid)) => Ok(Frame {
+                index,
+                source,
+                t_us,
+                image,
+                valid,
+            }),
+            Err(message) => Err(FrameError {
+                index,
+                source_name: source,
+                message,
+            }),
+        }
+    }
+}
+
+/// A frame that could not be read or decoded.
+#[derive(Debug, Clone, thiserror::Error)]
+#[error("frame {index} ({source_name}): {message}")]
+pub struct FrameError {
+    /// 0-based position in the source.
+    pub index: u64,
+    /// Its name.
+    pub source_name: String,
+    /// What went wrong.
+    pub message: String,
+}
+
+/// Errors opening a source.
+#[derive(Debug, thiserror::Error)]
+pub enum SourceError {
+    /// The path does not exist or cannot be read.
+    #[error("cannot open input {path}: {source}")]
+    Io {
+        /// The path.
+        path: PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// A directory with no .jpg/.jpeg/.png/.mjpeg files.
+    #[error("no frames in {0} (looked for .jpg, .jpeg, .png, .mjpg and .mjpeg files)")]
+    Empty(PathBuf),
+}
+
+/// An ordered supply of frames.
+pub trait FrameSource {
+    /// The next frame, an error for a frame that was skipped, or `None` at the end.
+    fn next_frame(&mut self) -> Option<Result<Frame, FrameError>>;
+    /// How many frames there are, when known.
+    fn len_hint(&self) -> Option<usize>;
+    /// Only this region of the next frame will be looked at (`None`: all of it). A source that can
+    /// decode part of a frame (MJPEG with libjpeg-turbo) then decodes just that, and says so in
+    /// [`Frame::valid`]; others ignore the hint.
+    fn set_region_hint(&mut self, _region: Option<crate::vision::image::Rect>) {}
+    /// Hands a frame's pixel buffer back once it has been processed, so the source can decode the next
+    /// frame into it instead of allocating.
+    fn recycle(&mut self, _image: Image) {}
+    /// A camera's capture counters (frames, timeouts, disconnects, reopenings); `None` for files.
+    fn capture_stats(&self) -> Option<gimbal::camera::CaptureStats> {
+        None
+    }
+}
+
+/// The pixel format a source should decode into.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct DecodeOptions {
+    /// `Rgb24` or `YCbCr24` for JPEG input (`YCbCr24` skips colour conversion).
+    pub format: PixelFormat,
+    /// Frame period used for timestamps when the source has none.
+    pub frame_us: i64,
+}
+
+impl Default for DecodeOptions {
+    fn default() -> Self {
+        DecodeOptions {
+            format: PixelFormat::YCbCr24,
+            frame_us: DEFAULT_FRAME_US,
+        }
+    }
+}
