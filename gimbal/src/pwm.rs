@@ -381,6 +381,7 @@ impl PwmChannel for SysfsPwm {
 }
 
 /// A PWM output that records every write, for tests of the code that drives servos.
+#[cfg(any(test, feature = "testing"))]
 #[derive(Debug, Default, Clone)]
 pub struct MockPwm {
     /// Every write, in order: (`"period"`/`"duty_cycle"`/`"enable"`, value).
@@ -393,6 +394,7 @@ pub struct MockPwm {
     pub fail: bool,
 }
 
+#[cfg(any(test, feature = "testing"))]
 impl MockPwm {
     fn check(&self) -> Result<(), PwmError> {
         if self.fail {
@@ -406,6 +408,7 @@ impl MockPwm {
     }
 }
 
+#[cfg(any(test, feature = "testing"))]
 impl PwmChannel for MockPwm {
     fn configure(&mut self, period_ns: u64, duty_ns: u64) -> Result<(), PwmError> {
         self.check()?;

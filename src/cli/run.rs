@@ -20,8 +20,10 @@ use std::sync::Arc;
 use std::time::Duration;
 
 /// A camera dequeue that takes longer than this is a timeout (counted, and the loop goes on).
+#[cfg(any(feature = "testing", feature = "v4l2"))]
 const CAMERA_TIMEOUT: Duration = Duration::from_millis(500);
 /// While the camera is away, reopening it is tried every this many calls.
+#[cfg(any(feature = "testing", feature = "v4l2"))]
 const CAMERA_REOPEN_EVERY: u32 = 4;
 /// How long to wait for a PWM channel to appear after exporting it.
 const PWM_EXPORT_WAIT: Duration = Duration::from_secs(2);
@@ -156,6 +158,7 @@ fn next_run_dir(base: &Path) -> Result<PathBuf> {
 
 fn open_camera(cfg: &Config, clock: &MonotonicClock) -> Result<Box<dyn FrameSource>> {
     match &cfg.camera.device {
+        #[cfg(feature = "testing")]
         Some(dev) if balltrack::recording::is_recording(dev) => replay_device(dev, clock),
         Some(dev) => live_source(dev, cfg, clock),
         None => frames::open(&cfg.camera.input, DecodeOptions::default())
@@ -164,7 +167,8 @@ fn open_camera(cfg: &Config, clock: &MonotonicClock) -> Result<Box<dyn FrameSour
 }
 
 /// A recording directory named as `camera.device`: played as a camera (the fake device), through the
-/// same capture, reconnection and counters as V4L2.
+/// same capture, reconnection and counters as V4L2. Test builds only (feature `testing`).
+#[cfg(feature = "testing")]
 fn replay_device(dir: &Path, clock: &MonotonicClock) -> Result<Box<dyn FrameSource>> {
     use gimbal::camera::Capture;
     let mode = balltrack::live::ReplayOpener::mode_of(dir)

@@ -7,10 +7,10 @@
 //! run` builds the real parts (V4L2 or a recording, sysfs PWM, the UT390B, the monotonic clock);
 //! tests build fakes and a [`gimbal::clock::ManualClock`].
 //!
-//! Data flow: the loop hands each [`FrameRecord`] to the [logger](logger) through a bounded queue
+//! Data flow: the loop hands each [`FrameRecord`] to the [`logger`] through a bounded queue
 //! (a slow disk never stalls it; a record that does not fit is counted), tells the
-//! [laser thread](laser) whether it is on target, and reads the latest distance from it without
-//! waiting. The [watchdog] parks the servos through handles of its own when the loop stops beating.
+//! [`laser`] thread whether it is on target, and reads the latest distance from it without
+//! waiting. The [`watchdog`] parks the servos through handles of its own when the loop stops beating.
 
 pub mod health;
 pub mod laser;
