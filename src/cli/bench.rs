@@ -101,16 +101,27 @@ const STAGES: [&str; 8] = [
     "total",
 ];
 
+/// What the passes measured: per frame, per stage, one value per pass.
+struct Samples {
+    /// `values[frame][stage]`: one value per pass, µs.
+    values: Vec<Vec<Vec<f64>>>,
+    /// The tracker state of each frame (last pass).
+    states: Vec<TrackState>,
+    /// `WxH` of the frames.
+    size: String,
+    /// One line per counter region, in order.
+    map: Vec<String>,
+}
+
 pub fn bench(args: &BenchArgs) -> Result<ExitCode> {
     let repeat = args.repeat.max(1);
-    let max = args.input.max_frames.unwrap_or(usize::MAX);
     let mut session = Session::new(&args.input)?;
-    // samples[frame][stage] = one value per pass
-    let mut samples: Vec<Vec<Vec<f64>>> = Vec::new();
-    let mut states: Vec<TrackState> = Vec::new();
-    let mut size = String::new();
-    let mut map = Vec::new();
-    let stages_roi = args.roi == RoiMode::Stages;
+    let mut samples = Samples {
+        values: Vec::new(),
+        states: Vec::new(),
+        size: String::new(),
+        map: Vec::new(),
+    };
     // Compile the colour tables for the input's pixel format before anything is timed or counted.
     if let Some(Ok(first)) = open_source(&args.input)?.next_frame() {
         session
@@ -119,113 +130,162 @@ pub fn bench(args: &BenchArgs) -> Result<ExitCode> {
             .prepare(first.image.format.colour_space());
     }
     for pass in 0..repeat {
-        session.tracker.reset();
-        let mut src = open_source(&args.input)?;
-        let mut i = 0usize;
-        loop {
-            if i >= max {
-                break;
-            }
-            session.hint(src.as_mut());
-            let t0 = Instant::now();
-            roi::start();
-            let item = src.next_frame();
-            if stages_roi {
-                roi::stop();
-            }
-            let decode_us = t0.elapsed().as_secs_f64() * 1e6;
-            let Some(item) = item else {
-                if !stages_roi {
-                    roi::stop();
-                }
-                map.push(format!(
-                    "{pass},{i},end,{}",
-                    if stages_roi { "decode" } else { "frame" }
-                ));
-                break;
-            };
-            let frame = match item {
-                Ok(f) => f,
-                Err(e) => {
-                    if !stages_roi {
-                        roi::stop();
-                    }
-                    map.push(format!(
-                        "{pass},{i},skipped,{}",
-                        if stages_roi { "decode" } else { "frame" }
-                    ));
-                    if pass == 0 {
-                        eprintln!("balltrack: skipped {e}");
-                    }
-                    continue;
-                }
-            };
-            let mut timer = StageTimer {
-                current: None,
-                totals: BTreeMap::new(),
-                per_stage_roi: stages_roi,
-                labels: Vec::new(),
-            };
-            let t1 = Instant::now();
-            let res = session.process(&frame, &mut timer);
-            timer.end();
-            let vision_us = t1.elapsed().as_secs_f64() * 1e6;
-            if !stages_roi {
-                roi::stop();
-            }
-            let state = if args.input.stills {
-                "still"
-            } else {
-                res.state.name()
-            };
-            if stages_roi {
-                map.push(format!("{pass},{i},{state},decode"));
-                map.extend(
-                    timer
-                        .labels
-                        .iter()
-                        .map(|l| format!("{pass},{i},{state},{l}")),
-                );
-            } else {
-                map.push(format!("{pass},{i},{state},frame"));
-            }
-            if samples.len() <= i {
-                samples.push(vec![Vec::with_capacity(repeat); STAGES.len()]);
-                states.push(res.state);
-            }
-            states[i] = res.state;
-            size = format!("{}x{}", frame.image.width, frame.image.height);
-            let get = |s: Stage| timer.totals.get(&s).copied().unwrap_or(0.0);
-            let vals = [
-                decode_us,
-                get(Stage::Classify),
-                get(Stage::Morphology),
-                get(Stage::Blur),
-                get(Stage::Hough),
-                get(Stage::Refine),
-                get(Stage::Filter),
-                decode_us + vision_us,
-            ];
-            for (k, v) in vals.iter().enumerate() {
-                samples[i][k].push(*v);
-            }
-            src.recycle(frame.image);
-            i += 1;
-        }
+        run_pass(args, &mut session, pass, repeat, &mut samples)?;
     }
-    if samples.is_empty() {
+    if samples.values.is_empty() {
         bail!("no decodable frames in {}", args.input.input.display());
     }
     if let Some(p) = &args.roi_map {
-        let mut f = std::fs::File::create(p)
-            .with_context(|| format!("creating --roi-map {}", p.display()))?;
-        writeln!(f, "pass,frame,state,stage")?;
-        for l in &map {
-            writeln!(f, "{l}")?;
-        }
+        write_roi_map(p, &samples.map)?;
     }
-    let n = samples.len();
-    let per_frame: Vec<Vec<f64>> = samples
+    report(args, repeat, &samples);
+    Ok(ExitCode::SUCCESS)
+}
+
+/// One pass over the frames, each bracketed as one counter region (or one per stage).
+fn run_pass(
+    args: &BenchArgs,
+    session: &mut Session,
+    pass: usize,
+    repeat: usize,
+    out: &mut Samples,
+) -> Result<()> {
+    let max = args.input.max_frames.unwrap_or(usize::MAX);
+    let stages_roi = args.roi == RoiMode::Stages;
+    let region = if stages_roi { "decode" } else { "frame" };
+    session.tracker.reset();
+    let mut src = open_source(&args.input)?;
+    let mut i = 0usize;
+    while i < max {
+        session.hint(src.as_mut());
+        let t0 = Instant::now();
+        roi::start();
+        let item = src.next_frame();
+        if stages_roi {
+            roi::stop();
+        }
+        let decode_us = t0.elapsed().as_secs_f64() * 1e6;
+        let frame = match item {
+            Some(Ok(f)) => f,
+            end_or_skip => {
+                if !stages_roi {
+                    roi::stop();
+                }
+                let what = if end_or_skip.is_none() {
+                    "end"
+                } else {
+                    "skipped"
+                };
+                out.map.push(format!("{pass},{i},{what},{region}"));
+                match end_or_skip {
+                    Some(Err(e)) if pass == 0 => eprintln!("balltrack: skipped {e}"),
+                    None => break,
+                    _ => {}
+                }
+                continue;
+            }
+        };
+        let mut timer = StageTimer {
+            current: None,
+            totals: BTreeMap::new(),
+            per_stage_roi: stages_roi,
+            labels: Vec::new(),
+        };
+        let t1 = Instant::now();
+        let res = session.process(&frame, &mut timer);
+        timer.end();
+        let vision_us = t1.elapsed().as_secs_f64() * 1e6;
+        if !stages_roi {
+            roi::stop();
+        }
+        let state = if args.input.stills {
+            "still"
+        } else {
+            res.state.name()
+        };
+        if stages_roi {
+            out.map.push(format!("{pass},{i},{state},decode"));
+            let labels = timer.labels.iter();
+            out.map
+                .extend(labels.map(|l| format!("{pass},{i},{state},{l}")));
+        } else {
+            out.map.push(format!("{pass},{i},{state},frame"));
+        }
+        if out.values.len() <= i {
+            out.values
+                .push(vec![Vec::with_capacity(repeat); STAGES.len()]);
+            out.states.push(res.state);
+        }
+        out.states[i] = res.state;
+        out.size = format!("{}x{}", frame.image.width, frame.image.height);
+        let get = |s: Stage| timer.totals.get(&s).copied().unwrap_or(0.0);
+        let vals = [
+            decode_us,
+            get(Stage::Classify),
+            get(Stage::Morphology),
+            get(Stage::Blur),
+            get(Stage::Hough),
+            get(Stage::Refine),
+            get(Stage::Filter),
+            decode_us + vision_us,
+        ];
+        for (k, v) in vals.iter().enumerate() {
+            out.values[i][k].push(*v);
+        }
+        src.recycle(frame.image);
+        i += 1;
+    }
+    Ok(())
+}
+
+fn write_roi_map(p: &std::path::Path, map: &[String]) -> Result<()> {
+    let mut f =
+        std::fs::File::create(p).with_context(|| format!("creating --roi-map {}", p.display()))?;
+    writeln!(f, "pass,frame,state,stage")?;
+    for l in map {
+        writeln!(f, "{l}")?;
+    }
+    Ok(())
+}
+
+/// Median and p99 per stage over the frames `idx` (each frame its median pass), and the frame rates.
+fn summarise(per_frame: &[Vec<f64>], idx: &[usize]) -> serde_json::Value {
+    let mut m = serde_json::Map::new();
+    for (k, name) in STAGES.iter().enumerate() {
+        let v: Vec<f64> = idx.iter().map(|&i| per_frame[i][k]).collect();
+        m.insert(name.to_string(), serde_json::json!({"median_us": round1(percentile(&v, 50.0)), "p99_us": round1(percentile(&v, 99.0))}));
+    }
+    let vision: Vec<f64> = idx
+        .iter()
+        .map(|&i| per_frame[i][7] - per_frame[i][0])
+        .collect();
+    let med = percentile(&vision, 50.0).unwrap_or(0.0);
+    m.insert(
+        "vision_median_us".into(),
+        serde_json::json!(round1(Some(med))),
+    );
+    m.insert(
+        "vision_fps".into(),
+        serde_json::json!(if med > 0.0 { (1e6 / med).round() } else { 0.0 }),
+    );
+    let tot = percentile(
+        &idx.iter().map(|&i| per_frame[i][7]).collect::<Vec<_>>(),
+        50.0,
+    )
+    .unwrap_or(0.0);
+    m.insert(
+        "fps_with_decode".into(),
+        serde_json::json!(if tot > 0.0 { (1e6 / tot).round() } else { 0.0 }),
+    );
+    m.insert("frames".into(), serde_json::json!(idx.len()));
+    serde_json::Value::Object(m)
+}
+
+/// Prints the figures, as JSON or as tables: all frames, then per tracker state.
+fn report(args: &BenchArgs, repeat: usize, s: &Samples) {
+    let n = s.values.len();
+    let per_frame: Vec<Vec<f64>> = s
+        .values
         .iter()
         .map(|st| {
             st.iter()
@@ -233,49 +293,19 @@ pub fn bench(args: &BenchArgs) -> Result<ExitCode> {
                 .collect()
         })
         .collect();
-    let summarise = |idx: &[usize]| -> serde_json::Value {
-        let mut m = serde_json::Map::new();
-        for (k, name) in STAGES.iter().enumerate() {
-            let v: Vec<f64> = idx.iter().map(|&i| per_frame[i][k]).collect();
-            m.insert(name.to_string(), serde_json::json!({"median_us": round1(percentile(&v, 50.0)), "p99_us": round1(percentile(&v, 99.0))}));
-        }
-        let vision: Vec<f64> = idx
-            .iter()
-            .map(|&i| per_frame[i][7] - per_frame[i][0])
-            .collect();
-        let med = percentile(&vision, 50.0).unwrap_or(0.0);
-        m.insert(
-            "vision_median_us".into(),
-            serde_json::json!(round1(Some(med))),
-        );
-        m.insert(
-            "vision_fps".into(),
-            serde_json::json!(if med > 0.0 { (1e6 / med).round() } else { 0.0 }),
-        );
-        let tot = percentile(
-            &idx.iter().map(|&i| per_frame[i][7]).collect::<Vec<_>>(),
-            50.0,
-        )
-        .unwrap_or(0.0);
-        m.insert(
-            "fps_with_decode".into(),
-            serde_json::json!(if tot > 0.0 { (1e6 / tot).round() } else { 0.0 }),
-        );
-        m.insert("frames".into(), serde_json::json!(idx.len()));
-        serde_json::Value::Object(m)
-    };
     let all: Vec<usize> = (0..n).collect();
     let mut by_state = serde_json::Map::new();
     if !args.input.stills {
         for st in [TrackState::Acquire, TrackState::Track, TrackState::Lost] {
-            let idx: Vec<usize> = (0..n).filter(|&i| states[i] == st).collect();
+            let idx: Vec<usize> = (0..n).filter(|&i| s.states[i] == st).collect();
             if !idx.is_empty() {
-                by_state.insert(st.name().into(), summarise(&idx));
+                by_state.insert(st.name().into(), summarise(&per_frame, &idx));
             }
         }
     }
+    let size = &s.size;
     let report = serde_json::json!({
-        "frames": n, "size": size, "repeat": repeat, "all": summarise(&all), "states": by_state,
+        "frames": n, "size": size, "repeat": repeat, "all": summarise(&per_frame, &all), "states": by_state,
         "peak_heap_bytes": crate::peak_heap_bytes(),
     });
     if args.json {
@@ -287,7 +317,6 @@ pub fn bench(args: &BenchArgs) -> Result<ExitCode> {
             print_table(k, v);
         }
     }
-    Ok(ExitCode::SUCCESS)
 }
 
 fn round1(v: Option<f64>) -> f64 {
