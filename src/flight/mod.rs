@@ -209,6 +209,13 @@ impl Pass {
     }
 }
 
+/// A frame's size, px.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+struct FrameSize {
+    width: usize,
+    height: usize,
+}
+
 /// The threads beside the loop.
 struct Threads {
     logger: JoinHandle<()>,
@@ -234,7 +241,8 @@ pub struct Flight<P: PwmChannel, C: Clock> {
     laser: LaserLink,
     led: LedSyncer,
     meter: HealthMeter,
-    last_size: (usize, usize),
+    /// The last frame's size, px (for the tracker's window hint).
+    last_size: FrameSize,
     loops_done: u32,
     capture_stats: Option<CaptureStats>,
     threads: Threads,
@@ -316,7 +324,7 @@ where
             heartbeat,
             log,
             laser: link,
-            last_size: (0, 0),
+            last_size: FrameSize::default(),
             loops_done: 0,
             capture_stats: None,
             threads: Threads {
@@ -371,7 +379,8 @@ where
             return Ok(Step::Stopped);
         }
         self.heartbeat.beat(self.clock.now(), Stage::Capture);
-        src.set_region_hint(self.tracker.next_region(self.last_size.0, self.last_size.1));
+        let FrameSize { width, height } = self.last_size;
+        src.set_region_hint(self.tracker.next_region(width, height));
         match src.next_frame() {
             None => Ok(self.end_pass()),
             Some(Err(e)) => {
@@ -413,7 +422,7 @@ where
         let dt = pass.frame_dt(frame.t_us);
         self.pass = Some(pass);
         let (width, height) = (frame.image.width, frame.image.height);
-        self.last_size = (width, height);
+        self.last_size = FrameSize { width, height };
         self.led
             .push(frame.t_us, &frame.image, self.clock.now(), &self.log);
         self.heartbeat.beat(self.clock.now(), Stage::Track);
