@@ -172,7 +172,7 @@ struct Rig {
     reopened: Arc<Mutex<u32>>,
 }
 
-fn rig(cfg: &Config, source: ScriptedCamera, laser: Option<FakeLaserPort>) -> Rig {
+fn rig(cfg: &Config, source: impl FrameSource + 'static, laser: Option<FakeLaserPort>) -> Rig {
     let (clock, time) = ManualClock::new();
     let (pan, pan_duties) = SharedPwm::new();
     let (tilt, tilt_duties) = SharedPwm::new();
@@ -482,4 +482,102 @@ fn a_source_that_ends_is_opened_again_for_each_replay_asked_for() {
     assert_eq!(*r.reopened.lock().unwrap(), 2);
     assert_eq!(r.flight.step().unwrap(), Step::Done);
     assert_eq!(r.flight.finish().frames, 9);
+}
+
+#[test]
+fn the_frame_interval_comes_from_the_timestamps() {
+    let mut p = Pass::new(Timestamp::ZERO);
+    assert_eq!(p.frame_dt(0), DEFAULT_FRAME_DT_S, "the first frame");
+    assert!((p.frame_dt(33_333) - 0.033_333).abs() < 1e-9);
+    assert!(
+        (p.frame_dt(100_000) - 0.066_667).abs() < 1e-9,
+        "one frame dropped"
+    );
+    assert_eq!(p.frame_dt(100_000), DEFAULT_FRAME_DT_S, "no time passed");
+    assert_eq!(
+        p.frame_dt(1_200_000),
+        DEFAULT_FRAME_DT_S,
+        "a pause is not a frame period"
+    );
+}
+
+#[test]
+fn a_dropped_frame_gives_the_servos_the_time_that_really_passed() {
+    let mut cfg = test_config();
+    // A slow servo: slew-limited on every frame while the ball is off centre.
+    cfg.pan_servo.max_slew_deg_s = 30.0;
+    let mut frames_in = sample_frames(8);
+    frames_in.remove(3);
+    let src = ScriptedCamera::new(&frames_in, &[Cue::Frame; 7]);
+    let mut r = rig(&cfg, src, None);
+    let recs = frames(&mut r.flight, 7);
+    let mut last = (0, cfg.pan_servo.park_deg);
+    for rec in &recs {
+        let dt = (rec.t_us - last.0) as f64 / 1e6;
+        let dt = if rec.frame == 0 {
+            DEFAULT_FRAME_DT_S
+        } else {
+            dt
+        };
+        let moved = (rec.pan_deg - last.1).abs();
+        assert!(
+            (moved - 30.0 * dt).abs() < 1e-6,
+            "frame {}: moved {moved} in {dt} s",
+            rec.frame
+        );
+        last = (rec.t_us, rec.pan_deg);
+    }
+    assert_eq!(recs[3].frame, 4, "frame 3 was dropped");
+    r.stop.store(true, Ordering::Relaxed);
+    r.flight.step().unwrap();
+    r.flight.finish();
+}
+
+#[test]
+fn a_camera_unplugged_and_back_through_the_capture_path_is_reopened_and_tracked_again() {
+    use gimbal::camera::{Capture, MockOpener, MockStep, Mode};
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/sunny_sample");
+    let jpeg = |k: u32| std::fs::read(dir.join(format!("frame_{k:04}.jpg"))).unwrap();
+    let frame = |k: u32| MockStep::Frame {
+        sequence: k,
+        t_us: 5_000_000 + k as u64 * 33_333,
+        payload: jpeg(k),
+    };
+    let mut before: Vec<MockStep> = (0..5).map(frame).collect();
+    before.push(MockStep::Gone);
+    let after: Vec<MockStep> = (5..10).map(frame).collect();
+    let opener = MockOpener {
+        // Open; then unplugged: not there at the first try, back at the second.
+        opens: vec![Some((None, before)), None, Some((None, after))].into(),
+    };
+    let mode = Mode {
+        format: gimbal::camera::CameraFormat::Mjpeg,
+        width: 720,
+        height: 480,
+        fps: 30.0,
+    };
+    let cap = Capture::open(opener, mode, Duration::from_millis(1), 1).unwrap();
+    let src = crate::live::CameraSource::new(cap, gimbal::clock::MonotonicClock::default());
+    let cfg = test_config();
+    let mut r = rig(&cfg, src, None);
+    let (mut recs, mut skipped) = (Vec::new(), 0);
+    while recs.len() < 10 {
+        match r.flight.step().unwrap() {
+            Step::Frame(x) => recs.push(*x),
+            Step::Skipped => skipped += 1,
+            s => panic!("{s:?}"),
+        }
+        assert!(skipped < 100, "never came back");
+    }
+    assert_eq!(
+        skipped, 3,
+        "the call that lost it, the failed reopen, the reopen"
+    );
+    assert!(recs[5..].iter().all(|x| x.detected == 1), "tracked again");
+    r.stop.store(true, Ordering::Relaxed);
+    r.flight.step().unwrap();
+    let s = r.flight.finish();
+    let cam = s.camera.expect("the capture counters");
+    assert_eq!((cam.frames, cam.disconnects, cam.reopens), (10, 1, 1));
+    assert_eq!((s.frames, s.skipped), (10, 3));
 }
