@@ -113,10 +113,12 @@ pub struct Parts<P: PwmChannel, L: Read + Write, C> {
 }
 
 /// What one [`Flight::step`] did.
+// The record is returned by value: boxing it would allocate once per frame.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, PartialEq)]
 pub enum Step {
     /// A frame was processed: its record (queued for the log as well).
-    Frame(Box<FrameRecord>),
+    Frame(FrameRecord),
     /// The source had no frame this time (a timeout, the camera away, a frame that could not be
     /// decoded): counted as skipped.
     Skipped,
@@ -388,7 +390,7 @@ where
                 eprintln!("balltrack: skipped {e}");
                 Ok(Step::Skipped)
             }
-            Some(Ok(frame)) => Ok(Step::Frame(Box::new(self.process(frame)))),
+            Some(Ok(frame)) => Ok(Step::Frame(self.process(frame))),
         }
     }
 

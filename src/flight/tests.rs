@@ -236,7 +236,7 @@ fn frames(f: &mut Flight<SharedPwm, ManualClock>, n: usize) -> Vec<FrameRecord> 
     let mut out = Vec::new();
     while out.len() < n {
         match f.step().unwrap() {
-            Step::Frame(r) => out.push(*r),
+            Step::Frame(r) => out.push(r),
             Step::Skipped | Step::Reopening => {}
             other => panic!("ended early: {other:?}"),
         }
@@ -445,7 +445,7 @@ fn a_camera_that_goes_away_is_skipped_meanwhile_and_the_ball_is_tracked_again() 
     let recs: Vec<&FrameRecord> = steps
         .iter()
         .filter_map(|s| match s {
-            Step::Frame(r) => Some(r.as_ref()),
+            Step::Frame(r) => Some(r),
             _ => None,
         })
         .collect();
@@ -563,7 +563,7 @@ fn a_camera_unplugged_and_back_through_the_capture_path_is_reopened_and_tracked_
     let (mut recs, mut skipped) = (Vec::new(), 0);
     while recs.len() < 10 {
         match r.flight.step().unwrap() {
-            Step::Frame(x) => recs.push(*x),
+            Step::Frame(x) => recs.push(x),
             Step::Skipped => skipped += 1,
             s => panic!("{s:?}"),
         }

@@ -144,7 +144,7 @@ impl TurboDecoder {
                 len,
                 self.scratch.as_mut_ptr(),
                 (crop.w * 3) as i32,
-                tj::TJPF_TJPF_RGB as i32,
+                tj::TJPF_TJPF_RGB,
             )
         };
         if rc != 0 {
@@ -200,7 +200,7 @@ mod tests {
             )
             .unwrap();
         assert!(
-            r.x <= 300 && r.x % 16 == 0 && r.x + r.w >= 390 && r.y == 100 && r.h == 70,
+            r.x <= 300 && r.x.is_multiple_of(16) && r.x + r.w >= 390 && r.y == 100 && r.h == 70,
             "{r:?}"
         );
         let mut worst = 0;
