@@ -4,6 +4,7 @@
 mod bench;
 #[cfg(feature = "v4l2")]
 mod capture_cmd;
+mod config_cmd;
 mod convert;
 mod gimbal_cmd;
 mod laser_cmd;
@@ -49,7 +50,7 @@ enum Command {
     /// The onboard program: camera, tracker, pointing loop, servos, laser and logs, from a config file.
     Run(run::RunArgs),
     /// Configuration files: `config check FILE`.
-    Config(run::ConfigArgs),
+    Config(config_cmd::ConfigArgs),
     /// Locate the ball in the body, vehicle and inertial frames (with covariance) from a run's frames.csv
     /// and a Pixhawk attitude log.
     Locate(locate_cmd::LocateArgs),
@@ -106,7 +107,7 @@ pub fn run() -> Result<ExitCode> {
         Command::Laser(a) => laser_cmd::laser(&a),
         Command::LaserSim(a) => laser_cmd::laser_sim(&a),
         Command::Run(a) => run::run(&a),
-        Command::Config(a) => run::config(&a),
+        Command::Config(a) => config_cmd::config(&a),
         Command::Sync(a) => sync_cmd::sync(&a),
         Command::Train(a) => train_cmd::train(&a),
         Command::Locate(a) => locate_cmd::locate_cmd(&a),

@@ -7,7 +7,7 @@ use anyhow::{bail, Context, Result};
 use balltrack::config::{Config, LaserMode};
 use balltrack::flight::{Flight, PanTilt, Parts};
 use balltrack::frames::{self, DecodeOptions, FrameSource};
-use clap::{Args, Subcommand};
+use clap::Args;
 use gimbal::clock::MonotonicClock;
 use gimbal::pwm::SysfsPwm;
 use gimbal::rangefinder::{open_port, tty::Tty, Ut390b};
@@ -35,36 +35,6 @@ pub struct RunArgs {
     /// The configuration file (see firmware/balltrack.toml).
     #[arg(long)]
     pub config: PathBuf,
-}
-
-#[derive(Args, Debug)]
-pub struct ConfigArgs {
-    #[command(subcommand)]
-    pub action: ConfigAction,
-}
-
-#[derive(Subcommand, Debug)]
-pub enum ConfigAction {
-    /// Validate a configuration file and report every problem with its key.
-    Check {
-        /// The file.
-        file: PathBuf,
-    },
-}
-
-pub fn config(args: &ConfigArgs) -> Result<ExitCode> {
-    let ConfigAction::Check { file } = &args.action;
-    let c = Config::load(file).map_err(anyhow::Error::msg)?;
-    let p = c.problems();
-    if p.is_empty() {
-        println!("{}: ok", file.display());
-        Ok(ExitCode::SUCCESS)
-    } else {
-        for line in &p {
-            println!("{}: {line}", file.display());
-        }
-        Ok(ExitCode::from(1))
-    }
 }
 
 pub fn run(args: &RunArgs) -> Result<ExitCode> {
