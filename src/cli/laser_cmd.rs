@@ -2,6 +2,7 @@
 //! simulator on a pseudo-terminal for trying it without the device.
 
 use anyhow::{anyhow, bail, Result};
+use balltrack::flight::laser::POLL_PERIOD;
 use clap::{Args, Subcommand, ValueEnum};
 use gimbal::clock::{Clock, MonotonicClock};
 use gimbal::rangefinder::protocol::Command;
@@ -49,6 +50,9 @@ fn print(r: &Reading) {
     println!("{v}");
 }
 
+/// How often the simulator command looks whether its time is up.
+const SIM_CHECK_PERIOD: Duration = Duration::from_millis(50);
+
 pub fn laser(args: &LaserArgs) -> Result<ExitCode> {
     let port = open_port(&args.port).map_err(|e| anyhow!(e))?;
     let mut dev = Ut390b::new(port, LaserConfig::default());
@@ -64,7 +68,7 @@ pub fn laser(args: &LaserArgs) -> Result<ExitCode> {
                     done += 1;
                     got += matches!(r, Reading::Distance { .. }) as u32;
                 }
-                std::thread::sleep(Duration::from_millis(5));
+                clock.sleep_until(clock.now() + POLL_PERIOD);
             }
         }
         LaserAction::Rapid { seconds } => {
@@ -78,7 +82,7 @@ pub fn laser(args: &LaserArgs) -> Result<ExitCode> {
                     print(&r);
                     got += matches!(r, Reading::Distance { .. }) as u32;
                 }
-                std::thread::sleep(Duration::from_millis(5));
+                clock.sleep_until(clock.now() + POLL_PERIOD);
             }
             dev.send(Command::RapidStop)?;
         }
@@ -148,7 +152,7 @@ pub fn laser_sim(args: &LaserSimArgs) -> Result<ExitCode> {
     let secs = args.seconds.unwrap_or(f64::INFINITY);
     let clock = MonotonicClock::default();
     while clock.now().since_epoch().as_secs_f64() < secs {
-        std::thread::sleep(Duration::from_millis(50));
+        clock.sleep_until(clock.now() + SIM_CHECK_PERIOD);
     }
     let sent = sim.stop();
     eprintln!("balltrack: simulator sent {sent} distances");
