@@ -13,7 +13,8 @@
 //! most the last second. The reader accepts a recording cut at any byte: an index line that is incomplete,
 //! or that points past the end of `frames.bin`, ends the replay; everything before it replays.
 
-use crate::frames::{Frame, FrameError, FrameSource, MjpegDecoder};
+use super::mjpeg::MjpegDecoder;
+use super::source::{Frame, FrameError, FrameSource};
 use crate::vision::image::{Image, PixelFormat};
 use serde::{Deserialize, Serialize};
 use std::fs::File;
@@ -446,8 +447,8 @@ mod tests {
         drop(w);
         let mut r = Recording::open(&d, PixelFormat::Rgb24).unwrap();
         assert_eq!(r.entries().len(), 5);
-        for i in 0..5 {
-            assert_eq!(r.payload(i).unwrap(), payloads[i]);
+        for (i, p) in payloads.iter().enumerate() {
+            assert_eq!(&r.payload(i).unwrap(), p);
         }
         let f: Vec<Frame> = std::iter::from_fn(|| r.next_frame())
             .map(|f| f.unwrap())
