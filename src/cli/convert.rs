@@ -1,10 +1,8 @@
 //! `balltrack convert`: turns image files (or any input) into a recording, for tests, benchmarks and
 //! users with old footage.
 
-use super::session::open_source;
-use super::InputArgs;
 use anyhow::{bail, Context, Result};
-use balltrack::frames::convert_rgb;
+use balltrack::frames::{self, convert_rgb, DecodeOptions, FrameSource};
 use balltrack::recording::{Header, PayloadFormat, RecordingWriter};
 use balltrack::vision::image::{Image, PixelFormat};
 use clap::Args;
@@ -12,11 +10,35 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
 
+/// The input of a command that only reads frames (`convert`, `sync`): no tracker, so none of the
+/// tracker's options.
+#[derive(Args, Debug, Clone)]
+pub struct SourceArgs {
+    /// A recording directory (from `record` or `convert`), a directory of .jpg/.png frames (sorted by
+    /// name), one image, or an .mjpeg stream file.
+    #[arg(long, short)]
+    pub input: PathBuf,
+}
+
+impl SourceArgs {
+    /// Opens the input.
+    ///
+    /// # Errors
+    /// When it does not exist or holds no frames.
+    pub fn open(&self) -> Result<Box<dyn FrameSource>> {
+        frames::open(&self.input, DecodeOptions::default())
+            .with_context(|| format!("opening --input {}", self.input.display()))
+    }
+}
+
 #[derive(Args, Debug)]
 pub struct ConvertArgs {
     #[command(flatten)]
-    pub input: InputArgs,
-    /// The recording directory to create.
+    pub input: SourceArgs,
+    /// Convert at most this many frames.
+    #[arg(long)]
+    pub max_frames: Option<usize>,
+    /// The recording directory to create (refused if it already holds a recording).
     #[arg(long)]
     pub out: PathBuf,
     /// Payload format: raw `yuyv` (as the C920 streams 640x480) or `mjpeg`.
@@ -50,9 +72,14 @@ pub fn convert(args: &ConvertArgs) -> Result<ExitCode> {
     if !(args.fps.is_finite() && args.fps > 0.0) {
         bail!("--fps must be a positive number, got {}", args.fps);
     }
-    let mut opts_input = args.input.clone();
-    opts_input.stills = true;
-    let mut src = open_source(&opts_input)?;
+    if args.out.join("recording.json").exists() {
+        bail!(
+            "--out {} already holds a recording: remove it first (rm -r {}) or choose another --out",
+            args.out.display(),
+            args.out.display()
+        );
+    }
+    let mut src = args.input.open()?;
     let mut writer: Option<RecordingWriter> = None;
     let format = if args.format == "mjpeg" {
         PayloadFormat::Mjpeg
@@ -61,7 +88,7 @@ pub fn convert(args: &ConvertArgs) -> Result<ExitCode> {
     };
     let mut n = 0u64;
     while let Some(item) = src.next_frame() {
-        if args.input.max_frames.is_some_and(|m| n as usize >= m) {
+        if args.max_frames.is_some_and(|m| n as usize >= m) {
             break;
         }
         let frame = match item {

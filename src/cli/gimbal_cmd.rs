@@ -47,7 +47,7 @@ pub enum GimbalAction {
     Center,
     /// Move both servos to the park position.
     Park,
-    /// Move to the given angles (clamped to the calibrated limits).
+    /// Move to the given angles (an angle beyond the calibrated limits is clamped to them, with a warning).
     Set {
         /// Pan angle, degrees.
         #[arg(long, allow_hyphen_values = true)]
@@ -116,6 +116,15 @@ pub fn gimbal(args: &GimbalArgs) -> Result<ExitCode> {
                 pan.is_finite() && tilt.is_finite(),
                 "angles must be finite numbers"
             );
+            for (axis, angle) in [("pan", *pan), ("tilt", *tilt)] {
+                let clamped = angle.clamp(cal.min_deg, cal.max_deg);
+                if clamped != angle {
+                    eprintln!(
+                        "balltrack: warning: --{axis} {angle} is beyond the servo's limits ({:+} to {:+} degrees): clamped to {clamped:+}",
+                        cal.min_deg, cal.max_deg
+                    );
+                }
+            }
             go(*pan, *tilt, 60.0)?
         }
     }

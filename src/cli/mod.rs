@@ -72,12 +72,38 @@ enum Command {
     /// List video devices with their formats, sizes and frame rates.
     #[cfg(feature = "v4l2")]
     Probe,
+    /// Record from a V4L2 camera (not in this build: it needs `--features board`).
+    #[cfg(not(feature = "v4l2"))]
+    Record(NeedsBoard),
+    /// List video devices (not in this build: it needs `--features board`).
+    #[cfg(not(feature = "v4l2"))]
+    Probe(NeedsBoard),
+}
+
+/// The arguments of a command this build lacks: taken as they come, so the user hears which build
+/// has it rather than a complaint about its options.
+#[cfg(not(feature = "v4l2"))]
+#[derive(Args, Debug)]
+struct NeedsBoard {
+    #[arg(trailing_var_arg = true, allow_hyphen_values = true, hide = true)]
+    _rest: Vec<String>,
+}
+
+/// The error for a camera command in a build without V4L2 capture.
+#[cfg(not(feature = "v4l2"))]
+fn needs_board(command: &str) -> Result<ExitCode> {
+    anyhow::bail!(
+        "`balltrack {command}` needs V4L2 capture, which this build does not have: build with \
+         `cargo build --release --features board` (needs cmake, nasm and libclang-dev; see README \
+         \"On the BeagleBone\")"
+    )
 }
 
 /// Options shared by every command that reads frames.
 #[derive(Args, Debug, Clone)]
 pub struct InputArgs {
-    /// A directory of .jpg/.png frames (sorted by name), one image, or an .mjpeg stream file.
+    /// A recording directory (from `record` or `convert`), a directory of .jpg/.png frames (sorted by
+    /// name), one image, or an .mjpeg stream file.
     #[arg(long, short)]
     pub input: PathBuf,
     /// The SVM colour model (JSON, scikit-learn layout). Default: the bundled 2015 model.
@@ -134,5 +160,9 @@ pub fn run() -> Result<ExitCode> {
         Command::Record(a) => capture_cmd::record_cmd(&a),
         #[cfg(feature = "v4l2")]
         Command::Probe => capture_cmd::probe(),
+        #[cfg(not(feature = "v4l2"))]
+        Command::Record(_) => needs_board("record"),
+        #[cfg(not(feature = "v4l2"))]
+        Command::Probe(_) => needs_board("probe"),
     }
 }

@@ -16,9 +16,13 @@ pub struct PlotArgs {
     /// it, the laser-located ball in the gimbal mount's frame (x right, z forward).
     #[arg(long)]
     pub located: Option<PathBuf>,
-    /// Frame size, for the image-plane panel.
-    #[arg(long, default_value = "640x480")]
-    pub size: String,
+    /// The run's laser.csv, for the distance panel (default: laser.csv beside --track, if there).
+    #[arg(long)]
+    pub laser: Option<PathBuf>,
+    /// Frame size, for the image-plane panel (default: the smallest common camera size, 640x480 to
+    /// 1920x1080, that holds every detection).
+    #[arg(long)]
+    pub size: Option<String>,
     /// The SVG to write.
     #[arg(long)]
     pub out: PathBuf,
@@ -41,13 +45,68 @@ fn range(v: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
+/// Frame sizes the C920 (and most webcams) deliver, smallest first.
+const CAMERA_SIZES: [(f64, f64); 6] = [
+    (640.0, 480.0),
+    (720.0, 480.0),
+    (800.0, 600.0),
+    (1280.0, 720.0),
+    (1600.0, 896.0),
+    (1920.0, 1080.0),
+];
+
+/// The smallest of [`CAMERA_SIZES`] that holds every point (with its radius), else the points' extent.
+fn size_for(points: &[(f64, f64, f64)]) -> (f64, f64) {
+    let (xm, ym) = points.iter().fold((0.0f64, 0.0f64), |(a, b), &(x, y, r)| {
+        (a.max(x + r), b.max(y + r))
+    });
+    CAMERA_SIZES
+        .iter()
+        .copied()
+        .find(|&(w, h)| xm <= w && ym <= h)
+        .unwrap_or((xm.ceil(), ym.ceil()))
+}
+
+/// The laser's readings with a distance: (time on the run's clock, µs; distance, mm).
+fn laser_readings(path: &Path) -> Result<Vec<(f64, f64)>> {
+    Ok(columns(path, &["t_us", "distance_mm"])
+        .with_context(|| format!("--laser {}", path.display()))?
+        .iter()
+        .filter_map(|r| Some((r[0]?, r[1]?)))
+        .collect())
+}
+
+/// Without laser.csv: one reading per run of frames showing the same one (its age only grows while
+/// it is the latest). Returns (frame time, µs; distance, mm) at the first frame that shows each.
+fn readings_from_frames(rows: &balltrack::telemetry::NumericRows) -> Vec<(f64, f64)> {
+    let mut out = Vec::new();
+    let mut last: Option<(f64, f64)> = None; // (distance, age) in the previous frame
+    for r in rows {
+        match (r[0], r[3], r[6]) {
+            (Some(t), Some(mm), age) => {
+                let age = age.unwrap_or(0.0);
+                let same = last.is_some_and(|(m, a)| m == mm && age >= a);
+                if !same {
+                    out.push((t, mm));
+                }
+                last = Some((mm, age));
+            }
+            _ => last = None,
+        }
+    }
+    out
+}
+
 pub fn plot(a: &PlotArgs) -> Result<ExitCode> {
-    let (w, h) = a
-        .size
-        .split_once('x')
-        .and_then(|(w, h)| Some((w.parse::<f64>().ok()?, h.parse::<f64>().ok()?)))
-        .filter(|&(w, h)| w > 0.0 && h > 0.0)
-        .with_context(|| format!("--size {}: expected WxH", a.size))?;
+    let given_size = match &a.size {
+        None => None,
+        Some(s) => Some(
+            s.split_once('x')
+                .and_then(|(w, h)| Some((w.parse::<f64>().ok()?, h.parse::<f64>().ok()?)))
+                .filter(|&(w, h)| w > 0.0 && h > 0.0)
+                .with_context(|| format!("--size {s}: expected WxH"))?,
+        ),
+    };
     if a.out.extension().and_then(|e| e.to_str()) != Some("svg") {
         bail!(
             "--out {}: only SVG is written (name it .svg)",
@@ -63,17 +122,40 @@ pub fn plot(a: &PlotArgs) -> Result<ExitCode> {
             "distance_mm",
             "ball_mount_x_m",
             "ball_mount_z_m",
+            "distance_age_ms",
+            "r",
+            "mono_us",
         ],
     )?;
     if fr.is_empty() {
         bail!("{}: no records", a.track.display());
     }
     let t0 = fr.iter().find_map(|r| r[0]).unwrap_or(0.0);
-    let image: Vec<(f64, f64)> = fr.iter().filter_map(|r| Some((r[1]?, r[2]?))).collect();
-    let dist: Vec<(f64, f64)> = fr
+    let circles: Vec<(f64, f64, f64)> = fr
         .iter()
-        .filter_map(|r| Some(((r[0]? - t0) / 1e6, r[3]? / 1000.0)))
+        .filter_map(|r| Some((r[1]?, r[2]?, r[7].unwrap_or(0.0))))
         .collect();
+    let image: Vec<(f64, f64)> = circles.iter().map(|&(x, y, _)| (x, y)).collect();
+    let (w, h) = given_size.unwrap_or_else(|| size_for(&circles));
+    // laser.csv is stamped on the run's clock (mono_us in frames.csv), frames.csv's t_us on the
+    // frames' own; the panel's time is seconds since the first frame on either.
+    let laser_csv = a.laser.clone().or_else(|| {
+        let p = a.track.with_file_name("laser.csv");
+        p.is_file().then_some(p)
+    });
+    let dist: Vec<(f64, f64)> = match &laser_csv {
+        Some(p) => {
+            let m0 = fr.iter().find_map(|r| r[8]).unwrap_or(0.0);
+            laser_readings(p)?
+                .into_iter()
+                .map(|(t, mm)| ((t - m0) / 1e6, mm / 1000.0))
+                .collect()
+        }
+        None => readings_from_frames(&fr)
+            .into_iter()
+            .map(|(t, mm)| ((t - t0) / 1e6, mm / 1000.0))
+            .collect(),
+    };
     let (top, top_labels): (Vec<(f64, f64)>, (&str, &str)) = match &a.located {
         Some(p) => (
             columns(p, &["east_m", "north_m"])?
@@ -127,7 +209,12 @@ pub fn plot(a: &PlotArgs) -> Result<ExitCode> {
     ))?;
     c.draw_series(top.iter().map(|&p| Circle::new(p, 1, RED.filled())))?;
 
-    let (t_lo, t_hi) = range(fr.iter().filter_map(|r| r[0]).map(|t| (t - t0) / 1e6));
+    let (t_lo, t_hi) = range(
+        fr.iter()
+            .filter_map(|r| r[0])
+            .map(|t| (t - t0) / 1e6)
+            .chain(dist.iter().map(|p| p.0)),
+    );
     let (d0, d1) = range(dist.iter().map(|p| p.1));
     let mut c = ChartBuilder::on(&panels[2])
         .caption(
@@ -146,11 +233,17 @@ pub fn plot(a: &PlotArgs) -> Result<ExitCode> {
     root.present()
         .with_context(|| format!("writing {}", a.out.display()))?;
     println!(
-        "{}: {} detections, {} located, {} distances",
+        "{}: {} detections in {}x{}, {} located, {} laser readings ({})",
         a.out.display(),
         image.len(),
+        w,
+        h,
         top.len(),
-        dist.len()
+        dist.len(),
+        match &laser_csv {
+            Some(p) => format!("from {}", p.display()),
+            None => "from the frames, no laser.csv".into(),
+        }
     );
     Ok(ExitCode::SUCCESS)
 }

@@ -1,7 +1,6 @@
 //! `balltrack sync`: offline Pixhawk sync from a recording of the start-up.
 
-use super::session::open_source;
-use super::InputArgs;
+use super::convert::SourceArgs;
 use anyhow::{bail, Result};
 use balltrack::sync::{find_led_on, find_led_roi, led_samples, scene_luma};
 use balltrack::vision::image::Rect;
@@ -11,7 +10,7 @@ use std::process::ExitCode;
 #[derive(Args, Debug)]
 pub struct SyncArgs {
     #[command(flatten)]
-    pub input: InputArgs,
+    pub input: SourceArgs,
     /// The LED's region, X,Y,W,H in pixels (default: found automatically).
     #[arg(long, value_delimiter = ',')]
     pub led_roi: Option<Vec<usize>>,
@@ -27,7 +26,7 @@ pub struct SyncArgs {
 }
 
 pub fn sync(args: &SyncArgs) -> Result<ExitCode> {
-    let mut src = open_source(&args.input)?;
+    let mut src = args.input.open()?;
     let mut frames = Vec::new();
     while let Some(f) = src.next_frame() {
         if frames.len() >= args.frames {

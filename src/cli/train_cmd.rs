@@ -410,12 +410,30 @@ pub enum LutCommand {
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
 pub enum SpaceArg {
-    /// 8-bit RGB (PNG frames, `--rgb` decoding).
+    /// 8-bit RGB (PNG frames).
     Rgb,
     /// Full-range YCbCr (JPEG and MJPEG frames).
     YcbcrFull,
     /// Video-range YCbCr (V4L2 YUYV capture).
     YcbcrVideo,
+}
+
+/// A colour space by the name `--space` takes.
+fn space_name(s: ColourSpace) -> &'static str {
+    match s {
+        ColourSpace::Rgb => "rgb",
+        ColourSpace::YCbCrFull => "ycbcr-full",
+        ColourSpace::YCbCrVideo => "ycbcr-video",
+    }
+}
+
+/// Colour spaces by their `--space` names, comma-separated.
+fn space_names(spaces: impl IntoIterator<Item = ColourSpace>) -> String {
+    spaces
+        .into_iter()
+        .map(space_name)
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 impl From<SpaceArg> for ColourSpace {
@@ -446,10 +464,10 @@ pub fn lut(a: &LutArgs) -> Result<ExitCode> {
             };
             write_tables(out, &m, &spaces)?;
             println!(
-                "{}: {} tables ({:?}) from model {:016x} ({} support vectors)",
+                "{}: {} tables ({}) from model {:016x} ({} support vectors)",
                 out.display(),
                 spaces.len(),
-                spaces,
+                space_names(spaces.iter().copied()),
                 m.fingerprint(),
                 m.support_vectors.len()
             );
@@ -460,9 +478,9 @@ pub fn lut(a: &LutArgs) -> Result<ExitCode> {
             let bytes = std::fs::read(lut).with_context(|| format!("reading {}", lut.display()))?;
             match tables_from_bytes(&bytes, Some(&m)) {
                 Ok(t) => {
-                    let spaces: Vec<ColourSpace> = t.iter().map(|t| t.space()).collect();
+                    let spaces = space_names(t.iter().map(|t| t.space()));
                     println!(
-                        "{}: ok, {} tables ({spaces:?}) compiled from model {:016x}",
+                        "{}: ok, {} tables ({spaces}) compiled from model {:016x}",
                         lut.display(),
                         t.len(),
                         m.fingerprint()

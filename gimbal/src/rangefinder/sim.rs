@@ -4,6 +4,7 @@
 
 use super::protocol::{distance_packet, rapid_packet};
 use super::tty::{pty_pair, Tty};
+use crate::clock::{Clock, MonotonicClock};
 use std::io::{Read, Write};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -104,50 +105,55 @@ fn run(mut port: Tty, s: SimSettings, stop: Arc<AtomicBool>) -> u32 {
     let mut buf = [0u8; 64];
     let mut cmd = Vec::new();
     let (mut sent, mut replies, mut k) = (0u32, 0u32, 0usize);
-    let mut shot_at: Option<u32> = None; // ticks of 10 ms until a single reply
-    let mut rapid: Option<(u32, u16)> = None;
-    let tick = Duration::from_millis(10);
-    let ticks = |d: Duration| (d.as_millis() / 10).max(1) as u32;
+    // Replies are due at times on the clock, not after a count of loop turns: a turn takes as long
+    // as the read waits plus whatever else happens, so counted turns ran the device slow.
+    let clock = MonotonicClock::default();
+    let mut shot_due: Option<Duration> = None;
+    let mut rapid: Option<(Duration, u16)> = None;
+    let idle = Duration::from_millis(10);
     let mut rng = 0x2545_F491_4F6C_DD1Du64;
     while !stop.load(Ordering::SeqCst) {
-        // Commands from the host: collect `*...#`.
-        if let Ok(n) = port.read(&mut buf) {
-            for &b in &buf[..n] {
-                if b == b'*' {
-                    cmd.clear();
-                }
-                cmd.push(b);
-                if b == b'#' {
-                    match &cmd[..] {
-                        b"*00004#" => shot_at = Some(ticks(s.single_delay)),
-                        b"*00084553#" => rapid = Some((ticks(s.rapid_period), 2)),
-                        b"*00001#" => rapid = None,
-                        _ => {}
+        // Commands from the host: collect `*...#`. The read waits up to the port's timeout.
+        match port.read(&mut buf) {
+            Ok(n) => {
+                for &b in &buf[..n] {
+                    if b == b'*' {
+                        cmd.clear();
                     }
-                    if s.fault != Fault::Silent {
-                        let _ = port.write_all(b"*00026062#");
+                    cmd.push(b);
+                    if b == b'#' {
+                        let now = clock.now();
+                        match &cmd[..] {
+                            b"*00004#" => shot_due = Some(now + s.single_delay),
+                            b"*00084553#" => rapid = Some((now + s.rapid_period, 2)),
+                            b"*00001#" => rapid = None,
+                            _ => {}
+                        }
+                        if s.fault != Fault::Silent {
+                            let _ = port.write_all(b"*00026062#");
+                        }
+                        cmd.clear();
                     }
-                    cmd.clear();
                 }
             }
-        } else {
-            std::thread::sleep(tick);
+            Err(e) if e.kind() == std::io::ErrorKind::TimedOut => {}
+            // No host on the line (a pty master reads EIO until the other end is opened): the read
+            // did not wait, so wait here.
+            Err(_) => std::thread::sleep(idle),
         }
         if s.fault == Fault::Silent {
             continue;
         }
         let mut reply: Option<(Vec<u8>, bool)> = None;
-        if let Some(t) = shot_at.as_mut() {
-            *t = t.saturating_sub(1);
-            if *t == 0 {
-                shot_at = None;
-                reply = Some(packet(&s, &mut k, None, &mut replies));
-            }
+        let now = clock.now();
+        if shot_due.is_some_and(|t| now >= t) {
+            shot_due = None;
+            reply = Some(packet(&s, &mut k, None, &mut replies));
         }
         if let Some((t, idx)) = rapid.as_mut() {
-            *t = t.saturating_sub(1);
-            if *t == 0 {
-                *t = ticks(s.rapid_period);
+            if now >= *t {
+                // The next one a period after this one was due, so the rate does not drift.
+                *t += s.rapid_period.max(idle);
                 let i = *idx;
                 *idx = if *idx >= 99 { 2 } else { *idx + 1 };
                 reply = Some(packet(&s, &mut k, Some(i), &mut replies));

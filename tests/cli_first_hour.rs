@@ -1,0 +1,248 @@
+//! What a new user trips on in the first hour (issue 20): each test pins one rough edge of the command
+//! line, run as the user runs it, through the binary.
+
+mod common;
+
+use common::{balltrack, s, sample};
+use std::io::{BufRead, BufReader};
+use std::path::Path;
+use std::process::Stdio;
+
+#[cfg(not(feature = "v4l2"))]
+#[test]
+fn record_and_probe_in_a_desktop_build_say_they_need_the_board_feature() {
+    for args in [
+        &["record", "--device", "/dev/video0", "--out", "/tmp/x"][..],
+        &["probe"][..],
+    ] {
+        let (code, _, err) = balltrack(args);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(!err.contains("unrecognized subcommand"), "{args:?}: {err}");
+        assert!(err.contains("--features board"), "{args:?}: {err}");
+    }
+    let (_, help, _) = balltrack(&["--help"]);
+    assert!(help.contains("record") && help.contains("probe"), "{help}");
+}
+
+#[test]
+fn convert_and_sync_neither_list_nor_accept_tracker_options() {
+    let dir = tempfile::tempdir().unwrap();
+    for sub in ["convert", "sync"] {
+        let (code, help, _) = balltrack(&[sub, "--help"]);
+        assert_eq!(code, 0);
+        for opt in [
+            "--model",
+            "--lut",
+            "--stills",
+            "--verifier",
+            "--no-light-correction",
+        ] {
+            assert!(!help.contains(opt), "{sub} --help lists {opt}: {help}");
+        }
+        assert!(help.contains("recording director"), "{help}");
+    }
+    let out = dir.path().join("rec");
+    let (code, _, err) = balltrack(&[
+        "convert",
+        "--input",
+        s(&sample()),
+        "--out",
+        s(&out),
+        "--max-frames",
+        "2",
+        "--model",
+        "/no/such/model.json",
+    ]);
+    assert_ne!(code, 0, "a nonexistent --model was taken silently");
+    assert!(err.contains("--model"), "{err}");
+    assert!(
+        !out.exists(),
+        "nothing is written when the options are refused"
+    );
+    let (code, _, err) = balltrack(&[
+        "sync",
+        "--input",
+        s(&sample()),
+        "--model",
+        "/no/such/model.json",
+    ]);
+    assert_ne!(code, 0);
+    assert!(err.contains("--model"), "{err}");
+}
+
+#[test]
+fn input_help_names_recording_directories() {
+    for sub in ["track", "eval", "bench"] {
+        let (_, help, _) = balltrack(&[sub, "--help"]);
+        assert!(help.contains("A recording directory"), "{sub}: {help}");
+    }
+}
+
+#[test]
+fn lut_build_speaks_in_the_names_it_takes() {
+    let (code, help, _) = balltrack(&["lut", "build", "--help"]);
+    assert_eq!(code, 0);
+    assert!(!help.contains("--rgb"), "no such flag: {help}");
+    let dir = tempfile::tempdir().unwrap();
+    let lut = dir.path().join("t.lut");
+    let (code, out, err) = balltrack(&["lut", "build", "--space", "ycbcr-full", "--out", s(&lut)]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.contains("(ycbcr-full)") && !out.contains("YCbCr"),
+        "{out}"
+    );
+    let (code, out, err) = balltrack(&["lut", "check", "--lut", s(&lut)]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.contains("(ycbcr-full)") && !out.contains("YCbCr"),
+        "{out}"
+    );
+}
+
+/// True when some ": "-separated part of the message is followed by the same text again.
+fn repeats_itself(msg: &str) -> bool {
+    let parts: Vec<&str> = msg.trim().split(": ").collect();
+    parts.windows(2).any(|w| w[0] == w[1])
+}
+
+#[test]
+fn errors_say_things_once_and_an_existing_recording_says_what_to_do() {
+    let (code, _, err) = balltrack(&["track", "--input", "/no/such/place"]);
+    assert_eq!(code, 2);
+    assert_eq!(err.matches("No such file or directory").count(), 1, "{err}");
+    assert!(!repeats_itself(&err), "{err}");
+
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("rec");
+    let convert = || {
+        balltrack(&[
+            "convert",
+            "--input",
+            s(&sample()),
+            "--out",
+            s(&rec),
+            "--max-frames",
+            "2",
+        ])
+    };
+    let (code, _, err) = convert();
+    assert_eq!(code, 0, "{err}");
+    let (code, _, err) = convert();
+    assert_eq!(code, 2);
+    assert!(!repeats_itself(&err), "{err}");
+    assert!(
+        err.contains("already holds a recording") && err.contains("remove it"),
+        "{err}"
+    );
+}
+
+#[test]
+fn gimbal_set_beyond_the_limits_says_it_was_clamped() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = dir.path().join("sys");
+    let (code, out, err) = balltrack(&[
+        "gimbal",
+        "--pwm-root",
+        s(&root),
+        "--make-fake-tree",
+        "set",
+        "--pan",
+        "200",
+        "--tilt",
+        "-10",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(v["pan_deg"].as_f64(), Some(45.0), "{out}");
+    assert!(
+        err.contains("--pan 200") && err.contains("clamped to +45"),
+        "{err}"
+    );
+    assert!(!err.contains("--tilt"), "tilt was within the limits: {err}");
+}
+
+#[test]
+fn laser_sim_single_ms_is_the_time_a_shot_takes() {
+    let mut sim = common::command(
+        env!("CARGO_BIN_EXE_balltrack"),
+        &["laser-sim", "--single-ms", "300", "--seconds", "20"],
+    )
+    .stdout(Stdio::piped())
+    .stderr(Stdio::null())
+    .spawn()
+    .unwrap();
+    let mut path = String::new();
+    BufReader::new(sim.stdout.take().unwrap())
+        .read_line(&mut path)
+        .unwrap();
+    let (code, out, err) = balltrack(&["laser", "--port", path.trim(), "measure", "--count", "4"]);
+    let _ = sim.kill();
+    let _ = sim.wait();
+    assert_eq!(code, 0, "{err}");
+    // The driver stamps each reading when its packet completes, and fires the next shot at once.
+    let t: Vec<f64> = out
+        .lines()
+        .map(|l| {
+            serde_json::from_str::<serde_json::Value>(l).unwrap()["t_us"]
+                .as_f64()
+                .unwrap()
+        })
+        .collect();
+    assert_eq!(t.len(), 4, "{out}");
+    for gap in t.windows(2).map(|w| (w[1] - w[0]) / 1e6) {
+        assert!((0.29..0.42).contains(&gap), "a shot took {gap:.3} s: {out}");
+    }
+}
+
+/// A run's frames.csv: 20 frames of 720x480 footage, the ball moving right to x = 700; two laser
+/// readings, each shown by ten frames as the latest (its age growing).
+fn write_run(dir: &Path) -> std::path::PathBuf {
+    let mut csv = String::from(
+        "frame,t_us,mono_us,x,y,r,pan_deg,tilt_deg,on_target,distance_mm,distance_age_ms,ball_mount_x_m,ball_mount_z_m,pixhawk_us\n",
+    );
+    for k in 0..20u64 {
+        let (mm, age) = if k < 10 {
+            (4321, k * 33)
+        } else {
+            (4400, (k - 10) * 33)
+        };
+        csv += &format!(
+            "{k},{},{},{},240,12,0,0,1,{mm},{age},,,\n",
+            k * 33_333,
+            5_000_000 + k * 33_333,
+            300 + k * 20
+        );
+    }
+    let track = dir.join("frames.csv");
+    std::fs::write(&track, csv).unwrap();
+    track
+}
+
+#[test]
+fn plot_counts_laser_readings_not_frames_and_fits_the_footage() {
+    let dir = tempfile::tempdir().unwrap();
+    let track = write_run(dir.path());
+    let svg = dir.path().join("f.svg");
+    let plot = || balltrack(&["plot", "--track", s(&track), "--out", s(&svg)]);
+
+    // Without laser.csv, the readings are told apart by their age in frames.csv.
+    let (code, out, err) = plot();
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains(" 2 laser readings"), "{out}");
+    assert!(
+        out.contains("in 720x480"),
+        "the ball reaches x = 700: {out}"
+    );
+    let text = std::fs::read_to_string(&svg).unwrap();
+    assert!(text.contains("(2 readings)"), "the panel's caption");
+
+    // With laser.csv beside it, its readings (a timeout is not a distance).
+    std::fs::write(
+        dir.path().join("laser.csv"),
+        "t_us,kind,distance_mm,index,pixhawk_us\n5000000,distance,4321,,\n5300000,timeout,,,\n5333000,distance,4400,,\n5700000,distance,4410,,\n",
+    )
+    .unwrap();
+    let (code, out, err) = plot();
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains(" 3 laser readings"), "{out}");
+}
