@@ -246,3 +246,78 @@ fn plot_counts_laser_readings_not_frames_and_fits_the_footage() {
     assert_eq!(code, 0, "{err}");
     assert!(out.contains(" 3 laser readings"), "{out}");
 }
+
+#[test]
+fn track_exits_2_when_every_frame_was_skipped() {
+    let dir = tempfile::tempdir().unwrap();
+    let frames = dir.path().join("frames");
+    std::fs::create_dir(&frames).unwrap();
+    std::fs::write(frames.join("a.jpg"), b"not an image at all").unwrap();
+    std::fs::write(frames.join("b.jpg"), b"").unwrap();
+    let csv = dir.path().join("t.csv");
+    let (code, _, err) = balltrack(&["track", "--input", s(&frames), "--output", s(&csv)]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("no frame"), "{err}");
+    // The rows are still written, each saying why.
+    let rows = std::fs::read_to_string(&csv).unwrap();
+    assert_eq!(rows.matches(",skipped,").count(), 2, "{rows}");
+    // One good frame among them is a success.
+    std::fs::copy(sample().join("frame_0000.jpg"), frames.join("c.jpg")).unwrap();
+    let (code, _, err) = balltrack(&["track", "--input", s(&frames), "--output", s(&csv)]);
+    assert_eq!(code, 0, "{err}");
+}
+
+#[test]
+fn locate_without_sync_fails_clearly_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let track = write_run(dir.path());
+    let att = dir.path().join("att.csv");
+    std::fs::write(
+        &att,
+        "time_us,roll_deg,pitch_deg,yaw_deg\n0,0,0,0\n10000000,0,0,10\n",
+    )
+    .unwrap();
+    let out = dir.path().join("located.csv");
+    let (code, _, err) = balltrack(&[
+        "locate",
+        "--track",
+        s(&track),
+        "--attitude",
+        s(&att),
+        "--out",
+        s(&out),
+    ]);
+    assert_ne!(code, 0, "{err}");
+    assert!(
+        err.contains("Pixhawk time") && err.contains("[sync]"),
+        "{err}"
+    );
+    assert!(!out.exists(), "no empty file left behind");
+
+    // With Pixhawk time outside the attitude log: also a failure, also no file.
+    let text = std::fs::read_to_string(&track).unwrap();
+    let timed: String = text
+        .lines()
+        .enumerate()
+        .map(|(i, l)| {
+            if i == 0 {
+                format!("{l}\n")
+            } else {
+                format!("{l}99000000\n")
+            }
+        })
+        .collect();
+    std::fs::write(&track, timed).unwrap();
+    let (code, _, err) = balltrack(&[
+        "locate",
+        "--track",
+        s(&track),
+        "--attitude",
+        s(&att),
+        "--out",
+        s(&out),
+    ]);
+    assert_ne!(code, 0, "{err}");
+    assert!(err.contains("outside the attitude log"), "{err}");
+    assert!(!out.exists());
+}

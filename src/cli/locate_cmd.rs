@@ -198,6 +198,25 @@ pub fn locate_cmd(a: &LocateArgs) -> Result<ExitCode> {
         ],
     )
     .map_err(|e| anyhow::anyhow!("--track: {e} (a frames.csv of `balltrack run`?)"))?;
+    let with_ball = rows.iter().filter(|r| r[1].is_some() && r[2].is_some());
+    let (balls, timed) = with_ball.fold((0usize, 0usize), |(b, t), r| {
+        (b + 1, t + r[8].is_some() as usize)
+    });
+    if balls == 0 {
+        bail!(
+            "--track {}: none of its {} records has a detection: nothing to locate",
+            a.track.display(),
+            rows.len()
+        );
+    }
+    if timed == 0 {
+        bail!(
+            "--track {}: no record carries Pixhawk time (pixhawk_us is empty): the run never found the \
+             Pixhawk LED. Run with `[sync] enabled = true` and the LED's `led_roi` in the config, and \
+             film the Pixhawk powering up at the start",
+            a.track.display()
+        );
+    }
     let out: Box<dyn Write> = match &a.out {
         Some(p) => Box::new(
             std::fs::File::create(p).with_context(|| format!("creating --out {}", p.display()))?,
@@ -261,6 +280,20 @@ pub fn locate_cmd(a: &LocateArgs) -> Result<ExitCode> {
         written += 1;
     }
     wtr.flush()?;
+    drop(wtr);
+    if written == 0 {
+        if let Some(p) = &a.out {
+            // Nothing but a header: leave no file that looks like a result.
+            let _ = std::fs::remove_file(p);
+        }
+        eprintln!(
+            "balltrack: error: none of the {balls} detections could be located: {outside} are outside the \
+             attitude log's time span ({:.3} s to {:.3} s of Pixhawk time)",
+            att[0].t_us / 1e6,
+            att[att.len() - 1].t_us / 1e6
+        );
+        return Ok(ExitCode::from(1));
+    }
     eprintln!(
         "located {written} of {} records; skipped {no_ball} without a ball, {no_time} without Pixhawk time, {outside} outside the attitude log{}",
         rows.len(),

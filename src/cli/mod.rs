@@ -32,7 +32,8 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    /// Track the ball through frames and write one CSV row per frame.
+    /// Track the ball through frames and write one CSV row per frame (exit status 2 when no frame
+    /// could be decoded).
     Track(track::TrackArgs),
     /// Score the tracker against a ground-truth file.
     Eval(track::EvalArgs),
@@ -53,7 +54,7 @@ enum Command {
     /// Configuration files: `config check FILE`.
     Config(run::ConfigArgs),
     /// Locate the ball in the body, vehicle and inertial frames (with covariance) from a run's frames.csv
-    /// and a Pixhawk attitude log.
+    /// and a Pixhawk attitude log (fails, writing nothing, when no record can be located).
     Locate(locate_cmd::LocateArgs),
     /// Draw a flight at a glance (SVG): the ball in the image, seen from above, and the laser distance.
     Plot(plot_cmd::PlotArgs),

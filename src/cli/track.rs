@@ -82,6 +82,14 @@ pub fn track(args: &TrackArgs) -> Result<ExitCode> {
         "balltrack: {} frames, {} with the ball, {} skipped",
         stats.frames, stats.detected, stats.skipped
     );
+    if stats.frames > 0 && stats.skipped == stats.frames {
+        // Like `bench`: a run that decoded nothing tracked nothing, whatever the CSV says.
+        eprintln!(
+            "balltrack: error: no frame of {} could be decoded (every row is `skipped`)",
+            args.input.input.display()
+        );
+        return Ok(ExitCode::from(2));
+    }
     Ok(ExitCode::SUCCESS)
 }
 
@@ -184,7 +192,12 @@ pub fn eval(args: &EvalArgs) -> Result<ExitCode> {
     let pr = pr_points(&truth, &best, &best_p);
     let threshold = session.tracker.detector().verifier().threshold;
     if let Some(svg) = &args.pr_curve {
-        super::pr_plot::draw(svg, "verifier: precision vs recall per frame", &pr, threshold)?;
+        super::pr_plot::draw(
+            svg,
+            "verifier: precision vs recall per frame",
+            &pr,
+            threshold,
+        )?;
     }
     if args.json {
         let mut v = serde_json::to_value(&s)?;
