@@ -82,6 +82,31 @@ sh -n "$post" || fail "postinst is not valid sh"
 for s in prerm postrm preinst; do
   [ -f "$work/control/$s" ] && { sh -n "$work/control/$s" || fail "$s is not valid sh"; }
 done
+# Run it, with every program it may call replaced by a stub that logs the call (PATH holds only the
+# stubs, so a program added to the script later fails here rather than touching this machine).
+stub=$work/stub
+mkdir -p "$stub"
+for prog in adduser getent install udevadm deb-systemd-helper deb-systemd-invoke systemctl; do
+  printf '#!/bin/sh\necho "%s $*" >> "%s"\n' "$prog" "$work/calls" > "$stub/$prog"
+done
+# getent: no balltrack user yet; of the groups only dialout and video, as on a desktop.
+printf '#!/bin/sh\necho "getent $*" >> "%s"\ncase "$1 $2" in "group dialout"|"group video") exit 0;; esac\nexit 2\n' \
+  "$work/calls" > "$stub/getent"
+chmod +x "$stub"/*
+PATH=$stub /bin/sh "$post" configure "" 2>/dev/null || fail "postinst configure failed (with stubs)"
+calls=$(cat "$work/calls")
+grep -qx 'adduser --system --group --no-create-home --home /var/lib/balltrack --quiet balltrack' <<<"$calls" ||
+  fail "postinst did not create the system user: $calls"
+grep -qx 'adduser --quiet balltrack dialout' <<<"$calls" || fail "postinst did not add the user to dialout"
+if grep -q 'adduser --quiet balltrack gpio' <<<"$calls"; then fail "postinst added the user to a missing group"; fi
+grep -q '^install -d -o balltrack -g balltrack .*/var/log/balltrack' <<<"$calls" ||
+  fail "postinst did not create /var/log/balltrack"
+for unit in balltrack.service balltrack-pins.service; do
+  grep -qx "deb-systemd-helper enable $unit" <<<"$calls" || fail "postinst did not enable $unit: $calls"
+done
+if grep -E '^(deb-systemd-invoke|systemctl) .*(start|restart)' <<<"$calls"; then
+  fail "postinst started a service"
+fi
 note "postinst creates the user, enables both units, starts nothing; the config is a conffile"
 
 echo "== unpacked into a scratch root (dpkg --root ... --unpack)"
@@ -135,8 +160,9 @@ if command -v qemu-arm >/dev/null; then
   "${qemu[@]}" "$root/usr/bin/balltrack" --version
   "${qemu[@]}" "$root/usr/bin/balltrack" probe --help >/dev/null ||
     fail "the packaged binary has no probe command: not the board build"
-  "${qemu[@]}" "$root/usr/bin/balltrack" record --help | grep -q -- --device ||
+  record_help=$("${qemu[@]}" "$root/usr/bin/balltrack" record --help) ||
     fail "the packaged binary has no record command: not the board build"
+  grep -q -- --device <<<"$record_help" || fail "record --help names no --device"
   note "the packaged binary runs under qemu-arm and has the board commands (record, probe)"
 else
   echo "!! WARNING: qemu-arm is missing: the packaged binary was NOT run"
