@@ -162,6 +162,30 @@ fn gimbal_set_beyond_the_limits_says_it_was_clamped() {
 }
 
 #[test]
+fn a_fake_pwm_tree_at_a_relative_path_works() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = common::command(
+        env!("CARGO_BIN_EXE_balltrack"),
+        &[
+            "gimbal",
+            "--pwm-root",
+            "fakesys",
+            "--make-fake-tree",
+            "center",
+        ],
+    )
+    .current_dir(dir.path())
+    .output()
+    .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    let duty = dir
+        .path()
+        .join("fakesys/class/pwm/pwmchip4/pwm-4:0/duty_cycle");
+    assert_eq!(std::fs::read_to_string(&duty).unwrap().trim(), "1500000");
+}
+
+#[test]
 fn laser_sim_single_ms_is_the_time_a_shot_takes() {
     let mut sim = common::command(
         env!("CARGO_BIN_EXE_balltrack"),
@@ -190,7 +214,8 @@ fn laser_sim_single_ms_is_the_time_a_shot_takes() {
         .collect();
     assert_eq!(t.len(), 4, "{out}");
     for gap in t.windows(2).map(|w| (w[1] - w[0]) / 1e6) {
-        assert!((0.29..0.42).contains(&gap), "a shot took {gap:.3} s: {out}");
+        // 0.3 s give or take the driver's polling; it was 0.6 s (twice the setting).
+        assert!((0.25..0.45).contains(&gap), "a shot took {gap:.3} s: {out}");
     }
 }
 

@@ -61,12 +61,14 @@ pub enum GimbalAction {
 const FRAME: Duration = Duration::from_millis(33);
 
 pub fn gimbal(args: &GimbalArgs) -> Result<ExitCode> {
+    // The fake tree's class links name their targets by this path; relative, they would dangle.
+    let pwm_root = std::path::absolute(&args.pwm_root)
+        .with_context(|| format!("--pwm-root {}", args.pwm_root.display()))?;
     if args.make_fake_tree {
-        fake::beaglebone(&args.pwm_root, fake::Naming::Beagle)
-            .with_context(|| format!("creating a fake PWM tree at {}", args.pwm_root.display()))?;
+        fake::beaglebone(&pwm_root, fake::Naming::Beagle)
+            .with_context(|| format!("creating a fake PWM tree at {}", pwm_root.display()))?;
     }
-    let open =
-        |chip: &str, ch: u32| SysfsPwm::open(&args.pwm_root, chip, ch, Duration::from_secs(2));
+    let open = |chip: &str, ch: u32| SysfsPwm::open(&pwm_root, chip, ch, Duration::from_secs(2));
     let cal = ServoCalibration::default();
     let mut pan =
         Servo::new(open(&args.pan_chip, args.pan_channel)?, cal.clone()).context("pan servo")?;
