@@ -24,6 +24,34 @@ fn record_and_probe_in_a_desktop_build_say_they_need_the_board_feature() {
     assert!(help.contains("record") && help.contains("probe"), "{help}");
 }
 
+/// `record` into an existing recording is refused before the camera is opened, with the remedy.
+#[cfg(feature = "v4l2")]
+#[test]
+fn record_into_an_existing_recording_says_what_to_do() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("rec");
+    std::fs::create_dir(&rec).unwrap();
+    std::fs::write(rec.join("recording.json"), "{}").unwrap();
+    let (code, _, err) = balltrack(&[
+        "record",
+        "--device",
+        "/dev/no-such-camera",
+        "--format",
+        "yuyv",
+        "--size",
+        "640x480",
+        "--fps",
+        "30",
+        "--out",
+        s(&rec),
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("already holds a recording") && err.contains("remove it"),
+        "{err}"
+    );
+}
+
 #[test]
 fn convert_and_sync_neither_list_nor_accept_tracker_options() {
     let dir = tempfile::tempdir().unwrap();

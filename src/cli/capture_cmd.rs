@@ -60,6 +60,7 @@ pub fn record_cmd(args: &RecordArgs) -> Result<ExitCode> {
         height: h,
         fps: args.fps as f64,
     };
+    super::convert::refuse_existing_recording(&args.out)?;
     let stop = Arc::new(AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
         signal_hook::flag::register(sig, stop.clone())?;

@@ -6,7 +6,7 @@ use balltrack::frames::{self, convert_rgb, DecodeOptions, FrameSource};
 use balltrack::recording::{Header, PayloadFormat, RecordingWriter};
 use balltrack::vision::image::{Image, PixelFormat};
 use clap::Args;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Duration;
 
@@ -68,17 +68,27 @@ fn parse_size(s: &str) -> Result<(u32, u32), String> {
     Ok((p(w)?, p(h)?))
 }
 
+/// Refuses an `--out` that already holds a recording, saying what to do, before any work is done
+/// (the writer refuses it too, but only once the first frame is ready, and without the remedy).
+///
+/// # Errors
+/// When `out` holds a `recording.json`.
+pub fn refuse_existing_recording(out: &Path) -> Result<()> {
+    if out.join("recording.json").exists() {
+        bail!(
+            "--out {} already holds a recording: remove it first (rm -r {}) or choose another --out",
+            out.display(),
+            out.display()
+        );
+    }
+    Ok(())
+}
+
 pub fn convert(args: &ConvertArgs) -> Result<ExitCode> {
     if !(args.fps.is_finite() && args.fps > 0.0) {
         bail!("--fps must be a positive number, got {}", args.fps);
     }
-    if args.out.join("recording.json").exists() {
-        bail!(
-            "--out {} already holds a recording: remove it first (rm -r {}) or choose another --out",
-            args.out.display(),
-            args.out.display()
-        );
-    }
+    refuse_existing_recording(&args.out)?;
     let mut src = args.input.open()?;
     let mut writer: Option<RecordingWriter> = None;
     let format = if args.format == "mjpeg" {
