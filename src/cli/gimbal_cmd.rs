@@ -47,7 +47,7 @@ pub enum GimbalAction {
     Center,
     /// Move both servos to the park position.
     Park,
-    /// Move to the given angles (clamped to the calibrated limits).
+    /// Move to the given angles (an angle beyond the calibrated limits is clamped to them, with a warning).
     Set {
         /// Pan angle, degrees.
         #[arg(long, allow_hyphen_values = true)]
@@ -61,12 +61,14 @@ pub enum GimbalAction {
 const FRAME: Duration = Duration::from_millis(33);
 
 pub fn gimbal(args: &GimbalArgs) -> Result<ExitCode> {
+    // The fake tree's class links name their targets by this path; relative, they would dangle.
+    let pwm_root = std::path::absolute(&args.pwm_root)
+        .with_context(|| format!("--pwm-root {}", args.pwm_root.display()))?;
     if args.make_fake_tree {
-        fake::beaglebone(&args.pwm_root, fake::Naming::Beagle)
-            .with_context(|| format!("creating a fake PWM tree at {}", args.pwm_root.display()))?;
+        fake::beaglebone(&pwm_root, fake::Naming::Beagle)
+            .with_context(|| format!("creating a fake PWM tree at {}", pwm_root.display()))?;
     }
-    let open =
-        |chip: &str, ch: u32| SysfsPwm::open(&args.pwm_root, chip, ch, Duration::from_secs(2));
+    let open = |chip: &str, ch: u32| SysfsPwm::open(&pwm_root, chip, ch, Duration::from_secs(2));
     let cal = ServoCalibration::default();
     let mut pan =
         Servo::new(open(&args.pan_chip, args.pan_channel)?, cal.clone()).context("pan servo")?;
@@ -116,6 +118,15 @@ pub fn gimbal(args: &GimbalArgs) -> Result<ExitCode> {
                 pan.is_finite() && tilt.is_finite(),
                 "angles must be finite numbers"
             );
+            for (axis, angle) in [("pan", *pan), ("tilt", *tilt)] {
+                let clamped = angle.clamp(cal.min_deg, cal.max_deg);
+                if clamped != angle {
+                    eprintln!(
+                        "balltrack: warning: --{axis} {angle} is beyond the servo's limits ({:+} to {:+} degrees): clamped to {clamped:+}",
+                        cal.min_deg, cal.max_deg
+                    );
+                }
+            }
             go(*pan, *tilt, 60.0)?
         }
     }

@@ -82,6 +82,14 @@ pub fn track(args: &TrackArgs) -> Result<ExitCode> {
         "balltrack: {} frames, {} with the ball, {} skipped",
         stats.frames, stats.detected, stats.skipped
     );
+    if stats.frames > 0 && stats.skipped == stats.frames {
+        // Like `bench`: a run that decoded nothing tracked nothing, whatever the CSV says.
+        eprintln!(
+            "balltrack: error: no frame of {} could be decoded (every row is `skipped`)",
+            args.input.input.display()
+        );
+        return Ok(ExitCode::from(2));
+    }
     Ok(ExitCode::SUCCESS)
 }
 
