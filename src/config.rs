@@ -191,6 +191,12 @@ pub struct Config {
     /// Colour tables compiled from `model` by `balltrack lut build` (start-up without compiling them;
     /// refused if built from another model). Empty = compile at start-up.
     pub lut: Option<PathBuf>,
+    /// The candidate verifier (`balltrack train-verifier`); empty = the bundled one.
+    pub verifier: Option<PathBuf>,
+    /// The ball's diameter and the range band it is flown at (`[ball] diameter_m = 0.3,
+    /// range_m = [5.0, 30.0]`): only the radii it can have are searched, and a laser distance
+    /// that disagrees with a detection's radius lowers its `p_ball`. Empty = any size.
+    pub ball: Option<crate::tracking::ball::BallSize>,
     /// Detector settings.
     pub detector: DetectorConfig,
     /// Tracker and filter settings.
@@ -240,6 +246,9 @@ impl Config {
         if let Some(m) = c.lut.as_mut() {
             fix(m);
         }
+        if let Some(m) = c.verifier.as_mut() {
+            fix(m);
+        }
         Ok(c)
     }
 
@@ -248,6 +257,16 @@ impl Config {
         let mut p = Vec::new();
         if let Err(e) = self.detector.validate() {
             p.push(e);
+        }
+        if let Some(Err(e)) = self.ball.map(|b| b.validate()) {
+            p.push(e);
+        }
+        if let Some(Err(e)) = self
+            .verifier
+            .as_deref()
+            .map(crate::vision::verifier::Verifier::load)
+        {
+            p.push(format!("verifier: {e}"));
         }
         if let Err(e) = self.tracker.filter.validate() {
             p.push(e);

@@ -7,6 +7,7 @@ use anyhow::{bail, Context, Result};
 use balltrack::config::{Config, LaserMode};
 use balltrack::flight::{Flight, PanTilt, Parts};
 use balltrack::frames::{self, DecodeOptions, FrameSource};
+use balltrack::vision::verifier::Verifier;
 use clap::Args;
 use gimbal::clock::MonotonicClock;
 use gimbal::pwm::SysfsPwm;
@@ -81,6 +82,10 @@ fn parts(
     let tilt = Servo::new(tilt_pwm, cfg.tilt_servo.clone()).context("tilt servo")?;
     let classifier = balltrack::config::load_classifier(cfg.model.as_deref(), cfg.lut.as_deref())
         .map_err(anyhow::Error::msg)?;
+    let verifier = match &cfg.verifier {
+        Some(p) => Verifier::load(p).with_context(|| format!("verifier {}", p.display()))?,
+        None => Verifier::bundled(),
+    };
     // The watchdog's own handles on the two outputs.
     let watchdog_outputs = if cfg.pwm.watchdog_ms > 0 {
         Some(PanTilt {
@@ -107,6 +112,7 @@ fn parts(
         watchdog_outputs,
         laser,
         classifier,
+        verifier,
         clock,
         stop,
         run_dir,

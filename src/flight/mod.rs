@@ -28,10 +28,11 @@ use crate::config::{CameraConfig, Config, LaserMode};
 use crate::control::{BallSighting, Intrinsics, PointingController};
 use crate::frames::{Frame, FrameSource};
 use crate::geometry::{ball_in_camera, ball_in_mount, locate};
-use crate::tracking::{TrackResult, Tracker};
+use crate::tracking::{TrackResult, Tracker, TrackerConfig};
 use crate::vision::detect::{Classifier, Detector, NoProbe};
 use crate::vision::filter::BallState;
 use crate::vision::lut::ColourSpace;
+use crate::vision::verifier::Verifier;
 use gimbal::camera::{CameraFormat, CaptureStats};
 use gimbal::clock::{Clock, Timestamp};
 use gimbal::pwm::PwmChannel;
@@ -102,6 +103,8 @@ pub struct Parts<P: PwmChannel, L: Read + Write, C> {
     pub laser: Option<Ut390b<L>>,
     /// The colour classifier.
     pub classifier: Classifier,
+    /// The candidate verifier (the bundled one unless the config names another).
+    pub verifier: Verifier,
     /// The run's clock.
     pub clock: C,
     /// Set (by a signal handler) to stop the run.
@@ -241,6 +244,8 @@ pub struct Flight<P: PwmChannel, C: Clock> {
     heartbeat: Arc<Heartbeat>,
     log: LogQueue,
     laser: LaserLink,
+    /// Whether the last frame's command pointed at the ball (a laser distance is then the ball's).
+    on_target: bool,
     led: LedSyncer,
     meter: HealthMeter,
     /// The last frame's size, px (for the tracker's window hint).
@@ -273,6 +278,7 @@ where
             watchdog_outputs,
             laser,
             classifier,
+            verifier,
             clock,
             stop,
             run_dir,
@@ -306,8 +312,11 @@ where
                 .spawn(dev)
             });
         let tracker = Tracker::new(
-            Detector::new(cfg.detector.clone(), classifier),
-            cfg.tracker.clone(),
+            Detector::new(cfg.detector.clone(), classifier).with_verifier(verifier),
+            TrackerConfig {
+                ball: cfg.ball,
+                ..cfg.tracker.clone()
+            },
         );
         Ok(Flight {
             meter: HealthMeter::new(clock.now(), heap_bytes),
@@ -327,6 +336,7 @@ where
             log,
             laser: link,
             last_size: FrameSize::default(),
+            on_target: false,
             loops_done: 0,
             capture_stats: None,
             threads: Threads {
@@ -428,12 +438,20 @@ where
         self.led
             .push(frame.t_us, &frame.image, self.clock.now(), &self.log);
         self.heartbeat.beat(self.clock.now(), Stage::Track);
+        // A fresh distance measured on target tells the tracker what radius the ball must have.
+        let fresh = self
+            .laser
+            .latest(self.clock.now())
+            .filter(|f| f.age_ms <= self.cfg.laser.max_age_ms && self.on_target);
+        self.tracker
+            .observe_range(fresh.map(|f| f.distance_mm as f64 / 1000.0));
         let res = self
             .tracker
             .process_partial(&frame.image, frame.valid, &mut NoProbe);
         self.heartbeat.beat(self.clock.now(), Stage::Control);
         let intr = Intrinsics::c920(width, height);
         let on_target = self.point(&res, &intr, dt);
+        self.on_target = on_target;
         Health::count(&self.health.frames);
         if res.raw.is_some() {
             Health::count(&self.health.detected);

@@ -81,6 +81,12 @@ pub struct FrameRecord {
     pub warm_cast: f32,
     /// The brightening of that correction.
     pub gain: f32,
+    /// The verifier's probability that the most likely candidate searched is the ball (reported or
+    /// not; empty when the search found none).
+    pub p_ball: Option<f32>,
+    /// 1 when that candidate's radius agrees with a fresh on-target laser distance, 0 when it does
+    /// not (its `p_ball` was then halved), empty without both (or without `[ball]`).
+    pub range_consistent: Option<u8>,
 }
 
 /// A laser reading as the loop used it for a frame: the latest distance and how old it was.
@@ -179,6 +185,8 @@ impl FrameRecord {
             body_cov_zz: cov(2, 2),
             warm_cast: centi(res.correction.warm_cast() as f32),
             gain: centi(res.correction.gain() as f32),
+            p_ball: res.p_ball.map(|p| (p * 1000.0).round() / 1000.0),
+            range_consistent: res.range_consistent.map(u8::from),
         }
     }
 }

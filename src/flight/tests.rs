@@ -200,6 +200,7 @@ fn rig(cfg: &Config, source: impl FrameSource + 'static, laser: Option<FakeLaser
         }),
         laser: laser.map(|p| Ut390b::new(p, cfg.laser.driver.clone())),
         classifier: classifier(),
+        verifier: crate::vision::verifier::Verifier::bundled(),
         clock,
         stop: stop.clone(),
         run_dir: dir.path().to_path_buf(),

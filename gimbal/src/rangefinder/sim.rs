@@ -4,7 +4,7 @@
 
 use super::protocol::{distance_packet, rapid_packet};
 use super::tty::{pty_pair, Tty};
-use crate::clock::{Clock, MonotonicClock};
+use crate::clock::{Clock, MonotonicClock, Timestamp};
 use std::io::{Read, Write};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -108,8 +108,8 @@ fn run(mut port: Tty, s: SimSettings, stop: Arc<AtomicBool>) -> u32 {
     // Replies are due at times on the clock, not after a count of loop turns: a turn takes as long
     // as the read waits plus whatever else happens, so counted turns ran the device slow.
     let clock = MonotonicClock::default();
-    let mut shot_due: Option<Duration> = None;
-    let mut rapid: Option<(Duration, u16)> = None;
+    let mut shot_due: Option<Timestamp> = None;
+    let mut rapid: Option<(Timestamp, u16)> = None;
     let idle = Duration::from_millis(10);
     let mut rng = 0x2545_F491_4F6C_DD1Du64;
     while !stop.load(Ordering::SeqCst) {
