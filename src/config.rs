@@ -386,6 +386,20 @@ mod tests {
     use super::*;
 
     #[test]
+    fn a_bad_ball_size_or_a_missing_verifier_is_a_problem_by_name() {
+        let c: Config = toml::from_str(
+            "verifier = \"/no/such/verifier.json\"\n[ball]\ndiameter_m = 0.3\nrange_m = [30.0, 5.0]\n",
+        )
+        .unwrap();
+        let p = c.problems();
+        assert!(p.iter().any(|m| m.starts_with("ball.range_m")), "{p:?}");
+        assert!(p.iter().any(|m| m.starts_with("verifier:")), "{p:?}");
+        let ok: Config =
+            toml::from_str("[ball]\ndiameter_m = 0.3\nrange_m = [5.0, 30.0]\n").unwrap();
+        assert!(!ok.problems().iter().any(|m| m.starts_with("ball")));
+    }
+
+    #[test]
     fn the_shipped_default_config_is_valid() {
         let path = Path::new(concat!(
             env!("CARGO_MANIFEST_DIR"),

@@ -8,6 +8,10 @@ use gimbal::rangefinder::sim::{Fault, SimSettings, Simulator};
 use std::path::Path;
 use std::time::Duration;
 
+/// The fields of a frames.csv record (the last two, `p_ball` and `range_consistent`, came with the
+/// candidate verifier).
+const FRAME_FIELDS: usize = 38;
+
 fn config(dir: &Path, laser_port: &str, realtime: bool, loops: u32) -> std::path::PathBuf {
     let root = dir.join("sys");
     fake::beaglebone(&root, fake::Naming::Beagle).unwrap();
@@ -177,7 +181,7 @@ fn sigkill_leaves_logs_readable_up_to_the_last_flush() {
     let (rows, _partial) = balltrack::telemetry::read_csv_log(&frames_csv).unwrap();
     assert!(rows.len() >= 39, "{} records survived", rows.len());
     for (i, r) in rows.iter().enumerate() {
-        assert_eq!(r.len(), 36, "record {i} has all its fields");
+        assert_eq!(r.len(), FRAME_FIELDS, "record {i} has all its fields");
         assert_eq!(
             &r[0],
             (i % 41).to_string().as_str(),
@@ -460,7 +464,7 @@ fn a_full_log_disk_is_counted_the_log_so_far_stays_readable_and_logging_resumes(
             assert!(b > a, "{name}: records in time order");
         }
         for r in &rows {
-            assert_eq!(r.len(), 36, "{name}: whole records");
+            assert_eq!(r.len(), FRAME_FIELDS, "{name}: whole records");
         }
         if let Some(prev) = last_frame {
             let first: u64 = rows[0][2].parse().unwrap();
