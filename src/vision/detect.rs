@@ -5,7 +5,8 @@ pub use super::circle::{Circle, Scored, Search};
 pub use super::classifier::Classifier;
 pub use super::classify::{classify_above_into, classify_into};
 use super::hough::{
-    edge_purity, edges_into, fit_circle_with, peaks_into, vote_into, Edge, HoughScratch, Peak,
+    edge_purity, edges_into, fit_circle_with, peaks_into, vote_into, CircleFit, Edge, HoughScratch,
+    Peak,
 };
 use super::image::{Image, Rect};
 use super::lut::{ColourSpace, ColourTable, SCORE_SCALE};
@@ -731,59 +732,73 @@ impl Detector {
             let Some(fit) = fit_circle_with(&self.edges, (p.x, p.y), r_lo, r_max_w, hough) else {
                 continue;
             };
-            if fit.coverage < self.cfg.min_coverage * 0.8 {
-                continue;
+            if let Some(circle) = self.check_fit(img, table, search, &fit) {
+                out.push(Candidate {
+                    circle,
+                    search: *search,
+                });
             }
-            // Cheapest checks first; a candidate that fails one clearly is not examined further.
-            let (fill, ring) = fill_and_ring(&self.raw, fit.x, fit.y, fit.r);
-            if ring > self.cfg.max_ring {
-                continue;
-            }
-            let x = rect.x as f32 + fit.x * step as f32;
-            let y = rect.y as f32 + fit.y * step as f32;
-            let r = fit.r * step as f32;
-            let inside = inside_colour(img, table, x, y, 0.7 * r);
-            // Glare or overexposure inside the ball is not ball-coloured, but it is the ball.
-            let fill = (fill + inside.highlight).min(1.0);
-            let pinkness = inside.mean;
-            if fill < 0.8 * self.cfg.min_fill || pinkness < self.cfg.min_pinkness {
-                continue;
-            }
-            // The edges of glare inside the ball are the ball's too: those within 0.8 r whose outer
-            // side (against their gradient, which points into the mask) is a highlight.
-            let glare = |e: &Edge| {
-                let (ex, ey) = (e.x as f32 - fit.x, e.y as f32 - fit.y);
-                if inside.highlight == 0.0 || ex * ex + ey * ey > 0.64 * fit.r * fit.r {
-                    return false;
-                }
-                let g = (e.gx as f32).hypot(e.gy as f32).max(1.0);
-                let (hx, hy) = (
-                    rect.x as f32 + (e.x as f32 - 1.5 * e.gx as f32 / g) * step as f32,
-                    rect.y as f32 + (e.y as f32 - 1.5 * e.gy as f32 / g) * step as f32,
-                );
-                hx >= 0.0 && hy >= 0.0 && space.is_highlight(img.channels(hx as usize, hy as usize))
-            };
-            let purity = edge_purity(&self.edges, fit.x, fit.y, fit.r, glare);
-            let score = self.confidence(fit.support, fit.coverage, fill, pinkness, purity);
-            out.push(Candidate {
-                circle: Circle {
-                    x,
-                    y,
-                    r,
-                    score,
-                    support: fit.support,
-                    coverage: fit.coverage,
-                    fill,
-                    ring,
-                    pinkness,
-                    purity,
-                    roundness: 1.0,
-                    p_ball: 0.0,
-                },
-                search: *search,
-            });
         }
         probe.end();
+    }
+
+    /// The loose checks of a circle fitted in a pass (working pixels), cheapest first; the circle in
+    /// full-frame pixels with its evidence, or `None` when it clearly fails one.
+    fn check_fit(
+        &self,
+        img: &Image,
+        table: &ColourTable,
+        search: &Search,
+        fit: &CircleFit,
+    ) -> Option<Circle> {
+        let (step, rect) = (search.step.max(1), search.rect);
+        let space = img.format.colour_space();
+        if fit.coverage < self.cfg.min_coverage * 0.8 {
+            return None;
+        }
+        let (fill, ring) = fill_and_ring(&self.raw, fit.x, fit.y, fit.r);
+        if ring > self.cfg.max_ring {
+            return None;
+        }
+        let x = rect.x as f32 + fit.x * step as f32;
+        let y = rect.y as f32 + fit.y * step as f32;
+        let r = fit.r * step as f32;
+        let inside = inside_colour(img, table, x, y, 0.7 * r);
+        // Glare or overexposure inside the ball is not ball-coloured, but it is the ball.
+        let fill = (fill + inside.highlight).min(1.0);
+        let pinkness = inside.mean;
+        if fill < 0.8 * self.cfg.min_fill || pinkness < self.cfg.min_pinkness {
+            return None;
+        }
+        // The edges of glare inside the ball are the ball's too: those within 0.8 r whose outer
+        // side (against their gradient, which points into the mask) is a highlight.
+        let glare = |e: &Edge| {
+            let (ex, ey) = (e.x as f32 - fit.x, e.y as f32 - fit.y);
+            if inside.highlight == 0.0 || ex * ex + ey * ey > 0.64 * fit.r * fit.r {
+                return false;
+            }
+            let g = (e.gx as f32).hypot(e.gy as f32).max(1.0);
+            let (hx, hy) = (
+                rect.x as f32 + (e.x as f32 - 1.5 * e.gx as f32 / g) * step as f32,
+                rect.y as f32 + (e.y as f32 - 1.5 * e.gy as f32 / g) * step as f32,
+            );
+            hx >= 0.0 && hy >= 0.0 && space.is_highlight(img.channels(hx as usize, hy as usize))
+        };
+        let purity = edge_purity(&self.edges, fit.x, fit.y, fit.r, glare);
+        Some(Circle {
+            x,
+            y,
+            r,
+            score: self.confidence(fit.support, fit.coverage, fill, pinkness, purity),
+            support: fit.support,
+            coverage: fit.coverage,
+            fill,
+            ring,
+            pinkness,
+            purity,
+            roundness: 1.0,
+            p_ball: 0.0,
+        })
     }
 }
 
