@@ -149,42 +149,7 @@ fn print_round(label: &str, r: &Round) {
 }
 
 pub fn train(a: &TrainArgs) -> Result<ExitCode> {
-    let params = TrainParams {
-        c: a.c,
-        gamma: a.gamma,
-        balanced: !a.no_balance,
-        max_colours: a.max_colours,
-        folds: a.folds,
-        ..TrainParams::default()
-    };
-    params.validate()?;
-    let labelling = CircleLabelling {
-        ball_inside: a.ball_inside,
-        background_outside: a.background_outside,
-        ..CircleLabelling::default()
-    };
-    if !(a.ball_inside > 0.0 && a.ball_inside <= 1.0) {
-        bail!("--ball-inside must be within (0, 1], got {}", a.ball_inside);
-    }
-    if !(a.background_outside >= 1.0 && a.background_outside <= 10.0) {
-        bail!(
-            "--background-outside must be within 1 ..= 10, got {}",
-            a.background_outside
-        );
-    }
-    let truth = match &a.truth {
-        Some(p) => Some(truth::load(p).map_err(anyhow::Error::msg)?),
-        None if a.frames.is_some() || a.mine.is_some() => {
-            bail!("--frames and --mine need --truth")
-        }
-        None => None,
-    };
-    if a.ball.is_empty() && a.background.is_empty() && a.frames.is_none() {
-        bail!(
-            "nothing to train on: give --ball and --background patches, or --frames with --truth"
-        );
-    }
-
+    let (params, labelling, truth) = checked(a)?;
     let mut ball = patches(&a.ball, "ball")?;
     let mut background = patches(&a.background, "background")?;
     if let (Some(dir), Some(t)) = (&a.frames, &truth) {
@@ -237,35 +202,7 @@ pub fn train(a: &TrainArgs) -> Result<ExitCode> {
         eprintln!("note: {n}");
     }
 
-    let agreement = if a.agree_on.is_empty() {
-        None
-    } else {
-        let mut pixels = ColourSet::new();
-        for p in &a.agree_on {
-            let mut src = frames::open(
-                p,
-                DecodeOptions {
-                    format: PixelFormat::Rgb24,
-                    ..DecodeOptions::default()
-                },
-            )
-            .with_context(|| format!("--agree-on {}", p.display()))?;
-            while let Some(f) = src.next_frame() {
-                match f {
-                    Ok(f) => pixels.add_image(&f.image),
-                    Err(e) => eprintln!(
-                        "--agree-on {}: skipped {}: {}",
-                        p.display(),
-                        e.source_name,
-                        e.message
-                    ),
-                }
-            }
-        }
-        let mut ag = Agreement::default();
-        ag.add(&model, &compare, &pixels);
-        Some(ag)
-    };
+    let agreement = agreement_on(&a.agree_on, &model, &compare)?;
 
     write_model(&a.out, &model, &report)?;
     let lut_path = (!a.no_lut).then(|| a.out.with_extension("lut"));
@@ -289,7 +226,93 @@ pub fn train(a: &TrainArgs) -> Result<ExitCode> {
         model: a.out.display().to_string(),
         lut: lut_path.map(|p| p.display().to_string()),
     };
-    if a.json {
+    print_report(&out, a.json)?;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The training settings, the labelling and the truth from the arguments, each checked.
+fn checked(
+    a: &TrainArgs,
+) -> Result<(TrainParams, CircleLabelling, Option<Vec<truth::TruthEntry>>)> {
+    let params = TrainParams {
+        c: a.c,
+        gamma: a.gamma,
+        balanced: !a.no_balance,
+        max_colours: a.max_colours,
+        folds: a.folds,
+        ..TrainParams::default()
+    };
+    params.validate()?;
+    let labelling = CircleLabelling {
+        ball_inside: a.ball_inside,
+        background_outside: a.background_outside,
+        ..CircleLabelling::default()
+    };
+    if !(a.ball_inside > 0.0 && a.ball_inside <= 1.0) {
+        bail!("--ball-inside must be within (0, 1], got {}", a.ball_inside);
+    }
+    if !(a.background_outside >= 1.0 && a.background_outside <= 10.0) {
+        bail!(
+            "--background-outside must be within 1 ..= 10, got {}",
+            a.background_outside
+        );
+    }
+    let truth = match &a.truth {
+        Some(p) => Some(truth::load(p).map_err(anyhow::Error::msg)?),
+        None if a.frames.is_some() || a.mine.is_some() => {
+            bail!("--frames and --mine need --truth")
+        }
+        None => None,
+    };
+    if a.ball.is_empty() && a.background.is_empty() && a.frames.is_none() {
+        bail!(
+            "nothing to train on: give --ball and --background patches, or --frames with --truth"
+        );
+    }
+
+    Ok((params, labelling, truth))
+}
+
+/// Agreement of `model` with `compare` over the pixels of the `--agree-on` inputs (none: `None`).
+fn agreement_on(
+    inputs: &[PathBuf],
+    model: &SvmModel,
+    compare: &SvmModel,
+) -> Result<Option<Agreement>> {
+    Ok(if inputs.is_empty() {
+        None
+    } else {
+        let mut pixels = ColourSet::new();
+        for p in inputs {
+            let mut src = frames::open(
+                p,
+                DecodeOptions {
+                    format: PixelFormat::Rgb24,
+                    ..DecodeOptions::default()
+                },
+            )
+            .with_context(|| format!("--agree-on {}", p.display()))?;
+            while let Some(f) = src.next_frame() {
+                match f {
+                    Ok(f) => pixels.add_image(&f.image),
+                    Err(e) => eprintln!(
+                        "--agree-on {}: skipped {}: {}",
+                        p.display(),
+                        e.source_name,
+                        e.message
+                    ),
+                }
+            }
+        }
+        let mut ag = Agreement::default();
+        ag.add(model, compare, &pixels);
+        Some(ag)
+    })
+}
+
+/// Prints what `train` did: one JSON object, or lines for people.
+fn print_report(out: &Report, json: bool) -> Result<()> {
+    if json {
         println!("{}", serde_json::to_string(&out)?);
     } else {
         let t = &out.training;
@@ -328,7 +351,7 @@ pub fn train(a: &TrainArgs) -> Result<ExitCode> {
             println!("colour tables: {p}");
         }
     }
-    Ok(ExitCode::SUCCESS)
+    Ok(())
 }
 
 fn write_model(path: &Path, model: &SvmModel, report: &TrainReport) -> Result<()> {
