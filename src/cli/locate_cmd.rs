@@ -158,7 +158,8 @@ fn attitude_at(log: &[Attitude], t: f64) -> Option<Attitude> {
     })
 }
 
-pub fn locate_cmd(a: &LocateArgs) -> Result<ExitCode> {
+/// The frame size, mounting and locate settings from the arguments and the optional config.
+fn settings_of(a: &LocateArgs) -> Result<(usize, usize, Mounting, LocateSettings)> {
     let (w, h) = a
         .size
         .split_once('x')
@@ -181,6 +182,57 @@ pub fn locate_cmd(a: &LocateArgs) -> Result<ExitCode> {
     if !(positive(settings.baseline_m) && positive(settings.sigma_px)) {
         bail!("--baseline-m and --sigma-px must be positive numbers");
     }
+    Ok((w, h, mounting, settings))
+}
+
+/// The located ball of one record: frame and Pixhawk time, pixel, gimbal angles, laser range.
+#[allow(clippy::too_many_arguments)]
+fn located_row(
+    (frame, px_us): (u64, i64),
+    (x, y): (f64, f64),
+    (pan, tilt): (f64, f64),
+    laser: Option<f64>,
+    at: &Attitude,
+    intr: &Intrinsics,
+    mounting: &Mounting,
+    settings: &LocateSettings,
+) -> Row {
+    let cam = ball_in_camera(x, y, intr, laser, settings);
+    let l = locate(cam, pan, tilt, mounting, at.rpy, at.ned);
+    let (cm, b, v, n, k) = (
+        l.camera.mean,
+        l.body.mean,
+        l.vehicle.mean,
+        l.inertial.mean,
+        l.inertial.cov,
+    );
+    Row {
+        frame,
+        pixhawk_us: px_us,
+        range: if laser.is_some() { "laser" } else { "baseline" },
+        cam_x_m: cm.x,
+        cam_y_m: cm.y,
+        cam_z_m: cm.z,
+        body_x_m: b.x,
+        body_y_m: b.y,
+        body_z_m: b.z,
+        vehicle_n_m: v.x,
+        vehicle_e_m: v.y,
+        vehicle_d_m: v.z,
+        north_m: n.x,
+        east_m: n.y,
+        down_m: n.z,
+        cov_nn: k[(0, 0)],
+        cov_ne: k[(0, 1)],
+        cov_nd: k[(0, 2)],
+        cov_ee: k[(1, 1)],
+        cov_ed: k[(1, 2)],
+        cov_dd: k[(2, 2)],
+    }
+}
+
+pub fn locate_cmd(a: &LocateArgs) -> Result<ExitCode> {
+    let (w, h, mounting, settings) = settings_of(a)?;
     let att = read_attitude(&a.attitude)?;
     let intr = Intrinsics::c920(w, h);
     let (rows, partial) = balltrack::telemetry::read_csv_columns(
@@ -245,38 +297,18 @@ pub fn locate_cmd(a: &LocateArgs) -> Result<ExitCode> {
             }
             _ => None,
         };
-        let cam = ball_in_camera(x, y, &intr, laser, &settings);
-        let l = locate(cam, pan, tilt, &mounting, at.rpy, at.ned);
-        let (cm, b, v, n, k) = (
-            l.camera.mean,
-            l.body.mean,
-            l.vehicle.mean,
-            l.inertial.mean,
-            l.inertial.cov,
+        let at_frame = (r[0].unwrap_or(0.0) as u64, px_us);
+        let row = located_row(
+            at_frame,
+            (x, y),
+            (pan, tilt),
+            laser,
+            &at,
+            &intr,
+            &mounting,
+            &settings,
         );
-        wtr.serialize(Row {
-            frame: r[0].unwrap_or(0.0) as u64,
-            pixhawk_us: px_us,
-            range: if laser.is_some() { "laser" } else { "baseline" },
-            cam_x_m: cm.x,
-            cam_y_m: cm.y,
-            cam_z_m: cm.z,
-            body_x_m: b.x,
-            body_y_m: b.y,
-            body_z_m: b.z,
-            vehicle_n_m: v.x,
-            vehicle_e_m: v.y,
-            vehicle_d_m: v.z,
-            north_m: n.x,
-            east_m: n.y,
-            down_m: n.z,
-            cov_nn: k[(0, 0)],
-            cov_ne: k[(0, 1)],
-            cov_nd: k[(0, 2)],
-            cov_ee: k[(1, 1)],
-            cov_ed: k[(1, 2)],
-            cov_dd: k[(2, 2)],
-        })?;
+        wtr.serialize(row)?;
         written += 1;
     }
     wtr.flush()?;
