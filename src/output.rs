@@ -38,7 +38,8 @@ pub struct TrackRecord {
     pub error: Option<String>,
 }
 
-fn round2(v: f32) -> f32 {
+/// Pixel values (and the light correction) are logged to two decimals: `track` and `run` alike.
+pub fn round2(v: f32) -> f32 {
     (v * 100.0).round() / 100.0
 }
 

@@ -2,6 +2,7 @@
 //! rangefinder reading (`laser.csv`). The field order is the column order of the logs.
 
 use crate::geometry::Located;
+use crate::output::round2;
 use crate::tracking::TrackResult;
 use gimbal::rangefinder::Reading;
 use serde::Serialize;
@@ -128,11 +129,6 @@ pub struct FrameFacts<'a> {
     pub position: Option<Position>,
 }
 
-/// Pixel values are logged to 1/100 px.
-fn centi(v: f32) -> f32 {
-    (v * 100.0).round() / 100.0
-}
-
 impl FrameRecord {
     /// The record of a frame.
     pub fn new(f: &FrameFacts) -> FrameRecord {
@@ -146,12 +142,12 @@ impl FrameRecord {
             mono_us: f.mono_us,
             state: res.state.name(),
             detected: res.raw.is_some() as u8,
-            x: res.filtered.map(|s| centi(s.x)),
-            y: res.filtered.map(|s| centi(s.y)),
-            r: res.filtered.map(|s| centi(s.r)),
-            raw_x: res.raw.map(|c| centi(c.x)),
-            raw_y: res.raw.map(|c| centi(c.y)),
-            raw_r: res.raw.map(|c| centi(c.r)),
+            x: res.filtered.map(|s| round2(s.x)),
+            y: res.filtered.map(|s| round2(s.y)),
+            r: res.filtered.map(|s| round2(s.r)),
+            raw_x: res.raw.map(|c| round2(c.x)),
+            raw_y: res.raw.map(|c| round2(c.y)),
+            raw_r: res.raw.map(|c| round2(c.r)),
             score: res.raw.map(|c| c.score),
             pan_deg: f.pan_deg,
             tilt_deg: f.tilt_deg,
@@ -177,8 +173,8 @@ impl FrameRecord {
             body_cov_yy: cov(1, 1),
             body_cov_yz: cov(1, 2),
             body_cov_zz: cov(2, 2),
-            warm_cast: centi(res.correction.warm_cast() as f32),
-            gain: centi(res.correction.gain() as f32),
+            warm_cast: round2(res.correction.warm_cast() as f32),
+            gain: round2(res.correction.gain() as f32),
         }
     }
 }

@@ -81,6 +81,10 @@ pub type Spans = Vec<(usize, usize)>;
 
 /// [`blur_mask_into`] for a packed mask, touching only the rows and columns near set pixels (most of
 /// a whole-frame mask is empty). `spans` receives, per output row, the columns that may be non-zero.
+// The row loops index the span vectors by `y`, which is also the row of the bit plane and of the
+// output: iterating the span vector instead costs 3 % of this kernel on the Cortex-A8 (0.504 ->
+// 0.521 M instructions per ACQUIRE frame, scripts/arm-icount.sh), so the index loops stay.
+#[allow(clippy::needless_range_loop)]
 pub fn blur_bits_into(
     bits: &super::morphology::BitPlane,
     dst: &mut Plane<u8>,
@@ -99,7 +103,7 @@ pub fn blur_bits_into(
     let bit = |y: usize, x: usize| ((bits.data[y * wpr + x / 64] >> (x % 64)) & 1) as u16;
     // Horizontal pass over the set span of each row, widened by the kernel's reach.
     let mut hspan = vec![(0usize, 0usize); h];
-    for (y, span) in hspan.iter_mut().enumerate() {
+    for y in 0..h {
         let words = &bits.data[y * wpr..(y + 1) * wpr];
         let Some(first) = words.iter().position(|&v| v != 0) else {
             continue;
@@ -107,7 +111,7 @@ pub fn blur_bits_into(
         let last = words.iter().rposition(|&v| v != 0).unwrap_or(first);
         let lo = (first * 64 + words[first].trailing_zeros() as usize).saturating_sub(2);
         let hi = (last * 64 + 64 - words[last].leading_zeros() as usize + 2).min(w);
-        *span = (lo, hi);
+        hspan[y] = (lo, hi);
         let out = tmp.row_mut(y);
         for (x, o) in out.iter_mut().enumerate().take(hi).skip(lo) {
             let at = |d: isize| bit(y, (x as isize + d).clamp(0, w as isize - 1) as usize);
@@ -115,7 +119,7 @@ pub fn blur_bits_into(
         }
     }
     // Vertical pass where any of the five rows it reads has a span.
-    for (y, span) in spans.iter_mut().enumerate() {
+    for y in 0..h {
         let (mut lo, mut hi) = (usize::MAX, 0usize);
         for d in -2isize..=2 {
             let yy = (y as isize + d).clamp(0, h as isize - 1) as usize;
@@ -136,7 +140,7 @@ pub fn blur_bits_into(
             let v = t[r0 + x] + 4 * t[r1 + x] + 6 * t[r2 + x] + 4 * t[r3 + x] + t[r4 + x];
             out[x] = v.min(255) as u8;
         }
-        *span = (lo, hi);
+        spans[y] = (lo, hi);
     }
 }
 
