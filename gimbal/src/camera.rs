@@ -1,8 +1,8 @@
 //! The camera: one trait for a frame-delivering device, the Linux V4L2 backend ([`v4l2::V4lCamera`],
-//! feature `v4l2`), a scripted fake (`MockCamera`, feature `testing`), and the capture logic above them that never hangs
-//! and never gives up: a timeout on every dequeue, dropped frames counted from sequence gaps, truncated
-//! MJPEG payloads counted and skipped, and a camera that vanishes (unplugged, ENODEV) reopened when it
-//! comes back, without restarting the program.
+//! feature `v4l2`), a scripted fake (`MockCamera`, feature `testing`), and the capture logic above
+//! them that never hangs and never gives up: a timeout on every dequeue, dropped frames counted from
+//! sequence gaps, truncated MJPEG payloads counted and skipped, and a camera that vanishes
+//! (unplugged, ENODEV) reopened when it comes back, without restarting the program.
 //!
 //! # Troubleshooting
 //! * `Gone` right after open, or no `/dev/video*`: the C920 is not enumerated; check `lsusb` (046d:082d)

@@ -1,7 +1,7 @@
 //! The devices of balltrack's laser gimbal. This crate is the only code that touches `/sys`, `/dev` or termios.
 //!
 //! * [`pwm`]: one PWM output, as a trait with a Linux sysfs backend ([`pwm::SysfsPwm`], with an
-//!   injectable root so tests run it against a fake tree) and a recording fake ([`pwm::MockPwm`]).
+//!   injectable root so tests run it against a fake tree) and a recording fake (`pwm::MockPwm`, feature `testing`).
 //! * [`servo`]: a hobby servo on a PWM output: calibration, limits, slew, angle to pulse.
 //! * [`rangefinder`]: the UT390B laser rangefinder on a UART: protocol, driver, pty simulator.
 //! * [`camera`]: the camera trait, the V4L2 backend (feature `v4l2`), a scripted fake, and capture
