@@ -124,3 +124,18 @@ fn report(outcome: LedOutcome, run_dir: &Path, frames: usize) -> Option<f64> {
     }
     zero
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pixhawk_time_is_unknown_until_the_zero_is_set_once() {
+        let z = PixhawkZero::default();
+        assert_eq!(z.pixhawk_us(1_000), None);
+        z.set(400.4);
+        assert_eq!(z.pixhawk_us(1_000), Some(600));
+        z.set(9_999.0);
+        assert_eq!(z.pixhawk_us(1_000), Some(600), "set once");
+    }
+}

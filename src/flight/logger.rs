@@ -199,3 +199,57 @@ fn restamp_all(sinks: &mut [RotatingLog], zero_us: f64, health: &Health) -> usiz
     }
     n
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_record_that_does_not_fit_in_the_queue_is_counted_not_waited_for() {
+        let health = Arc::new(Health::default());
+        let (tx, rx) = sync_channel(2);
+        let q = LogQueue {
+            tx,
+            health: health.clone(),
+        };
+        let sync = || LogMsg::Sync {
+            frame_zero_us: 0.0,
+            mono_zero_us: 0.0,
+        };
+        for _ in 0..5 {
+            q.send(sync());
+        }
+        assert_eq!(Health::get(&health.log_dropped), 3);
+        assert_eq!(rx.try_iter().count(), 2, "the first two queued");
+        drop(rx);
+        q.send_blocking(sync());
+        assert_eq!(Health::get(&health.log_dropped), 4, "no logger: counted");
+    }
+
+    #[test]
+    fn the_logger_writes_what_was_queued_and_syncs_when_the_queue_closes() {
+        let dir = tempfile::tempdir().unwrap();
+        let cfg = LogConfig {
+            json_lines: true,
+            ..LogConfig::default()
+        };
+        let health = Arc::new(Health::default());
+        let (clock, _time) = gimbal::clock::ManualClock::new();
+        let (q, thread) = spawn(LogSettings::new(&cfg, dir.path()), 8, health.clone(), clock);
+        let reading = gimbal::rangefinder::Reading::Timeout { t_us: 42 };
+        q.send(LogMsg::Laser(LaserRecord::new(&reading, |_| None)));
+        drop(q);
+        thread.join().unwrap();
+        let csv = std::fs::read_to_string(dir.path().join("laser.csv")).unwrap();
+        assert_eq!(
+            csv,
+            "t_us,kind,distance_mm,index,pixhawk_us\n42,timeout,,,\n"
+        );
+        let json = std::fs::read_to_string(dir.path().join("laser.jsonl")).unwrap();
+        assert!(
+            json.starts_with("{\"t_us\":42,\"kind\":\"timeout\""),
+            "{json}"
+        );
+        assert_eq!(Health::get(&health.log_errors), 0);
+    }
+}
