@@ -170,68 +170,21 @@ pub fn plot(a: &PlotArgs) -> Result<ExitCode> {
         ),
     };
 
-    let root = SVGBackend::new(&a.out, (1500, 460)).into_drawing_area();
-    root.fill(&WHITE)?;
-    let panels = root.split_evenly((1, 3));
-    let style = ShapeStyle::from(&BLUE).stroke_width(1);
-
-    let mut c = ChartBuilder::on(&panels[0])
-        .caption(
-            format!("image plane ({} detections)", image.len()),
-            ("sans-serif", 18),
-        )
-        .margin(12)
-        .x_label_area_size(36)
-        .y_label_area_size(48)
-        .build_cartesian_2d(0.0..w, h..0.0)?;
-    c.configure_mesh().x_desc("x, px").y_desc("y, px").draw()?;
-    c.draw_series(LineSeries::new(image.iter().copied(), style))?;
-    c.draw_series(image.iter().map(|&p| Circle::new(p, 1, BLUE.filled())))?;
-
-    let (x0, x1) = range(top.iter().map(|p| p.0));
-    let (y0, y1) = range(top.iter().map(|p| p.1));
-    let mut c = ChartBuilder::on(&panels[1])
-        .caption(
-            format!("seen from above ({} located)", top.len()),
-            ("sans-serif", 18),
-        )
-        .margin(12)
-        .x_label_area_size(36)
-        .y_label_area_size(48)
-        .build_cartesian_2d(x0..x1, y0..y1)?;
-    c.configure_mesh()
-        .x_desc(top_labels.0)
-        .y_desc(top_labels.1)
-        .draw()?;
-    c.draw_series(LineSeries::new(
-        top.iter().copied(),
-        ShapeStyle::from(&RED).stroke_width(1),
-    ))?;
-    c.draw_series(top.iter().map(|&p| Circle::new(p, 1, RED.filled())))?;
-
     let (t_lo, t_hi) = range(
         fr.iter()
             .filter_map(|r| r[0])
             .map(|t| (t - t0) / 1e6)
             .chain(dist.iter().map(|p| p.0)),
     );
-    let (d0, d1) = range(dist.iter().map(|p| p.1));
-    let mut c = ChartBuilder::on(&panels[2])
-        .caption(
-            format!("laser distance ({} readings)", dist.len()),
-            ("sans-serif", 18),
-        )
-        .margin(12)
-        .x_label_area_size(36)
-        .y_label_area_size(48)
-        .build_cartesian_2d(t_lo..t_hi, d0.min(0.0)..d1)?;
-    c.configure_mesh()
-        .x_desc("time, s")
-        .y_desc("distance, m")
-        .draw()?;
-    c.draw_series(dist.iter().map(|&p| Circle::new(p, 2, GREEN.filled())))?;
-    root.present()
-        .with_context(|| format!("writing {}", a.out.display()))?;
+    let panels = Panels {
+        image: &image,
+        size: (w, h),
+        top: &top,
+        top_labels,
+        dist: &dist,
+        time: (t_lo, t_hi),
+    };
+    draw(&a.out, &panels)?;
     println!(
         "{}: {} detections in {}x{}, {} located, {} laser readings ({})",
         a.out.display(),
@@ -246,4 +199,75 @@ pub fn plot(a: &PlotArgs) -> Result<ExitCode> {
         }
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// What the three panels show.
+struct Panels<'a> {
+    image: &'a [(f64, f64)],
+    size: (f64, f64),
+    top: &'a [(f64, f64)],
+    top_labels: (&'a str, &'a str),
+    dist: &'a [(f64, f64)],
+    time: (f64, f64),
+}
+
+/// Draws the image plane, the view from above and the laser distances side by side (SVG).
+fn draw(out: &Path, p: &Panels) -> Result<()> {
+    let root = SVGBackend::new(out, (1500, 460)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let panels = root.split_evenly((1, 3));
+    let style = ShapeStyle::from(&BLUE).stroke_width(1);
+
+    let mut c = ChartBuilder::on(&panels[0])
+        .caption(
+            format!("image plane ({} detections)", p.image.len()),
+            ("sans-serif", 18),
+        )
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(48)
+        .build_cartesian_2d(0.0..p.size.0, p.size.1..0.0)?;
+    c.configure_mesh().x_desc("x, px").y_desc("y, px").draw()?;
+    c.draw_series(LineSeries::new(p.image.iter().copied(), style))?;
+    c.draw_series(p.image.iter().map(|&p| Circle::new(p, 1, BLUE.filled())))?;
+
+    let (x0, x1) = range(p.top.iter().map(|p| p.0));
+    let (y0, y1) = range(p.top.iter().map(|p| p.1));
+    let mut c = ChartBuilder::on(&panels[1])
+        .caption(
+            format!("seen from above ({} located)", p.top.len()),
+            ("sans-serif", 18),
+        )
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(48)
+        .build_cartesian_2d(x0..x1, y0..y1)?;
+    c.configure_mesh()
+        .x_desc(p.top_labels.0)
+        .y_desc(p.top_labels.1)
+        .draw()?;
+    c.draw_series(LineSeries::new(
+        p.top.iter().copied(),
+        ShapeStyle::from(&RED).stroke_width(1),
+    ))?;
+    c.draw_series(p.top.iter().map(|&p| Circle::new(p, 1, RED.filled())))?;
+
+    let (d0, d1) = range(p.dist.iter().map(|p| p.1));
+    let mut c = ChartBuilder::on(&panels[2])
+        .caption(
+            format!("laser distance ({} readings)", p.dist.len()),
+            ("sans-serif", 18),
+        )
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(48)
+        .build_cartesian_2d(p.time.0..p.time.1, d0.min(0.0)..d1)?;
+    c.configure_mesh()
+        .x_desc("time, s")
+        .y_desc("distance, m")
+        .draw()?;
+    c.draw_series(p.dist.iter().map(|&p| Circle::new(p, 2, GREEN.filled())))?;
+    root.present()
+        .with_context(|| format!("writing {}", out.display()))?;
+    Ok(())
 }
