@@ -197,54 +197,13 @@ pub fn solve(samples: &[Sample], opts: &SolverOptions) -> Solution {
         let kij = cache.row(i)[j] as f64;
         let (old_i, old_j) = (alpha[i], alpha[j]);
         let quad = (2.0 - 2.0 * kij).max(TAU);
-        let (mut ai, mut aj) = (old_i, old_j);
-        if y[i] != y[j] {
-            let delta = (-grad[i] - grad[j]) / quad;
-            let diff = ai - aj;
-            ai += delta;
-            aj += delta;
-            if diff > 0.0 {
-                if aj < 0.0 {
-                    aj = 0.0;
-                    ai = diff;
-                }
-            } else if ai < 0.0 {
-                ai = 0.0;
-                aj = -diff;
-            }
-            if diff > c[i] - c[j] {
-                if ai > c[i] {
-                    ai = c[i];
-                    aj = c[i] - diff;
-                }
-            } else if aj > c[j] {
-                aj = c[j];
-                ai = c[j] + diff;
-            }
-        } else {
-            let delta = (grad[i] - grad[j]) / quad;
-            let sum = ai + aj;
-            ai -= delta;
-            aj += delta;
-            if sum > c[i] {
-                if ai > c[i] {
-                    ai = c[i];
-                    aj = sum - c[i];
-                }
-            } else if aj < 0.0 {
-                aj = 0.0;
-                ai = sum;
-            }
-            if sum > c[j] {
-                if aj > c[j] {
-                    aj = c[j];
-                    ai = sum - c[j];
-                }
-            } else if ai < 0.0 {
-                ai = 0.0;
-                aj = sum;
-            }
-        }
+        let (ai, aj) = step_pair(
+            y[i] != y[j],
+            (old_i, old_j),
+            (grad[i], grad[j]),
+            (c[i], c[j]),
+            quad,
+        );
         alpha[i] = ai;
         alpha[j] = aj;
         let (di, dj) = ((ai - old_i) * y[i], (aj - old_j) * y[j]);
@@ -261,6 +220,66 @@ pub fn solve(samples: &[Sample], opts: &SolverOptions) -> Solution {
         iterations,
         converged,
     }
+}
+
+/// The analytic step of the pair (i, j) of SMO: the new multipliers, clipped to their box `0..=c`
+/// along the line that keeps `y_i a_i + y_j a_j` fixed (`opposite`: `y_i != y_j`).
+fn step_pair(
+    opposite: bool,
+    (old_i, old_j): (f64, f64),
+    (gi, gj): (f64, f64),
+    (ci, cj): (f64, f64),
+    quad: f64,
+) -> (f64, f64) {
+    let (mut ai, mut aj) = (old_i, old_j);
+    if opposite {
+        let delta = (-gi - gj) / quad;
+        let diff = ai - aj;
+        ai += delta;
+        aj += delta;
+        if diff > 0.0 {
+            if aj < 0.0 {
+                aj = 0.0;
+                ai = diff;
+            }
+        } else if ai < 0.0 {
+            ai = 0.0;
+            aj = -diff;
+        }
+        if diff > ci - cj {
+            if ai > ci {
+                ai = ci;
+                aj = ci - diff;
+            }
+        } else if aj > cj {
+            aj = cj;
+            ai = cj + diff;
+        }
+    } else {
+        let delta = (gi - gj) / quad;
+        let sum = ai + aj;
+        ai -= delta;
+        aj += delta;
+        if sum > ci {
+            if ai > ci {
+                ai = ci;
+                aj = sum - ci;
+            }
+        } else if aj < 0.0 {
+            aj = 0.0;
+            ai = sum;
+        }
+        if sum > cj {
+            if aj > cj {
+                aj = cj;
+                ai = sum - cj;
+            }
+        } else if ai < 0.0 {
+            ai = 0.0;
+            aj = sum;
+        }
+    }
+    (ai, aj)
 }
 
 /// The threshold from the KKT conditions: the mean of `y G` over free multipliers, or the middle of
