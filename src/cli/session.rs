@@ -65,7 +65,7 @@ impl Session {
         }
         self.last_size = (frame.image.width, frame.image.height);
         self.tracker
-            .process_partial(&frame.image, frame.valid, probe)
+            .process_at(&frame.image, frame.valid, frame.t_us, probe)
     }
 
     /// Tells the source which part of the next frame the tracker will look at.

@@ -447,7 +447,7 @@ where
             .observe_range(fresh.map(|f| f.distance_mm as f64 / 1000.0));
         let res = self
             .tracker
-            .process_partial(&frame.image, frame.valid, &mut NoProbe);
+            .process_at(&frame.image, frame.valid, frame.t_us, &mut NoProbe);
         self.heartbeat.beat(self.clock.now(), Stage::Control);
         let intr = Intrinsics::c920(width, height);
         let on_target = self.point(&res, &intr, dt);

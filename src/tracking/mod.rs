@@ -42,6 +42,10 @@ pub struct TrackerConfig {
     pub lost_frames: u32,
     /// The TRACK window reaches this many frames of the current speed beyond the prediction.
     pub speed_margin_frames: f32,
+    /// The camera's frame period, µs: with timestamped frames ([`Tracker::process_at`]) the filter
+    /// advances by the time that really passed in these units, so a dropped frame does not skew
+    /// the velocity.
+    pub frame_period_us: f64,
     /// The ball's known size and range band: only the radii it can have are searched (set from the
     /// config's `[ball]` or `--ball-diameter`, not from `[tracker]`).
     #[serde(skip)]
@@ -58,6 +62,7 @@ impl Default for TrackerConfig {
             filter: FilterConfig::default(),
             lost_frames: 2,
             speed_margin_frames: 2.0,
+            frame_period_us: 33_333.0,
             ball: None,
             focal_px: None,
         }
@@ -126,6 +131,10 @@ pub struct Tracker {
     range_m: Option<f64>,
     /// The searches of a frame (kept, so nothing is allocated per frame).
     searches: Vec<Search>,
+    /// The last timestamped frame's time, µs.
+    last_t_us: Option<i64>,
+    /// Frame periods since the last frame (1 without timestamps).
+    dt: f32,
 }
 
 impl Tracker {
@@ -142,6 +151,8 @@ impl Tracker {
             track_p: 0.0,
             range_m: None,
             searches: Vec::new(),
+            last_t_us: None,
+            dt: 1.0,
         }
     }
 
@@ -162,6 +173,7 @@ impl Tracker {
         self.misses = 0;
         self.pending.clear();
         self.track_p = 0.0;
+        self.last_t_us = None;
     }
 
     /// Whether the most likely candidate of a search, found in `state`, is reported as the ball.
@@ -262,6 +274,29 @@ impl Tracker {
             .unwrap_or(C920_FOCAL_PX_AT_1920 * width as f64 / 1920.0)
     }
 
+    /// [`Tracker::process_partial`] for a frame taken at `t_us` (µs, the frames' clock): the filter
+    /// advances by the frame periods since the last frame ([`TrackerConfig::frame_period_us`]),
+    /// one when the time does not move forward.
+    pub fn process_at(
+        &mut self,
+        img: &Image,
+        valid: Option<Rect>,
+        t_us: i64,
+        probe: &mut dyn Probe,
+    ) -> TrackResult {
+        let period = self.cfg.frame_period_us.max(1.0);
+        let dt = self
+            .last_t_us
+            .map(|t0| (t_us - t0) as f64 / period)
+            .filter(|d| d.is_finite() && *d > 0.0)
+            .unwrap_or(1.0);
+        self.last_t_us = Some(t_us);
+        self.dt = dt.min(f32::MAX as f64) as f32;
+        let res = self.process_partial(img, valid, probe);
+        self.dt = 1.0;
+        res
+    }
+
     /// Processes a frame of which only `valid` was decoded (`None`: all of it).
     pub fn process_partial(
         &mut self,
@@ -290,7 +325,7 @@ impl Tracker {
         let Some(sight) = sight else {
             let state = self.state;
             self.state = TrackState::Acquire;
-            self.filter.miss();
+            self.filter.miss_after(self.dt);
             return TrackResult {
                 state,
                 raw: None,
@@ -361,9 +396,9 @@ impl Tracker {
             self.misses = 0;
             self.state = TrackState::Track;
             self.pending.clear();
-            return Some(self.filter.update(c.x, c.y, c.r));
+            return Some(self.filter.update_after(c.x, c.y, c.r, self.dt));
         }
-        self.filter.miss();
+        self.filter.miss_after(self.dt);
         self.misses += 1;
         // A track whose p_ball has stayed low is dropped, whatever its misses.
         let weak = self.det.verifier().weak_threshold as f32;

@@ -96,10 +96,16 @@ pub struct BallState {
 impl BallState {
     /// The state one frame ahead.
     pub fn predicted(&self) -> BallState {
+        self.predicted_after(1.0)
+    }
+
+    /// The state `frames` frame periods ahead (a fraction, or more than one when frames came late
+    /// or were dropped).
+    pub fn predicted_after(&self, frames: f32) -> BallState {
         BallState {
-            x: self.x + self.vx,
-            y: self.y + self.vy,
-            r: (self.r + self.vr).max(1.0),
+            x: self.x + self.vx * frames,
+            y: self.y + self.vy * frames,
+            r: (self.r + self.vr * frames).max(1.0),
             ..*self
         }
     }
@@ -116,6 +122,8 @@ pub struct BallFilter {
     cfg: FilterConfig,
     state: Option<BallState>,
     coasted: u32,
+    /// Frame periods coasted since the last measurement.
+    coasted_for: f32,
 }
 
 impl BallFilter {
@@ -125,6 +133,7 @@ impl BallFilter {
             cfg,
             state: None,
             coasted: 0,
+            coasted_for: 0.0,
         }
     }
 
@@ -142,13 +151,25 @@ impl BallFilter {
     pub fn reset(&mut self) {
         self.state = None;
         self.coasted = 0;
+        self.coasted_for = 0.0;
     }
 
-    /// Takes this frame's measurement and returns the filtered estimate for this frame.
-    /// Non-finite measurements are ignored (treated as a miss).
+    /// Takes this frame's measurement, one frame period after the last frame, and returns the
+    /// filtered estimate for this frame. Non-finite measurements are ignored (treated as a miss).
     pub fn update(&mut self, x: f32, y: f32, r: f32) -> BallState {
+        self.update_after(x, y, r, 1.0)
+    }
+
+    /// [`BallFilter::update`] for a frame taken `frames` frame periods after the last one (from
+    /// the frames' timestamps: a dropped frame makes it 2), so velocities stay per frame period.
+    pub fn update_after(&mut self, x: f32, y: f32, r: f32, frames: f32) -> BallState {
+        let dt = if frames.is_finite() && frames > 0.0 {
+            frames
+        } else {
+            1.0
+        };
         if !(x.is_finite() && y.is_finite() && r.is_finite()) {
-            self.miss();
+            self.miss_after(dt);
             return self.state.unwrap_or(BallState {
                 x: 0.0,
                 y: 0.0,
@@ -170,8 +191,8 @@ impl BallFilter {
                 vr: 0.0,
             },
             Some(s) => {
-                // Coasted frames advanced the state already; the velocity is per frame.
-                let p = s.predicted();
+                // Coasted frames advanced the state already; the velocity is per frame period.
+                let p = s.predicted_after(dt);
                 let (ex, ey, er) = (x - p.x, y - p.y, r - p.r);
                 let e = ex.hypot(ey);
                 let (e0, e1) = (
@@ -182,7 +203,7 @@ impl BallFilter {
                 // differently from the prediction, and the measurement gets more weight.
                 let alpha = alpha + (1.0 - alpha) * ((e - e0) / (e1 - e0)).clamp(0.0, 1.0);
                 if e > e1 {
-                    let n = (self.coasted + 1) as f32;
+                    let n = self.coasted_for + dt;
                     let (vx, vy) = if self.coasted <= 1 {
                         ((x - s.x) / n, (y - s.y) / n)
                     } else {
@@ -201,27 +222,39 @@ impl BallFilter {
                         x: p.x + alpha * ex,
                         y: p.y + alpha * ey,
                         r: p.r + alpha * er,
-                        vx: s.vx + beta * ex,
-                        vy: s.vy + beta * ey,
-                        vr: s.vr + beta * er,
+                        vx: s.vx + beta * ex / dt,
+                        vy: s.vy + beta * ey / dt,
+                        vr: s.vr + beta * er / dt,
                     }
                 }
             }
         };
         self.state = Some(next);
         self.coasted = 0;
+        self.coasted_for = 0.0;
         next
     }
 
     /// A frame without a measurement: the state coasts on its velocity, and is dropped after
     /// `max_coast_frames`.
     pub fn miss(&mut self) {
+        self.miss_after(1.0);
+    }
+
+    /// [`BallFilter::miss`] for a frame taken `frames` frame periods after the last one.
+    pub fn miss_after(&mut self, frames: f32) {
+        let dt = if frames.is_finite() && frames > 0.0 {
+            frames
+        } else {
+            1.0
+        };
         if let Some(s) = self.state {
             self.coasted += 1;
+            self.coasted_for += dt;
             if self.coasted > self.cfg.max_coast_frames {
                 self.reset();
             } else {
-                self.state = Some(s.predicted());
+                self.state = Some(s.predicted_after(dt));
             }
         }
     }
@@ -230,6 +263,32 @@ impl BallFilter {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_dropped_frame_does_not_skew_the_velocity() {
+        // 8 px per frame period; the frame at period 6 is dropped.
+        let run = |timed: bool| {
+            let mut f = BallFilter::new(FilterConfig::default());
+            let mut last = 0.0f32;
+            let mut s = None;
+            for k in [0, 1, 2, 3, 4, 5, 7] {
+                let t = k as f32;
+                let dt = if timed { t - last } else { 1.0 };
+                s = Some(f.update_after(100.0 + 8.0 * t, 50.0, 10.0, dt));
+                last = t;
+            }
+            s.unwrap()
+        };
+        let timed = run(true);
+        assert!((timed.vx - 8.0).abs() < 0.3, "{timed:?}");
+        assert!((timed.x - (100.0 + 56.0)).abs() < 0.5, "{timed:?}");
+        // Counting frames instead, the skipped period reads as a jump of twice the speed.
+        let counted = run(false);
+        assert!(
+            (counted.vx - 8.0).abs() > 1.0 || (counted.x - 156.0).abs() > 1.0,
+            "{counted:?}"
+        );
+    }
 
     #[test]
     fn constant_velocity_has_no_lag() {
