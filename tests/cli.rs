@@ -73,7 +73,7 @@ fn bad_frames_are_counted_skips_and_tracking_goes_on() {
         "{out}"
     );
     assert!(
-        out.contains("empty frame") && out.contains("not a JPEG"),
+        out.contains("empty frame") && out.contains("not an image"),
         "{out}"
     );
     assert!(err.contains("4 skipped"), "{err}");

@@ -374,3 +374,32 @@ fn locate_without_sync_fails_clearly_and_writes_nothing() {
     assert!(err.contains("outside the attitude log"), "{err}");
     assert!(!out.exists());
 }
+
+#[test]
+fn a_garbage_png_is_called_not_an_image_not_a_jpeg() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("frame.png"), b"this is not a picture").unwrap();
+    let (_, out, _) = balltrack(&["track", "--input", s(dir.path()), "--stills"]);
+    assert!(out.contains("not an image"), "{out}");
+    assert!(!out.contains("not a JPEG"), "{out}");
+}
+
+#[test]
+fn a_run_that_fails_to_start_leaves_no_empty_run_directory() {
+    let dir = tempfile::tempdir().unwrap();
+    let logs = dir.path().join("logs");
+    let cfg = dir.path().join("balltrack.toml");
+    let text = format!(
+        "[camera]\ninput = \"{}\"\n\n[pwm]\nroot = \"{}\"\n\n[laser]\nmode = \"off\"\n\n[log]\ndir = \"{}\"\n",
+        s(&sample()),
+        s(&dir.path().join("no-such-sys")),
+        s(&logs)
+    );
+    std::fs::write(&cfg, text).unwrap();
+    let (code, _, err) = balltrack(&["run", "--config", s(&cfg)]);
+    assert_ne!(code, 0, "a missing PWM tree must fail the start: {err}");
+    let left: Vec<_> = std::fs::read_dir(&logs)
+        .map(|d| d.filter_map(|e| e.ok().map(|e| e.file_name())).collect())
+        .unwrap_or_default();
+    assert!(left.is_empty(), "left behind: {left:?} ({err})");
+}

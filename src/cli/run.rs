@@ -54,7 +54,16 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     }
     let run_dir = next_run_dir(&cfg.log.dir)?;
     eprintln!("balltrack: logging to {}", run_dir.display());
-    let mut flight = Flight::new(parts(&cfg, stop, run_dir)?, &cfg)?;
+    let started = parts(&cfg, stop, run_dir.clone())
+        .and_then(|p| Flight::new(p, &cfg).map_err(anyhow::Error::from));
+    let mut flight = match started {
+        Ok(f) => f,
+        Err(e) => {
+            // A start that failed leaves no empty run directory behind (one with logs stays).
+            let _ = std::fs::remove_dir(&run_dir);
+            return Err(e);
+        }
+    };
     flight.run()?;
     let summary = flight.finish();
     eprintln!("{}", serde_json::json!({ "summary": summary }));
@@ -184,7 +193,7 @@ fn live_source(dev: &Path, cfg: &Config, clock: &MonotonicClock) -> Result<Box<d
 #[cfg(not(feature = "v4l2"))]
 fn live_source(dev: &Path, _cfg: &Config, _clock: &MonotonicClock) -> Result<Box<dyn FrameSource>> {
     bail!(
-        "camera.device {} is set but this build has no V4L2 support (build with the v4l2 feature)",
+        "camera.device {} is set but this build has no V4L2 support (build with `--features board`)",
         dev.display()
     )
 }

@@ -55,6 +55,9 @@ pub fn decode_image_bytes(bytes: &[u8], format: PixelFormat) -> Result<Image, St
             _ => im,
         });
     }
+    if !bytes.is_empty() && !bytes.starts_with(&[0xFF, 0xD8]) {
+        return Err("not an image: neither a PNG nor a JPEG signature".into());
+    }
     jpeg::decode(bytes, format).map_err(|e| e.to_string())
 }
 

@@ -14,11 +14,15 @@ pub fn sample() -> PathBuf {
 }
 
 /// `../shared/data`, when this checkout has it beside it (CI and developer machines do). Tests that
-/// need it say so loudly and pass when it is absent, so the suite still runs from a bare clone.
+/// need it say so loudly and pass when it is absent, so the suite still runs from a bare clone; under
+/// CI (the `CI` variable set) its absence fails them instead.
 pub fn shared_data() -> Option<PathBuf> {
     let p = repo().join("../shared/data");
     if p.join("stills/truth.json").is_file() {
         Some(p)
+    } else if std::env::var_os("CI").is_some() {
+        // CI has ../shared beside the clone: a missing copy there is a broken run, not a skip.
+        panic!("CI is set but ../shared/data is missing: the shared-data checks cannot run");
     } else {
         eprintln!("NOTE: ../shared/data not found: the shared-data accuracy checks are skipped");
         None
