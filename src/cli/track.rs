@@ -164,18 +164,17 @@ pub fn eval(args: &EvalArgs) -> Result<ExitCode> {
     let mut src = open_source(&args.input)?;
     let mut dets = Vec::new();
     let mut best = Vec::new();
-    let mut best_p = Vec::new();
     run_frames(
         &mut session,
         src.as_mut(),
         args.input.max_frames,
         |_, res, rec| {
-            best.push(Detection {
+            let candidate = Detection {
                 frame: rec.frame,
                 source: rec.source.clone(),
                 found: res.best.map(|c| (c.x as f64, c.y as f64, c.r as f64)),
-            });
-            best_p.push(res.best.map_or(0.0, |c| c.p_ball));
+            };
+            best.push((candidate, res.best.map_or(0.0, |c| c.p_ball)));
             let found = match (rec.x, rec.y, rec.r) {
                 (Some(x), Some(y), Some(r)) => Some((x as f64, y as f64, r as f64)),
                 _ => None,
@@ -189,7 +188,7 @@ pub fn eval(args: &EvalArgs) -> Result<ExitCode> {
         },
     )?;
     let s = truth::score(&truth, &dets);
-    let pr = pr_points(&truth, &best, &best_p);
+    let pr = pr_points(&truth, &best);
     let threshold = session.tracker.detector().verifier().threshold;
     if let Some(svg) = &args.pr_curve {
         super::pr_plot::draw(
@@ -228,16 +227,16 @@ pub fn eval(args: &EvalArgs) -> Result<ExitCode> {
 }
 
 /// The precision and recall of reporting each frame's most likely candidate when its `p_ball`
-/// reaches a threshold, at thresholds 0.02 .. 0.98 (scored like [`truth::score`]).
-fn pr_points(truth: &[truth::TruthEntry], best: &[Detection], p: &[f32]) -> Vec<PrPoint> {
+/// reaches a threshold, at thresholds 0.02 .. 0.98 (scored like [`truth::score`]): `best` holds
+/// each frame's candidate with its `p_ball`.
+fn pr_points(truth: &[truth::TruthEntry], best: &[(Detection, f32)]) -> Vec<PrPoint> {
     (1..50)
         .map(|i| {
             let t = i as f64 / 50.0;
             let dets: Vec<Detection> = best
                 .iter()
-                .zip(p)
-                .map(|(d, &q)| Detection {
-                    found: d.found.filter(|_| q as f64 >= t),
+                .map(|(d, q)| Detection {
+                    found: d.found.filter(|_| *q as f64 >= t),
                     ..d.clone()
                 })
                 .collect();

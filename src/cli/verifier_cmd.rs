@@ -53,6 +53,8 @@ struct Report {
     candidates: usize,
     ball_candidates: usize,
     lambda: f64,
+    /// The written model's fingerprint (FNV-1a of its numbers).
+    fingerprint: String,
     threshold: f64,
     weak_threshold: f64,
     /// Out of sample (grouped CV) at the operating point, by variant.
@@ -95,10 +97,14 @@ pub fn train_verifier(a: &VerifierArgs) -> Result<ExitCode> {
             ds.samples.len()
         );
     }
-    let (lambda, oof) = LAMBDAS
+    let (lambda, oof, _) = LAMBDAS
         .iter()
-        .map(|&l| (l, cross_validate(&ds, a.folds, a.seed, l)))
-        .min_by(|x, y| log_loss(&ds, &x.1).total_cmp(&log_loss(&ds, &y.1)))
+        .map(|&l| {
+            let oof = cross_validate(&ds, a.folds, a.seed, l);
+            let loss = log_loss(&ds, &oof);
+            (l, oof, loss)
+        })
+        .min_by(|x, y| x.2.total_cmp(&y.2))
         .expect("LAMBDAS is not empty");
     let (threshold, weak) = choose_thresholds(&ds, &oof);
     let all: Vec<_> = ds.samples.iter().collect();
@@ -116,6 +122,7 @@ pub fn train_verifier(a: &VerifierArgs) -> Result<ExitCode> {
         candidates: ds.samples.len(),
         ball_candidates: positives,
         lambda,
+        fingerprint: format!("{:016x}", model.fingerprint()),
         threshold,
         weak_threshold: weak,
         out_of_sample: by_variant(&ds, &oof, threshold),
@@ -215,6 +222,7 @@ fn print_report(r: &Report, json: bool) -> Result<()> {
         "{} frames, {} images searched, {} candidates ({} of them the ball); lambda {}",
         r.groups, r.instances, r.candidates, r.ball_candidates, r.lambda
     );
+    println!("fingerprint {}", r.fingerprint);
     println!(
         "operating point p_ball >= {:.2}; confirmed over time >= {:.2}",
         r.threshold, r.weak_threshold

@@ -3,6 +3,7 @@
 
 pub mod ball;
 
+use crate::control::Intrinsics;
 use crate::vision::detect::{Circle, Detector, Probe, Search, Stage};
 use crate::vision::filter::{BallFilter, BallState, FilterConfig};
 use crate::vision::image::{Image, Rect};
@@ -108,9 +109,6 @@ struct Sight {
     range_consistent: Option<bool>,
 }
 
-/// The Logitech C920's focal length, pixels, at 1920 x 1080.
-pub const C920_FOCAL_PX_AT_1920: f64 = 1528.0;
-
 /// Frames a weak candidate waits for a consistent one (2 of 3 frames).
 const CONFIRM_WITHIN: u32 = 2;
 /// The smoothing of a track's running `p_ball` (a miss counts as 0).
@@ -133,8 +131,6 @@ pub struct Tracker {
     searches: Vec<Search>,
     /// The last timestamped frame's time, µs.
     last_t_us: Option<i64>,
-    /// Frame periods since the last frame (1 without timestamps).
-    dt: f32,
 }
 
 impl Tracker {
@@ -152,7 +148,6 @@ impl Tracker {
             range_m: None,
             searches: Vec::new(),
             last_t_us: None,
-            dt: 1.0,
         }
     }
 
@@ -256,22 +251,24 @@ impl Tracker {
     }
 
     /// Whether `c` agrees with the laser distance, and `c` with its `p_ball` lowered if not.
-    fn check_range(&self, c: Option<Circle>, width: usize) -> (Option<Circle>, Option<bool>) {
+    fn check_range(&self, c: Option<Circle>, img: &Image) -> (Option<Circle>, Option<bool>) {
+        let (width, height) = (img.width, img.height);
         let (Some(mut c), Some(ball), Some(d)) = (c, self.cfg.ball, self.range_m) else {
             return (c, None);
         };
-        let ok = ball.range_consistent(c.r as f64, d, self.focal_px(width));
+        let ok = ball.range_consistent(c.r as f64, d, self.focal_px(width, height));
         if !ok {
             c.p_ball *= 0.5;
         }
         (Some(c), Some(ok))
     }
 
-    /// The focal length in pixels for frames `width` wide ([`TrackerConfig::focal_px`]).
-    pub fn focal_px(&self, width: usize) -> f64 {
+    /// The focal length in pixels for `width` x `height` frames ([`TrackerConfig::focal_px`], else
+    /// the C920's, [`Intrinsics::c920`]).
+    pub fn focal_px(&self, width: usize, height: usize) -> f64 {
         self.cfg
             .focal_px
-            .unwrap_or(C920_FOCAL_PX_AT_1920 * width as f64 / 1920.0)
+            .unwrap_or_else(|| Intrinsics::c920(width, height).fx)
     }
 
     /// [`Tracker::process_partial`] for a frame taken at `t_us` (µs, the frames' clock): the filter
@@ -291,21 +288,30 @@ impl Tracker {
             .filter(|d| d.is_finite() && *d > 0.0)
             .unwrap_or(1.0);
         self.last_t_us = Some(t_us);
-        self.dt = dt.min(f32::MAX as f64) as f32;
-        let res = self.process_partial(img, valid, probe);
-        self.dt = 1.0;
-        res
+        self.process_after(img, valid, dt.min(f32::MAX as f64) as f32, probe)
     }
 
-    /// Processes a frame of which only `valid` was decoded (`None`: all of it).
+    /// Processes a frame of which only `valid` was decoded (`None`: all of it), one frame period
+    /// after the last.
     pub fn process_partial(
         &mut self,
         img: &Image,
         valid: Option<Rect>,
         probe: &mut dyn Probe,
     ) -> TrackResult {
+        self.process_after(img, valid, 1.0, probe)
+    }
+
+    /// [`Tracker::process_partial`] for a frame `dt` frame periods after the last.
+    fn process_after(
+        &mut self,
+        img: &Image,
+        valid: Option<Rect>,
+        dt: f32,
+        probe: &mut dyn Probe,
+    ) -> TrackResult {
         if let Some(b) = self.cfg.ball {
-            let band = b.radius_band(self.focal_px(img.width));
+            let band = b.radius_band(self.focal_px(img.width, img.height));
             self.det.set_radius_band(Some(band));
         }
         let mut searches = std::mem::take(&mut self.searches);
@@ -325,7 +331,7 @@ impl Tracker {
         let Some(sight) = sight else {
             let state = self.state;
             self.state = TrackState::Acquire;
-            self.filter.miss_after(self.dt);
+            self.filter.miss_after(dt);
             return TrackResult {
                 state,
                 raw: None,
@@ -338,7 +344,7 @@ impl Tracker {
             };
         };
         probe.stage(Stage::Filter);
-        let filtered = self.update(sight.state, sight.raw);
+        let filtered = self.update(sight.state, sight.raw, dt);
         probe.end();
         TrackResult {
             state: sight.state,
@@ -364,7 +370,7 @@ impl Tracker {
     ) -> Sight {
         let mut state = self.state;
         let found = self.det.detect_in(img, searches, probe);
-        let (mut found, mut range_consistent) = self.check_range(found, img.width);
+        let (mut found, mut range_consistent) = self.check_range(found, img);
         let mut raw = self.judge(state, found);
         if raw.is_none() && state == TrackState::Track && whole_decoded {
             // The ball left the window (a sudden turn, a fast throw): look at the whole frame now
@@ -373,7 +379,7 @@ impl Tracker {
             self.det
                 .acquire_searches_into(img.width, img.height, searches);
             let again = self.det.detect_in(img, searches, probe);
-            (found, range_consistent) = self.check_range(again, img.width);
+            (found, range_consistent) = self.check_range(again, img);
             raw = self.judge(state, found);
         }
         Sight {
@@ -385,7 +391,7 @@ impl Tracker {
     }
 
     /// The filter and the state machine after a frame searched in `state` that reported `raw`.
-    fn update(&mut self, state: TrackState, raw: Option<Circle>) -> Option<BallState> {
+    fn update(&mut self, state: TrackState, raw: Option<Circle>, dt: f32) -> Option<BallState> {
         let p_now = raw.map_or(0.0, |c| c.p_ball);
         self.track_p = if state == TrackState::Acquire && raw.is_some() {
             p_now
@@ -396,9 +402,9 @@ impl Tracker {
             self.misses = 0;
             self.state = TrackState::Track;
             self.pending.clear();
-            return Some(self.filter.update_after(c.x, c.y, c.r, self.dt));
+            return Some(self.filter.update_after(c.x, c.y, c.r, dt));
         }
-        self.filter.miss_after(self.dt);
+        self.filter.miss_after(dt);
         self.misses += 1;
         // A track whose p_ball has stayed low is dropped, whatever its misses.
         let weak = self.det.verifier().weak_threshold as f32;

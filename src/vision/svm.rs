@@ -161,21 +161,25 @@ impl SvmModel {
     /// A stable 64-bit fingerprint of the model's numbers (FNV-1a over their bit patterns), stored in
     /// compiled tables so a stale table is never used with a changed model.
     pub fn fingerprint(&self) -> u64 {
-        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-        let mut eat = |v: f64| {
-            for b in v.to_bits().to_le_bytes() {
-                h ^= b as u64;
-                h = h.wrapping_mul(0x100_0000_01b3);
-            }
-        };
-        eat(self.gamma);
-        eat(self.intercept);
-        for (sv, a) in self.support_vectors.iter().zip(&self.dual_coef) {
-            sv.iter().for_each(|&v| eat(v));
-            eat(*a);
-        }
-        h
+        let vectors = self
+            .support_vectors
+            .iter()
+            .zip(&self.dual_coef)
+            .flat_map(|(sv, &a)| sv.iter().copied().chain(std::iter::once(a)));
+        fingerprint_of([self.gamma, self.intercept].into_iter().chain(vectors))
     }
+}
+
+/// FNV-1a over the bit patterns of `values` (little-endian), the fingerprint of a model's numbers.
+pub fn fingerprint_of(values: impl IntoIterator<Item = f64>) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for v in values {
+        for b in v.to_bits().to_le_bytes() {
+            h ^= b as u64;
+            h = h.wrapping_mul(0x100_0000_01b3);
+        }
+    }
+    h
 }
 
 /// The 2015 model, shipped in the binary so the tracker runs with no files beside it.

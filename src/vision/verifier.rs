@@ -395,20 +395,13 @@ impl Verifier {
 
     /// A fingerprint of the model's numbers (FNV-1a over their bits), for logs and table files.
     pub fn fingerprint(&self) -> u64 {
-        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
         let all = self
             .mean
             .iter()
             .chain(&self.scale)
             .chain(&self.weights)
             .chain([&self.bias, &self.threshold, &self.weak_threshold]);
-        for v in all {
-            for b in v.to_bits().to_le_bytes() {
-                h ^= b as u64;
-                h = h.wrapping_mul(0x100_0000_01b3);
-            }
-        }
-        h
+        super::svm::fingerprint_of(all.copied())
     }
 }
 
