@@ -239,6 +239,8 @@ pub struct Flight<P: PwmChannel, C: Clock> {
     pass: Option<Pass>,
     ended: Option<Step>,
     tracker: Tracker,
+    /// Where the light corrections the tracker wants go to be compiled.
+    tables: tables::TableRequests,
     ctl: PointingController,
     servos: PanTilt<Servo<P>>,
     heartbeat: Arc<Heartbeat>,
@@ -289,7 +291,7 @@ where
         let (log, logger) = logger::spawn(settings, cfg.log.queue, health.clone(), clock.clone());
         let mut ctl = PointingController::new(cfg.controller.clone());
         ctl.set_command(servos.pan.angle(), servos.tilt.angle());
-        let classifier = prepare_tables(classifier, cfg, &clock, &stop)?;
+        let (classifier, tables) = prepare_tables(classifier, cfg, &stop)?;
         let heartbeat = Arc::new(Heartbeat::default());
         heartbeat.beat(clock.now(), Stage::Capture);
         let watchdog = watchdog_outputs
@@ -330,6 +332,7 @@ where
             pass: None,
             ended: None,
             tracker,
+            tables,
             ctl,
             servos,
             heartbeat,
@@ -448,6 +451,8 @@ where
         let res = self
             .tracker
             .process_at(&frame.image, frame.valid, frame.t_us, &mut NoProbe);
+        self.tables
+            .forward(self.tracker.detector().take_wanted_corrections());
         self.heartbeat.beat(self.clock.now(), Stage::Control);
         let intr = Intrinsics::c920(width, height);
         let on_target = self.point(&res, &intr, dt);
@@ -555,27 +560,27 @@ where
 }
 
 /// Compiles the tables for the camera's colour space now and hands the rest (the confirming model's,
-/// the light-corrected variants as the tracker asks for them) to the low-priority table thread.
-fn prepare_tables<C: Clock + Clone + 'static>(
+/// the light-corrected variants as the tracker wants them) to the low-priority table thread; returns
+/// the classifier and where the tracker's wants go.
+fn prepare_tables(
     mut classifier: Classifier,
     cfg: &Config,
-    clock: &C,
     stop: &Arc<AtomicBool>,
-) -> Result<Classifier, FlightError> {
+) -> Result<(Classifier, tables::TableRequests), FlightError> {
     let space = colour_space(&cfg.camera);
     classifier.table(space);
+    let (requests, wants) = tables::TableRequests::channel();
     let work = tables::TableWork {
         confirm: classifier.defer_confirm(),
         // Until a corrected table is ready, frames are classified as if in daylight.
         corrections: cfg
             .detector
             .light_correction
-            .then(|| classifier.defer_corrections()),
+            .then(|| (classifier.defer_corrections(), wants)),
         space,
     };
-    work.spawn(clock.clone(), stop.clone())
-        .map_err(FlightError::TableThread)?;
-    Ok(classifier)
+    work.spawn(stop.clone()).map_err(FlightError::TableThread)?;
+    Ok((classifier, requests))
 }
 
 fn spawn_watchdog<P: PwmChannel + Send + 'static, C: Clock + Clone + 'static>(

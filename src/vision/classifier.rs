@@ -4,7 +4,6 @@
 use super::lut::{ColourSpace, ColourTable, TableFileError};
 use super::svm::SvmModel;
 use super::white::Correction;
-use std::sync::atomic::{AtomicU32, Ordering};
 use std::sync::{Arc, OnceLock};
 
 /// The colour tables for each pixel format, compiled from one model on first use (a table takes a
@@ -25,9 +24,6 @@ pub struct Classifier {
     /// Its variants for other light, by [`Correction::index`] ([`Classifier::corrected`]), shared
     /// by its clones.
     corrected: Arc<[OnceLock<Classifier>; Correction::COUNT]>,
-    /// The variants a detector asked for while they were not compiled, one bit per
-    /// [`Correction::index`] ([`Classifier::defer_corrections`]).
-    requests: Arc<AtomicU32>,
 }
 
 impl Classifier {
@@ -45,7 +41,6 @@ impl Classifier {
             corrections_wait: true,
             correction,
             corrected: Arc::new(std::array::from_fn(|_| OnceLock::new())),
-            requests: Arc::new(AtomicU32::new(0)),
         }
     }
 
@@ -179,26 +174,11 @@ impl Classifier {
     }
 
     /// From now on, a detector uses a light-corrected variant ([`Classifier::corrected`]) only once
-    /// its tables are compiled, instead of compiling them when a frame first needs them, and asks for
-    /// it instead ([`Classifier::take_requests`]); returns this classifier, whose variants (shared
-    /// with it) the caller compiles elsewhere.
+    /// its tables are compiled, instead of compiling them when a frame first needs them, and notes
+    /// that it wants it instead ([`super::detect::Detector::take_wanted_corrections`]); returns this
+    /// classifier, whose variants (shared with it) the caller compiles elsewhere.
     pub fn defer_corrections(&mut self) -> Classifier {
         self.corrections_wait = false;
         self.clone()
-    }
-
-    /// Asks for the variant of `correction` to be compiled ([`Classifier::defer_corrections`]).
-    pub(super) fn request(&self, correction: Correction) {
-        self.requests
-            .fetch_or(1 << correction.index(), Ordering::Relaxed);
-    }
-
-    /// The corrections asked for since the last call, whose variants are not compiled yet.
-    pub fn take_requests(&self) -> Vec<Correction> {
-        let bits = self.requests.swap(0, Ordering::Relaxed);
-        (0..Correction::COUNT)
-            .filter(|i| bits & (1 << i) != 0)
-            .map(Correction::from_index)
-            .collect()
     }
 }

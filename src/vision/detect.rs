@@ -14,7 +14,7 @@ use super::morphology::{bit_close_open, BitPlane, BitScratch};
 use super::plane::Plane;
 pub use super::refine::{refine_radial, Refined};
 use super::verifier::{Evidence, Features, RegionColour, Verifier};
-use super::white::{self, Correction};
+use super::white::{self, Correction, Corrections};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
@@ -217,6 +217,9 @@ pub struct Detector {
     mask_tables: [[Option<Arc<ColourTable>>; 3]; Correction::COUNT],
     /// The light correction in use ([`DetectorConfig::light_correction`]).
     correction: Correction,
+    /// Light corrections a frame needed whose tables were not compiled yet (deferred classifiers
+    /// only), since the last [`Detector::take_wanted_corrections`].
+    wanted: Corrections,
     /// Judges every refined candidate.
     verifier: Arc<Verifier>,
     /// The radii the ball can have (full-frame pixels), when its size and range are known.
@@ -277,6 +280,7 @@ impl Detector {
             morph: BitScratch::default(),
             mask_tables: Default::default(),
             correction: Correction::NONE,
+            wanted: Corrections::EMPTY,
             verifier: Arc::new(Verifier::bundled()),
             radius_band: None,
             scratch: Scratch::default(),
@@ -341,7 +345,7 @@ impl Detector {
 
     /// Chooses the light correction for this frame from its white patch. When the variants' tables
     /// are compiled elsewhere ([`Classifier::defer_corrections`], on the board), a correction is used
-    /// only once its tables are ready, and asked for until then.
+    /// only once its tables are ready, and wanted until then ([`Detector::take_wanted_corrections`]).
     fn correct_light(&mut self, img: &Image) {
         let c = Correction::for_patch(white::white_patch(img));
         let space = img.format.colour_space();
@@ -349,9 +353,16 @@ impl Detector {
             || self.classifier.corrections_wait
             || self.classifier.corrected(c).is_ready(space);
         if !ready {
-            self.classifier.request(c);
+            self.wanted.insert(c);
         }
         self.correction = if ready { c } else { Correction::NONE };
+    }
+
+    /// The light corrections frames needed since the last call whose tables are not compiled yet
+    /// (with a classifier after [`Classifier::defer_corrections`]), for the caller to have them
+    /// compiled elsewhere; until then those frames are classified uncorrected.
+    pub fn take_wanted_corrections(&mut self) -> Corrections {
+        std::mem::take(&mut self.wanted)
     }
 
     /// The settings.
@@ -984,12 +995,12 @@ mod detect_tests {
         let warm = lit_ball([1.08, 0.95, 0.78]);
         assert_eq!(det.detect(&warm, &mut NoProbe), None, "not yet corrected");
         assert_eq!(det.correction(), Correction::NONE);
-        let asked = compiler.take_requests();
+        let asked: Vec<Correction> = det.take_wanted_corrections().into_iter().collect();
         assert_eq!(asked.len(), 1, "{asked:?}");
         assert!(asked[0].warm >= 2, "{asked:?}");
         assert!(
-            compiler.take_requests().is_empty(),
-            "a request is taken once"
+            det.take_wanted_corrections().is_empty(),
+            "a wanted correction is taken once"
         );
         compiler
             .corrected(asked[0])

@@ -176,9 +176,98 @@ impl Correction {
     }
 }
 
+/// A set of light corrections, one bit per [`Correction::index`]: a plain value, copied, never
+/// shared between threads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Corrections(u32);
+
+const _: () = assert!(Correction::COUNT <= 32, "one bit per correction in a u32");
+
+impl Corrections {
+    /// The empty set.
+    pub const EMPTY: Corrections = Corrections(0);
+
+    /// Adds `c`.
+    pub fn insert(&mut self, c: Correction) {
+        self.0 |= 1 << c.index();
+    }
+
+    /// Whether `c` is in the set.
+    pub fn contains(self, c: Correction) -> bool {
+        self.0 & (1 << c.index()) != 0
+    }
+
+    /// Whether the set is empty.
+    pub fn is_empty(self) -> bool {
+        self.0 == 0
+    }
+
+    /// The corrections of this set that are not in `other`.
+    pub fn without(self, other: Corrections) -> Corrections {
+        Corrections(self.0 & !other.0)
+    }
+
+    /// This set and `other` together.
+    pub fn union(self, other: Corrections) -> Corrections {
+        Corrections(self.0 | other.0)
+    }
+}
+
+impl IntoIterator for Corrections {
+    type Item = Correction;
+    type IntoIter = CorrectionsIter;
+
+    fn into_iter(self) -> CorrectionsIter {
+        CorrectionsIter {
+            bits: self.0,
+            at: 0,
+        }
+    }
+}
+
+/// The corrections of a [`Corrections`] set, in index order.
+#[derive(Debug, Clone)]
+pub struct CorrectionsIter {
+    bits: u32,
+    at: usize,
+}
+
+impl Iterator for CorrectionsIter {
+    type Item = Correction;
+
+    fn next(&mut self) -> Option<Correction> {
+        while self.at < Correction::COUNT {
+            let i = self.at;
+            self.at += 1;
+            if self.bits & (1 << i) != 0 {
+                return Some(Correction::from_index(i));
+            }
+        }
+        None
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_corrections_set_holds_each_correction_once_in_index_order() {
+        let mut set = Corrections::EMPTY;
+        let (a, b) = (Correction::from_index(5), Correction::from_index(2));
+        set.insert(a);
+        set.insert(b);
+        set.insert(a);
+        assert!(set.contains(a) && set.contains(b) && !set.contains(Correction::NONE));
+        assert_eq!(set.into_iter().collect::<Vec<_>>(), vec![b, a]);
+        let mut only_b = Corrections::EMPTY;
+        only_b.insert(b);
+        assert_eq!(set.without(only_b).into_iter().collect::<Vec<_>>(), vec![a]);
+        assert_eq!(only_b.union(set), set);
+        let mut all = Corrections::EMPTY;
+        (0..Correction::COUNT).for_each(|i| all.insert(Correction::from_index(i)));
+        assert_eq!(all.into_iter().count(), Correction::COUNT);
+    }
     use crate::vision::image::PixelFormat;
 
     /// A frame of grey steps (dark to light) with a pink disc in the middle, under light that
