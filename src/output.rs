@@ -1,4 +1,5 @@
-//! The per-frame record written by `balltrack track` (CSV header starts `frame,source,t_us,detected,x,y,r,score`).
+//! The per-frame record written by `balltrack track` (CSV header starts `frame,source,t_us,detected,x,y,r,score`),
+//! and the vision columns it shares with the onboard loop's `frames.csv` ([`VisionColumns`]).
 
 use crate::tracking::TrackResult;
 use serde::Serialize;
@@ -46,6 +47,51 @@ pub fn round2(v: f32) -> f32 {
     (v * 100.0).round() / 100.0
 }
 
+/// Scores and probabilities are logged to three decimals.
+fn round3(v: f32) -> f32 {
+    (v * 1000.0).round() / 1000.0
+}
+
+/// What the tracker made of a frame, as every per-frame log writes it (`track`'s CSV and `run`'s
+/// frames.csv), rounded once here.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VisionColumns {
+    /// 1 when the detector reported the ball.
+    pub detected: u8,
+    /// The best estimate of the centre and radius (filtered; the raw detection for stills), px.
+    pub estimate: Option<[f32; 3]>,
+    /// The unfiltered detection, px.
+    pub raw: Option<[f32; 3]>,
+    /// The detector's hand-made confidence.
+    pub score: Option<f32>,
+    /// The verifier's probability.
+    pub p_ball: Option<f32>,
+    /// The tracker state (`still` for stills).
+    pub state: &'static str,
+    /// The light correction's warm cast.
+    pub warm_cast: f32,
+    /// The light correction's gain.
+    pub gain: f32,
+}
+
+impl VisionColumns {
+    /// The columns of a processed frame. With `stills`, the raw detection is the estimate.
+    pub fn of(res: &TrackResult, stills: bool) -> Self {
+        let raw = res.raw.map(|c| [c.x, c.y, c.r].map(round2));
+        let filtered = res.filtered.map(|s| [s.x, s.y, s.r].map(round2));
+        VisionColumns {
+            detected: raw.is_some() as u8,
+            estimate: if stills { raw } else { filtered },
+            raw,
+            score: res.raw.map(|c| round3(c.score)),
+            p_ball: res.p_ball.map(round3),
+            state: if stills { "still" } else { res.state.name() },
+            warm_cast: round2(res.correction.warm_cast() as f32),
+            gain: round2(res.correction.gain() as f32),
+        }
+    }
+}
+
 impl TrackRecord {
     /// The record of a processed frame. With `stills`, the raw detection is reported as the estimate.
     pub fn from_result(
@@ -55,28 +101,23 @@ impl TrackRecord {
         res: &TrackResult,
         stills: bool,
     ) -> Self {
-        let raw = res.raw;
-        let est = if stills {
-            raw.map(|c| (c.x, c.y, c.r))
-        } else {
-            res.filtered.map(|s| (s.x, s.y, s.r))
-        };
+        let v = VisionColumns::of(res, stills);
         TrackRecord {
             frame,
             source: source.to_string(),
             t_us,
-            detected: raw.is_some() as u8,
-            x: est.map(|e| round2(e.0)),
-            y: est.map(|e| round2(e.1)),
-            r: est.map(|e| round2(e.2)),
-            score: raw.map(|c| (c.score * 1000.0).round() / 1000.0),
-            p_ball: res.p_ball.map(|p| (p * 1000.0).round() / 1000.0),
-            state: if stills { "still" } else { res.state.name() },
-            raw_x: raw.map(|c| round2(c.x)),
-            raw_y: raw.map(|c| round2(c.y)),
-            raw_r: raw.map(|c| round2(c.r)),
-            warm_cast: Some(round2(res.correction.warm_cast() as f32)),
-            gain: Some(round2(res.correction.gain() as f32)),
+            detected: v.detected,
+            x: v.estimate.map(|e| e[0]),
+            y: v.estimate.map(|e| e[1]),
+            r: v.estimate.map(|e| e[2]),
+            score: v.score,
+            p_ball: v.p_ball,
+            state: v.state,
+            raw_x: v.raw.map(|c| c[0]),
+            raw_y: v.raw.map(|c| c[1]),
+            raw_r: v.raw.map(|c| c[2]),
+            warm_cast: Some(v.warm_cast),
+            gain: Some(v.gain),
             error: None,
         }
     }

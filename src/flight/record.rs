@@ -2,7 +2,7 @@
 //! rangefinder reading (`laser.csv`). The field order is the column order of the logs.
 
 use crate::geometry::Located;
-use crate::output::round2;
+use crate::output::VisionColumns;
 use crate::tracking::TrackResult;
 use gimbal::rangefinder::Reading;
 use serde::Serialize;
@@ -139,6 +139,7 @@ impl FrameRecord {
     /// The record of a frame.
     pub fn new(f: &FrameFacts) -> FrameRecord {
         let (res, pos) = (f.track, f.position);
+        let v = VisionColumns::of(res, false);
         let cam = |i: usize| pos.map(|p| p.located.camera.mean[i]);
         let body = |i: usize| pos.map(|p| p.located.body.mean[i]);
         let cov = |i: usize, j: usize| pos.map(|p| p.located.body.cov[(i, j)]);
@@ -146,15 +147,15 @@ impl FrameRecord {
             frame: f.frame,
             t_us: f.t_us,
             mono_us: f.mono_us,
-            state: res.state.name(),
-            detected: res.raw.is_some() as u8,
-            x: res.filtered.map(|s| round2(s.x)),
-            y: res.filtered.map(|s| round2(s.y)),
-            r: res.filtered.map(|s| round2(s.r)),
-            raw_x: res.raw.map(|c| round2(c.x)),
-            raw_y: res.raw.map(|c| round2(c.y)),
-            raw_r: res.raw.map(|c| round2(c.r)),
-            score: res.raw.map(|c| c.score),
+            state: v.state,
+            detected: v.detected,
+            x: v.estimate.map(|e| e[0]),
+            y: v.estimate.map(|e| e[1]),
+            r: v.estimate.map(|e| e[2]),
+            raw_x: v.raw.map(|c| c[0]),
+            raw_y: v.raw.map(|c| c[1]),
+            raw_r: v.raw.map(|c| c[2]),
+            score: v.score,
             pan_deg: f.pan_deg,
             tilt_deg: f.tilt_deg,
             on_target: f.on_target as u8,
@@ -179,9 +180,9 @@ impl FrameRecord {
             body_cov_yy: cov(1, 1),
             body_cov_yz: cov(1, 2),
             body_cov_zz: cov(2, 2),
-            warm_cast: round2(res.correction.warm_cast() as f32),
-            gain: round2(res.correction.gain() as f32),
-            p_ball: res.p_ball.map(|p| (p * 1000.0).round() / 1000.0),
+            warm_cast: v.warm_cast,
+            gain: v.gain,
+            p_ball: v.p_ball,
             range_consistent: res.range_consistent.map(u8::from),
         }
     }
@@ -222,5 +223,83 @@ impl LaserRecord {
             index,
             pixhawk_us: pixhawk_us(t_us),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::output::TrackRecord;
+    use crate::tracking::TrackState;
+    use crate::vision::circle::Circle;
+    use crate::vision::filter::BallState;
+    use crate::vision::image::Rect;
+    use crate::vision::white::Correction;
+
+    fn result() -> TrackResult {
+        let c = Circle {
+            x: 100.123,
+            y: 50.987,
+            r: 12.345,
+            score: 0.87654,
+            support: 0.9,
+            coverage: 0.8,
+            fill: 0.95,
+            ring: 0.0,
+            pinkness: 2.0,
+            purity: 0.9,
+            roundness: 0.8,
+            p_ball: 0.98765,
+        };
+        TrackResult {
+            state: TrackState::Track,
+            raw: Some(c),
+            filtered: Some(BallState {
+                x: 101.456,
+                y: 51.111,
+                r: 12.5,
+                vx: 1.0,
+                vy: 0.0,
+                vr: 0.0,
+            }),
+            searched: Rect {
+                x: 0,
+                y: 0,
+                w: 640,
+                h: 480,
+            },
+            correction: Correction { warm: 2, gain: 1 },
+            p_ball: Some(0.98765),
+            best: Some(c),
+            range_consistent: None,
+        }
+    }
+
+    #[test]
+    fn track_and_run_log_a_frame_with_the_same_vision_columns() {
+        let res = result();
+        let t = TrackRecord::from_result(3, "f.jpg", 100, &res, false);
+        let facts = FrameFacts {
+            frame: 3,
+            t_us: 100,
+            mono_us: 7,
+            track: &res,
+            pan_deg: 0.0,
+            tilt_deg: 0.0,
+            on_target: false,
+            laser: None,
+            mount_m: None,
+            pixhawk_zero_us: None,
+            position: None,
+        };
+        let f = FrameRecord::new(&facts);
+        assert_eq!((t.x, t.y, t.r), (f.x, f.y, f.r));
+        assert_eq!((t.raw_x, t.raw_y, t.raw_r), (f.raw_x, f.raw_y, f.raw_r));
+        assert_eq!((t.score, t.p_ball, t.state), (f.score, f.p_ball, f.state));
+        assert_eq!((t.warm_cast, t.gain), (Some(f.warm_cast), Some(f.gain)));
+        assert_eq!(f.x, Some(101.46), "filtered, two decimals");
+        assert_eq!(f.raw_r, Some(12.35));
+        assert_eq!(f.score, Some(0.877), "three decimals");
+        assert_eq!(f.p_ball, Some(0.988));
     }
 }
