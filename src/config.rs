@@ -8,11 +8,20 @@ use crate::vision::detect::DetectorConfig;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
+mod check;
+mod error;
+mod lens;
+mod paths;
+pub use error::{chain, ConfigError, Problem};
+pub use lens::LensConfig;
+pub use paths::PathSetting;
+
 /// Where frames come from.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct CameraConfig {
-    /// A recording directory, image directory or MJPEG file to replay (V4L2 capture is not built yet).
+    /// A recording directory, image directory or MJPEG file to replay when `device` is not set;
+    /// empty = none.
     pub input: PathBuf,
     /// Replay at the recording's own pace (as a camera would deliver it) instead of as fast as possible.
     pub realtime: bool,
@@ -33,12 +42,14 @@ pub struct CameraConfig {
     /// Camera controls by their driver names (`v4l2-ctl -l`), set at every open, e.g.
     /// `{ "Exposure, Auto" = 1, "Exposure (Absolute)" = 100, "Focus, Auto" = 0 }`.
     pub controls: std::collections::BTreeMap<String, i64>,
+    /// The lens (focal lengths, principal point) for the pointing geometry; default the C920's.
+    pub lens: LensConfig,
 }
 
 impl Default for CameraConfig {
     fn default() -> Self {
         CameraConfig {
-            input: PathBuf::from("tests/data/sunny_sample"),
+            input: PathBuf::new(),
             realtime: false,
             loops: 1,
             device: None,
@@ -48,6 +59,7 @@ impl Default for CameraConfig {
             fps: 30,
             newest: true,
             controls: Default::default(),
+            lens: LensConfig::default(),
         }
     }
 }
@@ -222,76 +234,74 @@ pub struct Config {
 }
 
 impl Config {
-    /// Reads and parses a config file; relative paths in it are taken relative to the file.
+    /// Reads and parses a config file. A relative path written in it is relative to the file's
+    /// directory (see [`PathSetting`] for the rule).
     ///
     /// # Errors
-    /// A message naming the file, and the key and line of a parse error.
-    pub fn load(path: &Path) -> Result<Self, String> {
-        let bytes = read_small_file(path, "config", 1)?;
-        let text = String::from_utf8(bytes)
-            .map_err(|e| format!("cannot read config {}: {e}", path.display()))?;
-        let mut c: Config =
-            toml::from_str(&text).map_err(|e| format!("config {}: {e}", path.display()))?;
-        let base = path.parent().unwrap_or(Path::new("."));
-        let fix = |p: &mut PathBuf| {
-            if p.is_relative() && !p.as_os_str().is_empty() {
-                *p = base.join(&*p);
-            }
-        };
-        fix(&mut c.camera.input);
-        fix(&mut c.log.dir);
-        if let Some(m) = c.model.as_mut() {
-            fix(m);
-        }
-        if let Some(m) = c.lut.as_mut() {
-            fix(m);
-        }
-        if let Some(m) = c.verifier.as_mut() {
-            fix(m);
-        }
-        Ok(c)
+    /// [`ConfigError`] naming the file; a parse error also names the key and line.
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        Self::load_with_paths(path).map(|(c, _)| c)
     }
 
-    /// Every problem, each with its key.
-    pub fn problems(&self) -> Vec<String> {
-        let mut p = Vec::new();
+    /// [`Config::load`], with every path setting that is set, as it will be used.
+    ///
+    /// # Errors
+    /// As [`Config::load`].
+    pub fn load_with_paths(path: &Path) -> Result<(Self, Vec<PathSetting>), ConfigError> {
+        let bytes = read_small_file(path, "config", 1)?;
+        let text = String::from_utf8(bytes).map_err(|source| ConfigError::NotText {
+            path: path.into(),
+            source,
+        })?;
+        let parse = |source| ConfigError::Parse {
+            path: path.into(),
+            source: Box::new(source),
+        };
+        let table: toml::Table = toml::from_str(&text).map_err(parse)?;
+        let mut c: Config = toml::from_str(&text).map_err(parse)?;
+        let base = match path.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p,
+            _ => Path::new("."),
+        };
+        let paths = paths::resolve(&mut c, &table, base);
+        Ok((c, paths))
+    }
+
+    /// Every problem, each under its key.
+    pub fn problems(&self) -> Vec<Problem> {
+        let mut p: Vec<Problem> = Vec::new();
         if let Err(e) = self.detector.validate() {
-            p.push(e);
+            p.push(e.into());
         }
         if let Some(Err(e)) = self.ball.map(|b| b.validate()) {
-            p.push(e);
+            p.push(e.into());
         }
-        if let Some(Err(e)) = self
-            .verifier
-            .as_deref()
-            .map(crate::vision::verifier::Verifier::load)
-        {
-            p.push(format!("verifier: {e}"));
+        if let Some(v) = self.verifier.as_deref() {
+            if let Err(e) = crate::vision::verifier::Verifier::load(v) {
+                p.push(Problem::new("verifier", "cannot be used").caused_by(e));
+            }
         }
         if let Err(e) = self.tracker.filter.validate() {
-            p.push(e);
+            p.push(e.into());
         }
         if let Err(e) = self.controller.validate() {
-            p.push(e);
+            p.push(e.into());
         }
         for (k, c) in [
             ("pan_servo", &self.pan_servo),
             ("tilt_servo", &self.tilt_servo),
         ] {
             if let Err(e) = c.validate() {
-                p.push(format!("{k}: {e}"));
+                p.push(Problem::new(k, e.to_string()));
             }
         }
-        if self.camera.device.is_none() && !self.camera.input.exists() {
-            p.push(format!(
-                "camera.input: {} does not exist",
-                self.camera.input.display()
-            ));
-        }
-        match load_classifier(self.model.as_deref(), self.lut.as_deref()) {
-            Err(e) if self.lut.is_some() => p.push(format!("model/lut: {e}")),
-            Err(e) => p.push(format!("model: {e}")),
-            Ok(_) => {}
+        if let Err(e) = load_classifier(self.model.as_deref(), self.lut.as_deref()) {
+            let key = if self.lut.is_some() {
+                "model/lut"
+            } else {
+                "model"
+            };
+            p.push(Problem::new(key, "cannot be used").caused_by(e));
         }
         let l = &self.locate;
         if ![
@@ -303,74 +313,88 @@ impl Config {
         .iter()
         .all(|v| v.is_finite() && *v > 0.0)
         {
-            p.push("locate: sigma_px, sigma_laser_m, baseline_m and baseline_sigma_frac must be positive numbers".into());
+            p.push("locate: sigma_px, sigma_laser_m, baseline_m and baseline_sigma_frac must be positive numbers".to_string().into());
         }
         if self.pwm.watchdog_ms != 0 && !(200..=60_000).contains(&self.pwm.watchdog_ms) {
             p.push(format!(
                 "pwm.watchdog_ms = {}: 0 (off) or 200 ..= 60000 (longer than the camera timeout of 500 ms plus a reopen)",
                 self.pwm.watchdog_ms
-            ));
+            ).into());
         }
         if self.log.flush_ms == 0 || self.log.flush_ms > 10_000 {
-            p.push(format!(
-                "log.flush_ms must be 1..10000, got {}",
-                self.log.flush_ms
-            ));
+            p.push(format!("log.flush_ms must be 1..10000, got {}", self.log.flush_ms).into());
         }
         if self.log.keep_files == 0 || self.log.rotate_mb == 0 {
-            p.push("log.rotate_mb and log.keep_files must be >= 1".into());
+            p.push(Problem::new(
+                "log",
+                "log.rotate_mb and log.keep_files must be >= 1",
+            ));
         }
         if self.sync.enabled && (self.sync.frames < 6 || !self.sync.delay_ms.is_finite()) {
-            p.push("sync.frames must be >= 6 and sync.delay_ms a number".into());
+            p.push(Problem::new(
+                "sync",
+                "sync.frames must be >= 6 and sync.delay_ms a number",
+            ));
         }
         if self.log.queue == 0 {
-            p.push("log.queue must be >= 1".into());
-        }
-        if self.laser.mode != LaserMode::Off && self.laser.port.is_empty() {
-            p.push("laser.port is empty but laser.mode is not \"off\"".into());
+            p.push(Problem::new("log.queue", "must be >= 1"));
         }
         if self.laser.driver.shot_timeout_ms == 0 {
-            p.push("laser.shot_timeout_ms must be > 0".into());
+            p.push(Problem::new("laser.shot_timeout_ms", "must be > 0"));
         }
+        check::more_problems(self, &mut p);
         p
+    }
+
+    /// The laser will be used: a mode other than `off` and a port (empty = no laser).
+    pub fn laser_in_use(&self) -> bool {
+        self.laser.mode != LaserMode::Off && !self.laser.port.is_empty()
     }
 }
 
 /// The bytes of a file that must be a regular file of at most `max_mib` MiB (a device such as
 /// /dev/zero would never end, a huge file would fill the memory); `what` names it in errors.
-fn read_small_file(path: &Path, what: &str, max_mib: u64) -> Result<Vec<u8>, String> {
-    let meta = std::fs::metadata(path)
-        .map_err(|e| format!("cannot read {what} {}: {e}", path.display()))?;
+fn read_small_file(path: &Path, what: &'static str, max_mib: u64) -> Result<Vec<u8>, ConfigError> {
+    let read = |source| ConfigError::Read {
+        what,
+        path: path.into(),
+        source,
+    };
+    let meta = std::fs::metadata(path).map_err(read)?;
     if !meta.is_file() || meta.len() > max_mib << 20 {
-        return Err(format!(
-            "{what} {} is not a regular file of at most {max_mib} MiB",
-            path.display()
-        ));
+        return Err(ConfigError::NotASmallFile {
+            what,
+            path: path.into(),
+            max_mib,
+        });
     }
-    std::fs::read(path).map_err(|e| format!("cannot read {what} {}: {e}", path.display()))
+    std::fs::read(path).map_err(read)
 }
 
 /// The colour classifier from a model file (or the bundled 2015 model) and, optionally, a table file
 /// compiled from it (checked: a table built from another model is refused, never used).
 ///
 /// # Errors
-/// A message naming the file and what is wrong.
+/// [`ConfigError`] naming the file, with what is wrong as its source.
 pub fn load_classifier(
     model: Option<&Path>,
     lut: Option<&Path>,
-) -> Result<crate::vision::detect::Classifier, String> {
+) -> Result<crate::vision::detect::Classifier, ConfigError> {
     use crate::vision::{detect::Classifier, lut::tables_from_bytes, svm};
     let m = match model {
-        Some(p) => svm::SvmModel::load(p).map_err(|e| e.to_string())?,
+        Some(p) => svm::SvmModel::load(p).map_err(ConfigError::Model)?,
         None => svm::default_model(),
     };
     let c = match lut {
         None => Classifier::new(m),
         Some(path) => {
+            let table = |source| ConfigError::Table {
+                path: path.into(),
+                source,
+            };
             let bytes = read_small_file(path, "colour table file", 4)?;
-            let tables = tables_from_bytes(&bytes, Some(&m))
-                .map_err(|e| format!("{}: {e}", path.display()))?;
-            Classifier::with_tables(m, tables).map_err(|e| format!("{}: {e}", path.display()))?
+            let tables = tables_from_bytes(&bytes, Some(&m)).map_err(table)?;
+            Classifier::with_tables(m, tables).map_err(table)?
         }
     };
     // The bundled model comes with its bundled confirming model (see `Classifier::bundled`),
@@ -392,11 +416,13 @@ mod tests {
         )
         .unwrap();
         let p = c.problems();
-        assert!(p.iter().any(|m| m.starts_with("ball.range_m")), "{p:?}");
-        assert!(p.iter().any(|m| m.starts_with("verifier:")), "{p:?}");
+        assert!(p.iter().any(|m| m.key == "ball.range_m"), "{p:?}");
+        let v = p.iter().find(|m| m.key == "verifier").expect("verifier");
+        // The cause is kept: the verifier's own error, with the path.
+        assert!(chain(v).contains("/no/such/verifier.json"), "{}", chain(v));
         let ok: Config =
             toml::from_str("[ball]\ndiameter_m = 0.3\nrange_m = [5.0, 30.0]\n").unwrap();
-        assert!(!ok.problems().iter().any(|m| m.starts_with("ball")));
+        assert!(!ok.problems().iter().any(|m| m.key.starts_with("ball")));
     }
 
     #[test]
@@ -406,10 +432,10 @@ mod tests {
             "/firmware/balltrack.toml"
         ));
         let c = Config::load(path).unwrap();
-        let problems: Vec<String> = c
+        let problems: Vec<Problem> = c
             .problems()
             .into_iter()
-            .filter(|p| !p.starts_with("camera.input"))
+            .filter(|p| p.key != "camera.input")
             .collect();
         assert!(problems.is_empty(), "{problems:?}");
         assert_eq!(c.pwm.root, PathBuf::from("/sys"));
@@ -421,20 +447,78 @@ mod tests {
         let f = dir.path().join("bad.toml");
         std::fs::write(&f, "[pan_servo]\nmin_deg = 10.0\nmax_deg = -10.0\n[controller]\nkp = -1.0\n[log]\nflush_ms = 0\n[laser]\nmode = \"single\"\n").unwrap();
         let c = Config::load(&f).unwrap();
-        let p = c.problems().join("\n");
-        for key in [
-            "pan_servo",
-            "controller",
-            "log.flush_ms",
-            "laser.port",
-            "camera.input",
-        ] {
+        let p: Vec<String> = c.problems().iter().map(|p| chain(p)).collect();
+        let p = p.join("\n");
+        for key in ["pan_servo", "controller", "log.flush_ms", "camera.input"] {
             assert!(p.contains(key), "{key} missing in {p}");
         }
         std::fs::write(&f, "[camera]\nrealtime = \"yes\"\n").unwrap();
-        let e = Config::load(&f).unwrap_err();
+        let e = chain(&Config::load(&f).unwrap_err());
         assert!(e.contains("realtime") && e.contains("line"), "{e}");
         std::fs::write(&f, "[camera]\nspeed = 3\n").unwrap();
-        assert!(Config::load(&f).unwrap_err().contains("speed"));
+        assert!(chain(&Config::load(&f).unwrap_err()).contains("speed"));
+    }
+
+    /// The keys of a config's problems.
+    fn keys(text: &str) -> Vec<String> {
+        let mut c: Config = toml::from_str(text).unwrap();
+        c.camera.input = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+        c.problems().into_iter().map(|p| p.key).collect()
+    }
+
+    #[test]
+    fn nonsensical_values_are_problems_under_their_keys() {
+        for (text, key) in [
+            ("[camera]\nwidth = 0\n", "camera.width"),
+            ("[camera]\nheight = 100000\n", "camera.height"),
+            ("[camera]\nfps = 0\n", "camera.fps"),
+            ("[camera]\nwidth = 641\n", "camera.width"),
+            (
+                "[camera.lens]\nfocal_px = [0.0, 1.0]\n",
+                "camera.lens.focal_px",
+            ),
+            ("[controller]\nkp = nan\n", "controller"),
+            (
+                "[controller]\npan_limits_deg = [-60.0, 60.0]\n",
+                "controller.pan_limits_deg",
+            ),
+            (
+                "[controller]\ntilt_limits_deg = [10.0, -10.0]\n",
+                "controller.tilt_limits_deg",
+            ),
+            ("[tilt_servo]\nmax_deg = 150.0\n", "tilt_servo"),
+            ("[mounting]\nrange_offset_mm = inf\n", "mounting"),
+            ("[sync]\nled_roi = [0, 0, 0, 16]\n", "sync.led_roi"),
+            ("[laser]\nbaud = 0\n", "laser.baud"),
+            ("[laser]\nmax_age_ms = 0\n", "laser.max_age_ms"),
+        ] {
+            let k = keys(text);
+            assert!(k.iter().any(|k| k == key), "{text}: {k:?}");
+        }
+        assert_eq!(keys(""), Vec::<String>::new());
+    }
+
+    #[test]
+    fn an_empty_laser_port_means_no_laser_not_a_problem() {
+        assert_eq!(
+            keys("[laser]\nmode = \"single\"\nport = \"\"\n"),
+            Vec::<String>::new()
+        );
+        let c: Config = toml::from_str("[laser]\nmode = \"single\"\n").unwrap();
+        assert!(!c.laser_in_use());
+        let c: Config = toml::from_str("[laser]\nport = \"/dev/ttyS1\"\n").unwrap();
+        assert!(c.laser_in_use());
+    }
+
+    #[test]
+    fn a_config_error_keeps_its_cause() {
+        let e = Config::load(Path::new("/no/such/balltrack.toml")).unwrap_err();
+        let ConfigError::Read { source, .. } = &e else {
+            panic!("{e:?}")
+        };
+        assert_eq!(source.kind(), std::io::ErrorKind::NotFound);
+        let e = load_classifier(Some(Path::new("/no/such/model.json")), None).unwrap_err();
+        assert!(matches!(e, ConfigError::Model(_)), "{e:?}");
+        assert!(chain(&e).contains("/no/such/model.json"), "{}", chain(&e));
     }
 }

@@ -26,12 +26,14 @@ use std::time::{Duration, Instant};
 #[derive(Debug, thiserror::Error)]
 pub enum PwmError {
     /// No PWM chip under the sysfs root belongs to the device address.
-    #[error("no PWM chip for device {address} under {root}: the pin is not set to PWM (run `config-pin P9_14 pwm` / `config-pin P9_21 pwm`, or load the EHRPWM overlay in /boot/uEnv.txt)")]
+    #[error("no PWM chip for device {address} under {root}: {hint}")]
     ChipNotFound {
         /// The device address looked for (e.g. `48302200`).
         address: String,
         /// Where it was looked for.
         root: PathBuf,
+        /// What to do: on `/sys`, set the pin to PWM; under another root, what that tree lacks.
+        hint: &'static str,
     },
     /// The chip has no such channel.
     #[error("PWM chip {chip} has {npwm} channels, no channel {channel}")]
@@ -205,7 +207,20 @@ pub fn find_chip(root: &Path, address: &str) -> Result<PathBuf, PwmError> {
         .ok_or_else(|| PwmError::ChipNotFound {
             address: address.into(),
             root: root.into(),
+            hint: chip_hint(root),
         })
+}
+
+/// What to do about a missing chip: on the board's `/sys` the pin is not muxed; under any other root
+/// (a fake tree or a test rig) the tree is missing or lacks that chip.
+fn chip_hint(root: &Path) -> &'static str {
+    if root == Path::new("/sys") {
+        "the pin is not set to PWM (run `config-pin P9_14 pwm` / `config-pin P9_21 pwm`, or load the EHRPWM overlay in /boot/uEnv.txt)"
+    } else if !root.join("class/pwm").is_dir() {
+        "that directory is not a sysfs tree (it has no class/pwm; `balltrack gimbal --pwm-root DIR --make-fake-tree` makes a fake one, the board's is /sys)"
+    } else {
+        "this tree has no chip at that address (a fake tree from --make-fake-tree has 48302200 and 48300200)"
+    }
 }
 
 /// One channel of a sysfs PWM chip.
@@ -627,7 +642,13 @@ mod tests {
         let t = tempfile::tempdir().unwrap();
         let e = SysfsPwm::open(t.path(), "48302200", 0, Duration::from_millis(10)).unwrap_err();
         assert!(matches!(e, PwmError::ChipNotFound { .. }));
-        assert!(e.to_string().contains("config-pin P9_14 pwm"), "{e}");
+        // A root other than /sys is a fake tree or a rig: config-pin would not help there.
+        assert!(!e.to_string().contains("config-pin"), "{e}");
+        assert!(e.to_string().contains("no class/pwm"), "{e}");
+        assert!(chip_hint(Path::new("/sys")).contains("config-pin P9_14 pwm"));
+        std::fs::create_dir_all(t.path().join("class/pwm")).unwrap();
+        let e = SysfsPwm::open(t.path(), "48302200", 0, Duration::from_millis(10)).unwrap_err();
+        assert!(e.to_string().contains("no chip at that address"), "{e}");
         fake::add_chip(t.path(), "48302000", "48302200", 4, Naming::Plain, true).unwrap();
         let e = SysfsPwm::open(t.path(), "48302200", 5, Duration::from_millis(10)).unwrap_err();
         assert!(matches!(e, PwmError::NoChannel { npwm: 2, .. }), "{e}");

@@ -1,7 +1,7 @@
 //! `balltrack laser`: read the UT390B (single shots or rapid fire), and `balltrack laser-sim`, the
 //! simulator on a pseudo-terminal for trying it without the device.
 
-use anyhow::{anyhow, bail, Result};
+use anyhow::{bail, Result};
 use balltrack::flight::laser::POLL_PERIOD;
 use clap::{Args, Subcommand, ValueEnum};
 use gimbal::clock::{Clock, MonotonicClock};
@@ -54,7 +54,7 @@ fn print(r: &Reading) {
 const SIM_CHECK_PERIOD: Duration = Duration::from_millis(50);
 
 pub fn laser(args: &LaserArgs) -> Result<ExitCode> {
-    let port = open_port(&args.port).map_err(|e| anyhow!(e))?;
+    let port = open_port(&args.port)?;
     let mut dev = Ut390b::new(port, LaserConfig::default());
     let clock = MonotonicClock::default();
     let mut got = 0u32;

@@ -168,7 +168,7 @@ fn settings_of(a: &LocateArgs) -> Result<(usize, usize, Mounting, LocateSettings
         .with_context(|| format!("--size {}: expected WxH, e.g. 640x480", a.size))?;
     let (mounting, from_config): (Mounting, LocateSettings) = match &a.config {
         Some(p) => {
-            let c = Config::load(p).map_err(anyhow::Error::msg)?;
+            let c = Config::load(p)?;
             (c.mounting, c.locate)
         }
         None => (Mounting::default(), LocateSettings::default()),

@@ -19,8 +19,7 @@ pub struct Session {
 impl Session {
     pub fn new(args: &InputArgs) -> Result<Self> {
         let classifier =
-            balltrack::config::load_classifier(args.model.as_deref(), args.lut.as_deref())
-                .map_err(anyhow::Error::msg)?;
+            balltrack::config::load_classifier(args.model.as_deref(), args.lut.as_deref())?;
         let cfg = DetectorConfig {
             light_correction: !args.no_light_correction,
             ..DetectorConfig::default()

@@ -43,6 +43,13 @@ pub struct EvalArgs {
 pub fn track(args: &TrackArgs) -> Result<ExitCode> {
     let mut session = Session::new(&args.input)?;
     let mut src = open_source(&args.input)?;
+    let cut = src.cut_short();
+    if let Some(c) = cut {
+        eprintln!(
+            "balltrack: warning: recording {} is {c}; the rest is missing",
+            args.input.input.display()
+        );
+    }
     if let Some(dir) = &args.overlay {
         std::fs::create_dir_all(dir)
             .with_context(|| format!("creating --overlay directory {}", dir.display()))?;
@@ -78,8 +85,12 @@ pub fn track(args: &TrackArgs) -> Result<ExitCode> {
     )?;
     csv.flush().context("writing the CSV")?;
     bar.finish_and_clear();
+    let missing = match cut {
+        Some(c) => format!(", {} missing (recording cut short)", c.indexed - c.replayed),
+        None => String::new(),
+    };
     eprintln!(
-        "balltrack: {} frames, {} with the ball, {} skipped",
+        "balltrack: {} frames, {} with the ball, {} skipped{missing}",
         stats.frames, stats.detected, stats.skipped
     );
     if stats.frames > 0 && stats.skipped == stats.frames {

@@ -83,7 +83,7 @@ pub fn train_verifier(a: &VerifierArgs) -> Result<ExitCode> {
     );
     let mut det = Detector::new(
         DetectorConfig::default(),
-        balltrack::config::load_classifier(None, None).map_err(anyhow::Error::msg)?,
+        balltrack::config::load_classifier(None, None)?,
     );
     let bar = indicatif::ProgressBar::new(frames.len() as u64);
     let ds = build_dataset(&frames, &patches, &mut det, a.seed, |i| {

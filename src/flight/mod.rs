@@ -449,7 +449,7 @@ where
             .tracker
             .process_at(&frame.image, frame.valid, frame.t_us, &mut NoProbe);
         self.heartbeat.beat(self.clock.now(), Stage::Control);
-        let intr = Intrinsics::c920(width, height);
+        let intr = self.cfg.camera.lens.at(width, height);
         let on_target = self.point(&res, &intr, dt);
         self.on_target = on_target;
         Health::count(&self.health.frames);

@@ -14,7 +14,9 @@ mod source;
 pub mod turbo;
 
 pub use mjpeg::MjpegDecoder;
-pub use source::{DecodeOptions, Frame, FrameError, FrameSource, SourceError, DEFAULT_FRAME_US};
+pub use source::{
+    CutShort, DecodeOptions, Frame, FrameError, FrameSource, SourceError, DEFAULT_FRAME_US,
+};
 
 use crate::vision::image::{Image, PixelFormat};
 use std::path::{Path, PathBuf};

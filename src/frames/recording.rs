@@ -368,6 +368,13 @@ impl FrameSource for Recording {
     fn len_hint(&self) -> Option<usize> {
         Some(self.entries.len())
     }
+
+    fn cut_short(&self) -> Option<super::source::CutShort> {
+        (self.dropped > 0).then_some(super::source::CutShort {
+            replayed: self.entries.len(),
+            indexed: self.entries.len() + self.dropped,
+        })
+    }
 }
 
 /// Records from a capture session until `max_frames` frames (if given) or until `stop` is set:

@@ -92,6 +92,22 @@ pub trait FrameSource {
     fn capture_stats(&self) -> Option<gimbal::camera::CaptureStats> {
         None
     }
+    /// Frames the source's own index lists but cannot deliver (a recording cut short); `None` when
+    /// every listed frame is there.
+    fn cut_short(&self) -> Option<CutShort> {
+        None
+    }
+}
+
+/// A source that holds fewer frames than its index lists: a recording whose `frames.bin` or
+/// `index.csv` was cut off (a power cut while recording, a copy that stopped early).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("cut short: {replayed} of the {indexed} frames its index lists are there to replay")]
+pub struct CutShort {
+    /// Frames that replay.
+    pub replayed: usize,
+    /// Frames the index lists (complete or not).
+    pub indexed: usize,
 }
 
 /// The pixel format a source should decode into.

@@ -266,13 +266,26 @@ impl<P: Read + Write> Ut390b<P> {
     }
 }
 
+/// A serial port that could not be opened.
+#[derive(Debug, thiserror::Error)]
+#[error("cannot open rangefinder port {path} (is the user in group dialout? is UART1 enabled with config-pin P9_24 uart / P9_26 uart?)")]
+pub struct OpenPortError {
+    /// The device.
+    pub path: std::path::PathBuf,
+    /// The OS error.
+    pub source: std::io::Error,
+}
+
 /// Opens a serial device (or pseudo-terminal) at 115200 8N1 with a short read timeout.
 ///
 /// # Errors
-/// The port's error, naming the path and the usual fixes.
-pub fn open_port(path: &str) -> Result<tty::Tty, String> {
-    tty::Tty::open(std::path::Path::new(path), 115_200, Duration::from_millis(20))
-        .map_err(|e| format!("cannot open rangefinder port {path}: {e} (is the user in group dialout? is UART1 enabled with config-pin P9_24 uart / P9_26 uart?)"))
+/// [`OpenPortError`]: the port's error, naming the path and the usual fixes.
+pub fn open_port(path: &str) -> Result<tty::Tty, OpenPortError> {
+    let p = std::path::Path::new(path);
+    tty::Tty::open(p, 115_200, Duration::from_millis(20)).map_err(|source| OpenPortError {
+        path: p.into(),
+        source,
+    })
 }
 
 #[cfg(test)]
