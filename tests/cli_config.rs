@@ -1,0 +1,185 @@
+//! The configuration as a new user meets it (issue 20): where its paths point, what `config check`
+//! says, what `run` says it is driving, and a recording cut short. Each test runs the binary.
+
+mod common;
+
+use common::{balltrack, s, sample};
+use std::path::{Path, PathBuf};
+
+/// A fake BeagleBone PWM tree at `dir/name`.
+fn fake_tree(dir: &Path, name: &str) -> PathBuf {
+    let root = dir.join(name);
+    let (code, _, err) = balltrack(&[
+        "gimbal",
+        "--pwm-root",
+        s(&root),
+        "--make-fake-tree",
+        "center",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    root
+}
+
+#[test]
+fn relative_paths_written_in_a_config_are_relative_to_it_wherever_balltrack_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let conf_dir = dir.path().join("conf");
+    std::fs::create_dir(&conf_dir).unwrap();
+    fake_tree(&conf_dir, "sys");
+    std::os::unix::fs::symlink(sample(), conf_dir.join("rec")).unwrap();
+    let cfg = conf_dir.join("balltrack.toml");
+    std::fs::write(
+        &cfg,
+        "[camera]\ninput = \"rec\"\n[pwm]\nroot = \"sys\"\nwatchdog_ms = 0\n[laser]\nport = \"\"\n[log]\ndir = \"logs\"\n",
+    )
+    .unwrap();
+    // The tests run in the checkout, not in conf/: every path above is still found.
+    let (code, out, _) = balltrack(&["config", "check", s(&cfg)]);
+    assert_eq!(code, 0, "{out}");
+    for key in ["camera.input", "pwm.root"] {
+        let line = out.lines().find(|l| l.contains(key)).unwrap_or_default();
+        assert!(
+            line.contains(s(&conf_dir)) && line.ends_with(": exists"),
+            "{out}"
+        );
+    }
+    assert!(
+        out.contains("log.dir") && out.contains("missing (created at start)"),
+        "{out}"
+    );
+
+    let (code, _, err) = balltrack(&["run", "--config", s(&cfg)]);
+    assert_eq!(code, 0, "{err}");
+    assert!(conf_dir.join("logs/run-0001/frames.csv").is_file(), "{err}");
+    // It says what is real and what is not, and the empty port means no laser.
+    for said in [
+        "camera: a replay of",
+        "(41 frames, as fast as possible",
+        "servos: PWM under",
+        "not /sys",
+        "laser: none (laser.port is empty)",
+    ] {
+        assert!(err.contains(said), "{said} not in {err}");
+    }
+}
+
+#[test]
+fn a_config_that_sets_no_input_says_so_instead_of_naming_a_path_never_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("empty.toml");
+    std::fs::write(&cfg, "").unwrap();
+    let (code, out, _) = balltrack(&["config", "check", s(&cfg)]);
+    assert_eq!(code, 1, "{out}");
+    assert!(out.contains("camera.input: not set"), "{out}");
+    assert!(!out.contains("sunny_sample"), "{out}");
+    // The defaults are listed as such.
+    assert!(out.contains("pwm.root = /sys (default)"), "{out}");
+}
+
+#[test]
+fn nonsensical_values_fail_config_check_naming_the_field_and_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("bad.toml");
+    let text = format!(
+        "[camera]\ninput = \"{}\"\nwidth = 0\nfps = 0\n[controller]\npan_limits_deg = [-90.0, 90.0]\n[mounting]\nrange_offset_mm = nan\n",
+        s(&sample())
+    );
+    std::fs::write(&cfg, text).unwrap();
+    let (code, out, _) = balltrack(&["config", "check", s(&cfg)]);
+    assert_eq!(code, 1, "{out}");
+    for key in [
+        "camera.width = 0",
+        "camera.fps = 0",
+        "controller.pan_limits_deg",
+        "mounting",
+    ] {
+        let line = out.lines().find(|l| l.contains(key));
+        assert!(
+            line.is_some_and(|l| l.starts_with(&format!("{}: ", cfg.display()))),
+            "{key}: {out}"
+        );
+    }
+}
+
+#[test]
+fn a_missing_model_is_reported_with_its_cause() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("m.toml");
+    std::fs::write(
+        &cfg,
+        format!(
+            "model = \"nope.json\"\n[camera]\ninput = \"{}\"\n",
+            s(&sample())
+        ),
+    )
+    .unwrap();
+    let (code, out, _) = balltrack(&["config", "check", s(&cfg)]);
+    assert_eq!(code, 1, "{out}");
+    let line = out
+        .lines()
+        .find(|l| l.contains(": model"))
+        .unwrap_or_default();
+    // Resolved against the file, and the OS error behind it.
+    assert!(
+        line.contains(s(&dir.path().join("nope.json"))) && line.contains("No such file"),
+        "{out}"
+    );
+}
+
+#[test]
+fn a_custom_pwm_root_that_is_missing_gets_no_config_pin_hint() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("c.toml");
+    std::fs::write(
+        &cfg,
+        format!(
+            "[camera]\ninput = \"{}\"\n[pwm]\nroot = \"nosys\"\n[log]\ndir = \"logs\"\n",
+            s(&sample())
+        ),
+    )
+    .unwrap();
+    let (code, _, err) = balltrack(&["run", "--config", s(&cfg)]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains(s(&dir.path().join("nosys"))), "{err}");
+    assert!(!err.contains("config-pin"), "{err}");
+    assert!(err.contains("--make-fake-tree"), "{err}");
+}
+
+#[test]
+fn a_recording_cut_short_is_warned_about_once_with_counts() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("rec");
+    let (code, _, err) = balltrack(&[
+        "convert",
+        "--input",
+        s(&sample()),
+        "--out",
+        s(&rec),
+        "--format",
+        "mjpeg",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    // Keep the payloads of the first 16 frames only (a copy that stopped early).
+    let index = std::fs::read_to_string(rec.join("index.csv")).unwrap();
+    let line = index.lines().nth(16).unwrap();
+    let f: Vec<u64> = line.split(',').map(|v| v.parse().unwrap()).collect();
+    let data = std::fs::OpenOptions::new()
+        .write(true)
+        .open(rec.join("frames.bin"))
+        .unwrap();
+    data.set_len(f[2] + f[3]).unwrap();
+    let (code, _, err) = balltrack(&[
+        "track",
+        "--input",
+        s(&rec),
+        "--output",
+        s(&dir.path().join("t.csv")),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(err.matches("warning").count(), 1, "{err}");
+    assert!(err.contains("16 of the 41 frames"), "{err}");
+    assert!(
+        err.contains("16 frames") && err.contains("25 missing"),
+        "{err}"
+    );
+}
