@@ -21,6 +21,10 @@ pub type NumericRows = Vec<Vec<Option<f64>>>;
 /// A message when the file cannot be read, a record does not parse, or a column is missing.
 pub fn read_csv_columns(path: &Path, names: &[&str]) -> Result<(NumericRows, bool), String> {
     let (headers, rows, partial) = read_csv_log_with_headers(path)?;
+    if headers.is_empty() && rows.is_empty() {
+        // A log that never got a record (a run whose laser never fired) has no header either.
+        return Ok((Vec::new(), partial));
+    }
     let idx: Vec<usize> = names
         .iter()
         .map(|n| {
@@ -90,6 +94,17 @@ mod tests {
                 assert_eq!(&r[0], i.to_string().as_str());
             }
         }
+    }
+
+    #[test]
+    fn a_log_that_never_got_a_record_has_no_rows_rather_than_no_columns() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("laser.csv");
+        std::fs::write(&p, "").unwrap();
+        let (rows, partial) = read_csv_columns(&p, &["t_us", "distance_mm"]).unwrap();
+        assert!(rows.is_empty() && !partial);
+        std::fs::write(&p, "t_us,kind\n").unwrap();
+        assert!(read_csv_columns(&p, &["t_us", "distance_mm"]).is_err());
     }
 }
 

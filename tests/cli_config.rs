@@ -183,3 +183,30 @@ fn a_recording_cut_short_is_warned_about_once_with_counts() {
         "{err}"
     );
 }
+
+/// The README's desktop recipe, as written: the laser fires with the gate off (the script's
+/// default), and never with the shipped default, which a replay never satisfies.
+#[cfg(not(target_arch = "arm"))]
+#[test]
+fn the_desktop_run_recipe_fires_the_laser_only_with_the_gate_off() {
+    let dir = tempfile::tempdir().unwrap();
+    for (gate, fired) in [("false", true), ("true", false)] {
+        let work = dir.path().join(gate);
+        let out = std::process::Command::new(common::repo().join("scripts/desktop-run.sh"))
+            .arg(&work)
+            .env("BALLTRACK", env!("CARGO_BIN_EXE_balltrack"))
+            .env("GATE_ON_TARGET", gate)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{err}");
+        assert!(
+            err.contains(&format!("laser.gate_on_target = {gate}")),
+            "{err}"
+        );
+        let run = work.join("logs/run-0001");
+        assert!(run.join("flight.svg").is_file(), "{err}");
+        let laser = std::fs::read_to_string(run.join("laser.csv")).unwrap();
+        assert_eq!(laser.contains(",distance,"), fired, "gate {gate}: {laser}");
+    }
+}

@@ -111,6 +111,15 @@ fn a_run_logs_every_frame_moves_the_servos_reads_the_laser_and_parks() {
     let (code, _, err) = balltrack(&["run", "--config", s(&cfg)]);
     assert_eq!(code, 0, "{err}");
     assert!(err.contains("\"parked\":true"), "{err}");
+    // It said what it drives: a replay, a fake tree, the simulator's pty, and an ungated laser.
+    for said in [
+        "camera: a replay of",
+        "servos: PWM under",
+        "a pseudo-terminal",
+        "laser gate: off",
+    ] {
+        assert!(err.contains(said), "{said} not in {err}");
+    }
     let run = dir.path().join("logs/run-0001");
     let frames = rows(&run.join("frames.csv"));
     assert_eq!(frames.len(), 41, "a record per frame");
