@@ -1,13 +1,82 @@
 //! Reading logs back after a crash: a CSV log cut at any byte (power loss, SIGKILL mid-write) reads up
 //! to its last complete record; the partial one is dropped and reported.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
+
+/// An error of the log files (writing them, or reading one back). Each names the file; the cause
+/// is kept as the error's source.
+#[derive(Debug, thiserror::Error)]
+pub enum LogError {
+    /// The file could not be created, opened, written, synced or renamed.
+    #[error("cannot {op} log {path}")]
+    Io {
+        /// What was being done (`create`, `write`, `read`).
+        op: &'static str,
+        /// The file.
+        path: PathBuf,
+        /// The OS error (ENOSPC for a full disk).
+        source: std::io::Error,
+    },
+    /// A record could not be written as CSV or read back as CSV.
+    #[error("log {path}: bad CSV record")]
+    Csv {
+        /// The file.
+        path: PathBuf,
+        /// The CSV error (with its position when reading).
+        source: csv::Error,
+    },
+    /// A record could not be written or read as JSON.
+    #[error("log {path}: bad JSON record")]
+    Json {
+        /// The file.
+        path: PathBuf,
+        /// The JSON error.
+        source: serde_json::Error,
+    },
+    /// After a write error (a full disk) records are refused until a new file can be started.
+    #[error("log {path}: the disk was full; record not written")]
+    Refused {
+        /// The file that failed.
+        path: PathBuf,
+    },
+    /// Re-stamping the current file failed (the original file is then untouched).
+    #[error("log {path}: cannot restamp it")]
+    Restamp {
+        /// The file.
+        path: PathBuf,
+        /// The I/O, CSV or JSON error, or the missing column.
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
+    /// A column the reader needs is not in the file.
+    #[error("log {path}: no column {column}")]
+    NoColumn {
+        /// The file.
+        path: PathBuf,
+        /// The column.
+        column: String,
+    },
+}
+
+fn io_error<'a>(op: &'static str, path: &'a Path) -> impl FnOnce(std::io::Error) -> LogError + 'a {
+    move |source| LogError::Io {
+        op,
+        path: path.into(),
+        source,
+    }
+}
+
+fn csv_error(path: &Path) -> impl FnOnce(csv::Error) -> LogError + '_ {
+    move |source| LogError::Csv {
+        path: path.into(),
+        source,
+    }
+}
 
 /// The records of a CSV log and whether a partial last record was dropped.
 ///
 /// # Errors
-/// A message when the file cannot be read or a complete record does not parse.
-pub fn read_csv_log(path: &Path) -> Result<(Vec<csv::StringRecord>, bool), String> {
+/// [`LogError`] when the file cannot be read or a complete record does not parse.
+pub fn read_csv_log(path: &Path) -> Result<(Vec<csv::StringRecord>, bool), LogError> {
     read_csv_log_with_headers(path).map(|(_, rows, partial)| (rows, partial))
 }
 
@@ -18,8 +87,8 @@ pub type NumericRows = Vec<Vec<Option<f64>>>;
 /// number), one row per complete record, and whether a partial last record was dropped.
 ///
 /// # Errors
-/// A message when the file cannot be read, a record does not parse, or a column is missing.
-pub fn read_csv_columns(path: &Path, names: &[&str]) -> Result<(NumericRows, bool), String> {
+/// [`LogError`] when the file cannot be read, a record does not parse, or a column is missing.
+pub fn read_csv_columns(path: &Path, names: &[&str]) -> Result<(NumericRows, bool), LogError> {
     let (headers, rows, partial) = read_csv_log_with_headers(path)?;
     if headers.is_empty() && rows.is_empty() {
         // A log that never got a record (a run whose laser never fired) has no header either.
@@ -31,7 +100,10 @@ pub fn read_csv_columns(path: &Path, names: &[&str]) -> Result<(NumericRows, boo
             headers
                 .iter()
                 .position(|c| c == *n)
-                .ok_or_else(|| format!("{}: no column {n}", path.display()))
+                .ok_or_else(|| LogError::NoColumn {
+                    path: path.into(),
+                    column: n.to_string(),
+                })
         })
         .collect::<Result<_, _>>()?;
     let values = rows
@@ -51,8 +123,8 @@ pub fn read_csv_columns(path: &Path, names: &[&str]) -> Result<(NumericRows, boo
 
 fn read_csv_log_with_headers(
     path: &Path,
-) -> Result<(csv::StringRecord, Vec<csv::StringRecord>, bool), String> {
-    let bytes = std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+) -> Result<(csv::StringRecord, Vec<csv::StringRecord>, bool), LogError> {
+    let bytes = std::fs::read(path).map_err(io_error("read", path))?;
     let complete = bytes
         .iter()
         .rposition(|&b| b == b'\n')
@@ -62,13 +134,9 @@ fn read_csv_log_with_headers(
     let mut r = csv::ReaderBuilder::new()
         .has_headers(true)
         .from_reader(&bytes[..complete]);
-    let headers = r
-        .headers()
-        .map_err(|e| format!("{}: {e}", path.display()))?
-        .clone();
+    let headers = r.headers().map_err(csv_error(path))?.clone();
     let rows: Result<Vec<_>, _> = r.records().collect();
-    rows.map(|v| (headers, v, partial))
-        .map_err(|e| format!("{}: {e}", path.display()))
+    rows.map(|v| (headers, v, partial)).map_err(csv_error(path))
 }
 
 #[cfg(test)]
@@ -216,7 +284,7 @@ impl RotatingLog {
         stem: &str,
         max_bytes: u64,
         max_files: usize,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, LogError> {
         Self::create_as(LogFormat::Csv, dir, stem, max_bytes, max_files)
     }
 
@@ -230,7 +298,7 @@ impl RotatingLog {
         stem: &str,
         max_bytes: u64,
         max_files: usize,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, LogError> {
         let sink = Self::open(dir, stem, 0, format)?;
         Ok(RotatingLog {
             dir: dir.to_path_buf(),
@@ -262,10 +330,9 @@ impl RotatingLog {
         }
     }
 
-    fn open(dir: &Path, stem: &str, i: usize, format: LogFormat) -> Result<Sink, String> {
+    fn open(dir: &Path, stem: &str, i: usize, format: LogFormat) -> Result<Sink, LogError> {
         let p = dir.join(file_name(stem, i, format));
-        let f =
-            std::fs::File::create(&p).map_err(|e| format!("cannot create {}: {e}", p.display()))?;
+        let f = std::fs::File::create(&p).map_err(io_error("create", &p))?;
         Ok(Self::sink_for(format, f, 0, true))
     }
 
@@ -283,37 +350,42 @@ impl RotatingLog {
     ///
     /// # Errors
     /// The write error, or that the record was refused while the disk is full.
-    pub fn write<T: serde::Serialize>(&mut self, rec: &T) -> Result<(), String> {
+    pub fn write<T: serde::Serialize>(&mut self, rec: &T) -> Result<(), LogError> {
+        let path = self.path();
         if self.failed {
             self.refused += 1;
             if !self.refused.is_multiple_of(RETRY_EVERY) {
-                return Err("log disk full: record not written".into());
+                return Err(LogError::Refused { path });
             }
             self.rotate()?;
             self.failed = false;
         } else if self.sink.bytes() >= self.max_bytes {
             if let Err(e) = self.sync() {
                 self.failed = true;
-                return Err(e.to_string());
+                return Err(io_error("sync", &path)(e));
             }
             self.rotate()?;
         }
+        let path = self.path();
         // Serialise, then make sure the whole record reached the file: a record is either written
         // whole or marks the file as failed.
-        let r: Result<(), String> = match &mut self.sink {
+        let r: Result<(), LogError> = match &mut self.sink {
             Sink::Csv(w) => w
                 .serialize(rec)
                 .and_then(|_| Ok(w.flush()?))
-                .map_err(|e| e.to_string()),
+                .map_err(csv_error(&path)),
             Sink::Lines(w) => {
                 use std::io::Write;
                 serde_json::to_vec(rec)
-                    .map_err(|e| e.to_string())
+                    .map_err(|source| LogError::Json {
+                        path: path.clone(),
+                        source,
+                    })
                     .and_then(|mut line| {
                         line.push(b'\n');
                         w.write_all(&line)
                             .and_then(|_| w.flush())
-                            .map_err(|e| e.to_string())
+                            .map_err(io_error("write", &path))
                     })
             }
         };
@@ -325,7 +397,7 @@ impl RotatingLog {
     }
 
     /// Starts the next file (deleting the oldest beyond the limit).
-    fn rotate(&mut self) -> Result<(), String> {
+    fn rotate(&mut self) -> Result<(), LogError> {
         let next = Self::open(&self.dir, &self.stem, self.index + 1, self.format)?;
         self.index += 1;
         // Dropping the old writer flushes what it still holds (a record cut by a full disk is then
@@ -348,34 +420,37 @@ impl RotatingLog {
     ///
     /// # Errors
     /// A missing column, or the I/O error (the original file is then untouched).
-    pub fn restamp(&mut self, src: &str, dst: &str, zero: f64) -> Result<usize, String> {
+    pub fn restamp(&mut self, src: &str, dst: &str, zero: f64) -> Result<usize, LogError> {
         if self.failed {
-            return Err("log disk full: not restamped".into());
+            return Err(LogError::Refused { path: self.path() });
         }
         if self.sink.bytes() == 0 {
             return Ok(0); // nothing written yet, not even a header
         }
-        self.sync().map_err(|e| e.to_string())?;
         let path = self.path();
+        self.sync().map_err(io_error("sync", &path))?;
         let tmp = path.with_extension("restamp");
-        let err = |e: &dyn std::fmt::Display| format!("restamping {}: {e}", path.display());
+        let err = |source: Box<dyn std::error::Error + Send + Sync>| LogError::Restamp {
+            path: path.clone(),
+            source,
+        };
         let stamp = |t: f64| (t - zero).round() as i64;
         let stamped = match self.format {
             LogFormat::Csv => {
                 let mut rd = csv::ReaderBuilder::new()
                     .flexible(true)
                     .from_path(&path)
-                    .map_err(|e| err(&e))?;
-                let headers = rd.headers().map_err(|e| err(&e))?.clone();
+                    .map_err(|e| err(e.into()))?;
+                let headers = rd.headers().map_err(|e| err(e.into()))?.clone();
                 let col = |name: &str| {
                     headers
                         .iter()
                         .position(|h| h == name)
-                        .ok_or_else(|| err(&format!("no column {name}")))
+                        .ok_or_else(|| err(format!("no column {name}").into()))
                 };
                 let (si, di) = (col(src)?, col(dst)?);
-                let mut w = csv::Writer::from_path(&tmp).map_err(|e| err(&e))?;
-                w.write_record(&headers).map_err(|e| err(&e))?;
+                let mut w = csv::Writer::from_path(&tmp).map_err(|e| err(e.into()))?;
+                w.write_record(&headers).map_err(|e| err(e.into()))?;
                 let mut n = 0;
                 for rec in rd.records() {
                     // A record cut by a crash or a full disk can only be the last: stop there.
@@ -390,21 +465,21 @@ impl RotatingLog {
                             n += 1;
                         }
                     }
-                    w.write_record(&fields).map_err(|e| err(&e))?;
+                    w.write_record(&fields).map_err(|e| err(e.into()))?;
                 }
-                let f = w.into_inner().map_err(|e| err(&e.error()))?;
-                f.sync_all().map_err(|e| err(&e))?;
+                let f = w.into_inner().map_err(|e| err(e.into_error().into()))?;
+                f.sync_all().map_err(|e| err(e.into()))?;
                 n
             }
             LogFormat::JsonLines => {
                 use std::io::Write;
-                let text = std::fs::read_to_string(&path).map_err(|e| err(&e))?;
+                let text = std::fs::read_to_string(&path).map_err(|e| err(e.into()))?;
                 let mut out = Vec::with_capacity(text.len() + 64);
                 let mut n = 0;
                 // Only whole lines: a cut last line is dropped here as a reader would drop it.
                 for line in text.split_inclusive('\n').filter(|l| l.ends_with('\n')) {
                     let mut v: serde_json::Value =
-                        serde_json::from_str(line).map_err(|e| err(&e))?;
+                        serde_json::from_str(line).map_err(|e| err(e.into()))?;
                     let t = v.get(src).and_then(|t| t.as_f64());
                     if let (Some(obj), Some(t)) = (v.as_object_mut(), t) {
                         if obj.get(dst).is_none_or(|d| d.is_null()) {
@@ -412,22 +487,22 @@ impl RotatingLog {
                             n += 1;
                         }
                     }
-                    serde_json::to_writer(&mut out, &v).map_err(|e| err(&e))?;
+                    serde_json::to_writer(&mut out, &v).map_err(|e| err(e.into()))?;
                     out.push(b'\n');
                 }
-                let mut f = std::fs::File::create(&tmp).map_err(|e| err(&e))?;
+                let mut f = std::fs::File::create(&tmp).map_err(|e| err(e.into()))?;
                 f.write_all(&out)
                     .and_then(|_| f.sync_all())
-                    .map_err(|e| err(&e))?;
+                    .map_err(|e| err(e.into()))?;
                 n
             }
         };
-        std::fs::rename(&tmp, &path).map_err(|e| err(&e))?;
+        std::fs::rename(&tmp, &path).map_err(|e| err(e.into()))?;
         // Go on appending to the new file (no second header).
         let f = std::fs::OpenOptions::new()
             .append(true)
             .open(&path)
-            .map_err(|e| err(&e))?;
+            .map_err(|e| err(e.into()))?;
         let bytes = f.metadata().map(|m| m.len()).unwrap_or(0);
         self.sink = Self::sink_for(self.format, f, bytes, false);
         Ok(stamped)
@@ -564,16 +639,27 @@ mod full_disk_tests {
         }
         let mut w = RotatingLog::create(dir.path(), "frames", 1 << 20, 3).unwrap();
         let mut results = Vec::new();
+        let mut errors = Vec::new();
         for i in 0..RETRY_EVERY + 5 {
-            results.push(
-                w.write(&Rec {
-                    frame: i,
-                    note: "x",
-                })
-                .is_ok(),
-            );
+            let r = w.write(&Rec {
+                frame: i,
+                note: "x",
+            });
+            results.push(r.is_ok());
+            errors.extend(r.err());
         }
         assert!(!results[0], "the full disk is reported");
+        // The cause is kept: the OS error under the CSV writer's, then refusals naming the file.
+        let first = crate::config::chain(&errors[0]);
+        assert!(
+            first.contains("frames.csv") && first.contains("No space left"),
+            "{first}"
+        );
+        assert!(
+            matches!(errors[1], LogError::Refused { .. }),
+            "{:?}",
+            errors[1]
+        );
         let first_ok = results.iter().position(|&ok| ok).expect("logging resumed");
         assert_eq!(
             first_ok as u64, RETRY_EVERY,

@@ -249,7 +249,7 @@ pub fn locate_cmd(a: &LocateArgs) -> Result<ExitCode> {
             "pixhawk_us",
         ],
     )
-    .map_err(|e| anyhow::anyhow!("--track: {e} (a frames.csv of `balltrack run`?)"))?;
+    .context("--track: not a frames.csv of `balltrack run`?")?;
     let with_ball = rows.iter().filter(|r| r[1].is_some() && r[2].is_some());
     let (balls, timed) = with_ball.fold((0usize, 0usize), |(b, t), r| {
         (b + 1, t + r[8].is_some() as usize)

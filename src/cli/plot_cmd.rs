@@ -29,9 +29,7 @@ pub struct PlotArgs {
 }
 
 fn columns(path: &Path, names: &[&str]) -> Result<balltrack::telemetry::NumericRows> {
-    Ok(balltrack::telemetry::read_csv_columns(path, names)
-        .map_err(anyhow::Error::msg)?
-        .0)
+    Ok(balltrack::telemetry::read_csv_columns(path, names)?.0)
 }
 
 fn range(v: impl Iterator<Item = f64>) -> (f64, f64) {

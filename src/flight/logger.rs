@@ -119,7 +119,7 @@ impl Sinks {
         if s.json_lines {
             formats.push(LogFormat::JsonLines);
         }
-        let open = |stem: &str| -> Result<Vec<RotatingLog>, String> {
+        let open = |stem: &str| -> Result<Vec<RotatingLog>, crate::telemetry::LogError> {
             formats
                 .iter()
                 .map(|&f| RotatingLog::create_as(f, &s.dir, stem, s.rotate_bytes, s.keep_files))
@@ -132,7 +132,7 @@ impl Sinks {
                 health: health.clone(),
             }),
             (Err(e), _) | (_, Err(e)) => {
-                eprintln!("balltrack: {e}");
+                eprintln!("balltrack: {}", crate::config::chain(&e));
                 Health::count(&health.log_errors);
                 None
             }
@@ -170,13 +170,13 @@ impl Sinks {
 
     fn sync(&mut self) {
         for w in self.frames.iter_mut().chain(self.laser.iter_mut()) {
-            count_error(w.sync().map_err(|e| e.to_string()), &self.health);
+            count_error(w.sync(), &self.health);
         }
     }
 }
 
 /// A full disk: count it and keep going; what was synced stays readable.
-fn count_error<T>(r: Result<T, String>, health: &Health) -> Option<T> {
+fn count_error<T, E>(r: Result<T, E>, health: &Health) -> Option<T> {
     if r.is_err() {
         Health::count(&health.log_errors);
     }
