@@ -454,7 +454,7 @@ where
         self.tables
             .forward(self.tracker.detector().take_wanted_corrections());
         self.heartbeat.beat(self.clock.now(), Stage::Control);
-        let intr = Intrinsics::c920(width, height);
+        let intr = self.cfg.camera.lens.at(width, height);
         let on_target = self.point(&res, &intr, dt);
         self.on_target = on_target;
         Health::count(&self.health.frames);
