@@ -7,6 +7,50 @@
 use nalgebra::{Matrix3, Rotation3, Vector3};
 use serde::{Deserialize, Serialize};
 
+/// Pinhole intrinsics, in pixels of the frame they apply to.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Intrinsics {
+    /// Focal length in x, px.
+    pub fx: f64,
+    /// Focal length in y, px.
+    pub fy: f64,
+    /// Principal point x, px.
+    pub cx: f64,
+    /// Principal point y, px.
+    pub cy: f64,
+}
+
+impl Intrinsics {
+    /// The Logitech C920's (fx 1528, fy 1524, cx 967, cy 572 at 1920x1080), scaled to `width` x `height`.
+    pub fn c920(width: usize, height: usize) -> Self {
+        let (sx, sy) = (width as f64 / 1920.0, height as f64 / 1080.0);
+        Intrinsics {
+            fx: 1528.0 * sx,
+            fy: 1524.0 * sy,
+            cx: 967.0 * sx,
+            cy: 572.0 * sy,
+        }
+    }
+
+    /// The direction of a pixel as (pan, tilt) angles from the optical axis, degrees (pan positive
+    /// right, tilt positive down).
+    pub fn angles_from_pixel(&self, x: f64, y: f64) -> (f64, f64) {
+        let u = (x - self.cx) / self.fx;
+        let v = (y - self.cy) / self.fy;
+        (
+            u.atan().to_degrees(),
+            (v / (1.0 + u * u).sqrt()).atan().to_degrees(),
+        )
+    }
+
+    /// The pixel of a direction given as (pan, tilt) degrees; the inverse of [`Self::angles_from_pixel`].
+    pub fn pixel_from_angles(&self, pan_deg: f64, tilt_deg: f64) -> (f64, f64) {
+        let u = pan_deg.to_radians().tan();
+        let v = tilt_deg.to_radians().tan() * (1.0 + u * u).sqrt();
+        (self.cx + u * self.fx, self.cy + v * self.fy)
+    }
+}
+
 /// Where the laser sits on the gimbal and where the gimbal sits on the vehicle.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -64,7 +108,7 @@ pub fn ball_in_body(pan_deg: f64, tilt_deg: f64, range_mm: f64, m: &Mounting) ->
 }
 
 /// The unit viewing direction of pixel `(x, y)` in the camera frame (x right, y down, z forward).
-pub fn camera_ray(x: f64, y: f64, intr: &crate::control::Intrinsics) -> Vector3<f64> {
+pub fn camera_ray(x: f64, y: f64, intr: &Intrinsics) -> Vector3<f64> {
     Vector3::new((x - intr.cx) / intr.fx, (y - intr.cy) / intr.fy, 1.0).normalize()
 }
 
@@ -164,7 +208,7 @@ impl Default for LocateSettings {
 pub fn ball_in_camera(
     x: f64,
     y: f64,
-    intr: &crate::control::Intrinsics,
+    intr: &Intrinsics,
     laser_range_m: Option<f64>,
     s: &LocateSettings,
 ) -> Estimate {
@@ -232,7 +276,7 @@ pub fn locate(
 }
 
 /// Projects a point given in the camera frame to a pixel (the inverse of [`camera_ray`] at a range).
-pub fn project(p: Vector3<f64>, intr: &crate::control::Intrinsics) -> Option<(f64, f64)> {
+pub fn project(p: Vector3<f64>, intr: &Intrinsics) -> Option<(f64, f64)> {
     (p.z > 0.0).then(|| (intr.cx + intr.fx * p.x / p.z, intr.cy + intr.fy * p.y / p.z))
 }
 
@@ -309,8 +353,8 @@ mod tests {
         close(ball_in_body(0.0, 0.0, 1000.0, &down), [0.0, 0.0, 1.0]);
     }
 
-    fn c920() -> crate::control::Intrinsics {
-        crate::control::Intrinsics::c920(1920, 1080)
+    fn c920() -> Intrinsics {
+        Intrinsics::c920(1920, 1080)
     }
 
     #[test]
@@ -385,7 +429,7 @@ mod tests {
             mount_rpy_deg: [0.0, -10.0, 0.0],
         };
         let (pan, tilt, att, pos) = (12.0, -7.0, [3.0, -4.0, 250.0], [10.0, -20.0, -30.0]);
-        let i = crate::control::Intrinsics::c920(640, 480);
+        let i = Intrinsics::c920(640, 480);
         let ball = Vector3::new(14.0, -25.0, -31.0);
         let cam = camera_from_inertial(ball, pan, tilt, &m, att, pos);
         let (px, py) = project(cam, &i).expect("in front of the camera");

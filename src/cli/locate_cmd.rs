@@ -3,7 +3,7 @@
 
 use anyhow::{bail, Context, Result};
 use balltrack::config::Config;
-use balltrack::control::Intrinsics;
+use balltrack::geometry::Intrinsics;
 use balltrack::geometry::{ball_in_camera, locate, LocateSettings, Mounting};
 use clap::Args;
 use serde::Serialize;

@@ -1,7 +1,7 @@
 //! The camera's lens in the configuration (`[camera.lens]`): focal lengths and principal point as
 //! calibrated at one image size, scaled to the size of the frames in use.
 
-use crate::control::Intrinsics;
+use crate::geometry::Intrinsics;
 use serde::{Deserialize, Serialize};
 
 /// Pinhole intrinsics at a calibration size, px. Default: the Logitech C920 at 1920x1080

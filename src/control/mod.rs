@@ -11,49 +11,8 @@ pub mod sim;
 
 use serde::{Deserialize, Serialize};
 
-/// Pinhole intrinsics, in pixels of the frame they apply to.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Intrinsics {
-    /// Focal length in x, px.
-    pub fx: f64,
-    /// Focal length in y, px.
-    pub fy: f64,
-    /// Principal point x, px.
-    pub cx: f64,
-    /// Principal point y, px.
-    pub cy: f64,
-}
-
-impl Intrinsics {
-    /// The Logitech C920's (fx 1528, fy 1524, cx 967, cy 572 at 1920x1080), scaled to `width` x `height`.
-    pub fn c920(width: usize, height: usize) -> Self {
-        let (sx, sy) = (width as f64 / 1920.0, height as f64 / 1080.0);
-        Intrinsics {
-            fx: 1528.0 * sx,
-            fy: 1524.0 * sy,
-            cx: 967.0 * sx,
-            cy: 572.0 * sy,
-        }
-    }
-
-    /// The direction of a pixel as (pan, tilt) angles from the optical axis, degrees (pan positive
-    /// right, tilt positive down).
-    pub fn angles_from_pixel(&self, x: f64, y: f64) -> (f64, f64) {
-        let u = (x - self.cx) / self.fx;
-        let v = (y - self.cy) / self.fy;
-        (
-            u.atan().to_degrees(),
-            (v / (1.0 + u * u).sqrt()).atan().to_degrees(),
-        )
-    }
-
-    /// The pixel of a direction given as (pan, tilt) degrees; the inverse of [`Self::angles_from_pixel`].
-    pub fn pixel_from_angles(&self, pan_deg: f64, tilt_deg: f64) -> (f64, f64) {
-        let u = pan_deg.to_radians().tan();
-        let v = tilt_deg.to_radians().tan() * (1.0 + u * u).sqrt();
-        (self.cx + u * self.fx, self.cy + v * self.fy)
-    }
-}
+/// The camera model, which lives with the geometry.
+pub use crate::geometry::Intrinsics;
 
 /// Controller settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

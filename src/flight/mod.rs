@@ -25,8 +25,9 @@ pub mod watchdog;
 mod tests;
 
 use crate::config::{CameraConfig, Config, LaserMode};
-use crate::control::{BallSighting, Intrinsics, PointingController};
+use crate::control::{BallSighting, PointingController};
 use crate::frames::{Frame, FrameSource};
+use crate::geometry::Intrinsics;
 use crate::geometry::{ball_in_camera, ball_in_mount, locate};
 use crate::tracking::{TrackResult, Tracker, TrackerConfig};
 use crate::vision::detect::{Classifier, Detector, NoProbe};

@@ -3,7 +3,7 @@
 
 pub mod ball;
 
-use crate::control::Intrinsics;
+use crate::geometry::Intrinsics;
 use crate::vision::detect::{Circle, Detector, Probe, Search, Stage};
 use crate::vision::filter::{BallFilter, BallState, FilterConfig};
 use crate::vision::image::{Image, Rect};
