@@ -117,6 +117,10 @@ fn bundled_sample_is_tracked_within_the_targets() {
     }
 }
 
+#[cfg_attr(
+    shared_data_missing,
+    ignore = "needs ../shared/data beside the checkout (not found when built)"
+)]
 #[test]
 fn shared_recording_meets_the_targets_with_and_without_the_filter() {
     let Some(data) = common::shared_data() else {
@@ -175,6 +179,10 @@ fn the_bundled_sample_in_warm_or_dim_light_is_tracked_with_light_correction() {
 /// The stills meet the detection and error targets; the false-detection target is not met
 /// yet (an orange-red streak on a sports field, pink enough for the 2015 colour model, passes as a
 /// small ball on one of the twelve): this pins what is reached so it cannot silently get worse.
+#[cfg_attr(
+    shared_data_missing,
+    ignore = "needs ../shared/data beside the checkout (not found when built)"
+)]
 #[test]
 fn shared_stills_do_not_regress() {
     let Some(data) = common::shared_data() else {

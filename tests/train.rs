@@ -89,6 +89,10 @@ fn train_reproduces_scikit_learn_on_the_same_pixels() {
 
 #[test]
 #[cfg_attr(
+    all(shared_data_missing, not(target_arch = "arm")),
+    ignore = "needs ../shared/data beside the checkout (not found when built)"
+)]
+#[cfg_attr(
     target_arch = "arm",
     ignore = "minutes of table compilation under qemu; runs natively"
 )]
@@ -202,6 +206,10 @@ fn mining_on_annotated_frames_removes_false_positives_round_by_round() {
 }
 
 #[test]
+#[cfg_attr(
+    all(shared_data_missing, not(target_arch = "arm")),
+    ignore = "needs ../shared/data beside the checkout (not found when built)"
+)]
 #[cfg_attr(
     target_arch = "arm",
     ignore = "minutes of table compilation under qemu; runs natively"
@@ -375,6 +383,10 @@ fn train_writes_a_model_and_its_tables_that_track_runs_with() {
 /// 2015 parameters and balanced classes; on the shared frames it trades the tiniest balls for no false
 /// detection on the stills.
 #[test]
+#[cfg_attr(
+    all(shared_data_missing, not(target_arch = "arm")),
+    ignore = "needs ../shared/data beside the checkout (not found when built)"
+)]
 #[cfg_attr(
     target_arch = "arm",
     ignore = "minutes of training and table compilation under qemu; runs natively"

@@ -60,6 +60,10 @@ fn frames_with_the_ball_painted_out_give_no_detection() {
     assert!(checked >= 8);
 }
 
+#[cfg_attr(
+    shared_data_missing,
+    ignore = "needs ../shared/data beside the checkout (not found when built)"
+)]
 #[test]
 fn the_shared_ball_absent_still_gives_no_detection() {
     let Some(data) = common::shared_data() else {
@@ -142,6 +146,10 @@ fn clutter_met_after_the_ball_has_left_is_not_reported() {
 /// few seconds of floating point whose libm calls may round differently on other machines kinds, so
 /// this is checked where the bundled model is made (x86_64).
 #[cfg(target_arch = "x86_64")]
+#[cfg_attr(
+    shared_data_missing,
+    ignore = "needs ../shared/data beside the checkout (not found when built)"
+)]
 #[test]
 fn the_bundled_verifier_is_rebuilt_byte_for_byte_by_its_script() {
     let Some(data) = common::shared_data() else {

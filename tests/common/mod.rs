@@ -14,8 +14,10 @@ pub fn sample() -> PathBuf {
 }
 
 /// `../shared/data`, when this checkout has it beside it (CI and developer machines do). Tests that
-/// need it say so loudly and pass when it is absent, so the suite still runs from a bare clone; under
-/// CI (the `CI` variable set) its absence fails them instead.
+/// need it carry `#[cfg_attr(shared_data_missing, ignore = ...)]`: the build script sets that cfg when
+/// the data is absent, so a bare clone's test summary counts them as ignored, with the reason. Under
+/// CI (the `CI` variable set) its absence fails the build instead. A test that still gets here
+/// without the data (it appeared or went after the build) says so and returns.
 pub fn shared_data() -> Option<PathBuf> {
     let p = repo().join("../shared/data");
     if p.join("stills/truth.json").is_file() {
