@@ -12,6 +12,7 @@
 //! * [`frames`]: frame sources (image files, MJPEG streams) and JPEG handling.
 //! * [`truth`]: ground-truth files and scoring.
 //! * [`live`]: a camera capture session as a frame source.
+//! * [`sim`]: the virtual flight: the real loop on a rendered camera that sees what the gimbal points at.
 //! * [`output`]: the per-frame CSV record.
 //! * [`recording`]: recordings of camera payloads, replayable with their timestamps (in [`frames`]).
 #![deny(missing_docs)]
@@ -24,6 +25,7 @@ pub mod geometry;
 pub mod live;
 pub mod output;
 pub use frames::recording;
+pub mod sim;
 pub mod sync;
 pub mod telemetry;
 pub mod tracking;

@@ -142,10 +142,24 @@ pub struct SimArgs {
     /// Print the figures as one JSON object.
     #[arg(long)]
     pub json: bool,
+    /// Fly a virtual flight (scenarios/*.toml): the real loop on a rendered camera that sees what
+    /// the gimbal points at. Without it: the pointing law on synthetic measurements.
+    #[arg(long)]
+    pub scenario: Option<std::path::PathBuf>,
+    /// With --scenario: the loop's configuration (default: the built-in defaults); the scenario sets
+    /// the controller, the ball's size and the laser's mode.
+    #[arg(long, requires = "scenario")]
+    pub config: Option<std::path::PathBuf>,
+    /// With --scenario: where the run directories (run-NNNN, with frames.csv and laser.csv) go.
+    #[arg(long, default_value = "sim-logs", requires = "scenario")]
+    pub logs: std::path::PathBuf,
 }
 
 /// Runs the closed-loop simulation cases and prints settling time, overshoot and on-target fraction.
 pub fn simulate(args: &SimArgs) -> Result<ExitCode> {
+    if let Some(scenario) = &args.scenario {
+        return super::sim_cmd::run(scenario, args.config.as_deref(), &args.logs, args.json);
+    }
     let (step, on, worst, ball_deg) = sim::standard_cases(&ControllerConfig::default());
     let frames_after = (7.0 * SimConfig::default().fps).round() as usize;
     let report = serde_json::json!({

@@ -13,6 +13,7 @@ mod plot_cmd;
 mod pr_plot;
 mod run;
 mod session;
+mod sim_cmd;
 mod sync_cmd;
 mod track;
 mod train_cmd;
@@ -44,7 +45,7 @@ enum Command {
     Convert(convert::ConvertArgs),
     /// Drive the laser gimbal's servos: sweep, center, park, set.
     Gimbal(gimbal_cmd::GimbalArgs),
-    /// Run the closed-loop gimbal simulation and print its figures.
+    /// Fly a virtual flight (--scenario FILE), or run the pointing law's simulation; print the figures.
     Sim(gimbal_cmd::SimArgs),
     /// Read the UT390B laser rangefinder: single shots or rapid fire, one JSON object per reading.
     Laser(laser_cmd::LaserArgs),

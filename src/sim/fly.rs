@@ -1,0 +1,217 @@
+//! A virtual flight: the real [`Flight`] loop (tracker, verifier, pointing law, servos on the sysfs
+//! PWM backend over a fake tree, the laser thread on the UT390B driver, the logger) built on the
+//! virtual camera, the virtual rangefinder and a manual clock, stepped until the scenario ends.
+
+use super::camera::{CameraParts, Readback, TruthLog, VirtualCamera};
+use super::figures::{Figures, FlightRecord};
+use super::laser::{LaserScene, VirtualUt390b};
+use super::render::{RenderSettings, Renderer};
+use super::scenario::{Scenario, ShotMode, VirtualFormat};
+use super::scenery::{BallPalette, Dome};
+use super::world::World;
+use crate::config::{Config, LaserMode};
+use crate::control::Intrinsics;
+use crate::flight::{Flight, PanTilt, Parts, Step, Summary};
+use crate::tracking::ball::BallSize;
+use crate::vision::detect::Classifier;
+use crate::vision::lut::ColourSpace;
+use crate::vision::verifier::Verifier;
+use gimbal::clock::{Clock, ManualClock, MonotonicClock};
+use gimbal::pwm::{fake, SysfsPwm};
+use gimbal::rangefinder::Ut390b;
+use gimbal::servo::Servo;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+/// How long to wait for a fake PWM channel (it is there at once).
+const PWM_WAIT: Duration = Duration::from_millis(100);
+
+/// Why a virtual flight could not be flown.
+#[derive(Debug, thiserror::Error)]
+pub enum FlyError {
+    /// A part could not be built (the fake PWM tree, a servo, the scenery).
+    #[error("building the virtual flight: {0}")]
+    Setup(String),
+    /// The loop failed.
+    #[error(transparent)]
+    Flight(#[from] crate::flight::FlightError),
+}
+
+/// What a virtual flight gives back.
+#[derive(Debug, Clone)]
+pub struct Outcome {
+    /// The figures.
+    pub figures: Figures,
+    /// The loop's own summary.
+    pub summary: Summary,
+}
+
+/// The loop's configuration for a scenario: `base` (the defaults, or a config file) with the
+/// scenario's controller and ball, the fake PWM tree, the laser's mode, no real-time pacing, no
+/// LED sync and no watchdog (on the manual clock nothing stalls), and no light correction (its
+/// tables are compiled on a thread, which would make the run depend on thread timing).
+pub fn flight_config(s: &Scenario, base: &Config, run_dir: &Path) -> Config {
+    let mut cfg = base.clone();
+    cfg.camera.realtime = false;
+    cfg.camera.loops = 1;
+    cfg.sync.enabled = false;
+    cfg.pwm.watchdog_ms = 0;
+    cfg.pwm.root = run_dir.join("pwm");
+    cfg.detector.light_correction = false;
+    cfg.controller = s.controller.clone();
+    let r = s.target.range_m;
+    cfg.ball = Some(BallSize {
+        diameter_m: s.target.diameter_m,
+        range_m: [r * 0.5, r * 2.0 + 10.0],
+    });
+    cfg.laser.mode = match s.laser.mode {
+        ShotMode::Single => LaserMode::Single,
+        ShotMode::Rapid => LaserMode::Rapid,
+    };
+    cfg.log.dir = run_dir.to_path_buf();
+    cfg
+}
+
+/// Flies `s` with the loop configured by `cfg` (see [`flight_config`]), logging into `run_dir`.
+///
+/// # Errors
+/// [`FlyError`] when a part cannot be built or the loop fails.
+pub fn fly(s: &Scenario, cfg: &Config, run_dir: &Path) -> Result<Outcome, FlyError> {
+    let setup = |e: String| FlyError::Setup(e);
+    std::fs::create_dir_all(run_dir).map_err(|e| setup(format!("{}: {e}", run_dir.display())))?;
+    fake::beaglebone(&cfg.pwm.root, fake::Naming::Beagle)
+        .map_err(|e| setup(format!("fake PWM tree: {e}")))?;
+    let open = |chip: &str, ch: u32| {
+        SysfsPwm::open(&cfg.pwm.root, chip, ch, PWM_WAIT).map_err(|e| setup(e.to_string()))
+    };
+    let (pan_chip, tilt_chip) = (cfg.pwm.pan_chip.as_str(), cfg.pwm.tilt_chip.as_str());
+    let servo = |pwm, cal| Servo::new(pwm, cal).map_err(|e| setup(e.to_string()));
+    let servos = PanTilt {
+        pan: servo(open(pan_chip, cfg.pwm.pan_channel)?, cfg.pan_servo.clone())?,
+        tilt: servo(
+            open(tilt_chip, cfg.pwm.tilt_channel)?,
+            cfg.tilt_servo.clone(),
+        )?,
+    };
+    let readback = PanTilt {
+        pan: Readback {
+            pwm: open(pan_chip, cfg.pwm.pan_channel)?,
+            cal: cfg.pan_servo.clone(),
+        },
+        tilt: Readback {
+            pwm: open(tilt_chip, cfg.pwm.tilt_channel)?,
+            cal: cfg.tilt_servo.clone(),
+        },
+    };
+    let (clock, time) = ManualClock::new();
+    let scene = Arc::new(Mutex::new(LaserScene::default()));
+    let truth: TruthLog = Arc::default();
+    let start = [servos.pan.angle(), servos.tilt.angle()];
+    let camera = VirtualCamera::new(CameraParts {
+        scenario: s.clone(),
+        world: World::new(s, &cfg.mounting, start),
+        renderer: renderer(s).map_err(setup)?,
+        readback,
+        time,
+        laser_poll: (cfg.laser.mode != LaserMode::Off).then_some(crate::flight::laser::POLL_PERIOD),
+        laser: scene.clone(),
+        truth: truth.clone(),
+    });
+    let port = VirtualUt390b::new(clock.clone(), &s.laser, scene.clone(), s.seed);
+    let parts = Parts {
+        source: Box::new(camera),
+        reopen: Box::new(|| Err("the virtual camera is flown once".into())),
+        servos,
+        watchdog_outputs: None,
+        laser: Some(Ut390b::new(port, cfg.laser.driver.clone())),
+        classifier: classifier(cfg, s.camera.format).map_err(setup)?,
+        verifier: verifier(cfg).map_err(setup)?,
+        clock,
+        stop: Arc::new(AtomicBool::new(false)),
+        run_dir: run_dir.to_path_buf(),
+        heap_bytes: || 0,
+    };
+    let mut flight = Flight::new(parts, cfg)?;
+    let wall = MonotonicClock::default();
+    let t0 = wall.now();
+    let mut records = Vec::new();
+    loop {
+        match flight.step()? {
+            Step::Frame(rec) => records.push(rec),
+            Step::Skipped => {}
+            Step::Reopening | Step::Done | Step::Stopped => break,
+        }
+    }
+    let wall_s = (wall.now() - t0).as_secs_f64();
+    let summary = flight.finish();
+    let log = std::mem::take(&mut *truth.lock().unwrap_or_else(|e| e.into_inner()));
+    let scene = scene.lock().unwrap_or_else(|e| e.into_inner());
+    let figures = Figures::new(&FlightRecord {
+        scenario: s,
+        records: &records,
+        truth: &log.truth,
+        sent: &scene.sent,
+        failed_shots: scene.failed,
+        max_age_ms: cfg.laser.max_age_ms,
+        wall_s,
+        render_ms: log.render_ms,
+    });
+    Ok(Outcome { figures, summary })
+}
+
+/// The renderer of a scenario: its scenery, the bundled ball colours, the C920 at its size.
+fn renderer(s: &Scenario) -> Result<Renderer, String> {
+    let c = &s.camera;
+    let (az, el) = (
+        s.light.sun_deg[0].to_radians(),
+        s.light.sun_deg[1].to_radians(),
+    );
+    let settings = RenderSettings {
+        width: c.width,
+        height: c.height,
+        intr: Intrinsics::c920(c.width, c.height),
+        ball_radius_m: s.target.diameter_m / 2.0,
+        occluder_radius_m: s.occluder.as_ref().map_or(0.0, |o| o.radius_m),
+        occluder_rgb: s.occluder.as_ref().map_or([0; 3], |o| o.rgb),
+        gain: s.light.gain as f32,
+        noise: s.light.noise as f32,
+        sun_ned: nalgebra::Vector3::new(el.cos() * az.cos(), el.cos() * az.sin(), -el.sin()),
+        ambient: s.light.ambient as f32,
+    };
+    let dome = Dome::load(&s.background)?;
+    Ok(Renderer::new(
+        settings,
+        dome,
+        BallPalette::bundled()?,
+        s.seed,
+    ))
+}
+
+/// The configured classifier with its tables for the virtual camera's colour spaces compiled now
+/// (so that no frame waits on the table thread, and none depends on when it runs).
+fn classifier(cfg: &Config, format: VirtualFormat) -> Result<Classifier, String> {
+    let k = crate::config::load_classifier(cfg.model.as_deref(), cfg.lut.as_deref())?;
+    let space = match format {
+        VirtualFormat::Yuyv => ColourSpace::YCbCrVideo,
+        VirtualFormat::Mjpeg => ColourSpace::YCbCrFull,
+    };
+    k.prepare(space);
+    if let Some(c) = k.confirm() {
+        c.prepare(space);
+    }
+    Ok(k)
+}
+
+fn verifier(cfg: &Config) -> Result<Verifier, String> {
+    match &cfg.verifier {
+        Some(p) => Verifier::load(p).map_err(|e| format!("verifier {}: {e}", p.display())),
+        None => Ok(Verifier::bundled()),
+    }
+}
+
+/// The bundled scenarios' directory (`scenarios/` of the checkout).
+pub fn bundled_scenarios() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios")
+}
