@@ -148,6 +148,7 @@ pub fn fly(s: &Scenario, cfg: &Config, run_dir: &Path) -> Result<Outcome, FlyErr
     let summary = flight.finish();
     let log = std::mem::take(&mut *truth.lock().unwrap_or_else(|e| e.into_inner()));
     let scene = scene.lock().unwrap_or_else(|e| e.into_inner());
+    write_truth(&run_dir.join("truth.csv"), &log.truth).map_err(setup)?;
     let figures = Figures::new(&FlightRecord {
         scenario: s,
         records: &records,
@@ -159,6 +160,48 @@ pub fn fly(s: &Scenario, cfg: &Config, run_dir: &Path) -> Result<Outcome, FlyErr
         render_ms: log.render_ms,
     });
     Ok(Outcome { figures, summary })
+}
+
+/// One row of truth.csv.
+#[derive(serde::Serialize)]
+struct TruthRow {
+    frame: u64,
+    t_us: i64,
+    ball_x: Option<f64>,
+    ball_y: Option<f64>,
+    ball_r: Option<f64>,
+    visible: u8,
+    beam_on_ball: u8,
+    beam_error_deg: f64,
+    ball_radius_deg: f64,
+    ball_range_m: f64,
+    gimbal_pan_deg: f64,
+    gimbal_tilt_deg: f64,
+}
+
+/// Writes the truth of every delivered frame beside the loop's frames.csv (same frame numbers).
+fn write_truth(path: &Path, truth: &[super::world::FrameTruth]) -> Result<(), String> {
+    let err = |e: csv::Error| format!("{}: {e}", path.display());
+    let mut w = csv::Writer::from_path(path).map_err(err)?;
+    for t in truth {
+        let px = |k: usize| t.ball_px.map(|p| p[k]);
+        w.serialize(TruthRow {
+            frame: t.frame,
+            t_us: (t.t_s * 1e6).round() as i64,
+            ball_x: px(0),
+            ball_y: px(1),
+            ball_r: px(2),
+            visible: t.visible as u8,
+            beam_on_ball: t.beam.on_ball as u8,
+            beam_error_deg: t.beam.error_deg,
+            ball_radius_deg: t.beam.ball_deg,
+            ball_range_m: t.beam.ball_range_m,
+            gimbal_pan_deg: t.gimbal_deg[0],
+            gimbal_tilt_deg: t.gimbal_deg[1],
+        })
+        .map_err(err)?;
+    }
+    w.flush().map_err(|e| format!("{}: {e}", path.display()))
 }
 
 /// The renderer of a scenario: its scenery, the bundled ball colours, the C920 at its size.

@@ -1,0 +1,116 @@
+//! The virtual flight (issue 23): the real onboard loop on a rendered camera that sees what the
+//! gimbal points at, the virtual UT390B and a manual clock. Each test flies a bundled scenario (some
+//! shortened, to keep CI within seconds) and checks its figures against thresholds set from what
+//! was measured, with margin; the broken-loop tests show that the figures respond.
+
+use balltrack::config::Config;
+use balltrack::sim::figures::Figures;
+use balltrack::sim::{bundled_scenarios, flight_config, fly, Scenario};
+
+/// Measured 98 % over the shipped 8 s hover (and 97-99 % over its first 4 s); a working loop
+/// must keep at least this.
+const HOVER_ON_BALL: f64 = 0.85;
+
+fn scenario(name: &str) -> Scenario {
+    Scenario::load(&bundled_scenarios().join(format!("{name}.toml"))).unwrap()
+}
+
+fn fly_it(s: &Scenario) -> (Figures, tempfile::TempDir) {
+    let dir = tempfile::tempdir().unwrap();
+    let run_dir = dir.path().canonicalize().unwrap().join("run");
+    let cfg = flight_config(s, &Config::default(), &run_dir);
+    let out = fly(s, &cfg, &run_dir).unwrap();
+    assert!(out.summary.parked, "{:?}", out.summary);
+    (out.figures, dir)
+}
+
+fn short_hover() -> Scenario {
+    let mut s = scenario("hover");
+    s.duration_s = 4.0;
+    s
+}
+
+#[test]
+fn in_a_hover_the_loop_holds_the_laser_on_the_ball_and_logs_only_hits() {
+    let (f, dir) = fly_it(&short_hover());
+    eprintln!("{}", serde_json::to_string(&f).unwrap());
+    assert_eq!((f.frames, f.processed, f.lost), (120, 120, 0), "{f:?}");
+    assert!(f.on_ball_once_acquired >= HOVER_ON_BALL, "{f:?}");
+    assert!(f.time_to_on_target_s.is_some_and(|t| t <= 0.5), "{f:?}");
+    assert!(
+        f.error_deg.p90 < 0.5,
+        "the ball's radius is 0.57 deg: {f:?}"
+    );
+    assert!(f.false_detections <= 1 && f.missed_detections <= 6, "{f:?}");
+    let l = f.laser;
+    assert!(
+        l.on_ball >= 8 && l.within_5cm * 10 >= l.on_ball * 9,
+        "{l:?}"
+    );
+    assert!(
+        l.logged_on_target >= 6 && l.logged_on_target_not_hit == 0,
+        "{l:?}"
+    );
+    // The run's logs are there, as `run`'s are, with the truth beside them.
+    for log in ["frames.csv", "laser.csv", "truth.csv"] {
+        let text = std::fs::read_to_string(dir.path().join("run").join(log)).unwrap();
+        assert!(text.lines().count() > 5, "{log}: {text}");
+    }
+}
+
+#[test]
+fn a_controller_that_does_not_move_or_a_servo_that_lags_fails_the_hover_figure() {
+    let mut still = short_hover();
+    still.controller.kp = 0.0;
+    still.controller.ki = 0.0;
+    still.controller.lead_s = 0.0;
+    let (f, _d) = fly_it(&still);
+    assert!(f.on_ball_once_acquired < HOVER_ON_BALL, "{f:?}");
+    let mut laggy = short_hover();
+    laggy.servo.tau_s = 0.4;
+    laggy.servo.slew_deg_s = 15.0;
+    laggy.servo.backlash_deg = 1.5;
+    let (f, _d) = fly_it(&laggy);
+    assert!(f.on_ball_once_acquired < HOVER_ON_BALL, "{f:?}");
+}
+
+#[test]
+fn the_ball_leaving_the_view_is_not_invented_on_clutter_and_is_reacquired() {
+    let (f, _d) = fly_it(&scenario("out_of_view"));
+    eprintln!("{}", serde_json::to_string(&f).unwrap());
+    // 2 s away, with the gimbal holding and then returning to park over the background.
+    assert!(
+        f.visible + 50 <= f.processed,
+        "the ball must really leave: {f:?}"
+    );
+    assert_eq!(f.detections_while_absent, 0, "{f:?}");
+    assert!(f.false_detections <= 1, "{f:?}");
+    assert_eq!(f.claimed_on_target_off_ball, 0, "{f:?}");
+    assert!(!f.reacquire_frames.is_empty(), "{f:?}");
+    assert!(
+        f.reacquire_frames
+            .iter()
+            .all(|n| n.is_some_and(|n| n <= 15)),
+        "{f:?}"
+    );
+}
+
+#[test]
+fn the_same_scenario_and_seed_fly_the_same_flight() {
+    let mut s = short_hover();
+    s.duration_s = 2.0;
+    let (a, da) = fly_it(&s);
+    let (b, db) = fly_it(&s);
+    let frames = |d: &tempfile::TempDir| std::fs::read(d.path().join("run/frames.csv")).unwrap();
+    assert!(
+        frames(&da) == frames(&db),
+        "frames.csv differs between two runs"
+    );
+    let strip = |f: Figures| Figures {
+        wall_s: 0.0,
+        render_ms_per_frame: 0.0,
+        loop_ms_per_frame: 0.0,
+        ..f
+    };
+    assert_eq!(strip(a), strip(b));
+}
