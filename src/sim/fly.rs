@@ -11,6 +11,7 @@ use super::scenery::{BallPalette, Dome};
 use super::world::World;
 use crate::config::{Config, LaserMode};
 use crate::control::Intrinsics;
+use crate::flight::record::FrameRecord;
 use crate::flight::{Flight, PanTilt, Parts, Step, Summary};
 use crate::tracking::ball::BallSize;
 use crate::vision::detect::Classifier;
@@ -81,30 +82,7 @@ pub fn flight_config(s: &Scenario, base: &Config, run_dir: &Path) -> Config {
 pub fn fly(s: &Scenario, cfg: &Config, run_dir: &Path) -> Result<Outcome, FlyError> {
     let setup = |e: String| FlyError::Setup(e);
     std::fs::create_dir_all(run_dir).map_err(|e| setup(format!("{}: {e}", run_dir.display())))?;
-    fake::beaglebone(&cfg.pwm.root, fake::Naming::Beagle)
-        .map_err(|e| setup(format!("fake PWM tree: {e}")))?;
-    let open = |chip: &str, ch: u32| {
-        SysfsPwm::open(&cfg.pwm.root, chip, ch, PWM_WAIT).map_err(|e| setup(e.to_string()))
-    };
-    let (pan_chip, tilt_chip) = (cfg.pwm.pan_chip.as_str(), cfg.pwm.tilt_chip.as_str());
-    let servo = |pwm, cal| Servo::new(pwm, cal).map_err(|e| setup(e.to_string()));
-    let servos = PanTilt {
-        pan: servo(open(pan_chip, cfg.pwm.pan_channel)?, cfg.pan_servo.clone())?,
-        tilt: servo(
-            open(tilt_chip, cfg.pwm.tilt_channel)?,
-            cfg.tilt_servo.clone(),
-        )?,
-    };
-    let readback = PanTilt {
-        pan: Readback {
-            pwm: open(pan_chip, cfg.pwm.pan_channel)?,
-            cal: cfg.pan_servo.clone(),
-        },
-        tilt: Readback {
-            pwm: open(tilt_chip, cfg.pwm.tilt_channel)?,
-            cal: cfg.tilt_servo.clone(),
-        },
-    };
+    let (servos, readback) = gimbal_outputs(cfg).map_err(setup)?;
     let (clock, time) = ManualClock::new();
     let scene = Arc::new(Mutex::new(LaserScene::default()));
     let truth: TruthLog = Arc::default();
@@ -136,14 +114,7 @@ pub fn fly(s: &Scenario, cfg: &Config, run_dir: &Path) -> Result<Outcome, FlyErr
     let mut flight = Flight::new(parts, cfg)?;
     let wall = MonotonicClock::default();
     let t0 = wall.now();
-    let mut records = Vec::new();
-    loop {
-        match flight.step()? {
-            Step::Frame(rec) => records.push(rec),
-            Step::Skipped => {}
-            Step::Reopening | Step::Done | Step::Stopped => break,
-        }
-    }
+    let records = step_to_the_end(&mut flight)?;
     let wall_s = (wall.now() - t0).as_secs_f64();
     let summary = flight.finish();
     let log = std::mem::take(&mut *truth.lock().unwrap_or_else(|e| e.into_inner()));
@@ -160,6 +131,50 @@ pub fn fly(s: &Scenario, cfg: &Config, run_dir: &Path) -> Result<Outcome, FlyErr
         render_ms: log.render_ms,
     });
     Ok(Outcome { figures, summary })
+}
+
+/// The camera's handles on the two outputs.
+type Readbacks = PanTilt<Readback<SysfsPwm>>;
+
+/// The servos on the sysfs backend over a fake BeagleBone tree under `cfg.pwm.root`, and second
+/// handles on the same outputs for the camera to read the pulses back.
+fn gimbal_outputs(cfg: &Config) -> Result<(PanTilt<Servo<SysfsPwm>>, Readbacks), String> {
+    fake::beaglebone(&cfg.pwm.root, fake::Naming::Beagle)
+        .map_err(|e| format!("fake PWM tree: {e}"))?;
+    let open = |chip: &str, ch: u32| {
+        SysfsPwm::open(&cfg.pwm.root, chip, ch, PWM_WAIT).map_err(|e| e.to_string())
+    };
+    let p = &cfg.pwm;
+    let servo = |pwm, cal| Servo::new(pwm, cal).map_err(|e| e.to_string());
+    let servos = PanTilt {
+        pan: servo(open(&p.pan_chip, p.pan_channel)?, cfg.pan_servo.clone())?,
+        tilt: servo(open(&p.tilt_chip, p.tilt_channel)?, cfg.tilt_servo.clone())?,
+    };
+    let readback = PanTilt {
+        pan: Readback {
+            pwm: open(&p.pan_chip, p.pan_channel)?,
+            cal: cfg.pan_servo.clone(),
+        },
+        tilt: Readback {
+            pwm: open(&p.tilt_chip, p.tilt_channel)?,
+            cal: cfg.tilt_servo.clone(),
+        },
+    };
+    Ok((servos, readback))
+}
+
+/// Steps the loop until the virtual camera's last frame; the records of the frames processed.
+fn step_to_the_end<C: Clock + Clone + 'static>(
+    flight: &mut Flight<SysfsPwm, C>,
+) -> Result<Vec<FrameRecord>, FlyError> {
+    let mut records = Vec::new();
+    loop {
+        match flight.step()? {
+            Step::Frame(rec) => records.push(rec),
+            Step::Skipped => {}
+            Step::Reopening | Step::Done | Step::Stopped => return Ok(records),
+        }
+    }
 }
 
 /// One row of truth.csv.
