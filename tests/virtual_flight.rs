@@ -114,3 +114,23 @@ fn the_same_scenario_and_seed_fly_the_same_flight() {
     };
     assert_eq!(strip(a), strip(b));
 }
+
+#[test]
+fn at_30_deg_s_old_distances_are_logged_as_on_target_unless_their_age_is_bounded() {
+    // Measured on the shipped gusty flight: 9 of 14 distances logged as on target were misses with
+    // the default laser.max_age_ms (1500), none of 5 with 50.
+    let s = scenario("gusty");
+    let fly_with_age = |ms: u64| {
+        let dir = tempfile::tempdir().unwrap();
+        let run_dir = dir.path().canonicalize().unwrap().join("run");
+        let mut base = Config::default();
+        base.laser.max_age_ms = ms;
+        let cfg = flight_config(&s, &base, &run_dir);
+        fly(&s, &cfg, &run_dir).unwrap().figures.laser
+    };
+    let loose = fly_with_age(1500);
+    assert!(loose.logged_on_target_not_hit >= 3, "{loose:?}");
+    let tight = fly_with_age(50);
+    assert!(tight.logged_on_target >= 3, "{tight:?}");
+    assert_eq!(tight.logged_on_target_not_hit, 0, "{tight:?}");
+}
