@@ -290,3 +290,32 @@ fn mjpeg_round_trip(rgb: &[u8], w: usize, h: usize) -> Image {
             data: rgb.to_vec(),
         })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::vision::lut::ColourSpace;
+
+    #[test]
+    fn yuyv_is_video_range_bt601_as_the_tracker_reads_it_and_mjpeg_decodes_to_the_frame_size() {
+        let colours = [[255u8, 255, 255], [0, 0, 0], [230, 80, 160], [40, 120, 210]];
+        for c in colours {
+            let rgb: Vec<u8> = c.iter().copied().cycle().take(4 * 2 * 3).collect();
+            let img = yuyv_from_rgb(&rgb, 4, 2, None);
+            let want = ColourSpace::YCbCrVideo.channels_from_rgb(c);
+            let got = img.channels(1, 1);
+            for k in 0..3 {
+                assert!(
+                    (got[k] as i32 - want[k] as i32).abs() <= 1,
+                    "{c:?}: {got:?} vs {want:?}"
+                );
+            }
+        }
+        let rgb = vec![128u8; 64 * 48 * 3];
+        let img = mjpeg_round_trip(&rgb, 64, 48);
+        assert_eq!(
+            (img.width, img.height, img.format),
+            (64, 48, PixelFormat::YCbCr24)
+        );
+    }
+}

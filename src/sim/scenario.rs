@@ -336,7 +336,8 @@ impl Default for LaserSpec {
 #[serde(default, deny_unknown_fields)]
 pub struct BackgroundSpec {
     /// A real, ball-free frame (JPEG or PNG) mapped onto the dome around the observer, mirrored
-    /// where it repeats; relative to the scenario file. None: the bundled ball-removed sunny frame.
+    /// where it repeats; relative to the scenario file. None: the built-in ball-removed sunny frame
+    /// (`tests/data/golden/no_ball.jpg`).
     pub image: Option<PathBuf>,
     /// The image's horizontal field of view on the dome, degrees.
     pub span_deg: f64,

@@ -2,10 +2,23 @@
 //! observer, and a palette of real ball pixels ordered from shadow to highlight.
 
 use super::scenario::BackgroundSpec;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// Entries of the ball palette (each the mean of a luma quantile of the real ball pixels).
 const PALETTE_LEN: usize = 32;
+
+/// The default background, built into the program (so an installed `balltrack sim` needs no
+/// checkout): the sunny frame with the ball painted out, `tests/data/golden/no_ball.jpg`.
+const BUNDLED_BACKGROUND: &[u8] = include_bytes!("../../tests/data/golden/no_ball.jpg");
+
+/// The 2015 ball patches of `tests/data/patches2015/ball`, built in likewise.
+const BUNDLED_BALL_PATCHES: [&[u8]; 5] = [
+    include_bytes!("../../tests/data/patches2015/ball/ball_s_1.png"),
+    include_bytes!("../../tests/data/patches2015/ball/ball_s_2.png"),
+    include_bytes!("../../tests/data/patches2015/ball/ball_s_3.png"),
+    include_bytes!("../../tests/data/patches2015/ball/ball_s_5.png"),
+    include_bytes!("../../tests/data/patches2015/ball/ball_s_6.png"),
+];
 
 /// Loads an image file as RGB.
 fn load_rgb(path: &Path) -> Result<image::RgbImage, String> {
@@ -14,9 +27,11 @@ fn load_rgb(path: &Path) -> Result<image::RgbImage, String> {
         .map_err(|e| format!("{}: {e}", path.display()))
 }
 
-/// The bundled data directory (`tests/data` of the checkout the program was built from).
-pub fn bundled_data() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data")
+/// Decodes built-in image bytes as RGB.
+fn decode_rgb(bytes: &[u8]) -> Result<image::RgbImage, String> {
+    image::load_from_memory(bytes)
+        .map(|i| i.to_rgb8())
+        .map_err(|e| format!("built-in image: {e}"))
 }
 
 /// A frame on the dome: azimuth and elevation map linearly onto its columns and rows at one
@@ -40,11 +55,10 @@ impl Dome {
     /// # Errors
     /// The image cannot be read.
     pub fn load(spec: &BackgroundSpec) -> Result<Dome, String> {
-        let path = spec
-            .image
-            .clone()
-            .unwrap_or_else(|| bundled_data().join("golden/no_ball.jpg"));
-        let img = load_rgb(&path)?;
+        let img = match &spec.image {
+            Some(path) => load_rgb(path)?,
+            None => decode_rgb(BUNDLED_BACKGROUND)?,
+        };
         let (width, height) = (img.width() as usize, img.height() as usize);
         Ok(Dome {
             rgb: img.pixels().map(|p| p.0).collect(),
@@ -88,22 +102,16 @@ pub struct BallPalette {
 }
 
 impl BallPalette {
-    /// The palette of the 2015 ball patches bundled in `tests/data/patches2015/ball`.
+    /// The palette of the 2015 ball patches (built in).
     ///
     /// # Errors
-    /// A patch cannot be read, or there are none.
+    /// A patch cannot be decoded.
     pub fn bundled() -> Result<BallPalette, String> {
-        let dir = bundled_data().join("patches2015/ball");
-        let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
-            .map_err(|e| format!("{}: {e}", dir.display()))?
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .collect();
-        files.sort();
         let mut px = Vec::new();
-        for f in files {
-            px.extend(load_rgb(&f)?.pixels().map(|p| p.0));
+        for bytes in BUNDLED_BALL_PATCHES {
+            px.extend(decode_rgb(bytes)?.pixels().map(|p| p.0));
         }
-        BallPalette::from_pixels(&px).ok_or_else(|| format!("no ball pixels in {}", dir.display()))
+        BallPalette::from_pixels(&px).ok_or_else(|| "no ball pixels in the built-in patches".into())
     }
 
     /// A palette from ball pixels (none when there are fewer than the palette's entries).
