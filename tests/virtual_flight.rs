@@ -134,3 +134,31 @@ fn at_30_deg_s_old_distances_are_logged_as_on_target_unless_their_age_is_bounded
     assert!(tight.logged_on_target >= 3, "{tight:?}");
     assert_eq!(tight.logged_on_target_not_hit, 0, "{tight:?}");
 }
+
+#[test]
+fn balltrack_sim_flies_a_scenario_file_prints_json_figures_and_leaves_its_logs() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(bundled_scenarios().join("hover.toml")).unwrap();
+    let file = dir.path().join("short.toml");
+    std::fs::write(&file, text.replace("duration_s = 8.0", "duration_s = 1.0")).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_balltrack"))
+        .args(["sim", "--json", "--scenario"])
+        .arg(&file)
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let f: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(f["frames"], 30, "{f}");
+    assert!(f["on_ball_once_acquired"].as_f64().unwrap() > 0.5, "{f}");
+    let run = dir.path().join("sim-logs/run-0001");
+    assert!(run.join("frames.csv").exists() && run.join("truth.csv").exists());
+    // A key the scenario does not have is an error naming it.
+    std::fs::write(&file, "duration = 3\n").unwrap();
+    let err = Scenario::load(&file).unwrap_err().to_string();
+    assert!(err.contains("duration"), "{err}");
+}
