@@ -157,6 +157,12 @@ fn balltrack_sim_flies_a_scenario_file_prints_json_figures_and_leaves_its_logs()
     assert!(f["on_ball_once_acquired"].as_f64().unwrap() > 0.5, "{f}");
     let run = dir.path().join("sim-logs/run-0001");
     assert!(run.join("frames.csv").exists() && run.join("truth.csv").exists());
+    // Every 10th frame's overlay (the default).
+    for k in [0, 10, 20] {
+        let o = run.join(format!("overlays/frame_{k:05}.jpg"));
+        let img = image::open(&o).unwrap();
+        assert_eq!((img.width(), img.height()), (640, 480), "{}", o.display());
+    }
     // A key the scenario does not have is an error naming it.
     std::fs::write(&file, "duration = 3\n").unwrap();
     let err = Scenario::load(&file).unwrap_err().to_string();

@@ -153,12 +153,22 @@ pub struct SimArgs {
     /// With --scenario: where the run directories (run-NNNN, with frames.csv and laser.csv) go.
     #[arg(long, default_value = "sim-logs", requires = "scenario")]
     pub logs: std::path::PathBuf,
+    /// With --scenario: write every Nth frame with the truth and the detection drawn on into the run
+    /// directory's overlays/ (0: none).
+    #[arg(long, default_value_t = 10, requires = "scenario")]
+    pub overlay_every: u64,
 }
 
 /// Runs the closed-loop simulation cases and prints settling time, overshoot and on-target fraction.
 pub fn simulate(args: &SimArgs) -> Result<ExitCode> {
     if let Some(scenario) = &args.scenario {
-        return super::sim_cmd::run(scenario, args.config.as_deref(), &args.logs, args.json);
+        return super::sim_cmd::run(
+            scenario,
+            args.config.as_deref(),
+            &args.logs,
+            args.overlay_every,
+            args.json,
+        );
     }
     let (step, on, worst, ball_deg) = sim::standard_cases(&ControllerConfig::default());
     let frames_after = (7.0 * SimConfig::default().fps).round() as usize;

@@ -7,12 +7,18 @@
 use anyhow::{Context, Result};
 use balltrack::config::Config;
 use balltrack::sim::figures::Figures;
-use balltrack::sim::{flight_config, fly, Scenario};
+use balltrack::sim::{flight_config, fly_with, Scenario};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 /// Runs the scenario and prints its figures.
-pub fn run(scenario: &Path, config: Option<&Path>, logs: &Path, json: bool) -> Result<ExitCode> {
+pub fn run(
+    scenario: &Path,
+    config: Option<&Path>,
+    logs: &Path,
+    overlay_every: u64,
+    json: bool,
+) -> Result<ExitCode> {
     let s = Scenario::load(scenario)?;
     let base = match config {
         Some(p) => Config::load(p).map_err(anyhow::Error::msg)?,
@@ -21,7 +27,7 @@ pub fn run(scenario: &Path, config: Option<&Path>, logs: &Path, json: bool) -> R
     // Absolute: the fake PWM tree's links must resolve from anywhere.
     let run_dir = std::fs::canonicalize(next_run_dir(logs)?)?;
     let cfg = flight_config(&s, &base, &run_dir);
-    let out = fly(&s, &cfg, &run_dir)?;
+    let out = fly_with(&s, &cfg, &run_dir, overlay_every)?;
     if json {
         println!("{}", serde_json::to_string(&out.figures)?);
     } else {

@@ -41,6 +41,10 @@ pub struct CameraLog {
     pub truth: Vec<FrameTruth>,
     /// Real time of each frame's rendering and encoding, ms.
     pub render_ms: Vec<f64>,
+    /// Keep the rendered pixels of every this many frames for an overlay (0: none).
+    pub keep_every: u64,
+    /// The pixels kept (frame number, RGB), until the run takes them.
+    pub kept: VecDeque<(u64, Vec<u8>)>,
 }
 
 /// Shared with the run.
@@ -179,6 +183,9 @@ impl<P: PwmChannel> VirtualCamera<P> {
         if let Ok(mut log) = self.truth.lock() {
             log.render_ms
                 .push((self.wall.now() - t0).as_secs_f64() * 1e3);
+            if log.keep_every > 0 && k.is_multiple_of(log.keep_every) {
+                log.kept.push_back((k, rgb.to_vec()));
+            }
         }
         let frame = Frame {
             index: k,

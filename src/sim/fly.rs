@@ -80,12 +80,30 @@ pub fn flight_config(s: &Scenario, base: &Config, run_dir: &Path) -> Config {
 /// # Errors
 /// [`FlyError`] when a part cannot be built or the loop fails.
 pub fn fly(s: &Scenario, cfg: &Config, run_dir: &Path) -> Result<Outcome, FlyError> {
+    fly_with(s, cfg, run_dir, 0)
+}
+
+/// As [`fly`], writing an overlay of every `overlay_every`th frame into `run_dir/overlays`
+/// (0: none).
+///
+/// # Errors
+/// As [`fly`]; an overlay that cannot be written is an error too.
+pub fn fly_with(
+    s: &Scenario,
+    cfg: &Config,
+    run_dir: &Path,
+    overlay_every: u64,
+) -> Result<Outcome, FlyError> {
     let setup = |e: String| FlyError::Setup(e);
     std::fs::create_dir_all(run_dir).map_err(|e| setup(format!("{}: {e}", run_dir.display())))?;
     let (servos, readback) = gimbal_outputs(cfg).map_err(setup)?;
     let (clock, time) = ManualClock::new();
     let scene = Arc::new(Mutex::new(LaserScene::default()));
     let truth: TruthLog = Arc::default();
+    let overlays = (overlay_every > 0)
+        .then(|| Overlays::start(run_dir, &truth, overlay_every, s))
+        .transpose()
+        .map_err(setup)?;
     let start = [servos.pan.angle(), servos.tilt.angle()];
     let camera = VirtualCamera::new(CameraParts {
         scenario: s.clone(),
@@ -114,7 +132,7 @@ pub fn fly(s: &Scenario, cfg: &Config, run_dir: &Path) -> Result<Outcome, FlyErr
     let mut flight = Flight::new(parts, cfg)?;
     let wall = MonotonicClock::default();
     let t0 = wall.now();
-    let records = step_to_the_end(&mut flight)?;
+    let records = step_to_the_end(&mut flight, overlays.as_ref())?;
     let wall_s = (wall.now() - t0).as_secs_f64();
     let summary = flight.finish();
     let log = std::mem::take(&mut *truth.lock().unwrap_or_else(|e| e.into_inner()));
@@ -163,14 +181,72 @@ fn gimbal_outputs(cfg: &Config) -> Result<(PanTilt<Servo<SysfsPwm>>, Readbacks),
     Ok((servos, readback))
 }
 
+/// Where overlays go, and what they are drawn from.
+struct Overlays {
+    dir: PathBuf,
+    log: TruthLog,
+    size: [usize; 2],
+    beam_deg: [f64; 2],
+}
+
+impl Overlays {
+    fn start(run_dir: &Path, log: &TruthLog, every: u64, s: &Scenario) -> Result<Self, String> {
+        let dir = run_dir.join("overlays");
+        std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        if let Ok(mut l) = log.lock() {
+            l.keep_every = every;
+        }
+        Ok(Overlays {
+            dir,
+            log: log.clone(),
+            size: [s.camera.width, s.camera.height],
+            beam_deg: s.laser.boresight_deg,
+        })
+    }
+
+    /// Writes the overlay of the frame just processed, if its pixels were kept.
+    fn frame(&self, rec: &FrameRecord) -> Result<(), FlyError> {
+        let Ok(mut log) = self.log.lock() else {
+            return Ok(());
+        };
+        while log.kept.front().is_some_and(|(k, _)| *k < rec.frame) {
+            log.kept.pop_front();
+        }
+        if log.kept.front().is_none_or(|(k, _)| *k != rec.frame) {
+            return Ok(());
+        }
+        let Some((_, rgb)) = log.kept.pop_front() else {
+            return Ok(());
+        };
+        let Some(truth) = log
+            .truth
+            .iter()
+            .rev()
+            .find(|t| t.frame == rec.frame)
+            .copied()
+        else {
+            return Ok(());
+        };
+        drop(log);
+        super::overlay::write(&self.dir, rgb, self.size, rec, &truth, self.beam_deg)
+            .map_err(FlyError::Setup)
+    }
+}
+
 /// Steps the loop until the virtual camera's last frame; the records of the frames processed.
 fn step_to_the_end<C: Clock + Clone + 'static>(
     flight: &mut Flight<SysfsPwm, C>,
+    overlays: Option<&Overlays>,
 ) -> Result<Vec<FrameRecord>, FlyError> {
     let mut records = Vec::new();
     loop {
         match flight.step()? {
-            Step::Frame(rec) => records.push(rec),
+            Step::Frame(rec) => {
+                if let Some(o) = overlays {
+                    o.frame(&rec)?;
+                }
+                records.push(rec)
+            }
             Step::Skipped => {}
             Step::Reopening | Step::Done | Step::Stopped => return Ok(records),
         }

@@ -10,7 +10,8 @@
 //! * [`camera`]: the virtual camera, a [`crate::frames::FrameSource`] that reads the servo pulses
 //!   back from the PWM outputs and moves the run's manual clock.
 //! * [`laser`]: the UT390B on a virtual serial line, answering with what the beam meets.
-//! * [`fly`]: the real [`crate::flight::Flight`] on all of it; [`figures`]: what came of it.
+//! * [`fly`]: the real [`crate::flight::Flight`] on all of it; [`figures`]: what came of it;
+//!   [`overlay`]: frames with the truth and the loop's detection drawn on.
 //!
 //! None of this is on the board's frame path: the loop sees only its traits (frame source, PWM
 //! channel, serial port, clock).
@@ -20,6 +21,7 @@ pub mod figures;
 pub mod fly;
 pub mod laser;
 pub mod motion;
+pub mod overlay;
 pub mod render;
 mod rng;
 pub mod scenario;
@@ -27,5 +29,5 @@ pub mod scenery;
 pub mod servo_model;
 pub mod world;
 
-pub use fly::{bundled_scenarios, flight_config, fly, FlyError, Outcome};
+pub use fly::{bundled_scenarios, flight_config, fly, fly_with, FlyError, Outcome};
 pub use scenario::Scenario;
