@@ -1,0 +1,170 @@
+//! The virtual flight (issue 23): the real onboard loop on a rendered camera that sees what the
+//! gimbal points at, the virtual UT390B and a manual clock. Each test flies a bundled scenario (some
+//! shortened, to keep CI within seconds) and checks its figures against thresholds set from what
+//! was measured, with margin; the broken-loop tests show that the figures respond.
+
+use balltrack::config::Config;
+use balltrack::sim::figures::Figures;
+use balltrack::sim::{bundled_scenarios, flight_config, fly, Scenario};
+
+/// Measured 98 % over the shipped 8 s hover (and 97-99 % over its first 4 s); a working loop
+/// must keep at least this.
+const HOVER_ON_BALL: f64 = 0.85;
+
+fn scenario(name: &str) -> Scenario {
+    Scenario::load(&bundled_scenarios().join(format!("{name}.toml"))).unwrap()
+}
+
+fn fly_it(s: &Scenario) -> (Figures, tempfile::TempDir) {
+    let dir = tempfile::tempdir().unwrap();
+    let run_dir = dir.path().canonicalize().unwrap().join("run");
+    let cfg = flight_config(s, &Config::default(), &run_dir);
+    let out = fly(s, &cfg, &run_dir).unwrap();
+    assert!(out.summary.parked, "{:?}", out.summary);
+    (out.figures, dir)
+}
+
+fn short_hover() -> Scenario {
+    let mut s = scenario("hover");
+    s.duration_s = 4.0;
+    s
+}
+
+#[test]
+fn in_a_hover_the_loop_holds_the_laser_on_the_ball_and_logs_only_hits() {
+    let (f, dir) = fly_it(&short_hover());
+    eprintln!("{}", serde_json::to_string(&f).unwrap());
+    assert_eq!((f.frames, f.processed, f.lost), (120, 120, 0), "{f:?}");
+    assert!(f.on_ball_once_acquired >= HOVER_ON_BALL, "{f:?}");
+    assert!(f.time_to_on_target_s.is_some_and(|t| t <= 0.5), "{f:?}");
+    assert!(
+        f.error_deg.p90 < 0.5,
+        "the ball's radius is 0.57 deg: {f:?}"
+    );
+    assert!(f.false_detections <= 1 && f.missed_detections <= 6, "{f:?}");
+    let l = f.laser;
+    assert!(
+        l.on_ball >= 8 && l.within_5cm * 10 >= l.on_ball * 9,
+        "{l:?}"
+    );
+    assert!(
+        l.logged_on_target >= 6 && l.logged_on_target_not_hit == 0,
+        "{l:?}"
+    );
+    // The run's logs are there, as `run`'s are, with the truth beside them.
+    for log in ["frames.csv", "laser.csv", "truth.csv"] {
+        let text = std::fs::read_to_string(dir.path().join("run").join(log)).unwrap();
+        assert!(text.lines().count() > 5, "{log}: {text}");
+    }
+}
+
+#[test]
+fn a_controller_that_does_not_move_or_a_servo_that_lags_fails_the_hover_figure() {
+    let mut still = short_hover();
+    still.controller.kp = 0.0;
+    still.controller.ki = 0.0;
+    still.controller.lead_s = 0.0;
+    let (f, _d) = fly_it(&still);
+    assert!(f.on_ball_once_acquired < HOVER_ON_BALL, "{f:?}");
+    let mut laggy = short_hover();
+    laggy.servo.tau_s = 0.4;
+    laggy.servo.slew_deg_s = 15.0;
+    laggy.servo.backlash_deg = 1.5;
+    let (f, _d) = fly_it(&laggy);
+    assert!(f.on_ball_once_acquired < HOVER_ON_BALL, "{f:?}");
+}
+
+#[test]
+fn the_ball_leaving_the_view_is_not_invented_on_clutter_and_is_reacquired() {
+    let (f, _d) = fly_it(&scenario("out_of_view"));
+    eprintln!("{}", serde_json::to_string(&f).unwrap());
+    // 2 s away, with the gimbal holding and then returning to park over the background.
+    assert!(
+        f.visible + 50 <= f.processed,
+        "the ball must really leave: {f:?}"
+    );
+    assert_eq!(f.detections_while_absent, 0, "{f:?}");
+    assert!(f.false_detections <= 1, "{f:?}");
+    assert_eq!(f.claimed_on_target_off_ball, 0, "{f:?}");
+    assert!(!f.reacquire_frames.is_empty(), "{f:?}");
+    assert!(
+        f.reacquire_frames
+            .iter()
+            .all(|n| n.is_some_and(|n| n <= 15)),
+        "{f:?}"
+    );
+}
+
+#[test]
+fn the_same_scenario_and_seed_fly_the_same_flight() {
+    let mut s = short_hover();
+    s.duration_s = 2.0;
+    let (a, da) = fly_it(&s);
+    let (b, db) = fly_it(&s);
+    let frames = |d: &tempfile::TempDir| std::fs::read(d.path().join("run/frames.csv")).unwrap();
+    assert!(
+        frames(&da) == frames(&db),
+        "frames.csv differs between two runs"
+    );
+    let strip = |f: Figures| Figures {
+        wall_s: 0.0,
+        render_ms_per_frame: 0.0,
+        loop_ms_per_frame: 0.0,
+        ..f
+    };
+    assert_eq!(strip(a), strip(b));
+}
+
+#[test]
+fn at_30_deg_s_old_distances_are_logged_as_on_target_unless_their_age_is_bounded() {
+    // Measured on the shipped gusty flight: 9 of 14 distances logged as on target were misses with
+    // the default laser.max_age_ms (1500), none of 5 with 50.
+    let s = scenario("gusty");
+    let fly_with_age = |ms: u64| {
+        let dir = tempfile::tempdir().unwrap();
+        let run_dir = dir.path().canonicalize().unwrap().join("run");
+        let mut base = Config::default();
+        base.laser.max_age_ms = ms;
+        let cfg = flight_config(&s, &base, &run_dir);
+        fly(&s, &cfg, &run_dir).unwrap().figures.laser
+    };
+    let loose = fly_with_age(1500);
+    assert!(loose.logged_on_target_not_hit >= 3, "{loose:?}");
+    let tight = fly_with_age(50);
+    assert!(tight.logged_on_target >= 3, "{tight:?}");
+    assert_eq!(tight.logged_on_target_not_hit, 0, "{tight:?}");
+}
+
+#[test]
+fn balltrack_sim_flies_a_scenario_file_prints_json_figures_and_leaves_its_logs() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(bundled_scenarios().join("hover.toml")).unwrap();
+    let file = dir.path().join("short.toml");
+    std::fs::write(&file, text.replace("duration_s = 8.0", "duration_s = 1.0")).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_balltrack"))
+        .args(["sim", "--json", "--scenario"])
+        .arg(&file)
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let f: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(f["frames"], 30, "{f}");
+    assert!(f["on_ball_once_acquired"].as_f64().unwrap() > 0.5, "{f}");
+    let run = dir.path().join("sim-logs/run-0001");
+    assert!(run.join("frames.csv").exists() && run.join("truth.csv").exists());
+    // Every 10th frame's overlay (the default).
+    for k in [0, 10, 20] {
+        let o = run.join(format!("overlays/frame_{k:05}.jpg"));
+        let img = image::open(&o).unwrap();
+        assert_eq!((img.width(), img.height()), (640, 480), "{}", o.display());
+    }
+    // A key the scenario does not have is an error naming it.
+    std::fs::write(&file, "duration = 3\n").unwrap();
+    let err = Scenario::load(&file).unwrap_err().to_string();
+    assert!(err.contains("duration"), "{err}");
+}
