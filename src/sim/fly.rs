@@ -326,7 +326,8 @@ fn renderer(s: &Scenario) -> Result<Renderer, String> {
 /// The configured classifier with its tables for the virtual camera's colour spaces compiled now
 /// (so that no frame waits on the table thread, and none depends on when it runs).
 fn classifier(cfg: &Config, format: VirtualFormat) -> Result<Classifier, String> {
-    let k = crate::config::load_classifier(cfg.model.as_deref(), cfg.lut.as_deref())?;
+    let k = crate::config::load_classifier(cfg.model.as_deref(), cfg.lut.as_deref())
+        .map_err(|e| e.to_string())?;
     let space = match format {
         VirtualFormat::Yuyv => ColourSpace::YCbCrVideo,
         VirtualFormat::Mjpeg => ColourSpace::YCbCrFull,
