@@ -116,23 +116,23 @@ fn the_same_scenario_and_seed_fly_the_same_flight() {
 }
 
 #[test]
-fn at_30_deg_s_old_distances_are_logged_as_on_target_unless_their_age_is_bounded() {
-    // Measured on the shipped gusty flight: 9 of 14 distances logged as on target were misses with
-    // the default laser.max_age_ms (1500), none of 5 with 50.
-    let s = scenario("gusty");
-    let fly_with_age = |ms: u64| {
+fn a_distance_counts_as_the_ball_s_only_when_the_gimbal_held_the_ball_through_its_shot() {
+    // Measured with the default laser.max_age_ms (1500): when a distance counted as on target
+    // whenever the current frame was, 9 of 14 such distances were misses on the gusty flight and 4
+    // of 23 on the out-of-view one. Now a distance counts only when the gimbal pointed at the ball
+    // without a break from the reading before to this one.
+    let fly_default = |name: &str| {
+        let s = scenario(name);
         let dir = tempfile::tempdir().unwrap();
         let run_dir = dir.path().canonicalize().unwrap().join("run");
-        let mut base = Config::default();
-        base.laser.max_age_ms = ms;
-        let cfg = flight_config(&s, &base, &run_dir);
+        let cfg = flight_config(&s, &Config::default(), &run_dir);
         fly(&s, &cfg, &run_dir).unwrap().figures.laser
     };
-    let loose = fly_with_age(1500);
-    assert!(loose.logged_on_target_not_hit >= 3, "{loose:?}");
-    let tight = fly_with_age(50);
-    assert!(tight.logged_on_target >= 3, "{tight:?}");
-    assert_eq!(tight.logged_on_target_not_hit, 0, "{tight:?}");
+    let gusty = fly_default("gusty");
+    assert_eq!(gusty.logged_on_target_not_hit, 0, "{gusty:?}");
+    let away = fly_default("out_of_view");
+    assert_eq!(away.logged_on_target_not_hit, 0, "{away:?}");
+    assert!(away.logged_on_target >= 10, "hits are still used: {away:?}");
 }
 
 #[test]

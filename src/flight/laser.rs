@@ -12,7 +12,7 @@ use gimbal::clock::{Clock, Timestamp};
 use gimbal::rangefinder::protocol::Command;
 use gimbal::rangefinder::{Reading, Ut390b};
 use std::io::{Read, Write};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::Duration;
@@ -27,28 +27,67 @@ pub const PORT_RETRY: Duration = Duration::from_millis(500);
 struct Distance {
     t: Timestamp,
     mm: u32,
+    /// Whether the gimbal pointed at the ball all through the shot ([`LaserLink::held_since`]).
+    on_target: bool,
 }
+
+/// How long a shot is taken to last before its first reading (later ones last from the reading
+/// before): the UT390B's single shot takes about a second.
+pub const FIRST_SHOT: Duration = Duration::from_millis(1500);
+
+/// No on-target stretch in progress.
+const OFF: u64 = u64::MAX;
 
 /// What the loop and the laser thread share: the loop's on-target flag one way, the latest distance
 /// the other (a one-slot channel: only the newest matters).
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct LaserLink {
     on_target: Arc<AtomicBool>,
+    /// Since when (µs, run's clock) the gimbal has pointed at the ball without a break, [`OFF`]
+    /// while it does not.
+    on_since_us: Arc<AtomicU64>,
     latest: Arc<Mutex<Option<Distance>>>,
 }
 
+impl Default for LaserLink {
+    fn default() -> Self {
+        LaserLink {
+            on_target: Arc::default(),
+            on_since_us: Arc::new(AtomicU64::new(OFF)),
+            latest: Arc::default(),
+        }
+    }
+}
+
 impl LaserLink {
-    /// The loop says whether the gimbal points at the ball.
-    pub fn set_on_target(&self, on: bool) {
+    /// The loop says whether the gimbal points at the ball at `now`.
+    pub fn set_on_target(&self, on: bool, now: Timestamp) {
         self.on_target.store(on, Ordering::Relaxed);
+        if !on {
+            self.on_since_us.store(OFF, Ordering::Relaxed);
+        } else {
+            let _ = self.on_since_us.compare_exchange(
+                OFF,
+                now.as_micros(),
+                Ordering::Relaxed,
+                Ordering::Relaxed,
+            );
+        }
     }
 
-    /// The latest distance and its age at `now`.
+    /// Whether the gimbal has pointed at the ball without a break since `t` (and still does).
+    pub fn held_since(&self, t: Timestamp) -> bool {
+        let since = self.on_since_us.load(Ordering::Relaxed);
+        since != OFF && since <= t.as_micros()
+    }
+
+    /// The latest distance, its age at `now`, and whether it was measured on target.
     pub fn latest(&self, now: Timestamp) -> Option<LaserFix> {
         let d = self.latest.lock().ok().and_then(|l| *l)?;
         Some(LaserFix {
             distance_mm: d.mm,
             age_ms: now.as_micros().saturating_sub(d.t.as_micros()) / 1000,
+            on_target: d.on_target,
         })
     }
 
@@ -56,13 +95,26 @@ impl LaserLink {
         self.on_target.load(Ordering::Relaxed)
     }
 
-    fn store(&self, t_us: u64, mm: u32) {
+    /// Keeps a distance read at `t_us` whose shot began at `shot_from`: it counts as measured on
+    /// target only when the gimbal held the ball all through the shot.
+    fn store(&self, t_us: u64, mm: u32, shot_from: Timestamp) {
+        let on_target = self.held_since(shot_from);
         if let Ok(mut l) = self.latest.lock() {
             *l = Some(Distance {
                 t: Timestamp::from_micros(t_us),
                 mm,
+                on_target,
             });
         }
+    }
+
+    /// When the shot that ends with a reading at `t_us` began: the reading before, or
+    /// [`FIRST_SHOT`] earlier for the first.
+    fn shot_start(&self, t_us: u64) -> Timestamp {
+        let before = self.latest.lock().ok().and_then(|l| *l).map(|d| d.t);
+        before.unwrap_or_else(|| {
+            Timestamp::from_micros(t_us.saturating_sub(FIRST_SHOT.as_micros() as u64))
+        })
     }
 }
 
@@ -129,11 +181,41 @@ impl<C: Clock + 'static> LaserThread<C> {
             } = r
             {
                 Health::count(&self.health.distances);
-                self.link.store(t_us, distance_mm);
+                let from = self.link.shot_start(t_us);
+                self.link.store(t_us, distance_mm, from);
             }
             let rec = LaserRecord::new(&r, |t| self.pixhawk.pixhawk_us(t));
             self.log.send(LogMsg::Laser(rec));
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod link_tests {
+    use super::*;
+
+    fn at(ms: u64) -> Timestamp {
+        Timestamp::from_micros(ms * 1000)
+    }
+
+    #[test]
+    fn a_distance_is_on_target_only_when_the_ball_was_held_through_its_shot() {
+        let link = LaserLink::default();
+        link.set_on_target(true, at(100));
+        link.set_on_target(true, at(133));
+        // First reading: its shot is taken to have begun FIRST_SHOT before, when the gimbal was not on.
+        link.store(1_000_000, 5000, link.shot_start(1_000_000));
+        assert!(!link.latest(at(1000)).unwrap().on_target);
+        // The next one's shot began at the reading before (1 s), all of it on target.
+        link.store(1_300_000, 5100, link.shot_start(1_300_000));
+        let fix = link.latest(at(1400)).unwrap();
+        assert!(fix.on_target && fix.distance_mm == 5100 && fix.age_ms == 100);
+        // One frame off target in the middle of the next shot: not the ball's distance.
+        link.set_on_target(false, at(1450));
+        link.set_on_target(true, at(1483));
+        link.store(1_600_000, 9000, link.shot_start(1_600_000));
+        assert!(!link.latest(at(1600)).unwrap().on_target);
+        assert!(link.held_since(at(1483)) && !link.held_since(at(1482)));
     }
 }

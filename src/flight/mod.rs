@@ -446,7 +446,7 @@ where
         let fresh = self
             .laser
             .latest(self.clock.now())
-            .filter(|f| f.age_ms <= self.cfg.laser.max_age_ms && self.on_target);
+            .filter(|f| f.age_ms <= self.cfg.laser.max_age_ms && f.on_target && self.on_target);
         self.tracker
             .observe_range(fresh.map(|f| f.distance_mm as f64 / 1000.0));
         let res = self
@@ -464,7 +464,8 @@ where
         }
         let now = self.clock.now();
         let laser = self.laser.latest(now);
-        let usable = laser.filter(|f| f.age_ms <= self.cfg.laser.max_age_ms && on_target);
+        let usable =
+            laser.filter(|f| f.age_ms <= self.cfg.laser.max_age_ms && f.on_target && on_target);
         let (pan_deg, tilt_deg) = (self.servos.pan.angle(), self.servos.tilt.angle());
         let facts = FrameFacts {
             frame: frame.index,
@@ -505,7 +506,7 @@ where
             .filtered
             .map(|s| BallSighting::new(s.x as f64, s.y as f64, s.r as f64));
         let cmd = self.ctl.update(ball, intr, dt);
-        self.laser.set_on_target(cmd.on_target);
+        self.laser.set_on_target(cmd.on_target, self.clock.now());
         let d = Duration::from_secs_f64(dt);
         if pan.command(cmd.pan_deg, d).is_err() | tilt.command(cmd.tilt_deg, d).is_err() {
             Health::count(&self.health.pwm_errors);

@@ -97,6 +97,8 @@ pub struct LaserFix {
     pub distance_mm: u32,
     /// Its age when the frame was logged, ms.
     pub age_ms: u64,
+    /// Whether the gimbal held the ball all through the shot (only then is it the ball's distance).
+    pub on_target: bool,
 }
 
 /// The ball's 3-D position for a frame, and whether the laser gave its range.
