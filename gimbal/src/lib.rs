@@ -7,10 +7,12 @@
 //! * [`camera`]: the camera trait, the V4L2 backend (feature `v4l2`), a scripted fake, and capture
 //!   logic that survives timeouts, dropped frames and unplugging.
 //! * [`clock`]: the one monotonic clock, with a manual fake.
+//! * [`mavlink`]: the Pixhawk over MAVLink 2 (serial or UDP): heartbeat, boot clock, attitude.
 #![deny(missing_docs)]
 
 pub mod camera;
 pub mod clock;
+pub mod mavlink;
 pub mod pwm;
 pub mod rangefinder;
 pub mod servo;

@@ -27,6 +27,9 @@ fn baud(b: u32) -> io::Result<BaudRate> {
         57600 => BaudRate::B57600,
         115_200 => BaudRate::B115200,
         230_400 => BaudRate::B230400,
+        460_800 => BaudRate::B460800,
+        500_000 => BaudRate::B500000,
+        921_600 => BaudRate::B921600,
         _ => {
             return Err(io::Error::new(
                 io::ErrorKind::InvalidInput,

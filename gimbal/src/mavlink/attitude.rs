@@ -1,0 +1,242 @@
+//! ATTITUDE samples on the Pixhawk's boot clock, and the attitude at a given Pixhawk time.
+//!
+//! Interpolation is linear in each Euler angle between the two samples around the time, the yaw
+//! taken the short way round ±π. At ArduPilot's 10-50 Hz and a vehicle's rates this is far inside
+//! the attitude's own error; a time outside the samples, or between two samples further apart than
+//! the allowed gap, or across a reboot, has no attitude.
+
+use ::mavlink::dialects::common::ATTITUDE_DATA;
+use serde::Serialize;
+use std::collections::VecDeque;
+use std::f64::consts::PI;
+
+/// One ATTITUDE message.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct AttitudeSample {
+    /// When it arrived, local monotonic µs.
+    pub t_local_us: u64,
+    /// The Pixhawk's time of the attitude, ms since its boot.
+    pub time_boot_ms: u32,
+    /// Which boot of the autopilot it belongs to (the device's reboot count when it arrived).
+    pub boot: u32,
+    /// Roll, rad.
+    pub roll_rad: f64,
+    /// Pitch, rad.
+    pub pitch_rad: f64,
+    /// Yaw, rad.
+    pub yaw_rad: f64,
+    /// Roll rate, rad/s.
+    pub roll_rate_rad_s: f64,
+    /// Pitch rate, rad/s.
+    pub pitch_rate_rad_s: f64,
+    /// Yaw rate, rad/s.
+    pub yaw_rate_rad_s: f64,
+}
+
+impl AttitudeSample {
+    /// From the message and its arrival time (boot 0; the device sets it).
+    pub fn new(a: &ATTITUDE_DATA, t_local_us: u64) -> Self {
+        AttitudeSample {
+            t_local_us,
+            time_boot_ms: a.time_boot_ms,
+            boot: 0,
+            roll_rad: f64::from(a.roll),
+            pitch_rad: f64::from(a.pitch),
+            yaw_rad: f64::from(a.yaw),
+            roll_rate_rad_s: f64::from(a.rollspeed),
+            pitch_rate_rad_s: f64::from(a.pitchspeed),
+            yaw_rate_rad_s: f64::from(a.yawspeed),
+        }
+    }
+
+    fn pixhawk_us(&self) -> i64 {
+        i64::from(self.time_boot_ms) * 1000
+    }
+}
+
+/// An attitude at one moment.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Attitude {
+    /// Roll, rad.
+    pub roll_rad: f64,
+    /// Pitch, rad.
+    pub pitch_rad: f64,
+    /// Yaw, rad, in (-π, π].
+    pub yaw_rad: f64,
+}
+
+/// Why there is no attitude at a time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum NoAttitude {
+    /// Before the first sample or after the last.
+    #[error("no ATTITUDE around that time")]
+    OutOfRange,
+    /// The samples around it are too far apart.
+    #[error("the ATTITUDE samples around that time are {gap_ms} ms apart")]
+    Gap {
+        /// Their distance, ms.
+        gap_ms: u32,
+    },
+}
+
+/// The recent samples of one boot, in Pixhawk time order.
+#[derive(Debug, Clone)]
+pub struct AttitudeHistory {
+    samples: VecDeque<AttitudeSample>,
+    capacity: usize,
+    max_gap_ms: u32,
+    /// Samples refused as out of order (time going back within a boot).
+    pub out_of_order: u64,
+}
+
+impl AttitudeHistory {
+    /// Keeps up to `capacity` samples; refuses to interpolate across gaps over `max_gap_ms`.
+    pub fn new(capacity: usize, max_gap_ms: u32) -> Self {
+        AttitudeHistory {
+            samples: VecDeque::with_capacity(capacity),
+            capacity: capacity.max(2),
+            max_gap_ms,
+            out_of_order: 0,
+        }
+    }
+
+    /// Adds a sample; one of a new boot clears the older boot's samples.
+    pub fn push(&mut self, s: AttitudeSample) {
+        if let Some(last) = self.samples.back() {
+            if s.boot != last.boot {
+                self.samples.clear();
+            } else if s.time_boot_ms <= last.time_boot_ms {
+                self.out_of_order += 1;
+                return;
+            }
+        }
+        if self.samples.len() == self.capacity {
+            self.samples.pop_front();
+        }
+        self.samples.push_back(s);
+    }
+
+    /// The attitude at `pixhawk_us` (µs since the autopilot's boot).
+    ///
+    /// # Errors
+    /// [`NoAttitude`] when the samples do not cover the time.
+    pub fn at(&self, pixhawk_us: i64) -> Result<Attitude, NoAttitude> {
+        let i = self
+            .samples
+            .partition_point(|s| s.pixhawk_us() <= pixhawk_us);
+        if i == 0 {
+            return Err(NoAttitude::OutOfRange);
+        }
+        let a = self.samples[i - 1];
+        if a.pixhawk_us() == pixhawk_us {
+            return Ok(angles(&a));
+        }
+        let Some(&b) = self.samples.get(i) else {
+            return Err(NoAttitude::OutOfRange);
+        };
+        let gap_ms = b.time_boot_ms - a.time_boot_ms;
+        if gap_ms > self.max_gap_ms {
+            return Err(NoAttitude::Gap { gap_ms });
+        }
+        let f = (pixhawk_us - a.pixhawk_us()) as f64 / (b.pixhawk_us() - a.pixhawk_us()) as f64;
+        Ok(Attitude {
+            roll_rad: a.roll_rad + f * (b.roll_rad - a.roll_rad),
+            pitch_rad: a.pitch_rad + f * (b.pitch_rad - a.pitch_rad),
+            yaw_rad: wrap(a.yaw_rad + f * wrap(b.yaw_rad - a.yaw_rad)),
+        })
+    }
+}
+
+fn angles(s: &AttitudeSample) -> Attitude {
+    Attitude {
+        roll_rad: s.roll_rad,
+        pitch_rad: s.pitch_rad,
+        yaw_rad: wrap(s.yaw_rad),
+    }
+}
+
+/// An angle in (-π, π].
+fn wrap(a: f64) -> f64 {
+    let w = (a + PI).rem_euclid(2.0 * PI) - PI;
+    if w <= -PI {
+        w + 2.0 * PI
+    } else {
+        w
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample(ms: u32, roll: f64, yaw: f64, boot: u32) -> AttitudeSample {
+        AttitudeSample {
+            t_local_us: 0,
+            time_boot_ms: ms,
+            boot,
+            roll_rad: roll,
+            pitch_rad: -roll,
+            yaw_rad: yaw,
+            roll_rate_rad_s: 0.0,
+            pitch_rate_rad_s: 0.0,
+            yaw_rate_rad_s: 0.0,
+        }
+    }
+
+    #[test]
+    fn between_two_samples_the_angles_are_interpolated() {
+        let mut h = AttitudeHistory::new(16, 100);
+        h.push(sample(1000, 0.0, 1.0, 0));
+        h.push(sample(1020, 0.2, 1.4, 0));
+        let a = h.at(1_005_000).unwrap();
+        assert!((a.roll_rad - 0.05).abs() < 1e-12);
+        assert!((a.pitch_rad + 0.05).abs() < 1e-12);
+        assert!((a.yaw_rad - 1.1).abs() < 1e-12);
+        assert_eq!(h.at(1_020_000).unwrap().roll_rad, 0.2);
+    }
+
+    #[test]
+    fn yaw_goes_the_short_way_across_pi() {
+        let mut h = AttitudeHistory::new(16, 100);
+        h.push(sample(0, 0.0, PI - 0.1, 0));
+        h.push(sample(20, 0.0, -PI + 0.1, 0));
+        let y = h.at(10_000).unwrap().yaw_rad;
+        assert!((y.abs() - PI).abs() < 1e-9, "{y}");
+        let y = h.at(5_000).unwrap().yaw_rad;
+        assert!((y - (PI - 0.05)).abs() < 1e-9, "{y}");
+    }
+
+    #[test]
+    fn outside_the_samples_or_across_a_gap_there_is_no_attitude() {
+        let mut h = AttitudeHistory::new(16, 100);
+        assert_eq!(h.at(0), Err(NoAttitude::OutOfRange));
+        h.push(sample(1000, 0.0, 0.0, 0));
+        h.push(sample(1500, 0.1, 0.0, 0));
+        assert_eq!(h.at(999_000), Err(NoAttitude::OutOfRange));
+        assert_eq!(h.at(1_600_000), Err(NoAttitude::OutOfRange));
+        assert_eq!(h.at(1_200_000), Err(NoAttitude::Gap { gap_ms: 500 }));
+    }
+
+    #[test]
+    fn a_new_boot_clears_the_old_one_and_time_going_back_is_refused() {
+        let mut h = AttitudeHistory::new(16, 100);
+        h.push(sample(5000, 0.3, 0.0, 0));
+        h.push(sample(5020, 0.3, 0.0, 0));
+        h.push(sample(5010, 0.9, 0.0, 0));
+        assert_eq!(h.out_of_order, 1);
+        h.push(sample(100, 0.0, 0.0, 1));
+        h.push(sample(120, 0.2, 0.0, 1));
+        assert_eq!(h.at(5_010_000), Err(NoAttitude::OutOfRange));
+        assert!((h.at(110_000).unwrap().roll_rad - 0.1).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_history_keeps_only_its_capacity() {
+        let mut h = AttitudeHistory::new(3, 100);
+        for i in 0..10 {
+            h.push(sample(i * 10, i as f64, 0.0, 0));
+        }
+        assert_eq!(h.at(50_000), Err(NoAttitude::OutOfRange));
+        assert!((h.at(85_000).unwrap().roll_rad - 8.5).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,305 @@
+//! The device against a scripted link: every fault case, and the clock through the thread.
+
+use super::*;
+use crate::clock::MonotonicClock;
+use crate::mavlink::frame::FrameDecoder;
+use crate::mavlink::link::{ScriptedLink, ScriptedPeer};
+use crate::mavlink::OffsetSource;
+use ::mavlink::dialects::common::{ATTITUDE_DATA, SYSTEM_TIME_DATA};
+use std::time::Instant;
+
+const WAIT: Duration = Duration::from_secs(5);
+
+fn cfg() -> MavlinkConfig {
+    MavlinkConfig {
+        system_id: 1,
+        timesync_ms: 20,
+        heartbeat_ms: 50,
+        silence_ms: 200,
+        reopen_ms: 20,
+        ..Default::default()
+    }
+}
+
+fn frame(sys: u8, m: &MavMessage) -> Vec<u8> {
+    let h = MavHeader {
+        system_id: u32::from(sys),
+        component_id: 1,
+        sequence: 0,
+    };
+    let mut v = Vec::new();
+    encode_into(h, m, &mut v);
+    v
+}
+
+fn heartbeat() -> MavMessage {
+    MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+        mavtype: MavType::MAV_TYPE_FIXED_WING,
+        autopilot: MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+        ..Default::default()
+    })
+}
+
+fn attitude(ms: u32) -> MavMessage {
+    MavMessage::ATTITUDE(ATTITUDE_DATA {
+        time_boot_ms: ms,
+        roll: 0.25,
+        ..Default::default()
+    })
+}
+
+fn system_time(ms: u32) -> MavMessage {
+    MavMessage::SYSTEM_TIME(SYSTEM_TIME_DATA {
+        time_boot_ms: ms,
+        ..Default::default()
+    })
+}
+
+/// A device on a scripted link that opens once; later opens fail as an unplugged device does.
+fn start(c: MavlinkConfig) -> (Mavlink, ScriptedPeer, Arc<MonotonicClock>, Arc<Mutex<u32>>) {
+    let (link, peer) = ScriptedLink::new(Duration::from_millis(5));
+    let mut link = Some(link);
+    let opens = Arc::new(Mutex::new(0u32));
+    let counter = opens.clone();
+    let opener: Opener = Box::new(move || {
+        *counter.lock().unwrap() += 1;
+        match link.take() {
+            Some(l) => Ok(Box::new(l) as Box<dyn Link>),
+            None => Err(io::Error::new(io::ErrorKind::NotFound, "no such device")),
+        }
+    });
+    let clock = Arc::new(MonotonicClock::default());
+    let dev = Mavlink::spawn(opener, clock.clone(), c).unwrap();
+    (dev, peer, clock, opens)
+}
+
+fn wait_for(dev: &Mavlink, what: &str, ok: impl Fn(&LinkStatus) -> bool) -> LinkStatus {
+    let give_up = Instant::now() + WAIT;
+    loop {
+        let s = dev.status();
+        if ok(&s) {
+            return s;
+        }
+        assert!(Instant::now() < give_up, "never saw {what}: {s:#?}");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
+/// What the device sent, decoded.
+fn sent_messages(peer: &ScriptedPeer) -> Vec<MavMessage> {
+    let (mut d, mut out) = (FrameDecoder::new(), Vec::new());
+    for f in peer.take_sent() {
+        d.feed(&f, &mut out);
+    }
+    out.into_iter().map(|r| r.message).collect()
+}
+
+#[test]
+fn an_absent_port_is_counted_said_once_and_retried_without_blocking() {
+    let opener: Opener = Box::new(|| Err(io::Error::new(io::ErrorKind::NotFound, "gone")));
+    let clock = Arc::new(MonotonicClock::default());
+    let t0 = Instant::now();
+    let dev = Mavlink::spawn(opener, clock, cfg()).unwrap();
+    let s = wait_for(&dev, "three failed opens", |s| s.faults.open_failures >= 3);
+    assert!(!s.open);
+    let events = dev.take_events();
+    let said = events
+        .iter()
+        .filter(|e| matches!(e, LinkEvent::OpenFailed { error, .. } if error.contains("gone")))
+        .count();
+    assert_eq!(said, 1, "{events:?}");
+    let t = Instant::now();
+    let _ = dev.status();
+    assert!(t.elapsed() < Duration::from_millis(100));
+    assert!(t0.elapsed() < WAIT);
+}
+
+#[test]
+fn heartbeat_clock_and_attitude_come_through_the_thread() {
+    let (dev, peer, clock, _) = start(cfg());
+    let truth_us: i64 = 987_654_321;
+    let give_up = Instant::now() + WAIT;
+    let mut answered = 0;
+    let mut ms = 1000;
+    while answered < 5 {
+        assert!(
+            Instant::now() < give_up,
+            "no TIMESYNC requests: {:?}",
+            dev.status()
+        );
+        for m in sent_messages(&peer) {
+            if let MavMessage::TIMESYNC(t) = m {
+                // The autopilot reads its clock now: the truth on the local clock, plus the offset.
+                let remote = (clock.now().as_micros() as i64 + truth_us) * 1000;
+                peer.push(&frame(1, &timesync(remote, t.ts1)));
+                answered += 1;
+            }
+        }
+        peer.push(&frame(1, &heartbeat()));
+        peer.push(&frame(1, &attitude(ms)));
+        ms += 20;
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let s = wait_for(&dev, "the clock", |s| s.timesync_answers >= 5);
+    let c = s.clock.unwrap();
+    assert_eq!(c.source, OffsetSource::Timesync);
+    assert!(
+        (c.offset_us - truth_us).abs() <= c.uncertainty_us as i64,
+        "{c:?} against {truth_us}"
+    );
+    assert_eq!(s.system_id, Some(1));
+    assert!(s.heartbeats >= 5 && !s.silent);
+    assert!(s.attitudes >= 5 && s.attitude_hz > 0.0, "{s:?}");
+    let mut samples = Vec::new();
+    dev.drain_attitude(&mut samples);
+    assert!(samples.len() >= 5);
+    assert!(samples.iter().all(|a| (a.roll_rad - 0.25).abs() < 1e-6));
+    std::thread::sleep(Duration::from_millis(120));
+    let hb = sent_messages(&peer)
+        .into_iter()
+        .filter(|m| matches!(m, MavMessage::HEARTBEAT(h) if h.mavtype == MavType::MAV_TYPE_ONBOARD_CONTROLLER))
+        .count();
+    assert!(hb >= 1, "balltrack sends its own heartbeat");
+}
+
+#[test]
+fn the_autopilots_timesync_request_is_answered_with_our_time() {
+    let (dev, peer, clock, _) = start(cfg());
+    peer.push(&frame(1, &heartbeat()));
+    peer.push(&frame(1, &timesync(0, 42)));
+    let give_up = Instant::now() + WAIT;
+    loop {
+        let answer = sent_messages(&peer).into_iter().find_map(|m| match m {
+            MavMessage::TIMESYNC(t) if t.ts1 == 42 => Some(t.tc1),
+            _ => None,
+        });
+        if let Some(tc1) = answer {
+            let now_ns = clock.now().as_micros() as i64 * 1000;
+            assert!(tc1 > 0 && tc1 <= now_ns, "{tc1} vs {now_ns}");
+            break;
+        }
+        assert!(Instant::now() < give_up, "no answer: {:?}", dev.status());
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
+#[test]
+fn silence_is_counted_once_and_the_heartbeat_after_it_is_said() {
+    let (dev, peer, _, _) = start(cfg());
+    peer.push(&frame(1, &heartbeat()));
+    wait_for(&dev, "a heartbeat", |s| s.heartbeats == 1 && !s.silent);
+    let s = wait_for(&dev, "silence", |s| s.silent);
+    assert_eq!(s.faults.silences, 1);
+    std::thread::sleep(Duration::from_millis(300));
+    assert_eq!(dev.status().faults.silences, 1, "one silence, counted once");
+    peer.push(&frame(1, &heartbeat()));
+    wait_for(&dev, "the heartbeat back", |s| {
+        !s.silent && s.heartbeats == 2
+    });
+    let events = dev.take_events();
+    let kinds: Vec<_> = events
+        .iter()
+        .filter_map(|e| match e {
+            LinkEvent::Heartbeat { .. } => Some("heartbeat"),
+            LinkEvent::Silent { .. } => Some("silent"),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(kinds, vec!["heartbeat", "silent", "heartbeat"]);
+}
+
+#[test]
+fn garbage_is_counted_and_the_frames_between_it_still_count() {
+    let (dev, peer, _, _) = start(cfg());
+    let noise: Vec<u8> = (0..500u32).map(|i| (i * 7919 % 251) as u8).collect();
+    for _ in 0..3 {
+        peer.push(&noise);
+        peer.push(&frame(1, &heartbeat()));
+    }
+    let s = wait_for(&dev, "three heartbeats", |s| s.heartbeats == 3);
+    assert!(s.frames.garbage_bytes >= 1000, "{:?}", s.frames);
+}
+
+#[test]
+fn another_system_id_is_ignored_counted_and_said_once() {
+    let (dev, peer, _, _) = start(cfg());
+    for _ in 0..4 {
+        peer.push(&frame(7, &heartbeat()));
+        peer.push(&frame(7, &attitude(5)));
+    }
+    peer.push(&frame(1, &heartbeat()));
+    let s = wait_for(&dev, "the right heartbeat", |s| s.heartbeats == 1);
+    assert_eq!(s.faults.wrong_system, 8);
+    assert_eq!(s.attitudes, 0);
+    let wrong: Vec<_> = dev
+        .take_events()
+        .into_iter()
+        .filter(|e| matches!(e, LinkEvent::WrongSystem { system_id: 7, .. }))
+        .collect();
+    assert_eq!(wrong.len(), 1);
+}
+
+#[test]
+fn with_no_configured_id_the_first_autopilot_heartbeat_decides() {
+    let (dev, peer, _, _) = start(MavlinkConfig {
+        system_id: 0,
+        ..cfg()
+    });
+    peer.push(&frame(3, &attitude(5)));
+    peer.push(&frame(3, &heartbeat()));
+    peer.push(&frame(4, &heartbeat()));
+    let s = wait_for(&dev, "the lock", |s| s.faults.wrong_system == 1);
+    assert_eq!(s.system_id, Some(3));
+    assert_eq!(s.faults.before_heartbeat, 1);
+}
+
+#[test]
+fn a_reboot_mid_flight_is_counted_and_keeps_what_was_already_taken() {
+    let (dev, peer, _, _) = start(cfg());
+    peer.push(&frame(1, &heartbeat()));
+    peer.push(&frame(1, &system_time(600_000)));
+    peer.push(&frame(1, &attitude(600_010)));
+    wait_for(&dev, "the first boot", |s| {
+        s.attitudes == 1 && s.clock.is_some()
+    });
+    let mut before = Vec::new();
+    dev.drain_attitude(&mut before);
+    let first_events = dev.take_events();
+    peer.push(&frame(1, &system_time(1_500)));
+    peer.push(&frame(1, &attitude(1_510)));
+    let s = wait_for(&dev, "the reboot", |s| {
+        s.faults.reboots == 1 && s.attitudes == 2
+    });
+    // The new boot's clock: 1.5 s after boot now, not 600 s.
+    assert!(s.clock.unwrap().offset_us < 2_000_000, "{:?}", s.clock);
+    let mut after = Vec::new();
+    dev.drain_attitude(&mut after);
+    assert_eq!((before.len(), before[0].boot), (1, 0));
+    assert_eq!((after.len(), after[0].boot), (1, 1));
+    assert!(first_events
+        .iter()
+        .any(|e| matches!(e, LinkEvent::Heartbeat { .. })));
+    let reboot = dev
+        .take_events()
+        .into_iter()
+        .any(|e| matches!(e, LinkEvent::Reboot { jump_us, .. } if jump_us > 590_000_000));
+    assert!(reboot);
+}
+
+#[test]
+fn a_port_that_fails_is_counted_and_reopened() {
+    let (dev, peer, _, opens) = start(cfg());
+    peer.push(&frame(1, &heartbeat()));
+    wait_for(&dev, "a heartbeat", |s| s.heartbeats == 1);
+    peer.fail(io::ErrorKind::BrokenPipe);
+    let s = wait_for(&dev, "the failure", |s| {
+        s.faults.port_errors == 1 && s.faults.open_failures >= 1
+    });
+    assert!(!s.open);
+    assert_eq!(s.heartbeats, 1, "what came before the failure is kept");
+    assert!(*opens.lock().unwrap() >= 2, "reopened");
+    assert!(dev
+        .take_events()
+        .iter()
+        .any(|e| matches!(e, LinkEvent::PortFailed { .. })));
+}

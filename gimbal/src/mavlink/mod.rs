@@ -1,0 +1,162 @@
+//! The Pixhawk over MAVLink 2: its heartbeat, its boot clock, its attitude, live.
+//!
+//! * [`frame`]: MAVLink 2 framing over a byte stream with garbage in it (the `mavlink` crate's
+//!   common dialect decodes the payloads).
+//! * [`timesync`]: the Pixhawk's boot clock on the run's monotonic clock, with its uncertainty.
+//! * [`link`]: the byte links (serial / pseudo-terminal, UDP) behind one trait, and a scripted fake.
+//! * [`device`]: [`Mavlink`], the device: a thread of its own reads the link, answers and sends
+//!   TIMESYNC, sends a HEARTBEAT as an onboard computer, and publishes what it sees in a shared slot
+//!   that the vision loop reads without waiting on the link.
+//! * [`attitude`]: ATTITUDE samples on the Pixhawk clock and their interpolation at a given time.
+//!
+//! # Faults
+//! Each is counted in [`LinkStatus::faults`] and reported once as a [`LinkEvent`] when it starts:
+//! the port absent or failing (reopened every `reopen_ms`), the link silent (no heartbeat for
+//! `silence_ms`), garbage bytes and bad frames ([`frame::FrameStats`]), messages from another
+//! system id, and a reboot of the autopilot (its boot time jumps back; the clock estimate starts
+//! over and attitude samples carry the boot they belong to). None of them blocks the caller.
+//!
+//! # Troubleshooting
+//! * Nothing arrives on a UART: TELEM2 TX goes to the BBB's RX and RX to TX, grounds joined; the
+//!   Pixhawk's TELEM ports are 3.3 V like the BBB's. ArduPilot must speak MAVLink 2 on it:
+//!   `SERIAL2_PROTOCOL = 2`, `SERIAL2_BAUD` matching `baud` (921 = 921600). Check the UART's pins
+//!   (`config-pin`) and that the user is in group `dialout` (EACCES otherwise).
+//! * Bytes but no heartbeat: the baud rate differs (everything counts as garbage), or the port
+//!   speaks MAVLink 1 (`SERIAL2_PROTOCOL = 1`), whose frames this decoder does not take.
+//! * Heartbeats but no ATTITUDE: ArduPilot streams on TELEM2 at the `SR2_EXTRA1` rate (Hz).
+//! * Wrong system id: `system_id` in the config must be the vehicle's `SYSID_THISMAV` (or 0 to
+//!   take the first autopilot heard).
+
+pub mod attitude;
+pub mod device;
+pub mod frame;
+pub mod link;
+pub mod timesync;
+
+pub use device::{LinkEvent, LinkStatus, Mavlink, Opener};
+pub use link::{Endpoint, Link};
+pub use timesync::{ClockOffset, OffsetSource};
+
+use serde::{Deserialize, Serialize};
+
+/// The `[mavlink]` settings.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MavlinkConfig {
+    /// Where the autopilot is: a serial device (`/dev/ttyO4`), `udp:HOST:PORT` or
+    /// `udpin:ADDR:PORT`. Empty: no MAVLink link.
+    pub port: String,
+    /// Serial baud rate (ignored for UDP): 57600, 115200, 230400, 460800, 500000 or 921600.
+    pub baud: u32,
+    /// The autopilot's system id (`SYSID_THISMAV`); 0 takes the first autopilot whose heartbeat
+    /// arrives.
+    pub system_id: u8,
+    /// The system id balltrack sends with (by convention the vehicle's own).
+    pub own_system_id: u8,
+    /// Period of the TIMESYNC requests, ms.
+    pub timesync_ms: u64,
+    /// Period of balltrack's HEARTBEAT, ms.
+    pub heartbeat_ms: u64,
+    /// The link is silent after this long without a heartbeat from the autopilot, ms.
+    pub silence_ms: u64,
+    /// How often a port that is absent or failed is tried again, ms.
+    pub reopen_ms: u64,
+}
+
+impl Default for MavlinkConfig {
+    fn default() -> Self {
+        MavlinkConfig {
+            port: String::new(),
+            baud: 921_600,
+            system_id: 1,
+            own_system_id: 1,
+            timesync_ms: 1000,
+            heartbeat_ms: 1000,
+            silence_ms: 3000,
+            reopen_ms: 1000,
+        }
+    }
+}
+
+/// Bad settings.
+#[derive(Debug, thiserror::Error, PartialEq, Eq)]
+pub enum MavlinkConfigError {
+    /// A period of zero (or one too long to be useful).
+    #[error("mavlink.{field} = {value} ms: must be between 10 and 60000")]
+    Period {
+        /// The field.
+        field: &'static str,
+        /// Its value.
+        value: u64,
+    },
+    /// A baud rate the serial line cannot be set to.
+    #[error("mavlink.baud = {0}: use 57600, 115200, 230400, 460800, 500000 or 921600")]
+    Baud(u32),
+}
+
+impl MavlinkConfig {
+    /// Checks the settings.
+    ///
+    /// # Errors
+    /// The first bad field.
+    pub fn validate(&self) -> Result<(), MavlinkConfigError> {
+        for (field, value) in [
+            ("timesync_ms", self.timesync_ms),
+            ("heartbeat_ms", self.heartbeat_ms),
+            ("silence_ms", self.silence_ms),
+            ("reopen_ms", self.reopen_ms),
+        ] {
+            if !(10..=60_000).contains(&value) {
+                return Err(MavlinkConfigError::Period { field, value });
+            }
+        }
+        if ![57_600, 115_200, 230_400, 460_800, 500_000, 921_600].contains(&self.baud) {
+            return Err(MavlinkConfigError::Baud(self.baud));
+        }
+        Ok(())
+    }
+
+    /// The endpoint, or `None` when no port is configured.
+    pub fn endpoint(&self) -> Option<Endpoint> {
+        (!self.port.is_empty()).then(|| Endpoint::parse(&self.port, self.baud))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_defaults_are_valid_and_bad_values_are_named() {
+        assert_eq!(MavlinkConfig::default().validate(), Ok(()));
+        let c = MavlinkConfig {
+            timesync_ms: 0,
+            ..Default::default()
+        };
+        assert_eq!(
+            c.validate(),
+            Err(MavlinkConfigError::Period {
+                field: "timesync_ms",
+                value: 0
+            })
+        );
+        let c = MavlinkConfig {
+            baud: 9600,
+            ..Default::default()
+        };
+        assert!(c.validate().unwrap_err().to_string().contains("9600"));
+    }
+
+    #[test]
+    fn no_port_means_no_link() {
+        assert_eq!(MavlinkConfig::default().endpoint(), None);
+        let c = MavlinkConfig {
+            port: "udp:127.0.0.1:14550".into(),
+            ..Default::default()
+        };
+        assert_eq!(
+            c.endpoint(),
+            Some(Endpoint::UdpOut("127.0.0.1:14550".into()))
+        );
+    }
+}
