@@ -219,6 +219,8 @@ pub struct Config {
     pub log: LogConfig,
     /// LED sync.
     pub sync: SyncConfig,
+    /// The Pixhawk over MAVLink (`[mavlink] port = "/dev/ttyO4"`); no port = no link.
+    pub mavlink: gimbal::mavlink::MavlinkConfig,
 }
 
 impl Config {
@@ -331,6 +333,9 @@ impl Config {
         }
         if self.laser.driver.shot_timeout_ms == 0 {
             p.push("laser.shot_timeout_ms must be > 0".into());
+        }
+        if let Err(e) = self.mavlink.validate() {
+            p.push(e.to_string());
         }
         p
     }

@@ -9,6 +9,7 @@ mod convert;
 mod gimbal_cmd;
 mod laser_cmd;
 mod locate_cmd;
+mod mavlink_cmd;
 mod plot_cmd;
 mod pr_plot;
 mod run;
@@ -52,6 +53,8 @@ enum Command {
     LaserSim(laser_cmd::LaserSimArgs),
     /// The onboard program: camera, tracker, pointing loop, servos, laser and logs, from a config file.
     Run(run::RunArgs),
+    /// The Pixhawk over MAVLink: `mavlink --port PATH|udp:HOST:PORT status` prints what the link sees.
+    Mavlink(mavlink_cmd::MavlinkArgs),
     /// Configuration files: `config check FILE`.
     Config(config_cmd::ConfigArgs),
     /// Locate the ball in the body, vehicle and inertial frames (with covariance) from a run's frames.csv
@@ -152,6 +155,7 @@ pub fn run() -> Result<ExitCode> {
         Command::LaserSim(a) => laser_cmd::laser_sim(&a),
         Command::Run(a) => run::run(&a),
         Command::Config(a) => config_cmd::config(&a),
+        Command::Mavlink(a) => mavlink_cmd::mavlink(&a),
         Command::Sync(a) => sync_cmd::sync(&a),
         Command::Train(a) => train_cmd::train(&a),
         Command::Locate(a) => locate_cmd::locate_cmd(&a),

@@ -1,0 +1,157 @@
+//! `balltrack mavlink --port PATH|udp:HOST:PORT status`: what the MAVLink link sees, for the bench.
+
+use anyhow::{bail, Result};
+use clap::{Args, Subcommand};
+use gimbal::clock::{Clock, MonotonicClock};
+use gimbal::mavlink::device::READ_TIMEOUT;
+use gimbal::mavlink::{Endpoint, LinkEvent, LinkStatus, Mavlink, MavlinkConfig, Opener};
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::time::Duration;
+
+/// TIMESYNC period of `status`, ms (the flight's comes from the config).
+const STATUS_TIMESYNC_MS: u64 = 250;
+
+#[derive(Args, Debug)]
+pub struct MavlinkArgs {
+    /// The autopilot: a serial device (`/dev/ttyO4` on the BeagleBone, a pseudo-terminal),
+    /// `udp:HOST:PORT` (send to it, e.g. SITL) or `udpin:ADDR:PORT` (listen).
+    #[arg(long)]
+    pub port: String,
+    /// Serial baud rate (TELEM2's `SERIAL2_BAUD`).
+    #[arg(long, default_value_t = 921_600)]
+    pub baud: u32,
+    /// The autopilot's system id; 0 takes the first autopilot heard.
+    #[arg(long, default_value_t = 0)]
+    pub system_id: u8,
+    #[command(subcommand)]
+    pub action: MavlinkAction,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum MavlinkAction {
+    /// Listen for a while, then print what the link saw: heartbeat, system id, the Pixhawk clock's
+    /// offset and its uncertainty, the ATTITUDE rate, the fault counters (exit status 1 when no
+    /// heartbeat came).
+    Status {
+        /// How long to listen, seconds.
+        #[arg(long, default_value_t = 5.0)]
+        seconds: f64,
+        /// One JSON object instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+pub fn mavlink(args: &MavlinkArgs) -> Result<ExitCode> {
+    let MavlinkAction::Status { seconds, json } = args.action;
+    if !(seconds.is_finite() && seconds > 0.0) {
+        bail!("--seconds must be a positive number, not {seconds}");
+    }
+    let cfg = MavlinkConfig {
+        port: args.port.clone(),
+        baud: args.baud,
+        system_id: args.system_id,
+        // On the bench an estimate should settle within the first seconds.
+        timesync_ms: STATUS_TIMESYNC_MS,
+        ..Default::default()
+    };
+    cfg.validate()?;
+    let endpoint = Endpoint::parse(&args.port, args.baud);
+    let clock = Arc::new(MonotonicClock::default());
+    let ep = endpoint.clone();
+    let opener: Opener = Box::new(move || ep.open(READ_TIMEOUT));
+    let dev = Mavlink::spawn(opener, clock.clone(), cfg)?;
+    let end = clock.now() + Duration::from_secs_f64(seconds);
+    let mut events = Vec::new();
+    while clock.now() < end {
+        clock.sleep_until((clock.now() + Duration::from_millis(100)).min(end));
+        for e in dev.take_events() {
+            if !json {
+                eprintln!("mavlink: {}", describe(&e));
+            }
+            events.push(e);
+        }
+    }
+    let s = dev.status();
+    if json {
+        let v = serde_json::json!({
+            "port": endpoint.to_string(),
+            // CLOCK_MONOTONIC (µs) at the local clock's zero: how another process on this machine
+            // puts the local times below on its own clock.
+            "clock_epoch_kernel_us": -clock.from_kernel_us(0),
+            "status": s,
+            "events": events,
+        });
+        println!("{v}");
+    } else {
+        print_status(&endpoint, &s);
+    }
+    Ok(if s.heartbeats > 0 {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
+}
+
+fn describe(e: &LinkEvent) -> String {
+    match e {
+        LinkEvent::Opened { .. } => "port open".into(),
+        LinkEvent::OpenFailed { error, .. } => format!("cannot open the port: {error} (retrying)"),
+        LinkEvent::PortFailed { error, .. } => format!("the port failed: {error} (reopening)"),
+        LinkEvent::Heartbeat { system_id, .. } => format!("heartbeat from system {system_id}"),
+        LinkEvent::Silent { .. } => "silent: no heartbeat".into(),
+        LinkEvent::WrongSystem { system_id, .. } => {
+            format!("messages from system {system_id} ignored (not the autopilot's id)")
+        }
+        LinkEvent::Reboot { jump_us, .. } => {
+            format!("the autopilot rebooted (boot clock {:.3} s back)", *jump_us as f64 / 1e6)
+        }
+    }
+}
+
+fn print_status(endpoint: &Endpoint, s: &LinkStatus) {
+    let open = if s.open { "open" } else { "NOT open" };
+    println!("link       {endpoint} ({open})");
+    match (s.system_id, s.last_heartbeat_us) {
+        (Some(id), Some(last)) => println!(
+            "heartbeat  system {id}: {} received, last {:.1} s ago{}",
+            s.heartbeats,
+            s.t_us.saturating_sub(last) as f64 / 1e6,
+            if s.silent { " (SILENT now)" } else { "" }
+        ),
+        _ => println!("heartbeat  none"),
+    }
+    match s.clock {
+        Some(c) => println!(
+            "clock      pixhawk = local {:+.6} s ± {:.3} ms ({:?}; TIMESYNC {} answered of {} sent)",
+            c.offset_us as f64 / 1e6,
+            c.uncertainty_us as f64 / 1e3,
+            c.source,
+            s.timesync_answers,
+            s.timesync_sent
+        ),
+        None => println!("clock      unknown (no TIMESYNC answer, no SYSTEM_TIME)"),
+    }
+    match s.attitude {
+        Some(a) => println!(
+            "attitude   {:.1} Hz ({} received): roll {:.2}° pitch {:.2}° yaw {:.2}°",
+            s.attitude_hz,
+            s.attitudes,
+            a.roll_rad.to_degrees(),
+            a.pitch_rad.to_degrees(),
+            a.yaw_rad.to_degrees()
+        ),
+        None => println!("attitude   none"),
+    }
+    let f = &s.frames;
+    println!(
+        "frames     {} decoded from {} bytes; {} garbage bytes, {} bad CRC, {} unknown messages",
+        f.frames, f.bytes, f.garbage_bytes, f.bad_crc, f.unknown_messages
+    );
+    let x = &s.faults;
+    println!(
+        "faults     open failures {}, port errors {}, silences {}, wrong system {}, reboots {}",
+        x.open_failures, x.port_errors, x.silences, x.wrong_system, x.reboots
+    );
+}

@@ -1,0 +1,139 @@
+#!/usr/bin/env python3
+"""A stand-in autopilot for balltrack's MAVLink end-to-end test, written on pymavlink (PyPI), so the
+other side of the link is an implementation independent of balltrack's.
+
+It speaks MAVLink 2 on a pseudo-terminal (--pty) or on UDP localhost (--udp): a HEARTBEAT and a
+SYSTEM_TIME every second, ATTITUDE at --attitude-hz for one fixed rotation, and it answers TIMESYNC
+requests from a boot clock whose truth it prints first, as one JSON line on stdout:
+
+    {"path": "/dev/pts/N"} or {"udp_port": N}, plus "k0_us", "boot_age_us", "drift_ppm"
+
+Its boot clock reads, at CLOCK_MONOTONIC time k (us): boot_age_us + (k - k0_us) * (1 + drift_ppm/1e6).
+When --seconds have passed it prints a second JSON line: what it decoded from balltrack.
+"""
+
+import argparse
+import json
+import math
+import os
+import select
+import socket
+import sys
+import time
+import tty
+
+os.environ["MAVLINK20"] = "1"
+from pymavlink.dialects.v20 import common as mav2  # noqa: E402
+
+
+def kernel_us():
+    return time.clock_gettime_ns(time.CLOCK_MONOTONIC) // 1000
+
+
+class BootClock:
+    def __init__(self, boot_age_us, drift_ppm):
+        self.k0 = kernel_us()
+        self.age = boot_age_us
+        self.rate = 1.0 + drift_ppm * 1e-6
+
+    def us(self):
+        return self.age + (kernel_us() - self.k0) * self.rate
+
+
+class PtyLine:
+    """The autopilot's end of a pseudo-terminal; balltrack opens the other end by its path."""
+
+    def __init__(self):
+        self.master, self.slave = os.openpty()
+        tty.setraw(self.slave)
+        self.path = os.ttyname(self.slave)
+
+    def fileno(self):
+        return self.master
+
+    def write(self, data):
+        os.write(self.master, data)
+
+    def read(self):
+        return os.read(self.master, 4096)
+
+
+class UdpLine:
+    """UDP on localhost: answers whoever wrote last."""
+
+    def __init__(self):
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.port = self.sock.getsockname()[1]
+        self.peer = None
+
+    def fileno(self):
+        return self.sock.fileno()
+
+    def write(self, data):
+        if self.peer is not None:
+            self.sock.sendto(data, self.peer)
+
+    def read(self):
+        data, self.peer = self.sock.recvfrom(4096)
+        return data
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    side = ap.add_mutually_exclusive_group(required=True)
+    side.add_argument("--pty", action="store_true")
+    side.add_argument("--udp", action="store_true")
+    ap.add_argument("--system-id", type=int, default=1)
+    ap.add_argument("--boot-age-us", type=int, default=123_456_789)
+    ap.add_argument("--drift-ppm", type=float, default=0.0)
+    ap.add_argument("--attitude-hz", type=float, default=50.0)
+    ap.add_argument("--roll-deg", type=float, default=0.0)
+    ap.add_argument("--pitch-deg", type=float, default=0.0)
+    ap.add_argument("--yaw-deg", type=float, default=0.0)
+    ap.add_argument("--seconds", type=float, default=10.0)
+    a = ap.parse_args()
+
+    line = PtyLine() if a.pty else UdpLine()
+    clock = BootClock(a.boot_age_us, a.drift_ppm)
+    link = mav2.MAVLink(line, srcSystem=a.system_id, srcComponent=1)
+    link.robust_parsing = True
+    where = {"path": line.path} if a.pty else {"udp_port": line.port}
+    where.update(k0_us=clock.k0, boot_age_us=a.boot_age_us, drift_ppm=a.drift_ppm)
+    print(json.dumps(where), flush=True)
+
+    rot = [math.radians(v) for v in (a.roll_deg, a.pitch_deg, a.yaw_deg)]
+    seen = {}
+    onboard_heartbeats = 0
+    answered = 0
+    end = time.monotonic() + a.seconds
+    next_second = next_attitude = time.monotonic()
+    while time.monotonic() < end:
+        now = time.monotonic()
+        if now >= next_second:
+            next_second += 1.0
+            link.heartbeat_send(mav2.MAV_TYPE_FIXED_WING, mav2.MAV_AUTOPILOT_ARDUPILOTMEGA, 0, 0,
+                                mav2.MAV_STATE_ACTIVE)
+            link.system_time_send(int(time.time() * 1e6), int(clock.us() // 1000))
+        if now >= next_attitude:
+            next_attitude += 1.0 / a.attitude_hz
+            link.attitude_send(int(clock.us() // 1000), rot[0], rot[1], rot[2], 0.0, 0.0, 0.0)
+        wait = max(0.0, min(next_second, next_attitude, end) - time.monotonic())
+        ready, _, _ = select.select([line], [], [], wait)
+        if not ready:
+            continue
+        for msg in link.parse_buffer(line.read()) or []:
+            kind = msg.get_type()
+            seen[kind] = seen.get(kind, 0) + 1
+            if kind == "HEARTBEAT" and msg.get_srcComponent() == mav2.MAV_COMP_ID_ONBOARD_COMPUTER:
+                onboard_heartbeats += 1
+            if kind == "TIMESYNC" and msg.tc1 == 0:
+                link.timesync_send(int(clock.us() * 1000), msg.ts1)
+                answered += 1
+    print(json.dumps({"decoded": seen, "onboard_heartbeats": onboard_heartbeats,
+                      "timesync_answered": answered}), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
