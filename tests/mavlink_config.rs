@@ -8,14 +8,20 @@ fn a_mavlink_section_is_read_and_the_rest_defaulted() {
     assert_eq!(c.mavlink.port, "/dev/ttyS4");
     assert_eq!(c.mavlink.baud, 57_600);
     assert_eq!(c.mavlink.timesync_ms, 1000);
-    assert!(c.problems().iter().all(|p| !p.contains("mavlink")), "{:?}", c.problems());
+    assert!(
+        c.problems().iter().all(|p| !p.contains("mavlink")),
+        "{:?}",
+        c.problems()
+    );
 }
 
 #[test]
 fn a_bad_mavlink_value_is_a_named_problem_and_an_unknown_key_an_error() {
     let c: Config = toml::from_str("[mavlink]\nbaud = 12345\n").unwrap();
     assert!(
-        c.problems().iter().any(|p| p.contains("mavlink.baud = 12345")),
+        c.problems()
+            .iter()
+            .any(|p| p.contains("mavlink.baud = 12345")),
         "{:?}",
         c.problems()
     );

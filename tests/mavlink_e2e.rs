@@ -123,21 +123,40 @@ fn check_link(side: &str) {
     let err = got - truth;
     let unc = f(clock, &["uncertainty_us"]);
     eprintln!("{side}: offset error {err:+.0} us, stated uncertainty {unc} us");
-    assert!(err.abs() <= OFFSET_TOLERANCE_US, "offset {got} vs truth {truth}");
-    assert!(err.abs() <= unc + 2.0, "the truth lies outside ±{unc} us: {err}");
+    assert!(
+        err.abs() <= OFFSET_TOLERANCE_US,
+        "offset {got} vs truth {truth}"
+    );
+    assert!(
+        err.abs() <= unc + 2.0,
+        "the truth lies outside ±{unc} us: {err}"
+    );
     assert_eq!(s["system_id"], u64::from(SYSTEM_ID));
     assert!(f(s, &["heartbeats"]) >= 2.0);
     let a = &s["attitude"];
-    for (key, deg) in [("roll_rad", ROLL_DEG), ("pitch_rad", PITCH_DEG), ("yaw_rad", YAW_DEG)] {
+    for (key, deg) in [
+        ("roll_rad", ROLL_DEG),
+        ("pitch_rad", PITCH_DEG),
+        ("yaw_rad", YAW_DEG),
+    ] {
         assert!((f(a, &[key]) - deg.to_radians()).abs() < 1e-5, "{key}: {a}");
     }
     let hz = f(s, &["attitude_hz"]);
-    assert!((20.0..=80.0).contains(&hz), "ATTITUDE at {hz} Hz, sent at 50");
+    assert!(
+        (20.0..=80.0).contains(&hz),
+        "ATTITUDE at {hz} Hz, sent at 50"
+    );
     assert_eq!(f(s, &["frames", "garbage_bytes"]), 0.0, "{s}");
     let summary = read_json_line(&mut peer.out);
     let _ = peer.child.wait();
-    assert!(summary["onboard_heartbeats"].as_u64() >= Some(1), "{summary}");
-    assert!(summary["timesync_answered"].as_u64() >= Some(4), "{summary}");
+    assert!(
+        summary["onboard_heartbeats"].as_u64() >= Some(1),
+        "{summary}"
+    );
+    assert!(
+        summary["timesync_answered"].as_u64() >= Some(4),
+        "{summary}"
+    );
 }
 
 #[test]

@@ -105,7 +105,10 @@ fn describe(e: &LinkEvent) -> String {
             format!("messages from system {system_id} ignored (not the autopilot's id)")
         }
         LinkEvent::Reboot { jump_us, .. } => {
-            format!("the autopilot rebooted (boot clock {:.3} s back)", *jump_us as f64 / 1e6)
+            format!(
+                "the autopilot rebooted (boot clock {:.3} s back)",
+                *jump_us as f64 / 1e6
+            )
         }
     }
 }
