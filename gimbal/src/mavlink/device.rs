@@ -77,11 +77,11 @@ pub struct LinkStatus {
     pub heartbeats: u64,
     /// Local time of the last one, µs.
     pub last_heartbeat_us: Option<u64>,
-    /// No heartbeat for `silence_ms` (also before the first one has come).
+    /// No heartbeat for `silence_ms` (counted from the start when none has come yet).
     pub silent: bool,
     /// The Pixhawk boot clock's offset, when known.
     pub clock: Option<ClockOffset>,
-    /// TIMESYNC requests sent, answers used.
+    /// TIMESYNC requests sent.
     pub timesync_sent: u64,
     /// TIMESYNC answers taken into the estimate.
     pub timesync_answers: u64,
@@ -551,7 +551,6 @@ fn timesync(tc1: i64, ts1: i64) -> MavMessage {
     })
 }
 
-/// The local time a status was taken at.
 impl LinkStatus {
     /// Its time on the local clock.
     pub fn at(&self) -> Timestamp {

@@ -303,3 +303,39 @@ fn a_port_that_fails_is_counted_and_reopened() {
         .iter()
         .any(|e| matches!(e, LinkEvent::PortFailed { .. })));
 }
+
+#[test]
+fn a_flooded_link_loses_no_frame_and_never_holds_up_the_reader_of_the_status() {
+    let (dev, peer, _, _) = start(cfg());
+    let one = frame(1, &heartbeat());
+    let chunk: Vec<u8> = one.iter().copied().cycle().take(one.len() * 50).collect();
+    let mut slowest = Duration::ZERO;
+    for _ in 0..40 {
+        peer.push(&chunk);
+        let t = Instant::now();
+        let _ = dev.status();
+        slowest = slowest.max(t.elapsed());
+    }
+    let s = wait_for(&dev, "every heartbeat", |s| s.heartbeats == 2000);
+    assert_eq!(s.frames.garbage_bytes, 0);
+    assert!(
+        slowest < Duration::from_millis(50),
+        "status() took {slowest:?}"
+    );
+}
+
+#[test]
+fn attitude_nobody_drains_is_bounded_and_the_newest_kept() {
+    let (dev, peer, _, _) = start(cfg());
+    peer.push(&frame(1, &heartbeat()));
+    let n = ATTITUDE_QUEUE as u32 + 88;
+    for i in 0..n {
+        peer.push(&frame(1, &attitude(1000 + i)));
+    }
+    let s = wait_for(&dev, "every attitude", |s| s.attitudes == u64::from(n));
+    assert_eq!(s.faults.attitude_dropped, 88);
+    let mut got = Vec::new();
+    dev.drain_attitude(&mut got);
+    assert_eq!(got.len(), ATTITUDE_QUEUE);
+    assert_eq!(got.last().map(|a| a.time_boot_ms), Some(1000 + n - 1));
+}

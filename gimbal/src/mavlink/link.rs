@@ -190,6 +190,8 @@ pub enum Scripted {
 /// the device sends is kept for the test to decode. Silence is simply pushing nothing.
 pub struct ScriptedLink {
     rx: Receiver<Scripted>,
+    /// What did not fit into the last read.
+    rest: Vec<u8>,
     sent: Arc<Mutex<Vec<Vec<u8>>>>,
     timeout: Duration,
 }
@@ -208,6 +210,7 @@ impl ScriptedLink {
         let sent = Arc::new(Mutex::new(Vec::new()));
         let link = ScriptedLink {
             rx,
+            rest: Vec::new(),
             sent: sent.clone(),
             timeout,
         };
@@ -234,19 +237,23 @@ impl ScriptedPeer {
 
 impl Link for ScriptedLink {
     fn recv(&mut self, buf: &mut [u8]) -> io::Result<usize> {
-        match self.rx.recv_timeout(self.timeout) {
-            Ok(Scripted::Bytes(b)) => {
-                let n = b.len().min(buf.len());
-                buf[..n].copy_from_slice(&b[..n]);
-                Ok(n)
+        if self.rest.is_empty() {
+            match self.rx.recv_timeout(self.timeout) {
+                Ok(Scripted::Bytes(b)) => self.rest = b,
+                Ok(Scripted::Fail(kind)) => return Err(io::Error::new(kind, "scripted failure")),
+                Err(RecvTimeoutError::Timeout) => return Ok(0),
+                Err(RecvTimeoutError::Disconnected) => {
+                    return Err(io::Error::new(
+                        io::ErrorKind::BrokenPipe,
+                        "scripted peer gone",
+                    ))
+                }
             }
-            Ok(Scripted::Fail(kind)) => Err(io::Error::new(kind, "scripted failure")),
-            Err(RecvTimeoutError::Timeout) => Ok(0),
-            Err(RecvTimeoutError::Disconnected) => Err(io::Error::new(
-                io::ErrorKind::BrokenPipe,
-                "scripted peer gone",
-            )),
         }
+        let n = self.rest.len().min(buf.len());
+        buf[..n].copy_from_slice(&self.rest[..n]);
+        self.rest.drain(..n);
+        Ok(n)
     }
     fn send(&mut self, frame: &[u8]) -> io::Result<()> {
         self.sent
