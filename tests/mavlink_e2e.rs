@@ -6,6 +6,8 @@
 //! Without pymavlink (`pip install pymavlink`) the tests say SKIPPED loudly and pass; with `CI` set
 //! they fail instead, unless `.ci/run` said it could not install it (`BALLTRACK_NO_PYMAVLINK`).
 
+mod common;
+
 use serde_json::Value;
 use std::io::{BufRead, BufReader};
 use std::path::Path;
@@ -74,8 +76,9 @@ fn read_json_line(r: &mut impl BufRead) -> Value {
 }
 
 fn status(port: &str) -> Value {
-    let out = Command::new(env!("CARGO_BIN_EXE_balltrack"))
-        .args(["mavlink", "--port", port, "--baud", "115200", "status"])
+    // Under the armv7 run the binary goes through qemu-arm; python3 runs natively either way.
+    let args = ["mavlink", "--port", port, "--baud", "115200", "status"];
+    let out = common::command(env!("CARGO_BIN_EXE_balltrack"), &args)
         .args(["--seconds", "3", "--json"])
         .output()
         .expect("balltrack runs");
