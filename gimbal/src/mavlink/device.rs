@@ -10,7 +10,7 @@
 use super::attitude::AttitudeSample;
 use super::frame::{encode_into, FrameDecoder, FrameStats, Received};
 use super::link::Link;
-use super::timesync::{ClockEstimator, ClockOffset, Update};
+use super::timesync::{ClockEstimator, ClockOffset, Update, REBOOT_JUMP_US};
 use super::MavlinkConfig;
 use crate::clock::{Clock, Timestamp};
 use ::mavlink::dialects::common::{
@@ -479,6 +479,15 @@ impl Reader {
     }
 
     fn on_attitude(&mut self, mut a: AttitudeSample, t_us: u64) {
+        // An attitude time far behind the last one is a reboot that no SYSTEM_TIME has shown yet:
+        // let the clock see it now, so this sample is filed under the new boot.
+        let back_ms = REBOOT_JUMP_US / 1000;
+        if let Some(last) = self.status.attitude {
+            if i64::from(last.time_boot_ms) - i64::from(a.time_boot_ms) > back_ms {
+                let u = self.estimator.on_boot_ms(a.time_boot_ms, t_us);
+                self.on_clock_update(u, t_us);
+            }
+        }
         a.boot = self.estimator.reboots() as u32;
         self.status.attitudes += 1;
         self.status.attitude = Some(a);

@@ -339,3 +339,23 @@ fn attitude_nobody_drains_is_bounded_and_the_newest_kept() {
     assert_eq!(got.len(), ATTITUDE_QUEUE);
     assert_eq!(got.last().map(|a| a.time_boot_ms), Some(1000 + n - 1));
 }
+
+#[test]
+fn a_reboot_shown_first_by_attitude_files_its_samples_under_the_new_boot() {
+    let (dev, peer, _, _) = start(cfg());
+    peer.push(&frame(1, &heartbeat()));
+    peer.push(&frame(1, &system_time(600_000)));
+    peer.push(&frame(1, &attitude(600_010)));
+    wait_for(&dev, "the first boot", |s| {
+        s.attitudes == 1 && s.clock.is_some()
+    });
+    peer.push(&frame(1, &attitude(1_510)));
+    peer.push(&frame(1, &system_time(1_520)));
+    peer.push(&frame(1, &attitude(1_530)));
+    let s = wait_for(&dev, "the new boot", |s| s.attitudes == 3);
+    assert_eq!(s.faults.reboots, 1, "one reboot, not one per source");
+    let mut got = Vec::new();
+    dev.drain_attitude(&mut got);
+    let boots: Vec<_> = got.iter().map(|a| a.boot).collect();
+    assert_eq!(boots, vec![0, 1, 1]);
+}
