@@ -231,6 +231,8 @@ pub struct Config {
     pub log: LogConfig,
     /// LED sync.
     pub sync: SyncConfig,
+    /// The Pixhawk over MAVLink (`[mavlink] port = "/dev/ttyO4"`); no port = no link.
+    pub mavlink: gimbal::mavlink::MavlinkConfig,
 }
 
 impl Config {
@@ -343,6 +345,9 @@ impl Config {
             p.push(Problem::new("laser.shot_timeout_ms", "must be > 0"));
         }
         check::more_problems(self, &mut p);
+        if let Err(e) = self.mavlink.validate() {
+            p.push(Problem::new("mavlink", e.to_string()));
+        }
         p
     }
 
