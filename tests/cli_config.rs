@@ -210,3 +210,41 @@ fn the_desktop_run_recipe_fires_the_laser_only_with_the_gate_off() {
         assert_eq!(laser.contains(",distance,"), fired, "gate {gate}: {laser}");
     }
 }
+
+/// The pan angle of the last frame of a run of the sample with `extra` in `[camera]`.
+fn last_pan_deg(dir: &Path, extra: &str) -> f64 {
+    fake_tree(dir, "sys");
+    let cfg = dir.join("balltrack.toml");
+    let text = format!(
+        "[camera]\ninput = \"{}\"\n{extra}\n[pwm]\nroot = \"sys\"\n[laser]\nmode = \"off\"\n[log]\ndir = \"logs\"\n",
+        s(&sample())
+    );
+    std::fs::write(&cfg, text).unwrap();
+    let (code, _, err) = balltrack(&["run", "--config", s(&cfg)]);
+    assert_eq!(code, 0, "{err}");
+    let mut rd = csv::Reader::from_path(dir.join("logs/run-0001/frames.csv")).unwrap();
+    let col = rd
+        .headers()
+        .unwrap()
+        .iter()
+        .position(|h| h == "pan_deg")
+        .unwrap();
+    let last = rd.records().last().unwrap().unwrap();
+    last[col].parse().unwrap()
+}
+
+#[test]
+fn the_configured_lens_is_the_one_run_points_with() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("c920"), dir.path().join("long"));
+    std::fs::create_dir_all(&a).unwrap();
+    std::fs::create_dir_all(&b).unwrap();
+    let c920 = last_pan_deg(&a, "");
+    // Twice the focal length: the same pixel offset is half the angle.
+    let long = last_pan_deg(&b, "lens = { focal_px = [3056.0, 3048.0] }");
+    assert!(c920.abs() > 1.0, "premise: the gimbal turned, {c920}");
+    assert!(
+        (long / c920 - 0.5).abs() < 0.15,
+        "c920 {c920}, long lens {long}"
+    );
+}

@@ -158,20 +158,21 @@ fn attitude_at(log: &[Attitude], t: f64) -> Option<Attitude> {
     })
 }
 
-/// The frame size, mounting and locate settings from the arguments and the optional config.
-fn settings_of(a: &LocateArgs) -> Result<(usize, usize, Mounting, LocateSettings)> {
+/// The frame's intrinsics (the config's `[camera.lens]` or the C920's, at `--size`), mounting and
+/// locate settings from the arguments and the optional config.
+fn settings_of(a: &LocateArgs) -> Result<(Intrinsics, Mounting, LocateSettings)> {
     let (w, h) = a
         .size
         .split_once('x')
         .and_then(|(w, h)| Some((w.parse::<usize>().ok()?, h.parse::<usize>().ok()?)))
         .filter(|&(w, h)| w > 0 && h > 0)
         .with_context(|| format!("--size {}: expected WxH, e.g. 640x480", a.size))?;
-    let (mounting, from_config): (Mounting, LocateSettings) = match &a.config {
+    let (lens, mounting, from_config) = match &a.config {
         Some(p) => {
             let c = Config::load(p)?;
-            (c.mounting, c.locate)
+            (c.camera.lens, c.mounting, c.locate)
         }
-        None => (Mounting::default(), LocateSettings::default()),
+        None => Default::default(),
     };
     let settings = LocateSettings {
         baseline_m: a.baseline_m.unwrap_or(from_config.baseline_m),
@@ -182,7 +183,7 @@ fn settings_of(a: &LocateArgs) -> Result<(usize, usize, Mounting, LocateSettings
     if !(positive(settings.baseline_m) && positive(settings.sigma_px)) {
         bail!("--baseline-m and --sigma-px must be positive numbers");
     }
-    Ok((w, h, mounting, settings))
+    Ok((lens.at(w, h), mounting, settings))
 }
 
 /// The located ball of one record: frame and Pixhawk time, pixel, gimbal angles, laser range.
@@ -232,9 +233,8 @@ fn located_row(
 }
 
 pub fn locate_cmd(a: &LocateArgs) -> Result<ExitCode> {
-    let (w, h, mounting, settings) = settings_of(a)?;
+    let (intr, mounting, settings) = settings_of(a)?;
     let att = read_attitude(&a.attitude)?;
-    let intr = Intrinsics::c920(w, h);
     let (rows, partial) = balltrack::telemetry::read_csv_columns(
         &a.track,
         &[
