@@ -25,28 +25,64 @@ pub struct TruthEntry {
     pub note: Option<String>,
 }
 
+/// A truth file that cannot be used. Each names the file; the cause is kept as the source.
+#[derive(Debug, thiserror::Error)]
+pub enum TruthError {
+    /// The file could not be read.
+    #[error("cannot read truth file {path}")]
+    Read {
+        /// The file.
+        path: std::path::PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// The file is not a JSON list of entries.
+    #[error("truth file {path} is not valid")]
+    Json {
+        /// The file.
+        path: std::path::PathBuf,
+        /// The parser's message, with line and column.
+        source: serde_json::Error,
+    },
+    /// An entry lacks what it needs.
+    #[error("truth file {path}: entry {index} {problem}")]
+    Entry {
+        /// The file.
+        path: std::path::PathBuf,
+        /// 0-based entry.
+        index: usize,
+        /// What it lacks.
+        problem: &'static str,
+    },
+}
+
 /// Reads a truth file.
 ///
 /// # Errors
-/// A message naming the file and what is wrong with it.
-pub fn load(path: &Path) -> Result<Vec<TruthEntry>, String> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| format!("cannot read truth file {}: {e}", path.display()))?;
-    let entries: Vec<TruthEntry> = serde_json::from_str(&text)
-        .map_err(|e| format!("truth file {} is not valid: {e}", path.display()))?;
-    for (i, e) in entries.iter().enumerate() {
-        if e.present && (e.x.is_none() || e.y.is_none() || e.r.is_none()) {
-            return Err(format!(
-                "truth file {}: entry {i} is present but lacks x, y or r",
-                path.display()
-            ));
-        }
-        if e.file.is_none() && e.frame.is_none() {
-            return Err(format!(
-                "truth file {}: entry {i} has neither file nor frame",
-                path.display()
-            ));
-        }
+/// [`TruthError`] naming the file and what is wrong with it.
+pub fn load(path: &Path) -> Result<Vec<TruthEntry>, TruthError> {
+    let text = std::fs::read_to_string(path).map_err(|source| TruthError::Read {
+        path: path.into(),
+        source,
+    })?;
+    let entries: Vec<TruthEntry> =
+        serde_json::from_str(&text).map_err(|source| TruthError::Json {
+            path: path.into(),
+            source,
+        })?;
+    for (index, e) in entries.iter().enumerate() {
+        let problem = if e.present && (e.x.is_none() || e.y.is_none() || e.r.is_none()) {
+            "is present but lacks x, y or r"
+        } else if e.file.is_none() && e.frame.is_none() {
+            "has neither file nor frame"
+        } else {
+            continue;
+        };
+        return Err(TruthError::Entry {
+            path: path.into(),
+            index,
+            problem,
+        });
     }
     Ok(entries)
 }
@@ -156,5 +192,32 @@ pub fn score(truth: &[TruthEntry], dets: &[Detection]) -> Score {
         true_detections: n_true,
         false_detections: n_false,
         lines,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_bad_truth_file_is_a_typed_error_that_keeps_its_cause() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("truth.json");
+        let e = load(&p).unwrap_err();
+        assert!(
+            matches!(&e, TruthError::Read { source, .. } if source.kind() == std::io::ErrorKind::NotFound)
+        );
+        std::fs::write(
+            &p,
+            "[{\"frame\": 0, \"present\": false}, {\"frame\": 1, \"present\": true}]",
+        )
+        .unwrap();
+        assert!(matches!(
+            load(&p).unwrap_err(),
+            TruthError::Entry { index: 1, .. }
+        ));
+        std::fs::write(&p, "{").unwrap();
+        let e = load(&p).unwrap_err();
+        assert!(std::error::Error::source(&e).is_some(), "{e}");
     }
 }

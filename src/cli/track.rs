@@ -167,7 +167,7 @@ fn draw_rect(img: &mut image::RgbImage, x: f32, y: f32, w: f32, h: f32, c: [u8; 
 }
 
 pub fn eval(args: &EvalArgs) -> Result<ExitCode> {
-    let truth = truth::load(&args.truth).map_err(anyhow::Error::msg)?;
+    let truth = truth::load(&args.truth)?;
     if truth.is_empty() {
         bail!("truth file {} has no entries", args.truth.display());
     }

@@ -258,7 +258,7 @@ fn checked(
         );
     }
     let truth = match &a.truth {
-        Some(p) => Some(truth::load(p).map_err(anyhow::Error::msg)?),
+        Some(p) => Some(truth::load(p)?),
         None if a.frames.is_some() || a.mine.is_some() => {
             bail!("--frames and --mine need --truth")
         }

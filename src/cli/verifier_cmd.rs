@@ -247,7 +247,7 @@ fn print_report(r: &Report, json: bool) -> Result<()> {
 
 fn load_set(dir: &Path) -> Result<Vec<LabelledFrame>> {
     let truth_path = dir.join("truth.json");
-    let truth = balltrack::truth::load(&truth_path).map_err(anyhow::Error::msg)?;
+    let truth = balltrack::truth::load(&truth_path)?;
     let set = file_name(dir);
     let mut out = Vec::new();
     for e in truth {
