@@ -270,7 +270,8 @@ fn gimbal_commands_write_the_fake_sysfs_tree_and_a_missing_chip_is_explained() {
         "center",
     ]);
     assert_ne!(code, 0);
-    assert!(err.contains("config-pin P9_14 pwm"), "{err}");
+    // Not /sys: the tree is missing, and config-pin would not help (issue 20).
+    assert!(err.contains("not a sysfs tree") && !err.contains("config-pin"), "{err}");
 }
 
 #[test]
