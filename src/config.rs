@@ -282,7 +282,8 @@ impl Config {
             }
         }
         if let Err(e) = self.tracker.filter.validate() {
-            p.push(e.into());
+            // The filter names its fields from its own section (`filter.a`): the key is tracker.filter.
+            p.push(format!("tracker.{e}").into());
         }
         if let Err(e) = self.controller.validate() {
             p.push(e.into());
@@ -489,6 +490,7 @@ mod tests {
             ("[tilt_servo]\nmax_deg = 150.0\n", "tilt_servo"),
             ("[mounting]\nrange_offset_mm = inf\n", "mounting"),
             ("[sync]\nled_roi = [0, 0, 0, 16]\n", "sync.led_roi"),
+            ("[tracker.filter]\na = 2.0\n", "tracker.filter.a"),
             ("[laser]\nbaud = 0\n", "laser.baud"),
             ("[laser]\nmax_age_ms = 0\n", "laser.max_age_ms"),
         ] {

@@ -271,7 +271,10 @@ fn gimbal_commands_write_the_fake_sysfs_tree_and_a_missing_chip_is_explained() {
     ]);
     assert_ne!(code, 0);
     // Not /sys: the tree is missing, and config-pin would not help (issue 20).
-    assert!(err.contains("not a sysfs tree") && !err.contains("config-pin"), "{err}");
+    assert!(
+        err.contains("not a sysfs tree") && !err.contains("config-pin"),
+        "{err}"
+    );
 }
 
 #[test]
