@@ -398,7 +398,11 @@ fn a_camera_that_vanishes_for_two_seconds_is_reopened_and_the_run_goes_on() {
     assert_eq!(r.len() as u64, sum["frames"].as_u64().unwrap(), "{err}");
     // wait_for_lines counts the header: it returns with at least before + 60 records, and a SIGTERM
     // may land before the next one (seen on a loaded machine).
-    assert!(r.len() >= before + 60, "{} records, {before} before", r.len());
+    assert!(
+        r.len() >= before + 60,
+        "{} records, {before} before",
+        r.len()
+    );
     let mono: Vec<u64> = r.iter().map(|x| x[2].parse().unwrap()).collect();
     let gap = mono.windows(2).map(|w| w[1] - w[0]).max().unwrap();
     assert!(

@@ -84,6 +84,21 @@ pub fn open_source(args: &InputArgs) -> Result<Box<dyn FrameSource>> {
         .with_context(|| format!("opening --input {}", args.input.display()))
 }
 
+/// Says once, with the counts, that the input is a recording cut short; returns how it is cut.
+pub fn warn_if_cut_short(
+    src: &dyn FrameSource,
+    args: &InputArgs,
+) -> Option<balltrack::frames::CutShort> {
+    let cut = src.cut_short();
+    if let Some(c) = cut {
+        eprintln!(
+            "balltrack: warning: recording {} is {c}; the rest is missing",
+            args.input.display()
+        );
+    }
+    cut
+}
+
 /// Counts of what a run did.
 #[derive(Debug, Default, Clone, Copy)]
 pub struct RunStats {

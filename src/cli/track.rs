@@ -1,6 +1,6 @@
 //! `balltrack track` and `balltrack eval`.
 
-use super::session::{open_source, run_frames, Session};
+use super::session::{open_source, run_frames, warn_if_cut_short, Session};
 use super::InputArgs;
 use anyhow::{bail, Context, Result};
 use balltrack::frames::Frame;
@@ -43,13 +43,7 @@ pub struct EvalArgs {
 pub fn track(args: &TrackArgs) -> Result<ExitCode> {
     let mut session = Session::new(&args.input)?;
     let mut src = open_source(&args.input)?;
-    let cut = src.cut_short();
-    if let Some(c) = cut {
-        eprintln!(
-            "balltrack: warning: recording {} is {c}; the rest is missing",
-            args.input.input.display()
-        );
-    }
+    let cut = warn_if_cut_short(src.as_ref(), &args.input);
     if let Some(dir) = &args.overlay {
         std::fs::create_dir_all(dir)
             .with_context(|| format!("creating --overlay directory {}", dir.display()))?;
@@ -173,6 +167,7 @@ pub fn eval(args: &EvalArgs) -> Result<ExitCode> {
     }
     let mut session = Session::new(&args.input)?;
     let mut src = open_source(&args.input)?;
+    warn_if_cut_short(src.as_ref(), &args.input);
     let mut dets = Vec::new();
     let mut best = Vec::new();
     run_frames(
