@@ -182,6 +182,11 @@ fn a_recording_cut_short_is_warned_about_once_with_counts() {
         err.contains("16 frames") && err.contains("25 missing"),
         "{err}"
     );
+    // eval too: its misses past frame 15 are the cut, not the tracker.
+    let truth = sample().join("truth.json");
+    let (code, _, err) = balltrack(&["eval", "--input", s(&rec), "--truth", s(&truth)]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(err.matches("cut short: 16 of the 41").count(), 1, "{err}");
 }
 
 /// The README's desktop recipe, as written: the laser fires with the gate off (the script's
