@@ -259,11 +259,17 @@ impl Config {
         };
         let table: toml::Table = toml::from_str(&text).map_err(parse)?;
         let mut c: Config = toml::from_str(&text).map_err(parse)?;
-        let base = match path.parent() {
+        let dir = match path.parent() {
             Some(p) if !p.as_os_str().is_empty() => p,
             _ => Path::new("."),
         };
-        let paths = paths::resolve(&mut c, &table, base);
+        // Absolute, so a path shown or used later does not depend on the working directory.
+        let base = std::path::absolute(dir).map_err(|source| ConfigError::Read {
+            what: "the directory of config",
+            path: path.into(),
+            source,
+        })?;
+        let paths = paths::resolve(&mut c, &table, &base);
         Ok((c, paths))
     }
 

@@ -77,6 +77,22 @@ fn a_config_that_sets_no_input_says_so_instead_of_naming_a_path_never_written() 
 }
 
 #[test]
+fn a_config_named_without_a_directory_resolves_against_the_working_directory_it_is_in() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("c.toml"), "[pwm]\nroot = \"sys\"\n").unwrap();
+    let out = common::command(
+        env!("CARGO_BIN_EXE_balltrack"),
+        &["config", "check", "c.toml"],
+    )
+    .current_dir(dir.path())
+    .output()
+    .unwrap();
+    let out = String::from_utf8_lossy(&out.stdout);
+    let want = format!("pwm.root = {}: MISSING", s(&dir.path().join("sys")));
+    assert!(out.contains(&want), "{out}");
+}
+
+#[test]
 fn nonsensical_values_fail_config_check_naming_the_field_and_the_file() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = dir.path().join("bad.toml");

@@ -46,7 +46,7 @@ pub fn config(args: &ConfigArgs) -> Result<ExitCode> {
 /// `key = path (written in the file | default), exists | missing`, with a relative default shown
 /// joined to the working directory.
 fn describe(p: &PathSetting) -> String {
-    let shown = if p.path.is_relative() {
+    let shown = if !p.written && p.path.is_relative() {
         let cwd = std::env::current_dir().unwrap_or_else(|_| PathBuf::from("."));
         format!(
             "{} (default, relative to the working directory: {})",
