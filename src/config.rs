@@ -261,11 +261,17 @@ impl Config {
         };
         let table: toml::Table = toml::from_str(&text).map_err(parse)?;
         let mut c: Config = toml::from_str(&text).map_err(parse)?;
-        let base = match path.parent() {
+        let dir = match path.parent() {
             Some(p) if !p.as_os_str().is_empty() => p,
             _ => Path::new("."),
         };
-        let paths = paths::resolve(&mut c, &table, base);
+        // Absolute, so a path shown or used later does not depend on the working directory.
+        let base = std::path::absolute(dir).map_err(|source| ConfigError::Read {
+            what: "the directory of config",
+            path: path.into(),
+            source,
+        })?;
+        let paths = paths::resolve(&mut c, &table, &base);
         Ok((c, paths))
     }
 
@@ -284,7 +290,8 @@ impl Config {
             }
         }
         if let Err(e) = self.tracker.filter.validate() {
-            p.push(e.into());
+            // The filter names its fields from its own section (`filter.a`): the key is tracker.filter.
+            p.push(format!("tracker.{e}").into());
         }
         if let Err(e) = self.controller.validate() {
             p.push(e.into());
@@ -494,6 +501,7 @@ mod tests {
             ("[tilt_servo]\nmax_deg = 150.0\n", "tilt_servo"),
             ("[mounting]\nrange_offset_mm = inf\n", "mounting"),
             ("[sync]\nled_roi = [0, 0, 0, 16]\n", "sync.led_roi"),
+            ("[tracker.filter]\na = 2.0\n", "tracker.filter.a"),
             ("[laser]\nbaud = 0\n", "laser.baud"),
             ("[laser]\nmax_age_ms = 0\n", "laser.max_age_ms"),
         ] {

@@ -77,6 +77,22 @@ fn a_config_that_sets_no_input_says_so_instead_of_naming_a_path_never_written() 
 }
 
 #[test]
+fn a_config_named_without_a_directory_resolves_against_the_working_directory_it_is_in() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("c.toml"), "[pwm]\nroot = \"sys\"\n").unwrap();
+    let out = common::command(
+        env!("CARGO_BIN_EXE_balltrack"),
+        &["config", "check", "c.toml"],
+    )
+    .current_dir(dir.path())
+    .output()
+    .unwrap();
+    let out = String::from_utf8_lossy(&out.stdout);
+    let want = format!("pwm.root = {}: MISSING", s(&dir.path().join("sys")));
+    assert!(out.contains(&want), "{out}");
+}
+
+#[test]
 fn nonsensical_values_fail_config_check_naming_the_field_and_the_file() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = dir.path().join("bad.toml");
@@ -182,6 +198,11 @@ fn a_recording_cut_short_is_warned_about_once_with_counts() {
         err.contains("16 frames") && err.contains("25 missing"),
         "{err}"
     );
+    // eval too: its misses past frame 15 are the cut, not the tracker.
+    let truth = sample().join("truth.json");
+    let (code, _, err) = balltrack(&["eval", "--input", s(&rec), "--truth", s(&truth)]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(err.matches("cut short: 16 of the 41").count(), 1, "{err}");
 }
 
 /// The README's desktop recipe, as written: the laser fires with the gate off (the script's
@@ -209,4 +230,42 @@ fn the_desktop_run_recipe_fires_the_laser_only_with_the_gate_off() {
         let laser = std::fs::read_to_string(run.join("laser.csv")).unwrap();
         assert_eq!(laser.contains(",distance,"), fired, "gate {gate}: {laser}");
     }
+}
+
+/// The pan angle of the last frame of a run of the sample with `extra` in `[camera]`.
+fn last_pan_deg(dir: &Path, extra: &str) -> f64 {
+    fake_tree(dir, "sys");
+    let cfg = dir.join("balltrack.toml");
+    let text = format!(
+        "[camera]\ninput = \"{}\"\n{extra}\n[pwm]\nroot = \"sys\"\n[laser]\nmode = \"off\"\n[log]\ndir = \"logs\"\n",
+        s(&sample())
+    );
+    std::fs::write(&cfg, text).unwrap();
+    let (code, _, err) = balltrack(&["run", "--config", s(&cfg)]);
+    assert_eq!(code, 0, "{err}");
+    let mut rd = csv::Reader::from_path(dir.join("logs/run-0001/frames.csv")).unwrap();
+    let col = rd
+        .headers()
+        .unwrap()
+        .iter()
+        .position(|h| h == "pan_deg")
+        .unwrap();
+    let last = rd.records().last().unwrap().unwrap();
+    last[col].parse().unwrap()
+}
+
+#[test]
+fn the_configured_lens_is_the_one_run_points_with() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("c920"), dir.path().join("long"));
+    std::fs::create_dir_all(&a).unwrap();
+    std::fs::create_dir_all(&b).unwrap();
+    let c920 = last_pan_deg(&a, "");
+    // Twice the focal length: the same pixel offset is half the angle.
+    let long = last_pan_deg(&b, "lens = { focal_px = [3056.0, 3048.0] }");
+    assert!(c920.abs() > 1.0, "premise: the gimbal turned, {c920}");
+    assert!(
+        (long / c920 - 0.5).abs() < 0.15,
+        "c920 {c920}, long lens {long}"
+    );
 }
