@@ -192,7 +192,7 @@ fn run_pass(
             labels: Vec::new(),
         };
         let t1 = Instant::now();
-        let res = session.process(&frame, &mut timer);
+        let res = session.process_from(&frame, src.as_mut(), &mut timer);
         timer.end();
         let vision_us = t1.elapsed().as_secs_f64() * 1e6;
         if !stages_roi {
@@ -220,7 +220,7 @@ fn run_pass(
         out.size = format!("{}x{}", frame.image.width, frame.image.height);
         let get = |s: Stage| timer.totals.get(&s).copied().unwrap_or(0.0);
         let vals = [
-            decode_us,
+            decode_us + get(Stage::Decode),
             get(Stage::Classify),
             get(Stage::Morphology),
             get(Stage::Blur),

@@ -14,6 +14,8 @@ pub struct Session {
     pub tracker: Tracker,
     pub stills: bool,
     last_size: (usize, usize),
+    /// The scale ACQUIRE decodes at, for the frame size it was worked out for.
+    acquire_scale: ((usize, usize), usize),
 }
 
 impl Session {
@@ -55,6 +57,7 @@ impl Session {
             tracker: Tracker::new(det, tracker_cfg),
             stills: args.stills,
             last_size: (0, 0),
+            acquire_scale: ((0, 0), 1),
         })
     }
 
@@ -68,14 +71,45 @@ impl Session {
             .process_at(&frame.image, frame.valid, frame.t_us, probe)
     }
 
-    /// Tells the source which part of the next frame the tracker will look at.
-    pub fn hint(&self, src: &mut dyn FrameSource) {
+    /// [`Session::process`] for a frame of `src`: a frame decoded at a reduced scale is searched
+    /// on that copy, with its full resolution decoded where the candidates need it.
+    pub fn process_from(
+        &mut self,
+        frame: &Frame,
+        src: &mut dyn FrameSource,
+        probe: &mut dyn Probe,
+    ) -> TrackResult {
+        let (Some(s), Some(full)) = (frame.scaled, src.full_res()) else {
+            return self.process(frame, probe);
+        };
+        if self.stills {
+            self.tracker.reset();
+        }
+        self.last_size = (s.width, s.height);
+        self.tracker
+            .process_scaled_at(&frame.image, s.scale, full, frame.t_us, probe)
+    }
+
+    /// Tells the source which part of the next frame the tracker will look at, and, for a
+    /// whole-frame search, the scale it can be decoded at.
+    pub fn hint(&mut self, src: &mut dyn FrameSource) {
         let region = if self.stills {
             None
         } else {
             self.tracker.next_region(self.last_size.0, self.last_size.1)
         };
         src.set_region_hint(region);
+        let acquiring = self.stills || self.tracker.state() == TrackState::Acquire;
+        // Before the first frame its size is unknown: a 1280x720 frame's scale is assumed (2 with
+        // the default settings, as for every size up to 1920x1080).
+        let size = match self.last_size {
+            (0, 0) => (1280, 720),
+            s => s,
+        };
+        if self.acquire_scale.0 != size {
+            self.acquire_scale = (size, self.tracker.acquire_scale(size.0, size.1));
+        }
+        src.set_scale_hint(if acquiring { self.acquire_scale.1 } else { 1 });
     }
 }
 
@@ -120,7 +154,7 @@ pub fn run_frames(
         stats.frames += 1;
         match item {
             Ok(frame) => {
-                let res = session.process(&frame, &mut NoProbe);
+                let res = session.process_from(&frame, src, &mut NoProbe);
                 let rec = TrackRecord::from_result(
                     frame.index,
                     &frame.source,

@@ -1,18 +1,48 @@
 //! The MJPEG payload decoder shared by MJPEG files, recordings and the live camera.
 
 use super::jpeg;
+use super::source::Scaled;
 #[cfg(feature = "turbojpeg")]
 use super::turbo;
-use crate::vision::image::{Image, PixelFormat};
+use crate::vision::image::{Image, PixelFormat, Rect};
 
 /// Decodes MJPEG payloads: with libjpeg-turbo (feature `turbojpeg`) only the hinted region, into a
-/// recycled full-size RGB buffer; otherwise whole, with zune-jpeg.
+/// recycled full-size RGB buffer, or, hinted a scale and no region, the whole frame at that scale
+/// with its full resolution decoded later where asked ([`crate::vision::detect::FullRes`]);
+/// otherwise whole, with zune-jpeg.
 pub struct MjpegDecoder {
     format: PixelFormat,
-    region: Option<crate::vision::image::Rect>,
+    region: Option<Rect>,
     spare: Option<Image>,
     #[cfg(feature = "turbojpeg")]
     turbo: Option<turbo::TurboDecoder>,
+    /// The last frame's scale, when it was decoded at one.
+    scaled: Option<Scaled>,
+    #[cfg(feature = "turbojpeg")]
+    at_scale: AtScale,
+}
+
+/// What decoding at a reduced scale keeps.
+#[cfg(feature = "turbojpeg")]
+struct AtScale {
+    /// The scale the next frame may be decoded at when no region is hinted (1: whole).
+    scale: usize,
+    /// A recycled buffer for the reduced-scale copies.
+    spare_copy: Option<Image>,
+    /// The last reduced-scale frame's payload.
+    payload: Vec<u8>,
+    /// Its full-resolution buffer.
+    full: Image,
+}
+
+#[cfg(feature = "turbojpeg")]
+fn empty_rgb() -> Image {
+    Image {
+        width: 0,
+        height: 0,
+        format: PixelFormat::Rgb24,
+        data: Vec::new(),
+    }
 }
 
 impl MjpegDecoder {
@@ -24,29 +54,64 @@ impl MjpegDecoder {
             spare: None,
             #[cfg(feature = "turbojpeg")]
             turbo: turbo::TurboDecoder::new().ok(),
+            scaled: None,
+            #[cfg(feature = "turbojpeg")]
+            at_scale: AtScale {
+                scale: 1,
+                spare_copy: None,
+                payload: Vec::new(),
+                full: empty_rgb(),
+            },
         }
     }
 
-    /// Decodes one payload: the image and the part of it that was decoded (`None` = all).
+    /// Which decoder decodes the frames, and how.
+    pub fn describe(&self) -> &'static str {
+        #[cfg(feature = "turbojpeg")]
+        if self.turbo.is_some() {
+            return "libjpeg-turbo: TRACK decodes its window, ACQUIRE a DCT-scaled frame and its candidates' regions";
+        }
+        "zune-jpeg: whole frames"
+    }
+
+    /// Decodes one payload: the image and the part of it that was decoded (`None` = all). After a
+    /// reduced-scale decode, [`MjpegDecoder::scaled`] says so and the image is the small copy.
     ///
     /// # Errors
     /// A message saying why the payload is not a usable JPEG.
-    pub fn decode(
-        &mut self,
-        payload: &[u8],
-    ) -> Result<(Image, Option<crate::vision::image::Rect>), String> {
+    pub fn decode(&mut self, payload: &[u8]) -> Result<(Image, Option<Rect>), String> {
+        self.scaled = None;
         #[cfg(feature = "turbojpeg")]
         if let Some(t) = self.turbo.as_mut() {
-            let mut img = self.spare.take().unwrap_or(Image {
-                width: 0,
-                height: 0,
-                format: PixelFormat::Rgb24,
-                data: Vec::new(),
-            });
+            let region = self.region.take();
+            let a = &mut self.at_scale;
+            if region.is_none() && a.scale > 1 {
+                let mut copy = a.spare_copy.take().unwrap_or_else(empty_rgb);
+                let (width, height) = t
+                    .decode_scaled(payload, a.scale, &mut copy)
+                    .map_err(|e| e.to_string())?;
+                a.payload.clear();
+                a.payload.extend_from_slice(payload);
+                if a.full.width != width || a.full.height != height {
+                    a.full = Image {
+                        width,
+                        height,
+                        format: PixelFormat::Rgb24,
+                        data: vec![0; width * height * 3],
+                    };
+                }
+                self.scaled = Some(Scaled {
+                    scale: a.scale,
+                    width,
+                    height,
+                });
+                return Ok((copy, None));
+            }
+            let mut img = self.spare.take().unwrap_or_else(empty_rgb);
             let r = t
-                .decode_region(payload, self.region.take(), &mut img)
+                .decode_region(payload, region, &mut img)
                 .map_err(|e| e.to_string())?;
-            let valid = (r != crate::vision::image::Rect::full(img.width, img.height)).then_some(r);
+            let valid = (r != Rect::full(img.width, img.height)).then_some(r);
             return Ok((img, valid));
         }
         self.region = None;
@@ -55,13 +120,61 @@ impl MjpegDecoder {
             .map_err(|e| e.to_string())
     }
 
+    /// The last frame's scale and full size, when it was decoded at a reduced scale.
+    pub fn scaled(&self) -> Option<Scaled> {
+        self.scaled
+    }
+
     /// See [`super::FrameSource::set_region_hint`].
-    pub fn set_region_hint(&mut self, region: Option<crate::vision::image::Rect>) {
+    pub fn set_region_hint(&mut self, region: Option<Rect>) {
         self.region = region;
+    }
+
+    /// See [`super::FrameSource::set_scale_hint`]: 2, 4 or 8 (anything else decodes whole).
+    pub fn set_scale_hint(&mut self, scale: usize) {
+        #[cfg(feature = "turbojpeg")]
+        {
+            self.at_scale.scale = if [2, 4, 8].contains(&scale) { scale } else { 1 };
+        }
+        #[cfg(not(feature = "turbojpeg"))]
+        let _ = scale;
     }
 
     /// See [`super::FrameSource::recycle`].
     pub fn recycle(&mut self, image: Image) {
+        #[cfg(feature = "turbojpeg")]
+        if self.scaled.is_some() {
+            self.at_scale.spare_copy = Some(image);
+            return;
+        }
         self.spare = Some(image);
+    }
+
+    /// See [`super::FrameSource::full_res`].
+    pub fn full_res(&mut self) -> Option<&mut dyn crate::vision::detect::FullRes> {
+        #[cfg(feature = "turbojpeg")]
+        if self.scaled.is_some() && self.turbo.is_some() {
+            return Some(self);
+        }
+        None
+    }
+}
+
+#[cfg(feature = "turbojpeg")]
+impl crate::vision::detect::FullRes for MjpegDecoder {
+    fn full(&self) -> &Image {
+        &self.at_scale.full
+    }
+
+    fn decode_regions(&mut self, regions: &[Rect]) -> Result<(), String> {
+        let (Some(t), Some(_)) = (self.turbo.as_mut(), self.scaled) else {
+            return Err("the last frame was not decoded at a reduced scale".into());
+        };
+        let a = &mut self.at_scale;
+        for r in regions {
+            t.decode_region(&a.payload, Some(*r), &mut a.full)
+                .map_err(|e| e.to_string())?;
+        }
+        Ok(())
     }
 }

@@ -14,7 +14,9 @@ mod source;
 pub mod turbo;
 
 pub use mjpeg::MjpegDecoder;
-pub use source::{DecodeOptions, Frame, FrameError, FrameSource, SourceError, DEFAULT_FRAME_US};
+pub use source::{
+    DecodeOptions, Frame, FrameError, FrameSource, Scaled, SourceError, DEFAULT_FRAME_US,
+};
 
 use crate::vision::image::{Image, PixelFormat};
 use std::path::{Path, PathBuf};
@@ -227,6 +229,18 @@ impl FrameSource for MjpegFile {
         self.decoder.recycle(image);
     }
 
+    fn set_scale_hint(&mut self, scale: usize) {
+        self.decoder.set_scale_hint(scale);
+    }
+
+    fn full_res(&mut self) -> Option<&mut dyn crate::vision::detect::FullRes> {
+        self.decoder.full_res()
+    }
+
+    fn decoder(&self) -> &'static str {
+        self.decoder.describe()
+    }
+
     fn next_frame(&mut self) -> Option<Result<Frame, FrameError>> {
         let index = self.index;
         let source = format!("stream#{index}");
@@ -234,12 +248,14 @@ impl FrameSource for MjpegFile {
             Ok((a, b)) => {
                 self.pos = b;
                 self.index += 1;
-                Some(Frame::from_decoded(
-                    index,
-                    source,
-                    index as i64 * self.opts.frame_us,
-                    self.decoder.decode(&self.data[a..b]),
-                ))
+                let decoded = self.decoder.decode(&self.data[a..b]);
+                let t_us = index as i64 * self.opts.frame_us;
+                Some(
+                    Frame::from_decoded(index, source, t_us, decoded).map(|mut f| {
+                        f.scaled = self.decoder.scaled();
+                        f
+                    }),
+                )
             }
             Err(start) => {
                 // A frame cut off at the end of the stream: report it once, then stop.

@@ -328,6 +328,24 @@ impl FrameSource for Recording {
         }
     }
 
+    fn set_scale_hint(&mut self, scale: usize) {
+        self.decoder.set_scale_hint(scale);
+    }
+
+    fn full_res(&mut self) -> Option<&mut dyn crate::vision::detect::FullRes> {
+        match self.header.format {
+            PayloadFormat::Yuyv => None,
+            PayloadFormat::Mjpeg => self.decoder.full_res(),
+        }
+    }
+
+    fn decoder(&self) -> &'static str {
+        match self.header.format {
+            PayloadFormat::Yuyv => "none (YUYV)",
+            PayloadFormat::Mjpeg => self.decoder.describe(),
+        }
+    }
+
     fn next_frame(&mut self) -> Option<Result<Frame, FrameError>> {
         let i = self.next;
         let e = *self.entries.get(i)?;
@@ -362,7 +380,13 @@ impl FrameSource for Recording {
             }
             PayloadFormat::Mjpeg => self.decoder.decode(&self.payload),
         };
-        Some(Frame::from_decoded(i as u64, source, e.t_us, image))
+        let scaled = self.decoder.scaled();
+        Some(
+            Frame::from_decoded(i as u64, source, e.t_us, image).map(|mut f| {
+                f.scaled = scaled;
+                f
+            }),
+        )
     }
 
     fn len_hint(&self) -> Option<usize> {

@@ -20,6 +20,20 @@ pub struct Frame {
     /// The part of `image` that holds this frame's pixels, when only a region was decoded
     /// (see [`FrameSource::set_region_hint`]); `None` when all of it does.
     pub valid: Option<crate::vision::image::Rect>,
+    /// Set when `image` is the frame at a reduced scale (see [`FrameSource::set_scale_hint`]): its
+    /// full resolution is then decoded on request through [`FrameSource::full_res`].
+    pub scaled: Option<Scaled>,
+}
+
+/// A frame decoded at 1/`scale` of its `width` x `height`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Scaled {
+    /// 2, 4 or 8.
+    pub scale: usize,
+    /// The frame's full width.
+    pub width: usize,
+    /// The frame's full height.
+    pub height: usize,
 }
 
 impl Frame {
@@ -37,6 +51,7 @@ impl Frame {
                 t_us,
                 image,
                 valid,
+                scaled: None,
             }),
             Err(message) => Err(FrameError {
                 index,
@@ -85,6 +100,19 @@ pub trait FrameSource {
     /// decode part of a frame (MJPEG with libjpeg-turbo) then decodes just that, and says so in
     /// [`Frame::valid`]; others ignore the hint.
     fn set_region_hint(&mut self, _region: Option<crate::vision::image::Rect>) {}
+    /// When no region is hinted, the next frame may be decoded at 1/`scale` (1: whole). A source that
+    /// can (MJPEG with libjpeg-turbo) then says so in [`Frame::scaled`] and decodes the frame's full
+    /// resolution where asked through [`FrameSource::full_res`]; others ignore the hint.
+    fn set_scale_hint(&mut self, _scale: usize) {}
+    /// The last frame at full resolution, decoded a region at a time, when it was decoded at a
+    /// reduced scale ([`Frame::scaled`]); `None` otherwise.
+    fn full_res(&mut self) -> Option<&mut dyn crate::vision::detect::FullRes> {
+        None
+    }
+    /// The decoder and how it decodes, for reports (`"none"` when frames are not compressed).
+    fn decoder(&self) -> &'static str {
+        "none"
+    }
     /// Hands a frame's pixel buffer back once it has been processed, so the source can decode the next
     /// frame into it instead of allocating.
     fn recycle(&mut self, _image: Image) {}

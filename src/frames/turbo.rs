@@ -8,6 +8,14 @@ use super::jpeg::{ends_with_eoi, JpegError};
 use crate::vision::image::{Image, PixelFormat, Rect};
 use turbojpeg_sys as tj;
 
+/// TurboJPEG's "no cropping region".
+const UNCROPPED: tj::tjregion = tj::tjregion {
+    x: 0,
+    y: 0,
+    w: 0,
+    h: 0,
+};
+
 /// A TurboJPEG decompressor and its scratch buffer, reused from frame to frame.
 pub struct TurboDecoder {
     handle: tj::tjhandle,
@@ -48,18 +56,8 @@ impl TurboDecoder {
         JpegError::Corrupt(msg.to_string_lossy().into_owned())
     }
 
-    /// Decodes `region` of the JPEG (all of it when `None`) as RGB into `out`, which is resized to the
-    /// whole frame; pixels outside the decoded rectangle keep whatever they held. The region is widened
-    /// to whole MCUs, as the decoder requires. Returns the rectangle that was decoded.
-    ///
-    /// # Errors
-    /// [`JpegError`] for empty, truncated or corrupt data. Never panics.
-    pub fn decode_region(
-        &mut self,
-        data: &[u8],
-        region: Option<Rect>,
-        out: &mut Image,
-    ) -> Result<Rect, JpegError> {
+    /// Checks the frame's framing and parses its header: width, height and subsampling.
+    fn header(&mut self, data: &[u8]) -> Result<(usize, usize, i32), JpegError> {
         if data.is_empty() {
             return Err(JpegError::Empty);
         }
@@ -71,9 +69,8 @@ impl TurboDecoder {
                 "no end-of-image marker: the frame was cut off",
             ));
         }
-        let len = data.len() as _;
         // SAFETY: data is a valid slice for the duration of the call.
-        if unsafe { tj::tj3DecompressHeader(self.handle, data.as_ptr(), len) } != 0 {
+        if unsafe { tj::tj3DecompressHeader(self.handle, data.as_ptr(), data.len() as _) } != 0 {
             return Err(self.error());
         }
         // SAFETY: reading parameters of a handle whose header was just parsed.
@@ -87,7 +84,87 @@ impl TurboDecoder {
         if w <= 0 || h <= 0 {
             return Err(JpegError::Corrupt(format!("bad size {w}x{h}")));
         }
-        let (w, h) = (w as usize, h as usize);
+        Ok((w as usize, h as usize, subsamp))
+    }
+
+    /// The frame's size (width, height) from its header, without decoding it.
+    ///
+    /// # Errors
+    /// [`JpegError`] for empty, truncated or corrupt data.
+    pub fn size(&mut self, data: &[u8]) -> Result<(usize, usize), JpegError> {
+        self.header(data).map(|(w, h, _)| (w, h))
+    }
+
+    /// Decodes the whole JPEG at 1/`scale` of its size (`scale` 1, 2, 4 or 8) as RGB into `out`,
+    /// which becomes `ceil(w / scale)` x `ceil(h / scale)`. libjpeg-turbo's scaled inverse DCT
+    /// computes only the low frequencies of each block (at 1/8 only its mean), so each output pixel
+    /// is about the mean of its `scale` x `scale` block; the entropy decoding is the same as for the
+    /// whole frame. Returns the full-resolution size.
+    ///
+    /// # Errors
+    /// [`JpegError`] for empty, truncated or corrupt data, or a scale TurboJPEG lacks.
+    pub fn decode_scaled(
+        &mut self,
+        data: &[u8],
+        scale: usize,
+        out: &mut Image,
+    ) -> Result<(usize, usize), JpegError> {
+        if ![1, 2, 4, 8].contains(&scale) {
+            return Err(JpegError::Corrupt(format!("unsupported scale 1/{scale}")));
+        }
+        let (w, h, _) = self.header(data)?;
+        let factor = tj::tjscalingfactor {
+            num: 1,
+            denom: scale as i32,
+        };
+        // SAFETY: plain parameter calls on a live handle whose header was just parsed; the cropping
+        // region is cleared first, as a scaling factor may not change under one.
+        let ok = unsafe {
+            tj::tj3SetCroppingRegion(self.handle, UNCROPPED) == 0
+                && tj::tj3SetScalingFactor(self.handle, factor) == 0
+        };
+        if !ok {
+            return Err(self.error());
+        }
+        let (sw, sh) = (w.div_ceil(scale), h.div_ceil(scale));
+        if out.width != sw || out.height != sh || out.format != PixelFormat::Rgb24 {
+            out.width = sw;
+            out.height = sh;
+            out.format = PixelFormat::Rgb24;
+            out.data.resize(sw * sh * 3, 0);
+        }
+        // SAFETY: out.data holds sh rows of sw * 3 bytes (TJSCALED of the header's size), the pitch
+        // given; data outlives the call.
+        let rc = unsafe {
+            tj::tj3Decompress8(
+                self.handle,
+                data.as_ptr(),
+                data.len() as _,
+                out.data.as_mut_ptr(),
+                (sw * 3) as i32,
+                tj::TJPF_TJPF_RGB,
+            )
+        };
+        if rc != 0 {
+            return Err(self.error());
+        }
+        Ok((w, h))
+    }
+
+    /// Decodes `region` of the JPEG (all of it when `None`) as RGB into `out`, which is resized to the
+    /// whole frame; pixels outside the decoded rectangle keep whatever they held. The region is widened
+    /// to whole MCUs, as the decoder requires. Returns the rectangle that was decoded.
+    ///
+    /// # Errors
+    /// [`JpegError`] for empty, truncated or corrupt data. Never panics.
+    pub fn decode_region(
+        &mut self,
+        data: &[u8],
+        region: Option<Rect>,
+        out: &mut Image,
+    ) -> Result<Rect, JpegError> {
+        let (w, h, subsamp) = self.header(data)?;
+        let len = data.len() as _;
         let mcu_w = match subsamp as tj::TJSAMP {
             tj::TJSAMP_TJSAMP_422 | tj::TJSAMP_TJSAMP_420 => 16,
             tj::TJSAMP_TJSAMP_411 | tj::TJSAMP_TJSAMP_441 => 32,
@@ -108,13 +185,17 @@ impl TurboDecoder {
             }
             _ => full,
         };
+        // SAFETY: plain parameter calls on a live handle; no cropping is set, so any factor is allowed.
+        let unscaled = unsafe {
+            tj::tj3SetCroppingRegion(self.handle, UNCROPPED) == 0
+                && tj::tj3SetScalingFactor(self.handle, tj::tjscalingfactor { num: 1, denom: 1 })
+                    == 0
+        };
+        if !unscaled {
+            return Err(self.error());
+        }
         let tjr = if crop == full {
-            tj::tjregion {
-                x: 0,
-                y: 0,
-                w: 0,
-                h: 0,
-            }
+            UNCROPPED
         } else {
             tj::tjregion {
                 x: crop.x as i32,

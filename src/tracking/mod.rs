@@ -2,6 +2,7 @@
 //! position, subsampled to the ball's size), LOST (a widening window), and the lag-free filter.
 
 pub mod ball;
+mod scaled;
 
 use crate::control::Intrinsics;
 use crate::vision::detect::{Circle, Detector, Probe, Search, Stage};
@@ -281,6 +282,13 @@ impl Tracker {
         t_us: i64,
         probe: &mut dyn Probe,
     ) -> TrackResult {
+        let dt = self.advance_clock(t_us);
+        self.process_after(img, valid, dt, probe)
+    }
+
+    /// The frame periods since the last frame, for a frame taken at `t_us` (one when the time does
+    /// not move forward); the frame becomes the last.
+    fn advance_clock(&mut self, t_us: i64) -> f32 {
         let period = self.cfg.frame_period_us.max(1.0);
         let dt = self
             .last_t_us
@@ -288,7 +296,15 @@ impl Tracker {
             .filter(|d| d.is_finite() && *d > 0.0)
             .unwrap_or(1.0);
         self.last_t_us = Some(t_us);
-        self.process_after(img, valid, dt.min(f32::MAX as f64) as f32, probe)
+        dt.min(f32::MAX as f64) as f32
+    }
+
+    /// Searches only the radii the ball can have in a `width` x `height` frame, when its size is known.
+    fn set_band(&mut self, width: usize, height: usize) {
+        if let Some(b) = self.cfg.ball {
+            let band = b.radius_band(self.focal_px(width, height));
+            self.det.set_radius_band(Some(band));
+        }
     }
 
     /// Processes a frame of which only `valid` was decoded (`None`: all of it), one frame period
@@ -310,10 +326,7 @@ impl Tracker {
         dt: f32,
         probe: &mut dyn Probe,
     ) -> TrackResult {
-        if let Some(b) = self.cfg.ball {
-            let band = b.radius_band(self.focal_px(img.width, img.height));
-            self.det.set_radius_band(Some(band));
-        }
+        self.set_band(img.width, img.height);
         let mut searches = std::mem::take(&mut self.searches);
         self.search_into(img.width, img.height, &mut searches);
         let full = Rect::full(img.width, img.height);

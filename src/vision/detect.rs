@@ -18,6 +18,9 @@ use super::white::{self, Correction};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
+mod scaled;
+pub use scaled::FullRes;
+
 /// The stages of one detection pass, reported to a [`Probe`] as they start.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
 #[serde(rename_all = "lowercase")]
@@ -34,6 +37,9 @@ pub enum Stage {
     Refine,
     /// The tracker's filter update (reported by the tracker, not the detector).
     Filter,
+    /// Full-resolution decoding of the regions a search on a reduced-scale frame asks for
+    /// ([`Detector::candidates_scaled_into`]).
+    Decode,
 }
 
 impl Stage {
@@ -46,6 +52,7 @@ impl Stage {
             Stage::Hough => "hough",
             Stage::Refine => "refine",
             Stage::Filter => "filter",
+            Stage::Decode => "decode",
         }
     }
 }
@@ -242,6 +249,12 @@ struct Scratch {
     hough: HoughScratch,
     /// The blur's horizontal spans.
     hspans: Spans,
+    /// The circles fitted in a pass, before their checks.
+    fits: Vec<CircleFit>,
+    /// What a search on a reduced-scale frame keeps of each pass ([`scaled`]).
+    kept: Vec<scaled::KeptPass>,
+    /// The regions it decodes at full resolution.
+    regions: Vec<Rect>,
 }
 
 /// A verified candidate of one pass, in full-frame pixels.
@@ -487,13 +500,27 @@ impl Detector {
         for s in searches {
             self.pass_into(img, s, 0, probe, &mut coarse);
         }
-        self.keep_best_ranked(&mut coarse);
+        self.score_into(img, &mut coarse, probe, out);
+        self.scratch.coarse = coarse;
+        probe.end();
+    }
+
+    /// The `max_refine` best-ranked of the passes' candidates `coarse`, refined at full resolution
+    /// and verified, into `out`.
+    fn score_into(
+        &mut self,
+        img: &Image,
+        coarse: &mut Vec<Candidate>,
+        probe: &mut dyn Probe,
+        out: &mut Vec<Scored>,
+    ) {
+        self.keep_best_ranked(coarse);
         let classifier = self.active();
         let space = img.format.colour_space();
         let table = classifier.table(space);
         let confirm = classifier.confirm_table(space);
         probe.stage(Stage::Refine);
-        for c in &coarse {
+        for c in coarse.iter() {
             let Some(v) = self.verify(img, table, c.circle, &c.search, probe) else {
                 continue;
             };
@@ -504,8 +531,6 @@ impl Detector {
             };
             out.push(Scored { circle, features });
         }
-        self.scratch.coarse = coarse;
-        probe.end();
     }
 
     /// Keeps the `max_refine` best-ranked candidates, best first, in the order they were found
@@ -667,11 +692,33 @@ impl Detector {
         probe: &mut dyn Probe,
         out: &mut Vec<Candidate>,
     ) {
+        if !self.fits_of(img, search, level, probe) {
+            return;
+        }
+        let classifier = self.active();
+        let table = classifier.table(img.format.colour_space());
+        for i in 0..self.scratch.fits.len() {
+            let fit = self.scratch.fits[i];
+            if let Some(circle) = self.check_fit(img, table, search, &fit) {
+                out.push(Candidate {
+                    circle,
+                    search: *search,
+                });
+            }
+        }
+        probe.end();
+    }
+
+    /// The first part of a pass: the mask, its edges and the circles fitted to them
+    /// (`scratch.fits`, working pixels of `search`). False, with nothing done, when the search's
+    /// working image is too small.
+    fn fits_of(&mut self, img: &Image, search: &Search, level: i8, probe: &mut dyn Probe) -> bool {
+        self.scratch.fits.clear();
         let step = search.step.max(1);
         let rect = search.rect;
         let (ww, wh) = (rect.w.div_ceil(step), rect.h.div_ceil(step));
         if ww < 3 || wh < 3 {
-            return;
+            return false;
         }
         probe.stage(Stage::Classify);
         let classifier = self.active();
@@ -729,17 +776,11 @@ impl Detector {
         for i in 0..self.scratch.peaks.len() {
             let p = self.scratch.peaks[i];
             let (r_lo, hough) = (r_min_w.max(1.0), &mut self.scratch.hough);
-            let Some(fit) = fit_circle_with(&self.edges, (p.x, p.y), r_lo, r_max_w, hough) else {
-                continue;
-            };
-            if let Some(circle) = self.check_fit(img, table, search, &fit) {
-                out.push(Candidate {
-                    circle,
-                    search: *search,
-                });
+            if let Some(fit) = fit_circle_with(&self.edges, (p.x, p.y), r_lo, r_max_w, hough) {
+                self.scratch.fits.push(fit);
             }
         }
-        probe.end();
+        true
     }
 
     /// The loose checks of a circle fitted in a pass (working pixels), cheapest first; the circle in

@@ -1,0 +1,63 @@
+//! ACQUIRE on a frame decoded at a reduced scale ([`Detector::detect_in_scaled`]): the tracker's
+//! side of it.
+
+use super::{TrackResult, TrackState, Tracker};
+use crate::vision::detect::{FullRes, Probe, Stage};
+use crate::vision::image::{Image, Rect};
+
+impl Tracker {
+    /// The scale ACQUIRE can decode a `width` x `height` frame at: the largest of 1, 2, 4 and 8
+    /// that divides every step of its whole-frame search.
+    pub fn acquire_scale(&self, width: usize, height: usize) -> usize {
+        let mut searches = Vec::new();
+        self.det
+            .acquire_searches_into(width.max(1), height.max(1), &mut searches);
+        crate::vision::detect::Detector::scale_for(&searches)
+    }
+
+    /// [`Tracker::process_at`] for a frame decoded at 1/`scale` (`copy`), whose full resolution
+    /// `frame` decodes where asked. In ACQUIRE the whole-frame search runs on the copy and decodes
+    /// only its candidates' regions; in any other state the window needs the frame itself, which is
+    /// then decoded whole and processed as usual.
+    pub fn process_scaled_at(
+        &mut self,
+        copy: &Image,
+        scale: usize,
+        frame: &mut dyn FullRes,
+        t_us: i64,
+        probe: &mut dyn Probe,
+    ) -> TrackResult {
+        let (width, height) = (frame.full().width, frame.full().height);
+        let whole = Rect::full(width, height);
+        if self.window(width, height).is_some() {
+            let decoded = frame.decode_regions(&[whole]);
+            let valid = decoded.is_err().then_some(Rect::full(0, 0));
+            return self.process_at(frame.full(), valid, t_us, probe);
+        }
+        let dt = self.advance_clock(t_us);
+        self.set_band(width, height);
+        let mut searches = std::mem::take(&mut self.searches);
+        self.det.acquire_searches_into(width, height, &mut searches);
+        // A frame whose regions cannot be decoded is a frame without a ball.
+        let found = self
+            .det
+            .detect_in_scaled(copy, scale, frame, &searches, probe)
+            .unwrap_or(None);
+        self.searches = searches;
+        let (found, range_consistent) = self.check_range(found, frame.full());
+        let raw = self.judge(TrackState::Acquire, found);
+        probe.stage(Stage::Filter);
+        let filtered = self.update(TrackState::Acquire, raw, dt);
+        probe.end();
+        TrackResult {
+            state: TrackState::Acquire,
+            raw,
+            filtered,
+            searched: whole,
+            correction: self.det.correction(),
+            p_ball: found.map(|c| c.p_ball),
+            best: found,
+            range_consistent,
+        }
+    }
+}

@@ -1,0 +1,300 @@
+//! The whole-frame search on a frame decoded at a reduced scale (libjpeg-turbo's scaled inverse
+//! DCT): each pass classifies the small copy at its step divided by the scale, so it works on the
+//! same grid of working pixels as on the whole frame; only the regions its circles need are then
+//! decoded at full resolution, and the circles are checked, refined and given their features there,
+//! on the same kind of pixels as a whole-frame decode gives them.
+
+use super::{fill_and_ring, Candidate, Detector, Probe, Scored, Stage};
+use crate::vision::circle::{Circle, Search};
+use crate::vision::hough::{CircleFit, Edge};
+use crate::vision::image::{Image, Rect};
+use crate::vision::morphology::BitPlane;
+
+/// The current frame at full resolution, decoded a region at a time on request.
+pub trait FullRes {
+    /// The full-resolution frame: its size is the frame's, and only the regions decoded so far
+    /// hold its pixels.
+    fn full(&self) -> &Image;
+    /// Decodes these regions (full-frame pixels) of the current frame into [`FullRes::full`].
+    ///
+    /// # Errors
+    /// Why the frame could not be decoded.
+    fn decode_regions(&mut self, regions: &[Rect]) -> Result<(), String>;
+}
+
+/// What a pass on the small copy leaves for the checks at full resolution.
+#[derive(Default)]
+pub(super) struct KeptPass {
+    raw: BitPlane,
+    edges: Vec<Edge>,
+    fits: Vec<CircleFit>,
+    search: Option<Search>,
+}
+
+/// Relative cost of decoding a region, in units of one pixel's inverse DCT and colour conversion:
+/// its pixels, plus the entropy decoding of every row down to its last (which no crop skips),
+/// counted as `ENTROPY_PER_PIXEL` per pixel of those rows.
+const ENTROPY_PER_PIXEL: f64 = 0.5;
+
+fn decode_cost(r: &Rect, frame_width: usize) -> f64 {
+    (r.w * r.h) as f64 + ENTROPY_PER_PIXEL * (frame_width * (r.y + r.h)) as f64
+}
+
+fn union(a: &Rect, b: &Rect) -> Rect {
+    let (x0, y0) = (a.x.min(b.x), a.y.min(b.y));
+    let (x1, y1) = ((a.x + a.w).max(b.x + b.w), (a.y + a.h).max(b.y + b.h));
+    Rect {
+        x: x0,
+        y: y0,
+        w: x1 - x0,
+        h: y1 - y0,
+    }
+}
+
+/// Merges regions while decoding two as one costs less than decoding them apart (overlapping
+/// regions always merge), so the entropy decoding is repeated as little as it pays.
+pub(super) fn merge_regions(regions: &mut Vec<Rect>, frame_width: usize) {
+    loop {
+        let mut best: Option<(f64, usize, usize)> = None;
+        for i in 0..regions.len() {
+            for j in i + 1..regions.len() {
+                let (a, b) = (&regions[i], &regions[j]);
+                let saving = decode_cost(a, frame_width) + decode_cost(b, frame_width)
+                    - decode_cost(&union(a, b), frame_width);
+                if saving > 0.0 && best.is_none_or(|(s, _, _)| saving > s) {
+                    best = Some((saving, i, j));
+                }
+            }
+        }
+        let Some((_, i, j)) = best else { break };
+        regions[i] = union(&regions[i], &regions[j]);
+        regions.swap_remove(j);
+    }
+    regions.sort_by_key(|r| (r.y, r.x));
+}
+
+/// The largest scale of 1, 2, 4 and 8 that divides the step and the origin of every search.
+pub fn scale_for(searches: &[Search]) -> usize {
+    [8, 4, 2]
+        .into_iter()
+        .find(|&k| {
+            searches.iter().all(|s| {
+                s.step.is_multiple_of(k) && s.rect.x.is_multiple_of(k) && s.rect.y.is_multiple_of(k)
+            })
+        })
+        .unwrap_or(1)
+}
+
+/// `search` on the copy reduced by `scale`: the same working grid, in the copy's pixels.
+fn on_copy(search: &Search, scale: usize, copy: &Image) -> Search {
+    let r = search.rect;
+    let (x, y) = (r.x / scale, r.y / scale);
+    Search {
+        rect: Rect {
+            x,
+            y,
+            w: r.w.div_ceil(scale).min(copy.width.saturating_sub(x)),
+            h: r.h.div_ceil(scale).min(copy.height.saturating_sub(y)),
+        },
+        step: search.step / scale,
+        r_min: search.r_min / scale as f32,
+        r_max: search.r_max / scale as f32,
+        ..*search
+    }
+}
+
+impl Detector {
+    /// The scale a frame may be decoded at for these searches ([`scale_for`]).
+    pub fn scale_for(searches: &[Search]) -> usize {
+        scale_for(searches)
+    }
+
+    /// [`Detector::detect_in`] on a frame decoded at 1/`scale` (`copy`), its full resolution
+    /// decoded where the candidates need it (`frame`).
+    ///
+    /// # Errors
+    /// When a region could not be decoded.
+    pub fn detect_in_scaled(
+        &mut self,
+        copy: &Image,
+        scale: usize,
+        frame: &mut dyn FullRes,
+        searches: &[Search],
+        probe: &mut dyn Probe,
+    ) -> Result<Option<Circle>, String> {
+        let mut scored = std::mem::take(&mut self.scratch.scored);
+        let done = self.candidates_scaled_into(copy, scale, frame, searches, probe, &mut scored);
+        let best = scored
+            .iter()
+            .map(|s| s.circle)
+            .max_by(|a, b| a.p_ball.total_cmp(&b.p_ball));
+        self.scratch.scored = scored;
+        done.map(|_| best)
+    }
+
+    /// [`Detector::candidates_into`] on a frame decoded at 1/`scale` (`copy`): the passes run on
+    /// the copy; the circles that pass the mask's own checks (coverage, ring) get their regions
+    /// decoded at full resolution in `frame`, where the rest of the checks, the refinement and the
+    /// features see them. A scale that does not divide every search's grid decodes the whole frame
+    /// and searches it as [`Detector::candidates_into`] does.
+    ///
+    /// # Errors
+    /// When a region could not be decoded.
+    pub fn candidates_scaled_into(
+        &mut self,
+        copy: &Image,
+        scale: usize,
+        frame: &mut dyn FullRes,
+        searches: &[Search],
+        probe: &mut dyn Probe,
+        out: &mut Vec<Scored>,
+    ) -> Result<(), String> {
+        out.clear();
+        let (width, height) = (frame.full().width, frame.full().height);
+        if scale == 0 || !scale_for(searches).is_multiple_of(scale) {
+            probe.stage(Stage::Decode);
+            frame.decode_regions(&[Rect::full(width, height)])?;
+            probe.end();
+            self.candidates_into(frame.full(), searches, probe, out);
+            return Ok(());
+        }
+        let whole = Rect::full(width, height);
+        if self.cfg.light_correction && searches.iter().any(|s| s.rect == whole) {
+            probe.stage(Stage::Classify);
+            self.correct_light(copy);
+        }
+        let mut kept = std::mem::take(&mut self.scratch.kept);
+        let mut regions = std::mem::take(&mut self.scratch.regions);
+        regions.clear();
+        for (i, s) in searches.iter().enumerate() {
+            if kept.len() <= i {
+                kept.push(KeptPass::default());
+            }
+            self.keep_pass(copy, scale, s, probe, &mut kept[i], &mut regions);
+        }
+        merge_regions(&mut regions, width);
+        probe.stage(Stage::Decode);
+        let decoded = frame.decode_regions(&regions);
+        probe.end();
+        if decoded.is_ok() {
+            self.check_kept(frame.full(), &mut kept[..searches.len()], probe, out);
+        }
+        self.scratch.kept = kept;
+        self.scratch.regions = regions;
+        probe.end();
+        decoded
+    }
+
+    /// One pass of `search` on the copy: its mask, edges and the fits that pass the mask's checks
+    /// are kept, and the regions those fits need at full resolution are added to `regions`.
+    fn keep_pass(
+        &mut self,
+        copy: &Image,
+        scale: usize,
+        search: &Search,
+        probe: &mut dyn Probe,
+        keep: &mut KeptPass,
+        regions: &mut Vec<Rect>,
+    ) {
+        keep.fits.clear();
+        keep.search = Some(*search);
+        let (width, height) = (copy.width * scale, copy.height * scale);
+        if !self.fits_of(copy, &on_copy(search, scale, copy), 0, probe) {
+            return;
+        }
+        // The pass's buffers are kept by exchanging them with the ones kept last time.
+        std::mem::swap(&mut keep.raw, &mut self.raw);
+        std::mem::swap(&mut keep.edges, &mut self.edges);
+        let (step, rect) = (search.step.max(1) as f32, search.rect);
+        for f in &self.scratch.fits {
+            if f.coverage < self.cfg.min_coverage * 0.8
+                || fill_and_ring(&keep.raw, f.x, f.y, f.r).1 > self.cfg.max_ring
+            {
+                continue;
+            }
+            keep.fits.push(*f);
+            let (x, y, r) = (
+                rect.x as f32 + f.x * step,
+                rect.y as f32 + f.y * step,
+                f.r * step,
+            );
+            // What the checks, the refinement (and its local re-search) and the features read:
+            // out to 1.8 r of a refined radius up to 1.4 r, and a few working pixels more.
+            if let Some(reg) = Rect::around(x, y, 3.0 * r + 3.0 * step + 8.0, width, height) {
+                regions.push(reg);
+            }
+        }
+        probe.end();
+    }
+
+    /// The checks of the kept fits at full resolution, then the refinement and the verifier.
+    fn check_kept(
+        &mut self,
+        img: &Image,
+        kept: &mut [KeptPass],
+        probe: &mut dyn Probe,
+        out: &mut Vec<Scored>,
+    ) {
+        let mut coarse = std::mem::take(&mut self.scratch.coarse);
+        coarse.clear();
+        let classifier = self.active();
+        let table = classifier.table(img.format.colour_space());
+        probe.stage(Stage::Hough);
+        for k in kept.iter_mut() {
+            let Some(search) = k.search else { continue };
+            // The checks read the pass's own mask and edges.
+            std::mem::swap(&mut self.raw, &mut k.raw);
+            std::mem::swap(&mut self.edges, &mut k.edges);
+            for fit in &k.fits {
+                if let Some(circle) = self.check_fit(img, table, &search, fit) {
+                    coarse.push(Candidate { circle, search });
+                }
+            }
+            std::mem::swap(&mut self.raw, &mut k.raw);
+            std::mem::swap(&mut self.edges, &mut k.edges);
+        }
+        probe.end();
+        self.score_into(img, &mut coarse, probe, out);
+        self.scratch.coarse = coarse;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rect(x: usize, y: usize, w: usize, h: usize) -> Rect {
+        Rect { x, y, w, h }
+    }
+
+    #[test]
+    fn overlapping_regions_merge_and_distant_ones_stay_apart() {
+        let mut r = vec![rect(100, 100, 50, 50), rect(120, 110, 50, 50)];
+        merge_regions(&mut r, 1280);
+        assert_eq!(r, vec![rect(100, 100, 70, 60)]);
+        // A small region at the top and one far away at the bottom: their union would decode far
+        // more pixels than the top one's rows of entropy-coded data cost a second time.
+        let mut r = vec![rect(1200, 600, 40, 40), rect(0, 0, 40, 40)];
+        merge_regions(&mut r, 1280);
+        assert_eq!(r, vec![rect(0, 0, 40, 40), rect(1200, 600, 40, 40)]);
+        // One region right above another: merging saves the entropy decoding of the rows above.
+        let mut r = vec![rect(600, 100, 80, 80), rect(600, 200, 80, 80)];
+        merge_regions(&mut r, 1280);
+        assert_eq!(r, vec![rect(600, 100, 80, 180)]);
+    }
+
+    #[test]
+    fn the_scale_divides_every_step_and_origin() {
+        let s = |x: usize, step: usize| Search {
+            rect: rect(x, 0, 64, 64),
+            step,
+            r_min: 1.0,
+            r_max: 4.0,
+            max_candidates: 1,
+        };
+        assert_eq!(scale_for(&[s(0, 2), s(0, 4), s(0, 8)]), 2);
+        assert_eq!(scale_for(&[s(0, 8), s(0, 16)]), 8);
+        assert_eq!(scale_for(&[s(4, 8)]), 4);
+        assert_eq!(scale_for(&[s(0, 3)]), 1);
+    }
+}
