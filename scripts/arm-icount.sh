@@ -1,20 +1,23 @@
 #!/usr/bin/env bash
 # Counts Cortex-A8 guest instructions per frame: cross-builds balltrack for armv7, runs `bench` under
 # qemu-arm -cpu cortex-a8 with the instruction-counting plugin (../shared/tools/arm-icount), and prints
-# the median instructions per frame per tracker state, and per stage.
+# the median, 95th percentile and worst instructions per frame per tracker state, and per stage.
 #
-#   scripts/arm-icount.sh [INPUT] [--size WxH] [--format yuyv|mjpeg] [--frames N]
+#   scripts/arm-icount.sh [INPUT] [--size WxH] [--format yuyv|mjpeg] [--frames N] [--compare ARMBIN]
 #
+# --compare runs another armv7 balltrack binary (e.g. an older commit's board build) on the same
+# recording in the same run and prints its figures first, labelled "old".
 # INPUT defaults to the bundled sample; it is first converted (on the host) to a recording of the given
 # format and size (default: 640x480 YUYV, as the C920 streams it). Counts are exact and repeatable:
 # qemu counts what the guest executes, whatever else the machine is doing.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-input=tests/data/sunny_sample; size=640x480; format=yuyv; frames=41
+input=tests/data/sunny_sample; size=640x480; format=yuyv; frames=41; old=
 while [ $# -gt 0 ]; do
   case "$1" in
     --size) size=$2; shift 2;; --format) format=$2; shift 2;; --frames) frames=$2; shift 2;;
-    -h|--help) sed -n '2,10p' "$0"; exit 0;;
+    --compare) old=$(realpath "$2"); shift 2;;
+    -h|--help) sed -n '2,13p' "$0"; exit 0;;
     *) input=$1; shift;;
   esac
 done
@@ -27,22 +30,30 @@ cargo build --release --quiet --features board
 cargo build --release --quiet --features board --target $target
 work=$(mktemp -d); trap 'rm -rf "$work"' EXIT
 ./target/release/balltrack convert --input "$input" --out "$work/rec" --format "$format" --size "$size" --max-frames "$frames" 2>/dev/null
-run() { # mode, extra bench args...
-  local mode=$1; shift
+run() { # binary, label, mode, extra bench args...
+  local bin=$1 label=$2 mode=$3; shift 3
   qemu-arm -L /usr/arm-linux-gnueabihf -cpu cortex-a8 \
-    -plugin "$plugin,roi=on,verbose=on" -d plugin -D "$work/icount-$mode.log" \
-    target/$target/release/balltrack bench --input "$work/rec" --repeat 1 --roi "${mode%-*}" --roi-map "$work/map-$mode.csv" --json "$@" \
-    > "$work/bench-$mode.json"
+    -plugin "$plugin,roi=on,verbose=on" -d plugin -D "$work/$label/icount-$mode.log" \
+    "$bin" bench --input "$work/rec" --repeat 1 --roi "${mode%-*}" --roi-map "$work/$label/map-$mode.csv" --json "$@" \
+    > "$work/$label/bench-$mode.json"
 }
-run frame
-run stages
-# Every frame searched whole (--stills), for ACQUIRE figures over all frames rather than the first.
-run frame-stills --stills
-run stages-stills --stills
-echo "Cortex-A8 guest instructions per frame, $format $size, $(grep -vc ',end,' "$work/map-frame.csv" | awk '{print $1-1}') frames (qemu-arm -cpu cortex-a8, exact counts):"
-python3 - "$work" <<'PY'
+report() { # binary, label
+  mkdir -p "$work/$2"
+  run "$1" "$2" frame
+  run "$1" "$2" stages
+  # Every frame searched whole (--stills), for ACQUIRE figures over all frames rather than the first.
+  run "$1" "$2" frame-stills --stills
+  run "$1" "$2" stages-stills --stills
+  echo "[$2: $1]"
+  summarise "$work/$2"
+}
+summarise() {
+python3 - "$1" <<'PY'
 import sys, re, statistics as st
 w = sys.argv[1]
+def p95(v):
+    s = sorted(v)
+    return s[min(len(s) - 1, int(0.95 * len(s)))]
 def load(mode):
     counts = [int(m.group(1)) for m in re.finditer(r"icount: roi \d+ insns (\d+)", open(f"{w}/icount-{mode}.log").read())]
     rows = [l.strip().split(",") for l in open(f"{w}/map-{mode}.csv").read().splitlines()[1:]]
@@ -58,16 +69,22 @@ by = {}
 for (p, f, state, _), c in both("frame", "acquire(all frames, --stills)"):
     by.setdefault(state, []).append(c)
 for state, v in sorted(by.items()):
-    print(f"  {state:30} frames {len(v):3}  median {st.median(v)/1e6:7.3f} M  max {max(v)/1e6:7.3f} M")
+    print(f"  {state:30} frames {len(v):3}  median {st.median(v)/1e6:7.3f} M  p95 {p95(v)/1e6:7.3f} M  max {max(v)/1e6:7.3f} M")
 per = {}
 for (p, f, state, stage), c in both("stages", "acquire(--stills)"):
     per.setdefault(state, {}).setdefault(f, {}).setdefault(stage, 0)
     per[state][f][stage] += c
 import json
-heap = json.loads([l for l in open(f"{w}/bench-frame.json").read().splitlines() if l.startswith("{")][-1])["peak_heap_bytes"]
+bench = json.loads([l for l in open(f"{w}/bench-frame.json").read().splitlines() if l.startswith("{")][-1])
+heap = bench["peak_heap_bytes"]
+print(f"  decoder: {bench.get('decoder', '(not reported)')}")
 print(f"  peak heap in the ARM bench: {heap/1e6:.2f} MB (Rust allocations; libjpeg-turbo's own malloc is not counted)")
 print("  per stage (median over frames, M instructions):")
 for state, frames in sorted(per.items()):
     stages = sorted({s for fr in frames.values() for s in fr})
     print(f"    {state:18} " + "  ".join(f"{s} {st.median([fr.get(s, 0) for fr in frames.values()])/1e6:.3f}" for s in stages))
 PY
+}
+echo "Cortex-A8 guest instructions per frame, $format $size, $frames frames of $input (qemu-arm -cpu cortex-a8, exact counts):"
+[ -z "$old" ] || report "$old" old
+report "target/$target/release/balltrack" new

@@ -111,6 +111,10 @@ struct Samples {
     size: String,
     /// One line per counter region, in order.
     map: Vec<String>,
+    /// Which decoder decoded the frames, and how.
+    decoder: &'static str,
+    /// Frames decoded at a reduced scale (ACQUIRE), as a window (TRACK) and whole, last pass.
+    paths: [usize; 3],
 }
 
 pub fn bench(args: &BenchArgs) -> Result<ExitCode> {
@@ -121,6 +125,8 @@ pub fn bench(args: &BenchArgs) -> Result<ExitCode> {
         states: Vec::new(),
         size: String::new(),
         map: Vec::new(),
+        decoder: "none",
+        paths: [0; 3],
     };
     // Compile the colour tables for the input's pixel format before anything is timed or counted.
     if let Some(Ok(first)) = open_source(&args.input)?.next_frame() {
@@ -155,6 +161,8 @@ fn run_pass(
     let region = if stages_roi { "decode" } else { "frame" };
     session.tracker.reset();
     let mut src = open_source(&args.input)?;
+    out.decoder = src.decoder();
+    out.paths = [0; 3];
     let mut i = 0usize;
     while i < max {
         session.hint(src.as_mut());
@@ -217,6 +225,12 @@ fn run_pass(
             out.states.push(res.state);
         }
         out.states[i] = res.state;
+        let path = match (frame.scaled, frame.valid) {
+            (Some(_), _) => 0,
+            (None, Some(_)) => 1,
+            (None, None) => 2,
+        };
+        out.paths[path] += 1;
         out.size = format!("{}x{}", frame.image.width, frame.image.height);
         let get = |s: Stage| timer.totals.get(&s).copied().unwrap_or(0.0);
         let vals = [
@@ -253,7 +267,7 @@ fn summarise(per_frame: &[Vec<f64>], idx: &[usize]) -> serde_json::Value {
     let mut m = serde_json::Map::new();
     for (k, name) in STAGES.iter().enumerate() {
         let v: Vec<f64> = idx.iter().map(|&i| per_frame[i][k]).collect();
-        m.insert(name.to_string(), serde_json::json!({"median_us": round1(percentile(&v, 50.0)), "p99_us": round1(percentile(&v, 99.0))}));
+        m.insert(name.to_string(), serde_json::json!({"median_us": round1(percentile(&v, 50.0)), "p95_us": round1(percentile(&v, 95.0)), "p99_us": round1(percentile(&v, 99.0)), "max_us": round1(percentile(&v, 100.0))}));
     }
     let vision: Vec<f64> = idx
         .iter()
@@ -306,12 +320,18 @@ fn report(args: &BenchArgs, repeat: usize, s: &Samples) {
     let size = &s.size;
     let report = serde_json::json!({
         "frames": n, "size": size, "repeat": repeat, "all": summarise(&per_frame, &all), "states": by_state,
-        "peak_heap_bytes": crate::peak_heap_bytes(),
+        "peak_heap_bytes": crate::peak_heap_bytes(), "decoder": s.decoder,
+        "frames_decoded": {"scaled": s.paths[0], "window": s.paths[1], "whole": s.paths[2]},
     });
     if args.json {
         println!("{report}");
     } else {
-        println!("{n} frames of {size}, {repeat} passes, one thread; per stage: median / p99 µs per frame; peak heap {:.1} MB", crate::peak_heap_bytes() as f64 / 1e6);
+        println!("{n} frames of {size}, {repeat} passes, one thread; per stage: median / p95 / worst µs per frame; peak heap {:.1} MB", crate::peak_heap_bytes() as f64 / 1e6);
+        let [scaled, window, whole] = s.paths;
+        println!(
+            "decoder: {}; frames decoded at a reduced scale {scaled}, as a window {window}, whole {whole}",
+            s.decoder
+        );
         print_table("all frames", &report["all"]);
         for (k, v) in by_state.iter() {
             print_table(k, v);
@@ -326,7 +346,10 @@ fn round1(v: Option<f64>) -> f64 {
 fn print_table(title: &str, v: &serde_json::Value) {
     print!("{title:<10} ({:>4} frames):", v["frames"]);
     for s in STAGES {
-        print!("  {s} {}/{}", v[s]["median_us"], v[s]["p99_us"]);
+        print!(
+            "  {s} {}/{}/{}",
+            v[s]["median_us"], v[s]["p95_us"], v[s]["max_us"]
+        );
     }
     println!(
         "  | vision {} fps, with decode {} fps",

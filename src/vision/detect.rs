@@ -52,7 +52,7 @@ impl Stage {
             Stage::Hough => "hough",
             Stage::Refine => "refine",
             Stage::Filter => "filter",
-            Stage::Decode => "decode",
+            Stage::Decode => "regions",
         }
     }
 }
@@ -255,6 +255,8 @@ struct Scratch {
     kept: Vec<scaled::KeptPass>,
     /// The regions it decodes at full resolution.
     regions: Vec<Rect>,
+    /// Its fits ranked on the reduced-scale copy.
+    picks: Vec<scaled::Pick>,
 }
 
 /// A verified candidate of one pass, in full-frame pixels.

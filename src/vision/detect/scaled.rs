@@ -28,13 +28,25 @@ pub(super) struct KeptPass {
     raw: BitPlane,
     edges: Vec<Edge>,
     fits: Vec<CircleFit>,
+    /// Which fits are checked at full resolution ([`Detector::choose`]).
+    chosen: Vec<bool>,
     search: Option<Search>,
+}
+
+/// A fit of a pass on the copy, with its rank there.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Pick {
+    rank: f32,
+    pass: usize,
+    fit: usize,
 }
 
 /// Relative cost of decoding a region, in units of one pixel's inverse DCT and colour conversion:
 /// its pixels, plus the entropy decoding of every row down to its last (which no crop skips),
 /// counted as `ENTROPY_PER_PIXEL` per pixel of those rows.
-const ENTROPY_PER_PIXEL: f64 = 0.5;
+/// Measured on the Cortex-A8 (1280x720, 4:2:0, quality 90): a whole decode 82 M instructions, at
+/// 1/2 scale 44 M, which puts the entropy decoding near 31 M and the rest near 55 per pixel.
+const ENTROPY_PER_PIXEL: f64 = 0.6;
 
 fn decode_cost(r: &Rect, frame_width: usize) -> f64 {
     (r.w * r.h) as f64 + ENTROPY_PER_PIXEL * (frame_width * (r.y + r.h)) as f64
@@ -165,13 +177,22 @@ impl Detector {
         }
         let mut kept = std::mem::take(&mut self.scratch.kept);
         let mut regions = std::mem::take(&mut self.scratch.regions);
+        let mut picks = std::mem::take(&mut self.scratch.picks);
         regions.clear();
+        picks.clear();
         for (i, s) in searches.iter().enumerate() {
             if kept.len() <= i {
                 kept.push(KeptPass::default());
             }
-            self.keep_pass(copy, scale, s, probe, &mut kept[i], &mut regions);
+            self.keep_pass(copy, scale, (i, s), probe, &mut kept[i], &mut picks);
         }
+        self.choose(
+            &mut kept[..searches.len()],
+            &mut picks,
+            (width, height),
+            &mut regions,
+        );
+        self.scratch.picks = picks;
         merge_regions(&mut regions, width);
         probe.stage(Stage::Decode);
         let decoded = frame.decode_regions(&regions);
@@ -186,45 +207,87 @@ impl Detector {
     }
 
     /// One pass of `search` on the copy: its mask, edges and the fits that pass the mask's checks
-    /// are kept, and the regions those fits need at full resolution are added to `regions`.
+    /// are kept, each with its rank as the checks judge it on the copy ([`f32::MIN`] when it fails
+    /// them there), in `picks`.
     fn keep_pass(
         &mut self,
         copy: &Image,
         scale: usize,
-        search: &Search,
+        (i, search): (usize, &Search),
         probe: &mut dyn Probe,
         keep: &mut KeptPass,
-        regions: &mut Vec<Rect>,
+        picks: &mut Vec<Pick>,
     ) {
         keep.fits.clear();
         keep.search = Some(*search);
-        let (width, height) = (copy.width * scale, copy.height * scale);
-        if !self.fits_of(copy, &on_copy(search, scale, copy), 0, probe) {
+        let on = on_copy(search, scale, copy);
+        if !self.fits_of(copy, &on, 0, probe) {
             return;
+        }
+        let classifier = self.active();
+        let table = classifier.table(copy.format.colour_space());
+        for f in &self.scratch.fits {
+            if f.coverage < self.cfg.min_coverage * 0.8
+                || fill_and_ring(&self.raw, f.x, f.y, f.r).1 > self.cfg.max_ring
+            {
+                continue;
+            }
+            let rank = self.check_fit(copy, table, &on, f).map_or(f32::MIN, |c| {
+                self.rank(&Circle {
+                    r: c.r * scale as f32,
+                    ..c
+                })
+            });
+            picks.push(Pick {
+                rank,
+                pass: i,
+                fit: keep.fits.len(),
+            });
+            keep.fits.push(*f);
         }
         // The pass's buffers are kept by exchanging them with the ones kept last time.
         std::mem::swap(&mut keep.raw, &mut self.raw);
         std::mem::swap(&mut keep.edges, &mut self.edges);
-        let (step, rect) = (search.step.max(1) as f32, search.rect);
-        for f in &self.scratch.fits {
-            if f.coverage < self.cfg.min_coverage * 0.8
-                || fill_and_ring(&keep.raw, f.x, f.y, f.r).1 > self.cfg.max_ring
-            {
+        probe.end();
+    }
+
+    /// Keeps the fits worth checking at full resolution: of those that pass the checks on the copy,
+    /// the `max_refine + 2` best ranked there. A frame where none does decodes nothing more. Their
+    /// regions go to `regions`: what the checks, the refinement and the features read, out to
+    /// 1.8 r of a refined radius up to 1.2 r, and two working pixels more.
+    fn choose(
+        &self,
+        kept: &mut [KeptPass],
+        picks: &mut [Pick],
+        (width, height): (usize, usize),
+        regions: &mut Vec<Rect>,
+    ) {
+        picks.sort_unstable_by(|a, b| {
+            b.rank
+                .total_cmp(&a.rank)
+                .then((a.pass, a.fit).cmp(&(b.pass, b.fit)))
+        });
+        for k in kept.iter_mut() {
+            k.chosen.clear();
+            k.chosen.resize(k.fits.len(), false);
+        }
+        let passed = picks.iter().filter(|p| p.rank > f32::MIN);
+        for p in passed.take(self.cfg.max_refine + 2) {
+            let k = &mut kept[p.pass];
+            let (Some(s), f) = (k.search, k.fits[p.fit]) else {
                 continue;
-            }
-            keep.fits.push(*f);
+            };
+            k.chosen[p.fit] = true;
+            let step = s.step.max(1) as f32;
             let (x, y, r) = (
-                rect.x as f32 + f.x * step,
-                rect.y as f32 + f.y * step,
+                s.rect.x as f32 + f.x * step,
+                s.rect.y as f32 + f.y * step,
                 f.r * step,
             );
-            // What the checks, the refinement (and its local re-search) and the features read:
-            // out to 1.8 r of a refined radius up to 1.4 r, and a few working pixels more.
-            if let Some(reg) = Rect::around(x, y, 3.0 * r + 3.0 * step + 8.0, width, height) {
+            if let Some(reg) = Rect::around(x, y, 2.2 * r + 2.0 * step + 4.0, width, height) {
                 regions.push(reg);
             }
         }
-        probe.end();
     }
 
     /// The checks of the kept fits at full resolution, then the refinement and the verifier.
@@ -245,7 +308,7 @@ impl Detector {
             // The checks read the pass's own mask and edges.
             std::mem::swap(&mut self.raw, &mut k.raw);
             std::mem::swap(&mut self.edges, &mut k.edges);
-            for fit in &k.fits {
+            for (fit, _) in k.fits.iter().zip(&k.chosen).filter(|(_, c)| **c) {
                 if let Some(circle) = self.check_fit(img, table, &search, fit) {
                     coarse.push(Candidate { circle, search });
                 }
