@@ -6,18 +6,20 @@
 #   scripts/arm-icount.sh [INPUT] [--size WxH] [--format yuyv|mjpeg] [--frames N] [--compare ARMBIN]
 #
 # --compare runs another armv7 balltrack binary (e.g. an older commit's board build) on the same
-# recording in the same run and prints its figures first, labelled "old".
+# recording in the same run and prints its figures first, labelled "old"; --bin counts this armv7
+# binary instead of building the tree's.
 # INPUT defaults to the bundled sample; it is first converted (on the host) to a recording of the given
 # format and size (default: 640x480 YUYV, as the C920 streams it). Counts are exact and repeatable:
 # qemu counts what the guest executes, whatever else the machine is doing.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-input=tests/data/sunny_sample; size=640x480; format=yuyv; frames=41; old=
+input=tests/data/sunny_sample; size=640x480; format=yuyv; frames=41; old=; new=
 while [ $# -gt 0 ]; do
   case "$1" in
     --size) size=$2; shift 2;; --format) format=$2; shift 2;; --frames) frames=$2; shift 2;;
     --compare) old=$(realpath "$2"); shift 2;;
-    -h|--help) sed -n '2,13p' "$0"; exit 0;;
+    --bin) new=$(realpath "$2"); shift 2;;
+    -h|--help) sed -n '2,14p' "$0"; exit 0;;
     *) input=$1; shift;;
   esac
 done
@@ -27,7 +29,7 @@ tools=../shared/tools/arm-icount
 [ -f "$plugin_dir/libicount.so" ] || bash "$tools/build.sh" "$(realpath -m "$plugin_dir")" >/dev/null
 plugin=$(realpath "$plugin_dir/libicount.so")
 cargo build --release --quiet --features board
-cargo build --release --quiet --features board --target $target
+[ -n "$new" ] || cargo build --release --quiet --features board --target $target
 work=$(mktemp -d); trap 'rm -rf "$work"' EXIT
 ./target/release/balltrack convert --input "$input" --out "$work/rec" --format "$format" --size "$size" --max-frames "$frames" 2>/dev/null
 run() { # binary, label, mode, extra bench args...
@@ -87,4 +89,4 @@ PY
 }
 echo "Cortex-A8 guest instructions per frame, $format $size, $frames frames of $input (qemu-arm -cpu cortex-a8, exact counts):"
 [ -z "$old" ] || report "$old" old
-report "target/$target/release/balltrack" new
+report "${new:-target/$target/release/balltrack}" new
