@@ -23,9 +23,16 @@ impl Session {
         let classifier =
             balltrack::config::load_classifier(args.model.as_deref(), args.lut.as_deref())
                 .map_err(anyhow::Error::msg)?;
+        let defaults = DetectorConfig::default();
         let cfg = DetectorConfig {
             light_correction: !args.no_light_correction,
-            ..DetectorConfig::default()
+            // Stills are independent frames: each is searched whole, never a band at a time.
+            acquire_budget_mi: if args.stills {
+                0.0
+            } else {
+                defaults.acquire_budget_mi
+            },
+            ..defaults
         };
         let mut det = Detector::new(cfg, classifier);
         if let Some(path) = &args.verifier {

@@ -132,6 +132,8 @@ pub struct Tracker {
     searches: Vec<Search>,
     /// The last timestamped frame's time, µs.
     last_t_us: Option<i64>,
+    /// The band the next banded ACQUIRE frame searches ([`Detector::acquire_band_into`]).
+    band: usize,
 }
 
 impl Tracker {
@@ -149,6 +151,7 @@ impl Tracker {
             range_m: None,
             searches: Vec::new(),
             last_t_us: None,
+            band: 0,
         }
     }
 
@@ -170,6 +173,7 @@ impl Tracker {
         self.pending.clear();
         self.track_p = 0.0;
         self.last_t_us = None;
+        self.band = 0;
     }
 
     /// Whether the most likely candidate of a search, found in `state`, is reported as the ball.
@@ -225,7 +229,9 @@ impl Tracker {
         out.clear();
         match self.window(width, height) {
             Some(w) => out.push(w),
-            None => self.det.acquire_searches_into(width, height, out),
+            None => {
+                self.det.acquire_band_into(width, height, self.band, out);
+            }
         }
     }
 
@@ -329,6 +335,9 @@ impl Tracker {
         self.set_band(img.width, img.height);
         let mut searches = std::mem::take(&mut self.searches);
         self.search_into(img.width, img.height, &mut searches);
+        if self.state == TrackState::Acquire {
+            self.band = self.band.wrapping_add(1);
+        }
         let full = Rect::full(img.width, img.height);
         let searched = searches.first().map_or(full, |s| s.rect);
         // A search outside the decoded part would read stale pixels: search the whole frame next time.

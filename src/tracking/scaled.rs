@@ -37,7 +37,9 @@ impl Tracker {
         let dt = self.advance_clock(t_us);
         self.set_band(width, height);
         let mut searches = std::mem::take(&mut self.searches);
-        self.det.acquire_searches_into(width, height, &mut searches);
+        self.det
+            .acquire_band_into(width, height, self.band, &mut searches);
+        self.band = self.band.wrapping_add(1);
         // A frame whose regions cannot be decoded is a frame without a ball.
         let found = self
             .det
@@ -53,11 +55,26 @@ impl Tracker {
             state: TrackState::Acquire,
             raw,
             filtered,
-            searched: whole,
+            searched: rows_searched(&self.searches, whole),
             correction: self.det.correction(),
             p_ball: found.map(|c| c.p_ball),
             best: found,
             range_consistent,
         }
+    }
+}
+
+/// The rows a frame's searches covered: the whole frame, or a band of it.
+fn rows_searched(searches: &[crate::vision::detect::Search], whole: Rect) -> Rect {
+    let y0 = searches.iter().map(|s| s.rect.y).min().unwrap_or(0);
+    let y1 = searches
+        .iter()
+        .map(|s| s.rect.y + s.rect.h)
+        .max()
+        .unwrap_or(whole.h);
+    Rect {
+        y: y0,
+        h: y1 - y0,
+        ..whole
     }
 }

@@ -18,6 +18,7 @@ use super::white::{self, Correction};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
+pub mod bands;
 mod scaled;
 pub use scaled::FullRes;
 
@@ -124,6 +125,12 @@ pub struct DetectorConfig {
     /// darker than [`white::WHITE_LUMA`] brightened; cool casts are left alone); a window that
     /// follows the ball keeps the correction of the last whole-frame search.
     pub light_correction: bool,
+    /// ACQUIRE's search budget per frame, millions of Cortex-A8 instructions (estimated from the
+    /// working pixels, [`bands::search_cost_mi`]; decoding is not part of it). A whole-frame search
+    /// that costs more is made in bands of rows over consecutive frames
+    /// ([`Detector::acquire_band_into`]); 0 searches the whole frame every frame. The default is 30
+    /// (a 33 ms frame of the BeagleBone Black) in the board build, 0 in the pure-Rust build.
+    pub acquire_budget_mi: f32,
 }
 
 impl Default for DetectorConfig {
@@ -149,6 +156,11 @@ impl Default for DetectorConfig {
             min_confidence: 0.12,
             mask_confirm_below: -1.0,
             light_correction: true,
+            acquire_budget_mi: if cfg!(feature = "turbojpeg") {
+                30.0
+            } else {
+                0.0
+            },
         }
     }
 }
@@ -185,6 +197,12 @@ impl DetectorConfig {
         unit("max_ring", self.max_ring)?;
         unit("min_confidence", self.min_confidence)?;
         pos("full_pinkness", self.full_pinkness)?;
+        if !(self.acquire_budget_mi.is_finite() && self.acquire_budget_mi >= 0.0) {
+            return Err(format!(
+                "detector.acquire_budget_mi must be >= 0, got {}",
+                self.acquire_budget_mi
+            ));
+        }
         if !self.mask_confirm_below.is_finite() {
             return Err(format!(
                 "detector.mask_confirm_below must be a number, got {}",
