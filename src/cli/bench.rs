@@ -225,12 +225,7 @@ fn run_pass(
             out.states.push(res.state);
         }
         out.states[i] = res.state;
-        let path = match (frame.scaled, frame.valid) {
-            (Some(_), _) => 0,
-            (None, Some(_)) => 1,
-            (None, None) => 2,
-        };
-        out.paths[path] += 1;
+        out.paths[decode_path(&frame)] += 1;
         out.size = format!("{}x{}", frame.image.width, frame.image.height);
         let get = |s: Stage| timer.totals.get(&s).copied().unwrap_or(0.0);
         let vals = [
@@ -250,6 +245,15 @@ fn run_pass(
         i += 1;
     }
     Ok(())
+}
+
+/// How a frame was decoded: 0 at a reduced scale, 1 as a window, 2 whole.
+fn decode_path(frame: &balltrack::frames::Frame) -> usize {
+    match (frame.scaled, frame.valid) {
+        (Some(_), _) => 0,
+        (None, Some(_)) => 1,
+        (None, None) => 2,
+    }
 }
 
 fn write_roi_map(p: &std::path::Path, map: &[String]) -> Result<()> {

@@ -311,6 +311,72 @@ mod tests {
     }
 
     #[test]
+    fn a_scaled_decode_is_the_block_means_and_leaves_no_scale_behind() {
+        let data = sample();
+        let mut d = TurboDecoder::new().unwrap();
+        let mut whole = Image {
+            width: 0,
+            height: 0,
+            format: PixelFormat::Rgb24,
+            data: vec![],
+        };
+        d.decode_region(&data, None, &mut whole).unwrap();
+        let mut copy = whole.clone();
+        for k in [2usize, 4, 8] {
+            assert_eq!(d.decode_scaled(&data, k, &mut copy).unwrap(), (720, 480));
+            assert_eq!(
+                (copy.width, copy.height),
+                (720usize.div_ceil(k), 480usize.div_ceil(k))
+            );
+            // Each pixel is about the mean of its k x k block (the scaled IDCT keeps the low
+            // frequencies): compared over the frame, the mean difference is small.
+            let (mut sum, mut n) = (0i64, 0i64);
+            for y in 0..copy.height {
+                for x in 0..copy.width {
+                    let mut mean = [0i64; 3];
+                    for j in 0..k {
+                        for i in 0..k {
+                            let p = whole.rgb(x * k + i, y * k + j);
+                            (0..3).for_each(|c| mean[c] += p[c] as i64);
+                        }
+                    }
+                    let c = copy.rgb(x, y);
+                    for ch in 0..3 {
+                        sum += (mean[ch] / (k * k) as i64 - c[ch] as i64).abs();
+                        n += 1;
+                    }
+                }
+            }
+            assert!(sum / n <= 3, "1/{k}: mean difference {}", sum / n);
+        }
+        assert!(d.decode_scaled(&data, 3, &mut copy).is_err());
+        // A region decoded after a scaled decode is at full resolution again.
+        let mut again = whole.clone();
+        let r = Rect {
+            x: 320,
+            y: 200,
+            w: 64,
+            h: 40,
+        };
+        again.data.iter_mut().for_each(|v| *v = 0);
+        let got = d.decode_region(&data, Some(r), &mut again).unwrap();
+        assert_eq!((again.width, again.height), (720, 480));
+        let mut worst = 0;
+        for y in got.y + 2..got.y + got.h - 2 {
+            for x in got.x + 2..got.x + got.w - 2 {
+                for c in 0..3 {
+                    worst =
+                        worst.max((whole.rgb(x, y)[c] as i32 - again.rgb(x, y)[c] as i32).abs());
+                }
+            }
+        }
+        assert!(
+            worst <= 2,
+            "the region differs from the whole decode by {worst}"
+        );
+    }
+
+    #[test]
     fn bad_data_is_an_error() {
         let mut d = TurboDecoder::new().unwrap();
         let mut img = Image {

@@ -1,0 +1,80 @@
+//! ACQUIRE on DCT-scaled MJPEG frames (board build): the whole-frame search on the 1/2-scale copy,
+//! with only its candidates' regions decoded at full resolution, finds the same ball, with the same
+//! p_ball, as the search of the whole decode.
+#![cfg(feature = "turbojpeg")]
+
+mod common;
+
+use balltrack::frames::{DecodeOptions, FrameSource, MjpegFile};
+use balltrack::tracking::{Tracker, TrackerConfig};
+use balltrack::vision::detect::{Classifier, Detector, DetectorConfig, NoProbe};
+
+/// The bundled sample's JPEG files, concatenated as an MJPEG stream.
+fn stream() -> Vec<u8> {
+    let mut files: Vec<_> = std::fs::read_dir(common::sample())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "jpg"))
+        .collect();
+    files.sort();
+    files
+        .iter()
+        .flat_map(|p| std::fs::read(p).unwrap())
+        .collect()
+}
+
+fn tracker() -> Tracker {
+    let det = Detector::new(DetectorConfig::default(), Classifier::bundled());
+    Tracker::new(det, TrackerConfig::default())
+}
+
+#[test]
+fn the_scaled_search_finds_the_ball_the_whole_decode_finds() {
+    let mut scaled = MjpegFile::from_bytes(stream(), DecodeOptions::default());
+    let mut whole = MjpegFile::from_bytes(stream(), DecodeOptions::default());
+    let (mut a, mut b) = (tracker(), tracker());
+    let (mut compared, mut close) = (0, 0);
+    for k in 0.. {
+        scaled.set_scale_hint(2);
+        let (Some(fa), Some(fb)) = (scaled.next_frame(), whole.next_frame()) else {
+            break;
+        };
+        let (fa, fb) = (fa.unwrap(), fb.unwrap());
+        let s = fa
+            .scaled
+            .expect("a hinted MJPEG frame decodes at a reduced scale");
+        assert_eq!((s.scale, s.width, s.height), (2, 720, 480));
+        assert_eq!((fa.image.width, fa.image.height), (360, 240));
+        assert!(fb.scaled.is_none() && fb.valid.is_none());
+        a.reset();
+        b.reset();
+        let full = scaled.full_res().expect("its full resolution on request");
+        let ra = a.process_scaled_at(&fa.image, s.scale, full, fa.t_us, &mut NoProbe);
+        let rb = b.process_at(&fb.image, None, fb.t_us, &mut NoProbe);
+        let (Some(ca), Some(cb)) = (ra.best, rb.best) else {
+            assert_eq!(ra.best.is_some(), rb.best.is_some(), "frame {k}");
+            continue;
+        };
+        // The same ball (as `eval` scores a find), judged alike.
+        let d = (ca.x - cb.x).hypot(ca.y - cb.y);
+        assert!(d <= (cb.r / 2.0).max(3.0), "frame {k}: {ca:?} vs {cb:?}");
+        assert!(
+            (ca.p_ball - cb.p_ball).abs() <= 0.05,
+            "frame {k}: p_ball {} vs {}",
+            ca.p_ball,
+            cb.p_ball
+        );
+        assert_eq!(ra.raw.is_some(), rb.raw.is_some(), "frame {k}");
+        close += (d <= 1.0 && (ca.r - cb.r).abs() <= 1.0) as usize;
+        compared += 1;
+        scaled.recycle(fa.image);
+        whole.recycle(fb.image);
+    }
+    assert!(compared >= 38, "only {compared} frames with a ball in both");
+    eprintln!("{close} of {compared} within 1 px of the whole decode's circle");
+    // 35 of 41 when written: in the others another pass's circle on the same ball wins.
+    assert!(
+        close * 5 >= compared * 4,
+        "only {close} of {compared} within 1 px"
+    );
+}
