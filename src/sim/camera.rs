@@ -193,6 +193,7 @@ impl<P: PwmChannel> VirtualCamera<P> {
             t_us: (mid * 1e6).round() as i64,
             image,
             valid: None,
+            scaled: None,
         };
         self.queue.push_back((frame, truth));
     }

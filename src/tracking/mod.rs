@@ -2,6 +2,7 @@
 //! position, subsampled to the ball's size), LOST (a widening window), and the lag-free filter.
 
 pub mod ball;
+mod scaled;
 
 use crate::geometry::Intrinsics;
 use crate::vision::detect::{Circle, Detector, Probe, Search, Stage};
@@ -131,6 +132,8 @@ pub struct Tracker {
     searches: Vec<Search>,
     /// The last timestamped frame's time, µs.
     last_t_us: Option<i64>,
+    /// The band the next banded ACQUIRE frame searches ([`Detector::acquire_band_into`]).
+    band: usize,
 }
 
 impl Tracker {
@@ -148,6 +151,7 @@ impl Tracker {
             range_m: None,
             searches: Vec::new(),
             last_t_us: None,
+            band: 0,
         }
     }
 
@@ -169,6 +173,7 @@ impl Tracker {
         self.pending.clear();
         self.track_p = 0.0;
         self.last_t_us = None;
+        self.band = 0;
     }
 
     /// Whether the most likely candidate of a search, found in `state`, is reported as the ball.
@@ -224,7 +229,9 @@ impl Tracker {
         out.clear();
         match self.window(width, height) {
             Some(w) => out.push(w),
-            None => self.det.acquire_searches_into(width, height, out),
+            None => {
+                self.det.acquire_band_into(width, height, self.band, out);
+            }
         }
     }
 
@@ -281,6 +288,13 @@ impl Tracker {
         t_us: i64,
         probe: &mut dyn Probe,
     ) -> TrackResult {
+        let dt = self.advance_clock(t_us);
+        self.process_after(img, valid, dt, probe)
+    }
+
+    /// The frame periods since the last frame, for a frame taken at `t_us` (one when the time does
+    /// not move forward); the frame becomes the last.
+    fn advance_clock(&mut self, t_us: i64) -> f32 {
         let period = self.cfg.frame_period_us.max(1.0);
         let dt = self
             .last_t_us
@@ -288,7 +302,15 @@ impl Tracker {
             .filter(|d| d.is_finite() && *d > 0.0)
             .unwrap_or(1.0);
         self.last_t_us = Some(t_us);
-        self.process_after(img, valid, dt.min(f32::MAX as f64) as f32, probe)
+        dt.min(f32::MAX as f64) as f32
+    }
+
+    /// Searches only the radii the ball can have in a `width` x `height` frame, when its size is known.
+    fn set_band(&mut self, width: usize, height: usize) {
+        if let Some(b) = self.cfg.ball {
+            let band = b.radius_band(self.focal_px(width, height));
+            self.det.set_radius_band(Some(band));
+        }
     }
 
     /// Processes a frame of which only `valid` was decoded (`None`: all of it), one frame period
@@ -310,12 +332,12 @@ impl Tracker {
         dt: f32,
         probe: &mut dyn Probe,
     ) -> TrackResult {
-        if let Some(b) = self.cfg.ball {
-            let band = b.radius_band(self.focal_px(img.width, img.height));
-            self.det.set_radius_band(Some(band));
-        }
+        self.set_band(img.width, img.height);
         let mut searches = std::mem::take(&mut self.searches);
         self.search_into(img.width, img.height, &mut searches);
+        if self.state == TrackState::Acquire {
+            self.band = self.band.wrapping_add(1);
+        }
         let full = Rect::full(img.width, img.height);
         let searched = searches.first().map_or(full, |s| s.rect);
         // A search outside the decoded part would read stale pixels: search the whole frame next time.

@@ -18,6 +18,10 @@ use super::white::{self, Correction, Corrections};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
+pub mod bands;
+mod scaled;
+pub use scaled::FullRes;
+
 /// The stages of one detection pass, reported to a [`Probe`] as they start.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
 #[serde(rename_all = "lowercase")]
@@ -34,6 +38,9 @@ pub enum Stage {
     Refine,
     /// The tracker's filter update (reported by the tracker, not the detector).
     Filter,
+    /// Full-resolution decoding of the regions a search on a reduced-scale frame asks for
+    /// ([`Detector::candidates_scaled_into`]).
+    Decode,
 }
 
 impl Stage {
@@ -46,6 +53,7 @@ impl Stage {
             Stage::Hough => "hough",
             Stage::Refine => "refine",
             Stage::Filter => "filter",
+            Stage::Decode => "regions",
         }
     }
 }
@@ -117,6 +125,12 @@ pub struct DetectorConfig {
     /// darker than [`white::WHITE_LUMA`] brightened; cool casts are left alone); a window that
     /// follows the ball keeps the correction of the last whole-frame search.
     pub light_correction: bool,
+    /// ACQUIRE's search budget per frame, millions of Cortex-A8 instructions (estimated from the
+    /// working pixels, [`bands::search_cost_mi`]; decoding is not part of it). A whole-frame search
+    /// that costs more is made in bands of rows over consecutive frames
+    /// ([`Detector::acquire_band_into`]); 0 searches the whole frame every frame. The default is 30
+    /// (a 33 ms frame of the BeagleBone Black) in the board build, 0 in the pure-Rust build.
+    pub acquire_budget_mi: f32,
 }
 
 impl Default for DetectorConfig {
@@ -142,6 +156,11 @@ impl Default for DetectorConfig {
             min_confidence: 0.12,
             mask_confirm_below: -1.0,
             light_correction: true,
+            acquire_budget_mi: if cfg!(feature = "turbojpeg") {
+                30.0
+            } else {
+                0.0
+            },
         }
     }
 }
@@ -178,6 +197,12 @@ impl DetectorConfig {
         unit("max_ring", self.max_ring)?;
         unit("min_confidence", self.min_confidence)?;
         pos("full_pinkness", self.full_pinkness)?;
+        if !(self.acquire_budget_mi.is_finite() && self.acquire_budget_mi >= 0.0) {
+            return Err(format!(
+                "detector.acquire_budget_mi must be >= 0, got {}",
+                self.acquire_budget_mi
+            ));
+        }
         if !self.mask_confirm_below.is_finite() {
             return Err(format!(
                 "detector.mask_confirm_below must be a number, got {}",
@@ -245,6 +270,14 @@ struct Scratch {
     hough: HoughScratch,
     /// The blur's horizontal spans.
     hspans: Spans,
+    /// The circles fitted in a pass, before their checks.
+    fits: Vec<CircleFit>,
+    /// What a search on a reduced-scale frame keeps of each pass ([`scaled`]).
+    kept: Vec<scaled::KeptPass>,
+    /// The regions it decodes at full resolution.
+    regions: Vec<Rect>,
+    /// Its fits ranked on the reduced-scale copy.
+    picks: Vec<scaled::Pick>,
 }
 
 /// A verified candidate of one pass, in full-frame pixels.
@@ -498,13 +531,27 @@ impl Detector {
         for s in searches {
             self.pass_into(img, s, 0, probe, &mut coarse);
         }
-        self.keep_best_ranked(&mut coarse);
+        self.score_into(img, &mut coarse, probe, out);
+        self.scratch.coarse = coarse;
+        probe.end();
+    }
+
+    /// The `max_refine` best-ranked of the passes' candidates `coarse`, refined at full resolution
+    /// and verified, into `out`.
+    fn score_into(
+        &mut self,
+        img: &Image,
+        coarse: &mut Vec<Candidate>,
+        probe: &mut dyn Probe,
+        out: &mut Vec<Scored>,
+    ) {
+        self.keep_best_ranked(coarse);
         let classifier = self.active();
         let space = img.format.colour_space();
         let table = classifier.table(space);
         let confirm = classifier.confirm_table(space);
         probe.stage(Stage::Refine);
-        for c in &coarse {
+        for c in coarse.iter() {
             let Some(v) = self.verify(img, table, c.circle, &c.search, probe) else {
                 continue;
             };
@@ -515,8 +562,6 @@ impl Detector {
             };
             out.push(Scored { circle, features });
         }
-        self.scratch.coarse = coarse;
-        probe.end();
     }
 
     /// Keeps the `max_refine` best-ranked candidates, best first, in the order they were found
@@ -678,11 +723,33 @@ impl Detector {
         probe: &mut dyn Probe,
         out: &mut Vec<Candidate>,
     ) {
+        if !self.fits_of(img, search, level, probe) {
+            return;
+        }
+        let classifier = self.active();
+        let table = classifier.table(img.format.colour_space());
+        for i in 0..self.scratch.fits.len() {
+            let fit = self.scratch.fits[i];
+            if let Some(circle) = self.check_fit(img, table, search, &fit) {
+                out.push(Candidate {
+                    circle,
+                    search: *search,
+                });
+            }
+        }
+        probe.end();
+    }
+
+    /// The first part of a pass: the mask, its edges and the circles fitted to them
+    /// (`scratch.fits`, working pixels of `search`). False, with nothing done, when the search's
+    /// working image is too small.
+    fn fits_of(&mut self, img: &Image, search: &Search, level: i8, probe: &mut dyn Probe) -> bool {
+        self.scratch.fits.clear();
         let step = search.step.max(1);
         let rect = search.rect;
         let (ww, wh) = (rect.w.div_ceil(step), rect.h.div_ceil(step));
         if ww < 3 || wh < 3 {
-            return;
+            return false;
         }
         probe.stage(Stage::Classify);
         let classifier = self.active();
@@ -740,17 +807,11 @@ impl Detector {
         for i in 0..self.scratch.peaks.len() {
             let p = self.scratch.peaks[i];
             let (r_lo, hough) = (r_min_w.max(1.0), &mut self.scratch.hough);
-            let Some(fit) = fit_circle_with(&self.edges, (p.x, p.y), r_lo, r_max_w, hough) else {
-                continue;
-            };
-            if let Some(circle) = self.check_fit(img, table, search, &fit) {
-                out.push(Candidate {
-                    circle,
-                    search: *search,
-                });
+            if let Some(fit) = fit_circle_with(&self.edges, (p.x, p.y), r_lo, r_max_w, hough) {
+                self.scratch.fits.push(fit);
             }
         }
-        probe.end();
+        true
     }
 
     /// The loose checks of a circle fitted in a pass (working pixels), cheapest first; the circle in
