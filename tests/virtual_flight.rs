@@ -31,6 +31,10 @@ fn short_hover() -> Scenario {
 }
 
 #[test]
+#[cfg_attr(
+    target_arch = "arm",
+    ignore = "renders every frame: minutes under qemu-arm; the virtual flight is a desktop tool and runs natively"
+)]
 fn in_a_hover_the_loop_holds_the_laser_on_the_ball_and_logs_only_hits() {
     let (f, dir) = fly_it(&short_hover());
     eprintln!("{}", serde_json::to_string(&f).unwrap());
@@ -59,6 +63,10 @@ fn in_a_hover_the_loop_holds_the_laser_on_the_ball_and_logs_only_hits() {
 }
 
 #[test]
+#[cfg_attr(
+    target_arch = "arm",
+    ignore = "renders every frame: minutes under qemu-arm; the virtual flight is a desktop tool and runs natively"
+)]
 fn a_controller_that_does_not_move_or_a_servo_that_lags_fails_the_hover_figure() {
     let mut still = short_hover();
     still.controller.kp = 0.0;
@@ -75,6 +83,10 @@ fn a_controller_that_does_not_move_or_a_servo_that_lags_fails_the_hover_figure()
 }
 
 #[test]
+#[cfg_attr(
+    target_arch = "arm",
+    ignore = "renders every frame: minutes under qemu-arm; the virtual flight is a desktop tool and runs natively"
+)]
 fn the_ball_leaving_the_view_is_not_invented_on_clutter_and_is_reacquired() {
     let (f, _d) = fly_it(&scenario("out_of_view"));
     eprintln!("{}", serde_json::to_string(&f).unwrap());
@@ -96,6 +108,10 @@ fn the_ball_leaving_the_view_is_not_invented_on_clutter_and_is_reacquired() {
 }
 
 #[test]
+#[cfg_attr(
+    target_arch = "arm",
+    ignore = "renders every frame: minutes under qemu-arm; the virtual flight is a desktop tool and runs natively"
+)]
 fn the_same_scenario_and_seed_fly_the_same_flight() {
     let mut s = short_hover();
     s.duration_s = 2.0;
@@ -116,6 +132,10 @@ fn the_same_scenario_and_seed_fly_the_same_flight() {
 }
 
 #[test]
+#[cfg_attr(
+    target_arch = "arm",
+    ignore = "renders every frame: minutes under qemu-arm; the virtual flight is a desktop tool and runs natively"
+)]
 fn a_distance_counts_as_the_ball_s_only_when_the_gimbal_held_the_ball_through_its_shot() {
     // Measured with the default laser.max_age_ms (1500): when a distance counted as on target
     // whenever the current frame was, 9 of 14 such distances were misses on the gusty flight and 4
@@ -136,6 +156,10 @@ fn a_distance_counts_as_the_ball_s_only_when_the_gimbal_held_the_ball_through_it
 }
 
 #[test]
+#[cfg_attr(
+    target_arch = "arm",
+    ignore = "renders every frame: minutes under qemu-arm; the virtual flight is a desktop tool and runs natively"
+)]
 fn balltrack_sim_flies_a_scenario_file_prints_json_figures_and_leaves_its_logs() {
     let dir = tempfile::tempdir().unwrap();
     let text = std::fs::read_to_string(bundled_scenarios().join("hover.toml")).unwrap();
