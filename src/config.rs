@@ -219,6 +219,8 @@ pub struct Config {
     pub log: LogConfig,
     /// LED sync.
     pub sync: SyncConfig,
+    /// The web view (`[live]`: off by default).
+    pub live: crate::view::LiveViewConfig,
 }
 
 impl Config {
@@ -328,6 +330,9 @@ impl Config {
         }
         if self.laser.mode != LaserMode::Off && self.laser.port.is_empty() {
             p.push("laser.port is empty but laser.mode is not \"off\"".into());
+        }
+        if let Err(e) = self.live.validate() {
+            p.push(e);
         }
         if self.laser.driver.shot_timeout_ms == 0 {
             p.push("laser.shot_timeout_ms must be > 0".into());

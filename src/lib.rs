@@ -29,4 +29,5 @@ pub mod telemetry;
 pub mod tracking;
 pub mod training;
 pub mod truth;
+pub mod view;
 pub mod vision;

@@ -7,6 +7,8 @@ use anyhow::{bail, Context, Result};
 use balltrack::config::{Config, LaserMode};
 use balltrack::flight::{Flight, PanTilt, Parts};
 use balltrack::frames::{self, DecodeOptions, FrameSource};
+use balltrack::view::server::Sources;
+use balltrack::view::{Publisher, ViewServer};
 use balltrack::vision::verifier::Verifier;
 use clap::Args;
 use gimbal::clock::MonotonicClock;
@@ -56,7 +58,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     eprintln!("balltrack: logging to {}", run_dir.display());
     let started = parts(&cfg, stop, run_dir.clone())
         .and_then(|p| Flight::new(p, &cfg).map_err(anyhow::Error::from));
-    let mut flight = match started {
+    let flight = match started {
         Ok(f) => f,
         Err(e) => {
             // A start that failed leaves no empty run directory behind (one with logs stays).
@@ -64,6 +66,8 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
             return Err(e);
         }
     };
+    // Kept until the run is over: the page shows the last frames too.
+    let (mut flight, _view) = with_live_view(flight, &cfg, &run_dir)?;
     flight.run()?;
     let summary = flight.finish();
     eprintln!("{}", serde_json::json!({ "summary": summary }));
@@ -73,6 +77,34 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     } else {
         ExitCode::from(3)
     })
+}
+
+/// Starts the web view when `[live]` is on. An address that cannot be listened on ends the run
+/// before its first frame, with the servos parked.
+fn with_live_view(
+    flight: Flight<SysfsPwm, MonotonicClock>,
+    cfg: &Config,
+    run_dir: &Path,
+) -> Result<(Flight<SysfsPwm, MonotonicClock>, Option<ViewServer>)> {
+    if !cfg.live.enabled {
+        return Ok((flight, None));
+    }
+    let publisher = Publisher::new(&cfg.sync);
+    let sources = Sources {
+        health: flight.shared_health(),
+        log_dir: run_dir.to_path_buf(),
+        log_queue: cfg.log.queue,
+    };
+    match ViewServer::start(&cfg.live, &publisher, sources) {
+        Ok(server) => {
+            eprintln!("balltrack: live view on http://{}/", server.addr());
+            Ok((flight.with_view(publisher), Some(server)))
+        }
+        Err(e) => {
+            let _ = flight.finish();
+            Err(e.into())
+        }
+    }
 }
 
 /// The real parts. The camera first, then the servos: a camera or a gimbal that is not there is a

@@ -87,7 +87,7 @@ impl HealthMeter {
 }
 
 /// CPU time used by this process so far, seconds (utime + stime from /proc/self/stat).
-fn cpu_seconds() -> Option<f64> {
+pub fn cpu_seconds() -> Option<f64> {
     /// utime and stime are the 14th and 15th fields of `stat`: the 12th and 13th after the command.
     const UTIME_AFTER_COMM: usize = 11;
     let stat = std::fs::read_to_string("/proc/self/stat").ok()?;

@@ -254,6 +254,8 @@ pub struct Flight<P: PwmChannel, C: Clock> {
     capture_stats: Option<CaptureStats>,
     threads: Threads,
     run_dir: PathBuf,
+    /// The web view's slot, when `[live]` is on ([`Flight::with_view`]).
+    view: Option<crate::view::Publisher>,
 }
 
 impl<P, C> Flight<P, C>
@@ -345,7 +347,19 @@ where
                 laser,
             },
             run_dir,
+            view: None,
         })
+    }
+
+    /// Leaves each frame's facts (and its pixels, when a viewer asks) for the web view.
+    pub fn with_view(mut self, view: crate::view::Publisher) -> Self {
+        self.view = Some(view);
+        self
+    }
+
+    /// The run's counters, shared (for the web view).
+    pub fn shared_health(&self) -> Arc<Health> {
+        self.health.clone()
     }
 
     /// The run's counters.
@@ -479,6 +493,16 @@ where
         let rec = FrameRecord::new(&facts);
         self.heartbeat.beat(self.clock.now(), Stage::Log);
         self.log.send(LogMsg::Frame(rec.clone()));
+        if let Some(view) = &self.view {
+            view.publish(&crate::view::Published {
+                record: &rec,
+                image: &frame.image,
+                valid: frame.valid,
+                compressed: self.source.as_ref().and_then(|s| s.compressed()),
+                searched: res.searched,
+                sync_zero_us: self.led.zero_us(),
+            });
+        }
         if let Some(src) = self.source.as_mut() {
             src.recycle(frame.image);
         }

@@ -92,6 +92,11 @@ pub trait FrameSource {
     fn capture_stats(&self) -> Option<gimbal::camera::CaptureStats> {
         None
     }
+    /// The bytes of the frame last returned as they arrived, when the source keeps them (an MJPEG
+    /// camera): the web view forwards them instead of encoding the pixels again.
+    fn compressed(&self) -> Option<&[u8]> {
+        None
+    }
 }
 
 /// The pixel format a source should decode into.

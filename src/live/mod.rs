@@ -20,6 +20,8 @@ pub struct CameraSource<O: CameraOpener> {
     decoder: MjpegDecoder,
     spare: Vec<u8>,
     index: u64,
+    /// The length of the last MJPEG payload in `buf` (0: the last frame was not MJPEG).
+    mjpeg_len: usize,
 }
 
 impl<O: CameraOpener> CameraSource<O> {
@@ -32,6 +34,7 @@ impl<O: CameraOpener> CameraSource<O> {
             decoder: MjpegDecoder::new(PixelFormat::YCbCr24),
             spare: Vec::new(),
             index: 0,
+            mjpeg_len: 0,
         }
     }
 
@@ -63,6 +66,10 @@ impl<O: CameraOpener> FrameSource for CameraSource<O> {
         self.index += 1;
         let mode = self.cap.mode();
         let (w, h) = (mode.width as usize, mode.height as usize);
+        self.mjpeg_len = match mode.format {
+            CameraFormat::Mjpeg => meta.len,
+            CameraFormat::Yuyv => 0,
+        };
         let image = match mode.format {
             CameraFormat::Yuyv => {
                 let mut data = std::mem::take(&mut self.spare);
@@ -88,6 +95,10 @@ impl<O: CameraOpener> FrameSource for CameraSource<O> {
 
     fn capture_stats(&self) -> Option<CaptureStats> {
         Some(self.cap.stats())
+    }
+
+    fn compressed(&self) -> Option<&[u8]> {
+        self.buf.get(..self.mjpeg_len).filter(|b| !b.is_empty())
     }
 
     fn set_region_hint(&mut self, region: Option<Rect>) {

@@ -1,0 +1,104 @@
+//! The web view: what the tracker sees, in a browser on the field (issue 22). Not to be confused
+//! with [`crate::live`], which is the live *camera* as a frame source.
+//!
+//! `[live] enabled = true` in `run`'s config starts a small HTTP server ([`server`], tiny_http, no
+//! async runtime) on a thread of the lowest priority. It serves one self-contained page
+//! (`page.html`, embedded in the binary), `/status` (JSON, [`status`]) and `/snapshot.jpg`
+//! ([`snapshot`]). It is read-only: nothing it serves moves a servo or fires the laser.
+//!
+//! Cost to the loop ([`publish`]): after each frame the loop leaves the frame's record in a slot
+//! behind a `try_lock` (a fixed-size copy, no allocation; a busy slot skips the frame). It copies the
+//! frame's pixels only when a viewer has asked for a snapshot since the last copy: the compressed
+//! bytes of an MJPEG camera frame as they arrived, else the decoded pixels, which the server thread
+//! scales down and encodes at most [`snapshot::MIN_ENCODE_INTERVAL`] apart. The loop never waits
+//! for a viewer: a viewer that is slow only gets older frames.
+//!
+//! # Troubleshooting
+//! * `live.listen ...: Address already in use`: another program (or another `balltrack run`) holds
+//!   the port; pick another in `[live] listen`.
+//! * The page does not load from the laptop: the board's USB gadget address is 192.168.7.2 (the
+//!   laptop is 192.168.7.1); `listen = "127.0.0.1:8080"` only serves the board itself; use
+//!   `"0.0.0.0:8080"` to serve every interface.
+//! * `503 too many viewers`: `[live] max_viewers` pages are already open (a closed page frees its
+//!   place after [`server::VIEWER_IDLE`]).
+
+pub mod publish;
+pub mod route;
+pub mod server;
+pub mod snapshot;
+pub mod status;
+
+#[cfg(test)]
+mod tests;
+
+pub use publish::{Published, Publisher};
+pub use server::{ViewError, ViewServer};
+
+use serde::{Deserialize, Serialize};
+
+/// The `[live]` section of `run`'s config: the web view.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LiveViewConfig {
+    /// Serve the page (off by default).
+    pub enabled: bool,
+    /// The address and port to listen on, e.g. `"0.0.0.0:8080"` (every interface) or
+    /// `"192.168.7.2:8080"` (the USB gadget only).
+    pub listen: String,
+    /// At most this many pages open at once; more get `503`.
+    pub max_viewers: usize,
+}
+
+impl Default for LiveViewConfig {
+    fn default() -> Self {
+        LiveViewConfig {
+            enabled: false,
+            listen: "0.0.0.0:8080".into(),
+            max_viewers: 4,
+        }
+    }
+}
+
+/// The largest `max_viewers` accepted (each open page costs the board a few encodes a second).
+pub const MAX_VIEWERS_LIMIT: usize = 16;
+
+impl LiveViewConfig {
+    /// Checks the section (only when enabled).
+    ///
+    /// # Errors
+    /// A message naming the key.
+    pub fn validate(&self) -> Result<(), String> {
+        if !self.enabled {
+            return Ok(());
+        }
+        if self.listen.parse::<std::net::SocketAddr>().is_err() {
+            return Err(format!(
+                "live.listen = {:?}: not an address and port such as \"0.0.0.0:8080\"",
+                self.listen
+            ));
+        }
+        if !(1..=MAX_VIEWERS_LIMIT).contains(&self.max_viewers) {
+            return Err(format!(
+                "live.max_viewers = {}: must be 1..={MAX_VIEWERS_LIMIT}",
+                self.max_viewers
+            ));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod config_tests {
+    use super::*;
+
+    #[test]
+    fn the_view_is_off_by_default_and_a_bad_section_is_refused_with_its_key() {
+        let c: LiveViewConfig = toml::from_str("").unwrap();
+        assert!(!c.enabled && c.validate().is_ok());
+        let bad: LiveViewConfig = toml::from_str("enabled = true\nlisten = \"8080\"").unwrap();
+        assert!(bad.validate().unwrap_err().contains("live.listen"));
+        let many: LiveViewConfig = toml::from_str("enabled = true\nmax_viewers = 0").unwrap();
+        assert!(many.validate().unwrap_err().contains("live.max_viewers"));
+        assert!(toml::from_str::<LiveViewConfig>("port = 1").is_err());
+    }
+}

@@ -1,0 +1,160 @@
+//! `/snapshot.jpg`: the last frame copied for a viewer as a JPEG. A camera's MJPEG frame is sent as
+//! it arrived; decoded pixels (YUYV from the camera, a replayed recording) are scaled down by
+//! [`SCALE`] and encoded here, on the server's low-priority thread, at most once per
+//! [`MIN_ENCODE_INTERVAL`] however many viewers ask.
+
+use super::publish::{FrameCopy, PixelKind};
+use crate::vision::image::PixelFormat;
+use crate::vision::lut::ColourSpace;
+use std::time::Duration;
+
+/// Decoded frames are sent at 1/SCALE of their width and height.
+pub const SCALE: usize = 2;
+/// Decoded frames are encoded at most this often (a few per second is all a page needs).
+pub const MIN_ENCODE_INTERVAL: Duration = Duration::from_millis(200);
+/// JPEG quality of the encoded frames.
+const QUALITY: u8 = 70;
+
+/// A JPEG ready to send, and the size of the frame it shows.
+#[derive(Debug, Clone, Default)]
+pub struct Jpeg {
+    /// The frame it was made from.
+    pub frame: u64,
+    /// The JPEG bytes.
+    pub bytes: Vec<u8>,
+    /// True when it was sent as the camera's own bytes (no re-encoding).
+    pub forwarded: bool,
+}
+
+/// Makes the JPEG of a copied frame into `out` (its buffer reused).
+///
+/// # Errors
+/// A message when the pixels do not match their size or the encoder fails.
+pub fn jpeg_into(copy: &FrameCopy, out: &mut Jpeg) -> Result<(), String> {
+    out.frame = copy.latest.record.frame;
+    out.bytes.clear();
+    match copy.kind {
+        PixelKind::Jpeg => {
+            out.forwarded = true;
+            out.bytes.extend_from_slice(&copy.data);
+            Ok(())
+        }
+        PixelKind::Raw(format) => {
+            out.forwarded = false;
+            let (w, h) = (copy.latest.width, copy.latest.height);
+            let rgb = scaled_rgb(&copy.data, w, h, format)?;
+            let mut enc =
+                image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out.bytes, QUALITY);
+            enc.encode(
+                &rgb,
+                (w / SCALE) as u32,
+                (h / SCALE) as u32,
+                image::ExtendedColorType::Rgb8,
+            )
+            .map_err(|e| format!("encoding the snapshot: {e}"))
+        }
+    }
+}
+
+/// RGB at 1/[`SCALE`] size (every SCALE-th pixel of every SCALE-th row).
+fn scaled_rgb(data: &[u8], w: usize, h: usize, format: PixelFormat) -> Result<Vec<u8>, String> {
+    let row = format.row_bytes(w);
+    if w < SCALE || h < SCALE || data.len() < row * h {
+        return Err(format!(
+            "a {w}x{h} {format:?} frame of {} bytes",
+            data.len()
+        ));
+    }
+    let (ow, oh) = (w / SCALE, h / SCALE);
+    let space = format.colour_space();
+    let mut rgb = Vec::with_capacity(ow * oh * 3);
+    for oy in 0..oh {
+        let line = &data[oy * SCALE * row..][..row];
+        for ox in 0..ow {
+            let c = channels(line, ox * SCALE, format);
+            rgb.extend(rgb_of(space, c));
+        }
+    }
+    Ok(rgb)
+}
+
+/// The three channels of pixel `x` of a row.
+fn channels(line: &[u8], x: usize, format: PixelFormat) -> [u8; 3] {
+    match format {
+        PixelFormat::Rgb24 | PixelFormat::YCbCr24 => {
+            [line[3 * x], line[3 * x + 1], line[3 * x + 2]]
+        }
+        PixelFormat::Yuyv => {
+            // Y0 U Y1 V: two pixels share the chroma.
+            let pair = &line[(x / 2) * 4..][..4];
+            [pair[if x % 2 == 0 { 0 } else { 2 }], pair[1], pair[3]]
+        }
+    }
+}
+
+fn rgb_of(space: ColourSpace, c: [u8; 3]) -> [u8; 3] {
+    let f = space.rgb_from_channels([c[0] as f64, c[1] as f64, c[2] as f64]);
+    f.map(|v| v.round().clamp(0.0, 255.0) as u8)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::view::publish::{FrameCopy, Latest, SyncState};
+    use crate::vision::image::Rect;
+
+    fn copy(kind: PixelKind, w: usize, h: usize, data: Vec<u8>) -> FrameCopy {
+        let record = crate::flight::record::FrameRecord::new(&crate::view::status::tests::facts());
+        FrameCopy {
+            latest: Latest {
+                record,
+                width: w,
+                height: h,
+                searched: Rect { x: 0, y: 0, w, h },
+                led_roi: None,
+                sync: SyncState::Off,
+            },
+            kind,
+            data,
+            valid: None,
+        }
+    }
+
+    #[test]
+    fn a_camera_jpeg_is_forwarded_byte_for_byte() {
+        let bytes = vec![0xFF, 0xD8, 1, 2, 3, 0xFF, 0xD9];
+        let mut out = Jpeg::default();
+        jpeg_into(&copy(PixelKind::Jpeg, 720, 480, bytes.clone()), &mut out).unwrap();
+        assert!(out.forwarded);
+        assert_eq!(out.bytes, bytes);
+    }
+
+    #[test]
+    fn yuyv_is_encoded_at_half_size_with_its_colours() {
+        // 640x480 YUYV, all one pink-ish colour (video range).
+        let (w, h) = (640, 480);
+        let px = [120u8, 150, 120, 200];
+        let data: Vec<u8> = px.iter().copied().cycle().take(w * h * 2).collect();
+        let mut out = Jpeg::default();
+        jpeg_into(
+            &copy(PixelKind::Raw(PixelFormat::Yuyv), w, h, data),
+            &mut out,
+        )
+        .unwrap();
+        assert!(!out.forwarded);
+        let img = image::load_from_memory(&out.bytes).unwrap().to_rgb8();
+        assert_eq!(img.dimensions(), (320, 240));
+        let p = img.get_pixel(160, 120).0;
+        let want = rgb_of(ColourSpace::YCbCrVideo, [120, 150, 200]);
+        for (a, b) in p.iter().zip(want) {
+            assert!((*a as i32 - b as i32).abs() <= 6, "{p:?} vs {want:?}");
+        }
+    }
+
+    #[test]
+    fn pixels_that_do_not_fill_their_size_are_an_error_not_a_panic() {
+        let mut out = Jpeg::default();
+        let short = copy(PixelKind::Raw(PixelFormat::YCbCr24), 720, 480, vec![0; 100]);
+        assert!(jpeg_into(&short, &mut out).unwrap_err().contains("720x480"));
+    }
+}
