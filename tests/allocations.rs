@@ -97,3 +97,66 @@ fn the_tracker_allocates_nothing_per_frame_once_warm() {
         );
     }
 }
+
+/// The web view's publisher after each of 100 frames: nothing allocated with nobody watching, and
+/// nothing once its buffer has grown when a viewer asks for every frame.
+#[test]
+fn the_live_view_costs_the_loop_no_allocation_per_frame() {
+    use balltrack::flight::record::{FrameFacts, FrameRecord};
+    use balltrack::view::{Published, Publisher};
+    let f = frames(PixelFormat::YCbCr24);
+    let det = Detector::new(DetectorConfig::default(), Classifier::bundled());
+    let mut tracker = Tracker::new(det, TrackerConfig::default());
+    let res = tracker.process(&f[0], &mut NoProbe);
+    let facts = FrameFacts {
+        frame: 0,
+        t_us: 0,
+        mono_us: 0,
+        track: &res,
+        pan_deg: 0.0,
+        tilt_deg: 0.0,
+        on_target: false,
+        laser: None,
+        mount_m: None,
+        pixhawk_zero_us: None,
+        position: None,
+    };
+    let records: Vec<FrameRecord> = (0..f.len())
+        .map(|i| {
+            FrameRecord::new(&FrameFacts {
+                frame: i as u64,
+                ..facts
+            })
+        })
+        .collect();
+    let publisher = Publisher::new(&Default::default());
+    let publish = |k: usize, wanted: bool| {
+        if wanted {
+            let flag = &publisher.shared().frame_wanted;
+            flag.store(true, std::sync::atomic::Ordering::Relaxed);
+        }
+        publisher.publish(&Published {
+            record: &records[k % f.len()],
+            image: &f[k % f.len()],
+            valid: None,
+            compressed: None,
+            searched: res.searched,
+            sync_zero_us: None,
+        });
+    };
+    publish(0, true);
+    for wanted in [false, true] {
+        let before = allocations();
+        (0..100).for_each(|k| publish(k, wanted));
+        let n = allocations() - before;
+        assert_eq!(
+            n, 0,
+            "allocations over 100 frames (a viewer asking: {wanted})"
+        );
+    }
+    let copied = publisher
+        .shared()
+        .frames_copied
+        .load(std::sync::atomic::Ordering::Relaxed);
+    assert_eq!(copied, 101, "every frame asked for was copied");
+}

@@ -190,7 +190,10 @@ fn a_run_serves_status_and_snapshots_and_counts_bad_requests() {
 #[test]
 fn a_client_with_100_connections_neither_stops_the_loop_nor_the_view() {
     let run = start_run(4);
-    let before = wait_status(run.addr, |s| s["health"]["frames"].as_u64() > Some(10));
+    let before = wait_status(run.addr, |s| {
+        s["health"]["frames"].as_u64() > Some(10) && s["health"]["fps"].as_f64() > Some(0.0)
+    });
+    let pace = before["health"]["fps"].as_f64().unwrap();
     // 100 connections held open, half of them sending nothing, half a request they never read.
     let mut held = Vec::new();
     for i in 0..100 {
@@ -200,17 +203,21 @@ fn a_client_with_100_connections_neither_stops_the_loop_nor_the_view() {
         }
         held.push(c);
     }
+    let t0 = Instant::now();
+    let f0 = status(run.addr)["health"]["frames"].as_u64().unwrap();
     std::thread::sleep(Duration::from_secs(2));
+    let during = status(run.addr);
+    let f1 = during["health"]["frames"].as_u64().unwrap();
+    let rate = (f1 - f0) as f64 / t0.elapsed().as_secs_f64();
+    assert!(
+        rate > 0.7 * pace,
+        "the loop kept its pace ({pace:.1} fps before): {rate:.1} fps during"
+    );
     drop(held);
-    let after = wait_status(run.addr, |s| {
-        s["health"]["frames"].as_u64() > before["health"]["frames"].as_u64()
-    });
-    let rate = after["health"]["fps"].as_f64().unwrap();
-    assert!(rate > 20.0, "the loop kept its pace: {after}");
-    assert_eq!(after["health"]["log_dropped"], 0, "{after}");
-    assert_eq!(after["health"]["dropped_frames"], 0, "{after}");
-    let _ = &run.stderr;
-    let _ = run.dir.path();
+    assert_eq!(during["health"]["log_dropped"], 0, "{during}");
+    assert_eq!(during["health"]["dropped_frames"], 0, "{during}");
+    let after = status(run.addr);
+    assert!(after["health"]["frames"].as_u64() >= Some(f1), "{after}");
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -219,6 +226,11 @@ fn a_client_with_100_connections_neither_stops_the_loop_nor_the_view() {
 /// Chromium, or why the browser test cannot run. With `CI` set a missing browser fails the test,
 /// unless `.ci/run` said loudly that it could not install it (BALLTRACK_SKIP_BROWSER=1).
 fn chromium() -> Option<PathBuf> {
+    if cfg!(target_arch = "arm") {
+        // The armv7 suite runs under qemu-user: the page is checked by the x86_64 suite.
+        eprintln!("NOTE: the browser test runs in the x86_64 suite, not under qemu-arm");
+        return None;
+    }
     let p = std::env::var_os("BALLTRACK_CHROMIUM")
         .map(PathBuf::from)
         .unwrap_or_else(|| "/usr/bin/chromium".into());

@@ -277,7 +277,8 @@ impl State {
             Ok(o) => o,
             Err(why) => return self.send(req, text(503, why)),
         };
-        let resp = Response::from_data(self.jpeg.bytes.clone());
+        // Sent with its length, never chunked: a client sees at once how much is coming.
+        let resp = Response::from_data(self.jpeg.bytes.clone()).with_chunked_threshold(usize::MAX);
         let resp = with(resp, "Content-Type", "image/jpeg");
         let resp = with(resp, "Cache-Control", "no-store");
         let resp = with(resp, "X-Balltrack-Frame", &overlay);

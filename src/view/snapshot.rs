@@ -87,7 +87,7 @@ fn channels(line: &[u8], x: usize, format: PixelFormat) -> [u8; 3] {
         PixelFormat::Yuyv => {
             // Y0 U Y1 V: two pixels share the chroma.
             let pair = &line[(x / 2) * 4..][..4];
-            [pair[if x % 2 == 0 { 0 } else { 2 }], pair[1], pair[3]]
+            [pair[(x % 2) * 2], pair[1], pair[3]]
         }
     }
 }

@@ -1,1 +1,252 @@
+//! The web view in-process: the flight loop on fakes (a mock MJPEG camera, mock PWM outputs, a
+//! manual clock) with the server on 127.0.0.1:0, and the server's limits on a slot filled by hand.
 
+use super::server::Sources;
+use super::*;
+use crate::config::{Config, LaserMode};
+use crate::flight::health::Health;
+use crate::flight::{Flight, PanTilt, Parts, SourceOpener, Step};
+use crate::live::CameraSource;
+use gimbal::camera::{CameraFormat, Capture, MockOpener, MockStep, Mode};
+use gimbal::clock::{ManualClock, MonotonicClock};
+use gimbal::pwm::MockPwm;
+use gimbal::servo::Servo;
+use std::io::{Read, Write};
+use std::net::{SocketAddr, TcpStream};
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+use std::time::Duration;
+
+fn sample_jpeg(i: usize) -> Vec<u8> {
+    let p = format!(
+        "{}/tests/data/sunny_sample/frame_{i:04}.jpg",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    std::fs::read(p).unwrap()
+}
+
+/// A GET over a fresh connection: status code, the `X-Balltrack-Frame` header, body.
+fn get(addr: SocketAddr, path: &str) -> (u16, Option<String>, Vec<u8>) {
+    let mut c = TcpStream::connect(addr).unwrap();
+    c.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    write!(
+        c,
+        "GET {path} HTTP/1.1\r\nHost: t\r\nConnection: close\r\n\r\n"
+    )
+    .unwrap();
+    let mut raw = Vec::new();
+    c.read_to_end(&mut raw).unwrap();
+    let end = raw.windows(4).position(|w| w == b"\r\n\r\n").unwrap();
+    let head = String::from_utf8_lossy(&raw[..end]).into_owned();
+    let code = head.split(' ').nth(1).unwrap().parse().unwrap();
+    let frame = head
+        .lines()
+        .find_map(|l| l.strip_prefix("X-Balltrack-Frame: ").map(str::to_string));
+    (code, frame, raw[end + 4..].to_vec())
+}
+
+fn config() -> Config {
+    let mut cfg = Config::default();
+    cfg.camera.realtime = false;
+    cfg.camera.loops = 1;
+    cfg.detector.light_correction = false;
+    cfg.sync.enabled = false;
+    cfg.laser.mode = LaserMode::Off;
+    cfg.pwm.watchdog_ms = 0;
+    cfg.live = LiveViewConfig {
+        enabled: true,
+        listen: "127.0.0.1:0".into(),
+        max_viewers: 2,
+    };
+    cfg
+}
+
+/// The flight loop on a mock MJPEG camera delivering frames 0..n of the bundled sample.
+fn flight(cfg: &Config, n: usize, dir: &std::path::Path) -> Flight<MockPwm, ManualClock> {
+    let steps = (0..n)
+        .map(|i| MockStep::Frame {
+            sequence: i as u32,
+            t_us: 1_000_000 + i as u64 * 33_333,
+            payload: sample_jpeg(i),
+        })
+        .collect();
+    let mode = Mode {
+        format: CameraFormat::Mjpeg,
+        width: 720,
+        height: 480,
+        fps: 30.0,
+    };
+    let opener = MockOpener {
+        opens: vec![Some((None, steps))].into(),
+    };
+    let cap = Capture::open(opener, mode, Duration::from_millis(1), 1).unwrap();
+    let source = Box::new(CameraSource::new(cap, MonotonicClock::default()));
+    let reopen: SourceOpener = Box::new(|| Err("no second replay".into()));
+    let model =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("firmware/models/svm2015.json");
+    let parts = Parts {
+        source,
+        reopen,
+        servos: PanTilt {
+            pan: Servo::new(MockPwm::default(), cfg.pan_servo.clone()).unwrap(),
+            tilt: Servo::new(MockPwm::default(), cfg.tilt_servo.clone()).unwrap(),
+        },
+        watchdog_outputs: None,
+        laser: None::<gimbal::rangefinder::Ut390b<std::io::Cursor<Vec<u8>>>>,
+        classifier: crate::config::load_classifier(Some(&model), None).unwrap(),
+        verifier: crate::vision::verifier::Verifier::bundled(),
+        clock: ManualClock::new().0,
+        stop: Arc::new(AtomicBool::new(false)),
+        run_dir: dir.to_path_buf(),
+        heap_bytes: || 0,
+    };
+    Flight::new(parts, cfg).unwrap()
+}
+
+#[test]
+fn the_loop_on_fakes_serves_its_status_and_forwards_the_camera_jpeg_untouched() {
+    let cfg = config();
+    let dir = tempfile::tempdir().unwrap();
+    let publisher = Publisher::new(&cfg.sync);
+    let f = flight(&cfg, 12, dir.path());
+    let sources = Sources {
+        health: f.shared_health(),
+        log_dir: dir.path().into(),
+        log_queue: cfg.log.queue,
+    };
+    let server = ViewServer::start(&cfg.live, &publisher, sources).unwrap();
+    let mut f = f.with_view(publisher.clone());
+    for _ in 0..5 {
+        assert!(matches!(f.step().unwrap(), Step::Frame(_)));
+    }
+    let (code, _, body) = get(server.addr(), "/status");
+    assert_eq!(code, 200);
+    let st: serde_json::Value = serde_json::from_slice(&body).unwrap();
+    assert_eq!(st["frame"]["frame"], 4, "{st}");
+    assert_eq!(st["health"]["frames"], 5);
+    assert!(
+        st["frame"]["detection"]["x_px"]
+            .as_f64()
+            .is_some_and(|x| (x - 330.0).abs() < 30.0),
+        "{st}"
+    );
+    // A snapshot asked for while the loop runs: the loop copies the next frame's camera bytes.
+    let addr = server.addr();
+    let asked = std::thread::spawn(move || get(addr, "/snapshot.jpg?viewer=1"));
+    while !asked.is_finished() {
+        f.step().unwrap();
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let (code, facts, jpeg) = asked.join().unwrap();
+    assert_eq!(code, 200);
+    let facts: serde_json::Value = serde_json::from_str(&facts.unwrap()).unwrap();
+    let i = facts["frame"].as_u64().unwrap() as usize;
+    assert!(i >= 5, "a frame after the request: {facts}");
+    let sent = sample_jpeg(i);
+    assert!(
+        jpeg == sent,
+        "frame {i} is forwarded byte for byte ({} of {} bytes)",
+        jpeg.len(),
+        sent.len()
+    );
+    assert_eq!(facts["state"], st["frame"]["state"]);
+    drop(server);
+    let _ = f.finish();
+}
+
+/// A slot with one frame in it, as the loop leaves it (decoded YCbCr pixels: encoded on request).
+fn filled_slot(cfg: &Config) -> Publisher {
+    let p = Publisher::new(&cfg.sync);
+    let record = crate::flight::record::FrameRecord::new(&status::tests::facts());
+    let data: Vec<u8> = (0..720 * 480 * 3).map(|i| (i * 7 % 251) as u8).collect();
+    let image = crate::vision::image::Image::from_raw(
+        720,
+        480,
+        crate::vision::image::PixelFormat::YCbCr24,
+        data,
+    )
+    .unwrap();
+    let searched = crate::vision::image::Rect {
+        x: 0,
+        y: 0,
+        w: 720,
+        h: 480,
+    };
+    let published = Published {
+        record: &record,
+        image: &image,
+        valid: None,
+        compressed: None,
+        searched,
+        sync_zero_us: None,
+    };
+    p.publish(&published);
+    p.shared()
+        .frame_wanted
+        .store(true, std::sync::atomic::Ordering::Relaxed);
+    p.publish(&published);
+    p
+}
+
+#[test]
+fn more_viewers_than_allowed_get_503_and_a_client_gone_mid_answer_is_harmless() {
+    let cfg = config();
+    let dir = tempfile::tempdir().unwrap();
+    let publisher = filled_slot(&cfg);
+    let health = Arc::new(Health::default());
+    let sources = Sources {
+        health,
+        log_dir: dir.path().into(),
+        log_queue: 8,
+    };
+    let server = ViewServer::start(&cfg.live, &publisher, sources).unwrap();
+    let addr = server.addr();
+    assert_eq!(get(addr, "/status?viewer=a1").0, 200);
+    assert_eq!(get(addr, "/snapshot.jpg?viewer=b2").0, 200);
+    let (code, _, why) = get(addr, "/status?viewer=c3");
+    assert_eq!(code, 503, "a third page with max_viewers = 2");
+    assert!(String::from_utf8_lossy(&why).contains("too many viewers"));
+    assert_eq!(
+        get(addr, "/status?viewer=a1").0,
+        200,
+        "an open page keeps its place"
+    );
+    // Clients that ask for a snapshot and go away before the answer, ten times.
+    for _ in 0..10 {
+        let mut c = TcpStream::connect(addr).unwrap();
+        write!(c, "GET /snapshot.jpg HTTP/1.1\r\nHost: t\r\n\r\n").unwrap();
+        drop(c);
+    }
+    let (code, _, body) = get(addr, "/status");
+    assert_eq!(code, 200, "the server still answers");
+    let st: serde_json::Value = serde_json::from_slice(&body).unwrap();
+    assert_eq!(st["view"]["refused"], 1);
+    assert_eq!(st["view"]["viewers"], 2);
+    assert_eq!(
+        st["view"]["encoded"], 1,
+        "one frame, encoded once however often asked"
+    );
+    let (code, _, jpeg) = get(addr, "/snapshot.jpg");
+    assert_eq!(code, 200);
+    assert_eq!(image::load_from_memory(&jpeg).unwrap().width(), 360);
+}
+
+#[test]
+fn a_port_in_use_is_a_clear_error_naming_the_key() {
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let mut cfg = config();
+    cfg.live.listen = taken.local_addr().unwrap().to_string();
+    let sources = Sources {
+        health: Arc::default(),
+        log_dir: ".".into(),
+        log_queue: 1,
+    };
+    let e = ViewServer::start(&cfg.live, &Publisher::new(&cfg.sync), sources)
+        .err()
+        .unwrap();
+    let msg = e.to_string();
+    assert!(
+        msg.starts_with("live.listen 127.0.0.1:") && msg.to_lowercase().contains("in use"),
+        "{msg}"
+    );
+}

@@ -1,0 +1,144 @@
+//! What the web view costs the flight loop, per frame: `view_cost RECORDING off|idle|viewer`.
+//!
+//! Runs the flight loop on a recording played as a camera (the fake device: MJPEG frames keep their
+//! bytes, YUYV frames are raw), on mock servos and no laser, and brackets each `step()` with the
+//! qemu instruction counter's markers (`scripts/view-cost.sh` runs it under `qemu-arm -cpu
+//! cortex-a8`). Modes: `off` (no view), `idle` (the view on, nobody watching), `viewer` (one page:
+//! every 7th frame, about 4 a second at 30 fps, a snapshot is asked for and the server's work for
+//! it, the JPEG and the status JSON, is done inside the same bracket, as it shares the one core).
+//! Prints one letter per bracket, in order (`F` a frame, `-` anything else), for matching the counter's
+//! log.
+
+use balltrack::config::{Config, LaserMode};
+use balltrack::flight::{Flight, PanTilt, Parts, SourceOpener, Step};
+use balltrack::live::{CameraSource, ReplayOpener};
+use balltrack::view::snapshot::{jpeg_into, Jpeg};
+use balltrack::view::status::{status_value, LogFigures, Measured, ViewCounters};
+use balltrack::view::Publisher;
+use gimbal::camera::Capture;
+use gimbal::clock::{ManualClock, MonotonicClock};
+use gimbal::pwm::MockPwm;
+use gimbal::servo::Servo;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+
+/// A page asks for a snapshot every this many frames (250 ms polling at 30 fps, rounded up).
+const VIEWER_EVERY: u64 = 7;
+
+#[cfg(target_arch = "arm")]
+mod roi {
+    unsafe extern "C" {
+        fn write(fd: i32, buf: *const u8, n: usize) -> isize;
+    }
+    pub fn start() {
+        // SAFETY: the counter's marker: a write to an invalid fd, EBADF.
+        unsafe { write(-1, std::ptr::null(), 0x1CE0) };
+    }
+    pub fn stop() {
+        // SAFETY: as above.
+        unsafe { write(-1, std::ptr::null(), 0x1CE1) };
+    }
+}
+#[cfg(not(target_arch = "arm"))]
+mod roi {
+    pub fn start() {}
+    pub fn stop() {}
+}
+
+fn flight(dir: PathBuf, run_dir: PathBuf) -> (Flight<MockPwm, ManualClock>, Config) {
+    let mut cfg = Config::default();
+    cfg.camera.realtime = false;
+    cfg.camera.loops = 1;
+    cfg.laser.mode = LaserMode::Off;
+    cfg.pwm.watchdog_ms = 0;
+    cfg.sync.enabled = false;
+    let clock = MonotonicClock::default();
+    let mode = ReplayOpener::mode_of(&dir).expect("a recording (balltrack convert)");
+    let opener = ReplayOpener::new(dir, clock.clone());
+    let cap = Capture::open(opener, mode, Duration::from_millis(500), 4).expect("replay");
+    let parts = Parts {
+        source: Box::new(CameraSource::new(cap, clock)),
+        reopen: Box::new(|| Err("one pass".into())) as SourceOpener,
+        servos: PanTilt {
+            pan: Servo::new(MockPwm::default(), cfg.pan_servo.clone()).unwrap(),
+            tilt: Servo::new(MockPwm::default(), cfg.tilt_servo.clone()).unwrap(),
+        },
+        watchdog_outputs: None,
+        laser: None::<gimbal::rangefinder::Ut390b<std::io::Cursor<Vec<u8>>>>,
+        classifier: balltrack::config::load_classifier(None, None).unwrap(),
+        verifier: balltrack::vision::verifier::Verifier::bundled(),
+        clock: ManualClock::new().0,
+        stop: Arc::new(AtomicBool::new(false)),
+        run_dir,
+        heap_bytes: || 0,
+    };
+    (Flight::new(parts, &cfg).unwrap(), cfg)
+}
+
+/// The server's work for one snapshot and one status, done here.
+fn serve_once(publisher: &Publisher, jpeg: &mut Jpeg, health: &balltrack::flight::health::Health) {
+    let shared = publisher.shared();
+    if let Some(copy) = shared.frame.lock().unwrap().as_ref() {
+        jpeg_into(copy, jpeg).unwrap();
+    }
+    let latest = shared.latest.lock().unwrap().clone();
+    let s = status_value(
+        latest.as_ref(),
+        health,
+        &Measured::default(),
+        LogFigures::default(),
+        &ViewCounters::default(),
+    );
+    std::hint::black_box(s.to_string());
+}
+
+fn main() {
+    let mut args = std::env::args().skip(1);
+    let (Some(dir), Some(mode)) = (args.next(), args.next()) else {
+        eprintln!("usage: view_cost RECORDING off|idle|viewer");
+        std::process::exit(2);
+    };
+    let run_dir = std::env::temp_dir().join(format!("view-cost-{}", std::process::id()));
+    std::fs::create_dir_all(&run_dir).unwrap();
+    let (f, cfg) = flight(dir.into(), run_dir.clone());
+    let health = f.shared_health();
+    let publisher = Publisher::new(&cfg.sync);
+    let mut f = match mode.as_str() {
+        "off" => f,
+        "idle" | "viewer" => f.with_view(publisher.clone()),
+        other => panic!("mode {other}: off, idle or viewer"),
+    };
+    let viewer = mode == "viewer";
+    let (mut frames, mut jpeg, mut kinds) = (0u64, Jpeg::default(), String::new());
+    loop {
+        let asks = viewer && frames % VIEWER_EVERY == 0;
+        roi::start();
+        if asks {
+            publisher
+                .shared()
+                .frame_wanted
+                .store(true, Ordering::Relaxed);
+        }
+        let step = f.step().unwrap();
+        if asks {
+            serve_once(&publisher, &mut jpeg, &health);
+        }
+        roi::stop();
+        kinds.push(if matches!(step, Step::Frame(_)) {
+            'F'
+        } else {
+            '-'
+        });
+        match step {
+            Step::Frame(_) => frames += 1,
+            Step::Skipped | Step::Reopening => {}
+            Step::Done | Step::Stopped => break,
+        }
+    }
+    let _ = f.finish();
+    let _ = std::fs::remove_dir_all(&run_dir);
+    println!("{kinds}");
+    eprintln!("{mode}: {frames} frames");
+}
