@@ -1,4 +1,4 @@
-//! What the web view costs the flight loop, per frame: `view_cost RECORDING off|idle|viewer`.
+//! What the web view costs the flight loop, per frame: `view_cost RECORDING off|idle|viewer FRAMES`.
 //!
 //! Runs the flight loop on a recording played as a camera (the fake device: MJPEG frames keep their
 //! bytes, YUYV frames are raw), on mock servos and no laser, and brackets each `step()` with the
@@ -6,7 +6,7 @@
 //! cortex-a8`). Modes: `off` (no view), `idle` (the view on, nobody watching), `viewer` (one page:
 //! every 7th frame, about 4 a second at 30 fps, a snapshot is asked for and the server's work for
 //! it, the JPEG and the status JSON, is done inside the same bracket, as it shares the one core).
-//! Prints one letter per bracket, in order (`F` a frame, `-` anything else), for matching the counter's
+//! A camera never ends, so it stops after FRAMES frames. Prints one letter per bracket, in order (`F` a frame, `-` anything else), for matching the counter's
 //! log.
 
 use balltrack::config::{Config, LaserMode};
@@ -96,8 +96,12 @@ fn serve_once(publisher: &Publisher, jpeg: &mut Jpeg, health: &balltrack::flight
 
 fn main() {
     let mut args = std::env::args().skip(1);
-    let (Some(dir), Some(mode)) = (args.next(), args.next()) else {
-        eprintln!("usage: view_cost RECORDING off|idle|viewer");
+    let (Some(dir), Some(mode), Some(Ok(limit))) = (
+        args.next(),
+        args.next(),
+        args.next().map(|n| n.parse::<u64>()),
+    ) else {
+        eprintln!("usage: view_cost RECORDING off|idle|viewer FRAMES");
         std::process::exit(2);
     };
     let run_dir = std::env::temp_dir().join(format!("view-cost-{}", std::process::id()));
@@ -112,7 +116,7 @@ fn main() {
     };
     let viewer = mode == "viewer";
     let (mut frames, mut jpeg, mut kinds) = (0u64, Jpeg::default(), String::new());
-    loop {
+    while frames < limit {
         let asks = viewer && frames % VIEWER_EVERY == 0;
         roi::start();
         if asks {

@@ -22,8 +22,9 @@ for fmt in yuyv:640x480 mjpeg:1280x720; do
   ./target/release/balltrack convert --input tests/data/sunny_sample --out "$work/${fmt%%:*}" \
     --format "${fmt%%:*}" --size "${fmt#*:}" --max-frames "$frames" 2>/dev/null
   for mode in off idle viewer; do
+    echo "== $fmt $mode" >&2
     qemu-arm -L /usr/arm-linux-gnueabihf -cpu cortex-a8 -plugin "$plugin,roi=on,verbose=on" -d plugin \
-      -D "$work/${fmt%%:*}-$mode.log" "$bin" "$work/${fmt%%:*}" "$mode" > "$work/${fmt%%:*}-$mode.kinds" 2>/dev/null
+      -D "$work/${fmt%%:*}-$mode.log" "$bin" "$work/${fmt%%:*}" "$mode" "$frames" > "$work/${fmt%%:*}-$mode.kinds" 2>/dev/null
   done
 done
 python3 - "$work" <<'PY'

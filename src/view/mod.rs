@@ -8,9 +8,10 @@
 //!
 //! Cost to the loop ([`publish`]): after each frame the loop leaves the frame's record in a slot
 //! behind a `try_lock` (a fixed-size copy, no allocation; a busy slot skips the frame). It copies the
-//! frame's pixels only when a viewer has asked for a snapshot since the last copy: the compressed
-//! bytes of an MJPEG camera frame as they arrived, else the decoded pixels, which the server thread
-//! scales down and encodes at most [`snapshot::MIN_ENCODE_INTERVAL`] apart. The loop never waits
+//! frame's pixels only when a viewer has asked for a snapshot since the last copy, and at most once
+//! per [`snapshot::MIN_FRAME_INTERVAL`] whatever the number of viewers: the compressed bytes of an
+//! MJPEG camera frame as they arrived, else the decoded pixels, which the server thread scales down
+//! and encodes. The loop never waits
 //! for a viewer: a viewer that is slow only gets older frames.
 //!
 //! # Troubleshooting

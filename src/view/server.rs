@@ -4,7 +4,7 @@
 
 use super::publish::Shared;
 use super::route::{route, Route, Viewers};
-use super::snapshot::{jpeg_into, Jpeg, MIN_ENCODE_INTERVAL};
+use super::snapshot::{jpeg_into, Jpeg, MIN_FRAME_INTERVAL};
 use super::status::{frame_value, status_value, LogFigures, Measured, ViewCounters};
 use super::{LiveViewConfig, Publisher};
 use crate::flight::health::{cpu_seconds, Health};
@@ -153,7 +153,8 @@ struct State {
     measured: Measured,
     last_measure: Option<(Timestamp, u64, f64)>,
     jpeg: Jpeg,
-    last_encode: Option<Timestamp>,
+    /// When the loop was last asked for a frame.
+    last_asked: Option<Timestamp>,
 }
 
 impl State {
@@ -174,7 +175,7 @@ impl State {
                 frame: u64::MAX,
                 ..Default::default()
             },
-            last_encode: None,
+            last_asked: None,
         }
     }
 
@@ -261,10 +262,12 @@ impl State {
     /// Asks the loop for a frame, waits a little for it, and answers with the newest JPEG there is.
     fn snapshot(&mut self, req: Request) {
         let copied = self.shared.frames_copied.load(Ordering::Relaxed);
+        // However many viewers ask, the loop copies a frame at most once per MIN_FRAME_INTERVAL.
         let recent = self
-            .last_encode
-            .is_some_and(|t| self.clock.now() - t < MIN_ENCODE_INTERVAL);
+            .last_asked
+            .is_some_and(|t| self.clock.now() - t < MIN_FRAME_INTERVAL);
         if !recent {
+            self.last_asked = Some(self.clock.now());
             self.shared.frame_wanted.store(true, Ordering::Relaxed);
             let due = self.clock.now() + SNAPSHOT_WAIT;
             while self.shared.frames_copied.load(Ordering::Relaxed) == copied
@@ -298,7 +301,6 @@ impl State {
             }
             if !self.jpeg.forwarded {
                 self.counters.encoded += 1;
-                self.last_encode = Some(self.clock.now());
             }
         }
         Ok(frame_value(&copy.latest).to_string())

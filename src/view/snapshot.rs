@@ -1,7 +1,7 @@
 //! `/snapshot.jpg`: the last frame copied for a viewer as a JPEG. A camera's MJPEG frame is sent as
 //! it arrived; decoded pixels (YUYV from the camera, a replayed recording) are scaled down by
-//! [`SCALE`] and encoded here, on the server's low-priority thread, at most once per
-//! [`MIN_ENCODE_INTERVAL`] however many viewers ask.
+//! [`SCALE`] and encoded here, on the server's low-priority thread, once per frame copied: at most
+//! once per [`MIN_FRAME_INTERVAL`] however many viewers ask.
 
 use super::publish::{FrameCopy, PixelKind};
 use crate::vision::image::PixelFormat;
@@ -10,8 +10,9 @@ use std::time::Duration;
 
 /// Decoded frames are sent at 1/SCALE of their width and height.
 pub const SCALE: usize = 2;
-/// Decoded frames are encoded at most this often (a few per second is all a page needs).
-pub const MIN_ENCODE_INTERVAL: Duration = Duration::from_millis(200);
+/// The loop is asked for a frame at most this often, whatever the number of viewers (a few per
+/// second is all a page needs).
+pub const MIN_FRAME_INTERVAL: Duration = Duration::from_millis(200);
 /// JPEG quality of the encoded frames.
 const QUALITY: u8 = 70;
 
