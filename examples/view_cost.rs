@@ -54,6 +54,11 @@ fn flight(dir: PathBuf, run_dir: PathBuf) -> (Flight<MockPwm, ManualClock>, Conf
     cfg.laser.mode = LaserMode::Off;
     cfg.pwm.watchdog_ms = 0;
     cfg.sync.enabled = false;
+    // The counts are of all threads: the colour-table thread is left with nothing to do (the 2015
+    // model alone, no light correction), so only the loop and its logger run during a step.
+    cfg.detector.light_correction = false;
+    let model =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("firmware/models/svm2015.json");
     let clock = MonotonicClock::default();
     let mode = ReplayOpener::mode_of(&dir).expect("a recording (balltrack convert)");
     let opener = ReplayOpener::new(dir, clock.clone());
@@ -67,7 +72,7 @@ fn flight(dir: PathBuf, run_dir: PathBuf) -> (Flight<MockPwm, ManualClock>, Conf
         },
         watchdog_outputs: None,
         laser: None::<gimbal::rangefinder::Ut390b<std::io::Cursor<Vec<u8>>>>,
-        classifier: balltrack::config::load_classifier(None, None).unwrap(),
+        classifier: balltrack::config::load_classifier(Some(&model), None).unwrap(),
         verifier: balltrack::vision::verifier::Verifier::bundled(),
         clock: ManualClock::new().0,
         stop: Arc::new(AtomicBool::new(false)),

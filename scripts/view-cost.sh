@@ -2,8 +2,9 @@
 # What the web view costs the flight loop: Cortex-A8 guest instructions per frame (qemu-arm -cpu
 # cortex-a8 with the instruction-counting plugin, ../shared/tools/arm-icount), view off / on with nobody
 # watching / one viewer, for 640x480 YUYV and 1280x720 MJPEG recordings made from the bundled sample.
-# Each count is one Flight::step (capture, decode, track, point, log, publish), all threads; with a
-# viewer, every 7th frame also carries the server's work for one snapshot and one status.
+# Each count is one Flight::step (capture, decode, track, point, log, publish), all threads (the table
+# thread is idle: the 2015 model alone, no light correction; the logger's work lands where it runs);
+# with a viewer, every 7th frame also carries the server's work for one snapshot and one status.
 #
 #   scripts/view-cost.sh [--frames N]
 set -euo pipefail
