@@ -188,6 +188,47 @@ fn a_run_serves_status_and_snapshots_and_counts_bad_requests() {
 }
 
 #[test]
+fn four_pages_polling_neither_slow_the_loop_nor_drop_a_frame_or_a_record() {
+    let run = start_run(4);
+    let before = wait_status(run.addr, |s| {
+        s["health"]["frames"].as_u64() > Some(10) && s["health"]["fps"].as_f64() > Some(0.0)
+    });
+    let pace = before["health"]["fps"].as_f64().unwrap();
+    let f0 = before["health"]["frames"].as_u64().unwrap();
+    let t0 = Instant::now();
+    // Four pages, each asking for its status and a snapshot 4 times a second for 3 s, as page.html does.
+    let pages: Vec<_> = (1..=4)
+        .map(|id| {
+            let addr = run.addr;
+            std::thread::spawn(move || {
+                let mut ok = 0;
+                for _ in 0..12 {
+                    ok += (http(addr, "GET", &format!("/status?viewer={id}")).0 == 200) as u32;
+                    ok +=
+                        (http(addr, "GET", &format!("/snapshot.jpg?viewer={id}")).0 == 200) as u32;
+                    std::thread::sleep(Duration::from_millis(250));
+                }
+                ok
+            })
+        })
+        .collect();
+    let answered: u32 = pages.into_iter().map(|p| p.join().unwrap()).sum();
+    assert_eq!(answered, 4 * 24, "every request of the four pages answered");
+    let after = status(run.addr);
+    let rate =
+        (after["health"]["frames"].as_u64().unwrap() - f0) as f64 / t0.elapsed().as_secs_f64();
+    assert!(
+        rate > 0.7 * pace,
+        "the loop kept its pace ({pace:.1} fps before): {rate:.1} fps with 4 pages"
+    );
+    assert_eq!(after["health"]["log_dropped"], 0, "{after}");
+    assert_eq!(after["health"]["dropped_frames"], 0, "{after}");
+    assert_eq!(after["view"]["viewers"], 4, "{after}");
+    let (code, _, _) = http(run.addr, "GET", "/status?viewer=5");
+    assert_eq!(code, 503, "a fifth page is refused");
+}
+
+#[test]
 fn a_client_with_100_connections_neither_stops_the_loop_nor_the_view() {
     let run = start_run(4);
     let before = wait_status(run.addr, |s| {
