@@ -187,6 +187,21 @@ fn a_run_serves_status_and_snapshots_and_counts_bad_requests() {
     assert!(code == 200 && String::from_utf8_lossy(&page).contains("balltrack live view"));
 }
 
+/// The loop kept at least 70 % of the frame rate it had before (on x86_64; under qemu-arm the rate
+/// is the emulator's, so there only the dropped frames and records are checked).
+fn assert_pace(before_fps: f64, during_fps: f64, what: &str) {
+    if cfg!(target_arch = "arm") {
+        eprintln!(
+            "NOTE: under qemu-arm the loop's pace {what} is not checked ({during_fps:.1} fps)"
+        );
+        return;
+    }
+    assert!(
+        during_fps > 0.7 * before_fps,
+        "the loop kept its pace ({before_fps:.1} fps before): {during_fps:.1} fps {what}"
+    );
+}
+
 #[test]
 fn four_pages_polling_neither_slow_the_loop_nor_drop_a_frame_or_a_record() {
     let run = start_run(4);
@@ -217,10 +232,7 @@ fn four_pages_polling_neither_slow_the_loop_nor_drop_a_frame_or_a_record() {
     let after = status(run.addr);
     let rate =
         (after["health"]["frames"].as_u64().unwrap() - f0) as f64 / t0.elapsed().as_secs_f64();
-    assert!(
-        rate > 0.7 * pace,
-        "the loop kept its pace ({pace:.1} fps before): {rate:.1} fps with 4 pages"
-    );
+    assert_pace(pace, rate, "with 4 pages");
     assert_eq!(after["health"]["log_dropped"], 0, "{after}");
     assert_eq!(after["health"]["dropped_frames"], 0, "{after}");
     assert_eq!(after["view"]["viewers"], 4, "{after}");
@@ -250,10 +262,7 @@ fn a_client_with_100_connections_neither_stops_the_loop_nor_the_view() {
     let during = status(run.addr);
     let f1 = during["health"]["frames"].as_u64().unwrap();
     let rate = (f1 - f0) as f64 / t0.elapsed().as_secs_f64();
-    assert!(
-        rate > 0.7 * pace,
-        "the loop kept its pace ({pace:.1} fps before): {rate:.1} fps during"
-    );
+    assert_pace(pace, rate, "with 100 connections held open");
     drop(held);
     assert_eq!(during["health"]["log_dropped"], 0, "{during}");
     assert_eq!(during["health"]["dropped_frames"], 0, "{during}");
