@@ -11,7 +11,7 @@ use crate::flight::health::{cpu_seconds, Health};
 use gimbal::clock::{Clock, MonotonicClock, Timestamp};
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::Duration;
@@ -27,6 +27,9 @@ const TICK: Duration = Duration::from_millis(100);
 const MEASURE_PERIOD: Duration = Duration::from_secs(1);
 /// How long a snapshot request waits for the loop to copy a newer frame.
 const SNAPSHOT_WAIT: Duration = Duration::from_millis(150);
+/// Snapshots are written by threads of their own (a client that does not read must not stall the
+/// server); at most this many per allowed viewer, plus a few for scripts, at once. More get 503.
+const WRITERS_PER_VIEWER: usize = 2;
 /// The lowest scheduling priority (nice 19).
 const LOWEST_PRIORITY: i32 = 19;
 
@@ -153,6 +156,10 @@ struct State {
     measured: Measured,
     last_measure: Option<(Timestamp, u64, f64)>,
     jpeg: Jpeg,
+    /// Snapshot writers running now.
+    writers: Arc<AtomicUsize>,
+    /// Answers a client did not take, counted by the writers too.
+    gone: Arc<AtomicU64>,
     /// When the loop was last asked for a frame.
     last_asked: Option<Timestamp>,
 }
@@ -176,6 +183,8 @@ impl State {
                 ..Default::default()
             },
             last_asked: None,
+            writers: Arc::default(),
+            gone: Arc::default(),
         }
     }
 
@@ -246,6 +255,7 @@ impl State {
         self.counters.viewers = self.viewers.open(self.clock.now());
         self.counters.frames_copied = s.frames_copied.load(Ordering::Relaxed);
         self.counters.slot_busy = s.slot_busy.load(Ordering::Relaxed);
+        self.counters.client_gone = self.gone.load(Ordering::Relaxed);
         let log = LogFigures {
             capacity: self.src.log_queue,
         };
@@ -285,7 +295,7 @@ impl State {
         let resp = with(resp, "Content-Type", "image/jpeg");
         let resp = with(resp, "Cache-Control", "no-store");
         let resp = with(resp, "X-Balltrack-Frame", &overlay);
-        self.send(req, resp)
+        self.send_from_thread(req, resp)
     }
 
     /// The JPEG of the newest frame copied (made once per frame) and that frame's facts as JSON.
@@ -308,7 +318,32 @@ impl State {
 
     fn send<R: std::io::Read>(&mut self, req: Request, resp: Response<R>) {
         if req.respond(resp).is_err() {
-            self.counters.client_gone += 1;
+            self.gone.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+
+    /// Writes a large answer from a thread of its own (which inherits the low priority), so that a
+    /// client that does not read stalls only that thread; past the limit of writers, 503.
+    fn send_from_thread(&mut self, req: Request, resp: Response<std::io::Cursor<Vec<u8>>>) {
+        let limit = self.viewers.max() * WRITERS_PER_VIEWER + 4;
+        if self.writers.load(Ordering::Relaxed) >= limit {
+            self.counters.refused += 1;
+            return self.send(req, text(503, "too many snapshots being sent"));
+        }
+        let (writers, gone) = (self.writers.clone(), self.gone.clone());
+        writers.fetch_add(1, Ordering::Relaxed);
+        let spawned = std::thread::Builder::new()
+            .name("live-view-write".into())
+            .spawn(move || {
+                if req.respond(resp).is_err() {
+                    gone.fetch_add(1, Ordering::Relaxed);
+                }
+                writers.fetch_sub(1, Ordering::Relaxed);
+            });
+        if spawned.is_err() {
+            // The request went with the closure: tiny_http answers 500 when it is dropped.
+            self.writers.fetch_sub(1, Ordering::Relaxed);
+            self.counters.refused += 1;
         }
     }
 }

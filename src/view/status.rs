@@ -28,7 +28,7 @@ pub struct ViewCounters {
     pub max_viewers: usize,
     /// Requests answered with 4xx.
     pub bad_requests: u64,
-    /// Requests refused with 503 (too many viewers or connections).
+    /// Requests refused with 503 (too many viewers, or too many snapshots being sent).
     pub refused: u64,
     /// Answers a client did not take (it went away mid-answer).
     pub client_gone: u64,

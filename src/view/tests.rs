@@ -220,7 +220,8 @@ fn more_viewers_than_allowed_get_503_and_a_client_gone_mid_answer_is_harmless() 
     let (code, _, body) = get(addr, "/status");
     assert_eq!(code, 200, "the server still answers");
     let st: serde_json::Value = serde_json::from_slice(&body).unwrap();
-    assert_eq!(st["view"]["refused"], 1);
+    // The third page, and any of the ten past the limit of snapshot writers at once.
+    assert!(st["view"]["refused"].as_u64() >= Some(1), "{st}");
     assert_eq!(st["view"]["viewers"], 2);
     assert_eq!(
         st["view"]["encoded"], 1,
