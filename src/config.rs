@@ -233,6 +233,8 @@ pub struct Config {
     pub sync: SyncConfig,
     /// The Pixhawk over MAVLink (`[mavlink] port = "/dev/ttyO4"`); no port = no link.
     pub mavlink: gimbal::mavlink::MavlinkConfig,
+    /// The web view (`[live]`: off by default).
+    pub live: crate::view::LiveViewConfig,
 }
 
 impl Config {
@@ -347,6 +349,9 @@ impl Config {
         }
         if self.log.queue == 0 {
             p.push(Problem::new("log.queue", "must be >= 1"));
+        }
+        if let Err(e) = self.live.validate() {
+            p.push(Problem::new("live", e));
         }
         if self.laser.driver.shot_timeout_ms == 0 {
             p.push(Problem::new("laser.shot_timeout_ms", "must be > 0"));

@@ -125,6 +125,11 @@ pub trait FrameSource {
     fn cut_short(&self) -> Option<CutShort> {
         None
     }
+    /// The bytes of the frame last returned as they arrived, when the source keeps them (an MJPEG
+    /// camera): the web view forwards them instead of encoding the pixels again.
+    fn compressed(&self) -> Option<&[u8]> {
+        None
+    }
 }
 
 /// A source that holds fewer frames than its index lists: a recording whose `frames.bin` or
