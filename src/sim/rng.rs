@@ -1,23 +1,23 @@
-//! A small seeded generator (SplitMix64): the same seed gives the same flight on every machine and
-//! every version of the dependencies.
+//! A small seeded generator (the training variants' SplitMix64, in f64 and with streams): the same
+//! seed gives the same flight on every machine and every version of the dependencies.
+
+use crate::training::variants::SplitMix;
 
 /// A seeded pseudo-random sequence.
 #[derive(Debug, Clone)]
-pub struct SimRng(u64);
+pub struct SimRng(SplitMix);
 
 impl SimRng {
     /// A sequence from `seed`; `stream` separates the sequences drawn from one seed.
     pub fn new(seed: u64, stream: u64) -> SimRng {
-        SimRng(seed ^ stream.wrapping_mul(0xD1B5_4A32_D192_ED03))
+        SimRng(SplitMix::new(
+            seed ^ stream.wrapping_mul(0xD1B5_4A32_D192_ED03),
+        ))
     }
 
     /// The next 64 bits.
     pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+        self.0.next_u64()
     }
 
     /// Uniform in [0, 1).
