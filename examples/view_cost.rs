@@ -11,6 +11,7 @@
 
 use balltrack::config::{Config, LaserMode};
 use balltrack::flight::{Flight, PanTilt, Parts, SourceOpener, Step};
+use balltrack::icount as roi;
 use balltrack::live::{CameraSource, ReplayOpener};
 use balltrack::view::snapshot::{jpeg_into, Jpeg};
 use balltrack::view::status::{status_value, LogFigures, Measured, ViewCounters};
@@ -26,26 +27,6 @@ use std::time::Duration;
 
 /// A page asks for a snapshot every this many frames (250 ms polling at 30 fps, rounded up).
 const VIEWER_EVERY: u64 = 7;
-
-#[cfg(target_arch = "arm")]
-mod roi {
-    unsafe extern "C" {
-        fn write(fd: i32, buf: *const u8, n: usize) -> isize;
-    }
-    pub fn start() {
-        // SAFETY: the counter's marker: a write to an invalid fd, EBADF.
-        unsafe { write(-1, std::ptr::null(), 0x1CE0) };
-    }
-    pub fn stop() {
-        // SAFETY: as above.
-        unsafe { write(-1, std::ptr::null(), 0x1CE1) };
-    }
-}
-#[cfg(not(target_arch = "arm"))]
-mod roi {
-    pub fn start() {}
-    pub fn stop() {}
-}
 
 fn flight(dir: PathBuf, run_dir: PathBuf) -> (Flight<MockPwm, ManualClock>, Config) {
     let mut cfg = Config::default();

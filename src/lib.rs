@@ -22,6 +22,7 @@ pub mod control;
 pub mod flight;
 pub mod frames;
 pub mod geometry;
+pub mod icount;
 pub mod live;
 pub mod output;
 pub use frames::recording;

@@ -7,6 +7,7 @@
 use super::session::{open_source, Session};
 use super::InputArgs;
 use anyhow::{bail, Context, Result};
+use balltrack::icount as roi;
 use balltrack::tracking::TrackState;
 use balltrack::truth::percentile;
 use balltrack::vision::detect::{Probe, Stage};
@@ -39,28 +40,6 @@ pub struct BenchArgs {
 pub enum RoiMode {
     Frame,
     Stages,
-}
-
-/// The qemu counter's markers: `write(-1, NULL, 0x1CE0)` starts a region, `0x1CE1` ends it.
-/// Both fail harmlessly with EBADF on real hardware. Elsewhere they compile to nothing.
-#[cfg(target_arch = "arm")]
-mod roi {
-    unsafe extern "C" {
-        fn write(fd: i32, buf: *const u8, n: usize) -> isize;
-    }
-    pub fn start() {
-        // SAFETY: a write of zero-length intent to an invalid fd; the kernel returns EBADF.
-        unsafe { write(-1, std::ptr::null(), 0x1CE0) };
-    }
-    pub fn stop() {
-        // SAFETY: as above.
-        unsafe { write(-1, std::ptr::null(), 0x1CE1) };
-    }
-}
-#[cfg(not(target_arch = "arm"))]
-mod roi {
-    pub fn start() {}
-    pub fn stop() {}
 }
 
 /// Times the stages of one frame and, in `Stages` mode, marks each as a counter region.
