@@ -462,7 +462,7 @@ mod tests {
     fn every_problem_is_reported_with_its_key() {
         let dir = tempfile::tempdir().unwrap();
         let f = dir.path().join("bad.toml");
-        std::fs::write(&f, "[pan_servo]\nmin_deg = 10.0\nmax_deg = -10.0\n[controller]\nkp = -1.0\n[log]\nflush_ms = 0\n[laser]\nmode = \"single\"\n").unwrap();
+        std::fs::write(&f, "[pan_servo]\nmin_deg = 10.0\nmax_deg = -10.0\n[controller]\nlatency_s = -1.0\n[log]\nflush_ms = 0\n[laser]\nmode = \"single\"\n").unwrap();
         let c = Config::load(&f).unwrap();
         let p: Vec<String> = c.problems().iter().map(|p| chain(p)).collect();
         let p = p.join("\n");
@@ -494,7 +494,7 @@ mod tests {
                 "[camera.lens]\nfocal_px = [0.0, 1.0]\n",
                 "camera.lens.focal_px",
             ),
-            ("[controller]\nkp = nan\n", "controller"),
+            ("[controller]\njerk_deg_s3 = nan\n", "controller"),
             (
                 "[controller]\npan_limits_deg = [-60.0, 60.0]\n",
                 "controller.pan_limits_deg",

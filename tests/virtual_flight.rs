@@ -69,9 +69,7 @@ fn in_a_hover_the_loop_holds_the_laser_on_the_ball_and_logs_only_hits() {
 )]
 fn a_controller_that_does_not_move_or_a_servo_that_lags_fails_the_hover_figure() {
     let mut still = short_hover();
-    still.controller.kp = 0.0;
-    still.controller.ki = 0.0;
-    still.controller.lead_s = 0.0;
+    still.controller.max_rate_deg_s = 0.0;
     let (f, _d) = fly_it(&still);
     assert!(f.on_ball_once_acquired < HOVER_ON_BALL, "{f:?}");
     let mut laggy = short_hover();

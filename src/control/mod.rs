@@ -1,14 +1,33 @@
 //! The pointing law: from the ball's pixel position to pan/tilt commands that put the laser on it.
 //!
-//! The camera rides on the gimbal with the laser, so the ball's angular offset from the laser's aim point
-//! *is* the remaining pointing error. The controller turns it into a pan/tilt rate, proportional plus
-//! integral (the integral removes the lag on a steadily moving ball), with a deadband against jitter, a
-//! rate limit, and anti-windup (the integral stops while the rate is limited or the command sits at a
-//! limit). When the ball is lost the gimbal holds still for a while, then returns slowly to park.
-//! Gains are justified by the closed-loop simulation in [`sim`].
+//! The camera rides on the gimbal with the laser, and both lag: a frame reaches the loop a camera
+//! latency after its exposure, and the servos follow a command with their own lag. So the law works
+//! in the vehicle's frame and in time, per frame:
+//! 1. where the gimbal pointed *at the frame's exposure* ([`gimbal_model`]: the commands issued, with
+//!    their times, through the servos' first-order lag);
+//! 2. the ball's direction in the vehicle's frame: those angles composed with the ball's offset in the
+//!    image through the intrinsics ([`direction`]);
+//! 3. a small Kalman filter of angle, rate and acceleration per axis on the frames' timestamps
+//!    ([`estimator`]);
+//! 4. the command: the direction predicted for the middle of the time the command will be held (from
+//!    its arrival, a camera latency after the exposure, to the next one), plus the predicted rate
+//!    times the servo time constant (so a first-order servo following it has no steady lag).
+//!
+//! The deadband (a command change smaller than it is not sent, so a held ball does not make the
+//! servos hunt), the rate limit, the position limits and NaN safety act on the command. Nothing
+//! integrates the pointing error, so a command held at a limit winds nothing up: the estimate stays
+//! the ball's measured direction and the gimbal follows as soon as the ball is back in reach. Through a
+//! short gap in the detections (`coast_s`) the gimbal keeps following the prediction; after that it
+//! holds still for `lost_hold_s`, then returns slowly to park. The settings are justified by the
+//! closed-loop simulation in [`sim`] and the virtual flights (`balltrack sim`).
 
+pub mod direction;
+pub mod estimator;
+pub mod gimbal_model;
 pub mod sim;
 
+use estimator::{DirectionEstimator, EstimatorSettings};
+use gimbal_model::GimbalModel;
 use serde::{Deserialize, Serialize};
 
 /// The camera model, which lives with the geometry.
@@ -18,18 +37,21 @@ pub use crate::geometry::Intrinsics;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ControllerConfig {
-    /// Proportional gain, 1/s: the share of the position residual taken per second (`kp * dt` per frame).
-    pub kp: f64,
-    /// Integral gain, 1/s²: how fast the residual is integrated into the ball's rate estimate.
-    pub ki: f64,
-    /// How far ahead (s) the command leads the estimate: camera latency plus servo lag.
-    pub lead_s: f64,
-    /// Frames between the exposure of a frame and the command computed from it.
-    pub latency_frames: usize,
+    /// From the middle of a frame's exposure to its command reaching the servos, s (the camera's
+    /// latency plus the processing).
+    pub latency_s: f64,
     /// The servos' time constant (s): the controller follows where the gimbal really is, not where it
-    /// was told to be.
+    /// was told to be, and leads its commands by this times the ball's rate.
     pub servo_tau_s: f64,
-    /// Errors smaller than this (degrees) are treated as zero, so a held ball does not make the servos hunt.
+    /// Standard deviation of one measured ball direction, degrees (detection noise through the lens).
+    pub meas_noise_deg: f64,
+    /// How hard the ball's motion changes: its jerk's spread over one second, degrees/s³ (the
+    /// estimator's one tuning knob: larger follows manoeuvres faster and passes more noise).
+    pub jerk_deg_s3: f64,
+    /// After the ball is lost, keep following its predicted direction this long, s.
+    pub coast_s: f64,
+    /// Command changes smaller than this (degrees) are not sent, so a held ball does not make the
+    /// servos hunt.
     pub deadband_deg: f64,
     /// Fastest commanded rate, degrees per second.
     pub max_rate_deg_s: f64,
@@ -37,7 +59,8 @@ pub struct ControllerConfig {
     pub boresight_pan_deg: f64,
     /// The laser's aim point relative to the camera axis, tilt degrees.
     pub boresight_tilt_deg: f64,
-    /// After the ball is lost, hold this long (seconds) before returning to park.
+    /// After the ball is lost (and the coast is over), hold this long (seconds) before returning to
+    /// park.
     pub lost_hold_s: f64,
     /// Rate of the return to park, degrees per second.
     pub park_rate_deg_s: f64,
@@ -54,14 +77,17 @@ pub struct ControllerConfig {
 impl Default for ControllerConfig {
     fn default() -> Self {
         ControllerConfig {
-            // From the simulation's gain grid (`cargo test --release --lib sweep -- --ignored --nocapture`):
-            // 10 degree step settles in 0.17 s with < 1 % overshoot, a 30 degree/s swing is on target in
-            // every frame after the first second. The lead is latency + servo lag + the frame of hold.
-            kp: 9.0,
-            ki: 120.0,
-            lead_s: 0.1,
-            latency_frames: 1,
+            // The latency and the servo lag are the hardware's (the C920's 40 ms at 30 fps; a
+            // hobby servo's 40 ms): measure them, do not tune them. The noise is the detector's
+            // (0.02-0.04 deg at 640x480 on the virtual flights). The jerk is the one gain, chosen on
+            // the gain grid (`cargo test --release --lib control::sim::sweep -- --ignored
+            // --nocapture`) and the virtual flights on seeds other than the shipped scenarios': see
+            // README "Virtual flight".
+            latency_s: 0.04,
             servo_tau_s: 0.04,
+            meas_noise_deg: 0.03,
+            jerk_deg_s3: 400.0,
+            coast_s: 0.15,
             deadband_deg: 0.05,
             max_rate_deg_s: 240.0,
             boresight_pan_deg: 0.0,
@@ -83,17 +109,22 @@ impl ControllerConfig {
     /// A message naming the bad field.
     pub fn validate(&self) -> Result<(), String> {
         let vals = [
-            self.kp,
-            self.ki,
-            self.lead_s,
+            self.latency_s,
             self.servo_tau_s,
+            self.coast_s,
             self.deadband_deg,
             self.max_rate_deg_s,
             self.lost_hold_s,
             self.park_rate_deg_s,
         ];
         if vals.iter().any(|v| !v.is_finite() || *v < 0.0) {
-            return Err("controller: kp, ki, lead_s, deadband_deg, max_rate_deg_s, lost_hold_s and park_rate_deg_s must be finite and >= 0".into());
+            return Err("controller: latency_s, servo_tau_s, coast_s, deadband_deg, max_rate_deg_s, lost_hold_s and park_rate_deg_s must be finite and >= 0".into());
+        }
+        if [self.meas_noise_deg, self.jerk_deg_s3]
+            .iter()
+            .any(|v| !v.is_finite() || *v <= 0.0)
+        {
+            return Err("controller: meas_noise_deg and jerk_deg_s3 must be finite and > 0".into());
         }
         for (name, (lo, hi)) in [
             ("pan_limits_deg", self.pan_limits_deg),
@@ -107,7 +138,27 @@ impl ControllerConfig {
         }
         Ok(())
     }
+
+    fn estimator(&self) -> EstimatorSettings {
+        EstimatorSettings {
+            meas_noise_deg: self.meas_noise_deg,
+            jerk_deg_s3: self.jerk_deg_s3,
+            initial_rate_deg_s: INITIAL_RATE_DEG_S,
+            initial_accel_deg_s2: INITIAL_ACCEL_DEG_S2,
+            reseed_sigmas: RESEED_SIGMAS,
+            reseed_min_deg: RESEED_MIN_DEG,
+        }
+    }
 }
+
+/// The spread of a newly seen ball's rate, degrees/s.
+const INITIAL_RATE_DEG_S: f64 = 60.0;
+/// The spread of its acceleration, degrees/s².
+const INITIAL_ACCEL_DEG_S2: f64 = 200.0;
+/// A direction this many standard deviations off the prediction is a new ball.
+const RESEED_SIGMAS: f64 = 8.0;
+/// ... and at least this far off, degrees.
+const RESEED_MIN_DEG: f64 = 3.0;
 
 /// Pan and tilt angles, degrees.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
@@ -160,38 +211,23 @@ pub struct PointingCommand {
     pub error_deg: Option<GimbalAngles>,
 }
 
-/// One axis of the ball's direction estimate.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct AxisEstimate {
-    /// Direction, degrees.
-    pos_deg: f64,
-    /// Rate, degrees/s.
-    rate_deg_s: f64,
-}
-
 /// The longest frame interval the controller integrates over, s.
 const MAX_DT_S: f64 = 0.5;
-/// Gimbal positions remembered, to know where it pointed when a frame was taken.
-const HISTORY_LEN: usize = 8;
-/// How far beyond the reachable range the estimate may run before anti-windup pulls it back, degrees.
-const WINDUP_MARGIN_DEG: f64 = 10.0;
 
-/// The pointing controller.
+/// The pointing controller: see the module's documentation.
 ///
-/// Per axis it estimates where the ball is (the gimbal angle when the frame was taken, plus the error
-/// seen in it) and how fast it moves, with a proportional-integral update of that estimate (`kp` on the
-/// position residual, `ki` integrating the residual into the rate), and commands the estimate led by
-/// `lead_s` (camera latency plus servo lag), so a moving ball is not chased from behind.
+/// Its clock is the frames' exposure times (the sum of the `dt`s it is given, which the loop takes
+/// from the frames' timestamps, so a dropped frame shows as a longer step).
 #[derive(Debug, Clone)]
 pub struct PointingController {
     cfg: ControllerConfig,
     cmd: GimbalAngles,
-    /// Ball direction estimate, pan and tilt.
-    est: Option<[AxisEstimate; 2]>,
-    /// Where the gimbal is believed to be (the commands through the servo model).
-    actual: GimbalAngles,
-    /// Past values of `actual`, newest last, to know where the gimbal pointed when a frame was taken.
-    history: std::collections::VecDeque<GimbalAngles>,
+    /// The exposure time of the current frame, s.
+    t_s: f64,
+    /// The commands issued, through the servos' lag.
+    gimbal: GimbalModel,
+    /// The ball's direction in the vehicle's frame.
+    est: DirectionEstimator,
     lost_s: f64,
 }
 
@@ -200,11 +236,11 @@ impl PointingController {
     pub fn new(cfg: ControllerConfig) -> Self {
         let cmd = GimbalAngles::new(cfg.park_pan_deg, cfg.park_tilt_deg);
         PointingController {
+            gimbal: GimbalModel::at_rest([cmd.pan_deg, cmd.tilt_deg], 0.0, cfg.servo_tau_s),
+            est: DirectionEstimator::new(cfg.estimator()),
             cfg,
             cmd,
-            actual: cmd,
-            est: None,
-            history: std::collections::VecDeque::new(),
+            t_s: 0.0,
             lost_s: 0.0,
         }
     }
@@ -214,20 +250,21 @@ impl PointingController {
         self.cmd
     }
 
-    /// Starts from this gimbal position (e.g. the servos' current angles).
+    /// Starts from this gimbal position (e.g. the servos' current angles), at rest, with no ball.
     pub fn set_command(&mut self, pan_deg: f64, tilt_deg: f64) {
         if pan_deg.is_finite() && tilt_deg.is_finite() {
             self.cmd = GimbalAngles::new(
                 pan_deg.clamp(self.cfg.pan_limits_deg.0, self.cfg.pan_limits_deg.1),
                 tilt_deg.clamp(self.cfg.tilt_limits_deg.0, self.cfg.tilt_limits_deg.1),
             );
-            self.actual = self.cmd;
-            self.history.clear();
+            let at = [self.cmd.pan_deg, self.cmd.tilt_deg];
+            self.gimbal = GimbalModel::at_rest(at, self.t_s, self.cfg.servo_tau_s);
+            self.est.reset();
         }
     }
 
     /// One frame: the ball as seen (`None` when not seen; non-finite values count as not seen), `dt`
-    /// seconds since the last frame.
+    /// seconds since the last frame's exposure.
     pub fn update(
         &mut self,
         ball: Option<BallSighting>,
@@ -239,34 +276,31 @@ impl PointingController {
         } else {
             0.0
         };
+        self.t_s += dt;
         let result = match ball.filter(BallSighting::is_usable) {
             None => self.lost(dt),
             Some(b) => self.seen(b, intr, dt),
         };
-        self.follow_servos(dt);
+        let arrives = self.t_s + self.cfg.latency_s;
+        self.gimbal
+            .command(arrives, [self.cmd.pan_deg, self.cmd.tilt_deg]);
         result
     }
 
-    /// Where the gimbal pointed when this frame was exposed.
-    fn at_capture(&self) -> GimbalAngles {
-        self.history
-            .iter()
-            .rev()
-            .nth(self.cfg.latency_frames)
-            .or(self.history.front())
-            .copied()
-            .unwrap_or(self.actual)
-    }
-
-    /// No ball: hold for `lost_hold_s`, then return slowly to park.
+    /// No ball: follow the prediction through a short gap; then hold for `lost_hold_s`, then return
+    /// slowly to park.
     fn lost(&mut self, dt: f64) -> PointingCommand {
         let c = &self.cfg;
         self.lost_s += dt;
-        self.est = None;
-        if self.lost_s > c.lost_hold_s {
-            let step = c.park_rate_deg_s * dt;
-            self.cmd.pan_deg += (c.park_pan_deg - self.cmd.pan_deg).clamp(-step, step);
-            self.cmd.tilt_deg += (c.park_tilt_deg - self.cmd.tilt_deg).clamp(-step, step);
+        if self.est.is_tracking() && self.lost_s <= c.coast_s {
+            self.aim(dt);
+        } else {
+            self.est.reset();
+            if self.lost_s > c.coast_s + c.lost_hold_s {
+                let step = c.park_rate_deg_s * dt;
+                self.cmd.pan_deg += (c.park_pan_deg - self.cmd.pan_deg).clamp(-step, step);
+                self.cmd.tilt_deg += (c.park_tilt_deg - self.cmd.tilt_deg).clamp(-step, step);
+            }
         }
         PointingCommand {
             pan_deg: self.cmd.pan_deg,
@@ -276,85 +310,68 @@ impl PointingController {
         }
     }
 
-    /// The ball seen: update the estimate and command it, led by `lead_s`.
+    /// The ball seen: its direction in the vehicle's frame into the estimate, and the command.
     fn seen(&mut self, b: BallSighting, intr: &Intrinsics, dt: f64) -> PointingCommand {
-        let at_capture = self.at_capture();
-        let c = &self.cfg;
         self.lost_s = 0.0;
+        let c = &self.cfg;
         let (x, y, r) = (b.x_px, b.y_px, b.r_px);
         let (bp, bt) = intr.angles_from_pixel(x, y);
         let e = GimbalAngles::new(bp - c.boresight_pan_deg, bt - c.boresight_tilt_deg);
         let (ax, ay) = intr.pixel_from_angles(c.boresight_pan_deg, c.boresight_tilt_deg);
-        let on_target = (ax - x).hypot(ay - y) <= r;
-        let dead = |v: f64| if v.abs() < c.deadband_deg { 0.0 } else { v };
-        let seen = [
-            at_capture.pan_deg + dead(e.pan_deg),
-            at_capture.tilt_deg + dead(e.tilt_deg),
-        ];
-        let fresh = |pos_deg| AxisEstimate {
-            pos_deg,
-            rate_deg_s: 0.0,
-        };
-        let mut est = self.est.unwrap_or([fresh(seen[0]), fresh(seen[1])]);
-        let mut target = [0.0; 2];
-        for k in 0..2 {
-            let AxisEstimate {
-                pos_deg: pos,
-                rate_deg_s: rate,
-            } = est[k];
-            let pred = pos + rate * dt;
-            let resid = seen[k] - pred;
-            let new_rate = (rate + c.ki * resid * dt).clamp(-c.max_rate_deg_s, c.max_rate_deg_s);
-            let new_pos = pred + (c.kp * dt).min(1.0) * resid;
-            est[k] = AxisEstimate {
-                pos_deg: new_pos,
-                rate_deg_s: new_rate,
-            };
-            target[k] = new_pos + new_rate * c.lead_s;
-        }
-        // Slew limit on the command itself, then the position limits.
-        let lim = c.max_rate_deg_s * dt;
-        let step = |cur: f64, want: f64, (lo, hi): (f64, f64)| {
-            (cur + (want - cur).clamp(-lim, lim)).clamp(lo, hi)
-        };
-        let next = GimbalAngles::new(
-            step(self.cmd.pan_deg, target[0], c.pan_limits_deg),
-            step(self.cmd.tilt_deg, target[1], c.tilt_limits_deg),
-        );
-        // Anti-windup: an estimate that runs away beyond the reachable range is pulled back.
-        let m = WINDUP_MARGIN_DEG;
-        est[0].pos_deg = est[0]
-            .pos_deg
-            .clamp(c.pan_limits_deg.0 - m, c.pan_limits_deg.1 + m);
-        est[1].pos_deg = est[1]
-            .pos_deg
-            .clamp(c.tilt_limits_deg.0 - m, c.tilt_limits_deg.1 + m);
-        self.est = Some(est);
-        self.cmd = next;
+        let in_frame = (ax - x).hypot(ay - y) <= r;
+        let at_exposure = self.gimbal.angles_at(self.t_s);
+        let dir = direction::in_mount(at_exposure, [bp, bt]);
+        self.est.measure(self.t_s, dir);
+        self.aim(dt);
+        let ball_deg = (r / intr.fx).atan().to_degrees();
         PointingCommand {
-            pan_deg: next.pan_deg,
-            tilt_deg: next.tilt_deg,
-            on_target,
+            pan_deg: self.cmd.pan_deg,
+            tilt_deg: self.cmd.tilt_deg,
+            on_target: in_frame && self.holds(ball_deg, dt),
             error_deg: Some(e),
         }
     }
 
-    /// Moves the believed gimbal position through the servo model and remembers it.
-    fn follow_servos(&mut self, dt: f64) {
+    /// Whether the laser is predicted on the ball (within `ball_deg` of its centre) from this
+    /// command's arrival to the next one's.
+    fn holds(&self, ball_deg: f64, dt: f64) -> bool {
         let c = &self.cfg;
-        let k = if c.servo_tau_s > 0.0 {
-            1.0 - (-dt / c.servo_tau_s).exp()
-        } else {
-            1.0
+        let arrives = self.t_s + c.latency_s;
+        let mut with_cmd = self.gimbal.clone();
+        with_cmd.command(arrives, [self.cmd.pan_deg, self.cmd.tilt_deg]);
+        [arrives, arrives + dt].iter().all(|&t| {
+            let (Some(ball), g) = (self.est.at(t), with_cmd.angles_at(t)) else {
+                return false;
+            };
+            let dp = (ball[0].pos_deg - c.boresight_pan_deg - g[0]) * g[1].to_radians().cos();
+            let dtilt = ball[1].pos_deg - c.boresight_tilt_deg - g[1];
+            dp.hypot(dtilt) <= ball_deg
+        })
+    }
+
+    /// Commands the predicted direction for the middle of the time this command will be held,
+    /// led by the servo lag times the predicted rate; deadband, rate limit and limits applied.
+    fn aim(&mut self, dt: f64) {
+        let c = &self.cfg;
+        let mid = self.t_s + c.latency_s + dt / 2.0;
+        let Some(st) = self.est.at(mid) else {
+            return;
         };
-        self.actual = GimbalAngles::new(
-            self.actual.pan_deg + (self.cmd.pan_deg - self.actual.pan_deg) * k,
-            self.actual.tilt_deg + (self.cmd.tilt_deg - self.actual.tilt_deg) * k,
+        let want = [
+            st[0].pos_deg + c.servo_tau_s * st[0].rate_deg_s - c.boresight_pan_deg,
+            st[1].pos_deg + c.servo_tau_s * st[1].rate_deg_s - c.boresight_tilt_deg,
+        ];
+        let lim = c.max_rate_deg_s * dt;
+        let step = |cur: f64, want: f64, (lo, hi): (f64, f64)| {
+            if !want.is_finite() || (want - cur).abs() < c.deadband_deg {
+                return cur;
+            }
+            (cur + (want - cur).clamp(-lim, lim)).clamp(lo, hi)
+        };
+        self.cmd = GimbalAngles::new(
+            step(self.cmd.pan_deg, want[0], c.pan_limits_deg),
+            step(self.cmd.tilt_deg, want[1], c.tilt_limits_deg),
         );
-        self.history.push_back(self.actual);
-        while self.history.len() > HISTORY_LEN {
-            self.history.pop_front();
-        }
     }
 }
 

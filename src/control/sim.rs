@@ -208,6 +208,12 @@ pub fn swing_30deg_s(t: f64) -> Vector3<f64> {
 /// target (with the worst error and the ball's angular radius, degrees) after the first second of the swing.
 pub fn standard_cases(ctl: &super::ControllerConfig) -> (StepFigures, f64, f64, f64) {
     let cfg = SimConfig::default();
+    // The controller is told this hardware's latency (a measurement goes one frame late and its
+    // command acts at once).
+    let ctl = &super::ControllerConfig {
+        latency_s: cfg.latency_frames as f64 / cfg.fps,
+        ..ctl.clone()
+    };
     let mut c = PointingController::new(ctl.clone());
     let step = step_figures(
         &run(&cfg, &mut c, still_ball(10.0), 2.0, (0.0, 0.0)),
@@ -297,20 +303,17 @@ mod sweep {
     #[test]
     #[ignore]
     fn grid() {
-        for kp in [6.0, 9.0, 12.0, 18.0, 24.0] {
-            for ki in [20.0, 40.0, 60.0, 90.0, 120.0] {
-                for lead in [0.0, 0.035, 0.07, 0.1] {
-                    let (f, on, _, _) = standard_cases(&ControllerConfig {
-                        kp,
-                        ki,
-                        lead_s: lead,
-                        ..Default::default()
-                    });
-                    println!(
-                        "kp {kp} ki {ki} lead {lead}: settle {:.3} over {:.3} on {on:.3}",
-                        f.settling_s, f.overshoot
-                    );
-                }
+        for jerk in [50.0, 100.0, 200.0, 400.0, 800.0, 1600.0, 3200.0] {
+            for noise in [0.01, 0.03, 0.1] {
+                let (f, on, worst, _) = standard_cases(&ControllerConfig {
+                    jerk_deg_s3: jerk,
+                    meas_noise_deg: noise,
+                    ..Default::default()
+                });
+                println!(
+                    "jerk {jerk} noise {noise}: settle {:.3} over {:.3} on {on:.3} worst {worst:.3}",
+                    f.settling_s, f.overshoot
+                );
             }
         }
     }
