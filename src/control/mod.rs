@@ -86,7 +86,7 @@ impl Default for ControllerConfig {
             latency_s: 0.04,
             servo_tau_s: 0.04,
             meas_noise_deg: 0.03,
-            jerk_deg_s3: 400.0,
+            jerk_deg_s3: 50.0,
             coast_s: 0.15,
             deadband_deg: 0.05,
             max_rate_deg_s: 240.0,

@@ -91,6 +91,10 @@ pub struct Figures {
     pub on_ball_all: f64,
     /// The angle between the beam and the ball's centre in the in-view frames once acquired.
     pub error_deg: Percentiles,
+    /// The detector's share of the error budget: the angle between the detected and the true ball
+    /// centre in the frames where the ball was found, degrees (the rest of `error_deg` is the loop's:
+    /// prediction, servo lag and the servo model's backlash).
+    pub detection_error_deg: Percentiles,
     /// In-view frames, once acquired, with the beam on something else.
     pub pointed_elsewhere: u64,
     /// Frames the loop called on target while the beam was not on the ball.
@@ -163,22 +167,15 @@ impl Figures {
         let held = acquired.map_or(&[][..], |i| &visible[i..]);
         self.on_ball_once_acquired = share(held);
         self.pointed_elsewhere = held.iter().filter(|t| !t.beam.on_ball).count() as u64;
-        let mut errs: Vec<f64> = held.iter().map(|t| t.beam.error_deg).collect();
-        errs.sort_by(f64::total_cmp);
-        let pct = |p: f64| {
-            let i = ((errs.len() as f64 - 1.0) * p).round().max(0.0) as usize;
-            errs.get(i).copied().unwrap_or(f64::NAN)
-        };
-        self.error_deg = Percentiles {
-            p50: pct(0.5),
-            p90: pct(0.9),
-            p99: pct(0.99),
-        };
+        self.error_deg = percentiles(held.iter().map(|t| t.beam.error_deg).collect());
         self.reacquire_frames = reacquisitions(f.truth);
     }
 
     /// The detections against the truth.
     fn detections(&mut self, f: &FlightRecord) {
+        let c = &f.scenario.camera;
+        let fx = crate::control::Intrinsics::c920(c.width, c.height).fx;
+        let mut found_deg = Vec::new();
         for rec in f.records {
             let Some(t) = f.truth.iter().find(|t| t.frame == rec.frame) else {
                 continue;
@@ -197,11 +194,14 @@ impl Figures {
                     let off = (x as f64 - bx).hypot(y as f64 - by);
                     if off > (MATCH_RADII * br).max(MIN_MATCH_PX) {
                         self.false_detections += 1;
+                    } else {
+                        found_deg.push((off / fx).atan().to_degrees());
                     }
                 }
                 _ => {}
             }
         }
+        self.detection_error_deg = percentiles(found_deg);
     }
 
     /// Servo wear: travel and reversals of the real gimbal angles.
@@ -222,6 +222,20 @@ impl Figures {
                 }
             }
         }
+    }
+}
+
+/// The 50th, 90th and 99th percentiles (NaN when empty).
+fn percentiles(mut v: Vec<f64>) -> Percentiles {
+    v.sort_by(f64::total_cmp);
+    let pct = |p: f64| {
+        let i = ((v.len() as f64 - 1.0) * p).round().max(0.0) as usize;
+        v.get(i).copied().unwrap_or(f64::NAN)
+    };
+    Percentiles {
+        p50: pct(0.5),
+        p90: pct(0.9),
+        p99: pct(0.99),
     }
 }
 
