@@ -7,9 +7,9 @@ use balltrack::config::Config;
 use balltrack::sim::figures::Figures;
 use balltrack::sim::{bundled_scenarios, flight_config, fly, Scenario};
 
-/// Measured 98 % over the shipped 8 s hover (and 97-99 % over its first 4 s); a working loop
-/// must keep at least this.
-const HOVER_ON_BALL: f64 = 0.85;
+/// Measured 100 % over the shipped 8 s hover and its first 4 s (seeds 5, 11, 77; the old PI law
+/// 98 %); a working loop must keep at least this.
+const HOVER_ON_BALL: f64 = 0.95;
 
 fn scenario(name: &str) -> Scenario {
     Scenario::load(&bundled_scenarios().join(format!("{name}.toml"))).unwrap()
@@ -22,6 +22,16 @@ fn fly_it(s: &Scenario) -> (Figures, tempfile::TempDir) {
     let out = fly(s, &cfg, &run_dir).unwrap();
     assert!(out.summary.parked, "{:?}", out.summary);
     (out.figures, dir)
+}
+
+/// Measured 98.3 % over the first 4 s of the shipped gusty flight (98.0-99.7 % over its full 10 s
+/// with seeds 5, 23, 77 and 101); the target is 95 %.
+const GUSTY_ON_BALL: f64 = 0.95;
+
+fn short_gusty() -> Scenario {
+    let mut s = scenario("gusty");
+    s.duration_s = 4.0;
+    s
 }
 
 fn short_hover() -> Scenario {
@@ -78,6 +88,32 @@ fn a_controller_that_does_not_move_or_a_servo_that_lags_fails_the_hover_figure()
     laggy.servo.backlash_deg = 1.5;
     let (f, _d) = fly_it(&laggy);
     assert!(f.on_ball_once_acquired < HOVER_ON_BALL, "{f:?}");
+}
+
+#[test]
+#[cfg_attr(
+    target_arch = "arm",
+    ignore = "renders every frame: minutes under qemu-arm; the virtual flight is a desktop tool and runs natively"
+)]
+fn at_30_deg_s_with_gusts_the_laser_stays_on_the_ball_and_a_law_blind_to_the_lags_loses_it() {
+    let (f, _d) = fly_it(&short_gusty());
+    eprintln!("{}", serde_json::to_string(&f).unwrap());
+    assert!(f.on_ball_once_acquired >= GUSTY_ON_BALL, "{f:?}");
+    assert!(f.time_to_on_target_s.is_some_and(|t| t <= 0.5), "{f:?}");
+    // The ball's angular radius is 0.46 deg at 15 m: the residual must be well inside it.
+    assert!(f.error_deg.p90 < 0.4, "{f:?}");
+    assert!(f.detection_error_deg.p90 < 0.1, "{f:?}");
+    assert_eq!(f.laser.logged_on_target_not_hit, 0, "{f:?}");
+    assert!(f.laser.logged_on_target >= 4, "{f:?}");
+    // Wear: measured 2 pan and 8 tilt reversals in these 4 s (the old law: 12 and 14 in 10 s).
+    assert!(f.servo_reversals.iter().all(|&n| n <= 20), "{f:?}");
+    // The same law told there is no camera latency and no servo lag chases the ball from behind.
+    let mut blind = short_gusty();
+    blind.duration_s = 2.0;
+    blind.controller.latency_s = 0.0;
+    blind.controller.servo_tau_s = 0.0;
+    let (f, _d) = fly_it(&blind);
+    assert!(f.on_ball_once_acquired < 0.5, "{f:?}");
 }
 
 #[test]

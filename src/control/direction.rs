@@ -23,7 +23,8 @@ fn angles(v: &Vector3<f64>) -> [f64; 2] {
 /// The direction seen at `in_camera_deg` (pan, tilt from the camera's axis) with the gimbal at
 /// `gimbal_deg`, as gimbal angles in the mount's frame, degrees.
 pub fn in_mount(gimbal_deg: [f64; 2], in_camera_deg: [f64; 2]) -> [f64; 2] {
-    let v = mount_from_gimbal(gimbal_deg[0], gimbal_deg[1]) * unit(in_camera_deg[0], in_camera_deg[1]);
+    let v =
+        mount_from_gimbal(gimbal_deg[0], gimbal_deg[1]) * unit(in_camera_deg[0], in_camera_deg[1]);
     angles(&v)
 }
 
@@ -39,7 +40,10 @@ mod tests {
         assert!(d[0].abs() < 1e-9 && (d[1] - 6.0).abs() < 1e-9, "{d:?}");
         // Seen on the axis, the ball is where the gimbal points.
         let d = in_mount([20.0, -15.0], [0.0, 0.0]);
-        assert!((d[0] - 20.0).abs() < 1e-9 && (d[1] + 15.0).abs() < 1e-9, "{d:?}");
+        assert!(
+            (d[0] - 20.0).abs() < 1e-9 && (d[1] + 15.0).abs() < 1e-9,
+            "{d:?}"
+        );
         // Pointing the gimbal at the composed direction puts the ball on the axis.
         let (g, c) = ([12.0, 8.0], [4.0, -3.0]);
         let d = in_mount(g, c);

@@ -142,7 +142,11 @@ impl AxisFilter {
             }
         }
         self.state = AxisState::from_array(x);
-        if !x.iter().chain(self.cov.iter().flatten()).all(|v| v.is_finite()) {
+        if !x
+            .iter()
+            .chain(self.cov.iter().flatten())
+            .all(|v| v.is_finite())
+        {
             *self = AxisFilter::seeded(z_deg, s);
             return true;
         }
@@ -230,7 +234,9 @@ impl DirectionEstimator {
     pub fn at(&self, t_s: f64) -> Option<[AxisState; 2]> {
         let dt = t_s - self.t_s;
         let dt = if dt.is_finite() { dt } else { 0.0 };
-        self.axes.as_ref().map(|a| a.each_ref().map(|f| f.state().ahead(dt)))
+        self.axes
+            .as_ref()
+            .map(|a| a.each_ref().map(|f| f.state().ahead(dt)))
     }
 
     /// The exposure time of the last measurement, s.
@@ -269,7 +275,10 @@ mod tests {
         assert!((s[1].rate_deg_s + 12.0).abs() < 1e-4, "{s:?}");
         // Predicted 0.1 s ahead it is where the ramp will be.
         let ahead = e.at(t + 0.1).unwrap();
-        assert!((ahead[0].pos_deg - ramp(t + 0.1)[0]).abs() < 1e-4, "{ahead:?}");
+        assert!(
+            (ahead[0].pos_deg - ramp(t + 0.1)[0]).abs() < 1e-4,
+            "{ahead:?}"
+        );
     }
 
     #[test]
@@ -304,7 +313,10 @@ mod tests {
         let s = run(Some(58));
         assert!((s.rate_deg_s - 30.0).abs() < 1e-4, "{s:?}");
         assert!((s.pos_deg - ramp(59.0 / 30.0)).abs() < 1e-6, "{s:?}");
-        assert_eq!(run(Some(58)).rate_deg_s.round(), run(None).rate_deg_s.round());
+        assert_eq!(
+            run(Some(58)).rate_deg_s.round(),
+            run(None).rate_deg_s.round()
+        );
     }
 
     #[test]
@@ -326,7 +338,10 @@ mod tests {
             }
         }
         let (est, meas) = ((est_sq / n_sq).sqrt(), (meas_sq / n_sq).sqrt());
-        assert!(est < 0.9 * meas, "estimate {est} deg rms, measurements {meas}");
+        assert!(
+            est < 0.9 * meas,
+            "estimate {est} deg rms, measurements {meas}"
+        );
         assert!(e.measure(10.0, [25.0, 0.0]), "a 15 degree jump re-seeds");
         assert_eq!(e.at(10.0).unwrap()[0].pos_deg, 25.0);
         assert_eq!(e.at(10.0).unwrap()[0].rate_deg_s, 0.0);

@@ -57,6 +57,22 @@ impl GimbalModel {
         }
     }
 
+    /// The angles at `t_s` if a command `cmd_deg` were to reach the servos at `cmd_t_s` (after the
+    /// last one), without issuing it.
+    pub fn angles_with(&self, cmd_t_s: f64, cmd_deg: [f64; 2], t_s: f64) -> [f64; 2] {
+        let last = self.segments.back().map_or(cmd_t_s, |s| s.t_s);
+        let cmd_t_s = cmd_t_s.max(last);
+        if t_s < cmd_t_s || !cmd_deg.iter().all(|v| v.is_finite()) {
+            return self.angles_at(t_s);
+        }
+        let seg = Segment {
+            t_s: cmd_t_s,
+            cmd_deg,
+            start_deg: self.angles_at(cmd_t_s),
+        };
+        self.follow(&seg, t_s)
+    }
+
     /// A command that reaches the servos at `t_s` (not before the last one: a command issued out
     /// of order replaces it from the last one's time). Non-finite values are ignored.
     pub fn command(&mut self, t_s: f64, cmd_deg: [f64; 2]) {
@@ -87,7 +103,10 @@ mod tests {
         g.command(0.1, [10.0, -5.0]);
         assert_eq!(g.angles_at(0.05), [0.0, 0.0]);
         let a = g.angles_at(0.14);
-        assert!((a[0] - 10.0 * (1.0 - (-1.0f64).exp())).abs() < 1e-9, "{a:?}");
+        assert!(
+            (a[0] - 10.0 * (1.0 - (-1.0f64).exp())).abs() < 1e-9,
+            "{a:?}"
+        );
         assert!((a[1] + 5.0 * (1.0 - (-1.0f64).exp())).abs() < 1e-9, "{a:?}");
         g.command(0.2, [0.0, 0.0]);
         let at_02 = 10.0 * (1.0 - (-2.5f64).exp());
@@ -95,7 +114,10 @@ mod tests {
         assert!((g.angles_at(0.24)[0] - at_02 * (-1.0f64).exp()).abs() < 1e-9);
         // Earlier times still give the first command's response.
         assert!((g.angles_at(0.14)[0] - a[0]).abs() < 1e-12);
-        g.command(0.3, [f64::NAN, 1.0]);
+        let with = g.angles_with(0.3, [5.0, 0.0], 0.34);
+        g.command(0.3, [5.0, 0.0]);
+        assert_eq!(with, g.angles_at(0.34));
+        g.command(0.4, [f64::NAN, 1.0]);
         assert!(g.angles_at(1.0).iter().all(|v| v.is_finite()));
     }
 }

@@ -337,10 +337,9 @@ impl PointingController {
     fn holds(&self, ball_deg: f64, dt: f64) -> bool {
         let c = &self.cfg;
         let arrives = self.t_s + c.latency_s;
-        let mut with_cmd = self.gimbal.clone();
-        with_cmd.command(arrives, [self.cmd.pan_deg, self.cmd.tilt_deg]);
+        let cmd = [self.cmd.pan_deg, self.cmd.tilt_deg];
         [arrives, arrives + dt].iter().all(|&t| {
-            let (Some(ball), g) = (self.est.at(t), with_cmd.angles_at(t)) else {
+            let (Some(ball), g) = (self.est.at(t), self.gimbal.angles_with(arrives, cmd, t)) else {
                 return false;
             };
             let dp = (ball[0].pos_deg - c.boresight_pan_deg - g[0]) * g[1].to_radians().cos();
