@@ -122,7 +122,8 @@ impl AxisFilter {
         let innov = z_deg - self.state.pos_deg;
         let var = self.cov[0][0] + r;
         let gate = (s.reseed_sigmas * var.sqrt()).max(s.reseed_min_deg);
-        if !(innov.abs() <= gate) || !(var > 0.0) {
+        let plausible = innov.abs() <= gate && var > 0.0;
+        if !plausible {
             *self = AxisFilter::seeded(z_deg, s);
             return true;
         }

@@ -393,6 +393,28 @@ mod tests {
     }
 
     #[test]
+    fn a_ball_tracked_to_the_limit_then_nan_input_never_drives_the_command_past_it() {
+        let cfg = ControllerConfig::default();
+        let mut c = PointingController::new(cfg.clone());
+        let i = Intrinsics::c920(640, 480);
+        // The ball runs right at 30 deg/s from 30 deg: the gimbal follows it to the 45 degree limit.
+        for k in 0..60 {
+            let ball = 30.0 + k as f64;
+            let (x, y) = i.pixel_from_angles(ball - c.command().pan_deg, 0.0);
+            let o = c.update(Some(BallSighting::new(x, y, 4.0)), &i, 1.0 / 30.0);
+            assert!(o.pan_deg <= cfg.pan_limits_deg.1, "{o:?}");
+        }
+        assert_eq!(c.command().pan_deg, cfg.pan_limits_deg.1);
+        for bad in [f64::NAN, f64::INFINITY, -f64::INFINITY] {
+            for dt in [1.0 / 30.0, bad] {
+                let o = c.update(Some(BallSighting::new(bad, bad, bad)), &i, dt);
+                assert!(o.pan_deg.is_finite() && o.tilt_deg.is_finite(), "{o:?}");
+                assert!(o.pan_deg <= cfg.pan_limits_deg.1 && !o.on_target, "{o:?}");
+            }
+        }
+    }
+
+    #[test]
     fn lost_ball_holds_then_returns_to_park_slowly() {
         let cfg = ControllerConfig::default();
         let mut c = PointingController::new(cfg.clone());
