@@ -276,14 +276,15 @@ fn the_watchdog_parks_a_stuck_loop_through_its_own_handles_and_the_loop_takes_ov
     cfg.pwm.watchdog_ms = 400;
     let src = ScriptedCamera::new(&sample_frames(12), &[Cue::Frame; 12]);
     let mut r = rig(&cfg, src, None);
-    let before = frames(&mut r.flight, 6);
+    // Eight frames (of the twelve scripted) take the pan well away from park whatever the law's gains.
+    let before = frames(&mut r.flight, 8);
     let (pan_park, _) = park_ns(&cfg);
     assert_ne!(r.pan.duty(), pan_park);
     // What the servo may move in one frame (the sample's 30 fps).
     let slew_deg = cfg.pan_servo.max_slew_deg_s / 30.0 + 1e-6;
     let from_park = |deg: f64| (deg - cfg.pan_servo.park_deg).abs();
     assert!(
-        from_park(before[5].pan_deg) > slew_deg,
+        from_park(before[7].pan_deg) > slew_deg,
         "premise: far from park"
     );
     assert!(
