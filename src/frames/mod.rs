@@ -6,6 +6,8 @@
 //! Every source yields [`Frame`]s in order; a frame that cannot be decoded is an `Err` item carrying its
 //! index and name, so the caller can count it, log it and go on.
 
+pub mod coefs;
+pub mod dct;
 pub mod jpeg;
 mod mjpeg;
 pub mod recording;

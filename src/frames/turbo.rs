@@ -4,6 +4,7 @@
 //! The `turbojpeg` crate wraps whole-frame decoding but not TurboJPEG's cropping region, so this module
 //! talks to `turbojpeg-sys` directly; all of the unsafe code of the project's decoding is here.
 
+use super::coefs::Coefficients;
 use super::jpeg::{ends_with_eoi, JpegError};
 use crate::vision::image::{Image, PixelFormat, Rect};
 use turbojpeg_sys as tj;
@@ -19,6 +20,9 @@ const UNCROPPED: tj::tjregion = tj::tjregion {
 /// A TurboJPEG decompressor and its scratch buffer, reused from frame to frame.
 pub struct TurboDecoder {
     handle: tj::tjhandle,
+    /// A transform handle for reading coefficients ([`TurboDecoder::read_coefficients`]), made on
+    /// first use.
+    transform: tj::tjhandle,
     scratch: Vec<u8>,
 }
 
@@ -28,8 +32,13 @@ unsafe impl Send for TurboDecoder {}
 
 impl Drop for TurboDecoder {
     fn drop(&mut self) {
-        // SAFETY: the handle came from tj3Init and is destroyed once.
-        unsafe { tj::tj3Destroy(self.handle) };
+        // SAFETY: the handles came from tj3Init and are destroyed once (tj3Destroy ignores null).
+        unsafe {
+            tj::tj3Destroy(self.handle);
+            if !self.transform.is_null() {
+                tj::tj3Destroy(self.transform);
+            }
+        }
     }
 }
 
@@ -46,14 +55,72 @@ impl TurboDecoder {
         }
         Ok(TurboDecoder {
             handle,
+            transform: std::ptr::null_mut(),
             scratch: Vec::new(),
         })
     }
 
     fn error(&self) -> JpegError {
-        // SAFETY: tj3GetErrorStr returns a NUL-terminated static or per-handle string.
-        let msg = unsafe { std::ffi::CStr::from_ptr(tj::tj3GetErrorStr(self.handle)) };
-        JpegError::Corrupt(msg.to_string_lossy().into_owned())
+        error_of(self.handle)
+    }
+
+    /// Entropy-decodes the whole frame once into `out` (its quantised DCT coefficients, every
+    /// component), by TurboJPEG's lossless transform with no operation and no output: its
+    /// `customFilter` is handed each row of blocks, which is copied into `out`'s reused stores.
+    /// With `keep` false the rows are not even copied (to measure the entropy decoding alone).
+    /// Restart markers, when the stream has them, are handled by the decoder as in any decode.
+    ///
+    /// # Errors
+    /// [`JpegError`] for empty, truncated or corrupt data, or a layout [`Coefficients`] does not
+    /// support (more than 3 components, sampling factors other than 1 and 2, 12-bit).
+    pub fn read_coefficients(
+        &mut self,
+        data: &[u8],
+        out: &mut Coefficients,
+        keep: bool,
+    ) -> Result<(usize, usize), JpegError> {
+        let (w, h, _) = self.header(data)?;
+        out.parse_header(data)?;
+        if (out.width, out.height) != (w, h) {
+            return Err(JpegError::Corrupt(format!(
+                "SOF says {}x{}, the decoder {w}x{h}",
+                out.width, out.height
+            )));
+        }
+        if self.transform.is_null() {
+            // SAFETY: plain constructor call; a null result is handled.
+            self.transform = unsafe { tj::tj3Init(tj::TJINIT_TJINIT_TRANSFORM as i32) };
+            if self.transform.is_null() {
+                return Err(JpegError::Corrupt("cannot initialise TurboJPEG".into()));
+            }
+        }
+        let xform = tj::tjtransform {
+            r: UNCROPPED,
+            op: tj::TJXOP_TJXOP_NONE as i32,
+            options: (tj::TJXOPT_NOOUTPUT | tj::TJXOPT_COPYNONE) as i32,
+            data: (out as *mut Coefficients).cast(),
+            customFilter: Some(if keep { store_rows } else { skip_rows }),
+        };
+        let mut dst: *mut u8 = std::ptr::null_mut();
+        let mut dst_size: tj::size_t = 0;
+        // SAFETY: data outlives the call; with TJXOPT_NOOUTPUT nothing is written to dst (the
+        // pointers must only be non-null); `xform.data` points at `out`, which the callback alone
+        // uses while the call runs, and `out` is not touched otherwise until it returns.
+        let rc = unsafe {
+            tj::tj3Transform(
+                self.transform,
+                data.as_ptr(),
+                data.len() as _,
+                1,
+                &mut dst,
+                &mut dst_size,
+                &xform,
+            )
+        };
+        if rc != 0 {
+            return Err(error_of(self.transform));
+        }
+        Ok((w, h))
     }
 
     /// Checks the frame's framing and parses its header: width, height and subsampling.
@@ -240,6 +307,51 @@ impl TurboDecoder {
     }
 }
 
+/// The transform's filter: copies one row of blocks into the [`Coefficients`] in `data`.
+unsafe extern "C" fn store_rows(
+    coeffs: *mut std::os::raw::c_short,
+    array: tj::tjregion,
+    _plane: tj::tjregion,
+    component: std::os::raw::c_int,
+    _transform_id: std::os::raw::c_int,
+    transform: *mut tj::tjtransform,
+) -> std::os::raw::c_int {
+    if coeffs.is_null() || transform.is_null() || array.w <= 0 || array.h != 8 || array.y < 0 {
+        return -1;
+    }
+    // SAFETY: libjpeg passes the transform given to tj3Transform, whose `data` is the
+    // `&mut Coefficients` of `read_coefficients`, alive and not otherwise used during the call;
+    // `coeffs` points at `array.w / 8` blocks of 64 coefficients (one JBLOCKROW).
+    unsafe {
+        let out = &mut *(*transform).data.cast::<Coefficients>();
+        let n = array.w as usize / 8 * 64;
+        let row = std::slice::from_raw_parts(coeffs as *const i16, n);
+        if out.store_row(component as usize, array.y as usize / 8, row) {
+            0
+        } else {
+            -1
+        }
+    }
+}
+
+/// A filter that keeps nothing (the entropy decoding alone, for measurements).
+unsafe extern "C" fn skip_rows(
+    _coeffs: *mut std::os::raw::c_short,
+    _array: tj::tjregion,
+    _plane: tj::tjregion,
+    _component: std::os::raw::c_int,
+    _transform_id: std::os::raw::c_int,
+    _transform: *mut tj::tjtransform,
+) -> std::os::raw::c_int {
+    0
+}
+
+fn error_of(handle: tj::tjhandle) -> JpegError {
+    // SAFETY: tj3GetErrorStr returns a NUL-terminated static or per-handle string.
+    let msg = unsafe { std::ffi::CStr::from_ptr(tj::tj3GetErrorStr(handle)) };
+    JpegError::Corrupt(msg.to_string_lossy().into_owned())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -398,5 +510,186 @@ mod tests {
             *b = 0x33;
         }
         let _ = d.decode_region(&garbage, None, &mut img); // an error or a damaged picture, never a crash
+    }
+}
+
+#[cfg(test)]
+mod coefficient_tests {
+    use super::*;
+
+    fn rgb(width: usize, height: usize) -> Image {
+        Image {
+            width,
+            height,
+            format: PixelFormat::Rgb24,
+            data: vec![0; width * height * 3],
+        }
+    }
+
+    /// The sample frame encoded again by libjpeg-turbo with the given subsampling and restart
+    /// interval (rows of MCUs; 0: no DRI marker).
+    fn encode(subsamp: tj::TJSAMP, restart_rows: i32) -> Vec<u8> {
+        let data = std::fs::read(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/tests/data/sunny_sample/frame_0005.jpg"
+        ))
+        .unwrap();
+        let mut d = TurboDecoder::new().unwrap();
+        let mut img = rgb(0, 0);
+        d.decode_region(&data, None, &mut img).unwrap();
+        // SAFETY: test-only encoder calls on a fresh handle; the output buffer is freed with tj3Free.
+        unsafe {
+            let h = tj::tj3Init(tj::TJINIT_TJINIT_COMPRESS as i32);
+            assert!(!h.is_null());
+            assert_eq!(
+                tj::tj3Set(h, tj::TJPARAM_TJPARAM_SUBSAMP as i32, subsamp as i32),
+                0
+            );
+            assert_eq!(tj::tj3Set(h, tj::TJPARAM_TJPARAM_QUALITY as i32, 90), 0);
+            assert_eq!(
+                tj::tj3Set(h, tj::TJPARAM_TJPARAM_RESTARTROWS as i32, restart_rows),
+                0
+            );
+            let mut buf: *mut u8 = std::ptr::null_mut();
+            let mut size: usize = 0;
+            let rc = tj::tj3Compress8(
+                h,
+                img.data.as_ptr(),
+                img.width as i32,
+                (img.width * 3) as i32,
+                img.height as i32,
+                tj::TJPF_TJPF_RGB,
+                &mut buf,
+                &mut size as *mut usize as _,
+            );
+            assert_eq!(rc, 0);
+            let out = std::slice::from_raw_parts(buf, size).to_vec();
+            tj::tj3Free(buf.cast());
+            tj::tj3Destroy(h);
+            out
+        }
+    }
+
+    fn has_dri(jpeg: &[u8]) -> bool {
+        jpeg.windows(2).any(|w| w == [0xFF, 0xDD])
+    }
+
+    /// Mean and largest absolute difference over every byte of two same-size images.
+    fn diff(a: &Image, b: &Image) -> (f64, i32) {
+        let mut sum = 0i64;
+        let mut worst = 0;
+        for (x, y) in a.data.iter().zip(&b.data) {
+            let d = (*x as i32 - *y as i32).abs();
+            sum += d as i64;
+            worst = worst.max(d);
+        }
+        (sum as f64 / a.data.len() as f64, worst)
+    }
+
+    /// Our inverse DCT of the coefficients against libjpeg-turbo's own full decode of the same
+    /// JPEG, for 4:4:4, 4:2:2 (the C920's MJPEG) and 4:2:0, with and without restart markers.
+    /// Tolerance: mean absolute difference 0.5 levels, none over 8 (libjpeg's integer IDCT and
+    /// its upsampling round differently; edges of saturated colour differ most).
+    #[test]
+    fn coefficient_idct_matches_libjpeg_full_decode_with_and_without_restarts() {
+        let mut d = TurboDecoder::new().unwrap();
+        for subsamp in [
+            tj::TJSAMP_TJSAMP_444,
+            tj::TJSAMP_TJSAMP_422,
+            tj::TJSAMP_TJSAMP_420,
+        ] {
+            let mut first: Option<Vec<i16>> = None;
+            for restart in [0, 1] {
+                let jpeg = encode(subsamp, restart);
+                assert_eq!(has_dri(&jpeg), restart > 0);
+                let mut want = rgb(0, 0);
+                d.decode_region(&jpeg, None, &mut want).unwrap();
+                let mut c = Coefficients::default();
+                assert_eq!(
+                    d.read_coefficients(&jpeg, &mut c, true).unwrap(),
+                    (720, 480)
+                );
+                let mut got = rgb(720, 480);
+                c.region_into(Rect::full(720, 480), &mut got).unwrap();
+                let (mean, worst) = diff(&want, &got);
+                assert!(
+                    mean <= 0.5 && worst <= 8,
+                    "subsampling {subsamp}, restart {restart}: mean {mean:.3}, worst {worst}"
+                );
+                // The same picture with and without restart markers: the same coefficients.
+                let all: Vec<i16> = c.comps.iter().flat_map(|k| k.coefs.clone()).collect();
+                match &first {
+                    None => first = Some(all),
+                    Some(f) => assert!(f == &all, "restart markers changed the coefficients"),
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_region_is_exactly_the_whole_inverse_there_and_nothing_else() {
+        let jpeg = encode(tj::TJSAMP_TJSAMP_422, 0);
+        let mut d = TurboDecoder::new().unwrap();
+        let mut c = Coefficients::default();
+        d.read_coefficients(&jpeg, &mut c, true).unwrap();
+        let mut whole = rgb(720, 480);
+        c.region_into(Rect::full(720, 480), &mut whole).unwrap();
+        let mut part = rgb(720, 480);
+        part.data.fill(7);
+        let r = Rect {
+            x: 301,
+            y: 99,
+            w: 91,
+            h: 71,
+        };
+        c.region_into(r, &mut part).unwrap();
+        for y in 0..480 {
+            for x in 0..720 {
+                let inside = x >= r.x && x < r.x + r.w && y >= r.y && y < r.y + r.h;
+                let want = if inside { whole.rgb(x, y) } else { [7, 7, 7] };
+                assert_eq!(part.rgb(x, y), want, "({x}, {y})");
+            }
+        }
+    }
+
+    #[test]
+    fn block_mean_copies_match_libjpeg_scaled_decodes() {
+        let mut d = TurboDecoder::new().unwrap();
+        for restart in [0, 2] {
+            let jpeg = encode(tj::TJSAMP_TJSAMP_422, restart);
+            let mut c = Coefficients::default();
+            d.read_coefficients(&jpeg, &mut c, true).unwrap();
+            for k in [2usize, 4, 8] {
+                let mut want = rgb(0, 0);
+                d.decode_scaled(&jpeg, k, &mut want).unwrap();
+                let mut got = rgb(0, 0);
+                c.copy_into(k, PixelFormat::Rgb24, &mut got).unwrap();
+                assert_eq!((got.width, got.height), (want.width, want.height));
+                let (mean, _) = diff(&want, &got);
+                assert!(mean <= 2.0, "1/{k}, restart {restart}: mean {mean:.3}");
+            }
+            assert!(c.copy_into(3, PixelFormat::Rgb24, &mut rgb(0, 0)).is_err());
+        }
+    }
+
+    #[test]
+    fn damaged_frames_are_errors_not_crashes() {
+        let mut d = TurboDecoder::new().unwrap();
+        let mut c = Coefficients::default();
+        assert!(d.read_coefficients(&[], &mut c, true).is_err());
+        let jpeg = encode(tj::TJSAMP_TJSAMP_422, 0);
+        assert!(d
+            .read_coefficients(&jpeg[..jpeg.len() / 2], &mut c, true)
+            .is_err());
+        let mut garbage = jpeg.clone();
+        for b in garbage.iter_mut().skip(900).step_by(7).take(3000) {
+            *b = 0x5A;
+        }
+        if d.read_coefficients(&garbage, &mut c, true).is_ok() {
+            let mut img = rgb(720, 480);
+            c.region_into(Rect::full(720, 480), &mut img).unwrap();
+        }
+        // A good frame after a bad one decodes again.
+        d.read_coefficients(&jpeg, &mut c, true).unwrap();
     }
 }
