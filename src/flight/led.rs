@@ -72,6 +72,11 @@ impl LedSyncer {
         self.zero_us
     }
 
+    /// Whether the watcher still wants frames (whole, not reduced-scale copies).
+    pub fn watching(&self) -> bool {
+        self.watcher.is_some()
+    }
+
     /// Takes a frame (captured at `t_us` on the frames' clock, seen at `now`).
     pub fn push(&mut self, t_us: i64, image: &Image, now: Timestamp, log: &LogQueue) {
         let Some(w) = self.watcher.as_mut() else {

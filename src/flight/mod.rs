@@ -410,7 +410,10 @@ where
         }
         self.heartbeat.beat(self.clock.now(), Stage::Capture);
         let FrameSize { width, height } = self.last_size;
-        src.set_region_hint(self.tracker.next_region(width, height));
+        // ACQUIRE may decode at a reduced scale, once the LED watcher no longer needs whole frames.
+        let whole_for_led = self.led.watching();
+        self.tracker
+            .hint_source(src.as_mut(), (width, height), !whole_for_led);
         match src.next_frame() {
             None => Ok(self.end_pass()),
             Some(Err(e)) => {
@@ -451,7 +454,11 @@ where
         }
         let dt = pass.frame_dt(frame.t_us);
         self.pass = Some(pass);
-        let (width, height) = (frame.image.width, frame.image.height);
+        let (width, height) = frame
+            .scaled
+            .map_or((frame.image.width, frame.image.height), |s| {
+                (s.width, s.height)
+            });
         self.last_size = FrameSize { width, height };
         self.led
             .push(frame.t_us, &frame.image, self.clock.now(), &self.log);
@@ -463,9 +470,12 @@ where
             .filter(|f| f.age_ms <= self.cfg.laser.max_age_ms && f.on_target && self.on_target);
         self.tracker
             .observe_range(fresh.map(|f| f.distance_mm as f64 / 1000.0));
-        let res = self
-            .tracker
-            .process_at(&frame.image, frame.valid, frame.t_us, &mut NoProbe);
+        let res = match self.source.as_deref_mut() {
+            Some(src) => self.tracker.process_frame(&frame, src, &mut NoProbe),
+            None => self
+                .tracker
+                .process_at(&frame.image, frame.valid, frame.t_us, &mut NoProbe),
+        };
         self.tables
             .forward(self.tracker.detector().take_wanted_corrections());
         self.heartbeat.beat(self.clock.now(), Stage::Control);

@@ -2,7 +2,8 @@
 //! side of it.
 
 use super::{TrackResult, TrackState, Tracker};
-use crate::vision::detect::{FullRes, Probe, Stage};
+use crate::frames::{Frame, FrameSource};
+use crate::vision::detect::{Detector, FullRes, Probe, Stage};
 use crate::vision::image::{Image, Rect};
 
 impl Tracker {
@@ -13,6 +14,49 @@ impl Tracker {
         self.det
             .acquire_searches_into(width.max(1), height.max(1), &mut searches);
         crate::vision::detect::Detector::scale_for(&searches)
+    }
+
+    /// Hints `src` for the frame after one of `width` x `height` (0 x 0: none yet, taken as
+    /// 1280 x 720): the tracker's region, or, in ACQUIRE with `allow_scale`, the scale its
+    /// whole-frame search can be decoded at. Reuses the tracker's search buffer: nothing is
+    /// allocated once it has grown.
+    pub fn hint_source(
+        &mut self,
+        src: &mut dyn FrameSource,
+        (width, height): (usize, usize),
+        allow_scale: bool,
+    ) {
+        let region = self.next_region(width, height);
+        src.set_region_hint(region);
+        let mut scale = 1;
+        if allow_scale && region.is_none() && self.state() == TrackState::Acquire {
+            let (w, h) = if width == 0 || height == 0 {
+                (1280, 720)
+            } else {
+                (width, height)
+            };
+            let mut searches = std::mem::take(&mut self.searches);
+            self.det.acquire_searches_into(w, h, &mut searches);
+            scale = Detector::scale_for(&searches);
+            self.searches = searches;
+        }
+        src.set_scale_hint(scale);
+    }
+
+    /// One frame of `src`: [`Tracker::process_scaled_at`] when it was decoded at a reduced scale,
+    /// [`Tracker::process_at`] otherwise.
+    pub fn process_frame(
+        &mut self,
+        frame: &Frame,
+        src: &mut dyn FrameSource,
+        probe: &mut dyn Probe,
+    ) -> TrackResult {
+        match (frame.scaled, src.full_res()) {
+            (Some(s), Some(full)) => {
+                self.process_scaled_at(&frame.image, s.scale, full, frame.t_us, probe)
+            }
+            _ => self.process_at(&frame.image, frame.valid, frame.t_us, probe),
+        }
     }
 
     /// [`Tracker::process_at`] for a frame decoded at 1/`scale` (`copy`), whose full resolution
