@@ -29,8 +29,8 @@ struct AtScale {
     scale: usize,
     /// A recycled buffer for the reduced-scale copies.
     spare_copy: Option<Image>,
-    /// The last reduced-scale frame's DCT coefficients (one entropy decode per frame).
-    coefs: super::coefs::Coefficients,
+    /// The last reduced-scale frame's payload.
+    payload: Vec<u8>,
     /// Its full-resolution buffer.
     full: Image,
 }
@@ -59,7 +59,7 @@ impl MjpegDecoder {
             at_scale: AtScale {
                 scale: 1,
                 spare_copy: None,
-                coefs: super::coefs::Coefficients::default(),
+                payload: Vec::new(),
                 full: empty_rgb(),
             },
         }
@@ -69,7 +69,7 @@ impl MjpegDecoder {
     pub fn describe(&self) -> &'static str {
         #[cfg(feature = "turbojpeg")]
         if self.turbo.is_some() {
-            return "libjpeg-turbo: TRACK decodes its window; ACQUIRE entropy-decodes once to DCT coefficients, searches their block means, inverse-transforms its candidates' blocks";
+            return "libjpeg-turbo: TRACK decodes its window, ACQUIRE a DCT-scaled frame and its candidates' regions";
         }
         "zune-jpeg: whole frames"
     }
@@ -88,13 +88,10 @@ impl MjpegDecoder {
             if region.is_none() && a.scale > 1 {
                 let mut copy = a.spare_copy.take().unwrap_or_else(empty_rgb);
                 let (width, height) = t
-                    .read_coefficients(payload, &mut a.coefs, true)
-                    .and_then(|size| {
-                        a.coefs
-                            .copy_into(a.scale, PixelFormat::Rgb24, &mut copy)
-                            .map(|_| size)
-                    })
+                    .decode_scaled(payload, a.scale, &mut copy)
                     .map_err(|e| e.to_string())?;
+                a.payload.clear();
+                a.payload.extend_from_slice(payload);
                 if a.full.width != width || a.full.height != height {
                     a.full = Image {
                         width,
@@ -170,13 +167,12 @@ impl crate::vision::detect::FullRes for MjpegDecoder {
     }
 
     fn decode_regions(&mut self, regions: &[Rect]) -> Result<(), String> {
-        if self.scaled.is_none() {
+        let (Some(t), Some(_)) = (self.turbo.as_mut(), self.scaled) else {
             return Err("the last frame was not decoded at a reduced scale".into());
-        }
+        };
         let a = &mut self.at_scale;
         for r in regions {
-            a.coefs
-                .region_into(*r, &mut a.full)
+            t.decode_region(&a.payload, Some(*r), &mut a.full)
                 .map_err(|e| e.to_string())?;
         }
         Ok(())
