@@ -73,6 +73,8 @@ impl Basis {
     /// # Panics
     /// Never for `out.len() >= (N - 1) * stride + N`; shorter `out` is an indexing panic, which
     /// callers rule out by sizing their planes from the block counts.
+    // Index loops over the fixed 8-wide rows: the form the compiler vectorises.
+    #[allow(clippy::needless_range_loop)]
     pub fn block<const N: usize>(
         &self,
         coefs: &[i16; 64],

@@ -528,6 +528,8 @@ mod coefficient_tests {
 
     /// The sample frame encoded again by libjpeg-turbo with the given subsampling and restart
     /// interval (rows of MCUs; 0: no DRI marker).
+    // The TJSAMP enum's integer type differs between targets; the casts are for the other one.
+    #[allow(clippy::unnecessary_cast)]
     fn encode(subsamp: tj::TJSAMP, restart_rows: i32) -> Vec<u8> {
         let data = std::fs::read(concat!(
             env!("CARGO_MANIFEST_DIR"),
