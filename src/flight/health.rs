@@ -26,6 +26,10 @@ pub struct Health {
     pub pwm_errors: AtomicU64,
     /// Log writes that failed (a full disk).
     pub log_errors: AtomicU64,
+    /// Messages in the log queue now: queued by the loop, not yet taken by the log writer.
+    pub log_queued: AtomicU64,
+    /// Frames the camera's driver dropped (gaps in its sequence numbers), as the capture counts them.
+    pub camera_gaps: AtomicU64,
     /// Set by the watchdog when it parked the servos, cleared by the loop when it takes over again.
     pub watchdog_parked: AtomicBool,
 }

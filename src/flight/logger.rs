@@ -8,6 +8,7 @@ use crate::config::LogConfig;
 use crate::telemetry::{LogFormat, RotatingLog};
 use gimbal::clock::Clock;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::Ordering;
 use std::sync::mpsc::{sync_channel, Receiver, RecvTimeoutError, SyncSender, TrySendError};
 use std::sync::Arc;
 use std::thread::JoinHandle;
@@ -73,14 +74,18 @@ pub struct LogQueue {
 impl LogQueue {
     /// Queues a message without waiting; counts it as dropped when the queue is full.
     pub fn send(&self, m: LogMsg) {
+        Health::count(&self.health.log_queued);
         if let Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) = self.tx.try_send(m) {
+            self.health.log_queued.fetch_sub(1, Ordering::Relaxed);
             Health::count(&self.health.log_dropped);
         }
     }
 
     /// Queues a message that must not be dropped, waiting for room.
     pub fn send_blocking(&self, m: LogMsg) {
+        Health::count(&self.health.log_queued);
         if self.tx.send(m).is_err() {
+            self.health.log_queued.fetch_sub(1, Ordering::Relaxed);
             Health::count(&self.health.log_dropped);
         }
     }
@@ -100,7 +105,9 @@ pub fn spawn<C: Clock + 'static>(
         if let Some(mut sinks) = Sinks::open(&settings, &h) {
             sinks.drain(rx, settings.flush, &clock);
         } else {
-            for _ in rx {}
+            for _ in rx {
+                h.log_queued.fetch_sub(1, Ordering::Relaxed);
+            }
         }
     });
     (LogQueue { tx, health }, thread)
@@ -143,7 +150,11 @@ impl Sinks {
     fn drain<C: Clock>(&mut self, rx: Receiver<LogMsg>, flush: Duration, clock: &C) {
         let mut last_sync = clock.now();
         loop {
-            match rx.recv_timeout(flush) {
+            let msg = rx.recv_timeout(flush);
+            if msg.is_ok() {
+                self.health.log_queued.fetch_sub(1, Ordering::Relaxed);
+            }
+            match msg {
                 Ok(LogMsg::Frame(f)) => write_all(&mut self.frames, &f, &self.health),
                 Ok(LogMsg::Laser(l)) => write_all(&mut self.laser, &l, &self.health),
                 Ok(LogMsg::Sync {
@@ -220,6 +231,7 @@ mod tests {
             q.send(sync());
         }
         assert_eq!(Health::get(&health.log_dropped), 3);
+        assert_eq!(Health::get(&health.log_queued), 2, "the queue's depth");
         assert_eq!(rx.try_iter().count(), 2, "the first two queued");
         drop(rx);
         q.send_blocking(sync());

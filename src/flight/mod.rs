@@ -411,7 +411,11 @@ where
         self.heartbeat.beat(self.clock.now(), Stage::Capture);
         let FrameSize { width, height } = self.last_size;
         src.set_region_hint(self.tracker.next_region(width, height));
-        match src.next_frame() {
+        let item = src.next_frame();
+        if let Some(c) = src.capture_stats() {
+            self.health.camera_gaps.store(c.dropped, Ordering::Relaxed);
+        }
+        match item {
             None => Ok(self.end_pass()),
             Some(Err(e)) => {
                 Health::count(&self.health.skipped);

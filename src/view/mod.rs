@@ -1,8 +1,9 @@
 //! The web view: what the tracker sees, in a browser on the field (issue 22). Not to be confused
 //! with [`crate::live`], which is the live *camera* as a frame source.
 //!
-//! `[live] enabled = true` in `run`'s config starts a small HTTP server ([`server`], tiny_http, no
-//! async runtime) on a thread of the lowest priority. It serves one self-contained page
+//! `[live] enabled = true` in `run`'s config starts a small HTTP server ([`server`]: std sockets
+//! and `poll(2)`, no async runtime, no HTTP crate) on threads of the lowest priority, with limits on
+//! connections and their time ([`conns`]) so that one client cannot starve the others. It serves one self-contained page
 //! (`page.html`, embedded in the binary), `/status` (JSON, [`status`]) and `/snapshot.jpg`
 //! ([`snapshot`]). It is read-only: nothing it serves moves a servo or fires the laser.
 //!
@@ -23,6 +24,9 @@
 //! * `503 too many viewers`: `[live] max_viewers` pages are already open (a closed page frees its
 //!   place after [`server::VIEWER_IDLE`]).
 
+pub mod answer;
+pub mod conns;
+pub mod http;
 pub mod publish;
 pub mod route;
 pub mod server;

@@ -1,10 +1,12 @@
 //! `/snapshot.jpg`: the last frame copied for a viewer as a JPEG. A camera's MJPEG frame is sent as
 //! it arrived; decoded pixels (YUYV from the camera, a replayed recording) are scaled down by
 //! [`SCALE`] and encoded here, on the server's low-priority thread, once per frame copied: at most
-//! once per [`MIN_FRAME_INTERVAL`] however many viewers ask.
+//! once per [`MIN_FRAME_INTERVAL`] however many viewers ask. When only part of a frame was decoded
+//! (the search window of an MJPEG frame decoded by libjpeg-turbo), the rest of the buffer holds an
+//! older frame's pixels: those are not shown but painted [`STALE`] grey (the page says why).
 
 use super::publish::{FrameCopy, PixelKind};
-use crate::vision::image::PixelFormat;
+use crate::vision::image::{PixelFormat, Rect};
 use crate::vision::lut::ColourSpace;
 use std::time::Duration;
 
@@ -13,6 +15,8 @@ pub const SCALE: usize = 2;
 /// The loop is asked for a frame at most this often, whatever the number of viewers (a few per
 /// second is all a page needs).
 pub const MIN_FRAME_INTERVAL: Duration = Duration::from_millis(200);
+/// The colour of pixels not decoded this frame.
+pub const STALE: [u8; 3] = [48, 48, 48];
 /// JPEG quality of the encoded frames.
 const QUALITY: u8 = 70;
 
@@ -43,7 +47,7 @@ pub fn jpeg_into(copy: &FrameCopy, out: &mut Jpeg) -> Result<(), String> {
         PixelKind::Raw(format) => {
             out.forwarded = false;
             let (w, h) = (copy.latest.width, copy.latest.height);
-            let rgb = scaled_rgb(&copy.data, w, h, format)?;
+            let rgb = scaled_rgb(&copy.data, w, h, format, copy.valid)?;
             let mut enc =
                 image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out.bytes, QUALITY);
             enc.encode(
@@ -57,8 +61,15 @@ pub fn jpeg_into(copy: &FrameCopy, out: &mut Jpeg) -> Result<(), String> {
     }
 }
 
-/// RGB at 1/[`SCALE`] size (every SCALE-th pixel of every SCALE-th row).
-fn scaled_rgb(data: &[u8], w: usize, h: usize, format: PixelFormat) -> Result<Vec<u8>, String> {
+/// RGB at 1/[`SCALE`] size (every SCALE-th pixel of every SCALE-th row); outside `valid` (when
+/// given), [`STALE`].
+fn scaled_rgb(
+    data: &[u8],
+    w: usize,
+    h: usize,
+    format: PixelFormat,
+    valid: Option<Rect>,
+) -> Result<Vec<u8>, String> {
     let row = format.row_bytes(w);
     if w < SCALE || h < SCALE || data.len() < row * h {
         return Err(format!(
@@ -72,7 +83,12 @@ fn scaled_rgb(data: &[u8], w: usize, h: usize, format: PixelFormat) -> Result<Ve
     for oy in 0..oh {
         let line = &data[oy * SCALE * row..][..row];
         for ox in 0..ow {
-            let c = channels(line, ox * SCALE, format);
+            let (x, y) = (ox * SCALE, oy * SCALE);
+            if valid.is_some_and(|v| x < v.x || x >= v.x + v.w || y < v.y || y >= v.y + v.h) {
+                rgb.extend(STALE);
+                continue;
+            }
+            let c = channels(line, x, format);
             rgb.extend(rgb_of(space, c));
         }
     }
@@ -102,7 +118,6 @@ fn rgb_of(space: ColourSpace, c: [u8; 3]) -> [u8; 3] {
 mod tests {
     use super::*;
     use crate::view::publish::{FrameCopy, Latest, SyncState};
-    use crate::vision::image::Rect;
 
     fn copy(kind: PixelKind, w: usize, h: usize, data: Vec<u8>) -> FrameCopy {
         let record = crate::flight::record::FrameRecord::new(&crate::view::status::tests::facts());
@@ -150,6 +165,43 @@ mod tests {
         for (a, b) in p.iter().zip(want) {
             assert!((*a as i32 - b as i32).abs() <= 6, "{p:?} vs {want:?}");
         }
+    }
+
+    #[test]
+    fn pixels_outside_the_part_decoded_this_frame_are_not_shown_but_marked_stale() {
+        // A 720x480 frame whose buffer is pink from an older frame, with this frame's grey
+        // decoded only in the search window, as a window decode of MJPEG leaves it.
+        let (w, h) = (720, 480);
+        let win = Rect {
+            x: 300,
+            y: 100,
+            w: 160,
+            h: 120,
+        };
+        let mut data = Vec::with_capacity(w * h * 3);
+        for y in 0..h {
+            for x in 0..w {
+                let inside = x >= win.x && x < win.x + win.w && y >= win.y && y < win.y + win.h;
+                // YCbCr (full range): pink outside, mid grey inside.
+                data.extend(if inside {
+                    [128, 128, 128]
+                } else {
+                    [120, 150, 200]
+                });
+            }
+        }
+        let mut c = copy(PixelKind::Raw(PixelFormat::YCbCr24), w, h, data);
+        c.valid = Some(win);
+        let mut out = Jpeg::default();
+        jpeg_into(&c, &mut out).unwrap();
+        let img = image::load_from_memory(&out.bytes).unwrap().to_rgb8();
+        let near = |p: [u8; 3], q: [u8; 3]| p.iter().zip(q).all(|(a, b)| a.abs_diff(b) <= 8);
+        for (x, y) in [(10, 10), (340, 20), (100, 200), (350, 230)] {
+            let p = img.get_pixel(x, y).0;
+            assert!(near(p, STALE), "({x}, {y}) outside the window: {p:?}");
+        }
+        let inside = img.get_pixel(190, 80).0;
+        assert!(near(inside, [128, 128, 128]), "inside: {inside:?}");
     }
 
     #[test]

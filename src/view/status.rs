@@ -6,8 +6,8 @@ use crate::flight::health::Health;
 use crate::vision::image::Rect;
 use serde_json::{json, Value};
 
-/// Figures the server measures itself (not the loop).
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+/// Figures the server measures or reads itself (not the loop).
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct Measured {
     /// Frames processed per second over the last second.
     pub fps: f64,
@@ -17,6 +17,8 @@ pub struct Measured {
     pub disk_free_mb: Option<u64>,
     /// Its size, MB.
     pub disk_total_mb: Option<u64>,
+    /// The LED sync's result as the run wrote it (`sync.json`), once it is decided.
+    pub led_sync: Option<Value>,
 }
 
 /// The server's own counters.
@@ -38,6 +40,14 @@ pub struct ViewCounters {
     pub slot_busy: u64,
     /// Snapshots encoded here (decoded frames; camera JPEGs are forwarded).
     pub encoded: u64,
+    /// Connections accepted.
+    pub connections: u64,
+    /// Connections waiting for their request head now.
+    pub waiting: u64,
+    /// Connections closed unanswered (too many waiting) or answered 503 (every thread busy).
+    pub shed: u64,
+    /// Clients cut for being idle or slow.
+    pub timed_out: u64,
 }
 
 /// The log queue's figures (the loop drops a record rather than wait for a slow disk).
@@ -47,7 +57,8 @@ pub struct LogFigures {
     pub capacity: usize,
 }
 
-fn rect(r: Rect) -> Value {
+/// A rectangle as `[x, y, w, h]`, px.
+pub fn rect(r: Rect) -> Value {
     json!([r.x, r.y, r.w, r.h])
 }
 
@@ -101,13 +112,15 @@ pub fn status_value(
             "dropped_frames": g(&h.skipped), "distances": g(&h.distances),
             "laser_errors": g(&h.laser_errors), "pwm_errors": g(&h.pwm_errors),
             "log_dropped": g(&h.log_dropped), "log_errors": g(&h.log_errors),
-            "log_queue_capacity": log.capacity,
+            "log_queued": g(&h.log_queued), "log_queue_capacity": log.capacity,
+            "camera_gaps": g(&h.camera_gaps), "led_sync": m.led_sync,
             "disk_free_mb": m.disk_free_mb, "disk_total_mb": m.disk_total_mb,
         },
         "view": {
             "viewers": v.viewers, "max_viewers": v.max_viewers, "bad_requests": v.bad_requests,
             "refused": v.refused, "client_gone": v.client_gone, "frames_copied": v.frames_copied,
-            "slot_busy": v.slot_busy, "encoded": v.encoded,
+            "slot_busy": v.slot_busy, "encoded": v.encoded, "connections": v.connections,
+            "waiting": v.waiting, "shed": v.shed, "timed_out": v.timed_out,
         },
     })
 }
@@ -207,11 +220,14 @@ pub(crate) mod tests {
         let h = Health::default();
         Health::count(&h.frames);
         Health::count(&h.skipped);
+        h.log_queued.store(3, std::sync::atomic::Ordering::Relaxed);
+        h.camera_gaps.store(5, std::sync::atomic::Ordering::Relaxed);
         let m = Measured {
             fps: 29.97,
             cpu_percent: 41.4,
             disk_free_mb: Some(900),
             disk_total_mb: Some(3600),
+            led_sync: Some(json!({"led_roi": [4, 4, 8, 8], "led_frame": 12})),
         };
         let v = ViewCounters {
             viewers: 1,
@@ -247,6 +263,14 @@ pub(crate) mod tests {
         );
         assert_eq!(s["health"]["disk_free_mb"], 900);
         assert_eq!(s["health"]["log_queue_capacity"], 256);
+        assert_eq!(
+            (
+                s["health"]["log_queued"].clone(),
+                s["health"]["camera_gaps"].clone()
+            ),
+            (json!(3), json!(5))
+        );
+        assert_eq!(s["health"]["led_sync"]["led_roi"], json!([4, 4, 8, 8]));
         assert_eq!(s["view"]["bad_requests"], 2);
     }
 

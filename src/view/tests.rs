@@ -1,7 +1,7 @@
 //! The web view in-process: the flight loop on fakes (a mock MJPEG camera, mock PWM outputs, a
 //! manual clock) with the server on 127.0.0.1:0, and the server's limits on a slot filled by hand.
 
-use super::server::Sources;
+use super::server::{self, Sources};
 use super::*;
 use crate::config::{Config, LaserMode};
 use crate::flight::health::Health;
@@ -250,4 +250,70 @@ fn a_port_in_use_is_a_clear_error_naming_the_key() {
         msg.starts_with("live.listen 127.0.0.1:") && msg.to_lowercase().contains("in use"),
         "{msg}"
     );
+}
+
+/// A GET that must be answered within `bound`: its status code and how long it took.
+fn timed_get(addr: SocketAddr, path: &str, bound: Duration) -> (u16, Duration) {
+    let t0 = std::time::Instant::now();
+    let mut c = TcpStream::connect(addr).unwrap();
+    c.set_read_timeout(Some(bound)).unwrap();
+    write!(c, "GET {path} HTTP/1.1\r\nHost: t\r\n\r\n").unwrap();
+    let mut raw = Vec::new();
+    let _ = c.read_to_end(&mut raw);
+    let code = String::from_utf8_lossy(&raw)
+        .split(' ')
+        .nth(1)
+        .and_then(|c| c.parse().ok())
+        .unwrap_or(0);
+    (code, t0.elapsed())
+}
+
+#[test]
+fn status_answers_within_a_bound_while_a_client_holds_100_connections_and_idle_ones_are_cut() {
+    let cfg = config();
+    let dir = tempfile::tempdir().unwrap();
+    let publisher = filled_slot(&cfg);
+    let sources = Sources {
+        health: Arc::default(),
+        log_dir: dir.path().into(),
+        log_queue: 8,
+    };
+    let server = ViewServer::start(&cfg.live, &publisher, sources).unwrap();
+    let addr = server.addr();
+    // The flood: 100 connections held open, a third sending nothing, a third a snapshot request
+    // never read, a third half a request head and then nothing.
+    let mut held = Vec::new();
+    for i in 0..100 {
+        let mut c = TcpStream::connect(addr).unwrap();
+        match i % 3 {
+            0 => {}
+            1 => write!(c, "GET /snapshot.jpg HTTP/1.1\r\nHost: x\r\n\r\n").unwrap(),
+            _ => write!(c, "GET /status HTTP/1.1\r\nHo").unwrap(),
+        }
+        held.push(c);
+    }
+    // During the flood (the connections still held), status answers, each within the bound.
+    let bound = Duration::from_millis(1000);
+    let t0 = std::time::Instant::now();
+    let mut worst = Duration::ZERO;
+    while t0.elapsed() < server::HEAD_TIMEOUT + Duration::from_millis(1500) {
+        let (code, took) = timed_get(addr, "/status", bound);
+        assert_eq!(code, 200, "status during the flood, after {took:?}");
+        worst = worst.max(took);
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    assert!(worst < bound, "the slowest status took {worst:?}");
+    let (_, _, body) = get(addr, "/status");
+    let st: serde_json::Value = serde_json::from_slice(&body).unwrap();
+    let v = &st["view"];
+    assert!(v["connections"].as_u64() >= Some(100), "{st}");
+    // Past the connections allowed to wait, the oldest were closed; the idle and half-sent ones
+    // left were cut when their time was up.
+    assert!(v["shed"].as_u64() > Some(0), "{st}");
+    assert!(v["timed_out"].as_u64() > Some(0), "{st}");
+    assert!(
+        v["waiting"].as_u64() <= Some(server::limits(cfg.live.max_viewers).0.pending as u64),
+        "{st}"
+    );
+    drop(held);
 }
