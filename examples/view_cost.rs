@@ -1,11 +1,14 @@
-//! What the web view costs the flight loop, per frame: `view_cost RECORDING off|idle|viewer FRAMES`.
+//! What the web view costs the flight loop, per frame: `view_cost RECORDING off|idle|viewer|viewers4
+//! FRAMES`.
 //!
 //! Runs the flight loop on a recording played as a camera (the fake device: MJPEG frames keep their
 //! bytes, YUYV frames are raw), on mock servos and no laser, and brackets each `step()` with the
 //! qemu instruction counter's markers (`scripts/view-cost.sh` runs it under `qemu-arm -cpu
 //! cortex-a8`). Modes: `off` (no view), `idle` (the view on, nobody watching), `viewer` (one page:
 //! every 7th frame, about 4 a second at 30 fps, a snapshot is asked for and the server's work for
-//! it, the JPEG and the status JSON, is done inside the same bracket, as it shares the one core).
+//! it, the JPEG and the status JSON, is done inside the same bracket, as it shares the one core;
+//! `viewers4`: four pages, which the server serves from the same one frame copy and JPEG, with four
+//! status JSONs and four copies of the JPEG's bytes).
 //! A camera never ends, so it stops after FRAMES frames. Prints one letter per bracket, in order (`F` a frame, `-` anything else), for matching the counter's
 //! log.
 
@@ -63,21 +66,30 @@ fn flight(dir: PathBuf, run_dir: PathBuf) -> (Flight<MockPwm, ManualClock>, Conf
     (Flight::new(parts, &cfg).unwrap(), cfg)
 }
 
-/// The server's work for one snapshot and one status, done here.
-fn serve_once(publisher: &Publisher, jpeg: &mut Jpeg, health: &balltrack::flight::health::Health) {
+/// The server's work for `pages` pages asking for a snapshot and a status, done here: one JPEG
+/// (made once per frame however many ask), then per page its bytes and a status.
+fn serve_once(
+    publisher: &Publisher,
+    jpeg: &mut Jpeg,
+    health: &balltrack::flight::health::Health,
+    pages: usize,
+) {
     let shared = publisher.shared();
     if let Some(copy) = shared.frame.lock().unwrap().as_ref() {
         jpeg_into(copy, jpeg).unwrap();
     }
-    let latest = shared.latest.lock().unwrap().clone();
-    let s = status_value(
-        latest.as_ref(),
-        health,
-        &Measured::default(),
-        LogFigures::default(),
-        &ViewCounters::default(),
-    );
-    std::hint::black_box(s.to_string());
+    for _ in 0..pages {
+        std::hint::black_box(jpeg.bytes.clone());
+        let latest = shared.latest.lock().unwrap().clone();
+        let s = status_value(
+            latest.as_ref(),
+            health,
+            &Measured::default(),
+            LogFigures::default(),
+            &ViewCounters::default(),
+        );
+        std::hint::black_box(s.to_string());
+    }
 }
 
 fn main() {
@@ -87,7 +99,7 @@ fn main() {
         args.next(),
         args.next().map(|n| n.parse::<u64>()),
     ) else {
-        eprintln!("usage: view_cost RECORDING off|idle|viewer FRAMES");
+        eprintln!("usage: view_cost RECORDING off|idle|viewer|viewers4 FRAMES");
         std::process::exit(2);
     };
     let run_dir = std::env::temp_dir().join(format!("view-cost-{}", std::process::id()));
@@ -97,10 +109,15 @@ fn main() {
     let publisher = Publisher::new(&cfg.sync);
     let mut f = match mode.as_str() {
         "off" => f,
-        "idle" | "viewer" => f.with_view(publisher.clone()),
-        other => panic!("mode {other}: off, idle or viewer"),
+        "idle" | "viewer" | "viewers4" => f.with_view(publisher.clone()),
+        other => panic!("mode {other}: off, idle, viewer or viewers4"),
     };
-    let viewer = mode == "viewer";
+    let pages = match mode.as_str() {
+        "viewer" => 1,
+        "viewers4" => 4,
+        _ => 0,
+    };
+    let viewer = pages > 0;
     let (mut frames, mut jpeg, mut kinds) = (0u64, Jpeg::default(), String::new());
     while frames < limit {
         let asks = viewer && frames % VIEWER_EVERY == 0;
@@ -113,7 +130,7 @@ fn main() {
         }
         let step = f.step().unwrap();
         if asks {
-            serve_once(&publisher, &mut jpeg, &health);
+            serve_once(&publisher, &mut jpeg, &health, pages);
         }
         roi::stop();
         kinds.push(if matches!(step, Step::Frame(_)) {

@@ -1,160 +1,17 @@
 //! The web view end to end: `balltrack run` on the bundled recording with the fake sysfs PWM tree
 //! and the UT390B simulator, `[live]` on at 127.0.0.1:0. Plain HTTP first (status, snapshot, bad
-//! requests, a client that opens 100 connections), then the page in a real headless Chromium.
+//! requests), then the page in a real headless Chromium. The load (4 pages, a 100-connection
+//! client) is `tests/view_load.rs`.
 
 mod common;
-use common::s;
-use gimbal::pwm::fake;
-use gimbal::rangefinder::sim::{SimSettings, Simulator};
-use std::io::{BufRead, BufReader, Read, Write};
-use std::net::{SocketAddr, TcpStream};
+mod view_run;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Stdio};
-use std::sync::mpsc::{channel, Receiver};
-use std::time::{Duration, Instant};
-
-/// A run of `balltrack run` with the view on, its stderr read in the background (a full pipe would
-/// stall the run), and the laser simulator it talks to.
-struct ViewRun {
-    /// One run at a time: the server runs at nice 19, and runs of parallel tests (their loops,
-    /// Chromium) beside it would starve it on a small machine.
-    _one_at_a_time: std::sync::MutexGuard<'static, ()>,
-    child: Child,
-    addr: SocketAddr,
-    _sim: Simulator,
-    stderr: Receiver<String>,
-    dir: tempfile::TempDir,
-}
-
-impl Drop for ViewRun {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-        if std::thread::panicking() {
-            // What the run said, to see why.
-            let said: Vec<String> = self.stderr.try_iter().collect();
-            eprintln!("run's stderr:\n{}", said.join("\n"));
-        }
-    }
-}
-
-static ONE_RUN: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
-fn start_run(max_viewers: usize) -> ViewRun {
-    let one = ONE_RUN.lock().unwrap_or_else(|e| e.into_inner());
-    let dir = tempfile::tempdir().unwrap();
-    let root = dir.path().join("sys");
-    fake::beaglebone(&root, fake::Naming::Beagle).unwrap();
-    let sim = Simulator::start(SimSettings {
-        single_delay: Duration::from_millis(30),
-        ..Default::default()
-    })
-    .unwrap();
-    let cfg = format!(
-        "[camera]\ninput = \"{}\"\nrealtime = true\nloops = 0\n\n[pwm]\nroot = \"{}\"\n\n[laser]\nport = \"{}\"\nmode = \"single\"\ngate_on_target = false\nshot_timeout_ms = 500\n\n[log]\ndir = \"{}\"\n\n[sync]\nenabled = true\nled_roi = [0, 0, 16, 16]\n\n[live]\nenabled = true\nlisten = \"127.0.0.1:0\"\nmax_viewers = {max_viewers}\n",
-        s(&common::sample()),
-        s(&root),
-        sim.path(),
-        s(&dir.path().join("logs"))
-    );
-    let cfg_path = dir.path().join("balltrack.toml");
-    std::fs::write(&cfg_path, cfg).unwrap();
-    let mut child = common::command(
-        env!("CARGO_BIN_EXE_balltrack"),
-        &["run", "--config", s(&cfg_path)],
-    )
-    .stderr(Stdio::piped())
-    .spawn()
-    .unwrap();
-    let (tx, rx) = channel();
-    let err = child.stderr.take().unwrap();
-    std::thread::spawn(move || {
-        for line in BufReader::new(err).lines().map_while(Result::ok) {
-            let _ = tx.send(line);
-        }
-    });
-    let addr = wait_for_address(&rx);
-    ViewRun {
-        _one_at_a_time: one,
-        child,
-        addr,
-        _sim: sim,
-        stderr: rx,
-        dir,
-    }
-}
-
-/// The address `run` says the view listens on.
-fn wait_for_address(rx: &Receiver<String>) -> SocketAddr {
-    let t0 = Instant::now();
-    while t0.elapsed() < Duration::from_secs(120) {
-        let Ok(line) = rx.recv_timeout(Duration::from_secs(1)) else {
-            continue;
-        };
-        if let Some(rest) = line.strip_prefix("balltrack: live view on http://") {
-            return rest.trim_end_matches('/').parse().unwrap();
-        }
-    }
-    panic!("run never said where the live view listens");
-}
-
-/// One HTTP/1.0-style GET (the connection closed after it): status, headers (lower-case names), body.
-fn http(addr: SocketAddr, method: &str, path: &str) -> (u16, Vec<(String, String)>, Vec<u8>) {
-    let mut c = TcpStream::connect(addr).unwrap();
-    c.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
-    write!(
-        c,
-        "{method} {path} HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n"
-    )
-    .unwrap();
-    let mut raw = Vec::new();
-    c.read_to_end(&mut raw).unwrap();
-    let split = raw
-        .windows(4)
-        .position(|w| w == b"\r\n\r\n")
-        .expect("a header");
-    let head = String::from_utf8_lossy(&raw[..split]).into_owned();
-    let mut lines = head.lines();
-    let code = lines
-        .next()
-        .unwrap()
-        .split(' ')
-        .nth(1)
-        .unwrap()
-        .parse()
-        .unwrap();
-    let headers = lines
-        .filter_map(|l| l.split_once(": "))
-        .map(|(k, v)| (k.to_ascii_lowercase(), v.to_string()))
-        .collect();
-    (code, headers, raw[split + 4..].to_vec())
-}
-
-fn status(addr: SocketAddr) -> serde_json::Value {
-    let (code, _, body) = http(addr, "GET", "/status");
-    assert_eq!(code, 200, "{}", String::from_utf8_lossy(&body));
-    serde_json::from_slice(&body).unwrap()
-}
-
-/// Polls `/status` until `ok` holds (at most a minute).
-fn wait_status(addr: SocketAddr, ok: impl Fn(&serde_json::Value) -> bool) -> serde_json::Value {
-    let t0 = Instant::now();
-    loop {
-        let st = status(addr);
-        if ok(&st) {
-            return st;
-        }
-        assert!(
-            t0.elapsed() < Duration::from_secs(60),
-            "status never got there: {st}"
-        );
-        std::thread::sleep(Duration::from_millis(100));
-    }
-}
+use std::time::Duration;
+use view_run::{http, start_run, status, wait_status, RunOpts};
 
 #[test]
 fn a_run_serves_status_and_snapshots_and_counts_bad_requests() {
-    let run = start_run(4);
+    let run = start_run(RunOpts::default());
     let st = wait_status(run.addr, |s| {
         s["frame"]["laser"].is_object() && s["health"]["fps"].as_f64() > Some(5.0)
     });
@@ -190,91 +47,21 @@ fn a_run_serves_status_and_snapshots_and_counts_bad_requests() {
     assert_eq!(http(run.addr, "GET", "/servo?pan=10").0, 404);
     assert_eq!(http(run.addr, "GET", "/status?viewer=zz").0, 400);
     assert_eq!(status(run.addr)["view"]["bad_requests"], 3);
+    // Four pages open; a fifth is refused.
+    for id in 1..=4 {
+        assert_eq!(
+            http(run.addr, "GET", &format!("/status?viewer={id}")).0,
+            200
+        );
+    }
+    assert_eq!(
+        http(run.addr, "GET", "/status?viewer=5").0,
+        503,
+        "a fifth page"
+    );
+    assert_eq!(status(run.addr)["view"]["viewers"], 4);
     let (code, _, page) = http(run.addr, "GET", "/");
     assert!(code == 200 && String::from_utf8_lossy(&page).contains("balltrack live view"));
-}
-
-/// The loop kept at least 70 % of the frame rate it had before (on x86_64; under qemu-arm the rate
-/// is the emulator's, so there only the dropped frames and records are checked).
-fn assert_pace(before_fps: f64, during_fps: f64, what: &str) {
-    if cfg!(target_arch = "arm") {
-        eprintln!(
-            "NOTE: under qemu-arm the loop's pace {what} is not checked ({during_fps:.1} fps)"
-        );
-        return;
-    }
-    assert!(
-        during_fps > 0.7 * before_fps,
-        "the loop kept its pace ({before_fps:.1} fps before): {during_fps:.1} fps {what}"
-    );
-}
-
-#[test]
-fn four_pages_polling_neither_slow_the_loop_nor_drop_a_frame_or_a_record() {
-    let run = start_run(4);
-    let before = wait_status(run.addr, |s| {
-        s["health"]["frames"].as_u64() > Some(10) && s["health"]["fps"].as_f64() > Some(0.0)
-    });
-    let pace = before["health"]["fps"].as_f64().unwrap();
-    let f0 = before["health"]["frames"].as_u64().unwrap();
-    let t0 = Instant::now();
-    // Four pages, each asking for its status and a snapshot 4 times a second for 3 s, as page.html does.
-    let pages: Vec<_> = (1..=4)
-        .map(|id| {
-            let addr = run.addr;
-            std::thread::spawn(move || {
-                let mut ok = 0;
-                for _ in 0..12 {
-                    ok += (http(addr, "GET", &format!("/status?viewer={id}")).0 == 200) as u32;
-                    ok +=
-                        (http(addr, "GET", &format!("/snapshot.jpg?viewer={id}")).0 == 200) as u32;
-                    std::thread::sleep(Duration::from_millis(250));
-                }
-                ok
-            })
-        })
-        .collect();
-    let answered: u32 = pages.into_iter().map(|p| p.join().unwrap()).sum();
-    assert_eq!(answered, 4 * 24, "every request of the four pages answered");
-    let after = status(run.addr);
-    let rate =
-        (after["health"]["frames"].as_u64().unwrap() - f0) as f64 / t0.elapsed().as_secs_f64();
-    assert_pace(pace, rate, "with 4 pages");
-    assert_eq!(after["health"]["log_dropped"], 0, "{after}");
-    assert_eq!(after["health"]["dropped_frames"], 0, "{after}");
-    assert_eq!(after["view"]["viewers"], 4, "{after}");
-    let (code, _, _) = http(run.addr, "GET", "/status?viewer=5");
-    assert_eq!(code, 503, "a fifth page is refused");
-}
-
-#[test]
-fn a_client_with_100_connections_neither_stops_the_loop_nor_the_view() {
-    let run = start_run(4);
-    let before = wait_status(run.addr, |s| {
-        s["health"]["frames"].as_u64() > Some(10) && s["health"]["fps"].as_f64() > Some(0.0)
-    });
-    let pace = before["health"]["fps"].as_f64().unwrap();
-    let t0 = Instant::now();
-    // 100 connections held open, half of them sending nothing, half a request they never read.
-    let mut held = Vec::new();
-    for i in 0..100 {
-        let mut c = TcpStream::connect(run.addr).unwrap();
-        if i % 2 == 0 {
-            let _ = write!(c, "GET /snapshot.jpg HTTP/1.1\r\nHost: x\r\n\r\n");
-        }
-        held.push(c);
-    }
-    // The loop's pace over the flood, from the frame counts before and after it (a status asked
-    // for during the flood can wait: see the issue note; the loop must not).
-    let f0 = before["health"]["frames"].as_u64().unwrap();
-    std::thread::sleep(Duration::from_secs(3));
-    drop(held);
-    let after = status(run.addr);
-    let f1 = after["health"]["frames"].as_u64().unwrap();
-    let rate = (f1 - f0) as f64 / t0.elapsed().as_secs_f64();
-    assert_pace(pace, rate, "with 100 connections held open");
-    assert_eq!(after["health"]["log_dropped"], 0, "{after}");
-    assert_eq!(after["health"]["dropped_frames"], 0, "{after}");
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -350,9 +137,12 @@ fn text_of(dom: &str, id: &str) -> String {
 #[test]
 fn the_page_in_headless_chromium_updates_and_its_circle_lies_on_the_ball() {
     let Some(chrome) = chromium() else { return };
-    let run = start_run(4);
+    let run = start_run(RunOpts::default());
+    // Until the LED sync has decided (150 frames: 5 s), so that its result is on the page.
     wait_status(run.addr, |s| {
-        s["frame"]["laser"].is_object() && s["frame"]["detection"].is_object()
+        s["frame"]["laser"].is_object()
+            && s["frame"]["detection"].is_object()
+            && s["health"]["led_sync"].is_object()
     });
     let url = format!("http://{}/", run.addr);
     let profile = run.dir.path().join("chromium-profile");
@@ -375,6 +165,23 @@ fn the_page_in_headless_chromium_updates_and_its_circle_lies_on_the_ball() {
             text_of(dom, "fps")
         );
         assert!(text_of(dom, "p_ball").parse::<f64>().is_ok());
+        // The log queue's depth, the camera's sequence gaps, the LED region and the sync's result.
+        let log = text_of(dom, "log");
+        assert!(
+            log.contains(" queued, ") && log.contains(" dropped"),
+            "log: {log}"
+        );
+        assert!(
+            text_of(dom, "camera_gaps").parse::<u64>().is_ok(),
+            "camera gaps"
+        );
+        let led = text_of(dom, "led_region");
+        assert!(led.starts_with("0, 0, 16, 16 "), "LED region: {led}");
+        let sync = text_of(dom, "sync");
+        assert!(
+            sync.starts_with("not found in ") || sync.starts_with("found: LED on in frame "),
+            "the sync's result: {sync}"
+        );
     }
     assert_ne!(
         text_of(&first, "frameno"),
