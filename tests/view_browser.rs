@@ -138,7 +138,8 @@ fn text_of(dom: &str, id: &str) -> String {
 fn the_page_in_headless_chromium_updates_and_its_circle_lies_on_the_ball() {
     let Some(chrome) = chromium() else { return };
     let run = start_run(RunOpts::default());
-    // Until the LED sync has decided (150 frames: 5 s), so that its result is on the page.
+    // Until the LED sync has decided (`[sync] frames = 30`: the first second), so that its result
+    // is on the page.
     wait_status(run.addr, |s| {
         s["frame"]["laser"].is_object()
             && s["frame"]["detection"].is_object()

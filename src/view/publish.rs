@@ -89,6 +89,9 @@ pub struct Shared {
     pub frames_copied: AtomicU64,
     /// Frames whose facts were not left because the server held the slot.
     pub slot_busy: AtomicU64,
+    /// Frames published (the LED sync watches as many frames from the start, whatever the passes
+    /// over a recording).
+    published: AtomicU64,
     /// The sync settings, for the sync state and the LED region.
     sync: SyncConfig,
 }
@@ -119,11 +122,12 @@ impl Publisher {
     /// server holds the slot, this frame is skipped (counted).
     pub fn publish(&self, p: &Published<'_>) {
         let s = &*self.shared;
+        let seen = s.published.fetch_add(1, Ordering::Relaxed);
         let Ok(mut latest) = s.latest.try_lock() else {
             s.slot_busy.fetch_add(1, Ordering::Relaxed);
             return;
         };
-        let facts = s.facts(p);
+        let facts = s.facts(p, seen);
         match latest.as_mut() {
             Some(l) => l.clone_from(&facts),
             None => *latest = Some(facts.clone()),
@@ -140,22 +144,23 @@ impl Publisher {
 }
 
 impl Shared {
-    fn facts(&self, p: &Published<'_>) -> Latest {
+    fn facts(&self, p: &Published<'_>, seen: u64) -> Latest {
         Latest {
             record: p.record.clone(),
             width: p.image.width,
             height: p.image.height,
             searched: p.searched,
             led_roi: self.sync.led_roi.map(|[x, y, w, h]| Rect { x, y, w, h }),
-            sync: self.sync_state(p.record.frame, p.sync_zero_us),
+            sync: self.sync_state(seen, p.sync_zero_us),
         }
     }
 
-    fn sync_state(&self, frame: u64, zero_us: Option<f64>) -> SyncState {
+    /// `seen`: frames published before this one.
+    fn sync_state(&self, seen: u64, zero_us: Option<f64>) -> SyncState {
         match zero_us {
             Some(z) => SyncState::Found(z),
             None if !self.sync.enabled => SyncState::Off,
-            None if frame < self.sync.frames as u64 => SyncState::Watching,
+            None if seen + 1 < self.sync.frames as u64 => SyncState::Watching,
             None => SyncState::NotFound,
         }
     }
