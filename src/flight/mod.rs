@@ -414,7 +414,11 @@ where
         let whole_for_led = self.led.watching();
         self.tracker
             .hint_source(src.as_mut(), (width, height), !whole_for_led);
-        match src.next_frame() {
+        let item = src.next_frame();
+        if let Some(c) = src.capture_stats() {
+            self.health.camera_gaps.store(c.dropped, Ordering::Relaxed);
+        }
+        match item {
             None => Ok(self.end_pass()),
             Some(Err(e)) => {
                 Health::count(&self.health.skipped);
