@@ -3,7 +3,7 @@
 use anyhow::{bail, Context, Result};
 use balltrack::frames::decode_image_bytes;
 use balltrack::training::verifier::{
-    build_dataset, choose_thresholds, cross_validate, fit_logistic, frame_figures, pr_curve,
+    build_dataset, choose_thresholds, cross_validate, fit_logistic, folds_of, frame_figures, pr_curve,
     Dataset, FrameFigures, Instance, LabelledFrame, PrPoint, Search,
 };
 use balltrack::vision::detect::{Detector, DetectorConfig};
@@ -147,7 +147,7 @@ pub fn train_verifier(a: &VerifierArgs) -> Result<ExitCode> {
         )?;
     }
     if let Some(path) = &a.dump {
-        dump(path, &ds, &oof)?;
+        dump(path, &ds, &oof, &folds_of(&ds.groups, a.folds, a.seed))?;
     }
     print_report(&report, a.json)?;
     Ok(ExitCode::SUCCESS)
@@ -291,29 +291,41 @@ fn load_patches(dir: &Path) -> Result<Vec<Image>> {
         .collect()
 }
 
-fn dump(path: &Path, ds: &Dataset, oof: &[f32]) -> Result<()> {
+/// One row per candidate; an image without any candidate gets one row with the candidate's
+/// columns empty, so that every image searched is counted.
+fn dump(path: &Path, ds: &Dataset, oof: &[f32], fold: &[usize]) -> Result<()> {
     use balltrack::vision::verifier::FEATURE_NAMES;
     let mut w =
         csv::Writer::from_path(path).with_context(|| format!("creating {}", path.display()))?;
     let mut head = vec![
-        "image", "frame", "variant", "search", "present", "label", "p_oof",
+        "image", "frame", "fold", "variant", "search", "present", "label", "p_oof",
     ];
     head.extend(FEATURE_NAMES);
     head.extend(["x", "y"]);
     w.write_record(&head)?;
-    for (s, p) in ds.samples.iter().zip(oof) {
-        let i = &ds.instances[s.instance];
-        let mut row = vec![
-            s.instance.to_string(),
+    let image = |n: usize| {
+        let i = &ds.instances[n];
+        vec![
+            n.to_string(),
             ds.groups[i.group].clone(),
+            fold[i.group].to_string(),
             i.variant.clone(),
             format!("{:?}", i.search).to_lowercase(),
             (i.present as u8).to_string(),
-            (s.label as u8).to_string(),
-            format!("{p:.4}"),
-        ];
+        ]
+    };
+    let mut has = vec![false; ds.instances.len()];
+    for (s, p) in ds.samples.iter().zip(oof) {
+        has[s.instance] = true;
+        let mut row = image(s.instance);
+        row.extend([(s.label as u8).to_string(), format!("{p:.4}")]);
         row.extend(s.features.values.iter().map(|v| format!("{v:.4}")));
         row.extend([format!("{:.1}", s.x), format!("{:.1}", s.y)]);
+        w.write_record(&row)?;
+    }
+    for n in (0..ds.instances.len()).filter(|&n| !has[n]) {
+        let mut row = image(n);
+        row.resize(head.len(), String::new());
         w.write_record(&row)?;
     }
     w.flush()?;
