@@ -3,7 +3,7 @@
 use anyhow::{bail, Context, Result};
 use balltrack::frames::decode_image_bytes;
 use balltrack::training::verifier::{
-    build_dataset, choose_thresholds, cross_validate, fit_logistic, folds_of, frame_figures, pr_curve,
+    build_as_shot, build_dataset, choose_thresholds, cross_validate, fit_logistic, folds_of, frame_figures, pr_curve,
     Dataset, FrameFigures, Instance, LabelledFrame, PrPoint, Search,
 };
 use balltrack::vision::detect::{Detector, DetectorConfig};
@@ -41,6 +41,10 @@ pub struct VerifierArgs {
     /// Also write every candidate (its image, label, out-of-fold p_ball and features) as CSV.
     #[arg(long, value_name = "FILE.csv")]
     pub dump: Option<PathBuf>,
+    /// Search the frames only as they are (no re-makes, no composites): with --dump, to look at the
+    /// candidates of a labelled set; the model written is fitted on those alone.
+    #[arg(long)]
+    pub as_shot: bool,
 }
 
 /// Regularisation strengths tried; the one with the lowest out-of-fold log loss is kept.
@@ -86,9 +90,13 @@ pub fn train_verifier(a: &VerifierArgs) -> Result<ExitCode> {
         balltrack::config::load_classifier(None, None)?,
     );
     let bar = indicatif::ProgressBar::new(frames.len() as u64);
-    let ds = build_dataset(&frames, &patches, &mut det, a.seed, |i| {
-        bar.set_position(i as u64)
-    });
+    let ds = if a.as_shot {
+        build_as_shot(&frames, &mut det)
+    } else {
+        build_dataset(&frames, &patches, &mut det, a.seed, |i| {
+            bar.set_position(i as u64)
+        })
+    };
     bar.finish_and_clear();
     let positives = ds.samples.iter().filter(|s| s.label).count();
     if positives == 0 || positives == ds.samples.len() {
@@ -291,6 +299,15 @@ fn load_patches(dir: &Path) -> Result<Vec<Image>> {
         .collect()
 }
 
+/// The kind of the pasted distractor a candidate's centre lies on (within its radius), if any.
+fn pasted_under(i: &Instance, x: f32, y: f32) -> String {
+    i.pasted
+        .iter()
+        .find(|(_, (px, py, r))| (x - px).hypot(y - py) <= r.max(3.0) * 1.5)
+        .map(|(k, _)| format!("{k:?}").to_lowercase())
+        .unwrap_or_default()
+}
+
 /// One row per candidate; an image without any candidate gets one row with the candidate's
 /// columns empty, so that every image searched is counted.
 fn dump(path: &Path, ds: &Dataset, oof: &[f32], fold: &[usize]) -> Result<()> {
@@ -301,7 +318,7 @@ fn dump(path: &Path, ds: &Dataset, oof: &[f32], fold: &[usize]) -> Result<()> {
         "image", "frame", "fold", "variant", "search", "present", "label", "p_oof",
     ];
     head.extend(FEATURE_NAMES);
-    head.extend(["x", "y"]);
+    head.extend(["x", "y", "pasted"]);
     w.write_record(&head)?;
     let image = |n: usize| {
         let i = &ds.instances[n];
@@ -321,6 +338,7 @@ fn dump(path: &Path, ds: &Dataset, oof: &[f32], fold: &[usize]) -> Result<()> {
         row.extend([(s.label as u8).to_string(), format!("{p:.4}")]);
         row.extend(s.features.values.iter().map(|v| format!("{v:.4}")));
         row.extend([format!("{:.1}", s.x), format!("{:.1}", s.y)]);
+        row.push(pasted_under(&ds.instances[s.instance], s.x, s.y));
         w.write_record(&row)?;
     }
     for n in (0..ds.instances.len()).filter(|&n| !has[n]) {

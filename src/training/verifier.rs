@@ -11,7 +11,7 @@
 //!    method, classes weighed equally.
 //! 4. The operating point is read off the out-of-fold predictions ([`choose_thresholds`]).
 
-use super::variants::{self, SplitMix, DISTRACTORS};
+use super::variants::{self, Distractor, SplitMix, DISTRACTORS};
 use crate::frames::convert_rgb;
 use crate::vision::detect::{Detector, NoProbe};
 use crate::vision::image::{Image, PixelFormat};
@@ -50,6 +50,9 @@ pub struct Instance {
     pub present: bool,
     /// How it was searched.
     pub search: Search,
+    /// What was pasted into it (a composite's distractors: kind and circle x, y, r), for analysis.
+    #[serde(skip)]
+    pub pasted: Vec<(Distractor, (f32, f32, f32))>,
 }
 
 /// One candidate: its features and whether it is the ball.
@@ -82,6 +85,8 @@ pub struct Dataset {
 const COMPOSITES_EACH: usize = 2;
 /// Small-ball composites made of each frame with a ball.
 const SMALL_BALLS_EACH: usize = 3;
+/// Small-ball composites re-made under other light, blur, noise or compression, of each frame.
+const SMALL_BALLS_REMADE: usize = 3;
 /// Distractors pasted into each composite.
 const DISTRACTORS_EACH: usize = 3;
 
@@ -123,6 +128,7 @@ impl Dataset {
             variant: variant.to_string(),
             present: ball.is_some(),
             search,
+            pasted: Vec::new(),
         });
         for s in det.candidates(img, searches, &mut NoProbe) {
             let c = s.circle;
@@ -167,6 +173,9 @@ pub fn build_dataset(
         };
         if let Some(ball) = f.ball {
             small_balls(&mut ds, det, g, &f.rgb, &removed, ball, &mut rng);
+            // A stream of their own, so the other images stay as they were without them.
+            let mut own = SplitMix::new(seed ^ (g as u64).wrapping_mul(0x9e37_79b9) ^ 0x5ba1_1000);
+            small_balls_remade(&mut ds, det, g, &f.rgb, &removed, ball, &mut own);
         }
         for k in 0..2 * COMPOSITES_EACH {
             let (base, ball) = if k < COMPOSITES_EACH {
@@ -176,11 +185,13 @@ pub fn build_dataset(
             };
             let mut img = base.clone();
             let mut placed = Vec::new();
+            let mut kinds = Vec::new();
             for _ in 0..DISTRACTORS_EACH {
                 if let Some(at) = place(&img, f.ball, &placed, &mut rng) {
                     let kind = DISTRACTORS[rng.below(DISTRACTORS.len())];
                     variants::paste(&mut img, kind, (at.0, at.1), at.2, patches, &mut rng);
                     placed.push(at);
+                    kinds.push((kind, at));
                 }
             }
             let name = if ball.is_some() {
@@ -188,9 +199,24 @@ pub fn build_dataset(
             } else {
                 "composite, ball removed"
             };
+            let first = ds.instances.len();
             ds.add(det, g, name, &img, ball, placed.first().copied().or(f.ball));
+            for inst in &mut ds.instances[first..] {
+                inst.pasted = kinds.clone();
+            }
         }
         progress(g + 1);
+    }
+    ds
+}
+
+/// The frames as they are, each searched whole and no more: the candidates of a labelled set, to
+/// look at (`train-verifier --as-shot --dump`), not to train on.
+pub fn build_as_shot(frames: &[LabelledFrame], det: &mut Detector) -> Dataset {
+    let mut ds = Dataset::default();
+    for (g, f) in frames.iter().enumerate() {
+        ds.groups.push(f.group.clone());
+        ds.add(det, g, "original", &f.rgb, f.ball, None);
     }
     ds
 }
@@ -217,6 +243,39 @@ fn small_balls(
         let r = variants::paste_ball(&mut img, rgb, ball, target / ball.2, (x, y));
         let b = Some((x, y, r));
         ds.add(det, g, "small ball", &img, b, b);
+    }
+}
+
+/// Small-ball composites as [`small_balls`] makes them, then re-made under one of the light, blur,
+/// noise or compression variants (drawn at random; not the size ones): a far ball is small and
+/// seen through haze, a warm light or noise as often as a near one.
+fn small_balls_remade(
+    ds: &mut Dataset,
+    det: &mut Detector,
+    g: usize,
+    rgb: &Image,
+    removed: &Image,
+    ball: (f32, f32, f32),
+    rng: &mut SplitMix,
+) {
+    let remakes: Vec<variants::Variant> = variants::training_variants()
+        .into_iter()
+        .map(|(_, v)| v)
+        .filter(|v| !matches!(v, variants::Variant::Original | variants::Variant::Scale(_)))
+        .collect();
+    for _ in 0..SMALL_BALLS_REMADE {
+        let target = (3.5f32.ln() + rng.unit() * (12.0f32.ln() - 3.5f32.ln())).exp();
+        let at = place(removed, None, &[], rng);
+        let v = remakes[rng.below(remakes.len())];
+        if ball.2 < target * 1.25 {
+            continue;
+        }
+        let Some((x, y, _)) = at else { continue };
+        let mut img = removed.clone();
+        let r = variants::paste_ball(&mut img, rgb, ball, target / ball.2, (x, y));
+        let (img, _) = v.apply(&img, rng);
+        let b = Some((x, y, r));
+        ds.add(det, g, "small ball, re-made", &img, b, b);
     }
 }
 
@@ -537,6 +596,7 @@ mod tests {
                 variant: "x".into(),
                 present,
                 search: Search::Whole,
+                pasted: Vec::new(),
             });
         }
         ds.samples = vec![
