@@ -3,8 +3,8 @@
 use anyhow::{bail, Context, Result};
 use balltrack::frames::decode_image_bytes;
 use balltrack::training::verifier::{
-    build_as_shot, build_dataset, choose_thresholds, cross_validate, fit_logistic, folds_of, frame_figures, pr_curve,
-    Dataset, FrameFigures, Instance, LabelledFrame, PrPoint, Search,
+    build_as_shot, build_dataset, choose_thresholds, cross_validate, fit_logistic, folds_of,
+    frame_figures, pr_curve, Dataset, FrameFigures, Instance, LabelledFrame, PrPoint, Search,
 };
 use balltrack::vision::detect::{Detector, DetectorConfig};
 use balltrack::vision::image::{Image, PixelFormat};
