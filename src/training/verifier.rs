@@ -574,6 +574,56 @@ mod tests {
         assert_eq!(m, fit_logistic(&refs, 1e-3));
     }
 
+    /// A shaded pink disc on a grey wall, RGB.
+    fn ball_frame(w: usize, h: usize, (cx, cy, r): (f32, f32, f32)) -> Image {
+        let mut rgb = Vec::with_capacity(w * h * 3);
+        for y in 0..h {
+            for x in 0..w {
+                let (dx, dy) = (x as f32 - cx, y as f32 - cy);
+                let c = if dx * dx + dy * dy <= r * r {
+                    let shade = 1.0 - 0.25 * (0.5 * (dx + dy) / r + 0.5).clamp(0.0, 1.0);
+                    [235.0 * shade, 60.0 * shade, 150.0 * shade].map(|v| v as u8)
+                } else {
+                    [128, 126, 120]
+                };
+                rgb.extend_from_slice(&c);
+            }
+        }
+        Image::from_raw(w, h, PixelFormat::Rgb24, rgb).unwrap()
+    }
+
+    #[test]
+    fn far_balls_are_also_pasted_re_made_and_the_dataset_is_deterministic() {
+        use crate::vision::detect::{Classifier, DetectorConfig};
+        let ball = (150.0, 110.0, 40.0);
+        let frame = LabelledFrame {
+            group: "synthetic/ball.png".into(),
+            rgb: ball_frame(320, 240, ball),
+            ball: Some(ball),
+        };
+        let patches = [ball_frame(40, 20, (-100.0, -100.0, 1.0))];
+        let mut det = Detector::new(DetectorConfig::default(), Classifier::bundled());
+        let ds = build_dataset(std::slice::from_ref(&frame), &patches, &mut det, 7, |_| {});
+        let remade: Vec<usize> = (0..ds.instances.len())
+            .filter(|&i| ds.instances[i].variant == "small ball, re-made")
+            .collect();
+        assert!(!remade.is_empty() && remade.len() <= 2 * SMALL_BALLS_REMADE);
+        assert!(remade.iter().all(|&i| ds.instances[i].present));
+        let found = ds
+            .samples
+            .iter()
+            .filter(|s| s.label && remade.contains(&s.instance))
+            .count();
+        assert!(found > 0, "no re-made far ball was found in {remade:?}");
+        let again = build_dataset(std::slice::from_ref(&frame), &patches, &mut det, 7, |_| {});
+        assert_eq!(ds.samples.len(), again.samples.len());
+        assert!(ds
+            .samples
+            .iter()
+            .zip(&again.samples)
+            .all(|(a, b)| a.features == b.features && a.label == b.label));
+    }
+
     #[test]
     fn every_group_lands_in_one_fold_and_folds_are_balanced() {
         let groups: Vec<String> = (0..10).map(|i| format!("g{i}")).collect();
