@@ -3,8 +3,8 @@
 use anyhow::{bail, Context, Result};
 use balltrack::frames::decode_image_bytes;
 use balltrack::training::verifier::{
-    build_dataset, choose_thresholds, cross_validate, fit_logistic, frame_figures, pr_curve,
-    Dataset, FrameFigures, Instance, LabelledFrame, PrPoint, Search,
+    build_as_shot, build_dataset, choose_thresholds, cross_validate, fit_logistic, folds_of,
+    frame_figures, pr_curve, Dataset, FrameFigures, Instance, LabelledFrame, PrPoint, Search,
 };
 use balltrack::vision::detect::{Detector, DetectorConfig};
 use balltrack::vision::image::{Image, PixelFormat};
@@ -41,6 +41,10 @@ pub struct VerifierArgs {
     /// Also write every candidate (its image, label, out-of-fold p_ball and features) as CSV.
     #[arg(long, value_name = "FILE.csv")]
     pub dump: Option<PathBuf>,
+    /// Search the frames only as they are (no re-makes, no composites): with --dump, to look at the
+    /// candidates of a labelled set; the model written is fitted on those alone.
+    #[arg(long)]
+    pub as_shot: bool,
 }
 
 /// Regularisation strengths tried; the one with the lowest out-of-fold log loss is kept.
@@ -86,9 +90,13 @@ pub fn train_verifier(a: &VerifierArgs) -> Result<ExitCode> {
         balltrack::config::load_classifier(None, None)?,
     );
     let bar = indicatif::ProgressBar::new(frames.len() as u64);
-    let ds = build_dataset(&frames, &patches, &mut det, a.seed, |i| {
-        bar.set_position(i as u64)
-    });
+    let ds = if a.as_shot {
+        build_as_shot(&frames, &mut det)
+    } else {
+        build_dataset(&frames, &patches, &mut det, a.seed, |i| {
+            bar.set_position(i as u64)
+        })
+    };
     bar.finish_and_clear();
     let positives = ds.samples.iter().filter(|s| s.label).count();
     if positives == 0 || positives == ds.samples.len() {
@@ -147,7 +155,7 @@ pub fn train_verifier(a: &VerifierArgs) -> Result<ExitCode> {
         )?;
     }
     if let Some(path) = &a.dump {
-        dump(path, &ds, &oof)?;
+        dump(path, &ds, &oof, &folds_of(&ds.groups, a.folds, a.seed))?;
     }
     print_report(&report, a.json)?;
     Ok(ExitCode::SUCCESS)
@@ -291,29 +299,51 @@ fn load_patches(dir: &Path) -> Result<Vec<Image>> {
         .collect()
 }
 
-fn dump(path: &Path, ds: &Dataset, oof: &[f32]) -> Result<()> {
+/// The kind of the pasted distractor a candidate's centre lies on (within its radius), if any.
+fn pasted_under(i: &Instance, x: f32, y: f32) -> String {
+    i.pasted
+        .iter()
+        .find(|(_, (px, py, r))| (x - px).hypot(y - py) <= r.max(3.0) * 1.5)
+        .map(|(k, _)| format!("{k:?}").to_lowercase())
+        .unwrap_or_default()
+}
+
+/// One row per candidate; an image without any candidate gets one row with the candidate's
+/// columns empty, so that every image searched is counted.
+fn dump(path: &Path, ds: &Dataset, oof: &[f32], fold: &[usize]) -> Result<()> {
     use balltrack::vision::verifier::FEATURE_NAMES;
     let mut w =
         csv::Writer::from_path(path).with_context(|| format!("creating {}", path.display()))?;
     let mut head = vec![
-        "image", "frame", "variant", "search", "present", "label", "p_oof",
+        "image", "frame", "fold", "variant", "search", "present", "label", "p_oof",
     ];
     head.extend(FEATURE_NAMES);
-    head.extend(["x", "y"]);
+    head.extend(["x", "y", "pasted"]);
     w.write_record(&head)?;
-    for (s, p) in ds.samples.iter().zip(oof) {
-        let i = &ds.instances[s.instance];
-        let mut row = vec![
-            s.instance.to_string(),
+    let image = |n: usize| {
+        let i = &ds.instances[n];
+        vec![
+            n.to_string(),
             ds.groups[i.group].clone(),
+            fold[i.group].to_string(),
             i.variant.clone(),
             format!("{:?}", i.search).to_lowercase(),
             (i.present as u8).to_string(),
-            (s.label as u8).to_string(),
-            format!("{p:.4}"),
-        ];
+        ]
+    };
+    let mut has = vec![false; ds.instances.len()];
+    for (s, p) in ds.samples.iter().zip(oof) {
+        has[s.instance] = true;
+        let mut row = image(s.instance);
+        row.extend([(s.label as u8).to_string(), format!("{p:.4}")]);
         row.extend(s.features.values.iter().map(|v| format!("{v:.4}")));
         row.extend([format!("{:.1}", s.x), format!("{:.1}", s.y)]);
+        row.push(pasted_under(&ds.instances[s.instance], s.x, s.y));
+        w.write_record(&row)?;
+    }
+    for n in (0..ds.instances.len()).filter(|&n| !has[n]) {
+        let mut row = image(n);
+        row.resize(head.len(), String::new());
         w.write_record(&row)?;
     }
     w.flush()?;
