@@ -1,10 +1,12 @@
 //! `balltrack mavlink --port PATH|udp:HOST:PORT status`: what the MAVLink link sees, for the bench.
 
-use anyhow::{bail, Result};
+use anyhow::{bail, Context, Result};
+use balltrack::flight::Flight;
 use clap::{Args, Subcommand};
 use gimbal::clock::{Clock, MonotonicClock};
 use gimbal::mavlink::device::READ_TIMEOUT;
 use gimbal::mavlink::{Endpoint, LinkEvent, LinkStatus, Mavlink, MavlinkConfig, Opener};
+use gimbal::pwm::PwmChannel;
 use std::process::ExitCode;
 use std::sync::Arc;
 use std::time::Duration;
@@ -41,6 +43,42 @@ pub enum MavlinkAction {
         #[arg(long)]
         json: bool,
     },
+}
+
+/// `run`'s link, when `[mavlink]` names a port: the device on its own thread (an absent port is a
+/// counted fault it keeps retrying, not an error), handed to the flight loop.
+///
+/// # Errors
+/// The thread could not be started (the flight is finished, servos parked, first).
+pub(crate) fn attach<P: PwmChannel + Send + 'static>(
+    flight: Flight<P, MonotonicClock>,
+    cfg: &MavlinkConfig,
+    clock: &MonotonicClock,
+) -> Result<Flight<P, MonotonicClock>> {
+    let Some(endpoint) = cfg.endpoint() else {
+        return Ok(flight);
+    };
+    let ep = endpoint.clone();
+    let opener: Opener = Box::new(move || ep.open(READ_TIMEOUT));
+    let dev = match Mavlink::spawn(opener, Arc::new(clock.clone()), cfg.clone()) {
+        Ok(d) => d,
+        Err(e) => {
+            let _ = flight.finish();
+            return Err(e).context("starting the MAVLink thread");
+        }
+    };
+    eprintln!(
+        "balltrack: mavlink: {endpoint}, system {}, ball reports at {} Hz as {:?}; events in mavlink.jsonl",
+        cfg.system_id, cfg.send_hz, cfg.position_as
+    );
+    let start = serde_json::json!({
+        "event": "start",
+        "port": endpoint.to_string(),
+        // CLOCK_MONOTONIC (µs) at the run clock's zero, as in `status --json`.
+        "clock_epoch_kernel_us": -clock.from_kernel_us(0),
+        "config": cfg,
+    });
+    Ok(flight.with_autopilot(Box::new(dev), start))
 }
 
 pub fn mavlink(args: &MavlinkArgs) -> Result<ExitCode> {

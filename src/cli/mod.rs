@@ -13,6 +13,7 @@ mod mavlink_cmd;
 mod plot_cmd;
 mod pr_plot;
 mod run;
+mod run_announce;
 mod session;
 mod sim_cmd;
 mod sync_cmd;

@@ -4,7 +4,7 @@
 //! close the logs.
 
 use anyhow::{bail, Context, Result};
-use balltrack::config::{chain, Config, LaserMode};
+use balltrack::config::{chain, Config};
 use balltrack::flight::{Flight, PanTilt, Parts};
 use balltrack::frames::{self, DecodeOptions, FrameSource};
 use balltrack::view::server::Sources;
@@ -56,8 +56,10 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     }
     let run_dir = next_run_dir(&cfg.log.dir)?;
     eprintln!("balltrack: logging to {}", run_dir.display());
-    let started = parts(&cfg, stop, run_dir.clone())
-        .and_then(|p| Flight::new(p, &cfg).map_err(anyhow::Error::from));
+    let clock = MonotonicClock::default();
+    let started = parts(&cfg, stop, run_dir.clone(), &clock)
+        .and_then(|p| Flight::new(p, &cfg).map_err(anyhow::Error::from))
+        .and_then(|f| super::mavlink_cmd::attach(f, &cfg.mavlink, &clock));
     let flight = match started {
         Ok(f) => f,
         Err(e) => {
@@ -113,10 +115,10 @@ fn parts(
     cfg: &Config,
     stop: Arc<AtomicBool>,
     run_dir: PathBuf,
+    clock: &MonotonicClock,
 ) -> Result<Parts<SysfsPwm, Tty, MonotonicClock>> {
-    let clock = MonotonicClock::default();
-    let source = open_camera(cfg, &clock)?;
-    for line in announce(cfg, source.as_ref()) {
+    let (source, clock) = (open_camera(cfg, clock)?, clock.clone());
+    for line in super::run_announce::announce(cfg, source.as_ref()) {
         eprintln!("balltrack: {line}");
     }
     let open = |chip: &str, ch: u32| SysfsPwm::open(&cfg.pwm.root, chip, ch, PWM_EXPORT_WAIT);
@@ -161,71 +163,6 @@ fn parts(
         run_dir,
         heap_bytes: crate::peak_heap_bytes,
     })
-}
-
-/// Which parts are real and which are replays or fakes, and what the laser gate will do: one line each.
-fn announce(cfg: &Config, source: &dyn FrameSource) -> Vec<String> {
-    let cam = &cfg.camera;
-    let camera = match &cam.device {
-        Some(dev) => format!(
-            "camera: live, {} ({}x{} {:?} at {} fps)",
-            dev.display(),
-            cam.width,
-            cam.height,
-            cam.format,
-            cam.fps
-        ),
-        None => {
-            let n = source.len_hint().map_or("?".into(), |n| n.to_string());
-            let pace = if cam.realtime {
-                "at its own pace"
-            } else {
-                "as fast as possible"
-            };
-            let cut = source
-                .cut_short()
-                .map_or(String::new(), |c| format!("; warning: it is {c}"));
-            format!(
-                "camera: a replay of {} ({n} frames, {pace}, {} loop(s); 0 = forever){cut}",
-                cam.input.display(),
-                cam.loops
-            )
-        }
-    };
-    let servos = if cfg.pwm.root == Path::new("/sys") {
-        "servos: real, sysfs PWM under /sys".to_string()
-    } else {
-        format!(
-            "servos: PWM under {} (not /sys: a fake tree or a test rig)",
-            cfg.pwm.root.display()
-        )
-    };
-    let laser = match (cfg.laser.mode, cfg.laser.port.as_str()) {
-        (LaserMode::Off, _) => "laser: none (laser.mode = \"off\")".to_string(),
-        (_, "") => "laser: none (laser.port is empty)".to_string(),
-        (mode, port) if port.starts_with("/dev/pts/") => format!(
-            "laser: {} shots on {port}, a pseudo-terminal (the simulator, `balltrack laser-sim`?)",
-            mode_name(mode)
-        ),
-        (mode, port) => format!("laser: {} shots on the UT390B at {port}", mode_name(mode)),
-    };
-    let mut lines = vec![camera, servos, laser];
-    if cfg.laser_in_use() && cfg.laser.mode == LaserMode::Single {
-        lines.push(if cfg.laser.driver.gate_on_target {
-            "laser gate: a shot only while the gimbal is on target (laser.gate_on_target = true); a replay does not follow the gimbal and may never come on target, so it may never fire (gate_on_target = false fires regardless)".to_string()
-        } else {
-            "laser gate: off (laser.gate_on_target = false): it fires whether or not the gimbal is on target".to_string()
-        });
-    }
-    lines
-}
-
-fn mode_name(mode: LaserMode) -> &'static str {
-    match mode {
-        LaserMode::Off => "no",
-        LaserMode::Single => "single",
-        LaserMode::Rapid => "rapid",
-    }
 }
 
 fn next_run_dir(base: &Path) -> Result<PathBuf> {

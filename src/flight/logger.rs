@@ -25,6 +25,8 @@ pub enum LogMsg {
     Frame(FrameRecord),
     /// A laser reading, for `laser.csv`.
     Laser(LaserRecord),
+    /// One JSON line for `mavlink.jsonl` (the link's events and figures; `[mavlink]` runs only).
+    Mavlink(String),
     /// The LED sync was found: Pixhawk time zero on the frames' clock and on the run's clock, µs.
     /// The records already written get their Pixhawk time.
     Sync {
@@ -110,6 +112,9 @@ pub fn spawn<C: Clock + 'static>(
 struct Sinks {
     frames: Vec<RotatingLog>,
     laser: Vec<RotatingLog>,
+    /// `mavlink.jsonl`, opened at its first line.
+    mavlink: Option<std::fs::File>,
+    dir: PathBuf,
     health: Arc<Health>,
 }
 
@@ -129,6 +134,8 @@ impl Sinks {
             (Ok(frames), Ok(laser)) => Some(Sinks {
                 frames,
                 laser,
+                mavlink: None,
+                dir: s.dir.clone(),
                 health: health.clone(),
             }),
             (Err(e), _) | (_, Err(e)) => {
@@ -146,6 +153,7 @@ impl Sinks {
             match rx.recv_timeout(flush) {
                 Ok(LogMsg::Frame(f)) => write_all(&mut self.frames, &f, &self.health),
                 Ok(LogMsg::Laser(l)) => write_all(&mut self.laser, &l, &self.health),
+                Ok(LogMsg::Mavlink(line)) => self.write_mavlink(&line),
                 Ok(LogMsg::Sync {
                     frame_zero_us,
                     mono_zero_us,
@@ -171,6 +179,25 @@ impl Sinks {
     fn sync(&mut self) {
         for w in self.frames.iter_mut().chain(self.laser.iter_mut()) {
             count_error(w.sync(), &self.health);
+        }
+        if let Some(f) = &self.mavlink {
+            count_error(f.sync_data(), &self.health);
+        }
+    }
+
+    /// Appends a line to `mavlink.jsonl` (opening it first); a failure is counted.
+    fn write_mavlink(&mut self, line: &str) {
+        use std::io::Write;
+        if self.mavlink.is_none() {
+            let path = self.dir.join("mavlink.jsonl");
+            let f = std::fs::OpenOptions::new()
+                .create(true)
+                .append(true)
+                .open(path);
+            self.mavlink = count_error(f, &self.health);
+        }
+        if let Some(f) = self.mavlink.as_mut() {
+            count_error(writeln!(f, "{line}"), &self.health);
         }
     }
 }

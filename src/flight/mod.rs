@@ -12,15 +12,20 @@
 //! [`laser`] thread whether it is on target, and reads the latest distance from it without
 //! waiting. The [`watchdog`] parks the servos through handles of its own when the loop stops beating.
 
+pub mod autopilot;
+pub mod ball_msg;
 pub mod health;
 pub mod laser;
 pub mod led;
 pub mod logger;
 pub mod park;
+pub mod pixhawk;
 pub mod record;
 pub mod tables;
 pub mod watchdog;
 
+#[cfg(test)]
+mod pixhawk_tests;
 #[cfg(test)]
 mod tests;
 
@@ -259,6 +264,8 @@ pub struct Flight<P: PwmChannel, C: Clock> {
     run_dir: PathBuf,
     /// The web view's slot, when `[live]` is on ([`Flight::with_view`]).
     view: Option<crate::view::Publisher>,
+    /// The autopilot link, when `[mavlink]` is on ([`Flight::with_autopilot`]).
+    pixhawk: Option<pixhawk::PixhawkLink>,
 }
 
 impl<P, C> Flight<P, C>
@@ -352,6 +359,7 @@ where
             },
             run_dir,
             view: None,
+            pixhawk: None,
         })
     }
 
@@ -359,6 +367,31 @@ where
     pub fn with_view(mut self, view: crate::view::Publisher) -> Self {
         self.view = Some(view);
         self
+    }
+
+    /// Talks to the autopilot through `dev` (`[mavlink]`): each frame's record gets the link's
+    /// columns and the ball is sent back at `mavlink.send_hz`; `start` is the first line of
+    /// `mavlink.jsonl`.
+    pub fn with_autopilot(
+        mut self,
+        dev: Box<dyn autopilot::Autopilot>,
+        start: serde_json::Value,
+    ) -> Self {
+        let on_run_clock = self.cfg.camera.device.is_some();
+        let link = pixhawk::PixhawkLink::new(
+            dev,
+            &self.cfg.mavlink,
+            on_run_clock,
+            self.log.clone(),
+            start,
+        );
+        self.pixhawk = Some(link);
+        self
+    }
+
+    /// The link's counters in the loop, when there is a link.
+    pub fn link_counts(&self) -> Option<pixhawk::LoopCounts> {
+        self.pixhawk.as_ref().map(|p| p.counts())
     }
 
     /// The run's counters, shared (for the web view).
@@ -427,6 +460,9 @@ where
             self.source = Some((self.reopen)().map_err(FlightError::Source)?);
         }
         self.tracker.reset();
+        if let Some(p) = self.pixhawk.as_mut() {
+            p.new_pass();
+        }
         self.pass = Some(Pass::new(self.clock.now()));
         Ok(())
     }
@@ -481,6 +517,12 @@ where
         let usable =
             laser.filter(|f| f.age_ms <= self.cfg.laser.max_age_ms && f.on_target && on_target);
         let (pan_deg, tilt_deg) = (self.servos.pan.angle(), self.servos.tilt.angle());
+        let link = self
+            .pixhawk
+            .as_mut()
+            .map(|p| p.frame(frame.t_us, now.as_micros()));
+        let rpy = link.and_then(|l| l.rpy_deg());
+        let position = res.filtered.map(|b| self.position(b, usable, &intr, rpy));
         let facts = FrameFacts {
             frame: frame.index,
             t_us: frame.t_us,
@@ -495,9 +537,12 @@ where
                 [p.x, p.y, p.z]
             }),
             pixhawk_zero_us: self.led.zero_us(),
-            position: res.filtered.map(|b| self.position(b, usable, &intr)),
+            position,
         };
-        let rec = FrameRecord::new(&facts);
+        let mut rec = FrameRecord::new(&facts);
+        if let Some(link) = link {
+            self.on_link(&mut rec, &link, (&res, position, usable), &intr);
+        }
         self.heartbeat.beat(self.clock.now(), Stage::Log);
         self.log.send(LogMsg::Frame(rec.clone()));
         if let Some(view) = &self.view {
@@ -538,23 +583,56 @@ where
         cmd.on_target
     }
 
-    /// The ball with its uncertainty in the camera and body frames, on the laser's range when it is
-    /// usable.
-    fn position(&self, b: BallState, usable: Option<LaserFix>, intr: &Intrinsics) -> Position {
+    /// The ball with its uncertainty in the camera and body frames (and the vehicle and inertial
+    /// ones at the attitude `rpy_deg`, when the link gave it), on the laser's range when usable.
+    fn position(
+        &self,
+        b: BallState,
+        usable: Option<LaserFix>,
+        intr: &Intrinsics,
+        rpy_deg: Option<[f64; 3]>,
+    ) -> Position {
         let m = &self.cfg.mounting;
         let range_m = usable.map(|f| (f.distance_mm as f64 + m.range_offset_mm) / 1000.0);
         let cam = ball_in_camera(b.x as f64, b.y as f64, intr, range_m, &self.cfg.locate);
         let (pan, tilt) = (self.servos.pan.angle(), self.servos.tilt.angle());
+        let rpy = rpy_deg.unwrap_or(LEVEL_RPY_DEG);
         Position {
-            located: locate(cam, pan, tilt, m, LEVEL_RPY_DEG, ORIGIN_NED_M),
+            located: locate(cam, pan, tilt, m, rpy, ORIGIN_NED_M),
             from_laser: range_m.is_some(),
         }
+    }
+
+    /// The link's columns of the record, and the ball sent back when a report is due.
+    fn on_link(
+        &mut self,
+        rec: &mut FrameRecord,
+        link: &pixhawk::FrameLink,
+        (res, position, usable): (&TrackResult, Option<Position>, Option<LaserFix>),
+        intr: &Intrinsics,
+    ) {
+        let Some(p) = self.pixhawk.as_mut() else {
+            return;
+        };
+        let located = position.map(|q| q.located);
+        p.fill(rec, link, self.led.zero_us(), located.as_ref());
+        let m = &self.cfg.mounting;
+        let laser_m = usable.map(|f| (f.distance_mm as f64 + m.range_offset_mm) / 1000.0);
+        let level = link.attitude.is_some();
+        let report = located
+            .zip(res.filtered)
+            .map(|(l, b)| ball_msg::BallReport::new(&l, b.r as f64, intr, laser_m, level));
+        p.report(self.clock.now().as_micros(), link, report);
     }
 
     /// Ends the run: decides the LED sync if still open, parks the servos, then stops the laser and
     /// the watchdog, then flushes and closes the logs.
     pub fn finish(mut self) -> Summary {
         self.led.finish(&self.log);
+        if let Some(mut p) = self.pixhawk.take() {
+            // Its log queue must be gone before the logger can end; the device stops with it.
+            p.finish();
+        }
         let parked = park_both(&mut self.servos.pan, &mut self.servos.tilt);
         self.stop.store(true, Ordering::Relaxed);
         let watchdog_trips = self

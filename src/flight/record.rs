@@ -88,7 +88,53 @@ pub struct FrameRecord {
     /// 1 when that candidate's radius agrees with a fresh on-target laser distance, 0 when it does
     /// not (its `p_ball` was then halved), empty without both (or without `[ball]`).
     pub range_consistent: Option<u8>,
+    /// Where `pixhawk_us` came from: `led`, `timesync` or `system_time` (empty: unknown). `[mavlink]` runs only.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pixhawk_source: Link<&'static str>,
+    /// The frame's Pixhawk boot time from the MAVLink clock estimate, µs. `[mavlink]` runs only.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub link_pixhawk_us: Link<i64>,
+    /// Half-width of that estimate's interval, µs. `[mavlink]` runs only.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub link_uncertainty_us: Link<u64>,
+    /// The LED's Pixhawk time less the link's, µs, when both exist. `[mavlink]` runs only.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub led_minus_link_us: Link<i64>,
+    /// The vehicle's roll at `link_pixhawk_us` (ATTITUDE, interpolated), degrees. `[mavlink]` runs only.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub roll_deg: Link<f64>,
+    /// Its pitch, degrees. `[mavlink]` runs only.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pitch_deg: Link<f64>,
+    /// Its yaw, degrees. `[mavlink]` runs only.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub yaw_deg: Link<f64>,
+    /// `interpolated` between two ATTITUDE samples, or `carried` forward from the newest by its rates. `[mavlink]` runs only.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub attitude_from: Link<&'static str>,
+    /// The ball in the vehicle-carried level frame (north, east, down from the body origin), m. `[mavlink]` runs only.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub vehicle_n_m: Link<f64>,
+    /// The ball in the vehicle frame, m. `[mavlink]` runs only.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub vehicle_e_m: Link<f64>,
+    /// The ball in the vehicle frame, m. `[mavlink]` runs only.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub vehicle_d_m: Link<f64>,
+    /// The ball in the inertial frame (NED; the vehicle taken at the origin: no position messages yet), m. `[mavlink]` runs only.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub north_m: Link<f64>,
+    /// The ball in the inertial frame, m. `[mavlink]` runs only.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub east_m: Link<f64>,
+    /// The ball in the inertial frame, m. `[mavlink]` runs only.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub down_m: Link<f64>,
 }
+
+/// A column that exists only in `[mavlink]` runs: `None` leaves it out of the log (the logs of a run
+/// without the link stay as they were), `Some(None)` is an empty cell.
+pub type Link<T> = Option<Option<T>>;
 
 /// A laser reading as the loop used it for a frame: the latest distance and how old it was.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -186,6 +232,20 @@ impl FrameRecord {
             gain: v.gain,
             p_ball: v.p_ball,
             range_consistent: res.range_consistent.map(u8::from),
+            pixhawk_source: None,
+            link_pixhawk_us: None,
+            link_uncertainty_us: None,
+            led_minus_link_us: None,
+            roll_deg: None,
+            pitch_deg: None,
+            yaw_deg: None,
+            attitude_from: None,
+            vehicle_n_m: None,
+            vehicle_e_m: None,
+            vehicle_d_m: None,
+            north_m: None,
+            east_m: None,
+            down_m: None,
         }
     }
 }

@@ -147,6 +147,49 @@ impl AttitudeHistory {
     }
 }
 
+impl AttitudeHistory {
+    /// As [`AttitudeHistory::at`], and a time after the newest sample by at most `ahead_ms` (an
+    /// ATTITUDE still on its way when a frame is logged) is carried forward from that sample with its
+    /// body rates, turned into Euler-angle rates; the flag says which. Within a few tens of ms and a
+    /// vehicle's rates the error is second order in the rates.
+    ///
+    /// # Errors
+    /// [`NoAttitude`] when neither covers the time.
+    pub fn at_or_ahead(
+        &self,
+        pixhawk_us: i64,
+        ahead_ms: u32,
+    ) -> Result<(Attitude, bool), NoAttitude> {
+        match self.at(pixhawk_us) {
+            Err(NoAttitude::OutOfRange) => {}
+            r => return r.map(|a| (a, false)),
+        }
+        let Some(last) = self.samples.back() else {
+            return Err(NoAttitude::OutOfRange);
+        };
+        let dt_us = pixhawk_us - last.pixhawk_us();
+        if dt_us <= 0 || dt_us > i64::from(ahead_ms) * 1000 {
+            return Err(NoAttitude::OutOfRange);
+        }
+        Ok((carried(last, dt_us as f64 / 1e6), true))
+    }
+}
+
+/// `s` carried forward by `dt` s: the body rates p, q, r as Euler-angle rates (ZYX).
+fn carried(s: &AttitudeSample, dt: f64) -> Attitude {
+    let (p, q, r) = (s.roll_rate_rad_s, s.pitch_rate_rad_s, s.yaw_rate_rad_s);
+    let (sr, cr) = s.roll_rad.sin_cos();
+    let cp = s.pitch_rad.cos().max(1e-6);
+    let roll_dot = p + (q * sr + r * cr) * s.pitch_rad.sin() / cp;
+    let pitch_dot = q * cr - r * sr;
+    let yaw_dot = (q * sr + r * cr) / cp;
+    Attitude {
+        roll_rad: s.roll_rad + roll_dot * dt,
+        pitch_rad: s.pitch_rad + pitch_dot * dt,
+        yaw_rad: wrap(s.yaw_rad + yaw_dot * dt),
+    }
+}
+
 fn angles(s: &AttitudeSample) -> Attitude {
     Attitude {
         roll_rad: s.roll_rad,
@@ -228,6 +271,27 @@ mod tests {
         h.push(sample(120, 0.2, 0.0, 1));
         assert_eq!(h.at(5_010_000), Err(NoAttitude::OutOfRange));
         assert!((h.at(110_000).unwrap().roll_rad - 0.1).abs() < 1e-12);
+    }
+
+    #[test]
+    fn just_past_the_newest_sample_the_attitude_is_carried_forward_by_its_rates() {
+        let mut h = AttitudeHistory::new(16, 100);
+        let (roll, pitch, yaw_dot) = (0.2f64, -0.1f64, 0.5f64);
+        // A pure yaw-rate turn at fixed roll and pitch, as body rates.
+        let mut s = sample(1000, roll, 1.0, 0);
+        s.pitch_rad = pitch;
+        s.roll_rate_rad_s = -yaw_dot * pitch.sin();
+        s.pitch_rate_rad_s = yaw_dot * roll.sin() * pitch.cos();
+        s.yaw_rate_rad_s = yaw_dot * roll.cos() * pitch.cos();
+        h.push(s);
+        let (a, ahead) = h.at_or_ahead(1_040_000, 50).unwrap();
+        assert!(ahead);
+        assert!((a.yaw_rad - (1.0 + 0.04 * yaw_dot)).abs() < 1e-12, "{a:?}");
+        assert!((a.roll_rad - roll).abs() < 1e-12 && (a.pitch_rad - pitch).abs() < 1e-12);
+        assert_eq!(h.at_or_ahead(1_060_000, 50), Err(NoAttitude::OutOfRange));
+        assert_eq!(h.at_or_ahead(999_000, 50), Err(NoAttitude::OutOfRange));
+        let (_, ahead) = h.at_or_ahead(1_000_000, 50).unwrap();
+        assert!(!ahead, "at a sample: no carrying");
     }
 
     #[test]

@@ -33,6 +33,8 @@ pub const READ_TIMEOUT: Duration = Duration::from_millis(10);
 pub const ATTITUDE_QUEUE: usize = 512;
 /// Events kept until taken; beyond, dropped and counted.
 pub const EVENT_QUEUE: usize = 1024;
+/// Messages from the caller waiting to be sent; beyond, the oldest is dropped and counted.
+pub const OUTBOX: usize = 16;
 /// TIMESYNC requests remembered while awaiting their answers.
 const PENDING_REQUESTS: usize = 8;
 /// The span over which the ATTITUDE rate is measured, µs.
@@ -62,6 +64,8 @@ pub struct Faults {
     pub attitude_dropped: u64,
     /// Events dropped because nobody took them.
     pub events_dropped: u64,
+    /// Messages from the caller dropped because the outbox was full (the link too slow for them).
+    pub outbox_dropped: u64,
 }
 
 /// What the link sees, at one moment.
@@ -153,6 +157,8 @@ struct Shared {
     status: LinkStatus,
     attitude: VecDeque<AttitudeSample>,
     events: Vec<LinkEvent>,
+    outbox: VecDeque<MavMessage>,
+    outbox_dropped: u64,
 }
 
 fn lock(m: &Mutex<Shared>) -> MutexGuard<'_, Shared> {
@@ -200,6 +206,40 @@ impl Mavlink {
     /// Moves the ATTITUDE samples received since the last call onto `out`.
     pub fn drain_attitude(&self, out: &mut Vec<AttitudeSample>) {
         out.extend(lock(&self.shared).attitude.drain(..));
+    }
+
+    /// The flight loop's call, which never waits: when the reading thread is not inside the slot
+    /// right now, copies the status into `status`, moves the samples and events received since the
+    /// last call onto `attitude` and `events`, and returns true; else leaves all three alone and
+    /// returns false (nothing is lost: the next call gets it).
+    pub fn try_poll(
+        &self,
+        status: &mut LinkStatus,
+        attitude: &mut Vec<AttitudeSample>,
+        events: &mut Vec<LinkEvent>,
+    ) -> bool {
+        let Ok(mut s) = self.shared.try_lock() else {
+            return false;
+        };
+        status.clone_from(&s.status);
+        attitude.extend(s.attitude.drain(..));
+        events.append(&mut s.events);
+        true
+    }
+
+    /// Queues a message for the reading thread to send (with balltrack's ids) within one read
+    /// timeout; never waits. Returns false when the slot was busy (the message is not queued); a
+    /// full outbox drops its oldest message, counted in `faults.outbox_dropped`.
+    pub fn try_send(&self, message: MavMessage) -> bool {
+        let Ok(mut s) = self.shared.try_lock() else {
+            return false;
+        };
+        if s.outbox.len() >= OUTBOX {
+            s.outbox.pop_front();
+            s.outbox_dropped += 1;
+        }
+        s.outbox.push_back(message);
+        true
     }
 }
 
@@ -289,6 +329,7 @@ impl Reader {
                 continue;
             }
             self.send_due();
+            self.send_outbox();
             let got = match self.link.as_mut() {
                 Some(l) => l.recv(&mut buf),
                 None => Ok(0),
@@ -375,6 +416,17 @@ impl Reader {
                 self.pending.pop_front();
             }
             self.status.timesync_sent += 1;
+        }
+    }
+
+    /// Sends what the caller queued (taken out of the slot first: no lock across a write).
+    fn send_outbox(&mut self) {
+        let queued = std::mem::take(&mut lock(&self.shared).outbox);
+        for m in &queued {
+            if self.link.is_none() {
+                break;
+            }
+            self.send(m);
         }
     }
 
@@ -537,6 +589,7 @@ impl Reader {
                 s.events.push(e);
             }
         }
+        self.status.faults.outbox_dropped = s.outbox_dropped;
         s.status.clone_from(&self.status);
     }
 }

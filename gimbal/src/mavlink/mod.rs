@@ -33,6 +33,8 @@ pub mod frame;
 pub mod link;
 pub mod timesync;
 
+pub use ::mavlink::dialects::common as dialect;
+pub use ::mavlink::MavHeader;
 pub use device::{LinkEvent, LinkStatus, Mavlink, Opener};
 pub use link::{Endpoint, Link};
 pub use timesync::{ClockOffset, OffsetSource};
@@ -61,6 +63,34 @@ pub struct MavlinkConfig {
     pub silence_ms: u64,
     /// How often a port that is absent or failed is tried again, ms.
     pub reopen_ms: u64,
+    /// How often `run` sends the ball back (LANDING_TARGET and the relative position), Hz; 0: never.
+    pub send_hz: f64,
+    /// How `run` sends the ball's relative position: as one DEBUG_VECT or as NAMED_VALUE_FLOATs.
+    pub position_as: PositionMessage,
+    /// Which Pixhawk time `run` logs as `pixhawk_us` when both are known: the LED's or the link's.
+    pub clock_reference: ClockReference,
+    /// ATTITUDE samples further apart than this are not interpolated between, ms.
+    pub attitude_gap_ms: u32,
+}
+
+/// How the ball's relative position goes to the autopilot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PositionMessage {
+    /// One DEBUG_VECT (`BALL_VEH` in the vehicle frame, `BALL_BODY` in the body frame).
+    DebugVect,
+    /// Three NAMED_VALUE_FLOATs (`ball_n`, `ball_e`, `ball_d`, or `ball_bx`, `ball_by`, `ball_bz`).
+    NamedValueFloat,
+}
+
+/// The Pixhawk time the logs trust when both sources exist.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ClockReference {
+    /// The power LED filmed at start-up (the post-processing's reference); the link fills in until then.
+    Led,
+    /// The link's TIMESYNC estimate, whenever there is one.
+    Mavlink,
 }
 
 impl Default for MavlinkConfig {
@@ -74,12 +104,16 @@ impl Default for MavlinkConfig {
             heartbeat_ms: 1000,
             silence_ms: 3000,
             reopen_ms: 1000,
+            send_hz: 10.0,
+            position_as: PositionMessage::DebugVect,
+            clock_reference: ClockReference::Led,
+            attitude_gap_ms: 200,
         }
     }
 }
 
 /// Bad settings.
-#[derive(Debug, thiserror::Error, PartialEq, Eq)]
+#[derive(Debug, thiserror::Error, PartialEq)]
 pub enum MavlinkConfigError {
     /// A period of zero (or one too long to be useful).
     #[error("mavlink.{field} = {value} ms: must be between 10 and 60000")]
@@ -89,6 +123,12 @@ pub enum MavlinkConfigError {
         /// Its value.
         value: u64,
     },
+    /// A send rate that is not a number between 0 and 50 Hz.
+    #[error("mavlink.send_hz = {0}: must be between 0 (off) and 50")]
+    SendHz(f64),
+    /// An interpolation gap of zero.
+    #[error("mavlink.attitude_gap_ms = {0}: must be between 1 and 10000")]
+    AttitudeGap(u32),
     /// A baud rate the serial line cannot be set to.
     #[error("mavlink.baud = {0}: use 57600, 115200, 230400, 460800, 500000 or 921600")]
     Baud(u32),
@@ -109,6 +149,12 @@ impl MavlinkConfig {
             if !(10..=60_000).contains(&value) {
                 return Err(MavlinkConfigError::Period { field, value });
             }
+        }
+        if !(0.0..=50.0).contains(&self.send_hz) {
+            return Err(MavlinkConfigError::SendHz(self.send_hz));
+        }
+        if !(1..=10_000).contains(&self.attitude_gap_ms) {
+            return Err(MavlinkConfigError::AttitudeGap(self.attitude_gap_ms));
         }
         if ![57_600, 115_200, 230_400, 460_800, 500_000, 921_600].contains(&self.baud) {
             return Err(MavlinkConfigError::Baud(self.baud));

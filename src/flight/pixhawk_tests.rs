@@ -1,0 +1,435 @@
+//! The autopilot link in the loop, in-process: the columns and the ball sent back with a fake
+//! autopilot on a manual clock; the faults (absent, silent, garbage, wrong system id, a reboot
+//! mid-flight) with the real device on a scripted link. Waits are for what the device reports,
+//! bounded only so that a broken build fails instead of hanging.
+
+use super::autopilot::{Autopilot, FakeAutopilot, FakeHandle};
+use super::*;
+use crate::frames::DecodeOptions;
+use gimbal::clock::{ManualClock, MonotonicClock};
+use gimbal::mavlink::attitude::AttitudeSample;
+use gimbal::mavlink::dialect::{
+    MavAutopilot, MavMessage, MavType, HEARTBEAT_DATA, SYSTEM_TIME_DATA,
+};
+use gimbal::mavlink::frame::encode_into;
+use gimbal::mavlink::link::{ScriptedLink, ScriptedPeer};
+use gimbal::mavlink::{ClockOffset, Link, LinkStatus, Mavlink, MavlinkConfig, OffsetSource};
+use gimbal::pwm::MockPwm;
+use std::time::Instant;
+
+const BOUND: Duration = Duration::from_secs(10);
+const OFFSET_US: i64 = 5_000_000_000;
+const SAMPLE_FRAMES: usize = 41;
+
+fn config(link: MavlinkConfig) -> Config {
+    let mut cfg = Config::default();
+    cfg.camera.input = sample_dir();
+    cfg.camera.realtime = false;
+    cfg.camera.loops = 1;
+    cfg.detector.light_correction = false;
+    cfg.sync.enabled = false;
+    cfg.laser.mode = LaserMode::Off;
+    cfg.pwm.watchdog_ms = 0;
+    cfg.mavlink = link;
+    cfg
+}
+
+fn sample_dir() -> PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/sunny_sample")
+}
+
+fn flight(cfg: &Config, dir: &std::path::Path) -> Flight<MockPwm, ManualClock> {
+    flight_timed(cfg, dir).0
+}
+
+fn flight_timed(
+    cfg: &Config,
+    dir: &std::path::Path,
+) -> (Flight<MockPwm, ManualClock>, gimbal::clock::ManualTime) {
+    let (clock, time) = ManualClock::new();
+    let model =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("firmware/models/svm2015.json");
+    let parts = Parts {
+        source: crate::frames::open(&sample_dir(), DecodeOptions::default()).unwrap(),
+        reopen: Box::new(|| Err("one pass".into())),
+        servos: PanTilt {
+            pan: Servo::new(MockPwm::default(), cfg.pan_servo.clone()).unwrap(),
+            tilt: Servo::new(MockPwm::default(), cfg.tilt_servo.clone()).unwrap(),
+        },
+        watchdog_outputs: None,
+        laser: None::<Ut390b<std::io::Cursor<Vec<u8>>>>,
+        classifier: crate::config::load_classifier(Some(&model), None).unwrap(),
+        verifier: Verifier::bundled(),
+        clock,
+        stop: Arc::new(AtomicBool::new(false)),
+        run_dir: dir.to_path_buf(),
+        heap_bytes: || 0,
+    };
+    (Flight::new(parts, cfg).unwrap(), time)
+}
+
+fn run_frames(f: &mut Flight<MockPwm, ManualClock>, n: usize) -> Vec<FrameRecord> {
+    let mut out = Vec::new();
+    while out.len() < n {
+        match f.step().unwrap() {
+            Step::Frame(r) => out.push(r),
+            Step::Done | Step::Stopped => break,
+            _ => {}
+        }
+    }
+    out
+}
+
+fn csv_rows(dir: &std::path::Path) -> (csv::StringRecord, Vec<csv::StringRecord>) {
+    let mut rd = csv::Reader::from_path(dir.join("frames.csv")).unwrap();
+    let h = rd.headers().unwrap().clone();
+    (h, rd.records().map(|r| r.unwrap()).collect())
+}
+
+fn jsonl(dir: &std::path::Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(dir.join("mavlink.jsonl"))
+        .unwrap_or_default()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
+/// A fake autopilot whose clock is `OFFSET_US` ahead of the run's, streaming `rpy` (rad) at 50 Hz
+/// over the Pixhawk times `from_ms..to_ms`.
+fn fake_with_attitude(rpy: [f64; 3], from_ms: u32, to_ms: u32) -> (FakeAutopilot, FakeHandle) {
+    let (fake, h) = FakeAutopilot::new();
+    h.set_status(LinkStatus {
+        clock: Some(ClockOffset {
+            offset_us: OFFSET_US,
+            uncertainty_us: 300,
+            measured_at_us: 0,
+            source: OffsetSource::Timesync,
+        }),
+        heartbeats: 1,
+        ..Default::default()
+    });
+    for ms in (from_ms..=to_ms).step_by(20) {
+        h.push_attitude(AttitudeSample {
+            t_local_us: 0,
+            time_boot_ms: ms,
+            boot: 0,
+            roll_rad: rpy[0],
+            pitch_rad: rpy[1],
+            yaw_rad: rpy[2],
+            roll_rate_rad_s: 0.0,
+            pitch_rate_rad_s: 0.0,
+            yaw_rate_rad_s: 0.0,
+        });
+    }
+    (fake, h)
+}
+
+#[test]
+fn with_a_link_frames_carry_its_pixhawk_time_attitude_and_the_ball_in_the_vehicle_frame() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = config(MavlinkConfig {
+        port: "scripted".into(),
+        send_hz: 50.0,
+        ..Default::default()
+    });
+    let rpy = [10f64.to_radians(), -5f64.to_radians(), 120f64.to_radians()];
+    // The manual clock starts at 0: a replay's frames are placed from there, on its own stamps.
+    let to_ms = (OFFSET_US / 1000) as u32 + 3000;
+    let (fake, handle) = fake_with_attitude(rpy, (OFFSET_US / 1000) as u32 - 100, to_ms);
+    let (f, time) = flight_timed(&cfg, dir.path());
+    let mut f = f.with_autopilot(Box::new(fake), serde_json::json!({}));
+    let mut recs = Vec::new();
+    for _ in 0..SAMPLE_FRAMES {
+        recs.extend(run_frames(&mut f, 1));
+        time.advance(Duration::from_millis(40));
+    }
+    let counts = f.link_counts().unwrap();
+    let _ = f.finish();
+    let t0 = recs[0].t_us;
+    let mut located = 0;
+    for r in &recs {
+        let want = OFFSET_US + r.t_us - t0;
+        assert_eq!(r.link_pixhawk_us, Some(Some(want)), "frame {}", r.frame);
+        assert_eq!(r.pixhawk_us, Some(want), "no LED: the link's time");
+        assert_eq!(r.pixhawk_source, Some(Some("timesync")));
+        assert!((r.yaw_deg.unwrap().unwrap() - 120.0).abs() < 1e-9);
+        let Some(Some(n)) = r.north_m else { continue };
+        // The same maths as `locate`, from the record's own camera-frame position.
+        let cam =
+            nalgebra::Vector3::new(r.cam_x_m.unwrap(), r.cam_y_m.unwrap(), r.cam_z_m.unwrap());
+        let est = crate::geometry::Estimate {
+            mean: cam,
+            cov: nalgebra::Matrix3::identity(),
+        };
+        let deg = rpy.map(f64::to_degrees);
+        let l = locate(est, r.pan_deg, r.tilt_deg, &cfg.mounting, deg, [0.0; 3]);
+        assert!(
+            (l.inertial.mean.x - n).abs() < 1e-9,
+            "{} vs {n}",
+            l.inertial.mean.x
+        );
+        assert!((l.inertial.mean.z - r.down_m.unwrap().unwrap()).abs() < 1e-9);
+        located += 1;
+    }
+    assert!(located >= 20, "only {located} frames located");
+    assert_eq!(counts.frames_without_attitude, 0, "{counts:?}");
+    let sent = handle.take_sent();
+    let targets: Vec<_> = sent
+        .iter()
+        .filter_map(|m| match m {
+            MavMessage::LANDING_TARGET(t) => Some(t.clone()),
+            _ => None,
+        })
+        .collect();
+    assert!(targets.len() >= 20, "{} LANDING_TARGETs", targets.len());
+    for t in &targets {
+        let r = recs
+            .iter()
+            .find(|r| r.link_pixhawk_us == Some(Some(t.time_usec as i64)))
+            .expect("a LANDING_TARGET stamped with a frame's Pixhawk time");
+        let ax = r.cam_x_m.unwrap().atan2(r.cam_z_m.unwrap());
+        assert!((f64::from(t.angle_x) - ax).abs() < 1e-6);
+    }
+    let (header, rows) = csv_rows(dir.path());
+    assert_eq!(rows.len(), recs.len(), "every frame logged");
+    for col in [
+        "pixhawk_source",
+        "link_pixhawk_us",
+        "roll_deg",
+        "north_m",
+        "down_m",
+    ] {
+        assert!(header.iter().any(|h| h == col), "{col} in {header:?}");
+    }
+}
+
+#[test]
+fn without_a_link_the_frames_log_has_none_of_its_columns() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut f = flight(&config(MavlinkConfig::default()), dir.path());
+    let n = run_frames(&mut f, 3).len();
+    let _ = f.finish();
+    let (header, rows) = csv_rows(dir.path());
+    assert_eq!(rows.len(), n);
+    assert_eq!(header.len(), 38, "{header:?}");
+    assert_eq!(header.iter().last(), Some("range_consistent"));
+    assert!(!dir.path().join("mavlink.jsonl").exists());
+}
+
+#[test]
+fn a_busy_link_never_holds_a_frame_up_its_news_comes_with_a_later_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = config(MavlinkConfig {
+        port: "scripted".into(),
+        ..Default::default()
+    });
+    let (fake, handle) = fake_with_attitude([0.0; 3], 0, 1);
+    handle.set_busy(true);
+    let mut f = flight(&cfg, dir.path()).with_autopilot(Box::new(fake), serde_json::json!({}));
+    let recs = run_frames(&mut f, 5);
+    assert_eq!(recs.len(), 5);
+    assert!(recs.iter().all(|r| r.link_pixhawk_us == Some(None)));
+    handle.set_busy(false);
+    let later = run_frames(&mut f, 1);
+    assert!(
+        later[0].link_pixhawk_us.unwrap().is_some(),
+        "the clock came with the next frame"
+    );
+    assert_eq!(f.link_counts().unwrap().polls_missed, 5);
+    let _ = f.finish();
+}
+
+/// The real device, shared with the test so that it can wait on what the device saw.
+struct SharedDevice(Arc<Mavlink>);
+
+impl Autopilot for SharedDevice {
+    fn poll(
+        &mut self,
+        status: &mut LinkStatus,
+        attitude: &mut Vec<AttitudeSample>,
+        events: &mut Vec<gimbal::mavlink::LinkEvent>,
+    ) -> bool {
+        self.0.try_poll(status, attitude, events)
+    }
+    fn send(&mut self, message: MavMessage) -> bool {
+        self.0.try_send(message)
+    }
+}
+
+fn link_cfg() -> MavlinkConfig {
+    MavlinkConfig {
+        port: "scripted".into(),
+        system_id: 1,
+        timesync_ms: 20,
+        heartbeat_ms: 50,
+        silence_ms: 100,
+        reopen_ms: 20,
+        ..Default::default()
+    }
+}
+
+/// The device on a scripted link (or, with `absent`, on none that opens).
+fn device(absent: bool) -> (Arc<Mavlink>, ScriptedPeer) {
+    let (link, peer) = ScriptedLink::new(Duration::from_millis(5));
+    let mut link = (!absent).then_some(link);
+    let opener: gimbal::mavlink::Opener = Box::new(move || match link.take() {
+        Some(l) => Ok(Box::new(l) as Box<dyn Link>),
+        None => Err(std::io::Error::new(
+            std::io::ErrorKind::NotFound,
+            "no such device",
+        )),
+    });
+    let clock = Arc::new(MonotonicClock::default());
+    (
+        Arc::new(Mavlink::spawn(opener, clock, link_cfg()).unwrap()),
+        peer,
+    )
+}
+
+fn wait_for(dev: &Mavlink, what: &str, ok: impl Fn(&LinkStatus) -> bool) {
+    let give_up = Instant::now() + BOUND;
+    while !ok(&dev.status()) {
+        assert!(Instant::now() < give_up, "no {what}: {:?}", dev.status());
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
+fn bytes(sys: u8, m: &MavMessage) -> Vec<u8> {
+    let h = gimbal::mavlink::MavHeader {
+        system_id: u32::from(sys),
+        component_id: 1,
+        sequence: 0,
+    };
+    let mut v = Vec::new();
+    encode_into(h, m, &mut v);
+    v
+}
+
+fn heartbeat() -> MavMessage {
+    MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+        mavtype: MavType::MAV_TYPE_FIXED_WING,
+        autopilot: MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+        ..Default::default()
+    })
+}
+
+fn system_time(ms: u32) -> MavMessage {
+    MavMessage::SYSTEM_TIME(SYSTEM_TIME_DATA {
+        time_boot_ms: ms,
+        ..Default::default()
+    })
+}
+
+/// Runs all the sample's frames with `dev` as the link; the frames log's rows and mavlink.jsonl.
+fn fault_run(dev: &Arc<Mavlink>) -> (Vec<csv::StringRecord>, Vec<serde_json::Value>) {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = config(link_cfg());
+    let shared = Box::new(SharedDevice(dev.clone()));
+    let mut f =
+        flight(&cfg, dir.path()).with_autopilot(shared, serde_json::json!({"event": "start"}));
+    let n = run_frames(&mut f, SAMPLE_FRAMES).len();
+    assert_eq!(n, SAMPLE_FRAMES, "the loop went on through the fault");
+    let _ = f.finish();
+    let (_, rows) = csv_rows(dir.path());
+    assert_eq!(rows.len(), n, "every frame logged");
+    (rows, jsonl(dir.path()))
+}
+
+fn has_event(lines: &[serde_json::Value], name: &str) -> bool {
+    lines.iter().any(|l| l["event"] == name)
+}
+
+fn final_faults(lines: &[serde_json::Value]) -> serde_json::Value {
+    let last = lines.last().expect("a final line");
+    assert_eq!(last["event"], "final");
+    last["status"]["faults"].clone()
+}
+
+#[test]
+fn an_absent_link_is_counted_and_logged_and_the_frames_go_on_without_its_columns() {
+    let (dev, _peer) = device(true);
+    wait_for(&dev, "open failure", |s| s.faults.open_failures >= 1);
+    let (rows, lines) = fault_run(&dev);
+    assert!(has_event(&lines, "open_failed"), "{lines:?}");
+    assert!(final_faults(&lines)["open_failures"].as_u64() >= Some(1));
+    assert!(
+        rows.iter().all(|r| r.get(38) == Some("")),
+        "no Pixhawk source"
+    );
+}
+
+#[test]
+fn a_silent_link_is_counted_and_logged() {
+    let (dev, _peer) = device(false);
+    wait_for(&dev, "silence", |s| s.faults.silences >= 1);
+    let (_, lines) = fault_run(&dev);
+    assert!(has_event(&lines, "silent"), "{lines:?}");
+    assert!(final_faults(&lines)["silences"].as_u64() >= Some(1));
+}
+
+#[test]
+fn garbage_on_the_link_is_counted_and_the_messages_around_it_still_count() {
+    let (dev, peer) = device(false);
+    let garbage: Vec<u8> = (0..4000u32).map(|i| (i * 7919 % 251) as u8).collect();
+    peer.push(&garbage);
+    peer.push(&bytes(1, &heartbeat()));
+    wait_for(&dev, "heartbeat after garbage", |s| s.heartbeats >= 1);
+    let (_, lines) = fault_run(&dev);
+    let last = lines.last().unwrap();
+    assert!(
+        last["status"]["frames"]["garbage_bytes"].as_u64() > Some(0),
+        "{last}"
+    );
+    assert!(has_event(&lines, "heartbeat"));
+}
+
+#[test]
+fn messages_from_another_system_id_are_counted_logged_and_not_used() {
+    let (dev, peer) = device(false);
+    peer.push(&bytes(9, &heartbeat()));
+    peer.push(&bytes(9, &system_time(1_000_000)));
+    wait_for(&dev, "wrong system", |s| s.faults.wrong_system >= 2);
+    let (rows, lines) = fault_run(&dev);
+    assert!(has_event(&lines, "wrong_system"), "{lines:?}");
+    assert!(final_faults(&lines)["wrong_system"].as_u64() >= Some(2));
+    assert!(
+        rows.iter().all(|r| r.get(39) == Some("")),
+        "no clock from system 9"
+    );
+}
+
+#[test]
+fn an_autopilot_reboot_mid_flight_is_counted_and_what_was_logged_before_stays() {
+    let (dev, peer) = device(false);
+    peer.push(&bytes(1, &heartbeat()));
+    peer.push(&bytes(1, &system_time(600_000)));
+    wait_for(&dev, "clock", |s| s.clock.is_some());
+    let dir = tempfile::tempdir().unwrap();
+    let shared = Box::new(SharedDevice(dev.clone()));
+    let mut f =
+        flight(&config(link_cfg()), dir.path()).with_autopilot(shared, serde_json::json!({}));
+    let before = run_frames(&mut f, 20);
+    // The boot clock jumps back by ten minutes: a reboot.
+    peer.push(&bytes(1, &system_time(2_000)));
+    wait_for(&dev, "reboot", |s| s.faults.reboots == 1);
+    let after = run_frames(&mut f, SAMPLE_FRAMES);
+    let _ = f.finish();
+    let px = |r: &FrameRecord| r.link_pixhawk_us.flatten().unwrap();
+    assert!(before.iter().all(|r| px(r) > 500_000_000));
+    assert!(
+        after.iter().all(|r| px(r) < 100_000_000),
+        "the new boot's clock"
+    );
+    let (_, rows) = csv_rows(dir.path());
+    assert_eq!(
+        rows.len(),
+        before.len() + after.len(),
+        "nothing logged is lost"
+    );
+    for (row, rec) in rows.iter().zip(&before) {
+        assert_eq!(row.get(39), Some(px(rec).to_string().as_str()));
+    }
+    let lines = jsonl(dir.path());
+    assert!(has_event(&lines, "reboot"), "{lines:?}");
+    assert_eq!(final_faults(&lines)["reboots"], 1);
+}
