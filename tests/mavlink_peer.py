@@ -9,7 +9,12 @@ requests from a boot clock whose truth it prints first, as one JSON line on stdo
     {"path": "/dev/pts/N"} or {"udp_port": N}, plus "k0_us", "boot_age_us", "drift_ppm"
 
 Its boot clock reads, at CLOCK_MONOTONIC time k (us): boot_age_us + (k - k0_us) * (1 + drift_ppm/1e6).
-When --seconds have passed it prints a second JSON line: what it decoded from balltrack.
+With --yaw-rate-dps the yaw turns at that rate from --yaw-deg at boot_age_us (the roll and pitch
+fixed), and the ATTITUDE body rates are those of that turn. --flood-hz adds ATTITUDE at that rate and
+a burst of garbage bytes every 10 ms (for the vision loop's frame times under a flooded link).
+When --seconds have passed it prints a second JSON line: what it decoded from balltrack, with every
+LANDING_TARGET as [time_usec, angle_x, angle_y, distance, size_x] and every DEBUG_VECT as
+[time_usec, name, x, y, z].
 """
 
 import argparse
@@ -17,6 +22,7 @@ import json
 import math
 import os
 import select
+import signal
 import socket
 import sys
 import time
@@ -47,12 +53,17 @@ class PtyLine:
         self.master, self.slave = os.openpty()
         tty.setraw(self.slave)
         self.path = os.ttyname(self.slave)
+        # Nobody may be reading yet: what does not fit is dropped, as a serial line would lose it.
+        os.set_blocking(self.master, False)
 
     def fileno(self):
         return self.master
 
     def write(self, data):
-        os.write(self.master, data)
+        try:
+            os.write(self.master, data)
+        except BlockingIOError:
+            pass
 
     def read(self):
         return os.read(self.master, 4096)
@@ -91,6 +102,8 @@ def main():
     ap.add_argument("--roll-deg", type=float, default=0.0)
     ap.add_argument("--pitch-deg", type=float, default=0.0)
     ap.add_argument("--yaw-deg", type=float, default=0.0)
+    ap.add_argument("--yaw-rate-dps", type=float, default=0.0)
+    ap.add_argument("--flood-hz", type=float, default=0.0)
     ap.add_argument("--seconds", type=float, default=10.0)
     a = ap.parse_args()
 
@@ -102,13 +115,30 @@ def main():
     where.update(k0_us=clock.k0, boot_age_us=a.boot_age_us, drift_ppm=a.drift_ppm)
     print(json.dumps(where), flush=True)
 
-    rot = [math.radians(v) for v in (a.roll_deg, a.pitch_deg, a.yaw_deg)]
+    roll, pitch = math.radians(a.roll_deg), math.radians(a.pitch_deg)
+    yaw_rate = math.radians(a.yaw_rate_dps)
+    # A turn about the vertical at fixed roll and pitch, as body rates p, q, r.
+    body_rates = (-yaw_rate * math.sin(pitch), yaw_rate * math.sin(roll) * math.cos(pitch),
+                  yaw_rate * math.cos(roll) * math.cos(pitch))
+
+    def attitude_now():
+        ms = int(clock.us() // 1000)
+        yaw = math.radians(a.yaw_deg) + yaw_rate * (ms * 1000 - a.boot_age_us) / 1e6
+        yaw = math.atan2(math.sin(yaw), math.cos(yaw))
+        link.attitude_send(ms, roll, pitch, yaw, *body_rates)
+
+    targets, vects = [], []
+    next_flood = time.monotonic()
+    garbage = bytes((i * 7919) % 251 for i in range(200))
     seen = {}
     onboard_heartbeats = 0
     answered = 0
     end = time.monotonic() + a.seconds
+    stopped = []
+    # SIGTERM ends the session early, still printing what was decoded.
+    signal.signal(signal.SIGTERM, lambda *_: stopped.append(True))
     next_second = next_attitude = time.monotonic()
-    while time.monotonic() < end:
+    while time.monotonic() < end and not stopped:
         now = time.monotonic()
         if now >= next_second:
             next_second += 1.0
@@ -117,12 +147,24 @@ def main():
             link.system_time_send(int(time.time() * 1e6), int(clock.us() // 1000))
         if now >= next_attitude:
             next_attitude += 1.0 / a.attitude_hz
-            link.attitude_send(int(clock.us() // 1000), rot[0], rot[1], rot[2], 0.0, 0.0, 0.0)
-        wait = max(0.0, min(next_second, next_attitude, end) - time.monotonic())
+            attitude_now()
+        if a.flood_hz > 0 and now >= next_flood:
+            next_flood += 0.01
+            for _ in range(max(1, int(a.flood_hz / 100))):
+                attitude_now()
+            line.write(garbage)
+        nxt = min(next_second, next_attitude, end)
+        if a.flood_hz > 0:
+            nxt = min(nxt, next_flood)
+        wait = max(0.0, nxt - time.monotonic())
         ready, _, _ = select.select([line], [], [], wait)
         if not ready:
             continue
-        for msg in link.parse_buffer(line.read()) or []:
+        try:
+            data = line.read()
+        except BlockingIOError:
+            continue
+        for msg in link.parse_buffer(data) or []:
             kind = msg.get_type()
             seen[kind] = seen.get(kind, 0) + 1
             if kind == "HEARTBEAT" and msg.get_srcComponent() == mav2.MAV_COMP_ID_ONBOARD_COMPUTER:
@@ -130,8 +172,14 @@ def main():
             if kind == "TIMESYNC" and msg.tc1 == 0:
                 link.timesync_send(int(clock.us() * 1000), msg.ts1)
                 answered += 1
+            if kind == "LANDING_TARGET":
+                targets.append([msg.time_usec, msg.angle_x, msg.angle_y, msg.distance, msg.size_x])
+            if kind == "DEBUG_VECT":
+                name = msg.name if isinstance(msg.name, str) else msg.name.decode("ascii", "replace")
+                vects.append([msg.time_usec, name.rstrip("\x00"), msg.x, msg.y, msg.z])
     print(json.dumps({"decoded": seen, "onboard_heartbeats": onboard_heartbeats,
-                      "timesync_answered": answered}), flush=True)
+                      "timesync_answered": answered, "landing_targets": targets,
+                      "debug_vects": vects}), flush=True)
     return 0
 
 
