@@ -212,7 +212,7 @@ fn without_a_link_the_frames_log_has_none_of_its_columns() {
     let (header, rows) = csv_rows(dir.path());
     assert_eq!(rows.len(), n);
     assert_eq!(header.len(), 38, "{header:?}");
-    assert_eq!(header.iter().last(), Some("range_consistent"));
+    assert_eq!(header.iter().next_back(), Some("range_consistent"));
     assert!(!dir.path().join("mavlink.jsonl").exists());
 }
 
