@@ -7,6 +7,8 @@
 //! lit frame's exposure from how lit that frame is: a frame exposed for T that is lit for a fraction f of
 //! it (brightness a fraction f of the way from off to on) saw the LED come on at `t + (1 - f) T`.
 
+pub mod startup;
+
 use crate::vision::image::{Image, PixelFormat, Rect};
 use serde::Serialize;
 

@@ -109,3 +109,5 @@ pub fn led_recording(dir: &Path) -> (PathBuf, f64) {
     assert_eq!(code, 0, "{err}");
     (rec, on_us)
 }
+
+pub mod led;
