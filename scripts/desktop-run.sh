@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
-# The onboard program on a desktop: `balltrack run` on the bundled recording, with a fake PWM tree
-# for the servos and the UT390B simulator on a pseudo-terminal for the laser; then a plot of the run.
+# The onboard program on a desktop, end to end: a start-up recording made from the bundled one (the
+# Pixhawk's power LED coming on at a known time, and an attitude log in Pixhawk time), `balltrack run`
+# on it with a fake PWM tree for the servos, the UT390B simulator on a pseudo-terminal for the laser
+# and the LED sync on; then `sync` (the same sync offline), `locate` and a plot of the run.
 #
 # Usage: scripts/desktop-run.sh [WORK_DIR]     (default: desktop-run/ in the checkout)
 #   GATE_ON_TARGET=true scripts/desktop-run.sh  keeps the shipped default: a shot only while the
@@ -14,6 +16,10 @@ bt=${BALLTRACK:-./target/release/balltrack}   # BALLTRACK=path: another build of
 [ -x "$bt" ] || cargo build --release
 mkdir -p "$work"
 work=$(cd "$work" && pwd)
+
+# The start-up recording: LED on at 200 ms (bottom left), so Pixhawk time zero is at 543.67 ms.
+rm -rf "$work/startup"
+"$bt" led-startup --input tests/data/sunny_sample --out "$work/startup"
 
 "$bt" gimbal --pwm-root "$work/fakesys" --make-fake-tree center >/dev/null
 # The simulator prints its pty path on its first line; a shot takes 200 ms.
@@ -30,7 +36,7 @@ done
 # Relative paths written in a config are relative to the config file (here: $work).
 cat > "$work/desktop.toml" <<CFG
 [camera]
-input = "$PWD/tests/data/sunny_sample"
+input = "startup"              # made above by \`balltrack led-startup\`
 realtime = true                # at the recording's own pace (30 fps), so the laser has time to shoot
 
 [pwm]
@@ -43,10 +49,18 @@ gate_on_target = $gate
 
 [log]
 dir = "logs"
+
+[sync]
+enabled = true                 # the LED is searched for in the first frames (or give led_roi)
+frames = 30
 CFG
 
 "$bt" config check "$work/desktop.toml"
 "$bt" run --config "$work/desktop.toml"
 run=$(ls -d "$work"/logs/run-* | sort | tail -n 1)
-"$bt" plot --track "$run/frames.csv" --out "$run/flight.svg"
-echo "desktop-run: logs in $run (frames.csv, laser.csv, flight.svg)"
+cat "$run/sync.json"
+"$bt" sync --input "$work/startup" --frames 30
+"$bt" locate --track "$run/frames.csv" --attitude "$work/startup/attitude.csv" --size 720x480 \
+    --config "$work/desktop.toml" --out "$run/located.csv"
+"$bt" plot --track "$run/frames.csv" --located "$run/located.csv" --out "$run/flight.svg"
+echo "desktop-run: logs in $run (frames.csv, laser.csv, sync.json, located.csv, flight.svg)"

@@ -42,6 +42,9 @@ pub struct CameraConfig {
     /// Camera controls by their driver names (`v4l2-ctl -l`), set at every open, e.g.
     /// `{ "Exposure, Auto" = 1, "Exposure (Absolute)" = 100, "Focus, Auto" = 0 }`.
     pub controls: std::collections::BTreeMap<String, i64>,
+    /// Each frame's exposure, µs, for the LED sync's sub-frame timing; 0 = taken from `controls`
+    /// when they set a manual exposure ("Exposure (Absolute)" counts 100 µs), else the whole frame period.
+    pub exposure_us: u32,
     /// The lens (focal lengths, principal point) for the pointing geometry; default the C920's.
     pub lens: LensConfig,
 }
@@ -59,6 +62,7 @@ impl Default for CameraConfig {
             fps: 30,
             newest: true,
             controls: Default::default(),
+            exposure_us: 0,
             lens: LensConfig::default(),
         }
     }

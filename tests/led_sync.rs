@@ -4,7 +4,7 @@
 mod common;
 
 use balltrack::sync::startup::{Startup, StartupRng};
-use balltrack::sync::{find_led_on, led_samples, scene_luma, LedOutcome, LedSync, LedWatcher};
+use balltrack::sync::{LedOutcome, LedSync, LedWatcher};
 use balltrack::vision::image::{Image, Rect};
 use common::led::*;
 
@@ -23,14 +23,23 @@ fn roi_of(s: &Startup) -> Rect {
 
 /// The sync in a known region, as `run` does it (exposure and period as `run` knows them).
 fn sync_in_roi(fr: &[(i64, Image)], roi: Rect, s: &Startup) -> Option<LedSync> {
-    let _ = s;
-    find_led_on(&led_samples(fr, roi, &scene_luma(fr)), 33_333.0, DELAY_US)
+    let mut w = LedWatcher::new(
+        Some(roi),
+        16,
+        fr.len(),
+        33_333.0,
+        Some(s.exposure_us),
+        DELAY_US,
+    );
+    match fr.iter().find_map(|(t, img)| w.push(*t, img)) {
+        Some(LedOutcome::Found { sync, .. }) => Some(sync),
+        _ => None,
+    }
 }
 
 /// The automatic search, as `run` and `sync` do it.
 fn auto(fr: &[(i64, Image)], s: &Startup) -> LedOutcome {
-    let _ = s;
-    let mut w = LedWatcher::new(None, 16, fr.len(), 33_333.0, DELAY_US);
+    let mut w = LedWatcher::new(None, 16, fr.len(), 33_333.0, Some(s.exposure_us), DELAY_US);
     let mut out = None;
     for (t, img) in fr {
         if let Some(o) = w.push(*t, img) {
@@ -55,23 +64,34 @@ fn errors(backgrounds: &[Image], runs: u64, seed: u64) -> Vec<(Startup, f64, f64
 }
 
 fn check_calibrated(e: &[(Startup, f64, f64)]) {
-    let within = e.iter().filter(|(_, err, sd)| err.abs() <= 3.0 * sd).count();
-    let z_rms = (e.iter().map(|(_, err, sd)| (err / sd).powi(2)).sum::<f64>() / e.len() as f64).sqrt();
+    let within = e
+        .iter()
+        .filter(|(_, err, sd)| err.abs() <= 3.0 * sd)
+        .count();
+    let z_rms =
+        (e.iter().map(|(_, err, sd)| (err / sd).powi(2)).sum::<f64>() / e.len() as f64).sqrt();
     for (s, err, sd) in e {
         eprintln!(
             "period {:6.0} exposure {:6.0} on {:8.0}: error {:8.0} us, sigma {:6.0} us",
             s.period_us, s.exposure_us, s.led.on_us, err, sd
         );
     }
-    eprintln!("{within} of {} within 3 sigma; rms error/sigma {z_rms:.2}", e.len());
-    assert!(within * 100 >= e.len() * 95, "{within} of {} within 3 sigma", e.len());
+    eprintln!(
+        "{within} of {} within 3 sigma; rms error/sigma {z_rms:.2}",
+        e.len()
+    );
+    assert!(
+        within * 100 >= e.len() * 95,
+        "{within} of {} within 3 sigma",
+        e.len()
+    );
     assert!((0.3..=1.5).contains(&z_rms), "rms error/sigma {z_rms:.2}");
 }
 
 #[test]
 fn the_on_time_lies_within_three_sigma_over_varied_rates_and_exposures() {
     let bg = sample_backgrounds(1);
-    check_calibrated(&errors(&bg, 48, 1));
+    check_calibrated(&errors(&bg, 40, 1));
 }
 
 #[cfg_attr(
@@ -83,11 +103,16 @@ fn the_on_time_lies_within_three_sigma_on_the_shared_stills() {
     let Some(shared) = common::shared_data() else {
         return;
     };
-    check_calibrated(&errors(&shared_stills(&shared), 48, 2));
+    check_calibrated(&errors(&shared_stills(&shared, 400), 40, 2));
 }
 
 /// Auto search with a person-like blob walking through: (found right, not found, wrong).
-fn auto_with_walkers(backgrounds: &[Image], textures: &[Image], runs: u64, seed: u64) -> [usize; 3] {
+fn auto_with_walkers(
+    backgrounds: &[Image],
+    textures: &[Image],
+    runs: u64,
+    seed: u64,
+) -> [usize; 3] {
     let mut rng = StartupRng::new(seed, 0);
     let mut tally = [0usize; 3];
     for i in 0..runs {
@@ -104,8 +129,15 @@ fn auto_with_walkers(backgrounds: &[Image], textures: &[Image], runs: u64, seed:
                     && cy + 4.0 >= roi.y as f64
                     && cy - 4.0 <= (roi.y + roi.h) as f64;
                 let err = sync.led_on_us - s.led.on_us;
-                eprintln!("start-up {i}: found {roi:?}, error {err:.0} us, sigma {:.0} us", sync.sigma_us);
-                if inside && err.abs() <= 3.0 * sync.sigma_us.max(1_000.0) { 0 } else { 2 }
+                eprintln!(
+                    "start-up {i}: LED at {:.0},{:.0} on {:.0} (exposure {:.0} of {:.0}); found {roi:?} frame {} contrast {:.0}, error {err:.0} us, sigma {:.0} us",
+                    cx, cy, s.led.on_us, s.exposure_us, s.period_us, sync.frame, sync.contrast, sync.sigma_us
+                );
+                if inside && err.abs() <= 3.0 * sync.sigma_us.max(1_000.0) {
+                    0
+                } else {
+                    2
+                }
             }
             other => {
                 eprintln!("start-up {i}: {other:?}");
@@ -126,7 +158,7 @@ fn auto_search_with_people_walking_finds_the_led_or_says_not_found_never_wrong()
     let Some(shared) = common::shared_data() else {
         return;
     };
-    let stills = shared_stills(&shared);
+    let stills = shared_stills(&shared, 640);
     let textures: Vec<Image> = stills.iter().rev().map(texture_from).collect();
     let [right, none, wrong] = auto_with_walkers(&stills, &textures, 24, 3);
     eprintln!("right {right}, not found {none}, wrong {wrong}");

@@ -15,6 +15,7 @@ mod pr_plot;
 mod run;
 mod session;
 mod sim_cmd;
+mod startup_cmd;
 mod sync_cmd;
 mod track;
 mod train_cmd;
@@ -72,6 +73,9 @@ enum Command {
     Lut(train_cmd::LutArgs),
     /// Find the Pixhawk power LED's turn-on in a start-up recording: LED frame, on-time, Pixhawk time zero.
     Sync(sync_cmd::SyncArgs),
+    /// Make a synthetic start-up recording (a Pixhawk LED coming on at a known time, and an attitude
+    /// log) from a recording, for trying `sync` and `locate` on a desktop.
+    LedStartup(startup_cmd::StartupArgs),
     /// Record from a V4L2 camera: payloads exactly as delivered, with sequence numbers and timestamps.
     #[cfg(feature = "v4l2")]
     Record(capture_cmd::RecordArgs),
@@ -158,6 +162,7 @@ pub fn run() -> Result<ExitCode> {
         Command::Config(a) => config_cmd::config(&a),
         Command::Mavlink(a) => mavlink_cmd::mavlink(&a),
         Command::Sync(a) => sync_cmd::sync(&a),
+        Command::LedStartup(a) => startup_cmd::led_startup(&a),
         Command::Train(a) => train_cmd::train(&a),
         Command::Locate(a) => locate_cmd::locate_cmd(&a),
         Command::Plot(a) => plot_cmd::plot(&a),

@@ -3,17 +3,32 @@
 //! what it reads.
 
 use super::logger::{LogMsg, LogQueue};
-use crate::config::SyncConfig;
-use crate::sync::{LedOutcome, LedWatcher};
+use crate::config::{CameraConfig, SyncConfig};
+use crate::sync::{LedOutcome, LedWatcher, LED_SEARCH_BLOCK_PX};
 use crate::vision::image::{Image, Rect};
 use gimbal::clock::Timestamp;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, OnceLock};
 
-/// Without an ROI the LED is searched for in blocks of this many pixels.
-const LED_SEARCH_BLOCK_PX: usize = 16;
-/// The camera's exposure time assumed by the sub-frame LED-on estimate, µs (a 30 fps frame).
-const EXPOSURE_US: f64 = 33_333.0;
+/// V4L2's absolute exposure counts in units of 100 µs.
+const V4L2_EXPOSURE_UNIT_US: f64 = 100.0;
+/// The exposure-mode control's value for a manual exposure (V4L2_EXPOSURE_MANUAL).
+const V4L2_EXPOSURE_MANUAL: i64 = 1;
+
+/// Each frame's exposure, µs, as configured: `camera.exposure_us`, else a manual exposure set by the
+/// camera's controls (their names as the uvcvideo driver gives them, old and new kernels), else
+/// `None` (the whole frame period: what auto-exposure gives in the dark of a start-up).
+pub fn configured_exposure_us(camera: &CameraConfig) -> Option<f64> {
+    if camera.exposure_us > 0 {
+        return Some(camera.exposure_us as f64);
+    }
+    let control = |names: [&str; 2]| names.iter().find_map(|n| camera.controls.get(*n).copied());
+    let manual = control(["Exposure, Auto", "Auto Exposure"]) == Some(V4L2_EXPOSURE_MANUAL);
+    let absolute = control(["Exposure (Absolute)", "Exposure Time, Absolute"]);
+    absolute
+        .filter(|&v| manual && v > 0)
+        .map(|v| v as f64 * V4L2_EXPOSURE_UNIT_US)
+}
 
 /// Pixhawk time zero on the run's clock, set once, when the sync is found; shared with the threads
 /// that stamp readings.
@@ -45,15 +60,23 @@ pub struct LedSyncer {
 }
 
 impl LedSyncer {
-    /// A syncer as configured (it watches nothing when the sync is off); `sync.json` goes to `run_dir`.
-    pub fn new(cfg: &SyncConfig, run_dir: &Path, pixhawk: PixhawkZero) -> LedSyncer {
+    /// A syncer as configured (it watches nothing when the sync is off); `sync.json` goes to
+    /// `run_dir`. The frame period is `camera.fps`'s unless the frames' timestamps say otherwise;
+    /// the exposure is [`configured_exposure_us`].
+    pub fn new(
+        cfg: &SyncConfig,
+        camera: &CameraConfig,
+        run_dir: &Path,
+        pixhawk: PixhawkZero,
+    ) -> LedSyncer {
         let watcher = cfg.enabled.then(|| {
             let roi = cfg.led_roi.map(|[x, y, w, h]| Rect { x, y, w, h });
             LedWatcher::new(
                 roi,
                 LED_SEARCH_BLOCK_PX,
                 cfg.frames,
-                EXPOSURE_US,
+                1e6 / camera.fps.max(1) as f64,
+                configured_exposure_us(camera),
                 cfg.delay_ms * 1000.0,
             )
         });
@@ -109,11 +132,11 @@ impl LedSyncer {
 fn report(outcome: LedOutcome, run_dir: &Path, frames: usize) -> Option<f64> {
     let (v, zero) = match outcome {
         LedOutcome::Found { roi: r, sync: s } => (
-            serde_json::json!({"sync": {"led_roi": [r.x, r.y, r.w, r.h], "led_frame": s.frame, "led_on_us": s.led_on_us.round(), "sigma_us": s.sigma_us.round(), "pixhawk_zero_us": s.pixhawk_zero_us.round()}}),
+            serde_json::json!({"sync": {"led_roi": [r.x, r.y, r.w, r.h], "led_frame": s.frame, "led_on_us": s.led_on_us.round(), "sigma_us": s.sigma_us.round(), "pixhawk_zero_us": s.pixhawk_zero_us.round(), "period_us": s.period_us.round(), "exposure_us": s.exposure_us.round()}}),
             Some(s.pixhawk_zero_us),
         ),
-        LedOutcome::NotFound => (
-            serde_json::json!({"sync": {"found": false, "frames": frames}}),
+        LedOutcome::NotFound { why } => (
+            serde_json::json!({"sync": {"found": false, "frames": frames, "why": why}}),
             None,
         ),
     };
@@ -128,6 +151,30 @@ fn report(outcome: LedOutcome, run_dir: &Path, frames: usize) -> Option<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_exposure_comes_from_the_config_else_a_manual_exposure_control_else_the_period() {
+        let mut cam = CameraConfig::default();
+        assert_eq!(configured_exposure_us(&cam), None);
+        cam.controls.insert("Exposure (Absolute)".into(), 150);
+        assert_eq!(
+            configured_exposure_us(&cam),
+            None,
+            "auto exposure: not fixed"
+        );
+        cam.controls.insert("Exposure, Auto".into(), 1);
+        assert_eq!(configured_exposure_us(&cam), Some(15_000.0));
+        cam.controls.clear();
+        cam.controls.insert("Auto Exposure".into(), 1);
+        cam.controls.insert("Exposure Time, Absolute".into(), 80);
+        assert_eq!(configured_exposure_us(&cam), Some(8_000.0));
+        cam.exposure_us = 5_000;
+        assert_eq!(
+            configured_exposure_us(&cam),
+            Some(5_000.0),
+            "the config wins"
+        );
+    }
 
     #[test]
     fn pixhawk_time_is_unknown_until_the_zero_is_set_once() {

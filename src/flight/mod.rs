@@ -325,7 +325,7 @@ where
         );
         Ok(Flight {
             meter: HealthMeter::new(clock.now(), heap_bytes),
-            led: LedSyncer::new(&cfg.sync, &run_dir, pixhawk),
+            led: LedSyncer::new(&cfg.sync, &cfg.camera, &run_dir, pixhawk),
             cfg: cfg.clone(),
             clock,
             stop,

@@ -13,7 +13,9 @@ pub struct StartupRng(SplitMix);
 impl StartupRng {
     /// A sequence from `seed` and `stream`.
     pub fn new(seed: u64, stream: u64) -> Self {
-        StartupRng(SplitMix::new(seed ^ stream.wrapping_mul(0xD1B5_4A32_D192_ED03)))
+        StartupRng(SplitMix::new(
+            seed ^ stream.wrapping_mul(0xD1B5_4A32_D192_ED03),
+        ))
     }
 
     /// Uniform in [0, 1).
@@ -112,10 +114,12 @@ impl Startup {
                     rgb = t;
                 }
             }
+            // Sensor noise: one draw per pixel (the sync reads luma).
+            // The camera's gain scales the LED's light as it does the scene's.
             let led = self.led_luma(x, y) * lit;
+            let noise = self.noise * rng.normal();
             for (ch, v) in px.iter_mut().zip(rgb) {
-                let v = v * gain + led + self.noise * rng.normal();
-                *ch = v.round().clamp(0.0, 255.0) as u8;
+                *ch = ((v + led) * gain + noise).round().clamp(0.0, 255.0) as u8;
             }
         }
         img
@@ -125,7 +129,12 @@ impl Startup {
     /// one radius.
     fn led_luma(&self, x: f64, y: f64) -> f64 {
         let l = &self.led;
-        let r = (x - l.centre_px[0]).hypot(y - l.centre_px[1]);
+        let reach = 4.0 * l.radius_px.max(0.5);
+        let (dx, dy) = (x - l.centre_px[0], y - l.centre_px[1]);
+        if dx.abs() > reach || dy.abs() > reach {
+            return 0.0;
+        }
+        let r = dx.hypot(dy);
         if r <= l.radius_px {
             l.peak_luma
         } else {
@@ -203,6 +212,10 @@ mod tests {
         assert_eq!(s.render(&bg, 2).rgb(8, 8), [20, 20, 20]);
         assert_eq!(s.render(&bg, 3).rgb(8, 8), [70, 70, 70]);
         assert_eq!(s.render(&bg, 4).rgb(8, 8), [120, 120, 120]);
-        assert_eq!(s.render(&bg, 4).rgb(0, 15), [20, 20, 20], "far from the LED");
+        assert_eq!(
+            s.render(&bg, 4).rgb(0, 15),
+            [20, 20, 20],
+            "far from the LED"
+        );
     }
 }

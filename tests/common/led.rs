@@ -2,7 +2,7 @@
 //! shared stills and recording), a Pixhawk-like LED at a known sub-frame time, sensor noise, and
 //! optionally a person-like blob of real texture walking through.
 
-use balltrack::sync::startup::{crop_rgb, StartupRng, Startup, StartupLed, Walker};
+use balltrack::sync::startup::{crop_rgb, Startup, StartupLed, StartupRng, Walker};
 use balltrack::vision::image::{Image, PixelFormat};
 use std::path::Path;
 
@@ -24,15 +24,15 @@ pub fn sample_backgrounds(n: usize) -> Vec<Image> {
         .collect()
 }
 
-/// The shared stills, each scaled to 640 px wide.
-pub fn shared_stills(shared: &Path) -> Vec<Image> {
+/// The shared stills, each scaled to `width` px wide.
+pub fn shared_stills(shared: &Path, width: u32) -> Vec<Image> {
     let mut names: Vec<_> = std::fs::read_dir(shared.join("stills"))
         .unwrap()
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| p.extension().is_some_and(|e| e == "jpg"))
         .collect();
     names.sort();
-    names.iter().map(|p| load_rgb(p, 640)).collect()
+    names.iter().map(|p| load_rgb(p, width)).collect()
 }
 
 /// A start-up's settings drawn from `rng`: frame rate 15 or 30, exposure from 2 ms to the full
@@ -40,7 +40,11 @@ pub fn shared_stills(shared: &Path) -> Vec<Image> {
 /// and 20, a saturating LED, noise 1.5-4 grey levels, drift up to +-15 %.
 pub fn random_startup(rng: &mut StartupRng, background: &Image, seed: u64) -> Startup {
     let (width, height) = (background.width, background.height);
-    let period_us = if rng.uniform() < 0.5 { 33_333.0 } else { 66_667.0 };
+    let period_us = if rng.uniform() < 0.5 {
+        33_333.0
+    } else {
+        66_667.0
+    };
     let exposure_us = match (rng.uniform() * 4.0) as u32 {
         0 => period_us,
         1 => period_us * 0.5,
@@ -80,7 +84,13 @@ pub fn random_startup(rng: &mut StartupRng, background: &Image, seed: u64) -> St
 /// A person-sized ellipse of `texture` (a crop of a real frame) walking across the frame from one
 /// side, entering the frame before the LED comes on and stopping (standing) at a random frame or
 /// walking on; it never covers the LED.
-pub fn walker_for(rng: &mut StartupRng, s: &Startup, texture: Image, width: usize, height: usize) -> Walker {
+pub fn walker_for(
+    rng: &mut StartupRng,
+    s: &Startup,
+    texture: Image,
+    width: usize,
+    height: usize,
+) -> Walker {
     let size_px = [width as f64 * 0.12, height as f64 * 0.55];
     let led = s.led.centre_px;
     // The walker keeps to the half of the frame the LED is not in (vertically), so it never hides it.
@@ -89,10 +99,17 @@ pub fn walker_for(rng: &mut StartupRng, s: &Startup, texture: Image, width: usiz
     } else {
         0.75 * height as f64
     };
-    let size_px = [size_px[0], size_px[1].min((led[1] - y).abs() * 2.0 - 30.0).max(40.0)];
+    let size_px = [
+        size_px[0],
+        size_px[1].min((led[1] - y).abs() * 2.0 - 30.0).max(40.0),
+    ];
     let from_left = rng.uniform() < 0.5;
     let speed = 4.0 + rng.uniform() * 12.0;
-    let x0 = if from_left { -size_px[0] } else { width as f64 + size_px[0] };
+    let x0 = if from_left {
+        -size_px[0]
+    } else {
+        width as f64 + size_px[0]
+    };
     Walker {
         texture,
         size_px,
@@ -104,13 +121,24 @@ pub fn walker_for(rng: &mut StartupRng, s: &Startup, texture: Image, width: usiz
 
 /// A texture for a walker: a crop of `img` around its middle, clothes-sized.
 pub fn texture_from(img: &Image) -> Image {
-    crop_rgb(img, img.width / 3, img.height / 4, img.width / 4, img.height / 2)
+    crop_rgb(
+        img,
+        img.width / 3,
+        img.height / 4,
+        img.width / 4,
+        img.height / 2,
+    )
 }
 
 /// The frames of a start-up: frame k over `backgrounds[k % len]`.
 pub fn startup_frames(s: &Startup, backgrounds: &[Image], n: usize) -> Vec<(i64, Image)> {
     (0..n)
-        .map(|k| (s.frame_time_us(k), s.render(&backgrounds[k % backgrounds.len()], k)))
+        .map(|k| {
+            (
+                s.frame_time_us(k),
+                s.render(&backgrounds[k % backgrounds.len()], k),
+            )
+        })
         .collect()
 }
 

@@ -90,7 +90,8 @@ pub fn led_recording(dir: &Path) -> (PathBuf, f64) {
             for x in 100..108 {
                 let p = im.get_pixel_mut(x, y);
                 for c in p.0.iter_mut() {
-                    *c = (*c as f64 * 0.5 + 100.0 * lit) as u8;
+                    // A saturating LED: near 255 once on (the auto search wants that), not clipped.
+                    *c = (*c as f64 * 0.1 + 215.0 * lit) as u8;
                 }
             }
         }

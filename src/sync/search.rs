@@ -1,0 +1,94 @@
+//! The LED without a given region: of a grid of blocks, the one with a small, steady, saturating step
+//! (dark and steady, then bright and steady, its brightest pixel near saturation, nothing changing
+//! around it). A person walking in, a cloud, the ball: large or moving, so none of them qualifies;
+//! when nothing qualifies, or two LED-like steps come at different times, the answer is "not found".
+
+use super::{find_step, median, relative, LedSample, Step};
+
+/// Without a region the LED is searched for in blocks of this many pixels.
+pub const LED_SEARCH_BLOCK_PX: usize = 16;
+/// A power LED filmed at a daylight exposure saturates the camera: once on, the brightest pixel of its
+/// block reaches at least this luma ...
+const LED_PEAK_MIN_LUMA: f64 = 200.0;
+/// ... and rises by at least this much when it comes on.
+const LED_PEAK_RISE_MIN: f64 = 60.0;
+/// A power LED is steady: at most this fraction of the frames (the two at the step aside) stray more
+/// than a quarter step from their level.
+const MAX_UNSTEADY: f64 = 0.05;
+/// The LED is small and nothing moves around it: of the 24 blocks within two of its block, at most
+/// this many change other than by stepping with it.
+const MAX_NEIGHBOUR_CHANGES: usize = 2;
+/// A block changes when its brightness (against the frame's) spreads over more than this fraction
+/// of its level ...
+const CHANGE_FRACTION: f64 = 0.10;
+/// ... plus this many relative units (100 = the frame's mean brightness).
+const CHANGE_FLOOR: f64 = 1.0;
+
+/// The block holding the LED, or why none is taken.
+pub(crate) fn search(series: &[Vec<LedSample>], grid_w: usize) -> Result<usize, &'static str> {
+    let steps: Vec<(usize, Step)> = series
+        .iter()
+        .enumerate()
+        .filter_map(|(k, s)| find_step(s).map(|st| (k, st)))
+        .collect();
+    if steps.is_empty() {
+        return Err("no region brightens and stays bright");
+    }
+    let leds: Vec<(usize, Step)> = steps
+        .into_iter()
+        .filter(|(k, st)| led_like(st) && small(series, grid_w, *k, st.first))
+        .collect();
+    let Some(&(best, best_step)) = leds
+        .iter()
+        .max_by(|a, b| a.1.contrast.total_cmp(&b.1.contrast))
+    else {
+        return Err("no small, steady, near-saturated step: what brightened is large, moving, or dim (give the LED's region)");
+    };
+    let apart = |a: usize, b: usize| {
+        let (ax, ay, bx, by) = (a % grid_w, a / grid_w, b % grid_w, b / grid_w);
+        ax.abs_diff(bx).max(ay.abs_diff(by)) > 1
+    };
+    if leds
+        .iter()
+        .any(|(k, st)| apart(*k, best) && st.first.abs_diff(best_step.first) > 1)
+    {
+        return Err("LED-like steps in two places at different times (give the LED's region)");
+    }
+    Ok(best)
+}
+
+/// Steady on both sides, and its brightest pixel near saturation once on.
+fn led_like(st: &Step) -> bool {
+    st.unsteady <= MAX_UNSTEADY
+        && st.peak_on >= LED_PEAK_MIN_LUMA
+        && st.peak_on - st.peak_off >= LED_PEAK_RISE_MIN
+}
+
+/// Nothing moves around block `k`: of the 24 blocks within two of it, at most
+/// [`MAX_NEIGHBOUR_CHANGES`] change other than by stepping with it (the LED's own glow steps with it;
+/// a person walking in changes the blocks beside it at other times, or all of them).
+fn small(series: &[Vec<LedSample>], grid_w: usize, k: usize, first: usize) -> bool {
+    let grid_h = series.len() / grid_w.max(1);
+    let (cx, cy) = ((k % grid_w) as i64, (k / grid_w) as i64);
+    let changed = (-2i64..=2)
+        .flat_map(|dy| (-2i64..=2).map(move |dx| (cx + dx, cy + dy)))
+        .filter(|&(x, y)| (x, y) != (cx, cy))
+        .filter(|&(x, y)| x >= 0 && y >= 0 && (x as usize) < grid_w && (y as usize) < grid_h)
+        .map(|(x, y)| &series[y as usize * grid_w + x as usize])
+        .filter(|s| changes(s))
+        .filter(|s| find_step(s).is_none_or(|st| st.first.abs_diff(first) > 1))
+        .count();
+    changed <= MAX_NEIGHBOUR_CHANGES
+}
+
+/// Whether a block's brightness (against the frame's) moves materially over the frames: the spread
+/// between its 5th and 95th percentiles.
+fn changes(samples: &[LedSample]) -> bool {
+    let mut rel = relative(samples);
+    if rel.len() < 2 {
+        return false;
+    }
+    let level = median(&mut rel);
+    let (lo, hi) = (rel[rel.len() / 20], rel[rel.len() - 1 - rel.len() / 20]);
+    hi - lo > CHANGE_FRACTION * level + CHANGE_FLOOR
+}
