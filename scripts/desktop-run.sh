@@ -62,5 +62,5 @@ cat "$run/sync.json"
 "$bt" sync --input "$work/startup" --frames 30
 "$bt" locate --track "$run/frames.csv" --attitude "$work/startup/attitude.csv" --size 720x480 \
     --config "$work/desktop.toml" --out "$run/located.csv"
-"$bt" plot --track "$run/frames.csv" --located "$run/located.csv" --out "$run/flight.svg"
+"$bt" plot --track "$run/frames.csv" --located "$run/located.csv" --size 720x480 --out "$run/flight.svg"
 echo "desktop-run: logs in $run (frames.csv, laser.csv, sync.json, located.csv, flight.svg)"

@@ -29,8 +29,8 @@ pub struct StartupArgs {
     /// Each frame's exposure, µs (0 = the whole frame period).
     #[arg(long, default_value_t = 0)]
     pub exposure_us: u32,
-    /// The LED's centre, X,Y px (the default suits the bundled sample: a dark patch, bottom left).
-    #[arg(long, value_delimiter = ',', default_values_t = [40.0, 196.0])]
+    /// The LED's centre, X,Y px (bottom left; drawn in a dark 88-px Pixhawk case that stays put).
+    #[arg(long, value_delimiter = ',', default_values_t = [60.0, 420.0])]
     pub led_at: Vec<f64>,
     /// Pixhawk log time zero after the LED lights, ms.
     #[arg(long, default_value_t = 343.67)]
@@ -60,6 +60,7 @@ pub fn led_startup(args: &StartupArgs) -> Result<ExitCode> {
             on_us: args.on_ms * 1000.0,
         },
         walker: None,
+        case_px: Some([args.led_at[0] - 44.0, args.led_at[1] - 44.0, 88.0, 88.0]),
         noise: 1.5,
         gain_drift: 0.0,
         seed: 2015,

@@ -6,6 +6,9 @@
 use crate::training::variants::SplitMix;
 use crate::vision::image::{Image, PixelFormat};
 
+/// The grey of the Pixhawk's case.
+const CASE_GREY: f64 = 45.0;
+
 /// The seeded draws of a start-up (SplitMix64; `stream` separates the sequences of one seed).
 #[derive(Debug, Clone)]
 pub struct StartupRng(SplitMix);
@@ -70,6 +73,9 @@ pub struct Startup {
     pub led: StartupLed,
     /// An optional walker.
     pub walker: Option<Walker>,
+    /// The Pixhawk's case around the LED, [x, y, w, h] px: a dark grey rectangle that stays put in
+    /// the frame (the Pixhawk is fixed to the vehicle, as the camera is), whatever the background does.
+    pub case_px: Option<[f64; 4]>,
     /// Sensor noise, grey levels (one sigma, per pixel and channel).
     pub noise: f64,
     /// Auto-exposure drift: frame k is scaled by `1 + gain_drift * k / 30`.
@@ -109,6 +115,11 @@ impl Startup {
         for (i, px) in img.data.chunks_exact_mut(3).enumerate() {
             let (x, y) = ((i % width) as f64, (i / width) as f64);
             let mut rgb = [px[0] as f64, px[1] as f64, px[2] as f64];
+            if let Some([cx, cy, cw, ch]) = self.case_px {
+                if x >= cx && x < cx + cw && y >= cy && y < cy + ch {
+                    rgb = [CASE_GREY; 3];
+                }
+            }
             if let Some((w, c)) = walker {
                 if let Some(t) = walker_pixel(w, c, x, y) {
                     rgb = t;
@@ -200,6 +211,7 @@ mod tests {
                 on_us: 125_000.0,
             },
             walker: None,
+            case_px: None,
             noise: 0.0,
             gain_drift: 0.0,
             seed: 1,

@@ -75,6 +75,7 @@ pub fn random_startup(rng: &mut StartupRng, background: &Image, seed: u64) -> St
             on_us,
         },
         walker: None,
+        case_px: None,
         noise: 1.5 + rng.uniform() * 2.5,
         gain_drift: (rng.uniform() - 0.5) * 0.3,
         seed,
