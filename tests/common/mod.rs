@@ -86,12 +86,14 @@ pub fn led_recording(dir: &Path) -> (PathBuf, f64) {
         let t0 = k as f64 * 33_333.0;
         let lit = ((t0 + 33_333.0 - on_us) / 33_333.0).clamp(0.0, 1.0);
         let mut im = base.clone();
-        for y in 400..408 {
-            for x in 100..108 {
+        // A dark Pixhawk case (96..112, 396..412) and in it the LED, near 255 once on (the auto
+        // search wants a saturating step), not clipped.
+        for y in 396..412 {
+            for x in 96..112 {
+                let led = (100..108).contains(&x) && (400..408).contains(&y);
                 let p = im.get_pixel_mut(x, y);
                 for c in p.0.iter_mut() {
-                    // A saturating LED: near 255 once on (the auto search wants that), not clipped.
-                    *c = (*c as f64 * 0.1 + 215.0 * lit) as u8;
+                    *c = (*c as f64 * 0.1 + if led { 215.0 * lit } else { 0.0 }) as u8;
                 }
             }
         }
