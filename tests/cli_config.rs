@@ -232,8 +232,10 @@ fn the_desktop_run_recipe_fires_the_laser_only_with_the_gate_off() {
     }
 }
 
-/// The pan angle of the last frame of a run of the sample with `extra` in `[camera]`.
-fn last_pan_deg(dir: &Path, extra: &str) -> f64 {
+/// The pan command of the first frame with a detection, in a run of the sample with `extra` in
+/// `[camera]`. The first command is the ball's angle through the lens alone (the estimator has no rate
+/// yet); later ones are not, because a replay does not answer the servos.
+fn first_pan_deg(dir: &Path, extra: &str) -> f64 {
     fake_tree(dir, "sys");
     let cfg = dir.join("balltrack.toml");
     let text = format!(
@@ -250,8 +252,18 @@ fn last_pan_deg(dir: &Path, extra: &str) -> f64 {
         .iter()
         .position(|h| h == "pan_deg")
         .unwrap();
-    let last = rd.records().last().unwrap().unwrap();
-    last[col].parse().unwrap()
+    let det = rd
+        .headers()
+        .unwrap()
+        .iter()
+        .position(|h| h == "detected")
+        .unwrap();
+    let first = rd
+        .records()
+        .map(|r| r.unwrap())
+        .find(|r| &r[det] == "1")
+        .expect("a detection");
+    first[col].parse().unwrap()
 }
 
 #[test]
@@ -260,9 +272,9 @@ fn the_configured_lens_is_the_one_run_points_with() {
     let (a, b) = (dir.path().join("c920"), dir.path().join("long"));
     std::fs::create_dir_all(&a).unwrap();
     std::fs::create_dir_all(&b).unwrap();
-    let c920 = last_pan_deg(&a, "");
+    let c920 = first_pan_deg(&a, "");
     // Twice the focal length: the same pixel offset is half the angle.
-    let long = last_pan_deg(&b, "lens = { focal_px = [3056.0, 3048.0] }");
+    let long = first_pan_deg(&b, "lens = { focal_px = [3056.0, 3048.0] }");
     assert!(c920.abs() > 1.0, "premise: the gimbal turned, {c920}");
     assert!(
         (long / c920 - 0.5).abs() < 0.15,
