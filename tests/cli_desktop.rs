@@ -6,6 +6,10 @@ mod common;
 
 use common::{repo, s};
 
+#[cfg_attr(
+    target_arch = "arm",
+    ignore = "the recipe is a bash script that runs the binary itself, which bash cannot exec under qemu-arm"
+)]
 #[test]
 fn the_desktop_recipe_runs_from_recording_to_plot_and_finds_pixhawk_time() {
     let dir = tempfile::tempdir().unwrap();
