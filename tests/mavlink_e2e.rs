@@ -9,6 +9,10 @@
 //! Without pymavlink (`pip install pymavlink`) the tests say SKIPPED loudly and pass; with `CI` set
 //! they fail instead, unless `.ci/run` said it could not install it (`BALLTRACK_NO_PYMAVLINK`).
 
+// Not under qemu-arm: a Python autopilot against an emulated binary misses its timing there (seen
+// failing in session 8); the plain and board suites run these natively.
+#![cfg(not(target_arch = "arm"))]
+
 mod common;
 
 use serde_json::Value;
