@@ -6,9 +6,12 @@
 //! * at most [`Limits::pending`] connections wait for their head; a new one past that closes the
 //!   oldest waiting one (a flood cannot lock a newcomer out: a page's request comes at once);
 //! * a head must be complete within [`Limits::head_timeout`] (idle and slow clients are cut, 408);
-//! * a complete request that finds every answering thread busy and the queue full gets 503 at once.
+//! * a complete request that finds every answering thread busy and the queue full gets 503 at once;
+//! * snapshots and everything else (the page, `/status`, 4xx answers) are answered by threads and
+//!   queues of their own ([`Lanes`]): a flood of snapshot requests cannot hold up `/status`.
 
 use super::http::{parse_head, Answer, Head};
+use super::route::{route, Route};
 use std::io::{ErrorKind, Read, Write};
 use std::net::{TcpListener, TcpStream};
 use std::os::fd::AsRawFd;
@@ -36,6 +39,23 @@ pub struct Job {
     pub head: Result<Head, (u16, &'static str)>,
 }
 
+/// Where complete requests go: two queues, each with answering threads of its own.
+pub struct Lanes {
+    /// The page, `/status` and the 4xx answers: quick to answer.
+    pub quick: SyncSender<Job>,
+    /// `/snapshot.jpg`: may wait for the loop's next frame and send a JPEG.
+    pub frames: SyncSender<Job>,
+}
+
+impl Lanes {
+    fn for_head(&self, head: &Result<Head, (u16, &'static str)>) -> &SyncSender<Job> {
+        match head {
+            Ok(h) if matches!(route(&h.method, &h.target), Route::Snapshot(_)) => &self.frames,
+            _ => &self.quick,
+        }
+    }
+}
+
 /// The connection counters, shared with `/status`.
 #[derive(Debug, Default)]
 pub struct ConnCounts {
@@ -59,7 +79,7 @@ struct Waiting {
 /// Accepts and reads until `stop` is set (or the answering threads are gone).
 pub fn accept_and_read(
     listener: &TcpListener,
-    jobs: &SyncSender<Job>,
+    jobs: &Lanes,
     stop: &AtomicBool,
     lim: Limits,
     counts: &ConnCounts,
@@ -129,12 +149,7 @@ fn accept_all(listener: &TcpListener, waiting: &mut Vec<Waiting>, lim: Limits, c
 
 /// Reads what every waiting connection sent; hands on complete heads, cuts the late ones. False
 /// when the answering threads are gone.
-fn read_all(
-    waiting: &mut Vec<Waiting>,
-    jobs: &SyncSender<Job>,
-    lim: Limits,
-    c: &ConnCounts,
-) -> bool {
+fn read_all(waiting: &mut Vec<Waiting>, jobs: &Lanes, lim: Limits, c: &ConnCounts) -> bool {
     let now = Instant::now();
     let mut alive = true;
     let mut i = 0;
@@ -194,17 +209,18 @@ fn read_some(w: &mut Waiting) -> Option<Result<(), ()>> {
     }
 }
 
-/// Gives a complete request to the answering threads, or answers 503 (all busy) or the head's 4xx.
+/// Gives a complete request to its lane's answering threads, or answers 503 (all of them busy and
+/// their queue full).
 fn hand_on(
     stream: TcpStream,
     head: Result<Head, (u16, &'static str)>,
-    jobs: &SyncSender<Job>,
+    jobs: &Lanes,
     c: &ConnCounts,
 ) -> bool {
     if stream.set_nonblocking(false).is_err() {
         return true;
     }
-    match jobs.try_send(Job { stream, head }) {
+    match jobs.for_head(&head).try_send(Job { stream, head }) {
         Ok(()) => true,
         Err(TrySendError::Full(mut job)) => {
             c.shed.fetch_add(1, Ordering::Relaxed);

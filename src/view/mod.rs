@@ -23,8 +23,9 @@
 //!   `"0.0.0.0:8080"` to serve every interface.
 //! * `503 too many viewers`: `[live] max_viewers` pages are already open (a closed page frees its
 //!   place after [`server::VIEWER_IDLE`]).
-//! * `503 busy: try again`: every answering thread was busy and as many requests queued (a script
-//!   hammering the board); `408`: the request head did not come within [`server::HEAD_TIMEOUT`].
+//! * `503 busy: try again`: every thread answering that kind of request (snapshots, or the page and
+//!   status) was busy and as many requests queued (a script hammering the board); `408`: the
+//!   request head did not come within [`server::HEAD_TIMEOUT`].
 //!   Both are counted in `/status` (`view.shed`, `view.timed_out`).
 
 pub mod answer;

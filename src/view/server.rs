@@ -4,13 +4,13 @@
 //! here can make the loop wait.
 
 use super::answer::Answerer;
-use super::conns::{accept_and_read, ConnCounts, Job, Limits};
+use super::conns::{accept_and_read, ConnCounts, Job, Lanes, Limits};
 use super::{LiveViewConfig, Publisher};
 use crate::flight::health::Health;
 use std::net::{SocketAddr, TcpListener};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::{sync_channel, Receiver, RecvTimeoutError};
+use std::sync::mpsc::{sync_channel, Receiver, RecvTimeoutError, SyncSender};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::Duration;
@@ -26,9 +26,12 @@ pub const HEAD_TIMEOUT: Duration = Duration::from_secs(2);
 pub const WRITE_TIMEOUT: Duration = Duration::from_secs(3);
 /// Connections waiting for their request head, per allowed viewer (plus [`SPARE`]).
 const WAITING_PER_VIEWER: usize = 4;
-/// Answering threads per allowed viewer (a page has a status and a snapshot in flight), plus
+/// Snapshot-answering threads per allowed viewer (a page has one snapshot in flight), plus
 /// [`SPARE`] for scripts; as many requests again may queue for them, more get 503.
-const ANSWERING_PER_VIEWER: usize = 2;
+const SNAPSHOTS_PER_VIEWER: usize = 1;
+/// Threads answering the page, `/status` and bad requests (quick answers, never held up by
+/// snapshots); as many again may queue, more get 503.
+const QUICK_THREADS: usize = 2;
 /// Room for scripts (`curl .../status`) beside the pages.
 const SPARE: usize = 2;
 /// The lowest scheduling priority (nice 19).
@@ -70,13 +73,13 @@ pub struct Sources {
     pub log_queue: usize,
 }
 
-/// The connection limits for `max_viewers` pages.
+/// The connection limits for `max_viewers` pages, and how many threads answer snapshots.
 pub fn limits(max_viewers: usize) -> (Limits, usize) {
     let lim = Limits {
         pending: max_viewers * WAITING_PER_VIEWER + SPARE,
         head_timeout: HEAD_TIMEOUT,
     };
-    (lim, max_viewers * ANSWERING_PER_VIEWER + SPARE)
+    (lim, max_viewers * SNAPSHOTS_PER_VIEWER + SPARE)
 }
 
 impl ViewServer {
@@ -97,7 +100,7 @@ impl ViewServer {
         let listener = TcpListener::bind(cfg.listen.as_str()).map_err(bind)?;
         listener.set_nonblocking(true).map_err(bind)?;
         let addr = listener.local_addr().map_err(bind)?;
-        let (lim, answering) = limits(cfg.max_viewers);
+        let (lim, snapshot_threads) = limits(cfg.max_viewers);
         let conns = Arc::new(ConnCounts::default());
         let answerer = Arc::new(Answerer::new(
             publisher.shared(),
@@ -106,21 +109,35 @@ impl ViewServer {
             conns.clone(),
         ));
         let stop = Arc::new(AtomicBool::new(false));
-        let (tx, rx) = sync_channel::<Job>(answering);
-        let rx = Arc::new(Mutex::new(rx));
         let mut server = ViewServer {
             addr,
             stop: stop.clone(),
             threads: Vec::new(),
         };
-        for _ in 0..answering {
-            let (rx, a, stop) = (rx.clone(), answerer.clone(), stop.clone());
-            server.spawn("live-view-answer", move || answer_jobs(&rx, &a, &stop))?;
-        }
+        let lanes = Lanes {
+            quick: server.lane("live-view-quick", QUICK_THREADS, &answerer)?,
+            frames: server.lane("live-view-frames", snapshot_threads, &answerer)?,
+        };
         server.spawn("live-view", move || {
-            accept_and_read(&listener, &tx, &stop, lim, &conns)
+            accept_and_read(&listener, &lanes, &stop, lim, &conns)
         })?;
         Ok(server)
+    }
+
+    /// A queue of `threads` places answered by as many threads named `name`.
+    fn lane(
+        &mut self,
+        name: &str,
+        threads: usize,
+        answerer: &Arc<Answerer>,
+    ) -> Result<SyncSender<Job>, ViewError> {
+        let (tx, rx) = sync_channel::<Job>(threads);
+        let rx = Arc::new(Mutex::new(rx));
+        for _ in 0..threads {
+            let (rx, a, stop) = (rx.clone(), answerer.clone(), self.stop.clone());
+            self.spawn(name, move || answer_jobs(&rx, &a, &stop))?;
+        }
+        Ok(tx)
     }
 
     fn spawn(&mut self, name: &str, f: impl FnOnce() + Send + 'static) -> Result<(), ViewError> {

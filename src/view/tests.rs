@@ -217,16 +217,9 @@ fn more_viewers_than_allowed_get_503_and_a_client_gone_mid_answer_is_harmless() 
         write!(c, "GET /snapshot.jpg HTTP/1.1\r\nHost: t\r\n\r\n").unwrap();
         drop(c);
     }
-    // The ten may hold every answering thread for a moment (a request past those and the queue
-    // gets "503 busy"); the server answers again within a bound.
-    let t0 = std::time::Instant::now();
-    let (code, _, body) = loop {
-        let got = get(addr, "/status");
-        if got.0 != 503 || t0.elapsed() > Duration::from_secs(3) {
-            break got;
-        }
-        std::thread::sleep(Duration::from_millis(100));
-    };
+    // The ten may hold every snapshot thread for a moment (a snapshot past those and their queue
+    // gets "503 busy"), but status has threads of its own: it answers at once.
+    let (code, _, body) = get(addr, "/status");
     assert_eq!(code, 200, "the server still answers");
     let st: serde_json::Value = serde_json::from_slice(&body).unwrap();
     // The third page, and any of the ten past the limit of snapshot writers at once.
