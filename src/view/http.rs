@@ -1,9 +1,18 @@
 //! The little HTTP the view speaks, without I/O of its own: a request's head parsed from the bytes
-//! read so far, and an answer laid out as bytes. One request per connection (every answer says
-//! `Connection: close`), GET and HEAD only, no request bodies: that is all the page and `curl` need.
+//! read so far (with [`httparse`]), and an answer laid out as bytes. One request per connection
+//! (every answer says `Connection: close`), GET and HEAD only, no request bodies: that is all the
+//! page and `curl` need.
+//!
+//! Why the server around it is ours ([`super::conns`], [`super::server`]: std sockets and
+//! `poll(2)`) rather than an HTTP server crate: the first view ran on `tiny_http`, which has no cap
+//! on open connections and no timeout on a request head, so one client opening 100 connections and
+//! sending nothing held every worker thread and the page got no answer (the must-show of issue 22
+//! failed on it). Parsing, where a crate does it better than hand-written code, is `httparse`'s.
 
 /// The longest request head read (request line and headers); longer ones get 431.
 pub const MAX_HEAD_BYTES: usize = 8 * 1024;
+/// The most headers a request may have; more get 431 (a browser sends about a dozen).
+pub const MAX_HEADERS: usize = 48;
 
 /// What a complete request head says.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -17,26 +26,30 @@ pub struct Head {
 /// Looks at the bytes a client sent so far: `Ok(None)` while the head is incomplete, the head when
 /// it is complete, or the 4xx status and why when it cannot be a request.
 pub fn parse_head(buf: &[u8]) -> Result<Option<Head>, (u16, &'static str)> {
-    let Some(end) = buf.windows(4).position(|w| w == b"\r\n\r\n") else {
-        if buf.len() > MAX_HEAD_BYTES {
-            return Err((431, "request head too large"));
+    let mut headers = [httparse::EMPTY_HEADER; MAX_HEADERS];
+    let mut req = httparse::Request::new(&mut headers);
+    match req.parse(buf) {
+        Ok(httparse::Status::Partial) if buf.len() > MAX_HEAD_BYTES => {
+            Err((431, "request head too large"))
         }
-        return Ok(None);
-    };
-    if end > MAX_HEAD_BYTES {
-        return Err((431, "request head too large"));
-    }
-    let head = std::str::from_utf8(&buf[..end]).map_err(|_| (400, "not text"))?;
-    let line = head.lines().next().unwrap_or("");
-    let mut parts = line.split(' ');
-    match (parts.next(), parts.next(), parts.next(), parts.next()) {
-        (Some(m), Some(t), Some(v), None) if !m.is_empty() && v.starts_with("HTTP/1.") => {
-            Ok(Some(Head {
-                method: m.to_string(),
-                target: t.to_string(),
-            }))
+        Ok(httparse::Status::Partial) => Ok(None),
+        Ok(httparse::Status::Complete(len)) if len > MAX_HEAD_BYTES => {
+            Err((431, "request head too large"))
         }
-        _ => Err((400, "not an HTTP/1.x request line")),
+        Ok(httparse::Status::Complete(_)) => match (req.method, req.path) {
+            (Some(method), Some(target)) => Ok(Some(Head {
+                method: method.to_string(),
+                target: target.to_string(),
+            })),
+            // A complete parse always has both; kept as a 400 rather than a panic.
+            _ => Err((400, "not an HTTP/1.x request line")),
+        },
+        Err(httparse::Error::TooManyHeaders) => Err((431, "too many request headers")),
+        Err(httparse::Error::Version) => Err((400, "not an HTTP/1.x request line")),
+        Err(httparse::Error::HeaderName | httparse::Error::HeaderValue) => {
+            Err((400, "a malformed request header"))
+        }
+        Err(_) => Err((400, "not an HTTP/1.x request line")),
     }
 }
 
@@ -120,8 +133,26 @@ mod tests {
         assert_eq!(parse_head(b"hello\r\n\r\n").unwrap_err().0, 400);
         assert_eq!(parse_head(b"GET / SMTP\r\n\r\n").unwrap_err().0, 400);
         assert_eq!(parse_head(b"\xff\xfe\r\n\r\n").unwrap_err().0, 400);
+        assert_eq!(
+            parse_head(b"GET / HTTP/1.1\r\nno colon\r\n\r\n")
+                .unwrap_err()
+                .0,
+            400
+        );
+        assert_eq!(parse_head(b"GET / HTTP/2.0\r\n\r\n").unwrap_err().0, 400);
         let big = vec![b'a'; MAX_HEAD_BYTES + 1];
         assert_eq!(parse_head(&big).unwrap_err().0, 431);
+        // A complete head that is too long, and one with too many headers.
+        let long = format!(
+            "GET / HTTP/1.1\r\nX-Pad: {}\r\n\r\n",
+            "p".repeat(MAX_HEAD_BYTES)
+        );
+        assert_eq!(parse_head(long.as_bytes()).unwrap_err().0, 431);
+        let many = format!(
+            "GET / HTTP/1.1\r\n{}\r\n",
+            "X-A: 1\r\n".repeat(MAX_HEADERS + 1)
+        );
+        assert_eq!(parse_head(many.as_bytes()).unwrap_err().0, 431);
     }
 
     #[test]

@@ -2,8 +2,9 @@
 //! with [`crate::live`], which is the live *camera* as a frame source.
 //!
 //! `[live] enabled = true` in `run`'s config starts a small HTTP server ([`server`]: std sockets
-//! and `poll(2)`, no async runtime, no HTTP crate) on threads of the lowest priority, with limits on
-//! connections and their time ([`conns`]) so that one client cannot starve the others. It serves one self-contained page
+//! and `poll(2)`, no async runtime; request heads parsed by `httparse`; [`http`] says why the
+//! server is ours) on threads of the lowest priority, with limits on connections and their time
+//! ([`conns`]) so that one client cannot starve the others. It serves one self-contained page
 //! (`page.html`, embedded in the binary), `/status` (JSON, [`status`]) and `/snapshot.jpg`
 //! ([`snapshot`]). It is read-only: nothing it serves moves a servo or fires the laser.
 //!

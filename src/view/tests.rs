@@ -262,12 +262,61 @@ fn timed_get(addr: SocketAddr, path: &str, bound: Duration) -> (u16, Duration) {
     write!(c, "GET {path} HTTP/1.1\r\nHost: t\r\n\r\n").unwrap();
     let mut raw = Vec::new();
     let _ = c.read_to_end(&mut raw);
-    let code = String::from_utf8_lossy(&raw)
+    (code_of(&raw), t0.elapsed())
+}
+
+/// The status code of an answer's bytes, 0 when there is none.
+fn code_of(answer: &[u8]) -> u16 {
+    String::from_utf8_lossy(answer)
         .split(' ')
         .nth(1)
         .and_then(|c| c.parse().ok())
-        .unwrap_or(0);
-    (code, t0.elapsed())
+        .unwrap_or(0)
+}
+
+/// Sends `request` as it is on a fresh connection: the status code of the answer.
+fn send_raw(addr: SocketAddr, request: &[u8]) -> u16 {
+    let mut c = TcpStream::connect(addr).unwrap();
+    c.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    c.write_all(request).unwrap();
+    let mut raw = Vec::new();
+    let _ = c.read_to_end(&mut raw);
+    code_of(&raw)
+}
+
+#[test]
+fn bad_requests_over_a_socket_get_their_4xx_and_are_counted() {
+    let cfg = config();
+    let dir = tempfile::tempdir().unwrap();
+    let publisher = filled_slot(&cfg);
+    let sources = Sources {
+        health: Arc::default(),
+        log_dir: dir.path().into(),
+        log_queue: 8,
+    };
+    let server = ViewServer::start(&cfg.live, &publisher, sources).unwrap();
+    let addr = server.addr();
+    let many_headers = format!(
+        "GET /status HTTP/1.1\r\n{}\r\n",
+        "X-A: 1\r\n".repeat(super::http::MAX_HEADERS + 1)
+    );
+    let bad: [(&[u8], u16); 7] = [
+        (b"hello\r\n\r\n", 400),
+        (b"GET /status HTTP/2.0\r\n\r\n", 400),
+        (b"GET /status HTTP/1.1\r\nno colon here\r\n\r\n", 400),
+        (b"\xff\xfe /status HTTP/1.1\r\n\r\n", 400),
+        (many_headers.as_bytes(), 431),
+        (b"POST /status HTTP/1.1\r\nHost: t\r\n\r\n", 405),
+        (b"GET /servo?pan=10 HTTP/1.1\r\nHost: t\r\n\r\n", 404),
+    ];
+    for (request, code) in bad {
+        let got = send_raw(addr, request);
+        assert_eq!(got, code, "{}", String::from_utf8_lossy(request));
+    }
+    let (code, _, body) = get(addr, "/status");
+    assert_eq!(code, 200, "the server still answers after them");
+    let st: serde_json::Value = serde_json::from_slice(&body).unwrap();
+    assert_eq!(st["view"]["bad_requests"], bad.len() as u64, "{st}");
 }
 
 #[test]
