@@ -384,22 +384,54 @@ fn a_garbage_png_is_called_not_an_image_not_a_jpeg() {
     assert!(!out.contains("not a JPEG"), "{out}");
 }
 
-#[test]
-fn a_run_that_fails_to_start_leaves_no_empty_run_directory() {
-    let dir = tempfile::tempdir().unwrap();
-    let logs = dir.path().join("logs");
-    let cfg = dir.path().join("balltrack.toml");
+/// A `run` config on the bundled sample whose PWM tree is missing (so the start fails), logging to `logs`.
+fn failing_run_config(dir: &Path, logs: &Path) -> std::path::PathBuf {
+    let cfg = dir.join("balltrack.toml");
     let text = format!(
         "[camera]\ninput = \"{}\"\n\n[pwm]\nroot = \"{}\"\n\n[laser]\nmode = \"off\"\n\n[log]\ndir = \"{}\"\n",
         s(&sample()),
-        s(&dir.path().join("no-such-sys")),
-        s(&logs)
+        s(&dir.join("no-such-sys")),
+        s(logs)
     );
     std::fs::write(&cfg, text).unwrap();
+    cfg
+}
+
+#[test]
+fn a_run_that_fails_to_start_leaves_no_empty_run_directory() {
+    let dir = tempfile::tempdir().unwrap();
+    // A log directory that was there before: it stays, with nothing new in it.
+    let logs = dir.path().join("logs");
+    std::fs::create_dir(&logs).unwrap();
+    let cfg = failing_run_config(dir.path(), &logs);
     let (code, _, err) = balltrack(&["run", "--config", s(&cfg)]);
     assert_ne!(code, 0, "a missing PWM tree must fail the start: {err}");
     let left: Vec<_> = std::fs::read_dir(&logs)
         .map(|d| d.filter_map(|e| e.ok().map(|e| e.file_name())).collect())
         .unwrap_or_default();
-    assert!(left.is_empty(), "left behind: {left:?} ({err})");
+    assert!(logs.is_dir() && left.is_empty(), "left behind: {left:?} ({err})");
+    // A log directory the start had to make (two levels here): gone again.
+    let made = dir.path().join("var/log/balltrack");
+    let cfg = failing_run_config(dir.path(), &made);
+    let (code, _, err) = balltrack(&["run", "--config", s(&cfg)]);
+    assert_ne!(code, 0, "{err}");
+    assert!(
+        !dir.path().join("var").exists(),
+        "the start made {} and left it behind ({err})",
+        made.display()
+    );
+}
+
+#[test]
+fn a_pseudo_terminal_that_does_not_open_gets_no_config_pin_hint() {
+    // A pty number that is not there (the simulator that held it stopped, say).
+    let (code, _, err) = balltrack(&["laser", "--port", "/dev/pts/98765", "measure"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("/dev/pts/98765"), "{err}");
+    assert!(!err.contains("config-pin"), "a pty is not a UART pin: {err}");
+    assert!(err.contains("laser-sim"), "{err}");
+    // The board's UART keeps its hint.
+    let (code, _, err) = balltrack(&["laser", "--port", "/dev/ttyS98", "measure"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("config-pin P9_24 uart"), "{err}");
 }

@@ -3,6 +3,7 @@
 //! [`balltrack::flight`] loop on them. SIGINT/SIGTERM park the servos, stop the laser, and flush and
 //! close the logs.
 
+use super::run_dir::RunDir;
 use anyhow::{bail, Context, Result};
 use balltrack::config::{chain, Config};
 use balltrack::flight::{Flight, PanTilt, Parts};
@@ -30,8 +31,6 @@ const CAMERA_TIMEOUT: Duration = Duration::from_millis(500);
 const CAMERA_REOPEN_EVERY: u32 = 4;
 /// How long to wait for a PWM channel to appear after exporting it.
 const PWM_EXPORT_WAIT: Duration = Duration::from_secs(2);
-/// Run directories are `run-0001` .. `run-99999`.
-const MAX_RUNS: u32 = 100_000;
 
 #[derive(Args, Debug)]
 pub struct RunArgs {
@@ -54,22 +53,23 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
         signal_hook::flag::register(sig, stop.clone()).context("installing the signal handlers")?;
     }
-    let run_dir = next_run_dir(&cfg.log.dir)?;
+    let dir = RunDir::create(&cfg.log.dir)?;
+    let run_dir = dir.path().to_path_buf();
     eprintln!("balltrack: logging to {}", run_dir.display());
     let clock = MonotonicClock::default();
     let started = parts(&cfg, stop, run_dir.clone(), &clock)
         .and_then(|p| Flight::new(p, &cfg).map_err(anyhow::Error::from))
-        .and_then(|f| super::mavlink_cmd::attach(f, &cfg.mavlink, &clock));
-    let flight = match started {
+        .and_then(|f| super::mavlink_cmd::attach(f, &cfg.mavlink, &clock))
+        // Kept until the run is over: the page shows the last frames too.
+        .and_then(|f| with_live_view(f, &cfg, &run_dir));
+    let (mut flight, _view) = match started {
         Ok(f) => f,
         Err(e) => {
-            // A start that failed leaves no empty run directory behind (one with logs stays).
-            let _ = std::fs::remove_dir(&run_dir);
+            // A start that failed leaves no empty directory behind (one with logs stays).
+            dir.discard();
             return Err(e);
         }
     };
-    // Kept until the run is over: the page shows the last frames too.
-    let (mut flight, _view) = with_live_view(flight, &cfg, &run_dir)?;
     flight.run()?;
     let summary = flight.finish();
     eprintln!("{}", serde_json::json!({ "summary": summary }));
@@ -163,18 +163,6 @@ fn parts(
         run_dir,
         heap_bytes: crate::peak_heap_bytes,
     })
-}
-
-fn next_run_dir(base: &Path) -> Result<PathBuf> {
-    std::fs::create_dir_all(base)
-        .with_context(|| format!("creating log directory {}", base.display()))?;
-    for i in 1..MAX_RUNS {
-        let d = base.join(format!("run-{i:04}"));
-        if std::fs::create_dir(&d).is_ok() {
-            return Ok(d);
-        }
-    }
-    bail!("no free run directory under {}", base.display())
 }
 
 fn open_camera(cfg: &Config, clock: &MonotonicClock) -> Result<Box<dyn FrameSource>> {

@@ -268,10 +268,12 @@ impl<P: Read + Write> Ut390b<P> {
 
 /// A serial port that could not be opened.
 #[derive(Debug, thiserror::Error)]
-#[error("cannot open rangefinder port {path} (is the user in group dialout? is UART1 enabled with config-pin P9_24 uart / P9_26 uart?)")]
+#[error("cannot open rangefinder port {path} ({hint})")]
 pub struct OpenPortError {
     /// The device.
     pub path: std::path::PathBuf,
+    /// What to check, for this kind of device (see [`port_hint`]).
+    pub hint: &'static str,
     /// The OS error.
     pub source: std::io::Error,
 }
@@ -284,8 +286,23 @@ pub fn open_port(path: &str) -> Result<tty::Tty, OpenPortError> {
     let p = std::path::Path::new(path);
     tty::Tty::open(p, 115_200, Duration::from_millis(20)).map_err(|source| OpenPortError {
         path: p.into(),
+        hint: port_hint(p),
         source,
     })
+}
+
+/// What to check when a port does not open. Only the SoC's own UARTs (`/dev/ttyS*`, `/dev/ttyO*`)
+/// are muxed with `config-pin`; a pseudo-terminal lives only as long as the program holding its
+/// other end; a USB adapter must be plugged in.
+pub fn port_hint(path: &std::path::Path) -> &'static str {
+    let name = path.to_string_lossy();
+    if name.starts_with("/dev/ttyS") || name.starts_with("/dev/ttyO") {
+        "is the user in group dialout? is UART1 enabled with config-pin P9_24 uart / P9_26 uart?"
+    } else if name.starts_with("/dev/pts/") {
+        "a pseudo-terminal exists only while the program holding its other end runs: is it still running? `balltrack laser-sim` prints the path to use at each start"
+    } else {
+        "is the device plugged in and named right (ls /dev/ttyUSB* /dev/ttyACM*)? is the user in group dialout?"
+    }
 }
 
 #[cfg(test)]
@@ -315,6 +332,21 @@ mod tests {
         }
         fn flush(&mut self) -> std::io::Result<()> {
             Ok(())
+        }
+    }
+
+    #[test]
+    fn only_a_uart_that_does_not_open_gets_the_config_pin_hint() {
+        let e = open_port("/dev/pts/98765").unwrap_err();
+        let msg = e.to_string();
+        assert!(!msg.contains("config-pin"), "{msg}");
+        assert!(msg.contains("pseudo-terminal"), "{msg}");
+        assert_eq!(e.source.kind(), ErrorKind::NotFound);
+        let usb = port_hint(std::path::Path::new("/dev/ttyUSB0"));
+        assert!(!usb.contains("config-pin") && usb.contains("plugged in"), "{usb}");
+        for uart in ["/dev/ttyS1", "/dev/ttyO1"] {
+            let hint = port_hint(std::path::Path::new(uart));
+            assert!(hint.contains("config-pin P9_24 uart"), "{uart}: {hint}");
         }
     }
 
