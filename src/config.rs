@@ -24,6 +24,8 @@ pub struct CameraConfig {
     /// empty = none.
     pub input: PathBuf,
     /// Replay at the recording's own pace (as a camera would deliver it) instead of as fast as possible.
+    /// A frame that comes when the next one is due already (the loop is behind) is dropped, and
+    /// counted as `late_dropped`, except while the LED sync watches the start-up.
     pub realtime: bool,
     /// Replay the input this many times (0 = forever, for soak runs).
     pub loops: u32,

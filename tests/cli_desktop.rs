@@ -32,12 +32,10 @@ fn the_desktop_recipe_runs_from_recording_to_plot_and_finds_pixhawk_time() {
     let run = work.join("logs/run-0001");
     let sync: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(run.join("sync.json")).unwrap()).unwrap();
-    sync["sync"]["pixhawk_zero_us"]
+    let live_us = sync["sync"]["pixhawk_zero_us"]
         .as_f64()
         .expect("run found the LED");
-    // The offline sync, on the recording's own timestamps, finds the truth. (The live one in `run`
-    // replays at wall-clock pace and, on a loaded machine, has been seen frames off: an open defect,
-    // checked by hand in the note, not here.)
+    // The offline sync, on the recording's own timestamps, finds the truth.
     let line = stdout
         .lines()
         .find(|l| l.contains("Pixhawk log time zero at"))
@@ -54,6 +52,25 @@ fn the_desktop_recipe_runs_from_recording_to_plot_and_finds_pixhawk_time() {
     assert!(
         (zero_ms * 1e3 - zero_true).abs() <= (3.0 * sigma_ms * 1e3).max(2_000.0),
         "{line} vs {zero_true} us"
+    );
+    // The live sync in `run`, at wall-clock pace on a machine however loaded, is on the frames' own
+    // timestamps too and sees every start-up frame whole: it says what the offline one says (to the
+    // 0.1 ms the offline line prints), whichever frames the loop was late for afterwards.
+    assert!(
+        (live_us - zero_ms * 1e3).abs() <= 50.0,
+        "live {sync} vs offline {line}"
+    );
+    // Every frame of the recording was either processed or dropped as late, and counted.
+    let summary: serde_json::Value = err
+        .lines()
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .find_map(|v| v.get("summary").cloned())
+        .unwrap_or_else(|| panic!("no summary: {err}"));
+    let (done, late) = (summary["frames"].as_u64(), summary["late_dropped"].as_u64());
+    assert_eq!(
+        done.zip(late).map(|(d, l)| d + l),
+        Some(41),
+        "{summary}"
     );
     let located = std::fs::read_to_string(run.join("located.csv")).unwrap();
     assert!(located.lines().count() > 5, "{located}");

@@ -14,6 +14,8 @@ pub struct Health {
     pub frames: AtomicU64,
     /// Frames the source could not deliver or decode.
     pub skipped: AtomicU64,
+    /// Frames of a replay at the recording's pace dropped because the loop was behind.
+    pub late_dropped: AtomicU64,
     /// Frames with a detection.
     pub detected: AtomicU64,
     /// Laser distances read.
@@ -80,7 +82,7 @@ impl HealthMeter {
         let g = Health::get;
         eprintln!(
             "{}",
-            serde_json::json!({"health": {"fps": (fps * 10.0).round() / 10.0, "cpu_percent": load, "frames": f, "skipped": g(&h.skipped),
+            serde_json::json!({"health": {"fps": (fps * 10.0).round() / 10.0, "cpu_percent": load, "frames": f, "skipped": g(&h.skipped), "late_dropped": g(&h.late_dropped),
                 "detected": g(&h.detected), "state": state, "distances": g(&h.distances),
                 "laser_errors": g(&h.laser_errors), "log_dropped": g(&h.log_dropped),
                 "pwm_errors": g(&h.pwm_errors), "heap_bytes": (self.heap_bytes)()}})

@@ -131,6 +131,10 @@ pub enum Step {
     /// The source had no frame this time (a timeout, the camera away, a frame that could not be
     /// decoded): counted as skipped.
     Skipped,
+    /// A frame of a replay at the recording's pace (`camera.realtime`) came when the next one was
+    /// already due: dropped unprocessed, counted as `late_dropped`, so the replay keeps its pace
+    /// instead of falling ever later.
+    Dropped,
     /// The source ended; the next step opens it again.
     Reopening,
     /// Every replay asked for (`camera.loops`) is done.
@@ -146,6 +150,8 @@ pub struct Summary {
     pub frames: u64,
     /// Frames skipped.
     pub skipped: u64,
+    /// Frames of a replay at the recording's pace dropped because the loop was behind.
+    pub late_dropped: u64,
     /// Frames with a detection.
     pub detected: u64,
     /// Laser distances read.
@@ -190,7 +196,10 @@ fn sleep_until<C: Clock + ?Sized>(clock: &C, due: Timestamp, stop: &AtomicBool) 
 struct Pass {
     started: Timestamp,
     first_t_us: Option<i64>,
+    /// The last frame processed.
     prev_t_us: Option<i64>,
+    /// The last frame the source delivered, processed or dropped.
+    seen_t_us: Option<i64>,
 }
 
 impl Pass {
@@ -199,7 +208,18 @@ impl Pass {
             started,
             first_t_us: None,
             prev_t_us: None,
+            seen_t_us: None,
         }
+    }
+
+    /// Whether a frame captured at `t_us` and delivered at `now` is behind in a replay at the
+    /// recording's own pace: later than its due time by more than the gap to the frame before it,
+    /// so that the next frame is due already. The recording's timestamps say when a frame is due;
+    /// the first frame of a pass never is behind.
+    fn behind(&mut self, t_us: i64, now: Timestamp) -> bool {
+        let due = self.due(t_us);
+        let gap_us = self.seen_t_us.replace(t_us).map(|p| t_us - p);
+        gap_us.is_some_and(|g| g > 0 && now > due + Duration::from_micros(g as u64))
     }
 
     /// When a frame captured at `t_us` is due in a replay at the recording's own pace.
@@ -443,10 +463,15 @@ where
         }
         self.heartbeat.beat(self.clock.now(), Stage::Capture);
         let FrameSize { width, height } = self.last_size;
-        // ACQUIRE may decode at a reduced scale, once the LED watcher no longer needs whole frames.
+        // ACQUIRE may decode at a reduced scale, and TRACK only its window, once the LED watcher no
+        // longer needs whole frames: the LED is anywhere, and what the tracker's window is at a
+        // given frame depends on when the laser answered, which makes the sync depend on the pace.
         let whole_for_led = self.led.watching();
         self.tracker
             .hint_source(src.as_mut(), (width, height), !whole_for_led);
+        if whole_for_led {
+            src.set_region_hint(None);
+        }
         let item = src.next_frame();
         if let Some(c) = src.capture_stats() {
             self.health.camera_gaps.store(c.dropped, Ordering::Relaxed);
@@ -458,8 +483,30 @@ where
                 eprintln!("balltrack: skipped {e}");
                 Ok(Step::Skipped)
             }
+            Some(Ok(frame)) if self.behind(&frame) => {
+                Health::count(&self.health.late_dropped);
+                if let Some(src) = self.source.as_mut() {
+                    src.recycle(frame.image);
+                }
+                Ok(Step::Dropped)
+            }
             Some(Ok(frame)) => Ok(Step::Frame(self.process(frame))),
         }
+    }
+
+    /// Whether to drop this frame, in a replay of `camera.input` at its own pace, because the loop
+    /// is behind ([`Pass::behind`]). Never while the LED sync watches the start-up (it wants every
+    /// frame), nor for a camera (which delivers at its own pace, its driver dropping what the loop
+    /// does not take).
+    fn behind(&mut self, frame: &Frame) -> bool {
+        let cam = &self.cfg.camera;
+        if !cam.realtime || cam.device.is_some() || self.led.watching() {
+            return false;
+        }
+        let now = self.clock.now();
+        self.pass
+            .as_mut()
+            .is_some_and(|p| p.behind(frame.t_us, now))
     }
 
     fn begin_pass(&mut self) -> Result<(), FlightError> {
@@ -664,6 +711,7 @@ where
         Summary {
             frames: g(&h.frames),
             skipped: g(&h.skipped),
+            late_dropped: g(&h.late_dropped),
             detected: g(&h.detected),
             distances: g(&h.distances),
             log_dropped: g(&h.log_dropped),

@@ -583,3 +583,56 @@ fn a_camera_unplugged_and_back_through_the_capture_path_is_reopened_and_tracked_
     assert_eq!((cam.frames, cam.disconnects, cam.reopens), (10, 1, 1));
     assert_eq!((s.frames, s.skipped), (10, 3));
 }
+
+#[test]
+fn a_replay_at_its_own_pace_drops_the_frames_it_is_too_late_for_and_counts_them() {
+    let mut cfg = test_config();
+    cfg.camera.realtime = true;
+    let frames = sample_frames(6);
+    let t: Vec<i64> = frames.iter().map(|f| f.t_us).collect();
+    let src = ScriptedCamera::new(&frames, &[Cue::Frame; 6]);
+    let mut r = rig(&cfg, src, None);
+    // The clock is where each frame is due (on the recording's own timestamps), except that after
+    // frame 0 the loop stalls until 1 ms past frame 3's due time.
+    let due = |i: usize| Timestamp::from_micros((t[i] - t[0]) as u64);
+    let mut steps = Vec::new();
+    r.time.set(due(0));
+    steps.push(r.flight.step().unwrap());
+    r.time.set(due(3) + Duration::from_millis(1));
+    for _ in 1..4 {
+        steps.push(r.flight.step().unwrap());
+    }
+    r.time.set(due(4));
+    steps.push(r.flight.step().unwrap());
+    let kinds: Vec<String> = steps
+        .iter()
+        .map(|s| match s {
+            Step::Frame(rec) => format!("frame {}", rec.frame),
+            other => format!("{other:?}"),
+        })
+        .collect();
+    // Frames 1 and 2 came when the next frame was due already: dropped. Frame 3 is 1 ms late,
+    // within a frame's gap: processed, and so is frame 4, on time.
+    assert_eq!(
+        kinds,
+        ["frame 0", "Dropped", "Dropped", "frame 3", "frame 4"],
+        "{:?}",
+        t
+    );
+    assert_eq!(Health::get(&r.flight.health().late_dropped), 2);
+    let s = r.flight.finish();
+    assert_eq!((s.frames, s.late_dropped, s.skipped), (3, 2, 0));
+}
+
+#[test]
+fn a_replay_as_fast_as_possible_drops_nothing_however_late() {
+    let cfg = test_config();
+    let src = ScriptedCamera::new(&sample_frames(4), &[Cue::Frame; 4]);
+    let mut r = rig(&cfg, src, None);
+    for _ in 0..4 {
+        // Each frame comes ten seconds after the one before: far behind any pace.
+        r.time.advance(Duration::from_secs(10));
+        assert!(matches!(r.flight.step().unwrap(), Step::Frame(_)));
+    }
+    assert_eq!(Health::get(&r.flight.health().late_dropped), 0);
+}

@@ -247,7 +247,7 @@ fn step_to_the_end<C: Clock + Clone + 'static>(
                 }
                 records.push(rec)
             }
-            Step::Skipped => {}
+            Step::Skipped | Step::Dropped => {}
             Step::Reopening | Step::Done | Step::Stopped => return Ok(records),
         }
     }
