@@ -274,6 +274,18 @@ fn code_of(answer: &[u8]) -> u16 {
         .unwrap_or(0)
 }
 
+/// The server on a slot filled by hand (its publisher kept beside it), logs under `dir`.
+fn server_on_slot(cfg: &Config, dir: &std::path::Path) -> (Publisher, ViewServer) {
+    let publisher = filled_slot(cfg);
+    let sources = Sources {
+        health: Arc::default(),
+        log_dir: dir.into(),
+        log_queue: 8,
+    };
+    let server = ViewServer::start(&cfg.live, &publisher, sources).unwrap();
+    (publisher, server)
+}
+
 /// Sends `request` as it is on a fresh connection: the status code of the answer.
 fn send_raw(addr: SocketAddr, request: &[u8]) -> u16 {
     let mut c = TcpStream::connect(addr).unwrap();
@@ -288,13 +300,7 @@ fn send_raw(addr: SocketAddr, request: &[u8]) -> u16 {
 fn bad_requests_over_a_socket_get_their_4xx_and_are_counted() {
     let cfg = config();
     let dir = tempfile::tempdir().unwrap();
-    let publisher = filled_slot(&cfg);
-    let sources = Sources {
-        health: Arc::default(),
-        log_dir: dir.path().into(),
-        log_queue: 8,
-    };
-    let server = ViewServer::start(&cfg.live, &publisher, sources).unwrap();
+    let (_publisher, server) = server_on_slot(&cfg, dir.path());
     let addr = server.addr();
     let many_headers = format!(
         "GET /status HTTP/1.1\r\n{}\r\n",
@@ -323,13 +329,7 @@ fn bad_requests_over_a_socket_get_their_4xx_and_are_counted() {
 fn status_answers_within_a_bound_while_a_client_holds_100_connections_and_idle_ones_are_cut() {
     let cfg = config();
     let dir = tempfile::tempdir().unwrap();
-    let publisher = filled_slot(&cfg);
-    let sources = Sources {
-        health: Arc::default(),
-        log_dir: dir.path().into(),
-        log_queue: 8,
-    };
-    let server = ViewServer::start(&cfg.live, &publisher, sources).unwrap();
+    let (_publisher, server) = server_on_slot(&cfg, dir.path());
     let addr = server.addr();
     // The flood: 100 connections held open, a third sending nothing, a third a snapshot request
     // never read, a third half a request head and then nothing.
