@@ -67,11 +67,7 @@ fn the_desktop_recipe_runs_from_recording_to_plot_and_finds_pixhawk_time() {
         .find_map(|v| v.get("summary").cloned())
         .unwrap_or_else(|| panic!("no summary: {err}"));
     let (done, late) = (summary["frames"].as_u64(), summary["late_dropped"].as_u64());
-    assert_eq!(
-        done.zip(late).map(|(d, l)| d + l),
-        Some(41),
-        "{summary}"
-    );
+    assert_eq!(done.zip(late).map(|(d, l)| d + l), Some(41), "{summary}");
     let located = std::fs::read_to_string(run.join("located.csv")).unwrap();
     assert!(located.lines().count() > 5, "{located}");
     let svg = std::fs::read_to_string(run.join("flight.svg")).unwrap();

@@ -409,7 +409,10 @@ fn a_run_that_fails_to_start_leaves_no_empty_run_directory() {
     let left: Vec<_> = std::fs::read_dir(&logs)
         .map(|d| d.filter_map(|e| e.ok().map(|e| e.file_name())).collect())
         .unwrap_or_default();
-    assert!(logs.is_dir() && left.is_empty(), "left behind: {left:?} ({err})");
+    assert!(
+        logs.is_dir() && left.is_empty(),
+        "left behind: {left:?} ({err})"
+    );
     // A log directory the start had to make (two levels here): gone again.
     let made = dir.path().join("var/log/balltrack");
     let cfg = failing_run_config(dir.path(), &made);
@@ -428,7 +431,10 @@ fn a_pseudo_terminal_that_does_not_open_gets_no_config_pin_hint() {
     let (code, _, err) = balltrack(&["laser", "--port", "/dev/pts/98765", "measure"]);
     assert_ne!(code, 0);
     assert!(err.contains("/dev/pts/98765"), "{err}");
-    assert!(!err.contains("config-pin"), "a pty is not a UART pin: {err}");
+    assert!(
+        !err.contains("config-pin"),
+        "a pty is not a UART pin: {err}"
+    );
     assert!(err.contains("laser-sim"), "{err}");
     // The board's UART keeps its hint.
     let (code, _, err) = balltrack(&["laser", "--port", "/dev/ttyS98", "measure"]);

@@ -67,7 +67,10 @@ mod tests {
         let run = RunDir::create(&base).unwrap();
         assert!(run.path().ends_with("run-0001") && run.path().is_dir());
         run.discard();
-        assert!(!t.path().join("var").exists(), "the parents it made are gone");
+        assert!(
+            !t.path().join("var").exists(),
+            "the parents it made are gone"
+        );
         // A log directory that was there stays, with its earlier runs; numbers go on.
         std::fs::create_dir_all(base.join("run-0001")).unwrap();
         let run = RunDir::create(&base).unwrap();

@@ -343,7 +343,10 @@ mod tests {
         assert!(msg.contains("pseudo-terminal"), "{msg}");
         assert_eq!(e.source.kind(), ErrorKind::NotFound);
         let usb = port_hint(std::path::Path::new("/dev/ttyUSB0"));
-        assert!(!usb.contains("config-pin") && usb.contains("plugged in"), "{usb}");
+        assert!(
+            !usb.contains("config-pin") && usb.contains("plugged in"),
+            "{usb}"
+        );
         for uart in ["/dev/ttyS1", "/dev/ttyO1"] {
             let hint = port_hint(std::path::Path::new(uart));
             assert!(hint.contains("config-pin P9_24 uart"), "{uart}: {hint}");
