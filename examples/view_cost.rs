@@ -140,7 +140,7 @@ fn main() {
         });
         match step {
             Step::Frame(_) => frames += 1,
-            Step::Skipped | Step::Reopening => {}
+            Step::Skipped | Step::Dropped | Step::Reopening => {}
             Step::Done | Step::Stopped => break,
         }
     }
