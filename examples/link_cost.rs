@@ -237,15 +237,15 @@ fn run(
         let step = f.step().unwrap();
         roi::stop();
         steps += 1;
-        kinds.push(if matches!(step, Step::Frame(_)) {
-            'F'
-        } else {
-            '-'
-        });
-        match step {
-            Step::Frame(_) => frames += 1,
-            Step::Skipped | Step::Reopening => {}
-            Step::Done | Step::Stopped => break,
+        let (letter, more) = match step {
+            Step::Frame(_) => ('F', true),
+            Step::Skipped | Step::Reopening => ('-', true),
+            Step::Done | Step::Stopped => ('-', false),
+        };
+        kinds.push(letter);
+        frames += u64::from(letter == 'F');
+        if !more {
+            break;
         }
     }
     kinds

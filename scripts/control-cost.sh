@@ -6,22 +6,11 @@
 #   scripts/control-cost.sh [--frames N]
 set -euo pipefail
 cd "$(dirname "$0")/.."
-frames=300
-while [ $# -gt 0 ]; do
-  case "$1" in
-    --frames) frames=$2; shift 2;;
-    -h|--help) sed -n '2,6p' "$0"; exit 0;;
-    *) echo "unknown argument $1" >&2; exit 2;;
-  esac
-done
-target=armv7-unknown-linux-gnueabihf
-plugin_dir=${ICOUNT_DIR:-target/icount}
-[ -f "$plugin_dir/libicount.so" ] || bash ../shared/tools/arm-icount/build.sh "$(realpath -m "$plugin_dir")" >/dev/null
-plugin=$(realpath "$plugin_dir/libicount.so")
+. scripts/lib/icount.sh
+icount_setup 300 2,6 "$@"
 cargo build --release --quiet --features board --target $target --example control_cost
 work=$(mktemp -d); trap 'rm -rf "$work"' EXIT
-qemu-arm -L /usr/arm-linux-gnueabihf -cpu cortex-a8 -plugin "$plugin,roi=on,verbose=on" -d plugin \
-  -D "$work/log" "target/$target/release/examples/control_cost" "$frames" >/dev/null
+icount_run "$work/log" "target/$target/release/examples/control_cost" "$frames" >/dev/null
 python3 - "$work/log" <<'PY'
 import re, sys, statistics as st
 c = [int(m.group(1)) for m in re.finditer(r"icount: roi \d+ insns (\d+)", open(sys.argv[1]).read())]
