@@ -3,6 +3,8 @@
 
 use std::path::{Path, PathBuf};
 
+pub mod restamp;
+
 /// An error of the log files (writing them, or reading one back). Each names the file; the cause
 /// is kept as the error's source.
 #[derive(Debug, thiserror::Error)]
@@ -421,6 +423,20 @@ impl RotatingLog {
     /// # Errors
     /// A missing column, or the I/O error (the original file is then untouched).
     pub fn restamp(&mut self, src: &str, dst: &str, zero: f64) -> Result<usize, LogError> {
+        let mark = None;
+        self.restamp_with(&restamp::Stamp {
+            src,
+            dst,
+            zero,
+            mark,
+        })
+    }
+
+    /// As [`RotatingLog::restamp`], with the stamp's mark set on the records it stamps.
+    ///
+    /// # Errors
+    /// As [`RotatingLog::restamp`].
+    pub fn restamp_with(&mut self, stamp: &restamp::Stamp) -> Result<usize, LogError> {
         if self.failed {
             return Err(LogError::Refused { path: self.path() });
         }
@@ -434,69 +450,11 @@ impl RotatingLog {
             path: path.clone(),
             source,
         };
-        let stamp = |t: f64| (t - zero).round() as i64;
         let stamped = match self.format {
-            LogFormat::Csv => {
-                let mut rd = csv::ReaderBuilder::new()
-                    .flexible(true)
-                    .from_path(&path)
-                    .map_err(|e| err(e.into()))?;
-                let headers = rd.headers().map_err(|e| err(e.into()))?.clone();
-                let col = |name: &str| {
-                    headers
-                        .iter()
-                        .position(|h| h == name)
-                        .ok_or_else(|| err(format!("no column {name}").into()))
-                };
-                let (si, di) = (col(src)?, col(dst)?);
-                let mut w = csv::Writer::from_path(&tmp).map_err(|e| err(e.into()))?;
-                w.write_record(&headers).map_err(|e| err(e.into()))?;
-                let mut n = 0;
-                for rec in rd.records() {
-                    // A record cut by a crash or a full disk can only be the last: stop there.
-                    let Ok(rec) = rec else { break };
-                    if rec.len() != headers.len() {
-                        break;
-                    }
-                    let mut fields: Vec<String> = rec.iter().map(str::to_string).collect();
-                    if fields[di].is_empty() {
-                        if let Ok(t) = fields[si].parse::<f64>() {
-                            fields[di] = stamp(t).to_string();
-                            n += 1;
-                        }
-                    }
-                    w.write_record(&fields).map_err(|e| err(e.into()))?;
-                }
-                let f = w.into_inner().map_err(|e| err(e.into_error().into()))?;
-                f.sync_all().map_err(|e| err(e.into()))?;
-                n
-            }
-            LogFormat::JsonLines => {
-                use std::io::Write;
-                let text = std::fs::read_to_string(&path).map_err(|e| err(e.into()))?;
-                let mut out = Vec::with_capacity(text.len() + 64);
-                let mut n = 0;
-                // Only whole lines: a cut last line is dropped here as a reader would drop it.
-                for line in text.split_inclusive('\n').filter(|l| l.ends_with('\n')) {
-                    let mut v: serde_json::Value =
-                        serde_json::from_str(line).map_err(|e| err(e.into()))?;
-                    let t = v.get(src).and_then(|t| t.as_f64());
-                    if let (Some(obj), Some(t)) = (v.as_object_mut(), t) {
-                        if obj.get(dst).is_none_or(|d| d.is_null()) {
-                            obj.insert(dst.into(), stamp(t).into());
-                            n += 1;
-                        }
-                    }
-                    serde_json::to_writer(&mut out, &v).map_err(|e| err(e.into()))?;
-                    out.push(b'\n');
-                }
-                let mut f = std::fs::File::create(&tmp).map_err(|e| err(e.into()))?;
-                f.write_all(&out)
-                    .and_then(|_| f.sync_all())
-                    .map_err(|e| err(e.into()))?;
-                n
-            }
-        };
+            LogFormat::Csv => restamp::csv(&path, &tmp, stamp),
+            LogFormat::JsonLines => restamp::json_lines(&path, &tmp, stamp),
+        }
+        .map_err(err)?;
         std::fs::rename(&tmp, &path).map_err(|e| err(e.into()))?;
         // Go on appending to the new file (no second header).
         let f = std::fs::OpenOptions::new()

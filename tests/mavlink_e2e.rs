@@ -3,8 +3,8 @@
 //! Pixhawk clock's offset within 2 ms of the peer's truth (a known boot age and drift), the attitude
 //! it streams, and what the peer decoded from balltrack. In `run` (the bundled recording, the fake
 //! PWM tree, no laser): the ball's inertial position in frames.csv against `balltrack locate` on the
-//! same frames and the peer's true attitude within 1 cm, and the LANDING_TARGET angles against the
-//! detections; with `--flood-hz` the vision loop's frame times with and without a flooded link.
+//! same frames and the peer's true attitude and position (LOCAL_POSITION_NED) within 1 cm, and the
+//! LANDING_TARGET angles against the detections; with `--flood-hz` the vision loop's frame times with and without a flooded link.
 //!
 //! Without pymavlink (`pip install pymavlink`) the tests say SKIPPED loudly and pass; with `CI` set
 //! they fail instead, unless `.ci/run` said it could not install it (`BALLTRACK_NO_PYMAVLINK`).
@@ -186,6 +186,10 @@ fn status_over_udp_matches_the_pymavlink_peer() {
 
 /// The yaw rate of the peer in the `run` tests, degrees per second.
 const YAW_RATE_DPS: f64 = 3.0;
+/// The peer's vehicle position at its boot age (LOCAL_POSITION_NED, north, east, down), m...
+const VEHICLE_NED_M: [f64; 3] = [120.0, -35.0, -40.0];
+/// ...moving north at this speed, m/s.
+const NORTH_SPEED_M_S: f64 = 4.0;
 /// How close `run`'s inertial position must be to `locate`'s, m.
 const LOCATE_TOLERANCE_M: f64 = 0.01;
 
@@ -249,13 +253,18 @@ fn jsonl(p: &Path) -> Vec<Value> {
         .collect()
 }
 
-/// The peer's attitude as `locate --attitude` reads it, every 10 ms over `from_us..to_us`.
+/// The peer's attitude and position as `locate --attitude` reads them, every 10 ms over
+/// `from_us..to_us`.
 fn true_attitude_csv(path: &Path, from_us: f64, to_us: f64) {
-    let mut text = String::from("time_us,roll_deg,pitch_deg,yaw_deg\n");
+    let mut text = String::from("time_us,roll_deg,pitch_deg,yaw_deg,north_m,east_m,down_m\n");
     let mut t = (from_us / 10_000.0).floor() * 10_000.0;
     while t <= to_us {
         let yaw = YAW_DEG + YAW_RATE_DPS * (t - BOOT_AGE_US as f64) / 1e6;
-        text.push_str(&format!("{t},{ROLL_DEG},{PITCH_DEG},{yaw}\n"));
+        let north = VEHICLE_NED_M[0] + NORTH_SPEED_M_S * (t - BOOT_AGE_US as f64) / 1e6;
+        let [_, east, down] = VEHICLE_NED_M;
+        text.push_str(&format!(
+            "{t},{ROLL_DEG},{PITCH_DEG},{yaw},{north},{east},{down}\n"
+        ));
         t += 10_000.0;
     }
     std::fs::write(path, text).unwrap();
@@ -267,7 +276,25 @@ fn check_run(side: &str) {
     }
     let dir = tempfile::tempdir().unwrap();
     let rate = YAW_RATE_DPS.to_string();
-    let mut peer = start_peer_with(side, &["--seconds", "25", "--yaw-rate-dps", &rate]);
+    let [n, e, d] = VEHICLE_NED_M.map(|v| v.to_string());
+    let speed = NORTH_SPEED_M_S.to_string();
+    let mut peer = start_peer_with(
+        side,
+        &[
+            "--seconds",
+            "25",
+            "--yaw-rate-dps",
+            &rate,
+            "--north-speed-m-s",
+            &speed,
+            "--north-m",
+            &n,
+            "--east-m",
+            &e,
+            "--down-m",
+            &d,
+        ],
+    );
     let cfg = run_config(dir.path(), &port_of(side, &peer), true, 2);
     let logs = run(&cfg, dir.path());
     let _ = Command::new("kill")

@@ -10,7 +10,9 @@ requests from a boot clock whose truth it prints first, as one JSON line on stdo
 
 Its boot clock reads, at CLOCK_MONOTONIC time k (us): boot_age_us + (k - k0_us) * (1 + drift_ppm/1e6).
 With --yaw-rate-dps the yaw turns at that rate from --yaw-deg at boot_age_us (the roll and pitch
-fixed), and the ATTITUDE body rates are those of that turn. --flood-hz adds ATTITUDE at that rate and
+fixed), and the ATTITUDE body rates are those of that turn. With --north-speed-m-s, a
+LOCAL_POSITION_NED goes with every ATTITUDE: the vehicle at (--north-m + speed * (t - boot_age_us),
+--east-m, --down-m) m, moving north at that speed. --flood-hz adds ATTITUDE at that rate and
 a burst of garbage bytes every 10 ms (for the vision loop's frame times under a flooded link).
 When --seconds have passed it prints a second JSON line: what it decoded from balltrack, with every
 LANDING_TARGET as [time_usec, angle_x, angle_y, distance, size_x] and every DEBUG_VECT as
@@ -103,6 +105,10 @@ def main():
     ap.add_argument("--pitch-deg", type=float, default=0.0)
     ap.add_argument("--yaw-deg", type=float, default=0.0)
     ap.add_argument("--yaw-rate-dps", type=float, default=0.0)
+    ap.add_argument("--north-speed-m-s", type=float, default=None)
+    ap.add_argument("--north-m", type=float, default=0.0)
+    ap.add_argument("--east-m", type=float, default=0.0)
+    ap.add_argument("--down-m", type=float, default=0.0)
     ap.add_argument("--flood-hz", type=float, default=0.0)
     ap.add_argument("--seconds", type=float, default=10.0)
     a = ap.parse_args()
@@ -126,6 +132,10 @@ def main():
         yaw = math.radians(a.yaw_deg) + yaw_rate * (ms * 1000 - a.boot_age_us) / 1e6
         yaw = math.atan2(math.sin(yaw), math.cos(yaw))
         link.attitude_send(ms, roll, pitch, yaw, *body_rates)
+        if a.north_speed_m_s is not None:
+            v = a.north_speed_m_s
+            north = a.north_m + v * (ms * 1000 - a.boot_age_us) / 1e6
+            link.local_position_ned_send(ms, north, a.east_m, a.down_m, v, 0.0, 0.0)
 
     targets, vects = [], []
     next_flood = time.monotonic()

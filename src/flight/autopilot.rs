@@ -4,33 +4,24 @@
 
 use gimbal::mavlink::attitude::AttitudeSample;
 use gimbal::mavlink::dialect::MavMessage;
-use gimbal::mavlink::{LinkEvent, LinkStatus, Mavlink};
+use gimbal::mavlink::position::PositionSample;
+use gimbal::mavlink::{LinkEvent, LinkStatus, Mavlink, News};
 use std::sync::{Arc, Mutex};
 
 /// What the loop asks of the autopilot link, once per frame. Neither call may wait on the link.
 pub trait Autopilot: Send {
-    /// When there is news without waiting for it: the status into `status`, and the ATTITUDE samples
-    /// and events since the last call onto `attitude` and `events`; true then. False leaves all
-    /// three as they were (the next call gets what this one missed).
-    fn poll(
-        &mut self,
-        status: &mut LinkStatus,
-        attitude: &mut Vec<AttitudeSample>,
-        events: &mut Vec<LinkEvent>,
-    ) -> bool;
+    /// When there is news without waiting for it: the status into `status`, and the ATTITUDE and
+    /// LOCAL_POSITION_NED samples and the events since the last call onto `news`; true then. False
+    /// leaves both as they were (the next call gets what this one missed).
+    fn poll(&mut self, status: &mut LinkStatus, news: &mut News) -> bool;
 
     /// Queues `message` to be sent; false when it could not be queued now.
     fn send(&mut self, message: MavMessage) -> bool;
 }
 
 impl Autopilot for Mavlink {
-    fn poll(
-        &mut self,
-        status: &mut LinkStatus,
-        attitude: &mut Vec<AttitudeSample>,
-        events: &mut Vec<LinkEvent>,
-    ) -> bool {
-        self.try_poll(status, attitude, events)
+    fn poll(&mut self, status: &mut LinkStatus, news: &mut News) -> bool {
+        self.try_poll(status, news)
     }
 
     fn send(&mut self, message: MavMessage) -> bool {
@@ -41,8 +32,7 @@ impl Autopilot for Mavlink {
 #[derive(Default)]
 struct FakeState {
     status: LinkStatus,
-    attitude: Vec<AttitudeSample>,
-    events: Vec<LinkEvent>,
+    news: News,
     sent: Vec<MavMessage>,
     busy: bool,
 }
@@ -76,12 +66,17 @@ impl FakeHandle {
 
     /// Queues an ATTITUDE sample.
     pub fn push_attitude(&self, a: AttitudeSample) {
-        lock(&self.0).attitude.push(a);
+        lock(&self.0).news.attitude.push(a);
+    }
+
+    /// Queues a LOCAL_POSITION_NED sample.
+    pub fn push_position(&self, p: PositionSample) {
+        lock(&self.0).news.position.push(p);
     }
 
     /// Queues an event.
     pub fn push_event(&self, e: LinkEvent) {
-        lock(&self.0).events.push(e);
+        lock(&self.0).news.events.push(e);
     }
 
     /// While busy, polls and sends fail, as when the device's thread holds its slot.
@@ -96,19 +91,15 @@ impl FakeHandle {
 }
 
 impl Autopilot for FakeAutopilot {
-    fn poll(
-        &mut self,
-        status: &mut LinkStatus,
-        attitude: &mut Vec<AttitudeSample>,
-        events: &mut Vec<LinkEvent>,
-    ) -> bool {
+    fn poll(&mut self, status: &mut LinkStatus, news: &mut News) -> bool {
         let mut s = lock(&self.0);
         if s.busy {
             return false;
         }
         status.clone_from(&s.status);
-        attitude.append(&mut s.attitude);
-        events.append(&mut s.events);
+        news.attitude.append(&mut s.news.attitude);
+        news.position.append(&mut s.news.position);
+        news.events.append(&mut s.news.events);
         true
     }
 

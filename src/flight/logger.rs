@@ -5,6 +5,7 @@
 use super::health::Health;
 use super::record::{FrameRecord, LaserRecord};
 use crate::config::LogConfig;
+use crate::telemetry::restamp::Stamp;
 use crate::telemetry::{LogFormat, RotatingLog};
 use gimbal::clock::Clock;
 use std::path::{Path, PathBuf};
@@ -180,10 +181,18 @@ impl Sinks {
         self.sync();
     }
 
-    /// Records written before the sync get their Pixhawk time now; none is dropped.
+    /// Records written before the sync get their Pixhawk time now, frames with `pixhawk_source`
+    /// `led` when they have that column (`[mavlink]` runs); none is dropped.
     fn restamp(&mut self, frame_zero_us: f64, mono_zero_us: f64) {
-        let nf = restamp_all(&mut self.frames, frame_zero_us, &self.health);
-        let nl = restamp_all(&mut self.laser, mono_zero_us, &self.health);
+        let stamp = |zero, mark| Stamp {
+            src: "t_us",
+            dst: "pixhawk_us",
+            zero,
+            mark,
+        };
+        let led = Some(("pixhawk_source", "led"));
+        let nf = restamp_all(&mut self.frames, &stamp(frame_zero_us, led), &self.health);
+        let nl = restamp_all(&mut self.laser, &stamp(mono_zero_us, None), &self.health);
         eprintln!("balltrack: {nf} frame and {nl} laser records re-stamped with Pixhawk time");
     }
 
@@ -228,10 +237,10 @@ fn write_all<T: serde::Serialize>(sinks: &mut [RotatingLog], rec: &T, health: &H
 }
 
 /// Re-stamps every sink; returns how many records the last one re-stamped.
-fn restamp_all(sinks: &mut [RotatingLog], zero_us: f64, health: &Health) -> usize {
+fn restamp_all(sinks: &mut [RotatingLog], stamp: &Stamp, health: &Health) -> usize {
     let mut n = 0;
     for w in sinks {
-        if let Some(k) = count_error(w.restamp("t_us", "pixhawk_us", zero_us), health) {
+        if let Some(k) = count_error(w.restamp_with(stamp), health) {
             n = k;
         }
     }

@@ -535,8 +535,8 @@ where
             .pixhawk
             .as_mut()
             .map(|p| p.frame(frame.t_us, now.as_micros()));
-        let rpy = link.and_then(|l| l.rpy_deg());
-        let position = res.filtered.map(|b| self.position(b, usable, &intr, rpy));
+        let pose = link.map_or((None, None), |l| (l.rpy_deg(), l.ned_m()));
+        let position = res.filtered.map(|b| self.position(b, usable, &intr, pose));
         let facts = FrameFacts {
             frame: frame.index,
             t_us: frame.t_us,
@@ -598,13 +598,14 @@ where
     }
 
     /// The ball with its uncertainty in the camera and body frames (and the vehicle and inertial
-    /// ones at the attitude `rpy_deg`, when the link gave it), on the laser's range when usable.
+    /// ones at the attitude and vehicle position `(rpy_deg, ned_m)`, when the link gave them), on
+    /// the laser's range when usable.
     fn position(
         &self,
         b: BallState,
         usable: Option<LaserFix>,
         intr: &Intrinsics,
-        rpy_deg: Option<[f64; 3]>,
+        (rpy_deg, ned_m): (Option<[f64; 3]>, Option<[f64; 3]>),
     ) -> Position {
         let m = &self.cfg.mounting;
         let range_m = usable.map(|f| (f.distance_mm as f64 + m.range_offset_mm) / 1000.0);
@@ -612,7 +613,7 @@ where
         let (pan, tilt) = (self.servos.pan.angle(), self.servos.tilt.angle());
         let rpy = rpy_deg.unwrap_or(LEVEL_RPY_DEG);
         Position {
-            located: locate(cam, pan, tilt, m, rpy, ORIGIN_NED_M),
+            located: locate(cam, pan, tilt, m, rpy, ned_m.unwrap_or(ORIGIN_NED_M)),
             from_laser: range_m.is_some(),
         }
     }

@@ -1,7 +1,8 @@
 //! The autopilot link in the loop (`[mavlink]`): per frame, without waiting, it takes what the link
-//! received (the Pixhawk clock estimate, ATTITUDE samples, fault events), puts the frame on the
-//! Pixhawk's boot clock, interpolates the attitude there, fills the link's columns of the frame's
-//! record, and at `send_hz` queues the ball for the autopilot ([`super::ball_msg`]).
+//! received (the Pixhawk clock estimate, ATTITUDE and LOCAL_POSITION_NED samples, fault events),
+//! puts the frame on the Pixhawk's boot clock, interpolates the attitude and the vehicle's position
+//! there, fills the link's columns of the frame's record, and at `send_hz` queues the ball for the
+//! autopilot ([`super::ball_msg`]).
 //!
 //! The frame's local time: a camera stamps frames on the run's clock; a replay's stamps are the
 //! recording's, put on the run's clock by where each pass started. Events and figures go to
@@ -12,12 +13,13 @@ use super::ball_msg::{self, BallReport};
 use super::logger::{LogMsg, LogQueue};
 use super::record::FrameRecord;
 use crate::geometry::Located;
-use gimbal::mavlink::attitude::{Attitude, AttitudeHistory, AttitudeSample};
+use gimbal::mavlink::attitude::{Attitude, AttitudeHistory};
+use gimbal::mavlink::position::PositionHistory;
 use gimbal::mavlink::ClockReference;
-use gimbal::mavlink::{ClockOffset, LinkEvent, LinkStatus, MavlinkConfig, OffsetSource};
+use gimbal::mavlink::{ClockOffset, LinkStatus, MavlinkConfig, News, OffsetSource};
 use serde::Serialize;
 
-/// ATTITUDE samples kept for interpolation (20 s at 50 Hz).
+/// ATTITUDE (and LOCAL_POSITION_NED) samples kept for interpolation (20 s at 50 Hz).
 const HISTORY: usize = 1000;
 
 /// The loop's own counters of the link.
@@ -29,6 +31,9 @@ pub struct LoopCounts {
     pub frames_timed: u64,
     /// Frames with the link's clock but no attitude around their time.
     pub frames_without_attitude: u64,
+    /// Frames with an attitude but no LOCAL_POSITION_NED around their time (their inertial
+    /// position takes the vehicle at the origin).
+    pub frames_without_position: u64,
     /// Ball reports queued for sending.
     pub reports_sent: u64,
     /// Ball reports that could not be queued (the slot busy).
@@ -44,6 +49,9 @@ pub struct FrameLink {
     pub clock: Option<ClockOffset>,
     /// The attitude at the frame's Pixhawk time, and whether it was carried past the newest sample.
     pub attitude: Option<(Attitude, bool)>,
+    /// The vehicle's position there (north, east, down from the autopilot's local origin, m), and
+    /// whether it was carried past the newest sample by its velocity.
+    pub vehicle_ned_m: Option<([f64; 3], bool)>,
 }
 
 impl FrameLink {
@@ -62,6 +70,19 @@ impl FrameLink {
             ]
         })
     }
+
+    /// The vehicle's position, when the link gave one.
+    pub fn ned_m(&self) -> Option<[f64; 3]> {
+        self.vehicle_ned_m.map(|(p, _)| p)
+    }
+}
+
+fn from(carried: bool) -> &'static str {
+    if carried {
+        "carried"
+    } else {
+        "interpolated"
+    }
 }
 
 /// The link's state in the loop.
@@ -73,9 +94,9 @@ pub struct PixhawkLink {
     /// The run's clock less the frames' for this pass of a replay, µs.
     replay_offset_us: Option<i64>,
     status: LinkStatus,
-    samples: Vec<AttitudeSample>,
-    events: Vec<LinkEvent>,
+    news: News,
     history: AttitudeHistory,
+    positions: PositionHistory,
     last_clock: Option<ClockOffset>,
     next_report_us: u64,
     counts: LoopCounts,
@@ -98,9 +119,13 @@ impl PixhawkLink {
             on_run_clock,
             replay_offset_us: None,
             status: LinkStatus::default(),
-            samples: Vec::with_capacity(gimbal::mavlink::device::ATTITUDE_QUEUE),
-            events: Vec::new(),
+            news: News {
+                attitude: Vec::with_capacity(gimbal::mavlink::device::ATTITUDE_QUEUE),
+                position: Vec::with_capacity(gimbal::mavlink::device::POSITION_QUEUE),
+                events: Vec::new(),
+            },
             history: AttitudeHistory::new(HISTORY, cfg.attitude_gap_ms),
+            positions: PositionHistory::new(HISTORY, cfg.attitude_gap_ms),
             last_clock: None,
             next_report_us: 0,
             counts: LoopCounts::default(),
@@ -129,37 +154,38 @@ impl PixhawkLink {
             (t_us + off).max(0) as u64
         };
         let clock = self.status.clock;
-        let attitude = clock.and_then(|c| {
-            let at = self
-                .history
-                .at_or_ahead(c.pixhawk_us(local_us), self.cfg.attitude_gap_ms);
-            at.ok()
-        });
+        let gap_ms = self.cfg.attitude_gap_ms;
+        let px = clock.map(|c| c.pixhawk_us(local_us));
+        let attitude = px.and_then(|t| self.history.at_or_ahead(t, gap_ms).ok());
+        let vehicle_ned_m = px.and_then(|t| self.positions.at_or_ahead(t, gap_ms).ok());
         if clock.is_some() {
             self.counts.frames_timed += 1;
             if attitude.is_none() {
                 self.counts.frames_without_attitude += 1;
+            } else if vehicle_ned_m.is_none() {
+                self.counts.frames_without_position += 1;
             }
         }
         FrameLink {
             local_us,
             clock,
             attitude,
+            vehicle_ned_m,
         }
     }
 
     fn poll(&mut self) {
-        if !self
-            .dev
-            .poll(&mut self.status, &mut self.samples, &mut self.events)
-        {
+        if !self.dev.poll(&mut self.status, &mut self.news) {
             self.counts.polls_missed += 1;
             return;
         }
-        for s in self.samples.drain(..) {
+        for s in self.news.attitude.drain(..) {
             self.history.push(s);
         }
-        for e in self.events.drain(..) {
+        for p in self.news.position.drain(..) {
+            self.positions.push(p);
+        }
+        for e in self.news.events.drain(..) {
             let line = serde_json::to_string(&e).unwrap_or_default();
             eprintln!("balltrack: mavlink: {line}");
             self.log.send(LogMsg::Mavlink(line));
@@ -201,10 +227,10 @@ impl PixhawkLink {
         rec.roll_deg = Some(rpy.map(|a| a[0]));
         rec.pitch_deg = Some(rpy.map(|a| a[1]));
         rec.yaw_deg = Some(rpy.map(|a| a[2]));
-        let from =
-            |(_, carried): (Attitude, bool)| if carried { "carried" } else { "interpolated" };
-        rec.attitude_from = Some(f.attitude.map(from));
+        rec.attitude_from = Some(f.attitude.map(|(_, carried)| from(carried)));
         let placed = located.filter(|_| f.attitude.is_some());
+        let moved = f.vehicle_ned_m.filter(|_| placed.is_some());
+        rec.position_from = Some(moved.map(|(_, carried)| from(carried)));
         let v = |i: usize| Some(placed.map(|l| l.vehicle.mean[i]));
         let n = |i: usize| Some(placed.map(|l| l.inertial.mean[i]));
         (rec.vehicle_n_m, rec.vehicle_e_m, rec.vehicle_d_m) = (v(0), v(1), v(2));
@@ -238,7 +264,8 @@ impl PixhawkLink {
             "event": "final",
             "status": self.status,
             "loop": self.counts,
-            "attitude_out_of_order": self.history.out_of_order,
+            "attitude_out_of_order": self.history.out_of_order(),
+            "position_out_of_order": self.positions.out_of_order(),
         });
         eprintln!(
             "balltrack: mavlink: {} heartbeats, {} reboots, {} frames on the link's clock ({} without attitude), {} ball reports sent",

@@ -243,13 +243,8 @@ fn a_busy_link_never_holds_a_frame_up_its_news_comes_with_a_later_one() {
 struct SharedDevice(Arc<Mavlink>);
 
 impl Autopilot for SharedDevice {
-    fn poll(
-        &mut self,
-        status: &mut LinkStatus,
-        attitude: &mut Vec<AttitudeSample>,
-        events: &mut Vec<gimbal::mavlink::LinkEvent>,
-    ) -> bool {
-        self.0.try_poll(status, attitude, events)
+    fn poll(&mut self, status: &mut LinkStatus, news: &mut gimbal::mavlink::News) -> bool {
+        self.0.try_poll(status, news)
     }
     fn send(&mut self, message: MavMessage) -> bool {
         self.0.try_send(message)
@@ -432,4 +427,155 @@ fn an_autopilot_reboot_mid_flight_is_counted_and_what_was_logged_before_stays() 
     let lines = jsonl(dir.path());
     assert!(has_event(&lines, "reboot"), "{lines:?}");
     assert_eq!(final_faults(&lines)["reboots"], 1);
+}
+
+/// A vehicle moving north at `v` m/s from (`n0`, -7, -30) m, as LOCAL_POSITION_NED at 50 Hz over
+/// the Pixhawk times `from_ms..to_ms`.
+fn push_positions(h: &FakeHandle, n0: f64, v: f64, from_ms: u32, to_ms: u32) {
+    for ms in (from_ms..=to_ms).step_by(20) {
+        let dt = f64::from(ms - from_ms) / 1000.0;
+        h.push_position(gimbal::mavlink::position::PositionSample {
+            t_local_us: 0,
+            time_boot_ms: ms,
+            boot: 0,
+            ned_m: [n0 + v * dt, -7.0, -30.0],
+            velocity_m_s: [v, 0.0, 0.0],
+        });
+    }
+}
+
+#[test]
+fn with_local_position_the_inertial_columns_are_the_vehicle_position_plus_the_relative_ball() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = config(MavlinkConfig {
+        port: "scripted".into(),
+        ..Default::default()
+    });
+    let from_ms = (OFFSET_US / 1000) as u32 - 100;
+    let to_ms = from_ms + 3000;
+    let (fake, handle) = fake_with_attitude([0.0, 0.0, 90f64.to_radians()], from_ms, to_ms);
+    let (n0, v) = (40.0, 3.0);
+    push_positions(&handle, n0, v, from_ms, to_ms);
+    let (f, time) = flight_timed(&cfg, dir.path());
+    let mut f = f.with_autopilot(Box::new(fake), serde_json::json!({}));
+    let mut recs = Vec::new();
+    for _ in 0..SAMPLE_FRAMES {
+        recs.extend(run_frames(&mut f, 1));
+        time.advance(Duration::from_millis(40));
+    }
+    let counts = f.link_counts().unwrap();
+    let _ = f.finish();
+    assert_eq!(counts.frames_without_position, 0, "{counts:?}");
+    let mut placed = 0;
+    for r in &recs {
+        let (Some(Some(vn)), Some(Some(n))) = (r.vehicle_n_m, r.north_m) else {
+            assert_eq!(r.position_from, Some(None), "no ball, no position used");
+            continue;
+        };
+        let px = r.link_pixhawk_us.flatten().unwrap();
+        let t = (px - i64::from(from_ms) * 1000) as f64 / 1e6;
+        let north = n0 + v * t;
+        assert!((n - (vn + north)).abs() < 1e-6, "{n} vs {vn} + {north}");
+        let (ve, e) = (r.vehicle_e_m.flatten().unwrap(), r.east_m.flatten().unwrap());
+        assert!((e - (ve - 7.0)).abs() < 1e-9);
+        let (vd, d) = (r.vehicle_d_m.flatten().unwrap(), r.down_m.flatten().unwrap());
+        assert!((d - (vd - 30.0)).abs() < 1e-9);
+        assert_eq!(r.position_from, Some(Some("interpolated")));
+        placed += 1;
+    }
+    assert!(placed >= 20, "only {placed} frames placed");
+    let (header, rows) = csv_rows(dir.path());
+    let i = header.iter().position(|h| h == "position_from").unwrap();
+    let n = rows.iter().filter(|r| &r[i] == "interpolated").count();
+    assert_eq!(n, placed, "the log says it too");
+}
+
+#[test]
+fn frames_restamped_with_the_led_time_say_so_in_pixhawk_source() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = config(MavlinkConfig {
+        port: "scripted".into(),
+        ..Default::default()
+    });
+    // A link with no clock yet: the first frames know no Pixhawk time at all.
+    let (fake, handle) = FakeAutopilot::new();
+    let mut f = flight(&cfg, dir.path()).with_autopilot(Box::new(fake), serde_json::json!({}));
+    let before = run_frames(&mut f, 5);
+    assert!(before.iter().all(|r| r.pixhawk_source == Some(None)));
+    // The LED is seen: the logger re-stamps what it wrote.
+    let zero_us = -1_000_000.0;
+    f.log.send_blocking(LogMsg::Sync {
+        frame_zero_us: zero_us,
+        mono_zero_us: zero_us,
+    });
+    // Then the link's clock comes: later frames carry its time, and say so.
+    handle.set_status(LinkStatus {
+        clock: Some(ClockOffset {
+            offset_us: OFFSET_US,
+            uncertainty_us: 300,
+            measured_at_us: 0,
+            source: OffsetSource::Timesync,
+        }),
+        ..Default::default()
+    });
+    let after = run_frames(&mut f, 3);
+    let _ = f.finish();
+    let (header, rows) = csv_rows(dir.path());
+    assert_eq!(rows.len(), before.len() + after.len());
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let (src, px, t) = (col("pixhawk_source"), col("pixhawk_us"), col("t_us"));
+    for row in &rows[..before.len()] {
+        let want = (row[t].parse::<f64>().unwrap() - zero_us).round() as i64;
+        assert_eq!(row[px].parse::<i64>().unwrap(), want, "re-stamped");
+        assert_eq!(&row[src], "led", "{row:?}");
+    }
+    for row in &rows[before.len()..] {
+        assert_eq!(&row[src], "timesync", "{row:?}");
+    }
+}
+
+/// The vision loop with the link flooded all through the run (a thread of its own pushing garbage
+/// and ATTITUDE at thousands a second): every frame stepped and logged, no record dropped, and the
+/// flood reached the device. Counts, not times: the instruction cost is scripts/link-cost.sh's.
+#[test]
+fn a_flooded_link_costs_the_loop_no_frame_and_no_record() {
+    let (dev, peer) = device(false);
+    peer.push(&bytes(1, &heartbeat()));
+    let stop = Arc::new(AtomicBool::new(false));
+    let flooder = {
+        let (peer, stop) = (peer.clone(), stop.clone());
+        std::thread::spawn(move || {
+            let garbage: Vec<u8> = (0..300u32).map(|i| (i * 7919 % 251) as u8).collect();
+            let mut ms = 1000;
+            while !stop.load(Ordering::Relaxed) {
+                for _ in 0..20 {
+                    let m = MavMessage::ATTITUDE(gimbal::mavlink::dialect::ATTITUDE_DATA {
+                        time_boot_ms: ms,
+                        ..Default::default()
+                    });
+                    peer.push(&bytes(1, &m));
+                    ms += 1;
+                }
+                peer.push(&garbage);
+                std::thread::sleep(Duration::from_millis(1));
+            }
+        })
+    };
+    wait_for(&dev, "the flood", |s| s.attitudes >= 40);
+    let before = dev.status();
+    let dir = tempfile::tempdir().unwrap();
+    let shared = Box::new(SharedDevice(dev.clone()));
+    let mut f =
+        flight(&config(link_cfg()), dir.path()).with_autopilot(shared, serde_json::json!({}));
+    let n = run_frames(&mut f, SAMPLE_FRAMES).len();
+    let summary = f.finish();
+    stop.store(true, Ordering::Relaxed);
+    flooder.join().unwrap();
+    let after = dev.status();
+    assert_eq!((n, summary.frames), (SAMPLE_FRAMES, SAMPLE_FRAMES as u64));
+    assert_eq!(summary.log_dropped, 0, "{summary:?}");
+    let (_, rows) = csv_rows(dir.path());
+    assert_eq!(rows.len(), SAMPLE_FRAMES, "every frame logged");
+    assert!(after.attitudes > before.attitudes, "{before:?} {after:?}");
+    assert!(after.frames.garbage_bytes > before.frames.garbage_bytes);
 }

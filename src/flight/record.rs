@@ -121,7 +121,7 @@ pub struct FrameRecord {
     /// The ball in the vehicle frame, m. `[mavlink]` runs only.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub vehicle_d_m: Link<f64>,
-    /// The ball in the inertial frame (NED; the vehicle taken at the origin: no position messages yet), m. `[mavlink]` runs only.
+    /// The ball in the inertial frame (NED from the autopilot's local origin: the vehicle at its LOCAL_POSITION_NED position, or at the origin without one), m. `[mavlink]` runs only.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub north_m: Link<f64>,
     /// The ball in the inertial frame, m. `[mavlink]` runs only.
@@ -130,6 +130,9 @@ pub struct FrameRecord {
     /// The ball in the inertial frame, m. `[mavlink]` runs only.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub down_m: Link<f64>,
+    /// The vehicle position the inertial columns rest on: `interpolated` between two LOCAL_POSITION_NED samples, `carried` forward from the newest by its velocity, empty: none (the vehicle taken at the origin). `[mavlink]` runs only.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub position_from: Link<&'static str>,
 }
 
 /// A column that exists only in `[mavlink]` runs: `None` leaves it out of the log (the logs of a run
@@ -246,6 +249,7 @@ impl FrameRecord {
             north_m: None,
             east_m: None,
             down_m: None,
+            position_from: None,
         }
     }
 }

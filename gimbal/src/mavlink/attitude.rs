@@ -5,9 +5,9 @@
 //! the attitude's own error; a time outside the samples, or between two samples further apart than
 //! the allowed gap, or across a reboot, has no attitude.
 
+use super::timeline::{Around, NoSample, Timed, Timeline};
 use ::mavlink::dialects::common::ATTITUDE_DATA;
 use serde::Serialize;
-use std::collections::VecDeque;
 use std::f64::consts::PI;
 
 /// One ATTITUDE message.
@@ -48,9 +48,14 @@ impl AttitudeSample {
             yaw_rate_rad_s: f64::from(a.yawspeed),
         }
     }
+}
 
-    fn pixhawk_us(&self) -> i64 {
-        i64::from(self.time_boot_ms) * 1000
+impl Timed for AttitudeSample {
+    fn time_boot_ms(&self) -> u32 {
+        self.time_boot_ms
+    }
+    fn boot(&self) -> u32 {
+        self.boot
     }
 }
 
@@ -66,54 +71,26 @@ pub struct Attitude {
 }
 
 /// Why there is no attitude at a time.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
-pub enum NoAttitude {
-    /// Before the first sample or after the last.
-    #[error("no ATTITUDE around that time")]
-    OutOfRange,
-    /// The samples around it are too far apart.
-    #[error("the ATTITUDE samples around that time are {gap_ms} ms apart")]
-    Gap {
-        /// Their distance, ms.
-        gap_ms: u32,
-    },
-}
+pub type NoAttitude = NoSample;
 
 /// The recent samples of one boot, in Pixhawk time order.
 #[derive(Debug, Clone)]
-pub struct AttitudeHistory {
-    samples: VecDeque<AttitudeSample>,
-    capacity: usize,
-    max_gap_ms: u32,
-    /// Samples refused as out of order (time going back within a boot).
-    pub out_of_order: u64,
-}
+pub struct AttitudeHistory(Timeline<AttitudeSample>);
 
 impl AttitudeHistory {
     /// Keeps up to `capacity` samples; refuses to interpolate across gaps over `max_gap_ms`.
     pub fn new(capacity: usize, max_gap_ms: u32) -> Self {
-        AttitudeHistory {
-            samples: VecDeque::with_capacity(capacity),
-            capacity: capacity.max(2),
-            max_gap_ms,
-            out_of_order: 0,
-        }
+        AttitudeHistory(Timeline::new(capacity, max_gap_ms))
+    }
+
+    /// Samples refused as out of order (time going back within a boot).
+    pub fn out_of_order(&self) -> u64 {
+        self.0.out_of_order()
     }
 
     /// Adds a sample; one of a new boot clears the older boot's samples.
     pub fn push(&mut self, s: AttitudeSample) {
-        if let Some(last) = self.samples.back() {
-            if s.boot != last.boot {
-                self.samples.clear();
-            } else if s.time_boot_ms <= last.time_boot_ms {
-                self.out_of_order += 1;
-                return;
-            }
-        }
-        if self.samples.len() == self.capacity {
-            self.samples.pop_front();
-        }
-        self.samples.push_back(s);
+        self.0.push(s);
     }
 
     /// The attitude at `pixhawk_us` (µs since the autopilot's boot).
@@ -121,33 +98,12 @@ impl AttitudeHistory {
     /// # Errors
     /// [`NoAttitude`] when the samples do not cover the time.
     pub fn at(&self, pixhawk_us: i64) -> Result<Attitude, NoAttitude> {
-        let i = self
-            .samples
-            .partition_point(|s| s.pixhawk_us() <= pixhawk_us);
-        if i == 0 {
-            return Err(NoAttitude::OutOfRange);
+        match self.0.around(pixhawk_us, 0)? {
+            Around::After { .. } => Err(NoSample::OutOfRange),
+            around => Ok(interpolated(around).0),
         }
-        let a = self.samples[i - 1];
-        if a.pixhawk_us() == pixhawk_us {
-            return Ok(angles(&a));
-        }
-        let Some(&b) = self.samples.get(i) else {
-            return Err(NoAttitude::OutOfRange);
-        };
-        let gap_ms = b.time_boot_ms - a.time_boot_ms;
-        if gap_ms > self.max_gap_ms {
-            return Err(NoAttitude::Gap { gap_ms });
-        }
-        let f = (pixhawk_us - a.pixhawk_us()) as f64 / (b.pixhawk_us() - a.pixhawk_us()) as f64;
-        Ok(Attitude {
-            roll_rad: a.roll_rad + f * (b.roll_rad - a.roll_rad),
-            pitch_rad: a.pitch_rad + f * (b.pitch_rad - a.pitch_rad),
-            yaw_rad: wrap(a.yaw_rad + f * wrap(b.yaw_rad - a.yaw_rad)),
-        })
     }
-}
 
-impl AttitudeHistory {
     /// As [`AttitudeHistory::at`], and a time after the newest sample by at most `ahead_ms` (an
     /// ATTITUDE still on its way when a frame is logged) is carried forward from that sample with its
     /// body rates, turned into Euler-angle rates; the flag says which. Within a few tens of ms and a
@@ -160,18 +116,23 @@ impl AttitudeHistory {
         pixhawk_us: i64,
         ahead_ms: u32,
     ) -> Result<(Attitude, bool), NoAttitude> {
-        match self.at(pixhawk_us) {
-            Err(NoAttitude::OutOfRange) => {}
-            r => return r.map(|a| (a, false)),
+        Ok(interpolated(self.0.around(pixhawk_us, ahead_ms)?))
+    }
+}
+
+/// The attitude where a time falls, and whether it was carried past the newest sample.
+fn interpolated(around: Around<AttitudeSample>) -> (Attitude, bool) {
+    match around {
+        Around::At(a) => (angles(&a), false),
+        Around::Between { a, b, f } => {
+            let at = Attitude {
+                roll_rad: a.roll_rad + f * (b.roll_rad - a.roll_rad),
+                pitch_rad: a.pitch_rad + f * (b.pitch_rad - a.pitch_rad),
+                yaw_rad: wrap(a.yaw_rad + f * wrap(b.yaw_rad - a.yaw_rad)),
+            };
+            (at, false)
         }
-        let Some(last) = self.samples.back() else {
-            return Err(NoAttitude::OutOfRange);
-        };
-        let dt_us = pixhawk_us - last.pixhawk_us();
-        if dt_us <= 0 || dt_us > i64::from(ahead_ms) * 1000 {
-            return Err(NoAttitude::OutOfRange);
-        }
-        Ok((carried(last, dt_us as f64 / 1e6), true))
+        Around::After { last, dt_us } => (carried(&last, dt_us as f64 / 1e6), true),
     }
 }
 
@@ -266,7 +227,7 @@ mod tests {
         h.push(sample(5000, 0.3, 0.0, 0));
         h.push(sample(5020, 0.3, 0.0, 0));
         h.push(sample(5010, 0.9, 0.0, 0));
-        assert_eq!(h.out_of_order, 1);
+        assert_eq!(h.out_of_order(), 1);
         h.push(sample(100, 0.0, 0.0, 1));
         h.push(sample(120, 0.2, 0.0, 1));
         assert_eq!(h.at(5_010_000), Err(NoAttitude::OutOfRange));

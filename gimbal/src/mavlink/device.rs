@@ -3,11 +3,12 @@
 //! The thread owns the link. It sends a HEARTBEAT (as an onboard computer) and a TIMESYNC request
 //! on their periods, answers the autopilot's TIMESYNC requests, decodes what arrives and publishes
 //! it into a slot shared with the [`Mavlink`] handle: the status (copied out by [`Mavlink::status`]),
-//! the ATTITUDE samples (a bounded queue, [`Mavlink::drain_attitude`]) and the events
-//! ([`Mavlink::take_events`]). The handle's calls only take the slot's lock, which the thread holds
+//! the ATTITUDE and LOCAL_POSITION_NED samples (bounded queues, [`Mavlink::drain_attitude`]) and the
+//! events ([`Mavlink::take_events`]); [`Mavlink::try_poll`] takes all of it without waiting. The handle's calls only take the slot's lock, which the thread holds
 //! for copies, never across a read or a write.
 
 use super::attitude::AttitudeSample;
+use super::position::PositionSample;
 use super::frame::{encode_into, FrameDecoder, FrameStats, Received};
 use super::link::Link;
 use super::timesync::{ClockEstimator, ClockOffset, Update, REBOOT_JUMP_US};
@@ -31,6 +32,9 @@ pub const OWN_COMPONENT_ID: u8 = 191;
 pub const READ_TIMEOUT: Duration = Duration::from_millis(10);
 /// ATTITUDE samples kept for the flight loop (10 s at 50 Hz); older ones are dropped, counted.
 pub const ATTITUDE_QUEUE: usize = 512;
+/// LOCAL_POSITION_NED samples kept for the flight loop, as many as ATTITUDE; older ones are dropped,
+/// counted.
+pub const POSITION_QUEUE: usize = ATTITUDE_QUEUE;
 /// Events kept until taken; beyond, dropped and counted.
 pub const EVENT_QUEUE: usize = 1024;
 /// Messages from the caller waiting to be sent; beyond, the oldest is dropped and counted.
@@ -62,6 +66,8 @@ pub struct Faults {
     pub reboots: u64,
     /// ATTITUDE samples dropped because the queue was full (nobody drained it).
     pub attitude_dropped: u64,
+    /// LOCAL_POSITION_NED samples dropped because the queue was full.
+    pub position_dropped: u64,
     /// Events dropped because nobody took them.
     pub events_dropped: u64,
     /// Messages from the caller dropped because the outbox was full (the link too slow for them).
@@ -95,6 +101,10 @@ pub struct LinkStatus {
     pub attitude_hz: f64,
     /// The latest one.
     pub attitude: Option<AttitudeSample>,
+    /// LOCAL_POSITION_NED messages received.
+    pub positions: u64,
+    /// The latest one.
+    pub position: Option<PositionSample>,
     /// The framing counters.
     pub frames: FrameStats,
     /// The fault counters.
@@ -152,10 +162,22 @@ pub enum LinkEvent {
     },
 }
 
+/// What the link received since the flight loop last took it.
+#[derive(Debug, Default)]
+pub struct News {
+    /// ATTITUDE samples, in arrival order.
+    pub attitude: Vec<AttitudeSample>,
+    /// LOCAL_POSITION_NED samples, in arrival order.
+    pub position: Vec<PositionSample>,
+    /// Events, in order.
+    pub events: Vec<LinkEvent>,
+}
+
 #[derive(Debug, Default)]
 struct Shared {
     status: LinkStatus,
     attitude: VecDeque<AttitudeSample>,
+    position: VecDeque<PositionSample>,
     events: Vec<LinkEvent>,
     outbox: VecDeque<MavMessage>,
     outbox_dropped: u64,
@@ -210,20 +232,16 @@ impl Mavlink {
 
     /// The flight loop's call, which never waits: when the reading thread is not inside the slot
     /// right now, copies the status into `status`, moves the samples and events received since the
-    /// last call onto `attitude` and `events`, and returns true; else leaves all three alone and
-    /// returns false (nothing is lost: the next call gets it).
-    pub fn try_poll(
-        &self,
-        status: &mut LinkStatus,
-        attitude: &mut Vec<AttitudeSample>,
-        events: &mut Vec<LinkEvent>,
-    ) -> bool {
+    /// last call onto `news`, and returns true; else leaves both alone and returns false (nothing
+    /// is lost: the next call gets it).
+    pub fn try_poll(&self, status: &mut LinkStatus, news: &mut News) -> bool {
         let Ok(mut s) = self.shared.try_lock() else {
             return false;
         };
         status.clone_from(&s.status);
-        attitude.extend(s.attitude.drain(..));
-        events.append(&mut s.events);
+        news.attitude.extend(s.attitude.drain(..));
+        news.position.extend(s.position.drain(..));
+        news.events.append(&mut s.events);
         true
     }
 
@@ -276,6 +294,7 @@ struct Reader {
     out: Vec<u8>,
     events: Vec<LinkEvent>,
     attitude: Vec<AttitudeSample>,
+    position: Vec<PositionSample>,
 }
 
 impl Reader {
@@ -312,6 +331,7 @@ impl Reader {
             out: Vec::with_capacity(300),
             events: Vec::new(),
             attitude: Vec::new(),
+            position: Vec::new(),
         }
     }
 
@@ -482,6 +502,13 @@ impl Reader {
                 self.on_clock_update(u, t_us);
             }
             MavMessage::ATTITUDE(a) => self.on_attitude(AttitudeSample::new(&a, t_us), t_us),
+            MavMessage::LOCAL_POSITION_NED(p) => {
+                let mut p = PositionSample::new(&p, t_us);
+                p.boot = self.estimator.reboots() as u32;
+                self.status.positions += 1;
+                self.status.position = Some(p);
+                self.position.push(p);
+            }
             _ => {}
         }
     }
@@ -575,13 +602,9 @@ impl Reader {
     fn publish(&mut self) {
         self.status.t_us = self.now_us();
         let mut s = lock(&self.shared);
-        for a in self.attitude.drain(..) {
-            if s.attitude.len() >= ATTITUDE_QUEUE {
-                s.attitude.pop_front();
-                self.status.faults.attitude_dropped += 1;
-            }
-            s.attitude.push_back(a);
-        }
+        let faults = &mut self.status.faults;
+        faults.attitude_dropped += bounded(&mut s.attitude, &mut self.attitude, ATTITUDE_QUEUE);
+        faults.position_dropped += bounded(&mut s.position, &mut self.position, POSITION_QUEUE);
         for e in self.events.drain(..) {
             if s.events.len() >= EVENT_QUEUE {
                 self.status.faults.events_dropped += 1;
@@ -592,6 +615,14 @@ impl Reader {
         self.status.faults.outbox_dropped = s.outbox_dropped;
         s.status.clone_from(&self.status);
     }
+}
+
+/// Moves `new` onto the back of `queue`, dropping the oldest beyond `cap`; returns how many it dropped.
+fn bounded<T>(queue: &mut VecDeque<T>, new: &mut Vec<T>, cap: usize) -> u64 {
+    queue.extend(new.drain(..));
+    let over = queue.len().saturating_sub(cap);
+    queue.drain(..over);
+    over as u64
 }
 
 fn own_heartbeat() -> MavMessage {

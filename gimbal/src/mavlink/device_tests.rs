@@ -5,7 +5,7 @@ use crate::clock::MonotonicClock;
 use crate::mavlink::frame::FrameDecoder;
 use crate::mavlink::link::{ScriptedLink, ScriptedPeer};
 use crate::mavlink::OffsetSource;
-use ::mavlink::dialects::common::{ATTITUDE_DATA, SYSTEM_TIME_DATA};
+use ::mavlink::dialects::common::{ATTITUDE_DATA, LOCAL_POSITION_NED_DATA, SYSTEM_TIME_DATA};
 use std::time::Instant;
 
 const WAIT: Duration = Duration::from_secs(5);
@@ -358,4 +358,45 @@ fn a_reboot_shown_first_by_attitude_files_its_samples_under_the_new_boot() {
     dev.drain_attitude(&mut got);
     let boots: Vec<_> = got.iter().map(|a| a.boot).collect();
     assert_eq!(boots, vec![0, 1, 1]);
+}
+
+fn position(ms: u32, north: f32) -> MavMessage {
+    MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
+        time_boot_ms: ms,
+        x: north,
+        y: -3.0,
+        z: -25.0,
+        vx: 2.0,
+        ..Default::default()
+    })
+}
+
+#[test]
+fn local_positions_are_queued_with_the_attitude_bounded_and_taken_by_one_poll() {
+    let (dev, peer, _, _) = start(cfg());
+    peer.push(&frame(1, &heartbeat()));
+    peer.push(&frame(1, &attitude(1000)));
+    let n = POSITION_QUEUE as u32 + 5;
+    for i in 0..n {
+        peer.push(&frame(1, &position(1000 + i, i as f32)));
+    }
+    // Another system's position is not the vehicle's.
+    peer.push(&frame(7, &position(5000, 99.0)));
+    let s = wait_for(&dev, "every position", |s| {
+        s.positions == u64::from(n) && s.faults.wrong_system >= 1
+    });
+    assert_eq!(s.faults.position_dropped, 5);
+    let last = s.position.unwrap();
+    assert_eq!(last.time_boot_ms, 1000 + n - 1);
+    assert_eq!(last.ned_m, [f64::from(n - 1), -3.0, -25.0]);
+    assert_eq!(last.velocity_m_s, [2.0, 0.0, 0.0]);
+    let (mut status, mut news) = (LinkStatus::default(), News::default());
+    let give_up = Instant::now() + WAIT;
+    while !dev.try_poll(&mut status, &mut news) {
+        assert!(Instant::now() < give_up, "the slot stayed busy");
+    }
+    assert_eq!(news.position.len(), POSITION_QUEUE);
+    assert_eq!(news.attitude.len(), 1);
+    assert_eq!(news.position[0].time_boot_ms, 1005, "the oldest dropped");
+    assert_eq!(status.positions, u64::from(n));
 }

@@ -8,6 +8,8 @@
 //!   TIMESYNC, sends a HEARTBEAT as an onboard computer, and publishes what it sees in a shared slot
 //!   that the vision loop reads without waiting on the link.
 //! * [`attitude`]: ATTITUDE samples on the Pixhawk clock and their interpolation at a given time.
+//! * [`position`]: LOCAL_POSITION_NED samples, the same way (on [`timeline`], the time order and
+//!   the search shared by both).
 //!
 //! # Faults
 //! Each is counted in [`LinkStatus::faults`] and reported once as a [`LinkEvent`] when it starts:
@@ -31,11 +33,13 @@ pub mod attitude;
 pub mod device;
 pub mod frame;
 pub mod link;
+pub mod position;
+pub mod timeline;
 pub mod timesync;
 
 pub use ::mavlink::dialects::common as dialect;
 pub use ::mavlink::MavHeader;
-pub use device::{LinkEvent, LinkStatus, Mavlink, Opener};
+pub use device::{LinkEvent, LinkStatus, Mavlink, News, Opener};
 pub use link::{Endpoint, Link};
 pub use timesync::{ClockOffset, OffsetSource};
 
