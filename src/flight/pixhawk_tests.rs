@@ -476,9 +476,15 @@ fn with_local_position_the_inertial_columns_are_the_vehicle_position_plus_the_re
         let t = (px - i64::from(from_ms) * 1000) as f64 / 1e6;
         let north = n0 + v * t;
         assert!((n - (vn + north)).abs() < 1e-6, "{n} vs {vn} + {north}");
-        let (ve, e) = (r.vehicle_e_m.flatten().unwrap(), r.east_m.flatten().unwrap());
+        let (ve, e) = (
+            r.vehicle_e_m.flatten().unwrap(),
+            r.east_m.flatten().unwrap(),
+        );
         assert!((e - (ve - 7.0)).abs() < 1e-9);
-        let (vd, d) = (r.vehicle_d_m.flatten().unwrap(), r.down_m.flatten().unwrap());
+        let (vd, d) = (
+            r.vehicle_d_m.flatten().unwrap(),
+            r.down_m.flatten().unwrap(),
+        );
         assert!((d - (vd - 30.0)).abs() < 1e-9);
         assert_eq!(r.position_from, Some(Some("interpolated")));
         placed += 1;

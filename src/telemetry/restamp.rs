@@ -111,7 +111,8 @@ mod tests {
         assert_eq!(csv(&path, &tmp, &LED).unwrap(), 2);
         let out = std::fs::read_to_string(&tmp).unwrap();
         // The cut last record is left out, as a reader would leave it.
-        let want = "t_us,pixhawk_us,pixhawk_source\n5000,4000,led\n6000,77,timesync\n7000,6000,led\n";
+        let want =
+            "t_us,pixhawk_us,pixhawk_source\n5000,4000,led\n6000,77,timesync\n7000,6000,led\n";
         assert_eq!(out, want);
     }
 
@@ -121,7 +122,10 @@ mod tests {
         let (path, tmp) = (dir.path().join("l.csv"), dir.path().join("l.tmp"));
         std::fs::write(&path, "t_us,pixhawk_us\n1500,\n").unwrap();
         assert_eq!(csv(&path, &tmp, &LED).unwrap(), 1);
-        assert_eq!(std::fs::read_to_string(&tmp).unwrap(), "t_us,pixhawk_us\n1500,500\n");
+        assert_eq!(
+            std::fs::read_to_string(&tmp).unwrap(),
+            "t_us,pixhawk_us\n1500,500\n"
+        );
     }
 
     #[test]

@@ -8,9 +8,9 @@
 //! for copies, never across a read or a write.
 
 use super::attitude::AttitudeSample;
-use super::position::PositionSample;
 use super::frame::{encode_into, FrameDecoder, FrameStats, Received};
 use super::link::Link;
+use super::position::PositionSample;
 use super::timesync::{ClockEstimator, ClockOffset, Update, REBOOT_JUMP_US};
 use super::MavlinkConfig;
 use crate::clock::{Clock, Timestamp};

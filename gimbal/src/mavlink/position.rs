@@ -68,7 +68,11 @@ impl PositionHistory {
     ///
     /// # Errors
     /// [`NoSample`] when the samples do not cover the time.
-    pub fn at_or_ahead(&self, pixhawk_us: i64, ahead_ms: u32) -> Result<([f64; 3], bool), NoSample> {
+    pub fn at_or_ahead(
+        &self,
+        pixhawk_us: i64,
+        ahead_ms: u32,
+    ) -> Result<([f64; 3], bool), NoSample> {
         Ok(match self.0.around(pixhawk_us, ahead_ms)? {
             Around::At(s) => (s.ned_m, false),
             Around::Between { a, b, f } => {
