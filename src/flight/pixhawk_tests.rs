@@ -124,6 +124,25 @@ fn fake_with_attitude(rpy: [f64; 3], from_ms: u32, to_ms: u32) -> (FakeAutopilot
     (fake, h)
 }
 
+/// The sample's frames 40 ms apart on the manual clock, with `fake` as the link: the records and
+/// the loop's link counters.
+fn fly_with(
+    cfg: &Config,
+    dir: &std::path::Path,
+    fake: FakeAutopilot,
+) -> (Vec<FrameRecord>, pixhawk::LoopCounts) {
+    let (f, time) = flight_timed(cfg, dir);
+    let mut f = f.with_autopilot(Box::new(fake), serde_json::json!({}));
+    let mut recs = Vec::new();
+    for _ in 0..SAMPLE_FRAMES {
+        recs.extend(run_frames(&mut f, 1));
+        time.advance(Duration::from_millis(40));
+    }
+    let counts = f.link_counts().unwrap();
+    let _ = f.finish();
+    (recs, counts)
+}
+
 #[test]
 fn with_a_link_frames_carry_its_pixhawk_time_attitude_and_the_ball_in_the_vehicle_frame() {
     let dir = tempfile::tempdir().unwrap();
@@ -136,15 +155,7 @@ fn with_a_link_frames_carry_its_pixhawk_time_attitude_and_the_ball_in_the_vehicl
     // The manual clock starts at 0: a replay's frames are placed from there, on its own stamps.
     let to_ms = (OFFSET_US / 1000) as u32 + 3000;
     let (fake, handle) = fake_with_attitude(rpy, (OFFSET_US / 1000) as u32 - 100, to_ms);
-    let (f, time) = flight_timed(&cfg, dir.path());
-    let mut f = f.with_autopilot(Box::new(fake), serde_json::json!({}));
-    let mut recs = Vec::new();
-    for _ in 0..SAMPLE_FRAMES {
-        recs.extend(run_frames(&mut f, 1));
-        time.advance(Duration::from_millis(40));
-    }
-    let counts = f.link_counts().unwrap();
-    let _ = f.finish();
+    let (recs, counts) = fly_with(&cfg, dir.path(), fake);
     let t0 = recs[0].t_us;
     let mut located = 0;
     for r in &recs {
@@ -456,15 +467,7 @@ fn with_local_position_the_inertial_columns_are_the_vehicle_position_plus_the_re
     let (fake, handle) = fake_with_attitude([0.0, 0.0, 90f64.to_radians()], from_ms, to_ms);
     let (n0, v) = (40.0, 3.0);
     push_positions(&handle, n0, v, from_ms, to_ms);
-    let (f, time) = flight_timed(&cfg, dir.path());
-    let mut f = f.with_autopilot(Box::new(fake), serde_json::json!({}));
-    let mut recs = Vec::new();
-    for _ in 0..SAMPLE_FRAMES {
-        recs.extend(run_frames(&mut f, 1));
-        time.advance(Duration::from_millis(40));
-    }
-    let counts = f.link_counts().unwrap();
-    let _ = f.finish();
+    let (recs, counts) = fly_with(&cfg, dir.path(), fake);
     assert_eq!(counts.frames_without_position, 0, "{counts:?}");
     let mut placed = 0;
     for r in &recs {
