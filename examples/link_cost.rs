@@ -115,7 +115,7 @@ impl Autopilot {
                 _ => {}
             }
         }
-        if frame % 30 == 0 {
+        if frame.is_multiple_of(30) {
             self.queue(&MavMessage::HEARTBEAT(HEARTBEAT_DATA {
                 mavtype: MavType::MAV_TYPE_FIXED_WING,
                 autopilot: MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
