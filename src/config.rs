@@ -13,7 +13,7 @@ mod error;
 mod lens;
 mod paths;
 pub use error::{chain, ConfigError, Problem};
-pub use lens::LensConfig;
+pub use lens::{LensConfig, LensError};
 pub use paths::PathSetting;
 
 /// Where frames come from.
@@ -251,6 +251,24 @@ impl Config {
         Self::load_with_paths(path).map(|(c, _)| c)
     }
 
+    /// [`Config::load`], and the configuration's [`Config::problems`]: the start-up check of a
+    /// program that runs on it.
+    ///
+    /// # Errors
+    /// As [`Config::load`], or [`ConfigError::Problems`] with every problem.
+    pub fn load_checked(path: &Path) -> Result<Self, ConfigError> {
+        let c = Self::load(path)?;
+        let problems = c.problems();
+        if problems.is_empty() {
+            Ok(c)
+        } else {
+            Err(ConfigError::Problems {
+                path: path.into(),
+                problems,
+            })
+        }
+    }
+
     /// [`Config::load`], with every path setting that is set, as it will be used.
     ///
     /// # Errors
@@ -285,10 +303,10 @@ impl Config {
     pub fn problems(&self) -> Vec<Problem> {
         let mut p: Vec<Problem> = Vec::new();
         if let Err(e) = self.detector.validate() {
-            p.push(e.into());
+            p.push(Problem::of(e));
         }
         if let Some(Err(e)) = self.ball.map(|b| b.validate()) {
-            p.push(e.into());
+            p.push(Problem::of(e));
         }
         if let Some(v) = self.verifier.as_deref() {
             if let Err(e) = crate::vision::verifier::Verifier::load(v) {
@@ -297,10 +315,10 @@ impl Config {
         }
         if let Err(e) = self.tracker.filter.validate() {
             // The filter names its fields from its own section (`filter.a`): the key is tracker.filter.
-            p.push(format!("tracker.{e}").into());
+            p.push(Problem::from(format!("tracker.{e}")).caused_by(e));
         }
         if let Err(e) = self.controller.validate() {
-            p.push(e.into());
+            p.push(Problem::of(e));
         }
         for (k, c) in [
             ("pan_servo", &self.pan_servo),
@@ -355,7 +373,7 @@ impl Config {
             p.push(Problem::new("log.queue", "must be >= 1"));
         }
         if let Err(e) = self.live.validate() {
-            p.push(Problem::new("live", e));
+            p.push(Problem::new("live", e.to_string()).caused_by(e));
         }
         if self.laser.driver.shot_timeout_ms == 0 {
             p.push(Problem::new("laser.shot_timeout_ms", "must be > 0"));
@@ -478,6 +496,33 @@ mod tests {
         assert!(e.contains("realtime") && e.contains("line"), "{e}");
         std::fs::write(&f, "[camera]\nspeed = 3\n").unwrap();
         assert!(chain(&Config::load(&f).unwrap_err()).contains("speed"));
+    }
+
+    #[test]
+    fn a_config_with_problems_is_refused_at_start_with_every_problem_one_a_line() {
+        let dir = tempfile::tempdir().unwrap();
+        let f = dir.path().join("bad.toml");
+        std::fs::write(&f, "[controller]\nlatency_s = -1.0\n[log]\nflush_ms = 0\n").unwrap();
+        let e = Config::load_checked(&f).unwrap_err();
+        let ConfigError::Problems { problems, .. } = &e else {
+            panic!("{e:?}")
+        };
+        assert!(problems.iter().any(|p| p.key == "log.flush_ms"), "{problems:?}");
+        let text = e.to_string();
+        assert!(text.starts_with(&format!("{} has problems:\n  ", f.display())), "{text}");
+        assert!(text.contains("\n  controller: latency_s"), "{text}");
+        // A section's own check is kept as the typed cause.
+        let ctl = problems.iter().find(|p| p.key == "controller").expect("controller");
+        let cause = ctl.source.as_deref().and_then(|c| c.downcast_ref());
+        assert_eq!(cause, Some(&crate::control::ControllerConfigError::Negative));
+        std::fs::write(&f, "[log]\nflush_ms = 100\n").unwrap();
+        let problems = match Config::load_checked(&f) {
+            Err(ConfigError::Problems { problems, .. }) => problems,
+            other => panic!("{other:?}"),
+        };
+        // Only camera.input (no input or device set) is left.
+        let keys: Vec<&str> = problems.iter().map(|p| p.key.as_str()).collect();
+        assert_eq!(keys, ["camera.input"]);
     }
 
     /// The keys of a config's problems.

@@ -14,6 +14,7 @@ mod plot_cmd;
 mod pr_plot;
 mod run;
 mod run_announce;
+mod run_parts;
 mod session;
 mod sim_cmd;
 mod startup_cmd;

@@ -1,35 +1,22 @@
-//! `balltrack run --config FILE`: the onboard program. Builds the real parts from the configuration
-//! (the camera or a recording, the sysfs PWM outputs, the UT390B, the monotonic clock) and runs the
-//! [`balltrack::flight`] loop on them. SIGINT/SIGTERM park the servos, stop the laser, and flush and
-//! close the logs.
+//! `balltrack run --config FILE`: the onboard program. Checks the configuration, makes the run
+//! directory, builds the real parts ([`super::run_parts`]) and runs the [`balltrack::flight`] loop on
+//! them, with the Pixhawk link and the web view when configured. SIGINT/SIGTERM park the servos, stop
+//! the laser, and flush and close the logs.
 
 use anyhow::{bail, Context, Result};
-use balltrack::config::{chain, Config};
-use balltrack::flight::{Flight, PanTilt, Parts};
-use balltrack::frames::{self, DecodeOptions, FrameSource};
+use balltrack::config::Config;
+use balltrack::flight::Flight;
 use balltrack::view::server::Sources;
 use balltrack::view::{Publisher, ViewServer};
-use balltrack::vision::verifier::Verifier;
 use clap::Args;
 use gimbal::clock::MonotonicClock;
 use gimbal::pwm::SysfsPwm;
-use gimbal::rangefinder::{open_port, tty::Tty, Ut390b};
-use gimbal::servo::Servo;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
-use std::time::Duration;
 
-/// A camera dequeue that takes longer than this is a timeout (counted, and the loop goes on).
-#[cfg(any(feature = "testing", feature = "v4l2"))]
-const CAMERA_TIMEOUT: Duration = Duration::from_millis(500);
-/// While the camera is away, reopening it is tried every this many calls.
-#[cfg(any(feature = "testing", feature = "v4l2"))]
-const CAMERA_REOPEN_EVERY: u32 = 4;
-/// How long to wait for a PWM channel to appear after exporting it.
-const PWM_EXPORT_WAIT: Duration = Duration::from_secs(2);
 /// Run directories are `run-0001` .. `run-99999`.
 const MAX_RUNS: u32 = 100_000;
 
@@ -41,15 +28,7 @@ pub struct RunArgs {
 }
 
 pub fn run(args: &RunArgs) -> Result<ExitCode> {
-    let cfg = Config::load(&args.config)?;
-    let problems: Vec<String> = cfg.problems().iter().map(|p| chain(p)).collect();
-    if !problems.is_empty() {
-        bail!(
-            "{} has problems:\n  {}",
-            args.config.display(),
-            problems.join("\n  ")
-        );
-    }
+    let cfg = Config::load_checked(&args.config)?;
     let stop = Arc::new(AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
         signal_hook::flag::register(sig, stop.clone()).context("installing the signal handlers")?;
@@ -57,7 +36,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     let run_dir = next_run_dir(&cfg.log.dir)?;
     eprintln!("balltrack: logging to {}", run_dir.display());
     let clock = MonotonicClock::default();
-    let started = parts(&cfg, stop, run_dir.clone(), &clock)
+    let started = super::run_parts::parts(&cfg, stop, run_dir.clone(), &clock)
         .and_then(|p| Flight::new(p, &cfg).map_err(anyhow::Error::from))
         .and_then(|f| super::mavlink_cmd::attach(f, &cfg.mavlink, &clock));
     let flight = match started {
@@ -109,62 +88,6 @@ fn with_live_view(
     }
 }
 
-/// The real parts. The camera first, then the servos: a camera or a gimbal that is not there is a
-/// hard error before anything moves.
-fn parts(
-    cfg: &Config,
-    stop: Arc<AtomicBool>,
-    run_dir: PathBuf,
-    clock: &MonotonicClock,
-) -> Result<Parts<SysfsPwm, Tty, MonotonicClock>> {
-    let (source, clock) = (open_camera(cfg, clock)?, clock.clone());
-    for line in super::run_announce::announce(cfg, source.as_ref()) {
-        eprintln!("balltrack: {line}");
-    }
-    let open = |chip: &str, ch: u32| SysfsPwm::open(&cfg.pwm.root, chip, ch, PWM_EXPORT_WAIT);
-    let pan_pwm = open(&cfg.pwm.pan_chip, cfg.pwm.pan_channel)?;
-    let pan = Servo::new(pan_pwm, cfg.pan_servo.clone()).context("pan servo")?;
-    let tilt_pwm = open(&cfg.pwm.tilt_chip, cfg.pwm.tilt_channel)?;
-    let tilt = Servo::new(tilt_pwm, cfg.tilt_servo.clone()).context("tilt servo")?;
-    let classifier = balltrack::config::load_classifier(cfg.model.as_deref(), cfg.lut.as_deref())?;
-    let verifier = match &cfg.verifier {
-        Some(p) => Verifier::load(p).with_context(|| format!("verifier {}", p.display()))?,
-        None => Verifier::bundled(),
-    };
-    // The watchdog's own handles on the two outputs.
-    let watchdog_outputs = if cfg.pwm.watchdog_ms > 0 {
-        Some(PanTilt {
-            pan: open(&cfg.pwm.pan_chip, cfg.pwm.pan_channel)?,
-            tilt: open(&cfg.pwm.tilt_chip, cfg.pwm.tilt_channel)?,
-        })
-    } else {
-        None
-    };
-    let laser = if cfg.laser_in_use() {
-        let port = open_port(&cfg.laser.port)?;
-        Some(Ut390b::new(port, cfg.laser.driver.clone()))
-    } else {
-        None
-    };
-    let reopen = {
-        let (cfg, clock) = (cfg.clone(), clock.clone());
-        Box::new(move || open_camera(&cfg, &clock).map_err(Into::into)) as _
-    };
-    Ok(Parts {
-        source,
-        reopen,
-        servos: PanTilt { pan, tilt },
-        watchdog_outputs,
-        laser,
-        classifier,
-        verifier,
-        clock,
-        stop,
-        run_dir,
-        heap_bytes: crate::peak_heap_bytes,
-    })
-}
-
 fn next_run_dir(base: &Path) -> Result<PathBuf> {
     std::fs::create_dir_all(base)
         .with_context(|| format!("creating log directory {}", base.display()))?;
@@ -175,61 +98,4 @@ fn next_run_dir(base: &Path) -> Result<PathBuf> {
         }
     }
     bail!("no free run directory under {}", base.display())
-}
-
-fn open_camera(cfg: &Config, clock: &MonotonicClock) -> Result<Box<dyn FrameSource>> {
-    match &cfg.camera.device {
-        #[cfg(feature = "testing")]
-        Some(dev) if balltrack::recording::is_recording(dev) => replay_device(dev, clock),
-        Some(dev) => live_source(dev, cfg, clock),
-        None => frames::open(&cfg.camera.input, DecodeOptions::default())
-            .with_context(|| format!("opening camera.input {}", cfg.camera.input.display())),
-    }
-}
-
-/// A recording directory named as `camera.device`: played as a camera (the fake device), through the
-/// same capture, reconnection and counters as V4L2. Test builds only (feature `testing`).
-#[cfg(feature = "testing")]
-fn replay_device(dir: &Path, clock: &MonotonicClock) -> Result<Box<dyn FrameSource>> {
-    use gimbal::camera::Capture;
-    let mode = balltrack::live::ReplayOpener::mode_of(dir)
-        .with_context(|| format!("opening camera.device {}", dir.display()))?;
-    let opener = balltrack::live::ReplayOpener::new(dir.to_path_buf(), clock.clone());
-    let cap = Capture::open(opener, mode, CAMERA_TIMEOUT, CAMERA_REOPEN_EVERY)
-        .with_context(|| format!("opening camera.device {}", dir.display()))?;
-    Ok(Box::new(balltrack::live::CameraSource::new(
-        cap,
-        clock.clone(),
-    )))
-}
-
-#[cfg(feature = "v4l2")]
-fn live_source(dev: &Path, cfg: &Config, clock: &MonotonicClock) -> Result<Box<dyn FrameSource>> {
-    use gimbal::camera::{Capture, Mode};
-    let c = &cfg.camera;
-    let mode = Mode {
-        format: c.format,
-        width: c.width,
-        height: c.height,
-        fps: c.fps as f64,
-    };
-    let opener = gimbal::camera::v4l2::V4lOpener {
-        path: dev.to_path_buf(),
-        newest: c.newest,
-        controls: c.controls.iter().map(|(k, v)| (k.clone(), *v)).collect(),
-    };
-    let cap = Capture::open(opener, mode, CAMERA_TIMEOUT, CAMERA_REOPEN_EVERY)
-        .with_context(|| format!("opening camera.device {}", dev.display()))?;
-    Ok(Box::new(balltrack::live::CameraSource::new(
-        cap,
-        clock.clone(),
-    )))
-}
-
-#[cfg(not(feature = "v4l2"))]
-fn live_source(dev: &Path, _cfg: &Config, _clock: &MonotonicClock) -> Result<Box<dyn FrameSource>> {
-    bail!(
-        "camera.device {} is set but this build has no V4L2 support (build with `--features board`)",
-        dev.display()
-    )
 }

@@ -110,8 +110,7 @@ struct Report {
 fn patches(paths: &[PathBuf], what: &str) -> Result<ColourSet> {
     let mut set = ColourSet::new();
     for p in paths {
-        let one = ColourSet::from_images(p)
-            .map_err(|e| anyhow::anyhow!("--{what} {}: {e}", p.display()))?;
+        let one = ColourSet::from_images(p).with_context(|| format!("--{what} {}", p.display()))?;
         set.merge(&one);
     }
     Ok(set)
@@ -120,7 +119,7 @@ fn patches(paths: &[PathBuf], what: &str) -> Result<ColourSet> {
 /// The frames of a source that have a truth entry, decoded as the tracker decodes them.
 fn labelled_frames(path: &Path, truth: &[TruthEntry], what: &str) -> Result<Vec<LabelledFrame>> {
     let (out, unlabelled) = mining::labelled_frames(path, truth)
-        .map_err(|e| anyhow::anyhow!("--{what} {}: {e}", path.display()))?;
+        .with_context(|| format!("--{what} {}", path.display()))?;
     if out.is_empty() {
         bail!(
             "--{what} {}: none of its {unlabelled} frames has an entry in the truth file",

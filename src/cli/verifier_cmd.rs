@@ -265,7 +265,7 @@ fn load_set(dir: &Path) -> Result<Vec<LabelledFrame>> {
         let path = dir.join(file);
         let bytes = std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
         let rgb = decode_image_bytes(&bytes, PixelFormat::Rgb24)
-            .map_err(|m| anyhow::anyhow!("{}: {m}", path.display()))?;
+            .with_context(|| path.display().to_string())?;
         let ball = match (e.present, e.x, e.y, e.r) {
             (true, Some(x), Some(y), Some(r)) => Some((x as f32, y as f32, r as f32)),
             _ => None,
@@ -293,8 +293,7 @@ fn load_patches(dir: &Path) -> Result<Vec<Image>> {
         .iter()
         .map(|p| {
             let bytes = std::fs::read(p).with_context(|| format!("reading {}", p.display()))?;
-            decode_image_bytes(&bytes, PixelFormat::Rgb24)
-                .map_err(|m| anyhow::anyhow!("{}: {m}", p.display()))
+            decode_image_bytes(&bytes, PixelFormat::Rgb24).with_context(|| p.display().to_string())
         })
         .collect()
 }

@@ -48,7 +48,7 @@ fn camera(c: &Config, p: &mut Vec<Problem>) {
         p.push(Problem::new("camera.width", m));
     }
     if let Err(e) = cam.lens.validate() {
-        p.push(e.into());
+        p.push(Problem::of(e));
     }
     if cam.device.is_none() {
         if cam.input.as_os_str().is_empty() {

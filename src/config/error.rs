@@ -54,6 +54,20 @@ pub enum ConfigError {
         /// What is wrong with it.
         source: crate::vision::lut::TableFileError,
     },
+    /// The config file parsed but has problems (listed one a line, each under its key).
+    #[error("{} has problems:\n  {}", .path.display(), one_a_line(.problems))]
+    Problems {
+        /// The file.
+        path: PathBuf,
+        /// Every problem.
+        problems: Vec<Problem>,
+    },
+}
+
+/// The problems with their causes, one a line, indented as under a heading.
+fn one_a_line(problems: &[Problem]) -> String {
+    let lines: Vec<String> = problems.iter().map(|p| chain(p)).collect();
+    lines.join("\n  ")
 }
 
 /// One thing wrong with a configuration that parsed, under the key it is about.
@@ -83,6 +97,12 @@ impl Problem {
             message,
             source: None,
         }
+    }
+
+    /// The problem a section's own check reports: an error whose message starts with the key
+    /// (`detector.close_px must be > 0`), kept as the source.
+    pub fn of(e: impl std::error::Error + Send + Sync + 'static) -> Self {
+        Problem::from(e.to_string()).caused_by(e)
     }
 
     /// The same problem, caused by `source`.

@@ -44,26 +44,55 @@ impl LensConfig {
     /// Checks the figures; the message names the key.
     ///
     /// # Errors
-    /// What is wrong, starting with `camera.lens`.
-    pub fn validate(&self) -> Result<(), String> {
+    /// [`LensError`], naming the key under `camera.lens`.
+    pub fn validate(&self) -> Result<(), LensError> {
         let [w, h] = self.size_px;
         if w == 0 || h == 0 {
-            return Err(format!("camera.lens.size_px must be > 0, got {w}x{h}"));
+            return Err(LensError::Size { w, h });
         }
         let [fx, fy] = self.focal_px;
         if !(fx.is_finite() && fy.is_finite() && fx > 0.0 && fy > 0.0) {
-            return Err(format!(
-                "camera.lens.focal_px must be > 0, got [{fx}, {fy}]"
-            ));
+            return Err(LensError::Focal { fx, fy });
         }
         let [cx, cy] = self.principal_px;
         if !((0.0..=w as f64).contains(&cx) && (0.0..=h as f64).contains(&cy)) {
-            return Err(format!(
-                "camera.lens.principal_px [{cx}, {cy}] is outside the {w}x{h} image"
-            ));
+            return Err(LensError::Principal { cx, cy, w, h });
         }
         Ok(())
     }
+}
+
+/// A `[camera.lens]` figure that cannot be used; the message starts with its key.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum LensError {
+    /// A calibration size of zero.
+    #[error("camera.lens.size_px must be > 0, got {w}x{h}")]
+    Size {
+        /// Width, px.
+        w: u32,
+        /// Height, px.
+        h: u32,
+    },
+    /// A focal length that is not a positive number.
+    #[error("camera.lens.focal_px must be > 0, got [{fx}, {fy}]")]
+    Focal {
+        /// Horizontal, px.
+        fx: f64,
+        /// Vertical, px.
+        fy: f64,
+    },
+    /// A principal point outside the calibration image.
+    #[error("camera.lens.principal_px [{cx}, {cy}] is outside the {w}x{h} image")]
+    Principal {
+        /// Column, px.
+        cx: f64,
+        /// Row, px.
+        cy: f64,
+        /// The image's width, px.
+        w: u32,
+        /// Its height, px.
+        h: u32,
+    },
 }
 
 #[cfg(test)]
@@ -87,9 +116,8 @@ mod tests {
             focal_px: [f64::NAN, 600.0],
             ..l
         };
-        assert!(bad
-            .validate()
-            .unwrap_err()
-            .starts_with("camera.lens.focal_px"));
+        let e = bad.validate().unwrap_err();
+        assert!(matches!(e, LensError::Focal { .. }), "{e}");
+        assert!(e.to_string().starts_with("camera.lens.focal_px"));
     }
 }

@@ -102,12 +102,33 @@ impl Default for ControllerConfig {
     }
 }
 
+/// A `[controller]` setting that cannot be used; the message starts with its key.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum ControllerConfigError {
+    /// A time, a deadband or a rate that is negative or not a number.
+    #[error("controller: latency_s, servo_tau_s, coast_s, deadband_deg, max_rate_deg_s, lost_hold_s and park_rate_deg_s must be finite and >= 0")]
+    Negative,
+    /// A noise figure that is not a positive number.
+    #[error("controller: meas_noise_deg and jerk_deg_s3 must be finite and > 0")]
+    NotPositive,
+    /// Limits that are not a range.
+    #[error("controller.{name}: need low < high, got ({lo}, {hi})")]
+    Limits {
+        /// The field (`pan_limits_deg`).
+        name: &'static str,
+        /// Its low end, degrees.
+        lo: f64,
+        /// Its high end, degrees.
+        hi: f64,
+    },
+}
+
 impl ControllerConfig {
     /// Checks the ranges; the message names the field.
     ///
     /// # Errors
-    /// A message naming the bad field.
-    pub fn validate(&self) -> Result<(), String> {
+    /// [`ControllerConfigError`], naming the bad field.
+    pub fn validate(&self) -> Result<(), ControllerConfigError> {
         let vals = [
             self.latency_s,
             self.servo_tau_s,
@@ -118,22 +139,20 @@ impl ControllerConfig {
             self.park_rate_deg_s,
         ];
         if vals.iter().any(|v| !v.is_finite() || *v < 0.0) {
-            return Err("controller: latency_s, servo_tau_s, coast_s, deadband_deg, max_rate_deg_s, lost_hold_s and park_rate_deg_s must be finite and >= 0".into());
+            return Err(ControllerConfigError::Negative);
         }
         if [self.meas_noise_deg, self.jerk_deg_s3]
             .iter()
             .any(|v| !v.is_finite() || *v <= 0.0)
         {
-            return Err("controller: meas_noise_deg and jerk_deg_s3 must be finite and > 0".into());
+            return Err(ControllerConfigError::NotPositive);
         }
         for (name, (lo, hi)) in [
             ("pan_limits_deg", self.pan_limits_deg),
             ("tilt_limits_deg", self.tilt_limits_deg),
         ] {
             if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-                return Err(format!(
-                    "controller.{name}: need low < high, got ({lo}, {hi})"
-                ));
+                return Err(ControllerConfigError::Limits { name, lo, hi });
             }
         }
         Ok(())

@@ -1,6 +1,6 @@
 //! The MJPEG payload decoder shared by MJPEG files, recordings and the live camera.
 
-use super::jpeg;
+use super::jpeg::{self, JpegError};
 use super::source::Scaled;
 #[cfg(feature = "turbojpeg")]
 use super::turbo;
@@ -78,8 +78,8 @@ impl MjpegDecoder {
     /// reduced-scale decode, [`MjpegDecoder::scaled`] says so and the image is the small copy.
     ///
     /// # Errors
-    /// A message saying why the payload is not a usable JPEG.
-    pub fn decode(&mut self, payload: &[u8]) -> Result<(Image, Option<Rect>), String> {
+    /// [`JpegError`]: why the payload is not a usable JPEG.
+    pub fn decode(&mut self, payload: &[u8]) -> Result<(Image, Option<Rect>), JpegError> {
         self.scaled = None;
         #[cfg(feature = "turbojpeg")]
         if let Some(t) = self.turbo.as_mut() {
@@ -87,9 +87,7 @@ impl MjpegDecoder {
             let a = &mut self.at_scale;
             if region.is_none() && a.scale > 1 {
                 let mut copy = a.spare_copy.take().unwrap_or_else(empty_rgb);
-                let (width, height) = t
-                    .decode_scaled(payload, a.scale, &mut copy)
-                    .map_err(|e| e.to_string())?;
+                let (width, height) = t.decode_scaled(payload, a.scale, &mut copy)?;
                 a.payload.clear();
                 a.payload.extend_from_slice(payload);
                 if a.full.width != width || a.full.height != height {
@@ -108,16 +106,12 @@ impl MjpegDecoder {
                 return Ok((copy, None));
             }
             let mut img = self.spare.take().unwrap_or_else(empty_rgb);
-            let r = t
-                .decode_region(payload, region, &mut img)
-                .map_err(|e| e.to_string())?;
+            let r = t.decode_region(payload, region, &mut img)?;
             let valid = (r != Rect::full(img.width, img.height)).then_some(r);
             return Ok((img, valid));
         }
         self.region = None;
-        jpeg::decode(payload, self.format)
-            .map(|i| (i, None))
-            .map_err(|e| e.to_string())
+        jpeg::decode(payload, self.format).map(|i| (i, None))
     }
 
     /// The last frame's scale and full size, when it was decoded at a reduced scale.
@@ -166,14 +160,18 @@ impl crate::vision::detect::FullRes for MjpegDecoder {
         &self.at_scale.full
     }
 
-    fn decode_regions(&mut self, regions: &[Rect]) -> Result<(), String> {
+    fn decode_regions(
+        &mut self,
+        regions: &[Rect],
+    ) -> Result<(), crate::vision::detect::RegionDecodeError> {
+        use crate::vision::detect::RegionDecodeError;
         let (Some(t), Some(_)) = (self.turbo.as_mut(), self.scaled) else {
-            return Err("the last frame was not decoded at a reduced scale".into());
+            return Err(RegionDecodeError::NotScaled);
         };
         let a = &mut self.at_scale;
         for r in regions {
             t.decode_region(&a.payload, Some(*r), &mut a.full)
-                .map_err(|e| e.to_string())?;
+                .map_err(|e| RegionDecodeError::Decoder(Box::new(e)))?;
         }
         Ok(())
     }

@@ -43,26 +43,44 @@ fn is_mjpeg_file(p: &Path) -> bool {
     )
 }
 
+/// Why the bytes of an image file could not be decoded.
+#[derive(Debug, thiserror::Error)]
+pub enum ImageFileError {
+    /// A PNG signature, but the decoder refused the rest.
+    #[error("bad PNG: {0}")]
+    Png(#[source] image::ImageError),
+    /// A PNG of no pixels.
+    #[error("empty PNG")]
+    EmptyPng,
+    /// Neither signature.
+    #[error("not an image: neither a PNG nor a JPEG signature")]
+    NotAnImage,
+    /// A JPEG that does not decode.
+    #[error(transparent)]
+    Jpeg(#[from] jpeg::JpegError),
+}
+
 /// Decodes the bytes of an image file (JPEG or PNG).
 ///
 /// # Errors
-/// A message saying why it could not be decoded.
-pub fn decode_image_bytes(bytes: &[u8], format: PixelFormat) -> Result<Image, String> {
+/// [`ImageFileError`]: why it could not be decoded.
+pub fn decode_image_bytes(bytes: &[u8], format: PixelFormat) -> Result<Image, ImageFileError> {
     if bytes.starts_with(&[0x89, b'P', b'N', b'G']) {
         let img = image::load_from_memory_with_format(bytes, image::ImageFormat::Png)
-            .map_err(|e| format!("bad PNG: {e}"))?;
+            .map_err(ImageFileError::Png)?;
         let rgb = img.to_rgb8();
         let (w, h) = (rgb.width() as usize, rgb.height() as usize);
-        let im = Image::from_raw(w, h, PixelFormat::Rgb24, rgb.into_raw()).ok_or("empty PNG")?;
+        let im = Image::from_raw(w, h, PixelFormat::Rgb24, rgb.into_raw())
+            .ok_or(ImageFileError::EmptyPng)?;
         return Ok(match format {
             PixelFormat::YCbCr24 => convert_rgb(&im, PixelFormat::YCbCr24),
             _ => im,
         });
     }
     if !bytes.is_empty() && !bytes.starts_with(&[0xFF, 0xD8]) {
-        return Err("not an image: neither a PNG nor a JPEG signature".into());
+        return Err(ImageFileError::NotAnImage);
     }
-    jpeg::decode(bytes, format).map_err(|e| e.to_string())
+    Ok(jpeg::decode(bytes, format)?)
 }
 
 /// Converts an RGB image into another format (for PNG input and for making YUYV test recordings).
@@ -173,7 +191,9 @@ impl FrameSource for ImageFiles {
             index,
             source,
             index as i64 * self.opts.frame_us,
-            decode_image_bytes(&bytes, self.opts.format).map(|i| (i, None)),
+            decode_image_bytes(&bytes, self.opts.format)
+                .map(|i| (i, None))
+                .map_err(|e| e.to_string()),
         ))
     }
 
@@ -250,7 +270,7 @@ impl FrameSource for MjpegFile {
             Ok((a, b)) => {
                 self.pos = b;
                 self.index += 1;
-                let decoded = self.decoder.decode(&self.data[a..b]);
+                let decoded = self.decoder.decode(&self.data[a..b]).map_err(|e| e.to_string());
                 let t_us = index as i64 * self.opts.frame_us;
                 Some(
                     Frame::from_decoded(index, source, t_us, decoded).map(|mut f| {

@@ -29,16 +29,8 @@ use std::time::Duration;
 /// How long to wait for a fake PWM channel (it is there at once).
 const PWM_WAIT: Duration = Duration::from_millis(100);
 
-/// Why a virtual flight could not be flown.
-#[derive(Debug, thiserror::Error)]
-pub enum FlyError {
-    /// A part could not be built (the fake PWM tree, a servo, the scenery).
-    #[error("building the virtual flight: {0}")]
-    Setup(String),
-    /// The loop failed.
-    #[error(transparent)]
-    Flight(#[from] crate::flight::FlightError),
-}
+mod error;
+pub use error::FlyError;
 
 /// What a virtual flight gives back.
 #[derive(Debug, Clone)]
@@ -94,21 +86,19 @@ pub fn fly_with(
     run_dir: &Path,
     overlay_every: u64,
 ) -> Result<Outcome, FlyError> {
-    let setup = |e: String| FlyError::Setup(e);
-    std::fs::create_dir_all(run_dir).map_err(|e| setup(format!("{}: {e}", run_dir.display())))?;
-    let (servos, readback) = gimbal_outputs(cfg).map_err(setup)?;
+    make_dir(run_dir)?;
+    let (servos, readback) = gimbal_outputs(cfg)?;
     let (clock, time) = ManualClock::new();
     let scene = Arc::new(Mutex::new(LaserScene::default()));
     let truth: TruthLog = Arc::default();
     let overlays = (overlay_every > 0)
         .then(|| Overlays::start(run_dir, &truth, overlay_every, s))
-        .transpose()
-        .map_err(setup)?;
+        .transpose()?;
     let start = [servos.pan.angle(), servos.tilt.angle()];
     let camera = VirtualCamera::new(CameraParts {
         scenario: s.clone(),
         world: World::new(s, &cfg.mounting, start),
-        renderer: renderer(s).map_err(setup)?,
+        renderer: renderer(s)?,
         readback,
         time,
         laser_poll: (cfg.laser.mode != LaserMode::Off).then_some(crate::flight::laser::POLL_PERIOD),
@@ -122,8 +112,8 @@ pub fn fly_with(
         servos,
         watchdog_outputs: None,
         laser: Some(Ut390b::new(port, cfg.laser.driver.clone())),
-        classifier: classifier(cfg, s.camera.format).map_err(setup)?,
-        verifier: verifier(cfg).map_err(setup)?,
+        classifier: classifier(cfg, s.camera.format)?,
+        verifier: verifier(cfg)?,
         clock,
         stop: Arc::new(AtomicBool::new(false)),
         run_dir: run_dir.to_path_buf(),
@@ -137,7 +127,7 @@ pub fn fly_with(
     let summary = flight.finish();
     let log = std::mem::take(&mut *truth.lock().unwrap_or_else(|e| e.into_inner()));
     let scene = scene.lock().unwrap_or_else(|e| e.into_inner());
-    write_truth(&run_dir.join("truth.csv"), &log.truth).map_err(setup)?;
+    write_truth(&run_dir.join("truth.csv"), &log.truth)?;
     let figures = Figures::new(&FlightRecord {
         scenario: s,
         records: &records,
@@ -156,17 +146,13 @@ type Readbacks = PanTilt<Readback<SysfsPwm>>;
 
 /// The servos on the sysfs backend over a fake BeagleBone tree under `cfg.pwm.root`, and second
 /// handles on the same outputs for the camera to read the pulses back.
-fn gimbal_outputs(cfg: &Config) -> Result<(PanTilt<Servo<SysfsPwm>>, Readbacks), String> {
-    fake::beaglebone(&cfg.pwm.root, fake::Naming::Beagle)
-        .map_err(|e| format!("fake PWM tree: {e}"))?;
-    let open = |chip: &str, ch: u32| {
-        SysfsPwm::open(&cfg.pwm.root, chip, ch, PWM_WAIT).map_err(|e| e.to_string())
-    };
+fn gimbal_outputs(cfg: &Config) -> Result<(PanTilt<Servo<SysfsPwm>>, Readbacks), FlyError> {
+    fake::beaglebone(&cfg.pwm.root, fake::Naming::Beagle).map_err(FlyError::FakePwm)?;
+    let open = |chip: &str, ch: u32| SysfsPwm::open(&cfg.pwm.root, chip, ch, PWM_WAIT);
     let p = &cfg.pwm;
-    let servo = |pwm, cal| Servo::new(pwm, cal).map_err(|e| e.to_string());
     let servos = PanTilt {
-        pan: servo(open(&p.pan_chip, p.pan_channel)?, cfg.pan_servo.clone())?,
-        tilt: servo(open(&p.tilt_chip, p.tilt_channel)?, cfg.tilt_servo.clone())?,
+        pan: Servo::new(open(&p.pan_chip, p.pan_channel)?, cfg.pan_servo.clone())?,
+        tilt: Servo::new(open(&p.tilt_chip, p.tilt_channel)?, cfg.tilt_servo.clone())?,
     };
     let readback = PanTilt {
         pan: Readback {
@@ -190,9 +176,9 @@ struct Overlays {
 }
 
 impl Overlays {
-    fn start(run_dir: &Path, log: &TruthLog, every: u64, s: &Scenario) -> Result<Self, String> {
+    fn start(run_dir: &Path, log: &TruthLog, every: u64, s: &Scenario) -> Result<Self, FlyError> {
         let dir = run_dir.join("overlays");
-        std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        make_dir(&dir)?;
         if let Ok(mut l) = log.lock() {
             l.keep_every = every;
         }
@@ -228,8 +214,14 @@ impl Overlays {
             return Ok(());
         };
         drop(log);
-        super::overlay::write(&self.dir, rgb, self.size, rec, &truth, self.beam_deg)
-            .map_err(FlyError::Setup)
+        Ok(super::overlay::write(
+            &self.dir,
+            rgb,
+            self.size,
+            rec,
+            &truth,
+            self.beam_deg,
+        )?)
     }
 }
 
@@ -271,8 +263,11 @@ struct TruthRow {
 }
 
 /// Writes the truth of every delivered frame beside the loop's frames.csv (same frame numbers).
-fn write_truth(path: &Path, truth: &[super::world::FrameTruth]) -> Result<(), String> {
-    let err = |e: csv::Error| format!("{}: {e}", path.display());
+fn write_truth(path: &Path, truth: &[super::world::FrameTruth]) -> Result<(), FlyError> {
+    let err = |source| FlyError::Truth {
+        path: path.into(),
+        source,
+    };
     let mut w = csv::Writer::from_path(path).map_err(err)?;
     for t in truth {
         let px = |k: usize| t.ball_px.map(|p| p[k]);
@@ -292,11 +287,11 @@ fn write_truth(path: &Path, truth: &[super::world::FrameTruth]) -> Result<(), St
         })
         .map_err(err)?;
     }
-    w.flush().map_err(|e| format!("{}: {e}", path.display()))
+    w.flush().map_err(|e| err(e.into()))
 }
 
 /// The renderer of a scenario: its scenery, the bundled ball colours, the C920 at its size.
-fn renderer(s: &Scenario) -> Result<Renderer, String> {
+fn renderer(s: &Scenario) -> Result<Renderer, FlyError> {
     let c = &s.camera;
     let (az, el) = (
         s.light.sun_deg[0].to_radians(),
@@ -325,9 +320,8 @@ fn renderer(s: &Scenario) -> Result<Renderer, String> {
 
 /// The configured classifier with its tables for the virtual camera's colour spaces compiled now
 /// (so that no frame waits on the table thread, and none depends on when it runs).
-fn classifier(cfg: &Config, format: VirtualFormat) -> Result<Classifier, String> {
-    let k = crate::config::load_classifier(cfg.model.as_deref(), cfg.lut.as_deref())
-        .map_err(|e| e.to_string())?;
+fn classifier(cfg: &Config, format: VirtualFormat) -> Result<Classifier, FlyError> {
+    let k = crate::config::load_classifier(cfg.model.as_deref(), cfg.lut.as_deref())?;
     let space = match format {
         VirtualFormat::Yuyv => ColourSpace::YCbCrVideo,
         VirtualFormat::Mjpeg => ColourSpace::YCbCrFull,
@@ -339,11 +333,22 @@ fn classifier(cfg: &Config, format: VirtualFormat) -> Result<Classifier, String>
     Ok(k)
 }
 
-fn verifier(cfg: &Config) -> Result<Verifier, String> {
+fn verifier(cfg: &Config) -> Result<Verifier, FlyError> {
     match &cfg.verifier {
-        Some(p) => Verifier::load(p).map_err(|e| format!("verifier {}: {e}", p.display())),
+        Some(p) => Verifier::load(p).map_err(|source| FlyError::Verifier {
+            path: p.clone(),
+            source,
+        }),
         None => Ok(Verifier::bundled()),
     }
+}
+
+/// Makes `dir` and its parents.
+fn make_dir(dir: &Path) -> Result<(), FlyError> {
+    std::fs::create_dir_all(dir).map_err(|source| FlyError::Dir {
+        path: dir.into(),
+        source,
+    })
 }
 
 /// The bundled scenarios' directory (`scenarios/` of the checkout).

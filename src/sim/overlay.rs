@@ -6,7 +6,30 @@
 use super::world::FrameTruth;
 use crate::control::Intrinsics;
 use crate::flight::record::FrameRecord;
-use std::path::Path;
+use std::path::{Path, PathBuf};
+
+/// Why an overlay could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum OverlayError {
+    /// The pixels are not `w` x `h` RGB.
+    #[error("overlay buffer: {len} bytes are not a {w}x{h} RGB frame")]
+    Buffer {
+        /// The buffer's length.
+        len: usize,
+        /// The frame's width, px.
+        w: usize,
+        /// Its height, px.
+        h: usize,
+    },
+    /// The JPEG could not be encoded or written.
+    #[error("{}: {source}", .path.display())]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// The encoder's or the OS's error.
+        source: image::ImageError,
+    },
+}
 
 /// Colours of the marks.
 const TRUTH_RGB: [u8; 3] = [255, 255, 255];
@@ -17,7 +40,7 @@ const BEAM_RGB: [u8; 3] = [255, 0, 0];
 /// Draws the marks on `rgb` (`w` x `h`) and writes `dir/frame_NNNNN.jpg`.
 ///
 /// # Errors
-/// The file cannot be written.
+/// [`OverlayError`]: the pixels are not `w` x `h`, or the file cannot be written.
 pub fn write(
     dir: &Path,
     rgb: Vec<u8>,
@@ -25,8 +48,10 @@ pub fn write(
     rec: &FrameRecord,
     truth: &FrameTruth,
     beam_deg: [f64; 2],
-) -> Result<(), String> {
-    let mut img = image::RgbImage::from_raw(w as u32, h as u32, rgb).ok_or("overlay buffer")?;
+) -> Result<(), OverlayError> {
+    let len = rgb.len();
+    let mut img = image::RgbImage::from_raw(w as u32, h as u32, rgb)
+        .ok_or(OverlayError::Buffer { len, w, h })?;
     if let Some([x, y, r]) = truth.ball_px {
         circle(&mut img, x, y, r + 2.0, TRUTH_RGB);
     }
@@ -43,7 +68,7 @@ pub fn write(
     }
     let path = dir.join(format!("frame_{:05}.jpg", rec.frame));
     img.save_with_format(&path, image::ImageFormat::Jpeg)
-        .map_err(|e| format!("{}: {e}", path.display()))
+        .map_err(|source| OverlayError::Write { path, source })
 }
 
 fn dot(img: &mut image::RgbImage, x: f64, y: f64, c: [u8; 3]) {

@@ -370,13 +370,32 @@ pub enum ScenarioError {
         source: std::io::Error,
     },
     /// Not valid TOML, or a key or value the scenario does not have.
-    #[error("scenario {path}: {message}")]
+    #[error("scenario {path}: {source}")]
     Parse {
         /// The file.
         path: PathBuf,
-        /// What is wrong.
-        message: String,
+        /// The parser's message, with the key, line and column.
+        source: Box<toml::de::Error>,
     },
+    /// A value out of its range.
+    #[error("scenario {path}: {source}")]
+    Invalid {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        source: ScenarioProblem,
+    },
+}
+
+/// A scenario value out of its range; the message names the key.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ScenarioProblem {
+    /// A figure of the scene, the camera or the laser (the message says which and the range).
+    #[error("{0}")]
+    Range(&'static str),
+    /// The pointing law's settings.
+    #[error(transparent)]
+    Controller(#[from] crate::control::ControllerConfigError),
 }
 
 impl Scenario {
@@ -389,12 +408,14 @@ impl Scenario {
             path: path.into(),
             source,
         })?;
-        let parse = |message: String| ScenarioError::Parse {
+        let mut s: Scenario = toml::from_str(&text).map_err(|e| ScenarioError::Parse {
             path: path.into(),
-            message,
-        };
-        let mut s: Scenario = toml::from_str(&text).map_err(|e| parse(e.to_string()))?;
-        s.validate().map_err(parse)?;
+            source: Box::new(e),
+        })?;
+        s.validate().map_err(|source| ScenarioError::Invalid {
+            path: path.into(),
+            source,
+        })?;
         if let Some(img) = &s.background.image {
             if img.is_relative() {
                 let dir = path.parent().unwrap_or(Path::new("."));
@@ -407,8 +428,8 @@ impl Scenario {
     /// Checks the ranges; the message names the key.
     ///
     /// # Errors
-    /// A message naming the bad key.
-    pub fn validate(&self) -> Result<(), String> {
+    /// [`ScenarioProblem`], naming the bad key.
+    pub fn validate(&self) -> Result<(), ScenarioProblem> {
         let c = &self.camera;
         let checks = [
             (self.duration_s > 0.0, "duration_s must be > 0"),
@@ -448,8 +469,8 @@ impl Scenario {
             ),
         ];
         if let Some((_, msg)) = checks.iter().find(|(ok, _)| !ok) {
-            return Err((*msg).into());
+            return Err(ScenarioProblem::Range(msg));
         }
-        self.controller.validate()
+        Ok(self.controller.validate()?)
     }
 }

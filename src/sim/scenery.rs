@@ -2,7 +2,7 @@
 //! observer, and a palette of real ball pixels ordered from shadow to highlight.
 
 use super::scenario::BackgroundSpec;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Entries of the ball palette (each the mean of a luma quantile of the real ball pixels).
 const PALETTE_LEN: usize = 32;
@@ -20,18 +20,40 @@ const BUNDLED_BALL_PATCHES: [&[u8]; 5] = [
     include_bytes!("../../tests/data/patches2015/ball/ball_s_6.png"),
 ];
 
+/// Why the scenery could not be made.
+#[derive(Debug, thiserror::Error)]
+pub enum SceneryError {
+    /// A background image that cannot be read or decoded.
+    #[error("{}: {source}", .path.display())]
+    Image {
+        /// The file.
+        path: PathBuf,
+        /// The decoder's or the OS's error.
+        source: image::ImageError,
+    },
+    /// A built-in image that does not decode (a broken build).
+    #[error("built-in image: {0}")]
+    BuiltIn(#[source] image::ImageError),
+    /// Built-in ball patches with too few pixels for a palette.
+    #[error("no ball pixels in the built-in patches")]
+    NoBallPixels,
+}
+
 /// Loads an image file as RGB.
-fn load_rgb(path: &Path) -> Result<image::RgbImage, String> {
+fn load_rgb(path: &Path) -> Result<image::RgbImage, SceneryError> {
     image::open(path)
         .map(|i| i.to_rgb8())
-        .map_err(|e| format!("{}: {e}", path.display()))
+        .map_err(|source| SceneryError::Image {
+            path: path.into(),
+            source,
+        })
 }
 
 /// Decodes built-in image bytes as RGB.
-fn decode_rgb(bytes: &[u8]) -> Result<image::RgbImage, String> {
+fn decode_rgb(bytes: &[u8]) -> Result<image::RgbImage, SceneryError> {
     image::load_from_memory(bytes)
         .map(|i| i.to_rgb8())
-        .map_err(|e| format!("built-in image: {e}"))
+        .map_err(SceneryError::BuiltIn)
 }
 
 /// A frame on the dome: azimuth and elevation map linearly onto its columns and rows at one
@@ -53,8 +75,8 @@ impl Dome {
     /// The dome of a background spec (the bundled ball-removed sunny frame when it names none).
     ///
     /// # Errors
-    /// The image cannot be read.
-    pub fn load(spec: &BackgroundSpec) -> Result<Dome, String> {
+    /// [`SceneryError`]: the image cannot be read.
+    pub fn load(spec: &BackgroundSpec) -> Result<Dome, SceneryError> {
         let img = match &spec.image {
             Some(path) => load_rgb(path)?,
             None => decode_rgb(BUNDLED_BACKGROUND)?,
@@ -105,13 +127,13 @@ impl BallPalette {
     /// The palette of the 2015 ball patches (built in).
     ///
     /// # Errors
-    /// A patch cannot be decoded.
-    pub fn bundled() -> Result<BallPalette, String> {
+    /// [`SceneryError`]: a patch cannot be decoded.
+    pub fn bundled() -> Result<BallPalette, SceneryError> {
         let mut px = Vec::new();
         for bytes in BUNDLED_BALL_PATCHES {
             px.extend(decode_rgb(bytes)?.pixels().map(|p| p.0));
         }
-        BallPalette::from_pixels(&px).ok_or_else(|| "no ball pixels in the built-in patches".into())
+        BallPalette::from_pixels(&px).ok_or(SceneryError::NoBallPixels)
     }
 
     /// A palette from ball pixels (none when there are fewer than the palette's entries).

@@ -20,23 +20,34 @@ pub struct BallSize {
 /// few per cent, a blurred or partly hidden ball's radius to some 20 %.
 pub const RANGE_AGREEMENT: f64 = 1.5;
 
+/// A `[ball]` figure that cannot be used; the message starts with its key.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum BallSizeError {
+    /// A diameter that is not a positive number.
+    #[error("ball.diameter_m must be > 0, got {0}")]
+    Diameter(f64),
+    /// A range band that is not `0 < near <= far`.
+    #[error("ball.range_m must be [near, far] with 0 < near <= far, got [{near}, {far}]")]
+    Range {
+        /// The near end, m.
+        near: f64,
+        /// The far end, m.
+        far: f64,
+    },
+}
+
 impl BallSize {
     /// Checks the numbers.
     ///
     /// # Errors
-    /// What is wrong, by name.
-    pub fn validate(&self) -> Result<(), String> {
+    /// [`BallSizeError`], naming the key.
+    pub fn validate(&self) -> Result<(), BallSizeError> {
         let [near, far] = self.range_m;
         if !(self.diameter_m.is_finite() && self.diameter_m > 0.0) {
-            return Err(format!(
-                "ball.diameter_m must be > 0, got {}",
-                self.diameter_m
-            ));
+            return Err(BallSizeError::Diameter(self.diameter_m));
         }
         if !(near.is_finite() && far.is_finite() && near > 0.0 && far >= near) {
-            return Err(format!(
-                "ball.range_m must be [near, far] with 0 < near <= far, got [{near}, {far}]"
-            ));
+            return Err(BallSizeError::Range { near, far });
         }
         Ok(())
     }
@@ -98,12 +109,14 @@ mod tests {
             range_m: [10.0, 5.0],
             ..BALL
         };
-        assert!(bad.validate().unwrap_err().contains("ball.range_m"));
+        assert!(matches!(bad.validate(), Err(BallSizeError::Range { .. })));
+        assert!(bad.validate().unwrap_err().to_string().contains("ball.range_m"));
         let bad = BallSize {
             diameter_m: f64::NAN,
             ..BALL
         };
-        assert!(bad.validate().unwrap_err().contains("ball.diameter_m"));
+        assert!(matches!(bad.validate(), Err(BallSizeError::Diameter(_))));
+        assert!(bad.validate().unwrap_err().to_string().contains("ball.diameter_m"));
         assert!(BALL.validate().is_ok());
     }
 }

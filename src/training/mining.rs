@@ -2,7 +2,7 @@
 //! pixels it calls ball where the truth says there is no ball, add them to the background and
 //! retrain; repeat, reporting the false detections of every round.
 
-use super::samples::{CircleLabelling, ColourSet};
+use super::samples::{CircleLabelling, ColourSet, SamplesError};
 use super::{train, TrainError, TrainParams, TrainReport};
 use crate::tracking::{Tracker, TrackerConfig};
 use crate::truth::{self, Detection, Score, TruthEntry};
@@ -28,17 +28,16 @@ pub struct LabelledFrame {
 /// that name no file), decoded as the tracker decodes them, and how many frames had none.
 ///
 /// # Errors
-/// The source's error, or the first frame that cannot be read, named.
+/// [`SamplesError`]: the source's error, or the first frame that cannot be read, named.
 pub fn labelled_frames(
     path: &std::path::Path,
     truth: &[TruthEntry],
-) -> Result<(Vec<LabelledFrame>, usize), String> {
-    let mut src = crate::frames::open(path, crate::frames::DecodeOptions::default())
-        .map_err(|e| e.to_string())?;
+) -> Result<(Vec<LabelledFrame>, usize), SamplesError> {
+    let mut src = crate::frames::open(path, crate::frames::DecodeOptions::default())?;
     let mut out = Vec::new();
     let mut unlabelled = 0usize;
     while let Some(f) = src.next_frame() {
-        let f = f.map_err(|e| format!("{}: {}", e.source_name, e.message))?;
+        let f = f?;
         let t = truth
             .iter()
             .find(|t| t.file.as_deref() == Some(f.source.as_str()))

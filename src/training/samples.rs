@@ -8,6 +8,17 @@ use std::collections::HashMap;
 /// The most distinct colours a set holds before merging into lookup-table cells (about 40 MB).
 pub const MAX_DISTINCT: usize = 1 << 20;
 
+/// Why the colours of a set of images could not be gathered.
+#[derive(Debug, thiserror::Error)]
+pub enum SamplesError {
+    /// The images cannot be opened as a frame source.
+    #[error(transparent)]
+    Source(#[from] crate::frames::SourceError),
+    /// A frame cannot be read or decoded.
+    #[error(transparent)]
+    Frame(#[from] crate::frames::FrameError),
+}
+
 /// Distinct 8-bit colours of one class with how often each was seen.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct ColourSet {
@@ -49,19 +60,16 @@ impl ColourSet {
     /// Every pixel of the images at `path` (an image, a directory of them, a stream or a recording).
     ///
     /// # Errors
-    /// The source's error, or the first frame that cannot be read, named.
-    pub fn from_images(path: &std::path::Path) -> Result<ColourSet, String> {
+    /// [`SamplesError`]: the source's error, or the first frame that cannot be read, named.
+    pub fn from_images(path: &std::path::Path) -> Result<ColourSet, SamplesError> {
         let opts = crate::frames::DecodeOptions {
             format: crate::vision::image::PixelFormat::Rgb24,
             ..crate::frames::DecodeOptions::default()
         };
-        let mut src = crate::frames::open(path, opts).map_err(|e| e.to_string())?;
+        let mut src = crate::frames::open(path, opts)?;
         let mut set = ColourSet::new();
         while let Some(f) = src.next_frame() {
-            set.add_image(
-                &f.map_err(|e| format!("{}: {}", e.source_name, e.message))?
-                    .image,
-            );
+            set.add_image(&f?.image);
         }
         Ok(set)
     }

@@ -75,25 +75,36 @@ impl LiveViewConfig {
     /// Checks the section (only when enabled).
     ///
     /// # Errors
-    /// A message naming the key.
-    pub fn validate(&self) -> Result<(), String> {
+    /// [`LiveViewConfigError`], naming the key.
+    pub fn validate(&self) -> Result<(), LiveViewConfigError> {
         if !self.enabled {
             return Ok(());
         }
-        if self.listen.parse::<std::net::SocketAddr>().is_err() {
-            return Err(format!(
-                "live.listen = {:?}: not an address and port such as \"0.0.0.0:8080\"",
-                self.listen
-            ));
+        if let Err(source) = self.listen.parse::<std::net::SocketAddr>() {
+            let listen = self.listen.clone();
+            return Err(LiveViewConfigError::Listen { listen, source });
         }
         if !(1..=MAX_VIEWERS_LIMIT).contains(&self.max_viewers) {
-            return Err(format!(
-                "live.max_viewers = {}: must be 1..={MAX_VIEWERS_LIMIT}",
-                self.max_viewers
-            ));
+            return Err(LiveViewConfigError::MaxViewers(self.max_viewers));
         }
         Ok(())
     }
+}
+
+/// A `[live]` setting that cannot be used; the message starts with its key.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum LiveViewConfigError {
+    /// Not an address and port.
+    #[error("live.listen = {listen:?}: not an address and port such as \"0.0.0.0:8080\"")]
+    Listen {
+        /// The setting.
+        listen: String,
+        /// What the parser said.
+        source: std::net::AddrParseError,
+    },
+    /// Too few or too many viewers.
+    #[error("live.max_viewers = {0}: must be 1..={MAX_VIEWERS_LIMIT}")]
+    MaxViewers(usize),
 }
 
 #[cfg(test)]
@@ -105,9 +116,13 @@ mod config_tests {
         let c: LiveViewConfig = toml::from_str("").unwrap();
         assert!(!c.enabled && c.validate().is_ok());
         let bad: LiveViewConfig = toml::from_str("enabled = true\nlisten = \"8080\"").unwrap();
-        assert!(bad.validate().unwrap_err().contains("live.listen"));
+        let e = bad.validate().unwrap_err();
+        assert!(matches!(e, LiveViewConfigError::Listen { .. }), "{e}");
+        assert!(e.to_string().contains("live.listen"));
         let many: LiveViewConfig = toml::from_str("enabled = true\nmax_viewers = 0").unwrap();
-        assert!(many.validate().unwrap_err().contains("live.max_viewers"));
+        let e = many.validate().unwrap_err();
+        assert_eq!(e, LiveViewConfigError::MaxViewers(0));
+        assert!(e.to_string().contains("live.max_viewers"));
         assert!(toml::from_str::<LiveViewConfig>("port = 1").is_err());
     }
 }

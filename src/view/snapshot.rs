@@ -31,11 +31,31 @@ pub struct Jpeg {
     pub forwarded: bool,
 }
 
+/// Why a snapshot could not be made.
+#[derive(Debug, thiserror::Error)]
+pub enum SnapshotError {
+    /// Pixels that do not fill the frame's size (or a frame too small to scale down).
+    #[error("a {w}x{h} {format:?} frame of {len} bytes")]
+    Size {
+        /// Width, px.
+        w: usize,
+        /// Height, px.
+        h: usize,
+        /// The pixels' format.
+        format: PixelFormat,
+        /// The bytes there are.
+        len: usize,
+    },
+    /// The JPEG encoder failed.
+    #[error("encoding the snapshot: {0}")]
+    Encode(#[source] image::ImageError),
+}
+
 /// Makes the JPEG of a copied frame into `out` (its buffer reused).
 ///
 /// # Errors
-/// A message when the pixels do not match their size or the encoder fails.
-pub fn jpeg_into(copy: &FrameCopy, out: &mut Jpeg) -> Result<(), String> {
+/// [`SnapshotError`] when the pixels do not match their size or the encoder fails.
+pub fn jpeg_into(copy: &FrameCopy, out: &mut Jpeg) -> Result<(), SnapshotError> {
     out.frame = copy.latest.record.frame;
     out.bytes.clear();
     match copy.kind {
@@ -56,7 +76,7 @@ pub fn jpeg_into(copy: &FrameCopy, out: &mut Jpeg) -> Result<(), String> {
                 (h / SCALE) as u32,
                 image::ExtendedColorType::Rgb8,
             )
-            .map_err(|e| format!("encoding the snapshot: {e}"))
+            .map_err(SnapshotError::Encode)
         }
     }
 }
@@ -69,13 +89,11 @@ fn scaled_rgb(
     h: usize,
     format: PixelFormat,
     valid: Option<Rect>,
-) -> Result<Vec<u8>, String> {
+) -> Result<Vec<u8>, SnapshotError> {
     let row = format.row_bytes(w);
     if w < SCALE || h < SCALE || data.len() < row * h {
-        return Err(format!(
-            "a {w}x{h} {format:?} frame of {} bytes",
-            data.len()
-        ));
+        let len = data.len();
+        return Err(SnapshotError::Size { w, h, format, len });
     }
     let (ow, oh) = (w / SCALE, h / SCALE);
     let space = format.colour_space();
@@ -208,6 +226,8 @@ mod tests {
     fn pixels_that_do_not_fill_their_size_are_an_error_not_a_panic() {
         let mut out = Jpeg::default();
         let short = copy(PixelKind::Raw(PixelFormat::YCbCr24), 720, 480, vec![0; 100]);
-        assert!(jpeg_into(&short, &mut out).unwrap_err().contains("720x480"));
+        let e = jpeg_into(&short, &mut out).unwrap_err();
+        assert!(matches!(e, SnapshotError::Size { len: 100, .. }), "{e}");
+        assert!(e.to_string().contains("720x480"));
     }
 }

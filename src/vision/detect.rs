@@ -20,7 +20,7 @@ use std::sync::Arc;
 
 pub mod bands;
 mod scaled;
-pub use scaled::FullRes;
+pub use scaled::{FullRes, RegionDecodeError};
 
 /// The stages of one detection pass, reported to a [`Probe`] as they start.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
@@ -169,22 +169,17 @@ impl DetectorConfig {
     /// Checks that every field is in a usable range; names the first that is not.
     ///
     /// # Errors
-    /// A message naming the field and the allowed range.
-    pub fn validate(&self) -> Result<(), String> {
-        let pos = |name: &str, v: f32| {
-            if v.is_finite() && v > 0.0 {
+    /// [`DetectorConfigError`], naming the field and the allowed range.
+    pub fn validate(&self) -> Result<(), DetectorConfigError> {
+        let check = |field, rule, ok: fn(f32) -> bool, got: f32| {
+            if ok(got) {
                 Ok(())
             } else {
-                Err(format!("detector.{name} must be > 0, got {v}"))
+                Err(DetectorConfigError::Range { field, rule, got })
             }
         };
-        let unit = |name: &str, v: f32| {
-            if (0.0..=1.0).contains(&v) {
-                Ok(())
-            } else {
-                Err(format!("detector.{name} must be in 0..1, got {v}"))
-            }
-        };
+        let pos = |field, v| check(field, "> 0", |v| v.is_finite() && v > 0.0, v);
+        let unit = |field, v| check(field, "in 0..1", |v| (0.0..=1.0).contains(&v), v);
         pos("close_px", self.close_px)?;
         pos("open_px", self.open_px)?;
         pos("kernel_ref_width", self.kernel_ref_width)?;
@@ -197,31 +192,40 @@ impl DetectorConfig {
         unit("max_ring", self.max_ring)?;
         unit("min_confidence", self.min_confidence)?;
         pos("full_pinkness", self.full_pinkness)?;
-        if !(self.acquire_budget_mi.is_finite() && self.acquire_budget_mi >= 0.0) {
-            return Err(format!(
-                "detector.acquire_budget_mi must be >= 0, got {}",
-                self.acquire_budget_mi
-            ));
-        }
-        if !self.mask_confirm_below.is_finite() {
-            return Err(format!(
-                "detector.mask_confirm_below must be a number, got {}",
-                self.mask_confirm_below
-            ));
-        }
+        let budget = |v: f32| v.is_finite() && v >= 0.0;
+        check("acquire_budget_mi", ">= 0", budget, self.acquire_budget_mi)?;
+        let number = |v: f32| v.is_finite();
+        let veto = self.mask_confirm_below;
+        check("mask_confirm_below", "a number", number, veto)?;
         if self.acquire_max_width < 16 {
-            return Err(format!(
-                "detector.acquire_max_width must be >= 16, got {}",
-                self.acquire_max_width
-            ));
+            return Err(DetectorConfigError::AcquireWidth(self.acquire_max_width));
         }
         if self.max_candidates == 0 || self.max_refine == 0 || self.track_candidates == 0 {
-            return Err(
-                "detector.max_candidates, max_refine and track_candidates must be >= 1".into(),
-            );
+            return Err(DetectorConfigError::NoCandidates);
         }
         Ok(())
     }
+}
+
+/// A `[detector]` setting that cannot be used; the message starts with its key.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum DetectorConfigError {
+    /// A number outside its range.
+    #[error("detector.{field} must be {rule}, got {got}")]
+    Range {
+        /// The field (`close_px`).
+        field: &'static str,
+        /// What it must be (`> 0`, `in 0..1`).
+        rule: &'static str,
+        /// Its value.
+        got: f32,
+    },
+    /// An acquisition width too small to find a ball in.
+    #[error("detector.acquire_max_width must be >= 16, got {0}")]
+    AcquireWidth(usize),
+    /// A candidate count of zero.
+    #[error("detector.max_candidates, max_refine and track_candidates must be >= 1")]
+    NoCandidates,
 }
 
 /// The detector: owns its working buffers, so nothing is allocated per frame once they have grown.
@@ -1099,7 +1103,9 @@ mod detect_tests {
             ..DetectorConfig::default()
         };
         let e = cfg.validate().unwrap_err();
-        assert!(e.contains("detector.mask_confirm_below"), "{e}");
+        let field = "mask_confirm_below";
+        assert!(matches!(e, DetectorConfigError::Range { field: f, .. } if f == field), "{e}");
+        assert!(e.to_string().contains("detector.mask_confirm_below"), "{e}");
         assert_eq!(DetectorConfig::default().validate(), Ok(()));
     }
 

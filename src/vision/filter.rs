@@ -38,34 +38,41 @@ impl Default for FilterConfig {
     }
 }
 
+/// A filter setting out of its range; the message starts with its key under `filter`.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[error("filter.{field} must be {rule}, got {got}")]
+pub struct FilterConfigError {
+    /// The field (`a`, `reset_frac`).
+    pub field: &'static str,
+    /// The range it must be in.
+    pub rule: &'static str,
+    /// Its value.
+    pub got: f32,
+}
+
 impl FilterConfig {
     /// Checks the ranges; names the bad field.
     ///
     /// # Errors
-    /// A message naming the field.
-    pub fn validate(&self) -> Result<(), String> {
+    /// [`FilterConfigError`], naming the field.
+    pub fn validate(&self) -> Result<(), FilterConfigError> {
+        let bad = |field, rule, got| Err(FilterConfigError { field, rule, got });
         if !(0.0..1.0).contains(&self.a) {
-            return Err(format!("filter.a must be in 0..1, got {}", self.a));
+            return bad("a", "in 0..1", self.a);
         }
         if let Some(b) = self.velocity_gain {
             if !(0.0..=1.0).contains(&b) {
-                return Err(format!("filter.velocity_gain must be in 0..1, got {b}"));
+                return bad("velocity_gain", "in 0..1", b);
             }
         }
         if !(self.reset_frac.is_finite() && self.reset_frac > 0.0) {
-            return Err(format!(
-                "filter.reset_frac must be > 0, got {}",
-                self.reset_frac
-            ));
+            return bad("reset_frac", "> 0", self.reset_frac);
         }
         if !(self.noise_frac.is_finite()
             && self.noise_frac >= 0.0
             && self.noise_frac < self.reset_frac)
         {
-            return Err(format!(
-                "filter.noise_frac must be in 0..reset_frac, got {}",
-                self.noise_frac
-            ));
+            return bad("noise_frac", "in 0..reset_frac", self.noise_frac);
         }
         Ok(())
     }

@@ -19,21 +19,49 @@ pub enum ModelError {
         source: std::io::Error,
     },
     /// The JSON is malformed or a field is missing or has the wrong type.
-    #[error("model file {path} is not a valid SVM model: {message}")]
+    #[error("model file {path} is not a valid SVM model: {source}")]
     Parse {
         /// The file.
         path: String,
         /// What serde said, naming the field.
-        message: String,
+        source: serde_json::Error,
     },
     /// The fields parse but do not describe a usable RBF SVM.
-    #[error("model file {path} is inconsistent: {message}")]
+    #[error("model file {path} is inconsistent: {source}")]
     Invalid {
         /// The file.
         path: String,
         /// What is wrong.
-        message: String,
+        source: ModelProblem,
     },
+}
+
+/// What makes a model that parses unusable.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ModelProblem {
+    /// A device, or a file too big to be a model.
+    #[error("not a regular file of at most {} MiB", MAX_MODEL_BYTES >> 20)]
+    NotASmallFile,
+    /// A kernel other than RBF.
+    #[error("kernel is {0:?}, only \"rbf\" is supported")]
+    Kernel(String),
+    /// A kernel width that is not a positive number.
+    #[error("gamma must be a positive number, got {0}")]
+    Gamma(f64),
+    /// No support vectors.
+    #[error("support_vectors is empty")]
+    NoSupportVectors,
+    /// Support vectors and coefficients that do not pair up.
+    #[error("{vectors} support_vectors but {coefs} dual_coef")]
+    Lengths {
+        /// Support vectors.
+        vectors: usize,
+        /// Dual coefficients.
+        coefs: usize,
+    },
+    /// A NaN or an infinity.
+    #[error("support_vectors, dual_coef and intercept must be finite numbers")]
+    NotFinite,
 }
 
 /// The largest model file read (a model with 100,000 support vectors is about 10 MiB).
@@ -73,10 +101,7 @@ impl SvmModel {
         if !meta.is_file() || meta.len() > MAX_MODEL_BYTES {
             return Err(ModelError::Invalid {
                 path: p,
-                message: format!(
-                    "not a regular file of at most {} MiB",
-                    MAX_MODEL_BYTES >> 20
-                ),
+                source: ModelProblem::NotASmallFile,
             });
         }
         let text = std::fs::read_to_string(path).map_err(read_err)?;
@@ -88,39 +113,32 @@ impl SvmModel {
     /// # Errors
     /// [`ModelError::Parse`] or [`ModelError::Invalid`].
     pub fn from_json(text: &str, origin: &str) -> Result<Self, ModelError> {
-        let model: SvmModel = serde_json::from_str(text).map_err(|e| ModelError::Parse {
+        let model: SvmModel = serde_json::from_str(text).map_err(|source| ModelError::Parse {
             path: origin.to_string(),
-            message: e.to_string(),
+            source,
         })?;
-        model.validate().map_err(|message| ModelError::Invalid {
+        model.validate().map_err(|source| ModelError::Invalid {
             path: origin.to_string(),
-            message,
+            source,
         })?;
         Ok(model)
     }
 
-    fn validate(&self) -> Result<(), String> {
+    fn validate(&self) -> Result<(), ModelProblem> {
         if self.kernel != "rbf" {
-            return Err(format!(
-                "kernel is {:?}, only \"rbf\" is supported",
-                self.kernel
-            ));
+            return Err(ModelProblem::Kernel(self.kernel.clone()));
         }
         if !(self.gamma.is_finite() && self.gamma > 0.0) {
-            return Err(format!(
-                "gamma must be a positive number, got {}",
-                self.gamma
-            ));
+            return Err(ModelProblem::Gamma(self.gamma));
         }
         if self.support_vectors.is_empty() {
-            return Err("support_vectors is empty".into());
+            return Err(ModelProblem::NoSupportVectors);
         }
         if self.support_vectors.len() != self.dual_coef.len() {
-            return Err(format!(
-                "{} support_vectors but {} dual_coef",
-                self.support_vectors.len(),
-                self.dual_coef.len()
-            ));
+            return Err(ModelProblem::Lengths {
+                vectors: self.support_vectors.len(),
+                coefs: self.dual_coef.len(),
+            });
         }
         let finite = self
             .support_vectors
@@ -129,7 +147,7 @@ impl SvmModel {
             .chain(&self.dual_coef)
             .all(|v| v.is_finite());
         if !finite || !self.intercept.is_finite() {
-            return Err("support_vectors, dual_coef and intercept must be finite numbers".into());
+            return Err(ModelProblem::NotFinite);
         }
         Ok(())
     }
@@ -244,7 +262,11 @@ mod tests {
             "x.json",
         )
         .unwrap_err();
-        assert!(matches!(err, ModelError::Invalid { .. }), "{err}");
+        let lengths = ModelProblem::Lengths {
+            vectors: 1,
+            coefs: 2,
+        };
+        assert!(matches!(&err, ModelError::Invalid { source, .. } if *source == lengths), "{err}");
     }
 
     #[test]

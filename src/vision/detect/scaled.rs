@@ -18,8 +18,19 @@ pub trait FullRes {
     /// Decodes these regions (full-frame pixels) of the current frame into [`FullRes::full`].
     ///
     /// # Errors
-    /// Why the frame could not be decoded.
-    fn decode_regions(&mut self, regions: &[Rect]) -> Result<(), String>;
+    /// [`RegionDecodeError`]: why the frame could not be decoded.
+    fn decode_regions(&mut self, regions: &[Rect]) -> Result<(), RegionDecodeError>;
+}
+
+/// Why regions of the current frame could not be decoded at full resolution.
+#[derive(Debug, thiserror::Error)]
+pub enum RegionDecodeError {
+    /// The frame was decoded whole, not at a reduced scale: there is nothing to decode from.
+    #[error("the last frame was not decoded at a reduced scale")]
+    NotScaled,
+    /// The decoder refused the frame's data (its own error, kept).
+    #[error("decoding a region of the frame: {0}")]
+    Decoder(#[source] Box<dyn std::error::Error + Send + Sync>),
 }
 
 /// What a pass on the small copy leaves for the checks at full resolution.
@@ -133,7 +144,7 @@ impl Detector {
         frame: &mut dyn FullRes,
         searches: &[Search],
         probe: &mut dyn Probe,
-    ) -> Result<Option<Circle>, String> {
+    ) -> Result<Option<Circle>, RegionDecodeError> {
         let mut scored = std::mem::take(&mut self.scratch.scored);
         let done = self.candidates_scaled_into(copy, scale, frame, searches, probe, &mut scored);
         let best = scored
@@ -160,7 +171,7 @@ impl Detector {
         searches: &[Search],
         probe: &mut dyn Probe,
         out: &mut Vec<Scored>,
-    ) -> Result<(), String> {
+    ) -> Result<(), RegionDecodeError> {
         out.clear();
         let (width, height) = (frame.full().width, frame.full().height);
         if scale == 0 || !scale_for(searches).is_multiple_of(scale) {
