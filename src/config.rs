@@ -480,11 +480,17 @@ mod tests {
         assert_eq!(c.pwm.root, PathBuf::from("/sys"));
     }
 
-    #[test]
-    fn every_problem_is_reported_with_its_key() {
+    /// A config file holding `text`, in a directory that lives as long as the guard.
+    fn config_file(text: &str) -> (tempfile::TempDir, PathBuf) {
         let dir = tempfile::tempdir().unwrap();
         let f = dir.path().join("bad.toml");
-        std::fs::write(&f, "[pan_servo]\nmin_deg = 10.0\nmax_deg = -10.0\n[controller]\nlatency_s = -1.0\n[log]\nflush_ms = 0\n[laser]\nmode = \"single\"\n").unwrap();
+        std::fs::write(&f, text).unwrap();
+        (dir, f)
+    }
+
+    #[test]
+    fn every_problem_is_reported_with_its_key() {
+        let (_dir, f) = config_file("[pan_servo]\nmin_deg = 10.0\nmax_deg = -10.0\n[controller]\nlatency_s = -1.0\n[log]\nflush_ms = 0\n[laser]\nmode = \"single\"\n");
         let c = Config::load(&f).unwrap();
         let p: Vec<String> = c.problems().iter().map(|p| chain(p)).collect();
         let p = p.join("\n");
@@ -500,21 +506,31 @@ mod tests {
 
     #[test]
     fn a_config_with_problems_is_refused_at_start_with_every_problem_one_a_line() {
-        let dir = tempfile::tempdir().unwrap();
-        let f = dir.path().join("bad.toml");
-        std::fs::write(&f, "[controller]\nlatency_s = -1.0\n[log]\nflush_ms = 0\n").unwrap();
+        let (_dir, f) = config_file("[controller]\nlatency_s = -1.0\n[log]\nflush_ms = 0\n");
         let e = Config::load_checked(&f).unwrap_err();
         let ConfigError::Problems { problems, .. } = &e else {
             panic!("{e:?}")
         };
-        assert!(problems.iter().any(|p| p.key == "log.flush_ms"), "{problems:?}");
+        assert!(
+            problems.iter().any(|p| p.key == "log.flush_ms"),
+            "{problems:?}"
+        );
         let text = e.to_string();
-        assert!(text.starts_with(&format!("{} has problems:\n  ", f.display())), "{text}");
+        assert!(
+            text.starts_with(&format!("{} has problems:\n  ", f.display())),
+            "{text}"
+        );
         assert!(text.contains("\n  controller: latency_s"), "{text}");
         // A section's own check is kept as the typed cause.
-        let ctl = problems.iter().find(|p| p.key == "controller").expect("controller");
+        let ctl = problems
+            .iter()
+            .find(|p| p.key == "controller")
+            .expect("controller");
         let cause = ctl.source.as_deref().and_then(|c| c.downcast_ref());
-        assert_eq!(cause, Some(&crate::control::ControllerConfigError::Negative));
+        assert_eq!(
+            cause,
+            Some(&crate::control::ControllerConfigError::Negative)
+        );
         std::fs::write(&f, "[log]\nflush_ms = 100\n").unwrap();
         let problems = match Config::load_checked(&f) {
             Err(ConfigError::Problems { problems, .. }) => problems,

@@ -4,9 +4,9 @@
 //! the verifier. The camera is opened first, then the servos: a camera or a gimbal that is not there
 //! is a hard error before anything moves.
 
-use anyhow::{Context, Result};
 #[cfg(not(feature = "v4l2"))]
 use anyhow::bail;
+use anyhow::{Context, Result};
 use balltrack::config::Config;
 use balltrack::flight::{PanTilt, Parts};
 use balltrack::frames::{self, DecodeOptions, FrameSource};
@@ -45,38 +45,35 @@ pub(super) fn parts(
     let pan = Servo::new(pan_pwm, cfg.pan_servo.clone()).context("pan servo")?;
     let tilt_pwm = open(&cfg.pwm.tilt_chip, cfg.pwm.tilt_channel)?;
     let tilt = Servo::new(tilt_pwm, cfg.tilt_servo.clone()).context("tilt servo")?;
-    let classifier = balltrack::config::load_classifier(cfg.model.as_deref(), cfg.lut.as_deref())?;
-    let verifier = match &cfg.verifier {
-        Some(p) => Verifier::load(p).with_context(|| format!("verifier {}", p.display()))?,
-        None => Verifier::bundled(),
-    };
-    // The watchdog's own handles on the two outputs.
-    let watchdog_outputs = if cfg.pwm.watchdog_ms > 0 {
-        Some(PanTilt {
-            pan: open(&cfg.pwm.pan_chip, cfg.pwm.pan_channel)?,
-            tilt: open(&cfg.pwm.tilt_chip, cfg.pwm.tilt_channel)?,
-        })
-    } else {
-        None
-    };
-    let laser = if cfg.laser_in_use() {
-        let port = open_port(&cfg.laser.port)?;
-        Some(Ut390b::new(port, cfg.laser.driver.clone()))
-    } else {
-        None
-    };
-    let reopen = {
-        let (cfg, clock) = (cfg.clone(), clock.clone());
-        Box::new(move || open_camera(&cfg, &clock).map_err(Into::into)) as _
-    };
+    // The fields are built in this order: servos, colour tables, verifier, the watchdog's own
+    // handles on the two outputs, the laser.
     Ok(Parts {
-        source,
-        reopen,
         servos: PanTilt { pan, tilt },
-        watchdog_outputs,
-        laser,
-        classifier,
-        verifier,
+        classifier: balltrack::config::load_classifier(cfg.model.as_deref(), cfg.lut.as_deref())?,
+        verifier: match &cfg.verifier {
+            Some(p) => Verifier::load(p).with_context(|| format!("verifier {}", p.display()))?,
+            None => Verifier::bundled(),
+        },
+        watchdog_outputs: match cfg.pwm.watchdog_ms {
+            0 => None,
+            _ => Some(PanTilt {
+                pan: open(&cfg.pwm.pan_chip, cfg.pwm.pan_channel)?,
+                tilt: open(&cfg.pwm.tilt_chip, cfg.pwm.tilt_channel)?,
+            }),
+        },
+        laser: if cfg.laser_in_use() {
+            Some(Ut390b::new(
+                open_port(&cfg.laser.port)?,
+                cfg.laser.driver.clone(),
+            ))
+        } else {
+            None
+        },
+        reopen: {
+            let (cfg, clock) = (cfg.clone(), clock.clone());
+            Box::new(move || open_camera(&cfg, &clock).map_err(Into::into))
+        },
+        source,
         clock,
         stop,
         run_dir,

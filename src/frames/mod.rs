@@ -270,7 +270,10 @@ impl FrameSource for MjpegFile {
             Ok((a, b)) => {
                 self.pos = b;
                 self.index += 1;
-                let decoded = self.decoder.decode(&self.data[a..b]).map_err(|e| e.to_string());
+                let decoded = self
+                    .decoder
+                    .decode(&self.data[a..b])
+                    .map_err(|e| e.to_string());
                 let t_us = index as i64 * self.opts.frame_us;
                 Some(
                     Frame::from_decoded(index, source, t_us, decoded).map(|mut f| {

@@ -378,7 +378,10 @@ impl FrameSource for Recording {
                     .map(|i| (i, None))
                     .ok_or_else(|| "bad YUYV frame".to_string())
             }
-            PayloadFormat::Mjpeg => self.decoder.decode(&self.payload).map_err(|e| e.to_string()),
+            PayloadFormat::Mjpeg => self
+                .decoder
+                .decode(&self.payload)
+                .map_err(|e| e.to_string()),
         };
         let scaled = self.decoder.scaled();
         Some(

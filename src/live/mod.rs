@@ -79,7 +79,10 @@ impl<O: CameraOpener> FrameSource for CameraSource<O> {
                     .map(|i| (i, None))
                     .ok_or_else(|| format!("YUYV payload of {} bytes for {w}x{h}", meta.len))
             }
-            CameraFormat::Mjpeg => self.decoder.decode(&self.buf[..meta.len]).map_err(|e| e.to_string()),
+            CameraFormat::Mjpeg => self
+                .decoder
+                .decode(&self.buf[..meta.len])
+                .map_err(|e| e.to_string()),
         };
         Some(Frame::from_decoded(
             index,

@@ -110,13 +110,21 @@ mod tests {
             ..BALL
         };
         assert!(matches!(bad.validate(), Err(BallSizeError::Range { .. })));
-        assert!(bad.validate().unwrap_err().to_string().contains("ball.range_m"));
+        assert!(bad
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("ball.range_m"));
         let bad = BallSize {
             diameter_m: f64::NAN,
             ..BALL
         };
         assert!(matches!(bad.validate(), Err(BallSizeError::Diameter(_))));
-        assert!(bad.validate().unwrap_err().to_string().contains("ball.diameter_m"));
+        assert!(bad
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("ball.diameter_m"));
         assert!(BALL.validate().is_ok());
     }
 }

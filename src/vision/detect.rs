@@ -1104,7 +1104,10 @@ mod detect_tests {
         };
         let e = cfg.validate().unwrap_err();
         let field = "mask_confirm_below";
-        assert!(matches!(e, DetectorConfigError::Range { field: f, .. } if f == field), "{e}");
+        assert!(
+            matches!(e, DetectorConfigError::Range { field: f, .. } if f == field),
+            "{e}"
+        );
         assert!(e.to_string().contains("detector.mask_confirm_below"), "{e}");
         assert_eq!(DetectorConfig::default().validate(), Ok(()));
     }

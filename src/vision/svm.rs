@@ -266,7 +266,10 @@ mod tests {
             vectors: 1,
             coefs: 2,
         };
-        assert!(matches!(&err, ModelError::Invalid { source, .. } if *source == lengths), "{err}");
+        assert!(
+            matches!(&err, ModelError::Invalid { source, .. } if *source == lengths),
+            "{err}"
+        );
     }
 
     #[test]
