@@ -239,7 +239,7 @@ fn run(
         steps += 1;
         let (letter, more) = match step {
             Step::Frame(_) => ('F', true),
-            Step::Skipped | Step::Reopening => ('-', true),
+            Step::Skipped | Step::Dropped | Step::Reopening => ('-', true),
             Step::Done | Step::Stopped => ('-', false),
         };
         kinds.push(letter);

@@ -15,6 +15,7 @@ mod pr_plot;
 mod run;
 mod run_announce;
 mod run_dir;
+mod run_parts;
 mod session;
 mod sim_cmd;
 mod startup_cmd;
