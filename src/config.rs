@@ -25,8 +25,11 @@ pub struct CameraConfig {
     pub input: PathBuf,
     /// Replay at the recording's own pace (as a camera would deliver it) instead of as fast as possible.
     /// A frame that comes when the next one is due already (the loop is behind) is dropped, and
-    /// counted as `late_dropped`, except while the LED sync watches the start-up.
+    /// counted as `late_dropped`, except while the LED sync watches the start-up (see `drop_late`).
     pub realtime: bool,
+    /// With `realtime`: drop the frames the loop is too late for (the default). `false` processes
+    /// every frame however late, for tests that compare what was logged frame by frame.
+    pub drop_late: bool,
     /// Replay the input this many times (0 = forever, for soak runs).
     pub loops: u32,
     /// A V4L2 camera to capture from instead of `input` (e.g. `/dev/v4l/by-id/...-video-index0`).
@@ -56,6 +59,7 @@ impl Default for CameraConfig {
         CameraConfig {
             input: PathBuf::new(),
             realtime: false,
+            drop_late: true,
             loops: 1,
             device: None,
             format: gimbal::camera::CameraFormat::Yuyv,

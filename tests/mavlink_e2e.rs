@@ -201,7 +201,7 @@ fn run_config(dir: &Path, port: &str, realtime: bool, loops: u32) -> PathBuf {
     let root = dir.join("sys");
     gimbal::pwm::fake::beaglebone(&root, gimbal::pwm::fake::Naming::Beagle).unwrap();
     let cfg = format!(
-        "[camera]\ninput = \"{}\"\nrealtime = {realtime}\nloops = {loops}\n\n[pwm]\nroot = \"{}\"\n\n[laser]\nport = \"\"\n\n[log]\ndir = \"{}\"\n\n[sync]\nenabled = false\n\n[mavlink]\nport = \"{port}\"\nbaud = 115200\nsystem_id = {SYSTEM_ID}\ntimesync_ms = 100\nsend_hz = 30\n",
+        "[camera]\ninput = \"{}\"\nrealtime = {realtime}\ndrop_late = false\nloops = {loops}\n\n[pwm]\nroot = \"{}\"\n\n[laser]\nport = \"\"\n\n[log]\ndir = \"{}\"\n\n[sync]\nenabled = false\n\n[mavlink]\nport = \"{port}\"\nbaud = 115200\nsystem_id = {SYSTEM_ID}\ntimesync_ms = 100\nsend_hz = 30\n",
         common::s(&common::sample()),
         common::s(&root),
         common::s(&dir.join("logs"))

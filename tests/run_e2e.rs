@@ -16,7 +16,7 @@ fn config(dir: &Path, laser_port: &str, realtime: bool, loops: u32) -> std::path
     let root = dir.join("sys");
     fake::beaglebone(&root, fake::Naming::Beagle).unwrap();
     let cfg = format!(
-        "[camera]\ninput = \"{}\"\nrealtime = {realtime}\nloops = {loops}\n\n[pwm]\nroot = \"{}\"\n\n[laser]\nport = \"{laser_port}\"\nmode = \"single\"\n# A replayed recording does not follow the gimbal, so the laser is not gated on target here.\ngate_on_target = false\nshot_timeout_ms = 500\n\n[log]\ndir = \"{}\"\nflush_ms = 200\n\n[sync]\nenabled = true\nled_roi = [0, 0, 16, 16]\n",
+        "[camera]\ninput = \"{}\"\nrealtime = {realtime}\ndrop_late = false\nloops = {loops}\n\n[pwm]\nroot = \"{}\"\n\n[laser]\nport = \"{laser_port}\"\nmode = \"single\"\n# A replayed recording does not follow the gimbal, so the laser is not gated on target here.\ngate_on_target = false\nshot_timeout_ms = 500\n\n[log]\ndir = \"{}\"\nflush_ms = 200\n\n[sync]\nenabled = true\nled_roi = [0, 0, 16, 16]\n",
         s(&common::sample()),
         s(&root),
         s(&dir.join("logs"))

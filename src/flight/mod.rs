@@ -500,7 +500,7 @@ where
     /// does not take).
     fn behind(&mut self, frame: &Frame) -> bool {
         let cam = &self.cfg.camera;
-        if !cam.realtime || cam.device.is_some() || self.led.watching() {
+        if !cam.realtime || !cam.drop_late || cam.device.is_some() || self.led.watching() {
             return false;
         }
         let now = self.clock.now();

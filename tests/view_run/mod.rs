@@ -71,7 +71,7 @@ fn config(o: RunOpts, root: &str, logs: &str, sim: Option<&Simulator>) -> String
         None => "mode = \"off\"".into(),
     };
     format!(
-        "[camera]\ninput = \"{}\"\nrealtime = true\nloops = {}\n\n[pwm]\nroot = \"{root}\"\n\n[laser]\n{laser}\n\n[detector]\nlight_correction = {}\n\n[log]\ndir = \"{logs}\"\n\n[sync]\nenabled = true\nled_roi = [0, 0, 16, 16]\nframes = 30\n\n[live]\nenabled = true\nlisten = \"127.0.0.1:0\"\nmax_viewers = {}\n",
+        "[camera]\ninput = \"{}\"\nrealtime = true\ndrop_late = false\nloops = {}\n\n[pwm]\nroot = \"{root}\"\n\n[laser]\n{laser}\n\n[detector]\nlight_correction = {}\n\n[log]\ndir = \"{logs}\"\n\n[sync]\nenabled = true\nled_roi = [0, 0, 16, 16]\nframes = 30\n\n[live]\nenabled = true\nlisten = \"127.0.0.1:0\"\nmax_viewers = {}\n",
         s(&common::sample()),
         o.loops,
         o.laser,
