@@ -15,9 +15,15 @@ const LED_PEAK_RISE_MIN: f64 = 60.0;
 /// A power LED is steady: at most this fraction of the frames (the two at the step aside) stray more
 /// than a quarter step from their level.
 const MAX_UNSTEADY: f64 = 0.05;
-/// The LED is small and nothing moves around it: of the 24 blocks within two of its block, at most
-/// this many change other than by stepping with it.
+/// The LED is small and little moves around it: of the 24 blocks within two of its block, at most
+/// this many change at other times.
 const MAX_NEIGHBOUR_CHANGES: usize = 2;
+/// Around the LED's step nothing else moves: over this many frames either side of it ...
+const STEP_WINDOW: usize = 4;
+/// ... by more than this fraction of the LED's step ...
+const NEIGHBOUR_STEP_FRACTION: f64 = 0.15;
+/// ... or this many times its noise, whichever is more.
+const NEIGHBOUR_NOISES: f64 = 6.0;
 /// A block changes when its brightness (against the frame's) spreads over more than this fraction
 /// of its level ...
 const CHANGE_FRACTION: f64 = 0.10;
@@ -36,7 +42,7 @@ pub(crate) fn search(series: &[Vec<LedSample>], grid_w: usize) -> Result<usize, 
     }
     let leds: Vec<(usize, Step)> = steps
         .into_iter()
-        .filter(|(k, st)| led_like(st) && small(series, grid_w, *k, st.first))
+        .filter(|(k, st)| led_like(st) && isolated(series, grid_w, *k, st))
         .collect();
     let Some(&(best, best_step)) = leds
         .iter()
@@ -64,21 +70,49 @@ fn led_like(st: &Step) -> bool {
         && st.peak_on - st.peak_off >= LED_PEAK_RISE_MIN
 }
 
-/// Nothing moves around block `k`: of the 24 blocks within two of it, at most
-/// [`MAX_NEIGHBOUR_CHANGES`] change other than by stepping with it (the LED's own glow steps with it;
-/// a person walking in changes the blocks beside it at other times, or all of them).
-fn small(series: &[Vec<LedSample>], grid_w: usize, k: usize, first: usize) -> bool {
+/// Nothing else changes when block `k` steps, and little changes around it at all: of the 24
+/// blocks within two of it, none moves around the step by more than a fraction of the step (bar a
+/// next-door block stepping with it: the LED's glow, or the LED straddling two blocks), and at most
+/// [`MAX_NEIGHBOUR_CHANGES`] change at other times. Something large (a person walking in) changes
+/// the blocks beside and beyond its edge when it does.
+fn isolated(series: &[Vec<LedSample>], grid_w: usize, k: usize, st: &Step) -> bool {
     let grid_h = series.len() / grid_w.max(1);
     let (cx, cy) = ((k % grid_w) as i64, (k / grid_w) as i64);
-    let changed = (-2i64..=2)
-        .flat_map(|dy| (-2i64..=2).map(move |dx| (cx + dx, cy + dy)))
-        .filter(|&(x, y)| (x, y) != (cx, cy))
-        .filter(|&(x, y)| x >= 0 && y >= 0 && (x as usize) < grid_w && (y as usize) < grid_h)
-        .map(|(x, y)| &series[y as usize * grid_w + x as usize])
-        .filter(|s| changes(s))
-        .filter(|s| find_step(s).is_none_or(|st| st.first.abs_diff(first) > 1))
+    let around: Vec<(i64, &Vec<LedSample>)> = (-2i64..=2)
+        .flat_map(|dy| (-2i64..=2).map(move |dx| (dx, dy)))
+        .filter(|&d| d != (0, 0))
+        .filter_map(|(dx, dy)| {
+            let (x, y) = (cx + dx, cy + dy);
+            let inside = x >= 0 && y >= 0 && (x as usize) < grid_w && (y as usize) < grid_h;
+            inside.then(|| (dx.abs().max(dy.abs()), &series[y as usize * grid_w + x as usize]))
+        })
+        .collect();
+    let with_it = |s: &[LedSample]| {
+        find_step(s).is_some_and(|n| n.split.abs_diff(st.split) <= 1)
+    };
+    let moved_with_it = around
+        .iter()
+        .filter(|(d, s)| !(*d == 1 && with_it(s)))
+        .any(|(_, s)| moves_at(s, st));
+    let changed = around
+        .iter()
+        .filter(|(_, s)| changes(s) && !with_it(s))
         .count();
-    changed <= MAX_NEIGHBOUR_CHANGES
+    !moved_with_it && changed <= MAX_NEIGHBOUR_CHANGES
+}
+
+/// Whether a block's brightness moves, within [`STEP_WINDOW`] frames of `st`'s split, by more than
+/// [`NEIGHBOUR_STEP_FRACTION`] of its step (or, for a faint step, a few times its noise).
+fn moves_at(samples: &[LedSample], st: &Step) -> bool {
+    let rel = relative(samples);
+    let from = st.split.saturating_sub(STEP_WINDOW);
+    let to = (st.split + STEP_WINDOW).min(rel.len());
+    let Some(w) = rel.get(from..to) else {
+        return false;
+    };
+    let lo = w.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = w.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    hi - lo > (NEIGHBOUR_STEP_FRACTION * st.step).max(NEIGHBOUR_NOISES * st.noise)
 }
 
 /// Whether a block's brightness (against the frame's) moves materially over the frames: the spread

@@ -50,23 +50,26 @@ const SATURATED_LUMA: f64 = 250.0;
 /// this much at best, whatever the noise.
 const MIN_FRACTION_SIGMA: f64 = 0.03;
 /// Points of the on-time grid.
-const GRID: usize = 4000;
+const GRID: usize = 8000;
 
 /// The on-time (posterior mean, µs) and its one-sigma uncertainty (posterior spread, µs). The
-/// frames from two before the first lit one to the one after it each say how long they were lit;
-/// a saturated region's frames only bound it (lit at least as soon as they look, and at all when
-/// brighter than off).
+/// frames from two before the split to the one after it each say how long they were lit, against
+/// the levels either side as they are at the step; a saturated region's frames only bound it (lit
+/// at least as soon as they look, and at all when brighter than off).
 pub(crate) fn on_time(samples: &[LedSample], st: &Step, ex: Exposure) -> (f64, f64) {
     let e = ex.exposure_us;
     let rel = relative(samples);
-    let sigma_f = (st.noise / st.step).max(MIN_FRACTION_SIGMA);
+    let sigma_f = (1.0 / st.contrast.max(f64::EPSILON)).max(MIN_FRACTION_SIGMA);
     let saturated = st.peak_on >= SATURATED_LUMA;
-    let frames: Vec<(f64, f64)> = (st.first.saturating_sub(2)..(st.first + 2).min(samples.len()))
-        .map(|j| (samples[j].t_us as f64, (rel[j] - st.off) / st.step))
+    let window = st.split.saturating_sub(2)..(st.split + 2).min(samples.len());
+    let frames: Vec<(f64, f64)> = window
+        .clone()
+        .map(|j| (samples[j].t_us as f64, st.lit(&rel, j)))
         .collect();
-    // The LED was off through frame first-2 and on by the end of frame first's exposure.
-    let lo = samples[st.first - 1].t_us as f64 - 0.5 * e;
-    let hi = samples[st.first].t_us as f64 + e;
+    // From the start of the first of these frames to the end of the last one's exposure: the
+    // likelihood itself rules out what the frames contradict.
+    let lo = samples[window.start].t_us as f64;
+    let hi = samples[window.end - 1].t_us as f64 + e;
     let dt = (hi - lo) / GRID as f64;
     let log_l: Vec<(f64, f64)> = (0..=GRID)
         .map(|i| {
@@ -113,6 +116,7 @@ fn posterior_moments(log_l: &[(f64, f64)]) -> (f64, f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::sync::step::Level;
 
     fn samples(levels: &[(f64, f64)], period: f64) -> Vec<LedSample> {
         levels
@@ -130,8 +134,11 @@ mod tests {
     fn step(first: usize) -> Step {
         Step {
             first,
+            split: first,
             off: 20.0,
             step: 100.0,
+            off_line: Level::flat(20.0),
+            on_line: Level::flat(120.0),
             noise: 0.5,
             contrast: 200.0,
             unsteady: 0.0,
