@@ -98,7 +98,6 @@ fn the_on_time_lies_within_three_sigma_over_varied_rates_and_exposures() {
     check_calibrated(&errors(&bg, 40, 1));
 }
 
-#[ignore = "open defect, issue 21 item 5: 37 of 40 within 3 sigma but rms error/sigma 115 (a few clipped LEDs get a sigma far too small)"]
 #[test]
 fn the_on_time_lies_within_three_sigma_on_the_shared_stills() {
     let Some(shared) = common::shared_data() else {
@@ -141,7 +140,10 @@ fn auto_with_walkers(
                 }
             }
             other => {
-                eprintln!("start-up {i}: {other:?}");
+                eprintln!(
+                    "start-up {i}: LED at {:.0},{:.0} on {:.0}: {other:?}",
+                    s.led.centre_px[0], s.led.centre_px[1], s.led.on_us
+                );
                 1
             }
         };
@@ -150,7 +152,6 @@ fn auto_with_walkers(
     tally
 }
 
-#[ignore = "open defect, issue 21 item 5: a walker is still taken for the LED in 6 of 24 start-ups (was 22 of 24)"]
 #[test]
 fn auto_search_with_people_walking_finds_the_led_or_says_not_found_never_wrong() {
     let Some(shared) = common::shared_data() else {
@@ -164,7 +165,6 @@ fn auto_search_with_people_walking_finds_the_led_or_says_not_found_never_wrong()
     assert!(right * 4 >= 24 * 3, "right {right}, not found {none}");
 }
 
-#[ignore = "open defect, issue 21 item 5: a walker is still taken for the LED in 1 of 8 start-ups (was 8 of 8)"]
 #[test]
 fn auto_search_on_the_bundled_sample_with_a_walker_is_never_wrong() {
     let bgs = sample_backgrounds(FRAMES);

@@ -12,6 +12,8 @@ pub const LED_SEARCH_BLOCK_PX: usize = 16;
 const LED_PEAK_MIN_LUMA: f64 = 200.0;
 /// ... and rises by at least this much when it comes on.
 const LED_PEAK_RISE_MIN: f64 = 60.0;
+/// ... or, when a bright background held bright pixels already, clip.
+const LED_CLIPPED_LUMA: f64 = 250.0;
 /// A power LED is steady: at most this fraction of the frames (the two at the step aside) stray more
 /// than a quarter step from their level.
 const MAX_UNSTEADY: f64 = 0.05;
@@ -63,66 +65,73 @@ pub(crate) fn search(series: &[Vec<LedSample>], grid_w: usize) -> Result<usize, 
     Ok(best)
 }
 
-/// Steady on both sides, and its brightest pixel near saturation once on.
+/// Steady on both sides, and its brightest pixel near saturation once on: risen to it, or clipped
+/// (a bright background may already hold bright pixels).
 fn led_like(st: &Step) -> bool {
     st.unsteady <= MAX_UNSTEADY
         && st.peak_on >= LED_PEAK_MIN_LUMA
-        && st.peak_on - st.peak_off >= LED_PEAK_RISE_MIN
+        && (st.peak_on - st.peak_off >= LED_PEAK_RISE_MIN || st.peak_on >= LED_CLIPPED_LUMA)
 }
 
-/// Nothing else changes when block `k` steps, and little changes around it at all: of the 24
-/// blocks within two of it, none moves around the step by more than a fraction of the step (bar a
-/// next-door block stepping with it: the LED's glow, or the LED straddling two blocks), and at most
-/// [`MAX_NEIGHBOUR_CHANGES`] change at other times. Something large (a person walking in) changes
-/// the blocks beside and beyond its edge when it does.
+/// Nothing else changes when block `k` steps, and little changes around it at all. Of the 24
+/// blocks within two of it, none of the outer ring moves around the step by more than a fraction of
+/// the step, and none next door moves then other than by stepping with it (the LED's glow, or the
+/// LED straddling two blocks); at most [`MAX_NEIGHBOUR_CHANGES`] change at other times. Something
+/// large (a person walking in) moves the blocks beside and beyond its edge when it steps.
 fn isolated(series: &[Vec<LedSample>], grid_w: usize, k: usize, st: &Step) -> bool {
     let grid_h = series.len() / grid_w.max(1);
     let (cx, cy) = ((k % grid_w) as i64, (k / grid_w) as i64);
-    let around: Vec<(i64, &Vec<LedSample>)> = (-2i64..=2)
-        .flat_map(|dy| (-2i64..=2).map(move |dx| (dx, dy)))
-        .filter(|&d| d != (0, 0))
-        .filter_map(|(dx, dy)| {
-            let (x, y) = (cx + dx, cy + dy);
-            let inside = x >= 0 && y >= 0 && (x as usize) < grid_w && (y as usize) < grid_h;
-            inside.then(|| (dx.abs().max(dy.abs()), &series[y as usize * grid_w + x as usize]))
-        })
-        .collect();
-    let with_it = |s: &[LedSample]| {
-        find_step(s).is_some_and(|n| n.split.abs_diff(st.split) <= 1)
-    };
-    let moved_with_it = around
-        .iter()
-        .filter(|(d, s)| !(*d == 1 && with_it(s)))
-        .any(|(_, s)| moves_at(s, st));
-    let changed = around
-        .iter()
-        .filter(|(_, s)| changes(s) && !with_it(s))
-        .count();
-    !moved_with_it && changed <= MAX_NEIGHBOUR_CHANGES
-}
-
-/// Whether a block's brightness moves, within [`STEP_WINDOW`] frames of `st`'s split, by more than
-/// [`NEIGHBOUR_STEP_FRACTION`] of its step (or, for a faint step, a few times its noise).
-fn moves_at(samples: &[LedSample], st: &Step) -> bool {
-    let rel = relative(samples);
-    let from = st.split.saturating_sub(STEP_WINDOW);
-    let to = (st.split + STEP_WINDOW).min(rel.len());
-    let Some(w) = rel.get(from..to) else {
-        return false;
-    };
-    let lo = w.iter().copied().fold(f64::INFINITY, f64::min);
-    let hi = w.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    hi - lo > (NEIGHBOUR_STEP_FRACTION * st.step).max(NEIGHBOUR_NOISES * st.noise)
-}
-
-/// Whether a block's brightness (against the frame's) moves materially over the frames: the spread
-/// between its 5th and 95th percentiles.
-fn changes(samples: &[LedSample]) -> bool {
-    let mut rel = relative(samples);
-    if rel.len() < 2 {
-        return false;
+    let mut changed = 0;
+    for (dx, dy) in (-2i64..=2).flat_map(|dy| (-2i64..=2).map(move |dx| (dx, dy))) {
+        let (x, y) = (cx + dx, cy + dy);
+        let inside = x >= 0 && y >= 0 && (x as usize) < grid_w && (y as usize) < grid_h;
+        if (dx, dy) == (0, 0) || !inside {
+            continue;
+        }
+        let rel = relative(&series[y as usize * grid_w + x as usize]);
+        let next_door = dx.abs().max(dy.abs()) == 1;
+        if moves_at(&rel, st, next_door) {
+            return false;
+        }
+        changed += usize::from(changes(&rel, st.split));
     }
-    let level = median(&mut rel);
-    let (lo, hi) = (rel[rel.len() / 20], rel[rel.len() - 1 - rel.len() / 20]);
-    hi - lo > CHANGE_FRACTION * level + CHANGE_FLOOR
+    changed <= MAX_NEIGHBOUR_CHANGES
+}
+
+/// Whether a neighbour's brightness `rel` moves, within [`STEP_WINDOW`] frames of `st`'s split, by
+/// more than [`NEIGHBOUR_STEP_FRACTION`] of its step (or, for a faint step, a few times its noise).
+/// A block next door may step with it: then only its moves before and after the step count.
+fn moves_at(rel: &[f64], st: &Step, next_door: bool) -> bool {
+    let limit = (NEIGHBOUR_STEP_FRACTION * st.step).max(NEIGHBOUR_NOISES * st.noise);
+    let from = st.split.saturating_sub(STEP_WINDOW).min(rel.len());
+    let to = (st.split + STEP_WINDOW).min(rel.len());
+    let range = |r: &[f64]| {
+        let lo = r.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = r.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        (hi - lo).max(0.0)
+    };
+    if next_door {
+        let before = &rel[from..st.split.saturating_sub(1).clamp(from, to)];
+        let after = &rel[(st.split + 1).clamp(from, to)..to];
+        range(before).max(range(after)) > limit
+    } else {
+        range(&rel[from..to]) > limit
+    }
+}
+
+/// Whether a block's brightness (against the frame's) moves materially before or after `split`
+/// (a step there, the LED's glow, aside): the spread between the 5th and 95th percentiles of each
+/// side.
+fn changes(rel: &[f64], split: usize) -> bool {
+    let spread = |side: &[f64]| {
+        let mut v = side.to_vec();
+        if v.len() < 2 {
+            return false;
+        }
+        let level = median(&mut v);
+        let (lo, hi) = (v[v.len() / 20], v[v.len() - 1 - v.len() / 20]);
+        hi - lo > CHANGE_FRACTION * level + CHANGE_FLOOR
+    };
+    let split = split.min(rel.len());
+    spread(&rel[..split.saturating_sub(1)]) || spread(&rel[(split + 1).min(rel.len())..])
 }
