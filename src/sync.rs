@@ -18,6 +18,7 @@
 
 mod search;
 pub mod startup;
+mod step;
 mod timing;
 mod watcher;
 
@@ -27,6 +28,7 @@ pub use watcher::{LedOutcome, LedWatcher};
 
 use crate::vision::image::{Image, PixelFormat, Rect};
 use serde::Serialize;
+pub(crate) use step::{find_step, Step};
 
 /// The luma of a pixel.
 fn luma(img: &Image, x: usize, y: usize) -> f64 {
@@ -119,31 +121,6 @@ pub struct LedSync {
     pub exposure_us: f64,
 }
 
-/// A region's brightness step: where it is and how clear.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) struct Step {
-    /// The first frame clearly lit.
-    pub first: usize,
-    /// The off level (relative brightness).
-    pub off: f64,
-    /// On level less off level.
-    pub step: f64,
-    /// Brightness noise (one sigma, same units).
-    pub noise: f64,
-    /// step / noise.
-    pub contrast: f64,
-    /// Frames (other than the two around the step) further than a quarter step from their side's
-    /// level, as a fraction of all: 0 for a power LED, large for something moving through.
-    pub unsteady: f64,
-    /// The region's brightest luma before (median) and after (median) the step.
-    pub peak_off: f64,
-    /// See `peak_off`.
-    pub peak_on: f64,
-}
-
-/// The least contrast (step over noise) a step must have.
-pub(crate) const MIN_CONTRAST: f64 = 8.0;
-
 /// The median of `v` (reordered); 0 when empty.
 pub(crate) fn median(v: &mut [f64]) -> f64 {
     if v.is_empty() {
@@ -160,63 +137,6 @@ pub(crate) fn relative(samples: &[LedSample]) -> Vec<f64> {
         .iter()
         .map(|s| 100.0 * s.led / s.scene.max(1.0))
         .collect()
-}
-
-/// The lasting brightness step in `samples`, when there is a clear one: at least 3 frames each side,
-/// contrast at least [`MIN_CONTRAST`], and the level staying up.
-pub(crate) fn find_step(samples: &[LedSample]) -> Option<Step> {
-    let n = samples.len();
-    if n < 6 {
-        return None;
-    }
-    let rel = relative(samples);
-    // The split k (first "on" frame) that maximises the step between the medians before and after.
-    let mut best: Option<(f64, usize, f64, f64)> = None;
-    for k in 3..n - 2 {
-        let off = median(&mut rel[..k].to_vec());
-        let on = median(&mut rel[k..].to_vec());
-        if best.is_none_or(|b| on - off > b.0) {
-            best = Some((on - off, k, off, on));
-        }
-    }
-    let (step, split, off, on) = best?;
-    if step <= 0.0 {
-        return None;
-    }
-    // Noise: the spread (median absolute deviation) on each side of the split, the larger of the
-    // two, at least a quarter of a level.
-    let mut dev_off: Vec<f64> = rel[..split].iter().map(|v| (v - off).abs()).collect();
-    let mut dev_on: Vec<f64> = rel[split..].iter().map(|v| (v - on).abs()).collect();
-    let noise = (1.4826 * median(&mut dev_off).max(median(&mut dev_on))).max(0.25);
-    let contrast = step / noise;
-    // The first lit frame: clearly above the off level, and followed by frames that stay above the
-    // middle (a flash or a passing reflection is not the power LED).
-    let mid = off + 0.5 * step;
-    let first = (1..n).find(|&i| {
-        rel[i] > off + 3.0 * noise
-            && rel[i..].iter().filter(|&&v| v > mid).count() * 10 >= (n - i) * 9
-    })?;
-    if contrast < MIN_CONTRAST || first < 3 || n - first < 3 {
-        return None;
-    }
-    let level = |i: usize| if i < first { off } else { on };
-    let wild = (0..n)
-        .filter(|&i| i + 1 != first && i != first)
-        .filter(|&i| (rel[i] - level(i)).abs() > 0.25 * step)
-        .count();
-    let peaks = |r: std::ops::Range<usize>| {
-        median(&mut samples[r].iter().map(|s| s.peak).collect::<Vec<_>>())
-    };
-    Some(Step {
-        first,
-        off,
-        step,
-        noise,
-        contrast,
-        unsteady: wild as f64 / n as f64,
-        peak_off: peaks(0..first - 1),
-        peak_on: peaks(first + 1..n),
-    })
 }
 
 /// Finds the LED-on step in per-frame samples of the LED's region. `exposure` is how the frames were

@@ -23,10 +23,7 @@ pub(crate) struct Level {
 impl Level {
     /// A constant level.
     pub fn flat(v: f64) -> Level {
-        Level {
-            at0: v,
-            slope: 0.0,
-        }
+        Level { at0: v, slope: 0.0 }
     }
 
     /// The level at frame `j`.
