@@ -7,7 +7,9 @@
 #
 # --compare runs another armv7 balltrack binary (e.g. an older commit's board build) on the same
 # recording in the same run and prints its figures first, labelled "old"; --bin counts this armv7
-# binary instead of building the tree's.
+# binary instead of building the tree's. Each binary is run tracking, with --stills (every frame
+# searched whole) and, when its bench has it, with --acquire-sweep (every frame in ACQUIRE, the
+# budget in force: the sweep's bands in turn).
 # INPUT defaults to the bundled sample; it is first converted (on the host) to a recording of the given
 # format and size (default: 640x480 YUYV, as the C920 streams it). Counts are exact and repeatable:
 # qemu counts what the guest executes, whatever else the machine is doing.
@@ -19,7 +21,7 @@ while [ $# -gt 0 ]; do
     --size) size=$2; shift 2;; --format) format=$2; shift 2;; --frames) frames=$2; shift 2;;
     --compare) old=$(realpath "$2"); shift 2;;
     --bin) new=$(realpath "$2"); shift 2;;
-    -h|--help) sed -n '2,14p' "$0"; exit 0;;
+    -h|--help) sed -n '2,17p' "$0"; exit 0;;
     *) input=$1; shift;;
   esac
 done
@@ -46,6 +48,11 @@ report() { # binary, label
   # Every frame searched whole (--stills), for ACQUIRE figures over all frames rather than the first.
   run "$1" "$2" frame-stills --stills
   run "$1" "$2" stages-stills --stills
+  # Every frame in ACQUIRE with the budget in force (--acquire-sweep): the bands of the sweep in turn.
+  if qemu-arm -L /usr/arm-linux-gnueabihf -cpu cortex-a8 "$1" bench --help 2>/dev/null | grep -- --acquire-sweep >/dev/null; then
+    run "$1" "$2" frame-sweep --acquire-sweep
+    run "$1" "$2" stages-sweep --acquire-sweep
+  fi
   echo "[$2: $1]"
   summarise "$work/$2"
 }
@@ -61,25 +68,36 @@ def load(mode):
     rows = [l.strip().split(",") for l in open(f"{w}/map-{mode}.csv").read().splitlines()[1:]]
     assert len(counts) == len(rows), (mode, len(counts), len(rows))
     return rows, counts
-def both(mode, still_label):
-    """The tracked run and the --stills run of a mode, regions that are not frames left out."""
+import os
+def both(mode, still_label, sweep_label):
+    """The tracked run, the --stills run and the --acquire-sweep run (when the binary has it) of a
+    mode, regions that are not frames left out."""
     rows, counts = load(mode)
     r2, c2 = load(mode + "-stills")
     rows += [[p, f, still_label if s == "still" else s, g] for p, f, s, g in r2]
-    return [(r, c) for r, c in zip(rows, counts + c2) if r[2] not in ("end", "skipped")]
+    counts += c2
+    if os.path.exists(f"{w}/icount-{mode}-sweep.log"):
+        r3, c3 = load(mode + "-sweep")
+        rows += [[p, f, sweep_label, g] for p, f, s, g in r3 if s not in ("end", "skipped")]
+        counts += [c for (p, f, s, g), c in zip(r3, c3) if s not in ("end", "skipped")]
+    return [(r, c) for r, c in zip(rows, counts) if r[2] not in ("end", "skipped")]
 by = {}
-for (p, f, state, _), c in both("frame", "acquire(all frames, --stills)"):
+for (p, f, state, _), c in both("frame", "acquire(all frames, --stills)", "acquire(bands, --acquire-sweep)"):
     by.setdefault(state, []).append(c)
 for state, v in sorted(by.items()):
     print(f"  {state:30} frames {len(v):3}  median {st.median(v)/1e6:7.3f} M  p95 {p95(v)/1e6:7.3f} M  max {max(v)/1e6:7.3f} M")
 per = {}
-for (p, f, state, stage), c in both("stages", "acquire(--stills)"):
+for (p, f, state, stage), c in both("stages", "acquire(--stills)", "acquire(sweep)"):
     per.setdefault(state, {}).setdefault(f, {}).setdefault(stage, 0)
     per[state][f][stage] += c
 import json
 bench = json.loads([l for l in open(f"{w}/bench-frame.json").read().splitlines() if l.startswith("{")][-1])
 heap = bench["peak_heap_bytes"]
 print(f"  decoder: {bench.get('decoder', '(not reported)')}")
+if os.path.exists(f"{w}/bench-frame-sweep.json"):
+    sw = json.loads([l for l in open(f"{w}/bench-frame-sweep.json").read().splitlines() if l.startswith("{")][-1])
+    print(f"  ACQUIRE sweep: {sw.get('acquire_sweep_frames')} frames per whole frame; ball first reported at frame"
+          f" {bench.get('first_found_frame')} of the tracked run, {sw.get('first_found_frame')} of the sweep run (0-based)")
 print(f"  peak heap in the ARM bench: {heap/1e6:.2f} MB (Rust allocations; libjpeg-turbo's own malloc is not counted)")
 print("  per stage (median over frames, M instructions):")
 for state, frames in sorted(per.items()):

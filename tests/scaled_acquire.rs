@@ -49,7 +49,7 @@ fn the_scaled_search_finds_the_ball_the_whole_decode_finds() {
         a.reset();
         b.reset();
         let full = scaled.full_res().expect("its full resolution on request");
-        let ra = a.process_scaled_at(&fa.image, s.scale, full, fa.t_us, &mut NoProbe);
+        let ra = a.process_scaled_at(&fa.image, s, full, fa.t_us, &mut NoProbe);
         let rb = b.process_at(&fb.image, None, fb.t_us, &mut NoProbe);
         let (Some(ca), Some(cb)) = (ra.best, rb.best) else {
             assert_eq!(ra.best.is_some(), rb.best.is_some(), "frame {k}");
@@ -77,4 +77,57 @@ fn the_scaled_search_finds_the_ball_the_whole_decode_finds() {
         close * 5 >= compared * 4,
         "only {close} of {compared} within 1 px"
     );
+}
+
+/// ACQUIRE in bands (a budget the 720x480 sample's whole-frame search and decode exceed): each
+/// frame decodes only its band's rows at the scale, and from any start the tracker reports the
+/// ball within one sweep (and a frame to confirm a weak find) where the whole search finds it,
+/// at the same place.
+#[test]
+fn a_banded_sweep_finds_the_ball_the_whole_search_finds_within_a_sweep() {
+    let det = |budget: f32| {
+        let cfg = DetectorConfig {
+            acquire_budget_mi: budget,
+            ..DetectorConfig::default()
+        };
+        Tracker::new(
+            Detector::new(cfg, Classifier::bundled()),
+            TrackerConfig::default(),
+        )
+    };
+    let sweep = det(12.0).acquire_sweep_len(720, 480, true);
+    assert!(sweep >= 3, "the budget makes a sweep of {sweep} frames");
+    let mut banded_frames = 0;
+    for start in [0usize, 9, 17, 26, 33] {
+        let mut src = MjpegFile::from_bytes(stream(), DecodeOptions::default());
+        let mut whole = MjpegFile::from_bytes(stream(), DecodeOptions::default());
+        for _ in 0..start {
+            src.next_frame();
+            whole.next_frame();
+        }
+        let (mut a, mut b) = (det(12.0), tracker());
+        let mut found = None;
+        for k in 0..sweep + 2 {
+            a.hint_source(&mut src, (720, 480), true);
+            let (Some(fa), Some(fb)) = (src.next_frame(), whole.next_frame()) else {
+                break;
+            };
+            let (fa, fb) = (fa.unwrap(), fb.unwrap());
+            let s = fa.scaled.expect("an ACQUIRE frame decodes at a scale");
+            banded_frames += (s.rows != (0, 480)) as usize;
+            let ra = a.process_frame(&fa, &mut src, &mut NoProbe);
+            b.reset();
+            let rb = b.process_at(&fb.image, None, fb.t_us, &mut NoProbe);
+            if let Some(ca) = ra.raw {
+                let cb = rb.best.expect("the whole search finds a ball there too");
+                let d = (ca.x - cb.x).hypot(ca.y - cb.y);
+                assert!(d <= (cb.r / 2.0).max(3.0), "start {start}, frame {k}: {ca:?} vs {cb:?}");
+                found = Some(k);
+                break;
+            }
+        }
+        let k = found.unwrap_or_else(|| panic!("start {start}: no ball in {} frames", sweep + 2));
+        eprintln!("start {start}: found after {} frame(s) of a {sweep}-frame sweep", k + 1);
+    }
+    assert!(banded_frames > 0, "no frame was decoded in a band");
 }

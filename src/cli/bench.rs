@@ -34,6 +34,11 @@ pub struct BenchArgs {
     /// Write one line per region (`pass,frame,state,stage`), in order, for matching the counter's log.
     #[arg(long)]
     pub roi_map: Option<PathBuf>,
+    /// Every frame in ACQUIRE, as after a loss: the tracker forgets the ball after each frame but not
+    /// how far its sweep of the frame has gone, so with `[detector] acquire_budget_mi` in force the
+    /// frames go through the sweep's bands in turn (unlike --stills, which searches each frame whole).
+    #[arg(long, conflicts_with = "stills")]
+    pub acquire_sweep: bool,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -94,6 +99,10 @@ struct Samples {
     decoder: &'static str,
     /// Frames decoded at a reduced scale (ACQUIRE), as a window (TRACK) and whole, last pass.
     paths: [usize; 3],
+    /// The first frame of the first pass that reported the ball.
+    first_found: Option<usize>,
+    /// Frames ACQUIRE takes to sweep a whole frame of this size (1: searched whole every frame).
+    sweep: usize,
 }
 
 pub fn bench(args: &BenchArgs) -> Result<ExitCode> {
@@ -106,6 +115,8 @@ pub fn bench(args: &BenchArgs) -> Result<ExitCode> {
         map: Vec::new(),
         decoder: "none",
         paths: [0; 3],
+        first_found: None,
+        sweep: 1,
     };
     // Compile the colour tables for the input's pixel format before anything is timed or counted.
     if let Some(Ok(first)) = open_source(&args.input)?.next_frame() {
@@ -185,6 +196,12 @@ fn run_pass(
         if !stages_roi {
             roi::stop();
         }
+        if args.acquire_sweep {
+            session.tracker.restart_acquire();
+        }
+        if pass == 0 && res.raw.is_some() && out.first_found.is_none() {
+            out.first_found = Some(i);
+        }
         let state = if args.input.stills {
             "still"
         } else {
@@ -205,7 +222,13 @@ fn run_pass(
         }
         out.states[i] = res.state;
         out.paths[decode_path(&frame)] += 1;
-        out.size = format!("{}x{}", frame.image.width, frame.image.height);
+        let (w, h) = frame
+            .scaled
+            .map_or((frame.image.width, frame.image.height), |s| (s.width, s.height));
+        out.size = format!("{w}x{h}");
+        out.sweep = session
+            .tracker
+            .acquire_sweep_len(w, h, frame.scaled.is_some());
         let get = |s: Stage| timer.totals.get(&s).copied().unwrap_or(0.0);
         let vals = [
             decode_us + get(Stage::Decode),
@@ -305,6 +328,7 @@ fn report(args: &BenchArgs, repeat: usize, s: &Samples) {
         "frames": n, "size": size, "repeat": repeat, "all": summarise(&per_frame, &all), "states": by_state,
         "peak_heap_bytes": crate::peak_heap_bytes(), "decoder": s.decoder,
         "frames_decoded": {"scaled": s.paths[0], "window": s.paths[1], "whole": s.paths[2]},
+        "acquire_sweep_frames": s.sweep, "first_found_frame": s.first_found,
     });
     if args.json {
         println!("{report}");
@@ -314,6 +338,11 @@ fn report(args: &BenchArgs, repeat: usize, s: &Samples) {
         println!(
             "decoder: {}; frames decoded at a reduced scale {scaled}, as a window {window}, whole {whole}",
             s.decoder
+        );
+        let found = s.first_found.map_or("never".into(), |f| format!("at frame {f}"));
+        println!(
+            "ACQUIRE sweeps a frame in {} frame(s); the ball was first reported {found}",
+            s.sweep
         );
         print_table("all frames", &report["all"]);
         for (k, v) in by_state.iter() {

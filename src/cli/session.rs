@@ -14,8 +14,6 @@ pub struct Session {
     pub tracker: Tracker,
     pub stills: bool,
     last_size: (usize, usize),
-    /// The scale ACQUIRE decodes at, for the frame size it was worked out for.
-    acquire_scale: ((usize, usize), usize),
 }
 
 impl Session {
@@ -63,7 +61,6 @@ impl Session {
             tracker: Tracker::new(det, tracker_cfg),
             stills: args.stills,
             last_size: (0, 0),
-            acquire_scale: ((0, 0), 1),
         })
     }
 
@@ -93,11 +90,11 @@ impl Session {
         }
         self.last_size = (s.width, s.height);
         self.tracker
-            .process_scaled_at(&frame.image, s.scale, full, frame.t_us, probe)
+            .process_scaled_at(&frame.image, s, full, frame.t_us, probe)
     }
 
     /// Tells the source which part of the next frame the tracker will look at, and, for a
-    /// whole-frame search, the scale it can be decoded at.
+    /// whole-frame search, the scale and the rows it can be decoded at.
     pub fn hint(&mut self, src: &mut dyn FrameSource) {
         let region = if self.stills {
             None
@@ -106,16 +103,15 @@ impl Session {
         };
         src.set_region_hint(region);
         let acquiring = self.stills || self.tracker.state() == TrackState::Acquire;
-        // Before the first frame its size is unknown: a 1280x720 frame's scale is assumed (2 with
-        // the default settings, as for every size up to 1920x1080).
-        let size = match self.last_size {
-            (0, 0) => (1280, 720),
-            s => s,
+        // Before the first frame its size is unknown: a 1280x720 frame is assumed.
+        let (scale, rows) = if acquiring {
+            self.tracker
+                .acquire_decode(self.last_size.0, self.last_size.1)
+        } else {
+            (1, None)
         };
-        if self.acquire_scale.0 != size {
-            self.acquire_scale = (size, self.tracker.acquire_scale(size.0, size.1));
-        }
-        src.set_scale_hint(if acquiring { self.acquire_scale.1 } else { 1 });
+        src.set_scale_hint(scale);
+        src.set_rows_hint(rows);
     }
 }
 

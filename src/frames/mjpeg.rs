@@ -27,6 +27,8 @@ pub struct MjpegDecoder {
 struct AtScale {
     /// The scale the next frame may be decoded at when no region is hinted (1: whole).
     scale: usize,
+    /// The rows of the next frame the reduced-scale copy needs (`None`: all).
+    rows: Option<(usize, usize)>,
     /// A recycled buffer for the reduced-scale copies.
     spare_copy: Option<Image>,
     /// The last reduced-scale frame's payload.
@@ -58,6 +60,7 @@ impl MjpegDecoder {
             #[cfg(feature = "turbojpeg")]
             at_scale: AtScale {
                 scale: 1,
+                rows: None,
                 spare_copy: None,
                 payload: Vec::new(),
                 full: empty_rgb(),
@@ -69,9 +72,9 @@ impl MjpegDecoder {
     pub fn describe(&self) -> &'static str {
         #[cfg(feature = "turbojpeg")]
         if self.turbo.is_some() {
-            return "libjpeg-turbo: TRACK decodes its window, ACQUIRE a DCT-scaled frame and its candidates' regions";
+            return "libjpeg-turbo: TRACK decodes its window, ACQUIRE a DCT-scaled frame (only its band's rows when searched in bands) and its candidates' regions";
         }
-        "zune-jpeg: whole frames"
+        "zune-jpeg: whole frames (every ACQUIRE band frame too)"
     }
 
     /// Decodes one payload: the image and the part of it that was decoded (`None` = all). After a
@@ -85,10 +88,11 @@ impl MjpegDecoder {
         if let Some(t) = self.turbo.as_mut() {
             let region = self.region.take();
             let a = &mut self.at_scale;
+            let rows = a.rows.take();
             if region.is_none() && a.scale > 1 {
                 let mut copy = a.spare_copy.take().unwrap_or_else(empty_rgb);
-                let (width, height) = t
-                    .decode_scaled(payload, a.scale, &mut copy)
+                let (width, height, rows) = t
+                    .decode_scaled_rows(payload, a.scale, rows, &mut copy)
                     .map_err(|e| e.to_string())?;
                 a.payload.clear();
                 a.payload.extend_from_slice(payload);
@@ -104,6 +108,7 @@ impl MjpegDecoder {
                     scale: a.scale,
                     width,
                     height,
+                    rows,
                 });
                 return Ok((copy, None));
             }
@@ -138,6 +143,16 @@ impl MjpegDecoder {
         }
         #[cfg(not(feature = "turbojpeg"))]
         let _ = scale;
+    }
+
+    /// See [`super::FrameSource::set_rows_hint`].
+    pub fn set_rows_hint(&mut self, rows: Option<(usize, usize)>) {
+        #[cfg(feature = "turbojpeg")]
+        {
+            self.at_scale.rows = rows.filter(|(y0, y1)| y0 < y1);
+        }
+        #[cfg(not(feature = "turbojpeg"))]
+        let _ = rows;
     }
 
     /// See [`super::FrameSource::recycle`].

@@ -235,6 +235,10 @@ impl FrameSource for MjpegFile {
         self.decoder.set_scale_hint(scale);
     }
 
+    fn set_rows_hint(&mut self, rows: Option<(usize, usize)>) {
+        self.decoder.set_rows_hint(rows);
+    }
+
     fn full_res(&mut self) -> Option<&mut dyn crate::vision::detect::FullRes> {
         self.decoder.full_res()
     }

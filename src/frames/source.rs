@@ -34,6 +34,10 @@ pub struct Scaled {
     pub width: usize,
     /// The frame's full height.
     pub height: usize,
+    /// The full-resolution rows the copy holds (first, one past the last): all of them, or the
+    /// rows hinted by [`FrameSource::set_rows_hint`] widened to whole rows of the copy. The copy's
+    /// other rows hold stale pixels.
+    pub rows: (usize, usize),
 }
 
 impl Frame {
@@ -104,6 +108,11 @@ pub trait FrameSource {
     /// can (MJPEG with libjpeg-turbo) then says so in [`Frame::scaled`] and decodes the frame's full
     /// resolution where asked through [`FrameSource::full_res`]; others ignore the hint.
     fn set_scale_hint(&mut self, _scale: usize) {}
+    /// With a scale hinted, only these rows of the next frame (full-resolution rows: first, one
+    /// past the last; `None`: all) are needed in its reduced-scale copy: a source that can decodes
+    /// just those ([`Scaled::rows`]), others ignore the hint. One frame's hint: it is cleared once
+    /// a frame has been decoded.
+    fn set_rows_hint(&mut self, _rows: Option<(usize, usize)>) {}
     /// The last frame at full resolution, decoded a region at a time, when it was decoded at a
     /// reduced scale ([`Frame::scaled`]); `None` otherwise.
     fn full_res(&mut self) -> Option<&mut dyn crate::vision::detect::FullRes> {

@@ -176,46 +176,94 @@ impl TurboDecoder {
         scale: usize,
         out: &mut Image,
     ) -> Result<(usize, usize), JpegError> {
+        self.decode_scaled_rows(data, scale, None, out)
+            .map(|(w, h, _)| (w, h))
+    }
+
+    /// [`TurboDecoder::decode_scaled`] of only the rows `rows` (full-resolution rows: first, one
+    /// past the last; `None`: all of them) into their place in `out`, which is sized as for the whole
+    /// frame; its other rows keep whatever they held. TurboJPEG's cropping region at the scale: the
+    /// rows above are entropy-decoded but not inverse-transformed, and decoding stops after the
+    /// last row, so the rows below are never read. Returns the full-resolution size and the
+    /// full-resolution rows the decoded rows of `out` cover (the band widened to whole rows of `out`).
+    ///
+    /// # Errors
+    /// [`JpegError`] for empty, truncated or corrupt data, or a scale TurboJPEG lacks.
+    pub fn decode_scaled_rows(
+        &mut self,
+        data: &[u8],
+        scale: usize,
+        rows: Option<(usize, usize)>,
+        out: &mut Image,
+    ) -> Result<(usize, usize, (usize, usize)), JpegError> {
         if ![1, 2, 4, 8].contains(&scale) {
             return Err(JpegError::Corrupt(format!("unsupported scale 1/{scale}")));
         }
         let (w, h, _) = self.header(data)?;
-        let factor = tj::tjscalingfactor {
-            num: 1,
-            denom: scale as i32,
-        };
-        // SAFETY: plain parameter calls on a live handle whose header was just parsed; the cropping
-        // region is cleared first, as a scaling factor may not change under one.
-        let ok = unsafe {
-            tj::tj3SetCroppingRegion(self.handle, UNCROPPED) == 0
-                && tj::tj3SetScalingFactor(self.handle, factor) == 0
-        };
-        if !ok {
-            return Err(self.error());
-        }
         let (sw, sh) = (w.div_ceil(scale), h.div_ceil(scale));
+        // No rows of this frame (a hint for frames of another size): all of them.
+        let (y0, y1) = rows.filter(|&(a, b)| a < b.min(h)).unwrap_or((0, h));
+        let (sy0, sy1) = (y0 / scale, y1.min(h).div_ceil(scale));
+        let crop = if (sy0, sy1) == (0, sh) {
+            UNCROPPED
+        } else {
+            tj::tjregion {
+                x: 0,
+                y: sy0 as i32,
+                w: 0,
+                h: (sy1 - sy0) as i32,
+            }
+        };
+        self.set_scale_and_crop(scale, crop)?;
         if out.width != sw || out.height != sh || out.format != PixelFormat::Rgb24 {
             out.width = sw;
             out.height = sh;
             out.format = PixelFormat::Rgb24;
             out.data.resize(sw * sh * 3, 0);
         }
-        // SAFETY: out.data holds sh rows of sw * 3 bytes (TJSCALED of the header's size), the pitch
-        // given; data outlives the call.
+        let pitch = sw * 3;
+        let Some(dst) = out.data.get_mut(sy0 * pitch..sy1 * pitch) else {
+            return Err(JpegError::Corrupt("output buffer too small".into()));
+        };
+        // SAFETY: `dst` holds sy1 - sy0 rows of sw * 3 bytes, exactly the rows the cropping region
+        // (full scaled width, rows sy0..sy1 of TJSCALED of the header's size) makes TurboJPEG
+        // write, at the pitch given; data outlives the call.
         let rc = unsafe {
             tj::tj3Decompress8(
                 self.handle,
                 data.as_ptr(),
                 data.len() as _,
-                out.data.as_mut_ptr(),
-                (sw * 3) as i32,
+                dst.as_mut_ptr(),
+                pitch as i32,
                 tj::TJPF_TJPF_RGB,
             )
         };
         if rc != 0 {
             return Err(self.error());
         }
-        Ok((w, h))
+        Ok((w, h, (sy0 * scale, (sy1 * scale).min(h))))
+    }
+
+    /// Sets the scaling factor 1/`scale`, then the cropping region (in scaled pixels), on the
+    /// handle whose header was just parsed.
+    fn set_scale_and_crop(&mut self, scale: usize, crop: tj::tjregion) -> Result<(), JpegError> {
+        let factor = tj::tjscalingfactor {
+            num: 1,
+            denom: scale as i32,
+        };
+        // SAFETY: plain parameter calls on a live handle whose header was just parsed; the cropping
+        // region is cleared first, as a scaling factor may not change under one, and set after the
+        // factor it is measured in.
+        let ok = unsafe {
+            tj::tj3SetCroppingRegion(self.handle, UNCROPPED) == 0
+                && tj::tj3SetScalingFactor(self.handle, factor) == 0
+                && tj::tj3SetCroppingRegion(self.handle, crop) == 0
+        };
+        if ok {
+            Ok(())
+        } else {
+            Err(self.error())
+        }
     }
 
     /// Decodes `region` of the JPEG (all of it when `None`) as RGB into `out`, which is resized to the
@@ -252,15 +300,6 @@ impl TurboDecoder {
             }
             _ => full,
         };
-        // SAFETY: plain parameter calls on a live handle; no cropping is set, so any factor is allowed.
-        let unscaled = unsafe {
-            tj::tj3SetCroppingRegion(self.handle, UNCROPPED) == 0
-                && tj::tj3SetScalingFactor(self.handle, tj::tjscalingfactor { num: 1, denom: 1 })
-                    == 0
-        };
-        if !unscaled {
-            return Err(self.error());
-        }
         let tjr = if crop == full {
             UNCROPPED
         } else {
@@ -271,10 +310,7 @@ impl TurboDecoder {
                 h: crop.h as i32,
             }
         };
-        // SAFETY: a plain parameter call on a live handle.
-        if unsafe { tj::tj3SetCroppingRegion(self.handle, tjr) } != 0 {
-            return Err(self.error());
-        }
+        self.set_scale_and_crop(1, tjr)?;
         if out.width != w || out.height != h || out.format != PixelFormat::Rgb24 {
             *out = Image {
                 width: w,
@@ -671,6 +707,80 @@ mod coefficient_tests {
                 assert!(mean <= 2.0, "1/{k}, restart {restart}: mean {mean:.3}");
             }
             assert!(c.copy_into(3, PixelFormat::Rgb24, &mut rgb(0, 0)).is_err());
+        }
+    }
+
+    /// A band of rows decoded at a scale is the whole scaled decode in those rows (within one
+    /// level), for 4:2:0 and 4:2:2 (the C920's MJPEG), with and without restart markers, bands
+    /// starting on and off the rows of MCUs; the other rows of the output are left alone.
+    #[test]
+    fn a_band_at_a_scale_is_the_whole_scaled_decode_in_its_rows() {
+        let mut d = TurboDecoder::new().unwrap();
+        for subsamp in [tj::TJSAMP_TJSAMP_420, tj::TJSAMP_TJSAMP_422] {
+            for restart in [0, 1] {
+                let jpeg = encode(subsamp, restart);
+                assert_eq!(has_dri(&jpeg), restart > 0);
+                for k in [2usize, 4, 8] {
+                    let mut whole = rgb(0, 0);
+                    d.decode_scaled(&jpeg, k, &mut whole).unwrap();
+                    for (y0, y1) in [(0, 100), (96, 250), (133, 301), (300, 480), (470, 480)] {
+                        let mut band = rgb(whole.width, whole.height);
+                        band.data.fill(7);
+                        let (w, h, (r0, r1)) = d
+                            .decode_scaled_rows(&jpeg, k, Some((y0, y1)), &mut band)
+                            .unwrap();
+                        assert_eq!((w, h), (720, 480));
+                        assert!(r0 <= y0 && r1 >= y1 && r0 % k == 0, "{r0}..{r1}");
+                        let rows = r0 / k..r1.div_ceil(k);
+                        let mut worst = 0;
+                        for y in 0..whole.height {
+                            for x in 0..whole.width {
+                                let (a, b) = (whole.rgb(x, y), band.rgb(x, y));
+                                if !rows.contains(&y) {
+                                    assert_eq!(b, [7, 7, 7], "({x}, {y}) outside {rows:?}");
+                                    continue;
+                                }
+                                for c in 0..3 {
+                                    worst = worst.max((a[c] as i32 - b[c] as i32).abs());
+                                }
+                            }
+                        }
+                        assert!(
+                            worst <= 1,
+                            "{subsamp} restart {restart} 1/{k} rows {y0}..{y1}: worst {worst}"
+                        );
+                    }
+                }
+            }
+        }
+        // Rows that are not in the frame: the whole frame.
+        let jpeg = encode(tj::TJSAMP_TJSAMP_420, 0);
+        for rows in [(10, 10), (500, 600)] {
+            let got = d.decode_scaled_rows(&jpeg, 2, Some(rows), &mut rgb(0, 0));
+            assert_eq!(got.unwrap(), (720, 480, (0, 480)));
+        }
+    }
+
+    /// Rows below a band are never read: a frame whose entropy-coded data is cut off below the
+    /// band (an end-of-image marker where the rest of the rows were) decodes the band cleanly,
+    /// while the whole frame is an error.
+    #[test]
+    fn a_band_never_reads_the_rows_below_it() {
+        let mut d = TurboDecoder::new().unwrap();
+        let jpeg = encode(tj::TJSAMP_TJSAMP_422, 0);
+        let mut cut = jpeg[..jpeg.len() * 3 / 5].to_vec();
+        cut.extend_from_slice(&[0xFF, 0xD9]);
+        let mut img = rgb(0, 0);
+        assert!(d.decode_scaled(&cut, 2, &mut img).is_err());
+        d.decode_scaled_rows(&cut, 2, Some((100, 160)), &mut img)
+            .unwrap();
+        let mut whole = rgb(0, 0);
+        d.decode_scaled(&jpeg, 2, &mut whole).unwrap();
+        for x in 0..whole.width {
+            for y in 50..80 {
+                let (a, b) = (whole.rgb(x, y), img.rgb(x, y));
+                assert!((0..3).all(|c| (a[c] as i32 - b[c] as i32).abs() <= 1), "({x}, {y})");
+            }
         }
     }
 

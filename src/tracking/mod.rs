@@ -134,6 +134,8 @@ pub struct Tracker {
     last_t_us: Option<i64>,
     /// The band the next banded ACQUIRE frame searches ([`Detector::acquire_band_into`]).
     band: usize,
+    /// Whether the last frame searched its band again, to confirm a weak candidate it had seen.
+    band_held: bool,
 }
 
 impl Tracker {
@@ -152,6 +154,7 @@ impl Tracker {
             searches: Vec::new(),
             last_t_us: None,
             band: 0,
+            band_held: false,
         }
     }
 
@@ -174,6 +177,30 @@ impl Tracker {
         self.track_p = 0.0;
         self.last_t_us = None;
         self.band = 0;
+        self.band_held = false;
+    }
+
+    /// Forgets the ball as a loss does, back to ACQUIRE, but keeps how far the sweep of the frame
+    /// has gone and the weak candidates waiting for confirmation (for measuring ACQUIRE frames).
+    pub fn restart_acquire(&mut self) {
+        self.filter.reset();
+        self.state = TrackState::Acquire;
+        self.misses = 0;
+        self.track_p = 0.0;
+    }
+
+    /// Frames ACQUIRE takes to sweep a `width` x `height` frame (1: searched whole every frame),
+    /// decoded at a DCT scale ([`Detector::acquire_sweep_into`]) or not
+    /// ([`Detector::acquire_band_into`]).
+    pub fn acquire_sweep_len(&mut self, width: usize, height: usize, scaled: bool) -> usize {
+        let mut searches = std::mem::take(&mut self.searches);
+        let n = if scaled {
+            self.det.acquire_sweep_into(width, height, 0, &mut searches)
+        } else {
+            self.det.acquire_band_into(width, height, 0, &mut searches)
+        };
+        self.searches = searches;
+        n
     }
 
     /// Whether the most likely candidate of a search, found in `state`, is reported as the ball.

@@ -2,7 +2,7 @@
 //! side of it.
 
 use super::{TrackResult, TrackState, Tracker};
-use crate::frames::{Frame, FrameSource};
+use crate::frames::{Frame, FrameSource, Scaled};
 use crate::vision::detect::{Detector, FullRes, Probe, Stage};
 use crate::vision::image::{Image, Rect};
 
@@ -17,9 +17,9 @@ impl Tracker {
     }
 
     /// Hints `src` for the frame after one of `width` x `height` (0 x 0: none yet, taken as
-    /// 1280 x 720): the tracker's region, or, in ACQUIRE with `allow_scale`, the scale its
-    /// whole-frame search can be decoded at. Reuses the tracker's search buffer: nothing is
-    /// allocated once it has grown.
+    /// 1280 x 720): the tracker's region, or, in ACQUIRE with `allow_scale`, the scale and the rows
+    /// its search of that frame can be decoded at ([`Tracker::acquire_decode`]). Reuses the
+    /// tracker's search buffer: nothing is allocated once it has grown.
     pub fn hint_source(
         &mut self,
         src: &mut dyn FrameSource,
@@ -28,19 +28,31 @@ impl Tracker {
     ) {
         let region = self.next_region(width, height);
         src.set_region_hint(region);
-        let mut scale = 1;
+        let (mut scale, mut rows) = (1, None);
         if allow_scale && region.is_none() && self.state() == TrackState::Acquire {
-            let (w, h) = if width == 0 || height == 0 {
-                (1280, 720)
-            } else {
-                (width, height)
-            };
-            let mut searches = std::mem::take(&mut self.searches);
-            self.det.acquire_searches_into(w, h, &mut searches);
-            scale = Detector::scale_for(&searches);
-            self.searches = searches;
+            (scale, rows) = self.acquire_decode(width, height);
         }
         src.set_scale_hint(scale);
+        src.set_rows_hint(rows);
+    }
+
+    /// How the next ACQUIRE frame of `width` x `height` (0 x 0: none yet, taken as 1280 x 720) can
+    /// be decoded when its search runs on a DCT-scaled copy: the scale, and the rows its search
+    /// reads (`None`: all of them), from the sweep's frame it will search
+    /// ([`Detector::acquire_sweep_into`]). Allocates nothing once the search buffer has grown.
+    pub fn acquire_decode(&mut self, width: usize, height: usize) -> (usize, Option<(usize, usize)>) {
+        let (w, h) = if width == 0 || height == 0 {
+            (1280, 720)
+        } else {
+            (width, height)
+        };
+        let mut searches = std::mem::take(&mut self.searches);
+        self.det.acquire_sweep_into(w, h, self.band, &mut searches);
+        let scale = Detector::scale_for(&searches);
+        let rows = rows_searched(&searches, Rect::full(w, h));
+        self.searches = searches;
+        let all = rows.y == 0 && rows.h == h;
+        (scale, (!all).then_some((rows.y, rows.y + rows.h)))
     }
 
     /// One frame of `src`: [`Tracker::process_scaled_at`] when it was decoded at a reduced scale,
@@ -53,20 +65,22 @@ impl Tracker {
     ) -> TrackResult {
         match (frame.scaled, src.full_res()) {
             (Some(s), Some(full)) => {
-                self.process_scaled_at(&frame.image, s.scale, full, frame.t_us, probe)
+                self.process_scaled_at(&frame.image, s, full, frame.t_us, probe)
             }
             _ => self.process_at(&frame.image, frame.valid, frame.t_us, probe),
         }
     }
 
-    /// [`Tracker::process_at`] for a frame decoded at 1/`scale` (`copy`), whose full resolution
-    /// `frame` decodes where asked. In ACQUIRE the whole-frame search runs on the copy and decodes
-    /// only its candidates' regions; in any other state the window needs the frame itself, which is
-    /// then decoded whole and processed as usual.
+    /// [`Tracker::process_at`] for a frame decoded at a reduced scale (`copy`, holding the rows
+    /// `scaled` says), whose full resolution `frame` decodes where asked. In ACQUIRE the sweep's
+    /// next frame of the whole-frame search ([`Detector::acquire_sweep_into`]) runs on the copy and
+    /// decodes only its candidates' regions; a frame that saw a weak candidate searches the same
+    /// band once more, to confirm it. In any other state the window needs the frame itself, which
+    /// is then decoded whole and processed as usual.
     pub fn process_scaled_at(
         &mut self,
         copy: &Image,
-        scale: usize,
+        scaled: Scaled,
         frame: &mut dyn FullRes,
         t_us: i64,
         probe: &mut dyn Probe,
@@ -82,16 +96,23 @@ impl Tracker {
         self.set_band(width, height);
         let mut searches = std::mem::take(&mut self.searches);
         self.det
-            .acquire_band_into(width, height, self.band, &mut searches);
-        self.band = self.band.wrapping_add(1);
+            .acquire_sweep_into(width, height, self.band, &mut searches);
+        // The copy holds only its decoded rows: a search is kept to them.
+        searches.iter_mut().for_each(|s| clip_rows(&mut s.rect, scaled.rows));
+        searches.retain(|s| s.rect.h > 0);
         // A frame whose regions cannot be decoded is a frame without a ball.
         let found = self
             .det
-            .detect_in_scaled(copy, scale, frame, &searches, probe)
+            .detect_in_scaled(copy, scaled.scale, frame, &searches, probe)
             .unwrap_or(None);
         self.searches = searches;
         let (found, range_consistent) = self.check_range(found, frame.full());
         let raw = self.judge(TrackState::Acquire, found);
+        let weak_seen = self.pending.iter().any(|p| p.age == 0);
+        self.band_held = weak_seen && !self.band_held;
+        if !self.band_held {
+            self.band = self.band.wrapping_add(1);
+        }
         probe.stage(Stage::Filter);
         let filtered = self.update(TrackState::Acquire, raw, dt);
         probe.end();
@@ -106,6 +127,14 @@ impl Tracker {
             range_consistent,
         }
     }
+}
+
+/// `rect` kept to the rows `y0..y1` (empty when it has none there).
+fn clip_rows(rect: &mut Rect, (y0, y1): (usize, usize)) {
+    let top = rect.y.max(y0);
+    let bottom = (rect.y + rect.h).min(y1).max(top);
+    rect.y = top;
+    rect.h = bottom - top;
 }
 
 /// The rows a frame's searches covered: the whole frame, or a band of it.

@@ -28,7 +28,184 @@ pub fn bands_for(cost_mi: f64, budget_mi: f32) -> usize {
     (cost_mi / budget_mi as f64).ceil().clamp(1.0, 16.0) as usize
 }
 
+/// Cortex-A8 instructions per pixel of a frame's rows down to the last one decoded, for the
+/// entropy (Huffman) decoding no crop or scale avoids: 12.83 M per 1280x720 frame of the bundled
+/// sample as MJPEG (`scripts/decode-cost.sh`, e3f418a).
+const ENTROPY_PER_FRAME_PIXEL: f64 = 13.9;
+
+/// Cortex-A8 instructions per pixel of a DCT-scaled copy (scaled inverse DCT, upsampling and colour
+/// conversion): 1.64 M for the 160x90 copy at 1/8 (14.47 M less the entropy decoding,
+/// `scripts/decode-cost.sh`, e3f418a); about 135 at 1/2.
+const SCALED_IDCT_PER_COPY_PIXEL: f64 = 125.0;
+
+/// Bands at most for one pass.
+const MAX_BANDS: usize = 16;
+
+/// The estimated cost, millions of Cortex-A8 instructions, of a frame decoded with libjpeg-turbo at
+/// a DCT scale ([`super::scaled`]) for these searches: the entropy decoding down to their last row,
+/// the scaled inverse DCT of their rows and the searches (the candidates' regions, decoded at full
+/// resolution when there are any, are not counted).
+pub fn scaled_frame_cost_mi(searches: &[Search], width: usize) -> f64 {
+    let scale = super::scaled::scale_for(searches).max(1);
+    let y0 = searches.iter().map(|s| s.rect.y).min().unwrap_or(0);
+    let y1 = searches.iter().map(|s| s.rect.y + s.rect.h).max().unwrap_or(0);
+    let copy_px = width.div_ceil(scale) * (y1.saturating_sub(y0)).div_ceil(scale);
+    let decode = ENTROPY_PER_FRAME_PIXEL * (width * y1) as f64
+        + SCALED_IDCT_PER_COPY_PIXEL * copy_px as f64;
+    decode / 1e6 + search_cost_mi(searches)
+}
+
+/// `search` (one pass of a whole-frame search) for the centres in rows `c0..c1`: the pass reaching
+/// 2.2 of its largest radius (and two steps) beyond them, its rows starting on its own grid.
+fn centre_band(search: &Search, height: usize, (c0, c1): (usize, usize)) -> Search {
+    let step = search.step.max(1);
+    let reach = (2.2 * search.r_max + 2.0 * step as f32).ceil() as usize;
+    let y0 = c0.saturating_sub(reach) / step * step;
+    let y1 = (c1.min(height) + reach).min(height);
+    Search {
+        rect: Rect {
+            x: search.rect.x,
+            y: y0,
+            w: search.rect.w,
+            h: y1 - y0,
+        },
+        ..*search
+    }
+}
+
+/// Band `b` of `n` equal bands of `search`: the centres in rows `b h / n .. (b + 1) h / n`.
+fn band_of(search: &Search, height: usize, b: usize, n: usize) -> Search {
+    let n = n.max(1);
+    centre_band(search, height, (b * height / n, (b + 1) * height / n))
+}
+
+/// The end of the band of centres that starts at row `c0`: as far down as the band's frame
+/// ([`scaled_frame_cost_mi`]) fits `budget_mi`, and at least `1 / MAX_BANDS` of the frame. A band
+/// lower down pays for the entropy decoding of every row above it, so the bands grow thinner
+/// towards the bottom.
+fn band_end(search: &Search, (width, height): (usize, usize), budget_mi: f64, c0: usize) -> usize {
+    let least = (c0 + height.div_ceil(MAX_BANDS).max(search.step)).min(height);
+    let fits = |c1: usize| scaled_frame_cost_mi(&[centre_band(search, height, (c0, c1))], width) <= budget_mi;
+    if !fits(least) {
+        return least;
+    }
+    let (mut lo, mut hi) = (least, height);
+    while lo < hi {
+        let mid = (lo + hi).div_ceil(2);
+        if fits(mid) {
+            lo = mid;
+        } else {
+            hi = mid - 1;
+        }
+    }
+    lo
+}
+
+/// The bands of centres of one pass ([`band_end`] from the top), `visit`ed in order as
+/// (index, first row, one past the last) until it returns true; returns how many there are.
+fn pass_bands(
+    search: &Search,
+    size: (usize, usize),
+    budget_mi: f64,
+    mut visit: impl FnMut(usize, (usize, usize)) -> bool,
+) -> usize {
+    let (mut c0, mut n) = (0, 0);
+    while c0 < size.1 {
+        let c1 = band_end(search, size, budget_mi, c0);
+        if visit(n, (c0, c1)) {
+            return n + 1;
+        }
+        n += 1;
+        c0 = c1;
+    }
+    n
+}
+
+/// How a whole-frame search is swept over consecutive frames decoded at a DCT scale: the passes
+/// from `coarse` on searched whole in one frame, then each finer pass in its own bands.
+struct Sweep {
+    coarse: usize,
+    /// Bands of each pass before `coarse`.
+    bands: [usize; 8],
+    /// The budget the frames are planned to.
+    budget_mi: f64,
+}
+
+impl Sweep {
+    /// A band reaching the bottom row pays for the entropy decoding of the whole frame, which no
+    /// crop avoids: where that floor leaves less than a third of `budget_mi` for the rest, the
+    /// plan raises the budget to the floor and that third.
+    fn plan(whole: &[Search], (width, height): (usize, usize), budget_mi: f64) -> Sweep {
+        let floor = ENTROPY_PER_FRAME_PIXEL * (width * height) as f64 / 1e6;
+        let budget_mi = budget_mi.max(floor + budget_mi / 3.0);
+        let mut coarse = whole.len().saturating_sub(1);
+        while coarse > 0 && scaled_frame_cost_mi(&whole[coarse - 1..], width) <= budget_mi {
+            coarse -= 1;
+        }
+        // More fine passes than the plan holds (settings far from the defaults) go to the coarse frame.
+        let coarse = coarse.min(8);
+        let mut bands = [1; 8];
+        for (i, s) in whole.iter().enumerate().take(coarse) {
+            bands[i] = pass_bands(s, (width, height), budget_mi, |_, _| false);
+        }
+        Sweep {
+            coarse,
+            bands,
+            budget_mi,
+        }
+    }
+
+    fn frames(&self) -> usize {
+        1 + self.bands[..self.coarse].iter().sum::<usize>()
+    }
+}
+
 impl Detector {
+    /// [`Detector::acquire_band_into`] for frames decoded at a DCT scale by libjpeg-turbo, where a
+    /// frame's cost is mostly its decoding ([`scaled_frame_cost_mi`]): when the whole-frame search
+    /// and its decoding exceed the budget, frame 0 of a sweep searches the coarsest passes whole
+    /// (as many as fit the budget, on a copy at the largest scale their steps allow), and each
+    /// following frame one finer pass in one band of rows, as many bands as that pass needs for
+    /// each to fit. `frame` is taken modulo the sweep's length, which is returned; every search
+    /// of a frame is at one scale ([`Detector::scale_for`]).
+    pub fn acquire_sweep_into(
+        &self,
+        width: usize,
+        height: usize,
+        frame: usize,
+        out: &mut Vec<Search>,
+    ) -> usize {
+        self.acquire_searches_into(width, height, out);
+        let budget = self.cfg.acquire_budget_mi as f64;
+        if !(budget.is_finite() && budget > 0.0) || scaled_frame_cost_mi(out, width) <= budget {
+            return 1;
+        }
+        let sweep = Sweep::plan(out, (width, height), budget);
+        let n = sweep.frames();
+        let mut f = frame % n;
+        if f == 0 {
+            out.drain(..sweep.coarse);
+            return n;
+        }
+        f -= 1;
+        for (i, &bands) in sweep.bands[..sweep.coarse].iter().enumerate() {
+            if f < bands {
+                let mut rows = (0, height);
+                pass_bands(&out[i], (width, height), sweep.budget_mi, |b, r| {
+                    rows = r;
+                    b == f
+                });
+                let pass = centre_band(&out[i], height, rows);
+                out.clear();
+                out.push(pass);
+                return n;
+            }
+            f -= bands;
+        }
+        n
+    }
+
+
     /// The whole-frame search ([`Detector::acquire_searches_into`]), or, when it exceeds the
     /// budget, band `band` (taken modulo the number of bands) of it: band b holds the centres in
     /// rows `b h / n .. (b + 1) h / n`, and each pass reaches 2.2 of its largest radius (and two
@@ -45,19 +222,8 @@ impl Detector {
         if n <= 1 {
             return 1;
         }
-        let b = band % n;
-        let (c0, c1) = (b * height / n, ((b + 1) * height / n).min(height));
         for s in out.iter_mut() {
-            let step = s.step.max(1);
-            let reach = (2.2 * s.r_max + 2.0 * step as f32).ceil() as usize;
-            let y0 = c0.saturating_sub(reach) / step * step;
-            let y1 = (c1 + reach).min(height);
-            s.rect = Rect {
-                x: 0,
-                y: y0,
-                w: width,
-                h: y1 - y0,
-            };
+            *s = band_of(s, height, band % n, n);
         }
         n
     }
@@ -114,5 +280,54 @@ mod tests {
             let cost = search_cost_mi(&out);
             assert!(cost <= 30.0 * 1.35, "band {b} of {n}: {cost} M");
         }
+    }
+
+    /// Every centre row of every pass of the whole-frame search is in some frame of the sweep, with
+    /// the pass's full reach around it; each frame is at one scale; every frame's estimate fits the
+    /// budget (at 1280x720), or the entropy decoding of the whole frame and a third of the budget
+    /// (at 1920x1080, where that floor alone is nearly the budget).
+    #[test]
+    fn a_sweep_covers_every_pass_and_row_and_its_frames_fit_the_budget() {
+        let d = detector(30.0);
+        for (w, h, limit) in [(1280, 720, 30.0), (1920, 1080, 28.9 + 10.0)] {
+            let mut whole = Vec::new();
+            d.acquire_searches_into(w, h, &mut whole);
+            assert!(scaled_frame_cost_mi(&whole, w) > 30.0);
+            let mut out = Vec::new();
+            let n = d.acquire_sweep_into(w, h, 0, &mut out);
+            assert!(n >= 2, "{w}x{h}: {n}");
+            let mut covered = vec![vec![false; h]; whole.len()];
+            for f in 0..n {
+                assert_eq!(d.acquire_sweep_into(w, h, f + n, &mut out), n);
+                assert!(!out.is_empty());
+                let cost = scaled_frame_cost_mi(&out, w);
+                eprintln!("{w}x{h} frame {f} of {n}: {cost:.1} M, {out:?}");
+                assert!(cost <= limit, "{w}x{h} frame {f}: {cost} M");
+                let scale = super::super::scaled::scale_for(&out);
+                assert!(scale >= 2, "{out:?}");
+                for s in &out {
+                    let i = whole
+                        .iter()
+                        .position(|p| (p.step, p.r_min, p.r_max) == (s.step, s.r_min, s.r_max))
+                        .expect("a pass of the whole search");
+                    let reach = (2.2 * s.r_max) as usize;
+                    let (y0, y1) = (s.rect.y, s.rect.y + s.rect.h);
+                    for (c, row) in covered[i].iter_mut().enumerate() {
+                        let top_ok = y0 == 0 || c >= y0 + reach;
+                        let bottom_ok = y1 == h || c + reach < y1;
+                        *row |= top_ok && bottom_ok;
+                    }
+                }
+            }
+            for (i, rows) in covered.iter().enumerate() {
+                let missed = rows.iter().filter(|c| !**c).count();
+                assert_eq!(missed, 0, "{w}x{h}: pass {i} misses {missed} rows");
+            }
+        }
+        // Within the budget, or without one, the frame is searched whole.
+        let mut out = Vec::new();
+        assert_eq!(detector(0.0).acquire_sweep_into(1920, 1080, 5, &mut out), 1);
+        assert_eq!(detector(400.0).acquire_sweep_into(1920, 1080, 5, &mut out), 1);
+        assert!(out.iter().all(|s| s.rect == Rect::full(1920, 1080)));
     }
 }
