@@ -226,9 +226,12 @@ fn run_pass(
             .scaled
             .map_or((frame.image.width, frame.image.height), |s| (s.width, s.height));
         out.size = format!("{w}x{h}");
-        out.sweep = session
-            .tracker
-            .acquire_sweep_len(w, h, frame.scaled.is_some());
+        // The sweep of the frames decoded at a scale when there are any (ACQUIRE's MJPEG frames).
+        if frame.scaled.is_some() || out.paths[0] == 0 {
+            out.sweep = session
+                .tracker
+                .acquire_sweep_len(w, h, frame.scaled.is_some());
+        }
         let get = |s: Stage| timer.totals.get(&s).copied().unwrap_or(0.0);
         let vals = [
             decode_us + get(Stage::Decode),

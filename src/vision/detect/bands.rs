@@ -285,11 +285,12 @@ mod tests {
     /// Every centre row of every pass of the whole-frame search is in some frame of the sweep, with
     /// the pass's full reach around it; each frame is at one scale; every frame's estimate fits the
     /// budget (at 1280x720), or the entropy decoding of the whole frame and a third of the budget
-    /// (at 1920x1080, where that floor alone is nearly the budget).
+    /// (at 1920x1080, where that floor alone is nearly the budget), within the tenth the thinnest
+    /// bands allowed may take over it.
     #[test]
     fn a_sweep_covers_every_pass_and_row_and_its_frames_fit_the_budget() {
         let d = detector(30.0);
-        for (w, h, limit) in [(1280, 720, 30.0), (1920, 1080, 28.9 + 10.0)] {
+        for (w, h, limit) in [(1280, 720, 30.0), (1920, 1080, 1.1 * (28.9 + 10.0))] {
             let mut whole = Vec::new();
             d.acquire_searches_into(w, h, &mut whole);
             assert!(scaled_frame_cost_mi(&whole, w) > 30.0);
