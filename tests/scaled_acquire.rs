@@ -80,54 +80,53 @@ fn the_scaled_search_finds_the_ball_the_whole_decode_finds() {
 }
 
 /// ACQUIRE in bands (a budget the 720x480 sample's whole-frame search and decode exceed): each
-/// frame decodes only its band's rows at the scale, and from any start the tracker reports the
-/// ball within one sweep (and a frame to confirm a weak find) where the whole search finds it,
-/// at the same place.
+/// frame decodes only its band's rows at the scale, and with every frame searched in ACQUIRE (the
+/// tracker forgets the ball after each frame, its sweep goes on) the ball is reported in every
+/// sweep, never more than a sweep and a frame apart, where the whole search finds it.
 #[test]
 fn a_banded_sweep_finds_the_ball_the_whole_search_finds_within_a_sweep() {
-    let det = |budget: f32| {
-        let cfg = DetectorConfig {
-            acquire_budget_mi: budget,
-            ..DetectorConfig::default()
-        };
-        Tracker::new(
-            Detector::new(cfg, Classifier::bundled()),
-            TrackerConfig::default(),
-        )
+    let cfg = DetectorConfig {
+        acquire_budget_mi: 12.0,
+        ..DetectorConfig::default()
     };
-    let sweep = det(12.0).acquire_sweep_len(720, 480, true);
+    let mut a = Tracker::new(
+        Detector::new(cfg, Classifier::bundled()),
+        TrackerConfig::default(),
+    );
+    let sweep = a.acquire_sweep_len(720, 480, true);
     assert!(sweep >= 3, "the budget makes a sweep of {sweep} frames");
-    let mut banded_frames = 0;
-    for start in [0usize, 9, 17, 26, 33] {
-        let mut src = MjpegFile::from_bytes(stream(), DecodeOptions::default());
-        let mut whole = MjpegFile::from_bytes(stream(), DecodeOptions::default());
-        for _ in 0..start {
-            src.next_frame();
-            whole.next_frame();
-        }
-        let (mut a, mut b) = (det(12.0), tracker());
-        let mut found = None;
-        for k in 0..sweep + 2 {
-            a.hint_source(&mut src, (720, 480), true);
-            let (Some(fa), Some(fb)) = (src.next_frame(), whole.next_frame()) else {
-                break;
-            };
-            let (fa, fb) = (fa.unwrap(), fb.unwrap());
-            let s = fa.scaled.expect("an ACQUIRE frame decodes at a scale");
-            banded_frames += (s.rows != (0, 480)) as usize;
-            let ra = a.process_frame(&fa, &mut src, &mut NoProbe);
-            b.reset();
-            let rb = b.process_at(&fb.image, None, fb.t_us, &mut NoProbe);
-            if let Some(ca) = ra.raw {
-                let cb = rb.best.expect("the whole search finds a ball there too");
-                let d = (ca.x - cb.x).hypot(ca.y - cb.y);
-                assert!(d <= (cb.r / 2.0).max(3.0), "start {start}, frame {k}: {ca:?} vs {cb:?}");
-                found = Some(k);
-                break;
-            }
-        }
-        let k = found.unwrap_or_else(|| panic!("start {start}: no ball in {} frames", sweep + 2));
-        eprintln!("start {start}: found after {} frame(s) of a {sweep}-frame sweep", k + 1);
+    let mut src = MjpegFile::from_bytes(stream(), DecodeOptions::default());
+    let mut whole = MjpegFile::from_bytes(stream(), DecodeOptions::default());
+    let mut b = tracker();
+    let (mut banded, mut found_in_band, mut last_find, mut worst_gap) = (0, 0, None, 0);
+    for k in 0usize.. {
+        a.hint_source(&mut src, (720, 480), true);
+        let (Some(fa), Some(fb)) = (src.next_frame(), whole.next_frame()) else {
+            break;
+        };
+        let (fa, fb) = (fa.unwrap(), fb.unwrap());
+        let s = fa.scaled.expect("an ACQUIRE frame decodes at a scale");
+        let in_band = s.rows != (0, 480);
+        banded += in_band as usize;
+        let ra = a.process_frame(&fa, &mut src, &mut NoProbe);
+        a.restart_acquire();
+        let Some(ca) = ra.raw else { continue };
+        b.reset();
+        let cb = b
+            .process_at(&fb.image, None, fb.t_us, &mut NoProbe)
+            .best
+            .expect("the whole search finds a ball there too");
+        let d = (ca.x - cb.x).hypot(ca.y - cb.y);
+        assert!(d <= (cb.r / 2.0).max(3.0), "frame {k}: {ca:?} vs {cb:?}");
+        found_in_band += in_band as usize;
+        worst_gap = worst_gap.max(k - last_find.map_or(0, |l: usize| l + 1));
+        last_find = Some(k);
     }
-    assert!(banded_frames > 0, "no frame was decoded in a band");
+    eprintln!("{sweep}-frame sweep: {banded} band frames, the ball reported in {found_in_band} of them, at most {worst_gap} frames without it");
+    assert!(banded >= 20, "only {banded} frames were decoded in a band");
+    assert!(
+        found_in_band > 0,
+        "the ball was found only in whole-width coarse frames"
+    );
+    assert!(worst_gap <= sweep, "{worst_gap} frames without the ball");
 }

@@ -199,39 +199,28 @@ fn run_pass(
         if args.acquire_sweep {
             session.tracker.restart_acquire();
         }
-        if pass == 0 && res.raw.is_some() && out.first_found.is_none() {
-            out.first_found = Some(i);
-        }
         let state = if args.input.stills {
             "still"
         } else {
             res.state.name()
         };
-        if stages_roi {
-            out.map.push(format!("{pass},{i},{state},decode"));
-            let labels = timer.labels.iter();
-            out.map
-                .extend(labels.map(|l| format!("{pass},{i},{state},{l}")));
-        } else {
-            out.map.push(format!("{pass},{i},{state},frame"));
-        }
+        map_regions(
+            &mut out.map,
+            (pass, i, state),
+            stages_roi.then_some(&timer.labels),
+        );
         if out.values.len() <= i {
             out.values
                 .push(vec![Vec::with_capacity(repeat); STAGES.len()]);
             out.states.push(res.state);
         }
         out.states[i] = res.state;
-        out.paths[decode_path(&frame)] += 1;
-        let (w, h) = frame
-            .scaled
-            .map_or((frame.image.width, frame.image.height), |s| (s.width, s.height));
-        out.size = format!("{w}x{h}");
-        // The sweep of the frames decoded at a scale when there are any (ACQUIRE's MJPEG frames).
-        if frame.scaled.is_some() || out.paths[0] == 0 {
-            out.sweep = session
-                .tracker
-                .acquire_sweep_len(w, h, frame.scaled.is_some());
-        }
+        note_frame(
+            out,
+            session,
+            &frame,
+            (pass == 0 && res.raw.is_some()).then_some(i),
+        );
         let get = |s: Stage| timer.totals.get(&s).copied().unwrap_or(0.0);
         let vals = [
             decode_us + get(Stage::Decode),
@@ -250,6 +239,45 @@ fn run_pass(
         i += 1;
     }
     Ok(())
+}
+
+/// One line per counter region of frame `i` of `pass` in `state`: the frame's, or, with the stages'
+/// `labels`, its decoding's and then one per stage.
+fn map_regions(
+    map: &mut Vec<String>,
+    (pass, i, state): (usize, usize, &str),
+    labels: Option<&Vec<&str>>,
+) {
+    let Some(labels) = labels else {
+        map.push(format!("{pass},{i},{state},frame"));
+        return;
+    };
+    map.push(format!("{pass},{i},{state},decode"));
+    map.extend(labels.iter().map(|l| format!("{pass},{i},{state},{l}")));
+}
+
+/// Counts how `frame` was decoded and notes its size, the sweep ACQUIRE makes of frames like it
+/// and, when it is the first to report the ball (`found`), its index.
+fn note_frame(
+    out: &mut Samples,
+    session: &mut Session,
+    frame: &balltrack::frames::Frame,
+    found: Option<usize>,
+) {
+    out.first_found = out.first_found.or(found);
+    out.paths[decode_path(frame)] += 1;
+    let (w, h) = frame
+        .scaled
+        .map_or((frame.image.width, frame.image.height), |s| {
+            (s.width, s.height)
+        });
+    out.size = format!("{w}x{h}");
+    // The sweep of the frames decoded at a scale when there are any (ACQUIRE's MJPEG frames).
+    if frame.scaled.is_some() || out.paths[0] == 0 {
+        out.sweep = session
+            .tracker
+            .acquire_sweep_len(w, h, frame.scaled.is_some());
+    }
 }
 
 /// How a frame was decoded: 0 at a reduced scale, 1 as a window, 2 whole.
@@ -342,7 +370,9 @@ fn report(args: &BenchArgs, repeat: usize, s: &Samples) {
             "decoder: {}; frames decoded at a reduced scale {scaled}, as a window {window}, whole {whole}",
             s.decoder
         );
-        let found = s.first_found.map_or("never".into(), |f| format!("at frame {f}"));
+        let found = s
+            .first_found
+            .map_or("never".into(), |f| format!("at frame {f}"));
         println!(
             "ACQUIRE sweeps a frame in {} frame(s); the ball was first reported {found}",
             s.sweep

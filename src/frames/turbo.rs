@@ -779,7 +779,10 @@ mod coefficient_tests {
         for x in 0..whole.width {
             for y in 50..80 {
                 let (a, b) = (whole.rgb(x, y), img.rgb(x, y));
-                assert!((0..3).all(|c| (a[c] as i32 - b[c] as i32).abs() <= 1), "({x}, {y})");
+                assert!(
+                    (0..3).all(|c| (a[c] as i32 - b[c] as i32).abs() <= 1),
+                    "({x}, {y})"
+                );
             }
         }
     }

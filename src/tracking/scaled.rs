@@ -40,7 +40,11 @@ impl Tracker {
     /// be decoded when its search runs on a DCT-scaled copy: the scale, and the rows its search
     /// reads (`None`: all of them), from the sweep's frame it will search
     /// ([`Detector::acquire_sweep_into`]). Allocates nothing once the search buffer has grown.
-    pub fn acquire_decode(&mut self, width: usize, height: usize) -> (usize, Option<(usize, usize)>) {
+    pub fn acquire_decode(
+        &mut self,
+        width: usize,
+        height: usize,
+    ) -> (usize, Option<(usize, usize)>) {
         let (w, h) = if width == 0 || height == 0 {
             (1280, 720)
         } else {
@@ -98,7 +102,9 @@ impl Tracker {
         self.det
             .acquire_sweep_into(width, height, self.band, &mut searches);
         // The copy holds only its decoded rows: a search is kept to them.
-        searches.iter_mut().for_each(|s| clip_rows(&mut s.rect, scaled.rows));
+        searches
+            .iter_mut()
+            .for_each(|s| clip_rows(&mut s.rect, scaled.rows));
         searches.retain(|s| s.rect.h > 0);
         // A frame whose regions cannot be decoded is a frame without a ball.
         let found = self
