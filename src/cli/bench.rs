@@ -34,6 +34,11 @@ pub struct BenchArgs {
     /// Write one line per region (`pass,frame,state,stage`), in order, for matching the counter's log.
     #[arg(long)]
     pub roi_map: Option<PathBuf>,
+    /// Every frame in ACQUIRE, as after a loss: the tracker forgets the ball after each frame but not
+    /// how far its sweep of the frame has gone, so with `[detector] acquire_budget_mi` in force the
+    /// frames go through the sweep's bands in turn (unlike --stills, which searches each frame whole).
+    #[arg(long, conflicts_with = "stills")]
+    pub acquire_sweep: bool,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -94,6 +99,10 @@ struct Samples {
     decoder: &'static str,
     /// Frames decoded at a reduced scale (ACQUIRE), as a window (TRACK) and whole, last pass.
     paths: [usize; 3],
+    /// The first frame of the first pass that reported the ball.
+    first_found: Option<usize>,
+    /// Frames ACQUIRE takes to sweep a whole frame of this size (1: searched whole every frame).
+    sweep: usize,
 }
 
 pub fn bench(args: &BenchArgs) -> Result<ExitCode> {
@@ -106,6 +115,8 @@ pub fn bench(args: &BenchArgs) -> Result<ExitCode> {
         map: Vec::new(),
         decoder: "none",
         paths: [0; 3],
+        first_found: None,
+        sweep: 1,
     };
     // Compile the colour tables for the input's pixel format before anything is timed or counted.
     if let Some(Ok(first)) = open_source(&args.input)?.next_frame() {
@@ -185,27 +196,31 @@ fn run_pass(
         if !stages_roi {
             roi::stop();
         }
+        if args.acquire_sweep {
+            session.tracker.restart_acquire();
+        }
         let state = if args.input.stills {
             "still"
         } else {
             res.state.name()
         };
-        if stages_roi {
-            out.map.push(format!("{pass},{i},{state},decode"));
-            let labels = timer.labels.iter();
-            out.map
-                .extend(labels.map(|l| format!("{pass},{i},{state},{l}")));
-        } else {
-            out.map.push(format!("{pass},{i},{state},frame"));
-        }
+        map_regions(
+            &mut out.map,
+            (pass, i, state),
+            stages_roi.then_some(&timer.labels),
+        );
         if out.values.len() <= i {
             out.values
                 .push(vec![Vec::with_capacity(repeat); STAGES.len()]);
             out.states.push(res.state);
         }
         out.states[i] = res.state;
-        out.paths[decode_path(&frame)] += 1;
-        out.size = format!("{}x{}", frame.image.width, frame.image.height);
+        note_frame(
+            out,
+            session,
+            &frame,
+            (pass == 0 && res.raw.is_some()).then_some(i),
+        );
         let get = |s: Stage| timer.totals.get(&s).copied().unwrap_or(0.0);
         let vals = [
             decode_us + get(Stage::Decode),
@@ -224,6 +239,45 @@ fn run_pass(
         i += 1;
     }
     Ok(())
+}
+
+/// One line per counter region of frame `i` of `pass` in `state`: the frame's, or, with the stages'
+/// `labels`, its decoding's and then one per stage.
+fn map_regions(
+    map: &mut Vec<String>,
+    (pass, i, state): (usize, usize, &str),
+    labels: Option<&Vec<&str>>,
+) {
+    let Some(labels) = labels else {
+        map.push(format!("{pass},{i},{state},frame"));
+        return;
+    };
+    map.push(format!("{pass},{i},{state},decode"));
+    map.extend(labels.iter().map(|l| format!("{pass},{i},{state},{l}")));
+}
+
+/// Counts how `frame` was decoded and notes its size, the sweep ACQUIRE makes of frames like it
+/// and, when it is the first to report the ball (`found`), its index.
+fn note_frame(
+    out: &mut Samples,
+    session: &mut Session,
+    frame: &balltrack::frames::Frame,
+    found: Option<usize>,
+) {
+    out.first_found = out.first_found.or(found);
+    out.paths[decode_path(frame)] += 1;
+    let (w, h) = frame
+        .scaled
+        .map_or((frame.image.width, frame.image.height), |s| {
+            (s.width, s.height)
+        });
+    out.size = format!("{w}x{h}");
+    // The sweep of the frames decoded at a scale when there are any (ACQUIRE's MJPEG frames).
+    if frame.scaled.is_some() || out.paths[0] == 0 {
+        out.sweep = session
+            .tracker
+            .acquire_sweep_len(w, h, frame.scaled.is_some());
+    }
 }
 
 /// How a frame was decoded: 0 at a reduced scale, 1 as a window, 2 whole.
@@ -305,6 +359,7 @@ fn report(args: &BenchArgs, repeat: usize, s: &Samples) {
         "frames": n, "size": size, "repeat": repeat, "all": summarise(&per_frame, &all), "states": by_state,
         "peak_heap_bytes": crate::peak_heap_bytes(), "decoder": s.decoder,
         "frames_decoded": {"scaled": s.paths[0], "window": s.paths[1], "whole": s.paths[2]},
+        "acquire_sweep_frames": s.sweep, "first_found_frame": s.first_found,
     });
     if args.json {
         println!("{report}");
@@ -314,6 +369,13 @@ fn report(args: &BenchArgs, repeat: usize, s: &Samples) {
         println!(
             "decoder: {}; frames decoded at a reduced scale {scaled}, as a window {window}, whole {whole}",
             s.decoder
+        );
+        let found = s
+            .first_found
+            .map_or("never".into(), |f| format!("at frame {f}"));
+        println!(
+            "ACQUIRE sweeps a frame in {} frame(s); the ball was first reported {found}",
+            s.sweep
         );
         print_table("all frames", &report["all"]);
         for (k, v) in by_state.iter() {
