@@ -17,8 +17,10 @@
 //! (1/30 s) before each step, shared by the loop and the device.
 //! Prints one letter per bracket (`F` a frame, `-` anything else) and, on stderr, what went out.
 
-use balltrack::config::{Config, LaserMode};
-use balltrack::flight::{Flight, PanTilt, Parts, Step};
+mod support;
+
+use balltrack::config::Config;
+use balltrack::flight::{Flight, Step};
 use balltrack::frames::DecodeOptions;
 use balltrack::icount as roi;
 use gimbal::clock::{ManualClock, ManualTime, Timestamp};
@@ -28,10 +30,8 @@ use gimbal::mavlink::dialect::{
 use gimbal::mavlink::frame::{encode_into, FrameDecoder};
 use gimbal::mavlink::{Link, MavHeader, Mavlink, MavlinkConfig};
 use gimbal::pwm::MockPwm;
-use gimbal::servo::Servo;
 use std::io;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::AtomicBool;
 use std::sync::mpsc::{channel, Receiver, Sender};
 use std::sync::{Arc, Mutex};
 
@@ -183,36 +183,14 @@ fn device(clock: ManualClock, cfg: &MavlinkConfig) -> (Mavlink, Autopilot) {
 
 fn flight(run_dir: PathBuf, clock: ManualClock) -> (Flight<MockPwm, ManualClock>, Config) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let mut cfg = Config::default();
-    cfg.camera.realtime = false;
-    cfg.camera.loops = 1;
-    cfg.laser.mode = LaserMode::Off;
-    cfg.pwm.watchdog_ms = 0;
-    cfg.sync.enabled = false;
-    cfg.detector.light_correction = false;
+    let mut cfg = support::desk_config();
     cfg.mavlink.port = "lockstep".into();
-    let model = root.join("firmware/models/svm2015.json");
     let source = balltrack::frames::open(
         &root.join("tests/data/sunny_sample"),
         DecodeOptions::default(),
     )
     .expect("the bundled sample");
-    let parts = Parts {
-        source,
-        reopen: Box::new(|| Err("one pass".into())),
-        servos: PanTilt {
-            pan: Servo::new(MockPwm::default(), cfg.pan_servo.clone()).unwrap(),
-            tilt: Servo::new(MockPwm::default(), cfg.tilt_servo.clone()).unwrap(),
-        },
-        watchdog_outputs: None,
-        laser: None::<gimbal::rangefinder::Ut390b<std::io::Cursor<Vec<u8>>>>,
-        classifier: balltrack::config::load_classifier(Some(&model), None).unwrap(),
-        verifier: balltrack::vision::verifier::Verifier::bundled(),
-        clock,
-        stop: Arc::new(AtomicBool::new(false)),
-        run_dir,
-        heap_bytes: || 0,
-    };
+    let parts = support::desk_parts(&cfg, source, clock, run_dir);
     (Flight::new(parts, &cfg).unwrap(), cfg)
 }
 

@@ -12,8 +12,10 @@
 //! A camera never ends, so it stops after FRAMES frames. Prints one letter per bracket, in order (`F` a frame, `-` anything else), for matching the counter's
 //! log.
 
-use balltrack::config::{Config, LaserMode};
-use balltrack::flight::{Flight, PanTilt, Parts, SourceOpener, Step};
+mod support;
+
+use balltrack::config::Config;
+use balltrack::flight::{Flight, Step};
 use balltrack::icount as roi;
 use balltrack::live::{CameraSource, ReplayOpener};
 use balltrack::view::snapshot::{jpeg_into, Jpeg};
@@ -22,47 +24,25 @@ use balltrack::view::Publisher;
 use gimbal::camera::Capture;
 use gimbal::clock::{ManualClock, MonotonicClock};
 use gimbal::pwm::MockPwm;
-use gimbal::servo::Servo;
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
+use std::sync::atomic::Ordering;
 use std::time::Duration;
 
 /// A page asks for a snapshot every this many frames (250 ms polling at 30 fps, rounded up).
 const VIEWER_EVERY: u64 = 7;
 
 fn flight(dir: PathBuf, run_dir: PathBuf) -> (Flight<MockPwm, ManualClock>, Config) {
-    let mut cfg = Config::default();
-    cfg.camera.realtime = false;
-    cfg.camera.loops = 1;
-    cfg.laser.mode = LaserMode::Off;
-    cfg.pwm.watchdog_ms = 0;
-    cfg.sync.enabled = false;
-    // The counts are of all threads: the colour-table thread is left with nothing to do (the 2015
-    // model alone, no light correction), so only the loop and its logger run during a step.
-    cfg.detector.light_correction = false;
-    let model =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("firmware/models/svm2015.json");
+    let cfg = support::desk_config();
     let clock = MonotonicClock::default();
     let mode = ReplayOpener::mode_of(&dir).expect("a recording (balltrack convert)");
     let opener = ReplayOpener::new(dir, clock.clone());
     let cap = Capture::open(opener, mode, Duration::from_millis(500), 4).expect("replay");
-    let parts = Parts {
-        source: Box::new(CameraSource::new(cap, clock)),
-        reopen: Box::new(|| Err("one pass".into())) as SourceOpener,
-        servos: PanTilt {
-            pan: Servo::new(MockPwm::default(), cfg.pan_servo.clone()).unwrap(),
-            tilt: Servo::new(MockPwm::default(), cfg.tilt_servo.clone()).unwrap(),
-        },
-        watchdog_outputs: None,
-        laser: None::<gimbal::rangefinder::Ut390b<std::io::Cursor<Vec<u8>>>>,
-        classifier: balltrack::config::load_classifier(Some(&model), None).unwrap(),
-        verifier: balltrack::vision::verifier::Verifier::bundled(),
-        clock: ManualClock::new().0,
-        stop: Arc::new(AtomicBool::new(false)),
+    let parts = support::desk_parts(
+        &cfg,
+        Box::new(CameraSource::new(cap, clock)),
+        ManualClock::new().0,
         run_dir,
-        heap_bytes: || 0,
-    };
+    );
     (Flight::new(parts, &cfg).unwrap(), cfg)
 }
 

@@ -301,7 +301,7 @@ mod sweep {
 
     /// The gain grid behind the defaults: prints settling time, overshoot and on-target fraction.
     #[test]
-    #[ignore]
+    #[ignore = "a tuning aid, not a check: prints the gain grid (run with --ignored --nocapture)"]
     fn grid() {
         for jerk in [50.0, 100.0, 200.0, 400.0, 800.0, 1600.0, 3200.0] {
             for noise in [0.01, 0.03, 0.1] {
