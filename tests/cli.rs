@@ -38,6 +38,15 @@ fn track_writes_one_row_per_frame_with_the_documented_header() {
         rows[10]
     );
     assert_eq!(std::fs::read_dir(&ov).unwrap().count(), 41);
+    // A user who ran the quick start is told where its outputs went.
+    assert!(
+        err.contains(&format!("the CSV is {}", csv.display())),
+        "{err}"
+    );
+    assert!(
+        err.contains(&format!("the overlays are in {}/", ov.display())),
+        "{err}"
+    );
 }
 
 #[test]

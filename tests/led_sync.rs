@@ -98,6 +98,14 @@ fn the_on_time_lies_within_three_sigma_over_varied_rates_and_exposures() {
     check_calibrated(&errors(&bg, 40, 1));
 }
 
+#[cfg_attr(
+    target_arch = "arm",
+    ignore = "renders dozens of synthetic start-ups: minutes under qemu-arm; the sync maths is the same natively"
+)]
+#[cfg_attr(
+    shared_data_missing,
+    ignore = "needs ../shared/data beside the checkout (not found when built)"
+)]
 #[test]
 fn the_on_time_lies_within_three_sigma_on_the_shared_stills() {
     let Some(shared) = common::shared_data() else {
@@ -152,6 +160,14 @@ fn auto_with_walkers(
     tally
 }
 
+#[cfg_attr(
+    target_arch = "arm",
+    ignore = "renders dozens of synthetic start-ups: minutes under qemu-arm; the sync maths is the same natively"
+)]
+#[cfg_attr(
+    shared_data_missing,
+    ignore = "needs ../shared/data beside the checkout (not found when built)"
+)]
 #[test]
 fn auto_search_with_people_walking_finds_the_led_or_says_not_found_never_wrong() {
     let Some(shared) = common::shared_data() else {
@@ -165,6 +181,10 @@ fn auto_search_with_people_walking_finds_the_led_or_says_not_found_never_wrong()
     assert!(right * 4 >= 24 * 3, "right {right}, not found {none}");
 }
 
+#[cfg_attr(
+    target_arch = "arm",
+    ignore = "renders dozens of synthetic start-ups: minutes under qemu-arm; the sync maths is the same natively"
+)]
 #[test]
 fn auto_search_on_the_bundled_sample_with_a_walker_is_never_wrong() {
     let bgs = sample_backgrounds(FRAMES);

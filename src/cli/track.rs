@@ -87,6 +87,12 @@ pub fn track(args: &TrackArgs) -> Result<ExitCode> {
         "balltrack: {} frames, {} with the ball, {} skipped{missing}",
         stats.frames, stats.detected, stats.skipped
     );
+    if let Some(path) = &args.output {
+        eprintln!("balltrack: the CSV is {}", path.display());
+    }
+    if let Some(dir) = &args.overlay {
+        eprintln!("balltrack: the overlays are in {}/", dir.display());
+    }
     if stats.frames > 0 && stats.skipped == stats.frames {
         // Like `bench`: a run that decoded nothing tracked nothing, whatever the CSV says.
         eprintln!(
