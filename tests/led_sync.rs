@@ -99,12 +99,8 @@ fn the_on_time_lies_within_three_sigma_over_varied_rates_and_exposures() {
 }
 
 #[cfg_attr(
-    target_arch = "arm",
-    ignore = "renders dozens of synthetic start-ups: minutes under qemu-arm; the sync maths is the same natively"
-)]
-#[cfg_attr(
-    shared_data_missing,
-    ignore = "needs ../shared/data beside the checkout (not found when built)"
+    any(target_arch = "arm", shared_data_missing),
+    ignore = "needs ../shared/data beside the checkout, and not run under qemu-arm (dozens of rendered start-ups)"
 )]
 #[test]
 fn the_on_time_lies_within_three_sigma_on_the_shared_stills() {
@@ -161,12 +157,8 @@ fn auto_with_walkers(
 }
 
 #[cfg_attr(
-    target_arch = "arm",
-    ignore = "renders dozens of synthetic start-ups: minutes under qemu-arm; the sync maths is the same natively"
-)]
-#[cfg_attr(
-    shared_data_missing,
-    ignore = "needs ../shared/data beside the checkout (not found when built)"
+    any(target_arch = "arm", shared_data_missing),
+    ignore = "needs ../shared/data beside the checkout, and not run under qemu-arm (dozens of rendered start-ups)"
 )]
 #[test]
 fn auto_search_with_people_walking_finds_the_led_or_says_not_found_never_wrong() {
