@@ -280,6 +280,8 @@ struct Scratch {
     kept: Vec<scaled::KeptPass>,
     /// The regions it decodes at full resolution.
     regions: Vec<Rect>,
+    /// Those regions merged, while they are chosen within the frame's budget.
+    merged: Vec<Rect>,
     /// Its fits ranked on the reduced-scale copy.
     picks: Vec<scaled::Pick>,
 }

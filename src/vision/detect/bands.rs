@@ -33,13 +33,50 @@ pub fn bands_for(cost_mi: f64, budget_mi: f32) -> usize {
 /// sample as MJPEG (`scripts/decode-cost.sh`, e3f418a).
 const ENTROPY_PER_FRAME_PIXEL: f64 = 13.9;
 
-/// Cortex-A8 instructions per pixel of a DCT-scaled copy (scaled inverse DCT, upsampling and colour
-/// conversion): 1.64 M for the 160x90 copy at 1/8 (14.47 M less the entropy decoding,
-/// `scripts/decode-cost.sh`, e3f418a); about 135 at 1/2.
-const SCALED_IDCT_PER_COPY_PIXEL: f64 = 125.0;
+/// Cortex-A8 instructions per pixel of a DCT-scaled copy at 1/`scale` (scaled inverse DCT,
+/// upsampling and colour conversion), the decode stage less its entropy decoding, medians of the
+/// 1280x720 sample's ACQUIRE frames (`scripts/arm-icount.sh --format mjpeg --size 1280x720`): the
+/// whole frame at 1/8, 15.1 M; at 1/4, 26.1 M; rows 0-294 at 1/2, 17.1 M. A 1/4 copy pays a reduced
+/// inverse DCT per block for a quarter of the pixels of a 1/2 one, so it costs more per pixel.
+fn scaled_idct_per_copy_pixel(scale: usize) -> f64 {
+    match scale {
+        8.. => 160.0,
+        4..=7 => 231.0,
+        _ => 126.0,
+    }
+}
+
+/// Cortex-A8 instructions per pixel of a full-resolution decode beyond its entropy decoding
+/// (inverse DCT, upsampling and colour conversion): 80.90 M for a whole 1280x720 frame of the
+/// bundled sample less its 12.83 M of entropy decoding (`scripts/decode-cost.sh`, e3f418a).
+pub(super) const FULL_IDCT_PER_PIXEL: f64 = 73.9;
+
+/// The share of ACQUIRE's budget a sweep keeps for decoding its candidates' regions at full
+/// resolution (each region pays the entropy decoding of the rows above it again): the sweep's
+/// frames are planned to the rest.
+const REGION_SHARE: f64 = 0.15;
 
 /// Bands at most for one pass.
 const MAX_BANDS: usize = 16;
+
+/// The estimated cost, millions of Cortex-A8 instructions, of decoding these regions of a frame
+/// `width` pixels wide at full resolution, each in its own pass: its pixels, and the entropy
+/// decoding of every row down to its last.
+pub fn regions_cost_mi(regions: &[Rect], width: usize) -> f64 {
+    regions
+        .iter()
+        .map(|r| {
+            ENTROPY_PER_FRAME_PIXEL * (width * (r.y + r.h)) as f64
+                + FULL_IDCT_PER_PIXEL * (r.w * r.h) as f64
+        })
+        .sum::<f64>()
+        / 1e6
+}
+
+/// The part of a budget a frame's decode and searches are planned to ([`REGION_SHARE`]).
+fn planned(budget_mi: f64) -> f64 {
+    budget_mi * (1.0 - REGION_SHARE)
+}
 
 /// The estimated cost, millions of Cortex-A8 instructions, of a frame decoded with libjpeg-turbo at
 /// a DCT scale ([`super::scaled`]) for these searches: the entropy decoding down to their last row,
@@ -55,7 +92,8 @@ pub fn scaled_frame_cost_mi(searches: &[Search], width: usize) -> f64 {
         .unwrap_or(0);
     let copy_px = width.div_ceil(scale) * (y1.saturating_sub(y0)).div_ceil(scale);
     let decode =
-        ENTROPY_PER_FRAME_PIXEL * (width * y1) as f64 + SCALED_IDCT_PER_COPY_PIXEL * copy_px as f64;
+        ENTROPY_PER_FRAME_PIXEL * (width * y1) as f64
+        + scaled_idct_per_copy_pixel(scale) * copy_px as f64;
     decode / 1e6 + search_cost_mi(searches)
 }
 
@@ -138,11 +176,13 @@ struct Sweep {
 }
 
 impl Sweep {
-    /// A band reaching the bottom row pays for the entropy decoding of the whole frame, which no
-    /// crop avoids: where that floor leaves less than a third of `budget_mi` for the rest, the
-    /// plan raises the budget to the floor and that third.
+    /// The frames are planned to the budget less the regions' share ([`REGION_SHARE`]). A band
+    /// reaching the bottom row pays for the entropy decoding of the whole frame, which no crop
+    /// avoids: where that floor leaves less than a third of the planned budget for the rest, the
+    /// plan raises it to the floor and that third.
     fn plan(whole: &[Search], (width, height): (usize, usize), budget_mi: f64) -> Sweep {
         let floor = ENTROPY_PER_FRAME_PIXEL * (width * height) as f64 / 1e6;
+        let budget_mi = planned(budget_mi);
         let budget_mi = budget_mi.max(floor + budget_mi / 3.0);
         let mut coarse = whole.len().saturating_sub(1);
         while coarse > 0 && scaled_frame_cost_mi(&whole[coarse - 1..], width) <= budget_mi {
@@ -183,7 +223,9 @@ impl Detector {
     ) -> usize {
         self.acquire_searches_into(width, height, out);
         let budget = self.cfg.acquire_budget_mi as f64;
-        if !(budget.is_finite() && budget > 0.0) || scaled_frame_cost_mi(out, width) <= budget {
+        if !(budget.is_finite() && budget > 0.0)
+            || scaled_frame_cost_mi(out, width) <= planned(budget)
+        {
             return 1;
         }
         let sweep = Sweep::plan(out, (width, height), budget);

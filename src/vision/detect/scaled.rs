@@ -4,6 +4,7 @@
 //! decoded at full resolution, and the circles are checked, refined and given their features there,
 //! on the same kind of pixels as a whole-frame decode gives them.
 
+use super::bands::{regions_cost_mi, scaled_frame_cost_mi};
 use super::{fill_and_ring, Candidate, Detector, Probe, Scored, Stage};
 use crate::vision::circle::{Circle, Search};
 use crate::vision::hough::{CircleFit, Edge};
@@ -52,15 +53,8 @@ pub(super) struct Pick {
     fit: usize,
 }
 
-/// Relative cost of decoding a region, in units of one pixel's inverse DCT and colour conversion:
-/// its pixels, plus the entropy decoding of every row down to its last (which no crop skips),
-/// counted as `ENTROPY_PER_PIXEL` per pixel of those rows.
-/// Measured on the Cortex-A8 (1280x720, 4:2:0, quality 90): a whole decode 82 M instructions, at
-/// 1/2 scale 44 M, which puts the entropy decoding near 31 M and the rest near 55 per pixel.
-const ENTROPY_PER_PIXEL: f64 = 0.6;
-
 fn decode_cost(r: &Rect, frame_width: usize) -> f64 {
-    (r.w * r.h) as f64 + ENTROPY_PER_PIXEL * (frame_width * (r.y + r.h)) as f64
+    super::bands::regions_cost_mi(std::slice::from_ref(r), frame_width)
 }
 
 fn union(a: &Rect, b: &Rect) -> Rect {
@@ -197,14 +191,17 @@ impl Detector {
             }
             self.keep_pass(copy, scale, (i, s), probe, &mut kept[i], &mut picks);
         }
+        let mut merged = std::mem::take(&mut self.scratch.merged);
+        let allowance = self.regions_allowance_mi(searches, width);
         self.choose(
             &mut kept[..searches.len()],
             &mut picks,
-            (width, height),
-            &mut regions,
+            (width, height, allowance),
+            (&mut regions, &mut merged),
         );
         self.scratch.picks = picks;
-        merge_regions(&mut regions, width);
+        std::mem::swap(&mut regions, &mut merged);
+        self.scratch.merged = merged;
         probe.stage(Stage::Decode);
         let decoded = frame.decode_regions(&regions);
         probe.end();
@@ -262,16 +259,29 @@ impl Detector {
         probe.end();
     }
 
+    /// What the regions of a frame searched with `searches` may cost to decode, millions of
+    /// Cortex-A8 instructions: what ACQUIRE's budget leaves after the frame's own decode and
+    /// searches ([`scaled_frame_cost_mi`]); unlimited without a budget.
+    fn regions_allowance_mi(&self, searches: &[Search], width: usize) -> f64 {
+        let budget = f64::from(self.cfg.acquire_budget_mi);
+        if !(budget.is_finite() && budget > 0.0) {
+            return f64::INFINITY;
+        }
+        (budget - scaled_frame_cost_mi(searches, width)).max(0.0)
+    }
+
     /// Keeps the fits worth checking at full resolution: of those that pass the checks on the copy,
-    /// the `max_refine + 2` best ranked there. A frame where none does decodes nothing more. Their
-    /// regions go to `regions`: what the checks, the refinement and the features read, out to
-    /// 1.8 r of a refined radius up to 1.2 r, and two working pixels more.
+    /// the `max_refine + 2` best ranked there, as many as the frame can decode within `allowance`
+    /// (the best one always). A frame where none passes decodes nothing more. Their regions go to
+    /// `regions`, merged where one pass costs less than two ([`merge_regions`]) in `merged`:
+    /// what the checks, the refinement and the features read, out to 1.8 r of a refined radius up
+    /// to 1.2 r, and two working pixels more.
     fn choose(
         &self,
         kept: &mut [KeptPass],
         picks: &mut [Pick],
-        (width, height): (usize, usize),
-        regions: &mut Vec<Rect>,
+        (width, height, allowance): (usize, usize, f64),
+        (regions, merged): (&mut Vec<Rect>, &mut Vec<Rect>),
     ) {
         picks.sort_unstable_by(|a, b| {
             b.rank
@@ -282,22 +292,33 @@ impl Detector {
             k.chosen.clear();
             k.chosen.resize(k.fits.len(), false);
         }
+        merged.clear();
         let passed = picks.iter().filter(|p| p.rank > f32::MIN);
         for p in passed.take(self.cfg.max_refine + 2) {
             let k = &mut kept[p.pass];
             let (Some(s), f) = (k.search, k.fits[p.fit]) else {
                 continue;
             };
-            k.chosen[p.fit] = true;
             let step = s.step.max(1) as f32;
             let (x, y, r) = (
                 s.rect.x as f32 + f.x * step,
                 s.rect.y as f32 + f.y * step,
                 f.r * step,
             );
-            if let Some(reg) = Rect::around(x, y, 2.2 * r + 2.0 * step + 4.0, width, height) {
-                regions.push(reg);
+            let Some(reg) = Rect::around(x, y, 2.2 * r + 2.0 * step + 4.0, width, height) else {
+                continue;
+            };
+            regions.push(reg);
+            let first = merged.is_empty();
+            merged.clone_from(regions);
+            merge_regions(merged, width);
+            if !first && regions_cost_mi(merged, width) > allowance {
+                regions.pop();
+                merged.clone_from(regions);
+                merge_regions(merged, width);
+                continue;
             }
+            k.chosen[p.fit] = true;
         }
     }
 
