@@ -18,6 +18,32 @@ fn pack64(bit: impl Fn(usize) -> u32, n: usize, mut indices: impl Iterator<Item 
     lo as u64 | ((hi as u64) << 32)
 }
 
+/// [`pack64`] of the `n` pixels from pixel `first` on of a row's bytes `px`, pixel k starting at
+/// byte `k * stride`, its channels at offsets `A`, `B` and `C` (`C` the largest). One bounds check
+/// per pixel: the Cortex-A8 spends 29 instructions a working pixel on a 640x480 YUYV frame's
+/// finest ACQUIRE pass here (the row set-up included), against 37 through a
+/// `chunks_exact(..).step_by(..)` iterator (`scripts/arm-icount.sh`, stage `classify`).
+#[inline(always)]
+fn pack_strided<const A: usize, const B: usize, const C: usize>(
+    bit: impl Fn(usize) -> u32,
+    n: usize,
+    (px, stride, first): (&[u8], usize, usize),
+) -> u64 {
+    let at = |k: usize| {
+        let o = (first + k) * stride;
+        let c = &px[o..o + C + 1];
+        bit(index(c[A], c[B], c[C]))
+    };
+    let (mut lo, mut hi) = (0u32, 0u32);
+    for b in 0..n.min(32) {
+        lo |= at(b) << b;
+    }
+    for b in 32..n {
+        hi |= at(b) << (b - 32);
+    }
+    lo as u64 | ((hi as u64) << 32)
+}
+
 /// Classifies every `step`-th pixel of `rect` into a packed mask (ball where the model says ball).
 pub fn classify_into(
     img: &Image,
@@ -66,22 +92,18 @@ fn classify_with(
         let out = &mut mask.data[j * wpr..(j + 1) * wpr];
         match img.format {
             PixelFormat::Rgb24 | PixelFormat::YCbCr24 => {
-                let mut px = row[rect.x * 3..]
-                    .chunks_exact(3)
-                    .step_by(step)
-                    .map(|p| index(p[0], p[1], p[2]));
+                let px = &row[rect.x * 3..];
                 for (wi, word) in out.iter_mut().enumerate() {
-                    *word = pack64(bit, (ww - wi * 64).min(64), &mut px);
+                    let n = (ww - wi * 64).min(64);
+                    *word = pack_strided::<0, 1, 2>(bit, n, (px, 3 * step, wi * 64));
                 }
             }
             PixelFormat::Yuyv if step.is_multiple_of(2) && rect.x.is_multiple_of(2) => {
                 // One pixel per macropixel (its first Y).
-                let mut px = row[rect.x * 2..]
-                    .chunks_exact(4)
-                    .step_by(step / 2)
-                    .map(|m| index(m[0], m[1], m[3]));
+                let px = &row[rect.x * 2..];
                 for (wi, word) in out.iter_mut().enumerate() {
-                    *word = pack64(bit, (ww - wi * 64).min(64), &mut px);
+                    let n = (ww - wi * 64).min(64);
+                    *word = pack_strided::<0, 1, 3>(bit, n, (px, 2 * step, wi * 64));
                 }
             }
             PixelFormat::Yuyv if step == 1 && rect.x.is_multiple_of(2) => {
