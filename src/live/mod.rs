@@ -84,12 +84,17 @@ impl<O: CameraOpener> FrameSource for CameraSource<O> {
                 .decode(&self.buf[..meta.len])
                 .map_err(|e| e.to_string()),
         };
-        Some(Frame::from_decoded(
-            index,
-            source,
-            self.clock.from_kernel_us(meta.t_us),
-            image,
-        ))
+        let scaled = match mode.format {
+            CameraFormat::Mjpeg => self.decoder.scaled(),
+            CameraFormat::Yuyv => None,
+        };
+        let t_us = self.clock.from_kernel_us(meta.t_us);
+        Some(
+            Frame::from_decoded(index, source, t_us, image).map(|mut f| {
+                f.scaled = scaled;
+                f
+            }),
+        )
     }
 
     fn len_hint(&self) -> Option<usize> {
@@ -108,6 +113,30 @@ impl<O: CameraOpener> FrameSource for CameraSource<O> {
         self.decoder.set_region_hint(region);
     }
 
+    // The scale and rows hints reach the MJPEG decoder as a recording's do, so a camera's
+    // ACQUIRE frames take the DCT-scaled path and the sweep's bands (`vision::detect::bands`).
+    fn set_scale_hint(&mut self, scale: usize) {
+        self.decoder.set_scale_hint(scale);
+    }
+
+    fn set_rows_hint(&mut self, rows: Option<(usize, usize)>) {
+        self.decoder.set_rows_hint(rows);
+    }
+
+    fn full_res(&mut self) -> Option<&mut dyn crate::vision::detect::FullRes> {
+        match self.cap.mode().format {
+            CameraFormat::Yuyv => None,
+            CameraFormat::Mjpeg => self.decoder.full_res(),
+        }
+    }
+
+    fn decoder(&self) -> &'static str {
+        match self.cap.mode().format {
+            CameraFormat::Yuyv => "none (YUYV)",
+            CameraFormat::Mjpeg => self.decoder.describe(),
+        }
+    }
+
     fn recycle(&mut self, image: Image) {
         match image.format {
             PixelFormat::Yuyv => self.spare = image.data,
@@ -122,13 +151,81 @@ mod tests {
     use gimbal::camera::{MockOpener, MockStep, Mode};
     use std::time::Duration;
 
-    #[test]
-    fn a_fake_camera_feeds_the_tracker_like_a_recording() {
-        let jpg = std::fs::read(concat!(
+    fn sample_jpeg() -> Vec<u8> {
+        std::fs::read(concat!(
             env!("CARGO_MANIFEST_DIR"),
             "/tests/data/sunny_sample/frame_0000.jpg"
         ))
-        .unwrap();
+        .unwrap()
+    }
+
+    fn mjpeg_camera(steps: Vec<MockStep>, clock: &MonotonicClock) -> CameraSource<MockOpener> {
+        let mode = Mode {
+            format: CameraFormat::Mjpeg,
+            width: 720,
+            height: 480,
+            fps: 30.0,
+        };
+        let opener = MockOpener {
+            opens: vec![Some((None, steps))].into(),
+        };
+        let cap = Capture::open(opener, mode, Duration::from_millis(1), 1).unwrap();
+        CameraSource::new(cap, clock.clone())
+    }
+
+    /// A camera's MJPEG frames take the hints as a recording's do: a band at a DCT scale, then the
+    /// regions of that frame at full resolution.
+    #[cfg(feature = "turbojpeg")]
+    #[test]
+    fn a_camera_decodes_at_the_hinted_scale_and_rows_and_its_regions_in_full() {
+        let jpg = sample_jpeg();
+        let steps = (1..=2)
+            .map(|sequence| MockStep::Frame {
+                sequence,
+                t_us: 5_000_000 + u64::from(sequence) * 33_333,
+                payload: jpg.clone(),
+            })
+            .collect();
+        let mut src = mjpeg_camera(steps, &MonotonicClock::default());
+        assert!(src.decoder().contains("turbo"), "{}", src.decoder());
+        src.set_scale_hint(4);
+        src.set_rows_hint(Some((96, 224)));
+        let f = src.next_frame().unwrap().unwrap();
+        let s = f.scaled.expect("decoded at the scale");
+        assert_eq!((f.image.width, f.image.height), (180, 120));
+        assert_eq!((s.scale, s.rows), (4, (96, 224)));
+        let mut whole = Image::from_raw(1, 1, PixelFormat::Rgb24, vec![0; 3]).unwrap();
+        crate::frames::turbo::TurboDecoder::new()
+            .unwrap()
+            .decode_region(&jpg, None, &mut whole)
+            .unwrap();
+        let region = Rect {
+            x: 320,
+            y: 100,
+            w: 32,
+            h: 32,
+        };
+        let full = src.full_res().expect("a scaled frame has its full resolution");
+        full.decode_regions(&[region]).unwrap();
+        let img = full.full();
+        // Inside the region's edges, where the crop's chroma upsampling sees the same samples.
+        let worst = (2..region.h - 2)
+            .flat_map(|j| (2..region.w - 2).map(move |i| (region.x + i, region.y + j)))
+            .map(|(x, y)| {
+                let (a, b) = (img.channels(x, y), whole.channels(x, y));
+                (0..3).map(|c| a[c].abs_diff(b[c])).max().unwrap()
+            })
+            .max()
+            .unwrap();
+        assert!(worst <= 2, "the region differs from a whole decode by {worst} levels");
+        src.set_scale_hint(1);
+        let f = src.next_frame().unwrap().unwrap();
+        assert!(f.scaled.is_none() && f.image.width == 720);
+    }
+
+    #[test]
+    fn a_fake_camera_feeds_the_tracker_like_a_recording() {
+        let jpg = sample_jpeg();
         let steps = vec![
             MockStep::Frame {
                 sequence: 1,
@@ -147,23 +244,8 @@ mod tests {
                 payload: jpg.clone(),
             },
         ];
-        let mode = Mode {
-            format: CameraFormat::Mjpeg,
-            width: 720,
-            height: 480,
-            fps: 30.0,
-        };
-        let cap = Capture::open(
-            MockOpener {
-                opens: vec![Some((None, steps))].into(),
-            },
-            mode,
-            Duration::from_millis(1),
-            1,
-        )
-        .unwrap();
         let clock = MonotonicClock::default();
-        let mut src = CameraSource::new(cap, clock.clone());
+        let mut src = mjpeg_camera(steps, &clock);
         let items: Vec<Result<Frame, FrameError>> =
             (0..4).filter_map(|_| src.next_frame()).collect();
         assert!(items[0].is_ok() && items[1].is_err() && items[2].is_err() && items[3].is_ok());
