@@ -16,6 +16,9 @@ pub struct Health {
     pub skipped: AtomicU64,
     /// Frames of a replay at the recording's pace dropped because the loop was behind.
     pub late_dropped: AtomicU64,
+    /// Frames whose work (decoding, tracking, pointing, logging; not the waits for the camera or
+    /// for a replay's pace) took longer than one frame period (`camera.fps`): the loop fell behind.
+    pub over_period: AtomicU64,
     /// Frames with a detection.
     pub detected: AtomicU64,
     /// Laser distances read.
@@ -83,7 +86,7 @@ impl HealthMeter {
         eprintln!(
             "{}",
             serde_json::json!({"health": {"fps": (fps * 10.0).round() / 10.0, "cpu_percent": load, "frames": f, "skipped": g(&h.skipped), "late_dropped": g(&h.late_dropped),
-                "detected": g(&h.detected), "state": state, "distances": g(&h.distances),
+                "over_period": g(&h.over_period), "camera_gaps": g(&h.camera_gaps), "detected": g(&h.detected), "state": state, "distances": g(&h.distances),
                 "laser_errors": g(&h.laser_errors), "log_dropped": g(&h.log_dropped),
                 "pwm_errors": g(&h.pwm_errors), "heap_bytes": (self.heap_bytes)()}})
         );

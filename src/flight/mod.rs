@@ -152,6 +152,8 @@ pub struct Summary {
     pub skipped: u64,
     /// Frames of a replay at the recording's pace dropped because the loop was behind.
     pub late_dropped: u64,
+    /// Frames whose work took longer than one frame period ([`Health::over_period`]).
+    pub over_period: u64,
     /// Frames with a detection.
     pub detected: u64,
     /// Laser distances read.
@@ -472,7 +474,10 @@ where
         if whole_for_led {
             src.set_region_hint(None);
         }
+        let asked = self.clock.now();
         let item = src.next_frame();
+        // The frame's decoding, without the wait for the camera.
+        let fetched = (self.clock.now() - asked).saturating_sub(src.waited());
         if let Some(c) = src.capture_stats() {
             self.health.camera_gaps.store(c.dropped, Ordering::Relaxed);
         }
@@ -490,7 +495,7 @@ where
                 }
                 Ok(Step::Dropped)
             }
-            Some(Ok(frame)) => Ok(Step::Frame(self.process(frame))),
+            Some(Ok(frame)) => Ok(Step::Frame(self.process(frame, fetched))),
         }
     }
 
@@ -534,11 +539,14 @@ where
     }
 
     /// One frame through the tracker, the pointing law and the servos; its record to the log.
-    fn process(&mut self, frame: Frame) -> FrameRecord {
+    /// `fetched`: how long its decoding took; with the processing, counted in
+    /// [`Health::over_period`] when over one frame period.
+    fn process(&mut self, frame: Frame, fetched: Duration) -> FrameRecord {
         let mut pass = self.pass.unwrap_or_else(|| Pass::new(self.clock.now()));
         if self.cfg.camera.realtime {
             sleep_until(&self.clock, pass.due(frame.t_us), &self.stop);
         }
+        let started = self.clock.now();
         let dt = pass.frame_dt(frame.t_us);
         self.pass = Some(pass);
         let (width, height) = frame
@@ -619,9 +627,18 @@ where
         if let Some(src) = self.source.as_mut() {
             src.recycle(frame.image);
         }
+        self.count_over_period(fetched + (self.clock.now() - started));
         self.meter
             .tick(self.clock.now(), &self.health, res.state.name());
         rec
+    }
+
+    /// Counts a frame whose work took longer than one frame period (`camera.fps`).
+    fn count_over_period(&self, work: Duration) {
+        let period = Duration::from_secs_f64(1.0 / f64::from(self.cfg.camera.fps.max(1)));
+        if work > period {
+            Health::count(&self.health.over_period);
+        }
     }
 
     /// The pointing law and the servo writes; returns the on-target flag.
@@ -713,6 +730,7 @@ where
             frames: g(&h.frames),
             skipped: g(&h.skipped),
             late_dropped: g(&h.late_dropped),
+            over_period: g(&h.over_period),
             detected: g(&h.detected),
             distances: g(&h.distances),
             log_dropped: g(&h.log_dropped),

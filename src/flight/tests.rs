@@ -173,7 +173,17 @@ struct Rig {
 }
 
 fn rig(cfg: &Config, source: impl FrameSource + 'static, laser: Option<FakeLaserPort>) -> Rig {
+    rig_timed(cfg, |_| source, laser)
+}
+
+/// [`rig`] with a source made from the rig's clock handle (a source that moves the time).
+fn rig_timed<S: FrameSource + 'static>(
+    cfg: &Config,
+    source: impl FnOnce(ManualTime) -> S,
+    laser: Option<FakeLaserPort>,
+) -> Rig {
     let (clock, time) = ManualClock::new();
+    let source = source(time.clone());
     let (pan, pan_duties) = SharedPwm::new();
     let (tilt, tilt_duties) = SharedPwm::new();
     let dir = tempfile::tempdir().unwrap();
@@ -622,6 +632,57 @@ fn a_replay_at_its_own_pace_drops_the_frames_it_is_too_late_for_and_counts_them(
     assert_eq!(Health::get(&r.flight.health().late_dropped), 2);
     let s = r.flight.finish();
     assert_eq!((s.frames, s.late_dropped, s.skipped), (3, 2, 0));
+}
+
+/// A camera whose frames each take a wait for the device, then decoding time, on the manual clock.
+struct SlowCamera {
+    inner: ScriptedCamera,
+    time: ManualTime,
+    /// (wait, decode) of each frame.
+    costs: VecDeque<(Duration, Duration)>,
+    waited: Duration,
+}
+
+impl FrameSource for SlowCamera {
+    fn next_frame(&mut self) -> Option<Result<Frame, FrameError>> {
+        let (wait, decode) = self.costs.pop_front()?;
+        self.time.advance(wait);
+        self.waited = wait;
+        self.time.advance(decode);
+        self.inner.next_frame()
+    }
+    fn len_hint(&self) -> Option<usize> {
+        None
+    }
+    fn waited(&self) -> Duration {
+        self.waited
+    }
+}
+
+#[test]
+fn frames_whose_work_takes_longer_than_a_frame_period_are_counted_but_waits_are_not() {
+    let cfg = test_config();
+    let ms = Duration::from_millis;
+    // At 30 fps: a long wait for the camera and a short decode; a decode longer than the
+    // period; a short one.
+    let costs = [(ms(80), ms(5)), (ms(0), ms(40)), (ms(20), ms(10))];
+    let mut r = rig_timed(
+        &cfg,
+        |time| SlowCamera {
+            inner: ScriptedCamera::new(&sample_frames(3), &[Cue::Frame; 3]),
+            time,
+            costs: costs.into(),
+            waited: Duration::ZERO,
+        },
+        None,
+    );
+    assert_eq!(cfg.camera.fps, 30);
+    for _ in 0..3 {
+        assert!(matches!(r.flight.step().unwrap(), Step::Frame(_)));
+    }
+    assert_eq!(Health::get(&r.flight.health().over_period), 1);
+    let s = r.flight.finish();
+    assert_eq!((s.frames, s.over_period), (3, 1));
 }
 
 #[test]

@@ -139,6 +139,12 @@ pub trait FrameSource {
     fn compressed(&self) -> Option<&[u8]> {
         None
     }
+    /// How long the last [`FrameSource::next_frame`] waited for its device (a camera's next
+    /// buffer) before it had the frame's bytes: time the loop was idle, not working. Sources that
+    /// read files never wait.
+    fn waited(&self) -> std::time::Duration {
+        std::time::Duration::ZERO
+    }
 }
 
 /// A source that holds fewer frames than its index lists: a recording whose `frames.bin` or

@@ -22,6 +22,8 @@ pub struct CameraSource<O: CameraOpener> {
     index: u64,
     /// The length of the last MJPEG payload in `buf` (0: the last frame was not MJPEG).
     mjpeg_len: usize,
+    /// How long the last call waited for the camera ([`FrameSource::waited`]).
+    waited: std::time::Duration,
 }
 
 impl<O: CameraOpener> CameraSource<O> {
@@ -35,6 +37,7 @@ impl<O: CameraOpener> CameraSource<O> {
             spare: Vec::new(),
             index: 0,
             mjpeg_len: 0,
+            waited: std::time::Duration::ZERO,
         }
     }
 
@@ -48,7 +51,10 @@ impl<O: CameraOpener> FrameSource for CameraSource<O> {
     fn next_frame(&mut self) -> Option<Result<Frame, FrameError>> {
         let index = self.index;
         let source = format!("live#{index}");
-        let meta = match self.cap.next(&mut self.buf) {
+        let asked = std::time::Instant::now();
+        let event = self.cap.next(&mut self.buf);
+        self.waited = asked.elapsed();
+        let meta = match event {
             CaptureEvent::Frame(m) => m,
             CaptureEvent::Nothing => {
                 let why = if self.cap.connected() {
@@ -107,6 +113,10 @@ impl<O: CameraOpener> FrameSource for CameraSource<O> {
 
     fn compressed(&self) -> Option<&[u8]> {
         self.buf.get(..self.mjpeg_len).filter(|b| !b.is_empty())
+    }
+
+    fn waited(&self) -> std::time::Duration {
+        self.waited
     }
 
     fn set_region_hint(&mut self, region: Option<Rect>) {
@@ -205,7 +215,9 @@ mod tests {
             w: 32,
             h: 32,
         };
-        let full = src.full_res().expect("a scaled frame has its full resolution");
+        let full = src
+            .full_res()
+            .expect("a scaled frame has its full resolution");
         full.decode_regions(&[region]).unwrap();
         let img = full.full();
         // Inside the region's edges, where the crop's chroma upsampling sees the same samples.
@@ -217,7 +229,10 @@ mod tests {
             })
             .max()
             .unwrap();
-        assert!(worst <= 2, "the region differs from a whole decode by {worst} levels");
+        assert!(
+            worst <= 2,
+            "the region differs from a whole decode by {worst} levels"
+        );
         src.set_scale_hint(1);
         let f = src.next_frame().unwrap().unwrap();
         assert!(f.scaled.is_none() && f.image.width == 720);

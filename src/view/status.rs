@@ -110,6 +110,7 @@ pub fn status_value(
             "fps": (m.fps * 10.0).round() / 10.0, "cpu_percent": m.cpu_percent.round(),
             "frames": g(&h.frames), "detected": g(&h.detected),
             "dropped_frames": g(&h.skipped), "late_dropped": g(&h.late_dropped),
+            "over_period": g(&h.over_period),
             "distances": g(&h.distances),
             "laser_errors": g(&h.laser_errors), "pwm_errors": g(&h.pwm_errors),
             "log_dropped": g(&h.log_dropped), "log_errors": g(&h.log_errors),
