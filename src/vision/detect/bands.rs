@@ -211,7 +211,7 @@ impl Detector {
     /// and its decoding exceed the budget, frame 0 of a sweep searches the coarsest passes whole
     /// (as many as fit the budget, on a copy at the largest scale their steps allow), and each
     /// following frame one finer pass in one band of rows, as many bands as that pass needs for
-    /// each to fit. `frame` is taken modulo the sweep's length, which is returned; every search
+    /// each to fit, the coarser of the finer passes first. `frame` is taken modulo the sweep's length, which is returned; every search
     /// of a frame is at one scale ([`Detector::scale_for`]).
     pub fn acquire_sweep_into(
         &self,
@@ -235,7 +235,9 @@ impl Detector {
             return n;
         }
         f -= 1;
-        for (i, &bands) in sweep.bands[..sweep.coarse].iter().enumerate() {
+        // The finer passes from the coarsest down: a ball big enough for a coarser pass is found
+        // in fewer frames, and the finest pass's many bands come last.
+        for (i, &bands) in sweep.bands[..sweep.coarse].iter().enumerate().rev() {
             if f < bands {
                 let mut rows = (0, height);
                 pass_bands(&out[i], (width, height), sweep.budget_mi, |b, r| {
