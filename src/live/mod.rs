@@ -155,11 +155,30 @@ impl<O: CameraOpener> FrameSource for CameraSource<O> {
     }
 }
 
+/// A fake MJPEG camera, 720x480 at 30 fps, that plays `steps` once (for tests).
+#[cfg(test)]
+pub(crate) fn mjpeg_test_camera(
+    steps: Vec<gimbal::camera::MockStep>,
+    clock: &MonotonicClock,
+) -> CameraSource<gimbal::camera::MockOpener> {
+    let mode = gimbal::camera::Mode {
+        format: CameraFormat::Mjpeg,
+        width: 720,
+        height: 480,
+        fps: 30.0,
+    };
+    let opener = gimbal::camera::MockOpener {
+        opens: vec![Some((None, steps))].into(),
+    };
+    let cap = Capture::open(opener, mode, std::time::Duration::from_millis(1), 1)
+        .expect("a fake camera opens");
+    CameraSource::new(cap, clock.clone())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use gimbal::camera::{MockOpener, MockStep, Mode};
-    use std::time::Duration;
+    use gimbal::camera::MockStep;
 
     fn sample_jpeg() -> Vec<u8> {
         std::fs::read(concat!(
@@ -167,20 +186,6 @@ mod tests {
             "/tests/data/sunny_sample/frame_0000.jpg"
         ))
         .unwrap()
-    }
-
-    fn mjpeg_camera(steps: Vec<MockStep>, clock: &MonotonicClock) -> CameraSource<MockOpener> {
-        let mode = Mode {
-            format: CameraFormat::Mjpeg,
-            width: 720,
-            height: 480,
-            fps: 30.0,
-        };
-        let opener = MockOpener {
-            opens: vec![Some((None, steps))].into(),
-        };
-        let cap = Capture::open(opener, mode, Duration::from_millis(1), 1).unwrap();
-        CameraSource::new(cap, clock.clone())
     }
 
     /// A camera's MJPEG frames take the hints as a recording's do: a band at a DCT scale, then the
@@ -196,7 +201,7 @@ mod tests {
                 payload: jpg.clone(),
             })
             .collect();
-        let mut src = mjpeg_camera(steps, &MonotonicClock::default());
+        let mut src = mjpeg_test_camera(steps, &MonotonicClock::default());
         assert!(src.decoder().contains("turbo"), "{}", src.decoder());
         src.set_scale_hint(4);
         src.set_rows_hint(Some((96, 224)));
@@ -260,7 +265,7 @@ mod tests {
             },
         ];
         let clock = MonotonicClock::default();
-        let mut src = mjpeg_camera(steps, &clock);
+        let mut src = mjpeg_test_camera(steps, &clock);
         let items: Vec<Result<Frame, FrameError>> =
             (0..4).filter_map(|_| src.next_frame()).collect();
         assert!(items[0].is_ok() && items[1].is_err() && items[2].is_err() && items[3].is_ok());

@@ -6,8 +6,7 @@ use super::*;
 use crate::config::{Config, LaserMode};
 use crate::flight::health::Health;
 use crate::flight::{Flight, PanTilt, Parts, SourceOpener, Step};
-use crate::live::CameraSource;
-use gimbal::camera::{CameraFormat, Capture, MockOpener, MockStep, Mode};
+use gimbal::camera::MockStep;
 use gimbal::clock::{ManualClock, MonotonicClock};
 use gimbal::pwm::MockPwm;
 use gimbal::servo::Servo;
@@ -70,17 +69,10 @@ fn flight(cfg: &Config, n: usize, dir: &std::path::Path) -> Flight<MockPwm, Manu
             payload: sample_jpeg(i),
         })
         .collect();
-    let mode = Mode {
-        format: CameraFormat::Mjpeg,
-        width: 720,
-        height: 480,
-        fps: 30.0,
-    };
-    let opener = MockOpener {
-        opens: vec![Some((None, steps))].into(),
-    };
-    let cap = Capture::open(opener, mode, Duration::from_millis(1), 1).unwrap();
-    let source = Box::new(CameraSource::new(cap, MonotonicClock::default()));
+    let source = Box::new(crate::live::mjpeg_test_camera(
+        steps,
+        &MonotonicClock::default(),
+    ));
     let reopen: SourceOpener = Box::new(|| Err("no second replay".into()));
     let model =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("firmware/models/svm2015.json");
