@@ -11,6 +11,8 @@ pub mod dct;
 pub mod jpeg;
 mod mjpeg;
 pub mod recording;
+#[cfg(feature = "turbojpeg")]
+mod restart;
 mod source;
 #[cfg(feature = "turbojpeg")]
 pub mod turbo;

@@ -6,6 +6,7 @@
 
 use super::coefs::Coefficients;
 use super::jpeg::{ends_with_eoi, JpegError};
+use super::restart::RestartIndex;
 use crate::vision::image::{Image, PixelFormat, Rect};
 use turbojpeg_sys as tj;
 
@@ -24,6 +25,13 @@ pub struct TurboDecoder {
     /// first use.
     transform: tj::tjhandle,
     scratch: Vec<u8>,
+    /// The restart segments of the frame being decoded, when it has them.
+    restarts: RestartIndex,
+    /// The frame from a restart segment on ([`RestartIndex::slice`]), what a decode below the top
+    /// of a frame with restart markers reads instead of the frame.
+    slice: Vec<u8>,
+    /// How many decodes entered a frame at a restart segment (for tests and measurements).
+    entered: u64,
 }
 
 // SAFETY: a TurboJPEG handle is not tied to the thread that created it; it is only used through
@@ -57,6 +65,9 @@ impl TurboDecoder {
             handle,
             transform: std::ptr::null_mut(),
             scratch: Vec::new(),
+            restarts: RestartIndex::default(),
+            slice: Vec::new(),
+            entered: 0,
         })
     }
 
@@ -87,13 +98,7 @@ impl TurboDecoder {
                 out.width, out.height
             )));
         }
-        if self.transform.is_null() {
-            // SAFETY: plain constructor call; a null result is handled.
-            self.transform = unsafe { tj::tj3Init(tj::TJINIT_TJINIT_TRANSFORM as i32) };
-            if self.transform.is_null() {
-                return Err(JpegError::Corrupt("cannot initialise TurboJPEG".into()));
-            }
-        }
+        let handle = self.transformer()?;
         let xform = tj::tjtransform {
             r: UNCROPPED,
             op: tj::TJXOP_TJXOP_NONE as i32,
@@ -108,7 +113,7 @@ impl TurboDecoder {
         // uses while the call runs, and `out` is not touched otherwise until it returns.
         let rc = unsafe {
             tj::tj3Transform(
-                self.transform,
+                handle,
                 data.as_ptr(),
                 data.len() as _,
                 1,
@@ -118,9 +123,68 @@ impl TurboDecoder {
             )
         };
         if rc != 0 {
-            return Err(error_of(self.transform));
+            return Err(error_of(handle));
         }
         Ok((w, h))
+    }
+
+    /// The transform handle, made on first use.
+    fn transformer(&mut self) -> Result<tj::tjhandle, JpegError> {
+        if self.transform.is_null() {
+            // SAFETY: plain constructor call; a null result is handled.
+            self.transform = unsafe { tj::tj3Init(tj::TJINIT_TJINIT_TRANSFORM as i32) };
+            if self.transform.is_null() {
+                return Err(JpegError::Corrupt("cannot initialise TurboJPEG".into()));
+            }
+        }
+        Ok(self.transform)
+    }
+
+    /// The frame rewritten losslessly (the same coefficients, so the same pixels) with a restart
+    /// marker every `rows` rows of MCUs (0: none), to make recordings that stand for a camera
+    /// stream with restart markers. The Huffman tables become the standard ones.
+    ///
+    /// # Errors
+    /// [`JpegError`] for empty, truncated or corrupt data, or `rows` over 65535.
+    pub fn with_restart_rows(&mut self, data: &[u8], rows: usize) -> Result<Vec<u8>, JpegError> {
+        self.header(data)?;
+        let rows = i32::try_from(rows)
+            .ok()
+            .filter(|&r| r <= 65535)
+            .ok_or_else(|| JpegError::Corrupt(format!("restart interval {rows} rows")))?;
+        let handle = self.transformer()?;
+        let xform = tj::tjtransform {
+            r: UNCROPPED,
+            op: tj::TJXOP_TJXOP_NONE as i32,
+            options: 0,
+            data: std::ptr::null_mut(),
+            customFilter: None,
+        };
+        let mut dst: *mut u8 = std::ptr::null_mut();
+        let mut dst_size: tj::size_t = 0;
+        // SAFETY: data outlives the calls; TurboJPEG allocates `dst`, which is copied and then
+        // freed with tj3Free exactly once.
+        unsafe {
+            if tj::tj3Set(handle, tj::TJPARAM_TJPARAM_RESTARTROWS as i32, rows) != 0 {
+                return Err(error_of(handle));
+            }
+            let rc = tj::tj3Transform(
+                handle,
+                data.as_ptr(),
+                data.len() as _,
+                1,
+                &mut dst,
+                &mut dst_size,
+                &xform,
+            );
+            let out = (rc == 0 && !dst.is_null())
+                .then(|| std::slice::from_raw_parts(dst, dst_size as usize).to_vec());
+            tj::tj3Free(dst.cast());
+            let out = out.ok_or_else(|| error_of(handle));
+            // The handle also reads coefficients: back to no restart markers.
+            tj::tj3Set(handle, tj::TJPARAM_TJPARAM_RESTARTROWS as i32, 0);
+            out
+        }
     }
 
     /// Checks the frame's framing and parses its header: width, height and subsampling.
@@ -160,6 +224,32 @@ impl TurboDecoder {
     /// [`JpegError`] for empty, truncated or corrupt data.
     pub fn size(&mut self, data: &[u8]) -> Result<(usize, usize), JpegError> {
         self.header(data).map(|(w, h, _)| (w, h))
+    }
+
+    /// How many decodes so far started at a restart segment below the top of their frame.
+    pub fn restart_entries(&self) -> u64 {
+        self.entered
+    }
+
+    /// Prepares a decode of `data` from full-resolution row `y` down at 1/`scale`: when the frame
+    /// has a restart segment beginning a row of MCUs above `y` (not at its top), the frame from
+    /// there on is written to `self.slice`, the handle parses its header, and the segment's first
+    /// pixel row is returned; otherwise 0 (decode `data` itself, whose header the handle holds).
+    /// The rows above the cut are then never entropy-decoded.
+    fn enter_below(&mut self, data: &[u8], y: usize, scale: usize) -> Result<usize, JpegError> {
+        let Some((k, y_start)) = self.restarts.cut(data, y, scale) else {
+            return Ok(0);
+        };
+        self.restarts.slice(data, k, y_start, &mut self.slice);
+        // SAFETY: the slice is a valid buffer for the duration of the call.
+        let rc = unsafe {
+            tj::tj3DecompressHeader(self.handle, self.slice.as_ptr(), self.slice.len() as _)
+        };
+        if rc != 0 {
+            return Err(self.error());
+        }
+        self.entered += 1;
+        Ok(y_start)
     }
 
     /// Decodes the whole JPEG at 1/`scale` of its size (`scale` 1, 2, 4 or 8) as RGB into `out`,
@@ -204,12 +294,15 @@ impl TurboDecoder {
         // No rows of this frame (a hint for frames of another size): all of them.
         let (y0, y1) = rows.filter(|&(a, b)| a < b.min(h)).unwrap_or((0, h));
         let (sy0, sy1) = (y0 / scale, y1.min(h).div_ceil(scale));
-        let crop = if (sy0, sy1) == (0, sh) {
+        // Rows of MCUs start at multiples of 8 rows, so the cut is a whole scaled row.
+        let y_start = self.enter_below(data, sy0 * scale, scale)?;
+        let cut = y_start / scale;
+        let crop = if (sy0, sy1) == (cut, sh) {
             UNCROPPED
         } else {
             tj::tjregion {
                 x: 0,
-                y: sy0 as i32,
+                y: (sy0 - cut) as i32,
                 w: 0,
                 h: (sy1 - sy0) as i32,
             }
@@ -225,14 +318,16 @@ impl TurboDecoder {
         let Some(dst) = out.data.get_mut(sy0 * pitch..sy1 * pitch) else {
             return Err(JpegError::Corrupt("output buffer too small".into()));
         };
+        let src: &[u8] = if y_start > 0 { &self.slice } else { data };
         // SAFETY: `dst` holds sy1 - sy0 rows of sw * 3 bytes, exactly the rows the cropping region
-        // (full scaled width, rows sy0..sy1 of TJSCALED of the header's size) makes TurboJPEG
-        // write, at the pitch given; data outlives the call.
+        // (full scaled width, rows sy0..sy1 of TJSCALED of the header's size, less the `cut` rows
+        // of a slice, whose height is the frame's less `y_start`, a multiple of `scale`) makes
+        // TurboJPEG write, at the pitch given; `src` (whose header the handle parsed) outlives the call.
         let rc = unsafe {
             tj::tj3Decompress8(
                 self.handle,
-                data.as_ptr(),
-                data.len() as _,
+                src.as_ptr(),
+                src.len() as _,
                 dst.as_mut_ptr(),
                 pitch as i32,
                 tj::TJPF_TJPF_RGB,
@@ -279,7 +374,6 @@ impl TurboDecoder {
         out: &mut Image,
     ) -> Result<Rect, JpegError> {
         let (w, h, subsamp) = self.header(data)?;
-        let len = data.len() as _;
         let mcu_w = match subsamp as tj::TJSAMP {
             tj::TJSAMP_TJSAMP_422 | tj::TJSAMP_TJSAMP_420 => 16,
             tj::TJSAMP_TJSAMP_411 | tj::TJSAMP_TJSAMP_441 => 32,
@@ -300,12 +394,13 @@ impl TurboDecoder {
             }
             _ => full,
         };
+        let y_start = self.enter_below(data, crop.y, 1)?;
         let tjr = if crop == full {
             UNCROPPED
         } else {
             tj::tjregion {
                 x: crop.x as i32,
-                y: crop.y as i32,
+                y: (crop.y - y_start) as i32,
                 w: crop.w as i32,
                 h: crop.h as i32,
             }
@@ -320,12 +415,14 @@ impl TurboDecoder {
             };
         }
         self.scratch.resize(crop.w * crop.h * 3, 0);
-        // SAFETY: scratch holds crop.h rows of crop.w * 3 bytes, the pitch given; data outlives the call.
+        let src: &[u8] = if y_start > 0 { &self.slice } else { data };
+        // SAFETY: scratch holds crop.h rows of crop.w * 3 bytes, the pitch given (the region lies
+        // in the slice, which holds every row from `y_start` down); `src` outlives the call.
         let rc = unsafe {
             tj::tj3Decompress8(
                 self.handle,
-                data.as_ptr(),
-                len,
+                src.as_ptr(),
+                src.len() as _,
                 self.scratch.as_mut_ptr(),
                 (crop.w * 3) as i32,
                 tj::TJPF_TJPF_RGB,
@@ -565,8 +662,14 @@ mod coefficient_tests {
     /// The sample frame encoded again by libjpeg-turbo with the given subsampling and restart
     /// interval (rows of MCUs; 0: no DRI marker).
     // The TJSAMP enum's integer type differs between targets; the casts are for the other one.
-    #[allow(clippy::unnecessary_cast)]
     fn encode(subsamp: tj::TJSAMP, restart_rows: i32) -> Vec<u8> {
+        encode_with(subsamp, tj::TJPARAM_TJPARAM_RESTARTROWS, restart_rows)
+    }
+
+    /// [`encode`] with the restart interval set by `param` (TJPARAM_RESTARTROWS or
+    /// TJPARAM_RESTARTBLOCKS, in MCUs) to `value`.
+    #[allow(clippy::unnecessary_cast)]
+    fn encode_with(subsamp: tj::TJSAMP, param: tj::TJPARAM, value: i32) -> Vec<u8> {
         let data = std::fs::read(concat!(
             env!("CARGO_MANIFEST_DIR"),
             "/tests/data/sunny_sample/frame_0005.jpg"
@@ -585,7 +688,7 @@ mod coefficient_tests {
             );
             assert_eq!(tj::tj3Set(h, tj::TJPARAM_TJPARAM_QUALITY as i32, 90), 0);
             assert_eq!(
-                tj::tj3Set(h, tj::TJPARAM_TJPARAM_RESTARTROWS as i32, restart_rows),
+                tj::tj3Set(h, param as i32, value),
                 0
             );
             let mut buf: *mut u8 = std::ptr::null_mut();
@@ -785,6 +888,205 @@ mod coefficient_tests {
                 );
             }
         }
+    }
+
+    /// Bands (at scales 1, 2, 4, 8) and full-resolution regions of the frame starting at many rows,
+    /// decoded from frames with restart markers every 1 or 2 rows of MCUs (or every 7 MCUs, which
+    /// begins a row of MCUs only every 7th row; or every 61, which never does here), equal
+    /// byte for byte the same rows decoded from the same picture without restart markers (the
+    /// same coefficients: today's decode), for 4:4:4, 4:2:2 (the C920's MJPEG) and 4:2:0; the
+    /// other rows of the output are left alone; and the decodes that could start below the top did.
+    #[test]
+    fn decodes_entered_at_a_restart_marker_equal_the_whole_decode_exactly() {
+        let bands = [(0, 100), (8, 40), (16, 40), (17, 60), (31, 33), (96, 250)];
+        let bands = [&bands[..], &[(133, 301), (300, 480), (470, 480), (479, 480)]].concat();
+        let (mut plain_d, mut dri_d) = (TurboDecoder::new().unwrap(), TurboDecoder::new().unwrap());
+        for subsamp in [
+            tj::TJSAMP_TJSAMP_444,
+            tj::TJSAMP_TJSAMP_422,
+            tj::TJSAMP_TJSAMP_420,
+        ] {
+            let plain = encode(subsamp, 0);
+            for (param, value) in [
+                (tj::TJPARAM_TJPARAM_RESTARTROWS, 1),
+                (tj::TJPARAM_TJPARAM_RESTARTROWS, 2),
+                (tj::TJPARAM_TJPARAM_RESTARTBLOCKS, 7),
+                (tj::TJPARAM_TJPARAM_RESTARTBLOCKS, 61),
+            ] {
+                let dri = encode_with(subsamp, param, value);
+                assert!(has_dri(&dri) && !has_dri(&plain));
+                let before = dri_d.restart_entries();
+                for k in [1usize, 2, 4, 8] {
+                    for &rows in &bands {
+                        let mut want = rgb(0, 0);
+                        let mut got = rgb(0, 0);
+                        for (d, jpeg, out) in
+                            [(&mut plain_d, &plain, &mut want), (&mut dri_d, &dri, &mut got)]
+                        {
+                            d.decode_scaled(jpeg, k, out).unwrap();
+                            out.data.fill(7);
+                            d.decode_scaled_rows(jpeg, k, Some(rows), out).unwrap();
+                        }
+                        assert!(
+                            want == got,
+                            "{subsamp} {param}={value} 1/{k} rows {rows:?}: differs by {:?}",
+                            diff(&want, &got)
+                        );
+                    }
+                }
+                for &(y0, y1) in &bands {
+                    let r = Rect {
+                        x: 200 + y0 % 37,
+                        y: y0,
+                        w: 150,
+                        h: y1 - y0,
+                    };
+                    let (mut want, mut got) = (rgb(720, 480), rgb(720, 480));
+                    let a = plain_d.decode_region(&plain, Some(r), &mut want).unwrap();
+                    let b = dri_d.decode_region(&dri, Some(r), &mut got).unwrap();
+                    assert_eq!(a, b);
+                    assert!(want == got, "{subsamp} {param}={value} region {r:?}");
+                }
+                let entered = dri_d.restart_entries() - before;
+                // Every 61 MCUs (45 or 90 per row) begins a row of MCUs only every 61st row: never
+                // below the top in this frame.
+                let aligned = !(param == tj::TJPARAM_TJPARAM_RESTARTBLOCKS && value == 61);
+                assert_eq!(entered > 0, aligned, "{subsamp} {param}={value}: {entered}");
+            }
+            assert_eq!(plain_d.restart_entries(), 0);
+        }
+    }
+
+    /// The offset of the first entropy-coded byte (after the SOS segment) of a JPEG.
+    fn scan_start(jpeg: &[u8]) -> usize {
+        let sos = jpeg.windows(2).position(|w| w == [0xFF, 0xDA]).unwrap();
+        sos + 2 + ((jpeg[sos + 2] as usize) << 8 | jpeg[sos + 3] as usize)
+    }
+
+    /// `jpeg` with its entropy-coded bytes from the scan's start to `end` scrambled, leaving every
+    /// 0xFF and the byte after it (stuffing and markers) in place.
+    fn scramble(jpeg: &[u8], end: usize) -> Vec<u8> {
+        let mut out = jpeg.to_vec();
+        for i in scan_start(jpeg)..end {
+            if jpeg[i] != 0xFF && jpeg[i - 1] != 0xFF {
+                out[i] = 0xFE ^ (i as u8 & 0x11);
+            }
+        }
+        out
+    }
+
+    /// The mirror of `a_band_never_reads_the_rows_below_it`: a band decoded from a frame with
+    /// restart markers never reads the rows above its restart segment either. Its entropy data
+    /// above row 160 scrambled, the band 200..260 still decodes exactly as from the clean frame,
+    /// while the same damage to a frame without restart markers spoils the band (or is an error),
+    /// and the whole damaged frame is spoilt too.
+    #[test]
+    fn a_band_of_a_frame_with_restart_markers_never_reads_the_rows_above_it() {
+        let mut d = TurboDecoder::new().unwrap();
+        for subsamp in [tj::TJSAMP_TJSAMP_422, tj::TJSAMP_TJSAMP_420] {
+            let (plain, dri) = (encode(subsamp, 0), encode(subsamp, 1));
+            // Row 160 is MCU row 20 (4:2:2, 8 rows) or 10 (4:2:0, 16 rows): the marker before
+            // restart segment 20 or 10.
+            let seg = if subsamp == tj::TJSAMP_TJSAMP_422 { 20 } else { 10 };
+            let marker = (0..dri.len() - 1)
+                .filter(|&i| dri[i] == 0xFF && (0xD0..=0xD7).contains(&dri[i + 1]))
+                .nth(seg - 1)
+                .unwrap();
+            let damaged = scramble(&dri, marker);
+            let fraction = (marker - scan_start(&dri)) as f64 / (dri.len() - scan_start(&dri)) as f64;
+            let plain_end = scan_start(&plain)
+                + ((plain.len() - scan_start(&plain)) as f64 * fraction) as usize;
+            let damaged_plain = scramble(&plain, plain_end);
+            for k in [1usize, 2] {
+                let band = |d: &mut TurboDecoder, jpeg: &[u8]| {
+                    let mut out = rgb(0, 0);
+                    d.decode_scaled(&dri, k, &mut out).unwrap();
+                    out.data.fill(7);
+                    d.decode_scaled_rows(jpeg, k, Some((200, 260)), &mut out)
+                        .map(|_| out)
+                };
+                let clean = band(&mut d, &dri).unwrap();
+                let before = d.restart_entries();
+                assert!(band(&mut d, &damaged).unwrap() == clean, "{subsamp} 1/{k}");
+                assert_eq!(d.restart_entries(), before + 1);
+                let spoilt = band(&mut d, &damaged_plain);
+                assert!(spoilt.map_or(true, |b| b != clean), "{subsamp} 1/{k}");
+                let (mut a, mut b) = (rgb(0, 0), rgb(0, 0));
+                d.decode_scaled(&dri, k, &mut a).unwrap();
+                let whole = d.decode_scaled(&damaged, k, &mut b);
+                assert!(whole.is_err() || a != b, "{subsamp} 1/{k}");
+            }
+        }
+    }
+
+    /// Frames with restart markers that are damaged, cut short or out of sequence are errors or
+    /// damaged pictures (as without restart markers), never a crash, and a good frame decodes
+    /// exactly afterwards.
+    #[test]
+    fn damaged_frames_with_restart_markers_are_errors_not_crashes() {
+        let mut d = TurboDecoder::new().unwrap();
+        let dri = encode(tj::TJSAMP_TJSAMP_422, 1);
+        let mut img = rgb(0, 0);
+        let mut good = rgb(0, 0);
+        d.decode_scaled_rows(&dri, 2, Some((300, 400)), &mut good)
+            .unwrap();
+        // Cut short, with or without an end-of-image marker.
+        for len in [dri.len() / 2, dri.len() * 9 / 10, dri.len() - 3] {
+            let mut cut = dri[..len].to_vec();
+            assert!(d.decode_scaled_rows(&cut, 2, Some((300, 400)), &mut img).is_err());
+            cut.extend_from_slice(&[0xFF, 0xD9]);
+            assert!(d.decode_scaled(&cut, 2, &mut img).is_err());
+            let _ = d.decode_scaled_rows(&cut, 2, Some((300, 400)), &mut img);
+            let _ = d.decode_region(&cut, Some(Rect { x: 0, y: 300, w: 64, h: 64 }), &mut img);
+        }
+        // A restart marker renumbered, one removed, one added, and the DRI interval changed.
+        let markers: Vec<usize> = (0..dri.len() - 1)
+            .filter(|&i| dri[i] == 0xFF && (0xD0..=0xD7).contains(&dri[i + 1]))
+            .collect();
+        let mut renumbered = dri.clone();
+        renumbered[markers[30] + 1] ^= 1;
+        let mut removed = dri.clone();
+        removed.drain(markers[30]..markers[30] + 2);
+        let mut added = dri.clone();
+        added.splice(markers[30]..markers[30], [0xFF, 0xD0]);
+        let mut interval = dri.clone();
+        let dri_at = dri.windows(2).position(|w| w == [0xFF, 0xDD]).unwrap();
+        interval[dri_at + 5] ^= 0x10;
+        for bad in [&renumbered, &removed, &added, &interval] {
+            assert!(d.decode_scaled(bad, 2, &mut img).is_err());
+            assert!(d.decode_scaled_rows(bad, 2, Some((300, 400)), &mut img).is_err());
+            assert!(d.decode_region(bad, Some(Rect { x: 0, y: 300, w: 64, h: 64 }), &mut img).is_err());
+        }
+        // Garbage over the data: whatever comes out, no crash.
+        let mut garbage = dri.clone();
+        for b in garbage.iter_mut().skip(900).step_by(7).take(5000) {
+            *b = 0xFF;
+        }
+        for y in [0, 100, 300] {
+            let _ = d.decode_scaled_rows(&garbage, 2, Some((y, y + 50)), &mut img);
+        }
+        let mut again = rgb(0, 0);
+        d.decode_scaled_rows(&dri, 2, Some((300, 400)), &mut again)
+            .unwrap();
+        assert!(again.data[..] == good.data[..]);
+    }
+
+    /// A frame rewritten with restart markers has the same pixels, and a DRI segment.
+    #[test]
+    fn restart_markers_can_be_added_losslessly() {
+        let mut d = TurboDecoder::new().unwrap();
+        let plain = encode(tj::TJSAMP_TJSAMP_444, 0);
+        let dri = d.with_restart_rows(&plain, 1).unwrap();
+        assert!(has_dri(&dri) && !has_dri(&plain));
+        let (mut a, mut b) = (rgb(0, 0), rgb(0, 0));
+        d.decode_region(&plain, None, &mut a).unwrap();
+        d.decode_region(&dri, None, &mut b).unwrap();
+        assert!(a == b);
+        assert!(!has_dri(&d.with_restart_rows(&plain, 0).unwrap()));
+        assert!(d.with_restart_rows(&plain[..100], 1).is_err());
+        // The transform handle reads coefficients as before.
+        let mut c = Coefficients::default();
+        d.read_coefficients(&dri, &mut c, true).unwrap();
     }
 
     #[test]
