@@ -4,6 +4,7 @@
 # the median, 95th percentile and worst instructions per frame per tracker state, and per stage.
 #
 #   scripts/arm-icount.sh [INPUT] [--size WxH] [--format yuyv|mjpeg] [--frames N] [--compare ARMBIN]
+#                         [--restart-rows N]
 #
 # --compare runs another armv7 balltrack binary (e.g. an older commit's board build) on the same
 # recording in the same run and prints its figures first, labelled "old"; --bin counts this armv7
@@ -11,17 +12,19 @@
 # searched whole) and, when its bench has it, with --acquire-sweep (every frame in ACQUIRE, the
 # budget in force: the sweep's bands in turn).
 # INPUT defaults to the bundled sample; it is first converted (on the host) to a recording of the given
-# format and size (default: 640x480 YUYV, as the C920 streams it). Counts are exact and repeatable:
-# qemu counts what the guest executes, whatever else the machine is doing.
+# format and size (default: 640x480 YUYV, as the C920 streams it); --restart-rows N gives MJPEG frames a
+# restart marker every N rows of MCUs (convert's option: a camera stream that has them). Counts are
+# exact and repeatable: qemu counts what the guest executes, whatever else the machine is doing.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-input=tests/data/sunny_sample; size=640x480; format=yuyv; frames=41; old=; new=
+input=tests/data/sunny_sample; size=640x480; format=yuyv; frames=41; old=; new=; restart=0
 while [ $# -gt 0 ]; do
   case "$1" in
     --size) size=$2; shift 2;; --format) format=$2; shift 2;; --frames) frames=$2; shift 2;;
     --compare) old=$(realpath "$2"); shift 2;;
     --bin) new=$(realpath "$2"); shift 2;;
-    -h|--help) sed -n '2,17p' "$0"; exit 0;;
+    --restart-rows) restart=$2; shift 2;;
+    -h|--help) sed -n '2,19p' "$0"; exit 0;;
     *) input=$1; shift;;
   esac
 done
@@ -33,7 +36,8 @@ plugin=$(realpath "$plugin_dir/libicount.so")
 cargo build --release --quiet --features board
 [ -n "$new" ] || cargo build --release --quiet --features board --target $target
 work=$(mktemp -d); trap 'rm -rf "$work"' EXIT
-./target/release/balltrack convert --input "$input" --out "$work/rec" --format "$format" --size "$size" --max-frames "$frames" 2>/dev/null
+./target/release/balltrack convert --input "$input" --out "$work/rec" --format "$format" --size "$size" --max-frames "$frames" \
+  --restart-rows "$restart" 2>/dev/null
 run() { # binary, label, mode, extra bench args...
   local bin=$1 label=$2 mode=$3; shift 3
   qemu-arm -L /usr/arm-linux-gnueabihf -cpu cortex-a8 \
@@ -105,6 +109,6 @@ for state, frames in sorted(per.items()):
     print(f"    {state:18} " + "  ".join(f"{s} {st.median([fr.get(s, 0) for fr in frames.values()])/1e6:.3f}" for s in stages))
 PY
 }
-echo "Cortex-A8 guest instructions per frame, $format $size, $frames frames of $input (qemu-arm -cpu cortex-a8, exact counts):"
+echo "Cortex-A8 guest instructions per frame, $format $size (restart rows: $restart), $frames frames of $input (qemu-arm -cpu cortex-a8, exact counts):"
 [ -z "$old" ] || report "$old" old
 report "${new:-target/$target/release/balltrack}" new

@@ -53,6 +53,56 @@ pub struct ConvertArgs {
     /// JPEG quality for `mjpeg`.
     #[arg(long, default_value_t = 90)]
     pub quality: u8,
+    /// For `mjpeg`: a restart marker every N rows of MCUs (0: none), to test a camera stream that
+    /// has restart markers. The frames are rewritten losslessly (same pixels) by libjpeg-turbo,
+    /// so this needs the `board` (or `turbojpeg`) feature.
+    #[arg(long, default_value_t = 0)]
+    pub restart_rows: usize,
+}
+
+/// Adds restart markers to each MJPEG payload of a conversion (`--restart-rows`).
+struct Restarts {
+    rows: usize,
+    #[cfg(feature = "turbojpeg")]
+    turbo: Option<balltrack::frames::turbo::TurboDecoder>,
+}
+
+impl Restarts {
+    /// For `--restart-rows rows` (0: none) of a `format` recording.
+    fn new(rows: usize, format: PayloadFormat) -> Result<Self> {
+        if rows > 0 && format != PayloadFormat::Mjpeg {
+            bail!("--restart-rows is for --format mjpeg");
+        }
+        if rows > 65535 {
+            bail!("--restart-rows must be at most 65535, got {rows}");
+        }
+        #[cfg(feature = "turbojpeg")]
+        let turbo = if rows > 0 {
+            Some(balltrack::frames::turbo::TurboDecoder::new()?)
+        } else {
+            None
+        };
+        #[cfg(not(feature = "turbojpeg"))]
+        if rows > 0 {
+            bail!("--restart-rows needs libjpeg-turbo: build with --features board");
+        }
+        Ok(Restarts {
+            rows,
+            #[cfg(feature = "turbojpeg")]
+            turbo,
+        })
+    }
+
+    /// The payload with its restart markers (unchanged without `--restart-rows`).
+    fn apply(&mut self, jpeg: Vec<u8>) -> Result<Vec<u8>> {
+        #[cfg(feature = "turbojpeg")]
+        if let Some(t) = self.turbo.as_mut() {
+            return t
+                .with_restart_rows(&jpeg, self.rows)
+                .context("adding restart markers");
+        }
+        Ok(jpeg)
+    }
 }
 
 fn parse_size(s: &str) -> Result<(u32, u32), String> {
@@ -96,6 +146,7 @@ pub fn convert(args: &ConvertArgs) -> Result<ExitCode> {
     } else {
         PayloadFormat::Yuyv
     };
+    let mut restarts = Restarts::new(args.restart_rows, format)?;
     let mut n = 0u64;
     while let Some(item) = src.next_frame() {
         if args.max_frames.is_some_and(|m| n as usize >= m) {
@@ -138,7 +189,7 @@ pub fn convert(args: &ConvertArgs) -> Result<ExitCode> {
                         image::ExtendedColorType::Rgb8,
                     )
                     .context("encoding JPEG")?;
-                out
+                restarts.apply(out)?
             }
         };
         let t_us = (n as f64 * 1e6 / args.fps).round() as i64;
