@@ -52,6 +52,8 @@ pub struct RestartIndex {
     segments: Vec<usize>,
     /// Offset of the EOI marker that ends the scan.
     end: usize,
+    /// How many times the entropy data was scanned (for tests: once per frame).
+    scans: u64,
 }
 
 /// A big-endian 16-bit field of a segment.
@@ -181,15 +183,24 @@ fn gcd(a: usize, b: usize) -> usize {
 }
 
 impl RestartIndex {
-    /// Whether the index describes `data` (same length, header, markers where they were).
+    /// How many times a frame's entropy data was scanned for its markers.
+    pub fn scans(&self) -> u64 {
+        self.scans
+    }
+
+    /// Whether the index describes `data`: the same length and header, EOI and every restart
+    /// marker where they were, in sequence. That is all a slice depends on, so another frame of
+    /// the same structure may use it too; a marker the index does not know of would be copied
+    /// unrenumbered, which libjpeg reports as out of sequence (an error, never a wrong picture).
     fn is_for(&self, data: &[u8], layout: Layout) -> bool {
         self.layout == Some(layout)
             && self.len == data.len()
             && data.get(..layout.scan_start) == Some(&self.header[..])
             && data.get(self.end..self.end + 2) == Some(&[0xFF, 0xD9][..])
-            && self.segments[1..].iter().enumerate().all(|(n, &s)| {
-                data.get(s - 2..s) == Some(&[0xFF, 0xD0 + (n & 7) as u8][..])
-            })
+            && self.segments[1..]
+                .iter()
+                .enumerate()
+                .all(|(n, &s)| data.get(s - 2..s) == Some(&[0xFF, 0xD0 + (n & 7) as u8][..]))
     }
 
     /// Indexes `data` unless the index already describes it: true when it can be sliced.
@@ -201,6 +212,7 @@ impl RestartIndex {
             return true;
         }
         self.layout = None;
+        self.scans += 1;
         let Some(end) = scan(data, layout.scan_start, &mut self.segments) else {
             return false;
         };

@@ -687,10 +687,7 @@ mod coefficient_tests {
                 0
             );
             assert_eq!(tj::tj3Set(h, tj::TJPARAM_TJPARAM_QUALITY as i32, 90), 0);
-            assert_eq!(
-                tj::tj3Set(h, param as i32, value),
-                0
-            );
+            assert_eq!(tj::tj3Set(h, param as i32, value), 0);
             let mut buf: *mut u8 = std::ptr::null_mut();
             let mut size: usize = 0;
             let rc = tj::tj3Compress8(
@@ -899,7 +896,11 @@ mod coefficient_tests {
     #[test]
     fn decodes_entered_at_a_restart_marker_equal_the_whole_decode_exactly() {
         let bands = [(0, 100), (8, 40), (16, 40), (17, 60), (31, 33), (96, 250)];
-        let bands = [&bands[..], &[(133, 301), (300, 480), (470, 480), (479, 480)]].concat();
+        let bands = [
+            &bands[..],
+            &[(133, 301), (300, 480), (470, 480), (479, 480)],
+        ]
+        .concat();
         let (mut plain_d, mut dri_d) = (TurboDecoder::new().unwrap(), TurboDecoder::new().unwrap());
         for subsamp in [
             tj::TJSAMP_TJSAMP_444,
@@ -920,9 +921,10 @@ mod coefficient_tests {
                     for &rows in &bands {
                         let mut want = rgb(0, 0);
                         let mut got = rgb(0, 0);
-                        for (d, jpeg, out) in
-                            [(&mut plain_d, &plain, &mut want), (&mut dri_d, &dri, &mut got)]
-                        {
+                        for (d, jpeg, out) in [
+                            (&mut plain_d, &plain, &mut want),
+                            (&mut dri_d, &dri, &mut got),
+                        ] {
                             d.decode_scaled(jpeg, k, out).unwrap();
                             out.data.fill(7);
                             d.decode_scaled_rows(jpeg, k, Some(rows), out).unwrap();
@@ -987,13 +989,18 @@ mod coefficient_tests {
             let (plain, dri) = (encode(subsamp, 0), encode(subsamp, 1));
             // Row 160 is MCU row 20 (4:2:2, 8 rows) or 10 (4:2:0, 16 rows): the marker before
             // restart segment 20 or 10.
-            let seg = if subsamp == tj::TJSAMP_TJSAMP_422 { 20 } else { 10 };
+            let seg = if subsamp == tj::TJSAMP_TJSAMP_422 {
+                20
+            } else {
+                10
+            };
             let marker = (0..dri.len() - 1)
                 .filter(|&i| dri[i] == 0xFF && (0xD0..=0xD7).contains(&dri[i + 1]))
                 .nth(seg - 1)
                 .unwrap();
             let damaged = scramble(&dri, marker);
-            let fraction = (marker - scan_start(&dri)) as f64 / (dri.len() - scan_start(&dri)) as f64;
+            let fraction =
+                (marker - scan_start(&dri)) as f64 / (dri.len() - scan_start(&dri)) as f64;
             let plain_end = scan_start(&plain)
                 + ((plain.len() - scan_start(&plain)) as f64 * fraction) as usize;
             let damaged_plain = scramble(&plain, plain_end);
@@ -1033,11 +1040,22 @@ mod coefficient_tests {
         // Cut short, with or without an end-of-image marker.
         for len in [dri.len() / 2, dri.len() * 9 / 10, dri.len() - 3] {
             let mut cut = dri[..len].to_vec();
-            assert!(d.decode_scaled_rows(&cut, 2, Some((300, 400)), &mut img).is_err());
+            assert!(d
+                .decode_scaled_rows(&cut, 2, Some((300, 400)), &mut img)
+                .is_err());
             cut.extend_from_slice(&[0xFF, 0xD9]);
             assert!(d.decode_scaled(&cut, 2, &mut img).is_err());
             let _ = d.decode_scaled_rows(&cut, 2, Some((300, 400)), &mut img);
-            let _ = d.decode_region(&cut, Some(Rect { x: 0, y: 300, w: 64, h: 64 }), &mut img);
+            let _ = d.decode_region(
+                &cut,
+                Some(Rect {
+                    x: 0,
+                    y: 300,
+                    w: 64,
+                    h: 64,
+                }),
+                &mut img,
+            );
         }
         // A restart marker renumbered, one removed, one added, and the DRI interval changed.
         let markers: Vec<usize> = (0..dri.len() - 1)
@@ -1054,8 +1072,21 @@ mod coefficient_tests {
         interval[dri_at + 5] ^= 0x10;
         for bad in [&renumbered, &removed, &added, &interval] {
             assert!(d.decode_scaled(bad, 2, &mut img).is_err());
-            assert!(d.decode_scaled_rows(bad, 2, Some((300, 400)), &mut img).is_err());
-            assert!(d.decode_region(bad, Some(Rect { x: 0, y: 300, w: 64, h: 64 }), &mut img).is_err());
+            assert!(d
+                .decode_scaled_rows(bad, 2, Some((300, 400)), &mut img)
+                .is_err());
+            assert!(d
+                .decode_region(
+                    bad,
+                    Some(Rect {
+                        x: 0,
+                        y: 300,
+                        w: 64,
+                        h: 64
+                    }),
+                    &mut img
+                )
+                .is_err());
         }
         // Garbage over the data: whatever comes out, no crash.
         let mut garbage = dri.clone();
@@ -1069,6 +1100,38 @@ mod coefficient_tests {
         d.decode_scaled_rows(&dri, 2, Some((300, 400)), &mut again)
             .unwrap();
         assert!(again.data[..] == good.data[..]);
+    }
+
+    /// A band and then regions of the same frame scan its entropy data once, even from another
+    /// buffer (as the MJPEG decoder keeps a copy for the regions); the next frame is scanned anew.
+    #[test]
+    fn a_frame_is_scanned_for_its_restart_markers_once() {
+        let mut d = TurboDecoder::new().unwrap();
+        let (a, b) = (
+            encode(tj::TJSAMP_TJSAMP_422, 1),
+            encode(tj::TJSAMP_TJSAMP_420, 1),
+        );
+        let copy = a.clone();
+        let mut img = rgb(0, 0);
+        d.decode_scaled_rows(&a, 4, Some((0, 100)), &mut img)
+            .unwrap();
+        assert_eq!(d.restarts.scans(), 0, "a band at the top needs no markers");
+        d.decode_scaled_rows(&a, 4, Some((200, 300)), &mut img)
+            .unwrap();
+        let mut full = rgb(720, 480);
+        for y in [100, 250, 400] {
+            let r = Rect {
+                x: 64,
+                y,
+                w: 80,
+                h: 60,
+            };
+            d.decode_region(&copy, Some(r), &mut full).unwrap();
+        }
+        assert_eq!((d.restarts.scans(), d.restart_entries()), (1, 4));
+        d.decode_scaled_rows(&b, 4, Some((200, 300)), &mut img)
+            .unwrap();
+        assert_eq!(d.restarts.scans(), 2);
     }
 
     /// A frame rewritten with restart markers has the same pixels, and a DRI segment.

@@ -91,8 +91,7 @@ pub fn scaled_frame_cost_mi(searches: &[Search], width: usize) -> f64 {
         .max()
         .unwrap_or(0);
     let copy_px = width.div_ceil(scale) * (y1.saturating_sub(y0)).div_ceil(scale);
-    let decode =
-        ENTROPY_PER_FRAME_PIXEL * (width * y1) as f64
+    let decode = ENTROPY_PER_FRAME_PIXEL * (width * y1) as f64
         + scaled_idct_per_copy_pixel(scale) * copy_px as f64;
     decode / 1e6 + search_cost_mi(searches)
 }
