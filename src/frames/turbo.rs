@@ -374,26 +374,8 @@ impl TurboDecoder {
         out: &mut Image,
     ) -> Result<Rect, JpegError> {
         let (w, h, subsamp) = self.header(data)?;
-        let mcu_w = match subsamp as tj::TJSAMP {
-            tj::TJSAMP_TJSAMP_422 | tj::TJSAMP_TJSAMP_420 => 16,
-            tj::TJSAMP_TJSAMP_411 | tj::TJSAMP_TJSAMP_441 => 32,
-            _ => 8,
-        };
         let full = Rect::full(w, h);
-        let crop = match region {
-            Some(r) if r.x < w && r.y < h && r.w > 0 && r.h > 0 => {
-                let x0 = r.x / mcu_w * mcu_w;
-                let x1 = (r.x + r.w).min(w);
-                let y1 = (r.y + r.h).min(h);
-                Rect {
-                    x: x0,
-                    y: r.y,
-                    w: x1 - x0,
-                    h: y1 - r.y,
-                }
-            }
-            _ => full,
-        };
+        let crop = region_crop(w, h, subsamp, region);
         let y_start = self.enter_below(data, crop.y, 1)?;
         let tjr = if crop == full {
             UNCROPPED
@@ -437,6 +419,31 @@ impl TurboDecoder {
             out.data[o..o + crop.w * 3].copy_from_slice(src);
         }
         Ok(crop)
+    }
+}
+
+/// The part of a `w` x `h` frame with subsampling `subsamp` that decoding `region` decodes:
+/// `region` clipped to the frame and widened left to whole MCUs, as the decoder requires (the whole
+/// frame for no region or one outside it).
+fn region_crop(w: usize, h: usize, subsamp: i32, region: Option<Rect>) -> Rect {
+    let mcu_w = match subsamp as tj::TJSAMP {
+        tj::TJSAMP_TJSAMP_422 | tj::TJSAMP_TJSAMP_420 => 16,
+        tj::TJSAMP_TJSAMP_411 | tj::TJSAMP_TJSAMP_441 => 32,
+        _ => 8,
+    };
+    match region {
+        Some(r) if r.x < w && r.y < h && r.w > 0 && r.h > 0 => {
+            let x0 = r.x / mcu_w * mcu_w;
+            let x1 = (r.x + r.w).min(w);
+            let y1 = (r.y + r.h).min(h);
+            Rect {
+                x: x0,
+                y: r.y,
+                w: x1 - x0,
+                h: y1 - r.y,
+            }
+        }
+        _ => Rect::full(w, h),
     }
 }
 
@@ -895,12 +902,6 @@ mod coefficient_tests {
     /// other rows of the output are left alone; and the decodes that could start below the top did.
     #[test]
     fn decodes_entered_at_a_restart_marker_equal_the_whole_decode_exactly() {
-        let bands = [(0, 100), (8, 40), (16, 40), (17, 60), (31, 33), (96, 250)];
-        let bands = [
-            &bands[..],
-            &[(133, 301), (300, 480), (470, 480), (479, 480)],
-        ]
-        .concat();
         let (mut plain_d, mut dri_d) = (TurboDecoder::new().unwrap(), TurboDecoder::new().unwrap());
         for subsamp in [
             tj::TJSAMP_TJSAMP_444,
@@ -917,45 +918,79 @@ mod coefficient_tests {
                 let dri = encode_with(subsamp, param, value);
                 assert!(has_dri(&dri) && !has_dri(&plain));
                 let before = dri_d.restart_entries();
-                for k in [1usize, 2, 4, 8] {
-                    for &rows in &bands {
-                        let mut want = rgb(0, 0);
-                        let mut got = rgb(0, 0);
-                        for (d, jpeg, out) in [
-                            (&mut plain_d, &plain, &mut want),
-                            (&mut dri_d, &dri, &mut got),
-                        ] {
-                            d.decode_scaled(jpeg, k, out).unwrap();
-                            out.data.fill(7);
-                            d.decode_scaled_rows(jpeg, k, Some(rows), out).unwrap();
-                        }
-                        assert!(
-                            want == got,
-                            "{subsamp} {param}={value} 1/{k} rows {rows:?}: differs by {:?}",
-                            diff(&want, &got)
-                        );
-                    }
-                }
-                for &(y0, y1) in &bands {
-                    let r = Rect {
-                        x: 200 + y0 % 37,
-                        y: y0,
-                        w: 150,
-                        h: y1 - y0,
-                    };
-                    let (mut want, mut got) = (rgb(720, 480), rgb(720, 480));
-                    let a = plain_d.decode_region(&plain, Some(r), &mut want).unwrap();
-                    let b = dri_d.decode_region(&dri, Some(r), &mut got).unwrap();
-                    assert_eq!(a, b);
-                    assert!(want == got, "{subsamp} {param}={value} region {r:?}");
-                }
+                let label = format!("{subsamp} {param}={value}");
+                compare_bands(&mut plain_d, &plain, &mut dri_d, &dri, &label);
+                compare_regions(&mut plain_d, &plain, &mut dri_d, &dri, &label);
                 let entered = dri_d.restart_entries() - before;
                 // Every 61 MCUs (45 or 90 per row) begins a row of MCUs only every 61st row: never
                 // below the top in this frame.
                 let aligned = !(param == tj::TJPARAM_TJPARAM_RESTARTBLOCKS && value == 61);
-                assert_eq!(entered > 0, aligned, "{subsamp} {param}={value}: {entered}");
+                assert_eq!(entered > 0, aligned, "{label}: {entered}");
             }
             assert_eq!(plain_d.restart_entries(), 0);
+        }
+    }
+
+    /// Bands of rows starting on, just after and between rows of MCUs, and at the bottom.
+    const BANDS: [(usize, usize); 10] = [
+        (0, 100),
+        (8, 40),
+        (16, 40),
+        (17, 60),
+        (31, 33),
+        (96, 250),
+        (133, 301),
+        (300, 480),
+        (470, 480),
+        (479, 480),
+    ];
+
+    /// Every band of [`BANDS`] at every scale: the same bytes from both frames (the rest of the
+    /// output holding the same whole scaled decode).
+    fn compare_bands(
+        plain_d: &mut TurboDecoder,
+        plain: &[u8],
+        dri_d: &mut TurboDecoder,
+        dri: &[u8],
+        label: &str,
+    ) {
+        for k in [1usize, 2, 4, 8] {
+            for rows in BANDS {
+                let (mut want, mut got) = (rgb(0, 0), rgb(0, 0));
+                for (d, jpeg, out) in [
+                    (&mut *plain_d, plain, &mut want),
+                    (&mut *dri_d, dri, &mut got),
+                ] {
+                    d.decode_scaled(jpeg, k, out).unwrap();
+                    out.data.fill(7);
+                    d.decode_scaled_rows(jpeg, k, Some(rows), out).unwrap();
+                }
+                let d = diff(&want, &got);
+                assert!(want == got, "{label} 1/{k} rows {rows:?}: differs by {d:?}");
+            }
+        }
+    }
+
+    /// Full-resolution regions over the rows of [`BANDS`]: the same bytes from both frames.
+    fn compare_regions(
+        plain_d: &mut TurboDecoder,
+        plain: &[u8],
+        dri_d: &mut TurboDecoder,
+        dri: &[u8],
+        label: &str,
+    ) {
+        for (y0, y1) in BANDS {
+            let r = Rect {
+                x: 200 + y0 % 37,
+                y: y0,
+                w: 150,
+                h: y1 - y0,
+            };
+            let (mut want, mut got) = (rgb(720, 480), rgb(720, 480));
+            let a = plain_d.decode_region(plain, Some(r), &mut want).unwrap();
+            let b = dri_d.decode_region(dri, Some(r), &mut got).unwrap();
+            assert_eq!(a, b);
+            assert!(want == got, "{label} region {r:?}");
         }
     }
 
@@ -1026,9 +1061,9 @@ mod coefficient_tests {
         }
     }
 
-    /// Frames with restart markers that are damaged, cut short or out of sequence are errors or
-    /// damaged pictures (as without restart markers), never a crash, and a good frame decodes
-    /// exactly afterwards.
+    /// Frames with restart markers cut short (with or without an end-of-image marker after the
+    /// cut) are errors or, for a band above the cut, decoded as without restart markers; never a
+    /// crash; and a good frame decodes exactly afterwards.
     #[test]
     fn damaged_frames_with_restart_markers_are_errors_not_crashes() {
         let mut d = TurboDecoder::new().unwrap();
@@ -1057,6 +1092,20 @@ mod coefficient_tests {
                 &mut img,
             );
         }
+        let mut again = rgb(0, 0);
+        d.decode_scaled_rows(&dri, 2, Some((300, 400)), &mut again)
+            .unwrap();
+        assert!(again.data[..] == good.data[..]);
+    }
+
+    /// Restart markers out of sequence (one renumbered, one removed, one added) or a DRI interval
+    /// the markers do not follow: errors, whether decoded whole, as a band or as a region below
+    /// the damage; garbage over the data is never a crash.
+    #[test]
+    fn frames_with_restart_markers_out_of_sequence_are_errors() {
+        let mut d = TurboDecoder::new().unwrap();
+        let dri = encode(tj::TJSAMP_TJSAMP_422, 1);
+        let mut img = rgb(0, 0);
         // A restart marker renumbered, one removed, one added, and the DRI interval changed.
         let markers: Vec<usize> = (0..dri.len() - 1)
             .filter(|&i| dri[i] == 0xFF && (0xD0..=0xD7).contains(&dri[i + 1]))
@@ -1096,10 +1145,6 @@ mod coefficient_tests {
         for y in [0, 100, 300] {
             let _ = d.decode_scaled_rows(&garbage, 2, Some((y, y + 50)), &mut img);
         }
-        let mut again = rgb(0, 0);
-        d.decode_scaled_rows(&dri, 2, Some((300, 400)), &mut again)
-            .unwrap();
-        assert!(again.data[..] == good.data[..]);
     }
 
     /// A band and then regions of the same frame scan its entropy data once, even from another
