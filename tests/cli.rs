@@ -234,6 +234,53 @@ fn a_converted_mjpeg_recording_replays_with_region_decoding_and_keeps_its_timest
     assert_eq!(row3[2], "120000", "t_us of frame 3 at 25 fps: {row3:?}");
 }
 
+/// `convert --restart-rows 1` (a camera stream with restart markers): every frame has a DRI
+/// segment, and the recording tracks as well as without; it is refused for YUYV, and without
+/// libjpeg-turbo.
+#[test]
+fn a_converted_mjpeg_recording_with_restart_markers_has_them_and_tracks() {
+    if !cfg!(feature = "turbojpeg") {
+        let (code, _, err) = balltrack(&[
+            "convert",
+            "--input",
+            "x",
+            "--out",
+            "y",
+            "--format",
+            "mjpeg",
+            "--restart-rows",
+            "1",
+        ]);
+        assert_ne!(code, 0, "{err}");
+        return;
+    }
+    let (_dir, rec, v) = convert_and_eval("mjpeg", &["--restart-rows", "1"]);
+    assert_eq!(v["detection_rate"], 1.0, "{v}");
+    assert!(v["err_p90"].as_f64().unwrap() <= 4.0, "{v}");
+    let frames = std::fs::read(rec.join("frames.bin")).unwrap();
+    let count = |m: [u8; 2]| frames.windows(2).filter(|w| *w == m).count();
+    assert!(count([0xFF, 0xD8]) > 10, "frames");
+    assert_eq!(
+        count([0xFF, 0xDD]),
+        count([0xFF, 0xD8]),
+        "a DRI segment per frame"
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let sample = common::sample();
+    let out = dir.path().join("rec");
+    let (code, _, err) = balltrack(&[
+        "convert",
+        "--input",
+        s(&sample),
+        "--out",
+        s(&out),
+        "--restart-rows",
+        "1",
+    ]);
+    assert_ne!(code, 0);
+    assert!(err.contains("--format mjpeg"), "{err}");
+}
+
 #[test]
 fn a_yuyv_recording_tracks_like_the_jpeg_frames() {
     let (_dir, _rec, v) = convert_and_eval("yuyv", &[]);
