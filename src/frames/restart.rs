@@ -188,6 +188,15 @@ impl RestartIndex {
         self.scans
     }
 
+    /// Where its buffers are and how big (for tests: they are reused, not reallocated).
+    #[cfg(test)]
+    pub fn buffers(&self) -> [(*const usize, usize); 2] {
+        [
+            (self.segments.as_ptr(), self.segments.capacity()),
+            (self.header.as_ptr().cast(), self.header.capacity()),
+        ]
+    }
+
     /// Whether the index describes `data`: the same length and header, EOI and every restart
     /// marker where they were, in sequence. That is all a slice depends on, so another frame of
     /// the same structure may use it too; a marker the index does not know of would be copied

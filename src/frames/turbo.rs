@@ -1179,6 +1179,42 @@ mod coefficient_tests {
         assert_eq!(d.restarts.scans(), 2);
     }
 
+    /// Once grown, the buffers of decodes entered at restart markers are reused, never
+    /// reallocated: frames of one size in turn, bands and regions at many rows.
+    #[test]
+    fn restart_buffers_are_not_reallocated_once_grown() {
+        let mut d = TurboDecoder::new().unwrap();
+        let frames = [
+            encode(tj::TJSAMP_TJSAMP_422, 1),
+            encode(tj::TJSAMP_TJSAMP_422, 2),
+        ];
+        let (mut band, mut full) = (rgb(0, 0), rgb(720, 480));
+        let mut pass = |d: &mut TurboDecoder| {
+            for (n, jpeg) in frames.iter().enumerate() {
+                for y in [40, 200, 460] {
+                    d.decode_scaled_rows(jpeg, 2, Some((y, y + 20)), &mut band)
+                        .unwrap();
+                    let r = Rect {
+                        x: 16 * n,
+                        y: y + 3,
+                        w: 64,
+                        h: 16,
+                    };
+                    d.decode_region(jpeg, Some(r), &mut full).unwrap();
+                }
+            }
+        };
+        pass(&mut d);
+        let buffers =
+            |d: &TurboDecoder| (d.slice.as_ptr(), d.slice.capacity(), d.restarts.buffers());
+        let grown = buffers(&d);
+        for _ in 0..3 {
+            pass(&mut d);
+            assert_eq!(buffers(&d), grown);
+        }
+        assert_eq!(d.restart_entries(), 4 * 12);
+    }
+
     /// A frame rewritten with restart markers has the same pixels, and a DRI segment.
     #[test]
     fn restart_markers_can_be_added_losslessly() {
