@@ -62,9 +62,9 @@ pub struct ConvertArgs {
 
 /// Adds restart markers to each MJPEG payload of a conversion (`--restart-rows`).
 struct Restarts {
-    rows: usize,
+    /// The rewriter and the rows of MCUs per restart interval, when there are restart markers.
     #[cfg(feature = "turbojpeg")]
-    turbo: Option<balltrack::frames::turbo::TurboDecoder>,
+    turbo: Option<(balltrack::frames::turbo::TurboDecoder, usize)>,
 }
 
 impl Restarts {
@@ -78,7 +78,7 @@ impl Restarts {
         }
         #[cfg(feature = "turbojpeg")]
         let turbo = if rows > 0 {
-            Some(balltrack::frames::turbo::TurboDecoder::new()?)
+            Some((balltrack::frames::turbo::TurboDecoder::new()?, rows))
         } else {
             None
         };
@@ -87,7 +87,6 @@ impl Restarts {
             bail!("--restart-rows needs libjpeg-turbo: build with --features board");
         }
         Ok(Restarts {
-            rows,
             #[cfg(feature = "turbojpeg")]
             turbo,
         })
@@ -96,9 +95,9 @@ impl Restarts {
     /// The payload with its restart markers (unchanged without `--restart-rows`).
     fn apply(&mut self, jpeg: Vec<u8>) -> Result<Vec<u8>> {
         #[cfg(feature = "turbojpeg")]
-        if let Some(t) = self.turbo.as_mut() {
+        if let Some((t, rows)) = self.turbo.as_mut() {
             return t
-                .with_restart_rows(&jpeg, self.rows)
+                .with_restart_rows(&jpeg, *rows)
                 .context("adding restart markers");
         }
         Ok(jpeg)

@@ -184,6 +184,7 @@ fn gcd(a: usize, b: usize) -> usize {
 
 impl RestartIndex {
     /// How many times a frame's entropy data was scanned for its markers.
+    #[cfg(test)]
     pub fn scans(&self) -> u64 {
         self.scans
     }
