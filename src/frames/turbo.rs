@@ -273,8 +273,10 @@ impl TurboDecoder {
     /// [`TurboDecoder::decode_scaled`] of only the rows `rows` (full-resolution rows: first, one
     /// past the last; `None`: all of them) into their place in `out`, which is sized as for the whole
     /// frame; its other rows keep whatever they held. TurboJPEG's cropping region at the scale: the
-    /// rows above are entropy-decoded but not inverse-transformed, and decoding stops after the
-    /// last row, so the rows below are never read. Returns the full-resolution size and the
+    /// rows above are entropy-decoded but not inverse-transformed (unless the frame has restart
+    /// markers: then decoding starts at the last restart segment that begins a row of MCUs above
+    /// the band, [`RestartIndex`], and the rows above that are never read), and decoding stops
+    /// after the last row, so the rows below are never read. Returns the full-resolution size and the
     /// full-resolution rows the decoded rows of `out` cover (the band widened to whole rows of `out`).
     ///
     /// # Errors
@@ -363,7 +365,9 @@ impl TurboDecoder {
 
     /// Decodes `region` of the JPEG (all of it when `None`) as RGB into `out`, which is resized to the
     /// whole frame; pixels outside the decoded rectangle keep whatever they held. The region is widened
-    /// to whole MCUs, as the decoder requires. Returns the rectangle that was decoded.
+    /// to whole MCUs, as the decoder requires. A frame with restart markers is entered at the last
+    /// restart segment that begins a row of MCUs at or above the region, as for
+    /// [`TurboDecoder::decode_scaled_rows`]. Returns the rectangle that was decoded.
     ///
     /// # Errors
     /// [`JpegError`] for empty, truncated or corrupt data. Never panics.
