@@ -254,20 +254,27 @@ impl RestartIndex {
     }
 
     /// Writes into `out` the JPEG of `data` from restart segment `k` on, whose first pixel row is
-    /// `y_start` (from [`RestartIndex::cut`] on the same data): the header up to and including
-    /// SOS with the height reduced by `y_start`, the entropy data of segments `k..` with their
-    /// markers renumbered from RST0, then EOI.
-    pub fn slice(&self, data: &[u8], k: usize, y_start: usize, out: &mut Vec<u8>) {
+    /// `y_start` (from [`RestartIndex::cut`] on the same data), for rows up to `y_end` (one past
+    /// the last wanted, full-resolution): the header up to and including SOS with the height
+    /// reduced by `y_start`, the entropy data of segments `k..` with their markers renumbered from
+    /// RST0, then EOI. The segments after the one holding the row of MCUs below `y_end` are left
+    /// out: libjpeg reads one row of MCUs ahead (for the upsampling's context) and never further
+    /// when the decode stops above the bottom, so copying them would be wasted.
+    pub fn slice(&self, data: &[u8], k: usize, y_start: usize, y_end: usize, out: &mut Vec<u8>) {
         let Some(l) = self.layout else { return };
         out.clear();
         out.extend_from_slice(&data[..l.scan_start]);
         let height = (l.height - y_start) as u16;
         out[l.height_at..l.height_at + 2].copy_from_slice(&height.to_be_bytes());
         let n = self.segments.len();
-        for j in k..n {
+        let last_row = (y_end.saturating_sub(1) / l.mcu_h + 1).min(l.mcu_rows - 1);
+        let last = (((last_row + 1) * l.mcus_per_row - 1) / l.interval).min(n - 1);
+        for j in k..=last {
             if j + 1 < n {
                 out.extend_from_slice(&data[self.segments[j]..self.segments[j + 1] - 2]);
-                out.extend_from_slice(&[0xFF, 0xD0 + ((j - k) & 7) as u8]);
+                if j < last {
+                    out.extend_from_slice(&[0xFF, 0xD0 + ((j - k) & 7) as u8]);
+                }
             } else {
                 out.extend_from_slice(&data[self.segments[j]..self.end]);
             }

@@ -231,16 +231,22 @@ impl TurboDecoder {
         self.entered
     }
 
-    /// Prepares a decode of `data` from full-resolution row `y` down at 1/`scale`: when the frame
+    /// Prepares a decode of `data`'s full-resolution rows `y..y_end` at 1/`scale`: when the frame
     /// has a restart segment beginning a row of MCUs above `y` (not at its top), the frame from
     /// there on is written to `self.slice`, the handle parses its header, and the segment's first
     /// pixel row is returned; otherwise 0 (decode `data` itself, whose header the handle holds).
     /// The rows above the cut are then never entropy-decoded.
-    fn enter_below(&mut self, data: &[u8], y: usize, scale: usize) -> Result<usize, JpegError> {
+    fn enter_below(
+        &mut self,
+        data: &[u8],
+        (y, y_end): (usize, usize),
+        scale: usize,
+    ) -> Result<usize, JpegError> {
         let Some((k, y_start)) = self.restarts.cut(data, y, scale) else {
             return Ok(0);
         };
-        self.restarts.slice(data, k, y_start, &mut self.slice);
+        self.restarts
+            .slice(data, k, y_start, y_end, &mut self.slice);
         // SAFETY: the slice is a valid buffer for the duration of the call.
         let rc = unsafe {
             tj::tj3DecompressHeader(self.handle, self.slice.as_ptr(), self.slice.len() as _)
@@ -297,7 +303,7 @@ impl TurboDecoder {
         let (y0, y1) = rows.filter(|&(a, b)| a < b.min(h)).unwrap_or((0, h));
         let (sy0, sy1) = (y0 / scale, y1.min(h).div_ceil(scale));
         // Rows of MCUs start at multiples of 8 rows, so the cut is a whole scaled row.
-        let y_start = self.enter_below(data, sy0 * scale, scale)?;
+        let y_start = self.enter_below(data, (sy0 * scale, sy1 * scale), scale)?;
         let cut = y_start / scale;
         let crop = if (sy0, sy1) == (cut, sh) {
             UNCROPPED
@@ -380,7 +386,7 @@ impl TurboDecoder {
         let (w, h, subsamp) = self.header(data)?;
         let full = Rect::full(w, h);
         let crop = region_crop(w, h, subsamp, region);
-        let y_start = self.enter_below(data, crop.y, 1)?;
+        let y_start = self.enter_below(data, (crop.y, crop.y + crop.h), 1)?;
         let tjr = if crop == full {
             UNCROPPED
         } else {
@@ -935,9 +941,12 @@ mod coefficient_tests {
         }
     }
 
-    /// Bands of rows starting on, just after and between rows of MCUs, and at the bottom.
-    const BANDS: [(usize, usize); 10] = [
+    /// Bands of rows starting on, just after and between rows of MCUs, ending on and between them
+    /// (the upsampling of the last row may need the row of MCUs below), and at the bottom.
+    const BANDS: [(usize, usize); 12] = [
         (0, 100),
+        (32, 64),
+        (100, 128),
         (8, 40),
         (16, 40),
         (17, 60),
