@@ -6,6 +6,7 @@
 
 use super::coefs::Coefficients;
 use super::jpeg::{ends_with_eoi, JpegError};
+use super::restart::RestartIndex;
 use crate::vision::image::{Image, PixelFormat, Rect};
 use turbojpeg_sys as tj;
 
@@ -24,6 +25,13 @@ pub struct TurboDecoder {
     /// first use.
     transform: tj::tjhandle,
     scratch: Vec<u8>,
+    /// The restart segments of the frame being decoded, when it has them.
+    restarts: RestartIndex,
+    /// The frame from a restart segment on ([`RestartIndex::slice`]), what a decode below the top
+    /// of a frame with restart markers reads instead of the frame.
+    slice: Vec<u8>,
+    /// How many decodes entered a frame at a restart segment (for tests and measurements).
+    entered: u64,
 }
 
 // SAFETY: a TurboJPEG handle is not tied to the thread that created it; it is only used through
@@ -57,6 +65,9 @@ impl TurboDecoder {
             handle,
             transform: std::ptr::null_mut(),
             scratch: Vec::new(),
+            restarts: RestartIndex::default(),
+            slice: Vec::new(),
+            entered: 0,
         })
     }
 
@@ -87,13 +98,7 @@ impl TurboDecoder {
                 out.width, out.height
             )));
         }
-        if self.transform.is_null() {
-            // SAFETY: plain constructor call; a null result is handled.
-            self.transform = unsafe { tj::tj3Init(tj::TJINIT_TJINIT_TRANSFORM as i32) };
-            if self.transform.is_null() {
-                return Err(JpegError::Corrupt("cannot initialise TurboJPEG".into()));
-            }
-        }
+        let handle = self.transformer()?;
         let xform = tj::tjtransform {
             r: UNCROPPED,
             op: tj::TJXOP_TJXOP_NONE as i32,
@@ -108,7 +113,7 @@ impl TurboDecoder {
         // uses while the call runs, and `out` is not touched otherwise until it returns.
         let rc = unsafe {
             tj::tj3Transform(
-                self.transform,
+                handle,
                 data.as_ptr(),
                 data.len() as _,
                 1,
@@ -118,9 +123,68 @@ impl TurboDecoder {
             )
         };
         if rc != 0 {
-            return Err(error_of(self.transform));
+            return Err(error_of(handle));
         }
         Ok((w, h))
+    }
+
+    /// The transform handle, made on first use.
+    fn transformer(&mut self) -> Result<tj::tjhandle, JpegError> {
+        if self.transform.is_null() {
+            // SAFETY: plain constructor call; a null result is handled.
+            self.transform = unsafe { tj::tj3Init(tj::TJINIT_TJINIT_TRANSFORM as i32) };
+            if self.transform.is_null() {
+                return Err(JpegError::Corrupt("cannot initialise TurboJPEG".into()));
+            }
+        }
+        Ok(self.transform)
+    }
+
+    /// The frame rewritten losslessly (the same coefficients, so the same pixels) with a restart
+    /// marker every `rows` rows of MCUs (0: none), to make recordings that stand for a camera
+    /// stream with restart markers. The Huffman tables become the standard ones.
+    ///
+    /// # Errors
+    /// [`JpegError`] for empty, truncated or corrupt data, or `rows` over 65535.
+    pub fn with_restart_rows(&mut self, data: &[u8], rows: usize) -> Result<Vec<u8>, JpegError> {
+        self.header(data)?;
+        let rows = i32::try_from(rows)
+            .ok()
+            .filter(|&r| r <= 65535)
+            .ok_or_else(|| JpegError::Corrupt(format!("restart interval {rows} rows")))?;
+        let handle = self.transformer()?;
+        let xform = tj::tjtransform {
+            r: UNCROPPED,
+            op: tj::TJXOP_TJXOP_NONE as i32,
+            options: 0,
+            data: std::ptr::null_mut(),
+            customFilter: None,
+        };
+        let mut dst: *mut u8 = std::ptr::null_mut();
+        let mut dst_size: tj::size_t = 0;
+        // SAFETY: data outlives the calls; TurboJPEG allocates `dst`, which is copied and then
+        // freed with tj3Free exactly once.
+        unsafe {
+            if tj::tj3Set(handle, tj::TJPARAM_TJPARAM_RESTARTROWS as i32, rows) != 0 {
+                return Err(error_of(handle));
+            }
+            let rc = tj::tj3Transform(
+                handle,
+                data.as_ptr(),
+                data.len() as _,
+                1,
+                &mut dst,
+                &mut dst_size,
+                &xform,
+            );
+            let out = (rc == 0 && !dst.is_null())
+                .then(|| std::slice::from_raw_parts(dst, dst_size as usize).to_vec());
+            tj::tj3Free(dst.cast());
+            let out = out.ok_or_else(|| error_of(handle));
+            // The handle also reads coefficients: back to no restart markers.
+            tj::tj3Set(handle, tj::TJPARAM_TJPARAM_RESTARTROWS as i32, 0);
+            out
+        }
     }
 
     /// Checks the frame's framing and parses its header: width, height and subsampling.
@@ -162,6 +226,38 @@ impl TurboDecoder {
         self.header(data).map(|(w, h, _)| (w, h))
     }
 
+    /// How many decodes so far started at a restart segment below the top of their frame.
+    pub fn restart_entries(&self) -> u64 {
+        self.entered
+    }
+
+    /// Prepares a decode of `data`'s full-resolution rows `y..y_end` at 1/`scale`: when the frame
+    /// has a restart segment beginning a row of MCUs above `y` (not at its top), the frame from
+    /// there on is written to `self.slice`, the handle parses its header, and the segment's first
+    /// pixel row is returned; otherwise 0 (decode `data` itself, whose header the handle holds).
+    /// The rows above the cut are then never entropy-decoded.
+    fn enter_below(
+        &mut self,
+        data: &[u8],
+        (y, y_end): (usize, usize),
+        scale: usize,
+    ) -> Result<usize, JpegError> {
+        let Some((k, y_start)) = self.restarts.cut(data, y, scale) else {
+            return Ok(0);
+        };
+        self.restarts
+            .slice(data, k, y_start, y_end, &mut self.slice);
+        // SAFETY: the slice is a valid buffer for the duration of the call.
+        let rc = unsafe {
+            tj::tj3DecompressHeader(self.handle, self.slice.as_ptr(), self.slice.len() as _)
+        };
+        if rc != 0 {
+            return Err(self.error());
+        }
+        self.entered += 1;
+        Ok(y_start)
+    }
+
     /// Decodes the whole JPEG at 1/`scale` of its size (`scale` 1, 2, 4 or 8) as RGB into `out`,
     /// which becomes `ceil(w / scale)` x `ceil(h / scale)`. libjpeg-turbo's scaled inverse DCT
     /// computes only the low frequencies of each block (at 1/8 only its mean), so each output pixel
@@ -183,8 +279,10 @@ impl TurboDecoder {
     /// [`TurboDecoder::decode_scaled`] of only the rows `rows` (full-resolution rows: first, one
     /// past the last; `None`: all of them) into their place in `out`, which is sized as for the whole
     /// frame; its other rows keep whatever they held. TurboJPEG's cropping region at the scale: the
-    /// rows above are entropy-decoded but not inverse-transformed, and decoding stops after the
-    /// last row, so the rows below are never read. Returns the full-resolution size and the
+    /// rows above are entropy-decoded but not inverse-transformed (unless the frame has restart
+    /// markers: then decoding starts at the last restart segment that begins a row of MCUs above
+    /// the band, [`RestartIndex`], and the rows above that are never read), and decoding stops
+    /// after the last row, so the rows below are never read. Returns the full-resolution size and the
     /// full-resolution rows the decoded rows of `out` cover (the band widened to whole rows of `out`).
     ///
     /// # Errors
@@ -204,12 +302,15 @@ impl TurboDecoder {
         // No rows of this frame (a hint for frames of another size): all of them.
         let (y0, y1) = rows.filter(|&(a, b)| a < b.min(h)).unwrap_or((0, h));
         let (sy0, sy1) = (y0 / scale, y1.min(h).div_ceil(scale));
-        let crop = if (sy0, sy1) == (0, sh) {
+        // Rows of MCUs start at multiples of 8 rows, so the cut is a whole scaled row.
+        let y_start = self.enter_below(data, (sy0 * scale, sy1 * scale), scale)?;
+        let cut = y_start / scale;
+        let crop = if (sy0, sy1) == (cut, sh) {
             UNCROPPED
         } else {
             tj::tjregion {
                 x: 0,
-                y: sy0 as i32,
+                y: (sy0 - cut) as i32,
                 w: 0,
                 h: (sy1 - sy0) as i32,
             }
@@ -225,14 +326,16 @@ impl TurboDecoder {
         let Some(dst) = out.data.get_mut(sy0 * pitch..sy1 * pitch) else {
             return Err(JpegError::Corrupt("output buffer too small".into()));
         };
+        let src: &[u8] = if y_start > 0 { &self.slice } else { data };
         // SAFETY: `dst` holds sy1 - sy0 rows of sw * 3 bytes, exactly the rows the cropping region
-        // (full scaled width, rows sy0..sy1 of TJSCALED of the header's size) makes TurboJPEG
-        // write, at the pitch given; data outlives the call.
+        // (full scaled width, rows sy0..sy1 of TJSCALED of the header's size, less the `cut` rows
+        // of a slice, whose height is the frame's less `y_start`, a multiple of `scale`) makes
+        // TurboJPEG write, at the pitch given; `src` (whose header the handle parsed) outlives the call.
         let rc = unsafe {
             tj::tj3Decompress8(
                 self.handle,
-                data.as_ptr(),
-                data.len() as _,
+                src.as_ptr(),
+                src.len() as _,
                 dst.as_mut_ptr(),
                 pitch as i32,
                 tj::TJPF_TJPF_RGB,
@@ -268,7 +371,9 @@ impl TurboDecoder {
 
     /// Decodes `region` of the JPEG (all of it when `None`) as RGB into `out`, which is resized to the
     /// whole frame; pixels outside the decoded rectangle keep whatever they held. The region is widened
-    /// to whole MCUs, as the decoder requires. Returns the rectangle that was decoded.
+    /// to whole MCUs, as the decoder requires. A frame with restart markers is entered at the last
+    /// restart segment that begins a row of MCUs at or above the region, as for
+    /// [`TurboDecoder::decode_scaled_rows`]. Returns the rectangle that was decoded.
     ///
     /// # Errors
     /// [`JpegError`] for empty, truncated or corrupt data. Never panics.
@@ -279,33 +384,15 @@ impl TurboDecoder {
         out: &mut Image,
     ) -> Result<Rect, JpegError> {
         let (w, h, subsamp) = self.header(data)?;
-        let len = data.len() as _;
-        let mcu_w = match subsamp as tj::TJSAMP {
-            tj::TJSAMP_TJSAMP_422 | tj::TJSAMP_TJSAMP_420 => 16,
-            tj::TJSAMP_TJSAMP_411 | tj::TJSAMP_TJSAMP_441 => 32,
-            _ => 8,
-        };
         let full = Rect::full(w, h);
-        let crop = match region {
-            Some(r) if r.x < w && r.y < h && r.w > 0 && r.h > 0 => {
-                let x0 = r.x / mcu_w * mcu_w;
-                let x1 = (r.x + r.w).min(w);
-                let y1 = (r.y + r.h).min(h);
-                Rect {
-                    x: x0,
-                    y: r.y,
-                    w: x1 - x0,
-                    h: y1 - r.y,
-                }
-            }
-            _ => full,
-        };
+        let crop = region_crop(w, h, subsamp, region);
+        let y_start = self.enter_below(data, (crop.y, crop.y + crop.h), 1)?;
         let tjr = if crop == full {
             UNCROPPED
         } else {
             tj::tjregion {
                 x: crop.x as i32,
-                y: crop.y as i32,
+                y: (crop.y - y_start) as i32,
                 w: crop.w as i32,
                 h: crop.h as i32,
             }
@@ -320,12 +407,14 @@ impl TurboDecoder {
             };
         }
         self.scratch.resize(crop.w * crop.h * 3, 0);
-        // SAFETY: scratch holds crop.h rows of crop.w * 3 bytes, the pitch given; data outlives the call.
+        let src: &[u8] = if y_start > 0 { &self.slice } else { data };
+        // SAFETY: scratch holds crop.h rows of crop.w * 3 bytes, the pitch given (the region lies
+        // in the slice, which holds every row from `y_start` down); `src` outlives the call.
         let rc = unsafe {
             tj::tj3Decompress8(
                 self.handle,
-                data.as_ptr(),
-                len,
+                src.as_ptr(),
+                src.len() as _,
                 self.scratch.as_mut_ptr(),
                 (crop.w * 3) as i32,
                 tj::TJPF_TJPF_RGB,
@@ -340,6 +429,31 @@ impl TurboDecoder {
             out.data[o..o + crop.w * 3].copy_from_slice(src);
         }
         Ok(crop)
+    }
+}
+
+/// The part of a `w` x `h` frame with subsampling `subsamp` that decoding `region` decodes:
+/// `region` clipped to the frame and widened left to whole MCUs, as the decoder requires (the whole
+/// frame for no region or one outside it).
+fn region_crop(w: usize, h: usize, subsamp: i32, region: Option<Rect>) -> Rect {
+    let mcu_w = match subsamp as tj::TJSAMP {
+        tj::TJSAMP_TJSAMP_422 | tj::TJSAMP_TJSAMP_420 => 16,
+        tj::TJSAMP_TJSAMP_411 | tj::TJSAMP_TJSAMP_441 => 32,
+        _ => 8,
+    };
+    match region {
+        Some(r) if r.x < w && r.y < h && r.w > 0 && r.h > 0 => {
+            let x0 = r.x / mcu_w * mcu_w;
+            let x1 = (r.x + r.w).min(w);
+            let y1 = (r.y + r.h).min(h);
+            Rect {
+                x: x0,
+                y: r.y,
+                w: x1 - x0,
+                h: y1 - r.y,
+            }
+        }
+        _ => Rect::full(w, h),
     }
 }
 
@@ -565,8 +679,14 @@ mod coefficient_tests {
     /// The sample frame encoded again by libjpeg-turbo with the given subsampling and restart
     /// interval (rows of MCUs; 0: no DRI marker).
     // The TJSAMP enum's integer type differs between targets; the casts are for the other one.
-    #[allow(clippy::unnecessary_cast)]
     fn encode(subsamp: tj::TJSAMP, restart_rows: i32) -> Vec<u8> {
+        encode_with(subsamp, tj::TJPARAM_TJPARAM_RESTARTROWS, restart_rows)
+    }
+
+    /// [`encode`] with the restart interval set by `param` (TJPARAM_RESTARTROWS or
+    /// TJPARAM_RESTARTBLOCKS, in MCUs) to `value`.
+    #[allow(clippy::unnecessary_cast)]
+    fn encode_with(subsamp: tj::TJSAMP, param: tj::TJPARAM, value: i32) -> Vec<u8> {
         let data = std::fs::read(concat!(
             env!("CARGO_MANIFEST_DIR"),
             "/tests/data/sunny_sample/frame_0005.jpg"
@@ -584,10 +704,7 @@ mod coefficient_tests {
                 0
             );
             assert_eq!(tj::tj3Set(h, tj::TJPARAM_TJPARAM_QUALITY as i32, 90), 0);
-            assert_eq!(
-                tj::tj3Set(h, tj::TJPARAM_TJPARAM_RESTARTROWS as i32, restart_rows),
-                0
-            );
+            assert_eq!(tj::tj3Set(h, param as i32, value), 0);
             let mut buf: *mut u8 = std::ptr::null_mut();
             let mut size: usize = 0;
             let rc = tj::tj3Compress8(
@@ -785,6 +902,348 @@ mod coefficient_tests {
                 );
             }
         }
+    }
+
+    /// Bands (at scales 1, 2, 4, 8) and full-resolution regions of the frame starting at many rows,
+    /// decoded from frames with restart markers every 1 or 2 rows of MCUs (or every 7 MCUs, which
+    /// begins a row of MCUs only every 7th row; or every 61, which never does here), equal
+    /// byte for byte the same rows decoded from the same picture without restart markers (the
+    /// same coefficients: today's decode), for 4:4:4, 4:2:2 (the C920's MJPEG) and 4:2:0; the
+    /// other rows of the output are left alone; and the decodes that could start below the top did.
+    #[test]
+    fn decodes_entered_at_a_restart_marker_equal_the_whole_decode_exactly() {
+        let (mut plain_d, mut dri_d) = (TurboDecoder::new().unwrap(), TurboDecoder::new().unwrap());
+        for subsamp in [
+            tj::TJSAMP_TJSAMP_444,
+            tj::TJSAMP_TJSAMP_422,
+            tj::TJSAMP_TJSAMP_420,
+        ] {
+            let plain = encode(subsamp, 0);
+            for (param, value) in [
+                (tj::TJPARAM_TJPARAM_RESTARTROWS, 1),
+                (tj::TJPARAM_TJPARAM_RESTARTROWS, 2),
+                (tj::TJPARAM_TJPARAM_RESTARTBLOCKS, 7),
+                (tj::TJPARAM_TJPARAM_RESTARTBLOCKS, 61),
+            ] {
+                let dri = encode_with(subsamp, param, value);
+                assert!(has_dri(&dri) && !has_dri(&plain));
+                let before = dri_d.restart_entries();
+                let label = format!("{subsamp} {param}={value}");
+                compare_bands(&mut plain_d, &plain, &mut dri_d, &dri, &label);
+                compare_regions(&mut plain_d, &plain, &mut dri_d, &dri, &label);
+                let entered = dri_d.restart_entries() - before;
+                // Every 61 MCUs (45 or 90 per row) begins a row of MCUs only every 61st row: never
+                // below the top in this frame.
+                let aligned = !(param == tj::TJPARAM_TJPARAM_RESTARTBLOCKS && value == 61);
+                assert_eq!(entered > 0, aligned, "{label}: {entered}");
+            }
+            assert_eq!(plain_d.restart_entries(), 0);
+        }
+    }
+
+    /// Bands of rows starting on, just after and between rows of MCUs, ending on and between them
+    /// (the upsampling of the last row may need the row of MCUs below), and at the bottom.
+    const BANDS: [(usize, usize); 12] = [
+        (0, 100),
+        (32, 64),
+        (100, 128),
+        (8, 40),
+        (16, 40),
+        (17, 60),
+        (31, 33),
+        (96, 250),
+        (133, 301),
+        (300, 480),
+        (470, 480),
+        (479, 480),
+    ];
+
+    /// Every band of [`BANDS`] at every scale: the same bytes from both frames (the rest of the
+    /// output holding the same whole scaled decode).
+    fn compare_bands(
+        plain_d: &mut TurboDecoder,
+        plain: &[u8],
+        dri_d: &mut TurboDecoder,
+        dri: &[u8],
+        label: &str,
+    ) {
+        for k in [1usize, 2, 4, 8] {
+            for rows in BANDS {
+                let (mut want, mut got) = (rgb(0, 0), rgb(0, 0));
+                for (d, jpeg, out) in [
+                    (&mut *plain_d, plain, &mut want),
+                    (&mut *dri_d, dri, &mut got),
+                ] {
+                    d.decode_scaled(jpeg, k, out).unwrap();
+                    out.data.fill(7);
+                    d.decode_scaled_rows(jpeg, k, Some(rows), out).unwrap();
+                }
+                let d = diff(&want, &got);
+                assert!(want == got, "{label} 1/{k} rows {rows:?}: differs by {d:?}");
+            }
+        }
+    }
+
+    /// Full-resolution regions over the rows of [`BANDS`]: the same bytes from both frames.
+    fn compare_regions(
+        plain_d: &mut TurboDecoder,
+        plain: &[u8],
+        dri_d: &mut TurboDecoder,
+        dri: &[u8],
+        label: &str,
+    ) {
+        for (y0, y1) in BANDS {
+            let r = Rect {
+                x: 200 + y0 % 37,
+                y: y0,
+                w: 150,
+                h: y1 - y0,
+            };
+            let (mut want, mut got) = (rgb(720, 480), rgb(720, 480));
+            let a = plain_d.decode_region(plain, Some(r), &mut want).unwrap();
+            let b = dri_d.decode_region(dri, Some(r), &mut got).unwrap();
+            assert_eq!(a, b);
+            assert!(want == got, "{label} region {r:?}");
+        }
+    }
+
+    /// The offset of the first entropy-coded byte (after the SOS segment) of a JPEG.
+    fn scan_start(jpeg: &[u8]) -> usize {
+        let sos = jpeg.windows(2).position(|w| w == [0xFF, 0xDA]).unwrap();
+        sos + 2 + ((jpeg[sos + 2] as usize) << 8 | jpeg[sos + 3] as usize)
+    }
+
+    /// `jpeg` with its entropy-coded bytes from the scan's start to `end` scrambled, leaving every
+    /// 0xFF and the byte after it (stuffing and markers) in place.
+    fn scramble(jpeg: &[u8], end: usize) -> Vec<u8> {
+        let mut out = jpeg.to_vec();
+        for i in scan_start(jpeg)..end {
+            if jpeg[i] != 0xFF && jpeg[i - 1] != 0xFF {
+                out[i] = 0xFE ^ (i as u8 & 0x11);
+            }
+        }
+        out
+    }
+
+    /// The mirror of `a_band_never_reads_the_rows_below_it`: a band decoded from a frame with
+    /// restart markers never reads the rows above its restart segment either. Its entropy data
+    /// above row 160 scrambled, the band 200..260 still decodes exactly as from the clean frame,
+    /// while the same damage to a frame without restart markers spoils the band (or is an error),
+    /// and the whole damaged frame is spoilt too.
+    #[test]
+    fn a_band_of_a_frame_with_restart_markers_never_reads_the_rows_above_it() {
+        let mut d = TurboDecoder::new().unwrap();
+        for subsamp in [tj::TJSAMP_TJSAMP_422, tj::TJSAMP_TJSAMP_420] {
+            let (plain, dri) = (encode(subsamp, 0), encode(subsamp, 1));
+            // Row 160 is MCU row 20 (4:2:2, 8 rows) or 10 (4:2:0, 16 rows): the marker before
+            // restart segment 20 or 10.
+            let seg = if subsamp == tj::TJSAMP_TJSAMP_422 {
+                20
+            } else {
+                10
+            };
+            let marker = (0..dri.len() - 1)
+                .filter(|&i| dri[i] == 0xFF && (0xD0..=0xD7).contains(&dri[i + 1]))
+                .nth(seg - 1)
+                .unwrap();
+            let damaged = scramble(&dri, marker);
+            let fraction =
+                (marker - scan_start(&dri)) as f64 / (dri.len() - scan_start(&dri)) as f64;
+            let plain_end = scan_start(&plain)
+                + ((plain.len() - scan_start(&plain)) as f64 * fraction) as usize;
+            let damaged_plain = scramble(&plain, plain_end);
+            for k in [1usize, 2] {
+                let band = |d: &mut TurboDecoder, jpeg: &[u8]| {
+                    let mut out = rgb(0, 0);
+                    d.decode_scaled(&dri, k, &mut out).unwrap();
+                    out.data.fill(7);
+                    d.decode_scaled_rows(jpeg, k, Some((200, 260)), &mut out)
+                        .map(|_| out)
+                };
+                let clean = band(&mut d, &dri).unwrap();
+                let before = d.restart_entries();
+                assert!(band(&mut d, &damaged).unwrap() == clean, "{subsamp} 1/{k}");
+                assert_eq!(d.restart_entries(), before + 1);
+                let spoilt = band(&mut d, &damaged_plain);
+                assert!(spoilt.map_or(true, |b| b != clean), "{subsamp} 1/{k}");
+                let (mut a, mut b) = (rgb(0, 0), rgb(0, 0));
+                d.decode_scaled(&dri, k, &mut a).unwrap();
+                let whole = d.decode_scaled(&damaged, k, &mut b);
+                assert!(whole.is_err() || a != b, "{subsamp} 1/{k}");
+            }
+        }
+    }
+
+    /// Frames with restart markers cut short (with or without an end-of-image marker after the
+    /// cut) are errors or, for a band above the cut, decoded as without restart markers; never a
+    /// crash; and a good frame decodes exactly afterwards.
+    #[test]
+    fn damaged_frames_with_restart_markers_are_errors_not_crashes() {
+        let mut d = TurboDecoder::new().unwrap();
+        let dri = encode(tj::TJSAMP_TJSAMP_422, 1);
+        let mut img = rgb(0, 0);
+        let mut good = rgb(0, 0);
+        d.decode_scaled_rows(&dri, 2, Some((300, 400)), &mut good)
+            .unwrap();
+        // Cut short, with or without an end-of-image marker.
+        for len in [dri.len() / 2, dri.len() * 9 / 10, dri.len() - 3] {
+            let mut cut = dri[..len].to_vec();
+            assert!(d
+                .decode_scaled_rows(&cut, 2, Some((300, 400)), &mut img)
+                .is_err());
+            cut.extend_from_slice(&[0xFF, 0xD9]);
+            assert!(d.decode_scaled(&cut, 2, &mut img).is_err());
+            let _ = d.decode_scaled_rows(&cut, 2, Some((300, 400)), &mut img);
+            let _ = d.decode_region(
+                &cut,
+                Some(Rect {
+                    x: 0,
+                    y: 300,
+                    w: 64,
+                    h: 64,
+                }),
+                &mut img,
+            );
+        }
+        let mut again = rgb(0, 0);
+        d.decode_scaled_rows(&dri, 2, Some((300, 400)), &mut again)
+            .unwrap();
+        assert!(again.data[..] == good.data[..]);
+    }
+
+    /// Restart markers out of sequence (one renumbered, one removed, one added) or a DRI interval
+    /// the markers do not follow: errors, whether decoded whole, as a band or as a region below
+    /// the damage; garbage over the data is never a crash.
+    #[test]
+    fn frames_with_restart_markers_out_of_sequence_are_errors() {
+        let mut d = TurboDecoder::new().unwrap();
+        let dri = encode(tj::TJSAMP_TJSAMP_422, 1);
+        let mut img = rgb(0, 0);
+        // A restart marker renumbered, one removed, one added, and the DRI interval changed.
+        let markers: Vec<usize> = (0..dri.len() - 1)
+            .filter(|&i| dri[i] == 0xFF && (0xD0..=0xD7).contains(&dri[i + 1]))
+            .collect();
+        let mut renumbered = dri.clone();
+        renumbered[markers[30] + 1] ^= 1;
+        let mut removed = dri.clone();
+        removed.drain(markers[30]..markers[30] + 2);
+        let mut added = dri.clone();
+        added.splice(markers[30]..markers[30], [0xFF, 0xD0]);
+        let mut interval = dri.clone();
+        let dri_at = dri.windows(2).position(|w| w == [0xFF, 0xDD]).unwrap();
+        interval[dri_at + 5] ^= 0x10;
+        for bad in [&renumbered, &removed, &added, &interval] {
+            assert!(d.decode_scaled(bad, 2, &mut img).is_err());
+            assert!(d
+                .decode_scaled_rows(bad, 2, Some((300, 400)), &mut img)
+                .is_err());
+            assert!(d
+                .decode_region(
+                    bad,
+                    Some(Rect {
+                        x: 0,
+                        y: 300,
+                        w: 64,
+                        h: 64
+                    }),
+                    &mut img
+                )
+                .is_err());
+        }
+        // Garbage over the data: whatever comes out, no crash.
+        let mut garbage = dri.clone();
+        for b in garbage.iter_mut().skip(900).step_by(7).take(5000) {
+            *b = 0xFF;
+        }
+        for y in [0, 100, 300] {
+            let _ = d.decode_scaled_rows(&garbage, 2, Some((y, y + 50)), &mut img);
+        }
+    }
+
+    /// A band and then regions of the same frame scan its entropy data once, even from another
+    /// buffer (as the MJPEG decoder keeps a copy for the regions); the next frame is scanned anew.
+    #[test]
+    fn a_frame_is_scanned_for_its_restart_markers_once() {
+        let mut d = TurboDecoder::new().unwrap();
+        let (a, b) = (
+            encode(tj::TJSAMP_TJSAMP_422, 1),
+            encode(tj::TJSAMP_TJSAMP_420, 1),
+        );
+        let copy = a.clone();
+        let mut img = rgb(0, 0);
+        d.decode_scaled_rows(&a, 4, Some((0, 100)), &mut img)
+            .unwrap();
+        assert_eq!(d.restarts.scans(), 0, "a band at the top needs no markers");
+        d.decode_scaled_rows(&a, 4, Some((200, 300)), &mut img)
+            .unwrap();
+        let mut full = rgb(720, 480);
+        for y in [100, 250, 400] {
+            let r = Rect {
+                x: 64,
+                y,
+                w: 80,
+                h: 60,
+            };
+            d.decode_region(&copy, Some(r), &mut full).unwrap();
+        }
+        assert_eq!((d.restarts.scans(), d.restart_entries()), (1, 4));
+        d.decode_scaled_rows(&b, 4, Some((200, 300)), &mut img)
+            .unwrap();
+        assert_eq!(d.restarts.scans(), 2);
+    }
+
+    /// Once grown, the buffers of decodes entered at restart markers are reused, never
+    /// reallocated: frames of one size in turn, bands and regions at many rows.
+    #[test]
+    fn restart_buffers_are_not_reallocated_once_grown() {
+        let mut d = TurboDecoder::new().unwrap();
+        let frames = [
+            encode(tj::TJSAMP_TJSAMP_422, 1),
+            encode(tj::TJSAMP_TJSAMP_422, 2),
+        ];
+        let (mut band, mut full) = (rgb(0, 0), rgb(720, 480));
+        let mut pass = |d: &mut TurboDecoder| {
+            for (n, jpeg) in frames.iter().enumerate() {
+                for y in [40, 200, 460] {
+                    d.decode_scaled_rows(jpeg, 2, Some((y, y + 20)), &mut band)
+                        .unwrap();
+                    let r = Rect {
+                        x: 16 * n,
+                        y: y + 3,
+                        w: 64,
+                        h: 16,
+                    };
+                    d.decode_region(jpeg, Some(r), &mut full).unwrap();
+                }
+            }
+        };
+        pass(&mut d);
+        let buffers =
+            |d: &TurboDecoder| (d.slice.as_ptr(), d.slice.capacity(), d.restarts.buffers());
+        let grown = buffers(&d);
+        for _ in 0..3 {
+            pass(&mut d);
+            assert_eq!(buffers(&d), grown);
+        }
+        assert_eq!(d.restart_entries(), 4 * 12);
+    }
+
+    /// A frame rewritten with restart markers has the same pixels, and a DRI segment.
+    #[test]
+    fn restart_markers_can_be_added_losslessly() {
+        let mut d = TurboDecoder::new().unwrap();
+        let plain = encode(tj::TJSAMP_TJSAMP_444, 0);
+        let dri = d.with_restart_rows(&plain, 1).unwrap();
+        assert!(has_dri(&dri) && !has_dri(&plain));
+        let (mut a, mut b) = (rgb(0, 0), rgb(0, 0));
+        d.decode_region(&plain, None, &mut a).unwrap();
+        d.decode_region(&dri, None, &mut b).unwrap();
+        assert!(a == b);
+        assert!(!has_dri(&d.with_restart_rows(&plain, 0).unwrap()));
+        assert!(d.with_restart_rows(&plain[..100], 1).is_err());
+        // The transform handle reads coefficients as before.
+        let mut c = Coefficients::default();
+        d.read_coefficients(&dri, &mut c, true).unwrap();
     }
 
     #[test]
