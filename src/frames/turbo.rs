@@ -111,17 +111,7 @@ impl TurboDecoder {
         // SAFETY: data outlives the call; with TJXOPT_NOOUTPUT nothing is written to dst (the
         // pointers must only be non-null); `xform.data` points at `out`, which the callback alone
         // uses while the call runs, and `out` is not touched otherwise until it returns.
-        let rc = unsafe {
-            tj::tj3Transform(
-                handle,
-                data.as_ptr(),
-                data.len() as _,
-                1,
-                &mut dst,
-                &mut dst_size,
-                &xform,
-            )
-        };
+        let rc = unsafe { transform_one(handle, data, (&mut dst, &mut dst_size), &xform) };
         if rc != 0 {
             return Err(error_of(handle));
         }
@@ -168,15 +158,7 @@ impl TurboDecoder {
             if tj::tj3Set(handle, tj::TJPARAM_TJPARAM_RESTARTROWS as i32, rows) != 0 {
                 return Err(error_of(handle));
             }
-            let rc = tj::tj3Transform(
-                handle,
-                data.as_ptr(),
-                data.len() as _,
-                1,
-                &mut dst,
-                &mut dst_size,
-                &xform,
-            );
+            let rc = transform_one(handle, data, (&mut dst, &mut dst_size), &xform);
             let out = (rc == 0 && !dst.is_null())
                 .then(|| std::slice::from_raw_parts(dst, dst_size as usize).to_vec());
             tj::tj3Free(dst.cast());
@@ -458,6 +440,32 @@ fn region_crop(w: usize, h: usize, subsamp: i32, region: Option<Rect>) -> Rect {
 }
 
 /// The transform's filter: copies one row of blocks into the [`Coefficients`] in `data`.
+/// `tj3Transform` of `data` by the one transform `xform` into `dst` (a buffer and its size, that
+/// TurboJPEG allocates unless the transform writes nothing); its return code.
+///
+/// # Safety
+/// `handle` is a live transform handle, and `xform.data` points at what `xform`'s custom filter
+/// expects for the duration of the call.
+unsafe fn transform_one(
+    handle: tj::tjhandle,
+    data: &[u8],
+    (dst, dst_size): (&mut *mut u8, &mut tj::size_t),
+    xform: &tj::tjtransform,
+) -> i32 {
+    // SAFETY: `data` is a live slice of its length; the rest is the caller's promise.
+    unsafe {
+        tj::tj3Transform(
+            handle,
+            data.as_ptr(),
+            data.len() as _,
+            1,
+            dst,
+            dst_size,
+            xform,
+        )
+    }
+}
+
 unsafe extern "C" fn store_rows(
     coeffs: *mut std::os::raw::c_short,
     array: tj::tjregion,
