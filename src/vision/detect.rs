@@ -125,11 +125,15 @@ pub struct DetectorConfig {
     /// darker than [`white::WHITE_LUMA`] brightened; cool casts are left alone); a window that
     /// follows the ball keeps the correction of the last whole-frame search.
     pub light_correction: bool,
-    /// ACQUIRE's search budget per frame, millions of Cortex-A8 instructions (estimated from the
-    /// working pixels, [`bands::search_cost_mi`]; decoding is not part of it). A whole-frame search
-    /// that costs more is made in bands of rows over consecutive frames
-    /// ([`Detector::acquire_band_into`]); 0 searches the whole frame every frame. The default is 30
-    /// (a 33 ms frame of the BeagleBone Black) in the board build, 0 in the pure-Rust build.
+    /// ACQUIRE's budget per frame, millions of Cortex-A8 instructions, estimated from the working
+    /// pixels ([`bands::search_cost_mi`]) and, for MJPEG decoded at a DCT scale, from the rows
+    /// decoded ([`bands::scaled_frame_cost_mi`]) and the candidates' full-resolution regions
+    /// ([`bands::regions_cost_mi`]). A whole-frame search that costs more is made in bands of rows
+    /// over consecutive frames ([`Detector::acquire_sweep_into`], [`Detector::acquire_band_into`]),
+    /// and a frame decodes the regions of its best candidates only as far as the budget goes (the
+    /// best one always); 0 searches the whole frame every frame and checks every candidate. The
+    /// default is 30 (a 33 ms frame of the BeagleBone Black) in the board build, 0 in the
+    /// pure-Rust build.
     pub acquire_budget_mi: f32,
 }
 
