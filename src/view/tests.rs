@@ -221,8 +221,21 @@ fn more_viewers_than_allowed_get_503_and_a_client_gone_mid_answer_is_harmless() 
         st["view"]["encoded"], 1,
         "one frame, encoded once however often asked"
     );
-    let (code, _, jpeg) = get(addr, "/snapshot.jpg");
-    assert_eq!(code, 200);
+    // The ten abandoned snapshots may still hold the snapshot threads for a while (seconds under
+    // qemu-arm): until they are done a snapshot gets "503 busy", then it is answered again.
+    let deadline = std::time::Instant::now() + Duration::from_secs(30);
+    let jpeg = loop {
+        let (code, _, body) = get(addr, "/snapshot.jpg");
+        if code == 200 {
+            break body;
+        }
+        assert_eq!(code, 503, "{}", String::from_utf8_lossy(&body));
+        assert!(
+            std::time::Instant::now() < deadline,
+            "snapshots still refused 30 s after the abandoned ones"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    };
     assert_eq!(image::load_from_memory(&jpeg).unwrap().width(), 360);
 }
 
