@@ -282,10 +282,10 @@ struct Scratch {
     fits: Vec<CircleFit>,
     /// What a search on a reduced-scale frame keeps of each pass ([`scaled`]).
     kept: Vec<scaled::KeptPass>,
-    /// The regions it decodes at full resolution.
+    /// The regions it decodes at full resolution (merged).
     regions: Vec<Rect>,
-    /// Those regions merged, while they are chosen within the frame's budget.
-    merged: Vec<Rect>,
+    /// The regions of the fits chosen for the full-resolution checks, before merging.
+    chosen_regions: Vec<Rect>,
     /// Its fits ranked on the reduced-scale copy.
     picks: Vec<scaled::Pick>,
 }

@@ -49,7 +49,7 @@ fn scaled_idct_per_copy_pixel(scale: usize) -> f64 {
 /// Cortex-A8 instructions per pixel of a full-resolution decode beyond its entropy decoding
 /// (inverse DCT, upsampling and colour conversion): 80.90 M for a whole 1280x720 frame of the
 /// bundled sample less its 12.83 M of entropy decoding (`scripts/decode-cost.sh`, e3f418a).
-pub(super) const FULL_IDCT_PER_PIXEL: f64 = 73.9;
+const FULL_IDCT_PER_PIXEL: f64 = 73.9;
 
 /// The share of ACQUIRE's budget a sweep keeps for decoding its candidates' regions at full
 /// resolution (each region pays the entropy decoding of the rows above it again): the sweep's
@@ -211,8 +211,9 @@ impl Detector {
     /// and its decoding exceed the budget, frame 0 of a sweep searches the coarsest passes whole
     /// (as many as fit the budget, on a copy at the largest scale their steps allow), and each
     /// following frame one finer pass in one band of rows, as many bands as that pass needs for
-    /// each to fit, the coarser of the finer passes first. `frame` is taken modulo the sweep's length, which is returned; every search
-    /// of a frame is at one scale ([`Detector::scale_for`]).
+    /// each to fit, the coarser of the finer passes first. `frame` is taken modulo the sweep's
+    /// length, which is returned; every search of a frame is at one scale
+    /// ([`Detector::scale_for`]).
     pub fn acquire_sweep_into(
         &self,
         width: usize,

@@ -54,7 +54,7 @@ pub(super) struct Pick {
 }
 
 fn decode_cost(r: &Rect, frame_width: usize) -> f64 {
-    super::bands::regions_cost_mi(std::slice::from_ref(r), frame_width)
+    regions_cost_mi(std::slice::from_ref(r), frame_width)
 }
 
 fn union(a: &Rect, b: &Rect) -> Rect {
@@ -88,6 +88,13 @@ pub(super) fn merge_regions(regions: &mut Vec<Rect>, frame_width: usize) {
         regions.swap_remove(j);
     }
     regions.sort_by_key(|r| (r.y, r.x));
+}
+
+/// `regions` merged ([`merge_regions`]) into `out`.
+fn merged_into(out: &mut Vec<Rect>, regions: &[Rect], frame_width: usize) {
+    out.clear();
+    out.extend_from_slice(regions);
+    merge_regions(out, frame_width);
 }
 
 /// The largest scale of 1, 2, 4 and 8 that divides the step and the origin of every search.
@@ -183,7 +190,6 @@ impl Detector {
         let mut kept = std::mem::take(&mut self.scratch.kept);
         let mut regions = std::mem::take(&mut self.scratch.regions);
         let mut picks = std::mem::take(&mut self.scratch.picks);
-        regions.clear();
         picks.clear();
         for (i, s) in searches.iter().enumerate() {
             if kept.len() <= i {
@@ -191,17 +197,16 @@ impl Detector {
             }
             self.keep_pass(copy, scale, (i, s), probe, &mut kept[i], &mut picks);
         }
-        let mut merged = std::mem::take(&mut self.scratch.merged);
+        let mut chosen = std::mem::take(&mut self.scratch.chosen_regions);
         let allowance = self.regions_allowance_mi(searches, width);
         self.choose(
             &mut kept[..searches.len()],
             &mut picks,
             (width, height, allowance),
-            (&mut regions, &mut merged),
+            (&mut regions, &mut chosen),
         );
         self.scratch.picks = picks;
-        std::mem::swap(&mut regions, &mut merged);
-        self.scratch.merged = merged;
+        self.scratch.chosen_regions = chosen;
         probe.stage(Stage::Decode);
         let decoded = frame.decode_regions(&regions);
         probe.end();
@@ -272,16 +277,16 @@ impl Detector {
 
     /// Keeps the fits worth checking at full resolution: of those that pass the checks on the copy,
     /// the `max_refine + 2` best ranked there, as many as the frame can decode within `allowance`
-    /// (the best one always). A frame where none passes decodes nothing more. Their regions go to
-    /// `regions`, merged where one pass costs less than two ([`merge_regions`]) in `merged`:
-    /// what the checks, the refinement and the features read, out to 1.8 r of a refined radius up
-    /// to 1.2 r, and two working pixels more.
+    /// (the best one always). A frame where none passes decodes nothing more. Their regions (what
+    /// the checks, the refinement and the features read, out to 1.8 r of a refined radius up to
+    /// 1.2 r, and two working pixels more) go to `chosen`, and merged, where one pass costs less
+    /// than two ([`merge_regions`]), to `regions`: what the frame decodes.
     fn choose(
         &self,
         kept: &mut [KeptPass],
         picks: &mut [Pick],
         (width, height, allowance): (usize, usize, f64),
-        (regions, merged): (&mut Vec<Rect>, &mut Vec<Rect>),
+        (regions, chosen): (&mut Vec<Rect>, &mut Vec<Rect>),
     ) {
         picks.sort_unstable_by(|a, b| {
             b.rank
@@ -292,7 +297,8 @@ impl Detector {
             k.chosen.clear();
             k.chosen.resize(k.fits.len(), false);
         }
-        merged.clear();
+        chosen.clear();
+        regions.clear();
         let passed = picks.iter().filter(|p| p.rank > f32::MIN);
         for p in passed.take(self.cfg.max_refine + 2) {
             let k = &mut kept[p.pass];
@@ -308,14 +314,11 @@ impl Detector {
             let Some(reg) = Rect::around(x, y, 2.2 * r + 2.0 * step + 4.0, width, height) else {
                 continue;
             };
-            regions.push(reg);
-            let first = merged.is_empty();
-            merged.clone_from(regions);
-            merge_regions(merged, width);
-            if !first && regions_cost_mi(merged, width) > allowance {
-                regions.pop();
-                merged.clone_from(regions);
-                merge_regions(merged, width);
+            chosen.push(reg);
+            merged_into(regions, chosen, width);
+            if chosen.len() > 1 && regions_cost_mi(regions, width) > allowance {
+                chosen.pop();
+                merged_into(regions, chosen, width);
                 continue;
             }
             k.chosen[p.fit] = true;
