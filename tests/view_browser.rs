@@ -7,7 +7,7 @@ mod common;
 mod view_run;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
-use view_run::{http, start_run, status, wait_status, RunOpts};
+use view_run::{http, snapshot, start_run, status, wait_status, RunOpts};
 
 #[test]
 fn a_run_serves_status_and_snapshots_and_counts_bad_requests() {
@@ -25,8 +25,7 @@ fn a_run_serves_status_and_snapshots_and_counts_bad_requests() {
         (720.into(), 480.into())
     );
     assert!(st["health"]["disk_free_mb"].as_u64().is_some(), "{st}");
-    let (code, headers, jpeg) = http(run.addr, "GET", "/snapshot.jpg");
-    assert_eq!(code, 200);
+    let (headers, jpeg) = snapshot(run.addr);
     let facts: serde_json::Value = serde_json::from_str(
         &headers
             .iter()

@@ -187,3 +187,22 @@ pub fn wait_status(addr: SocketAddr, ok: impl Fn(&serde_json::Value) -> bool) ->
         std::thread::sleep(Duration::from_millis(100));
     }
 }
+
+/// `GET /snapshot.jpg` until it is answered 200 (at most 30 s): a snapshot that finds no frame copied
+/// within the server's short wait is answered `503 no frame yet`, and on a loaded machine the loop
+/// can miss that wait. Panics with the last answer's body.
+pub fn snapshot(addr: SocketAddr) -> (Vec<(String, String)>, Vec<u8>) {
+    let t0 = Instant::now();
+    loop {
+        let (code, headers, body) = http(addr, "GET", "/snapshot.jpg");
+        if code == 200 {
+            return (headers, body);
+        }
+        assert!(
+            code == 503 && t0.elapsed() < Duration::from_secs(30),
+            "snapshot answered {code}: {}",
+            String::from_utf8_lossy(&body)
+        );
+        std::thread::sleep(Duration::from_millis(200));
+    }
+}
