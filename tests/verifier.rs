@@ -202,14 +202,16 @@ fn the_known_ball_size_limits_the_radii_searched() {
         let mut tracker = Tracker::new(detector(), cfg);
         frames[..10]
             .iter()
-            .filter(|img| tracker.process(&ycc(img), &mut NoProbe).raw.is_some())
-            .count()
+            .filter_map(|img| tracker.process(&ycc(img), &mut NoProbe).raw)
+            .collect::<Vec<_>>()
     };
-    assert_eq!(track([3.0, 6.0]), 10);
-    assert_eq!(
-        track([20.0, 40.0]),
-        0,
-        "a ball 20-40 m away is a few pixels across"
+    assert_eq!(track([3.0, 6.0]).len(), 10);
+    // 20-40 m: 2.1-4.3 px of radius. The ball (22 px) is not among the radii searched; what may be
+    // found there is a small pink thing of that size.
+    let far = track([20.0, 40.0]);
+    assert!(
+        far.iter().all(|c| c.r < 6.0),
+        "a ball 20-40 m away is a few pixels across: {far:?}"
     );
 }
 

@@ -3,11 +3,13 @@
 use anyhow::{bail, Context, Result};
 use balltrack::frames::decode_image_bytes;
 use balltrack::training::verifier::{
-    build_as_shot, build_dataset, choose_thresholds, cross_validate, fit_logistic, folds_of,
-    frame_figures, pr_curve, Dataset, FrameFigures, Instance, LabelledFrame, PrPoint, Search,
+    build_as_shot, build_dataset, choose_thresholds, choose_tiny_threshold, cross_validate,
+    fit_logistic, folds_of, frame_figures, pr_curve, Dataset, FrameFigures, Instance,
+    LabelledFrame, PrPoint, Search, TINY_RADIUS_PX,
 };
-use balltrack::vision::detect::{Detector, DetectorConfig};
+use balltrack::vision::detect::{Detector, DetectorConfig, FINE_MIN_RADIUS_PX};
 use balltrack::vision::image::{Image, PixelFormat};
+use balltrack::vision::verifier::Bar;
 use clap::Args;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -61,6 +63,9 @@ struct Report {
     fingerprint: String,
     threshold: f64,
     weak_threshold: f64,
+    /// The bar of candidates under `tiny_radius_px`.
+    tiny_threshold: f64,
+    tiny_radius_px: f64,
     /// Out of sample (grouped CV) at the operating point, by variant.
     out_of_sample: BTreeMap<String, FrameFigures>,
     /// The final model on its own training data, by variant.
@@ -85,8 +90,12 @@ pub fn train_verifier(a: &VerifierArgs) -> Result<ExitCode> {
         frames.len(),
         patches.len()
     );
+    // The same candidates in every build, so that either rebuilds the bundled verifier to the byte.
     let mut det = Detector::new(
-        DetectorConfig::default(),
+        DetectorConfig {
+            min_radius_px: FINE_MIN_RADIUS_PX,
+            ..DetectorConfig::default()
+        },
         balltrack::config::load_classifier(None, None)?,
     );
     let bar = indicatif::ProgressBar::new(frames.len() as u64);
@@ -115,10 +124,13 @@ pub fn train_verifier(a: &VerifierArgs) -> Result<ExitCode> {
         .min_by(|x, y| x.2.total_cmp(&y.2))
         .expect("LAMBDAS is not empty");
     let (threshold, weak) = choose_thresholds(&ds, &oof);
+    let tiny = choose_tiny_threshold(&ds, &oof, threshold);
     let all: Vec<_> = ds.samples.iter().collect();
     let mut model = fit_logistic(&all, lambda);
     model.threshold = threshold;
     model.weak_threshold = weak;
+    model.tiny_radius_px = TINY_RADIUS_PX;
+    model.tiny_threshold = tiny;
     let fitted: Vec<f32> = ds
         .samples
         .iter()
@@ -133,8 +145,10 @@ pub fn train_verifier(a: &VerifierArgs) -> Result<ExitCode> {
         fingerprint: format!("{:016x}", model.fingerprint()),
         threshold,
         weak_threshold: weak,
-        out_of_sample: by_variant(&ds, &oof, threshold),
-        in_sample: by_variant(&ds, &fitted, threshold),
+        tiny_threshold: tiny,
+        tiny_radius_px: TINY_RADIUS_PX,
+        out_of_sample: by_variant(&ds, &oof, model.bar()),
+        in_sample: by_variant(&ds, &fitted, model.bar()),
         pr_curve: pr_curve(&ds, &oof),
     };
     model.trained = serde_json::json!({
@@ -185,7 +199,8 @@ fn log_loss(ds: &Dataset, p: &[f32]) -> f64 {
 }
 
 /// Whole-frame figures by variant ("ALL" for every variant, "window" for the window searches).
-fn by_variant(ds: &Dataset, p: &[f32], t: f64) -> BTreeMap<String, FrameFigures> {
+/// Whole-frame searches at `t`; window searches (a track continued) at `t`'s bar for any size.
+fn by_variant(ds: &Dataset, p: &[f32], t: Bar) -> BTreeMap<String, FrameFigures> {
     let mut names: Vec<&str> = ds.instances.iter().map(|i| i.variant.as_str()).collect();
     names.sort();
     names.dedup();
@@ -217,7 +232,8 @@ fn by_variant(ds: &Dataset, p: &[f32], t: f64) -> BTreeMap<String, FrameFigures>
         });
         out.insert(format!("original, {name}"), f);
     }
-    out.insert("window".into(), frame_figures(ds, p, t, |i| !whole(i)));
+    let flat = Bar::flat(t.p);
+    out.insert("window".into(), frame_figures(ds, p, flat, |i| !whole(i)));
     out
 }
 
@@ -232,8 +248,8 @@ fn print_report(r: &Report, json: bool) -> Result<()> {
     );
     println!("fingerprint {}", r.fingerprint);
     println!(
-        "operating point p_ball >= {:.2}; confirmed over time >= {:.2}",
-        r.threshold, r.weak_threshold
+        "operating point p_ball >= {:.2}; confirmed over time >= {:.2}; under {} px of radius >= {:.2}",
+        r.threshold, r.weak_threshold, r.tiny_radius_px, r.tiny_threshold
     );
     println!(
         "{:<26} {:>22} {:>22}",
@@ -314,7 +330,7 @@ fn dump(path: &Path, ds: &Dataset, oof: &[f32], fold: &[usize]) -> Result<()> {
     let mut w =
         csv::Writer::from_path(path).with_context(|| format!("creating {}", path.display()))?;
     let mut head = vec![
-        "image", "frame", "fold", "variant", "search", "present", "label", "p_oof",
+        "image", "frame", "fold", "variant", "search", "present", "truth_r", "label", "p_oof",
     ];
     head.extend(FEATURE_NAMES);
     head.extend(["x", "y", "pasted"]);
@@ -328,6 +344,7 @@ fn dump(path: &Path, ds: &Dataset, oof: &[f32], fold: &[usize]) -> Result<()> {
             i.variant.clone(),
             format!("{:?}", i.search).to_lowercase(),
             (i.present as u8).to_string(),
+            i.truth_r.map(|r| format!("{r:.2}")).unwrap_or_default(),
         ]
     };
     let mut has = vec![false; ds.instances.len()];

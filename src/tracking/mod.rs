@@ -44,6 +44,11 @@ pub struct TrackerConfig {
     pub lost_frames: u32,
     /// The TRACK window reaches this many frames of the current speed beyond the prediction.
     pub speed_margin_frames: f32,
+    /// For this many frames after the ball was last seen, ACQUIRE reports only a candidate of half
+    /// to twice its radius: the range to the other drone does not halve or double in two seconds,
+    /// so a smaller or larger pink thing met then (an ear beside a face, a jacket) is not it.
+    /// 0: any size at once.
+    pub size_memory_frames: u32,
     /// The camera's frame period, µs: with timestamped frames ([`Tracker::process_at`]) the filter
     /// advances by the time that really passed in these units, so a dropped frame does not skew
     /// the velocity.
@@ -64,6 +69,7 @@ impl Default for TrackerConfig {
             filter: FilterConfig::default(),
             lost_frames: 2,
             speed_margin_frames: 2.0,
+            size_memory_frames: 60,
             frame_period_us: 33_333.0,
             ball: None,
             focal_px: None,
@@ -136,6 +142,8 @@ pub struct Tracker {
     band: usize,
     /// Whether the last frame searched its band again, to confirm a weak candidate it had seen.
     band_held: bool,
+    /// The radius the ball was last reported at and the frames since ([`TrackerConfig::size_memory_frames`]).
+    last_seen: Option<(f32, u32)>,
 }
 
 impl Tracker {
@@ -155,6 +163,7 @@ impl Tracker {
             last_t_us: None,
             band: 0,
             band_held: false,
+            last_seen: None,
         }
     }
 
@@ -178,6 +187,7 @@ impl Tracker {
         self.last_t_us = None;
         self.band = 0;
         self.band_held = false;
+        self.last_seen = None;
     }
 
     /// Forgets the ball as a loss does, back to ACQUIRE, but keeps how far the sweep of the frame
@@ -204,17 +214,29 @@ impl Tracker {
     }
 
     /// Whether the most likely candidate of a search, found in `state`, is reported as the ball.
-    /// One frame alone reports it when its `p_ball` reaches the verifier's operating point. Below
-    /// that, down to its weak threshold, it is reported when it continues the track (TRACK, or LOST
-    /// at the track's size) or, in ACQUIRE, when a candidate of a consistent position and size was
-    /// seen in one of the two frames before (2 of 3 frames).
+    /// One frame alone reports it when its `p_ball` reaches the verifier's operating point at its
+    /// size ([`Verifier::bar`]). Below that, down to its weak threshold, it is reported when it
+    /// continues the track (TRACK, or LOST at the track's size) or, in ACQUIRE, when a candidate of
+    /// a consistent position and size was seen in one of the two frames before (2 of 3 frames); a
+    /// tiny one outside a track is not confirmed so.
+    ///
+    /// [`Verifier::bar`]: crate::vision::verifier::Verifier::bar
     fn judge(&mut self, state: TrackState, found: Option<Circle>) -> Option<Circle> {
         let v = self.det.verifier();
-        let (strong, weak) = (v.threshold as f32, v.weak_threshold as f32);
+        let (bar, weak) = (v.bar(), v.weak_threshold as f32);
         self.pending.iter_mut().for_each(|p| p.age += 1);
         self.pending.retain(|p| p.age <= CONFIRM_WITHIN);
         let c = found.filter(|c| c.p_ball >= weak)?;
-        if c.p_ball >= strong {
+        let remembered = self
+            .last_seen
+            .filter(|&(_, n)| n <= self.cfg.size_memory_frames)
+            .map(|(r, _)| r);
+        if state == TrackState::Acquire
+            && remembered.is_some_and(|r| c.r < 0.5 * r || c.r > 2.0 * r)
+        {
+            return None;
+        }
+        if c.p_ball as f64 >= bar.for_radius(c.r) {
             return Some(c);
         }
         let track = self.filter.state().map(|s| s.predicted());
@@ -228,7 +250,7 @@ impl Tracker {
             let reach = 2.0 * p.circle.r.max(c.r) + 4.0;
             same_size(p.circle.r, &c) && (p.circle.x - c.x).hypot(p.circle.y - c.y) <= reach
         });
-        if continues || confirmed {
+        if continues || (confirmed && !bar.is_tiny(c.r)) {
             return Some(c);
         }
         self.pending.push(Pending { circle: c, age: 0 });
@@ -446,6 +468,11 @@ impl Tracker {
             p_now
         } else {
             self.track_p + TRACK_P_ALPHA * (p_now - self.track_p)
+        };
+        self.last_seen = match (raw, self.last_seen) {
+            (Some(c), _) => Some((c.r, 0)),
+            (None, Some((r, n))) => Some((r, n.saturating_add(1))),
+            (None, None) => None,
         };
         if let Some(c) = raw {
             self.misses = 0;

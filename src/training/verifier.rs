@@ -15,7 +15,7 @@ use super::variants::{self, Distractor, SplitMix, DISTRACTORS};
 use crate::frames::convert_rgb;
 use crate::vision::detect::{Detector, NoProbe};
 use crate::vision::image::{Image, PixelFormat};
-use crate::vision::verifier::{Features, Verifier, FEATURE_NAMES, N_FEATURES};
+use crate::vision::verifier::{Bar, Features, Verifier, FEATURE_NAMES, LOG_R, N_FEATURES};
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
 
@@ -48,6 +48,9 @@ pub struct Instance {
     pub variant: String,
     /// Whether the ball is in the image.
     pub present: bool,
+    /// The ball's radius in the image, full-frame pixels, when it is there (for analysis).
+    #[serde(skip)]
+    pub truth_r: Option<f32>,
     /// How it was searched.
     pub search: Search,
     /// What was pasted into it (a composite's distractors: kind and circle x, y, r), for analysis.
@@ -127,6 +130,7 @@ impl Dataset {
             group,
             variant: variant.to_string(),
             present: ball.is_some(),
+            truth_r: ball.map(|b| b.2),
             search,
             pasted: Vec::new(),
         });
@@ -383,6 +387,8 @@ pub fn fit_logistic(samples: &[&Sample], lambda: f64) -> Verifier {
         bias: beta[N_FEATURES],
         threshold: 0.5,
         weak_threshold: 0.5,
+        tiny_radius_px: 0.0,
+        tiny_threshold: 0.0,
         trained: serde_json::Value::Null,
     }
 }
@@ -445,18 +451,19 @@ impl FrameFigures {
     }
 }
 
-/// The figures of the instances `keep` selects, with these per-sample probabilities.
+/// The figures of the instances `keep` selects, with these per-sample probabilities: an image's
+/// most likely candidate is reported when it reaches `bar` at its radius.
 pub fn frame_figures(
     ds: &Dataset,
     p: &[f32],
-    threshold: f64,
+    bar: Bar,
     keep: impl Fn(&Instance) -> bool,
 ) -> FrameFigures {
-    let mut best: Vec<Option<(f32, bool)>> = vec![None; ds.instances.len()];
+    let mut best: Vec<Option<(f32, bool, f64)>> = vec![None; ds.instances.len()];
     for (s, &pi) in ds.samples.iter().zip(p) {
         let b = &mut best[s.instance];
-        if b.is_none_or(|(q, _)| pi > q) {
-            *b = Some((pi, s.label));
+        if b.is_none_or(|(q, _, _)| pi > q) {
+            *b = Some((pi, s.label, bar.for_radius(radius_of(s))));
         }
     }
     let mut f = FrameFigures::default();
@@ -467,8 +474,8 @@ pub fn frame_figures(
         f.frames += 1;
         f.present += inst.present as usize;
         match b {
-            Some((q, true)) if *q as f64 >= threshold => f.detected += 1,
-            Some((q, false)) if *q as f64 >= threshold => f.false_detections += 1,
+            Some((q, true, t)) if *q as f64 >= *t => f.detected += 1,
+            Some((q, false, t)) if *q as f64 >= *t => f.false_detections += 1,
             _ => {}
         }
     }
@@ -526,7 +533,7 @@ pub fn choose_thresholds(ds: &Dataset, p: &[f32]) -> (f64, f64) {
         let mut arg = (f64::NEG_INFINITY, 0.5);
         for i in 1..50 {
             let t = i as f64 / 50.0;
-            let f = frame_figures(ds, p, t, |i| i.search == search);
+            let f = frame_figures(ds, p, Bar::flat(t), |i| i.search == search);
             let v = f.detection_rate() - cost * f.false_rate();
             if v > arg.0 + 1e-12 {
                 arg = (v, t);
@@ -537,6 +544,35 @@ pub fn choose_thresholds(ds: &Dataset, p: &[f32]) -> (f64, f64) {
     let strong = best(4.0, Search::Whole);
     let weak = best(4.0, Search::Window).clamp(0.5 * strong, strong);
     (strong, weak)
+}
+
+/// Candidates under this radius (full-frame pixels) are tiny ([`Verifier::tiny_radius_px`]): those
+/// only the full-resolution pass finds (the half-resolution one starts at 5 px).
+pub const TINY_RADIUS_PX: f64 = 5.0;
+
+/// The bar of tiny candidates ([`Verifier::tiny_threshold`]), at least `strong`: the lowest on the
+/// grid above every tiny candidate out of fold that is not the ball, whatever its rank in its image
+/// (1.0 when none is below it). The composites hold few tiny things of the ball's colour, real
+/// footage many (an ear, a lip, a pink button), so every one of them counts, and the bar is set
+/// where none would have been reported.
+pub fn choose_tiny_threshold(ds: &Dataset, p: &[f32], strong: f64) -> f64 {
+    let worst = ds
+        .samples
+        .iter()
+        .zip(p)
+        .filter(|(s, _)| ds.instances[s.instance].search == Search::Whole)
+        .filter(|(s, _)| !s.label && (radius_of(s) as f64) < TINY_RADIUS_PX)
+        .map(|(_, &q)| q as f64)
+        .fold(f64::NEG_INFINITY, f64::max);
+    (1..=50)
+        .map(|i| i as f64 / 50.0)
+        .find(|&t| t >= strong && t > worst)
+        .unwrap_or(1.0)
+}
+
+/// A candidate's radius, full-frame pixels, from its `log_r` feature.
+fn radius_of(s: &Sample) -> f32 {
+    s.features.values[LOG_R].exp()
 }
 
 #[cfg(test)]
@@ -645,6 +681,7 @@ mod tests {
                 group: 0,
                 variant: "x".into(),
                 present,
+                truth_r: present.then_some(10.0),
                 search: Search::Whole,
                 pasted: Vec::new(),
             });
@@ -656,12 +693,12 @@ mod tests {
             sample(2, 0.0, false),
         ];
         let p = [0.9, 0.6, 0.7, 0.4];
-        let f = frame_figures(&ds, &p, 0.5, |_| true);
+        let f = frame_figures(&ds, &p, Bar::flat(0.5), |_| true);
         assert_eq!(
             (f.frames, f.present, f.detected, f.false_detections),
             (3, 2, 1, 1)
         );
-        let f = frame_figures(&ds, &p, 0.8, |_| true);
+        let f = frame_figures(&ds, &p, Bar::flat(0.8), |_| true);
         assert_eq!((f.detected, f.false_detections), (1, 0));
         let pr = pr_curve(&ds, &p);
         assert_eq!(pr[0].recall, 1.0);

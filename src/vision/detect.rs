@@ -84,11 +84,14 @@ pub struct DetectorConfig {
     pub open_px: f32,
     /// The frame width the kernel sizes are given for; they scale with the working resolution.
     pub kernel_ref_width: f32,
-    /// Smallest ball radius searched for.
+    /// Smallest ball radius searched for, full-frame pixels. Radii below `2 x
+    /// acquire_min_radius_work` are searched in a pass at full resolution (as far as
+    /// `acquire_max_width` allows): [`DEFAULT_MIN_RADIUS_PX`].
     pub min_radius_px: f32,
     /// Largest ball radius searched for, as a fraction of the frame's shorter side.
     pub max_radius_frac: f32,
-    /// A whole-frame search subsamples so the working image is at most this wide.
+    /// A whole-frame search subsamples so the working image is at most this wide (1920: a 1080p
+    /// frame's finest pass may be at full resolution, when `min_radius_px` asks for it).
     pub acquire_max_width: usize,
     /// ... but never so coarsely that `min_radius_px` falls below this many working pixels.
     pub acquire_min_radius_work: f32,
@@ -137,15 +140,31 @@ pub struct DetectorConfig {
     pub acquire_budget_mi: f32,
 }
 
+/// The default smallest radius searched. 3.5 px in the pure-Rust build: a ball seen from altitude
+/// (3.5-5 px of radius) is found only by a whole-frame pass at full resolution, which costs about four
+/// times the half-resolution one (on the grouped cross-validation of `scripts/train-verifier.sh` it
+/// took far balls pasted into the shared frames from 81 % to 97 % found). 5 px in the board build:
+/// there that pass would take 640x480 ACQUIRE far over its budget; set `detector.min_radius_px =
+/// 3.5` to have it (the band sweep then spreads it over more frames).
+pub const DEFAULT_MIN_RADIUS_PX: f32 = if cfg!(feature = "turbojpeg") {
+    5.0
+} else {
+    FINE_MIN_RADIUS_PX
+};
+
+/// The smallest radius of the pure-Rust build's whole-frame search (and of the candidates the
+/// verifier is trained on, in every build).
+pub const FINE_MIN_RADIUS_PX: f32 = 3.5;
+
 impl Default for DetectorConfig {
     fn default() -> Self {
         DetectorConfig {
             close_px: 21.0,
             open_px: 11.0,
             kernel_ref_width: 1920.0,
-            min_radius_px: 5.0,
+            min_radius_px: DEFAULT_MIN_RADIUS_PX,
             max_radius_frac: 0.33,
-            acquire_max_width: 960,
+            acquire_max_width: 1920,
             acquire_min_radius_work: 2.5,
             track_radius_work: 7.0,
             track_candidates: 2,
@@ -481,14 +500,14 @@ impl Detector {
     }
 
     /// The ball in the frame, or `None`: the most likely candidate of a whole-frame search when its
-    /// `p_ball` reaches the verifier's operating point ([`Verifier::threshold`]).
+    /// `p_ball` reaches the verifier's operating point at its size ([`Verifier::bar`]).
     pub fn detect(&mut self, img: &Image, probe: &mut dyn Probe) -> Option<Circle> {
         let mut searches = std::mem::take(&mut self.scratch.searches);
         self.acquire_searches_into(img.width, img.height, &mut searches);
-        let threshold = self.verifier.threshold as f32;
+        let bar = self.verifier.bar();
         let found = self.detect_in(img, &searches, probe);
         self.scratch.searches = searches;
-        found.filter(|c| c.p_ball >= threshold)
+        found.filter(|c| c.p_ball as f64 >= bar.for_radius(c.r))
     }
 
     /// The most likely candidate found by these searches, refined and verified, whatever its

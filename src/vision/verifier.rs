@@ -44,10 +44,14 @@ pub const FEATURE_NAMES: [&str; N_FEATURES] = [
     "border",
     "warm",
     "gain",
+    "ring_confirm",
 ];
 
 /// The number of features.
-pub const N_FEATURES: usize = 26;
+pub const N_FEATURES: usize = 27;
+
+/// The index of `log_r` (the full-resolution radius's natural log) in [`FEATURE_NAMES`].
+pub const LOG_R: usize = 12;
 
 /// One candidate's feature vector ([`FEATURE_NAMES`]).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -263,6 +267,7 @@ impl Features {
             (border / r).clamp(0.0, 3.0),
             e.warm as f32,
             e.gain as f32,
+            ring.confirm,
         ];
         Features { values }
     }
@@ -308,9 +313,55 @@ pub struct Verifier {
     /// A weaker candidate, at or above this, is reported when confirmed over time (a consistent
     /// position and size in 2 of 3 frames), and keeps a track alive.
     pub weak_threshold: f64,
+    /// A candidate of a smaller radius than this (full-frame pixels; 0: none is) rests on a few
+    /// dozen pixels: a far ball, or a pink ear or a lip. Outside a track it is reported only at or
+    /// above `tiny_threshold` (alone or over time).
+    #[serde(default)]
+    pub tiny_radius_px: f64,
+    /// See `tiny_radius_px`: the lowest operating point at which no such candidate was a false
+    /// detection out of fold.
+    #[serde(default)]
+    pub tiny_threshold: f64,
     /// How it was trained (free-form, for people).
     #[serde(default)]
     pub trained: serde_json::Value,
+}
+
+/// The `p_ball` a candidate must reach to be reported, by its size: `p`, or `tiny_p` (if higher)
+/// for a candidate of a radius under `tiny_radius_px`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Bar {
+    /// The bar of a candidate of any size.
+    pub p: f64,
+    /// Radii under this (full-frame pixels) are tiny.
+    pub tiny_radius_px: f64,
+    /// The bar of a tiny candidate.
+    pub tiny_p: f64,
+}
+
+impl Bar {
+    /// One bar for every size.
+    pub fn flat(p: f64) -> Bar {
+        Bar {
+            p,
+            tiny_radius_px: 0.0,
+            tiny_p: 0.0,
+        }
+    }
+
+    /// Whether a candidate of radius `r` is tiny.
+    pub fn is_tiny(&self, r: f32) -> bool {
+        (r as f64) < self.tiny_radius_px
+    }
+
+    /// The bar of a candidate of radius `r` (NaN: tiny).
+    pub fn for_radius(&self, r: f32) -> f64 {
+        if self.is_tiny(r) || (r.is_nan() && self.tiny_radius_px > 0.0) {
+            self.p.max(self.tiny_p)
+        } else {
+            self.p
+        }
+    }
 }
 
 const BUNDLED: &str = include_str!("../../firmware/models/verifier.json");
@@ -370,6 +421,13 @@ impl Verifier {
         if self.scale.iter().any(|&s| s <= 0.0) || !self.bias.is_finite() {
             return bad("scales must be > 0 and the bias finite".into());
         }
+        let tiny_ok = self.tiny_radius_px.is_finite() && self.tiny_radius_px >= 0.0;
+        if !tiny_ok || !(0.0..=1.0).contains(&self.tiny_threshold) {
+            return bad(format!(
+                "tiny_radius_px ({}) must be >= 0 and tiny_threshold ({}) in 0..1",
+                self.tiny_radius_px, self.tiny_threshold
+            ));
+        }
         if !(0.0..=1.0).contains(&self.weak_threshold)
             || !(self.weak_threshold..=1.0).contains(&self.threshold)
         {
@@ -393,6 +451,15 @@ impl Verifier {
         (1.0 / (1.0 + (-z.clamp(-40.0, 40.0)).exp())) as f32
     }
 
+    /// The bar a candidate reported from one frame alone must reach ([`Verifier::threshold`]).
+    pub fn bar(&self) -> Bar {
+        Bar {
+            p: self.threshold,
+            tiny_radius_px: self.tiny_radius_px,
+            tiny_p: self.tiny_threshold,
+        }
+    }
+
     /// A fingerprint of the model's numbers (FNV-1a over their bits), for logs and table files.
     pub fn fingerprint(&self) -> u64 {
         let all = self
@@ -400,7 +467,13 @@ impl Verifier {
             .iter()
             .chain(&self.scale)
             .chain(&self.weights)
-            .chain([&self.bias, &self.threshold, &self.weak_threshold]);
+            .chain([&self.bias, &self.threshold, &self.weak_threshold])
+            // A verifier without a tiny bar keeps the fingerprint it had before there was one.
+            .chain(
+                [&self.tiny_radius_px, &self.tiny_threshold]
+                    .into_iter()
+                    .filter(|_| self.tiny_radius_px > 0.0),
+            );
         super::svm::fingerprint_of(all.copied())
     }
 }
@@ -419,6 +492,8 @@ mod tests {
             bias,
             threshold: 0.5,
             weak_threshold: 0.2,
+            tiny_radius_px: 0.0,
+            tiny_threshold: 0.0,
             trained: serde_json::Value::Null,
         }
     }

@@ -283,9 +283,11 @@ mod tests {
     use super::*;
     use crate::vision::detect::{Classifier, DetectorConfig};
 
+    /// A detector with this budget and the board build's radius floor (in either build).
     fn detector(budget: f32) -> Detector {
         let cfg = DetectorConfig {
             acquire_budget_mi: budget,
+            min_radius_px: 5.0,
             ..DetectorConfig::default()
         };
         Detector::new(cfg, Classifier::bundled())
