@@ -8,7 +8,9 @@ use balltrack::frames::{self, convert_rgb, DecodeOptions};
 use balltrack::tracking::{TrackState, Tracker, TrackerConfig};
 use balltrack::training::variants::SplitMix;
 use balltrack::training::variants::{paint_out, paste, Distractor};
-use balltrack::vision::detect::{Circle, Classifier, Detector, DetectorConfig, NoProbe};
+use balltrack::vision::detect::{
+    Circle, Classifier, Detector, DetectorConfig, NoProbe, FINE_MIN_RADIUS_PX,
+};
 use balltrack::vision::image::{Image, PixelFormat};
 
 /// The bundled sample's frames, RGB.
@@ -239,4 +241,94 @@ fn a_laser_distance_that_disagrees_with_the_radius_lowers_p_ball() {
     assert_eq!((none, ok, bad), (None, Some(true), Some(false)));
     assert_eq!(p_ok, p0);
     assert!((p_bad - 0.5 * p0).abs() < 1e-6, "{p_bad} vs {p0}");
+}
+
+/// Right after the ball was seen at 22 px, ACQUIRE does not take a pink disc a quarter of its
+/// size for it (the range does not shrink fourfold in two seconds); with no size memory it would.
+#[test]
+fn a_ball_of_another_size_is_not_taken_right_after_the_ball_was_seen() {
+    use balltrack::training::variants::paste_ball;
+    let frames = sample_frames();
+    let reports = |memory: u32| {
+        let cfg = TrackerConfig {
+            size_memory_frames: memory,
+            ..TrackerConfig::default()
+        };
+        let mut tracker = Tracker::new(detector(), cfg);
+        for img in &frames[..8] {
+            assert!(tracker.process(&ycc(img), &mut NoProbe).raw.is_some());
+        }
+        let mut found = Vec::new();
+        for img in &frames[8..16] {
+            let b = ball_of(&mut detector(), img);
+            let mut far = paint_out(img, b.x, b.y, 1.5 * b.r + 3.0);
+            // The frame's own ball, shrunk to a quarter, where the sky is clear.
+            let r = paste_ball(&mut far, img, (b.x, b.y, b.r), 0.25, (600.0, 80.0));
+            let res = tracker.process(&ycc(&far), &mut NoProbe);
+            if let Some(c) = res.raw.filter(|c| (c.x - 600.0).hypot(c.y - 80.0) < r) {
+                found.push(c);
+            }
+        }
+        found
+    };
+    let with_memory = reports(60);
+    assert!(with_memory.is_empty(), "{with_memory:?}");
+    let without = reports(0);
+    assert!(
+        !without.is_empty(),
+        "the small ball is found when size is not remembered"
+    );
+}
+
+/// A far ball of 4 px of radius (the frame's own ball shrunk and pasted into clear sky) is found in
+/// a still by the full-resolution pass of the whole-frame search at the pure-Rust build's 3.5 px
+/// floor, and more often than at the board build's 5 px floor.
+#[test]
+fn a_far_ball_of_four_pixels_is_found_in_a_still() {
+    use balltrack::training::variants::paste_ball;
+    let frames = sample_frames();
+    let (mut found, mut found5) = (0, 0);
+    let mut floor5 = Detector::new(
+        DetectorConfig {
+            min_radius_px: 5.0,
+            ..DetectorConfig::default()
+        },
+        Classifier::bundled(),
+    );
+    let mut det = Detector::new(
+        DetectorConfig {
+            min_radius_px: FINE_MIN_RADIUS_PX,
+            ..DetectorConfig::default()
+        },
+        Classifier::bundled(),
+    );
+    let checked: Vec<usize> = (0..frames.len()).step_by(6).collect();
+    for &i in &checked {
+        let img = &frames[i];
+        let b = ball_of(&mut det, img);
+        let mut far = paint_out(img, b.x, b.y, 1.5 * b.r + 3.0);
+        let r = paste_ball(&mut far, img, (b.x, b.y, b.r), 4.0 / b.r, (600.0, 80.0));
+        let on_it = |c: &Circle| (c.x - 600.0).hypot(c.y - 80.0) < r.max(3.0);
+        if det
+            .detect(&ycc(&far), &mut NoProbe)
+            .is_some_and(|c| on_it(&c))
+        {
+            found += 1;
+        }
+        if floor5
+            .detect(&ycc(&far), &mut NoProbe)
+            .is_some_and(|c| on_it(&c))
+        {
+            found5 += 1;
+        }
+    }
+    eprintln!(
+        "found in {found} of {} frames, {found5} at the 5 px floor",
+        checked.len()
+    );
+    assert!(
+        found * 4 >= checked.len() * 3 && found > found5,
+        "found in {found} of {} frames, {found5} at the 5 px floor",
+        checked.len()
+    );
 }

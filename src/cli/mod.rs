@@ -147,6 +147,18 @@ pub struct InputArgs {
     /// (tungsten, a late sun) or a dim exposure, read from the frame's white patch.
     #[arg(long)]
     pub no_light_correction: bool,
+    /// The smallest ball radius searched, pixels (default 3.5, or 5 in the board build; under 5 a
+    /// whole-frame search adds a pass at full resolution, about four times the cost of the next).
+    #[arg(long, value_name = "PX", value_parser = positive_px)]
+    pub min_radius: Option<f32>,
+}
+
+/// A radius in pixels: a finite number > 0.
+fn positive_px(s: &str) -> Result<f32, String> {
+    match s.parse::<f32>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!("{s:?} is not a radius in pixels (a number > 0)")),
+    }
 }
 
 /// Parses the command line and runs the command.

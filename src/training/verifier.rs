@@ -703,5 +703,29 @@ mod tests {
         let pr = pr_curve(&ds, &p);
         assert_eq!(pr[0].recall, 1.0);
         assert!(pr.iter().all(|q| (0.0..=1.0).contains(&q.precision)));
+        // Radii: the ball 3 px (tiny), the two larger non-balls 20 px, the last one 3 px.
+        for (s, r) in ds.samples.iter_mut().zip([3.0f32, 20.0, 20.0, 3.0]) {
+            s.features.values[LOG_R] = r.ln();
+        }
+        let tiny = Bar {
+            p: 0.3,
+            tiny_radius_px: TINY_RADIUS_PX,
+            tiny_p: 0.95,
+        };
+        let f = frame_figures(&ds, &p, tiny, |_| true);
+        assert_eq!(
+            (f.detected, f.false_detections),
+            (0, 1),
+            "the tiny ball under its bar"
+        );
+        // The tiny bar clears the one tiny non-ball (0.4), and is never under the operating point.
+        assert_eq!(choose_tiny_threshold(&ds, &p, 0.3), 0.42);
+        assert_eq!(choose_tiny_threshold(&ds, &p, 0.5), 0.5);
+        ds.samples[3].features.values[LOG_R] = 20f32.ln();
+        assert_eq!(
+            choose_tiny_threshold(&ds, &p, 0.3),
+            0.3,
+            "no tiny non-ball: no higher bar"
+        );
     }
 }

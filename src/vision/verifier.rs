@@ -537,6 +537,48 @@ mod tests {
     }
 
     #[test]
+    fn a_tiny_candidate_must_reach_the_tiny_bar_and_a_model_without_one_is_as_it_was() {
+        assert_eq!(FEATURE_NAMES[LOG_R], "log_r");
+        let mut m = model([0.0; N_FEATURES], 0.0);
+        let before = m.fingerprint();
+        let old_chain = m.mean.iter().chain(&m.scale).chain(&m.weights);
+        let old_chain = old_chain.chain([&m.bias, &m.threshold, &m.weak_threshold]);
+        assert_eq!(
+            before,
+            super::super::svm::fingerprint_of(old_chain.copied())
+        );
+        assert_eq!(m.bar().for_radius(2.0), 0.5, "no tiny bar: one bar for all");
+        m.tiny_radius_px = 5.0;
+        m.tiny_threshold = 0.8;
+        assert_ne!(m.fingerprint(), before);
+        let bar = m.bar();
+        assert_eq!((bar.for_radius(4.9), bar.for_radius(5.0)), (0.8, 0.5));
+        assert_eq!(
+            bar.for_radius(f32::NAN),
+            0.8,
+            "a NaN radius is held to the higher bar"
+        );
+        m.tiny_threshold = 0.2;
+        assert_eq!(
+            m.bar().for_radius(3.0),
+            0.5,
+            "never below the operating point"
+        );
+        m.tiny_threshold = 1.5;
+        assert!(m.validate().unwrap_err().to_string().contains("tiny"));
+        m.tiny_threshold = 0.8;
+        m.tiny_radius_px = f64::NAN;
+        assert!(m.validate().unwrap_err().to_string().contains("tiny"));
+        // A file from before the tiny bar reads as having none.
+        let mut old: serde_json::Value =
+            serde_json::to_value(model([0.0; N_FEATURES], 0.0)).unwrap();
+        old.as_object_mut().unwrap().remove("tiny_radius_px");
+        old.as_object_mut().unwrap().remove("tiny_threshold");
+        let v = Verifier::from_json(&old.to_string()).unwrap();
+        assert_eq!((v.tiny_radius_px, v.tiny_threshold), (0.0, 0.0));
+    }
+
+    #[test]
     fn region_colour_reads_a_pink_disc_against_grey() {
         use crate::vision::detect::Classifier;
         use crate::vision::image::PixelFormat;
