@@ -17,7 +17,7 @@ from sklearn.ensemble import GradientBoostingClassifier
 from sklearn.linear_model import LogisticRegression
 from sklearn.model_selection import GroupKFold
 
-META = ["image", "frame", "fold", "variant", "search", "present", "label", "p_oof"]
+META = ["image", "frame", "fold", "variant", "search", "present", "truth_r", "label", "p_oof"]
 
 
 def load(path):

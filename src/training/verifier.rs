@@ -551,18 +551,26 @@ pub fn choose_thresholds(ds: &Dataset, p: &[f32]) -> (f64, f64) {
 pub const TINY_RADIUS_PX: f64 = 5.0;
 
 /// The bar of tiny candidates ([`Verifier::tiny_threshold`]), at least `strong`: the lowest on the
-/// grid above every tiny candidate out of fold that is not the ball, whatever its rank in its image
-/// (1.0 when none is below it). The composites hold few tiny things of the ball's colour, real
-/// footage many (an ear, a lip, a pink button), so every one of them counts, and the bar is set
-/// where none would have been reported.
+/// grid above the `p_ball` of every image's most likely candidate out of fold that is tiny and not
+/// the ball (1.0 when there is none below it), so that no tiny thing would have been reported.
+/// (Above every tiny non-ball candidate whatever its rank instead, it came to 0.66 on the shared
+/// frames and lost real far balls, ball_s_17 among them, in 5 of the 15 stress variants.)
 pub fn choose_tiny_threshold(ds: &Dataset, p: &[f32], strong: f64) -> f64 {
+    let mut best: Vec<Option<(f32, &Sample)>> = vec![None; ds.instances.len()];
+    for (s, &pi) in ds.samples.iter().zip(p) {
+        let b = &mut best[s.instance];
+        if b.is_none_or(|(q, _)| pi > q) {
+            *b = Some((pi, s));
+        }
+    }
     let worst = ds
-        .samples
+        .instances
         .iter()
-        .zip(p)
-        .filter(|(s, _)| ds.instances[s.instance].search == Search::Whole)
-        .filter(|(s, _)| !s.label && (radius_of(s) as f64) < TINY_RADIUS_PX)
-        .map(|(_, &q)| q as f64)
+        .zip(&best)
+        .filter(|(i, _)| i.search == Search::Whole)
+        .filter_map(|(_, b)| *b)
+        .filter(|(_, s)| !s.label && (radius_of(s) as f64) < TINY_RADIUS_PX)
+        .map(|(q, _)| q as f64)
         .fold(f64::NEG_INFINITY, f64::max);
     (1..=50)
         .map(|i| i as f64 / 50.0)
@@ -721,6 +729,9 @@ mod tests {
         // The tiny bar clears the one tiny non-ball (0.4), and is never under the operating point.
         assert_eq!(choose_tiny_threshold(&ds, &p, 0.3), 0.42);
         assert_eq!(choose_tiny_threshold(&ds, &p, 0.5), 0.5);
+        // A tiny non-ball that its image's ball outranks (0.6 under 0.9) was never reported.
+        ds.samples[1].features.values[LOG_R] = 3f32.ln();
+        assert_eq!(choose_tiny_threshold(&ds, &p, 0.3), 0.42);
         ds.samples[3].features.values[LOG_R] = 20f32.ln();
         assert_eq!(
             choose_tiny_threshold(&ds, &p, 0.3),
