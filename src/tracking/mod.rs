@@ -227,13 +227,7 @@ impl Tracker {
         self.pending.iter_mut().for_each(|p| p.age += 1);
         self.pending.retain(|p| p.age <= CONFIRM_WITHIN);
         let c = found.filter(|c| c.p_ball >= weak)?;
-        let remembered = self
-            .last_seen
-            .filter(|&(_, n)| n <= self.cfg.size_memory_frames)
-            .map(|(r, _)| r);
-        if state == TrackState::Acquire
-            && remembered.is_some_and(|r| c.r < 0.5 * r || c.r > 2.0 * r)
-        {
+        if state == TrackState::Acquire && !self.of_remembered_size(&c) {
             return None;
         }
         if c.p_ball as f64 >= bar.for_radius(c.r) {
@@ -255,6 +249,15 @@ impl Tracker {
         }
         self.pending.push(Pending { circle: c, age: 0 });
         None
+    }
+
+    /// Whether `c` is of half to twice the radius the ball was last seen at, when that was at most
+    /// [`TrackerConfig::size_memory_frames`] ago (any size otherwise).
+    fn of_remembered_size(&self, c: &Circle) -> bool {
+        match self.last_seen {
+            Some((r, n)) if n <= self.cfg.size_memory_frames => c.r >= 0.5 * r && c.r <= 2.0 * r,
+            _ => true,
+        }
     }
 
     /// The window around the prediction the next frame searches in TRACK and LOST, or `None` when

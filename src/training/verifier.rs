@@ -459,13 +459,7 @@ pub fn frame_figures(
     bar: Bar,
     keep: impl Fn(&Instance) -> bool,
 ) -> FrameFigures {
-    let mut best: Vec<Option<(f32, bool, f64)>> = vec![None; ds.instances.len()];
-    for (s, &pi) in ds.samples.iter().zip(p) {
-        let b = &mut best[s.instance];
-        if b.is_none_or(|(q, _, _)| pi > q) {
-            *b = Some((pi, s.label, bar.for_radius(radius_of(s))));
-        }
-    }
+    let best = most_likely(ds, p);
     let mut f = FrameFigures::default();
     for (inst, b) in ds.instances.iter().zip(&best) {
         if !keep(inst) {
@@ -474,8 +468,13 @@ pub fn frame_figures(
         f.frames += 1;
         f.present += inst.present as usize;
         match b {
-            Some((q, true, t)) if *q as f64 >= *t => f.detected += 1,
-            Some((q, false, t)) if *q as f64 >= *t => f.false_detections += 1,
+            Some((q, s)) if *q as f64 >= bar.for_radius(radius_of(s)) => {
+                if s.label {
+                    f.detected += 1;
+                } else {
+                    f.false_detections += 1;
+                }
+            }
             _ => {}
         }
     }
@@ -556,17 +555,10 @@ pub const TINY_RADIUS_PX: f64 = 5.0;
 /// (Above every tiny non-ball candidate whatever its rank instead, it came to 0.66 on the shared
 /// frames and lost real far balls, ball_s_17 among them, in 5 of the 15 stress variants.)
 pub fn choose_tiny_threshold(ds: &Dataset, p: &[f32], strong: f64) -> f64 {
-    let mut best: Vec<Option<(f32, &Sample)>> = vec![None; ds.instances.len()];
-    for (s, &pi) in ds.samples.iter().zip(p) {
-        let b = &mut best[s.instance];
-        if b.is_none_or(|(q, _)| pi > q) {
-            *b = Some((pi, s));
-        }
-    }
     let worst = ds
         .instances
         .iter()
-        .zip(&best)
+        .zip(&most_likely(ds, p))
         .filter(|(i, _)| i.search == Search::Whole)
         .filter_map(|(_, b)| *b)
         .filter(|(_, s)| !s.label && (radius_of(s) as f64) < TINY_RADIUS_PX)
@@ -576,6 +568,18 @@ pub fn choose_tiny_threshold(ds: &Dataset, p: &[f32], strong: f64) -> f64 {
         .map(|i| i as f64 / 50.0)
         .find(|&t| t >= strong && t > worst)
         .unwrap_or(1.0)
+}
+
+/// Each image's most likely candidate and its probability (the first of equals), if it has any.
+fn most_likely<'a>(ds: &'a Dataset, p: &[f32]) -> Vec<Option<(f32, &'a Sample)>> {
+    let mut best: Vec<Option<(f32, &Sample)>> = vec![None; ds.instances.len()];
+    for (s, &pi) in ds.samples.iter().zip(p) {
+        let b = &mut best[s.instance];
+        if b.is_none_or(|(q, _)| pi > q) {
+            *b = Some((pi, s));
+        }
+    }
+    best
 }
 
 /// A candidate's radius, full-frame pixels, from its `log_r` feature.
