@@ -4,6 +4,8 @@
 //! golden` and commit the new files with the reason.
 //!
 //! The CSVs are made on x86_64; other machine kinds may round a float differently, so this runs there.
+//! Every run pins the radius floor (`--min-radius 3.5`), which the pure-Rust and board builds default
+//! differently (3.5 and 5 px), so both builds must write the same CSVs.
 #![cfg(target_arch = "x86_64")]
 
 mod common;
@@ -11,7 +13,8 @@ mod common;
 use std::path::PathBuf;
 
 fn check(name: &str, args: &[&str]) {
-    let (code, out, err) = common::balltrack(args);
+    let args = [args, &["--min-radius", "3.5"]].concat();
+    let (code, out, err) = common::balltrack(&args);
     assert_eq!(code, 0, "{name}: {err}");
     let path: PathBuf = common::repo()
         .join("tests/golden")
