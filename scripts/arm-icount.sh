@@ -4,7 +4,7 @@
 # the median, 95th percentile and worst instructions per frame per tracker state, and per stage.
 #
 #   scripts/arm-icount.sh [INPUT] [--size WxH] [--format yuyv|mjpeg] [--frames N] [--compare ARMBIN]
-#                         [--restart-rows N]
+#                         [--restart-rows N] [--bench-args "ARGS"]
 #
 # --compare runs another armv7 balltrack binary (e.g. an older commit's board build) on the same
 # recording in the same run and prints its figures first, labelled "old"; --bin counts this armv7
@@ -13,18 +13,20 @@
 # budget in force: the sweep's bands in turn).
 # INPUT defaults to the bundled sample; it is first converted (on the host) to a recording of the given
 # format and size (default: 640x480 YUYV, as the C920 streams it); --restart-rows N gives MJPEG frames a
-# restart marker every N rows of MCUs (convert's option: a camera stream that has them). Counts are
+# restart marker every N rows of MCUs (convert's option: a camera stream that has them). --bench-args
+# gives every bench run more options (e.g. "--min-radius 3.5"; both binaries must know them). Counts are
 # exact and repeatable: qemu counts what the guest executes, whatever else the machine is doing.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-input=tests/data/sunny_sample; size=640x480; format=yuyv; frames=41; old=; new=; restart=0
+input=tests/data/sunny_sample; size=640x480; format=yuyv; frames=41; old=; new=; restart=0; extra=()
 while [ $# -gt 0 ]; do
   case "$1" in
     --size) size=$2; shift 2;; --format) format=$2; shift 2;; --frames) frames=$2; shift 2;;
     --compare) old=$(realpath "$2"); shift 2;;
     --bin) new=$(realpath "$2"); shift 2;;
     --restart-rows) restart=$2; shift 2;;
-    -h|--help) sed -n '2,19p' "$0"; exit 0;;
+    --bench-args) read -r -a extra <<< "$2"; shift 2;;
+    -h|--help) sed -n '2,18p' "$0"; exit 0;;
     *) input=$1; shift;;
   esac
 done
@@ -42,7 +44,7 @@ run() { # binary, label, mode, extra bench args...
   local bin=$1 label=$2 mode=$3; shift 3
   qemu-arm -L /usr/arm-linux-gnueabihf -cpu cortex-a8 \
     -plugin "$plugin,roi=on,verbose=on" -d plugin -D "$work/$label/icount-$mode.log" \
-    "$bin" bench --input "$work/rec" --repeat 1 --roi "${mode%-*}" --roi-map "$work/$label/map-$mode.csv" --json "$@" \
+    "$bin" bench --input "$work/rec" --repeat 1 --roi "${mode%-*}" --roi-map "$work/$label/map-$mode.csv" --json "$@" ${extra[@]+"${extra[@]}"} \
     > "$work/$label/bench-$mode.json"
 }
 report() { # binary, label
