@@ -44,10 +44,11 @@ pub struct TrackerConfig {
     pub lost_frames: u32,
     /// The TRACK window reaches this many frames of the current speed beyond the prediction.
     pub speed_margin_frames: f32,
-    /// For this many frames after the ball was last seen, ACQUIRE reports only a candidate of half
-    /// to twice its radius: the range to the other drone does not halve or double in two seconds,
-    /// so a smaller or larger pink thing met then (an ear beside a face, a jacket) is not it.
-    /// 0: any size at once.
+    /// For this many frame periods after the ball was last seen in a track (reported in two
+    /// frames of three or more), ACQUIRE reports only a candidate of half to twice its radius: the
+    /// range to the other drone does not halve or double in two seconds, so a smaller or larger
+    /// pink thing met then (an ear beside a face, a jacket) is not it. Time, not frames processed:
+    /// a dropped frame counts. A one-frame report sets no size. 0: any size at once.
     pub size_memory_frames: u32,
     /// The camera's frame period, µs: with timestamped frames ([`Tracker::process_at`]) the filter
     /// advances by the time that really passed in these units, so a dropped frame does not skew
@@ -142,8 +143,9 @@ pub struct Tracker {
     band: usize,
     /// Whether the last frame searched its band again, to confirm a weak candidate it had seen.
     band_held: bool,
-    /// The radius the ball was last reported at and the frames since ([`TrackerConfig::size_memory_frames`]).
-    last_seen: Option<(f32, u32)>,
+    /// The radius the ball was last reported at in a track and the frame periods since
+    /// ([`TrackerConfig::size_memory_frames`]).
+    last_seen: Option<(f32, f32)>,
 }
 
 impl Tracker {
@@ -251,12 +253,29 @@ impl Tracker {
         None
     }
 
-    /// Whether `c` is of half to twice the radius the ball was last seen at, when that was at most
-    /// [`TrackerConfig::size_memory_frames`] ago (any size otherwise).
+    /// Whether `c` is of half to twice the radius the ball was last seen at in a track, when that
+    /// was at most [`TrackerConfig::size_memory_frames`] frame periods ago (any size otherwise).
     fn of_remembered_size(&self, c: &Circle) -> bool {
         match self.last_seen {
-            Some((r, n)) if n <= self.cfg.size_memory_frames => c.r >= 0.5 * r && c.r <= 2.0 * r,
+            Some((r, n)) if n <= self.cfg.size_memory_frames as f32 => {
+                c.r >= 0.5 * r && c.r <= 2.0 * r
+            }
             _ => true,
+        }
+    }
+
+    /// The size memory a frame `dt` frame periods after the last starts with.
+    fn age_size_memory(&mut self, dt: f32) {
+        if let Some((_, n)) = self.last_seen.as_mut() {
+            *n += dt;
+        }
+    }
+
+    /// Remembers the radius of a ball reported while a track was already held (TRACK or LOST
+    /// before this frame): one report alone, an ear taken once, sets no size.
+    fn remember_size(&mut self, reported: Option<&Circle>) {
+        if let Some(c) = reported.filter(|_| self.state != TrackState::Acquire) {
+            self.last_seen = Some((c.r, 0.0));
         }
     }
 
@@ -384,6 +403,7 @@ impl Tracker {
         dt: f32,
         probe: &mut dyn Probe,
     ) -> TrackResult {
+        self.age_size_memory(dt);
         self.set_band(img.width, img.height);
         let mut searches = std::mem::take(&mut self.searches);
         self.search_into(img.width, img.height, &mut searches);
@@ -472,11 +492,7 @@ impl Tracker {
         } else {
             self.track_p + TRACK_P_ALPHA * (p_now - self.track_p)
         };
-        self.last_seen = match (raw, self.last_seen) {
-            (Some(c), _) => Some((c.r, 0)),
-            (None, Some((r, n))) => Some((r, n.saturating_add(1))),
-            (None, None) => None,
-        };
+        self.remember_size(raw.as_ref());
         if let Some(c) = raw {
             self.misses = 0;
             self.state = TrackState::Track;
@@ -496,5 +512,84 @@ impl Tracker {
             TrackState::Lost
         };
         None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::vision::detect::{Classifier, DetectorConfig};
+
+    fn tracker(memory: u32) -> Tracker {
+        let det = Detector::new(DetectorConfig::default(), Classifier::bundled());
+        let cfg = TrackerConfig {
+            size_memory_frames: memory,
+            ..TrackerConfig::default()
+        };
+        Tracker::new(det, cfg)
+    }
+
+    fn of_radius(r: f32) -> Circle {
+        Circle {
+            x: 100.0,
+            y: 100.0,
+            r,
+            score: 0.9,
+            support: 0.9,
+            coverage: 0.9,
+            fill: 0.9,
+            ring: 0.0,
+            pinkness: 2.0,
+            purity: 0.9,
+            roundness: 0.9,
+            p_ball: 0.9,
+        }
+    }
+
+    /// A ball reported in a track (the frame before held it) sets the size; `size_memory_frames`
+    /// frame periods later a candidate of a quarter of it is refused, one period more it is not.
+    #[test]
+    fn the_size_is_remembered_for_so_many_frame_periods_and_no_longer() {
+        let (ball, small) = (of_radius(12.0), of_radius(3.0));
+        let mut t = tracker(3);
+        t.state = TrackState::Track;
+        t.remember_size(Some(&ball));
+        for n in 1..=3 {
+            t.age_size_memory(1.0);
+            assert!(!t.of_remembered_size(&small), "{n} periods after");
+            assert!(t.of_remembered_size(&of_radius(6.0)) && t.of_remembered_size(&ball));
+        }
+        t.age_size_memory(1.0);
+        assert!(t.of_remembered_size(&small), "4 periods after");
+        // A dropped frame counts: two frames 2 periods apart reach past 3.
+        t.remember_size(Some(&ball));
+        t.age_size_memory(2.0);
+        assert!(!t.of_remembered_size(&small));
+        t.age_size_memory(2.0);
+        assert!(t.of_remembered_size(&small));
+        // 0: any size the very next frame.
+        let mut t = tracker(0);
+        t.state = TrackState::Track;
+        t.remember_size(Some(&ball));
+        t.age_size_memory(1.0);
+        assert!(t.of_remembered_size(&small));
+    }
+
+    /// One report out of ACQUIRE (an ear taken once) sets no size; a NaN radius is never of the
+    /// remembered size.
+    #[test]
+    fn a_report_that_starts_a_track_sets_no_size() {
+        let mut t = tracker(60);
+        t.remember_size(Some(&of_radius(4.0)));
+        t.age_size_memory(1.0);
+        assert_eq!(t.last_seen, None);
+        assert!(t.of_remembered_size(&of_radius(20.0)));
+        t.state = TrackState::Lost;
+        t.remember_size(Some(&of_radius(20.0)));
+        t.age_size_memory(1.0);
+        assert!(!t.of_remembered_size(&of_radius(4.0)));
+        assert!(!t.of_remembered_size(&of_radius(f32::NAN)));
+        t.reset();
+        assert!(t.of_remembered_size(&of_radius(4.0)));
     }
 }

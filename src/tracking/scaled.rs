@@ -97,6 +97,7 @@ impl Tracker {
             return self.process_at(frame.full(), valid, t_us, probe);
         }
         let dt = self.advance_clock(t_us);
+        self.age_size_memory(dt);
         self.set_band(width, height);
         let mut searches = std::mem::take(&mut self.searches);
         self.det

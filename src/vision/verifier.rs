@@ -349,14 +349,14 @@ impl Bar {
         }
     }
 
-    /// Whether a candidate of radius `r` is tiny.
+    /// Whether a candidate of radius `r` is tiny (a NaN radius is, when there is a tiny bar).
     pub fn is_tiny(&self, r: f32) -> bool {
-        (r as f64) < self.tiny_radius_px
+        self.tiny_radius_px > 0.0 && (r.is_nan() || (r as f64) < self.tiny_radius_px)
     }
 
-    /// The bar of a candidate of radius `r` (NaN: tiny).
+    /// The bar of a candidate of radius `r` ([`Bar::is_tiny`]).
     pub fn for_radius(&self, r: f32) -> f64 {
-        if self.is_tiny(r) || (r.is_nan() && self.tiny_radius_px > 0.0) {
+        if self.is_tiny(r) {
             self.p.max(self.tiny_p)
         } else {
             self.p
@@ -558,6 +558,7 @@ mod tests {
             0.8,
             "a NaN radius is held to the higher bar"
         );
+        assert!(bar.is_tiny(f32::NAN) && !Bar::flat(0.5).is_tiny(f32::NAN));
         m.tiny_threshold = 0.2;
         assert_eq!(
             m.bar().for_radius(3.0),
