@@ -140,7 +140,7 @@ fn inputs_that_cannot_be_used_are_clear_errors() {
     ]);
     assert_ne!(code, 0);
     assert!(err.contains("truth file"), "{err}");
-    for bad in ["0", "-3", "NaN", "big"] {
+    for bad in ["0", "-3", "NaN", "big", "1001", "1e30"] {
         let arg = format!("--min-radius={bad}");
         let (code, _, err) = balltrack(&["track", "--input", s(&common::sample()), &arg]);
         assert_ne!(code, 0);

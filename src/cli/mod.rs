@@ -25,6 +25,7 @@ mod train_cmd;
 mod verifier_cmd;
 
 use anyhow::Result;
+use balltrack::vision::detect::MAX_MIN_RADIUS_PX;
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -153,11 +154,13 @@ pub struct InputArgs {
     pub min_radius: Option<f32>,
 }
 
-/// A radius in pixels: a finite number > 0.
+/// A radius floor in pixels: a finite number > 0, at most [`MAX_MIN_RADIUS_PX`].
 fn positive_px(s: &str) -> Result<f32, String> {
     match s.parse::<f32>() {
-        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
-        _ => Err(format!("{s:?} is not a radius in pixels (a number > 0)")),
+        Ok(v) if v.is_finite() && v > 0.0 && v <= MAX_MIN_RADIUS_PX => Ok(v),
+        _ => Err(format!(
+            "{s:?} is not a radius in pixels (a number > 0 and at most {MAX_MIN_RADIUS_PX})"
+        )),
     }
 }
 

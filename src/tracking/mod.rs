@@ -246,7 +246,12 @@ impl Tracker {
             let reach = 2.0 * p.circle.r.max(c.r) + 4.0;
             same_size(p.circle.r, &c) && (p.circle.x - c.x).hypot(p.circle.y - c.y) <= reach
         });
-        if continues || (confirmed && !bar.is_tiny(c.r)) {
+        // A tiny candidate is never confirmed over time, nor does it confirm another: it is not
+        // kept (and so the sweep does not hold its band a frame for it).
+        if bar.is_tiny(c.r) {
+            return continues.then_some(c);
+        }
+        if continues || confirmed {
             return Some(c);
         }
         self.pending.push(Pending { circle: c, age: 0 });
@@ -573,6 +578,33 @@ mod tests {
         t.remember_size(Some(&ball));
         t.age_size_memory(1.0);
         assert!(t.of_remembered_size(&small));
+    }
+
+    /// In ACQUIRE a weak candidate waits to be confirmed by the next frame's; a weak tiny one is
+    /// not kept (it could never be confirmed outside a track, and would hold the sweep's band).
+    #[test]
+    fn a_weak_candidate_waits_for_confirmation_and_a_weak_tiny_one_does_not() {
+        let mut t = tracker(0);
+        let bar = t.det.verifier().bar();
+        let weak = t.det.verifier().weak_threshold as f32;
+        let p = 0.5 * (weak + bar.for_radius(12.0) as f32);
+        assert!(p >= weak && (p as f64) < bar.for_radius(12.0) && bar.is_tiny(4.0));
+        let at = |r: f32| Circle {
+            p_ball: p,
+            ..of_radius(r)
+        };
+        assert_eq!(t.judge(TrackState::Acquire, Some(at(12.0))), None);
+        assert_eq!(t.pending.len(), 1, "the weak one waits");
+        assert_eq!(t.judge(TrackState::Acquire, Some(at(12.5))), Some(at(12.5)));
+        let mut t = tracker(0);
+        assert_eq!(t.judge(TrackState::Acquire, Some(at(4.0))), None);
+        assert!(t.pending.is_empty(), "a tiny one is not kept");
+        assert_eq!(t.judge(TrackState::Acquire, Some(at(4.2))), None);
+        assert_eq!(
+            t.judge(TrackState::Acquire, Some(at(5.6))),
+            None,
+            "nor confirms another"
+        );
     }
 
     /// One report out of ACQUIRE (an ear taken once) sets no size; a NaN radius is never of the

@@ -153,6 +153,10 @@ pub const DEFAULT_MIN_RADIUS_PX: f32 = if cfg!(feature = "turbojpeg") {
     FINE_MIN_RADIUS_PX
 };
 
+/// The largest `min_radius_px` taken: no frame a camera of ours gives holds a ball of more (a 4K
+/// frame's largest searched radius is 713 px), so a larger floor can only be a mistake.
+pub const MAX_MIN_RADIUS_PX: f32 = 1000.0;
+
 /// The smallest radius of the pure-Rust build's whole-frame search (and of the candidates the
 /// verifier is trained on, in every build).
 pub const FINE_MIN_RADIUS_PX: f32 = 3.5;
@@ -207,7 +211,13 @@ impl DetectorConfig {
         pos("close_px", self.close_px)?;
         pos("open_px", self.open_px)?;
         pos("kernel_ref_width", self.kernel_ref_width)?;
-        pos("min_radius_px", self.min_radius_px)?;
+        let floor = |v: f32| v.is_finite() && v > 0.0 && v <= MAX_MIN_RADIUS_PX;
+        check(
+            "min_radius_px",
+            "> 0 and at most 1000",
+            floor,
+            self.min_radius_px,
+        )?;
         pos("track_radius_work", self.track_radius_work)?;
         pos("acquire_min_radius_work", self.acquire_min_radius_work)?;
         unit("max_radius_frac", self.max_radius_frac)?;
@@ -1136,6 +1146,27 @@ mod detect_tests {
         );
         assert!(e.to_string().contains("detector.mask_confirm_below"), "{e}");
         assert_eq!(DetectorConfig::default().validate(), Ok(()));
+    }
+
+    #[test]
+    fn a_radius_floor_beyond_any_frame_is_refused_by_name() {
+        for (v, ok) in [
+            (MAX_MIN_RADIUS_PX, true),
+            (1000.5, false),
+            (f32::INFINITY, false),
+        ] {
+            let cfg = DetectorConfig {
+                min_radius_px: v,
+                ..DetectorConfig::default()
+            };
+            match cfg.validate() {
+                Ok(()) => assert!(ok, "{v} taken"),
+                Err(e) => {
+                    assert!(!ok, "{v}: {e}");
+                    assert!(e.to_string().contains("detector.min_radius_px"), "{e}");
+                }
+            }
+        }
     }
 
     #[test]
