@@ -130,3 +130,63 @@ fn a_banded_sweep_finds_the_ball_the_whole_search_finds_within_a_sweep() {
     );
     assert!(worst_gap <= sweep, "{worst_gap} frames without the ball");
 }
+
+/// A far ball of 4 px (the sample's own ball shrunk and pasted low in the frame, the real one
+/// painted out), at the 3.5 px floor: the sweep's full-resolution band frames decode only their
+/// rows (no ACQUIRE frame is decoded whole), they search the band the sweep planned, and that is
+/// where the ball is reported.
+#[test]
+fn full_resolution_band_frames_decode_their_rows_and_find_a_far_ball() {
+    use balltrack::frames::jpeg;
+    use balltrack::training::variants::{paint_out, paste_ball};
+    use balltrack::vision::detect::FINE_MIN_RADIUS_PX;
+    let first = std::fs::read(common::sample().join("frame_0000.jpg")).unwrap();
+    let img = jpeg::decode(&first, balltrack::vision::image::PixelFormat::Rgb24).unwrap();
+    let cfg = DetectorConfig {
+        min_radius_px: FINE_MIN_RADIUS_PX,
+        ..DetectorConfig::default()
+    };
+    let mut det = Detector::new(cfg.clone(), Classifier::bundled());
+    let b = det
+        .detect(&img, &mut NoProbe)
+        .expect("the sample's ball is found");
+    let mut far = paint_out(&img, b.x, b.y, 1.5 * b.r + 3.0);
+    let at = (560.0, 400.0);
+    let r = paste_ball(&mut far, &img, (b.x, b.y, b.r), 4.0 / b.r, at);
+    let mut frame = Vec::new();
+    image::ImageEncoder::write_image(
+        image::codecs::jpeg::JpegEncoder::new_with_quality(&mut frame, 95),
+        &far.data,
+        far.width as u32,
+        far.height as u32,
+        image::ExtendedColorType::Rgb8,
+    )
+    .unwrap();
+    let mut a = Tracker::new(
+        Detector::new(cfg, Classifier::bundled()),
+        TrackerConfig::default(),
+    );
+    let sweep = a.acquire_sweep_len(720, 480, true);
+    let mut src = MjpegFile::from_bytes(frame.repeat(2 * sweep), DecodeOptions::default());
+    let (mut in_rows, mut found_in_rows) = (0, 0);
+    loop {
+        a.hint_source(&mut src, (720, 480), true);
+        let Some(f) = src.next_frame() else { break };
+        let f = f.unwrap();
+        let full_res_rows = f.scaled.is_none() && f.valid.is_some();
+        assert!(
+            f.scaled.is_some() || full_res_rows,
+            "an ACQUIRE frame was decoded whole"
+        );
+        in_rows += full_res_rows as usize;
+        let res = a.process_frame(&f, &mut src, &mut NoProbe);
+        a.restart_acquire();
+        if let Some(c) = res.raw {
+            assert!((c.x - at.0).hypot(c.y - at.1) <= r.max(3.0), "{c:?}");
+            found_in_rows += full_res_rows as usize;
+        }
+    }
+    eprintln!("{sweep}-frame sweep: {in_rows} frames decoded at full resolution in rows, the far ball reported in {found_in_rows}");
+    assert!(in_rows > 0, "no band frame at full resolution");
+    assert!(found_in_rows > 0, "the far ball was not reported");
+}

@@ -72,7 +72,7 @@ impl MjpegDecoder {
     pub fn describe(&self) -> &'static str {
         #[cfg(feature = "turbojpeg")]
         if self.turbo.is_some() {
-            return "libjpeg-turbo: TRACK decodes its window, ACQUIRE a DCT-scaled frame (only its band's rows when searched in bands) and its candidates' regions";
+            return "libjpeg-turbo: TRACK decodes its window, ACQUIRE a DCT-scaled frame (only its band's rows when searched in bands) and its candidates' regions, or at full resolution only its band's rows";
         }
         "zune-jpeg: whole frames (every ACQUIRE band frame too)"
     }
@@ -112,7 +112,11 @@ impl MjpegDecoder {
                 return Ok((copy, None));
             }
             let mut img = self.spare.take().unwrap_or_else(empty_rgb);
-            let r = t.decode_region(payload, region, &mut img)?;
+            // A band frame of the sweep at full resolution: only its rows.
+            let r = match (region, rows) {
+                (None, Some(rows)) => t.decode_rows(payload, rows, &mut img)?,
+                _ => t.decode_region(payload, region, &mut img)?,
+            };
             let valid = (r != Rect::full(img.width, img.height)).then_some(r);
             return Ok((img, valid));
         }

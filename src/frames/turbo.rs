@@ -351,6 +351,26 @@ impl TurboDecoder {
         }
     }
 
+    /// [`TurboDecoder::decode_region`] of the rows `y0..y1` (clamped to the frame), whole rows.
+    ///
+    /// # Errors
+    /// As [`TurboDecoder::decode_region`].
+    pub fn decode_rows(
+        &mut self,
+        data: &[u8],
+        (y0, y1): (usize, usize),
+        out: &mut Image,
+    ) -> Result<Rect, JpegError> {
+        // Any width: the crop is clamped to the frame's.
+        let rows = Rect {
+            x: 0,
+            y: y0,
+            w: usize::MAX,
+            h: y1.saturating_sub(y0),
+        };
+        self.decode_region(data, Some(rows), out)
+    }
+
     /// Decodes `region` of the JPEG (all of it when `None`) as RGB into `out`, which is resized to the
     /// whole frame; pixels outside the decoded rectangle keep whatever they held. The region is widened
     /// to whole MCUs, as the decoder requires. A frame with restart markers is entered at the last

@@ -411,7 +411,10 @@ impl Tracker {
         self.age_size_memory(dt);
         self.set_band(img.width, img.height);
         let mut searches = std::mem::take(&mut self.searches);
-        self.search_into(img.width, img.height, &mut searches);
+        match valid.filter(|_| self.state == TrackState::Acquire) {
+            Some(rows) => self.sweep_rows_into(img.width, img.height, rows, &mut searches),
+            None => self.search_into(img.width, img.height, &mut searches),
+        }
         if self.state == TrackState::Acquire {
             self.band = self.band.wrapping_add(1);
         }

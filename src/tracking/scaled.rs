@@ -53,10 +53,29 @@ impl Tracker {
         let mut searches = std::mem::take(&mut self.searches);
         self.det.acquire_sweep_into(w, h, self.band, &mut searches);
         let scale = Detector::scale_for(&searches);
-        let rows = rows_searched(&searches, Rect::full(w, h));
+        let mut rows = rows_searched(&searches, Rect::full(w, h));
+        if scale == 1 {
+            rows = widened_by_reach(rows, &searches, h);
+        }
         self.searches = searches;
         let all = rows.y == 0 && rows.h == h;
         (scale, (!all).then_some((rows.y, rows.y + rows.h)))
+    }
+
+    /// The searches of an ACQUIRE frame decoded at full resolution in the rows `decoded` only: a
+    /// band frame of the sweep whose pass is at full resolution, decoded in the rows
+    /// [`Tracker::acquire_decode`] asked for. Its sweep frame's searches, kept to those rows.
+    pub(super) fn sweep_rows_into(
+        &self,
+        width: usize,
+        height: usize,
+        decoded: Rect,
+        out: &mut Vec<crate::vision::detect::Search>,
+    ) {
+        self.det.acquire_sweep_into(width, height, self.band, out);
+        out.iter_mut()
+            .for_each(|s| clip_rows(&mut s.rect, (decoded.y, decoded.y + decoded.h)));
+        out.retain(|s| s.rect.h > 0);
     }
 
     /// One frame of `src`: [`Tracker::process_scaled_at`] when it was decoded at a reduced scale,
@@ -133,6 +152,25 @@ impl Tracker {
             best: found,
             range_consistent,
         }
+    }
+}
+
+/// `rows` widened, within the frame's `height`, by the farthest a candidate found in `searches` is
+/// read beyond its centre at full resolution: refined (rays, and a local search of 2 r + 3 steps
+/// about it), measured (the ring to 1.8 r), its radius grown by a third at most. A full-resolution
+/// band frame is decoded only in these rows, and what they leave out would be stale pixels.
+fn widened_by_reach(rows: Rect, searches: &[crate::vision::detect::Search], height: usize) -> Rect {
+    let reach = searches
+        .iter()
+        .map(|s| (3.0 * s.r_max + 4.0 * s.step as f32).ceil() as usize)
+        .max()
+        .unwrap_or(0);
+    let y0 = rows.y.saturating_sub(reach);
+    let y1 = (rows.y + rows.h + reach).min(height);
+    Rect {
+        y: y0,
+        h: y1.max(y0) - y0,
+        ..rows
     }
 }
 
