@@ -144,9 +144,9 @@ pub struct DetectorConfig {
 /// (3.5-5 px of radius) is found only by a whole-frame pass at full resolution, which costs about four
 /// times the half-resolution one (on the grouped cross-validation of `scripts/train-verifier.sh` it
 /// took far balls pasted into the shared frames from 81 % to 97 % found). 5 px in the board build:
-/// there that pass would take 640x480 ACQUIRE far over its budget, and `detector.min_radius_px =
-/// 3.5` does not fit a frame yet (README, "Saying no ball": a full-resolution band frame decodes the
-/// whole frame, `frames::mjpeg` taking the rows hint only at a reduced scale).
+/// there that pass would take 640x480 YUYV ACQUIRE from 7.9 to 27 M Cortex-A8 instructions a frame;
+/// on MJPEG `detector.min_radius_px = 3.5` fits (README, "Saying no ball": the sweep's
+/// full-resolution band frames decode only their rows).
 pub const DEFAULT_MIN_RADIUS_PX: f32 = if cfg!(feature = "turbojpeg") {
     5.0
 } else {
