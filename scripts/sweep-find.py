@@ -2,7 +2,7 @@
 """How soon a tracked MJPEG run first reports the ball when ACQUIRE searches in bands, per still.
 
     python3 scripts/sweep-find.py --bin LABEL=PATH [--bin LABEL=PATH ...] [--frames 24] [--size WxH]
-                                  [--data ../shared/data]
+                                  [--data ../shared/data] [--track-args "ARGS"]
 
 Each labelled still becomes an MJPEG recording of the same picture repeated `--frames` times
 (`convert --format mjpeg`, optionally `--size`, the truth scaled alike; a still whose aspect ratio
@@ -27,8 +27,8 @@ def jpeg_size(path):
     raise ValueError(f"{path}: no SOF segment")
 
 
-def track(binary, rec):
-    out = subprocess.run([binary, "track", "--input", rec], check=True, capture_output=True, text=True)
+def track(binary, rec, extra=()):
+    out = subprocess.run([binary, "track", "--input", rec, *extra], check=True, capture_output=True, text=True)
     return list(csv.DictReader(io.StringIO(out.stdout)))
 
 
@@ -52,6 +52,7 @@ def main():
     ap.add_argument("--frames", type=int, default=24)
     ap.add_argument("--size")
     ap.add_argument("--data", default=os.path.join(os.path.dirname(__file__), "../../shared/data"))
+    ap.add_argument("--track-args", default="", help='more options for every track run, e.g. "--min-radius 3.5"')
     a = ap.parse_args()
     bins = dict(b.split("=", 1) for b in a.bin)
     first = next(iter(bins.values()))
@@ -76,7 +77,7 @@ def main():
         subprocess.run(cmd, check=True, capture_output=True)
         cells = [f"{name:16} r {(t.get('r') or 0) * k:6.1f}"]
         for label, b in bins.items():
-            rows = track(b, rec)
+            rows = track(b, rec, a.track_args.split())
             found, false = score(rows, t, k)
             at = found[0] if found else "-"
             cells.append(f"{label}: first {at:>2}, found {len(found):2}/{len(rows)}, false {false:2}")
