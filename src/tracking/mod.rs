@@ -412,7 +412,10 @@ impl Tracker {
         self.set_band(img.width, img.height);
         let mut searches = std::mem::take(&mut self.searches);
         match valid.filter(|_| self.state == TrackState::Acquire) {
-            Some(rows) => self.sweep_rows_into(img.width, img.height, rows, &mut searches),
+            Some(v) => {
+                let rows = (v.y, v.y + v.h);
+                self.sweep_rows_into(img.width, img.height, rows, &mut searches)
+            }
             None => self.search_into(img.width, img.height, &mut searches),
         }
         if self.state == TrackState::Acquire {

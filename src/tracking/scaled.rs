@@ -62,19 +62,19 @@ impl Tracker {
         (scale, (!all).then_some((rows.y, rows.y + rows.h)))
     }
 
-    /// The searches of an ACQUIRE frame decoded at full resolution in the rows `decoded` only: a
-    /// band frame of the sweep whose pass is at full resolution, decoded in the rows
-    /// [`Tracker::acquire_decode`] asked for. Its sweep frame's searches, kept to those rows.
+    /// The searches of the sweep's current frame ([`Detector::acquire_sweep_into`]) of a frame
+    /// decoded only in the rows `y0..y1` (at a reduced scale, or at full resolution in the rows
+    /// [`Tracker::acquire_decode`] asked for), kept to those rows; a search with none there is
+    /// dropped.
     pub(super) fn sweep_rows_into(
         &self,
         width: usize,
         height: usize,
-        decoded: Rect,
+        rows: (usize, usize),
         out: &mut Vec<crate::vision::detect::Search>,
     ) {
         self.det.acquire_sweep_into(width, height, self.band, out);
-        out.iter_mut()
-            .for_each(|s| clip_rows(&mut s.rect, (decoded.y, decoded.y + decoded.h)));
+        out.iter_mut().for_each(|s| clip_rows(&mut s.rect, rows));
         out.retain(|s| s.rect.h > 0);
     }
 
@@ -119,13 +119,8 @@ impl Tracker {
         self.age_size_memory(dt);
         self.set_band(width, height);
         let mut searches = std::mem::take(&mut self.searches);
-        self.det
-            .acquire_sweep_into(width, height, self.band, &mut searches);
         // The copy holds only its decoded rows: a search is kept to them.
-        searches
-            .iter_mut()
-            .for_each(|s| clip_rows(&mut s.rect, scaled.rows));
-        searches.retain(|s| s.rect.h > 0);
+        self.sweep_rows_into(width, height, scaled.rows, &mut searches);
         // A frame whose regions cannot be decoded is a frame without a ball.
         let found = self
             .det
