@@ -3,9 +3,9 @@
 use anyhow::{bail, Context, Result};
 use balltrack::frames::decode_image_bytes;
 use balltrack::training::verifier::{
-    build_as_shot, build_dataset, choose_thresholds, choose_tiny_threshold, cross_validate,
-    fit_logistic, folds_of, frame_figures, pr_curve, Dataset, FrameFigures, Instance,
-    LabelledFrame, PrPoint, Search, TINY_RADIUS_PX,
+    add_as_shot, build_as_shot, build_dataset, choose_thresholds, choose_tiny_threshold,
+    cross_validate, fit_logistic, folds_of, frame_figures, pr_curve, Dataset, FrameFigures,
+    Instance, LabelledFrame, PrPoint, Search, TINY_RADIUS_PX,
 };
 use balltrack::vision::detect::{Detector, DetectorConfig, FINE_MIN_RADIUS_PX};
 use balltrack::vision::image::{Image, PixelFormat};
@@ -21,6 +21,11 @@ pub struct VerifierArgs {
     /// A directory of labelled frames with its truth.json (repeat for several sets).
     #[arg(long = "set", required = true, value_name = "DIR")]
     pub sets: Vec<PathBuf>,
+    /// A directory of real footage in quantity (e.g. the corpus's composites and ball-free frames,
+    /// `scripts/corpus-composite.py`) with its truth.json, searched as it is with no re-makes;
+    /// entries whose note names a source ("corpus SOURCE") are grouped by it (repeat for several).
+    #[arg(long = "corpus", value_name = "DIR")]
+    pub corpus: Vec<PathBuf>,
     /// A directory of background patches (.jpg) pasted into composites (e.g. the 2015 training
     /// patches); files named ball* are left out.
     #[arg(long, value_name = "DIR")]
@@ -107,6 +112,18 @@ pub fn train_verifier(a: &VerifierArgs) -> Result<ExitCode> {
         })
     };
     bar.finish_and_clear();
+    let mut ds = ds;
+    for dir in &a.corpus {
+        let frames = load_set(dir)?;
+        eprintln!(
+            "balltrack: {} frames of {} searched as shot",
+            frames.len(),
+            dir.display()
+        );
+        let bar = indicatif::ProgressBar::new(frames.len() as u64);
+        add_as_shot(&mut ds, &frames, &mut det, |i| bar.set_position(i as u64));
+        bar.finish_and_clear();
+    }
     let positives = ds.samples.iter().filter(|s| s.label).count();
     if positives == 0 || positives == ds.samples.len() {
         bail!(
@@ -154,6 +171,7 @@ pub fn train_verifier(a: &VerifierArgs) -> Result<ExitCode> {
     model.trained = serde_json::json!({
         "by": "balltrack train-verifier",
         "sets": a.sets.iter().map(|p| file_name(p)).collect::<Vec<_>>(),
+        "corpus": a.corpus.iter().map(|p| last_two(p)).collect::<Vec<_>>(),
         "seed": a.seed, "folds": a.folds, "lambda": lambda,
         "groups": report.groups, "candidates": report.candidates, "ball_candidates": positives,
     });
@@ -179,6 +197,18 @@ fn file_name(p: &Path) -> String {
     p.file_name()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_default()
+}
+
+/// The last two components of a path (`test/with`): where a corpus set came from, without the
+/// machine's own directories.
+fn last_two(p: &Path) -> String {
+    let parts: Vec<String> = p
+        .components()
+        .rev()
+        .take(2)
+        .map(|c| c.as_os_str().to_string_lossy().into_owned())
+        .collect();
+    parts.into_iter().rev().collect::<Vec<_>>().join("/")
 }
 
 fn log_loss(ds: &Dataset, p: &[f32]) -> f64 {
@@ -286,13 +316,22 @@ fn load_set(dir: &Path) -> Result<Vec<LabelledFrame>> {
             (true, Some(x), Some(y), Some(r)) => Some((x as f32, y as f32, r as f32)),
             _ => None,
         };
-        out.push(LabelledFrame {
-            group: format!("{set}/{file}"),
-            rgb,
-            ball,
-        });
+        // A corpus frame belongs to its source (a video, a photo), whatever its file is called.
+        let group = match e.note.as_deref().and_then(|n| n.strip_prefix("corpus ")) {
+            Some(source) => format!("corpus/{}", without_frame_number(source)),
+            None => format!("{set}/{file}"),
+        };
+        out.push(LabelledFrame { group, rgb, ball });
     }
     Ok(out)
+}
+
+/// A corpus note's source without the frame of a video it names (`bikes.mp4 frame 12`).
+fn without_frame_number(source: &str) -> &str {
+    match source.rsplit_once(" frame ") {
+        Some((video, n)) if n.bytes().all(|b| b.is_ascii_digit()) => video,
+        _ => source,
+    }
 }
 
 fn load_patches(dir: &Path) -> Result<Vec<Image>> {

@@ -246,6 +246,12 @@ impl Tracker {
             let reach = 2.0 * p.circle.r.max(c.r) + 4.0;
             same_size(p.circle.r, &c) && (p.circle.x - c.x).hypot(p.circle.y - c.y) <= reach
         });
+        // Below the whole-frame search's floor a track goes on only on evidence strong enough to
+        // report it alone (above): a magenta band that shrinks as it turns away would otherwise be
+        // followed down to a pixel, while a far ball that scores high is kept.
+        if c.r < self.det.config().min_radius_px {
+            return None;
+        }
         // A tiny candidate is never confirmed over time, nor does it confirm another: it is not
         // kept (and so the sweep does not hold its band a frame for it).
         if bar.is_tiny(c.r) {
@@ -611,6 +617,35 @@ mod tests {
             None,
             "nor confirms another"
         );
+    }
+
+    /// A track goes on below the whole-frame search's radius floor only on a candidate strong
+    /// enough to be reported alone: a magenta band that shrinks as it turns away ends its track,
+    /// a far ball that scores high is kept; above the floor a weak candidate continues it.
+    #[test]
+    fn below_the_radius_floor_a_track_goes_on_only_on_strong_evidence() {
+        let mut t = tracker(0);
+        let floor = t.det.config().min_radius_px;
+        let (bar, weak) = (
+            t.det.verifier().bar(),
+            t.det.verifier().weak_threshold as f32,
+        );
+        t.update(TrackState::Acquire, Some(of_radius(8.0)), 1.0);
+        assert_eq!(t.state, TrackState::Track);
+        let at = |r: f32, p: f32| Circle {
+            p_ball: p,
+            ..of_radius(r)
+        };
+        let small = 0.8 * floor;
+        let p_weak = 0.5 * (weak + bar.for_radius(small) as f32);
+        assert!(p_weak >= weak && (p_weak as f64) < bar.for_radius(small));
+        assert_eq!(t.judge(TrackState::Track, Some(at(small, p_weak))), None);
+        let strong = bar.for_radius(small) as f32;
+        let kept = t.judge(TrackState::Track, Some(at(small, strong)));
+        assert_eq!(kept, Some(at(small, strong)), "a far ball that scores high");
+        let p_weak = 0.5 * (weak + bar.for_radius(8.0) as f32);
+        let kept = t.judge(TrackState::Track, Some(at(8.0, p_weak)));
+        assert_eq!(kept, Some(at(8.0, p_weak)), "above the floor");
     }
 
     /// One report out of ACQUIRE (an ear taken once) sets no size; a NaN radius is never of the

@@ -225,6 +225,37 @@ pub fn build_as_shot(frames: &[LabelledFrame], det: &mut Detector) -> Dataset {
     ds
 }
 
+/// Adds real footage in quantity, searched as it is (whole, and in a window where the ball is, as
+/// TRACK would look), with no re-makes: the corpus's composites (variant `corpus, ball`) and its
+/// ball-free frames (`corpus, no ball`). Frames of one group name (a photo's composites, a
+/// video's frames) share a group, so cross-validation holds a source out whole.
+pub fn add_as_shot(
+    ds: &mut Dataset,
+    frames: &[LabelledFrame],
+    det: &mut Detector,
+    mut progress: impl FnMut(usize),
+) {
+    let mut index: std::collections::HashMap<String, usize> = ds
+        .groups
+        .iter()
+        .enumerate()
+        .map(|(i, g)| (g.clone(), i))
+        .collect();
+    for (k, f) in frames.iter().enumerate() {
+        let g = *index.entry(f.group.clone()).or_insert_with(|| {
+            ds.groups.push(f.group.clone());
+            ds.groups.len() - 1
+        });
+        let variant = if f.ball.is_some() {
+            "corpus, ball"
+        } else {
+            "corpus, no ball"
+        };
+        ds.add(det, g, variant, &f.rgb, f.ball, f.ball);
+        progress(k + 1);
+    }
+}
+
 /// Small-ball composites: the frame's own ball shrunk to 3.5 .. 12 px of radius (as from
 /// altitude) and pasted elsewhere into the frame with the ball painted out.
 fn small_balls(
@@ -549,25 +580,30 @@ pub fn choose_thresholds(ds: &Dataset, p: &[f32]) -> (f64, f64) {
 /// only the full-resolution pass finds (the half-resolution one starts at 5 px).
 pub const TINY_RADIUS_PX: f64 = 5.0;
 
-/// The bar of tiny candidates ([`Verifier::tiny_threshold`]), at least `strong`: the lowest on the
-/// grid above the `p_ball` of every image's most likely candidate out of fold that is tiny and not
-/// the ball (1.0 when there is none below it), so that no tiny thing would have been reported.
-/// (Above every tiny non-ball candidate whatever its rank instead, it came to 0.66 on the shared
-/// frames and lost real far balls, ball_s_17 among them, in 5 of the 15 stress variants.)
+/// The bar of tiny candidates ([`Verifier::tiny_threshold`]), at least `strong`: on the grid, the one
+/// that maximises detection minus four times the false rate over the whole-frame searches, as the
+/// operating point does, with the bar of larger candidates held at `strong`. (The lowest bar above
+/// every tiny thing that was not the ball lost the real far balls as soon as the footage held one
+/// tiny pink thing that scored high.)
 pub fn choose_tiny_threshold(ds: &Dataset, p: &[f32], strong: f64) -> f64 {
-    let worst = ds
-        .instances
-        .iter()
-        .zip(&most_likely(ds, p))
-        .filter(|(i, _)| i.search == Search::Whole)
-        .filter_map(|(_, b)| *b)
-        .filter(|(_, s)| !s.label && (radius_of(s) as f64) < TINY_RADIUS_PX)
-        .map(|(q, _)| q as f64)
-        .fold(f64::NEG_INFINITY, f64::max);
-    (1..=50)
-        .map(|i| i as f64 / 50.0)
-        .find(|&t| t >= strong && t > worst)
-        .unwrap_or(1.0)
+    let mut arg = (f64::NEG_INFINITY, 1.0);
+    for i in 1..=50 {
+        let t = i as f64 / 50.0;
+        if t < strong {
+            continue;
+        }
+        let bar = Bar {
+            p: strong,
+            tiny_radius_px: TINY_RADIUS_PX,
+            tiny_p: t,
+        };
+        let f = frame_figures(ds, p, bar, |i| i.search == Search::Whole);
+        let v = f.detection_rate() - 4.0 * f.false_rate();
+        if v > arg.0 + 1e-12 {
+            arg = (v, t);
+        }
+    }
+    arg.1
 }
 
 /// Each image's most likely candidate and its probability (the first of equals), if it has any.

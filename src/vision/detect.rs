@@ -320,6 +320,20 @@ struct Scratch {
     picks: Vec<scaled::Pick>,
 }
 
+/// How many other candidates of the frame's passes are of about the size of candidate `k` (within
+/// a factor 1.5), apart from it (not the same blob seen by another pass) and within twelve of its
+/// radii: the ball is one object, and a pattern of candies, dots or fabric has many such.
+fn alike_nearby(all: &[Candidate], k: usize) -> usize {
+    let c = all[k].circle;
+    all.iter()
+        .enumerate()
+        .filter(|&(j, o)| {
+            let (o, d) = (o.circle, (o.circle.x - c.x).hypot(o.circle.y - c.y));
+            j != k && o.r <= 1.5 * c.r && c.r <= 1.5 * o.r && d >= c.r + o.r && d <= 12.0 * c.r
+        })
+        .count()
+}
+
 /// A verified candidate of one pass, in full-frame pixels.
 #[derive(Debug, Clone, Copy)]
 struct Candidate {
@@ -585,28 +599,30 @@ impl Detector {
         probe: &mut dyn Probe,
         out: &mut Vec<Scored>,
     ) {
-        self.keep_best_ranked(coarse);
+        let keep = self.rank_best_first(coarse);
         let classifier = self.active();
         let space = img.format.colour_space();
         let table = classifier.table(space);
         let confirm = classifier.confirm_table(space);
         probe.stage(Stage::Refine);
-        for c in coarse.iter() {
+        for (k, c) in coarse[..keep].iter().enumerate() {
             let Some(v) = self.verify(img, table, c.circle, &c.search, probe) else {
                 continue;
             };
-            let features = self.features(img, table, confirm, &v, c.search.step);
+            let alike = alike_nearby(coarse, k);
+            let features = self.features(img, table, confirm, &v, c.search.step, alike);
             let circle = Circle {
                 p_ball: self.verifier.p_ball(&features),
                 ..v
             };
             out.push(Scored { circle, features });
         }
+        coarse.truncate(keep);
     }
 
-    /// Keeps the `max_refine` best-ranked candidates, best first, in the order they were found
-    /// where ranks tie (a stable selection, allocating nothing).
-    fn keep_best_ranked(&self, coarse: &mut Vec<Candidate>) {
+    /// Moves the `max_refine` best-ranked candidates to the front, best first, in the order they
+    /// were found where ranks tie (a stable selection, allocating nothing); returns how many.
+    fn rank_best_first(&self, coarse: &mut [Candidate]) -> usize {
         let keep = self.cfg.max_refine.min(coarse.len());
         for k in 0..keep {
             let mut best = k;
@@ -617,7 +633,7 @@ impl Detector {
             }
             coarse[k..=best].rotate_right(1);
         }
-        coarse.truncate(keep);
+        keep
     }
 
     /// The verifier's features of a refined candidate.
@@ -628,6 +644,7 @@ impl Detector {
         confirm: Option<&ColourTable>,
         c: &Circle,
         step: usize,
+        alike: usize,
     ) -> Features {
         let at = (c.x, c.y);
         let inside = RegionColour::of(img, table, confirm, at, 0.0, 0.7 * c.r);
@@ -646,6 +663,7 @@ impl Detector {
             score: c.score,
             warm: self.correction.warm,
             gain: self.correction.gain,
+            alike,
         };
         Features::of(&e, &inside, &ring, img.width, img.height)
     }

@@ -45,10 +45,11 @@ pub const FEATURE_NAMES: [&str; N_FEATURES] = [
     "warm",
     "gain",
     "ring_confirm",
+    "alike_nearby",
 ];
 
 /// The number of features.
-pub const N_FEATURES: usize = 27;
+pub const N_FEATURES: usize = 28;
 
 /// The index of `log_r` (the full-resolution radius's natural log) in [`FEATURE_NAMES`].
 pub const LOG_R: usize = 12;
@@ -89,6 +90,8 @@ pub struct Evidence {
     pub warm: u8,
     /// Gain steps of the light correction in force.
     pub gain: u8,
+    /// Other candidates of the same searches of about its size, apart from it and near it.
+    pub alike: usize,
 }
 
 /// Colour statistics of the full-resolution pixels of a disc or an annulus.
@@ -268,6 +271,7 @@ impl Features {
             e.warm as f32,
             e.gain as f32,
             ring.confirm,
+            (e.alike as f32).ln_1p(),
         ];
         Features { values }
     }
