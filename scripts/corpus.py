@@ -41,7 +41,7 @@ SOURCES = os.path.join(ROOT, "corpus", "sources.json")
 MANIFEST = os.path.join(ROOT, "corpus", "manifest.json")
 SPLITS = os.path.join(ROOT, "corpus", "splits.json")
 IMAGE_EXT = (".jpg", ".jpeg", ".png", ".webp")
-VIDEO_EXT = (".mp4", ".avi", ".mov", ".mkv", ".webm", ".ogv")
+VIDEO_EXT = (".mp4", ".avi", ".mov", ".mkv", ".webm", ".ogv", ".mpg", ".mpeg", ".m4v", ".3gp", ".flv", ".wmv")
 SPLIT_NAMES = ("train", "validation", "test")
 SPLIT_SEED = "balltrack-corpus-v1"
 VIDEO_STRIDE = 3
@@ -230,7 +230,21 @@ def debian_licence(stanzas, path):
 
 
 def package_licence(pkg, tree):
-    """A function path -> licence, from the copyright file (Debian) or the wheel's metadata (PyPI)."""
+    """A function path -> licence: a per-file override from sources.json (where the picture's own
+    licence is stated elsewhere in the package), else the package's copyright file (Debian) or its
+    metadata (PyPI)."""
+    overrides = [(as_list(o["glob"]), o["licence"]) for o in pkg.get("licences", [])]
+    base = package_default_licence(pkg, tree)
+
+    def licence(path):
+        for globs, lic in overrides:
+            if any(fnmatch.fnmatch(path, g) for g in globs):
+                return lic
+        return base(path)
+    return licence
+
+
+def package_default_licence(pkg, tree):
     if "licence" in pkg:
         return lambda path: pkg["licence"]
     if pkg["source"] == "debian":
@@ -238,16 +252,24 @@ def package_licence(pkg, tree):
         with open(copyright_file, errors="replace") as f:
             stanzas = dep5_stanzas(f.read())
         return lambda path: debian_licence(stanzas, path)
+    lic = "?"
     for dirpath, _, files in os.walk(tree):
-        if "METADATA" in files and dirpath.endswith(".dist-info"):
-            with open(os.path.join(dirpath, "METADATA"), errors="replace") as f:
-                meta = f.read().split("\n\n")[0]
-            m = re.search(r"^License-Expression:\s*(.+)$", meta, re.M) or \
-                re.search(r"^License:\s*(\S.*)$", meta, re.M)
-            classifier = re.search(r"^Classifier: License :: (.+)$", meta, re.M)
-            lic = classifier.group(1).split(" :: ")[-1] if classifier else (m.group(1) if m else "?")
-            return lambda path, lic=lic: lic
-    return lambda path: "?"
+        meta = "METADATA" if "METADATA" in files else "PKG-INFO" if "PKG-INFO" in files else None
+        if meta:
+            with open(os.path.join(dirpath, meta), errors="replace") as f:
+                lic = metadata_licence(f.read().split("\n\n")[0])
+            break
+    return lambda path: lic
+
+
+def metadata_licence(head):
+    """A wheel's or sdist's licence: its SPDX expression or short License field, else its classifier."""
+    for field in ("License-Expression", "License"):
+        m = re.search(rf"^{field}:[ \t]*(.+)$", head, re.M)
+        if m and re.fullmatch(r"[A-Za-z0-9.+\- ()]{2,40}", m.group(1).strip()):
+            return m.group(1).strip()
+    m = re.search(r"^Classifier: License :: (.+)$", head, re.M)
+    return m.group(1).split(" :: ")[-1] if m else "?"
 
 
 # ---- describing a kept file (needs OpenCV) -----------------------------------------------------------
@@ -487,16 +509,18 @@ def photo_split(group):
 
 
 def video_splits(new_groups, assigned):
-    """Splits for video groups not yet assigned: with two videos in all, one each to train and test;
-    otherwise the splits still without a video get one first (test, validation, train), by hash order."""
+    """Splits for video groups not yet assigned. With two videos in all: one to train, one to test.
+    Otherwise each new video, in hash order, goes to the split holding the fewest videos (ties: test,
+    then validation, then train), so every split gets videos and none gets most of them."""
     order = sorted(new_groups, key=unit_hash)
-    total = len(order) + len(assigned)
-    out = {}
-    if total == 2 and not assigned:
+    if len(order) == 2 and not assigned:
         return {order[0]: "train", order[1]: "test"}
-    missing = [s for s in ("test", "validation", "train") if s not in assigned.values()]
+    count = {s: list(assigned.values()).count(s) for s in SPLIT_NAMES}
+    out = {}
     for g in order:
-        out[g] = missing.pop(0) if missing else photo_split(g)
+        split = min(("test", "validation", "train"), key=lambda s: count[s])
+        out[g] = split
+        count[split] += 1
     return out
 
 
