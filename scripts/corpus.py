@@ -444,6 +444,13 @@ def write_manifest(sources, kept, excluded, packages, cache):
                 if e["id"].startswith(pkg["id"] + "/") and any(
                         fnmatch.fnmatch(e["path"], g) for g in as_list(rule["glob"])):
                     explicit[e["id"]] = f"{pkg['id']}/{rule['group']}"
+    first_with = {}
+    for e in sorted(kept, key=lambda e: e["id"]):
+        if e["sha256"] in first_with:
+            kept.remove(e)
+            excluded.append({"package": e["id"].split("/", 1)[0], "path": e["path"],
+                             "reason": f"byte-identical to {first_with[e['sha256']]}"})
+        first_with.setdefault(e["sha256"], e["id"])
     hashes, small = {}, []
     for e in kept:
         info, first = describe(cached_path(cache, e["id"]), e["kind"])
