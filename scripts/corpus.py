@@ -492,6 +492,12 @@ def write_manifest(sources, kept, excluded, packages, cache):
         excluded.append({"package": e["id"].split("/", 1)[0], "path": e["path"],
                          "reason": f"a thumbnail or icon: {e['size']}, under "
                                    f"{MIN_LONG_SIDE} px long or {MIN_SHORT_SIDE} px short"})
+    for pkg in sources["packages"]:
+        for rule in pkg.get("frames_excluded", []):
+            for e in kept:
+                if e["id"].startswith(pkg["id"] + "/") and fnmatch.fnmatch(e["path"], rule["glob"]):
+                    e.setdefault("frames_excluded", []).append(
+                        {"from": rule["from"], "to": rule["to"], "reason": rule["reason"]})
     groups = join_groups([e["id"] for e in kept], explicit, near_duplicates(hashes))
     for e in kept:
         e["group"] = groups[e["id"]]
@@ -499,7 +505,7 @@ def write_manifest(sources, kept, excluded, packages, cache):
     save_json(MANIFEST, {
         "about": "Kept files of the ball-free corpus (see docs/corpus.md); made by "
                  "`scripts/corpus.py fetch --update-manifest` from corpus/sources.json",
-        "packages": packages, "entries": kept,
+        "packages": packages, "packages_not_used": sources.get("not_used", []), "entries": kept,
         "excluded": sorted(excluded, key=lambda x: (x["package"], x["path"]))})
     print(f"wrote {MANIFEST}: {len(kept)} kept, {len(excluded)} excluded")
 
@@ -608,18 +614,34 @@ def slug(entry_id):
     return f"{entry_id.split('/')[0]}-{base}-{hashlib.sha256(entry_id.encode()).hexdigest()[:6]}"
 
 
-def video_frames(path, stride, cap):
-    """(frame index, frame) for every `stride`-th frame from the first, at most `cap` of them."""
+def usable_frames(entry):
+    """Indices of a video's frames that are footage: not in a range the manifest excludes (a title
+    card, a caption drawn over the picture)."""
+    cut = [(r["from"], r["to"]) for r in entry.get("frames_excluded", [])]
+    return [i for i in range(entry["frames"]) if not any(lo <= i <= hi for lo, hi in cut)]
+
+
+def sampled_frames(entry, stride, cap):
+    """Every `stride`-th usable frame; if that is more than `cap`, `cap` of them spread evenly over
+    the whole video (a wider stride), so a long video is not represented by its first seconds."""
+    usable = usable_frames(entry)[::stride]
+    if cap is not None and len(usable) > cap:
+        usable = [usable[(k * len(usable)) // cap] for k in range(cap)]
+    return usable
+
+
+def video_frames(path, wanted):
+    """(frame index, frame) for each index in `wanted`, decoding the video once from the start."""
     cv2, _ = cv()
     video = cv2.VideoCapture(path)
-    index, taken = 0, 0
-    while cap is None or taken < cap:
+    wanted, index = set(wanted), 0
+    last = max(wanted) if wanted else -1
+    while index <= last:
         ok, frame = video.read()
         if not ok:
             break
-        if index % stride == 0:
+        if index in wanted:
             yield index, frame
-            taken += 1
         index += 1
 
 
@@ -644,15 +666,15 @@ def split_entries(split):
 
 
 def plan_frames(entries, limit, video_cap, stride):
-    """Photos and (video, cap) pairs for one split. Video frames take at most a third of `limit`, shared
+    """Photos and (video, frame indices) pairs for one split. Video frames take at most a third of `limit`, shared
     evenly between videos, so photos are not drowned; photos beyond the rest are dropped by hash."""
     photos = sorted((e for e in entries if e["kind"] == "photo"), key=lambda e: unit_hash(e["id"]))
     videos = sorted((e for e in entries if e["kind"] == "video"), key=lambda e: e["id"])
     per_video = video_cap
     if limit is not None and videos:
         per_video = min(video_cap, max(1, (limit // 3) // len(videos)))
-    plan_v = [(v, min(per_video, -(-v["frames"] // stride))) for v in videos]
-    n_video = sum(c for _, c in plan_v)
+    plan_v = [(v, sampled_frames(v, stride, per_video)) for v in videos]
+    n_video = sum(len(f) for _, f in plan_v)
     if limit is not None:
         photos = photos[:max(0, limit - n_video)]
     return sorted(photos, key=lambda e: e["id"]), plan_v
@@ -675,8 +697,8 @@ def cmd_frames(args):
         name = slug(e["id"]) + ".jpg"
         write_jpeg(os.path.join(args.out, name), cover_crop(im, width, height))
         truth.append(truth_row(name, e))
-    for e, cap in videos:
-        for index, frame in video_frames(cached_path(args.cache, e["id"]), args.stride, cap):
+    for e, wanted in videos:
+        for index, frame in video_frames(cached_path(args.cache, e["id"]), wanted):
             name = f"{slug(e['id'])}-f{index:05d}.jpg"
             write_jpeg(os.path.join(args.out, name), cover_crop(frame, width, height))
             truth.append(truth_row(name, e, f" frame {index}"))
@@ -687,13 +709,15 @@ def cmd_frames(args):
 
 
 def write_sequences(entries, args, width, height):
-    """Consecutive frames of each video of the split, one subdirectory (with its truth.json) each."""
+    """Consecutive frames of each video of the split, one subdirectory (with its truth.json) each;
+    excluded ranges (title cards) are left out, so a sequence may jump there as at a cut."""
     videos = [e for e in entries if e["kind"] == "video"]
     for e in videos:
         out = os.path.join(args.out, slug(e["id"]))
         os.makedirs(out, exist_ok=True)
         truth = []
-        for index, frame in video_frames(cached_path(args.cache, e["id"]), 1, args.max):
+        wanted = usable_frames(e)[:args.max]
+        for index, frame in video_frames(cached_path(args.cache, e["id"]), wanted):
             name = f"{index:05d}.jpg"
             write_jpeg(os.path.join(out, name), cover_crop(frame, width, height))
             truth.append(truth_row(name, e, f" frame {index}"))
