@@ -51,7 +51,7 @@ fn flight(dir: PathBuf, run_dir: PathBuf) -> (Flight<MockPwm, ManualClock>, Conf
 fn serve_once(
     publisher: &Publisher,
     jpeg: &mut Jpeg,
-    health: &balltrack::flight::health::Health,
+    health: &balltrack::record::health::Health,
     pages: usize,
 ) {
     let shared = publisher.shared();
@@ -89,7 +89,7 @@ fn main() {
     let publisher = Publisher::new(&cfg.sync);
     let mut f = match mode.as_str() {
         "off" => f,
-        "idle" | "viewer" | "viewers4" => f.with_view(publisher.clone()),
+        "idle" | "viewer" | "viewers4" => f.with_sink(publisher.clone()),
         other => panic!("mode {other}: off, idle, viewer or viewers4"),
     };
     let pages = match mode.as_str() {

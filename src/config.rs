@@ -11,6 +11,7 @@ use std::path::{Path, PathBuf};
 mod check;
 mod error;
 mod lens;
+pub mod live_view;
 mod paths;
 pub use error::{chain, ConfigError, Problem};
 pub use lens::{LensConfig, LensError};
@@ -244,7 +245,7 @@ pub struct Config {
     /// The Pixhawk over MAVLink (`[mavlink] port = "/dev/ttyO4"`); no port = no link.
     pub mavlink: gimbal::mavlink::MavlinkConfig,
     /// The web view (`[live]`: off by default).
-    pub live: crate::view::LiveViewConfig,
+    pub live: live_view::LiveViewConfig,
 }
 
 impl Config {

@@ -14,6 +14,7 @@
 //! * [`live`]: a camera capture session as a frame source.
 //! * [`sim`]: the virtual flight: the real loop on a rendered camera that sees what the gimbal points at.
 //! * [`output`]: the per-frame CSV record.
+//! * [`record`]: what the loop logs and counts per frame ([`record::FrameRecord`], [`record::health::Health`]) and the sinks it hands each frame to: below both `flight` and `view`.
 //! * [`recording`]: recordings of camera payloads, replayable with their timestamps (in [`frames`]).
 #![deny(missing_docs)]
 
@@ -25,6 +26,7 @@ pub mod geometry;
 pub mod icount;
 pub mod live;
 pub mod output;
+pub mod record;
 pub use frames::recording;
 pub mod sim;
 pub mod sync;

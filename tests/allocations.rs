@@ -102,7 +102,7 @@ fn the_tracker_allocates_nothing_per_frame_once_warm() {
 /// nothing once its buffer has grown when a viewer asks for every frame.
 #[test]
 fn the_live_view_costs_the_loop_no_allocation_per_frame() {
-    use balltrack::flight::record::{FrameFacts, FrameRecord};
+    use balltrack::record::{FrameFacts, FrameRecord};
     use balltrack::view::{Published, Publisher};
     let f = frames(PixelFormat::YCbCr24);
     let det = Detector::new(DetectorConfig::default(), Classifier::bundled());

@@ -78,7 +78,7 @@ fn with_live_view(
     match ViewServer::start(&cfg.live, &publisher, sources) {
         Ok(server) => {
             eprintln!("balltrack: live view on http://{}/", server.addr());
-            Ok((flight.with_view(publisher), Some(server)))
+            Ok((flight.with_sink(publisher), Some(server)))
         }
         Err(e) => {
             let _ = flight.finish();

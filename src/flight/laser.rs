@@ -2,12 +2,12 @@
 //! the UT390B, hands every reading to the logger and the latest distance to the loop. The loop never
 //! waits on it: a silent, noisy or closed port costs the vision nothing.
 
-use super::health::Health;
 use super::led::PixhawkZero;
 use super::logger::{LogMsg, LogQueue};
-use super::record::{LaserFix, LaserRecord};
 use super::sleep_for;
 use crate::config::LaserMode;
+use crate::record::health::Health;
+use crate::record::{LaserFix, LaserRecord};
 use gimbal::clock::{Clock, Timestamp};
 use gimbal::rangefinder::protocol::Command;
 use gimbal::rangefinder::{Reading, Ut390b};

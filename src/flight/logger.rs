@@ -2,9 +2,9 @@
 //! A record that does not fit in the queue is counted (`log_dropped`), never silently lost; a write
 //! that fails (a full disk) is counted (`log_errors`) and logging resumes when it can.
 
-use super::health::Health;
-use super::record::{FrameRecord, LaserRecord};
 use crate::config::LogConfig;
+use crate::record::health::Health;
+use crate::record::{FrameRecord, LaserRecord};
 use crate::telemetry::restamp::Stamp;
 use crate::telemetry::{LogFormat, RotatingLog};
 use gimbal::clock::Clock;

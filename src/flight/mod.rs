@@ -14,13 +14,11 @@
 
 pub mod autopilot;
 pub mod ball_msg;
-pub mod health;
 pub mod laser;
 pub mod led;
 pub mod logger;
 pub mod park;
 pub mod pixhawk;
-pub mod record;
 pub mod tables;
 pub mod watchdog;
 
@@ -34,6 +32,9 @@ use crate::control::{BallSighting, PointingController};
 use crate::frames::{Frame, FrameSource};
 use crate::geometry::Intrinsics;
 use crate::geometry::{ball_in_camera, ball_in_mount, locate};
+use crate::record::health::{Health, HealthMeter};
+use crate::record::sink::{FrameSink, Published};
+use crate::record::{FrameFacts, FrameRecord, LaserFix, Position};
 use crate::tracking::{TrackResult, Tracker, TrackerConfig};
 use crate::vision::detect::{Classifier, Detector, NoProbe};
 use crate::vision::filter::BallState;
@@ -44,12 +45,10 @@ use gimbal::clock::{Clock, Timestamp};
 use gimbal::pwm::PwmChannel;
 use gimbal::rangefinder::Ut390b;
 use gimbal::servo::Servo;
-use health::{Health, HealthMeter};
 use laser::{LaserLink, LaserThread};
 use led::{LedSyncer, PixhawkZero};
 use logger::{LogMsg, LogQueue, LogSettings};
 use park::{park_both, ParkOutput, ParkServos};
-use record::{FrameFacts, FrameRecord, LaserFix, Position};
 use std::io::{Read, Write};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -284,8 +283,8 @@ pub struct Flight<P: PwmChannel, C: Clock> {
     capture_stats: Option<CaptureStats>,
     threads: Threads,
     run_dir: PathBuf,
-    /// The web view's slot, when `[live]` is on ([`Flight::with_view`]).
-    view: Option<crate::view::Publisher>,
+    /// Who else takes each frame after the log (the web view when `[live]` is on: [`Flight::with_sink`]).
+    sinks: Vec<Box<dyn FrameSink>>,
     /// The autopilot link, when `[mavlink]` is on ([`Flight::with_autopilot`]).
     pixhawk: Option<pixhawk::PixhawkLink>,
 }
@@ -380,14 +379,14 @@ where
                 laser,
             },
             run_dir,
-            view: None,
+            sinks: Vec::new(),
             pixhawk: None,
         })
     }
 
-    /// Leaves each frame's facts (and its pixels, when a viewer asks) for the web view.
-    pub fn with_view(mut self, view: crate::view::Publisher) -> Self {
-        self.view = Some(view);
+    /// Hands each frame's record and pixels to `sink` after the log (the web view's slot).
+    pub fn with_sink(mut self, sink: impl FrameSink + 'static) -> Self {
+        self.sinks.push(Box::new(sink));
         self
     }
 
@@ -614,15 +613,18 @@ where
         }
         self.heartbeat.beat(self.clock.now(), Stage::Log);
         self.log.send(LogMsg::Frame(rec.clone()));
-        if let Some(view) = &self.view {
-            view.publish(&crate::view::Published {
+        if !self.sinks.is_empty() {
+            let out = Published {
                 record: &rec,
                 image: &frame.image,
                 valid: frame.valid,
                 compressed: self.source.as_ref().and_then(|s| s.compressed()),
                 searched: res.searched,
                 sync_zero_us: self.led.zero_us(),
-            });
+            };
+            for sink in &mut self.sinks {
+                sink.on_frame(&out);
+            }
         }
         if let Some(src) = self.source.as_mut() {
             src.recycle(frame.image);

@@ -1,8 +1,8 @@
 //! Parking the servos: at the end of a run, and from the watchdog through handles of its own (parking
 //! must not wait for a stuck loop).
 
-use super::health::Health;
 use super::watchdog::{Stage, WatchdogActions};
+use crate::record::health::Health;
 use gimbal::pwm::PwmChannel;
 use gimbal::servo::Servo;
 use std::sync::atomic::Ordering;

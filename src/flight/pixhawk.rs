@@ -11,8 +11,8 @@
 use super::autopilot::Autopilot;
 use super::ball_msg::{self, BallReport};
 use super::logger::{LogMsg, LogQueue};
-use super::record::FrameRecord;
 use crate::geometry::Located;
+use crate::record::FrameRecord;
 use gimbal::mavlink::attitude::{Attitude, AttitudeHistory};
 use gimbal::mavlink::position::PositionHistory;
 use gimbal::mavlink::ClockReference;

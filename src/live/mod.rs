@@ -156,8 +156,8 @@ impl<O: CameraOpener> FrameSource for CameraSource<O> {
 }
 
 /// A fake MJPEG camera, 720x480 at 30 fps, that plays `steps` once (for tests).
-#[cfg(test)]
-pub(crate) fn mjpeg_test_camera(
+#[cfg(any(test, feature = "testing"))]
+pub fn mjpeg_test_camera(
     steps: Vec<gimbal::camera::MockStep>,
     clock: &MonotonicClock,
 ) -> CameraSource<gimbal::camera::MockOpener> {

@@ -4,7 +4,7 @@
 use super::laser::SentReading;
 use super::scenario::Scenario;
 use super::world::FrameTruth;
-use crate::flight::record::FrameRecord;
+use crate::record::FrameRecord;
 use serde::Serialize;
 
 /// A laser distance within this of the ball's true distance is right, mm.

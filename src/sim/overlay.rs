@@ -5,7 +5,7 @@
 
 use super::world::FrameTruth;
 use crate::control::Intrinsics;
-use crate::flight::record::FrameRecord;
+use crate::record::FrameRecord;
 use std::path::{Path, PathBuf};
 
 /// Why an overlay could not be written.

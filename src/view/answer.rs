@@ -9,7 +9,7 @@ use super::route::{route, Route, Viewers};
 use super::server::{Sources, WRITE_TIMEOUT};
 use super::snapshot::{jpeg_into, Jpeg, MIN_FRAME_INTERVAL};
 use super::status::{frame_value, rect, status_value, LogFigures, Measured, ViewCounters};
-use crate::flight::health::{cpu_seconds, Health};
+use crate::record::health::{cpu_seconds, Health};
 use gimbal::clock::{Clock, MonotonicClock, Timestamp};
 use std::io::{ErrorKind, Write};
 use std::path::Path;

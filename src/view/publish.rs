@@ -2,27 +2,11 @@
 //! allocating, and the frame's pixels when (and only when) a viewer asked for them.
 
 use crate::config::SyncConfig;
-use crate::flight::record::FrameRecord;
-use crate::vision::image::{Image, PixelFormat, Rect};
+use crate::record::sink::{FrameSink, Published};
+use crate::record::FrameRecord;
+use crate::vision::image::{PixelFormat, Rect};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
-
-/// What the loop hands over after a frame (all borrowed: nothing is copied unless needed).
-#[derive(Debug, Clone, Copy)]
-pub struct Published<'a> {
-    /// The frame's record, as logged.
-    pub record: &'a FrameRecord,
-    /// Its pixels as decoded.
-    pub image: &'a Image,
-    /// The part of `image` that was decoded (`None`: all of it).
-    pub valid: Option<Rect>,
-    /// The frame's bytes as they arrived, when the source has them (an MJPEG camera).
-    pub compressed: Option<&'a [u8]>,
-    /// The region searched.
-    pub searched: Rect,
-    /// Pixhawk time zero on the frames' clock once the LED sync found it, µs.
-    pub sync_zero_us: Option<f64>,
-}
 
 /// Where the LED sync stands.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -140,6 +124,12 @@ impl Publisher {
                 s.frames_copied.fetch_add(1, Ordering::Relaxed);
             }
         }
+    }
+}
+
+impl FrameSink for Publisher {
+    fn on_frame(&mut self, frame: &Published<'_>) {
+        self.publish(frame);
     }
 }
 

@@ -6,7 +6,7 @@
 use super::answer::Answerer;
 use super::conns::{accept_and_read, ConnCounts, Job, Lanes, Limits};
 use super::{LiveViewConfig, Publisher};
-use crate::flight::health::Health;
+use crate::record::health::Health;
 use std::net::{SocketAddr, TcpListener};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};

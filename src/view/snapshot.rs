@@ -138,7 +138,7 @@ mod tests {
     use crate::view::publish::{FrameCopy, Latest, SyncState};
 
     fn copy(kind: PixelKind, w: usize, h: usize, data: Vec<u8>) -> FrameCopy {
-        let record = crate::flight::record::FrameRecord::new(&crate::view::status::tests::facts());
+        let record = crate::record::FrameRecord::new(&crate::view::status::tests::facts());
         FrameCopy {
             latest: Latest {
                 record,

@@ -2,7 +2,7 @@
 //! scripts. Field names carry their units.
 
 use super::publish::{Latest, SyncState};
-use crate::flight::health::Health;
+use crate::record::health::Health;
 use crate::vision::image::Rect;
 use serde_json::{json, Value};
 
@@ -130,7 +130,7 @@ pub fn status_value(
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::flight::record::{FrameFacts, LaserFix};
+    use crate::record::{FrameFacts, LaserFix};
     use crate::tracking::{TrackResult, TrackState};
     use crate::vision::circle::Circle;
     use crate::vision::filter::BallState;
@@ -198,7 +198,7 @@ pub(crate) mod tests {
 
     pub(crate) fn latest() -> Latest {
         Latest {
-            record: crate::flight::record::FrameRecord::new(&facts()),
+            record: crate::record::FrameRecord::new(&facts()),
             width: 720,
             height: 480,
             searched: Rect {

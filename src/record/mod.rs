@@ -1,5 +1,11 @@
 //! What the loop logs: one [`FrameRecord`] per frame (`frames.csv`) and one [`LaserRecord`] per
 //! rangefinder reading (`laser.csv`). The field order is the column order of the logs.
+//!
+//! Below both the loop (`flight`) and the web view (`view`), with the run's counters ([`health`])
+//! and the trait every consumer of a frame implements ([`sink`]), so that neither imports the other.
+
+pub mod health;
+pub mod sink;
 
 use crate::geometry::Located;
 use crate::output::VisionColumns;
