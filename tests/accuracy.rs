@@ -40,7 +40,7 @@ fn run_with(
     )
     .unwrap();
     let mut out = Vec::new();
-    while let Some(f) = src.next_frame() {
+    while let Some(f) = src.next_frame(&balltrack::frames::DecodeRequest::WHOLE) {
         let mut f = f.unwrap();
         if let Some(light) = light {
             for px in f.image.data.chunks_exact_mut(3) {
@@ -221,7 +221,7 @@ fn colour_tables_agree_with_the_exact_svm() {
             )
             .unwrap();
             let mut i = 0;
-            while let Some(f) = src.next_frame() {
+            while let Some(f) = src.next_frame(&balltrack::frames::DecodeRequest::WHOLE) {
                 i += 1;
                 if dir.ends_with("sunny_720x480") && i % 10 != 1 {
                     continue;

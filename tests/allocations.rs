@@ -45,7 +45,7 @@ fn frames(format: PixelFormat) -> Vec<Image> {
     };
     let mut src = frames::open(&common::sample(), opts).unwrap();
     let mut out = Vec::new();
-    while let Some(f) = src.next_frame() {
+    while let Some(f) = src.next_frame(&balltrack::frames::DecodeRequest::WHOLE) {
         out.push(f.unwrap().image);
     }
     out

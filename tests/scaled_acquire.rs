@@ -5,7 +5,7 @@
 
 mod common;
 
-use balltrack::frames::{DecodeOptions, FrameSource, MjpegFile};
+use balltrack::frames::{DecodeOptions, DecodeRequest, FrameSource, MjpegFile};
 use balltrack::tracking::{Tracker, TrackerConfig};
 use balltrack::vision::detect::{Classifier, Detector, DetectorConfig, NoProbe};
 
@@ -35,8 +35,14 @@ fn the_scaled_search_finds_the_ball_the_whole_decode_finds() {
     let (mut a, mut b) = (tracker(), tracker());
     let (mut compared, mut close) = (0, 0);
     for k in 0.. {
-        scaled.set_scale_hint(2);
-        let (Some(fa), Some(fb)) = (scaled.next_frame(), whole.next_frame()) else {
+        let half = DecodeRequest {
+            scale: 2,
+            ..DecodeRequest::WHOLE
+        };
+        let (Some(fa), Some(fb)) = (
+            scaled.next_frame(&half),
+            whole.next_frame(&DecodeRequest::WHOLE),
+        ) else {
             break;
         };
         let (fa, fb) = (fa.unwrap(), fb.unwrap());
@@ -49,8 +55,8 @@ fn the_scaled_search_finds_the_ball_the_whole_decode_finds() {
         a.reset();
         b.reset();
         let full = scaled.full_res().expect("its full resolution on request");
-        let ra = a.process_scaled_at(&fa.image, s, full, fa.t_us, &mut NoProbe);
-        let rb = b.process_at(&fb.image, None, fb.t_us, &mut NoProbe);
+        let ra = a.step(&fa, Some(full), &mut NoProbe);
+        let rb = b.step(&fb, None, &mut NoProbe);
         let (Some(ca), Some(cb)) = (ra.best, rb.best) else {
             assert_eq!(ra.best.is_some(), rb.best.is_some(), "frame {k}");
             continue;
@@ -94,26 +100,30 @@ fn a_banded_sweep_finds_the_ball_the_whole_search_finds_within_a_sweep() {
         TrackerConfig::default(),
     );
     let sweep = a.acquire_sweep_len(720, 480, true);
+    a.expect_frame_size(720, 480);
     assert!(sweep >= 3, "the budget makes a sweep of {sweep} frames");
     let mut src = MjpegFile::from_bytes(stream(), DecodeOptions::default());
     let mut whole = MjpegFile::from_bytes(stream(), DecodeOptions::default());
     let mut b = tracker();
     let (mut banded, mut found_in_band, mut last_find, mut worst_gap) = (0, 0, None, 0);
     for k in 0usize.. {
-        a.hint_source(&mut src, (720, 480), true);
-        let (Some(fa), Some(fb)) = (src.next_frame(), whole.next_frame()) else {
+        let req = a.request(true);
+        let (Some(fa), Some(fb)) = (
+            src.next_frame(&req),
+            whole.next_frame(&DecodeRequest::WHOLE),
+        ) else {
             break;
         };
         let (fa, fb) = (fa.unwrap(), fb.unwrap());
         let s = fa.scaled.expect("an ACQUIRE frame decodes at a scale");
         let in_band = s.rows != (0, 480);
         banded += in_band as usize;
-        let ra = a.process_frame(&fa, &mut src, &mut NoProbe);
+        let ra = a.step(&fa, src.full_res(), &mut NoProbe);
         a.restart_acquire();
         let Some(ca) = ra.raw else { continue };
         b.reset();
         let cb = b
-            .process_at(&fb.image, None, fb.t_us, &mut NoProbe)
+            .step(&fb, None, &mut NoProbe)
             .best
             .expect("the whole search finds a ball there too");
         let d = (ca.x - cb.x).hypot(ca.y - cb.y);
@@ -167,11 +177,12 @@ fn full_resolution_band_frames_decode_their_rows_and_find_a_far_ball() {
         TrackerConfig::default(),
     );
     let sweep = a.acquire_sweep_len(720, 480, true);
+    a.expect_frame_size(720, 480);
     let mut src = MjpegFile::from_bytes(frame.repeat(2 * sweep), DecodeOptions::default());
     let (mut in_rows, mut found_in_rows) = (0, 0);
     loop {
-        a.hint_source(&mut src, (720, 480), true);
-        let Some(f) = src.next_frame() else { break };
+        let req = a.request(true);
+        let Some(f) = src.next_frame(&req) else { break };
         let f = f.unwrap();
         let full_res_rows = f.scaled.is_none() && f.valid.is_some();
         assert!(
@@ -179,7 +190,7 @@ fn full_resolution_band_frames_decode_their_rows_and_find_a_far_ball() {
             "an ACQUIRE frame was decoded whole"
         );
         in_rows += full_res_rows as usize;
-        let res = a.process_frame(&f, &mut src, &mut NoProbe);
+        let res = a.step(&f, src.full_res(), &mut NoProbe);
         a.restart_acquire();
         if let Some(c) = res.raw {
             assert!((c.x - at.0).hypot(c.y - at.1) <= r.max(3.0), "{c:?}");

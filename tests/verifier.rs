@@ -24,7 +24,7 @@ fn sample_frames() -> Vec<Image> {
     )
     .unwrap();
     let mut out = Vec::new();
-    while let Some(f) = src.next_frame() {
+    while let Some(f) = src.next_frame(&balltrack::frames::DecodeRequest::WHOLE) {
         out.push(f.unwrap().image);
     }
     out

@@ -13,7 +13,7 @@ fuzz_target!(|data: &[u8]| {
         };
         let mut src = MjpegFile::from_bytes(data.to_vec(), opts);
         let mut n = 0;
-        while let Some(item) = src.next_frame() {
+        while let Some(item) = src.next_frame(&balltrack::frames::DecodeRequest::WHOLE) {
             if let Ok(f) = item {
                 assert_eq!(f.image.data.len(), format.row_bytes(f.image.width) * f.image.height);
             }

@@ -7,6 +7,7 @@
 use super::session::{open_source, Session};
 use super::InputArgs;
 use anyhow::{bail, Context, Result};
+use balltrack::frames::DecodeRequest;
 use balltrack::icount as roi;
 use balltrack::tracking::TrackState;
 use balltrack::truth::percentile;
@@ -119,7 +120,7 @@ pub fn bench(args: &BenchArgs) -> Result<ExitCode> {
         sweep: 1,
     };
     // Compile the colour tables for the input's pixel format before anything is timed or counted.
-    if let Some(Ok(first)) = open_source(&args.input)?.next_frame() {
+    if let Some(Ok(first)) = open_source(&args.input)?.next_frame(&DecodeRequest::WHOLE) {
         session
             .tracker
             .detector()
@@ -151,14 +152,14 @@ fn run_pass(
     let region = if stages_roi { "decode" } else { "frame" };
     session.tracker.reset();
     let mut src = open_source(&args.input)?;
-    out.decoder = src.decoder();
+    out.decoder = src.info().decoder;
     out.paths = [0; 3];
     let mut i = 0usize;
     while i < max {
-        session.hint(src.as_mut());
+        let req = session.request();
         let t0 = Instant::now();
         roi::start();
-        let item = src.next_frame();
+        let item = src.next_frame(&req);
         if stages_roi {
             roi::stop();
         }
@@ -190,7 +191,7 @@ fn run_pass(
             labels: Vec::new(),
         };
         let t1 = Instant::now();
-        let res = session.process_from(&frame, src.as_mut(), &mut timer);
+        let res = session.step(&frame, src.as_mut(), &mut timer);
         timer.end();
         let vision_us = t1.elapsed().as_secs_f64() * 1e6;
         if !stages_roi {

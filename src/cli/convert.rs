@@ -147,7 +147,7 @@ pub fn convert(args: &ConvertArgs) -> Result<ExitCode> {
     };
     let mut restarts = Restarts::new(args.restart_rows, format)?;
     let mut n = 0u64;
-    while let Some(item) = src.next_frame() {
+    while let Some(item) = src.next_frame(&balltrack::frames::DecodeRequest::WHOLE) {
         if args.max_frames.is_some_and(|m| n as usize >= m) {
             break;
         }

@@ -17,14 +17,15 @@ pub(super) fn announce(cfg: &Config, source: &dyn FrameSource) -> Vec<String> {
             cam.fps
         ),
         None => {
-            let n = source.len_hint().map_or("?".into(), |n| n.to_string());
+            let n = source.info().len.map_or("?".into(), |n| n.to_string());
             let pace = if cam.realtime {
                 "at its own pace"
             } else {
                 "as fast as possible"
             };
             let cut = source
-                .cut_short()
+                .info()
+                .cut_short
                 .map_or(String::new(), |c| format!("; warning: it is {c}"));
             format!(
                 "camera: a replay of {} ({n} frames, {pace}, {} loop(s); 0 = forever){cut}",

@@ -2,7 +2,7 @@
 
 use super::InputArgs;
 use anyhow::{Context, Result};
-use balltrack::frames::{self, DecodeOptions, Frame, FrameSource};
+use balltrack::frames::{self, DecodeOptions, DecodeRequest, Frame, FrameSource};
 use balltrack::output::TrackRecord;
 use balltrack::tracking::ball::BallSize;
 use balltrack::tracking::{TrackResult, TrackState, Tracker, TrackerConfig};
@@ -13,7 +13,6 @@ use balltrack::vision::verifier::Verifier;
 pub struct Session {
     pub tracker: Tracker,
     pub stills: bool,
-    last_size: (usize, usize),
 }
 
 impl Session {
@@ -61,58 +60,26 @@ impl Session {
         Ok(Session {
             tracker: Tracker::new(det, tracker_cfg),
             stills: args.stills,
-            last_size: (0, 0),
         })
     }
 
-    /// Processes one frame: a whole-frame detection for stills, the tracker otherwise.
-    pub fn process(&mut self, frame: &Frame, probe: &mut dyn Probe) -> TrackResult {
+    /// What the tracker wants decoded of the next frame ([`Tracker::request`]). Stills are
+    /// independent frames: the tracker forgets the last one first, so each is a whole-frame search.
+    pub fn request(&mut self) -> DecodeRequest {
         if self.stills {
             self.tracker.reset();
         }
-        self.last_size = (frame.image.width, frame.image.height);
-        self.tracker
-            .process_at(&frame.image, frame.valid, frame.t_us, probe)
+        self.tracker.request(true)
     }
 
-    /// [`Session::process`] for a frame of `src`: a frame decoded at a reduced scale is searched
-    /// on that copy, with its full resolution decoded where the candidates need it.
-    pub fn process_from(
+    /// Tracks one frame of `src`, decoded as [`Session::request`] asked ([`Tracker::step`]).
+    pub fn step(
         &mut self,
         frame: &Frame,
         src: &mut dyn FrameSource,
         probe: &mut dyn Probe,
     ) -> TrackResult {
-        let (Some(s), Some(full)) = (frame.scaled, src.full_res()) else {
-            return self.process(frame, probe);
-        };
-        if self.stills {
-            self.tracker.reset();
-        }
-        self.last_size = (s.width, s.height);
-        self.tracker
-            .process_scaled_at(&frame.image, s, full, frame.t_us, probe)
-    }
-
-    /// Tells the source which part of the next frame the tracker will look at, and, for a
-    /// whole-frame search, the scale and the rows it can be decoded at.
-    pub fn hint(&mut self, src: &mut dyn FrameSource) {
-        let region = if self.stills {
-            None
-        } else {
-            self.tracker.next_region(self.last_size.0, self.last_size.1)
-        };
-        src.set_region_hint(region);
-        let acquiring = self.stills || self.tracker.state() == TrackState::Acquire;
-        // Before the first frame its size is unknown: a 1280x720 frame is assumed.
-        let (scale, rows) = if acquiring {
-            self.tracker
-                .acquire_decode(self.last_size.0, self.last_size.1)
-        } else {
-            (1, None)
-        };
-        src.set_scale_hint(scale);
-        src.set_rows_hint(rows);
+        self.tracker.step(frame, src.full_res(), probe)
     }
 }
 
@@ -127,7 +94,7 @@ pub fn warn_if_cut_short(
     src: &dyn FrameSource,
     args: &InputArgs,
 ) -> Option<balltrack::frames::CutShort> {
-    let cut = src.cut_short();
+    let cut = src.info().cut_short;
     if let Some(c) = cut {
         eprintln!(
             "balltrack: warning: recording {} is {c}; the rest is missing",
@@ -164,15 +131,17 @@ pub fn run_frames(
         range_consistent: None,
     };
     loop {
-        session.hint(src);
-        let Some(item) = src.next_frame() else { break };
+        let req = session.request();
+        let Some(item) = src.next_frame(&req) else {
+            break;
+        };
         if max_frames.is_some_and(|m| stats.frames as usize >= m) {
             break;
         }
         stats.frames += 1;
         match item {
             Ok(frame) => {
-                let res = session.process_from(&frame, src, &mut NoProbe);
+                let res = session.step(&frame, src, &mut NoProbe);
                 let rec = TrackRecord::from_result(
                     frame.index,
                     &frame.source,

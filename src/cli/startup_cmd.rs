@@ -68,7 +68,7 @@ pub fn led_startup(args: &StartupArgs) -> Result<ExitCode> {
     let mut src = args.input.open()?;
     let mut writer: Option<RecordingWriter> = None;
     let mut n = 0usize;
-    while let Some(item) = src.next_frame() {
+    while let Some(item) = src.next_frame(&balltrack::frames::DecodeRequest::WHOLE) {
         if args.max_frames.is_some_and(|m| n >= m) {
             break;
         }

@@ -53,7 +53,7 @@ pub fn sync(args: &SyncArgs) -> Result<ExitCode> {
     );
     let mut src = args.input.open()?;
     let (mut n, mut outcome) = (0usize, None);
-    while let Some(f) = src.next_frame() {
+    while let Some(f) = src.next_frame(&balltrack::frames::DecodeRequest::WHOLE) {
         match f {
             Ok(f) => {
                 n += 1;

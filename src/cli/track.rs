@@ -56,7 +56,7 @@ pub fn track(args: &TrackArgs) -> Result<ExitCode> {
         None => Box::new(std::io::stdout().lock()),
     };
     let mut csv = csv::Writer::from_writer(std::io::BufWriter::new(out));
-    let bar = match (src.len_hint(), args.output.is_some()) {
+    let bar = match (src.info().len, args.output.is_some()) {
         (Some(n), true) if n > 1 => indicatif::ProgressBar::new(n as u64),
         _ => indicatif::ProgressBar::hidden(),
     };

@@ -291,7 +291,7 @@ fn agreement_on(
                 },
             )
             .with_context(|| format!("--agree-on {}", p.display()))?;
-            while let Some(f) = src.next_frame() {
+            while let Some(f) = src.next_frame(&balltrack::frames::DecodeRequest::WHOLE) {
                 match f {
                     Ok(f) => pixels.add_image(&f.image),
                     Err(e) => eprintln!(

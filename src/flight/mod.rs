@@ -29,7 +29,7 @@ mod tests;
 
 use crate::config::{CameraConfig, Config, LaserMode};
 use crate::control::{BallSighting, PointingController};
-use crate::frames::{Frame, FrameSource};
+use crate::frames::{DecodeRequest, Frame, FrameSource};
 use crate::geometry::Intrinsics;
 use crate::geometry::{ball_in_camera, ball_in_mount, locate};
 use crate::record::health::{Health, HealthMeter};
@@ -241,13 +241,6 @@ impl Pass {
     }
 }
 
-/// A frame's size, px.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-struct FrameSize {
-    width: usize,
-    height: usize,
-}
-
 /// The threads beside the loop.
 struct Threads {
     logger: JoinHandle<()>,
@@ -277,8 +270,6 @@ pub struct Flight<P: PwmChannel, C: Clock> {
     on_target: bool,
     led: LedSyncer,
     meter: HealthMeter,
-    /// The last frame's size, px (for the tracker's window hint).
-    last_size: FrameSize,
     loops_done: u32,
     capture_stats: Option<CaptureStats>,
     threads: Threads,
@@ -369,7 +360,6 @@ where
             heartbeat,
             log,
             laser: link,
-            last_size: FrameSize::default(),
             on_target: false,
             loops_done: 0,
             capture_stats: None,
@@ -458,26 +448,24 @@ where
             return Ok(Step::Reopening);
         };
         if self.stop.load(Ordering::Relaxed) {
-            self.capture_stats = src.capture_stats();
+            self.capture_stats = src.info().capture;
             self.ended = Some(Step::Stopped);
             return Ok(Step::Stopped);
         }
         self.heartbeat.beat(self.clock.now(), Stage::Capture);
-        let FrameSize { width, height } = self.last_size;
         // ACQUIRE may decode at a reduced scale, and TRACK only its window, once the LED watcher no
         // longer needs whole frames: the LED is anywhere, and what the tracker's window is at a
         // given frame depends on when the laser answered, which makes the sync depend on the pace.
-        let whole_for_led = self.led.watching();
-        self.tracker
-            .hint_source(src.as_mut(), (width, height), !whole_for_led);
-        if whole_for_led {
-            src.set_region_hint(None);
-        }
+        let req = match self.led.watching() {
+            true => DecodeRequest::WHOLE,
+            false => self.tracker.request(true),
+        };
         let asked = self.clock.now();
-        let item = src.next_frame();
+        let item = src.next_frame(&req);
+        let info = src.info();
         // The frame's decoding, without the wait for the camera.
-        let fetched = (self.clock.now() - asked).saturating_sub(src.waited());
-        if let Some(c) = src.capture_stats() {
+        let fetched = (self.clock.now() - asked).saturating_sub(info.waited);
+        if let Some(c) = info.capture {
             self.health.camera_gaps.store(c.dropped, Ordering::Relaxed);
         }
         match item {
@@ -526,7 +514,7 @@ where
     }
 
     fn end_pass(&mut self) -> Step {
-        self.capture_stats = self.source.take().and_then(|s| s.capture_stats());
+        self.capture_stats = self.source.take().and_then(|s| s.info().capture);
         self.pass = None;
         self.loops_done += 1;
         let loops = self.cfg.camera.loops;
@@ -553,7 +541,6 @@ where
             .map_or((frame.image.width, frame.image.height), |s| {
                 (s.width, s.height)
             });
-        self.last_size = FrameSize { width, height };
         self.led
             .push(frame.t_us, &frame.image, self.clock.now(), &self.log);
         self.heartbeat.beat(self.clock.now(), Stage::Track);
@@ -564,12 +551,8 @@ where
             .filter(|f| f.age_ms <= self.cfg.laser.max_age_ms && f.on_target && self.on_target);
         self.tracker
             .observe_range(fresh.map(|f| f.distance_mm as f64 / 1000.0));
-        let res = match self.source.as_deref_mut() {
-            Some(src) => self.tracker.process_frame(&frame, src, &mut NoProbe),
-            None => self
-                .tracker
-                .process_at(&frame.image, frame.valid, frame.t_us, &mut NoProbe),
-        };
+        let full = self.source.as_deref_mut().and_then(|s| s.full_res());
+        let res = self.tracker.step(&frame, full, &mut NoProbe);
         self.tables
             .forward(self.tracker.detector().take_wanted_corrections());
         self.heartbeat.beat(self.clock.now(), Stage::Control);

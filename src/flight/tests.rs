@@ -3,7 +3,7 @@
 //! bounded only so that a broken build fails instead of hanging.
 
 use super::*;
-use crate::frames::{DecodeOptions, FrameError};
+use crate::frames::{DecodeOptions, DecodeRequest, FrameError, SourceInfo};
 use gimbal::clock::{ManualClock, ManualTime};
 use gimbal::pwm::{MockPwm, PwmError};
 use gimbal::rangefinder::protocol::{distance_packet, Command};
@@ -82,7 +82,7 @@ impl ScriptedCamera {
 }
 
 impl FrameSource for ScriptedCamera {
-    fn next_frame(&mut self) -> Option<Result<Frame, FrameError>> {
+    fn next_frame(&mut self, _req: &DecodeRequest) -> Option<Result<Frame, FrameError>> {
         match self.script.pop_front()? {
             Cue::Frame => {
                 self.stats.frames += 1;
@@ -98,11 +98,11 @@ impl FrameSource for ScriptedCamera {
             }
         }
     }
-    fn len_hint(&self) -> Option<usize> {
-        None
-    }
-    fn capture_stats(&self) -> Option<CaptureStats> {
-        Some(self.stats)
+    fn info(&self) -> SourceInfo {
+        SourceInfo {
+            capture: Some(self.stats),
+            ..SourceInfo::of_len(None)
+        }
     }
 }
 
@@ -137,7 +137,9 @@ impl Write for FakeLaserPort {
 fn sample_frames(n: usize) -> Vec<Frame> {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/sunny_sample");
     let mut src = crate::frames::open(&dir, DecodeOptions::default()).unwrap();
-    (0..n).map(|_| src.next_frame().unwrap().unwrap()).collect()
+    (0..n)
+        .map(|_| src.next_frame(&DecodeRequest::WHOLE).unwrap().unwrap())
+        .collect()
 }
 
 /// The 2015 model alone, no light correction: nothing left for the table thread, so the tracker's
@@ -644,18 +646,18 @@ struct SlowCamera {
 }
 
 impl FrameSource for SlowCamera {
-    fn next_frame(&mut self) -> Option<Result<Frame, FrameError>> {
+    fn next_frame(&mut self, req: &DecodeRequest) -> Option<Result<Frame, FrameError>> {
         let (wait, decode) = self.costs.pop_front()?;
         self.time.advance(wait);
         self.waited = wait;
         self.time.advance(decode);
-        self.inner.next_frame()
+        self.inner.next_frame(req)
     }
-    fn len_hint(&self) -> Option<usize> {
-        None
-    }
-    fn waited(&self) -> Duration {
-        self.waited
+    fn info(&self) -> SourceInfo {
+        SourceInfo {
+            waited: self.waited,
+            ..SourceInfo::of_len(None)
+        }
     }
 }
 

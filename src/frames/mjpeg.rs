@@ -1,7 +1,7 @@
 //! The MJPEG payload decoder shared by MJPEG files, recordings and the live camera.
 
 use super::jpeg::{self, JpegError};
-use super::source::Scaled;
+use super::source::{DecodeRequest, Scaled};
 #[cfg(feature = "turbojpeg")]
 use super::turbo;
 use crate::vision::image::{Image, PixelFormat, Rect};
@@ -129,13 +129,15 @@ impl MjpegDecoder {
         self.scaled
     }
 
-    /// See [`super::FrameSource::set_region_hint`].
-    pub fn set_region_hint(&mut self, region: Option<Rect>) {
-        self.region = region;
+    /// How the next [`MjpegDecoder::decode`] decodes (see [`DecodeRequest`]): its region, and its
+    /// scale (2, 4 or 8; anything else decodes whole) and rows where libjpeg-turbo can.
+    pub fn request(&mut self, req: &DecodeRequest) {
+        self.region = req.region;
+        self.set_scale(req.scale);
+        self.set_rows(req.rows);
     }
 
-    /// See [`super::FrameSource::set_scale_hint`]: 2, 4 or 8 (anything else decodes whole).
-    pub fn set_scale_hint(&mut self, scale: usize) {
+    fn set_scale(&mut self, scale: usize) {
         #[cfg(feature = "turbojpeg")]
         {
             self.at_scale.scale = if [2, 4, 8].contains(&scale) { scale } else { 1 };
@@ -144,8 +146,7 @@ impl MjpegDecoder {
         let _ = scale;
     }
 
-    /// See [`super::FrameSource::set_rows_hint`].
-    pub fn set_rows_hint(&mut self, rows: Option<(usize, usize)>) {
+    fn set_rows(&mut self, rows: Option<(usize, usize)>) {
         #[cfg(feature = "turbojpeg")]
         {
             self.at_scale.rows = rows.filter(|(y0, y1)| y0 < y1);

@@ -19,7 +19,8 @@ pub mod turbo;
 
 pub use mjpeg::MjpegDecoder;
 pub use source::{
-    CutShort, DecodeOptions, Frame, FrameError, FrameSource, Scaled, SourceError, DEFAULT_FRAME_US,
+    CutShort, DecodeOptions, DecodeRequest, Frame, FrameError, FrameSource, Scaled, SourceError,
+    SourceInfo, DEFAULT_FRAME_US,
 };
 
 use crate::vision::image::{Image, PixelFormat};
@@ -172,7 +173,12 @@ impl ImageFiles {
 }
 
 impl FrameSource for ImageFiles {
-    fn next_frame(&mut self) -> Option<Result<Frame, FrameError>> {
+    fn info(&self) -> SourceInfo {
+        SourceInfo::of_len(Some(self.files.len()))
+    }
+
+    fn next_frame(&mut self, req: &DecodeRequest) -> Option<Result<Frame, FrameError>> {
+        let _ = req;
         let path = self.files.get(self.next)?.clone();
         let index = self.next as u64;
         self.next += 1;
@@ -197,10 +203,6 @@ impl FrameSource for ImageFiles {
                 .map(|i| (i, None))
                 .map_err(|e| e.to_string()),
         ))
-    }
-
-    fn len_hint(&self) -> Option<usize> {
-        Some(self.files.len())
     }
 }
 
@@ -245,31 +247,23 @@ impl MjpegFile {
 }
 
 impl FrameSource for MjpegFile {
-    fn set_region_hint(&mut self, region: Option<crate::vision::image::Rect>) {
-        self.decoder.set_region_hint(region);
+    fn info(&self) -> SourceInfo {
+        SourceInfo {
+            decoder: self.decoder.describe(),
+            ..SourceInfo::of_len(None)
+        }
     }
 
     fn recycle(&mut self, image: Image) {
         self.decoder.recycle(image);
     }
 
-    fn set_scale_hint(&mut self, scale: usize) {
-        self.decoder.set_scale_hint(scale);
-    }
-
-    fn set_rows_hint(&mut self, rows: Option<(usize, usize)>) {
-        self.decoder.set_rows_hint(rows);
-    }
-
     fn full_res(&mut self) -> Option<&mut dyn crate::vision::detect::FullRes> {
         self.decoder.full_res()
     }
 
-    fn decoder(&self) -> &'static str {
-        self.decoder.describe()
-    }
-
-    fn next_frame(&mut self) -> Option<Result<Frame, FrameError>> {
+    fn next_frame(&mut self, req: &DecodeRequest) -> Option<Result<Frame, FrameError>> {
+        self.decoder.request(req);
         let index = self.index;
         let source = format!("stream#{index}");
         match jpeg::next_jpeg(&self.data, self.pos)? {
@@ -299,10 +293,6 @@ impl FrameSource for MjpegFile {
                 }))
             }
         }
-    }
-
-    fn len_hint(&self) -> Option<usize> {
-        None
     }
 }
 

@@ -14,7 +14,7 @@
 //! or that points past the end of `frames.bin`, ends the replay; everything before it replays.
 
 use super::mjpeg::MjpegDecoder;
-use super::source::{Frame, FrameError, FrameSource};
+use super::source::{DecodeRequest, Frame, FrameError, FrameSource, SourceInfo};
 use crate::vision::image::{Image, PixelFormat};
 use serde::{Deserialize, Serialize};
 use std::fs::File;
@@ -316,8 +316,18 @@ impl Recording {
 }
 
 impl FrameSource for Recording {
-    fn set_region_hint(&mut self, region: Option<crate::vision::image::Rect>) {
-        self.decoder.set_region_hint(region);
+    fn info(&self) -> SourceInfo {
+        SourceInfo {
+            decoder: match self.header.format {
+                PayloadFormat::Yuyv => "none (YUYV)",
+                PayloadFormat::Mjpeg => self.decoder.describe(),
+            },
+            cut_short: (self.dropped > 0).then_some(super::source::CutShort {
+                replayed: self.entries.len(),
+                indexed: self.entries.len() + self.dropped,
+            }),
+            ..SourceInfo::of_len(Some(self.entries.len()))
+        }
     }
 
     fn recycle(&mut self, image: Image) {
@@ -328,14 +338,6 @@ impl FrameSource for Recording {
         }
     }
 
-    fn set_scale_hint(&mut self, scale: usize) {
-        self.decoder.set_scale_hint(scale);
-    }
-
-    fn set_rows_hint(&mut self, rows: Option<(usize, usize)>) {
-        self.decoder.set_rows_hint(rows);
-    }
-
     fn full_res(&mut self) -> Option<&mut dyn crate::vision::detect::FullRes> {
         match self.header.format {
             PayloadFormat::Yuyv => None,
@@ -343,14 +345,8 @@ impl FrameSource for Recording {
         }
     }
 
-    fn decoder(&self) -> &'static str {
-        match self.header.format {
-            PayloadFormat::Yuyv => "none (YUYV)",
-            PayloadFormat::Mjpeg => self.decoder.describe(),
-        }
-    }
-
-    fn next_frame(&mut self) -> Option<Result<Frame, FrameError>> {
+    fn next_frame(&mut self, req: &DecodeRequest) -> Option<Result<Frame, FrameError>> {
+        self.decoder.request(req);
         let i = self.next;
         let e = *self.entries.get(i)?;
         self.next += 1;
@@ -394,17 +390,6 @@ impl FrameSource for Recording {
                 f
             }),
         )
-    }
-
-    fn len_hint(&self) -> Option<usize> {
-        Some(self.entries.len())
-    }
-
-    fn cut_short(&self) -> Option<super::source::CutShort> {
-        (self.dropped > 0).then_some(super::source::CutShort {
-            replayed: self.entries.len(),
-            indexed: self.entries.len() + self.dropped,
-        })
     }
 }
 
@@ -488,9 +473,10 @@ mod tests {
         for (i, p) in payloads.iter().enumerate() {
             assert_eq!(&r.payload(i).unwrap(), p);
         }
-        let f: Vec<Frame> = std::iter::from_fn(|| r.next_frame())
-            .map(|f| f.unwrap())
-            .collect();
+        let f: Vec<Frame> =
+            std::iter::from_fn(|| r.next_frame(&crate::frames::DecodeRequest::WHOLE))
+                .map(|f| f.unwrap())
+                .collect();
         assert_eq!(f.len(), 5);
         assert_eq!(f[3].t_us, 1_000_000 + 3 * 33_333);
         assert_eq!(f[3].source, "seq106");
@@ -531,12 +517,15 @@ mod tests {
         drop(w);
         let mut r = Recording::open(&d, PixelFormat::Rgb24).unwrap();
         assert!(r
-            .next_frame()
+            .next_frame(&crate::frames::DecodeRequest::WHOLE)
             .unwrap()
             .unwrap_err()
             .message
             .contains("expected 16"));
-        assert!(r.next_frame().unwrap().is_ok());
+        assert!(r
+            .next_frame(&crate::frames::DecodeRequest::WHOLE)
+            .unwrap()
+            .is_ok());
     }
 
     #[test]
@@ -589,9 +578,10 @@ mod tests {
         assert_eq!((stats.frames, stats.dropped, stats.timeouts), (3, 2, 1));
         drop(w);
         let mut r = Recording::open(&d, PixelFormat::Rgb24).unwrap();
-        let f: Vec<Frame> = std::iter::from_fn(|| r.next_frame())
-            .map(|f| f.unwrap())
-            .collect();
+        let f: Vec<Frame> =
+            std::iter::from_fn(|| r.next_frame(&crate::frames::DecodeRequest::WHOLE))
+                .map(|f| f.unwrap())
+                .collect();
         assert_eq!(
             f.iter().map(|f| f.t_us).collect::<Vec<_>>(),
             vec![1_000_000, 1_033_333, 1_133_333]

@@ -18,9 +18,9 @@ pub struct Frame {
     /// The pixels.
     pub image: Image,
     /// The part of `image` that holds this frame's pixels, when only a region was decoded
-    /// (see [`FrameSource::set_region_hint`]); `None` when all of it does.
+    /// (see [`DecodeRequest::region`]); `None` when all of it does.
     pub valid: Option<crate::vision::image::Rect>,
-    /// Set when `image` is the frame at a reduced scale (see [`FrameSource::set_scale_hint`]): its
+    /// Set when `image` is the frame at a reduced scale (see [`DecodeRequest::scale`]): its
     /// full resolution is then decoded on request through [`FrameSource::full_res`].
     pub scaled: Option<Scaled>,
 }
@@ -35,7 +35,7 @@ pub struct Scaled {
     /// The frame's full height.
     pub height: usize,
     /// The full-resolution rows the copy holds (first, one past the last): all of them, or the
-    /// rows hinted by [`FrameSource::set_rows_hint`] widened to whole rows of the copy. The copy's
+    /// rows asked for in [`DecodeRequest::rows`] widened to whole rows of the copy. The copy's
     /// other rows hold stale pixels.
     pub rows: (usize, usize),
 }
@@ -94,56 +94,90 @@ pub enum SourceError {
     Empty(PathBuf),
 }
 
+/// What the tracker wants decoded of the next frame, from its state: one value per frame, handed
+/// to [`FrameSource::next_frame`]. A source that cannot decode part of a frame, or at a reduced
+/// scale, decodes it whole and says so in [`Frame::valid`] and [`Frame::scaled`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct DecodeRequest {
+    /// Only this region will be looked at (`None`: all of it). A source that can (MJPEG with
+    /// libjpeg-turbo) decodes just that, and says so in [`Frame::valid`].
+    pub region: Option<crate::vision::image::Rect>,
+    /// With no region, the frame may be decoded at 1/`scale` (1: whole; else 2, 4 or 8). A source
+    /// that can says so in [`Frame::scaled`] and decodes the full resolution where asked through
+    /// [`FrameSource::full_res`].
+    pub scale: usize,
+    /// With a scale, only these rows (full-resolution rows: first, one past the last; `None`: all)
+    /// are needed in the reduced-scale copy ([`Scaled::rows`]); without one, only these rows of
+    /// the frame at full resolution.
+    pub rows: Option<(usize, usize)>,
+}
+
+impl DecodeRequest {
+    /// The whole frame at full resolution: what is asked when nothing is known of the frame yet
+    /// (its size included), and when every pixel is needed.
+    pub const WHOLE: DecodeRequest = DecodeRequest {
+        region: None,
+        scale: 1,
+        rows: None,
+    };
+}
+
+impl Default for DecodeRequest {
+    fn default() -> Self {
+        DecodeRequest::WHOLE
+    }
+}
+
+/// What a source says about itself and its last frame, for reports and the loop's counters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SourceInfo {
+    /// How many frames there are, when known.
+    pub len: Option<usize>,
+    /// The decoder and how it decodes (`"none"` when frames are not compressed).
+    pub decoder: &'static str,
+    /// A camera's capture counters (frames, timeouts, disconnects, reopenings); `None` for files.
+    pub capture: Option<gimbal::camera::CaptureStats>,
+    /// Frames the source's own index lists but cannot deliver (a recording cut short); `None` when
+    /// every listed frame is there.
+    pub cut_short: Option<CutShort>,
+    /// How long the last [`FrameSource::next_frame`] waited for its device (a camera's next
+    /// buffer) before it had the frame's bytes: time the loop was idle, not working. Sources that
+    /// read files never wait.
+    pub waited: std::time::Duration,
+}
+
+impl SourceInfo {
+    /// A source of `len` frames (when known) that are not compressed, never waits and is whole.
+    pub fn of_len(len: Option<usize>) -> Self {
+        SourceInfo {
+            len,
+            decoder: "none",
+            capture: None,
+            cut_short: None,
+            waited: std::time::Duration::ZERO,
+        }
+    }
+}
+
 /// An ordered supply of frames.
 pub trait FrameSource {
-    /// The next frame, an error for a frame that was skipped, or `None` at the end.
-    fn next_frame(&mut self) -> Option<Result<Frame, FrameError>>;
-    /// How many frames there are, when known.
-    fn len_hint(&self) -> Option<usize>;
-    /// Only this region of the next frame will be looked at (`None`: all of it). A source that can
-    /// decode part of a frame (MJPEG with libjpeg-turbo) then decodes just that, and says so in
-    /// [`Frame::valid`]; others ignore the hint.
-    fn set_region_hint(&mut self, _region: Option<crate::vision::image::Rect>) {}
-    /// When no region is hinted, the next frame may be decoded at 1/`scale` (1: whole). A source that
-    /// can (MJPEG with libjpeg-turbo) then says so in [`Frame::scaled`] and decodes the frame's full
-    /// resolution where asked through [`FrameSource::full_res`]; others ignore the hint.
-    fn set_scale_hint(&mut self, _scale: usize) {}
-    /// With a scale hinted, only these rows of the next frame (full-resolution rows: first, one
-    /// past the last; `None`: all) are needed in its reduced-scale copy: a source that can decodes
-    /// just those ([`Scaled::rows`]), others ignore the hint. One frame's hint: it is cleared once
-    /// a frame has been decoded.
-    fn set_rows_hint(&mut self, _rows: Option<(usize, usize)>) {}
+    /// The next frame, decoded as `req` asks where the source can, an error for a frame that was
+    /// skipped, or `None` at the end.
+    fn next_frame(&mut self, req: &DecodeRequest) -> Option<Result<Frame, FrameError>>;
+    /// What the source says about itself and its last frame.
+    fn info(&self) -> SourceInfo;
     /// The last frame at full resolution, decoded a region at a time, when it was decoded at a
     /// reduced scale ([`Frame::scaled`]); `None` otherwise.
     fn full_res(&mut self) -> Option<&mut dyn crate::vision::detect::FullRes> {
         None
     }
-    /// The decoder and how it decodes, for reports (`"none"` when frames are not compressed).
-    fn decoder(&self) -> &'static str {
-        "none"
-    }
     /// Hands a frame's pixel buffer back once it has been processed, so the source can decode the next
     /// frame into it instead of allocating.
     fn recycle(&mut self, _image: Image) {}
-    /// A camera's capture counters (frames, timeouts, disconnects, reopenings); `None` for files.
-    fn capture_stats(&self) -> Option<gimbal::camera::CaptureStats> {
-        None
-    }
-    /// Frames the source's own index lists but cannot deliver (a recording cut short); `None` when
-    /// every listed frame is there.
-    fn cut_short(&self) -> Option<CutShort> {
-        None
-    }
     /// The bytes of the frame last returned as they arrived, when the source keeps them (an MJPEG
     /// camera): the web view forwards them instead of encoding the pixels again.
     fn compressed(&self) -> Option<&[u8]> {
         None
-    }
-    /// How long the last [`FrameSource::next_frame`] waited for its device (a camera's next
-    /// buffer) before it had the frame's bytes: time the loop was idle, not working. Sources that
-    /// read files never wait.
-    fn waited(&self) -> std::time::Duration {
-        std::time::Duration::ZERO
     }
 }
 

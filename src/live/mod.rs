@@ -1,9 +1,9 @@
 //! Live frames: a capture session as a [`FrameSource`], so everything that reads frames (the tracker,
 //! `run`) reads a camera exactly as it reads a recording.
 
-use crate::frames::{Frame, FrameError, FrameSource, MjpegDecoder};
-use crate::vision::image::{Image, PixelFormat, Rect};
-use gimbal::camera::{CameraFormat, CameraOpener, Capture, CaptureEvent, CaptureStats};
+use crate::frames::{DecodeRequest, Frame, FrameError, FrameSource, MjpegDecoder, SourceInfo};
+use crate::vision::image::{Image, PixelFormat};
+use gimbal::camera::{CameraFormat, CameraOpener, Capture, CaptureEvent};
 use gimbal::clock::MonotonicClock;
 
 #[cfg(any(test, feature = "testing"))]
@@ -48,7 +48,22 @@ impl<O: CameraOpener> CameraSource<O> {
 }
 
 impl<O: CameraOpener> FrameSource for CameraSource<O> {
-    fn next_frame(&mut self) -> Option<Result<Frame, FrameError>> {
+    fn info(&self) -> SourceInfo {
+        SourceInfo {
+            decoder: match self.cap.mode().format {
+                CameraFormat::Yuyv => "none (YUYV)",
+                CameraFormat::Mjpeg => self.decoder.describe(),
+            },
+            capture: Some(self.cap.stats()),
+            waited: self.waited,
+            ..SourceInfo::of_len(None)
+        }
+    }
+
+    fn next_frame(&mut self, req: &DecodeRequest) -> Option<Result<Frame, FrameError>> {
+        // A camera's ACQUIRE frames take the DCT-scaled path and the sweep's bands as a recording's
+        // do (`vision::detect::bands`).
+        self.decoder.request(req);
         let index = self.index;
         let source = format!("live#{index}");
         let asked = std::time::Instant::now();
@@ -103,47 +118,14 @@ impl<O: CameraOpener> FrameSource for CameraSource<O> {
         )
     }
 
-    fn len_hint(&self) -> Option<usize> {
-        None
-    }
-
-    fn capture_stats(&self) -> Option<CaptureStats> {
-        Some(self.cap.stats())
-    }
-
     fn compressed(&self) -> Option<&[u8]> {
         self.buf.get(..self.mjpeg_len).filter(|b| !b.is_empty())
-    }
-
-    fn waited(&self) -> std::time::Duration {
-        self.waited
-    }
-
-    fn set_region_hint(&mut self, region: Option<Rect>) {
-        self.decoder.set_region_hint(region);
-    }
-
-    // The scale and rows hints reach the MJPEG decoder as a recording's do, so a camera's
-    // ACQUIRE frames take the DCT-scaled path and the sweep's bands (`vision::detect::bands`).
-    fn set_scale_hint(&mut self, scale: usize) {
-        self.decoder.set_scale_hint(scale);
-    }
-
-    fn set_rows_hint(&mut self, rows: Option<(usize, usize)>) {
-        self.decoder.set_rows_hint(rows);
     }
 
     fn full_res(&mut self) -> Option<&mut dyn crate::vision::detect::FullRes> {
         match self.cap.mode().format {
             CameraFormat::Yuyv => None,
             CameraFormat::Mjpeg => self.decoder.full_res(),
-        }
-    }
-
-    fn decoder(&self) -> &'static str {
-        match self.cap.mode().format {
-            CameraFormat::Yuyv => "none (YUYV)",
-            CameraFormat::Mjpeg => self.decoder.describe(),
         }
     }
 
@@ -202,10 +184,17 @@ mod tests {
             })
             .collect();
         let mut src = mjpeg_test_camera(steps, &MonotonicClock::default());
-        assert!(src.decoder().contains("turbo"), "{}", src.decoder());
-        src.set_scale_hint(4);
-        src.set_rows_hint(Some((96, 224)));
-        let f = src.next_frame().unwrap().unwrap();
+        assert!(
+            src.info().decoder.contains("turbo"),
+            "{}",
+            src.info().decoder
+        );
+        let req = crate::frames::DecodeRequest {
+            region: None,
+            scale: 4,
+            rows: Some((96, 224)),
+        };
+        let f = src.next_frame(&req).unwrap().unwrap();
         let s = f.scaled.expect("decoded at the scale");
         assert_eq!((f.image.width, f.image.height), (180, 120));
         assert_eq!((s.scale, s.rows), (4, (96, 224)));
@@ -214,7 +203,7 @@ mod tests {
             .unwrap()
             .decode_region(&jpg, None, &mut whole)
             .unwrap();
-        let region = Rect {
+        let region = crate::vision::image::Rect {
             x: 320,
             y: 100,
             w: 32,
@@ -238,8 +227,10 @@ mod tests {
             worst <= 2,
             "the region differs from a whole decode by {worst} levels"
         );
-        src.set_scale_hint(1);
-        let f = src.next_frame().unwrap().unwrap();
+        let f = src
+            .next_frame(&crate::frames::DecodeRequest::WHOLE)
+            .unwrap()
+            .unwrap();
         assert!(f.scaled.is_none() && f.image.width == 720);
     }
 
@@ -266,8 +257,9 @@ mod tests {
         ];
         let clock = MonotonicClock::default();
         let mut src = mjpeg_test_camera(steps, &clock);
-        let items: Vec<Result<Frame, FrameError>> =
-            (0..4).filter_map(|_| src.next_frame()).collect();
+        let items: Vec<Result<Frame, FrameError>> = (0..4)
+            .filter_map(|_| src.next_frame(&crate::frames::DecodeRequest::WHOLE))
+            .collect();
         assert!(items[0].is_ok() && items[1].is_err() && items[2].is_err() && items[3].is_ok());
         let f = items[3].as_ref().unwrap();
         assert_eq!(

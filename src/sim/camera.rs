@@ -11,7 +11,7 @@ use super::scenario::{Scenario, VirtualFormat};
 use super::world::{FrameTruth, World};
 use crate::control::Intrinsics;
 use crate::flight::PanTilt;
-use crate::frames::{Frame, FrameError, FrameSource};
+use crate::frames::{DecodeRequest, Frame, FrameError, FrameSource, SourceInfo};
 use crate::vision::image::{Image, PixelFormat};
 use gimbal::clock::{Clock, ManualTime, MonotonicClock, Timestamp};
 use gimbal::pwm::PwmChannel;
@@ -212,7 +212,8 @@ impl<P: PwmChannel> VirtualCamera<P> {
 }
 
 impl<P: PwmChannel> FrameSource for VirtualCamera<P> {
-    fn next_frame(&mut self) -> Option<Result<Frame, FrameError>> {
+    // The rendered frame is whole: a camera without a decoder has nothing to save.
+    fn next_frame(&mut self, _req: &DecodeRequest) -> Option<Result<Frame, FrameError>> {
         let cmd = self.commands();
         loop {
             if self.delivered >= self.frames {
@@ -234,8 +235,8 @@ impl<P: PwmChannel> FrameSource for VirtualCamera<P> {
         }
     }
 
-    fn len_hint(&self) -> Option<usize> {
-        Some(self.frames as usize)
+    fn info(&self) -> SourceInfo {
+        SourceInfo::of_len(Some(self.frames as usize))
     }
 
     fn recycle(&mut self, image: Image) {

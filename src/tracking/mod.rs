@@ -146,6 +146,9 @@ pub struct Tracker {
     /// The radius the ball was last reported at in a track and the frame periods since
     /// ([`TrackerConfig::size_memory_frames`]).
     last_seen: Option<(f32, f32)>,
+    /// The full size of the last frame stepped, px (`None` before the first): what the next
+    /// frame's [`Tracker::request`] is planned for. A new sequence keeps it.
+    frame_size: Option<(usize, usize)>,
 }
 
 impl Tracker {
@@ -166,6 +169,7 @@ impl Tracker {
             band: 0,
             band_held: false,
             last_seen: None,
+            frame_size: None,
         }
     }
 
@@ -322,9 +326,11 @@ impl Tracker {
             .filter(|r| *r != Rect::full(width, height))
     }
 
-    /// Processes one frame.
+    /// [`Tracker::step`] for a bare, wholly decoded image one frame period after the last (tests
+    /// and tools that have pixels and no source).
     pub fn process(&mut self, img: &Image, probe: &mut dyn Probe) -> TrackResult {
-        self.process_partial(img, None, probe)
+        self.frame_size = Some((img.width, img.height));
+        self.process_after(img, None, 1.0, probe)
     }
 
     /// A fresh, on-target laser distance (metres) for the next frame, or `None`: with the ball's size
@@ -354,10 +360,10 @@ impl Tracker {
             .unwrap_or_else(|| Intrinsics::c920(width, height).fx)
     }
 
-    /// [`Tracker::process_partial`] for a frame taken at `t_us` (µs, the frames' clock): the filter
-    /// advances by the frame periods since the last frame ([`TrackerConfig::frame_period_us`]),
-    /// one when the time does not move forward.
-    pub fn process_at(
+    /// A frame of which only `valid` was decoded (`None`: all of it), taken at `t_us` (µs, the
+    /// frames' clock): the filter advances by the frame periods since the last frame
+    /// ([`TrackerConfig::frame_period_us`]), one when the time does not move forward.
+    fn process_at(
         &mut self,
         img: &Image,
         valid: Option<Rect>,
@@ -389,18 +395,7 @@ impl Tracker {
         }
     }
 
-    /// Processes a frame of which only `valid` was decoded (`None`: all of it), one frame period
-    /// after the last.
-    pub fn process_partial(
-        &mut self,
-        img: &Image,
-        valid: Option<Rect>,
-        probe: &mut dyn Probe,
-    ) -> TrackResult {
-        self.process_after(img, valid, 1.0, probe)
-    }
-
-    /// [`Tracker::process_partial`] for a frame `dt` frame periods after the last.
+    /// [`Tracker::process_at`] for a frame `dt` frame periods after the last.
     fn process_after(
         &mut self,
         img: &Image,

@@ -2,7 +2,7 @@
 //! side of it.
 
 use super::{TrackResult, TrackState, Tracker};
-use crate::frames::{Frame, FrameSource, Scaled};
+use crate::frames::{DecodeRequest, Frame, Scaled};
 use crate::vision::detect::{Detector, FullRes, Probe, Stage};
 use crate::vision::image::{Image, Rect};
 
@@ -16,40 +16,39 @@ impl Tracker {
         crate::vision::detect::Detector::scale_for(&searches)
     }
 
-    /// Hints `src` for the frame after one of `width` x `height` (0 x 0: none yet, taken as
-    /// 1280 x 720): the tracker's region, or, in ACQUIRE with `allow_scale`, the scale and the rows
-    /// its search of that frame can be decoded at ([`Tracker::acquire_decode`]). Reuses the
-    /// tracker's search buffer: nothing is allocated once it has grown.
-    pub fn hint_source(
-        &mut self,
-        src: &mut dyn FrameSource,
-        (width, height): (usize, usize),
-        allow_scale: bool,
-    ) {
-        let region = self.next_region(width, height);
-        src.set_region_hint(region);
-        let (mut scale, mut rows) = (1, None);
-        if allow_scale && region.is_none() && self.state() == TrackState::Acquire {
-            (scale, rows) = self.acquire_decode(width, height);
-        }
-        src.set_scale_hint(scale);
-        src.set_rows_hint(rows);
+    /// The size the frames will have, px (a camera's mode), so that the first frame's
+    /// [`Tracker::request`] is planned for it as the later ones are; each stepped frame's own size
+    /// replaces it.
+    pub fn expect_frame_size(&mut self, width: usize, height: usize) {
+        self.frame_size = (width > 0 && height > 0).then_some((width, height));
     }
 
-    /// How the next ACQUIRE frame of `width` x `height` (0 x 0: none yet, taken as 1280 x 720) can
-    /// be decoded when its search runs on a DCT-scaled copy: the scale, and the rows its search
-    /// reads (`None`: all of them), from the sweep's frame it will search
-    /// ([`Detector::acquire_sweep_into`]). Allocates nothing once the search buffer has grown.
-    pub fn acquire_decode(
-        &mut self,
-        width: usize,
-        height: usize,
-    ) -> (usize, Option<(usize, usize)>) {
-        let (w, h) = if width == 0 || height == 0 {
-            (1280, 720)
-        } else {
-            (width, height)
+    /// What the tracker wants decoded of the next frame, planned from its state and the size of
+    /// the last frame it stepped: its window in TRACK and LOST; in ACQUIRE with `scale_ok`, the
+    /// scale and the rows its search can be decoded at ([`Tracker::acquire_decode`]). Before the
+    /// first frame nothing is known of the frame, its size included: the whole of it. Reuses the
+    /// tracker's search buffer: nothing is allocated once it has grown.
+    pub fn request(&mut self, scale_ok: bool) -> DecodeRequest {
+        let Some((width, height)) = self.frame_size else {
+            return DecodeRequest::WHOLE;
         };
+        let region = self.next_region(width, height);
+        let (mut scale, mut rows) = (1, None);
+        if scale_ok && region.is_none() && self.state() == TrackState::Acquire {
+            (scale, rows) = self.acquire_decode(width, height);
+        }
+        DecodeRequest {
+            region,
+            scale,
+            rows,
+        }
+    }
+
+    /// How the next ACQUIRE frame of `w` x `h` can be decoded when its search runs on a DCT-scaled
+    /// copy: the scale, and the rows its search reads (`None`: all of them), from the sweep's
+    /// frame it will search ([`Detector::acquire_sweep_into`]). Allocates nothing once the search
+    /// buffer has grown.
+    fn acquire_decode(&mut self, w: usize, h: usize) -> (usize, Option<(usize, usize)>) {
         let mut searches = std::mem::take(&mut self.searches);
         self.det.acquire_sweep_into(w, h, self.band, &mut searches);
         let scale = Detector::scale_for(&searches);
@@ -78,29 +77,35 @@ impl Tracker {
         out.retain(|s| s.rect.h > 0);
     }
 
-    /// One frame of `src`: [`Tracker::process_scaled_at`] when it was decoded at a reduced scale,
-    /// [`Tracker::process_at`] otherwise.
-    pub fn process_frame(
+    /// The one per-frame step: tracks `frame`, decoded as the last [`Tracker::request`] asked
+    /// where its source could. `full` is the source's [`crate::frames::FrameSource::full_res`]: a frame decoded at
+    /// a reduced scale is searched on that copy, with its full resolution decoded where the
+    /// candidates need it; any other frame is searched as it is.
+    pub fn step(
         &mut self,
         frame: &Frame,
-        src: &mut dyn FrameSource,
+        full: Option<&mut dyn FullRes>,
         probe: &mut dyn Probe,
     ) -> TrackResult {
-        match (frame.scaled, src.full_res()) {
+        match (frame.scaled, full) {
             (Some(s), Some(full)) => {
+                self.frame_size = Some((s.width, s.height));
                 self.process_scaled_at(&frame.image, s, full, frame.t_us, probe)
             }
-            _ => self.process_at(&frame.image, frame.valid, frame.t_us, probe),
+            _ => {
+                self.frame_size = Some((frame.image.width, frame.image.height));
+                self.process_at(&frame.image, frame.valid, frame.t_us, probe)
+            }
         }
     }
 
-    /// [`Tracker::process_at`] for a frame decoded at a reduced scale (`copy`, holding the rows
+    /// `process_at` for a frame decoded at a reduced scale (`copy`, holding the rows
     /// `scaled` says), whose full resolution `frame` decodes where asked. In ACQUIRE the sweep's
     /// next frame of the whole-frame search ([`Detector::acquire_sweep_into`]) runs on the copy and
     /// decodes only its candidates' regions; a frame that saw a weak candidate searches the same
     /// band once more, to confirm it. In any other state the window needs the frame itself, which
     /// is then decoded whole and processed as usual.
-    pub fn process_scaled_at(
+    fn process_scaled_at(
         &mut self,
         copy: &Image,
         scaled: Scaled,

@@ -36,7 +36,7 @@ pub fn labelled_frames(
     let mut src = crate::frames::open(path, crate::frames::DecodeOptions::default())?;
     let mut out = Vec::new();
     let mut unlabelled = 0usize;
-    while let Some(f) = src.next_frame() {
+    while let Some(f) = src.next_frame(&crate::frames::DecodeRequest::WHOLE) {
         let f = f?;
         let t = truth
             .iter()

@@ -68,7 +68,7 @@ impl ColourSet {
         };
         let mut src = crate::frames::open(path, opts)?;
         let mut set = ColourSet::new();
-        while let Some(f) = src.next_frame() {
+        while let Some(f) = src.next_frame(&crate::frames::DecodeRequest::WHOLE) {
             set.add_image(&f?.image);
         }
         Ok(set)
