@@ -10,8 +10,10 @@ use std::path::{Path, PathBuf};
 
 mod check;
 mod error;
+mod keys;
 mod lens;
 mod paths;
+pub use check::mavlink_port_error;
 pub use error::{chain, ConfigError, Problem};
 pub use lens::{LensConfig, LensError};
 pub use paths::PathSetting;
@@ -202,6 +204,18 @@ impl Default for SyncConfig {
     }
 }
 
+/// A config file as read: the configuration without its unknown keys, its paths, and the unknown
+/// keys as problems.
+#[derive(Debug)]
+pub struct Loaded {
+    /// The configuration, unknown keys left out.
+    pub config: Config,
+    /// Every path setting that is set, as it will be used.
+    pub paths: Vec<PathSetting>,
+    /// One problem per unknown key or section, with the keys its section takes.
+    pub unknown: Vec<Problem>,
+}
+
 /// Everything `balltrack run` needs.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -241,7 +255,7 @@ pub struct Config {
     pub log: LogConfig,
     /// LED sync.
     pub sync: SyncConfig,
-    /// The Pixhawk over MAVLink (`[mavlink] port = "/dev/ttyO4"`); no port = no link.
+    /// The Pixhawk over MAVLink (`[mavlink] port = "/dev/ttyS4"`); no port = no link.
     pub mavlink: gimbal::mavlink::MavlinkConfig,
     /// The web view (`[live]`: off by default).
     pub live: crate::view::LiveViewConfig,
@@ -252,7 +266,8 @@ impl Config {
     /// directory (see [`PathSetting`] for the rule).
     ///
     /// # Errors
-    /// [`ConfigError`] naming the file; a parse error also names the key and line.
+    /// [`ConfigError`] naming the file; a parse error also names the key and line; unknown keys
+    /// are [`ConfigError::Problems`], all of them.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
         Self::load_with_paths(path).map(|(c, _)| c)
     }
@@ -261,12 +276,13 @@ impl Config {
     /// program that runs on it.
     ///
     /// # Errors
-    /// As [`Config::load`], or [`ConfigError::Problems`] with every problem.
+    /// As [`Config::load`], or [`ConfigError::Problems`] with every problem, unknown keys first.
     pub fn load_checked(path: &Path) -> Result<Self, ConfigError> {
-        let c = Self::load(path)?;
-        let problems = c.problems();
+        let loaded = Self::load_report(path)?;
+        let mut problems = loaded.unknown;
+        problems.extend(loaded.config.problems());
         if problems.is_empty() {
-            Ok(c)
+            Ok(loaded.config)
         } else {
             Err(ConfigError::Problems {
                 path: path.into(),
@@ -280,6 +296,24 @@ impl Config {
     /// # Errors
     /// As [`Config::load`].
     pub fn load_with_paths(path: &Path) -> Result<(Self, Vec<PathSetting>), ConfigError> {
+        let loaded = Self::load_report(path)?;
+        if !loaded.unknown.is_empty() {
+            return Err(ConfigError::Problems {
+                path: path.into(),
+                problems: loaded.unknown,
+            });
+        }
+        Ok((loaded.config, loaded.paths))
+    }
+
+    /// Reads and parses a config file, taking out every unknown key (each one a problem in
+    /// [`Loaded::unknown`]) so that the rest can still be checked: `config check` reports them all
+    /// in one run, with the value problems of what is left.
+    ///
+    /// # Errors
+    /// [`ConfigError`] naming the file when it cannot be read, is not TOML, or a value has the
+    /// wrong type (with the key and line).
+    pub fn load_report(path: &Path) -> Result<Loaded, ConfigError> {
         let bytes = read_small_file(path, "config", 1)?;
         let text = String::from_utf8(bytes).map_err(|source| ConfigError::NotText {
             path: path.into(),
@@ -289,8 +323,14 @@ impl Config {
             path: path.into(),
             source: Box::new(source),
         };
-        let table: toml::Table = toml::from_str(&text).map_err(parse)?;
-        let mut c: Config = toml::from_str(&text).map_err(parse)?;
+        let mut table: toml::Table = toml::from_str(&text).map_err(parse)?;
+        let unknown = keys::take_unknown(&mut table);
+        // Parsed from the text when it can be, so that a wrong value's error names its line.
+        let mut c: Config = if unknown.is_empty() {
+            toml::from_str(&text).map_err(parse)?
+        } else {
+            Config::deserialize(toml::Value::Table(table.clone())).map_err(parse)?
+        };
         let dir = match path.parent() {
             Some(p) if !p.as_os_str().is_empty() => p,
             _ => Path::new("."),
@@ -302,7 +342,11 @@ impl Config {
             source,
         })?;
         let paths = paths::resolve(&mut c, &table, &base);
-        Ok((c, paths))
+        Ok(Loaded {
+            config: c,
+            paths,
+            unknown,
+        })
     }
 
     /// Every problem, each under its key.
@@ -477,12 +521,19 @@ mod tests {
             "/firmware/balltrack.toml"
         ));
         let c = Config::load(path).unwrap();
-        let problems: Vec<Problem> = c
+        let problems: Vec<String> = c
             .problems()
             .into_iter()
             .filter(|p| p.key != "camera.input")
+            .map(|p| p.key)
             .collect();
-        assert!(problems.is_empty(), "{problems:?}");
+        // Its live camera is a problem of a build that cannot open one.
+        let expected: &[&str] = if cfg!(feature = "v4l2") {
+            &[]
+        } else {
+            &["camera.device"]
+        };
+        assert_eq!(problems, expected);
         assert_eq!(c.pwm.root, PathBuf::from("/sys"));
     }
 

@@ -281,3 +281,79 @@ fn the_configured_lens_is_the_one_run_points_with() {
         "c920 {c920}, long lens {long}"
     );
 }
+
+#[test]
+fn three_typos_are_reported_in_one_run_with_the_keys_each_section_takes() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("typos.toml");
+    let text = format!(
+        "[camera]\ninput = \"{}\"\nwidht = 640\n[laser]\ngate_on_targte = true\n[lvie]\nenabled = true\n",
+        s(&sample())
+    );
+    std::fs::write(&cfg, text).unwrap();
+    let (code, out, err) = balltrack(&["config", "check", s(&cfg)]);
+    assert_eq!(code, 1, "{out}{err}");
+    let line = |key: &str| {
+        out.lines()
+            .find(|l| l.starts_with(&format!("{}: {key}: ", cfg.display())))
+            .unwrap_or_else(|| panic!("no line for {key} in\n{out}{err}"))
+            .to_string()
+    };
+    let w = line("camera.widht");
+    assert!(
+        w.contains("did you mean `width`?") && w.contains("[camera] takes: "),
+        "{w}"
+    );
+    let g = line("laser.gate_on_targte");
+    assert!(
+        g.contains("`gate_on_target`") && g.contains("[laser] takes: "),
+        "{g}"
+    );
+    assert!(
+        g.contains("port") && g.contains("mode"),
+        "the keys [laser] takes: {g}"
+    );
+    let l = line("lvie");
+    assert!(
+        l.contains("unknown section [lvie]") && l.contains("`live`"),
+        "{l}"
+    );
+    // `run` refuses the same file with the same three, before anything starts.
+    let (code, _, err) = balltrack(&["run", "--config", s(&cfg)]);
+    assert_ne!(code, 0);
+    for key in ["camera.widht", "laser.gate_on_targte", "lvie"] {
+        assert!(err.contains(key), "{key} missing from\n{err}");
+    }
+}
+
+#[cfg(not(feature = "v4l2"))]
+#[test]
+fn config_check_judges_a_camera_device_against_this_build() {
+    // The shipped config names the C920: a build without V4L2 cannot open it, so it is not "ok".
+    let shipped = common::repo().join("firmware/balltrack.toml");
+    let (code, out, err) = balltrack(&["config", "check", s(&shipped)]);
+    assert_eq!(code, 1, "{out}{err}");
+    let l = out
+        .lines()
+        .find(|l| l.contains(": camera.device = "))
+        .unwrap_or_else(|| panic!("no camera.device problem in\n{out}"));
+    assert!(
+        l.contains("no V4L2") && l.contains("--features board"),
+        "{l}"
+    );
+    assert!(!out.contains(": ok"), "{out}");
+}
+
+#[test]
+fn a_missing_pwm_tree_off_the_board_gets_the_desktop_remedy() {
+    if std::fs::read_to_string("/proc/device-tree/model").is_ok_and(|m| m.contains("BeagleBone")) {
+        return; // on the board, /sys is the real tree and config-pin is the remedy
+    }
+    let (code, _, err) = balltrack(&["gimbal", "center"]);
+    assert_ne!(code, 0, "{err}");
+    assert!(
+        !err.contains("config-pin"),
+        "a desktop has no pins to mux: {err}"
+    );
+    assert!(err.contains("--make-fake-tree"), "{err}");
+}

@@ -207,14 +207,23 @@ pub fn find_chip(root: &Path, address: &str) -> Result<PathBuf, PwmError> {
         .ok_or_else(|| PwmError::ChipNotFound {
             address: address.into(),
             root: root.into(),
-            hint: chip_hint(root),
+            hint: chip_hint(root, on_a_beaglebone()),
         })
 }
 
-/// What to do about a missing chip: on the board's `/sys` the pin is not muxed; under any other root
-/// (a fake tree or a test rig) the tree is missing or lacks that chip.
-fn chip_hint(root: &Path) -> &'static str {
-    if root == Path::new("/sys") {
+/// Whether this machine is a BeagleBone (its device tree says so): a missing chip under `/sys` is
+/// then a pin to mux; anywhere else there is no such pin to mux.
+fn on_a_beaglebone() -> bool {
+    fs::read_to_string("/proc/device-tree/model").is_ok_and(|m| m.contains("BeagleBone"))
+}
+
+/// What to do about a missing chip: on the board's `/sys` the pin is not muxed; on another
+/// machine's `/sys` there is no servo PWM at all; under any other root (a fake tree or a test rig)
+/// the tree is missing or lacks that chip.
+fn chip_hint(root: &Path, board: bool) -> &'static str {
+    if root == Path::new("/sys") && !board {
+        "this machine is not a BeagleBone, so its /sys has no servo PWM (on a desktop, make a fake tree with `balltrack gimbal --pwm-root DIR --make-fake-tree center` and set pwm.root = \"DIR\")"
+    } else if root == Path::new("/sys") {
         "the pin is not set to PWM (run `config-pin P9_14 pwm` / `config-pin P9_21 pwm`, or load the EHRPWM overlay in /boot/uEnv.txt)"
     } else if !root.join("class/pwm").is_dir() {
         "that directory is not a sysfs tree (it has no class/pwm; `balltrack gimbal --pwm-root DIR --make-fake-tree` makes a fake one, the board's is /sys)"
@@ -645,7 +654,13 @@ mod tests {
         // A root other than /sys is a fake tree or a rig: config-pin would not help there.
         assert!(!e.to_string().contains("config-pin"), "{e}");
         assert!(e.to_string().contains("no class/pwm"), "{e}");
-        assert!(chip_hint(Path::new("/sys")).contains("config-pin P9_14 pwm"));
+        assert!(chip_hint(Path::new("/sys"), true).contains("config-pin P9_14 pwm"));
+        // Off the board, /sys has no such pin to mux: the desktop's way is a fake tree.
+        let desk = chip_hint(Path::new("/sys"), false);
+        assert!(
+            !desk.contains("config-pin") && desk.contains("--make-fake-tree"),
+            "{desk}"
+        );
         std::fs::create_dir_all(t.path().join("class/pwm")).unwrap();
         let e = SysfsPwm::open(t.path(), "48302200", 0, Duration::from_millis(10)).unwrap_err();
         assert!(e.to_string().contains("no chip at that address"), "{e}");

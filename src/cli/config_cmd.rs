@@ -1,5 +1,5 @@
 //! `balltrack config check FILE`: validates a configuration, lists every path it will use (resolved,
-//! and whether it exists) and reports every problem with its key.
+//! and whether it exists) and reports every problem with its key, judged against this build.
 
 use anyhow::Result;
 use balltrack::config::{chain, Config, PathSetting};
@@ -26,12 +26,14 @@ pub enum ConfigAction {
 
 pub fn config(args: &ConfigArgs) -> Result<ExitCode> {
     let ConfigAction::Check { file } = &args.action;
-    let (c, paths) = Config::load_with_paths(file)?;
+    let loaded = Config::load_report(file)?;
     println!("{}: paths:", file.display());
-    for p in &paths {
+    for p in &loaded.paths {
         println!("  {}", describe(p));
     }
-    let problems = c.problems();
+    // Every problem of the file in one report: unknown keys first, then the values of the rest.
+    let mut problems = loaded.unknown;
+    problems.extend(loaded.config.problems());
     if problems.is_empty() {
         println!("{}: ok", file.display());
         Ok(ExitCode::SUCCESS)

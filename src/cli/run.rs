@@ -43,8 +43,9 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     let (mut flight, _view) = match started {
         Ok(f) => f,
         Err(e) => {
-            // A start that failed leaves no empty directory behind (one with logs stays).
-            dir.discard();
+            // A start that failed leaves no run directory behind, not even one with the empty
+            // logs its parts had opened: no frame was run.
+            dir.abandon();
             return Err(e);
         }
     };

@@ -45,12 +45,15 @@ impl RunDir {
         &self.path
     }
 
-    /// Removes the run directory and the parents made for it, each only while it is empty (a run
-    /// directory with logs in it stays, and so does everything above it).
-    pub fn discard(self) {
-        for dir in std::iter::once(&self.path).chain(&self.made_parents) {
-            if std::fs::remove_dir(dir).is_err() {
-                return;
+    /// Takes back a run that never started (its start failed before the first frame): the run
+    /// directory with the empty logs its parts opened, then the parents made for it while empty.
+    /// Nothing else is there: the directory was made by this run, under a number no other run took.
+    pub fn abandon(self) {
+        if std::fs::remove_dir_all(&self.path).is_ok() {
+            for dir in &self.made_parents {
+                if std::fs::remove_dir(dir).is_err() {
+                    return;
+                }
             }
         }
     }
@@ -61,27 +64,24 @@ mod tests {
     use super::*;
 
     #[test]
-    fn a_discarded_run_takes_back_only_what_it_made_and_only_while_empty() {
+    fn an_abandoned_run_takes_back_only_what_it_made() {
         let t = tempfile::tempdir().unwrap();
         let base = t.path().join("var/log/balltrack");
         let run = RunDir::create(&base).unwrap();
         assert!(run.path().ends_with("run-0001") && run.path().is_dir());
-        run.discard();
+        // The empty logs the parts opened before the start failed go with it.
+        std::fs::write(run.path().join("frames.csv"), "").unwrap();
+        run.abandon();
         assert!(
             !t.path().join("var").exists(),
             "the parents it made are gone"
         );
         // A log directory that was there stays, with its earlier runs; numbers go on.
         std::fs::create_dir_all(base.join("run-0001")).unwrap();
+        std::fs::write(base.join("run-0001/frames.csv"), "t_us\n").unwrap();
         let run = RunDir::create(&base).unwrap();
         assert!(run.path().ends_with("run-0002"));
-        run.discard();
-        assert!(base.join("run-0001").is_dir() && !base.join("run-0002").exists());
-        // A run directory with something in it stays.
-        let run = RunDir::create(&base).unwrap();
-        std::fs::write(run.path().join("frames.csv"), "t_us\n").unwrap();
-        let kept = run.path().to_path_buf();
-        run.discard();
-        assert!(kept.join("frames.csv").is_file());
+        run.abandon();
+        assert!(base.join("run-0001/frames.csv").is_file() && !base.join("run-0002").exists());
     }
 }

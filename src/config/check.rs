@@ -21,6 +21,9 @@ pub(super) fn more_problems(c: &Config, p: &mut Vec<Problem>) {
     if c.laser.max_age_ms == 0 {
         p.push(Problem::new("laser.max_age_ms", "must be > 0"));
     }
+    if let Some(m) = mavlink_port_error(&c.mavlink.port) {
+        p.push(Problem::new("mavlink.port", format!("mavlink.port: {m}")));
+    }
     if let Some([x, y, w, h]) = c.sync.led_roi {
         if w == 0 || h == 0 {
             let m = format!("sync.led_roi [{x}, {y}, {w}, {h}] has no area (width and height > 0)");
@@ -50,6 +53,11 @@ fn camera(c: &Config, p: &mut Vec<Problem>) {
     if let Err(e) = cam.lens.validate() {
         p.push(Problem::of(e));
     }
+    if let Some(dev) = &cam.device {
+        if let Some(m) = device_in_this_build(dev) {
+            p.push(Problem::new("camera.device", m));
+        }
+    }
     if cam.device.is_none() {
         if cam.input.as_os_str().is_empty() {
             let m = "camera.input: not set, and no camera.device: set one of them";
@@ -59,6 +67,21 @@ fn camera(c: &Config, p: &mut Vec<Problem>) {
             p.push(Problem::new("camera.input", m));
         }
     }
+}
+
+/// Why this build cannot open `dev` as a camera, if it cannot: a build without V4L2 has no live
+/// camera (a test build still takes a recording as its fake camera device).
+fn device_in_this_build(dev: &std::path::Path) -> Option<String> {
+    if cfg!(feature = "v4l2")
+        || (cfg!(feature = "testing") && crate::frames::recording::is_recording(dev))
+    {
+        return None;
+    }
+    Some(format!(
+        "camera.device = {}: this build has no V4L2 capture, so `run` cannot open a camera \
+         (build with `--features board`, or replay a recording with camera.input)",
+        dev.display()
+    ))
 }
 
 /// The controller's limits must lie inside the servos' own: beyond them the servo would clamp a
@@ -101,5 +124,45 @@ fn numbers(c: &Config, p: &mut Vec<Problem>) {
     if !all.into_iter().all(|v| v.is_finite()) {
         let msg = "mounting: laser_offset_m, range_offset_mm, pivot_in_body_m and mount_rpy_deg must be numbers";
         p.push(Problem::new("mounting", msg));
+    }
+}
+
+/// What is wrong with a MAVLink port as written, if anything: a `udp:` or `udpin:` address must be
+/// `HOST:PORT` with a port number (without one the link would retry it for ever).
+pub fn mavlink_port_error(port: &str) -> Option<String> {
+    let (scheme, addr) = ["udp:", "udpin:"]
+        .into_iter()
+        .find_map(|s| port.strip_prefix(s).map(|a| (s, a)))?;
+    let ok = addr
+        .rsplit_once(':')
+        .is_some_and(|(host, p)| !host.is_empty() && p.parse::<u16>().is_ok_and(|p| p > 0));
+    (!ok).then(|| {
+        format!("{port}: expected {scheme}HOST:PORT with a port number 1..65535 (e.g. {scheme}127.0.0.1:14550)")
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::mavlink_port_error;
+
+    #[test]
+    fn a_udp_port_needs_host_and_port() {
+        for bad in [
+            "udp:localhost",
+            "udp:",
+            "udpin::14550",
+            "udp:host:0",
+            "udp:host:x",
+        ] {
+            assert!(mavlink_port_error(bad).is_some(), "{bad}");
+        }
+        for good in [
+            "udp:localhost:14550",
+            "udpin:0.0.0.0:14550",
+            "/dev/ttyS4",
+            "",
+        ] {
+            assert_eq!(mavlink_port_error(good), None, "{good}");
+        }
     }
 }
