@@ -441,3 +441,165 @@ fn a_pseudo_terminal_that_does_not_open_gets_no_config_pin_hint() {
     assert_ne!(code, 0);
     assert!(err.contains("config-pin P9_24 uart"), "{err}");
 }
+
+#[test]
+fn a_run_that_cannot_listen_on_its_live_port_leaves_no_run_directory() {
+    let dir = tempfile::tempdir().unwrap();
+    let (code, _, err) = balltrack(&[
+        "gimbal",
+        "--pwm-root",
+        s(&dir.path().join("sys")),
+        "--make-fake-tree",
+        "center",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    // The port is taken, as by a first `run` still going.
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = taken.local_addr().unwrap().port();
+    let logs = dir.path().join("logs");
+    let cfg = dir.path().join("live.toml");
+    let text = format!(
+        "[camera]\ninput = \"{}\"\n[pwm]\nroot = \"sys\"\n[laser]\nmode = \"off\"\n[log]\ndir = \"logs\"\n[live]\nenabled = true\nlisten = \"127.0.0.1:{port}\"\n",
+        s(&sample())
+    );
+    std::fs::write(&cfg, text).unwrap();
+    let (code, _, err) = balltrack(&["run", "--config", s(&cfg)]);
+    assert_ne!(code, 0, "{err}");
+    assert!(err.contains("live.listen"), "{err}");
+    let left: Vec<_> = std::fs::read_dir(&logs)
+        .map(|d| d.filter_map(|e| e.ok().map(|e| e.file_name())).collect())
+        .unwrap_or_default();
+    assert!(left.is_empty(), "left behind under logs/: {left:?} ({err})");
+}
+
+#[test]
+fn a_garbage_line_in_a_recording_index_skips_one_frame_not_the_rest() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("rec");
+    let (code, _, err) = balltrack(&[
+        "convert",
+        "--input",
+        s(&sample()),
+        "--out",
+        s(&rec),
+        "--format",
+        "mjpeg",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let ip = rec.join("index.csv");
+    let mut lines: Vec<String> = std::fs::read_to_string(&ip)
+        .unwrap()
+        .lines()
+        .map(str::to_string)
+        .collect();
+    lines.insert(4, "#!garbage; not an index line".into()); // after the header and 3 frames
+    std::fs::write(&ip, lines.join("\n") + "\n").unwrap();
+    let csv = dir.path().join("t.csv");
+    let (code, _, err) = balltrack(&["track", "--input", s(&rec), "--output", s(&csv)]);
+    assert_eq!(code, 0, "{err}");
+    assert!(!err.contains("cut short"), "{err}");
+    assert!(
+        err.contains("malformed index line") && err.contains("line 5"),
+        "{err}"
+    );
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let rows: Vec<&str> = text.lines().skip(1).collect();
+    let detected = rows
+        .iter()
+        .filter(|r| r.split(',').nth(3) == Some("1"))
+        .count();
+    let skipped = rows.iter().filter(|r| r.contains(",skipped,")).count();
+    assert_eq!((detected, skipped), (41, 1), "{text}");
+}
+
+#[test]
+fn mavlink_wants_a_port_number_and_says_tty_s4() {
+    // `status --seconds 1` bounds today's retrying, so a missing refusal fails rather than hangs.
+    let (code, _, err) = balltrack(&[
+        "mavlink",
+        "--port",
+        "udp:localhost",
+        "status",
+        "--seconds",
+        "1",
+    ]);
+    assert_eq!(code, 2, "a usage error: {err}");
+    assert!(err.contains("udp:HOST:PORT"), "{err}");
+    let (_, help, _) = balltrack(&["mavlink", "--help"]);
+    assert!(
+        help.contains("/dev/ttyS4") && !help.contains("ttyO4"),
+        "{help}"
+    );
+    assert!(help.contains("udpin:"), "{help}");
+}
+
+#[test]
+fn plot_takes_the_quick_starts_own_csv_and_says_where_its_size_came_from() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("sample.csv");
+    let (code, _, err) = balltrack(&["track", "--input", s(&sample()), "--output", s(&csv)]);
+    assert_eq!(code, 0, "{err}");
+    let svg = dir.path().join("flight.svg");
+    let (code, out, err) = balltrack(&["plot", "--track", s(&csv), "--out", s(&svg)]);
+    assert_eq!(code, 0, "{out}{err}");
+    assert!(svg.is_file());
+    assert!(
+        out.contains("does not record the frame size") && out.contains("--size"),
+        "{out}"
+    );
+    let (code, out, err) = balltrack(&[
+        "plot",
+        "--track",
+        s(&csv),
+        "--size",
+        "720x480",
+        "--out",
+        s(&svg),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("in 720x480,"), "{out}");
+}
+
+#[test]
+fn bad_sizes_and_counts_are_refused_with_the_reason() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("rec");
+    let (code, _, err) = balltrack(&[
+        "convert",
+        "--input",
+        s(&sample()),
+        "--out",
+        s(&out),
+        "--size",
+        "0x0",
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("1..=8192"), "{err}");
+    // YUYV packs two pixels in four bytes: an odd width would be padded in secret.
+    let (code, _, err) = balltrack(&[
+        "convert",
+        "--input",
+        s(&sample()),
+        "--out",
+        s(&out),
+        "--size",
+        "641x480",
+    ]);
+    assert_ne!(code, 0, "{err}");
+    assert!(err.contains("even"), "{err}");
+    assert!(!out.join("recording.json").exists());
+    let (code, _, err) = balltrack(&["bench", "--input", s(&sample()), "--repeat", "0"]);
+    assert_eq!(code, 2, "{err}");
+}
+
+#[test]
+fn laser_sim_says_which_fault_it_injects_in_words() {
+    let (code, _, err) = balltrack(&["laser-sim", "--seconds", "0.2"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        err.contains("no fault injected") && !err.contains("None"),
+        "{err}"
+    );
+    let (_, _, err) = balltrack(&["laser-sim", "--fault", "bad-checksum", "--seconds", "0.2"]);
+    assert!(err.contains("injecting --fault bad-checksum"), "{err}");
+}

@@ -22,9 +22,9 @@ use std::time::Instant;
 pub struct BenchArgs {
     #[command(flatten)]
     pub input: InputArgs,
-    /// Passes over the frames; per frame the median pass is taken.
-    #[arg(long, default_value_t = 5)]
-    pub repeat: usize,
+    /// Passes over the frames (at least 1); per frame the median pass is taken.
+    #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u32).range(1..))]
+    pub repeat: u32,
     /// Print the results as one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -106,7 +106,7 @@ struct Samples {
 }
 
 pub fn bench(args: &BenchArgs) -> Result<ExitCode> {
-    let repeat = args.repeat.max(1);
+    let repeat = args.repeat as usize;
     let mut session = Session::new(&args.input)?;
     let mut samples = Samples {
         values: Vec::new(),

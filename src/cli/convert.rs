@@ -108,13 +108,16 @@ fn parse_size(s: &str) -> Result<(u32, u32), String> {
     let (w, h) = s
         .split_once('x')
         .ok_or_else(|| format!("size must look like 640x480, got {s:?}"))?;
-    let p = |v: &str| {
-        v.parse::<u32>()
-            .ok()
-            .filter(|&v| v > 0 && v <= 8192)
-            .ok_or_else(|| format!("bad size {s:?}"))
+    let p = |side: &str, v: &str| match v.parse::<u32>() {
+        Ok(n) if (1..=8192).contains(&n) => Ok(n),
+        Ok(n) => Err(format!(
+            "{side} {n} in {s:?}: a frame side must be 1..=8192 px"
+        )),
+        Err(_) => Err(format!(
+            "{side} {v:?} in {s:?} is not a whole number of pixels"
+        )),
     };
-    Ok((p(w)?, p(h)?))
+    Ok((p("width", w)?, p("height", h)?))
 }
 
 /// Refuses an `--out` that already holds a recording, saying what to do, before any work is done
@@ -165,6 +168,15 @@ pub fn convert(args: &ConvertArgs) -> Result<ExitCode> {
             let out = image::imageops::resize(&buf, w, h, image::imageops::FilterType::Triangle);
             rgb = Image::from_raw(w as usize, h as usize, PixelFormat::Rgb24, out.into_raw())
                 .context("resized frame")?;
+        }
+        if format == PayloadFormat::Yuyv && rgb.width % 2 == 1 {
+            bail!(
+                "{}x{} frames cannot be YUYV: it packs two pixels in four bytes, so the width must be even (give --size {}x{} or --format mjpeg)",
+                rgb.width,
+                rgb.height,
+                rgb.width - 1,
+                rgb.height
+            );
         }
         if writer.is_none() {
             let header = Header {

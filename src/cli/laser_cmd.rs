@@ -144,11 +144,11 @@ pub fn laser_sim(args: &LaserSimArgs) -> Result<ExitCode> {
     println!("{}", sim.path());
     use std::io::Write;
     std::io::stdout().flush()?;
-    eprintln!(
-        "balltrack: UT390B simulator on {} (fault: {:?})",
-        sim.path(),
-        args.fault
-    );
+    let injected = match args.fault.to_possible_value() {
+        Some(v) if args.fault != SimFault::None => format!("injecting --fault {}", v.get_name()),
+        _ => "no fault injected".to_string(),
+    };
+    eprintln!("balltrack: UT390B simulator on {} ({injected})", sim.path());
     let secs = args.seconds.unwrap_or(f64::INFINITY);
     let clock = MonotonicClock::default();
     while clock.now().since_epoch().as_secs_f64() < secs {

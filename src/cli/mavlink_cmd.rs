@@ -1,4 +1,4 @@
-//! `balltrack mavlink --port PATH|udp:HOST:PORT status`: what the MAVLink link sees, for the bench.
+//! `balltrack mavlink --port PATH|udp:HOST:PORT|udpin:ADDR:PORT status`: what the MAVLink link sees, for the bench.
 
 use anyhow::{bail, Context, Result};
 use balltrack::flight::Flight;
@@ -16,9 +16,9 @@ const STATUS_TIMESYNC_MS: u64 = 250;
 
 #[derive(Args, Debug)]
 pub struct MavlinkArgs {
-    /// The autopilot: a serial device (`/dev/ttyO4` on the BeagleBone, a pseudo-terminal),
+    /// The autopilot: a serial device (`/dev/ttyS4`, UART4 on the BeagleBone; a pseudo-terminal),
     /// `udp:HOST:PORT` (send to it, e.g. SITL) or `udpin:ADDR:PORT` (listen).
-    #[arg(long)]
+    #[arg(long, value_parser = port_arg)]
     pub port: String,
     /// Serial baud rate (TELEM2's `SERIAL2_BAUD`).
     #[arg(long, default_value_t = 921_600)]
@@ -43,6 +43,14 @@ pub enum MavlinkAction {
         #[arg(long)]
         json: bool,
     },
+}
+
+/// `--port` as written, refused when a UDP address has no port.
+fn port_arg(s: &str) -> Result<String, String> {
+    match balltrack::config::mavlink_port_error(s) {
+        Some(e) => Err(e),
+        None => Ok(s.to_string()),
+    }
 }
 
 /// `run`'s link, when `[mavlink]` names a port: the device on its own thread (an absent port is a

@@ -59,7 +59,7 @@ enum Command {
     LaserSim(laser_cmd::LaserSimArgs),
     /// The onboard program: camera, tracker, pointing loop, servos, laser and logs, from a config file.
     Run(run::RunArgs),
-    /// The Pixhawk over MAVLink: `mavlink --port PATH|udp:HOST:PORT status` prints what the link sees.
+    /// The Pixhawk over MAVLink: `mavlink --port PATH|udp:HOST:PORT|udpin:ADDR:PORT status` prints what the link sees.
     Mavlink(mavlink_cmd::MavlinkArgs),
     /// Configuration files: `config check FILE`.
     Config(config_cmd::ConfigArgs),

@@ -32,6 +32,32 @@ fn columns(path: &Path, names: &[&str]) -> Result<balltrack::telemetry::NumericR
     Ok(balltrack::telemetry::read_csv_columns(path, names)?.0)
 }
 
+/// [`columns`] where only the first `required` names must be there: a CSV without the others
+/// (`track`'s, which has no laser or mount columns) reads them as empty.
+fn columns_some(
+    path: &Path,
+    names: &[&str],
+    required: usize,
+) -> Result<balltrack::telemetry::NumericRows> {
+    let header: Vec<String> = csv::Reader::from_path(path)
+        .and_then(|mut r| r.headers().map(|h| h.iter().map(str::to_string).collect()))
+        .unwrap_or_default();
+    let present: Vec<&str> = names
+        .iter()
+        .enumerate()
+        .filter(|&(i, n)| i < required || header.iter().any(|h| h == n))
+        .map(|(_, n)| *n)
+        .collect();
+    let at: Vec<Option<usize>> = names
+        .iter()
+        .map(|n| present.iter().position(|p| p == n))
+        .collect();
+    Ok(columns(path, &present)?
+        .into_iter()
+        .map(|r| at.iter().map(|i| i.and_then(|i| r[i])).collect())
+        .collect())
+}
+
 fn range(v: impl Iterator<Item = f64>) -> (f64, f64) {
     let (lo, hi) = v.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
         (a.min(x), b.max(x))
@@ -111,7 +137,8 @@ pub fn plot(a: &PlotArgs) -> Result<ExitCode> {
             a.out.display()
         );
     }
-    let fr = columns(
+    // frames.csv of `run` and `sim` has every column; `track`'s CSV only the first three.
+    let fr = columns_some(
         &a.track,
         &[
             "t_us",
@@ -124,6 +151,7 @@ pub fn plot(a: &PlotArgs) -> Result<ExitCode> {
             "r",
             "mono_us",
         ],
+        3,
     )?;
     if fr.is_empty() {
         bail!("{}: no records", a.track.display());
@@ -183,12 +211,17 @@ pub fn plot(a: &PlotArgs) -> Result<ExitCode> {
         time: (t_lo, t_hi),
     };
     draw(&a.out, &panels)?;
+    // A CSV does not say the frames' size: say where the panel's came from.
+    let size = match given_size {
+        Some(_) => format!("{w}x{h}"),
+        None => format!(
+            "{w}x{h} (the smallest camera size that holds them: the CSV does not record the frame size; --size WxH gives it)"
+        ),
+    };
     println!(
-        "{}: {} detections in {}x{}, {} located, {} laser readings ({})",
+        "{}: {} detections in {size}, {} located, {} laser readings ({})",
         a.out.display(),
         image.len(),
-        w,
-        h,
         top.len(),
         dist.len(),
         match &laser_csv {

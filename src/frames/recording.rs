@@ -11,7 +11,9 @@
 //!
 //! The writer flushes and fsyncs both files at least once a second, so a crash or power loss loses at
 //! most the last second. The reader accepts a recording cut at any byte: an index line that is incomplete,
-//! or that points past the end of `frames.bin`, ends the replay; everything before it replays.
+//! or that points past the end of `frames.bin`, ends the replay; everything before it replays. A
+//! complete line that does not parse (not a cut: the lines after it do) is one skipped frame, with
+//! the reason; the frames after it replay.
 
 use super::mjpeg::MjpegDecoder;
 use super::source::{Frame, FrameError, FrameSource};
@@ -199,42 +201,83 @@ pub struct IndexEntry {
     pub length: u64,
 }
 
-/// Parses an index, stopping at the first line that is incomplete or malformed, or that points past
-/// `data_len` (the size of `frames.bin`). Returns the entries and how many lines were dropped.
-pub fn parse_index(text: &str, data_len: u64) -> (Vec<IndexEntry>, usize) {
-    let mut out = Vec::new();
-    let complete = match text.rfind('\n') {
-        Some(i) => &text[..=i],
-        None => "",
-    };
-    let lines: Vec<&str> = complete.lines().skip(1).collect();
-    let total = lines.len() + usize::from(complete.len() < text.len());
-    for line in lines {
-        let f: Vec<&str> = line.split(',').collect();
-        let parsed = (|| {
-            if f.len() != 4 {
-                return None;
-            }
-            Some(IndexEntry {
-                seq: f[0].parse().ok()?,
-                t_us: f[1].parse().ok()?,
-                offset: f[2].parse().ok()?,
-                length: f[3].parse().ok()?,
-            })
-        })();
-        match parsed {
-            Some(e)
-                if e.offset
-                    .checked_add(e.length)
-                    .is_some_and(|end| end <= data_len) =>
+/// An index as read: the entries that replay, the malformed lines skipped on the way, and how many
+/// lines were cut off.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Index {
+    /// The entries that replay, in order.
+    pub entries: Vec<IndexEntry>,
+    /// Complete lines that are not `seq,t_us,offset,length`, each skipped with the frame it stood for.
+    pub bad: Vec<BadLine>,
+    /// Lines not replayed because the recording was cut off there.
+    pub cut: usize,
+}
+
+/// A malformed index line: not a cut (complete lines follow it), so only its own frame is lost.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct BadLine {
+    /// How many good entries come before it.
+    pub before: usize,
+    /// Its line number in `index.csv` (1 is the header).
+    pub line: usize,
+    /// The line, shortened.
+    pub text: String,
+}
+
+impl Index {
+    /// Reads an index. A complete line that does not parse is skipped (and listed); the first line that
+    /// is incomplete, or that points past `data_len` (the size of `frames.bin`), is where the recording
+    /// was cut: it and everything after it are counted in [`Index::cut`].
+    pub fn parse(text: &str, data_len: u64) -> Index {
+        let complete = match text.rfind('\n') {
+            Some(i) => &text[..=i],
+            None => "",
+        };
+        let lines: Vec<&str> = complete.lines().skip(1).collect();
+        let total = lines.len() + usize::from(complete.len() < text.len());
+        let mut index = Index::default();
+        for (n, line) in lines.iter().enumerate() {
+            let Some(e) = parse_line(line) else {
+                index.bad.push(BadLine {
+                    before: index.entries.len(),
+                    line: n + 2,
+                    text: line.chars().take(60).collect(),
+                });
+                continue;
+            };
+            if !e
+                .offset
+                .checked_add(e.length)
+                .is_some_and(|end| end <= data_len)
             {
-                out.push(e)
+                break;
             }
-            _ => break,
+            index.entries.push(e);
         }
+        index.cut = total - index.entries.len() - index.bad.len();
+        index
     }
-    let dropped = total - out.len();
-    (out, dropped)
+}
+
+/// `seq,t_us,offset,length`, or `None`.
+fn parse_line(line: &str) -> Option<IndexEntry> {
+    let f: Vec<&str> = line.split(',').collect();
+    if f.len() != 4 {
+        return None;
+    }
+    Some(IndexEntry {
+        seq: f[0].parse().ok()?,
+        t_us: f[1].parse().ok()?,
+        offset: f[2].parse().ok()?,
+        length: f[3].parse().ok()?,
+    })
+}
+
+/// [`Index::parse`] as entries and the number of lines that do not replay (skipped or cut).
+pub fn parse_index(text: &str, data_len: u64) -> (Vec<IndexEntry>, usize) {
+    let i = Index::parse(text, data_len);
+    let lost = i.bad.len() + i.cut;
+    (i.entries, lost)
 }
 
 /// Replays a recording as a [`FrameSource`], with its own timestamps.
@@ -242,6 +285,12 @@ pub struct Recording {
     header: Header,
     entries: Vec<IndexEntry>,
     dropped: usize,
+    /// Malformed index lines, each replayed as a skipped frame where it stood.
+    bad: Vec<BadLine>,
+    /// Bad lines already replayed.
+    bad_done: usize,
+    /// Frames (and skipped lines) handed out.
+    handed: u64,
     data: File,
     next: usize,
     decoder: MjpegDecoder,
@@ -275,11 +324,14 @@ impl Recording {
         BufReader::new(File::open(&ip).map_err(io(&ip))?)
             .read_to_string(&mut itext)
             .map_err(io(&ip))?;
-        let (entries, dropped) = parse_index(&itext, data_len);
+        let index = Index::parse(&itext, data_len);
         Ok(Recording {
             header,
-            entries,
-            dropped,
+            entries: index.entries,
+            dropped: index.cut,
+            bad: index.bad,
+            bad_done: 0,
+            handed: 0,
             data,
             next: 0,
             decoder: MjpegDecoder::new(decode_to),
@@ -352,11 +404,25 @@ impl FrameSource for Recording {
 
     fn next_frame(&mut self) -> Option<Result<Frame, FrameError>> {
         let i = self.next;
+        let frame = self.handed;
+        if let Some(b) = self.bad.get(self.bad_done).filter(|b| b.before == i) {
+            self.bad_done += 1;
+            self.handed += 1;
+            return Some(Err(FrameError {
+                index: frame,
+                source_name: format!("index.csv line {}", b.line),
+                message: format!(
+                    "malformed index line {:?} (not seq,t_us,offset,length): its frame is skipped, the frames after it replay",
+                    b.text
+                ),
+            }));
+        }
         let e = *self.entries.get(i)?;
         self.next += 1;
+        self.handed += 1;
         let source = format!("seq{}", e.seq);
         let err = |message: String| FrameError {
-            index: i as u64,
+            index: frame,
             source_name: source.clone(),
             message,
         };
@@ -389,7 +455,7 @@ impl FrameSource for Recording {
         };
         let scaled = self.decoder.scaled();
         Some(
-            Frame::from_decoded(i as u64, source, e.t_us, image).map(|mut f| {
+            Frame::from_decoded(frame, source, e.t_us, image).map(|mut f| {
                 f.scaled = scaled;
                 f
             }),
@@ -397,7 +463,7 @@ impl FrameSource for Recording {
     }
 
     fn len_hint(&self) -> Option<usize> {
-        Some(self.entries.len())
+        Some(self.entries.len() + self.bad.len())
     }
 
     fn cut_short(&self) -> Option<super::source::CutShort> {
@@ -519,6 +585,48 @@ mod tests {
             let complete_lines = full_index[..cut].matches('\n').count().saturating_sub(1);
             assert_eq!(e.len(), complete_lines, "index cut at {cut}");
         }
+    }
+
+    #[test]
+    fn a_garbage_index_line_skips_its_frame_not_the_ones_after_it() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path().join("rec");
+        let mut w = RecordingWriter::create(&d, &header(PayloadFormat::Yuyv)).unwrap();
+        for i in 0..4u8 {
+            w.append(i as u64, i as i64 * 10, &[i; 16], Duration::ZERO)
+                .unwrap();
+        }
+        drop(w);
+        let ip = d.join("index.csv");
+        let mut lines: Vec<String> = std::fs::read_to_string(&ip)
+            .unwrap()
+            .lines()
+            .map(str::to_string)
+            .collect();
+        lines.insert(2, "%%garbage%%,,".into()); // after the first frame's line
+        std::fs::write(&ip, lines.join("\n") + "\n").unwrap();
+        let index = Index::parse(&std::fs::read_to_string(&ip).unwrap(), 64);
+        assert_eq!(index.entries.len(), 4, "{index:?}");
+        assert_eq!((index.cut, index.bad.len()), (0, 1));
+        assert_eq!((index.bad[0].before, index.bad[0].line), (1, 3));
+        // Replayed: frame 0, the skipped line (with the reason), then frames 1..3, none cut.
+        let mut r = Recording::open(&d, PixelFormat::Rgb24).unwrap();
+        assert_eq!((r.len_hint(), r.cut_short()), (Some(5), None));
+        let got: Vec<Result<u64, String>> = std::iter::from_fn(|| r.next_frame())
+            .map(|f| f.map(|f| f.t_us as u64).map_err(|e| e.to_string()))
+            .collect();
+        assert_eq!(got.len(), 5, "{got:?}");
+        assert!(
+            got[1]
+                .as_ref()
+                .is_err_and(|e| e.contains("line 3") && e.contains("malformed")),
+            "{got:?}"
+        );
+        let times: Vec<u64> = got
+            .iter()
+            .filter_map(|g| g.as_ref().ok().copied())
+            .collect();
+        assert_eq!(times, [0, 10, 20, 30]);
     }
 
     #[test]

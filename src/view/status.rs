@@ -64,9 +64,22 @@ pub fn rect(r: Rect) -> Value {
 
 fn circle(x: Option<f32>, y: Option<f32>, r: Option<f32>) -> Value {
     match (x, y, r) {
-        (Some(x), Some(y), Some(r)) => json!({"x_px": x, "y_px": y, "r_px": r}),
+        (Some(x), Some(y), Some(r)) => {
+            json!({"x_px": short(x), "y_px": short(y), "r_px": short(r)})
+        }
         _ => Value::Null,
     }
+}
+
+/// An `f32` as the number it prints as (21.71, not its f64 widening 21.709999084472656).
+fn short(v: f32) -> Option<f64> {
+    v.is_finite()
+        .then(|| v.to_string().parse().unwrap_or(f64::from(v)))
+}
+
+/// An angle to the thousandth of a degree, far below what a servo resolves.
+fn millideg(v: f64) -> f64 {
+    (v * 1000.0).round() / 1000.0
 }
 
 fn sync(l: &Latest) -> Value {
@@ -84,13 +97,13 @@ pub fn frame_value(l: &Latest) -> Value {
     let r = &l.record;
     json!({
         "frame": r.frame, "t_us": r.t_us, "width_px": l.width, "height_px": l.height,
-        "state": r.state, "p_ball": r.p_ball, "score": r.score,
+        "state": r.state, "p_ball": r.p_ball.and_then(short), "score": r.score.and_then(short),
         "detection": circle(r.raw_x, r.raw_y, r.raw_r),
         "estimate": circle(r.x, r.y, r.r),
         "searched_px": rect(l.searched),
-        "gimbal": {"pan_deg": r.pan_deg, "tilt_deg": r.tilt_deg, "on_target": r.on_target == 1},
+        "gimbal": {"pan_deg": millideg(r.pan_deg), "tilt_deg": millideg(r.tilt_deg), "on_target": r.on_target == 1},
         "laser": r.distance_mm.map(|d| json!({"distance_mm": d, "age_ms": r.distance_age_ms})),
-        "light": {"warm_cast": r.warm_cast, "gain": r.gain},
+        "light": {"warm_cast": short(r.warm_cast), "gain": short(r.gain)},
         "sync": sync(l),
     })
 }
@@ -215,6 +228,15 @@ pub(crate) mod tests {
             }),
             sync: SyncState::Watching,
         }
+    }
+
+    #[test]
+    fn status_numbers_print_as_the_values_they_are() {
+        // 330.6 and 0.93 as f32 widen to 330.6000061035156 and 0.9300000071525574.
+        let text = frame_value(&latest()).to_string();
+        assert!(text.contains("\"x_px\":330.6,"), "{text}");
+        assert!(text.contains("\"p_ball\":0.93,"), "{text}");
+        assert!(!text.contains("0000"), "{text}");
     }
 
     #[test]
