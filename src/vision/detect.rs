@@ -328,6 +328,29 @@ struct Candidate {
     search: Search,
 }
 
+/// The frame's answer among its verified candidates: the one with the highest `p_ball`, except that
+/// a candidate whose refinement failed (roundness 0: its centre and radius are a coarse pass's
+/// Hough circle) gives way to the most likely refined candidate on the same ball that the verifier
+/// `accepted` on its own, whose size was measured at full resolution. A coarse pass overestimates a
+/// ball that touches something (the hand that holds it), and its refinement is refused as too far
+/// from that radius; a refined circle the verifier doubts (a tiny ball refined smaller still) does
+/// not replace it.
+pub(crate) fn most_likely(
+    circles: impl Iterator<Item = Circle> + Clone,
+    accepted: impl Fn(&Circle) -> bool,
+) -> Option<Circle> {
+    let by_p = |a: &Circle, b: &Circle| a.p_ball.total_cmp(&b.p_ball);
+    let best = circles.clone().max_by(by_p)?;
+    if best.roundness > 0.0 {
+        return Some(best);
+    }
+    let same_ball = circles
+        .filter(|c| c.roundness > 0.0 && (c.x - best.x).hypot(c.y - best.y) <= 0.5 * best.r)
+        .filter(|c| accepted(c))
+        .max_by(by_p);
+    Some(same_ball.unwrap_or(best))
+}
+
 fn odd_at_most(v: f32, max: f32) -> usize {
     let k = v.min(max).max(1.0).floor() as usize;
     if k.is_multiple_of(2) {
@@ -531,10 +554,9 @@ impl Detector {
     ) -> Option<Circle> {
         let mut scored = std::mem::take(&mut self.scratch.scored);
         self.candidates_into(img, searches, probe, &mut scored);
-        let best = scored
-            .iter()
-            .map(|s| s.circle)
-            .max_by(|a, b| a.p_ball.total_cmp(&b.p_ball));
+        let bar = self.verifier.bar();
+        let accepted = |c: &Circle| c.p_ball as f64 >= bar.for_radius(c.r);
+        let best = most_likely(scored.iter().map(|s| s.circle), accepted);
         self.scratch.scored = scored;
         best
     }
@@ -1313,5 +1335,51 @@ mod confirm_tests {
             (c.x - 80.0).abs() < 1.0 && (c.y - 60.0).abs() < 1.0,
             "{c:?}"
         );
+    }
+}
+
+#[cfg(test)]
+mod answer_tests {
+    use super::*;
+
+    fn circle(x: f32, r: f32, roundness: f32, p_ball: f32) -> Circle {
+        Circle {
+            x,
+            y: 100.0,
+            r,
+            score: 0.5,
+            support: 1.0,
+            coverage: 0.9,
+            fill: 1.0,
+            ring: 0.0,
+            pinkness: 1.9,
+            purity: 0.8,
+            roundness,
+            p_ball,
+        }
+    }
+
+    #[test]
+    fn an_unrefined_coarse_circle_gives_way_to_a_refined_one_on_the_same_ball() {
+        // The bundled sample's frame 0: a coarse pass's 29.5 px circle whose refinement was refused,
+        // a hair more likely than the refined 22 px circles of the finer passes.
+        let coarse = circle(332.6, 29.5, 0.0, 0.9999);
+        let fine = circle(330.5, 22.0, 0.79, 0.9997);
+        let sure = |c: &Circle| c.p_ball >= 0.3;
+        let got = most_likely([coarse, fine].into_iter(), sure).unwrap();
+        assert_eq!(got.r, 22.0);
+        // Elsewhere in the frame a refined circle is another ball: the coarse one stands.
+        let far = circle(500.0, 22.0, 0.79, 0.9);
+        assert_eq!(
+            most_likely([coarse, far].into_iter(), sure).unwrap().r,
+            29.5
+        );
+        // A refined circle the verifier would not report on its own does not replace it either.
+        let doubted = circle(331.0, 4.1, 0.56, 0.2);
+        assert_eq!(
+            most_likely([coarse, doubted].into_iter(), sure).unwrap().r,
+            29.5
+        );
+        assert_eq!(most_likely(std::iter::empty(), sure), None);
     }
 }

@@ -148,10 +148,9 @@ impl Detector {
     ) -> Result<Option<Circle>, RegionDecodeError> {
         let mut scored = std::mem::take(&mut self.scratch.scored);
         let done = self.candidates_scaled_into(copy, scale, frame, searches, probe, &mut scored);
-        let best = scored
-            .iter()
-            .map(|s| s.circle)
-            .max_by(|a, b| a.p_ball.total_cmp(&b.p_ball));
+        let bar = self.verifier.bar();
+        let accepted = |c: &Circle| c.p_ball as f64 >= bar.for_radius(c.r);
+        let best = super::most_likely(scored.iter().map(|s| s.circle), accepted);
         self.scratch.scored = scored;
         done.map(|_| best)
     }
