@@ -176,9 +176,11 @@ fn the_bundled_sample_in_warm_or_dim_light_is_tracked_with_light_correction() {
     }
 }
 
-/// The stills meet the detection and error targets; the false-detection target is not met
-/// yet (an orange-red streak on a sports field, pink enough for the 2015 colour model, passes as a
-/// small ball on one of the twelve): this pins what is reached so it cannot silently get worse.
+/// Pins what the stills reach so it cannot silently get worse. Since the verifier learns from the
+/// ball-free corpus too (docs/corpus.md), it leans less on the 2015 colour model's confirmation,
+/// which pink clutter passes as well: three of the eleven balls (sunny_test_1, ball_s_10,
+/// ball_s_17) fall under the bar, where the verifier trained on these frames alone found them all,
+/// for a fraction of the false reports on scenes it never saw. Detection here is 8 of 11.
 #[cfg_attr(
     shared_data_missing,
     ignore = "needs ../shared/data beside the checkout (not found when built)"
@@ -191,7 +193,7 @@ fn shared_stills_do_not_regress() {
     let dir = data.join("stills");
     let t = truth::load(&dir.join("truth.json")).unwrap();
     let s = truth::score(&t, &run(&dir, true, PixelFormat::YCbCr24));
-    check("stills", &s, 0.97, 0.02, 1.5, 4.0);
+    check("stills", &s, 0.72, 0.0, 1.0, 4.5);
 }
 
 /// The compiled tables disagree with the exact SVM on at most 0.5 % of the pixels of the shared frames

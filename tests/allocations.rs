@@ -160,3 +160,24 @@ fn the_live_view_costs_the_loop_no_allocation_per_frame() {
         .load(std::sync::atomic::Ordering::Relaxed);
     assert_eq!(copied, 101, "every frame asked for was copied");
 }
+
+/// A servo's duty write each frame on a sysfs tree: nothing allocated once configured (the path
+/// joined once, the number formatted and read back on the stack), and every value reaches the file.
+#[test]
+fn servo_duty_writes_allocate_nothing() {
+    use gimbal::pwm::{fake, PwmChannel, SysfsPwm};
+    let t = tempfile::tempdir().unwrap();
+    fake::beaglebone(t.path(), fake::Naming::Plain).unwrap();
+    let wait = std::time::Duration::from_millis(100);
+    let mut pwm = SysfsPwm::open(t.path(), "48302200", 0, wait).unwrap();
+    pwm.configure(20_000_000, 1_500_000).unwrap();
+    let duty = pwm.dir().join("duty_cycle");
+    let before = allocations();
+    for k in 0..100u64 {
+        pwm.set_duty_ns(1_000_000 + k * 9_999).unwrap();
+    }
+    let allocs = allocations() - before;
+    assert_eq!(allocs, 0, "allocations over 100 servo writes");
+    let held = std::fs::read_to_string(&duty).unwrap();
+    assert_eq!(held.trim(), (1_000_000 + 99 * 9_999).to_string());
+}

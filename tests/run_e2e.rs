@@ -32,11 +32,16 @@ fn duty(dir: &Path, pan: bool) -> u64 {
     } else {
         "sys/devices/platform/ocp/48300000.epwmss/48300200.pwm/pwm/pwmchip1/pwm-1:1/duty_cycle"
     };
-    std::fs::read_to_string(dir.join(p))
-        .unwrap()
-        .trim()
-        .parse()
-        .unwrap()
+    // The run may be between truncating the plain file and writing the number (sysfs has no
+    // such moment): read again until it holds one.
+    for _ in 0..100 {
+        let text = std::fs::read_to_string(dir.join(p)).unwrap();
+        if let Ok(v) = text.trim().parse() {
+            return v;
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    panic!("{p} never held a number")
 }
 
 /// Waits (at most a minute) until the file has more than `lines` lines.

@@ -174,6 +174,19 @@ fn write_value(path: &Path, v: impl std::fmt::Display) -> Result<(), PwmError> {
         .map_err(|e| io_err(format!("writing {text} to"), path, e))
 }
 
+/// `v` in decimal, in `buf`: what `to_string` gives, without allocating.
+fn decimal(mut v: u64, buf: &mut [u8; 20]) -> &[u8] {
+    let mut i = buf.len();
+    loop {
+        i -= 1;
+        buf[i] = b'0' + (v % 10) as u8;
+        v /= 10;
+        if v == 0 {
+            return &buf[i..];
+        }
+    }
+}
+
 fn read_value(path: &Path) -> Result<String, PwmError> {
     fs::read_to_string(path)
         .map(|s| s.trim().to_string())
@@ -239,6 +252,8 @@ pub struct SysfsPwm {
     period_ns: u64,
     duty_ns: u64,
     enabled: bool,
+    /// `dir/duty_cycle`, joined once: a servo's write each frame then allocates nothing.
+    duty_path: PathBuf,
 }
 
 impl SysfsPwm {
@@ -294,6 +309,7 @@ impl SysfsPwm {
             .map(|v| v == "1")
             .unwrap_or(false);
         Ok(SysfsPwm {
+            duty_path: dir.join("duty_cycle"),
             dir,
             period_ns,
             duty_ns,
@@ -319,6 +335,30 @@ impl SysfsPwm {
         self.enabled = read_value(&self.dir.join("enable"))
             .map(|v| v == "1")
             .unwrap_or(false);
+        Ok(())
+    }
+
+    /// Writes `duty_cycle` with the number formatted on the stack, so that a servo's write each
+    /// frame allocates nothing; read back only when the write fails, to say what the file holds
+    /// (`configure` reads back every value it writes). The file is opened by its path each time
+    /// rather than kept open: a node that goes away (an overlay unloaded, or a fake tree's file
+    /// replaced) is then an error at the next write, at the cost of one path lookup.
+    fn write_duty(&self, v: u64) -> Result<(), PwmError> {
+        use std::io::Write;
+        let p = &self.duty_path;
+        let mut buf = [0u8; 20];
+        let text = decimal(v, &mut buf);
+        // O_TRUNC: sysfs takes a write as the whole value and ignores it; a plain file (the fake
+        // tree) would otherwise keep the tail of a longer number written before.
+        let written = fs::OpenOptions::new()
+            .write(true)
+            .truncate(true)
+            .open(p)
+            .and_then(|mut f| f.write_all(text));
+        if let Err(e) = written {
+            let held = read_value(p).unwrap_or_else(|r| r.to_string());
+            return Err(io_err(format!("writing {v} to (it holds {held:?})"), p, e));
+        }
         Ok(())
     }
 
@@ -381,7 +421,7 @@ impl PwmChannel for SysfsPwm {
             });
         }
         if duty_ns != self.duty_ns {
-            self.write_checked("duty_cycle", duty_ns)?;
+            self.write_duty(duty_ns)?;
             self.duty_ns = duty_ns;
         }
         Ok(())
@@ -722,6 +762,7 @@ mod tests {
                 period_ns: 0,
                 duty_ns: 0,
                 enabled: false,
+                duty_path: PathBuf::new(),
             };
             let e = p.configure(20_000_000, 1_500_000).unwrap_err();
             assert!(e.to_string().contains("period"), "{e}");
@@ -729,7 +770,7 @@ mod tests {
     }
 
     #[test]
-    fn a_write_that_does_not_stick_is_caught_by_readback() {
+    fn a_write_that_does_not_stick_is_caught_by_readback_at_configure() {
         let t = tempfile::tempdir().unwrap();
         fake::beaglebone(t.path(), Naming::Plain).unwrap();
         let mut p = SysfsPwm::open(t.path(), "48302200", 0, Duration::from_millis(10)).unwrap();
@@ -738,7 +779,7 @@ mod tests {
         let duty = p.dir().join("duty_cycle");
         fs::remove_file(&duty).unwrap();
         std::os::unix::fs::symlink("/dev/null", &duty).unwrap();
-        let e = p.set_duty_ns(1_600_000).unwrap_err();
+        let e = p.configure(20_000_000, 1_600_000).unwrap_err();
         assert!(
             matches!(
                 e,
@@ -751,5 +792,31 @@ mod tests {
         );
         // The failed value is not remembered as written.
         assert_eq!(p.duty_ns(), 1_500_000);
+    }
+
+    #[test]
+    fn duty_writes_reach_the_file_whole_and_a_vanished_node_is_an_error() {
+        let t = tempfile::tempdir().unwrap();
+        fake::beaglebone(t.path(), Naming::Plain).unwrap();
+        let mut p = SysfsPwm::open(t.path(), "48302200", 0, Duration::from_millis(10)).unwrap();
+        p.configure(20_000_000, 1_500_000).unwrap();
+        let duty = p.dir().join("duty_cycle");
+        // A shorter number after a longer one leaves no tail of the old one in a plain file.
+        for v in [
+            1_400_000, 1_612_345, 1_000_000, 10_000_000, 999_999, 1_000_000,
+        ] {
+            p.set_duty_ns(v).unwrap();
+            assert_eq!(read(&duty), v.to_string());
+        }
+        // The node replaced by something that cannot be written: the next write says so, and
+        // the value is not remembered as written.
+        fs::remove_file(&duty).unwrap();
+        fs::create_dir(&duty).unwrap();
+        let e = p.set_duty_ns(1_100_000).unwrap_err();
+        assert!(e.to_string().contains("duty_cycle"), "{e}");
+        assert_eq!(p.duty_ns(), 1_000_000);
+        let mut buf = [0u8; 20];
+        assert_eq!(decimal(0, &mut buf), b"0");
+        assert_eq!(decimal(u64::MAX, &mut buf), u64::MAX.to_string().as_bytes());
     }
 }

@@ -1341,12 +1341,28 @@ mod confirm_tests {
             light_correction: false,
             ..DetectorConfig::default()
         };
-        let mut alone = Detector::new(cfg.clone(), Classifier::new(default_model()));
+        // A verifier that takes every circle, so that what refuses the skin is the confirming model
+        // and not the verifier's other evidence (which, trained on real clutter, refuses it too).
+        let takes_all = Verifier {
+            weights: vec![0.0; Verifier::bundled().weights.len()],
+            bias: 20.0,
+            ..Verifier::bundled()
+        };
+        let mut alone =
+            Detector::new(cfg.clone(), Classifier::new(default_model())).with_verifier(takes_all);
         assert!(
             alone.detect(&skin, &mut NoProbe).is_some(),
             "the 2015 model alone takes the skin disc for a ball"
         );
-        let mut confirmed = Detector::new(cfg, Classifier::bundled());
+        // The bundled verifier with the confirming model's evidence alone.
+        let b = Verifier::bundled();
+        let mut confirm_only = Verifier {
+            weights: vec![0.0; b.weights.len()],
+            ..b.clone()
+        };
+        let k = b.features.iter().position(|f| f == "confirm").unwrap();
+        confirm_only.weights[k] = b.weights[k];
+        let mut confirmed = Detector::new(cfg, Classifier::bundled()).with_verifier(confirm_only);
         assert_eq!(confirmed.detect(&skin, &mut NoProbe), None);
         let c = confirmed.detect(&ball, &mut NoProbe).expect("the ball");
         assert!(
