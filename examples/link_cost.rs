@@ -89,7 +89,7 @@ impl Autopilot {
             sequence: 0,
         };
         let mut v = Vec::new();
-        encode_into(h, m, &mut v);
+        encode_into(h, m, 2, &mut v);
         self.out.extend_from_slice(&v);
     }
 

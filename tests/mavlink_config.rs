@@ -34,3 +34,16 @@ fn no_section_means_no_link() {
     let c: Config = toml::from_str("").unwrap();
     assert!(c.mavlink.endpoint().is_none());
 }
+
+#[test]
+fn the_version_reads_as_auto_1_or_2_and_anything_else_is_refused_by_name() {
+    use gimbal::mavlink::LinkVersion;
+    let v = |t: &str| toml::from_str::<Config>(&format!("[mavlink]\nversion = {t}\n"));
+    assert_eq!(v("\"1\"").unwrap().mavlink.version, LinkVersion::V1);
+    assert_eq!(v("\"2\"").unwrap().mavlink.version, LinkVersion::V2);
+    assert_eq!(v("\"auto\"").unwrap().mavlink.version, LinkVersion::Auto);
+    assert_eq!(v("\"auto\"").unwrap().mavlink, Config::default().mavlink);
+    let e = v("\"3\"").err().unwrap().to_string();
+    assert!(e.contains("version") && e.contains("auto"), "{e}");
+    assert!(v("2").is_err(), "a number, not a string");
+}

@@ -5,7 +5,9 @@ use balltrack::flight::Flight;
 use clap::{Args, Subcommand};
 use gimbal::clock::{Clock, MonotonicClock};
 use gimbal::mavlink::device::READ_TIMEOUT;
-use gimbal::mavlink::{Endpoint, LinkEvent, LinkStatus, Mavlink, MavlinkConfig, Opener};
+use gimbal::mavlink::{
+    Endpoint, LinkEvent, LinkStatus, LinkVersion, Mavlink, MavlinkConfig, Opener,
+};
 use gimbal::pwm::PwmChannel;
 use std::process::ExitCode;
 use std::sync::Arc;
@@ -26,6 +28,9 @@ pub struct MavlinkArgs {
     /// The autopilot's system id; 0 takes the first autopilot heard.
     #[arg(long, default_value_t = 0)]
     pub system_id: u8,
+    /// The MAVLink version to send in: auto (the autopilot's), 1 or 2.
+    #[arg(long, default_value = "auto", value_parser = ["auto", "1", "2"])]
+    pub link_version: String,
     #[command(subcommand)]
     pub action: MavlinkAction,
 }
@@ -92,6 +97,11 @@ pub fn mavlink(args: &MavlinkArgs) -> Result<ExitCode> {
         system_id: args.system_id,
         // On the bench an estimate should settle within the first seconds.
         timesync_ms: STATUS_TIMESYNC_MS,
+        version: match args.link_version.as_str() {
+            "1" => LinkVersion::V1,
+            "2" => LinkVersion::V2,
+            _ => LinkVersion::Auto,
+        },
         ..Default::default()
     };
     cfg.validate()?;
@@ -142,6 +152,20 @@ fn describe(e: &LinkEvent) -> String {
         LinkEvent::WrongSystem { system_id, .. } => {
             format!("messages from system {system_id} ignored (not the autopilot's id)")
         }
+        LinkEvent::NeedsV2 {
+            message_id,
+            dropped: true,
+            ..
+        } => format!("message {message_id} needs MAVLink 2 (id over 255): not sent in MAVLink 1"),
+        LinkEvent::NeedsV2 { message_id, .. } => {
+            format!(
+                "message {message_id}: its extension fields do not go in MAVLink 1 (sent without)"
+            )
+        }
+        LinkEvent::PositionFrom { from, .. } => format!("positions now from {from:?}"),
+        LinkEvent::Version { sending, .. } => {
+            format!("the autopilot speaks MAVLink {sending}: answering in it")
+        }
         LinkEvent::Reboot { jump_us, .. } => {
             format!(
                 "the autopilot rebooted (boot clock {:.3} s back)",
@@ -187,8 +211,13 @@ fn print_status(endpoint: &Endpoint, s: &LinkStatus) {
     }
     let f = &s.frames;
     println!(
-        "frames     {} decoded from {} bytes; {} garbage bytes, {} bad CRC, {} unknown messages",
-        f.frames, f.bytes, f.garbage_bytes, f.bad_crc, f.unknown_messages
+        "frames     {} decoded ({} MAVLink 1, {} MAVLink 2, {} signed and not verified) from {} bytes; {} garbage bytes, {} bad CRC, {} bad length, {} unknown messages",
+        f.frames, f.frames_v1, f.frames_v2, f.signed_unverified, f.bytes, f.garbage_bytes, f.bad_crc, f.bad_length, f.unknown_messages
+    );
+    let heard = s.autopilot_version.map_or("-".into(), |v| v.to_string());
+    println!(
+        "version    the autopilot's heartbeats MAVLink {heard}; balltrack sends MAVLink {} ({} messages needed 2)",
+        s.sending_version, s.faults.needs_v2
     );
     let x = &s.faults;
     println!(

@@ -283,5 +283,6 @@ fn source_name(s: OffsetSource) -> &'static str {
     match s {
         OffsetSource::Timesync => "timesync",
         OffsetSource::SystemTime => "system_time",
+        OffsetSource::BootStamps => "boot_stamps",
     }
 }

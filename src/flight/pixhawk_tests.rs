@@ -112,6 +112,7 @@ fn fake_with_attitude(rpy: [f64; 3], from_ms: u32, to_ms: u32) -> (FakeAutopilot
         h.push_attitude(AttitudeSample {
             t_local_us: 0,
             time_boot_ms: ms,
+            pixhawk_us: i64::from(ms) * 1000,
             boot: 0,
             roll_rad: rpy[0],
             pitch_rad: rpy[1],
@@ -307,7 +308,7 @@ fn bytes(sys: u8, m: &MavMessage) -> Vec<u8> {
         sequence: 0,
     };
     let mut v = Vec::new();
-    encode_into(h, m, &mut v);
+    encode_into(h, m, 2, &mut v);
     v
 }
 
@@ -448,6 +449,7 @@ fn push_positions(h: &FakeHandle, n0: f64, v: f64, from_ms: u32, to_ms: u32) {
         h.push_position(gimbal::mavlink::position::PositionSample {
             t_local_us: 0,
             time_boot_ms: ms,
+            pixhawk_us: i64::from(ms) * 1000,
             boot: 0,
             ned_m: [n0 + v * dt, -7.0, -30.0],
             velocity_m_s: [v, 0.0, 0.0],

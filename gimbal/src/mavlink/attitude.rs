@@ -17,6 +17,9 @@ pub struct AttitudeSample {
     pub t_local_us: u64,
     /// The Pixhawk's time of the attitude, ms since its boot.
     pub time_boot_ms: u32,
+    /// The same, µs: what the samples are ordered and interpolated by (a log's attitude may carry
+    /// µs, a message ms).
+    pub pixhawk_us: i64,
     /// Which boot of the autopilot it belongs to (the device's reboot count when it arrived).
     pub boot: u32,
     /// Roll, rad.
@@ -39,6 +42,7 @@ impl AttitudeSample {
         AttitudeSample {
             t_local_us,
             time_boot_ms: a.time_boot_ms,
+            pixhawk_us: i64::from(a.time_boot_ms) * 1000,
             boot: 0,
             roll_rad: f64::from(a.roll),
             pitch_rad: f64::from(a.pitch),
@@ -51,8 +55,8 @@ impl AttitudeSample {
 }
 
 impl Timed for AttitudeSample {
-    fn time_boot_ms(&self) -> u32 {
-        self.time_boot_ms
+    fn pixhawk_us(&self) -> i64 {
+        self.pixhawk_us
     }
     fn boot(&self) -> u32 {
         self.boot
@@ -177,6 +181,7 @@ mod tests {
         AttitudeSample {
             t_local_us: 0,
             time_boot_ms: ms,
+            pixhawk_us: i64::from(ms) * 1000,
             boot,
             roll_rad: roll,
             pitch_rad: -roll,

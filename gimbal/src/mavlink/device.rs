@@ -8,11 +8,12 @@
 //! for copies, never across a read or a write.
 
 use super::attitude::AttitudeSample;
-use super::frame::{encode_into, FrameDecoder, FrameStats, Received};
+use super::frame::{encode_into, FrameDecoder, FrameStats, NeedsV2, Received};
+use super::global::{GeoPoint, GlobalFrame, PositionFrom};
 use super::link::Link;
 use super::position::PositionSample;
-use super::timesync::{ClockEstimator, ClockOffset, Update, REBOOT_JUMP_US};
-use super::MavlinkConfig;
+use super::timesync::{ClockEstimator, ClockOffset, Update};
+use super::{LinkVersion, MavlinkConfig};
 use crate::clock::{Clock, Timestamp};
 use ::mavlink::dialects::common::{
     MavAutopilot, MavMessage, MavModeFlag, MavState, MavType, HEARTBEAT_DATA, TIMESYNC_DATA,
@@ -72,6 +73,9 @@ pub struct Faults {
     pub events_dropped: u64,
     /// Messages from the caller dropped because the outbox was full (the link too slow for them).
     pub outbox_dropped: u64,
+    /// Messages sent in MAVLink 1 that needed 2: an id over 255 (not sent) or set extension
+    /// fields (sent without them).
+    pub needs_v2: u64,
 }
 
 /// What the link sees, at one moment.
@@ -83,6 +87,10 @@ pub struct LinkStatus {
     pub open: bool,
     /// The autopilot's system id (configured, or taken from its first heartbeat).
     pub system_id: Option<u8>,
+    /// The MAVLink version of the autopilot's last heartbeat.
+    pub autopilot_version: Option<u8>,
+    /// The MAVLink version balltrack sends in now.
+    pub sending_version: u8,
     /// Heartbeats received from it.
     pub heartbeats: u64,
     /// Local time of the last one, µs.
@@ -101,8 +109,12 @@ pub struct LinkStatus {
     pub attitude_hz: f64,
     /// The latest one.
     pub attitude: Option<AttitudeSample>,
-    /// LOCAL_POSITION_NED messages received.
+    /// Position samples taken (LOCAL_POSITION_NED, else GLOBAL_POSITION_INT in a local frame).
     pub positions: u64,
+    /// GLOBAL_POSITION_INT messages received (used only without LOCAL_POSITION_NED).
+    pub global_positions: u64,
+    /// Where the positions come from.
+    pub position_from: Option<PositionFrom>,
     /// The latest one.
     pub position: Option<PositionSample>,
     /// The framing counters.
@@ -152,6 +164,29 @@ pub enum LinkEvent {
         t_us: u64,
         /// The id heard.
         system_id: u8,
+    },
+    /// A message that MAVLink 1 cannot carry whole (said once per message id and kind).
+    NeedsV2 {
+        /// Local time, µs.
+        t_us: u64,
+        /// The message id.
+        message_id: u32,
+        /// True: its id is over 255 and it was not sent; false: sent without its extensions.
+        dropped: bool,
+    },
+    /// The version balltrack sends in changed (to the one of the autopilot's heartbeats).
+    Version {
+        /// Local time, µs.
+        t_us: u64,
+        /// The version now sent.
+        sending: u8,
+    },
+    /// The positions' source (or the origin of GLOBAL_POSITION_INT's local frame) changed.
+    PositionFrom {
+        /// Local time, µs.
+        t_us: u64,
+        /// The new source.
+        from: PositionFrom,
     },
     /// The autopilot rebooted.
     Reboot {
@@ -284,6 +319,8 @@ struct Reader {
     pending: VecDeque<u64>,
     attitude_times: VecDeque<u64>,
     wrong_ids: BTreeSet<u8>,
+    /// The messages already said to need MAVLink 2 (id, and whether they were dropped).
+    needs_v2_said: BTreeSet<(u32, bool)>,
     open_failed_said: bool,
     next_open_us: u64,
     next_heartbeat_us: u64,
@@ -291,6 +328,7 @@ struct Reader {
     started_us: u64,
     sequence: u8,
     received: Vec<Received>,
+    global: GlobalFrame,
     out: Vec<u8>,
     events: Vec<LinkEvent>,
     attitude: Vec<AttitudeSample>,
@@ -307,6 +345,7 @@ impl Reader {
         let started_us = clock.now().as_micros();
         let status = LinkStatus {
             system_id: (cfg.system_id != 0).then_some(cfg.system_id),
+            sending_version: if cfg.version == LinkVersion::V1 { 1 } else { 2 },
             ..Default::default()
         };
         Reader {
@@ -321,6 +360,7 @@ impl Reader {
             pending: VecDeque::new(),
             attitude_times: VecDeque::new(),
             wrong_ids: BTreeSet::new(),
+            needs_v2_said: BTreeSet::new(),
             open_failed_said: false,
             next_open_us: 0,
             next_heartbeat_us: 0,
@@ -328,6 +368,7 @@ impl Reader {
             started_us,
             sequence: 0,
             received: Vec::new(),
+            global: GlobalFrame::new(),
             out: Vec::with_capacity(300),
             events: Vec::new(),
             attitude: Vec::new(),
@@ -411,13 +452,35 @@ impl Reader {
             sequence: self.sequence,
         };
         self.sequence = self.sequence.wrapping_add(1);
-        encode_into(header, message, &mut self.out);
+        let version = self.status.sending_version;
+        if let Some(n) = encode_into(header, message, version, &mut self.out) {
+            self.needs_v2(n);
+        }
+        if self.out.is_empty() {
+            return;
+        }
         let failed = match self.link.as_mut() {
             Some(l) => l.send(&self.out).err(),
             None => None,
         };
         if let Some(e) = failed {
             self.port_failed(&e);
+        }
+    }
+
+    fn needs_v2(&mut self, n: NeedsV2) {
+        self.status.faults.needs_v2 += 1;
+        let (message_id, dropped) = match n {
+            NeedsV2::MessageId(id) => (id, true),
+            NeedsV2::Extensions(id) => (id, false),
+        };
+        if self.needs_v2_said.insert((message_id, dropped)) {
+            let t_us = self.now_us();
+            self.events.push(LinkEvent::NeedsV2 {
+                t_us,
+                message_id,
+                dropped,
+            });
         }
     }
 
@@ -495,7 +558,7 @@ impl Reader {
             return;
         }
         match r.message {
-            MavMessage::HEARTBEAT(_) => self.on_heartbeat(sys, t_us),
+            MavMessage::HEARTBEAT(_) => self.on_heartbeat(sys, r.version, t_us),
             MavMessage::TIMESYNC(ts) => self.on_timesync(ts.tc1, ts.ts1, t_us),
             MavMessage::SYSTEM_TIME(st) => {
                 let u = self.estimator.on_boot_ms(st.time_boot_ms, t_us);
@@ -503,17 +566,79 @@ impl Reader {
             }
             MavMessage::ATTITUDE(a) => self.on_attitude(AttitudeSample::new(&a, t_us), t_us),
             MavMessage::LOCAL_POSITION_NED(p) => {
-                let mut p = PositionSample::new(&p, t_us);
-                p.boot = self.estimator.reboots() as u32;
-                self.status.positions += 1;
-                self.status.position = Some(p);
-                self.position.push(p);
+                self.on_boot_stamp(p.time_boot_ms, t_us);
+                self.position_from(PositionFrom::LocalPositionNed, t_us);
+                self.on_position(PositionSample::new(&p, t_us));
+            }
+            MavMessage::GLOBAL_POSITION_INT(g) => {
+                self.on_boot_stamp(g.time_boot_ms, t_us);
+                self.status.global_positions += 1;
+                if self.status.position_from == Some(PositionFrom::LocalPositionNed) {
+                    return;
+                }
+                if let Some(p) = self.global.sample(&g, t_us) {
+                    if let Some((_, from)) = self.global.origin() {
+                        self.position_from(from, t_us);
+                    }
+                    self.on_position(p);
+                }
+            }
+            MavMessage::HOME_POSITION(h) => {
+                let at = GeoPoint {
+                    lat_e7: h.latitude,
+                    lon_e7: h.longitude,
+                    alt_mm: h.altitude,
+                };
+                self.offer_origin(at, PositionFrom::HomePosition, t_us);
+            }
+            MavMessage::GPS_GLOBAL_ORIGIN(o) => {
+                let at = GeoPoint {
+                    lat_e7: o.latitude,
+                    lon_e7: o.longitude,
+                    alt_mm: o.altitude,
+                };
+                self.offer_origin(at, PositionFrom::GpsGlobalOrigin, t_us);
             }
             _ => {}
         }
     }
 
-    fn on_heartbeat(&mut self, sys: u8, t_us: u64) {
+    fn on_position(&mut self, mut p: PositionSample) {
+        p.boot = self.estimator.reboots() as u32;
+        self.status.positions += 1;
+        self.status.position = Some(p);
+        self.position.push(p);
+    }
+
+    /// An origin for GLOBAL_POSITION_INT's frame; reported when positions come from it now.
+    fn offer_origin(&mut self, at: GeoPoint, from: PositionFrom, t_us: u64) {
+        let took = self.global.set_origin(at, from);
+        let global = self
+            .status
+            .position_from
+            .is_some_and(|f| f != PositionFrom::LocalPositionNed);
+        if took && global {
+            self.position_from(from, t_us);
+        }
+    }
+
+    fn position_from(&mut self, from: PositionFrom, t_us: u64) {
+        if self.status.position_from != Some(from) {
+            self.status.position_from = Some(from);
+            self.events.push(LinkEvent::PositionFrom { t_us, from });
+        }
+    }
+
+    fn on_heartbeat(&mut self, sys: u8, version: u8, t_us: u64) {
+        self.status.autopilot_version = Some(version);
+        if self.cfg.version == LinkVersion::Auto && self.status.sending_version != version {
+            self.status.sending_version = version;
+            let ev = LinkEvent::Version {
+                t_us,
+                sending: version,
+            };
+            self.events.push(ev);
+        }
         let first = self.status.heartbeats == 0 || self.status.silent;
         self.status.heartbeats += 1;
         self.status.last_heartbeat_us = Some(t_us);
@@ -557,16 +682,14 @@ impl Reader {
         self.status.clock = self.estimator.offset();
     }
 
+    /// A boot stamp for the clock; a reboot it shows is seen before its sample is filed.
+    fn on_boot_stamp(&mut self, time_boot_ms: u32, t_us: u64) {
+        let u = self.estimator.on_boot_stamp(time_boot_ms, t_us);
+        self.on_clock_update(u, t_us);
+    }
+
     fn on_attitude(&mut self, mut a: AttitudeSample, t_us: u64) {
-        // An attitude time far behind the last one is a reboot that no SYSTEM_TIME has shown yet:
-        // let the clock see it now, so this sample is filed under the new boot.
-        let back_ms = REBOOT_JUMP_US / 1000;
-        if let Some(last) = self.status.attitude {
-            if i64::from(last.time_boot_ms) - i64::from(a.time_boot_ms) > back_ms {
-                let u = self.estimator.on_boot_ms(a.time_boot_ms, t_us);
-                self.on_clock_update(u, t_us);
-            }
-        }
+        self.on_boot_stamp(a.time_boot_ms, t_us);
         a.boot = self.estimator.reboots() as u32;
         self.status.attitudes += 1;
         self.status.attitude = Some(a);

@@ -28,7 +28,7 @@ fn frame(sys: u8, m: &MavMessage) -> Vec<u8> {
         sequence: 0,
     };
     let mut v = Vec::new();
-    encode_into(h, m, &mut v);
+    encode_into(h, m, 2, &mut v);
     v
 }
 

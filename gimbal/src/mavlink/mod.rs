@@ -1,6 +1,6 @@
-//! The Pixhawk over MAVLink 2: its heartbeat, its boot clock, its attitude, live.
+//! The Pixhawk over MAVLink 1 or 2: its heartbeat, its boot clock, its attitude, live.
 //!
-//! * [`frame`]: MAVLink 2 framing over a byte stream with garbage in it (the `mavlink` crate's
+//! * [`frame`]: MAVLink 1 and 2 framing over a byte stream with garbage in it (the `mavlink` crate's
 //!   common dialect decodes the payloads).
 //! * [`timesync`]: the Pixhawk's boot clock on the run's monotonic clock, with its uncertainty.
 //! * [`link`]: the byte links (serial / pseudo-terminal, UDP) behind one trait, and a scripted fake.
@@ -9,7 +9,8 @@
 //!   that the vision loop reads without waiting on the link.
 //! * [`attitude`]: ATTITUDE samples on the Pixhawk clock and their interpolation at a given time.
 //! * [`position`]: LOCAL_POSITION_NED samples, the same way (on [`timeline`], the time order and
-//!   the search shared by both).
+//!   the search shared by both); [`global`]: GLOBAL_POSITION_INT put in a local frame the same way
+//!   when the autopilot sends no LOCAL_POSITION_NED.
 //!
 //! # Faults
 //! Each is counted in [`LinkStatus::faults`] and reported once as a [`LinkEvent`] when it starts:
@@ -20,11 +21,13 @@
 //!
 //! # Troubleshooting
 //! * Nothing arrives on a UART: TELEM2 TX goes to the BBB's RX and RX to TX, grounds joined; the
-//!   Pixhawk's TELEM ports are 3.3 V like the BBB's. ArduPilot must speak MAVLink 2 on it:
-//!   `SERIAL2_PROTOCOL = 2`, `SERIAL2_BAUD` matching `baud` (921 = 921600). Check the UART's pins
+//!   Pixhawk's TELEM ports are 3.3 V like the BBB's. ArduPilot speaks MAVLink on it with
+//!   `SERIAL2_PROTOCOL = 2` (MAVLink 2) or `1` (MAVLink 1), `SERIAL2_BAUD` matching `baud`
+//!   (921 = 921600). Check the UART's pins
 //!   (`config-pin`) and that the user is in group `dialout` (EACCES otherwise).
-//! * Bytes but no heartbeat: the baud rate differs (everything counts as garbage), or the port
-//!   speaks MAVLink 1 (`SERIAL2_PROTOCOL = 1`), whose frames this decoder does not take.
+//! * Bytes but no heartbeat: the baud rate differs (everything counts as garbage).
+//! * `version = "2"` against an autopilot that speaks MAVLink 1 only: it hears nothing of ours
+//!   (no TIMESYNC answers); leave `version = "auto"`.
 //! * Heartbeats but no ATTITUDE: ArduPilot streams on TELEM2 at the `SR2_EXTRA1` rate (Hz).
 //! * Wrong system id: `system_id` in the config must be the vehicle's `SYSID_THISMAV` (or 0 to
 //!   take the first autopilot heard).
@@ -32,6 +35,7 @@
 pub mod attitude;
 pub mod device;
 pub mod frame;
+pub mod global;
 pub mod link;
 pub mod position;
 pub mod timeline;
@@ -75,6 +79,23 @@ pub struct MavlinkConfig {
     pub clock_reference: ClockReference,
     /// ATTITUDE samples further apart than this are not interpolated between, ms.
     pub attitude_gap_ms: u32,
+    /// The MAVLink version balltrack sends: `"auto"` (the one of the autopilot's heartbeats; 2
+    /// until one came), `"1"` or `"2"`. Both are always read.
+    pub version: LinkVersion,
+}
+
+/// Which MAVLink version balltrack sends in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+pub enum LinkVersion {
+    /// The autopilot's (from its heartbeats).
+    #[serde(rename = "auto")]
+    Auto,
+    /// MAVLink 1 always.
+    #[serde(rename = "1")]
+    V1,
+    /// MAVLink 2 always.
+    #[serde(rename = "2")]
+    V2,
 }
 
 /// How the ball's relative position goes to the autopilot.
@@ -112,6 +133,7 @@ impl Default for MavlinkConfig {
             position_as: PositionMessage::DebugVect,
             clock_reference: ClockReference::Led,
             attitude_gap_ms: 200,
+            version: LinkVersion::Auto,
         }
     }
 }

@@ -13,6 +13,8 @@ pub struct PositionSample {
     pub t_local_us: u64,
     /// The Pixhawk's time of the position, ms since its boot.
     pub time_boot_ms: u32,
+    /// The same, µs (what the samples are ordered and interpolated by).
+    pub pixhawk_us: i64,
     /// Which boot of the autopilot it belongs to (the device's reboot count when it arrived).
     pub boot: u32,
     /// North, east, down, m.
@@ -27,6 +29,7 @@ impl PositionSample {
         PositionSample {
             t_local_us,
             time_boot_ms: p.time_boot_ms,
+            pixhawk_us: i64::from(p.time_boot_ms) * 1000,
             boot: 0,
             ned_m: [p.x, p.y, p.z].map(f64::from),
             velocity_m_s: [p.vx, p.vy, p.vz].map(f64::from),
@@ -35,8 +38,8 @@ impl PositionSample {
 }
 
 impl Timed for PositionSample {
-    fn time_boot_ms(&self) -> u32 {
-        self.time_boot_ms
+    fn pixhawk_us(&self) -> i64 {
+        self.pixhawk_us
     }
     fn boot(&self) -> u32 {
         self.boot
@@ -96,6 +99,7 @@ mod tests {
         PositionSample {
             t_local_us: 0,
             time_boot_ms: ms,
+            pixhawk_us: i64::from(ms) * 1000,
             boot: 0,
             ned_m: ned,
             velocity_m_s: vel,

@@ -3,16 +3,12 @@
 
 use std::collections::VecDeque;
 
-/// A sample stamped by the autopilot.
+/// A sample stamped by the autopilot (or by its log).
 pub trait Timed: Copy {
-    /// The Pixhawk's time of the sample, ms since its boot.
-    fn time_boot_ms(&self) -> u32;
+    /// Its time, µs since the autopilot's boot.
+    fn pixhawk_us(&self) -> i64;
     /// Which boot of the autopilot it belongs to.
     fn boot(&self) -> u32;
-    /// Its time, µs since the boot.
-    fn pixhawk_us(&self) -> i64 {
-        i64::from(self.time_boot_ms()) * 1000
-    }
 }
 
 /// Why there is no sample at a time.
@@ -82,7 +78,7 @@ impl<S: Timed> Timeline<S> {
         if let Some(last) = self.samples.back() {
             if s.boot() != last.boot() {
                 self.samples.clear();
-            } else if s.time_boot_ms() <= last.time_boot_ms() {
+            } else if s.pixhawk_us() <= last.pixhawk_us() {
                 self.out_of_order += 1;
                 return;
             }
@@ -117,8 +113,9 @@ impl<S: Timed> Timeline<S> {
                 Err(NoSample::OutOfRange)
             };
         };
-        let gap_ms = b.time_boot_ms() - a.time_boot_ms();
-        if gap_ms > self.max_gap_ms {
+        let gap_us = b.pixhawk_us() - a.pixhawk_us();
+        if gap_us > i64::from(self.max_gap_ms) * 1000 {
+            let gap_ms = u32::try_from(gap_us / 1000).unwrap_or(u32::MAX);
             return Err(NoSample::Gap { gap_ms });
         }
         let f = (pixhawk_us - a.pixhawk_us()) as f64 / (b.pixhawk_us() - a.pixhawk_us()) as f64;
@@ -134,8 +131,8 @@ mod tests {
     struct S(u32, u32);
 
     impl Timed for S {
-        fn time_boot_ms(&self) -> u32 {
-            self.0
+        fn pixhawk_us(&self) -> i64 {
+            i64::from(self.0) * 1000
         }
         fn boot(&self) -> u32 {
             self.1
