@@ -43,8 +43,9 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     let (mut flight, _view) = match started {
         Ok(f) => f,
         Err(e) => {
-            // A start that failed leaves no empty directory behind (one with logs stays).
-            dir.discard();
+            // A start that failed leaves no run directory behind, not even one with the empty
+            // logs its parts had opened: no frame was run.
+            dir.abandon();
             return Err(e);
         }
     };
@@ -78,7 +79,7 @@ fn with_live_view(
     match ViewServer::start(&cfg.live, &publisher, sources) {
         Ok(server) => {
             eprintln!("balltrack: live view on http://{}/", server.addr());
-            Ok((flight.with_view(publisher), Some(server)))
+            Ok((flight.with_sink(publisher), Some(server)))
         }
         Err(e) => {
             let _ = flight.finish();
