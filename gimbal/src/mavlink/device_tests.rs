@@ -400,3 +400,192 @@ fn local_positions_are_queued_with_the_attitude_bounded_and_taken_by_one_poll() 
     assert_eq!(news.position[0].time_boot_ms, 1005, "the oldest dropped");
     assert_eq!(status.positions, u64::from(n));
 }
+
+fn frame_v1(sys: u8, m: &MavMessage) -> Vec<u8> {
+    let h = MavHeader {
+        system_id: u32::from(sys),
+        component_id: 1,
+        sequence: 0,
+    };
+    let mut v = Vec::new();
+    assert_eq!(encode_into(h, m, 1, &mut v), None);
+    v
+}
+
+/// The versions of the frames the device sent from now until it has sent `n`, with their messages.
+fn next_sent(peer: &ScriptedPeer, n: usize) -> Vec<(u8, MavMessage)> {
+    let (mut d, mut out) = (FrameDecoder::new(), Vec::new());
+    let give_up = Instant::now() + WAIT;
+    while out.len() < n {
+        assert!(Instant::now() < give_up, "only {} frames sent", out.len());
+        for f in peer.take_sent() {
+            d.feed(&f, &mut out);
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    assert_eq!(d.stats().garbage_bytes, 0, "{:?}", d.stats());
+    out.into_iter().map(|r| (r.version, r.message)).collect()
+}
+
+fn versions_said(dev: &Mavlink) -> Vec<u8> {
+    let events = dev.take_events();
+    events
+        .iter()
+        .filter_map(|e| match e {
+            LinkEvent::Version { sending, .. } => Some(*sending),
+            _ => None,
+        })
+        .collect()
+}
+
+#[test]
+fn in_auto_balltrack_answers_in_the_version_of_the_autopilots_heartbeats() {
+    let (dev, peer, _, _) = start(cfg());
+    assert!(next_sent(&peer, 2).iter().all(|(v, _)| *v == 2), "2 first");
+    peer.push(&frame_v1(1, &heartbeat()));
+    wait_for(&dev, "the switch to 1", |s| {
+        s.autopilot_version == Some(1) && s.sending_version == 1
+    });
+    // Everything encoded before the switch is out by now: what follows is all MAVLink 1.
+    let _ = peer.take_sent();
+    let sent = next_sent(&peer, 4);
+    assert!(sent.iter().all(|(v, _)| *v == 1), "{sent:?}");
+    let kinds = |m: &MavMessage| matches!(m, MavMessage::HEARTBEAT(_) | MavMessage::TIMESYNC(_));
+    assert!(sent.iter().all(|(_, m)| kinds(m)), "{sent:?}");
+    peer.push(&frame(1, &heartbeat()));
+    let s = wait_for(&dev, "the switch back to 2", |s| s.sending_version == 2);
+    assert_eq!(s.autopilot_version, Some(2));
+    assert_eq!(versions_said(&dev), vec![1, 2], "each change said once");
+    assert_eq!((s.frames.frames_v1, s.frames.frames_v2), (1, 1));
+}
+
+#[test]
+fn a_set_version_holds_whatever_the_autopilot_speaks() {
+    for (version, sends) in [(LinkVersion::V1, 1), (LinkVersion::V2, 2)] {
+        let (dev, peer, _, _) = start(MavlinkConfig { version, ..cfg() });
+        let other = if sends == 1 {
+            frame(1, &heartbeat())
+        } else {
+            frame_v1(1, &heartbeat())
+        };
+        peer.push(&other);
+        let s = wait_for(&dev, "the heartbeat", |s| s.heartbeats == 1);
+        assert_eq!(
+            (s.autopilot_version, s.sending_version),
+            (Some(3 - sends), sends)
+        );
+        let _ = peer.take_sent();
+        assert!(next_sent(&peer, 3).iter().all(|(v, _)| *v == sends));
+        assert_eq!(versions_said(&dev), Vec::<u8>::new());
+    }
+}
+
+#[test]
+fn in_mavlink_1_what_needs_2_is_counted_and_said_once_per_message() {
+    use ::mavlink::dialects::common::{LANDING_TARGET_DATA, ODOMETRY_DATA};
+    let (dev, peer, _, _) = start(MavlinkConfig {
+        version: LinkVersion::V1,
+        ..cfg()
+    });
+    let target = MavMessage::LANDING_TARGET(LANDING_TARGET_DATA {
+        angle_x: 0.25,
+        x: 3.0,
+        ..Default::default()
+    });
+    for _ in 0..3 {
+        assert!(dev.try_send(MavMessage::ODOMETRY(ODOMETRY_DATA::default())));
+        assert!(dev.try_send(target.clone()));
+    }
+    let s = wait_for(&dev, "six sends", |s| s.faults.needs_v2 == 6);
+    assert_eq!(s.sending_version, 1);
+    let said: Vec<_> = dev
+        .take_events()
+        .into_iter()
+        .filter_map(|e| match e {
+            LinkEvent::NeedsV2 {
+                message_id,
+                dropped,
+                ..
+            } => Some((message_id, dropped)),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(said, vec![(331, true), (149, false)]);
+    let targets: Vec<_> = sent_messages(&peer)
+        .into_iter()
+        .filter(|m| !matches!(m, MavMessage::HEARTBEAT(_) | MavMessage::TIMESYNC(_)))
+        .collect();
+    assert_eq!(
+        targets.len(),
+        3,
+        "the LANDING_TARGETs went, the ODOMETRYs did not"
+    );
+    assert!(targets.iter().all(|m| matches!(m,
+        MavMessage::LANDING_TARGET(t) if t.angle_x == 0.25 && t.x == 0.0)));
+}
+
+fn global(ms: u32, lat_e7: i32) -> MavMessage {
+    use ::mavlink::dialects::common::GLOBAL_POSITION_INT_DATA;
+    MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
+        time_boot_ms: ms,
+        lat: lat_e7,
+        lon: 85_456_000,
+        alt: 548_000,
+        vx: 500,
+        ..Default::default()
+    })
+}
+
+fn positions_said(dev: &Mavlink) -> Vec<PositionFrom> {
+    let events = dev.take_events();
+    events
+        .iter()
+        .filter_map(|e| match e {
+            LinkEvent::PositionFrom { from, .. } => Some(*from),
+            _ => None,
+        })
+        .collect()
+}
+
+#[test]
+fn global_positions_go_about_the_first_fix_then_home_and_give_way_to_local_position_ned() {
+    use ::mavlink::dialects::common::HOME_POSITION_DATA;
+    let (dev, peer, _, _) = start(cfg());
+    peer.push(&frame_v1(1, &heartbeat()));
+    peer.push(&frame_v1(1, &global(1000, 473_977_000)));
+    let s = wait_for(&dev, "the first fix", |s| s.positions == 1);
+    assert_eq!(s.position_from, Some(PositionFrom::FirstFix));
+    assert_eq!(s.position.unwrap().ned_m, [0.0, 0.0, 0.0]);
+    assert_eq!(s.position.unwrap().velocity_m_s, [5.0, 0.0, 0.0]);
+    // Home 0.001° south and 60 m below the fix: the vehicle 111 m north of it, 60 m up.
+    let home = MavMessage::HOME_POSITION(HOME_POSITION_DATA {
+        latitude: 473_967_000,
+        longitude: 85_456_000,
+        altitude: 488_000,
+        ..Default::default()
+    });
+    peer.push(&frame_v1(1, &home));
+    peer.push(&frame_v1(1, &global(1100, 473_977_000)));
+    let s = wait_for(&dev, "about home", |s| s.positions == 2);
+    assert_eq!(s.position_from, Some(PositionFrom::HomePosition));
+    let ned = s.position.unwrap().ned_m;
+    assert!(
+        (ned[0] - 111.2).abs() < 0.1 && ned[1].abs() < 1e-6,
+        "{ned:?}"
+    );
+    assert!((ned[2] + 60.0).abs() < 0.01, "{ned:?}");
+    peer.push(&frame(1, &position(1200, 7.0)));
+    peer.push(&frame_v1(1, &global(1300, 473_987_000)));
+    let s = wait_for(&dev, "the global one counted", |s| s.global_positions == 3);
+    assert_eq!(
+        s.positions, 3,
+        "the last GLOBAL_POSITION_INT is not a sample"
+    );
+    assert_eq!(s.position_from, Some(PositionFrom::LocalPositionNed));
+    assert_eq!(s.position.unwrap().ned_m, [7.0, -3.0, -25.0]);
+    use PositionFrom::*;
+    assert_eq!(
+        positions_said(&dev),
+        vec![FirstFix, HomePosition, LocalPositionNed]
+    );
+}
