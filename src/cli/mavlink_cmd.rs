@@ -170,7 +170,7 @@ fn describe(e: &LinkEvent) -> String {
                 "message {message_id}: its extension fields do not go in MAVLink 1 (sent without)"
             )
         }
-        LinkEvent::PositionFrom { from, .. } => format!("positions now from {from:?}"),
+        LinkEvent::PositionFrom { from, .. } => format!("positions now from {}", from.name()),
         LinkEvent::Version { sending, .. } => {
             format!("the autopilot speaks MAVLink {sending}: answering in it")
         }
@@ -216,6 +216,13 @@ fn print_status(endpoint: &Endpoint, s: &LinkStatus) {
             a.yaw_rad.to_degrees()
         ),
         None => println!("attitude   none"),
+    }
+    match (s.position, s.position_from) {
+        (Some(p), Some(from)) => println!(
+            "position   north {:.2} m, east {:.2} m, down {:.2} m ({}; {} received, {} GLOBAL_POSITION_INT)",
+            p.ned_m[0], p.ned_m[1], p.ned_m[2], from.name(), s.positions, s.global_positions
+        ),
+        _ => println!("position   none ({} GLOBAL_POSITION_INT without a fix)", s.global_positions),
     }
     let f = &s.frames;
     println!(

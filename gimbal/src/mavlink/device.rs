@@ -16,7 +16,8 @@ use super::timesync::{ClockEstimator, ClockOffset, Update};
 use super::{LinkVersion, MavlinkConfig};
 use crate::clock::{Clock, Timestamp};
 use ::mavlink::dialects::common::{
-    MavAutopilot, MavMessage, MavModeFlag, MavState, MavType, HEARTBEAT_DATA, TIMESYNC_DATA,
+    MavAutopilot, MavMessage, MavModeFlag, MavState, MavType, GLOBAL_POSITION_INT_DATA,
+    HEARTBEAT_DATA, TIMESYNC_DATA,
 };
 use ::mavlink::MavHeader;
 use serde::Serialize;
@@ -570,36 +571,32 @@ impl Reader {
                 self.position_from(PositionFrom::LocalPositionNed, t_us);
                 self.on_position(PositionSample::new(&p, t_us));
             }
-            MavMessage::GLOBAL_POSITION_INT(g) => {
-                self.on_boot_stamp(g.time_boot_ms, t_us);
-                self.status.global_positions += 1;
-                if self.status.position_from == Some(PositionFrom::LocalPositionNed) {
-                    return;
-                }
-                if let Some(p) = self.global.sample(&g, t_us) {
-                    if let Some((_, from)) = self.global.origin() {
-                        self.position_from(from, t_us);
-                    }
-                    self.on_position(p);
-                }
-            }
+            MavMessage::GLOBAL_POSITION_INT(g) => self.on_global(&g, t_us),
             MavMessage::HOME_POSITION(h) => {
-                let at = GeoPoint {
-                    lat_e7: h.latitude,
-                    lon_e7: h.longitude,
-                    alt_mm: h.altitude,
-                };
+                let at = GeoPoint::new(h.latitude, h.longitude, h.altitude);
                 self.offer_origin(at, PositionFrom::HomePosition, t_us);
             }
             MavMessage::GPS_GLOBAL_ORIGIN(o) => {
-                let at = GeoPoint {
-                    lat_e7: o.latitude,
-                    lon_e7: o.longitude,
-                    alt_mm: o.altitude,
-                };
+                let at = GeoPoint::new(o.latitude, o.longitude, o.altitude);
                 self.offer_origin(at, PositionFrom::GpsGlobalOrigin, t_us);
             }
             _ => {}
+        }
+    }
+
+    /// A GLOBAL_POSITION_INT: a clock stamp always, a position sample only while the autopilot
+    /// sends no LOCAL_POSITION_NED (its own local frame is the one to keep).
+    fn on_global(&mut self, g: &GLOBAL_POSITION_INT_DATA, t_us: u64) {
+        self.on_boot_stamp(g.time_boot_ms, t_us);
+        self.status.global_positions += 1;
+        if self.status.position_from == Some(PositionFrom::LocalPositionNed) {
+            return;
+        }
+        if let Some(p) = self.global.sample(g, t_us) {
+            if let Some((_, from)) = self.global.origin() {
+                self.position_from(from, t_us);
+            }
+            self.on_position(p);
         }
     }
 

@@ -183,8 +183,13 @@ impl FrameDecoder {
             self.stats.unknown_messages += 1;
             return Step::Consumed(l.total, false);
         }
+        self.check_and_decode(&l, start, out)
+    }
+
+    /// The whole frame `l` at `start`: its CRC checked, its payload decoded into `out`.
+    fn check_and_decode(&mut self, l: &Layout, start: usize, out: &mut Vec<Received>) -> Step {
         let frame = &self.buf[start..start + l.total];
-        let body_end = l.header_len + len;
+        let body_end = l.header_len + usize::from(frame[1]);
         let crc = u16::from_le_bytes([frame[body_end], frame[body_end + 1]]);
         if crc != ::mavlink::calculate_crc(&frame[1..body_end], MavMessage::extra_crc(l.msgid)) {
             self.stats.bad_crc += 1;
@@ -195,35 +200,30 @@ impl FrameDecoder {
         } else {
             MavlinkVersion::V2
         };
-        match MavMessage::parse(version, l.msgid, &frame[l.header_len..body_end]) {
-            Ok(message) => {
-                let [seq, sys, comp] = l.ids.map(|i| frame[i]);
-                let header = MavHeader {
-                    sequence: seq,
-                    system_id: u32::from(sys),
-                    component_id: comp,
-                };
-                let (v, signed) = (l.version, l.signed);
-                out.push(Received {
-                    header,
-                    message,
-                    version: v,
-                    signed,
-                });
-                let s = &mut self.stats;
-                if v == 1 {
-                    s.frames_v1 += 1;
-                } else {
-                    s.frames_v2 += 1;
-                }
-                s.signed_unverified += u64::from(signed);
-                Step::Consumed(l.total, true)
-            }
-            Err(_) => {
-                self.stats.bad_payloads += 1;
-                Step::Consumed(l.total, false)
-            }
+        let Ok(message) = MavMessage::parse(version, l.msgid, &frame[l.header_len..body_end])
+        else {
+            self.stats.bad_payloads += 1;
+            return Step::Consumed(l.total, false);
+        };
+        let [sequence, sys, component_id] = l.ids.map(|i| frame[i]);
+        out.push(Received {
+            header: MavHeader {
+                sequence,
+                system_id: u32::from(sys),
+                component_id,
+            },
+            message,
+            version: l.version,
+            signed: l.signed,
+        });
+        let s = &mut self.stats;
+        if l.version == 1 {
+            s.frames_v1 += 1;
+        } else {
+            s.frames_v2 += 1;
         }
+        s.signed_unverified += u64::from(l.signed);
+        Step::Consumed(l.total, true)
     }
 }
 

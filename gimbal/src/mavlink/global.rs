@@ -32,6 +32,18 @@ pub enum PositionFrom {
     LocalPositionNed,
 }
 
+impl PositionFrom {
+    /// Its name in the logs and in `status --json`.
+    pub fn name(self) -> &'static str {
+        match self {
+            PositionFrom::FirstFix => "first_fix",
+            PositionFrom::HomePosition => "home_position",
+            PositionFrom::GpsGlobalOrigin => "gps_global_origin",
+            PositionFrom::LocalPositionNed => "local_position_ned",
+        }
+    }
+}
+
 /// A point on the earth: latitude and longitude (degrees × 10⁷) and altitude (mm), as MAVLink
 /// sends them.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -45,6 +57,15 @@ pub struct GeoPoint {
 }
 
 impl GeoPoint {
+    /// A point as MAVLink sends it.
+    pub fn new(lat_e7: i32, lon_e7: i32, alt_mm: i32) -> Self {
+        GeoPoint {
+            lat_e7,
+            lon_e7,
+            alt_mm,
+        }
+    }
+
     /// No fix: MAVLink's (0, 0) (a point in the Gulf of Guinea no flight of ours reaches).
     pub fn is_fix(&self) -> bool {
         self.lat_e7 != 0 || self.lon_e7 != 0
@@ -121,11 +142,7 @@ impl GlobalFrame {
         g: &GLOBAL_POSITION_INT_DATA,
         t_local_us: u64,
     ) -> Option<PositionSample> {
-        let at = GeoPoint {
-            lat_e7: g.lat,
-            lon_e7: g.lon,
-            alt_mm: g.alt,
-        };
+        let at = GeoPoint::new(g.lat, g.lon, g.alt);
         if !at.is_fix() {
             return None;
         }

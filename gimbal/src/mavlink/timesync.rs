@@ -51,6 +51,8 @@ pub const MIN_DELAY_ALLOWANCE_US: u64 = 1000;
 const ENVELOPE_HALF_US: u64 = (1000 + MIN_DELAY_ALLOWANCE_US) / 2;
 /// The envelope's bins, µs: the best bound of each second is kept.
 const BIN_US: u64 = 1_000_000;
+/// The bins the window spans at most: one per second of it and the second it ends in.
+const MAX_BINS: usize = (ENVELOPE_WINDOW_US / BIN_US) as usize + 1;
 
 /// Where an estimate came from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -145,9 +147,15 @@ impl Envelope {
             return None;
         }
         let best = *self.bins.iter().max_by_key(|b| (b.bound_us, b.at_us))?;
-        let mut bounds: Vec<i64> = self.bins.iter().map(|b| b.bound_us).collect();
+        // On the stack: this runs for every boot-stamped message.
+        let mut bounds = [i64::MAX; MAX_BINS];
+        for (slot, b) in bounds.iter_mut().zip(&self.bins) {
+            *slot = b.bound_us;
+        }
+        let bounds = &mut bounds[..self.bins.len().min(MAX_BINS)];
         bounds.sort_unstable();
-        let spread = (best.bound_us - bounds[bounds.len() / 2]) as u64;
+        let median = *bounds.get(bounds.len() / 2)?;
+        let spread = best.bound_us.saturating_sub(median).unsigned_abs();
         let age = now_us.saturating_sub(best.at_us);
         Some(ClockOffset {
             offset_us: best.bound_us + ENVELOPE_HALF_US as i64,
