@@ -121,6 +121,15 @@ impl FrameDecoder {
         self.stats
     }
 
+    /// Drops the partial frame kept for the next bytes (none will come: the end of a record or of
+    /// a file), counting its bytes as garbage; returns how many there were.
+    pub fn discard_partial(&mut self) -> usize {
+        let n = self.buf.len();
+        self.stats.garbage_bytes += n as u64;
+        self.buf.clear();
+        n
+    }
+
     /// Feeds bytes as they arrived; pushes every message they complete onto `out`.
     pub fn feed(&mut self, bytes: &[u8], out: &mut Vec<Received>) {
         self.stats.bytes += bytes.len() as u64;
@@ -225,6 +234,17 @@ impl FrameDecoder {
         s.signed_unverified += u64::from(l.signed);
         Step::Consumed(l.total, true)
     }
+}
+
+/// A byte that starts a frame of either version.
+pub fn is_frame_start(b: u8) -> bool {
+    b == STX_V1 || b == STX_V2
+}
+
+/// The length of the frame that starts `rest` (from its header alone, of either version), or
+/// `None` when `rest` does not start with a whole header of a frame this decoder reads.
+pub fn frame_len(rest: &[u8]) -> Option<usize> {
+    layout(rest).ok().map(|l| l.total)
 }
 
 /// Where the frame at the front of `rest` ends and what it is; `Err` with the step to take when

@@ -40,6 +40,7 @@ pub mod link;
 pub mod position;
 pub mod timeline;
 pub mod timesync;
+pub mod tlog;
 
 pub use ::mavlink::dialects::common as dialect;
 pub use ::mavlink::MavHeader;
