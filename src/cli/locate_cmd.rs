@@ -18,7 +18,8 @@ pub struct LocateArgs {
     pub track: PathBuf,
     /// Pixhawk attitude log, CSV with a header: `time_us` (Pixhawk log time, µs), `roll_deg`,
     /// `pitch_deg`, `yaw_deg`, and optionally `north_m`, `east_m`, `down_m` (the vehicle's position);
-    /// other columns are ignored. Rows in time order.
+    /// other columns are ignored. Rows in time order. Or a ground station's `.tlog` of the flight
+    /// (its ATTITUDE and LOCAL_POSITION_NED or GLOBAL_POSITION_INT).
     #[arg(long)]
     pub attitude: PathBuf,
     /// The run's configuration, for `[mounting]` (default: an untilted camera at the body origin).
@@ -43,10 +44,13 @@ pub struct LocateArgs {
 
 /// One attitude sample.
 #[derive(Debug, Clone, Copy)]
-struct Attitude {
-    t_us: f64,
-    rpy: [f64; 3],
-    ned: [f64; 3],
+pub struct Attitude {
+    /// Pixhawk boot time, µs.
+    pub t_us: f64,
+    /// Roll, pitch, yaw, degrees.
+    pub rpy: [f64; 3],
+    /// The vehicle's position, north, east, down, m.
+    pub ned: [f64; 3],
 }
 
 #[derive(Serialize)]
@@ -234,7 +238,15 @@ fn located_row(
 
 pub fn locate_cmd(a: &LocateArgs) -> Result<ExitCode> {
     let (intr, mounting, settings) = settings_of(a)?;
-    let att = read_attitude(&a.attitude)?;
+    let att = if a
+        .attitude
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("tlog"))
+    {
+        super::locate_tlog::attitude_from_tlog(&a.attitude)?
+    } else {
+        read_attitude(&a.attitude)?
+    };
     let (rows, partial) = balltrack::telemetry::read_csv_columns(
         &a.track,
         &[

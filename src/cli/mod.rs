@@ -9,6 +9,7 @@ mod convert;
 mod gimbal_cmd;
 mod laser_cmd;
 mod locate_cmd;
+mod locate_tlog;
 mod mavlink_cmd;
 mod plot_cmd;
 mod pr_plot;

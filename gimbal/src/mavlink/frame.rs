@@ -121,13 +121,19 @@ impl FrameDecoder {
         self.stats
     }
 
-    /// Drops the partial frame kept for the next bytes (none will come: the end of a record or of
-    /// a file), counting its bytes as garbage; returns how many there were.
-    pub fn discard_partial(&mut self) -> usize {
-        let n = self.buf.len();
-        self.stats.garbage_bytes += n as u64;
+    /// The bytes fed so far end where a frame ends (a record of a log): a frame of a message
+    /// outside the dialect, held until the next frame's start vouches for its length, is taken
+    /// whole; anything else held is garbage.
+    pub fn end_record(&mut self) {
+        let whole_unknown = layout(&self.buf).is_ok_and(|l| {
+            l.total == self.buf.len() && MavMessage::default_message_from_id(l.msgid).is_none()
+        });
+        if whole_unknown {
+            self.stats.unknown_messages += 1;
+        } else {
+            self.stats.garbage_bytes += self.buf.len() as u64;
+        }
         self.buf.clear();
-        n
     }
 
     /// Feeds bytes as they arrived; pushes every message they complete onto `out`.

@@ -25,7 +25,7 @@ pub struct TlogMessage {
 pub struct Tlog {
     /// Its messages, in the order received.
     pub messages: Vec<TlogMessage>,
-    /// The frames' counters (bad CRC, unknown messages...).
+    /// The frames' counters (bad CRC, messages outside the dialect...).
     pub frames: FrameStats,
     /// Bytes skipped between records to find the next one.
     pub skipped_bytes: u64,
@@ -47,7 +47,7 @@ pub fn tlog_from_bytes(bytes: &[u8]) -> Tlog {
         let received_unix_us = u64::from_be_bytes(time);
         // The frame alone: the decoder holds nothing over into the next record.
         decoder.feed(&bytes[at + TIME_LEN..at + len], &mut out);
-        log.skipped_bytes += decoder.discard_partial() as u64;
+        decoder.end_record();
         log.messages.extend(out.drain(..).map(|frame| TlogMessage {
             received_unix_us,
             frame,
@@ -126,5 +126,21 @@ mod tests {
         let got = stamps(&log);
         assert_eq!(&got[got.len() - 2..], &[(2000, 2), (3000, 3)], "{got:?}");
         assert!(log.skipped_bytes >= 12, "{log:?}");
+    }
+
+    #[test]
+    fn a_record_of_a_message_outside_the_dialect_is_counted_as_such() {
+        // ArduPilot's AHRS (id 163, 28 bytes), its CRC not checkable here.
+        let mut bytes = 500u64.to_be_bytes().to_vec();
+        bytes.extend([0xFE, 28, 0, 1, 1, 163]);
+        bytes.extend([0x5A; 28 + 2]);
+        bytes.extend(record(600, 1, 6));
+        bytes.extend(500u64.to_be_bytes());
+        bytes.extend([0xFE, 28, 0, 1, 1, 163]);
+        bytes.extend([0x5A; 28 + 2]);
+        let log = tlog_from_bytes(&bytes);
+        assert_eq!(stamps(&log), vec![(600, 6)]);
+        assert_eq!(log.frames.unknown_messages, 2, "{log:?}");
+        assert_eq!((log.skipped_bytes, log.frames.garbage_bytes), (0, 0));
     }
 }
