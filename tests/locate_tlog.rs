@@ -1,0 +1,159 @@
+//! `balltrack locate --attitude FLIGHT.tlog` against the CSV route on the same flight: a ground
+//! station's telemetry log of a MAVLink 1 ArduCopter written on pymavlink (tests/locate_tlog_peer.py,
+//! with ArduPilot's own messages and the station's heartbeats in it), and the attitude CSV that
+//! pymavlink's log reader makes of the same file (its own WGS-84 conversion about HOME_POSITION).
+//! Every located row must agree.
+//!
+//! Without pymavlink the test says SKIPPED loudly and passes; with `CI` set it fails instead, unless
+//! `.ci/run` said it could not install it (`BALLTRACK_NO_PYMAVLINK`).
+
+// Not under qemu-arm: the peer is Python (as mavlink_e2e).
+#![cfg(not(target_arch = "arm"))]
+
+mod common;
+
+use std::path::Path;
+use std::process::{Command, Stdio};
+
+/// How far a located coordinate of the two routes may differ: the two WGS-84 conversions round
+/// differently in the last bits, m.
+const TOLERANCE_M: f64 = 1e-6;
+
+fn pymavlink_ready() -> bool {
+    let ok = Command::new("python3")
+        .args(["-c", "import pymavlink"])
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    if !ok && std::env::var_os("BALLTRACK_NO_PYMAVLINK").is_some() {
+        eprintln!("!! SKIPPED: locate from a .tlog: .ci/run could not install pymavlink");
+        return false;
+    }
+    if !ok {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "pymavlink is missing (pip install pymavlink): the .tlog test cannot run in CI"
+        );
+        eprintln!(
+            "!! SKIPPED: locate from a .tlog needs python3 with pymavlink (pip install pymavlink)"
+        );
+    }
+    ok
+}
+
+/// A run's frames.csv: detections across the log's span (between its samples, on the laser or
+/// not), one without Pixhawk time and one after the log.
+fn write_track(path: &Path, first_ms: u64) {
+    let mut w = csv::Writer::from_path(path).unwrap();
+    w.write_record([
+        "frame",
+        "x",
+        "y",
+        "pan_deg",
+        "tilt_deg",
+        "on_target",
+        "distance_mm",
+        "distance_age_ms",
+        "pixhawk_us",
+    ])
+    .unwrap();
+    for i in 0..12u64 {
+        let px_us = first_ms * 1000 + 5_000 + i * 611_111;
+        let f = i as f64;
+        w.serialize((
+            i,
+            300.0 + 3.5 * f,
+            220.0 - 2.25 * f,
+            1.5 * f - 6.0,
+            f - 20.0,
+            i % 2,
+            25_000 + 100 * i,
+            40,
+            px_us,
+        ))
+        .unwrap();
+    }
+    w.write_record(["99", "320", "240", "0", "-10", "0", "", "", ""])
+        .unwrap();
+    let after = (first_ms + 60_000) * 1000;
+    w.write_record([
+        "100",
+        "320",
+        "240",
+        "0",
+        "-10",
+        "0",
+        "",
+        "",
+        &after.to_string(),
+    ])
+    .unwrap();
+    w.flush().unwrap();
+}
+
+fn located(args: &[&str]) -> (Vec<csv::StringRecord>, String) {
+    let (code, out, err) = common::balltrack(args);
+    assert_eq!(code, 0, "{out}\n{err}");
+    let out_path = args[args.iter().position(|a| *a == "--out").unwrap() + 1];
+    let mut rd = csv::Reader::from_path(out_path).unwrap();
+    (rd.records().map(Result::unwrap).collect(), err)
+}
+
+#[test]
+fn locate_from_a_tlog_equals_the_csv_route_on_the_same_flight() {
+    if !pymavlink_ready() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let script = common::repo().join("tests/locate_tlog_peer.py");
+    let peer = Command::new("python3")
+        .arg(script)
+        .arg(dir.path())
+        .output()
+        .expect("python3 runs");
+    assert!(
+        peer.status.success(),
+        "{}",
+        String::from_utf8_lossy(&peer.stderr)
+    );
+    let said: serde_json::Value = serde_json::from_slice(&peer.stdout).unwrap();
+    let track = dir.path().join("frames.csv");
+    write_track(&track, said["first_ms"].as_u64().unwrap());
+    let s = |p: &Path| p.to_str().unwrap().to_string();
+    let (tlog, csv_in) = (
+        dir.path().join("flight.tlog"),
+        dir.path().join("attitude.csv"),
+    );
+    let (a_out, b_out) = (dir.path().join("a.csv"), dir.path().join("b.csv"));
+    let run = |att: &Path, out: &Path| {
+        let (t, a, o) = (s(&track), s(att), s(out));
+        located(&["locate", "--track", &t, "--attitude", &a, "--out", &o])
+    };
+    let (from_tlog, said_tlog) = run(&tlog, &a_out);
+    let (from_csv, _) = run(&csv_in, &b_out);
+    assert!(
+        said_tlog.contains("200 ATTITUDE of system 1") && said_tlog.contains("(home_position)"),
+        "{said_tlog}"
+    );
+    assert!(
+        said_tlog.contains("40 messages outside"),
+        "the AHRS records: {said_tlog}"
+    );
+    assert!(said_tlog.contains("located 12 of 14"), "{said_tlog}");
+    assert_eq!(from_tlog.len(), 12);
+    assert_eq!(from_tlog.len(), from_csv.len());
+    let mut worst = 0.0f64;
+    for (a, b) in from_tlog.iter().zip(&from_csv) {
+        let head = |r: &csv::StringRecord| r.iter().take(3).map(str::to_string).collect::<Vec<_>>();
+        assert_eq!(head(a), head(b), "frame, time and range source");
+        for (x, y) in a.iter().zip(b.iter()).skip(3) {
+            let (x, y): (f64, f64) = (x.parse().unwrap(), y.parse().unwrap());
+            worst = worst.max((x - y).abs());
+        }
+    }
+    eprintln!("locate from the .tlog vs the CSV: largest difference {worst:e} m (or m²)");
+    assert!(worst <= TOLERANCE_M, "{worst}");
+    // Far from home and moving: the inertial columns carry the position, not the origin.
+    let north: f64 = from_tlog[5][12].parse().unwrap();
+    assert!(north > 350.0, "{:?}", from_tlog[5]);
+}
