@@ -4,6 +4,7 @@
 
 use crate::config::LogConfig;
 use crate::record::health::Health;
+use crate::record::sink::{FrameSink, Published};
 use crate::record::{FrameRecord, LaserRecord};
 use crate::telemetry::restamp::Stamp;
 use crate::telemetry::{LogFormat, RotatingLog};
@@ -91,6 +92,13 @@ impl LogQueue {
             self.health.log_queued.fetch_sub(1, Ordering::Relaxed);
             Health::count(&self.health.log_dropped);
         }
+    }
+}
+
+/// The log is the first sink of every frame: its record goes to `frames.csv`.
+impl FrameSink for LogQueue {
+    fn on_frame(&mut self, frame: &Published<'_>) {
+        self.send(LogMsg::Frame(frame.record.clone()));
     }
 }
 

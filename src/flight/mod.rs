@@ -17,8 +17,10 @@ pub mod ball_msg;
 pub mod laser;
 pub mod led;
 pub mod logger;
+pub mod pacer;
 pub mod park;
 pub mod pixhawk;
+pub mod pointer;
 pub mod tables;
 pub mod watchdog;
 
@@ -28,7 +30,7 @@ mod pixhawk_tests;
 mod tests;
 
 use crate::config::{CameraConfig, Config, LaserMode};
-use crate::control::{BallSighting, PointingController};
+use crate::control::PointingController;
 use crate::frames::{DecodeRequest, Frame, FrameSource};
 use crate::geometry::Intrinsics;
 use crate::geometry::{ball_in_camera, ball_in_mount, locate};
@@ -36,7 +38,7 @@ use crate::record::health::{Health, HealthMeter};
 use crate::record::sink::{FrameSink, Published};
 use crate::record::{FrameFacts, FrameRecord, LaserFix, Position};
 use crate::tracking::{TrackResult, Tracker, TrackerConfig};
-use crate::vision::detect::{Classifier, Detector, NoProbe};
+use crate::vision::detect::{Classifier, Detector, FullRes, NoProbe};
 use crate::vision::filter::BallState;
 use crate::vision::lut::ColourSpace;
 use crate::vision::verifier::Verifier;
@@ -47,8 +49,10 @@ use gimbal::rangefinder::Ut390b;
 use gimbal::servo::Servo;
 use laser::{LaserLink, LaserThread};
 use led::{LedSyncer, PixhawkZero};
-use logger::{LogMsg, LogQueue, LogSettings};
-use park::{park_both, ParkOutput, ParkServos};
+use logger::{LogQueue, LogSettings};
+use pacer::{Paced, PacedFrame, Pacer};
+use park::{ParkOutput, ParkServos};
+use pointer::Pointer;
 use std::io::{Read, Write};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -56,6 +60,11 @@ use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::Duration;
 use watchdog::{Heartbeat, Stage};
+#[cfg(test)]
+use {
+    logger::LogMsg,
+    pacer::{Pass, DEFAULT_FRAME_DT_S},
+};
 
 /// An error from a part, with its causes.
 pub type BoxError = Box<dyn std::error::Error + Send + Sync>;
@@ -64,10 +73,6 @@ pub type BoxError = Box<dyn std::error::Error + Send + Sync>;
 /// ended.
 pub type SourceOpener = Box<dyn FnMut() -> Result<Box<dyn FrameSource>, BoxError>>;
 
-/// The frame period assumed for the first frame of a replay and after a gap, s (30 fps).
-const DEFAULT_FRAME_DT_S: f64 = 1.0 / 30.0;
-/// A frame interval this long or longer (a pause, a reconnection) is not a frame period, s.
-const MAX_FRAME_DT_S: f64 = 1.0;
 /// The attitude is applied offline (`balltrack locate`): onboard the vehicle is taken as level...
 const LEVEL_RPY_DEG: [f64; 3] = [0.0; 3];
 /// ...and at the origin.
@@ -181,6 +186,11 @@ pub fn colour_space(camera: &CameraConfig) -> ColourSpace {
     }
 }
 
+/// One frame period at `camera.fps`.
+fn frame_period(camera: &CameraConfig) -> Duration {
+    Duration::from_secs_f64(1.0 / f64::from(camera.fps.max(1)))
+}
+
 /// Blocks for `d` on `clock`, or until `stop` is set.
 pub fn sleep_for<C: Clock + ?Sized>(clock: &C, d: Duration, stop: &AtomicBool) {
     sleep_until(clock, clock.now() + d, stop)
@@ -192,55 +202,6 @@ fn sleep_until<C: Clock + ?Sized>(clock: &C, due: Timestamp, stop: &AtomicBool) 
     }
 }
 
-/// One pass through the source (one replay).
-#[derive(Debug, Clone, Copy)]
-struct Pass {
-    started: Timestamp,
-    first_t_us: Option<i64>,
-    /// The last frame processed.
-    prev_t_us: Option<i64>,
-    /// The last frame the source delivered, processed or dropped.
-    seen_t_us: Option<i64>,
-}
-
-impl Pass {
-    fn new(started: Timestamp) -> Pass {
-        Pass {
-            started,
-            first_t_us: None,
-            prev_t_us: None,
-            seen_t_us: None,
-        }
-    }
-
-    /// Whether a frame captured at `t_us` and delivered at `now` is behind in a replay at the
-    /// recording's own pace: later than its due time by more than the gap to the frame before it,
-    /// so that the next frame is due already. The recording's timestamps say when a frame is due;
-    /// the first frame of a pass never is behind.
-    fn behind(&mut self, t_us: i64, now: Timestamp) -> bool {
-        let due = self.due(t_us);
-        let gap_us = self.seen_t_us.replace(t_us).map(|p| t_us - p);
-        gap_us.is_some_and(|g| g > 0 && now > due + Duration::from_micros(g as u64))
-    }
-
-    /// When a frame captured at `t_us` is due in a replay at the recording's own pace.
-    fn due(&mut self, t_us: i64) -> Timestamp {
-        let t0 = *self.first_t_us.get_or_insert(t_us);
-        self.started + Duration::from_micros((t_us - t0).max(0) as u64)
-    }
-
-    /// The time since the previous frame, s (a default for the first and after a gap).
-    fn frame_dt(&mut self, t_us: i64) -> f64 {
-        let dt = self
-            .prev_t_us
-            .map(|p| (t_us - p) as f64 / 1e6)
-            .filter(|d| *d > 0.0 && *d < MAX_FRAME_DT_S)
-            .unwrap_or(DEFAULT_FRAME_DT_S);
-        self.prev_t_us = Some(t_us);
-        dt
-    }
-}
-
 /// The threads beside the loop.
 struct Threads {
     logger: JoinHandle<()>,
@@ -248,36 +209,125 @@ struct Threads {
     laser: Option<JoinHandle<()>>,
 }
 
-/// The onboard loop.
+/// The tracker and where the light corrections it wants go to be compiled.
+struct Tracking {
+    tracker: Tracker,
+    tables: tables::TableRequests,
+}
+
+impl Tracking {
+    fn new(
+        cfg: &Config,
+        classifier: Classifier,
+        verifier: Verifier,
+        tables: tables::TableRequests,
+    ) -> Self {
+        let tracker = Tracker::new(
+            Detector::new(cfg.detector.clone(), classifier).with_verifier(verifier),
+            TrackerConfig {
+                ball: cfg.ball,
+                ..cfg.tracker.clone()
+            },
+        );
+        Tracking { tracker, tables }
+    }
+
+    /// One frame through the tracker, told the ball's distance when the laser has it.
+    fn step(
+        &mut self,
+        frame: &Frame,
+        full: Option<&mut dyn FullRes>,
+        range: Option<LaserFix>,
+    ) -> TrackResult {
+        // A fresh distance measured on target tells the tracker what radius the ball must have.
+        self.tracker
+            .observe_range(range.map(|f| f.distance_mm as f64 / 1000.0));
+        let res = self.tracker.step(frame, full, &mut NoProbe);
+        self.tables
+            .forward(self.tracker.detector().take_wanted_corrections());
+        res
+    }
+}
+
+/// The run's vital signs: its counters, the heartbeat the watchdog listens to and the periodic
+/// health line.
+struct Vitals {
+    health: Arc<Health>,
+    heartbeat: Arc<Heartbeat>,
+    meter: HealthMeter,
+    /// One frame period (`camera.fps`): work over it is counted in [`Health::over_period`].
+    period: Duration,
+}
+
+impl Vitals {
+    fn beat(&self, now: Timestamp, stage: Stage) {
+        self.heartbeat.beat(now, stage);
+    }
+
+    /// Counts a processed frame whose work took longer than one frame period, and ticks the meter.
+    fn frame_done(&mut self, work: Duration, now: Timestamp, state: &str) {
+        if work > self.period {
+            Health::count(&self.health.over_period);
+        }
+        self.meter.tick(now, &self.health, state);
+    }
+}
+
+/// Where each processed frame goes: the log first, then the other [`FrameSink`]s; the log's queue
+/// for the parts that log other things (the LED sync, the autopilot link).
+struct Outputs {
+    log: LogQueue,
+    sinks: Vec<Box<dyn FrameSink>>,
+    run_dir: PathBuf,
+}
+
+impl Outputs {
+    /// The log as the first sink.
+    fn new(log: LogQueue, run_dir: PathBuf) -> Self {
+        Outputs {
+            sinks: vec![Box::new(log.clone())],
+            log,
+            run_dir,
+        }
+    }
+
+    fn publish(&mut self, out: &Published<'_>) {
+        for sink in &mut self.sinks {
+            sink.on_frame(out);
+        }
+    }
+
+    /// Lets go of the log's queue (the logger thread ends once every sender is gone); returns the
+    /// run's log directory.
+    fn close(self) -> PathBuf {
+        drop(self.sinks);
+        drop(self.log);
+        self.run_dir
+    }
+}
+
+/// What a frame's tracking and pointing gave, for its record.
+struct Pointed {
+    res: TrackResult,
+    on_target: bool,
+    intr: Intrinsics,
+}
+
+/// The onboard loop: the paced source, the tracker, the pointer and the outputs, with the LED sync
+/// and the autopilot link (which both feed the record as well as take from the frame).
 pub struct Flight<P: PwmChannel, C: Clock> {
     cfg: Config,
     clock: C,
     stop: Arc<AtomicBool>,
-    health: Arc<Health>,
-    source: Option<Box<dyn FrameSource>>,
-    reopen: SourceOpener,
-    pass: Option<Pass>,
-    ended: Option<Step>,
-    tracker: Tracker,
-    /// Where the light corrections the tracker wants go to be compiled.
-    tables: tables::TableRequests,
-    ctl: PointingController,
-    servos: PanTilt<Servo<P>>,
-    heartbeat: Arc<Heartbeat>,
-    log: LogQueue,
-    laser: LaserLink,
-    /// Whether the last frame's command pointed at the ball (a laser distance is then the ball's).
-    on_target: bool,
+    feed: Pacer<C>,
+    tracking: Tracking,
+    pointer: Pointer<P>,
     led: LedSyncer,
-    meter: HealthMeter,
-    loops_done: u32,
-    capture_stats: Option<CaptureStats>,
-    threads: Threads,
-    run_dir: PathBuf,
-    /// Who else takes each frame after the log (the web view when `[live]` is on: [`Flight::with_sink`]).
-    sinks: Vec<Box<dyn FrameSink>>,
     /// The autopilot link, when `[mavlink]` is on ([`Flight::with_autopilot`]).
     pixhawk: Option<pixhawk::PixhawkLink>,
+    outputs: Outputs,
+    vitals: Vitals,
+    threads: Threads,
 }
 
 impl<P, C> Flight<P, C>
@@ -295,88 +345,64 @@ where
         parts: Parts<P, L, C>,
         cfg: &Config,
     ) -> Result<Self, FlightError> {
-        let Parts {
-            source,
-            reopen,
-            servos,
-            watchdog_outputs,
-            laser,
-            classifier,
-            verifier,
-            clock,
-            stop,
-            run_dir,
-            heap_bytes,
-        } = parts;
+        let (clock, stop) = (parts.clock, parts.stop);
         let health = Arc::new(Health::default());
-        let settings = LogSettings::new(&cfg.log, &run_dir);
+        let settings = LogSettings::new(&cfg.log, &parts.run_dir);
         let (log, logger) = logger::spawn(settings, cfg.log.queue, health.clone(), clock.clone());
-        let mut ctl = PointingController::new(cfg.controller.clone());
-        ctl.set_command(servos.pan.angle(), servos.tilt.angle());
-        let (classifier, tables) = prepare_tables(classifier, cfg, &stop)?;
+        let ctl = PointingController::new(cfg.controller.clone());
+        let link = LaserLink::default();
+        let pointer = Pointer::new(ctl, parts.servos, link.clone(), cfg.laser.max_age_ms);
+        let (classifier, tables) = prepare_tables(parts.classifier, cfg, &stop)?;
         let heartbeat = Arc::new(Heartbeat::default());
         heartbeat.beat(clock.now(), Stage::Capture);
-        let watchdog = watchdog_outputs
+        let watchdog = parts
+            .watchdog_outputs
             .filter(|_| cfg.pwm.watchdog_ms > 0)
             .map(|o| spawn_watchdog(o, cfg, &heartbeat, &clock, &stop, &health));
-        let pixhawk = PixhawkZero::default();
-        let link = LaserLink::default();
-        let laser = laser
+        let zero = PixhawkZero::default();
+        let laser = parts
+            .laser
             .filter(|_| cfg.laser.mode != LaserMode::Off)
             .map(|dev| {
                 LaserThread {
                     mode: cfg.laser.mode,
                     clock: clock.clone(),
                     stop: stop.clone(),
-                    link: link.clone(),
+                    link,
                     log: log.clone(),
-                    pixhawk: pixhawk.clone(),
+                    pixhawk: zero.clone(),
                     health: health.clone(),
                 }
                 .spawn(dev)
             });
-        let tracker = Tracker::new(
-            Detector::new(cfg.detector.clone(), classifier).with_verifier(verifier),
-            TrackerConfig {
-                ball: cfg.ball,
-                ..cfg.tracker.clone()
-            },
-        );
+        let paced_by = (clock.clone(), stop.clone(), health.clone());
         Ok(Flight {
-            meter: HealthMeter::new(clock.now(), heap_bytes),
-            led: LedSyncer::new(&cfg.sync, &cfg.camera, &run_dir, pixhawk),
+            vitals: Vitals {
+                meter: HealthMeter::new(clock.now(), parts.heap_bytes),
+                period: frame_period(&cfg.camera),
+                health,
+                heartbeat,
+            },
+            led: LedSyncer::new(&cfg.sync, &cfg.camera, &parts.run_dir, zero),
+            feed: Pacer::new(parts.source, parts.reopen, &cfg.camera, paced_by),
             cfg: cfg.clone(),
             clock,
             stop,
-            health,
-            source: Some(source),
-            reopen,
-            pass: None,
-            ended: None,
-            tracker,
-            tables,
-            ctl,
-            servos,
-            heartbeat,
-            log,
-            laser: link,
-            on_target: false,
-            loops_done: 0,
-            capture_stats: None,
+            tracking: Tracking::new(cfg, classifier, parts.verifier, tables),
+            pointer,
+            outputs: Outputs::new(log, parts.run_dir),
             threads: Threads {
                 logger,
                 watchdog,
                 laser,
             },
-            run_dir,
-            sinks: Vec::new(),
             pixhawk: None,
         })
     }
 
     /// Hands each frame's record and pixels to `sink` after the log (the web view's slot).
     pub fn with_sink(mut self, sink: impl FrameSink + 'static) -> Self {
-        self.sinks.push(Box::new(sink));
+        self.outputs.sinks.push(Box::new(sink));
         self
     }
 
@@ -393,7 +419,7 @@ where
             dev,
             &self.cfg.mavlink,
             on_run_clock,
-            self.log.clone(),
+            self.outputs.log.clone(),
             start,
         );
         self.pixhawk = Some(link);
@@ -407,17 +433,17 @@ where
 
     /// The run's counters, shared (for the web view).
     pub fn shared_health(&self) -> Arc<Health> {
-        self.health.clone()
+        self.vitals.health.clone()
     }
 
     /// The run's counters.
     pub fn health(&self) -> &Health {
-        &self.health
+        &self.vitals.health
     }
 
     /// The servos.
     pub fn servos(&self) -> &PanTilt<Servo<P>> {
-        &self.servos
+        self.pointer.servos()
     }
 
     /// Steps until the source is done or stop is asked for.
@@ -438,212 +464,131 @@ where
     /// # Errors
     /// [`FlightError::Source`] when the source cannot be opened again.
     pub fn step(&mut self) -> Result<Step, FlightError> {
-        if let Some(end) = &self.ended {
-            return Ok(end.clone());
+        if let Some(end) = self.feed.ended() {
+            return Ok(end);
         }
-        if self.pass.is_none() {
-            self.begin_pass()?;
-        }
-        let Some(src) = self.source.as_mut() else {
-            return Ok(Step::Reopening);
-        };
-        if self.stop.load(Ordering::Relaxed) {
-            self.capture_stats = src.info().capture;
-            self.ended = Some(Step::Stopped);
+        let (tracker, pixhawk) = (&mut self.tracking.tracker, &mut self.pixhawk);
+        self.feed.begin_pass(|| {
+            tracker.reset();
+            if let Some(p) = pixhawk.as_mut() {
+                p.new_pass();
+            }
+        })?;
+        if self.feed.stopped() {
             return Ok(Step::Stopped);
         }
-        self.heartbeat.beat(self.clock.now(), Stage::Capture);
+        self.vitals.beat(self.clock.now(), Stage::Capture);
         // ACQUIRE may decode at a reduced scale, and TRACK only its window, once the LED watcher no
         // longer needs whole frames: the LED is anywhere, and what the tracker's window is at a
         // given frame depends on when the laser answered, which makes the sync depend on the pace.
-        let req = match self.led.watching() {
+        // For the same reason no frame is dropped for being late while it watches.
+        let watching = self.led.watching();
+        let req = match watching {
             true => DecodeRequest::WHOLE,
-            false => self.tracker.request(true),
+            false => self.tracking.tracker.request(true),
         };
-        let asked = self.clock.now();
-        let item = src.next_frame(&req);
-        let info = src.info();
-        // The frame's decoding, without the wait for the camera.
-        let fetched = (self.clock.now() - asked).saturating_sub(info.waited);
-        if let Some(c) = info.capture {
-            self.health.camera_gaps.store(c.dropped, Ordering::Relaxed);
-        }
-        match item {
-            None => Ok(self.end_pass()),
-            Some(Err(e)) => {
-                Health::count(&self.health.skipped);
-                eprintln!("balltrack: skipped {e}");
-                Ok(Step::Skipped)
-            }
-            Some(Ok(frame)) if self.behind(&frame) => {
-                Health::count(&self.health.late_dropped);
-                if let Some(src) = self.source.as_mut() {
-                    src.recycle(frame.image);
-                }
-                Ok(Step::Dropped)
-            }
-            Some(Ok(frame)) => Ok(Step::Frame(self.process(frame, fetched))),
+        match self.feed.next(&req, watching) {
+            Paced::Frame(f) => Ok(Step::Frame(self.process(f))),
+            Paced::Not(step) => Ok(step),
         }
     }
 
-    /// Whether to drop this frame, in a replay of `camera.input` at its own pace, because the loop
-    /// is behind ([`Pass::behind`]). Never while the LED sync watches the start-up (it wants every
-    /// frame), nor for a camera (which delivers at its own pace, its driver dropping what the loop
-    /// does not take).
-    fn behind(&mut self, frame: &Frame) -> bool {
-        let cam = &self.cfg.camera;
-        if !cam.realtime || !cam.drop_late || cam.device.is_some() || self.led.watching() {
-            return false;
-        }
-        let now = self.clock.now();
-        self.pass
-            .as_mut()
-            .is_some_and(|p| p.behind(frame.t_us, now))
-    }
-
-    fn begin_pass(&mut self) -> Result<(), FlightError> {
-        if self.source.is_none() {
-            self.source = Some((self.reopen)().map_err(FlightError::Source)?);
-        }
-        self.tracker.reset();
-        if let Some(p) = self.pixhawk.as_mut() {
-            p.new_pass();
-        }
-        self.pass = Some(Pass::new(self.clock.now()));
-        Ok(())
-    }
-
-    fn end_pass(&mut self) -> Step {
-        self.capture_stats = self.source.take().and_then(|s| s.info().capture);
-        self.pass = None;
-        self.loops_done += 1;
-        let loops = self.cfg.camera.loops;
-        if loops != 0 && self.loops_done >= loops {
-            self.ended = Some(Step::Done);
-            return Step::Done;
-        }
-        Step::Reopening
-    }
-
-    /// One frame through the tracker, the pointing law and the servos; its record to the log.
-    /// `fetched`: how long its decoding took; with the processing, counted in
+    /// One frame through the tracker, the pointing law and the servos; its record to the log and
+    /// the other sinks. Its decoding and processing together are counted in
     /// [`Health::over_period`] when over one frame period.
-    fn process(&mut self, frame: Frame, fetched: Duration) -> FrameRecord {
-        let mut pass = self.pass.unwrap_or_else(|| Pass::new(self.clock.now()));
-        if self.cfg.camera.realtime {
-            sleep_until(&self.clock, pass.due(frame.t_us), &self.stop);
-        }
-        let started = self.clock.now();
-        let dt = pass.frame_dt(frame.t_us);
-        self.pass = Some(pass);
+    fn process(&mut self, paced: PacedFrame) -> FrameRecord {
+        let PacedFrame {
+            frame,
+            fetched,
+            started,
+            dt_s,
+        } = paced;
+        let pointed = self.track_and_point(&frame, dt_s);
+        let rec = self.record(&frame, &pointed);
+        self.vitals.beat(self.clock.now(), Stage::Log);
+        let out = Published {
+            record: &rec,
+            image: &frame.image,
+            valid: frame.valid,
+            compressed: self.feed.compressed(),
+            searched: pointed.res.searched,
+            sync_zero_us: self.led.zero_us(),
+        };
+        self.outputs.publish(&out);
+        self.feed.recycle(frame.image);
+        let work = fetched + (self.clock.now() - started);
+        self.vitals
+            .frame_done(work, self.clock.now(), pointed.res.state.name());
+        rec
+    }
+
+    /// The LED sync's look at the frame, the tracker and the pointing law with the servo writes.
+    fn track_and_point(&mut self, frame: &Frame, dt_s: f64) -> Pointed {
         let (width, height) = frame
             .scaled
             .map_or((frame.image.width, frame.image.height), |s| {
                 (s.width, s.height)
             });
-        self.led
-            .push(frame.t_us, &frame.image, self.clock.now(), &self.log);
-        self.heartbeat.beat(self.clock.now(), Stage::Track);
-        // A fresh distance measured on target tells the tracker what radius the ball must have.
-        let fresh = self
-            .laser
-            .latest(self.clock.now())
-            .filter(|f| f.age_ms <= self.cfg.laser.max_age_ms && f.on_target && self.on_target);
-        self.tracker
-            .observe_range(fresh.map(|f| f.distance_mm as f64 / 1000.0));
-        let full = self.source.as_deref_mut().and_then(|s| s.full_res());
-        let res = self.tracker.step(&frame, full, &mut NoProbe);
-        self.tables
-            .forward(self.tracker.detector().take_wanted_corrections());
-        self.heartbeat.beat(self.clock.now(), Stage::Control);
+        self.led.push(
+            frame.t_us,
+            &frame.image,
+            self.clock.now(),
+            &self.outputs.log,
+        );
+        self.vitals.beat(self.clock.now(), Stage::Track);
+        let range = self.pointer.held_range(self.clock.now());
+        let res = self.tracking.step(frame, self.feed.full_res(), range);
+        self.vitals.beat(self.clock.now(), Stage::Control);
         let intr = self.cfg.camera.lens.at(width, height);
-        let on_target = self.point(&res, &intr, dt);
-        self.on_target = on_target;
-        Health::count(&self.health.frames);
+        let health = &self.vitals.health;
+        let on_target = self.pointer.point(&res, (&intr, dt_s), &self.clock, health);
+        Health::count(&health.frames);
         if res.raw.is_some() {
-            Health::count(&self.health.detected);
+            Health::count(&health.detected);
         }
+        Pointed {
+            res,
+            on_target,
+            intr,
+        }
+    }
+
+    /// The frame's record: the track, the angles, the laser, the 3-D position and, with the
+    /// autopilot link, its columns (the ball is sent back then when a report is due).
+    fn record(&mut self, frame: &Frame, p: &Pointed) -> FrameRecord {
         let now = self.clock.now();
-        let laser = self.laser.latest(now);
-        let usable =
-            laser.filter(|f| f.age_ms <= self.cfg.laser.max_age_ms && f.on_target && on_target);
-        let (pan_deg, tilt_deg) = (self.servos.pan.angle(), self.servos.tilt.angle());
+        let (laser, usable) = self.pointer.ranges(now);
+        let (pan_deg, tilt_deg) = self.pointer.angles();
         let link = self
             .pixhawk
             .as_mut()
-            .map(|p| p.frame(frame.t_us, now.as_micros()));
+            .map(|l| l.frame(frame.t_us, now.as_micros()));
         let pose = link.map_or((None, None), |l| (l.rpy_deg(), l.ned_m()));
-        let position = res.filtered.map(|b| self.position(b, usable, &intr, pose));
+        let position = p
+            .res
+            .filtered
+            .map(|b| self.position(b, usable, &p.intr, pose));
         let facts = FrameFacts {
             frame: frame.index,
             t_us: frame.t_us,
             mono_us: now.as_micros(),
-            track: &res,
+            track: &p.res,
             pan_deg,
             tilt_deg,
-            on_target,
+            on_target: p.on_target,
             laser,
             mount_m: usable.map(|f| {
-                let p = ball_in_mount(pan_deg, tilt_deg, f.distance_mm as f64, &self.cfg.mounting);
-                [p.x, p.y, p.z]
+                let m = ball_in_mount(pan_deg, tilt_deg, f.distance_mm as f64, &self.cfg.mounting);
+                [m.x, m.y, m.z]
             }),
             pixhawk_zero_us: self.led.zero_us(),
             position,
         };
         let mut rec = FrameRecord::new(&facts);
         if let Some(link) = link {
-            self.on_link(&mut rec, &link, (&res, position, usable), &intr);
+            self.on_link(&mut rec, &link, (&p.res, position, usable), &p.intr);
         }
-        self.heartbeat.beat(self.clock.now(), Stage::Log);
-        self.log.send(LogMsg::Frame(rec.clone()));
-        if !self.sinks.is_empty() {
-            let out = Published {
-                record: &rec,
-                image: &frame.image,
-                valid: frame.valid,
-                compressed: self.source.as_ref().and_then(|s| s.compressed()),
-                searched: res.searched,
-                sync_zero_us: self.led.zero_us(),
-            };
-            for sink in &mut self.sinks {
-                sink.on_frame(&out);
-            }
-        }
-        if let Some(src) = self.source.as_mut() {
-            src.recycle(frame.image);
-        }
-        self.count_over_period(fetched + (self.clock.now() - started));
-        self.meter
-            .tick(self.clock.now(), &self.health, res.state.name());
         rec
-    }
-
-    /// Counts a frame whose work took longer than one frame period (`camera.fps`).
-    fn count_over_period(&self, work: Duration) {
-        let period = Duration::from_secs_f64(1.0 / f64::from(self.cfg.camera.fps.max(1)));
-        if work > period {
-            Health::count(&self.health.over_period);
-        }
-    }
-
-    /// The pointing law and the servo writes; returns the on-target flag.
-    fn point(&mut self, res: &TrackResult, intr: &Intrinsics, dt: f64) -> bool {
-        let PanTilt { pan, tilt } = &mut self.servos;
-        if self.health.watchdog_parked.swap(false, Ordering::Relaxed) {
-            // The watchdog parked the servos behind our back: start again from there.
-            let _ = park_both(pan, tilt);
-            self.ctl.set_command(pan.angle(), tilt.angle());
-        }
-        let ball = res
-            .filtered
-            .map(|s| BallSighting::new(s.x as f64, s.y as f64, s.r as f64));
-        let cmd = self.ctl.update(ball, intr, dt);
-        self.laser.set_on_target(cmd.on_target, self.clock.now());
-        let d = Duration::from_secs_f64(dt);
-        if pan.command(cmd.pan_deg, d).is_err() | tilt.command(cmd.tilt_deg, d).is_err() {
-            Health::count(&self.health.pwm_errors);
-        }
-        cmd.on_target
     }
 
     /// The ball with its uncertainty in the camera and body frames (and the vehicle and inertial
@@ -659,7 +604,7 @@ where
         let m = &self.cfg.mounting;
         let range_m = usable.map(|f| (f.distance_mm as f64 + m.range_offset_mm) / 1000.0);
         let cam = ball_in_camera(b.x as f64, b.y as f64, intr, range_m, &self.cfg.locate);
-        let (pan, tilt) = (self.servos.pan.angle(), self.servos.tilt.angle());
+        let (pan, tilt) = self.pointer.angles();
         let rpy = rpy_deg.unwrap_or(LEVEL_RPY_DEG);
         Position {
             located: locate(cam, pan, tilt, m, rpy, ned_m.unwrap_or(ORIGIN_NED_M)),
@@ -692,12 +637,12 @@ where
     /// Ends the run: decides the LED sync if still open, parks the servos, then stops the laser and
     /// the watchdog, then flushes and closes the logs.
     pub fn finish(mut self) -> Summary {
-        self.led.finish(&self.log);
+        self.led.finish(&self.outputs.log);
         if let Some(mut p) = self.pixhawk.take() {
             // Its log queue must be gone before the logger can end; the device stops with it.
             p.finish();
         }
-        let parked = park_both(&mut self.servos.pan, &mut self.servos.tilt);
+        let parked = self.pointer.park();
         self.stop.store(true, Ordering::Relaxed);
         let watchdog_trips = self
             .threads
@@ -707,9 +652,9 @@ where
         if let Some(t) = self.threads.laser {
             let _ = t.join();
         }
-        drop(self.log);
+        let logs = self.outputs.close();
         let _ = self.threads.logger.join();
-        let h = &self.health;
+        let h = &self.vitals.health;
         let g = Health::get;
         Summary {
             frames: g(&h.frames),
@@ -723,8 +668,8 @@ where
             pwm_errors: g(&h.pwm_errors),
             parked,
             watchdog_trips,
-            camera: self.capture_stats,
-            logs: self.run_dir,
+            camera: self.feed.capture_stats(),
+            logs,
         }
     }
 }

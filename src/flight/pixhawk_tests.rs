@@ -513,7 +513,7 @@ fn frames_restamped_with_the_led_time_say_so_in_pixhawk_source() {
     assert!(before.iter().all(|r| r.pixhawk_source == Some(None)));
     // The LED is seen: the logger re-stamps what it wrote.
     let zero_us = -1_000_000.0;
-    f.log.send_blocking(LogMsg::Sync {
+    f.outputs.log.send_blocking(LogMsg::Sync {
         frame_zero_us: zero_us,
         mono_zero_us: zero_us,
     });

@@ -597,10 +597,12 @@ mod tests {
         assert_eq!((index.bad[0].before, index.bad[0].line), (1, 3));
         // Replayed: frame 0, the skipped line (with the reason), then frames 1..3, none cut.
         let mut r = Recording::open(&d, PixelFormat::Rgb24).unwrap();
-        assert_eq!((r.len_hint(), r.cut_short()), (Some(5), None));
-        let got: Vec<Result<u64, String>> = std::iter::from_fn(|| r.next_frame())
-            .map(|f| f.map(|f| f.t_us as u64).map_err(|e| e.to_string()))
-            .collect();
+        let info = r.info();
+        assert_eq!((info.len, info.cut_short), (Some(5), None));
+        let got: Vec<Result<u64, String>> =
+            std::iter::from_fn(|| r.next_frame(&DecodeRequest::WHOLE))
+                .map(|f| f.map(|f| f.t_us as u64).map_err(|e| e.to_string()))
+                .collect();
         assert_eq!(got.len(), 5, "{got:?}");
         assert!(
             got[1]
