@@ -7,6 +7,13 @@
 //! run` builds the real parts (V4L2 or a recording, sysfs PWM, the UT390B, the monotonic clock);
 //! tests build fakes and a [`gimbal::clock::ManualClock`].
 //!
+//! A [`Flight`] is a composition of parts with one job each: the [`pacer::Pacer`] around the source
+//! (the replays asked for, a recording's own pace, the frames it is too late for), the tracker, the
+//! [`pointer::Pointer`] (the pointing law, the servos, the laser's aim), and the outputs, the
+//! [`FrameSink`]s every processed frame goes to (the log first, then the web view). The LED sync
+//! and the autopilot link are parts of their own rather than sinks: they take from each frame and
+//! also give to its record (the Pixhawk time, the attitude).
+//!
 //! Data flow: the loop hands each [`FrameRecord`] to the [`logger`] through a bounded queue
 //! (a slow disk never stalls it; a record that does not fit is counted), tells the
 //! [`laser`] thread whether it is on target, and reads the latest distance from it without
@@ -377,6 +384,7 @@ where
             });
         let paced_by = (clock.clone(), stop.clone(), health.clone());
         Ok(Flight {
+            feed: Pacer::new(parts.source, parts.reopen, &cfg.camera, paced_by),
             vitals: Vitals {
                 meter: HealthMeter::new(clock.now(), parts.heap_bytes),
                 period: frame_period(&cfg.camera),
@@ -384,7 +392,6 @@ where
                 heartbeat,
             },
             led: LedSyncer::new(&cfg.sync, &cfg.camera, &parts.run_dir, zero),
-            feed: Pacer::new(parts.source, parts.reopen, &cfg.camera, paced_by),
             cfg: cfg.clone(),
             clock,
             stop,
@@ -489,7 +496,7 @@ where
         };
         match self.feed.next(&req, watching) {
             Paced::Frame(f) => Ok(Step::Frame(self.process(f))),
-            Paced::Not(step) => Ok(step),
+            Paced::NoFrame(step) => Ok(step),
         }
     }
 
@@ -541,7 +548,7 @@ where
         self.vitals.beat(self.clock.now(), Stage::Control);
         let intr = self.cfg.camera.lens.at(width, height);
         let health = &self.vitals.health;
-        let on_target = self.pointer.point(&res, (&intr, dt_s), &self.clock, health);
+        let on_target = self.pointer.point(&res, &intr, dt_s, &self.clock, health);
         Health::count(&health.frames);
         if res.raw.is_some() {
             Health::count(&health.detected);

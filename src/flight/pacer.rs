@@ -52,7 +52,7 @@ pub enum Paced {
     /// A frame to process.
     Frame(PacedFrame),
     /// No frame: the step is this (skipped, dropped, reopening or done).
-    Not(Step),
+    NoFrame(Step),
 }
 
 /// The frame source with its replays and pace.
@@ -72,7 +72,8 @@ pub struct Pacer<C> {
 }
 
 impl<C: Clock> Pacer<C> {
-    /// Paces `source` (already open) as `camera` says; `reopen` opens it again for the next replay.
+    /// Paces `source` (already open) as `camera` says on the run's clock, stop flag and counters;
+    /// `reopen` opens it again for the next replay.
     pub fn new(
         source: Box<dyn FrameSource>,
         reopen: SourceOpener,
@@ -137,7 +138,7 @@ impl<C: Clock> Pacer<C> {
     /// sync wants every frame).
     pub fn next(&mut self, req: &DecodeRequest, keep_all: bool) -> Paced {
         let Some(src) = self.source.as_mut() else {
-            return Paced::Not(Step::Reopening);
+            return Paced::NoFrame(Step::Reopening);
         };
         let asked = self.clock.now();
         let item = src.next_frame(req);
@@ -147,16 +148,16 @@ impl<C: Clock> Pacer<C> {
             self.health.camera_gaps.store(c.dropped, Ordering::Relaxed);
         }
         match item {
-            None => Paced::Not(self.end_pass()),
+            None => Paced::NoFrame(self.end_pass()),
             Some(Err(e)) => {
                 Health::count(&self.health.skipped);
                 eprintln!("balltrack: skipped {e}");
-                Paced::Not(Step::Skipped)
+                Paced::NoFrame(Step::Skipped)
             }
             Some(Ok(frame)) if !keep_all && self.behind(&frame) => {
                 Health::count(&self.health.late_dropped);
                 self.recycle(frame.image);
-                Paced::Not(Step::Dropped)
+                Paced::NoFrame(Step::Dropped)
             }
             Some(Ok(frame)) => Paced::Frame(self.on_time(frame, fetched)),
         }

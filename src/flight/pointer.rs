@@ -66,7 +66,8 @@ impl<P: PwmChannel> Pointer<P> {
     pub fn point<C: Clock>(
         &mut self,
         res: &TrackResult,
-        (intr, dt): (&Intrinsics, f64),
+        intr: &Intrinsics,
+        dt: f64,
         clock: &C,
         health: &Health,
     ) -> bool {

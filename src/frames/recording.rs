@@ -245,10 +245,9 @@ impl Index {
                 });
                 continue;
             };
-            if !e
-                .offset
+            if e.offset
                 .checked_add(e.length)
-                .is_some_and(|end| end <= data_len)
+                .is_none_or(|end| end > data_len)
             {
                 break;
             }
