@@ -597,7 +597,7 @@ mod tests {
         // Replayed: frame 0, the skipped line (with the reason), then frames 1..3, none cut.
         let mut r = Recording::open(&d, PixelFormat::Rgb24).unwrap();
         let info = r.info();
-        assert_eq!((info.len, info.cut_short), (Some(5), None));
+        assert_eq!((info.len, info.cut_short.is_none()), (Some(5), true));
         let got: Vec<Result<u64, String>> =
             std::iter::from_fn(|| r.next_frame(&DecodeRequest::WHOLE))
                 .map(|f| f.map(|f| f.t_us as u64).map_err(|e| e.to_string()))
