@@ -699,3 +699,37 @@ fn a_replay_as_fast_as_possible_drops_nothing_however_late() {
     }
     assert_eq!(Health::get(&r.flight.health().late_dropped), 0);
 }
+
+#[test]
+fn the_pacer_opens_the_source_again_for_each_replay_and_starts_each_pass_afresh() {
+    let mut cfg = test_config();
+    cfg.camera.loops = 2;
+    let clip = sample_frames(2);
+    let again = clip.clone();
+    let reopen: SourceOpener = Box::new(move || {
+        Ok(Box::new(ScriptedCamera::new(&again, &[Cue::Frame; 2])) as Box<dyn FrameSource>)
+    });
+    let first = Box::new(ScriptedCamera::new(&clip, &[Cue::Frame; 2]));
+    let (clock, _time) = ManualClock::new();
+    let shared = (clock, Arc::new(AtomicBool::new(false)), Arc::default());
+    let mut feed = Pacer::new(first, reopen, &cfg.camera, shared);
+    let (mut passes, mut got) = (0, Vec::new());
+    while feed.ended().is_none() {
+        feed.begin_pass(|| passes += 1).unwrap();
+        got.push(match feed.next(&DecodeRequest::WHOLE, false) {
+            Paced::Frame(f) => format!("frame {}", f.frame.index),
+            Paced::NoFrame(step) => format!("{step:?}"),
+        });
+    }
+    assert_eq!(passes, 2);
+    let want = [
+        "frame 0",
+        "frame 1",
+        "Reopening",
+        "frame 0",
+        "frame 1",
+        "Done",
+    ];
+    assert_eq!(got, want);
+    assert_eq!(feed.ended(), Some(Step::Done));
+}
