@@ -13,33 +13,11 @@
 mod common;
 
 use std::path::Path;
-use std::process::{Command, Stdio};
+use std::process::Command;
 
 /// How far a located coordinate of the two routes may differ: the two WGS-84 conversions round
 /// differently in the last bits, m.
 const TOLERANCE_M: f64 = 1e-6;
-
-fn pymavlink_ready() -> bool {
-    let ok = Command::new("python3")
-        .args(["-c", "import pymavlink"])
-        .stderr(Stdio::null())
-        .status()
-        .is_ok_and(|s| s.success());
-    if !ok && std::env::var_os("BALLTRACK_NO_PYMAVLINK").is_some() {
-        eprintln!("!! SKIPPED: locate from a .tlog: .ci/run could not install pymavlink");
-        return false;
-    }
-    if !ok {
-        assert!(
-            std::env::var_os("CI").is_none(),
-            "pymavlink is missing (pip install pymavlink): the .tlog test cannot run in CI"
-        );
-        eprintln!(
-            "!! SKIPPED: locate from a .tlog needs python3 with pymavlink (pip install pymavlink)"
-        );
-    }
-    ok
-}
 
 /// A run's frames.csv: detections across the log's span (between its samples, on the laser or
 /// not), one without Pixhawk time and one after the log.
@@ -101,7 +79,7 @@ fn located(args: &[&str]) -> (Vec<csv::StringRecord>, String) {
 
 #[test]
 fn locate_from_a_tlog_equals_the_csv_route_on_the_same_flight() {
-    if !pymavlink_ready() {
+    if !common::pymavlink_ready("locate from a .tlog") {
         return;
     }
     let dir = tempfile::tempdir().unwrap();

@@ -28,26 +28,6 @@ const CLOCK_TOLERANCE_US: f64 = 2000.0;
 /// How far the position may be from the peer's conversion, m.
 const POSITION_TOLERANCE_M: f64 = 0.1;
 
-fn pymavlink_ready() -> bool {
-    let ok = Command::new("python3")
-        .args(["-c", "import pymavlink"])
-        .stderr(Stdio::null())
-        .status()
-        .is_ok_and(|s| s.success());
-    if !ok && std::env::var_os("BALLTRACK_NO_PYMAVLINK").is_some() {
-        eprintln!("!! SKIPPED: the MAVLink 1 end-to-end test: .ci/run could not install pymavlink");
-        return false;
-    }
-    if !ok {
-        assert!(
-            std::env::var_os("CI").is_none(),
-            "pymavlink is missing (pip install pymavlink): the MAVLink 1 end-to-end test cannot run in CI"
-        );
-        eprintln!("!! SKIPPED: the MAVLink 1 end-to-end test needs python3 with pymavlink (pip install pymavlink)");
-    }
-    ok
-}
-
 fn read_json_line(r: &mut impl BufRead) -> Value {
     let mut line = String::new();
     r.read_line(&mut line).expect("the peer writes a line");
@@ -64,7 +44,7 @@ fn f(v: &Value, path: &[&str]) -> f64 {
 }
 
 fn check(side: &str) {
-    if !pymavlink_ready() {
+    if !common::pymavlink_ready("the MAVLink 1 end-to-end test") {
         return;
     }
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/mavlink1_peer.py");

@@ -29,27 +29,6 @@ const SYSTEM_ID: u8 = 42;
 /// How far the offset may be from the truth.
 const OFFSET_TOLERANCE_US: f64 = 2000.0;
 
-/// Whether the peer can run; false (after a loud note) when pymavlink is missing outside CI.
-fn pymavlink_ready() -> bool {
-    let ok = Command::new("python3")
-        .args(["-c", "import pymavlink"])
-        .stderr(Stdio::null())
-        .status()
-        .is_ok_and(|s| s.success());
-    if !ok && std::env::var_os("BALLTRACK_NO_PYMAVLINK").is_some() {
-        eprintln!("!! SKIPPED: the MAVLink end-to-end test: .ci/run could not install pymavlink");
-        return false;
-    }
-    if !ok {
-        assert!(
-            std::env::var_os("CI").is_none(),
-            "pymavlink is missing (pip install pymavlink): the MAVLink end-to-end test cannot run in CI"
-        );
-        eprintln!("!! SKIPPED: the MAVLink end-to-end test needs python3 with pymavlink (pip install pymavlink)");
-    }
-    ok
-}
-
 struct Peer {
     child: Child,
     out: BufReader<ChildStdout>,
@@ -120,7 +99,7 @@ fn true_offset_us(hello: &Value, epoch_kernel_us: f64, local_us: f64) -> f64 {
 }
 
 fn check_link(side: &str) {
-    if !pymavlink_ready() {
+    if !common::pymavlink_ready("the MAVLink end-to-end test") {
         return;
     }
     let mut peer = start_peer(side);
@@ -271,7 +250,7 @@ fn true_attitude_csv(path: &Path, from_us: f64, to_us: f64) {
 }
 
 fn check_run(side: &str) {
-    if !pymavlink_ready() {
+    if !common::pymavlink_ready("the MAVLink end-to-end test") {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
@@ -454,7 +433,7 @@ fn median_p95(mut v: Vec<f64>) -> (f64, f64) {
 /// quiet and flooded. Figures, printed; not timed: what is asserted is that every frame was logged.
 #[test]
 fn frame_times_with_and_without_a_flooded_link() {
-    if !pymavlink_ready() {
+    if !common::pymavlink_ready("the MAVLink end-to-end test") {
         return;
     }
     let mut figures = Vec::new();

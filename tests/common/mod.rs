@@ -114,3 +114,26 @@ pub fn led_recording(dir: &Path) -> (PathBuf, f64) {
 }
 
 pub mod led;
+
+/// Whether a test that drives an independent peer written on pymavlink can run: false, after a
+/// loud note, when pymavlink is missing and `.ci/run` said it could not install it
+/// (`BALLTRACK_NO_PYMAVLINK`) or outside CI; under CI without that note a missing pymavlink fails.
+pub fn pymavlink_ready(what: &str) -> bool {
+    let ok = std::process::Command::new("python3")
+        .args(["-c", "import pymavlink"])
+        .stderr(std::process::Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    if !ok && std::env::var_os("BALLTRACK_NO_PYMAVLINK").is_some() {
+        eprintln!("!! SKIPPED: {what}: .ci/run could not install pymavlink");
+        return false;
+    }
+    if !ok {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "pymavlink is missing (pip install pymavlink): {what} cannot run in CI"
+        );
+        eprintln!("!! SKIPPED: {what} needs python3 with pymavlink (pip install pymavlink)");
+    }
+    ok
+}
