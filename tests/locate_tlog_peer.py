@@ -27,29 +27,11 @@ os.environ["MAVLINK10"] = "1"
 os.environ.pop("MAVLINK20", None)
 from pymavlink import mavutil  # noqa: E402
 from pymavlink.dialects.v10 import ardupilotmega as mav1  # noqa: E402
+from peer_common import ned  # noqa: E402
 
 HOME = (47.3977, 8.5456, 488.0)
 BOOT_MS = 183_000
 UNIX_US = 1_431_000_000_000_000
-
-
-def ecef(lat_deg, lon_deg, h):
-    a, f = 6378137.0, 1 / 298.257223563
-    e2 = f * (2 - f)
-    lat, lon = math.radians(lat_deg), math.radians(lon_deg)
-    n = a / math.sqrt(1 - e2 * math.sin(lat) ** 2)
-    return ((n + h) * math.cos(lat) * math.cos(lon), (n + h) * math.cos(lat) * math.sin(lon),
-            (n * (1 - e2) + h) * math.sin(lat))
-
-
-def ned(lat, lon, h, home):
-    p, o = ecef(lat, lon, h), ecef(*home)
-    dx, dy, dz = (p[i] - o[i] for i in range(3))
-    la, lo = math.radians(home[0]), math.radians(home[1])
-    n = -math.sin(la) * math.cos(lo) * dx - math.sin(la) * math.sin(lo) * dy + math.cos(la) * dz
-    e = -math.sin(lo) * dx + math.cos(lo) * dy
-    u = math.cos(la) * math.cos(lo) * dx + math.cos(la) * math.sin(lo) * dy + math.sin(la) * dz
-    return n, e, -u
 
 
 class Sink:

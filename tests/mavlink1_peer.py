@@ -34,89 +34,15 @@ import tty
 os.environ["MAVLINK10"] = "1"
 os.environ.pop("MAVLINK20", None)
 from pymavlink.dialects.v10 import common as mav1  # noqa: E402
+from peer_common import PtyLine, UdpLine, geodetic, kernel_us, ned  # noqa: E402
 
 HOME = (47.3977, 8.5456, 488.0)
 START_NED = (400.0, 300.0, -60.0)
 SPEED_N = 5.0
 
 
-def kernel_us():
-    return time.clock_gettime_ns(time.CLOCK_MONOTONIC) // 1000
-
-
 def f32(x):
     return struct.unpack("<f", struct.pack("<f", x))[0]
-
-
-def ecef(lat_deg, lon_deg, h):
-    a, f = 6378137.0, 1 / 298.257223563
-    e2 = f * (2 - f)
-    lat, lon = math.radians(lat_deg), math.radians(lon_deg)
-    n = a / math.sqrt(1 - e2 * math.sin(lat) ** 2)
-    return ((n + h) * math.cos(lat) * math.cos(lon), (n + h) * math.cos(lat) * math.sin(lon),
-            (n * (1 - e2) + h) * math.sin(lat))
-
-
-def ned(lat, lon, h, home):
-    """(lat, lon, h) in the north-east-down frame at home, m."""
-    p, o = ecef(lat, lon, h), ecef(*home)
-    dx, dy, dz = (p[i] - o[i] for i in range(3))
-    la, lo = math.radians(home[0]), math.radians(home[1])
-    n = -math.sin(la) * math.cos(lo) * dx - math.sin(la) * math.sin(lo) * dy + math.cos(la) * dz
-    e = -math.sin(lo) * dx + math.cos(lo) * dy
-    u = math.cos(la) * math.cos(lo) * dx + math.cos(la) * math.sin(lo) * dy + math.sin(la) * dz
-    return n, e, -u
-
-
-def geodetic(n, e, d, home):
-    """The inverse of ned() by Newton steps on a local scale: good to well under a millimetre."""
-    lat, lon, h = home[0], home[1], home[2] - d
-    for _ in range(6):
-        gn, ge, gd = ned(lat, lon, h, home)
-        r = 6378137.0
-        lat += math.degrees((n - gn) / r)
-        lon += math.degrees((e - ge) / (r * math.cos(math.radians(lat))))
-        h -= d - gd
-    return lat, lon, h
-
-
-class PtyLine:
-    def __init__(self):
-        self.master, self.slave = os.openpty()
-        tty.setraw(self.slave)
-        self.path = os.ttyname(self.slave)
-        os.set_blocking(self.master, False)
-
-    def fileno(self):
-        return self.master
-
-    def write(self, data):
-        try:
-            os.write(self.master, data)
-        except BlockingIOError:
-            pass
-
-    def read(self):
-        return os.read(self.master, 4096)
-
-
-class UdpLine:
-    def __init__(self):
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(("127.0.0.1", 0))
-        self.port = self.sock.getsockname()[1]
-        self.peer = None
-
-    def fileno(self):
-        return self.sock.fileno()
-
-    def write(self, data):
-        if self.peer is not None:
-            self.sock.sendto(data, self.peer)
-
-    def read(self):
-        data, self.peer = self.sock.recvfrom(4096)
-        return data
 
 
 def main():

@@ -32,10 +32,7 @@ import tty
 
 os.environ["MAVLINK20"] = "1"
 from pymavlink.dialects.v20 import common as mav2  # noqa: E402
-
-
-def kernel_us():
-    return time.clock_gettime_ns(time.CLOCK_MONOTONIC) // 1000
+from peer_common import PtyLine, UdpLine, kernel_us  # noqa: E402
 
 
 class BootClock:
@@ -46,50 +43,6 @@ class BootClock:
 
     def us(self):
         return self.age + (kernel_us() - self.k0) * self.rate
-
-
-class PtyLine:
-    """The autopilot's end of a pseudo-terminal; balltrack opens the other end by its path."""
-
-    def __init__(self):
-        self.master, self.slave = os.openpty()
-        tty.setraw(self.slave)
-        self.path = os.ttyname(self.slave)
-        # Nobody may be reading yet: what does not fit is dropped, as a serial line would lose it.
-        os.set_blocking(self.master, False)
-
-    def fileno(self):
-        return self.master
-
-    def write(self, data):
-        try:
-            os.write(self.master, data)
-        except BlockingIOError:
-            pass
-
-    def read(self):
-        return os.read(self.master, 4096)
-
-
-class UdpLine:
-    """UDP on localhost: answers whoever wrote last."""
-
-    def __init__(self):
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(("127.0.0.1", 0))
-        self.port = self.sock.getsockname()[1]
-        self.peer = None
-
-    def fileno(self):
-        return self.sock.fileno()
-
-    def write(self, data):
-        if self.peer is not None:
-            self.sock.sendto(data, self.peer)
-
-    def read(self):
-        data, self.peer = self.sock.recvfrom(4096)
-        return data
 
 
 def main():
