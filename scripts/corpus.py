@@ -414,6 +414,9 @@ def fetch_package(pkg, cache, manifest_entries, update, dropped=frozenset()):
     `dropped` names files the rules keep but the manifest excludes (thumbnails)."""
     with package_tree(pkg, cache) as (tree, artifact_sha):
         kept, excluded = copy_kept(pkg, tree, cache, dropped)
+    if not update and not manifest_entries:
+        raise CorpusError(f"{pkg['id']} has no entries in corpus/manifest.json: run "
+                          "`corpus.py fetch --update-manifest` to add it")
     if not update:
         want = {e["id"]: e["sha256"] for e in manifest_entries}
         got = {e["id"]: e["sha256"] for e in kept}

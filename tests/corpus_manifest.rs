@@ -261,3 +261,21 @@ fn verify_fails_on_a_placeholder_digest() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+#[test]
+fn corpus_script_unit_tests_pass() {
+    // Bundle reader, keep/exclude rules, licence lookup, split rules and frame sampling, in Python.
+    let out = Command::new("python3")
+        .args(["-m", "unittest", "-v", "tests/corpus_script_test.py"])
+        .current_dir(root())
+        .env("PYTHONDONTWRITEBYTECODE", "1")
+        .output()
+        .expect("python3 runs the unit tests");
+    let log = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{log}");
+    let ran: usize = log
+        .lines()
+        .find_map(|l| l.strip_prefix("Ran ")?.split(' ').next()?.parse().ok())
+        .unwrap_or(0);
+    assert!(ran >= 10, "only {ran} unit tests ran:\n{log}");
+}
