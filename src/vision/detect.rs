@@ -142,11 +142,9 @@ pub struct DetectorConfig {
 
 /// The default smallest radius searched. 3.5 px in the pure-Rust build: a ball seen from altitude
 /// (3.5-5 px of radius) is found only by a whole-frame pass at full resolution, which costs about four
-/// times the half-resolution one (on the grouped cross-validation of `scripts/train-verifier.sh` it
-/// took far balls pasted into the shared frames from 81 % to 97 % found). 5 px in the board build:
-/// there that pass would take 640x480 YUYV ACQUIRE from 7.9 to 27 M Cortex-A8 instructions a frame;
-/// on MJPEG `detector.min_radius_px = 3.5` fits (README, "Saying no ball": the sweep's
-/// full-resolution band frames decode only their rows).
+/// times the half-resolution one. 5 px in the board build, where that pass does not fit a YUYV
+/// frame's time on the Cortex-A8; on MJPEG `detector.min_radius_px = 3.5` fits, since the sweep's
+/// full-resolution band frames decode only their rows (docs/performance.md has the counts).
 pub const DEFAULT_MIN_RADIUS_PX: f32 = if cfg!(feature = "turbojpeg") {
     5.0
 } else {

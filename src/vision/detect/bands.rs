@@ -7,8 +7,8 @@ use crate::vision::circle::Search;
 use crate::vision::image::Rect;
 
 /// Cortex-A8 instructions per working pixel of a whole-frame pass (classify, close and open, blur,
-/// edges, votes, peaks and fits): 22.4 M over the 307 k working pixels of a 1280x720 frame's passes,
-/// measured with `scripts/arm-icount.sh` (median of 41 frames, 8181297).
+/// edges, votes, peaks and fits), from `scripts/arm-icount.sh` over the bundled sample's ACQUIRE
+/// frames divided by their passes' working pixels (docs/performance.md).
 const INSTRUCTIONS_PER_WORKING_PIXEL: f64 = 73.0;
 
 /// The estimated cost of these searches, millions of Cortex-A8 instructions.
@@ -29,15 +29,15 @@ pub fn bands_for(cost_mi: f64, budget_mi: f32) -> usize {
 }
 
 /// Cortex-A8 instructions per pixel of a frame's rows down to the last one decoded, for the
-/// entropy (Huffman) decoding no crop or scale avoids: 12.83 M per 1280x720 frame of the bundled
-/// sample as MJPEG (`scripts/decode-cost.sh`, e3f418a).
+/// entropy (Huffman) decoding no crop or scale avoids. Counted under qemu by
+/// `scripts/decode-cost.sh` (docs/performance.md), as every constant here: recount them there when
+/// the decoder changes.
 const ENTROPY_PER_FRAME_PIXEL: f64 = 13.9;
 
 /// Cortex-A8 instructions per pixel of a DCT-scaled copy at 1/`scale` (scaled inverse DCT,
-/// upsampling and colour conversion), the decode stage less its entropy decoding, medians of the
-/// 1280x720 sample's ACQUIRE frames (`scripts/arm-icount.sh --format mjpeg --size 1280x720`): the
-/// whole frame at 1/8, 15.1 M; at 1/4, 26.1 M; rows 0-294 at 1/2, 17.1 M. A 1/4 copy pays a reduced
-/// inverse DCT per block for a quarter of the pixels of a 1/2 one, so it costs more per pixel.
+/// upsampling and colour conversion), the decode stage less its entropy decoding
+/// (`scripts/arm-icount.sh --format mjpeg`, docs/performance.md). A 1/4 copy pays a reduced inverse
+/// DCT per block for a quarter of the pixels of a 1/2 one, so it costs more per pixel.
 fn scaled_idct_per_copy_pixel(scale: usize) -> f64 {
     match scale {
         8.. => 160.0,
@@ -47,8 +47,7 @@ fn scaled_idct_per_copy_pixel(scale: usize) -> f64 {
 }
 
 /// Cortex-A8 instructions per pixel of a full-resolution decode beyond its entropy decoding
-/// (inverse DCT, upsampling and colour conversion): 80.90 M for a whole 1280x720 frame of the
-/// bundled sample less its 12.83 M of entropy decoding (`scripts/decode-cost.sh`, e3f418a).
+/// (inverse DCT, upsampling and colour conversion), by `scripts/decode-cost.sh`.
 const FULL_IDCT_PER_PIXEL: f64 = 73.9;
 
 /// The share of ACQUIRE's budget a sweep keeps for decoding its candidates' regions at full
