@@ -141,6 +141,31 @@ fn the_ball_leaving_the_view_is_not_invented_on_clutter_and_is_reacquired() {
     );
 }
 
+/// The same flight over a real photograph of red and pink things (a fig on a red bowl, from the
+/// corpus's test split): while the ball is away the camera looks at them, and nothing is reported.
+#[test]
+#[cfg_attr(
+    target_arch = "arm",
+    ignore = "renders every frame: minutes under qemu-arm; the virtual flight is a desktop tool and runs natively"
+)]
+fn over_pink_clutter_nothing_is_reported_while_the_ball_is_away() {
+    let (f, _d) = fly_it(&scenario("pink_clutter"));
+    eprintln!("{}", serde_json::to_string(&f).unwrap());
+    assert!(
+        f.visible + 50 <= f.processed,
+        "the ball must really leave: {f:?}"
+    );
+    assert_eq!(f.detections_while_absent, 0, "{f:?}");
+    assert_eq!(f.false_detections, 0, "{f:?}");
+    assert_eq!(f.claimed_on_target_off_ball, 0, "{f:?}");
+    assert!(
+        f.reacquire_frames
+            .iter()
+            .all(|n| n.is_some_and(|n| n <= 15)),
+        "{f:?}"
+    );
+}
+
 #[test]
 #[cfg_attr(
     target_arch = "arm",
