@@ -12,70 +12,13 @@
 
 mod common;
 
+use common::locate::{largest_difference, located, write_track};
 use std::path::Path;
 use std::process::Command;
 
 /// How far a located coordinate of the two routes may differ: the two WGS-84 conversions round
 /// differently in the last bits, m.
 const TOLERANCE_M: f64 = 1e-6;
-
-/// A run's frames.csv: detections across the log's span (between its samples, on the laser or
-/// not), one without Pixhawk time and one after the log.
-fn write_track(path: &Path, first_ms: u64) {
-    let mut w = csv::Writer::from_path(path).unwrap();
-    w.write_record([
-        "frame",
-        "x",
-        "y",
-        "pan_deg",
-        "tilt_deg",
-        "on_target",
-        "distance_mm",
-        "distance_age_ms",
-        "pixhawk_us",
-    ])
-    .unwrap();
-    for i in 0..12u64 {
-        let px_us = first_ms * 1000 + 5_000 + i * 611_111;
-        let f = i as f64;
-        w.serialize((
-            i,
-            300.0 + 3.5 * f,
-            220.0 - 2.25 * f,
-            1.5 * f - 6.0,
-            f - 20.0,
-            i % 2,
-            25_000 + 100 * i,
-            40,
-            px_us,
-        ))
-        .unwrap();
-    }
-    w.write_record(["99", "320", "240", "0", "-10", "0", "", "", ""])
-        .unwrap();
-    let after = (first_ms + 60_000) * 1000;
-    w.write_record([
-        "100",
-        "320",
-        "240",
-        "0",
-        "-10",
-        "0",
-        "",
-        "",
-        &after.to_string(),
-    ])
-    .unwrap();
-    w.flush().unwrap();
-}
-
-fn located(args: &[&str]) -> (Vec<csv::StringRecord>, String) {
-    let (code, out, err) = common::balltrack(args);
-    assert_eq!(code, 0, "{out}\n{err}");
-    let out_path = args[args.iter().position(|a| *a == "--out").unwrap() + 1];
-    let mut rd = csv::Reader::from_path(out_path).unwrap();
-    (rd.records().map(Result::unwrap).collect(), err)
-}
 
 #[test]
 fn locate_from_a_tlog_equals_the_csv_route_on_the_same_flight() {
@@ -120,15 +63,7 @@ fn locate_from_a_tlog_equals_the_csv_route_on_the_same_flight() {
     assert!(said_tlog.contains("located 12 of 14"), "{said_tlog}");
     assert_eq!(from_tlog.len(), 12);
     assert_eq!(from_tlog.len(), from_csv.len());
-    let mut worst = 0.0f64;
-    for (a, b) in from_tlog.iter().zip(&from_csv) {
-        let head = |r: &csv::StringRecord| r.iter().take(3).map(str::to_string).collect::<Vec<_>>();
-        assert_eq!(head(a), head(b), "frame, time and range source");
-        for (x, y) in a.iter().zip(b.iter()).skip(3) {
-            let (x, y): (f64, f64) = (x.parse().unwrap(), y.parse().unwrap());
-            worst = worst.max((x - y).abs());
-        }
-    }
+    let worst = largest_difference(&from_tlog, &from_csv);
     eprintln!("locate from the .tlog vs the CSV: largest difference {worst:e} m (or m²)");
     assert!(worst <= TOLERANCE_M, "{worst}");
     // Far from home and moving: the inertial columns carry the position, not the origin.

@@ -19,7 +19,8 @@ pub struct LocateArgs {
     /// Pixhawk attitude log, CSV with a header: `time_us` (Pixhawk log time, µs), `roll_deg`,
     /// `pitch_deg`, `yaw_deg`, and optionally `north_m`, `east_m`, `down_m` (the vehicle's position);
     /// other columns are ignored. Rows in time order. Or a ground station's `.tlog` of the flight
-    /// (its ATTITUDE and LOCAL_POSITION_NED or GLOBAL_POSITION_INT).
+    /// (its ATTITUDE and LOCAL_POSITION_NED or GLOBAL_POSITION_INT), or the autopilot's dataflash
+    /// `.BIN` (its ATT and POS or GPS).
     #[arg(long)]
     pub attitude: PathBuf,
     /// The run's configuration, for `[mounting]` (default: an untilted camera at the body origin).
@@ -238,14 +239,11 @@ fn located_row(
 
 pub fn locate_cmd(a: &LocateArgs) -> Result<ExitCode> {
     let (intr, mounting, settings) = settings_of(a)?;
-    let att = if a
-        .attitude
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("tlog"))
-    {
-        super::locate_tlog::attitude_from_tlog(&a.attitude)?
-    } else {
-        read_attitude(&a.attitude)?
+    let ext = a.attitude.extension().and_then(|e| e.to_str());
+    let att = match ext.map(str::to_ascii_lowercase).as_deref() {
+        Some("tlog") => super::locate_tlog::attitude_from_tlog(&a.attitude)?,
+        Some("bin") => super::locate_bin::attitude_from_bin(&a.attitude)?,
+        _ => read_attitude(&a.attitude)?,
     };
     let (rows, partial) = balltrack::telemetry::read_csv_columns(
         &a.track,

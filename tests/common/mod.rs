@@ -114,6 +114,7 @@ pub fn led_recording(dir: &Path) -> (PathBuf, f64) {
 }
 
 pub mod led;
+pub mod locate;
 
 /// Whether a test that drives an independent peer written on pymavlink can run: false, after a
 /// loud note, when pymavlink is missing and `.ci/run` said it could not install it

@@ -11,6 +11,8 @@
 //! * [`position`]: LOCAL_POSITION_NED samples, the same way (on [`timeline`], the time order and
 //!   the search shared by both); [`global`]: GLOBAL_POSITION_INT put in a local frame the same way
 //!   when the autopilot sends no LOCAL_POSITION_NED.
+//! * [`tlog`] and [`dataflash`]: the logs of a flight, a ground station's `.tlog` and the
+//!   autopilot's own `.BIN`, read whole.
 //!
 //! # Faults
 //! Each is counted in [`LinkStatus::faults`] and reported once as a [`LinkEvent`] when it starts:
@@ -33,6 +35,7 @@
 //!   take the first autopilot heard).
 
 pub mod attitude;
+pub mod dataflash;
 pub mod device;
 pub mod frame;
 pub mod global;
