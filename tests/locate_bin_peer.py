@@ -27,8 +27,8 @@ import os
 import struct
 import sys
 
-from pymavlink import mavutil  # noqa: E402
-from peer_common import ned  # noqa: E402
+from pymavlink import mavutil
+from peer_common import ned
 
 HEAD = b"\xa3\x95"
 ORIGIN = (47.3977, 8.5456, 488.0)

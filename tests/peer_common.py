@@ -1,7 +1,7 @@
 """What the test peers written on pymavlink share: the kernel's monotonic clock, WGS-84 geodesy
 for positions, and the two lines an autopilot is reached by (a pseudo-terminal, UDP on localhost).
-Imported by tests/mavlink_peer.py, tests/mavlink1_peer.py and tests/locate_tlog_peer.py, which are
-run as scripts from tests/ (so this module is on their path)."""
+Imported by tests/mavlink_peer.py, tests/mavlink1_peer.py, tests/locate_tlog_peer.py and
+tests/locate_bin_peer.py, which are run as scripts from tests/ (so this module is on their path)."""
 
 import math
 import os
