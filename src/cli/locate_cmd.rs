@@ -135,7 +135,8 @@ fn read_attitude(path: &PathBuf) -> Result<Vec<Attitude>> {
     Ok(out)
 }
 
-/// Linear interpolation of the attitude at `t` (yaw the short way round); `None` outside the log.
+/// The attitude at `t` (the angles by the interpolation `run` uses, the position linear); `None`
+/// outside the log.
 fn attitude_at(log: &[Attitude], t: f64) -> Option<Attitude> {
     let i = log.partition_point(|a| a.t_us <= t);
     if i == 0 || i == log.len() && t > log[log.len() - 1].t_us {
@@ -147,14 +148,16 @@ fn attitude_at(log: &[Attitude], t: f64) -> Option<Attitude> {
     }
     let w = (t - a.t_us) / (b.t_us - a.t_us);
     let lerp = |x: f64, y: f64| x + (y - x) * w;
-    let dyaw = (b.rpy[2] - a.rpy[2] + 540.0).rem_euclid(360.0) - 180.0;
+    // The angles as `run` interpolates them between ATTITUDE messages.
+    let rad = |v: &Attitude| gimbal::mavlink::attitude::Attitude {
+        roll_rad: v.rpy[0].to_radians(),
+        pitch_rad: v.rpy[1].to_radians(),
+        yaw_rad: v.rpy[2].to_radians(),
+    };
+    let at = gimbal::mavlink::attitude::Attitude::between(&rad(&a), &rad(&b), w);
     Some(Attitude {
         t_us: t,
-        rpy: [
-            lerp(a.rpy[0], b.rpy[0]),
-            lerp(a.rpy[1], b.rpy[1]),
-            a.rpy[2] + dyaw * w,
-        ],
+        rpy: [at.roll_rad, at.pitch_rad, at.yaw_rad].map(f64::to_degrees),
         ned: [
             lerp(a.ned[0], b.ned[0]),
             lerp(a.ned[1], b.ned[1]),
@@ -342,4 +345,53 @@ pub fn locate_cmd(a: &LocateArgs) -> Result<ExitCode> {
         if partial { " (the track file's last record was cut and dropped)" } else { "" }
     );
     Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use gimbal::mavlink::attitude::{AttitudeHistory, AttitudeSample};
+
+    /// `locate` places the attitude between a log's rows where `run` places it between the same
+    /// ATTITUDE messages, across the yaw's wrap too.
+    #[test]
+    fn locate_interpolates_the_attitude_as_run_does() {
+        let rows = [(1_000u32, [2.0, -1.0, 179.0]), (1_100, [4.0, 3.0, -177.0])];
+        let mut run = AttitudeHistory::new(8, 1000);
+        let mut log = Vec::new();
+        for (ms, rpy) in rows {
+            let [roll_rad, pitch_rad, yaw_rad] = rpy.map(f64::to_radians);
+            run.push(AttitudeSample {
+                t_local_us: 0,
+                time_boot_ms: ms,
+                pixhawk_us: i64::from(ms) * 1000,
+                boot: 0,
+                roll_rad,
+                pitch_rad,
+                yaw_rad,
+                roll_rate_rad_s: 0.0,
+                pitch_rate_rad_s: 0.0,
+                yaw_rate_rad_s: 0.0,
+            });
+            log.push(Attitude {
+                t_us: f64::from(ms) * 1000.0,
+                rpy,
+                ned: [0.0; 3],
+            });
+        }
+        for t_us in [1_000_000i64, 1_025_000, 1_050_000, 1_099_000] {
+            let a = run.at(t_us).unwrap();
+            let l = attitude_at(&log, t_us as f64).unwrap();
+            let want = [a.roll_rad, a.pitch_rad, a.yaw_rad].map(f64::to_degrees);
+            for k in 0..3 {
+                assert!(
+                    (l.rpy[k] - want[k]).abs() < 1e-9,
+                    "{t_us}: {l:?} vs {want:?}"
+                );
+            }
+        }
+        // Halfway across the wrap: 181 degrees, not -1.
+        let mid = attitude_at(&log, 1_050_000.0).unwrap().rpy[2];
+        assert!((mid.rem_euclid(360.0) - 181.0).abs() < 1e-9, "{mid}");
+    }
 }

@@ -74,6 +74,20 @@ pub struct Attitude {
     pub yaw_rad: f64,
 }
 
+impl Attitude {
+    /// The attitude a fraction `f` (0..1) of the way from `a` to `b`: linear in each Euler angle,
+    /// the yaw the short way round ±π. The one interpolation of the product: `run` uses it between
+    /// the link's ATTITUDE messages and `locate` between a log's rows, so the two place the ball
+    /// alike.
+    pub fn between(a: &Attitude, b: &Attitude, f: f64) -> Attitude {
+        Attitude {
+            roll_rad: a.roll_rad + f * (b.roll_rad - a.roll_rad),
+            pitch_rad: a.pitch_rad + f * (b.pitch_rad - a.pitch_rad),
+            yaw_rad: wrap(a.yaw_rad + f * wrap(b.yaw_rad - a.yaw_rad)),
+        }
+    }
+}
+
 /// Why there is no attitude at a time.
 pub type NoAttitude = NoSample;
 
@@ -128,14 +142,7 @@ impl AttitudeHistory {
 fn interpolated(around: Around<AttitudeSample>) -> (Attitude, bool) {
     match around {
         Around::At(a) => (angles(&a), false),
-        Around::Between { a, b, f } => {
-            let at = Attitude {
-                roll_rad: a.roll_rad + f * (b.roll_rad - a.roll_rad),
-                pitch_rad: a.pitch_rad + f * (b.pitch_rad - a.pitch_rad),
-                yaw_rad: wrap(a.yaw_rad + f * wrap(b.yaw_rad - a.yaw_rad)),
-            };
-            (at, false)
-        }
+        Around::Between { a, b, f } => (Attitude::between(&angles(&a), &angles(&b), f), false),
         Around::After { last, dt_us } => (carried(&last, dt_us as f64 / 1e6), true),
     }
 }
