@@ -95,6 +95,10 @@ fn more_viewers_than_allowed_get_503_and_a_client_gone_mid_answer_is_harmless() 
     let addr = server.addr();
     assert_eq!(get(addr, "/status?viewer=a1").0, 200);
     assert_eq!(get(addr, "/snapshot.jpg?viewer=b2").0, 200);
+    // Under emulation (qemu, a loaded machine) encoding a snapshot can take longer than a place is
+    // kept idle: both pages ask again, quickly, before the third comes.
+    assert_eq!(get(addr, "/status?viewer=b2").0, 200);
+    assert_eq!(get(addr, "/status?viewer=a1").0, 200);
     let (code, _, why) = get(addr, "/status?viewer=c3");
     assert_eq!(code, 503, "a third page with max_viewers = 2");
     assert!(String::from_utf8_lossy(&why).contains("too many viewers"));
