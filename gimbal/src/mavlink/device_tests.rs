@@ -480,6 +480,16 @@ fn a_set_version_holds_whatever_the_autopilot_speaks() {
     }
 }
 
+/// `try_send` never waits (the frame loop must not), so it refuses while the link's thread holds
+/// the lock; a test that needs every message queued offers it again.
+fn send_when_free(dev: &Mavlink, message: MavMessage) {
+    let deadline = Instant::now() + Duration::from_secs(5);
+    while !dev.try_send(message.clone()) {
+        assert!(Instant::now() < deadline, "the link stayed locked for 5 s");
+        std::thread::sleep(Duration::from_micros(200));
+    }
+}
+
 #[test]
 fn in_mavlink_1_what_needs_2_is_counted_and_said_once_per_message() {
     use ::mavlink::dialects::common::{LANDING_TARGET_DATA, ODOMETRY_DATA};
@@ -493,8 +503,8 @@ fn in_mavlink_1_what_needs_2_is_counted_and_said_once_per_message() {
         ..Default::default()
     });
     for _ in 0..3 {
-        assert!(dev.try_send(MavMessage::ODOMETRY(ODOMETRY_DATA::default())));
-        assert!(dev.try_send(target.clone()));
+        send_when_free(&dev, MavMessage::ODOMETRY(ODOMETRY_DATA::default()));
+        send_when_free(&dev, target.clone());
     }
     let s = wait_for(&dev, "six sends", |s| s.faults.needs_v2 == 6);
     assert_eq!(s.sending_version, 1);
