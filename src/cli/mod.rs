@@ -155,6 +155,10 @@ pub struct InputArgs {
     /// whole-frame search adds a pass at full resolution, about four times the cost of the next).
     #[arg(long, value_name = "PX", value_parser = positive_px)]
     pub min_radius: Option<f32>,
+    /// Search the full-resolution pass (radii under 5 px) over every pixel, not only around the
+    /// pixels a half-resolution classification finds of about the ball's colour (for comparison).
+    #[arg(long)]
+    pub exhaustive_fine_pass: bool,
 }
 
 /// A radius floor in pixels: a finite number > 0, at most [`MAX_MIN_RADIUS_PX`].

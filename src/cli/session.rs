@@ -23,6 +23,7 @@ impl Session {
         let cfg = DetectorConfig {
             light_correction: !args.no_light_correction,
             min_radius_px: args.min_radius.unwrap_or(defaults.min_radius_px),
+            seed_fine_pass: !args.exhaustive_fine_pass,
             // Stills are independent frames: each is searched whole, never a band at a time.
             acquire_budget_mi: if args.stills {
                 0.0

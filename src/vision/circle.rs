@@ -17,6 +17,9 @@ pub struct Search {
     pub r_max: f32,
     /// Centre candidates to examine.
     pub max_candidates: usize,
+    /// The pass runs only around the pixels a half-resolution classification finds of about the
+    /// ball's colour (a whole-frame search's full-resolution pass; `detector.seed_fine_pass`).
+    pub seeded: bool,
 }
 
 /// A detected ball, in full-frame pixels.

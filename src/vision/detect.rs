@@ -20,6 +20,7 @@ use std::sync::Arc;
 
 pub mod bands;
 mod scaled;
+pub mod seed;
 pub use scaled::{FullRes, RegionDecodeError};
 
 /// The stages of one detection pass, reported to a [`Probe`] as they start.
@@ -138,6 +139,10 @@ pub struct DetectorConfig {
     /// default is 30 (a 33 ms frame of the BeagleBone Black) in the board build, 0 in the
     /// pure-Rust build.
     pub acquire_budget_mi: f32,
+    /// A whole-frame search's full-resolution pass (radii under `2 x acquire_min_radius_work`)
+    /// runs only around the pixels a half-resolution classification finds of about the ball's
+    /// colour ([`seed`]); false runs it over every pixel.
+    pub seed_fine_pass: bool,
 }
 
 /// The default smallest radius searched. 3.5 px in the pure-Rust build: a ball seen from altitude
@@ -187,6 +192,7 @@ impl Default for DetectorConfig {
             } else {
                 0.0
             },
+            seed_fine_pass: true,
         }
     }
 }
@@ -287,6 +293,8 @@ pub struct Detector {
     radius_band: Option<(f32, f32)>,
     /// Per-frame lists, kept so that nothing is allocated per frame once they have grown.
     scratch: Scratch,
+    /// The seeded fine pass's buffers ([`seed`]).
+    seed: seed::SeedScratch,
 }
 
 /// The detector's per-frame lists.
@@ -308,6 +316,8 @@ struct Scratch {
     hspans: Spans,
     /// The circles fitted in a pass, before their checks.
     fits: Vec<CircleFit>,
+    /// The votes of the peak each of `fits` was fitted at.
+    fit_votes: Vec<u32>,
     /// What a search on a reduced-scale frame keeps of each pass ([`scaled`]).
     kept: Vec<scaled::KeptPass>,
     /// The regions it decodes at full resolution (merged).
@@ -338,6 +348,8 @@ struct Candidate {
     circle: Circle,
     /// The search that found it.
     search: Search,
+    /// Its accumulator peak's votes.
+    votes: u32,
 }
 
 /// The frame's answer among its verified candidates: the one with the highest `p_ball`, except that
@@ -392,6 +404,7 @@ impl Detector {
             verifier: Arc::new(Verifier::bundled()),
             radius_band: None,
             scratch: Scratch::default(),
+            seed: seed::SeedScratch::default(),
         }
     }
 
@@ -439,6 +452,26 @@ impl Detector {
         let t = Arc::new(classifier.table(space).without(confirm, below));
         self.mask_tables[self.correction.index()][slot] = Some(t.clone());
         Some(t)
+    }
+
+    /// The table a seeded pass's half-resolution samples are classified with: the mask table's
+    /// colours loosened to [`seed::SEED_LEVEL`], built once per colour space and light correction.
+    fn seed_table(&mut self, space: ColourSpace) -> Arc<ColourTable> {
+        let slot = Classifier::slot(space);
+        if let Some(t) = &self.seed.tables[self.correction.index()][slot] {
+            return t.clone();
+        }
+        let classifier = self.active();
+        let below = (self.cfg.mask_confirm_below * SCORE_SCALE as f32)
+            .round()
+            .clamp(-128.0, 127.0) as i8;
+        let veto = classifier.confirm_table(space).map(|c| (c, below));
+        let t = Arc::new(classifier.table(space).above(seed::SEED_LEVEL, veto));
+        // A confirming table still being compiled vetoes nothing yet: keep this one only for now.
+        if veto.is_some() {
+            self.seed.tables[self.correction.index()][slot] = Some(t.clone());
+        }
+        t
     }
 
     /// The classifier the frames are classified with now: for the light correction in use.
@@ -512,6 +545,7 @@ impl Detector {
                     r_min: lo,
                     r_max: hi,
                     max_candidates: self.cfg.max_candidates,
+                    seeded: step == 1 && self.cfg.seed_fine_pass,
                 });
             }
             if hi >= r_max || width / step < 16 || height / step < 16 {
@@ -542,6 +576,7 @@ impl Detector {
             r_min,
             r_max: (1.5 * r + 2.0).min(hi).max(r_min + 1.0),
             max_candidates: self.cfg.track_candidates,
+            seeded: false,
         })
     }
 
@@ -603,7 +638,11 @@ impl Detector {
         let mut coarse = std::mem::take(&mut self.scratch.coarse);
         coarse.clear();
         for s in searches {
-            self.pass_into(img, s, 0, probe, &mut coarse);
+            if s.seeded {
+                self.seeded_pass_into(img, s, probe, &mut coarse);
+            } else {
+                self.pass_into(img, s, 0, probe, &mut coarse);
+            }
         }
         self.score_into(img, &mut coarse, probe, out);
         self.scratch.coarse = coarse;
@@ -736,6 +775,7 @@ impl Detector {
             r_min: (0.7 * rf.r).max(step as f32),
             r_max: 1.3 * rf.r + step as f32,
             max_candidates: 2,
+            seeded: false,
         };
         let level = (level * SCORE_SCALE as f32).clamp(0.0, 126.0) as i8;
         let mut found = std::mem::take(&mut self.scratch.local);
@@ -812,6 +852,7 @@ impl Detector {
                 out.push(Candidate {
                     circle,
                     search: *search,
+                    votes: self.scratch.fit_votes[i],
                 });
             }
         }
@@ -823,6 +864,7 @@ impl Detector {
     /// working image is too small.
     fn fits_of(&mut self, img: &Image, search: &Search, level: i8, probe: &mut dyn Probe) -> bool {
         self.scratch.fits.clear();
+        self.scratch.fit_votes.clear();
         let step = search.step.max(1);
         let rect = search.rect;
         let (ww, wh) = (rect.w.div_ceil(step), rect.h.div_ceil(step));
@@ -887,6 +929,7 @@ impl Detector {
             let (r_lo, hough) = (r_min_w.max(1.0), &mut self.scratch.hough);
             if let Some(fit) = fit_circle_with(&self.edges, (p.x, p.y), r_lo, r_max_w, hough) {
                 self.scratch.fits.push(fit);
+                self.scratch.fit_votes.push(p.votes);
             }
         }
         true
@@ -1305,6 +1348,7 @@ mod confirm_tests {
             r_min: 5.0,
             r_max: 60.0,
             max_candidates: 4,
+            seeded: false,
         };
         let mask_at = |cfg: DetectorConfig, x: usize, y: usize| {
             let mut det = Detector::new(cfg, Classifier::bundled());

@@ -135,6 +135,19 @@ impl Rect {
         }
     }
 
+    /// The smallest rectangle holding both.
+    pub fn union(&self, other: &Rect) -> Rect {
+        let (x0, y0) = (self.x.min(other.x), self.y.min(other.y));
+        let x1 = (self.x + self.w).max(other.x + other.w);
+        let y1 = (self.y + self.h).max(other.y + other.h);
+        Rect {
+            x: x0,
+            y: y0,
+            w: x1 - x0,
+            h: y1 - y0,
+        }
+    }
+
     /// The square of half-size `half` around `(cx, cy)`, clipped to a `width` x `height` frame.
     /// Returns `None` when nothing of it lies inside the frame (or the centre is not finite).
     pub fn around(cx: f32, cy: f32, half: f32, width: usize, height: usize) -> Option<Self> {

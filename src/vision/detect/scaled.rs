@@ -57,17 +57,6 @@ fn decode_cost(r: &Rect, frame_width: usize) -> f64 {
     regions_cost_mi(std::slice::from_ref(r), frame_width)
 }
 
-fn union(a: &Rect, b: &Rect) -> Rect {
-    let (x0, y0) = (a.x.min(b.x), a.y.min(b.y));
-    let (x1, y1) = ((a.x + a.w).max(b.x + b.w), (a.y + a.h).max(b.y + b.h));
-    Rect {
-        x: x0,
-        y: y0,
-        w: x1 - x0,
-        h: y1 - y0,
-    }
-}
-
 /// Merges regions while decoding two as one costs less than decoding them apart (overlapping
 /// regions always merge), so the entropy decoding is repeated as little as it pays.
 pub(super) fn merge_regions(regions: &mut Vec<Rect>, frame_width: usize) {
@@ -77,14 +66,14 @@ pub(super) fn merge_regions(regions: &mut Vec<Rect>, frame_width: usize) {
             for j in i + 1..regions.len() {
                 let (a, b) = (&regions[i], &regions[j]);
                 let saving = decode_cost(a, frame_width) + decode_cost(b, frame_width)
-                    - decode_cost(&union(a, b), frame_width);
+                    - decode_cost(&a.union(b), frame_width);
                 if saving > 0.0 && best.is_none_or(|(s, _, _)| saving > s) {
                     best = Some((saving, i, j));
                 }
             }
         }
         let Some((_, i, j)) = best else { break };
-        regions[i] = union(&regions[i], &regions[j]);
+        regions[i] = regions[i].union(&regions[j]);
         regions.swap_remove(j);
     }
     regions.sort_by_key(|r| (r.y, r.x));
@@ -344,7 +333,11 @@ impl Detector {
             std::mem::swap(&mut self.edges, &mut k.edges);
             for (fit, _) in k.fits.iter().zip(&k.chosen).filter(|(_, c)| **c) {
                 if let Some(circle) = self.check_fit(img, table, &search, fit) {
-                    coarse.push(Candidate { circle, search });
+                    coarse.push(Candidate {
+                        circle,
+                        search,
+                        votes: 0,
+                    });
                 }
             }
             std::mem::swap(&mut self.raw, &mut k.raw);
@@ -388,6 +381,7 @@ mod tests {
             r_min: 1.0,
             r_max: 4.0,
             max_candidates: 1,
+            seeded: false,
         };
         assert_eq!(scale_for(&[s(0, 2), s(0, 4), s(0, 8)]), 2);
         assert_eq!(scale_for(&[s(0, 8), s(0, 16)]), 8);

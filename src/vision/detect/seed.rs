@@ -1,0 +1,287 @@
+//! The seeded fine pass: a whole-frame search's full-resolution pass (the far ball's radii) runs
+//! only around the pixels a half-resolution classification finds of about the ball's colour.
+//!
+//! Why it loses nothing: the centre of every pixel lies within √2 px of a pixel on the even rows
+//! and columns, so a ball of radius 2.5 px or more always has a half-resolution sample at least a
+//! pixel inside its edge, where its colour is its own. The sample's test is looser than the mask's
+//! (the colour model's decision value above [`SEED_LEVEL`] instead of above zero), so blur and
+//! blending at that distance from the edge do not hide it either.
+
+use super::{Detector, Probe, Stage};
+use crate::vision::circle::Search;
+use crate::vision::classify::classify_into;
+use crate::vision::hough::Peak;
+use crate::vision::image::{Image, Rect};
+use crate::vision::lut::ColourTable;
+use crate::vision::lut::SCORE_SCALE;
+use crate::vision::morphology::BitPlane;
+use crate::vision::white::Correction;
+use std::sync::Arc;
+
+/// The decision value, in [`SCORE_SCALE`] units, a half-resolution sample must exceed to seed the
+/// fine pass around it: half a margin on the background side of the model's boundary.
+pub const SEED_LEVEL: i8 = -(SCORE_SCALE as i8 / 2);
+
+/// The side of the blocks the seeds are gathered in, full-frame pixels (a multiple of 64 / 8 words
+/// of the half-resolution mask: one byte of a mask word is one block's row).
+const BLOCK: usize = 16;
+
+/// The seed's buffers, kept so that nothing is allocated per frame once they have grown.
+#[derive(Debug, Default)]
+pub(super) struct SeedScratch {
+    /// The half-resolution samples above [`SEED_LEVEL`].
+    mask: BitPlane,
+    /// Per block of the search's rectangle: 1 where a sample seeds it.
+    blocks: Vec<u8>,
+    /// The block grid's width.
+    bw: usize,
+    /// The rectangles of the seeds' squares, in blocks ([`SeedScratch::squares`]).
+    squares: Vec<[usize; 4]>,
+    /// The rectangles the fine pass runs in.
+    pub(super) rects: Vec<Rect>,
+    /// The candidates of the rectangles' passes, before the strongest are kept.
+    found: Vec<super::Candidate>,
+    /// The rectangles' accumulator peaks, full-frame pixels, with their votes.
+    peaks: Vec<(f32, f32, u32)>,
+    /// The seed tables, per light correction and colour space ([`Detector::seed_table`]).
+    pub(super) tables: [[Option<Arc<ColourTable>>; 3]; Correction::COUNT],
+}
+
+/// How far beyond a seed the fine pass must reach to see whole any ball of up to `r_max` around it,
+/// with its ring and the blur's margin (as a band of a sweep reaches, [`super::bands`]).
+pub fn reach(r_max: f32) -> usize {
+    (2.2 * r_max + 2.0).ceil() as usize
+}
+
+impl SeedScratch {
+    /// Marks the blocks of `rect` holding a seed in `self.mask` (half-resolution samples of it).
+    fn mark_blocks(&mut self, rect: Rect) {
+        let (bw, bh) = (rect.w.div_ceil(BLOCK), rect.h.div_ceil(BLOCK));
+        self.bw = bw;
+        self.blocks.clear();
+        self.blocks.resize(bw * bh, 0);
+        let per_block = BLOCK / 2;
+        let wpr = self.mask.wpr;
+        for j in 0..self.mask.h {
+            let row = &self.mask.data[j * wpr..(j + 1) * wpr];
+            let brow = (j / per_block) * bw;
+            for (wi, &word) in row.iter().enumerate() {
+                if word == 0 {
+                    continue;
+                }
+                for byte in 0..8 {
+                    if (word >> (8 * byte)) & 0xff != 0 {
+                        let bx = wi * 8 + byte;
+                        if bx < bw {
+                            self.blocks[brow + bx] = 1;
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Rectangles (in blocks: x0, y0, x1, y1 exclusive) holding, each whole, the square of every
+    /// seeded block and the `d` blocks around it: a block's square joins the rectangle it adds
+    /// least to when that costs less than a pass of its own ([`PASS_OVERHEAD_PX`]).
+    fn squares(&self, d: usize, out: &mut Vec<[usize; 4]>) {
+        out.clear();
+        let bw = self.bw;
+        let bh = self.blocks.len() / bw.max(1);
+        let cost =
+            |b: &[usize; 4]| (b[2] - b[0]) * (b[3] - b[1]) * BLOCK * BLOCK + PASS_OVERHEAD_PX;
+        let join = |a: &[usize; 4], b: &[usize; 4]| {
+            [
+                a[0].min(b[0]),
+                a[1].min(b[1]),
+                a[2].max(b[2]),
+                a[3].max(b[3]),
+            ]
+        };
+        for (i, _) in self.blocks.iter().enumerate().filter(|(_, &b)| b != 0) {
+            let (bx, by) = (i % bw, i / bw);
+            let sq = [
+                bx.saturating_sub(d),
+                by.saturating_sub(d),
+                (bx + d + 1).min(bw),
+                (by + d + 1).min(bh),
+            ];
+            let inside =
+                |r: &[usize; 4]| r[0] <= sq[0] && r[1] <= sq[1] && r[2] >= sq[2] && r[3] >= sq[3];
+            if out.iter().any(inside) {
+                continue;
+            }
+            let best = out
+                .iter()
+                .enumerate()
+                .map(|(k, r)| (cost(&join(r, &sq)) - cost(r), k))
+                .min();
+            match best {
+                Some((added, k)) if added <= cost(&sq) => out[k] = join(&out[k], &sq),
+                _ => out.push(sq),
+            }
+        }
+    }
+}
+
+/// The fixed cost of a pass, in pixels of its area: a rectangle is merged into another when their
+/// union costs less than the two apart.
+const PASS_OVERHEAD_PX: usize = 2048;
+
+/// Merges rectangles while a union is cheaper than its two parts apart.
+fn merge(rects: &mut Vec<Rect>) {
+    let cost = |r: &Rect| r.w * r.h + PASS_OVERHEAD_PX;
+    'again: loop {
+        for i in 0..rects.len() {
+            for j in i + 1..rects.len() {
+                let u = rects[i].union(&rects[j]);
+                if cost(&u) <= cost(&rects[i]) + cost(&rects[j]) {
+                    rects[i] = u;
+                    rects.swap_remove(j);
+                    continue 'again;
+                }
+            }
+        }
+        break;
+    }
+    rects.sort_by_key(|r| (r.y, r.x));
+}
+
+impl Detector {
+    /// The rectangles of `search` (a whole-frame or band pass at full resolution) that its fine
+    /// pass runs in, into `self.seed.rects`: the blocks seeded by a half-resolution classification,
+    /// widened by [`reach`] and merged.
+    pub(super) fn seed_rects(&mut self, img: &Image, search: &Search) {
+        // On the even columns, where a YUYV macropixel starts.
+        let x = search.rect.x & !1;
+        let rect = Rect {
+            x,
+            w: search.rect.w + (search.rect.x - x),
+            ..search.rect
+        };
+        let table = self.seed_table(img.format.colour_space());
+        let seed = &mut self.seed;
+        classify_into(img, rect, 2, &table, &mut seed.mask);
+        seed.mark_blocks(rect);
+        let mut squares = std::mem::take(&mut seed.squares);
+        seed.squares(reach(search.r_max).div_ceil(BLOCK), &mut squares);
+        let mut rects = std::mem::take(&mut seed.rects);
+        rects.clear();
+        rects.extend(squares.iter().map(|&[x0, y0, x1, y1]| {
+            let (x, y) = (rect.x + x0 * BLOCK, rect.y + y0 * BLOCK);
+            Rect {
+                x,
+                y,
+                w: (x1 * BLOCK).min(rect.w) + rect.x - x,
+                h: (y1 * BLOCK).min(rect.h) + rect.y - y,
+            }
+        }));
+        seed.squares = squares;
+        merge(&mut rects);
+        seed.rects = rects;
+    }
+
+    /// [`Detector::pass_into`] for a seeded pass: the pass in each of its seeded rectangles, of
+    /// whose accumulator peaks the `max_candidates` strongest are kept, as one pass over the whole
+    /// would keep them (a peak seen by two overlapping rectangles counted once).
+    pub(super) fn seeded_pass_into(
+        &mut self,
+        img: &Image,
+        search: &Search,
+        probe: &mut dyn Probe,
+        out: &mut Vec<super::Candidate>,
+    ) {
+        probe.stage(Stage::Classify);
+        self.seed_rects(img, search);
+        let mut found = std::mem::take(&mut self.seed.found);
+        let mut peaks = std::mem::take(&mut self.seed.peaks);
+        found.clear();
+        peaks.clear();
+        for i in 0..self.seed.rects.len() {
+            let rect = self.seed.rects[i];
+            let local = Search {
+                rect,
+                seeded: false,
+                ..*search
+            };
+            self.pass_into(img, &local, 0, probe, &mut found);
+            let at = |p: &Peak| (rect.x as f32 + p.x, rect.y as f32 + p.y, p.votes);
+            peaks.extend(self.scratch.peaks.iter().map(at));
+        }
+        let same_peak =
+            |a: &(f32, f32, u32), b: &(f32, f32, u32)| (a.0 - b.0).hypot(a.1 - b.1) < 1.0;
+        // As one pass orders its peaks (votes, then row, then column), allocating nothing.
+        peaks.sort_unstable_by(|a, b| {
+            b.2.cmp(&a.2)
+                .then(a.1.total_cmp(&b.1))
+                .then(a.0.total_cmp(&b.0))
+        });
+        keep_first(&mut peaks, same_peak);
+        let weakest = peaks
+            .get(search.max_candidates.saturating_sub(1))
+            .map_or(0, |p| p.2);
+        found.retain(|c| c.votes >= weakest);
+        // Strongest first, as one pass lists them: the ranking keeps the first of equals.
+        found.sort_unstable_by(|a, b| {
+            let (p, q) = (a.circle, b.circle);
+            b.votes
+                .cmp(&a.votes)
+                .then(p.y.total_cmp(&q.y))
+                .then(p.x.total_cmp(&q.x))
+        });
+        keep_first(&mut found, |a, b| {
+            let (a, b) = (a.circle, b.circle);
+            (a.x - b.x).hypot(a.y - b.y) < 1.0 && (a.r - b.r).abs() < 1.0
+        });
+        out.append(&mut found);
+        (self.seed.found, self.seed.peaks) = (found, peaks);
+    }
+}
+
+/// Removes, in place and keeping the order, every item the same as an earlier one.
+fn keep_first<T>(items: &mut Vec<T>, same: impl Fn(&T, &T) -> bool) {
+    let mut k = 0;
+    for i in 0..items.len() {
+        if (0..k).all(|j| !same(&items[j], &items[i])) {
+            items.swap(k, i);
+            k += 1;
+        }
+    }
+    items.truncate(k);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rect(x: usize, y: usize, w: usize, h: usize) -> Rect {
+        Rect { x, y, w, h }
+    }
+
+    #[test]
+    fn every_seed_has_its_square_whole_in_one_rectangle_and_near_seeds_share_one() {
+        let mut s = SeedScratch::default();
+        // A 320x192 rectangle: samples at half resolution are 160x96, blocks 20x12.
+        s.mask.reset(160, 96);
+        let mut set = |x: usize, y: usize| s.mask.data[y * s.mask.wpr + x / 64] |= 1 << (x % 64);
+        set(4, 4); // block (0, 0)
+        set(13, 4); // block (1, 0), beside it
+        set(150, 90); // block (18, 11), far away
+        s.mark_blocks(rect(0, 0, 320, 192));
+        assert_eq!(s.blocks.iter().filter(|&&b| b == 1).count(), 3);
+        let mut got = Vec::new();
+        s.squares(1, &mut got);
+        got.sort();
+        assert_eq!(got, vec![[0, 0, 3, 2], [17, 10, 20, 12]]);
+    }
+
+    #[test]
+    fn rectangles_merge_only_when_the_union_is_cheaper() {
+        let mut near = vec![rect(0, 0, 64, 64), rect(64, 0, 64, 64)];
+        merge(&mut near);
+        assert_eq!(near, vec![rect(0, 0, 128, 64)]);
+        let mut apart = vec![rect(0, 0, 64, 64), rect(400, 300, 64, 64)];
+        merge(&mut apart);
+        assert_eq!(apart.len(), 2);
+    }
+}
