@@ -20,6 +20,8 @@ input=$(realpath "$input")
 work=$(mktemp -d); trap 'rm -rf "$work"' EXIT
 for k in $(seq "$rounds"); do
   ./target/release/balltrack bench --input "$input" --max-frames "$frames" --repeat 5 --json > "$work/bt$k.json"
+  # Every frame searched whole, as after a loss (OpenCV's pipelines search every frame whole).
+  ./target/release/balltrack bench --input "$input" --max-frames "$frames" --repeat 5 --stills --json > "$work/whole$k.json"
   (cd "$base" && python3 opencv_baseline.py --input "$input" --pipeline hsv2015 --max-frames "$frames" --json) > "$work/hsv$k.json" 2>/dev/null
   (cd "$base" && python3 opencv_baseline.py --input "$input" --pipeline opencv_best --max-frames "$frames" --json) > "$work/best$k.json" 2>/dev/null
   (cd "$base" && python3 opencv_baseline.py --input "$input" --pipeline svm2015 --max-frames 5 --runs 1 --json) > "$work/svm$k.json" 2>/dev/null
@@ -33,9 +35,10 @@ bt = [last_json(f"{w}/bt{k}.json") for k in range(1, n + 1)]
 ref = {name: [last_json(f"{w}/{name}{k}.json")["vision_ms"] * 1000 for k in range(1, n + 1)] for name in ("hsv", "best", "svm")}
 track = [b["states"]["track"]["vision_median_us"] for b in bt]
 allv = [b["all"]["vision_median_us"] for b in bt]
+whole = st.median(last_json(f"{w}/whole{k}.json")["all"]["vision_median_us"] for k in range(1, n + 1))
 print(f"{bt[0]['frames']} frames of {bt[0]['size']}, {n} rounds; medians over rounds of per-frame medians (µs):")
-print(f"  balltrack vision, TRACK state: {st.median(track):9.1f}   all frames: {st.median(allv):9.1f}")
+print(f"  balltrack vision, TRACK state: {st.median(track):9.1f}   all frames: {st.median(allv):9.1f}   every frame searched whole: {whole:9.1f}")
 for name, label in (("hsv", "OpenCV HSV pipeline (hsv2015)"), ("best", "OpenCV best (opencv_best)"), ("svm", "2015 scikit-learn SVM (svm2015)")):
     m = st.median(ref[name])
-    print(f"  {label:32} {m:12.1f}   ratio to balltrack TRACK: {m / st.median(track):9.1f}x")
+    print(f"  {label:32} {m:12.1f}   ratio to balltrack TRACK: {m / st.median(track):9.1f}x, to its whole-frame search: {m / whole:6.1f}x")
 PY

@@ -156,7 +156,7 @@ pub struct InputArgs {
     #[arg(long, value_name = "PX", value_parser = positive_px)]
     pub min_radius: Option<f32>,
     /// Search the full-resolution pass (radii under 5 px) over every pixel, not only around the
-    /// pixels a half-resolution classification finds of about the ball's colour (for comparison).
+    /// pixels a half-resolution classification finds ball-coloured (for comparison).
     #[arg(long)]
     pub exhaustive_fine_pass: bool,
 }

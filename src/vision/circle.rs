@@ -17,8 +17,8 @@ pub struct Search {
     pub r_max: f32,
     /// Centre candidates to examine.
     pub max_candidates: usize,
-    /// The pass runs only around the pixels a half-resolution classification finds of about the
-    /// ball's colour (a whole-frame search's full-resolution pass; `detector.seed_fine_pass`).
+    /// The pass runs only around the pixels its mask, sampled at half resolution, finds
+    /// ball-coloured (a whole-frame search's full-resolution pass; `detector.seed_fine_pass`).
     pub seeded: bool,
 }
 

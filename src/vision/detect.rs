@@ -140,8 +140,8 @@ pub struct DetectorConfig {
     /// pure-Rust build.
     pub acquire_budget_mi: f32,
     /// A whole-frame search's full-resolution pass (radii under `2 x acquire_min_radius_work`)
-    /// runs only around the pixels a half-resolution classification finds of about the ball's
-    /// colour ([`seed`]); false runs it over every pixel.
+    /// runs only around the pixels its own mask, sampled at half resolution, finds ball-coloured
+    /// ([`seed`]); false runs it over every pixel.
     pub seed_fine_pass: bool,
 }
 
@@ -454,26 +454,6 @@ impl Detector {
         Some(t)
     }
 
-    /// The table a seeded pass's half-resolution samples are classified with: the mask table's
-    /// colours loosened to [`seed::SEED_LEVEL`], built once per colour space and light correction.
-    fn seed_table(&mut self, space: ColourSpace) -> Arc<ColourTable> {
-        let slot = Classifier::slot(space);
-        if let Some(t) = &self.seed.tables[self.correction.index()][slot] {
-            return t.clone();
-        }
-        let classifier = self.active();
-        let below = (self.cfg.mask_confirm_below * SCORE_SCALE as f32)
-            .round()
-            .clamp(-128.0, 127.0) as i8;
-        let veto = classifier.confirm_table(space).map(|c| (c, below));
-        let t = Arc::new(classifier.table(space).above(seed::SEED_LEVEL, veto));
-        // A confirming table still being compiled vetoes nothing yet: keep this one only for now.
-        if veto.is_some() {
-            self.seed.tables[self.correction.index()][slot] = Some(t.clone());
-        }
-        t
-    }
-
     /// The classifier the frames are classified with now: for the light correction in use.
     fn active(&self) -> Classifier {
         self.classifier.corrected(self.correction).clone()
@@ -637,12 +617,27 @@ impl Detector {
         }
         let mut coarse = std::mem::take(&mut self.scratch.coarse);
         coarse.clear();
-        for s in searches {
-            if s.seeded {
-                self.seeded_pass_into(img, s, probe, &mut coarse);
-            } else {
-                self.pass_into(img, s, 0, probe, &mut coarse);
+        // A seeded pass runs last, on the half-resolution mask of the pass that has it (the
+        // step-2 pass over the same rectangle), its candidates put back where its pass stands.
+        let seeded = searches.iter().position(|s| s.seeded);
+        let lender = seeded.and_then(|k| seed::mask_lender(searches, &searches[k]));
+        let mut at = 0;
+        self.seed.forget_mask();
+        for (i, s) in searches.iter().enumerate() {
+            if Some(i) == seeded {
+                at = coarse.len();
+                continue;
             }
+            self.pass_into(img, s, 0, probe, &mut coarse);
+            if Some(i) == lender {
+                self.seed.borrow_mask(&self.raw, s);
+            }
+        }
+        if let Some(k) = seeded {
+            let before = coarse.len();
+            self.seeded_pass_into(img, &searches[k], probe, &mut coarse);
+            let added = coarse.len() - before;
+            coarse[at..].rotate_right(added);
         }
         self.score_into(img, &mut coarse, probe, out);
         self.scratch.coarse = coarse;

@@ -309,22 +309,6 @@ impl ColourTable {
         t
     }
 
-    /// The table whose ball bins are this one's scoring above `level` (in [`SCORE_SCALE`] units,
-    /// below zero to take in colours near the boundary), less those `veto` (of the same colour
-    /// space) scores at or below its level: a looser class for finding where the ball may be.
-    pub fn above(&self, level: i8, veto: Option<(&ColourTable, i8)>) -> ColourTable {
-        let mut t = self.clone();
-        for (i, &s) in self.scores.iter().enumerate() {
-            let vetoed = veto.is_some_and(|(v, below)| v.scores[i] <= below);
-            if s > level && !vetoed {
-                t.bits[i >> 5] |= 1 << (i & 31);
-            } else {
-                t.bits[i >> 5] &= !(1 << (i & 31));
-            }
-        }
-        t
-    }
-
     /// The colour space this table is indexed by.
     pub fn space(&self) -> ColourSpace {
         self.space

@@ -1,36 +1,31 @@
 //! The seeded fine pass: a whole-frame search's full-resolution pass (the far ball's radii) runs
-//! only around the pixels a half-resolution classification finds of about the ball's colour.
+//! only around the pixels a half-resolution classification finds ball-coloured.
 //!
-//! Why it loses nothing: the centre of every pixel lies within √2 px of a pixel on the even rows
-//! and columns, so a ball of radius 2.5 px or more always has a half-resolution sample at least a
-//! pixel inside its edge, where its colour is its own. The sample's test is looser than the mask's
-//! (the colour model's decision value above [`SEED_LEVEL`] instead of above zero), so blur and
-//! blending at that distance from the edge do not hide it either.
+//! Why it loses nothing: the samples are the fine pass's own mask on the even rows and columns, and
+//! every pixel's centre lies within √2 px of one of those: a ball of radius 2.5 px or more always
+//! has a sample at least a pixel inside its edge, where its colour is its own, and a ball the fine
+//! pass reports has most of its inside in that mask. Around every sample the fine pass sees
+//! everything a ball of its largest radius needs ([`reach`]); its peaks are chosen over all the
+//! rectangles as over the whole (`tests/seeded_pass.rs` compares the two).
 
 use super::{Detector, Probe, Stage};
 use crate::vision::circle::Search;
 use crate::vision::classify::classify_into;
 use crate::vision::hough::Peak;
 use crate::vision::image::{Image, Rect};
-use crate::vision::lut::ColourTable;
-use crate::vision::lut::SCORE_SCALE;
 use crate::vision::morphology::BitPlane;
-use crate::vision::white::Correction;
-use std::sync::Arc;
 
-/// The decision value, in [`SCORE_SCALE`] units, a half-resolution sample must exceed to seed the
-/// fine pass around it: half a margin on the background side of the model's boundary.
-pub const SEED_LEVEL: i8 = -(SCORE_SCALE as i8 / 2);
-
-/// The side of the blocks the seeds are gathered in, full-frame pixels (a multiple of 64 / 8 words
-/// of the half-resolution mask: one byte of a mask word is one block's row).
+/// The side of the blocks the seeds are gathered in, full-frame pixels: one byte of a
+/// half-resolution mask word spans one block.
 const BLOCK: usize = 16;
 
 /// The seed's buffers, kept so that nothing is allocated per frame once they have grown.
 #[derive(Debug, Default)]
 pub(super) struct SeedScratch {
-    /// The half-resolution samples above [`SEED_LEVEL`].
+    /// The fine pass's mask at half resolution.
     mask: BitPlane,
+    /// The rectangle `mask` is of, when a step-2 pass lent it ([`SeedScratch::borrow_mask`]).
+    lent: Option<Rect>,
     /// Per block of the search's rectangle: 1 where a sample seeds it.
     blocks: Vec<u8>,
     /// The block grid's width.
@@ -43,8 +38,6 @@ pub(super) struct SeedScratch {
     found: Vec<super::Candidate>,
     /// The rectangles' accumulator peaks, full-frame pixels, with their votes.
     peaks: Vec<(f32, f32, u32)>,
-    /// The seed tables, per light correction and colour space ([`Detector::seed_table`]).
-    pub(super) tables: [[Option<Arc<ColourTable>>; 3]; Correction::COUNT],
 }
 
 /// How far beyond a seed the fine pass must reach to see whole any ball of up to `r_max` around it,
@@ -53,7 +46,29 @@ pub fn reach(r_max: f32) -> usize {
     (2.2 * r_max + 2.0).ceil() as usize
 }
 
+/// The pass of `searches` whose mask is the seeded pass `fine`'s half-resolution mask: a step-2
+/// pass over the same rectangle, starting on an even column.
+pub(super) fn mask_lender(searches: &[Search], fine: &Search) -> Option<usize> {
+    searches
+        .iter()
+        .position(|s| !s.seeded && s.step == 2 && s.rect == fine.rect && s.rect.x % 2 == 0)
+}
+
 impl SeedScratch {
+    /// Forgets a lent mask (a new frame).
+    pub(super) fn forget_mask(&mut self) {
+        self.lent = None;
+    }
+
+    /// Keeps `raw`, the mask the step-2 pass `search` just classified, as the seeds' mask.
+    pub(super) fn borrow_mask(&mut self, raw: &BitPlane, search: &Search) {
+        let r = search.rect;
+        if (raw.w, raw.h) == (r.w.div_ceil(2), r.h.div_ceil(2)) {
+            self.mask.clone_from(raw);
+            self.lent = Some(r);
+        }
+    }
+
     /// Marks the blocks of `rect` holding a seed in `self.mask` (half-resolution samples of it).
     fn mark_blocks(&mut self, rect: Rect) {
         let (bw, bh) = (rect.w.div_ceil(BLOCK), rect.h.div_ceil(BLOCK));
@@ -159,9 +174,14 @@ impl Detector {
             w: search.rect.w + (search.rect.x - x),
             ..search.rect
         };
-        let table = self.seed_table(img.format.colour_space());
+        if self.seed.lent != Some(rect) {
+            let space = img.format.colour_space();
+            let mask = self.mask_table(space);
+            let classifier = self.active();
+            let table = mask.as_deref().unwrap_or(classifier.table(space));
+            classify_into(img, rect, 2, table, &mut self.seed.mask);
+        }
         let seed = &mut self.seed;
-        classify_into(img, rect, 2, &table, &mut seed.mask);
         seed.mark_blocks(rect);
         let mut squares = std::mem::take(&mut seed.squares);
         seed.squares(reach(search.r_max).div_ceil(BLOCK), &mut squares);
