@@ -193,14 +193,7 @@ fn shared_stills_do_not_regress() {
     let dir = data.join("stills");
     let t = truth::load(&dir.join("truth.json")).unwrap();
     let s = truth::score(&t, &run(&dir, true, PixelFormat::YCbCr24));
-    // The board build searches down to 5 px by default, not 3.5: ball_t_3 (8.4 px, its candidate
-    // 6.6 px) is then found by no pass the verifier takes, so 7 of 11 there.
-    let min_det = if cfg!(feature = "turbojpeg") {
-        0.63
-    } else {
-        0.72
-    };
-    check("stills", &s, min_det, 0.0, 1.0, 5.0);
+    check("stills", &s, 0.72, 0.0, 1.0, 5.0);
 }
 
 /// The compiled tables disagree with the exact SVM on at most 0.5 % of the pixels of the shared frames

@@ -46,7 +46,7 @@ fn ball_of(det: &mut Detector, img: &Image) -> Circle {
 
 /// The sample's one known false detection: a pink ear about 4-6 px across beside a face, which the
 /// full-resolution pass (3.5 px floor) reaches in 7 of its 41 frames with the ball painted out (3 at
-/// the board build's 5 px floor; README, "Saying no ball").
+/// a 5 px floor; README, "Saying no ball").
 const EAR: (f32, f32) = (166.0, 231.0);
 
 /// With the ball painted out, a frame reports nothing, but for the known ear in at most two of the
@@ -295,8 +295,8 @@ fn a_ball_of_another_size_is_not_taken_right_after_the_ball_was_seen() {
 }
 
 /// A far ball of 4 px of radius (the frame's own ball shrunk and pasted into clear sky) is found in
-/// a still by the full-resolution pass of the whole-frame search at the pure-Rust build's 3.5 px
-/// floor, and more often than at the board build's 5 px floor.
+/// a still by the full-resolution pass of the whole-frame search at the default 3.5 px floor, and
+/// more often than at a 5 px floor.
 #[test]
 fn a_far_ball_of_four_pixels_is_found_in_a_still() {
     use balltrack::training::variants::paste_ball;

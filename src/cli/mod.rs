@@ -151,8 +151,8 @@ pub struct InputArgs {
     /// (tungsten, a late sun) or a dim exposure, read from the frame's white patch.
     #[arg(long)]
     pub no_light_correction: bool,
-    /// The smallest ball radius searched, pixels (default 3.5, or 5 in the board build; under 5 a
-    /// whole-frame search adds a pass at full resolution, about four times the cost of the next).
+    /// The smallest ball radius searched, pixels (default 3.5; under 5 a whole-frame search adds a
+    /// pass at full resolution around the ball-coloured pixels).
     #[arg(long, value_name = "PX", value_parser = positive_px)]
     pub min_radius: Option<f32>,
     /// Search the full-resolution pass (radii under 5 px) over every pixel, not only around the

@@ -145,23 +145,17 @@ pub struct DetectorConfig {
     pub seed_fine_pass: bool,
 }
 
-/// The default smallest radius searched. 3.5 px in the pure-Rust build: a ball seen from altitude
-/// (3.5-5 px of radius) is found only by a whole-frame pass at full resolution, which costs about four
-/// times the half-resolution one. 5 px in the board build, where that pass does not fit a YUYV
-/// frame's time on the Cortex-A8; on MJPEG `detector.min_radius_px = 3.5` fits, since the sweep's
-/// full-resolution band frames decode only their rows (docs/performance.md has the counts).
-pub const DEFAULT_MIN_RADIUS_PX: f32 = if cfg!(feature = "turbojpeg") {
-    5.0
-} else {
-    FINE_MIN_RADIUS_PX
-};
+/// The default smallest radius searched, in every build: a ball seen from altitude (3.5-5 px of
+/// radius) is found only by the whole-frame search's pass at full resolution, which is seeded
+/// ([`DetectorConfig::seed_fine_pass`]) so that it costs a fraction of a frame on the Cortex-A8.
+pub const DEFAULT_MIN_RADIUS_PX: f32 = FINE_MIN_RADIUS_PX;
 
 /// The largest `min_radius_px` taken: no frame a camera of ours gives holds a ball of more (a 4K
 /// frame's largest searched radius is 713 px), so a larger floor can only be a mistake.
 pub const MAX_MIN_RADIUS_PX: f32 = 1000.0;
 
-/// The smallest radius of the pure-Rust build's whole-frame search (and of the candidates the
-/// verifier is trained on, in every build).
+/// The smallest radius of the default whole-frame search (and of the candidates the verifier is
+/// trained on).
 pub const FINE_MIN_RADIUS_PX: f32 = 3.5;
 
 impl Default for DetectorConfig {
