@@ -13,7 +13,17 @@ use balltrack::vision::svm::default_model;
 use std::path::Path;
 
 fn run(dir: &Path, stills: bool, format: PixelFormat) -> Vec<Detection> {
-    run_with(dir, stills, format, DetectorConfig::default(), None)
+    // Stills are searched whole, as `track --stills` searches them: a budget would search each
+    // one a band at a time, the first band only.
+    let cfg = DetectorConfig {
+        acquire_budget_mi: if stills {
+            0.0
+        } else {
+            DetectorConfig::default().acquire_budget_mi
+        },
+        ..DetectorConfig::default()
+    };
+    run_with(dir, stills, format, cfg, None)
 }
 
 /// [`run`] with these detector settings, and with every frame first re-lit by `light` (red, green

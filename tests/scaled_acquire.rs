@@ -91,8 +91,11 @@ fn the_scaled_search_finds_the_ball_the_whole_decode_finds() {
 /// sweep, never more than a sweep and a frame apart, where the whole search finds it.
 #[test]
 fn a_banded_sweep_finds_the_ball_the_whole_search_finds_within_a_sweep() {
+    // A 5 px floor: every frame of this sweep is then decoded at a scale (the full-resolution
+    // band frames of the 3.5 px floor have their own test below).
     let cfg = DetectorConfig {
         acquire_budget_mi: 12.0,
+        min_radius_px: 5.0,
         ..DetectorConfig::default()
     };
     let mut a = Tracker::new(

@@ -152,6 +152,7 @@ fn run_pass(
     let region = if stages_roi { "decode" } else { "frame" };
     session.tracker.reset();
     let mut src = open_source(&args.input)?;
+    session.expect_frames_of(src.as_ref());
     out.decoder = src.info().decoder;
     out.paths = [0; 3];
     let mut i = 0usize;

@@ -64,6 +64,14 @@ impl Session {
         })
     }
 
+    /// Tells the tracker the size of `src`'s frames when the source knows it before the first, so
+    /// that the first frame is decoded as planned too, not whole.
+    pub fn expect_frames_of(&mut self, src: &dyn FrameSource) {
+        if let Some((w, h)) = src.info().frame_size {
+            self.tracker.expect_frame_size(w, h);
+        }
+    }
+
     /// What the tracker wants decoded of the next frame ([`Tracker::request`]). Stills are
     /// independent frames: the tracker forgets the last one first, so each is a whole-frame search.
     pub fn request(&mut self) -> DecodeRequest {
@@ -121,6 +129,7 @@ pub fn run_frames(
     mut each: impl FnMut(Option<&Frame>, &TrackResult, &TrackRecord) -> Result<()>,
 ) -> Result<RunStats> {
     let mut stats = RunStats::default();
+    session.expect_frames_of(src);
     let empty = TrackResult {
         state: TrackState::Acquire,
         raw: None,

@@ -377,6 +377,7 @@ impl FrameSource for Recording {
                 replayed: self.entries.len(),
                 indexed: self.entries.len() + self.dropped,
             }),
+            frame_size: Some((self.header.width, self.header.height)),
             ..SourceInfo::of_len(Some(self.entries.len() + self.bad.len()))
         }
     }

@@ -144,6 +144,9 @@ pub struct SourceInfo {
     /// buffer) before it had the frame's bytes: time the loop was idle, not working. Sources that
     /// read files never wait.
     pub waited: std::time::Duration,
+    /// The frames' size, px, when it is known before the first frame (a recording's header, a
+    /// camera's mode): the first frame can then be decoded as the tracker plans the others.
+    pub frame_size: Option<(usize, usize)>,
 }
 
 impl SourceInfo {
@@ -155,6 +158,7 @@ impl SourceInfo {
             capture: None,
             cut_short: None,
             waited: std::time::Duration::ZERO,
+            frame_size: None,
         }
     }
 }

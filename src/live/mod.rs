@@ -49,13 +49,15 @@ impl<O: CameraOpener> CameraSource<O> {
 
 impl<O: CameraOpener> FrameSource for CameraSource<O> {
     fn info(&self) -> SourceInfo {
+        let mode = self.cap.mode();
         SourceInfo {
-            decoder: match self.cap.mode().format {
+            decoder: match mode.format {
                 CameraFormat::Yuyv => "none (YUYV)",
                 CameraFormat::Mjpeg => self.decoder.describe(),
             },
             capture: Some(self.cap.stats()),
             waited: self.waited,
+            frame_size: Some((mode.width as usize, mode.height as usize)),
             ..SourceInfo::of_len(None)
         }
     }
