@@ -11,13 +11,7 @@ use balltrack::vision::detect::{Classifier, Detector, DetectorConfig, NoProbe};
 
 /// The bundled sample's JPEG files, concatenated as an MJPEG stream.
 fn stream() -> Vec<u8> {
-    let mut files: Vec<_> = std::fs::read_dir(common::sample())
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|e| e == "jpg"))
-        .collect();
-    files.sort();
-    files
+    common::jpg_files(&common::sample())
         .iter()
         .flat_map(|p| std::fs::read(p).unwrap())
         .collect()

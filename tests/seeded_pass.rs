@@ -73,13 +73,7 @@ fn load(path: &Path) -> Image {
 }
 
 fn frames_of(dir: &Path, every: usize) -> Vec<(String, Image)> {
-    let mut files: Vec<_> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|e| e == "jpg"))
-        .collect();
-    files.sort();
-    files
+    common::jpg_files(dir)
         .iter()
         .step_by(every)
         .map(|p| {

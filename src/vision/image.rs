@@ -125,6 +125,11 @@ pub struct Rect {
 }
 
 impl Rect {
+    /// The rectangle of `w` x `h` pixels whose top-left pixel is `(x, y)`.
+    pub const fn new(x: usize, y: usize, w: usize, h: usize) -> Self {
+        Rect { x, y, w, h }
+    }
+
     /// The whole of a `width` x `height` frame.
     pub fn full(width: usize, height: usize) -> Self {
         Rect {

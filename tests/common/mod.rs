@@ -13,6 +13,17 @@ pub fn sample() -> PathBuf {
     repo().join("tests/data/sunny_sample")
 }
 
+/// The .jpg files of `dir`, sorted by name.
+pub fn jpg_files(dir: &Path) -> Vec<PathBuf> {
+    let mut files: Vec<_> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "jpg"))
+        .collect();
+    files.sort();
+    files
+}
+
 /// `../shared/data`, when this checkout has it beside it (CI and developer machines do). Tests that
 /// need it carry `#[cfg_attr(shared_data_missing, ignore = ...)]`: the build script sets that cfg when
 /// the data is absent, so a bare clone's test summary counts them as ignored, with the reason. Under

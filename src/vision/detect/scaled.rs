@@ -353,30 +353,29 @@ impl Detector {
 mod tests {
     use super::*;
 
-    fn rect(x: usize, y: usize, w: usize, h: usize) -> Rect {
-        Rect { x, y, w, h }
-    }
-
     #[test]
     fn overlapping_regions_merge_and_distant_ones_stay_apart() {
-        let mut r = vec![rect(100, 100, 50, 50), rect(120, 110, 50, 50)];
+        let mut r = vec![Rect::new(100, 100, 50, 50), Rect::new(120, 110, 50, 50)];
         merge_regions(&mut r, 1280);
-        assert_eq!(r, vec![rect(100, 100, 70, 60)]);
+        assert_eq!(r, vec![Rect::new(100, 100, 70, 60)]);
         // A small region at the top and one far away at the bottom: their union would decode far
         // more pixels than the top one's rows of entropy-coded data cost a second time.
-        let mut r = vec![rect(1200, 600, 40, 40), rect(0, 0, 40, 40)];
+        let mut r = vec![Rect::new(1200, 600, 40, 40), Rect::new(0, 0, 40, 40)];
         merge_regions(&mut r, 1280);
-        assert_eq!(r, vec![rect(0, 0, 40, 40), rect(1200, 600, 40, 40)]);
+        assert_eq!(
+            r,
+            vec![Rect::new(0, 0, 40, 40), Rect::new(1200, 600, 40, 40)]
+        );
         // One region right above another: merging saves the entropy decoding of the rows above.
-        let mut r = vec![rect(600, 100, 80, 80), rect(600, 200, 80, 80)];
+        let mut r = vec![Rect::new(600, 100, 80, 80), Rect::new(600, 200, 80, 80)];
         merge_regions(&mut r, 1280);
-        assert_eq!(r, vec![rect(600, 100, 80, 180)]);
+        assert_eq!(r, vec![Rect::new(600, 100, 80, 180)]);
     }
 
     #[test]
     fn the_scale_divides_every_step_and_origin() {
         let s = |x: usize, step: usize| Search {
-            rect: rect(x, 0, 64, 64),
+            rect: Rect::new(x, 0, 64, 64),
             step,
             r_min: 1.0,
             r_max: 4.0,

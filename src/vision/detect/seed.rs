@@ -15,9 +15,15 @@ use crate::vision::hough::Peak;
 use crate::vision::image::{Image, Rect};
 use crate::vision::morphology::BitPlane;
 
-/// The side of the blocks the seeds are gathered in, full-frame pixels: one byte of a
-/// half-resolution mask word spans one block.
-const BLOCK: usize = 16;
+/// The side of the blocks the seeds are gathered in, full-frame pixels: `SAMPLES` bits of a
+/// half-resolution mask word span one block. Small blocks fit the squares to the seeds closely.
+const BLOCK: usize = 8;
+/// Half-resolution samples across a block.
+const SAMPLES: usize = BLOCK / 2;
+/// Blocks per mask word.
+const PARTS: usize = 64 / SAMPLES;
+/// One block's bits of a mask word.
+const PART_MASK: u64 = (1 << SAMPLES) - 1;
 
 /// The seed's buffers, kept so that nothing is allocated per frame once they have grown.
 #[derive(Debug, Default)]
@@ -75,18 +81,17 @@ impl SeedScratch {
         self.bw = bw;
         self.blocks.clear();
         self.blocks.resize(bw * bh, 0);
-        let per_block = BLOCK / 2;
         let wpr = self.mask.wpr;
         for j in 0..self.mask.h {
             let row = &self.mask.data[j * wpr..(j + 1) * wpr];
-            let brow = (j / per_block) * bw;
+            let brow = (j / SAMPLES) * bw;
             for (wi, &word) in row.iter().enumerate() {
                 if word == 0 {
                     continue;
                 }
-                for byte in 0..8 {
-                    if (word >> (8 * byte)) & 0xff != 0 {
-                        let bx = wi * 8 + byte;
+                for part in 0..PARTS {
+                    if (word >> (SAMPLES * part)) & PART_MASK != 0 {
+                        let bx = wi * PARTS + part;
                         if bx < bw {
                             self.blocks[brow + bx] = 1;
                         }
@@ -274,33 +279,29 @@ fn keep_first<T>(items: &mut Vec<T>, same: impl Fn(&T, &T) -> bool) {
 mod tests {
     use super::*;
 
-    fn rect(x: usize, y: usize, w: usize, h: usize) -> Rect {
-        Rect { x, y, w, h }
-    }
-
     #[test]
     fn every_seed_has_its_square_whole_in_one_rectangle_and_near_seeds_share_one() {
         let mut s = SeedScratch::default();
-        // A 320x192 rectangle: samples at half resolution are 160x96, blocks 20x12.
+        // A 320x192 rectangle: samples at half resolution are 160x96, blocks of 8 px 40x24.
         s.mask.reset(160, 96);
         let mut set = |x: usize, y: usize| s.mask.data[y * s.mask.wpr + x / 64] |= 1 << (x % 64);
-        set(4, 4); // block (0, 0)
-        set(13, 4); // block (1, 0), beside it
-        set(150, 90); // block (18, 11), far away
-        s.mark_blocks(rect(0, 0, 320, 192));
-        assert_eq!(s.blocks.iter().filter(|&&b| b == 1).count(), 3);
+        set(4, 4); // block (1, 1)
+        set(9, 4); // block (2, 1), beside it
+        set(150, 90); // block (37, 22), far away
+        s.mark_blocks(Rect::new(0, 0, 320, 192));
+        assert_eq!(s.blocks.iter().filter(|&&b| b != 0).count(), 3);
         let mut got = Vec::new();
         s.squares(1, &mut got);
         got.sort();
-        assert_eq!(got, vec![[0, 0, 3, 2], [17, 10, 20, 12]]);
+        assert_eq!(got, vec![[0, 0, 4, 3], [36, 21, 39, 24]]);
     }
 
     #[test]
     fn rectangles_merge_only_when_the_union_is_cheaper() {
-        let mut near = vec![rect(0, 0, 64, 64), rect(64, 0, 64, 64)];
+        let mut near = vec![Rect::new(0, 0, 64, 64), Rect::new(64, 0, 64, 64)];
         merge(&mut near);
-        assert_eq!(near, vec![rect(0, 0, 128, 64)]);
-        let mut apart = vec![rect(0, 0, 64, 64), rect(400, 300, 64, 64)];
+        assert_eq!(near, vec![Rect::new(0, 0, 128, 64)]);
+        let mut apart = vec![Rect::new(0, 0, 64, 64), Rect::new(400, 300, 64, 64)];
         merge(&mut apart);
         assert_eq!(apart.len(), 2);
     }
