@@ -136,9 +136,11 @@ fn the_bundled_sample_and_its_stress_variants_lose_nothing_to_the_seeded_pass() 
     tally.assert_nothing_lost(60);
 }
 
+/// On the host only: under qemu its large stills take minutes, and the seeded pass is the same
+/// code on both targets (the two tests above run there too).
 #[cfg_attr(
-    shared_data_missing,
-    ignore = "needs ../shared/data beside the checkout (not found when built)"
+    any(shared_data_missing, target_arch = "arm"),
+    ignore = "needs ../shared/data beside the checkout (not found when built); host only"
 )]
 #[test]
 fn the_shared_stills_and_their_stress_variants_lose_nothing_to_the_seeded_pass() {
