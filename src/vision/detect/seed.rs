@@ -140,9 +140,15 @@ impl SeedScratch {
                 Some((added, k)) if added <= cost(&sq) => out[k] = join(&out[k], &sq),
                 _ => out.push(sq),
             }
+            if out.len() > MAX_RECTS {
+                return;
+            }
         }
     }
 }
+
+/// More rectangles than this and the pass runs over the whole of its search instead.
+const MAX_RECTS: usize = 48;
 
 /// The fixed cost of a pass, in pixels of its area: a rectangle is merged into another when their
 /// union costs less than the two apart.
@@ -201,6 +207,12 @@ impl Detector {
                 h: (y1 * BLOCK).min(rect.h) + rect.y - y,
             }
         }));
+        if squares.len() > MAX_RECTS {
+            // Seeds scattered all over (noise, a speckled scene): one pass over the whole costs
+            // less than so many.
+            rects.clear();
+            rects.push(search.rect);
+        }
         seed.squares = squares;
         merge(&mut rects);
         seed.rects = rects;
@@ -278,6 +290,50 @@ fn keep_first<T>(items: &mut Vec<T>, same: impl Fn(&T, &T) -> bool) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::vision::detect::{Classifier, DetectorConfig};
+    use crate::vision::image::PixelFormat;
+
+    /// A grey frame with ball-coloured dots every `every` px.
+    fn speckled(w: usize, h: usize, every: usize) -> Image {
+        let mut data = vec![128u8; w * h * 3];
+        for y in (4..h).step_by(every) {
+            for x in (4..w).step_by(every) {
+                for (dy, dx) in [(0, 0), (0, 1), (1, 0), (1, 1)] {
+                    let i = ((y + dy) * w + x + dx) * 3;
+                    data[i..i + 3].copy_from_slice(&[176, 105, 140]);
+                }
+            }
+        }
+        Image::from_raw(w, h, PixelFormat::Rgb24, data).unwrap()
+    }
+
+    #[test]
+    fn a_few_seeds_get_rectangles_and_seeds_scattered_everywhere_one_pass_over_the_whole() {
+        let mut det = Detector::new(DetectorConfig::default(), Classifier::bundled());
+        let search = Search {
+            rect: Rect::full(640, 480),
+            step: 1,
+            r_min: 3.5,
+            r_max: 11.0,
+            max_candidates: 10,
+            seeded: true,
+        };
+        det.seed_rects(&speckled(640, 480, 300), &search);
+        let few = det.seed.rects.clone();
+        assert_eq!(few.len(), 6, "one per dot: {few:?}");
+        let area: usize = few.iter().map(|r| r.w * r.h).sum();
+        assert!(area < 640 * 480 / 4, "{few:?}");
+        // Dots 60 px apart: their squares merge into one rectangle.
+        det.seed_rects(&speckled(640, 480, 60), &search);
+        assert_eq!(det.seed.rects.len(), 1);
+        // Over a 1080p frame, 110 px apart: too many rectangles, so one pass over the whole.
+        let whole = Search {
+            rect: Rect::full(1920, 1080),
+            ..search
+        };
+        det.seed_rects(&speckled(1920, 1080, 110), &whole);
+        assert_eq!(det.seed.rects, vec![whole.rect]);
+    }
 
     #[test]
     fn every_seed_has_its_square_whole_in_one_rectangle_and_near_seeds_share_one() {
