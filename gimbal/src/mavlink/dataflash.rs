@@ -247,15 +247,20 @@ mod tests {
         r
     }
 
-    /// A log describing FMT and a TST record (TimeUS, a centi-degree and a float), with `n` of them.
-    fn log(n: u64) -> Vec<u8> {
-        let mut b = fmt(
+    /// The FMT record that describes FMT records themselves, as a log starts.
+    fn fmt_of_fmt() -> Vec<u8> {
+        fmt(
             FMT_TYPE,
             89,
             "FMT",
             "BBnNZ",
             "Type,Length,Name,Format,Labels",
-        );
+        )
+    }
+
+    /// A log describing FMT and a TST record (TimeUS, a centi-degree and a float), with `n` of them.
+    fn log(n: u64) -> Vec<u8> {
+        let mut b = fmt_of_fmt();
         b.extend(fmt(200, 17, "TST", "Qcf", "TimeUS,Roll,Alt"));
         for k in 0..n {
             b.extend([HEAD[0], HEAD[1], 200]);
@@ -316,13 +321,7 @@ mod tests {
 
     #[test]
     fn an_fmt_whose_characters_do_not_add_up_to_its_length_describes_nothing() {
-        let mut b = fmt(
-            FMT_TYPE,
-            89,
-            "FMT",
-            "BBnNZ",
-            "Type,Length,Name,Format,Labels",
-        );
+        let mut b = fmt_of_fmt();
         b.extend(fmt(201, 12, "BAD", "Qcf", "TimeUS,Roll,Alt"));
         b.extend([HEAD[0], HEAD[1], 201, 0, 0, 0, 0, 0, 0, 0, 0, 0]);
         let d = dataflash_from_bytes(&b).unwrap();
