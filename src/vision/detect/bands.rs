@@ -95,11 +95,17 @@ pub fn scaled_frame_cost_mi(searches: &[Search], width: usize) -> f64 {
     decode / 1e6 + search_cost_mi(searches)
 }
 
+/// How far beyond a centre a pass must see to see whole any ball of its radii centred there, with
+/// its ring and the blur's margin: 2.2 of its largest radius and two steps.
+pub fn pass_reach(search: &Search) -> usize {
+    (2.2 * search.r_max + 2.0 * search.step.max(1) as f32).ceil() as usize
+}
+
 /// `search` (one pass of a whole-frame search) for the centres in rows `c0..c1`: the pass reaching
-/// 2.2 of its largest radius (and two steps) beyond them, its rows starting on its own grid.
+/// [`pass_reach`] beyond them, its rows starting on its own grid.
 fn centre_band(search: &Search, height: usize, (c0, c1): (usize, usize)) -> Search {
     let step = search.step.max(1);
-    let reach = (2.2 * search.r_max + 2.0 * step as f32).ceil() as usize;
+    let reach = pass_reach(search);
     let y0 = c0.saturating_sub(reach) / step * step;
     let y1 = (c1.min(height) + reach).min(height);
     Search {

@@ -5,9 +5,10 @@
 //! every pixel's centre lies within √2 px of one of those: a ball of radius 2.5 px or more always
 //! has a sample at least a pixel inside its edge, where its colour is its own, and a ball the fine
 //! pass reports has most of its inside in that mask. Around every sample the fine pass sees
-//! everything a ball of its largest radius needs ([`reach`]); its peaks are chosen over all the
+//! everything a ball of its largest radius needs ([`pass_reach`]); its peaks are chosen over all the
 //! rectangles as over the whole (`tests/seeded_pass.rs` compares the two).
 
+use super::bands::pass_reach;
 use super::{Detector, Probe, Stage};
 use crate::vision::circle::Search;
 use crate::vision::classify::classify_into;
@@ -44,12 +45,6 @@ pub(super) struct SeedScratch {
     found: Vec<super::Candidate>,
     /// The rectangles' accumulator peaks, full-frame pixels, with their votes.
     peaks: Vec<(f32, f32, u32)>,
-}
-
-/// How far beyond a seed the fine pass must reach to see whole any ball of up to `r_max` around it,
-/// with its ring and the blur's margin (as a band of a sweep reaches, [`super::bands`]).
-pub fn reach(r_max: f32) -> usize {
-    (2.2 * r_max + 2.0).ceil() as usize
 }
 
 /// The pass of `searches` whose mask is the seeded pass `fine`'s half-resolution mask: a step-2
@@ -195,7 +190,7 @@ impl Detector {
         let seed = &mut self.seed;
         seed.mark_blocks(rect);
         let mut squares = std::mem::take(&mut seed.squares);
-        seed.squares(reach(search.r_max).div_ceil(BLOCK), &mut squares);
+        seed.squares(pass_reach(search).div_ceil(BLOCK), &mut squares);
         let mut rects = std::mem::take(&mut seed.rects);
         rects.clear();
         rects.extend(squares.iter().map(|&[x0, y0, x1, y1]| {
