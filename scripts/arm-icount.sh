@@ -47,17 +47,24 @@ run() { # binary, label, mode, extra bench args...
     "$bin" bench --input "$work/rec" --repeat 1 --roi "${mode%-*}" --roi-map "$work/$label/map-$mode.csv" --json "$@" ${extra[@]+"${extra[@]}"} \
     > "$work/$label/bench-$mode.json"
 }
+# The board's ACQUIRE budget, as its configuration file sets it, for the runs that track (a binary
+# older than --acquire-budget had it built in).
+board_budget=$(sed -n 's/^acquire_budget_mi *= *\([0-9.]*\).*/\1/p' firmware/balltrack.toml)
 report() { # binary, label
   mkdir -p "$work/$2"
-  run "$1" "$2" frame
-  run "$1" "$2" stages
+  local budget=()
+  if qemu-arm -L /usr/arm-linux-gnueabihf -cpu cortex-a8 "$1" bench --help 2>/dev/null | grep -- --acquire-budget >/dev/null; then
+    budget=(--acquire-budget "$board_budget")
+  fi
+  run "$1" "$2" frame ${budget[@]+"${budget[@]}"}
+  run "$1" "$2" stages ${budget[@]+"${budget[@]}"}
   # Every frame searched whole (--stills), for ACQUIRE figures over all frames rather than the first.
   run "$1" "$2" frame-stills --stills
   run "$1" "$2" stages-stills --stills
   # Every frame in ACQUIRE with the budget in force (--acquire-sweep): the bands of the sweep in turn.
   if qemu-arm -L /usr/arm-linux-gnueabihf -cpu cortex-a8 "$1" bench --help 2>/dev/null | grep -- --acquire-sweep >/dev/null; then
-    run "$1" "$2" frame-sweep --acquire-sweep
-    run "$1" "$2" stages-sweep --acquire-sweep
+    run "$1" "$2" frame-sweep --acquire-sweep ${budget[@]+"${budget[@]}"}
+    run "$1" "$2" stages-sweep --acquire-sweep ${budget[@]+"${budget[@]}"}
   fi
   echo "[$2: $1]"
   summarise "$work/$2"

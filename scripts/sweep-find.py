@@ -7,8 +7,9 @@
 Each labelled still becomes an MJPEG recording of the same picture repeated `--frames` times
 (`convert --format mjpeg`, optionally `--size`, the truth scaled alike; a still whose aspect ratio
 the size would change is left out), tracked with `balltrack track` as a camera's frames would be: with
-the board build's budget in force, ACQUIRE sweeps the frame in bands over consecutive frames, so a
-ball only the fine pass sees (a small one) is reported some frames in. Prints, per binary, the first
+the board's budget in force (`--track-args "--acquire-budget 30"`, the value of
+firmware/balltrack.toml), ACQUIRE sweeps the frame in bands over consecutive frames, so a ball only
+the fine pass sees (a small one) is reported some frames in. Prints, per binary, the first
 frame that reports the ball (within max(3 px, r/2) of the truth, as `balltrack eval` scores), how
 many frames do, and how many report a ball elsewhere (or at all, in a still without one).
 """

@@ -22,7 +22,7 @@ if [ ! -d "$sets/cp/train/with" ]; then
 fi
 cargo build --release --quiet
 if [ $check = 1 ]; then
-  BALLTRACK_CORPUS_SETS="$sets" cargo test --release --quiet --test verifier -- \
+  BALLTRACK_CORPUS_SETS="$sets" cargo test --profile bench --quiet --test verifier -- \
     --ignored the_bundled_verifier_is_rebuilt_byte_for_byte_by_its_script
   exit
 fi

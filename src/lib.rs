@@ -36,3 +36,23 @@ pub mod training;
 pub mod truth;
 pub mod view;
 pub mod vision;
+
+#[cfg(test)]
+mod build_checks {
+    /// The test command (`cargo test --profile bench`) builds this crate with overflow checks and
+    /// debug assertions (Cargo.toml's bench profile): arithmetic that overflows in a test panics.
+    #[test]
+    fn the_tests_run_with_overflow_checks_and_debug_assertions() {
+        let asserted = std::panic::catch_unwind(|| debug_assert!(std::hint::black_box(false)));
+        assert!(
+            asserted.is_err(),
+            "a failed debug_assert! did not panic: debug assertions are off"
+        );
+        let sum =
+            std::panic::catch_unwind(|| std::hint::black_box(u8::MAX) + std::hint::black_box(1u8));
+        assert!(
+            sum.is_err(),
+            "u8::MAX + 1 did not panic: overflow checks are off"
+        );
+    }
+}

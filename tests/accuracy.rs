@@ -14,14 +14,12 @@ use std::path::Path;
 
 fn run(dir: &Path, stills: bool, format: PixelFormat) -> Vec<Detection> {
     // Stills are searched whole, as `track --stills` searches them: a budget would search each
-    // one a band at a time, the first band only.
-    let cfg = DetectorConfig {
-        acquire_budget_mi: if stills {
-            0.0
-        } else {
-            DetectorConfig::default().acquire_budget_mi
-        },
-        ..DetectorConfig::default()
+    // one a band at a time, the first band only. A recording is tracked as this build's onboard
+    // program tracks it (the board's budget in the board build).
+    let cfg = if stills {
+        DetectorConfig::default()
+    } else {
+        common::build_detector()
     };
     run_with(dir, stills, format, cfg, None)
 }

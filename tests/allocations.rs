@@ -53,7 +53,7 @@ fn frames(format: PixelFormat) -> Vec<Image> {
 
 /// Allocations over `n` frames after a warm-up pass over all of them.
 fn count(frames: &[Image], n: usize, stills: bool) -> (u64, usize) {
-    let det = Detector::new(DetectorConfig::default(), Classifier::bundled());
+    let det = Detector::new(common::build_detector(), Classifier::bundled());
     let mut tracker = Tracker::new(det, TrackerConfig::default());
     tracker.detector().prepare(frames[0].format.colour_space());
     let run = |tracker: &mut Tracker, k: usize| {

@@ -146,6 +146,23 @@ fn inputs_that_cannot_be_used_are_clear_errors() {
         assert_ne!(code, 0);
         assert!(err.contains("not a radius in pixels"), "{bad}: {err}");
     }
+    for bad in ["-1", "NaN", "inf", "lots"] {
+        let arg = format!("--acquire-budget={bad}");
+        let (code, _, err) = balltrack(&["track", "--input", s(&common::sample()), &arg]);
+        assert_ne!(code, 0);
+        assert!(err.contains("not a budget"), "{bad}: {err}");
+    }
+    // Stills are each searched whole: a budget would search only a band of each.
+    let (code, _, err) = balltrack(&[
+        "track",
+        "--input",
+        s(&common::sample()),
+        "--stills",
+        "--acquire-budget",
+        "30",
+    ]);
+    assert_ne!(code, 0);
+    assert!(err.contains("cannot be used with"), "{err}");
 }
 
 #[test]

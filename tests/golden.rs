@@ -1,6 +1,6 @@
 //! Golden regressions: `balltrack track` on the bundled sample, on a frame with the ball painted out
 //! and on a frame under tungsten-like light (corrected) writes exactly the CSV in `tests/golden/`.
-//! A change that moves any of them must say so: rerun with `REGENERATE=1 cargo test --release --test
+//! A change that moves any of them must say so: rerun with `REGENERATE=1 cargo test --profile bench --test
 //! golden` and commit the new files with the reason.
 //!
 //! The CSVs are made on x86_64; other machine kinds may round a float differently, so this runs there.

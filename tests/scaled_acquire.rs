@@ -18,7 +18,7 @@ fn stream() -> Vec<u8> {
 }
 
 fn tracker() -> Tracker {
-    let det = Detector::new(DetectorConfig::default(), Classifier::bundled());
+    let det = Detector::new(common::board_detector(), Classifier::bundled());
     Tracker::new(det, TrackerConfig::default())
 }
 
@@ -149,9 +149,10 @@ fn full_resolution_band_frames_decode_their_rows_and_find_a_far_ball() {
     use balltrack::vision::detect::FINE_MIN_RADIUS_PX;
     let first = std::fs::read(common::sample().join("frame_0000.jpg")).unwrap();
     let img = jpeg::decode(&first, balltrack::vision::image::PixelFormat::Rgb24).unwrap();
+    // The board's own settings (its ACQUIRE budget), with the fine floor.
     let cfg = DetectorConfig {
         min_radius_px: FINE_MIN_RADIUS_PX,
-        ..DetectorConfig::default()
+        ..common::board_detector()
     };
     let mut det = Detector::new(cfg.clone(), Classifier::bundled());
     let b = det

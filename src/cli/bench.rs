@@ -36,7 +36,7 @@ pub struct BenchArgs {
     #[arg(long)]
     pub roi_map: Option<PathBuf>,
     /// Every frame in ACQUIRE, as after a loss: the tracker forgets the ball after each frame but not
-    /// how far its sweep of the frame has gone, so with `[detector] acquire_budget_mi` in force the
+    /// how far its sweep of the frame has gone, so with a budget in force (`--acquire-budget`) the
     /// frames go through the sweep's bands in turn (unlike --stills, which searches each frame whole).
     #[arg(long, conflicts_with = "stills")]
     pub acquire_sweep: bool,

@@ -248,21 +248,9 @@ pub fn locate_cmd(a: &LocateArgs) -> Result<ExitCode> {
         Some("bin") => super::locate_bin::attitude_from_bin(&a.attitude)?,
         _ => read_attitude(&a.attitude)?,
     };
-    let (rows, partial) = balltrack::telemetry::read_csv_columns(
-        &a.track,
-        &[
-            "frame",
-            "x",
-            "y",
-            "pan_deg",
-            "tilt_deg",
-            "on_target",
-            "distance_mm",
-            "distance_age_ms",
-            "pixhawk_us",
-        ],
-    )
-    .context("--track: not a frames.csv of `balltrack run`?")?;
+    let (rows, partial) =
+        balltrack::telemetry::read_csv_columns(&a.track, &balltrack::record::LOCATE_COLUMNS)
+            .context("--track: not a frames.csv of `balltrack run`?")?;
     let with_ball = rows.iter().filter(|r| r[1].is_some() && r[2].is_some());
     let (balls, timed) = with_ball.fold((0usize, 0usize), |(b, t), r| {
         (b + 1, t + r[8].is_some() as usize)

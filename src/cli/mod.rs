@@ -159,6 +159,21 @@ pub struct InputArgs {
     /// pixels a half-resolution classification finds ball-coloured (for comparison).
     #[arg(long)]
     pub exhaustive_fine_pass: bool,
+    /// ACQUIRE's budget per frame, millions of Cortex-A8 instructions (`[detector]
+    /// acquire_budget_mi`; the BeagleBone's configuration sets 30): a whole-frame search that costs
+    /// more is spread over a sweep of frames. 0 (the default) searches every ACQUIRE frame whole.
+    #[arg(long, value_name = "MI", value_parser = budget_mi, conflicts_with = "stills")]
+    pub acquire_budget: Option<f32>,
+}
+
+/// A budget in millions of instructions: a finite number >= 0.
+fn budget_mi(s: &str) -> Result<f32, String> {
+    match s.parse::<f32>() {
+        Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
+        _ => Err(format!(
+            "{s:?} is not a budget in millions of instructions (a number >= 0)"
+        )),
+    }
 }
 
 /// A radius floor in pixels: a finite number > 0, at most [`MAX_MIN_RADIUS_PX`].

@@ -24,12 +24,9 @@ impl Session {
             light_correction: !args.no_light_correction,
             min_radius_px: args.min_radius.unwrap_or(defaults.min_radius_px),
             seed_fine_pass: !args.exhaustive_fine_pass,
-            // Stills are independent frames: each is searched whole, never a band at a time.
-            acquire_budget_mi: if args.stills {
-                0.0
-            } else {
-                defaults.acquire_budget_mi
-            },
+            // Stills are independent frames: each is searched whole, never a band at a time
+            // (clap refuses a budget with --stills).
+            acquire_budget_mi: args.acquire_budget.unwrap_or(defaults.acquire_budget_mi),
             ..defaults
         };
         let mut det = Detector::new(cfg, classifier);

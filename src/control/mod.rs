@@ -80,7 +80,7 @@ impl Default for ControllerConfig {
             // The latency and the servo lag are the hardware's (the C920's 40 ms at 30 fps; a
             // hobby servo's 40 ms): measure them, do not tune them. The noise is the detector's
             // (0.02-0.04 deg at 640x480 on the virtual flights). The jerk is the one gain, chosen on
-            // the gain grid (`cargo test --release --lib control::sim::sweep -- --ignored
+            // the gain grid (`cargo test --profile bench --lib control::sim::sweep -- --ignored
             // --nocapture`) and the virtual flights on seeds other than the shipped scenarios': see
             // README "Virtual flight".
             latency_s: 0.04,

@@ -13,6 +13,20 @@ use crate::tracking::TrackResult;
 use gimbal::rangefinder::Reading;
 use serde::Serialize;
 
+/// The `frames.csv` columns `balltrack locate` reads, in the order it reads them: a frame's
+/// detection, the gimbal's angles, the laser and the Pixhawk time.
+pub const LOCATE_COLUMNS: [&str; 9] = [
+    "frame",
+    "x",
+    "y",
+    "pan_deg",
+    "tilt_deg",
+    "on_target",
+    "distance_mm",
+    "distance_age_ms",
+    "pixhawk_us",
+];
+
 /// One line of `frames.csv`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct FrameRecord {
@@ -344,6 +358,31 @@ mod tests {
             p_ball: Some(0.98765),
             best: Some(c),
             range_consistent: None,
+        }
+    }
+
+    #[test]
+    fn every_column_locate_reads_is_a_column_of_frames_csv() {
+        let res = result();
+        let facts = FrameFacts {
+            frame: 0,
+            t_us: 0,
+            mono_us: 0,
+            track: &res,
+            pan_deg: 0.0,
+            tilt_deg: 0.0,
+            on_target: false,
+            laser: None,
+            mount_m: None,
+            pixhawk_zero_us: None,
+            position: None,
+        };
+        let mut w = csv::Writer::from_writer(Vec::new());
+        w.serialize(FrameRecord::new(&facts)).unwrap();
+        let text = String::from_utf8(w.into_inner().unwrap()).unwrap();
+        let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+        for c in LOCATE_COLUMNS {
+            assert!(header.contains(&c), "{c} is not in {header:?}");
         }
     }
 

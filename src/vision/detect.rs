@@ -135,9 +135,9 @@ pub struct DetectorConfig {
     /// ([`bands::regions_cost_mi`]). A whole-frame search that costs more is made in bands of rows
     /// over consecutive frames ([`Detector::acquire_sweep_into`], [`Detector::acquire_band_into`]),
     /// and a frame decodes the regions of its best candidates only as far as the budget goes (the
-    /// best one always); 0 searches the whole frame every frame and checks every candidate. The
-    /// default is 30 (a 33 ms frame of the BeagleBone Black) in the board build, 0 in the
-    /// pure-Rust build.
+    /// best one always); 0 (the default) searches the whole frame every frame and checks every
+    /// candidate. A board's frame period is its own setting: the BeagleBone's is in its
+    /// configuration file, `[detector]`.
     pub acquire_budget_mi: f32,
     /// A whole-frame search's full-resolution pass (radii under `2 x acquire_min_radius_work`)
     /// runs only around the pixels its own mask, sampled at half resolution, finds ball-coloured
@@ -181,11 +181,7 @@ impl Default for DetectorConfig {
             min_confidence: 0.12,
             mask_confirm_below: -1.0,
             light_correction: true,
-            acquire_budget_mi: if cfg!(feature = "turbojpeg") {
-                30.0
-            } else {
-                0.0
-            },
+            acquire_budget_mi: 0.0,
             seed_fine_pass: true,
         }
     }

@@ -6,18 +6,7 @@ use std::path::Path;
 /// not), one without Pixhawk time and one after the log.
 pub fn write_track(path: &Path, first_ms: u64) {
     let mut w = csv::Writer::from_path(path).unwrap();
-    w.write_record([
-        "frame",
-        "x",
-        "y",
-        "pan_deg",
-        "tilt_deg",
-        "on_target",
-        "distance_mm",
-        "distance_age_ms",
-        "pixhawk_us",
-    ])
-    .unwrap();
+    w.write_record(balltrack::record::LOCATE_COLUMNS).unwrap();
     for i in 0..12u64 {
         let px_us = first_ms * 1000 + 5_000 + i * 611_111;
         let f = i as f64;

@@ -13,6 +13,24 @@ pub fn sample() -> PathBuf {
     repo().join("tests/data/sunny_sample")
 }
 
+/// The detector settings of the BeagleBone's configuration file (firmware/balltrack.toml): what
+/// `run` searches with on the board (its ACQUIRE budget, for one).
+pub fn board_detector() -> balltrack::vision::detect::DetectorConfig {
+    balltrack::config::Config::load(&repo().join("firmware/balltrack.toml"))
+        .expect("firmware/balltrack.toml loads")
+        .detector
+}
+
+/// The detector settings a test of this build tracks a recording with: the board's configuration
+/// in the board build (libjpeg-turbo), the defaults in the pure-Rust one.
+pub fn build_detector() -> balltrack::vision::detect::DetectorConfig {
+    if cfg!(feature = "turbojpeg") {
+        board_detector()
+    } else {
+        balltrack::vision::detect::DetectorConfig::default()
+    }
+}
+
 /// The .jpg files of `dir`, sorted by name.
 pub fn jpg_files(dir: &Path) -> Vec<PathBuf> {
     let mut files: Vec<_> = std::fs::read_dir(dir)
