@@ -14,10 +14,10 @@
 
 mod support;
 
+use balltrack::capture::{CameraSource, ReplayOpener};
 use balltrack::config::Config;
 use balltrack::flight::{Flight, Step};
 use balltrack::icount as roi;
-use balltrack::live::{CameraSource, ReplayOpener};
 use balltrack::view::snapshot::{jpeg_into, Jpeg};
 use balltrack::view::status::{status_value, LogFigures, Measured, ViewCounters};
 use balltrack::view::Publisher;

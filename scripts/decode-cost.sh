@@ -22,7 +22,7 @@ plugin_dir=${ICOUNT_DIR:-target/icount}
 [ -f "$plugin_dir/libicount.so" ] || bash ../shared/tools/arm-icount/build.sh "$(realpath -m "$plugin_dir")" >/dev/null
 plugin=$(realpath "$plugin_dir/libicount.so")
 cargo build --release --quiet --features board
-cargo build --release --quiet --features board --target $target --example decode_cost
+cargo build --release --quiet --features board,experimental --target $target --example decode_cost
 bin=target/$target/release/examples/decode_cost
 work=$(mktemp -d); trap 'rm -rf "$work"' EXIT
 for size in $sizes; do

@@ -9,11 +9,12 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 mod check;
+pub mod cue;
 mod error;
 mod keys;
 mod lens;
-pub mod live_view;
 mod paths;
+pub mod view;
 pub use check::mavlink_port_error;
 pub use error::{chain, ConfigError, Problem};
 pub use lens::{LensConfig, LensError};
@@ -258,8 +259,11 @@ pub struct Config {
     pub sync: SyncConfig,
     /// The Pixhawk over MAVLink (`[mavlink] port = "/dev/ttyS4"`); no port = no link.
     pub mavlink: gimbal::mavlink::MavlinkConfig,
-    /// The web view (`[live]`: off by default).
-    pub live: live_view::LiveViewConfig,
+    /// The web view (`[view]`: off by default).
+    #[serde(alias = "live")]
+    pub view: view::ViewConfig,
+    /// The formation's cue: where the ball must be before it is seen (`[cue]`: off by default).
+    pub cue: cue::CueConfig,
 }
 
 impl Config {
@@ -423,8 +427,11 @@ impl Config {
         if self.log.queue == 0 {
             p.push(Problem::new("log.queue", "must be >= 1"));
         }
-        if let Err(e) = self.live.validate() {
-            p.push(Problem::new("live", e.to_string()).caused_by(e));
+        if let Err(e) = self.view.validate() {
+            p.push(Problem::new("view", e.to_string()).caused_by(e));
+        }
+        if let Err(e) = self.cue.validate() {
+            p.push(Problem::new("cue", e));
         }
         if self.laser.driver.shot_timeout_ms == 0 {
             p.push(Problem::new("laser.shot_timeout_ms", "must be > 0"));

@@ -4,6 +4,8 @@
 //! The *mount* frame is the camera's frame with the gimbal at pan = tilt = 0. Pan turns about the
 //! mount's y axis (positive to the right), tilt about the panned x axis (positive down).
 
+pub mod cue;
+
 use nalgebra::{Matrix3, Rotation3, Vector3};
 use serde::{Deserialize, Serialize};
 

@@ -11,20 +11,22 @@
 //! * [`tracking`]: the ACQUIRE / TRACK / LOST state machine around the detector.
 //! * [`frames`]: frame sources (image files, MJPEG streams) and JPEG handling.
 //! * [`truth`]: ground-truth files and scoring.
-//! * [`live`]: a camera capture session as a frame source.
+//! * [`capture`]: a camera capture session as a frame source.
+//! * [`os`]: what the process asks of the scheduler for its background threads.
 //! * [`sim`]: the virtual flight: the real loop on a rendered camera that sees what the gimbal points at.
 //! * [`output`]: the per-frame CSV record.
 //! * [`record`]: what the loop logs and counts per frame ([`record::FrameRecord`], [`record::health::Health`]) and the sinks it hands each frame to: below both `flight` and `view`.
 //! * [`recording`]: recordings of camera payloads, replayable with their timestamps (in [`frames`]).
 #![deny(missing_docs)]
 
+pub mod capture;
 pub mod config;
 pub mod control;
 pub mod flight;
 pub mod frames;
 pub mod geometry;
 pub mod icount;
-pub mod live;
+pub mod os;
 pub mod output;
 pub mod record;
 pub use frames::recording;

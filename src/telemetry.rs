@@ -123,7 +123,11 @@ pub fn read_csv_columns(path: &Path, names: &[&str]) -> Result<(NumericRows, boo
     Ok((values, partial))
 }
 
-fn read_csv_log_with_headers(
+/// [`read_csv_log`] with the log's header, so a reader can find its columns by name.
+///
+/// # Errors
+/// As [`read_csv_log`].
+pub fn read_csv_log_with_headers(
     path: &Path,
 ) -> Result<(csv::StringRecord, Vec<csv::StringRecord>, bool), LogError> {
     let bytes = std::fs::read(path).map_err(io_error("read", path))?;

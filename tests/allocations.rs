@@ -120,6 +120,7 @@ fn the_live_view_costs_the_loop_no_allocation_per_frame() {
         mount_m: None,
         pixhawk_zero_us: None,
         position: None,
+        cue: None,
     };
     let records: Vec<FrameRecord> = (0..f.len())
         .map(|i| {

@@ -218,85 +218,54 @@ fn every_subcommand_has_help() {
     }
 }
 
-/// Converts the sample into a recording of `format` and scores it against the sample's truth.
-fn convert_and_eval(
-    format: &str,
-    extra: &[&str],
-) -> (tempfile::TempDir, std::path::PathBuf, serde_json::Value) {
-    let dir = tempfile::tempdir().unwrap();
-    let rec = dir.path().join("rec");
-    let sample = common::sample();
-    let mut args = vec![
-        "convert",
-        "--input",
-        s(&sample),
-        "--out",
-        s(&rec),
-        "--format",
-        format,
-    ];
-    args.extend_from_slice(extra);
-    let (code, _, err) = balltrack(&args);
-    assert_eq!(code, 0, "{err}");
-    let t = common::sample().join("truth.json");
-    // The recording's frames are named by sequence number; the truth matches them by frame index.
-    let (code, out, err) = balltrack(&["eval", "--input", s(&rec), "--truth", s(&t), "--json"]);
-    assert_eq!(code, 0, "{err}");
-    let v = serde_json::from_str(out.trim()).unwrap();
-    (dir, rec, v)
-}
-
 #[test]
 fn a_converted_mjpeg_recording_replays_with_region_decoding_and_keeps_its_timestamps() {
-    let (_dir, rec, v) = convert_and_eval("mjpeg", &["--fps", "25"]);
+    let (_dir, rec, v) = common::convert_and_eval("mjpeg", &["--fps", "25"]);
     assert_eq!(v["detection_rate"], 1.0, "{v}");
     assert!(v["err_p90"].as_f64().unwrap() <= 4.0, "{v}");
     let (code, out, _) = balltrack(&["track", "--input", s(&rec)]);
     assert_eq!(code, 0);
-    let row3: Vec<&str> = out.lines().nth(4).unwrap().split(',').collect();
-    assert_eq!(row3[2], "120000", "t_us of frame 3 at 25 fps: {row3:?}");
+    let mut rd = csv::Reader::from_reader(out.as_bytes());
+    let t = rd
+        .headers()
+        .unwrap()
+        .iter()
+        .position(|c| c == "t_us")
+        .unwrap();
+    let row3 = rd.records().nth(3).unwrap().unwrap();
+    assert_eq!(&row3[t], "120000", "t_us of frame 3 at 25 fps: {row3:?}");
 }
 
-/// `convert --restart-rows 1` (a camera stream with restart markers): every frame has a DRI
-/// segment, and the recording tracks as well as without; it is refused for YUYV, and without
-/// libjpeg-turbo.
+/// `convert --restart-rows` is refused without libjpeg-turbo, and for YUYV (the board build's
+/// conversion with restart markers is tested in scaled_acquire.rs).
 #[test]
-fn a_converted_mjpeg_recording_with_restart_markers_has_them_and_tracks() {
-    if !cfg!(feature = "turbojpeg") {
+fn restart_markers_are_refused_for_yuyv_and_without_libjpeg_turbo() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("rec");
+    for format in ["mjpeg", "yuyv"] {
         let (code, _, err) = balltrack(&[
             "convert",
             "--input",
-            "x",
+            s(&common::sample()),
             "--out",
-            "y",
+            s(&out),
             "--format",
-            "mjpeg",
+            format,
             "--restart-rows",
             "1",
         ]);
-        assert_ne!(code, 0, "{err}");
-        return;
+        if format == "mjpeg" && cfg!(feature = "turbojpeg") {
+            assert_eq!(code, 0, "{err}");
+        } else {
+            assert_ne!(code, 0, "{format}: {err}");
+        }
     }
-    let (_dir, rec, v) = convert_and_eval("mjpeg", &["--restart-rows", "1"]);
-    assert_eq!(v["detection_rate"], 1.0, "{v}");
-    assert!(v["err_p90"].as_f64().unwrap() <= 4.0, "{v}");
-    let frames = std::fs::read(rec.join("frames.bin")).unwrap();
-    let count = |m: [u8; 2]| frames.windows(2).filter(|w| *w == m).count();
-    assert!(count([0xFF, 0xD8]) > 10, "frames");
-    assert_eq!(
-        count([0xFF, 0xDD]),
-        count([0xFF, 0xD8]),
-        "a DRI segment per frame"
-    );
-    let dir = tempfile::tempdir().unwrap();
-    let sample = common::sample();
-    let out = dir.path().join("rec");
     let (code, _, err) = balltrack(&[
         "convert",
         "--input",
-        s(&sample),
+        s(&common::sample()),
         "--out",
-        s(&out),
+        s(&dir.path().join("rec2")),
         "--restart-rows",
         "1",
     ]);
@@ -306,7 +275,7 @@ fn a_converted_mjpeg_recording_with_restart_markers_has_them_and_tracks() {
 
 #[test]
 fn a_yuyv_recording_tracks_like_the_jpeg_frames() {
-    let (_dir, _rec, v) = convert_and_eval("yuyv", &[]);
+    let (_dir, _rec, v) = common::convert_and_eval("yuyv", &[]);
     assert_eq!(v["detection_rate"], 1.0, "{v}");
     assert!(v["err_p50"].as_f64().unwrap() <= 1.5, "{v}");
 }

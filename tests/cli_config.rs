@@ -287,7 +287,7 @@ fn three_typos_are_reported_in_one_run_with_the_keys_each_section_takes() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = dir.path().join("typos.toml");
     let text = format!(
-        "[camera]\ninput = \"{}\"\nwidht = 640\n[laser]\ngate_on_targte = true\n[lvie]\nenabled = true\n",
+        "[camera]\ninput = \"{}\"\nwidht = 640\n[laser]\ngate_on_targte = true\n[veiw]\nenabled = true\n",
         s(&sample())
     );
     std::fs::write(&cfg, text).unwrap();
@@ -313,15 +313,15 @@ fn three_typos_are_reported_in_one_run_with_the_keys_each_section_takes() {
         g.contains("port") && g.contains("mode"),
         "the keys [laser] takes: {g}"
     );
-    let l = line("lvie");
+    let l = line("veiw");
     assert!(
-        l.contains("unknown section [lvie]") && l.contains("`live`"),
+        l.contains("unknown section [veiw]") && l.contains("`view`"),
         "{l}"
     );
     // `run` refuses the same file with the same three, before anything starts.
     let (code, _, err) = balltrack(&["run", "--config", s(&cfg)]);
     assert_ne!(code, 0);
-    for key in ["camera.widht", "laser.gate_on_targte", "lvie"] {
+    for key in ["camera.widht", "laser.gate_on_targte", "veiw"] {
         assert!(err.contains(key), "{key} missing from\n{err}");
     }
 }

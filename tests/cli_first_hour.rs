@@ -459,13 +459,13 @@ fn a_run_that_cannot_listen_on_its_live_port_leaves_no_run_directory() {
     let logs = dir.path().join("logs");
     let cfg = dir.path().join("live.toml");
     let text = format!(
-        "[camera]\ninput = \"{}\"\n[pwm]\nroot = \"sys\"\n[laser]\nmode = \"off\"\n[log]\ndir = \"logs\"\n[live]\nenabled = true\nlisten = \"127.0.0.1:{port}\"\n",
+        "[camera]\ninput = \"{}\"\n[pwm]\nroot = \"sys\"\n[laser]\nmode = \"off\"\n[log]\ndir = \"logs\"\n[view]\nenabled = true\nlisten = \"127.0.0.1:{port}\"\n",
         s(&sample())
     );
     std::fs::write(&cfg, text).unwrap();
     let (code, _, err) = balltrack(&["run", "--config", s(&cfg)]);
     assert_ne!(code, 0, "{err}");
-    assert!(err.contains("live.listen"), "{err}");
+    assert!(err.contains("view.listen"), "{err}");
     let left: Vec<_> = std::fs::read_dir(&logs)
         .map(|d| d.filter_map(|e| e.ok().map(|e| e.file_name())).collect())
         .unwrap_or_default();

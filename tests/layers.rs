@@ -13,14 +13,14 @@ const LAYERS: &[&[&str]] = &[
     &["telemetry"],
     &["config"],
     &["record"],
-    &["live"],
+    &["capture"],
     &["sync"],
     &["training"],
     &["truth", "output"],
     &["tracking"],
     &["frames"],
     &["control"],
-    &["geometry", "vision", "icount"],
+    &["geometry", "vision", "icount", "os"],
 ];
 
 /// Modules re-exported at the crate's root under another name (lib.rs `pub use`).

@@ -98,10 +98,8 @@ fn the_on_time_lies_within_three_sigma_over_varied_rates_and_exposures() {
     check_calibrated(&errors(&bg, 40, 1));
 }
 
-#[cfg_attr(
-    any(target_arch = "arm", shared_data_missing),
-    ignore = "needs ../shared/data beside the checkout, and not run under qemu-arm (dozens of rendered start-ups)"
-)]
+/// A statistical sweep (40 start-ups on the shared stills): `scripts/slow-tests.sh` runs it.
+#[ignore = "statistical sweep over the shared stills: scripts/slow-tests.sh"]
 #[test]
 fn the_on_time_lies_within_three_sigma_on_the_shared_stills() {
     let Some(shared) = common::shared_data() else {
@@ -156,10 +154,9 @@ fn auto_with_walkers(
     tally
 }
 
-#[cfg_attr(
-    any(target_arch = "arm", shared_data_missing),
-    ignore = "needs ../shared/data beside the checkout, and not run under qemu-arm (dozens of rendered start-ups)"
-)]
+/// A statistical sweep (24 start-ups with walkers on the shared stills): `scripts/slow-tests.sh`
+/// runs it.
+#[ignore = "statistical sweep over the shared stills: scripts/slow-tests.sh"]
 #[test]
 fn auto_search_with_people_walking_finds_the_led_or_says_not_found_never_wrong() {
     let Some(shared) = common::shared_data() else {

@@ -8,10 +8,6 @@ use gimbal::rangefinder::sim::{Fault, SimSettings, Simulator};
 use std::path::Path;
 use std::time::Duration;
 
-/// The fields of a frames.csv record (the last two, `p_ball` and `range_consistent`, came with the
-/// candidate verifier).
-const FRAME_FIELDS: usize = 38;
-
 fn config(dir: &Path, laser_port: &str, realtime: bool, loops: u32) -> std::path::PathBuf {
     let root = dir.join("sys");
     fake::beaglebone(&root, fake::Naming::Beagle).unwrap();
@@ -88,11 +84,29 @@ fn summary(stderr: &str) -> serde_json::Value {
         .unwrap_or_default()
 }
 
-fn rows(p: &Path) -> Vec<csv::StringRecord> {
-    csv::Reader::from_path(p)
-        .unwrap()
-        .records()
-        .map(|r| r.unwrap())
+/// A log's rows, each a map from column name to cell: a test reads columns by name, so a column
+/// added to a log moves nothing it reads.
+type Row = std::collections::HashMap<String, String>;
+
+fn rows(p: &Path) -> Vec<Row> {
+    let mut rd = csv::Reader::from_path(p).unwrap();
+    let header = rd.headers().unwrap().clone();
+    rd.records().map(|r| named(&header, &r.unwrap())).collect()
+}
+
+/// Where column `name` is in `header`.
+fn col_of(header: &csv::StringRecord, name: &str) -> usize {
+    header
+        .iter()
+        .position(|c| c == name)
+        .unwrap_or_else(|| panic!("no column {name} in {header:?}"))
+}
+
+fn named(header: &csv::StringRecord, r: &csv::StringRecord) -> Row {
+    header
+        .iter()
+        .map(String::from)
+        .zip(r.iter().map(String::from))
         .collect()
 }
 
@@ -128,24 +142,28 @@ fn a_run_logs_every_frame_moves_the_servos_reads_the_laser_and_parks() {
     let run = dir.path().join("logs/run-0001");
     let frames = rows(&run.join("frames.csv"));
     assert_eq!(frames.len(), 41, "a record per frame");
-    let detected = frames.iter().filter(|r| &r[4] == "1").count();
+    let detected = frames.iter().filter(|r| r["detected"] == "1").count();
     assert!(detected >= 40, "{detected}");
     // The ball sits left of the aim point (x < cx) at the start: pan must have gone left, i.e. the pan
     // pulse shortened, within the first frames.
-    let pan: Vec<f64> = frames.iter().map(|r| r[12].parse().unwrap()).collect();
-    let x0: f64 = frames[0][5].parse().unwrap();
+    let pan: Vec<f64> = frames
+        .iter()
+        .map(|r| r["pan_deg"].parse().unwrap())
+        .collect();
+    let x0: f64 = frames[0]["x"].parse().unwrap();
     assert!(x0 < 362.0, "premise: ball left of centre, x {x0}");
     assert!(pan[10] < -0.5, "pan followed the ball: {:?}", &pan[..12]);
     let laser = rows(&run.join("laser.csv"));
-    let dist: Vec<&csv::StringRecord> = laser.iter().filter(|r| &r[1] == "distance").collect();
+    let dist: Vec<&Row> = laser.iter().filter(|r| r["kind"] == "distance").collect();
     assert!(!dist.is_empty(), "distances logged: {laser:?}");
     assert!(
-        dist.iter().all(|r| &r[2] == "5000" || &r[2] == "5100"),
+        dist.iter()
+            .all(|r| r["distance_mm"] == "5000" || r["distance_mm"] == "5100"),
         "no invented distances"
     );
     assert!(dist
         .windows(2)
-        .all(|w| w[1][0].parse::<u64>().unwrap() > w[0][0].parse::<u64>().unwrap()));
+        .all(|w| w[1]["t_us"].parse::<u64>().unwrap() > w[0]["t_us"].parse::<u64>().unwrap()));
     // The start-up LED sync ran over the first frames (this recording has no LED: it says so).
     let sync = std::fs::read_to_string(run.join("sync.json")).unwrap();
     assert!(sync.contains("\"found\":false"), "{sync}");
@@ -192,12 +210,14 @@ fn sigkill_leaves_logs_readable_up_to_the_last_flush() {
     std::thread::sleep(Duration::from_millis(137));
     child.kill().unwrap();
     let _ = child.wait();
-    let (rows, _partial) = balltrack::telemetry::read_csv_log(&frames_csv).unwrap();
+    let (header, rows, _partial) =
+        balltrack::telemetry::read_csv_log_with_headers(&frames_csv).unwrap();
     assert!(rows.len() >= 39, "{} records survived", rows.len());
+    let frame = col_of(&header, "frame");
     for (i, r) in rows.iter().enumerate() {
-        assert_eq!(r.len(), FRAME_FIELDS, "record {i} has all its fields");
+        assert_eq!(r.len(), header.len(), "record {i} has all its fields");
         assert_eq!(
-            &r[0],
+            &r[frame],
             (i % 41).to_string().as_str(),
             "records in order, none lost before the cut"
         );
@@ -268,12 +288,15 @@ fn a_noisy_or_silent_laser_never_stalls_the_vision_loop() {
         let run = dir.path().join("logs/run-0001");
         assert_eq!(rows(&run.join("frames.csv")).len(), 41, "{fault:?}");
         let laser = rows(&run.join("laser.csv"));
-        assert!(laser.iter().any(|r| &r[1] == kind), "{fault:?}: {laser:?}");
+        assert!(
+            laser.iter().any(|r| r["kind"] == kind),
+            "{fault:?}: {laser:?}"
+        );
         assert!(
             laser
                 .iter()
-                .filter(|r| &r[1] == "distance")
-                .all(|r| &r[2] == "4321"),
+                .filter(|r| r["kind"] == "distance")
+                .all(|r| r["distance_mm"] == "4321"),
             "{fault:?}: nothing invented"
         );
     }
@@ -408,14 +431,17 @@ fn a_camera_that_vanishes_for_two_seconds_is_reopened_and_the_run_goes_on() {
         "{} records, {before} before",
         r.len()
     );
-    let mono: Vec<u64> = r.iter().map(|x| x[2].parse().unwrap()).collect();
+    let mono: Vec<u64> = r.iter().map(|x| x["mono_us"].parse().unwrap()).collect();
     let gap = mono.windows(2).map(|w| w[1] - w[0]).max().unwrap();
     assert!(
         (1_500_000..4_000_000).contains(&gap),
         "the longest gap between frames is the unplugged time: {gap} µs"
     );
     // Tracking resumed after the camera came back.
-    let detected_after = r[r.len() - 30..].iter().filter(|x| &x[4] == "1").count();
+    let detected_after = r[r.len() - 30..]
+        .iter()
+        .filter(|x| x["detected"] == "1")
+        .count();
     assert!(
         detected_after > 20,
         "{detected_after} of the last 30 frames detected"
@@ -476,21 +502,24 @@ fn a_full_log_disk_is_counted_the_log_so_far_stays_readable_and_logging_resumes(
     for name in ["frames.csv", "frames.1.csv", "frames.2.csv"] {
         let p = logs.join(name);
         assert!(std::fs::metadata(&p).unwrap().len() <= LIMIT);
-        let (rows, _partial) = balltrack::telemetry::read_csv_log(&p).unwrap();
+        let (header, rows, _partial) = balltrack::telemetry::read_csv_log_with_headers(&p).unwrap();
         let least = if name == "frames.2.csv" { 1 } else { 20 };
         assert!(rows.len() >= least, "{name}: {} records", rows.len());
+        let mono = col_of(&header, "mono_us");
+        let t = |r: &csv::StringRecord| r[mono].parse::<u64>().unwrap();
         for w in rows.windows(2) {
-            let (a, b): (u64, u64) = (w[0][2].parse().unwrap(), w[1][2].parse().unwrap());
-            assert!(b > a, "{name}: records in time order");
+            assert!(t(&w[1]) > t(&w[0]), "{name}: records in time order");
         }
         for r in &rows {
-            assert_eq!(r.len(), FRAME_FIELDS, "{name}: whole records");
+            assert_eq!(r.len(), header.len(), "{name}: whole records");
         }
         if let Some(prev) = last_frame {
-            let first: u64 = rows[0][2].parse().unwrap();
-            assert!(first > prev, "{name} continues after the previous file");
+            assert!(
+                t(&rows[0]) > prev,
+                "{name} continues after the previous file"
+            );
         }
-        last_frame = rows.last().map(|r| r[2].parse::<u64>().unwrap());
+        last_frame = rows.last().map(t);
         total += rows.len() as u64;
     }
     let frames = sum["frames"].as_u64().unwrap();
@@ -544,7 +573,7 @@ fn a_stuck_camera_driver_trips_the_watchdog_which_parks_the_servos() {
     assert!(err.contains("running again"), "{err}");
     assert!(summary(&err)["watchdog_trips"].as_u64() >= Some(1), "{err}");
     let r = rows(&frames_csv);
-    let moved_again = r[n..].iter().any(|x| &x[4] == "1");
+    let moved_again = r[n..].iter().any(|x| x["detected"] == "1");
     assert!(moved_again, "tracking resumed after the stall");
 }
 
@@ -576,22 +605,24 @@ fn records_before_the_led_sync_are_re_stamped_with_pixhawk_time_and_none_is_drop
     let frames = rows(&logs.join("frames.csv"));
     assert_eq!(frames.len(), 30, "every frame logged once");
     for r in &frames {
-        let t: f64 = r[1].parse().unwrap();
-        let px: i64 = r[20]
+        let t: f64 = r["t_us"].parse().unwrap();
+        let px: i64 = r["pixhawk_us"]
             .parse()
             .unwrap_or_else(|_| panic!("no Pixhawk time in {r:?}"));
         // sync.json rounds the zero to the µs.
         assert!((px - (t - zero).round() as i64).abs() <= 1, "{r:?}");
     }
     // Detected frames carry the ball in the camera and body frames with its covariance.
-    for r in frames.iter().filter(|r| &r[4] == "1") {
-        assert!(&r[21] == "laser" || &r[21] == "baseline", "{r:?}");
-        let v = |i: usize| -> f64 { r[i].parse().unwrap() };
-        let cam = (v(22).powi(2) + v(23).powi(2) + v(24).powi(2)).sqrt();
-        let body = (v(25).powi(2) + v(26).powi(2) + v(27).powi(2)).sqrt();
+    for r in frames.iter().filter(|r| r["detected"] == "1") {
+        let source = &r["range_source"];
+        assert!(source == "laser" || source == "baseline", "{r:?}");
+        let v = |c: &str| -> f64 { r[c].parse().unwrap() };
+        let norm = |a: &str, b: &str, c: &str| (v(a).powi(2) + v(b).powi(2) + v(c).powi(2)).sqrt();
+        let cam = norm("cam_x_m", "cam_y_m", "cam_z_m");
+        let body = norm("body_x_m", "body_y_m", "body_z_m");
         assert!((cam - body).abs() < 1e-6 && cam > 0.5, "{r:?}");
         assert!(
-            v(28) >= 0.0 && v(31) >= 0.0 && v(33) >= 0.0,
+            v("body_cov_xx") >= 0.0 && v("body_cov_yy") >= 0.0 && v("body_cov_zz") >= 0.0,
             "variances: {r:?}"
         );
     }
@@ -603,19 +634,19 @@ fn records_before_the_led_sync_are_re_stamped_with_pixhawk_time_and_none_is_drop
         .collect();
     assert_eq!(objs.len(), frames.len());
     for (o, r) in objs.iter().zip(&frames) {
-        assert_eq!(o["frame"].as_u64().unwrap().to_string(), r[0].to_string());
+        assert_eq!(o["frame"].as_u64().unwrap().to_string(), r["frame"]);
         assert_eq!(
             o["pixhawk_us"].as_i64().unwrap().to_string(),
-            r[20].to_string(),
+            r["pixhawk_us"],
             "{o}"
         );
     }
     // The first frames are before Pixhawk time zero (the LED lit, then 343.67 ms).
-    assert!(frames[0][20].starts_with('-'));
+    assert!(frames[0]["pixhawk_us"].starts_with('-'));
     let laser = rows(&logs.join("laser.csv"));
     assert!(!laser.is_empty());
     assert!(
-        laser.iter().all(|r| !r[4].is_empty()),
+        laser.iter().all(|r| !r["pixhawk_us"].is_empty()),
         "laser records carry Pixhawk time too: {laser:?}"
     );
 
@@ -640,36 +671,37 @@ fn records_before_the_led_sync_are_re_stamped_with_pixhawk_time_and_none_is_drop
     ]);
     assert_eq!(code, 0, "{err}");
     let located = rows(&out);
-    let detected = frames.iter().filter(|r| &r[4] == "1").count();
+    let detected = frames.iter().filter(|r| r["detected"] == "1").count();
     assert_eq!(located.len(), detected, "{err}");
     for r in &located {
-        let v = |i: usize| -> f64 { r[i].parse().unwrap() };
-        let rel = [v(12) - 10.0, v(13), v(14) + 30.0];
+        let v = |c: &str| -> f64 { r[c].parse().unwrap() };
+        let rel = [v("north_m") - 10.0, v("east_m"), v("down_m") + 30.0];
         let d = (rel[0] * rel[0] + rel[1] * rel[1] + rel[2] * rel[2]).sqrt();
-        let cam = (v(3) * v(3) + v(4) * v(4) + v(5) * v(5)).sqrt();
+        let cam = (v("cam_x_m").powi(2) + v("cam_y_m").powi(2) + v("cam_z_m").powi(2)).sqrt();
         assert!((d - cam).abs() < 1e-6, "same range in every frame: {r:?}");
-        if &r[2] == "baseline" {
+        if r["range"] == "baseline" {
             assert!((d - 10.0).abs() < 1e-6, "{r:?}");
             // Variance along the ray: (30 % of 10 m)^2, without the laser.
             let u = [rel[0] / d, rel[1] / d, rel[2] / d];
             let c = [
-                [v(15), v(16), v(17)],
-                [v(16), v(18), v(19)],
-                [v(17), v(19), v(20)],
+                [v("cov_nn"), v("cov_ne"), v("cov_nd")],
+                [v("cov_ne"), v("cov_ee"), v("cov_ed")],
+                [v("cov_nd"), v("cov_ed"), v("cov_dd")],
             ];
             let along: f64 = (0..3)
                 .map(|i| (0..3).map(|j| u[i] * c[i][j] * u[j]).sum::<f64>())
                 .sum();
             assert!((along - 9.0).abs() < 1e-3, "{along}: {r:?}");
-            let trace = v(15) + v(18) + v(20);
+            let trace = v("cov_nn") + v("cov_ee") + v("cov_dd");
             assert!(trace - along < 0.01, "tight across the ray: {r:?}");
         }
         // Facing east: north = -body right, east = body forward, down = body down.
         assert!(
-            (v(9) + v(7)).abs() < 1e-9 && (v(10) - v(6)).abs() < 1e-9,
+            (v("vehicle_n_m") + v("body_y_m")).abs() < 1e-9
+                && (v("vehicle_e_m") - v("body_x_m")).abs() < 1e-9,
             "{r:?}"
         );
-        assert!((v(11) - v(8)).abs() < 1e-9, "{r:?}");
+        assert!((v("vehicle_d_m") - v("body_z_m")).abs() < 1e-9, "{r:?}");
     }
 
     // And a picture of it.
@@ -729,7 +761,6 @@ fn in_warm_light_the_run_compiles_corrected_tables_and_finds_the_ball() {
         std::fs::write(&cfg, text).unwrap();
         (cfg, d.join("logs/run-0001/frames.csv"))
     };
-    let found = |rows: &[csv::StringRecord]| rows.iter().filter(|r| &r[4] == "1").count();
 
     // Replayed over and over until 41 frames in a row (a whole replay) have the ball found at least
     // 37 times, or two minutes have passed.
@@ -741,19 +772,25 @@ fn in_warm_light_the_run_compiles_corrected_tables_and_finds_the_ball() {
         std::thread::sleep(Duration::from_millis(250));
         // Read while it is written: a last line cut short is left out.
         let text = std::fs::read_to_string(&frames_csv).unwrap_or_default();
-        let rows: Vec<csv::StringRecord> = csv::ReaderBuilder::new()
+        let mut rd = csv::ReaderBuilder::new()
             .flexible(true)
-            .from_reader(text.as_bytes())
+            .from_reader(text.as_bytes());
+        let Ok(header) = rd.headers().cloned() else {
+            continue;
+        };
+        let rows: Vec<csv::StringRecord> = rd
             .records()
             .map_while(Result::ok)
-            .filter(|r| r.len() > 4)
+            .filter(|r| r.len() == header.len())
             .collect();
+        let (detected, cast) = (col_of(&header, "detected"), col_of(&header, "warm_cast"));
         if rows.len() >= 41 {
-            best = best.max(found(&rows[rows.len() - 41..]));
+            let last = &rows[rows.len() - 41..];
+            best = best.max(last.iter().filter(|r| &r[detected] == "1").count());
         }
-        // The correction each frame was classified with is logged (warm_cast, next to last column).
+        // The correction each frame was classified with is logged (warm_cast).
         for r in &rows {
-            logged_cast = logged_cast.max(r[r.len() - 2].parse().unwrap_or(0.0));
+            logged_cast = logged_cast.max(r[cast].parse().unwrap_or(0.0));
         }
     }
     sigterm(&child);
@@ -774,7 +811,7 @@ fn in_warm_light_the_run_compiles_corrected_tables_and_finds_the_ball() {
     assert_eq!(code, 0, "{err}");
     let rows = rows(&frames_csv);
     assert_eq!(rows.len(), 41, "a record per frame: {err}");
-    let without = found(&rows);
+    let without = rows.iter().filter(|r| r["detected"] == "1").count();
     // The verifier accepts a ball less pink than the old fixed checks did (28 of 41 are found
     // uncorrected, 4 before it): the correction must still find clearly more.
     assert!(

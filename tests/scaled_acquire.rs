@@ -199,3 +199,20 @@ fn full_resolution_band_frames_decode_their_rows_and_find_a_far_ball() {
     assert!(in_rows > 0, "no band frame at full resolution");
     assert!(found_in_rows > 0, "the far ball was not reported");
 }
+
+/// `convert --restart-rows 1` (a camera stream with restart markers): every frame has a DRI
+/// segment, and the recording tracks as well as without.
+#[test]
+fn a_converted_mjpeg_recording_with_restart_markers_has_them_and_tracks() {
+    let (_dir, rec, v) = common::convert_and_eval("mjpeg", &["--restart-rows", "1"]);
+    assert_eq!(v["detection_rate"], 1.0, "{v}");
+    assert!(v["err_p90"].as_f64().unwrap() <= 4.0, "{v}");
+    let frames = std::fs::read(rec.join("frames.bin")).unwrap();
+    let count = |m: [u8; 2]| frames.windows(2).filter(|w| *w == m).count();
+    assert!(count([0xFF, 0xD8]) > 10, "frames");
+    assert_eq!(
+        count([0xFF, 0xDD]),
+        count([0xFF, 0xD8]),
+        "a DRI segment per frame"
+    );
+}

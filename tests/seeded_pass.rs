@@ -122,6 +122,10 @@ fn far_balls_pasted_at_2_5_to_5_px_are_found_by_the_seeded_pass_wherever_the_exh
     );
 }
 
+#[cfg_attr(
+    target_arch = "arm",
+    ignore = "the same code on both targets and a minute under qemu-arm: the far balls above run there"
+)]
 #[test]
 fn the_bundled_sample_and_its_stress_variants_lose_nothing_to_the_seeded_pass() {
     let mut dets = detectors(3.5);
@@ -137,7 +141,7 @@ fn the_bundled_sample_and_its_stress_variants_lose_nothing_to_the_seeded_pass() 
 }
 
 /// On the host only: under qemu its large stills take minutes, and the seeded pass is the same
-/// code on both targets (the two tests above run there too).
+/// code on both targets (the far balls above run there too).
 #[cfg_attr(
     any(shared_data_missing, target_arch = "arm"),
     ignore = "needs ../shared/data beside the checkout (not found when built); host only"

@@ -1,5 +1,5 @@
 //! The web view end to end: `balltrack run` on the bundled recording with the fake sysfs PWM tree
-//! and the UT390B simulator, `[live]` on at 127.0.0.1:0. Plain HTTP first (status, snapshot, bad
+//! and the UT390B simulator, `[view]` on at 127.0.0.1:0. Plain HTTP first (status, snapshot, bad
 //! requests), then the page in a real headless Chromium. The load (4 pages, a 100-connection
 //! client) is `tests/view_load.rs`.
 

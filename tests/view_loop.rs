@@ -5,7 +5,7 @@
 use balltrack::config::{Config, LaserMode};
 use balltrack::flight::{Flight, PanTilt, Parts, SourceOpener, Step};
 use balltrack::view::server::Sources;
-use balltrack::view::{LiveViewConfig, Publisher, ViewServer};
+use balltrack::view::{Publisher, ViewConfig, ViewServer};
 use gimbal::camera::MockStep;
 use gimbal::clock::{ManualClock, MonotonicClock};
 use gimbal::pwm::MockPwm;
@@ -52,7 +52,7 @@ fn config() -> Config {
     cfg.sync.enabled = false;
     cfg.laser.mode = LaserMode::Off;
     cfg.pwm.watchdog_ms = 0;
-    cfg.live = LiveViewConfig {
+    cfg.view = ViewConfig {
         enabled: true,
         listen: "127.0.0.1:0".into(),
         max_viewers: 2,
@@ -69,7 +69,7 @@ fn flight(cfg: &Config, n: usize, dir: &std::path::Path) -> Flight<MockPwm, Manu
             payload: sample_jpeg(i),
         })
         .collect();
-    let source = Box::new(balltrack::live::mjpeg_test_camera(
+    let source = Box::new(balltrack::capture::mjpeg_test_camera(
         steps,
         &MonotonicClock::default(),
     ));
@@ -106,7 +106,7 @@ fn the_loop_on_fakes_serves_its_status_and_forwards_the_camera_jpeg_untouched() 
         log_dir: dir.path().into(),
         log_queue: cfg.log.queue,
     };
-    let server = ViewServer::start(&cfg.live, &publisher, sources).unwrap();
+    let server = ViewServer::start(&cfg.view, &publisher, sources).unwrap();
     let mut f = f.with_sink(publisher.clone());
     for _ in 0..5 {
         assert!(matches!(f.step().unwrap(), Step::Frame(_)));

@@ -141,6 +141,53 @@ fn the_ball_leaving_the_view_is_not_invented_on_clutter_and_is_reacquired() {
     );
 }
 
+/// The same flight with the formation's cue (the target's GPS, 5 Hz, 1.5 m of noise, 0.2 s late):
+/// while the ball is beyond the gimbal's reach the gimbal waits at the edge on its side, so the
+/// beam is on it within a few frames of its return within reach; nothing is reported while it is
+/// away.
+#[test]
+#[cfg_attr(
+    target_arch = "arm",
+    ignore = "renders every frame: minutes under qemu-arm; the virtual flight is a desktop tool and runs natively"
+)]
+fn with_the_formations_cue_the_beam_is_on_the_ball_soon_after_it_is_back_within_reach() {
+    let cued = scenario("out_of_view_cued");
+    assert!(cued.target.gps.is_some());
+    let (f, dir) = fly_it(&cued);
+    eprintln!("{}", serde_json::to_string(&f).unwrap());
+    assert!(
+        f.visible + 50 <= f.processed,
+        "the ball must really leave: {f:?}"
+    );
+    assert!(
+        !f.reach_frames.is_empty(),
+        "it must leave the gimbal's reach: {f:?}"
+    );
+    assert!(
+        f.reach_frames.iter().all(|n| n.is_some_and(|n| n <= 5)),
+        "{f:?}"
+    );
+    assert_eq!(f.detections_while_absent, 0, "{f:?}");
+    assert_eq!(f.claimed_on_target_off_ball, 0, "{f:?}");
+    // The cue's columns are logged, and say where the ball must be.
+    let text = std::fs::read_to_string(dir.path().join("run/frames.csv")).unwrap();
+    let mut rd = csv::Reader::from_reader(text.as_bytes());
+    let h = rd.headers().unwrap().clone();
+    let col = |name: &str| h.iter().position(|c| c == name).unwrap();
+    let (cx, sigma) = (col("cue_x"), col("cue_sigma_px"));
+    let rows: Vec<csv::StringRecord> = rd.records().map(Result::unwrap).collect();
+    let cued_rows = rows.iter().filter(|r| !r[cx].is_empty()).count();
+    assert!(
+        cued_rows * 10 >= rows.len() * 9,
+        "{cued_rows} of {} frames cued",
+        rows.len()
+    );
+    assert!(rows
+        .iter()
+        .filter(|r| !r[sigma].is_empty())
+        .all(|r| r[sigma].parse::<f64>().unwrap() > 0.0));
+}
+
 /// The same flight over a real photograph of red and pink things (a fig on a red bowl, from the
 /// corpus's test split): while the ball is away the camera looks at them, and nothing is reported.
 #[test]

@@ -60,14 +60,14 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     })
 }
 
-/// Starts the web view when `[live]` is on. An address that cannot be listened on ends the run
+/// Starts the web view when `[view]` is on. An address that cannot be listened on ends the run
 /// before its first frame, with the servos parked.
 fn with_live_view(
     flight: Flight<SysfsPwm, MonotonicClock>,
     cfg: &Config,
     run_dir: &Path,
 ) -> Result<(Flight<SysfsPwm, MonotonicClock>, Option<ViewServer>)> {
-    if !cfg.live.enabled {
+    if !cfg.view.enabled {
         return Ok((flight, None));
     }
     let publisher = Publisher::new(&cfg.sync);
@@ -76,7 +76,7 @@ fn with_live_view(
         log_dir: run_dir.to_path_buf(),
         log_queue: cfg.log.queue,
     };
-    match ViewServer::start(&cfg.live, &publisher, sources) {
+    match ViewServer::start(&cfg.view, &publisher, sources) {
         Ok(server) => {
             eprintln!("balltrack: live view on http://{}/", server.addr());
             Ok((flight.with_sink(publisher), Some(server)))

@@ -96,12 +96,12 @@ fn open_camera(cfg: &Config, clock: &MonotonicClock) -> Result<Box<dyn FrameSour
 #[cfg(feature = "testing")]
 fn replay_device(dir: &Path, clock: &MonotonicClock) -> Result<Box<dyn FrameSource>> {
     use gimbal::camera::Capture;
-    let mode = balltrack::live::ReplayOpener::mode_of(dir)
+    let mode = balltrack::capture::ReplayOpener::mode_of(dir)
         .with_context(|| format!("opening camera.device {}", dir.display()))?;
-    let opener = balltrack::live::ReplayOpener::new(dir.to_path_buf(), clock.clone());
+    let opener = balltrack::capture::ReplayOpener::new(dir.to_path_buf(), clock.clone());
     let cap = Capture::open(opener, mode, CAMERA_TIMEOUT, CAMERA_REOPEN_EVERY)
         .with_context(|| format!("opening camera.device {}", dir.display()))?;
-    Ok(Box::new(balltrack::live::CameraSource::new(
+    Ok(Box::new(balltrack::capture::CameraSource::new(
         cap,
         clock.clone(),
     )))
@@ -124,7 +124,7 @@ fn live_source(dev: &Path, cfg: &Config, clock: &MonotonicClock) -> Result<Box<d
     };
     let cap = Capture::open(opener, mode, CAMERA_TIMEOUT, CAMERA_REOPEN_EVERY)
         .with_context(|| format!("opening camera.device {}", dev.display()))?;
-    Ok(Box::new(balltrack::live::CameraSource::new(
+    Ok(Box::new(balltrack::capture::CameraSource::new(
         cap,
         clock.clone(),
     )))

@@ -65,15 +65,23 @@ fn print_figures(f: &Figures) {
     let l = &f.laser;
     println!("laser: {} distances ({} on the ball, {} within 5 cm; {} off it), {} failed shots; {} logged as on target, {} of them not a hit", l.distances, l.on_ball, l.within_5cm, l.off_ball, l.failed, l.logged_on_target, l.logged_on_target_not_hit);
     println!("detections: {} false ({} with no ball in view), {} missed; loop said on target while off the ball in {} frames", f.false_detections, f.detections_while_absent, f.missed_detections, f.claimed_on_target_off_ball);
-    let re: Vec<String> = f
-        .reacquire_frames
-        .iter()
-        .map(|r| r.map_or("never".into(), |n| n.to_string()))
-        .collect();
-    if !re.is_empty() {
+    let frames = |v: &[Option<u64>]| -> String {
+        let v: Vec<String> = v
+            .iter()
+            .map(|r| r.map_or("never".into(), |n| n.to_string()))
+            .collect();
+        v.join(", ")
+    };
+    if !f.reacquire_frames.is_empty() {
         println!(
             "reacquired after each absence within (frames): {}",
-            re.join(", ")
+            frames(&f.reacquire_frames)
+        );
+    }
+    if !f.reach_frames.is_empty() {
+        println!(
+            "beam on the ball after each return within the gimbal's reach (frames): {}",
+            frames(&f.reach_frames)
         );
     }
     println!(

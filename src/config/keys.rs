@@ -133,10 +133,10 @@ mod tests {
     #[test]
     fn three_typos_are_found_at_once_each_with_its_section_and_nearest_key() {
         let (p, left) = unknown(
-            "[camera]\nwidht = 640\nheight = 480\n[laser]\ngate_on_targte = true\n[lvie]\nenabled = true\n",
+            "[camera]\nwidht = 640\nheight = 480\n[laser]\ngate_on_targte = true\n[veiw]\nenabled = true\n",
         );
         let keys: Vec<&str> = p.iter().map(|p| p.key.as_str()).collect();
-        assert_eq!(keys, ["camera.widht", "laser.gate_on_targte", "lvie"]);
+        assert_eq!(keys, ["camera.widht", "laser.gate_on_targte", "veiw"]);
         let m: Vec<&str> = p.iter().map(|p| p.message.as_str()).collect();
         assert!(m[0].contains("did you mean `width`?"), "{}", m[0]);
         assert!(
@@ -151,8 +151,8 @@ mod tests {
             "{}",
             m[1]
         );
-        assert!(m[2].contains("unknown section [lvie]"), "{}", m[2]);
-        assert!(m[2].contains("did you mean `live`?") && m[2].contains("the top level takes: "));
+        assert!(m[2].contains("unknown section [veiw]"), "{}", m[2]);
+        assert!(m[2].contains("did you mean `view`?") && m[2].contains("the top level takes: "));
         // What is left parses, and keeps the good keys.
         let c = Config::deserialize(toml::Value::Table(left)).unwrap();
         assert_eq!(c.camera.height, 480);

@@ -248,6 +248,9 @@ pub struct PointingController {
     /// The ball's direction in the vehicle's frame.
     est: DirectionEstimator,
     lost_s: f64,
+    /// Where to look while the ball is not seen, for the next frame only (a formation cue's
+    /// direction, [`PointingController::look_while_lost`]).
+    aim: Option<GimbalAngles>,
 }
 
 impl PointingController {
@@ -261,7 +264,26 @@ impl PointingController {
             cmd,
             t_s: 0.0,
             lost_s: 0.0,
+            aim: None,
         }
+    }
+
+    /// How long the ball has not been seen, s (0 while it is).
+    pub fn lost_for_s(&self) -> f64 {
+        self.lost_s
+    }
+
+    /// Where to look in the next frame if the ball is not seen in it and the prediction has
+    /// coasted out: the command goes there (within the limits) instead of holding and parking.
+    /// Not a number: ignored.
+    pub fn look_while_lost(&mut self, pan_deg: f64, tilt_deg: f64) {
+        let c = &self.cfg;
+        self.aim = (pan_deg.is_finite() && tilt_deg.is_finite()).then(|| {
+            GimbalAngles::new(
+                pan_deg.clamp(c.pan_limits_deg.0, c.pan_limits_deg.1),
+                tilt_deg.clamp(c.tilt_limits_deg.0, c.tilt_limits_deg.1),
+            )
+        });
     }
 
     /// The current command.
@@ -296,8 +318,9 @@ impl PointingController {
             0.0
         };
         self.t_s += dt;
+        let aim = self.aim.take();
         let result = match ball.filter(BallSighting::is_usable) {
-            None => self.lost(dt),
+            None => self.lost(dt, aim),
             Some(b) => self.seen(b, intr, dt),
         };
         let arrives = self.t_s + self.cfg.latency_s;
@@ -306,13 +329,16 @@ impl PointingController {
         result
     }
 
-    /// No ball: follow the prediction through a short gap; then hold for `lost_hold_s`, then return
-    /// slowly to park.
-    fn lost(&mut self, dt: f64) -> PointingCommand {
+    /// No ball: follow the prediction through a short gap; then look where `aim` says when it says
+    /// anything, else hold for `lost_hold_s`, then return slowly to park.
+    fn lost(&mut self, dt: f64, aim: Option<GimbalAngles>) -> PointingCommand {
         let c = &self.cfg;
         self.lost_s += dt;
         if self.est.is_tracking() && self.lost_s <= c.coast_s {
             self.aim(dt);
+        } else if let Some(a) = aim {
+            self.est.reset();
+            self.cmd = a;
         } else {
             self.est.reset();
             if self.lost_s > c.coast_s + c.lost_hold_s {
@@ -454,5 +480,41 @@ mod tests {
             last = o.pan_deg;
         }
         assert!(last < 20.0 && last > 0.0);
+    }
+
+    /// A cue's direction, given while the ball is not seen, is where the gimbal looks once the
+    /// prediction has coasted out: within the limits however wild, never a number it is not.
+    #[test]
+    fn while_lost_the_gimbal_looks_where_it_is_told_within_its_limits() {
+        let cfg = ControllerConfig::default();
+        let mut c = PointingController::new(cfg.clone());
+        let i = Intrinsics::c920(640, 480);
+        c.set_command(0.0, 0.0);
+        c.look_while_lost(12.0, -4.0);
+        let o = c.update(None, &i, 1.0 / 30.0);
+        assert_eq!((o.pan_deg, o.tilt_deg), (12.0, -4.0));
+        // For one frame only: without it the command holds there.
+        let o = c.update(None, &i, 1.0 / 30.0);
+        assert_eq!((o.pan_deg, o.tilt_deg), (12.0, -4.0));
+        c.look_while_lost(1e9, -1e9);
+        let o = c.update(None, &i, 1.0 / 30.0);
+        assert_eq!(
+            (o.pan_deg, o.tilt_deg),
+            (cfg.pan_limits_deg.1, cfg.tilt_limits_deg.0)
+        );
+        for bad in [f64::NAN, f64::INFINITY] {
+            c.look_while_lost(bad, 0.0);
+            let o = c.update(None, &i, 1.0 / 30.0);
+            assert_eq!(
+                (o.pan_deg, o.tilt_deg),
+                (cfg.pan_limits_deg.1, cfg.tilt_limits_deg.0)
+            );
+        }
+        assert!(c.lost_for_s() > 0.1);
+        // Seen again: the ball, not the cue, and the loss is over.
+        let (x, y) = i.pixel_from_angles(0.0, 0.0);
+        c.look_while_lost(0.0, 0.0);
+        c.update(Some(BallSighting::new(x, y, 4.0)), &i, 1.0 / 30.0);
+        assert_eq!(c.lost_for_s(), 0.0);
     }
 }

@@ -21,6 +21,7 @@
 
 pub mod autopilot;
 pub mod ball_msg;
+pub mod cue;
 pub mod laser;
 pub mod led;
 pub mod logger;
@@ -44,7 +45,7 @@ use crate::geometry::{ball_in_camera, ball_in_mount, locate};
 use crate::record::health::{Health, HealthMeter};
 use crate::record::sink::{FrameSink, Published};
 use crate::record::{FrameFacts, FrameRecord, LaserFix, Position};
-use crate::tracking::{TrackResult, Tracker, TrackerConfig};
+use crate::tracking::{CueGate, TrackResult, Tracker, TrackerConfig};
 use crate::vision::detect::{Classifier, Detector, FullRes, NoProbe};
 use crate::vision::filter::BallState;
 use crate::vision::lut::ColourSpace;
@@ -239,16 +240,19 @@ impl Tracking {
         Tracking { tracker, tables }
     }
 
-    /// One frame through the tracker, told the ball's distance when the laser has it.
+    /// One frame through the tracker, told the ball's distance when the laser has it and where the
+    /// formation's cue puts it.
     fn step(
         &mut self,
         frame: &Frame,
         full: Option<&mut dyn FullRes>,
         range: Option<LaserFix>,
+        cue: Option<CueGate>,
     ) -> TrackResult {
         // A fresh distance measured on target tells the tracker what radius the ball must have.
         self.tracker
             .observe_range(range.map(|f| f.distance_mm as f64 / 1000.0));
+        self.tracker.observe_cue(cue);
         let res = self.tracker.step(frame, full, &mut NoProbe);
         self.tables
             .forward(self.tracker.detector().take_wanted_corrections());
@@ -318,6 +322,7 @@ struct Pointed {
     res: TrackResult,
     on_target: bool,
     intr: Intrinsics,
+    cue: Option<cue::FrameCue>,
 }
 
 /// The onboard loop: the paced source, the tracker, the pointer and the outputs, with the LED sync
@@ -332,6 +337,8 @@ pub struct Flight<P: PwmChannel, C: Clock> {
     led: LedSyncer,
     /// The autopilot link, when `[mavlink]` is on ([`Flight::with_autopilot`]).
     pixhawk: Option<pixhawk::PixhawkLink>,
+    /// The formation's cue (`[cue]`).
+    cueing: cue::Cueing,
     outputs: Outputs,
     vitals: Vitals,
     threads: Threads,
@@ -396,6 +403,7 @@ where
             clock,
             stop,
             tracking: Tracking::new(cfg, classifier, parts.verifier, tables),
+            cueing: cue::Cueing::new(cfg),
             pointer,
             outputs: Outputs::new(log, parts.run_dir),
             threads: Threads {
@@ -430,6 +438,12 @@ where
             start,
         );
         self.pixhawk = Some(link);
+        self
+    }
+
+    /// Takes the target aircraft's position for the formation's cue from `feed` (`[cue]` on).
+    pub fn with_cue_feed(mut self, feed: Box<dyn cue::CueFeed>) -> Self {
+        self.cueing.set_feed(feed);
         self
     }
 
@@ -544,11 +558,17 @@ where
         );
         self.vitals.beat(self.clock.now(), Stage::Track);
         let range = self.pointer.held_range(self.clock.now());
-        let res = self.tracking.step(frame, self.feed.full_res(), range);
-        self.vitals.beat(self.clock.now(), Stage::Control);
         let intr = self.cfg.camera.lens.at(width, height);
+        let now_us = self.clock.now().as_micros();
+        let cue = self.cueing.frame(now_us, self.pointer.angles(), &intr);
+        let gate = self.cueing.gate(cue.as_ref());
+        let res = self.tracking.step(frame, self.feed.full_res(), range, gate);
+        self.vitals.beat(self.clock.now(), Stage::Control);
+        let aim = self.cueing.aim(cue.as_ref(), self.pointer.lost_for_s());
         let health = &self.vitals.health;
-        let on_target = self.pointer.point(&res, &intr, dt_s, &self.clock, health);
+        let on_target = self
+            .pointer
+            .point(&res, &intr, (dt_s, aim), &self.clock, health);
         Health::count(&health.frames);
         if res.raw.is_some() {
             Health::count(&health.detected);
@@ -557,6 +577,7 @@ where
             res,
             on_target,
             intr,
+            cue,
         }
     }
 
@@ -571,6 +592,7 @@ where
             .as_mut()
             .map(|l| l.frame(frame.t_us, now.as_micros()));
         let pose = link.map_or((None, None), |l| (l.rpy_deg(), l.ned_m()));
+        self.cueing.saw_attitude(pose.0);
         let position = p
             .res
             .filtered
@@ -590,6 +612,7 @@ where
             }),
             pixhawk_zero_us: self.led.zero_us(),
             position,
+            cue: p.cue.and_then(|c| c.view),
         };
         let mut rec = FrameRecord::new(&facts);
         if let Some(link) = link {

@@ -86,6 +86,19 @@ fn csv_rows(dir: &std::path::Path) -> (csv::StringRecord, Vec<csv::StringRecord>
     (h, rd.records().map(|r| r.unwrap()).collect())
 }
 
+/// frames.csv's rows, each a map from column name to value (columns are read by name).
+fn named_rows(dir: &std::path::Path) -> Vec<std::collections::HashMap<String, String>> {
+    let (h, rows) = csv_rows(dir);
+    rows.iter()
+        .map(|r| {
+            h.iter()
+                .map(String::from)
+                .zip(r.iter().map(String::from))
+                .collect()
+        })
+        .collect()
+}
+
 fn jsonl(dir: &std::path::Path) -> Vec<serde_json::Value> {
     std::fs::read_to_string(dir.join("mavlink.jsonl"))
         .unwrap_or_default()
@@ -223,8 +236,9 @@ fn without_a_link_the_frames_log_has_none_of_its_columns() {
     let _ = f.finish();
     let (header, rows) = csv_rows(dir.path());
     assert_eq!(rows.len(), n);
-    assert_eq!(header.len(), 38, "{header:?}");
-    assert_eq!(header.iter().next_back(), Some("range_consistent"));
+    assert_eq!(header.len(), 42, "{header:?}");
+    assert_eq!(header.iter().next_back(), Some("cue_sigma_px"));
+    assert!(!header.iter().any(|c| c.starts_with("link_")), "{header:?}");
     assert!(!dir.path().join("mavlink.jsonl").exists());
 }
 
@@ -328,7 +342,12 @@ fn system_time(ms: u32) -> MavMessage {
 }
 
 /// Runs all the sample's frames with `dev` as the link; the frames log's rows and mavlink.jsonl.
-fn fault_run(dev: &Arc<Mavlink>) -> (Vec<csv::StringRecord>, Vec<serde_json::Value>) {
+fn fault_run(
+    dev: &Arc<Mavlink>,
+) -> (
+    Vec<std::collections::HashMap<String, String>>,
+    Vec<serde_json::Value>,
+) {
     let dir = tempfile::tempdir().unwrap();
     let cfg = config(link_cfg());
     let shared = Box::new(SharedDevice(dev.clone()));
@@ -337,7 +356,7 @@ fn fault_run(dev: &Arc<Mavlink>) -> (Vec<csv::StringRecord>, Vec<serde_json::Val
     let n = run_frames(&mut f, SAMPLE_FRAMES).len();
     assert_eq!(n, SAMPLE_FRAMES, "the loop went on through the fault");
     let _ = f.finish();
-    let (_, rows) = csv_rows(dir.path());
+    let rows = named_rows(dir.path());
     assert_eq!(rows.len(), n, "every frame logged");
     (rows, jsonl(dir.path()))
 }
@@ -360,7 +379,7 @@ fn an_absent_link_is_counted_and_logged_and_the_frames_go_on_without_its_columns
     assert!(has_event(&lines, "open_failed"), "{lines:?}");
     assert!(final_faults(&lines)["open_failures"].as_u64() >= Some(1));
     assert!(
-        rows.iter().all(|r| r.get(38) == Some("")),
+        rows.iter().all(|r| r["pixhawk_source"].is_empty()),
         "no Pixhawk source"
     );
 }
@@ -400,7 +419,7 @@ fn messages_from_another_system_id_are_counted_logged_and_not_used() {
     assert!(has_event(&lines, "wrong_system"), "{lines:?}");
     assert!(final_faults(&lines)["wrong_system"].as_u64() >= Some(2));
     assert!(
-        rows.iter().all(|r| r.get(39) == Some("")),
+        rows.iter().all(|r| r["link_pixhawk_us"].is_empty()),
         "no clock from system 9"
     );
 }
@@ -427,14 +446,14 @@ fn an_autopilot_reboot_mid_flight_is_counted_and_what_was_logged_before_stays() 
         after.iter().all(|r| px(r) < 100_000_000),
         "the new boot's clock"
     );
-    let (_, rows) = csv_rows(dir.path());
+    let rows = named_rows(dir.path());
     assert_eq!(
         rows.len(),
         before.len() + after.len(),
         "nothing logged is lost"
     );
     for (row, rec) in rows.iter().zip(&before) {
-        assert_eq!(row.get(39), Some(px(rec).to_string().as_str()));
+        assert_eq!(row["link_pixhawk_us"], px(rec).to_string());
     }
     let lines = jsonl(dir.path());
     assert!(has_event(&lines, "reboot"), "{lines:?}");

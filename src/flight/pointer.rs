@@ -60,14 +60,15 @@ impl<P: PwmChannel> Pointer<P> {
         f.age_ms <= self.max_age_ms && f.on_target && on_target
     }
 
-    /// The pointing law and the servo writes for one frame; returns the on-target flag. Starts
-    /// again from the park position when the watchdog parked the servos; a failed write is
-    /// counted in [`Health::pwm_errors`].
+    /// The pointing law and the servo writes for one frame `dt` seconds after the last, looking at
+    /// `aim` (pan, tilt degrees: a formation cue's) if the ball is not seen and the prediction has
+    /// coasted out; returns the on-target flag. Starts again from the park position when the
+    /// watchdog parked the servos; a failed write is counted in [`Health::pwm_errors`].
     pub fn point<C: Clock>(
         &mut self,
         res: &TrackResult,
         intr: &Intrinsics,
-        dt: f64,
+        (dt, aim): (f64, Option<(f64, f64)>),
         clock: &C,
         health: &Health,
     ) -> bool {
@@ -80,6 +81,9 @@ impl<P: PwmChannel> Pointer<P> {
         let ball = res
             .filtered
             .map(|s| BallSighting::new(s.x as f64, s.y as f64, s.r as f64));
+        if let Some((p, t)) = aim {
+            self.ctl.look_while_lost(p, t);
+        }
         let cmd = self.ctl.update(ball, intr, dt);
         self.laser.set_on_target(cmd.on_target, clock.now());
         let d = Duration::from_secs_f64(dt);
@@ -88,6 +92,11 @@ impl<P: PwmChannel> Pointer<P> {
         }
         self.on_target = cmd.on_target;
         cmd.on_target
+    }
+
+    /// How long the ball has not been seen, s.
+    pub fn lost_for_s(&self) -> f64 {
+        self.ctl.lost_for_s()
     }
 
     /// The servos' angles `(pan, tilt)`, degrees.

@@ -13,9 +13,6 @@ use std::time::Duration;
 
 /// How often the thread, while it waits for a request, looks whether the run is stopping.
 pub const STOP_POLL: Duration = Duration::from_millis(100);
-/// The thread's nice value: the lowest priority, so that on the board's single core it never takes
-/// frames from the tracker.
-const LOWEST_PRIORITY: libc::c_int = 19;
 
 /// The loop's end of the channel: each wanted correction is sent once.
 pub struct TableRequests {
@@ -75,8 +72,7 @@ impl TableWork {
         std::thread::Builder::new()
             .name("colour-tables".into())
             .spawn(move || {
-                // SAFETY: setpriority has no memory effects; on Linux `who` 0 is the calling thread.
-                unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, LOWEST_PRIORITY) };
+                crate::os::lower_this_thread("colour tables");
                 self.run(&stop)
             })
             .map(drop)

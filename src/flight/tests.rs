@@ -571,7 +571,7 @@ fn a_camera_unplugged_and_back_through_the_capture_path_is_reopened_and_tracked_
         fps: 30.0,
     };
     let cap = Capture::open(opener, mode, Duration::from_millis(1), 1).unwrap();
-    let src = crate::live::CameraSource::new(cap, gimbal::clock::MonotonicClock::default());
+    let src = crate::capture::CameraSource::new(cap, gimbal::clock::MonotonicClock::default());
     let cfg = test_config();
     let mut r = rig(&cfg, src, None);
     let (mut recs, mut skipped) = (Vec::new(), 0);

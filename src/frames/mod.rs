@@ -6,7 +6,9 @@
 //! Every source yields [`Frame`]s in order; a frame that cannot be decoded is an `Err` item carrying its
 //! index and name, so the caller can count it, log it and go on.
 
+#[cfg(feature = "experimental")]
 pub mod coefs;
+#[cfg(feature = "experimental")]
 pub mod dct;
 pub mod jpeg;
 mod mjpeg;

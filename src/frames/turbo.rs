@@ -4,6 +4,7 @@
 //! The `turbojpeg` crate wraps whole-frame decoding but not TurboJPEG's cropping region, so this module
 //! talks to `turbojpeg-sys` directly; all of the unsafe code of the project's decoding is here.
 
+#[cfg(feature = "experimental")]
 use super::coefs::Coefficients;
 use super::jpeg::{ends_with_eoi, JpegError};
 use super::restart::RestartIndex;
@@ -21,8 +22,8 @@ const UNCROPPED: tj::tjregion = tj::tjregion {
 /// A TurboJPEG decompressor and its scratch buffer, reused from frame to frame.
 pub struct TurboDecoder {
     handle: tj::tjhandle,
-    /// A transform handle for reading coefficients ([`TurboDecoder::read_coefficients`]), made on
-    /// first use.
+    /// A transform handle for lossless rewrites ([`TurboDecoder::with_restart_rows`]) and, with
+    /// the `experimental` feature, reading coefficients; made on first use.
     transform: tj::tjhandle,
     scratch: Vec<u8>,
     /// The restart segments of the frame being decoded, when it has them.
@@ -84,6 +85,7 @@ impl TurboDecoder {
     /// # Errors
     /// [`JpegError`] for empty, truncated or corrupt data, or a layout [`Coefficients`] does not
     /// support (more than 3 components, sampling factors other than 1 and 2, 12-bit).
+    #[cfg(feature = "experimental")]
     pub fn read_coefficients(
         &mut self,
         data: &[u8],
@@ -163,7 +165,7 @@ impl TurboDecoder {
                 .then(|| std::slice::from_raw_parts(dst, dst_size as usize).to_vec());
             tj::tj3Free(dst.cast());
             let out = out.ok_or_else(|| error_of(handle));
-            // The handle also reads coefficients: back to no restart markers.
+            // The handle is reused (and reads coefficients): back to no restart markers.
             tj::tj3Set(handle, tj::TJPARAM_TJPARAM_RESTARTROWS as i32, 0);
             out
         }
@@ -459,7 +461,6 @@ fn region_crop(w: usize, h: usize, subsamp: i32, region: Option<Rect>) -> Rect {
     }
 }
 
-/// The transform's filter: copies one row of blocks into the [`Coefficients`] in `data`.
 /// `tj3Transform` of `data` by the one transform `xform` into `dst` (a buffer and its size, that
 /// TurboJPEG allocates unless the transform writes nothing); its return code.
 ///
@@ -486,6 +487,8 @@ unsafe fn transform_one(
     }
 }
 
+/// The transform's filter: copies one row of blocks into the [`Coefficients`] in `data`.
+#[cfg(feature = "experimental")]
 unsafe extern "C" fn store_rows(
     coeffs: *mut std::os::raw::c_short,
     array: tj::tjregion,
@@ -513,6 +516,7 @@ unsafe extern "C" fn store_rows(
 }
 
 /// A filter that keeps nothing (the entropy decoding alone, for measurements).
+#[cfg(feature = "experimental")]
 unsafe extern "C" fn skip_rows(
     _coeffs: *mut std::os::raw::c_short,
     _array: tj::tjregion,
@@ -773,6 +777,7 @@ mod coefficient_tests {
     /// JPEG, for 4:4:4, 4:2:2 (the C920's MJPEG) and 4:2:0, with and without restart markers.
     /// Tolerance: mean absolute difference 0.5 levels, none over 8 (libjpeg's integer IDCT and
     /// its upsampling round differently; edges of saturated colour differ most).
+    #[cfg(feature = "experimental")]
     #[test]
     fn coefficient_idct_matches_libjpeg_full_decode_with_and_without_restarts() {
         let mut d = TurboDecoder::new().unwrap();
@@ -809,6 +814,7 @@ mod coefficient_tests {
         }
     }
 
+    #[cfg(feature = "experimental")]
     #[test]
     fn a_region_is_exactly_the_whole_inverse_there_and_nothing_else() {
         let jpeg = encode(tj::TJSAMP_TJSAMP_422, 0);
@@ -835,6 +841,7 @@ mod coefficient_tests {
         }
     }
 
+    #[cfg(feature = "experimental")]
     #[test]
     fn block_mean_copies_match_libjpeg_scaled_decodes() {
         let mut d = TurboDecoder::new().unwrap();
@@ -1270,10 +1277,12 @@ mod coefficient_tests {
         assert!(!has_dri(&d.with_restart_rows(&plain, 0).unwrap()));
         assert!(d.with_restart_rows(&plain[..100], 1).is_err());
         // The transform handle reads coefficients as before.
-        let mut c = Coefficients::default();
-        d.read_coefficients(&dri, &mut c, true).unwrap();
+        #[cfg(feature = "experimental")]
+        d.read_coefficients(&dri, &mut Coefficients::default(), true)
+            .unwrap();
     }
 
+    #[cfg(feature = "experimental")]
     #[test]
     fn damaged_frames_are_errors_not_crashes() {
         let mut d = TurboDecoder::new().unwrap();

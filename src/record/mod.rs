@@ -7,8 +7,9 @@
 pub mod health;
 pub mod sink;
 
+use crate::geometry::cue::CueView;
 use crate::geometry::Located;
-use crate::output::VisionColumns;
+use crate::output::{round2, VisionColumns};
 use crate::tracking::TrackResult;
 use gimbal::rangefinder::Reading;
 use serde::Serialize;
@@ -108,6 +109,15 @@ pub struct FrameRecord {
     /// 1 when that candidate's radius agrees with a fresh on-target laser distance, 0 when it does
     /// not (its `p_ball` was then halved), empty without both (or without `[ball]`).
     pub range_consistent: Option<u8>,
+    /// Where the formation's cue (`[cue]`) says the ball is in this frame, px; empty without a
+    /// fresh cue in front of the camera.
+    pub cue_x: Option<f32>,
+    /// The cue's centre, px.
+    pub cue_y: Option<f32>,
+    /// The radius the cue's range gives the ball, px (with `[ball]`).
+    pub cue_r: Option<f32>,
+    /// One standard deviation of the cue's centre, px.
+    pub cue_sigma_px: Option<f32>,
     /// Where `pixhawk_us` came from: `led`, `timesync` or `system_time` (empty: unknown). `[mavlink]` runs only.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub pixhawk_source: Link<&'static str>,
@@ -204,6 +214,8 @@ pub struct FrameFacts<'a> {
     pub pixhawk_zero_us: Option<f64>,
     /// The ball's 3-D position.
     pub position: Option<Position>,
+    /// The formation's cue in this frame.
+    pub cue: Option<CueView>,
 }
 
 impl FrameRecord {
@@ -255,6 +267,10 @@ impl FrameRecord {
             gain: v.gain,
             p_ball: v.p_ball,
             range_consistent: res.range_consistent.map(u8::from),
+            cue_x: f.cue.map(|c| round2(c.x as f32)),
+            cue_y: f.cue.map(|c| round2(c.y as f32)),
+            cue_r: f.cue.and_then(|c| c.r).map(|r| round2(r as f32)),
+            cue_sigma_px: f.cue.map(|c| round2(c.sigma_px as f32)),
             pixhawk_source: None,
             link_pixhawk_us: None,
             link_uncertainty_us: None,
@@ -376,6 +392,7 @@ mod tests {
             mount_m: None,
             pixhawk_zero_us: None,
             position: None,
+            cue: None,
         };
         let mut w = csv::Writer::from_writer(Vec::new());
         w.serialize(FrameRecord::new(&facts)).unwrap();
@@ -402,6 +419,7 @@ mod tests {
             mount_m: None,
             pixhawk_zero_us: None,
             position: None,
+            cue: None,
         };
         let f = FrameRecord::new(&facts);
         assert_eq!((t.x, t.y, t.r), (f.x, f.y, f.r));

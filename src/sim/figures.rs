@@ -107,6 +107,9 @@ pub struct Figures {
     pub missed_detections: u64,
     /// After each absence, frames from the ball's return to the beam on it (never: none).
     pub reacquire_frames: Vec<Option<u64>>,
+    /// After each time the ball was beyond the gimbal's reach, frames from its return within the
+    /// limits to the beam on it (never: none).
+    pub reach_frames: Vec<Option<u64>>,
     /// The laser.
     pub laser: LaserFigures,
     /// The gimbal's total travel (pan, tilt), degrees.
@@ -168,7 +171,8 @@ impl Figures {
         self.on_ball_once_acquired = share(held);
         self.pointed_elsewhere = held.iter().filter(|t| !t.beam.on_ball).count() as u64;
         self.error_deg = percentiles(held.iter().map(|t| t.beam.error_deg).collect());
-        self.reacquire_frames = reacquisitions(f.truth);
+        self.reacquire_frames = returns(f.truth, |t| t.visible);
+        self.reach_frames = returns(f.truth, |t| t.in_reach);
     }
 
     /// The detections against the truth.
@@ -239,12 +243,13 @@ fn percentiles(mut v: Vec<f64>) -> Percentiles {
     }
 }
 
-/// For each return of the ball into view after an absence: frames until the beam is on it.
-fn reacquisitions(truth: &[FrameTruth]) -> Vec<Option<u64>> {
+/// For each return of the ball after an absence (into view, or into reach: `present`): frames
+/// until the beam is on it.
+fn returns(truth: &[FrameTruth], present: impl Fn(&FrameTruth) -> bool) -> Vec<Option<u64>> {
     let mut out = Vec::new();
     let mut absent = 0usize;
     for (i, t) in truth.iter().enumerate() {
-        if !t.visible {
+        if !present(t) {
             absent += 1;
             continue;
         }

@@ -64,6 +64,16 @@ pub fn flight_config(s: &Scenario, base: &Config, run_dir: &Path) -> Config {
         ShotMode::Rapid => LaserMode::Rapid,
     };
     cfg.log.dir = run_dir.to_path_buf();
+    if s.target.gps.is_some() {
+        // The formation's nominal geometry stands in while the target's fixes are late.
+        cfg.cue.enabled = true;
+        cfg.cue.formation = Some(crate::config::cue::FormationConfig {
+            bearing_deg: s.target.bearing_deg,
+            elevation_deg: s.target.elevation_deg,
+            range_m: s.target.range_m,
+            sigma_deg: (s.target.swing_deg + s.target.bob_deg).max(2.0),
+        });
+    }
     cfg
 }
 
@@ -120,6 +130,9 @@ pub fn fly_with(
         heap_bytes: || 0,
     };
     let mut flight = Flight::new(parts, cfg)?;
+    if let Some(gps) = super::gps::SimGps::of(s) {
+        flight = flight.with_cue_feed(Box::new(gps));
+    }
     let wall = MonotonicClock::default();
     let t0 = wall.now();
     let records = step_to_the_end(&mut flight, overlays.as_ref())?;

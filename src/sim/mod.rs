@@ -10,6 +10,7 @@
 //! * [`camera`]: the virtual camera, a [`crate::frames::FrameSource`] that reads the servo pulses
 //!   back from the PWM outputs and moves the run's manual clock.
 //! * [`laser`]: the UT390B on a virtual serial line, answering with what the beam meets.
+//! * [`gps`]: the target aircraft's position as the observer receives it, for the cue.
 //! * [`fly`]: the real [`crate::flight::Flight`] on all of it; [`figures`]: what came of it;
 //!   [`overlay`]: frames with the truth and the loop's detection drawn on.
 //!
@@ -19,6 +20,7 @@
 pub mod camera;
 pub mod figures;
 pub mod fly;
+pub mod gps;
 pub mod laser;
 pub mod motion;
 pub mod overlay;

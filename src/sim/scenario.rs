@@ -146,6 +146,35 @@ pub struct TargetSpec {
     pub gust_hz: f64,
     /// Manoeuvres added on top, in order.
     pub manoeuvre: Vec<Manoeuvre>,
+    /// The ball-carrying aircraft's GPS as the observer receives it (`[target.gps]`), for the
+    /// formation's cue; none: the observer is not told where it is.
+    pub gps: Option<GpsSpec>,
+}
+
+/// The target aircraft's position as the observer receives it: the truth with a GPS's errors,
+/// sampled at a rate, arriving late.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GpsSpec {
+    /// Noise of each fix, standard deviation per axis, m (both aircraft's receivers).
+    pub noise_m: f64,
+    /// A constant error, north, east, down, m.
+    pub bias_m: [f64; 3],
+    /// Fixes a second.
+    pub rate_hz: f64,
+    /// From a fix's time to its arrival, s.
+    pub latency_s: f64,
+}
+
+impl Default for GpsSpec {
+    fn default() -> Self {
+        GpsSpec {
+            noise_m: 1.5,
+            bias_m: [0.0; 3],
+            rate_hz: 5.0,
+            latency_s: 0.2,
+        }
+    }
 }
 
 impl Default for TargetSpec {
@@ -162,6 +191,7 @@ impl Default for TargetSpec {
             gust_m: 0.0,
             gust_hz: 1.0,
             manoeuvre: Vec::new(),
+            gps: None,
         }
     }
 }

@@ -59,6 +59,8 @@ pub struct FrameTruth {
     pub beam: BeamHit,
     /// The gimbal's real angles (pan, tilt), degrees.
     pub gimbal_deg: [f64; 2],
+    /// The gimbal could point at the ball: its direction is within the pan and tilt limits.
+    pub in_reach: bool,
 }
 
 /// The servos, the motion and the gimbal's recent past.
@@ -75,6 +77,8 @@ pub struct World {
     altitude_m: f64,
     backdrop_m: f64,
     laser: LaserSpec,
+    /// The pointing law's pan and tilt limits, degrees.
+    reach: [(f64, f64); 2],
 }
 
 impl World {
@@ -94,6 +98,7 @@ impl World {
             altitude_m: s.observer.altitude_m,
             backdrop_m: s.background.backdrop_m,
             laser: s.laser.clone(),
+            reach: [s.controller.pan_limits_deg, s.controller.tilt_limits_deg],
         }
     }
 
@@ -191,7 +196,18 @@ impl World {
             visible: inside && !self.hidden(&inst),
             beam: self.beam(t_s),
             gimbal_deg: self.gimbal_at(t_s),
+            in_reach: self.in_reach(t_s),
         }
+    }
+
+    /// Whether the ball's direction at `t_s` is within the gimbal's limits.
+    fn in_reach(&self, t_s: f64) -> bool {
+        let pose = self.motion.at(t_s);
+        let m = cam_from_ned(pose.rpy_deg, 0.0, 0.0, &self.mounting) * pose.ball;
+        let pan = m.x.atan2(m.z).to_degrees();
+        let tilt = m.y.atan2(m.x.hypot(m.z)).to_degrees();
+        let within = |v: f64, (lo, hi): (f64, f64)| v >= lo && v <= hi;
+        within(pan, self.reach[0]) && within(tilt, self.reach[1])
     }
 
     /// Whether the occluder covers the ball's centre.

@@ -4,6 +4,7 @@
 pub mod ball;
 mod scaled;
 
+use crate::geometry::cue::CueView;
 use crate::geometry::Intrinsics;
 use crate::vision::detect::{Circle, Detector, Probe, Search, Stage};
 use crate::vision::filter::{BallFilter, BallState, FilterConfig};
@@ -122,6 +123,27 @@ const CONFIRM_WITHIN: u32 = 2;
 /// The smoothing of a track's running `p_ball` (a miss counts as 0).
 const TRACK_P_ALPHA: f32 = 0.4;
 
+/// A fresh formation cue as the tracker weighs it: a candidate more than `sigmas` standard
+/// deviations from the cue's centre needs `outside_p_ball` to be reported. The cue weighs, it does
+/// not blind: a candidate the verifier is that sure of is the ball wherever the cue says.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CueGate {
+    /// The cue in this frame.
+    pub view: CueView,
+    /// The ellipse's size, standard deviations.
+    pub sigmas: f64,
+    /// The `p_ball` a candidate outside it needs.
+    pub outside_p_ball: f64,
+}
+
+impl CueGate {
+    /// Whether `c` may be reported under this cue.
+    pub fn admits(&self, c: &Circle) -> bool {
+        self.view.sigmas_off(c.x as f64, c.y as f64) <= self.sigmas
+            || c.p_ball as f64 >= self.outside_p_ball
+    }
+}
+
 /// The tracker: a detector, a filter and the state machine.
 pub struct Tracker {
     det: Detector,
@@ -135,6 +157,8 @@ pub struct Tracker {
     track_p: f32,
     /// A fresh laser distance to the ball, metres, for the next frame.
     range_m: Option<f64>,
+    /// A fresh formation cue for the next frame.
+    cue: Option<CueGate>,
     /// The searches of a frame (kept, so nothing is allocated per frame).
     searches: Vec<Search>,
     /// The last timestamped frame's time, µs.
@@ -164,6 +188,7 @@ impl Tracker {
             pending: Vec::new(),
             track_p: 0.0,
             range_m: None,
+            cue: None,
             searches: Vec::new(),
             last_t_us: None,
             band: 0,
@@ -233,6 +258,9 @@ impl Tracker {
         self.pending.iter_mut().for_each(|p| p.age += 1);
         self.pending.retain(|p| p.age <= CONFIRM_WITHIN);
         let c = found.filter(|c| c.p_ball >= weak)?;
+        if self.cue.is_some_and(|g| !g.admits(&c)) {
+            return None;
+        }
         if state == TrackState::Acquire && !self.of_remembered_size(&c) {
             return None;
         }
@@ -343,6 +371,19 @@ impl Tracker {
     /// known, a candidate whose radius disagrees with it is half as likely to be the ball.
     pub fn observe_range(&mut self, range_m: Option<f64>) {
         self.range_m = range_m.filter(|d| d.is_finite() && *d > 0.0);
+    }
+
+    /// A fresh formation cue for the next frame, or `None` (none, or stale): a candidate well
+    /// outside it is reported only when the verifier is very sure of it ([`CueGate`]).
+    pub fn observe_cue(&mut self, cue: Option<CueGate>) {
+        self.cue = cue.filter(|g| {
+            let v = &g.view;
+            [v.x, v.y, v.sigma_px, g.sigmas]
+                .iter()
+                .all(|x| x.is_finite())
+                && v.sigma_px > 0.0
+                && g.sigmas > 0.0
+        });
     }
 
     /// Whether `c` agrees with the laser distance, and `c` with its `p_ball` lowered if not.
@@ -585,6 +626,60 @@ mod tests {
         t.remember_size(Some(&ball));
         t.age_size_memory(1.0);
         assert!(t.of_remembered_size(&small));
+    }
+
+    /// A fresh cue: a candidate inside its ellipse is judged as without it; one far outside it (a
+    /// cue 30 degrees off, say) is reported only when the verifier is very sure of it; a cue that
+    /// is not a number is no cue.
+    #[test]
+    fn a_cue_weighs_a_candidate_far_from_it_but_does_not_hide_a_sure_one() {
+        let mut t = tracker(0);
+        let bar = t.det.verifier().bar().for_radius(12.0) as f32;
+        let p = (bar + 0.05).min(0.85);
+        assert!(
+            p >= bar && p < 0.9,
+            "a candidate reported alone without a cue"
+        );
+        let at = |x: f32, p_ball: f32| Circle {
+            x,
+            p_ball,
+            ..of_radius(12.0)
+        };
+        let gate = |x: f64| CueGate {
+            view: CueView {
+                x,
+                y: 100.0,
+                r: Some(12.0),
+                sigma_px: 10.0,
+                range_m: 15.0,
+            },
+            sigmas: 4.0,
+            outside_p_ball: 0.9,
+        };
+        t.observe_cue(Some(gate(130.0)));
+        assert_eq!(
+            t.judge(TrackState::Acquire, Some(at(100.0, p))),
+            Some(at(100.0, p))
+        );
+        // 30 degrees off at 509 px of focal length: some 290 px.
+        t.observe_cue(Some(gate(390.0)));
+        assert_eq!(t.judge(TrackState::Acquire, Some(at(100.0, p))), None);
+        assert_eq!(t.judge(TrackState::Track, Some(at(100.0, p))), None);
+        assert_eq!(
+            t.judge(TrackState::Acquire, Some(at(100.0, 0.95))),
+            Some(at(100.0, 0.95)),
+            "a sure candidate is the ball wherever the cue says"
+        );
+        t.observe_cue(Some(gate(f64::NAN)));
+        assert_eq!(
+            t.judge(TrackState::Acquire, Some(at(100.0, p))),
+            Some(at(100.0, p))
+        );
+        t.observe_cue(None);
+        assert_eq!(
+            t.judge(TrackState::Acquire, Some(at(100.0, p))),
+            Some(at(100.0, p))
+        );
     }
 
     /// In ACQUIRE a weak candidate waits to be confirmed by the next frame's; a weak tiny one is

@@ -14,7 +14,7 @@ use super::http::{parse_head, Answer, Head};
 use super::route::{route, Route};
 use std::io::{ErrorKind, Read, Write};
 use std::net::{TcpListener, TcpStream};
-use std::os::fd::AsRawFd;
+use std::os::fd::AsFd;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::{SyncSender, TrySendError};
 use std::time::{Duration, Instant};
@@ -102,19 +102,14 @@ pub fn accept_and_read(
 
 /// Waits until the listener or a waiting connection has something to read, or `timeout`.
 fn poll_readable(listener: &TcpListener, waiting: &[Waiting], timeout: Duration) {
-    let fd = |raw| libc::pollfd {
-        fd: raw,
-        events: libc::POLLIN,
-        revents: 0,
-    };
-    let mut fds: Vec<libc::pollfd> = std::iter::once(fd(listener.as_raw_fd()))
-        .chain(waiting.iter().map(|w| fd(w.stream.as_raw_fd())))
+    use nix::poll::{poll, PollFd, PollFlags, PollTimeout};
+    let mut fds: Vec<PollFd> = std::iter::once(listener.as_fd())
+        .chain(waiting.iter().map(|w| w.stream.as_fd()))
+        .map(|fd| PollFd::new(fd, PollFlags::POLLIN))
         .collect();
-    let ms = timeout.as_millis().clamp(1, i32::MAX as u128) as libc::c_int;
-    // SAFETY: `fds` is a valid array of `fds.len()` pollfd structs, alive for the call.
-    unsafe {
-        libc::poll(fds.as_mut_ptr(), fds.len() as libc::nfds_t, ms);
-    }
+    let ms = timeout.as_millis().clamp(1, u128::from(u16::MAX)) as u16;
+    // An error (EINTR) is a wake-up like any other: the caller looks at everything again.
+    let _ = poll(&mut fds, PollTimeout::from(ms));
 }
 
 fn accept_all(listener: &TcpListener, waiting: &mut Vec<Waiting>, lim: Limits, c: &ConnCounts) {

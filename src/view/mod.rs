@@ -1,7 +1,7 @@
-//! The web view: what the tracker sees, in a browser on the field (issue 22). Not to be confused
-//! with [`crate::live`], which is the live *camera* as a frame source.
+//! The web view: what the tracker sees, in a browser on the field (`[view]` in `run`'s config).
+//! The camera as a frame source is [`crate::capture`].
 //!
-//! `[live] enabled = true` in `run`'s config starts a small HTTP server ([`server`]: std sockets
+//! `[view] enabled = true` in `run`'s config starts a small HTTP server ([`server`]: std sockets
 //! and `poll(2)`, no async runtime; request heads parsed by `httparse`; [`http`] says why the
 //! server is ours) on threads of the lowest priority, with limits on connections and their time
 //! ([`conns`]) so that one client cannot starve the others. It serves one self-contained page
@@ -17,12 +17,12 @@
 //! for a viewer: a viewer that is slow only gets older frames.
 //!
 //! # Troubleshooting
-//! * `live.listen ...: Address already in use`: another program (or another `balltrack run`) holds
-//!   the port; pick another in `[live] listen`.
+//! * `view.listen ...: Address already in use`: another program (or another `balltrack run`) holds
+//!   the port; pick another in `[view] listen`.
 //! * The page does not load from the laptop: the board's USB gadget address is 192.168.7.2 (the
 //!   laptop is 192.168.7.1); `listen = "127.0.0.1:8080"` only serves the board itself; use
 //!   `"0.0.0.0:8080"` to serve every interface.
-//! * `503 too many viewers`: `[live] max_viewers` pages are already open (a closed page frees its
+//! * `503 too many viewers`: `[view] max_viewers` pages are already open (a closed page frees its
 //!   place after [`server::VIEWER_IDLE`]).
 //! * `503 busy: try again`: every thread answering that kind of request (snapshots, or the page and
 //!   status) was busy and as many requests queued (a script hammering the board); `408`: the
@@ -45,4 +45,4 @@ pub use crate::record::sink::Published;
 pub use publish::Publisher;
 pub use server::{ViewError, ViewServer};
 
-pub use crate::config::live_view::{LiveViewConfig, LiveViewConfigError, MAX_VIEWERS_LIMIT};
+pub use crate::config::view::{ViewConfig, ViewConfigError, MAX_VIEWERS_LIMIT};

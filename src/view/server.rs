@@ -5,7 +5,7 @@
 
 use super::answer::Answerer;
 use super::conns::{accept_and_read, ConnCounts, Job, Lanes, Limits};
-use super::{LiveViewConfig, Publisher};
+use super::{Publisher, ViewConfig};
 use crate::record::health::Health;
 use std::net::{SocketAddr, TcpListener};
 use std::path::PathBuf;
@@ -34,8 +34,6 @@ const SNAPSHOTS_PER_VIEWER: usize = 1;
 const QUICK_THREADS: usize = 2;
 /// Room for scripts (`curl .../status`) beside the pages.
 const SPARE: usize = 2;
-/// The lowest scheduling priority (nice 19).
-const LOWEST_PRIORITY: i32 = 19;
 /// The answering threads' stacks (they format JSON and copy a JPEG: little).
 const STACK_BYTES: usize = 256 * 1024;
 
@@ -43,7 +41,7 @@ const STACK_BYTES: usize = 256 * 1024;
 #[derive(Debug, thiserror::Error)]
 pub enum ViewError {
     /// The address could not be listened on.
-    #[error("live.listen {listen}: {message}")]
+    #[error("view.listen {listen}: {message}")]
     Bind {
         /// The configured address.
         listen: String,
@@ -88,11 +86,7 @@ impl ViewServer {
     /// # Errors
     /// [`ViewError::Bind`] when the address cannot be listened on, [`ViewError::Thread`] when no
     /// thread can be started.
-    pub fn start(
-        cfg: &LiveViewConfig,
-        publisher: &Publisher,
-        src: Sources,
-    ) -> Result<Self, ViewError> {
+    pub fn start(cfg: &ViewConfig, publisher: &Publisher, src: Sources) -> Result<Self, ViewError> {
         let bind = |e: std::io::Error| ViewError::Bind {
             listen: cfg.listen.clone(),
             message: e.to_string(),
@@ -145,7 +139,7 @@ impl ViewServer {
             .name(name.into())
             .stack_size(STACK_BYTES)
             .spawn(move || {
-                lower_priority();
+                crate::os::lower_this_thread("live view");
                 f()
             })
             .map_err(ViewError::Thread)?;
@@ -179,21 +173,6 @@ fn answer_jobs(rx: &Mutex<Receiver<Job>>, a: &Answerer, stop: &AtomicBool) {
             Ok(job) => a.answer(job),
             Err(RecvTimeoutError::Timeout) if !stop.load(Ordering::Relaxed) => {}
             Err(_) => return,
-        }
-    }
-}
-
-/// Lowers the calling thread (on Linux a priority is a thread's, and threads it starts inherit it).
-fn lower_priority() {
-    #[cfg(target_os = "linux")]
-    // SAFETY: gettid and setpriority have no memory preconditions.
-    unsafe {
-        let tid = libc::syscall(libc::SYS_gettid) as libc::id_t;
-        if libc::setpriority(libc::PRIO_PROCESS, tid, LOWEST_PRIORITY) != 0 {
-            eprintln!(
-                "balltrack: live view: could not lower its priority: {}",
-                std::io::Error::last_os_error()
-            );
         }
     }
 }

@@ -206,6 +206,7 @@ pub(crate) mod tests {
             mount_m: None,
             pixhawk_zero_us: None,
             position: None,
+            cue: None,
         }
     }
 

@@ -38,7 +38,7 @@ fn config() -> Config {
     cfg.sync.enabled = false;
     cfg.laser.mode = LaserMode::Off;
     cfg.pwm.watchdog_ms = 0;
-    cfg.live = LiveViewConfig {
+    cfg.view = ViewConfig {
         enabled: true,
         listen: "127.0.0.1:0".into(),
         max_viewers: 2,
@@ -91,7 +91,7 @@ fn more_viewers_than_allowed_get_503_and_a_client_gone_mid_answer_is_harmless() 
         log_dir: dir.path().into(),
         log_queue: 8,
     };
-    let server = ViewServer::start(&cfg.live, &publisher, sources).unwrap();
+    let server = ViewServer::start(&cfg.view, &publisher, sources).unwrap();
     let addr = server.addr();
     assert_eq!(get(addr, "/status?viewer=a1").0, 200);
     assert_eq!(get(addr, "/snapshot.jpg?viewer=b2").0, 200);
@@ -147,18 +147,18 @@ fn more_viewers_than_allowed_get_503_and_a_client_gone_mid_answer_is_harmless() 
 fn a_port_in_use_is_a_clear_error_naming_the_key() {
     let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
     let mut cfg = config();
-    cfg.live.listen = taken.local_addr().unwrap().to_string();
+    cfg.view.listen = taken.local_addr().unwrap().to_string();
     let sources = Sources {
         health: Arc::default(),
         log_dir: ".".into(),
         log_queue: 1,
     };
-    let e = ViewServer::start(&cfg.live, &Publisher::new(&cfg.sync), sources)
+    let e = ViewServer::start(&cfg.view, &Publisher::new(&cfg.sync), sources)
         .err()
         .unwrap();
     let msg = e.to_string();
     assert!(
-        msg.starts_with("live.listen 127.0.0.1:") && msg.to_lowercase().contains("in use"),
+        msg.starts_with("view.listen 127.0.0.1:") && msg.to_lowercase().contains("in use"),
         "{msg}"
     );
 }
@@ -191,7 +191,7 @@ fn server_on_slot(cfg: &Config, dir: &std::path::Path) -> (Publisher, ViewServer
         log_dir: dir.into(),
         log_queue: 8,
     };
-    let server = ViewServer::start(&cfg.live, &publisher, sources).unwrap();
+    let server = ViewServer::start(&cfg.view, &publisher, sources).unwrap();
     (publisher, server)
 }
 
@@ -272,7 +272,7 @@ fn status_answers_within_a_bound_while_a_client_holds_100_connections_and_idle_o
     assert!(v["shed"].as_u64() > Some(0), "{st}");
     assert!(v["timed_out"].as_u64() > Some(0), "{st}");
     assert!(
-        v["waiting"].as_u64() <= Some(server::limits(cfg.live.max_viewers).0.pending as u64),
+        v["waiting"].as_u64() <= Some(server::limits(cfg.view.max_viewers).0.pending as u64),
         "{st}"
     );
     drop(held);

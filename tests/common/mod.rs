@@ -167,3 +167,31 @@ pub fn pymavlink_ready(what: &str) -> bool {
     }
     ok
 }
+
+/// Converts the sample into a recording of `format` and scores it against the sample's truth.
+pub fn convert_and_eval(
+    format: &str,
+    extra: &[&str],
+) -> (tempfile::TempDir, std::path::PathBuf, serde_json::Value) {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("rec");
+    let input = sample();
+    let mut args = vec![
+        "convert",
+        "--input",
+        s(&input),
+        "--out",
+        s(&rec),
+        "--format",
+        format,
+    ];
+    args.extend_from_slice(extra);
+    let (code, _, err) = balltrack(&args);
+    assert_eq!(code, 0, "{err}");
+    let t = sample().join("truth.json");
+    // The recording's frames are named by sequence number; the truth matches them by frame index.
+    let (code, out, err) = balltrack(&["eval", "--input", s(&rec), "--truth", s(&t), "--json"]);
+    assert_eq!(code, 0, "{err}");
+    let v = serde_json::from_str(out.trim()).unwrap();
+    (dir, rec, v)
+}

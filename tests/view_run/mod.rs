@@ -1,5 +1,5 @@
 //! Shared by the web view's end-to-end tests: `balltrack run` on the bundled recording with the fake
-//! sysfs PWM tree (and the UT390B simulator, when the laser is on), `[live]` on at 127.0.0.1:0, and
+//! sysfs PWM tree (and the UT390B simulator, when the laser is on), `[view]` on at 127.0.0.1:0, and
 //! plain HTTP against it.
 #![allow(dead_code)]
 
@@ -15,7 +15,7 @@ use std::time::{Duration, Instant};
 /// How a run is set up.
 #[derive(Debug, Clone, Copy)]
 pub struct RunOpts {
-    /// `[live] max_viewers`.
+    /// `[view] max_viewers`.
     pub max_viewers: usize,
     /// Passes over the recording (0: until killed).
     pub loops: u32,
@@ -71,7 +71,7 @@ fn config(o: RunOpts, root: &str, logs: &str, sim: Option<&Simulator>) -> String
         None => "mode = \"off\"".into(),
     };
     format!(
-        "[camera]\ninput = \"{}\"\nrealtime = true\ndrop_late = false\nloops = {}\n\n[pwm]\nroot = \"{root}\"\n\n[laser]\n{laser}\n\n[detector]\nlight_correction = {}\n\n[log]\ndir = \"{logs}\"\n\n[sync]\nenabled = true\nled_roi = [0, 0, 16, 16]\nframes = 30\n\n[live]\nenabled = true\nlisten = \"127.0.0.1:0\"\nmax_viewers = {}\n",
+        "[camera]\ninput = \"{}\"\nrealtime = true\ndrop_late = false\nloops = {}\n\n[pwm]\nroot = \"{root}\"\n\n[laser]\n{laser}\n\n[detector]\nlight_correction = {}\n\n[log]\ndir = \"{logs}\"\n\n[sync]\nenabled = true\nled_roi = [0, 0, 16, 16]\nframes = 30\n\n[view]\nenabled = true\nlisten = \"127.0.0.1:0\"\nmax_viewers = {}\n",
         s(&common::sample()),
         o.loops,
         o.laser,

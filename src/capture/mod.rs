@@ -1,4 +1,4 @@
-//! Live frames: a capture session as a [`FrameSource`], so everything that reads frames (the tracker,
+//! The camera's frames: a capture session as a [`FrameSource`], so everything that reads frames (the tracker,
 //! `run`) reads a camera exactly as it reads a recording.
 
 use crate::frames::{DecodeRequest, Frame, FrameError, FrameSource, MjpegDecoder, SourceInfo};

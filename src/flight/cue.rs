@@ -1,0 +1,211 @@
+//! The formation's cue in the loop (`[cue]`): each frame, where the ball should be, for the
+//! tracker to weigh its candidates by, for the record, and for the gimbal to turn to when the ball
+//! has been lost too long.
+
+use crate::config::cue::CueConfig;
+use crate::config::Config;
+use crate::geometry::cue::{self, CueFix, CueView};
+use crate::geometry::{Intrinsics, Mounting};
+use crate::tracking::CueGate;
+
+/// Where the target aircraft is, from beside the configuration: its own position (over MAVLink on
+/// the board; the world's truth through a GPS's errors in the virtual flight).
+pub trait CueFeed: Send {
+    /// The newest fix at `now_us` on the run's clock, its age set, with the observer's attitude
+    /// then when the feed knows it.
+    fn latest(&mut self, now_us: u64) -> Option<(CueFix, Option<[f64; 3]>)>;
+}
+
+/// The cue's settings and what it needs of the frames before.
+pub struct Cueing {
+    cfg: CueConfig,
+    mounting: Mounting,
+    ball_diameter_m: Option<f64>,
+    /// The attitude the link placed the last frame at (the cue of the next one uses it: the frame's
+    /// own is known only after its tracking).
+    rpy_deg: Option<[f64; 3]>,
+    /// The target's own position, when something sends it.
+    feed: Option<Box<dyn CueFeed>>,
+}
+
+/// The cue of one frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrameCue {
+    /// Where the ball is, relative to the observer.
+    pub fix: CueFix,
+    /// Where the camera should see it; `None` when behind it.
+    pub view: Option<CueView>,
+    /// The attitude it was placed with (level and north without a link).
+    pub rpy_deg: [f64; 3],
+}
+
+impl Cueing {
+    /// From `run`'s configuration; does nothing unless `[cue]` is enabled.
+    pub fn new(cfg: &Config) -> Self {
+        Cueing {
+            cfg: cfg.cue.clone(),
+            mounting: cfg.mounting.clone(),
+            ball_diameter_m: cfg.ball.map(|b| b.diameter_m),
+            rpy_deg: None,
+            feed: None,
+        }
+    }
+
+    /// Takes the target's position from `feed`; the formation's geometry stands in while its
+    /// fixes are stale.
+    pub fn with_feed(mut self, feed: Box<dyn CueFeed>) -> Self {
+        self.set_feed(feed);
+        self
+    }
+
+    /// As [`Cueing::with_feed`], in place.
+    pub fn set_feed(&mut self, feed: Box<dyn CueFeed>) {
+        self.feed = Some(feed);
+    }
+
+    /// The attitude of the frame just recorded, for the next frame's cue.
+    pub fn saw_attitude(&mut self, rpy_deg: Option<[f64; 3]>) {
+        if rpy_deg.is_some() {
+            self.rpy_deg = rpy_deg;
+        }
+    }
+
+    /// The cue for a frame taken at `now_us` (run's clock) with the gimbal at `angles` through lens
+    /// `intr`: the feed's fix while fresh, else the formation's; `None` when the cue is off or
+    /// neither has a fresh one.
+    pub fn frame(
+        &mut self,
+        now_us: u64,
+        angles: (f64, f64),
+        intr: &Intrinsics,
+    ) -> Option<FrameCue> {
+        if !self.cfg.enabled {
+            return None;
+        }
+        let max_age = self.cfg.max_age_ms;
+        let fed = self.feed.as_mut().and_then(|f| f.latest(now_us));
+        let fed = fed.filter(|(fix, _)| fix.age_ms <= max_age);
+        let rpy = fed
+            .and_then(|(_, rpy)| rpy)
+            .or(self.rpy_deg)
+            .unwrap_or([0.0; 3]);
+        let formation = || self.cfg.formation.map(|f| f.formation().fix(rpy[2]));
+        let fix = fed.map(|(fix, _)| fix).or_else(formation)?;
+        let pose = self.cfg.pose_sigma();
+        let view = cue::view(
+            &fix,
+            rpy,
+            angles,
+            &self.mounting,
+            intr,
+            self.ball_diameter_m,
+            pose,
+        );
+        Some(FrameCue {
+            fix,
+            view,
+            rpy_deg: rpy,
+        })
+    }
+
+    /// How the tracker weighs its candidates by the frame's cue.
+    pub fn gate(&self, c: Option<&FrameCue>) -> Option<CueGate> {
+        c.and_then(|c| c.view).map(|view| CueGate {
+            view,
+            sigmas: self.cfg.gate_sigmas,
+            outside_p_ball: self.cfg.outside_p_ball,
+        })
+    }
+
+    /// Where the gimbal should look when the ball has not been seen for `lost_s`: the cue's
+    /// direction once that is longer than `[cue] slew_after_s`.
+    pub fn aim(&self, c: Option<&FrameCue>, lost_s: f64) -> Option<(f64, f64)> {
+        let c = c.filter(|_| lost_s > self.cfg.slew_after_s)?;
+        cue::pointing(&c.fix, c.rpy_deg, &self.mounting)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::cue::FormationConfig;
+
+    fn config(enabled: bool) -> Config {
+        let mut cfg = Config::default();
+        cfg.cue.enabled = enabled;
+        cfg.cue.formation = Some(FormationConfig {
+            bearing_deg: 20.0,
+            elevation_deg: 0.0,
+            range_m: 15.0,
+            sigma_deg: 8.0,
+        });
+        cfg
+    }
+
+    #[test]
+    fn off_is_no_cue_and_on_the_gimbal_turns_to_it_only_after_the_wait() {
+        let intr = Intrinsics::c920(640, 480);
+        assert_eq!(
+            Cueing::new(&config(false)).frame(0, (0.0, 0.0), &intr),
+            None
+        );
+        let mut c = Cueing::new(&config(true));
+        let f = c.frame(0, (0.0, 0.0), &intr).unwrap();
+        let v = f.view.unwrap();
+        assert!(v.x > intr.cx, "20 degrees right is right of centre: {v:?}");
+        assert!(c.gate(Some(&f)).is_some());
+        assert_eq!(c.aim(Some(&f), 0.1), None, "not lost long enough");
+        let (pan, tilt) = c.aim(Some(&f), 2.0).unwrap();
+        assert!(
+            (pan - 20.0).abs() < 1e-6 && tilt.abs() < 1e-6,
+            "{pan} {tilt}"
+        );
+        assert_eq!(c.aim(None, 2.0), None);
+    }
+
+    /// A feed that says the ball is straight ahead, its fix `age_ms` old.
+    struct Ahead(u64);
+
+    impl CueFeed for Ahead {
+        fn latest(&mut self, _now_us: u64) -> Option<(CueFix, Option<[f64; 3]>)> {
+            let fix = CueFix {
+                rel_ned_m: [15.0, 0.0, 0.0],
+                sigma_m: 2.0,
+                age_ms: self.0,
+                source: cue::CueSource::Mavlink,
+            };
+            Some((fix, None))
+        }
+    }
+
+    #[test]
+    fn a_fresh_fix_of_the_feed_is_the_cue_and_a_stale_one_is_not() {
+        let intr = Intrinsics::c920(640, 480);
+        let mut cfg = config(true);
+        let mut fresh = Cueing::new(&cfg).with_feed(Box::new(Ahead(100)));
+        let f = fresh.frame(0, (0.0, 0.0), &intr).unwrap();
+        assert_eq!(f.fix.source, cue::CueSource::Mavlink);
+        assert!((f.view.unwrap().x - intr.cx).abs() < 1e-6);
+        // Stale: the formation's geometry stands in (20 degrees right), and without one, nothing.
+        let mut stale = Cueing::new(&cfg).with_feed(Box::new(Ahead(5000)));
+        let f = stale.frame(0, (0.0, 0.0), &intr).unwrap();
+        assert_eq!(f.fix.source, cue::CueSource::Formation);
+        cfg.cue.formation = None;
+        let mut stale = Cueing::new(&cfg).with_feed(Box::new(Ahead(5000)));
+        assert_eq!(stale.frame(0, (0.0, 0.0), &intr), None);
+        assert_eq!(stale.gate(None), None);
+    }
+
+    #[test]
+    fn the_heading_of_the_last_frame_turns_the_cue_with_the_observer() {
+        let intr = Intrinsics::c920(640, 480);
+        let mut c = Cueing::new(&config(true));
+        c.saw_attitude(Some([0.0, 0.0, 90.0]));
+        c.saw_attitude(None);
+        let f = c.frame(0, (0.0, 0.0), &intr).unwrap();
+        // Relative to the heading, so the same pixel; the fix itself turned to the east.
+        assert!(f.fix.rel_ned_m[1] > 14.0, "{:?}", f.fix);
+        let (pan, _) = c.aim(Some(&f), 2.0).unwrap();
+        assert!((pan - 20.0).abs() < 1e-6, "{pan}");
+    }
+}
