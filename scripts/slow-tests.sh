@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The statistical sweeps kept out of the test command (and so out of CI) for their time: each is a
 # test marked #[ignore = "... scripts/slow-tests.sh"], run here with the same profile as the suite.
-# Needs ../shared/data beside the checkout.
+# The sweeps over the shared stills need ../shared/data beside the checkout.
 #
 #   scripts/slow-tests.sh
 set -euo pipefail

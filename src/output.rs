@@ -1,6 +1,8 @@
 //! The per-frame record written by `balltrack track` (CSV header starts `frame,source,t_us,detected,x,y,r,score`),
 //! and the vision columns it shares with the onboard loop's `frames.csv` ([`VisionColumns`]).
 
+pub mod draw;
+
 use crate::tracking::TrackResult;
 use serde::Serialize;
 

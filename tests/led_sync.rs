@@ -88,10 +88,9 @@ fn check_calibrated(e: &[(Startup, f64, f64)]) {
     assert!((0.3..=1.5).contains(&z_rms), "rms error/sigma {z_rms:.2}");
 }
 
-#[cfg_attr(
-    target_arch = "arm",
-    ignore = "renders hundreds of synthetic start-ups: many minutes under qemu-arm; the sync maths is the same natively"
-)]
+/// A statistical sweep (40 synthetic start-ups on the bundled sample): `scripts/slow-tests.sh` runs
+/// it; the bundled sample's walker test below keeps the sync's check in the suite.
+#[ignore = "statistical sweep over 40 start-ups: scripts/slow-tests.sh"]
 #[test]
 fn the_on_time_lies_within_three_sigma_over_varied_rates_and_exposures() {
     let bg = sample_backgrounds(1);

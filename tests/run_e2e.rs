@@ -775,8 +775,10 @@ fn in_warm_light_the_run_compiles_corrected_tables_and_finds_the_ball() {
         let mut rd = csv::ReaderBuilder::new()
             .flexible(true)
             .from_reader(text.as_bytes());
-        let Ok(header) = rd.headers().cloned() else {
-            continue;
+        // Not even the header yet (a slow start): look again.
+        let header = match rd.headers() {
+            Ok(h) if !h.is_empty() => h.clone(),
+            _ => continue,
         };
         let rows: Vec<csv::StringRecord> = rd
             .records()

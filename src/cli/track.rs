@@ -4,6 +4,7 @@ use super::session::{open_source, run_frames, warn_if_cut_short, Session};
 use super::InputArgs;
 use anyhow::{bail, Context, Result};
 use balltrack::frames::Frame;
+use balltrack::output::draw;
 use balltrack::tracking::TrackResult;
 use balltrack::training::verifier::PrPoint;
 use balltrack::truth::{self, Detection};
@@ -109,19 +110,17 @@ fn write_overlay(dir: &Path, frame: &Frame, res: &TrackResult) -> Result<()> {
     let mut img = image::RgbImage::from_raw(rgb.width as u32, rgb.height as u32, rgb.data)
         .context("overlay buffer")?;
     let s = res.searched;
-    draw_rect(
-        &mut img,
-        s.x as f32,
-        s.y as f32,
-        s.w as f32,
-        s.h as f32,
-        [80, 80, 255],
-    );
+    let (x, y, w, h) = (s.x as f64, s.y as f64, s.w as f64, s.h as f64);
+    draw::rect(&mut img, x, y, w, h, [80, 80, 255]);
     if let Some(c) = res.raw {
-        draw_circle(&mut img, c.x, c.y, c.r, [0, 255, 0]);
+        let (x, y) = (c.x as f64, c.y as f64);
+        draw::circle(&mut img, x, y, c.r as f64, [0, 255, 0]);
+        draw::cross(&mut img, x, y, 3, [0, 255, 0]);
     }
     if let Some(f) = res.filtered {
-        draw_circle(&mut img, f.x, f.y, 2.0, [255, 255, 0]);
+        let (x, y) = (f.x as f64, f.y as f64);
+        draw::circle(&mut img, x, y, 2.0, [255, 255, 0]);
+        draw::cross(&mut img, x, y, 3, [255, 255, 0]);
     }
     let stem = Path::new(&frame.source)
         .file_stem()
@@ -130,40 +129,6 @@ fn write_overlay(dir: &Path, frame: &Frame, res: &TrackResult) -> Result<()> {
     let path = dir.join(format!("{stem}.jpg"));
     img.save_with_format(&path, image::ImageFormat::Jpeg)
         .with_context(|| format!("writing overlay {}", path.display()))
-}
-
-fn put(img: &mut image::RgbImage, x: f32, y: f32, c: [u8; 3]) {
-    if x >= 0.0 && y >= 0.0 && (x as u32) < img.width() && (y as u32) < img.height() {
-        img.put_pixel(x as u32, y as u32, image::Rgb(c));
-    }
-}
-
-fn draw_circle(img: &mut image::RgbImage, cx: f32, cy: f32, r: f32, c: [u8; 3]) {
-    let n = (std::f32::consts::TAU * r * 2.0).max(16.0) as usize;
-    for i in 0..n {
-        let a = i as f32 / n as f32 * std::f32::consts::TAU;
-        put(
-            img,
-            (cx + r * a.cos()).round(),
-            (cy + r * a.sin()).round(),
-            c,
-        );
-    }
-    for d in -3..=3 {
-        put(img, cx.round() + d as f32, cy.round(), c);
-        put(img, cx.round(), cy.round() + d as f32, c);
-    }
-}
-
-fn draw_rect(img: &mut image::RgbImage, x: f32, y: f32, w: f32, h: f32, c: [u8; 3]) {
-    for i in 0..w as usize {
-        put(img, x + i as f32, y, c);
-        put(img, x + i as f32, y + h - 1.0, c);
-    }
-    for j in 0..h as usize {
-        put(img, x, y + j as f32, c);
-        put(img, x + w - 1.0, y + j as f32, c);
-    }
 }
 
 pub fn eval(args: &EvalArgs) -> Result<ExitCode> {

@@ -5,6 +5,7 @@
 
 use super::world::FrameTruth;
 use crate::control::Intrinsics;
+use crate::output::draw;
 use crate::record::FrameRecord;
 use std::path::{Path, PathBuf};
 
@@ -53,35 +54,17 @@ pub fn write(
     let mut img = image::RgbImage::from_raw(w as u32, h as u32, rgb)
         .ok_or(OverlayError::Buffer { len, w, h })?;
     if let Some([x, y, r]) = truth.ball_px {
-        circle(&mut img, x, y, r + 2.0, TRUTH_RGB);
+        draw::circle(&mut img, x, y, r + 2.0, TRUTH_RGB);
     }
     if let (Some(x), Some(y), Some(r)) = (rec.raw_x, rec.raw_y, rec.raw_r) {
-        circle(&mut img, x as f64, y as f64, r as f64, DETECTION_RGB);
+        draw::circle(&mut img, x as f64, y as f64, r as f64, DETECTION_RGB);
     }
     if let (Some(x), Some(y)) = (rec.x, rec.y) {
-        circle(&mut img, x as f64, y as f64, 1.5, FILTERED_RGB);
+        draw::circle(&mut img, x as f64, y as f64, 1.5, FILTERED_RGB);
     }
     let (bx, by) = Intrinsics::c920(w, h).pixel_from_angles(beam_deg[0], beam_deg[1]);
-    for d in -4..=4 {
-        dot(&mut img, bx + d as f64, by, BEAM_RGB);
-        dot(&mut img, bx, by + d as f64, BEAM_RGB);
-    }
+    draw::cross(&mut img, bx, by, 4, BEAM_RGB);
     let path = dir.join(format!("frame_{:05}.jpg", rec.frame));
     img.save_with_format(&path, image::ImageFormat::Jpeg)
         .map_err(|source| OverlayError::Write { path, source })
-}
-
-fn dot(img: &mut image::RgbImage, x: f64, y: f64, c: [u8; 3]) {
-    let (x, y) = (x.round(), y.round());
-    if x >= 0.0 && y >= 0.0 && (x as u32) < img.width() && (y as u32) < img.height() {
-        img.put_pixel(x as u32, y as u32, image::Rgb(c));
-    }
-}
-
-fn circle(img: &mut image::RgbImage, cx: f64, cy: f64, r: f64, c: [u8; 3]) {
-    let n = ((std::f64::consts::TAU * r) as usize * 2).max(12);
-    for i in 0..n {
-        let a = i as f64 / n as f64 * std::f64::consts::TAU;
-        dot(img, cx + r * a.cos(), cy + r * a.sin(), c);
-    }
 }

@@ -360,8 +360,10 @@ impl Tracker {
             .filter(|r| *r != Rect::full(width, height))
     }
 
-    /// [`Tracker::step`] for a bare, wholly decoded image one frame period after the last (tests
-    /// and tools that have pixels and no source).
+    /// [`Tracker::step`] for a bare, wholly decoded image one frame period after the last: the
+    /// tests' shortcut (they have pixels and no source), not in the product, whose one entry point
+    /// is [`Tracker::step`].
+    #[cfg(any(test, feature = "testing"))]
     pub fn process(&mut self, img: &Image, probe: &mut dyn Probe) -> TrackResult {
         self.frame_size = Some((img.width, img.height));
         self.process_after(img, None, 1.0, probe)

@@ -4,6 +4,7 @@
 
 use super::samples::{CircleLabelling, ColourSet, SamplesError};
 use super::{train, TrainError, TrainParams, TrainReport};
+use crate::frames::Frame;
 use crate::tracking::{Tracker, TrackerConfig};
 use crate::truth::{self, Detection, Score, TruthEntry};
 use crate::vision::detect::{Classifier, Detector, DetectorConfig, NoProbe};
@@ -66,7 +67,15 @@ pub fn evaluate(classifier: &Classifier, frames: &[LabelledFrame]) -> Score {
     let mut dets = Vec::with_capacity(frames.len());
     for f in frames {
         tracker.reset();
-        let r = tracker.process(&f.image, &mut NoProbe);
+        let frame = Frame {
+            index: f.index,
+            source: f.source.clone(),
+            t_us: 0,
+            image: f.image.clone(),
+            valid: None,
+            scaled: None,
+        };
+        let r = tracker.step(&frame, None, &mut NoProbe);
         dets.push(Detection {
             frame: f.index,
             source: f.source.clone(),
