@@ -22,6 +22,10 @@ mod build_checks {
     /// The test command (`cargo test --profile bench`) builds this crate with overflow checks and
     /// debug assertions (Cargo.toml's bench profile): arithmetic that overflows in a test panics.
     #[test]
+    #[cfg_attr(
+        target_arch = "arm",
+        ignore = "the board suite is built as the board's program is (release: no checks)"
+    )]
     fn the_tests_run_with_overflow_checks_and_debug_assertions() {
         let asserted = std::panic::catch_unwind(|| debug_assert!(std::hint::black_box(false)));
         assert!(
