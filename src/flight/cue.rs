@@ -6,7 +6,7 @@ use crate::config::cue::CueConfig;
 use crate::config::Config;
 use crate::geometry::cue::{self, CueFix, CueView};
 use crate::geometry::{Intrinsics, Mounting};
-use crate::tracking::CueGate;
+use crate::tracking::{CueGate, TrackResult};
 
 /// Where the target aircraft is, from beside the configuration: its own position (over MAVLink on
 /// the board; the world's truth through a GPS's errors in the virtual flight).
@@ -117,6 +117,13 @@ impl Cueing {
         })
     }
 
+    /// Whether the track `res` reports lies outside the frame's cue (`gate`): the laser is then not
+    /// fired at it, whatever the verifier thinks of it.
+    pub fn contradicts(&self, gate: Option<&CueGate>, res: &TrackResult) -> bool {
+        gate.zip(res.filtered)
+            .is_some_and(|(g, b)| g.view.sigmas_off(b.x as f64, b.y as f64) > g.sigmas)
+    }
+
     /// Where the gimbal should look when the ball has not been seen for `lost_s`: the cue's
     /// direction once that is longer than `[cue] slew_after_s`.
     pub fn aim(&self, c: Option<&FrameCue>, lost_s: f64) -> Option<(f64, f64)> {
@@ -161,6 +168,41 @@ mod tests {
             "{pan} {tilt}"
         );
         assert_eq!(c.aim(None, 2.0), None);
+    }
+
+    /// A track the cue puts the ball far from is one the laser holds fire on; one inside its ellipse,
+    /// or any track without a cue, is not.
+    #[test]
+    fn a_track_far_outside_the_cue_is_contradicted() {
+        use crate::tracking::TrackState;
+        use crate::vision::filter::BallState;
+        use crate::vision::image::Rect;
+        use crate::vision::white::Correction;
+        let intr = Intrinsics::c920(640, 480);
+        let mut c = Cueing::new(&config(true));
+        let f = c.frame(0, (0.0, 0.0), &intr).unwrap();
+        let gate = c.gate(Some(&f));
+        let v = f.view.unwrap();
+        let track = |x: f64| TrackResult {
+            state: TrackState::Track,
+            raw: None,
+            filtered: Some(BallState {
+                x: x as f32,
+                y: v.y as f32,
+                r: 5.0,
+                vx: 0.0,
+                vy: 0.0,
+                vr: 0.0,
+            }),
+            searched: Rect::full(640, 480),
+            correction: Correction { warm: 0, gain: 0 },
+            p_ball: Some(0.95),
+            best: None,
+            range_consistent: None,
+        };
+        assert!(!c.contradicts(gate.as_ref(), &track(v.x + v.sigma_px)));
+        assert!(c.contradicts(gate.as_ref(), &track(v.x - 5.0 * v.sigma_px)));
+        assert!(!c.contradicts(None, &track(v.x - 5.0 * v.sigma_px)));
     }
 
     /// A feed that says the ball is straight ahead, its fix `age_ms` old.

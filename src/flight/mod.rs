@@ -564,11 +564,13 @@ where
         let gate = self.cueing.gate(cue.as_ref());
         let res = self.tracking.step(frame, self.feed.full_res(), range, gate);
         self.vitals.beat(self.clock.now(), Stage::Control);
-        let aim = self.cueing.aim(cue.as_ref(), self.pointer.lost_for_s());
+        let steer = pointer::Steer {
+            dt_s,
+            look_while_lost: self.cueing.aim(cue.as_ref(), self.pointer.lost_for_s()),
+            hold_fire: self.cueing.contradicts(gate.as_ref(), &res),
+        };
         let health = &self.vitals.health;
-        let on_target = self
-            .pointer
-            .point(&res, &intr, (dt_s, aim), &self.clock, health);
+        let on_target = self.pointer.point(&res, &intr, steer, &self.clock, health);
         Health::count(&health.frames);
         if res.raw.is_some() {
             Health::count(&health.detected);

@@ -14,6 +14,19 @@ use gimbal::servo::Servo;
 use std::sync::atomic::Ordering;
 use std::time::Duration;
 
+/// What the loop tells the pointing law besides the track, for one frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Steer {
+    /// Seconds since the last frame.
+    pub dt_s: f64,
+    /// Where to look (pan, tilt degrees) if the ball is not seen and the prediction has coasted
+    /// out: a formation cue's direction.
+    pub look_while_lost: Option<(f64, f64)>,
+    /// Do not count the gimbal on target (so the laser is not fired): the track is one the
+    /// formation's cue contradicts.
+    pub hold_fire: bool,
+}
+
 /// The pointing law, the servos and the laser's aim.
 pub struct Pointer<P: PwmChannel> {
     ctl: PointingController,
@@ -60,18 +73,18 @@ impl<P: PwmChannel> Pointer<P> {
         f.age_ms <= self.max_age_ms && f.on_target && on_target
     }
 
-    /// The pointing law and the servo writes for one frame `dt` seconds after the last, looking at
-    /// `aim` (pan, tilt degrees: a formation cue's) if the ball is not seen and the prediction has
-    /// coasted out; returns the on-target flag. Starts again from the park position when the
-    /// watchdog parked the servos; a failed write is counted in [`Health::pwm_errors`].
+    /// The pointing law and the servo writes for one frame, as `steer` says ([`Steer`]); returns
+    /// the on-target flag. Starts again from the park position when the watchdog parked the servos;
+    /// a failed write is counted in [`Health::pwm_errors`].
     pub fn point<C: Clock>(
         &mut self,
         res: &TrackResult,
         intr: &Intrinsics,
-        (dt, aim): (f64, Option<(f64, f64)>),
+        steer: Steer,
         clock: &C,
         health: &Health,
     ) -> bool {
+        let dt = steer.dt_s;
         let PanTilt { pan, tilt } = &mut self.servos;
         if health.watchdog_parked.swap(false, Ordering::Relaxed) {
             // The watchdog parked the servos behind our back: start again from there.
@@ -81,17 +94,18 @@ impl<P: PwmChannel> Pointer<P> {
         let ball = res
             .filtered
             .map(|s| BallSighting::new(s.x as f64, s.y as f64, s.r as f64));
-        if let Some((p, t)) = aim {
+        if let Some((p, t)) = steer.look_while_lost {
             self.ctl.look_while_lost(p, t);
         }
         let cmd = self.ctl.update(ball, intr, dt);
-        self.laser.set_on_target(cmd.on_target, clock.now());
+        let on_target = cmd.on_target && !steer.hold_fire;
+        self.laser.set_on_target(on_target, clock.now());
         let d = Duration::from_secs_f64(dt);
         if pan.command(cmd.pan_deg, d).is_err() | tilt.command(cmd.tilt_deg, d).is_err() {
             Health::count(&health.pwm_errors);
         }
-        self.on_target = cmd.on_target;
-        cmd.on_target
+        self.on_target = on_target;
+        on_target
     }
 
     /// How long the ball has not been seen, s.
