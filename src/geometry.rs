@@ -87,6 +87,15 @@ pub fn mount_from_gimbal(pan_deg: f64, tilt_deg: f64) -> Rotation3<f64> {
     pan * tilt
 }
 
+/// The gimbal angles `(pan, tilt)`, degrees, that put the camera's axis along `v`, a direction in
+/// the mount frame (the inverse of [`mount_from_gimbal`] applied to the axis).
+pub fn gimbal_angles(v: &Vector3<f64>) -> (f64, f64) {
+    (
+        v.x.atan2(v.z).to_degrees(),
+        v.y.atan2(v.x.hypot(v.z)).to_degrees(),
+    )
+}
+
 /// The fixed rotation from camera axes (x right, y down, z forward) to body axes (x forward, y right,
 /// z down), followed by the mount's extra roll, pitch and yaw.
 pub fn body_from_mount(m: &Mounting) -> Rotation3<f64> {

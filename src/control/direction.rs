@@ -3,7 +3,7 @@
 //! camera's axis on it. Composed through the gimbal's rotations, not by adding angles (which is only
 //! right at zero tilt).
 
-use crate::geometry::mount_from_gimbal;
+use crate::geometry::{gimbal_angles, mount_from_gimbal};
 use nalgebra::Vector3;
 
 /// The unit vector of a direction given as gimbal angles, degrees (x right, y down, z forward).
@@ -12,20 +12,13 @@ fn unit(pan_deg: f64, tilt_deg: f64) -> Vector3<f64> {
     Vector3::new(t.cos() * p.sin(), t.sin(), t.cos() * p.cos())
 }
 
-/// The gimbal angles of a direction vector, degrees.
-fn angles(v: &Vector3<f64>) -> [f64; 2] {
-    [
-        v.x.atan2(v.z).to_degrees(),
-        v.y.atan2(v.x.hypot(v.z)).to_degrees(),
-    ]
-}
-
 /// The direction seen at `in_camera_deg` (pan, tilt from the camera's axis) with the gimbal at
 /// `gimbal_deg`, as gimbal angles in the mount's frame, degrees.
 pub fn in_mount(gimbal_deg: [f64; 2], in_camera_deg: [f64; 2]) -> [f64; 2] {
     let v =
         mount_from_gimbal(gimbal_deg[0], gimbal_deg[1]) * unit(in_camera_deg[0], in_camera_deg[1]);
-    angles(&v)
+    let (pan, tilt) = gimbal_angles(&v);
+    [pan, tilt]
 }
 
 #[cfg(test)]

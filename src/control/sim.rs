@@ -65,14 +65,6 @@ pub struct SimFrame {
     pub on_target: bool,
 }
 
-/// The ball's direction as (pan, tilt) degrees from the mount's forward axis (x right, y down, z forward).
-pub fn angles_of(p: &Vector3<f64>) -> (f64, f64) {
-    (
-        p.x.atan2(p.z).to_degrees(),
-        p.y.atan2(p.x.hypot(p.z)).to_degrees(),
-    )
-}
-
 fn camera_from_mount(pan_deg: f64, tilt_deg: f64) -> Rotation3<f64> {
     // The mount-to-camera rotation: undo pan (about y), then tilt (about the camera's x).
     let pan = Rotation3::from_axis_angle(&Vector3::y_axis(), pan_deg.to_radians());
@@ -119,7 +111,7 @@ pub fn run(
                 && b.x_px < cfg.width as f64
                 && b.y_px < cfg.height as f64
         });
-        let (bp, bt) = angles_of(&p);
+        let (bp, bt) = crate::geometry::gimbal_angles(&p);
         let aim = camera_from_mount(pan, tilt).inverse() * Vector3::z();
         let err = aim.angle(&p.normalize()).to_degrees();
         let ball_deg = (cfg.ball_radius_m / p.norm()).asin().to_degrees();

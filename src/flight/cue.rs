@@ -53,12 +53,6 @@ impl Cueing {
 
     /// Takes the target's position from `feed`; the formation's geometry stands in while its
     /// fixes are stale.
-    pub fn with_feed(mut self, feed: Box<dyn CueFeed>) -> Self {
-        self.set_feed(feed);
-        self
-    }
-
-    /// As [`Cueing::with_feed`], in place.
     pub fn set_feed(&mut self, feed: Box<dyn CueFeed>) {
         self.feed = Some(feed);
     }
@@ -121,7 +115,7 @@ impl Cueing {
     /// fired at it, whatever the verifier thinks of it.
     pub fn contradicts(&self, gate: Option<&CueGate>, res: &TrackResult) -> bool {
         gate.zip(res.filtered)
-            .is_some_and(|(g, b)| g.view.sigmas_off(b.x as f64, b.y as f64) > g.sigmas)
+            .is_some_and(|(g, b)| !g.contains(b.x, b.y))
     }
 
     /// Where the gimbal should look when the ball has not been seen for `lost_s`: the cue's
@@ -224,16 +218,19 @@ mod tests {
     fn a_fresh_fix_of_the_feed_is_the_cue_and_a_stale_one_is_not() {
         let intr = Intrinsics::c920(640, 480);
         let mut cfg = config(true);
-        let mut fresh = Cueing::new(&cfg).with_feed(Box::new(Ahead(100)));
+        let mut fresh = Cueing::new(&cfg);
+        fresh.set_feed(Box::new(Ahead(100)));
         let f = fresh.frame(0, (0.0, 0.0), &intr).unwrap();
         assert_eq!(f.fix.source, cue::CueSource::Mavlink);
         assert!((f.view.unwrap().x - intr.cx).abs() < 1e-6);
         // Stale: the formation's geometry stands in (20 degrees right), and without one, nothing.
-        let mut stale = Cueing::new(&cfg).with_feed(Box::new(Ahead(5000)));
+        let mut stale = Cueing::new(&cfg);
+        stale.set_feed(Box::new(Ahead(5000)));
         let f = stale.frame(0, (0.0, 0.0), &intr).unwrap();
         assert_eq!(f.fix.source, cue::CueSource::Formation);
         cfg.cue.formation = None;
-        let mut stale = Cueing::new(&cfg).with_feed(Box::new(Ahead(5000)));
+        let mut stale = Cueing::new(&cfg);
+        stale.set_feed(Box::new(Ahead(5000)));
         assert_eq!(stale.frame(0, (0.0, 0.0), &intr), None);
         assert_eq!(stale.gate(None), None);
     }

@@ -156,8 +156,7 @@ pub fn pointing(
         attitude_rpy_deg,
         [0.0; 3],
     );
-    let pan = mount.x.atan2(mount.z).to_degrees();
-    let tilt = mount.y.atan2(mount.x.hypot(mount.z)).to_degrees();
+    let (pan, tilt) = super::gimbal_angles(&mount);
     (pan.is_finite() && tilt.is_finite() && mount.norm() > 0.0).then_some((pan, tilt))
 }
 

@@ -204,8 +204,7 @@ impl World {
     fn in_reach(&self, t_s: f64) -> bool {
         let pose = self.motion.at(t_s);
         let m = cam_from_ned(pose.rpy_deg, 0.0, 0.0, &self.mounting) * pose.ball;
-        let pan = m.x.atan2(m.z).to_degrees();
-        let tilt = m.y.atan2(m.x.hypot(m.z)).to_degrees();
+        let (pan, tilt) = crate::geometry::gimbal_angles(&m);
         let within = |v: f64, (lo, hi): (f64, f64)| v >= lo && v <= hi;
         within(pan, self.reach[0]) && within(tilt, self.reach[1])
     }

@@ -137,10 +137,14 @@ pub struct CueGate {
 }
 
 impl CueGate {
+    /// Whether `(x, y)` lies inside the cue's ellipse.
+    pub fn contains(&self, x: f32, y: f32) -> bool {
+        self.view.sigmas_off(x as f64, y as f64) <= self.sigmas
+    }
+
     /// Whether `c` may be reported under this cue.
     pub fn admits(&self, c: &Circle) -> bool {
-        self.view.sigmas_off(c.x as f64, c.y as f64) <= self.sigmas
-            || c.p_ball as f64 >= self.outside_p_ball
+        self.contains(c.x, c.y) || c.p_ball as f64 >= self.outside_p_ball
     }
 }
 
