@@ -437,10 +437,27 @@ impl Config {
             p.push(Problem::new("laser.shot_timeout_ms", "must be > 0"));
         }
         check::more_problems(self, &mut p);
-        if let Err(e) = self.mavlink.validate() {
+        if let Err(e) = self.link_config().validate() {
             p.push(Problem::new("mavlink", e.to_string()));
         }
+        if self.cue.enabled && self.cue.system_id != 0 && self.mavlink.port.is_empty() {
+            p.push(Problem::new(
+                "cue.system_id",
+                "the target's position comes over the [mavlink] link: set mavlink.port",
+            ));
+        }
         p
+    }
+
+    /// The MAVLink device's settings: `[mavlink]`, and the cue's aircraft when `[cue]` is on.
+    pub fn link_config(&self) -> gimbal::mavlink::MavlinkConfig {
+        let mut m = self.mavlink.clone();
+        m.target_system_id = if self.cue.enabled {
+            self.cue.system_id
+        } else {
+            0
+        };
+        m
     }
 
     /// The laser will be used: a mode other than `off` and a port (empty = no laser).
@@ -520,6 +537,31 @@ mod tests {
         let ok: Config =
             toml::from_str("[ball]\ndiameter_m = 0.3\nrange_m = [5.0, 30.0]\n").unwrap();
         assert!(!ok.problems().iter().any(|m| m.key.starts_with("ball")));
+    }
+
+    /// The cue's aircraft comes over the link: a cue id without a port, or the autopilot's own id,
+    /// is refused; a good one reaches the device's settings only while the cue is on.
+    #[test]
+    fn the_cues_aircraft_needs_the_link_and_another_id_than_the_autopilots() {
+        let keys = |t: &str| -> Vec<String> {
+            let c: Config = toml::from_str(t).unwrap();
+            c.problems().into_iter().map(|p| p.key).collect()
+        };
+        let on = "[cue]\nenabled = true\nsystem_id = 2\n";
+        assert!(keys(on).contains(&"cue.system_id".to_string()));
+        let linked = format!("{on}[mavlink]\nport = \"udpin:0.0.0.0:14550\"\n");
+        let k = keys(&linked);
+        assert!(
+            !k.iter().any(|k| k.starts_with("cue") || k == "mavlink"),
+            "{k:?}"
+        );
+        let c: Config = toml::from_str(&linked).unwrap();
+        assert_eq!(c.link_config().target_system_id, 2);
+        let own = linked.replace("system_id = 2", "system_id = 1");
+        assert!(keys(&own).contains(&"mavlink".to_string()));
+        let off = linked.replace("enabled = true", "enabled = false");
+        let c: Config = toml::from_str(&off).unwrap();
+        assert_eq!(c.link_config().target_system_id, 0);
     }
 
     #[test]

@@ -37,7 +37,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     let clock = MonotonicClock::default();
     let started = super::run_parts::parts(&cfg, stop, run_dir.clone(), &clock)
         .and_then(|p| Flight::new(p, &cfg).map_err(anyhow::Error::from))
-        .and_then(|f| super::mavlink_cmd::attach(f, &cfg.mavlink, &clock))
+        .and_then(|f| super::mavlink_cmd::attach(f, &cfg.link_config(), &clock))
         // Kept until the run is over: the page shows the last frames too.
         .and_then(|f| with_live_view(f, &cfg, &run_dir));
     let (mut flight, _view) = match started {

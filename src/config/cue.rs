@@ -14,6 +14,16 @@ pub struct CueConfig {
     /// sigma_deg = 8.0 }`. Through the attitude from `[mavlink]` when there is one, else
     /// relative to the body's level axes.
     pub formation: Option<FormationConfig>,
+    /// The ball-carrying aircraft's MAVLink system id: its GLOBAL_POSITION_INT on the `[mavlink]`
+    /// link (forwarded by a telemetry mesh or the ground station) is the cue while fresh, the
+    /// formation's geometry standing in otherwise. 0: none.
+    pub system_id: u8,
+    /// One standard deviation of one aircraft's GPS position, m, per axis (GLOBAL_POSITION_INT
+    /// carries no accuracy of its own); the relative position's is √2 times this.
+    pub gps_sigma_m: f64,
+    /// Where the ball hangs relative to the target aircraft's GPS antenna, north, east, down, m
+    /// (a ball on a line 3 m below it: `[0.0, 0.0, 3.0]`).
+    pub ball_offset_m: [f64; 3],
     /// One standard deviation of the observer's attitude estimate, degrees.
     pub attitude_sigma_deg: f64,
     /// One standard deviation of the gimbal's angles (backlash, calibration), degrees.
@@ -35,6 +45,9 @@ impl Default for CueConfig {
         CueConfig {
             enabled: false,
             formation: None,
+            system_id: 0,
+            gps_sigma_m: 3.0,
+            ball_offset_m: [0.0; 3],
             attitude_sigma_deg: 2.0,
             gimbal_sigma_deg: 1.0,
             max_age_ms: 1000,
@@ -114,8 +127,16 @@ impl CueConfig {
         if self.max_age_ms == 0 {
             return Err("cue.max_age_ms must be > 0".into());
         }
+        if !(finite_ge0(self.gps_sigma_m) && self.ball_offset_m.iter().all(|v| v.is_finite())) {
+            return Err("cue.gps_sigma_m must be >= 0 and cue.ball_offset_m numbers".into());
+        }
         let Some(f) = &self.formation else {
-            return Err("cue.formation: not set, and the cue has no other source yet".into());
+            if self.system_id != 0 {
+                return Ok(());
+            }
+            return Err(
+                "cue.formation: not set, and no cue.system_id either: the cue has no source".into(),
+            );
         };
         let ok = f.bearing_deg.is_finite()
             && (-90.0..=90.0).contains(&f.elevation_deg)
@@ -146,6 +167,8 @@ mod tests {
             .validate()
             .unwrap_err()
             .starts_with("cue.formation"));
+        let linked: CueConfig = toml::from_str("enabled = true\nsystem_id = 2").unwrap();
+        assert!(linked.validate().is_ok(), "the link is a source");
         let good =
             "enabled = true\nformation = { bearing_deg = 0.0, range_m = 15.0, sigma_deg = 8.0 }\n";
         let c: CueConfig = toml::from_str(good).unwrap();

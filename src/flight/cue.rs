@@ -7,6 +7,7 @@ use crate::config::Config;
 use crate::geometry::cue::{self, CueFix, CueView};
 use crate::geometry::{Intrinsics, Mounting};
 use crate::tracking::{CueGate, TrackResult};
+use gimbal::mavlink::target::TargetSample;
 
 /// Where the target aircraft is, from beside the configuration: its own position (over MAVLink on
 /// the board; the world's truth through a GPS's errors in the virtual flight).
@@ -26,6 +27,8 @@ pub struct Cueing {
     rpy_deg: Option<[f64; 3]>,
     /// The target's own position, when something sends it.
     feed: Option<Box<dyn CueFeed>>,
+    /// The target's newest position heard on the `[mavlink]` link.
+    heard: Option<TargetSample>,
 }
 
 /// The cue of one frame.
@@ -48,6 +51,7 @@ impl Cueing {
             ball_diameter_m: cfg.ball.map(|b| b.diameter_m),
             rpy_deg: None,
             feed: None,
+            heard: None,
         }
     }
 
@@ -57,11 +61,28 @@ impl Cueing {
         self.feed = Some(feed);
     }
 
-    /// The attitude of the frame just recorded, for the next frame's cue.
-    pub fn saw_attitude(&mut self, rpy_deg: Option<[f64; 3]>) {
+    /// What the link said with the frame just recorded, for the next frame's cue: the attitude,
+    /// and the target's newest position relative to this vehicle.
+    pub fn saw_link(&mut self, rpy_deg: Option<[f64; 3]>, target: Option<TargetSample>) {
         if rpy_deg.is_some() {
             self.rpy_deg = rpy_deg;
         }
+        if target.is_some() {
+            self.heard = target;
+        }
+    }
+
+    /// The ball where the link's newest target position, carried to `now_us` by its velocity, and
+    /// `[cue] ball_offset_m` put it.
+    fn heard_fix(&self, now_us: u64) -> Option<CueFix> {
+        let s = self.heard?;
+        let at = s.at(now_us);
+        Some(CueFix {
+            rel_ned_m: std::array::from_fn(|i| at[i] + self.cfg.ball_offset_m[i]),
+            sigma_m: std::f64::consts::SQRT_2 * self.cfg.gps_sigma_m,
+            age_ms: now_us.saturating_sub(s.t_us) / 1000,
+            source: cue::CueSource::Mavlink,
+        })
     }
 
     /// The cue for a frame taken at `now_us` (run's clock) with the gimbal at `angles` through lens
@@ -77,7 +98,10 @@ impl Cueing {
             return None;
         }
         let max_age = self.cfg.max_age_ms;
-        let fed = self.feed.as_mut().and_then(|f| f.latest(now_us));
+        let fed = match self.feed.as_mut() {
+            Some(f) => f.latest(now_us),
+            None => self.heard_fix(now_us).map(|fix| (fix, None)),
+        };
         let fed = fed.filter(|(fix, _)| fix.age_ms <= max_age);
         let rpy = fed
             .and_then(|(_, rpy)| rpy)
@@ -235,12 +259,53 @@ mod tests {
         assert_eq!(stale.gate(None), None);
     }
 
+    /// The target's position heard on the link is the cue while fresh: carried by its velocity to
+    /// the frame, the ball hung below it; once stale the formation's geometry stands in again.
+    #[test]
+    fn the_links_target_is_the_cue_while_fresh_carried_by_its_velocity() {
+        let intr = Intrinsics::c920(640, 480);
+        let mut cfg = config(true);
+        cfg.cue.system_id = 2;
+        cfg.cue.ball_offset_m = [0.0, 0.0, 3.0];
+        let mut c = Cueing::new(&cfg);
+        let f = c.frame(0, (0.0, 0.0), &intr).unwrap();
+        assert_eq!(f.fix.source, cue::CueSource::Formation, "nothing heard yet");
+        let heard = TargetSample {
+            t_us: 1_000_000,
+            rel_ned_m: [15.0, 0.0, -3.0],
+            rel_vel_m_s: [0.0, 2.0, 0.0],
+        };
+        c.saw_link(None, Some(heard));
+        c.saw_link(None, None);
+        let f = c.frame(1_500_000, (0.0, 0.0), &intr).unwrap();
+        assert_eq!((f.fix.source, f.fix.age_ms), (cue::CueSource::Mavlink, 500));
+        let off: f64 = (0..3)
+            .map(|i| (f.fix.rel_ned_m[i] - [15.0, 1.0, 0.0][i]).powi(2))
+            .sum();
+        assert!(off < 1e-12, "{:?}", f.fix);
+        assert!((f.fix.sigma_m - 3.0 * 2f64.sqrt()).abs() < 1e-12);
+        let v = f.view.unwrap();
+        let right = intr.fx * (1.0f64 / 15.0);
+        assert!(
+            (v.x - intr.cx - right).abs() < 0.5 && (v.y - intr.cy).abs() < 0.5,
+            "{v:?}"
+        );
+        let late = 1_000_000 + (cfg.cue.max_age_ms + 1) * 1000;
+        let f = c.frame(late, (0.0, 0.0), &intr).unwrap();
+        assert_eq!(
+            f.fix.source,
+            cue::CueSource::Formation,
+            "stale: {:?}",
+            f.fix
+        );
+    }
+
     #[test]
     fn the_heading_of_the_last_frame_turns_the_cue_with_the_observer() {
         let intr = Intrinsics::c920(640, 480);
         let mut c = Cueing::new(&config(true));
-        c.saw_attitude(Some([0.0, 0.0, 90.0]));
-        c.saw_attitude(None);
+        c.saw_link(Some([0.0, 0.0, 90.0]), None);
+        c.saw_link(None, None);
         let f = c.frame(0, (0.0, 0.0), &intr).unwrap();
         // Relative to the heading, so the same pixel; the fix itself turned to the east.
         assert!(f.fix.rel_ned_m[1] > 14.0, "{:?}", f.fix);

@@ -594,7 +594,7 @@ where
             .as_mut()
             .map(|l| l.frame(frame.t_us, now.as_micros()));
         let pose = link.map_or((None, None), |l| (l.rpy_deg(), l.ned_m()));
-        self.cueing.saw_attitude(pose.0);
+        self.cueing.saw_link(pose.0, link.and_then(|l| l.target));
         let position = p
             .res
             .filtered
@@ -614,7 +614,7 @@ where
             }),
             pixhawk_zero_us: self.led.zero_us(),
             position,
-            cue: p.cue.and_then(|c| c.view),
+            cue: p.cue.and_then(|c| c.view.map(|v| (c.fix, v))),
         };
         let mut rec = FrameRecord::new(&facts);
         if let Some(link) = link {

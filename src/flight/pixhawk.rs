@@ -15,6 +15,7 @@ use crate::geometry::Located;
 use crate::record::FrameRecord;
 use gimbal::mavlink::attitude::{Attitude, AttitudeHistory};
 use gimbal::mavlink::position::PositionHistory;
+use gimbal::mavlink::target::TargetSample;
 use gimbal::mavlink::ClockReference;
 use gimbal::mavlink::{ClockOffset, LinkStatus, MavlinkConfig, News, OffsetSource};
 use serde::Serialize;
@@ -52,6 +53,8 @@ pub struct FrameLink {
     /// The vehicle's position there (north, east, down from the autopilot's local origin, m), and
     /// whether it was carried past the newest sample by its velocity.
     pub vehicle_ned_m: Option<([f64; 3], bool)>,
+    /// The other aircraft relative to this one, newest heard (`[cue] system_id`).
+    pub target: Option<TargetSample>,
 }
 
 impl FrameLink {
@@ -171,6 +174,7 @@ impl PixhawkLink {
             clock,
             attitude,
             vehicle_ned_m,
+            target: self.status.target,
         }
     }
 

@@ -236,8 +236,8 @@ fn without_a_link_the_frames_log_has_none_of_its_columns() {
     let _ = f.finish();
     let (header, rows) = csv_rows(dir.path());
     assert_eq!(rows.len(), n);
-    assert_eq!(header.len(), 42, "{header:?}");
-    assert_eq!(header.iter().next_back(), Some("cue_sigma_px"));
+    assert_eq!(header.len(), 44, "{header:?}");
+    assert_eq!(header.iter().next_back(), Some("cue_age_ms"));
     assert!(!header.iter().any(|c| c.starts_with("link_")), "{header:?}");
     assert!(!dir.path().join("mavlink.jsonl").exists());
 }
@@ -608,4 +608,81 @@ fn a_flooded_link_costs_the_loop_no_frame_and_no_record() {
     assert_eq!(rows.len(), SAMPLE_FRAMES, "every frame logged");
     assert!(after.attitudes > before.attitudes, "{before:?} {after:?}");
     assert!(after.frames.garbage_bytes > before.frames.garbage_bytes);
+}
+
+/// `[cue] system_id`: the other aircraft's position the link heard is the frames' cue, from the
+/// frame after it was heard until it is `max_age_ms` old; with no formation configured, no cue
+/// after that. frames.csv says where each cue came from and how old it was.
+#[test]
+fn the_target_heard_on_the_link_cues_the_frames_until_it_is_stale() {
+    use gimbal::mavlink::target::TargetSample;
+    let dir = tempfile::tempdir().unwrap();
+    let mut cfg = config(MavlinkConfig {
+        port: "scripted".into(),
+        ..Default::default()
+    });
+    cfg.cue.enabled = true;
+    cfg.cue.system_id = 2;
+    let from_ms = (OFFSET_US / 1000) as u32 - 100;
+    let (fake, handle) = fake_with_attitude([0.0; 3], from_ms, from_ms + 3000);
+    let mut status = LinkStatus {
+        target: Some(TargetSample {
+            t_us: 0,
+            rel_ned_m: [15.0, 0.0, 0.0],
+            rel_vel_m_s: [0.0; 3],
+        }),
+        ..Default::default()
+    };
+    status.clock = Some(ClockOffset {
+        offset_us: OFFSET_US,
+        uncertainty_us: 300,
+        measured_at_us: 0,
+        source: OffsetSource::Timesync,
+    });
+    handle.set_status(status);
+    let (recs, _) = fly_with(&cfg, dir.path(), fake);
+    let max_age = cfg.cue.max_age_ms;
+    for (k, r) in recs.iter().enumerate() {
+        // Frame k is recorded at 40 k ms on the manual clock, the fix heard at 0.
+        let age = 40 * k as u64;
+        if k == 0 || age > max_age {
+            assert_eq!((r.cue_source, r.cue_x), (None, None), "frame {k}");
+            continue;
+        }
+        assert_eq!(
+            (r.cue_source, r.cue_age_ms),
+            (Some("mavlink"), Some(age)),
+            "frame {k}"
+        );
+        // 15 m straight ahead of a level vehicle heading north, seen from the gimbal's angles
+        // before this frame's command.
+        let before = &recs[k - 1];
+        let fix = crate::geometry::cue::CueFix {
+            rel_ned_m: [15.0, 0.0, 0.0],
+            sigma_m: 0.0,
+            age_ms: age,
+            source: crate::geometry::cue::CueSource::Mavlink,
+        };
+        let want = crate::geometry::cue::view(
+            &fix,
+            [0.0; 3],
+            (before.pan_deg, before.tilt_deg),
+            &cfg.mounting,
+            &cfg.camera.lens.at(720, 480),
+            None,
+            cfg.cue.pose_sigma(),
+        )
+        .unwrap();
+        assert!(
+            (f64::from(r.cue_x.unwrap()) - want.x).abs() < 0.01,
+            "frame {k}: {want:?}"
+        );
+        assert!(
+            (f64::from(r.cue_y.unwrap()) - want.y).abs() < 0.01,
+            "frame {k}: {want:?}"
+        );
+    }
+    let rows = named_rows(dir.path());
+    let cued = rows.iter().filter(|r| r["cue_source"] == "mavlink").count();
+    assert_eq!(cued as u64, max_age / 40, "{} rows", rows.len());
 }

@@ -7,7 +7,7 @@
 pub mod health;
 pub mod sink;
 
-use crate::geometry::cue::CueView;
+use crate::geometry::cue::{CueFix, CueView};
 use crate::geometry::Located;
 use crate::output::{round2, VisionColumns};
 use crate::tracking::TrackResult;
@@ -118,6 +118,11 @@ pub struct FrameRecord {
     pub cue_r: Option<f32>,
     /// One standard deviation of the cue's centre, px.
     pub cue_sigma_px: Option<f32>,
+    /// Where the cue came from: `mavlink` (the target's own position) or `formation` (the
+    /// configured geometry).
+    pub cue_source: Option<&'static str>,
+    /// The age of the cue's fix at this frame, ms.
+    pub cue_age_ms: Option<u64>,
     /// Where `pixhawk_us` came from: `led`, `timesync` or `system_time` (empty: unknown). `[mavlink]` runs only.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub pixhawk_source: Link<&'static str>,
@@ -214,8 +219,8 @@ pub struct FrameFacts<'a> {
     pub pixhawk_zero_us: Option<f64>,
     /// The ball's 3-D position.
     pub position: Option<Position>,
-    /// The formation's cue in this frame.
-    pub cue: Option<CueView>,
+    /// The formation's cue in this frame: its fix, and where the camera should see it.
+    pub cue: Option<(CueFix, CueView)>,
 }
 
 impl FrameRecord {
@@ -267,10 +272,12 @@ impl FrameRecord {
             gain: v.gain,
             p_ball: v.p_ball,
             range_consistent: res.range_consistent.map(u8::from),
-            cue_x: f.cue.map(|c| round2(c.x as f32)),
-            cue_y: f.cue.map(|c| round2(c.y as f32)),
-            cue_r: f.cue.and_then(|c| c.r).map(|r| round2(r as f32)),
-            cue_sigma_px: f.cue.map(|c| round2(c.sigma_px as f32)),
+            cue_x: f.cue.map(|(_, c)| round2(c.x as f32)),
+            cue_y: f.cue.map(|(_, c)| round2(c.y as f32)),
+            cue_r: f.cue.and_then(|(_, c)| c.r).map(|r| round2(r as f32)),
+            cue_sigma_px: f.cue.map(|(_, c)| round2(c.sigma_px as f32)),
+            cue_source: f.cue.map(|(fix, _)| fix.source.name()),
+            cue_age_ms: f.cue.map(|(fix, _)| fix.age_ms),
             pixhawk_source: None,
             link_pixhawk_us: None,
             link_uncertainty_us: None,

@@ -12,6 +12,7 @@ use super::frame::{encode_into, FrameDecoder, FrameStats, NeedsV2, Received};
 use super::global::{GeoPoint, GlobalFrame, PositionFrom};
 use super::link::Link;
 use super::position::PositionSample;
+use super::target::{Formation, TargetSample};
 use super::timesync::{ClockEstimator, ClockOffset, Update};
 use super::{LinkVersion, MavlinkConfig};
 use crate::clock::{Clock, Timestamp};
@@ -118,6 +119,10 @@ pub struct LinkStatus {
     pub position_from: Option<PositionFrom>,
     /// The latest one.
     pub position: Option<PositionSample>,
+    /// GLOBAL_POSITION_INT messages from the other aircraft (`target_system_id`).
+    pub target_positions: u64,
+    /// The newest of them relative to this vehicle (none before a fix of both).
+    pub target: Option<TargetSample>,
     /// The framing counters.
     pub frames: FrameStats,
     /// The fault counters.
@@ -330,6 +335,7 @@ struct Reader {
     sequence: u8,
     received: Vec<Received>,
     global: GlobalFrame,
+    formation: Formation,
     out: Vec<u8>,
     events: Vec<LinkEvent>,
     attitude: Vec<AttitudeSample>,
@@ -370,6 +376,7 @@ impl Reader {
             sequence: 0,
             received: Vec::new(),
             global: GlobalFrame::new(),
+            formation: Formation::new(),
             out: Vec::with_capacity(300),
             events: Vec::new(),
             attitude: Vec::new(),
@@ -555,6 +562,10 @@ impl Reader {
 
     fn on_message(&mut self, r: Received, t_us: u64) {
         let sys = u8::try_from(r.header.system_id).unwrap_or(u8::MAX);
+        if sys != 0 && sys == self.cfg.target_system_id {
+            self.on_target(&r.message, t_us);
+            return;
+        }
         if !self.is_autopilot(sys, &r.message, t_us) {
             return;
         }
@@ -589,6 +600,7 @@ impl Reader {
     fn on_global(&mut self, g: &GLOBAL_POSITION_INT_DATA, t_us: u64) {
         self.on_boot_stamp(g.time_boot_ms, t_us);
         self.status.global_positions += 1;
+        self.formation.own(g, t_us);
         if self.status.position_from == Some(PositionFrom::LocalPositionNed) {
             return;
         }
@@ -597,6 +609,18 @@ impl Reader {
                 self.position_from(from, t_us);
             }
             self.on_position(p);
+        }
+    }
+
+    /// A message of the other aircraft: its GLOBAL_POSITION_INT, relative to ours, is the cue's
+    /// (its other messages, its heartbeat included, are not the autopilot's and not counted as
+    /// faults).
+    fn on_target(&mut self, message: &MavMessage, t_us: u64) {
+        if let MavMessage::GLOBAL_POSITION_INT(g) = message {
+            self.status.target_positions += 1;
+            if let Some(s) = self.formation.target(g, t_us) {
+                self.status.target = Some(s);
+            }
         }
     }
 

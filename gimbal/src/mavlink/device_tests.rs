@@ -599,3 +599,42 @@ fn global_positions_go_about_the_first_fix_then_home_and_give_way_to_local_posit
         vec![FirstFix, HomePosition, LocalPositionNed]
     );
 }
+
+/// The other aircraft's GLOBAL_POSITION_INT, over MAVLink 1 as the 2015 Pixhawks send it, is the
+/// cue's: placed relative to ours, not counted as a wrong system; without `target_system_id` it is
+/// another system's message as before.
+#[test]
+fn the_target_aircrafts_position_is_taken_relative_to_ours() {
+    let mut c = cfg();
+    c.target_system_id = 2;
+    let (dev, peer, _, _) = start(c);
+    peer.push(&frame_v1(1, &heartbeat()));
+    peer.push(&frame_v1(2, &heartbeat()));
+    peer.push(&frame_v1(2, &global(900, 473_979_000)));
+    let s = wait_for(&dev, "the target counted", |s| s.target_positions == 1);
+    assert_eq!(s.target, None, "no fix of our own yet");
+    peer.push(&frame_v1(1, &global(1000, 473_977_000)));
+    peer.push(&frame_v1(2, &global(1000, 473_979_000)));
+    let s = wait_for(&dev, "the target placed", |s| s.target.is_some());
+    assert_eq!(s.faults.wrong_system, 0, "{:?}", s.faults);
+    let t = s.target.unwrap();
+    // 0.0002 degrees north at 47.4 degrees: 22.24 m, less what we flew north at 5 m/s meanwhile.
+    let flown = 5.0 * (t.t_us - s.position.unwrap().t_local_us) as f64 / 1e6;
+    assert!((t.rel_ned_m[0] + flown - 22.24).abs() < 0.05, "{t:?}");
+    // The earth curves 0.04 mm away over 22 m.
+    assert!(
+        t.rel_ned_m[1].abs() < 1e-6 && t.rel_ned_m[2].abs() < 1e-3,
+        "{t:?}"
+    );
+    assert_eq!(t.rel_vel_m_s, [0.0; 3], "both fly north at 5 m/s");
+    assert_eq!(s.positions, 1, "the target's fix is not our position");
+
+    let (dev, peer, _, _) = start(cfg());
+    peer.push(&frame_v1(1, &heartbeat()));
+    peer.push(&frame_v1(1, &global(1000, 473_977_000)));
+    peer.push(&frame_v1(2, &global(1000, 473_979_000)));
+    let s = wait_for(&dev, "the other system counted", |s| {
+        s.faults.wrong_system == 1
+    });
+    assert_eq!((s.target_positions, s.target), (0, None));
+}

@@ -41,6 +41,7 @@ pub mod frame;
 pub mod global;
 pub mod link;
 pub mod position;
+pub mod target;
 pub mod timeline;
 pub mod timesync;
 pub mod tlog;
@@ -86,6 +87,10 @@ pub struct MavlinkConfig {
     /// The MAVLink version balltrack sends: `"auto"` (the one of the autopilot's heartbeats; 2
     /// until one came), `"1"` or `"2"`. Both are always read.
     pub version: LinkVersion,
+    /// The other aircraft's system id, whose GLOBAL_POSITION_INT is the formation's cue; 0: none.
+    /// Set from `[cue] system_id`, not in this section.
+    #[serde(skip)]
+    pub target_system_id: u8,
 }
 
 /// Which MAVLink version balltrack sends in.
@@ -138,6 +143,7 @@ impl Default for MavlinkConfig {
             clock_reference: ClockReference::Led,
             attitude_gap_ms: 200,
             version: LinkVersion::Auto,
+            target_system_id: 0,
         }
     }
 }
@@ -162,6 +168,11 @@ pub enum MavlinkConfigError {
     /// A baud rate the serial line cannot be set to.
     #[error("mavlink.baud = {0}: use 57600, 115200, 230400, 460800, 500000 or 921600")]
     Baud(u32),
+    /// The cue's aircraft given the autopilot's own system id.
+    #[error(
+        "cue.system_id = {0} is the autopilot's own (mavlink.system_id): give the other aircraft's"
+    )]
+    TargetIsOwn(u8),
 }
 
 impl MavlinkConfig {
@@ -188,6 +199,9 @@ impl MavlinkConfig {
         }
         if ![57_600, 115_200, 230_400, 460_800, 500_000, 921_600].contains(&self.baud) {
             return Err(MavlinkConfigError::Baud(self.baud));
+        }
+        if self.target_system_id != 0 && self.target_system_id == self.system_id {
+            return Err(MavlinkConfigError::TargetIsOwn(self.target_system_id));
         }
         Ok(())
     }
