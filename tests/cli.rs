@@ -152,6 +152,12 @@ fn inputs_that_cannot_be_used_are_clear_errors() {
         assert_ne!(code, 0);
         assert!(err.contains("not a budget"), "{bad}: {err}");
     }
+    for bad in ["1,2,3", "1,2,0,5", "1,2,3,-5", "1,2,NaN,5", "a,b,c,d"] {
+        let arg = format!("--cue={bad}");
+        let (code, _, err) = balltrack(&["bench", "--input", s(&common::sample()), &arg]);
+        assert_ne!(code, 0);
+        assert!(err.contains("X,Y,R,SIGMA") || err.contains("invalid float"), "{bad}: {err}");
+    }
     // Stills are each searched whole: a budget would search only a band of each.
     let (code, _, err) = balltrack(&[
         "track",

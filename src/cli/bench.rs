@@ -8,8 +8,9 @@ use super::session::{open_source, Session};
 use super::InputArgs;
 use anyhow::{bail, Context, Result};
 use balltrack::frames::DecodeRequest;
+use balltrack::geometry::cue::CueView;
 use balltrack::icount as roi;
-use balltrack::tracking::TrackState;
+use balltrack::tracking::{CueGate, TrackState};
 use balltrack::truth::percentile;
 use balltrack::vision::detect::{Probe, Stage};
 use clap::{Args, ValueEnum};
@@ -40,6 +41,37 @@ pub struct BenchArgs {
     /// frames go through the sweep's bands in turn (unlike --stills, which searches each frame whole).
     #[arg(long, conflicts_with = "stills")]
     pub acquire_sweep: bool,
+    /// A fresh formation cue on every frame, `X,Y,R,SIGMA` (px: the ball's expected centre and
+    /// radius, one standard deviation of the centre), gated at 4 standard deviations as `run`'s
+    /// `[cue]` does by default: what ACQUIRE costs while the cue is fresh.
+    #[arg(long, value_name = "X,Y,R,SIGMA", value_parser = cue_gate)]
+    pub cue: Option<CueGate>,
+}
+
+/// `--cue X,Y,R,SIGMA`.
+fn cue_gate(s: &str) -> Result<CueGate, String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|p| p.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|e| format!("{s}: {e}"))?;
+    match v[..] {
+        [x, y, r, sigma_px] if v.iter().all(|v| v.is_finite()) && r > 0.0 && sigma_px > 0.0 => {
+            let defaults = balltrack::config::cue::CueConfig::default();
+            Ok(CueGate {
+                view: CueView {
+                    x,
+                    y,
+                    r: Some(r),
+                    sigma_px,
+                    range_m: f64::NAN,
+                },
+                sigmas: defaults.gate_sigmas,
+                outside_p_ball: defaults.outside_p_ball,
+            })
+        }
+        _ => Err(format!("{s}: four numbers X,Y,R,SIGMA, R and SIGMA > 0")),
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -192,6 +224,7 @@ fn run_pass(
             labels: Vec::new(),
         };
         let t1 = Instant::now();
+        session.tracker.observe_cue(args.cue);
         let res = session.step(&frame, src.as_mut(), &mut timer);
         timer.end();
         let vision_us = t1.elapsed().as_secs_f64() * 1e6;

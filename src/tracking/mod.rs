@@ -122,6 +122,13 @@ struct Sight {
 const CONFIRM_WITHIN: u32 = 2;
 /// The smoothing of a track's running `p_ball` (a miss counts as 0).
 const TRACK_P_ALPHA: f32 = 0.4;
+/// With a fresh cue in ACQUIRE, one frame in this many goes on with the whole-frame sweep; the
+/// others search about the cue.
+const CUE_TURNS_PER_SWEEP_FRAME: u32 = 3;
+/// How far about the cue's centre those frames search, standard deviations: the likeliest part of
+/// the gate's ellipse (the ball lies within 2 of them 86 % of the time); the sweep frames cover
+/// the rest.
+const CUE_SEARCH_SIGMAS: f64 = 2.0;
 
 /// A fresh formation cue as the tracker weighs it: a candidate more than `sigmas` standard
 /// deviations from the cue's centre needs `outside_p_ball` to be reported. The cue weighs, it does
@@ -163,6 +170,12 @@ pub struct Tracker {
     range_m: Option<f64>,
     /// A fresh formation cue for the next frame.
     cue: Option<CueGate>,
+    /// The window about the cue the next ACQUIRE frame searches instead of its part of the sweep
+    /// ([`Tracker::plan_cue_search`]); planned after a frame, so the decode asked before the next
+    /// one and its search agree.
+    cue_search: Option<Search>,
+    /// ACQUIRE frames planned while a cue was fresh, for sharing them with the sweep.
+    cue_turns: u32,
     /// The searches of a frame (kept, so nothing is allocated per frame).
     searches: Vec<Search>,
     /// The last timestamped frame's time, µs.
@@ -193,6 +206,8 @@ impl Tracker {
             track_p: 0.0,
             range_m: None,
             cue: None,
+            cue_search: None,
+            cue_turns: 0,
             searches: Vec::new(),
             last_t_us: None,
             band: 0,
@@ -223,15 +238,22 @@ impl Tracker {
         self.band = 0;
         self.band_held = false;
         self.last_seen = None;
+        self.cue_search = None;
+        self.cue_turns = 0;
     }
 
     /// Forgets the ball as a loss does, back to ACQUIRE, but keeps how far the sweep of the frame
     /// has gone and the weak candidates waiting for confirmation (for measuring ACQUIRE frames).
     pub fn restart_acquire(&mut self) {
+        let was = self.state;
         self.filter.reset();
         self.state = TrackState::Acquire;
         self.misses = 0;
         self.track_p = 0.0;
+        // A frame that ended in ACQUIRE planned its successor already.
+        if let Some((width, height)) = self.frame_size.filter(|_| was != TrackState::Acquire) {
+            self.plan_cue_search(width, height);
+        }
     }
 
     /// Frames ACQUIRE takes to sweep a `width` x `height` frame (1: searched whole every frame),
@@ -326,9 +348,14 @@ impl Tracker {
         }
     }
 
-    /// The window around the prediction the next frame searches in TRACK and LOST, or `None` when
-    /// it searches the whole frame.
+    /// The window the next frame searches: around the prediction in TRACK and LOST, around the
+    /// cue in an ACQUIRE frame planned so; `None` when it searches the whole frame (or its part of
+    /// the sweep).
     fn window(&self, width: usize, height: usize) -> Option<Search> {
+        if self.state == TrackState::Acquire {
+            let fits = |s: &Search| s.rect.x + s.rect.w <= width && s.rect.y + s.rect.h <= height;
+            return self.cue_search.filter(fits);
+        }
         let s = self
             .filter
             .state()
@@ -370,7 +397,9 @@ impl Tracker {
     #[cfg(any(test, feature = "testing"))]
     pub fn process(&mut self, img: &Image, probe: &mut dyn Probe) -> TrackResult {
         self.frame_size = Some((img.width, img.height));
-        self.process_after(img, None, 1.0, probe)
+        let res = self.process_after(img, None, 1.0, probe);
+        self.plan_cue_search(img.width, img.height);
+        res
     }
 
     /// A fresh, on-target laser distance (metres) for the next frame, or `None`: with the ball's size
@@ -390,6 +419,33 @@ impl Tracker {
                 && v.sigma_px > 0.0
                 && g.sigmas > 0.0
         });
+    }
+
+    /// Plans the next frame's search about a fresh cue: while in ACQUIRE, two frames in three search
+    /// a window reaching [`CUE_SEARCH_SIGMAS`] standard deviations from the cue's centre for radii
+    /// about the cue's, the third goes on with the whole-frame sweep, so a ball the cue is wrong
+    /// about is found too. Not when the cue gives no radius, or when its window would be half the frame or
+    /// more (the sweep then costs little more and misses nothing).
+    fn plan_cue_search(&mut self, width: usize, height: usize) {
+        self.cue_search = None;
+        let Some(g) = self.cue else {
+            self.cue_turns = 0;
+            return;
+        };
+        let Some(r) = g.view.r.filter(|_| self.state == TrackState::Acquire) else {
+            return;
+        };
+        self.cue_turns = self.cue_turns.wrapping_add(1);
+        if self.cue_turns.is_multiple_of(CUE_TURNS_PER_SWEEP_FRAME) || !(r.is_finite() && r > 0.0) {
+            return;
+        }
+        let margin = (CUE_SEARCH_SIGMAS.min(g.sigmas) * g.view.sigma_px) as f32;
+        let (x, y) = (g.view.x as f32, g.view.y as f32);
+        let small = |s: &Search| 2 * s.rect.w * s.rect.h < width * height;
+        self.cue_search = self
+            .det
+            .track_search(width, height, x, y, r as f32, margin)
+            .filter(small);
     }
 
     /// Whether `c` agrees with the laser distance, and `c` with its `p_ball` lowered if not.
@@ -459,14 +515,15 @@ impl Tracker {
         self.age_size_memory(dt);
         self.set_band(img.width, img.height);
         let mut searches = std::mem::take(&mut self.searches);
-        match valid.filter(|_| self.state == TrackState::Acquire) {
+        let sweeping = self.state == TrackState::Acquire && self.cue_search.is_none();
+        match valid.filter(|_| sweeping) {
             Some(v) => {
                 let rows = (v.y, v.y + v.h);
                 self.sweep_rows_into(img.width, img.height, rows, &mut searches)
             }
             None => self.search_into(img.width, img.height, &mut searches),
         }
-        if self.state == TrackState::Acquire {
+        if sweeping {
             self.band = self.band.wrapping_add(1);
         }
         let full = Rect::full(img.width, img.height);
@@ -760,5 +817,81 @@ mod tests {
         assert!(!t.of_remembered_size(&of_radius(f32::NAN)));
         t.reset();
         assert!(t.of_remembered_size(&of_radius(4.0)));
+    }
+}
+
+#[cfg(test)]
+mod cue_search_tests {
+    use super::*;
+    use crate::vision::detect::{Classifier, DetectorConfig, NoProbe};
+
+    /// The bundled sample's first frame (720x480, the ball at 330.6, 128.8, radius 21.2).
+    fn sample() -> Image {
+        let p = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/tests/data/sunny_sample/frame_0000.jpg"
+        );
+        let bytes = std::fs::read(p).unwrap();
+        crate::frames::jpeg::decode(&bytes, crate::vision::image::PixelFormat::Rgb24).unwrap()
+    }
+
+    fn gate(x: f64, y: f64) -> CueGate {
+        CueGate {
+            view: CueView {
+                x,
+                y,
+                r: Some(20.0),
+                sigma_px: 25.0,
+                range_m: 15.0,
+            },
+            sigmas: 4.0,
+            outside_p_ball: 0.9,
+        }
+    }
+
+    /// Frames in ACQUIRE (the tracker loses the ball after each) under the cue `g`: what each
+    /// searched, and whether it reported the ball at its place.
+    fn acquire_frames(g: CueGate, n: usize) -> Vec<(Rect, bool)> {
+        let img = sample();
+        let det = Detector::new(DetectorConfig::default(), Classifier::bundled());
+        let mut t = Tracker::new(det, TrackerConfig::default());
+        (0..n)
+            .map(|_| {
+                t.observe_cue(Some(g));
+                let res = t.process(&img, &mut NoProbe);
+                t.restart_acquire();
+                let on_ball = res
+                    .raw
+                    .is_some_and(|c| (c.x - 330.6).hypot(c.y - 128.8) < 3.0);
+                (res.searched, on_ball)
+            })
+            .collect()
+    }
+
+    /// With a fresh cue on the ball, two ACQUIRE frames in three search only a window about it
+    /// and report the ball; the third sweeps the frame. A cue 30 degrees off (some 290 px) does not
+    /// hide a ball the verifier is sure of: its windows miss it, the sweep frames find it.
+    #[test]
+    fn acquire_searches_about_a_fresh_cue_and_a_wrong_one_does_not_hide_the_ball() {
+        let whole = Rect::full(720, 480);
+        let frames = acquire_frames(gate(340.0, 120.0), 7);
+        // The first frame had no plan yet: the sweep (the whole frame at this size).
+        let windows: Vec<bool> = frames.iter().map(|(r, _)| *r != whole).collect();
+        assert_eq!(
+            windows,
+            [false, true, true, false, true, true, false],
+            "{frames:?}"
+        );
+        assert!(frames.iter().all(|(_, on)| *on), "{frames:?}");
+        for (r, _) in frames.iter().filter(|(r, _)| *r != whole) {
+            assert!(2 * r.w * r.h < whole.w * whole.h, "{r:?}");
+        }
+        let wrong = acquire_frames(gate(630.0, 120.0), 7);
+        let found: Vec<bool> = wrong.iter().map(|(_, on)| *on).collect();
+        assert_eq!(
+            found,
+            [true, false, false, true, false, false, true],
+            "{wrong:?}"
+        );
     }
 }

@@ -87,7 +87,7 @@ impl Tracker {
         full: Option<&mut dyn FullRes>,
         probe: &mut dyn Probe,
     ) -> TrackResult {
-        match (frame.scaled, full) {
+        let res = match (frame.scaled, full) {
             (Some(s), Some(full)) => {
                 self.frame_size = Some((s.width, s.height));
                 self.process_scaled_at(&frame.image, s, full, frame.t_us, probe)
@@ -96,7 +96,11 @@ impl Tracker {
                 self.frame_size = Some((frame.image.width, frame.image.height));
                 self.process_at(&frame.image, frame.valid, frame.t_us, probe)
             }
+        };
+        if let Some((width, height)) = self.frame_size {
+            self.plan_cue_search(width, height);
         }
+        res
     }
 
     /// `process_at` for a frame decoded at a reduced scale (`copy`, holding the rows
