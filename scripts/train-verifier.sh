@@ -5,6 +5,7 @@
 # and prints its grouped cross-validation report.
 #   scripts/train-verifier.sh [SHARED_DATA_DIR] [extra train-verifier options, e.g. --pr-curve pr.svg]
 #   scripts/train-verifier.sh --check [SHARED_DATA_DIR]   rebuild into a temporary file and compare
+# $VERIFIER_OUT writes it elsewhere (e.g. for another colour model: --model / --confirm-model).
 # The corpus sets are made once into $BALLTRACK_CORPUS_SETS (default target/corpus-sets): the
 # corpus fetched (scripts/corpus.py, network), the train split's frames written, the composites made
 # (scripts/corpus-pipeline.sh). Only the train split is read: validation and test stay for reporting.
@@ -30,4 +31,4 @@ fi
   --set "$data/stills" --set "$data/recordings/sunny_720x480" \
   --patches "$data/svm/train" --seed 2015 --folds 5 \
   --corpus "$sets/cp/train/with" --corpus "$sets/cp/train/without" \
-  -o firmware/models/verifier.json "$@"
+  -o "${VERIFIER_OUT:-firmware/models/verifier.json}" "$@"
