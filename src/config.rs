@@ -494,6 +494,19 @@ pub fn load_classifier(
     model: Option<&Path>,
     lut: Option<&Path>,
 ) -> Result<crate::vision::detect::Classifier, ConfigError> {
+    load_classifier_confirmed(model, lut, None)
+}
+
+/// [`load_classifier`], with `confirm` (a model file) as the confirming model instead of the
+/// bundled one: given, it confirms whichever model is used, the bundled or `model`.
+///
+/// # Errors
+/// [`ConfigError`] naming the file, with what is wrong as its source.
+pub fn load_classifier_confirmed(
+    model: Option<&Path>,
+    lut: Option<&Path>,
+    confirm: Option<&Path>,
+) -> Result<crate::vision::detect::Classifier, ConfigError> {
     use crate::vision::{detect::Classifier, lut::tables_from_bytes, svm};
     let m = match model {
         Some(p) => svm::SvmModel::load(p).map_err(ConfigError::Model)?,
@@ -512,16 +525,38 @@ pub fn load_classifier(
         }
     };
     // The bundled model comes with its bundled confirming model (see `Classifier::bundled`),
-    // whatever table file it is read from; a model of the user's own is used alone.
-    Ok(match model {
-        None => c.with_confirm(Classifier::bundled_confirm()),
-        Some(_) => c,
+    // whatever table file it is read from; a model of the user's own is used alone, unless a
+    // confirming model is named.
+    Ok(match (confirm, model) {
+        (Some(p), _) => {
+            let k = svm::SvmModel::load(p).map_err(ConfigError::Model)?;
+            c.with_confirm(Classifier::new(k))
+        }
+        (None, None) => c.with_confirm(Classifier::bundled_confirm()),
+        (None, Some(_)) => c,
     })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_named_confirming_model_confirms_the_bundled_model_or_ones_own() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("firmware/models");
+        let own = dir.join("svm2015.json");
+        let confirm = dir.join("patches2015-all.json");
+        assert!(load_classifier(Some(&own), None)
+            .unwrap()
+            .confirm()
+            .is_none());
+        let c = load_classifier_confirmed(Some(&own), None, Some(&confirm)).unwrap();
+        assert_eq!(c.confirm().unwrap().model().support_vectors.len(), 445);
+        let c = load_classifier_confirmed(None, None, Some(&own)).unwrap();
+        assert_eq!(c.confirm().unwrap().model().support_vectors.len(), 26);
+        let e = load_classifier_confirmed(None, None, Some(Path::new("/no/such/confirm.json")));
+        assert!(e.is_err());
+    }
 
     #[test]
     fn a_bad_ball_size_or_a_missing_verifier_is_a_problem_by_name() {

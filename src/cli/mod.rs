@@ -129,6 +129,10 @@ pub struct InputArgs {
     /// Colour tables compiled from --model by `balltrack lut build` (refused if stale).
     #[arg(long)]
     pub lut: Option<PathBuf>,
+    /// The confirming colour model (JSON) instead of the bundled one (firmware/models/
+    /// patches2015-all.json): it confirms --model, or the bundled 2015 model.
+    #[arg(long, value_name = "MODEL.json")]
+    pub confirm_model: Option<PathBuf>,
     /// The candidate verifier (JSON, from `balltrack train-verifier`). Default: the bundled one.
     #[arg(long)]
     pub verifier: Option<PathBuf>,

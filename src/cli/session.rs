@@ -17,8 +17,11 @@ pub struct Session {
 
 impl Session {
     pub fn new(args: &InputArgs) -> Result<Self> {
-        let classifier =
-            balltrack::config::load_classifier(args.model.as_deref(), args.lut.as_deref())?;
+        let classifier = balltrack::config::load_classifier_confirmed(
+            args.model.as_deref(),
+            args.lut.as_deref(),
+            args.confirm_model.as_deref(),
+        )?;
         let defaults = DetectorConfig::default();
         let cfg = DetectorConfig {
             light_correction: !args.no_light_correction,

@@ -42,6 +42,13 @@ pub struct VerifierArgs {
     /// Also draw the out-of-fold precision-recall curve of the candidates (SVG).
     #[arg(long, value_name = "FILE.svg")]
     pub pr_curve: Option<PathBuf>,
+    /// The colour model the candidates are found with (JSON; default: the bundled 2015 model). A
+    /// verifier is trained for one colour model: track with the same.
+    #[arg(long, value_name = "MODEL.json")]
+    pub model: Option<PathBuf>,
+    /// The confirming colour model (JSON) instead of the bundled one (see `track --confirm-model`).
+    #[arg(long, value_name = "MODEL.json")]
+    pub confirm_model: Option<PathBuf>,
     /// Print the report as one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -101,7 +108,11 @@ pub fn train_verifier(a: &VerifierArgs) -> Result<ExitCode> {
             min_radius_px: FINE_MIN_RADIUS_PX,
             ..DetectorConfig::default()
         },
-        balltrack::config::load_classifier(None, None)?,
+        balltrack::config::load_classifier_confirmed(
+            a.model.as_deref(),
+            None,
+            a.confirm_model.as_deref(),
+        )?,
     );
     let bar = indicatif::ProgressBar::new(frames.len() as u64);
     let ds = if a.as_shot {
