@@ -156,7 +156,10 @@ fn inputs_that_cannot_be_used_are_clear_errors() {
         let arg = format!("--cue={bad}");
         let (code, _, err) = balltrack(&["bench", "--input", s(&common::sample()), &arg]);
         assert_ne!(code, 0);
-        assert!(err.contains("X,Y,R,SIGMA") || err.contains("invalid float"), "{bad}: {err}");
+        assert!(
+            err.contains("X,Y,R,SIGMA") || err.contains("invalid float"),
+            "{bad}: {err}"
+        );
     }
     // Stills are each searched whole: a budget would search only a band of each.
     let (code, _, err) = balltrack(&[
