@@ -9,12 +9,13 @@ use crate::geometry::{Intrinsics, Mounting};
 use crate::tracking::{CueGate, TrackResult};
 use gimbal::mavlink::target::TargetSample;
 
-/// Where the target aircraft is, from beside the configuration: its own position (over MAVLink on
-/// the board; the world's truth through a GPS's errors in the virtual flight).
+/// Where the target aircraft is, from a source other than the `[mavlink]` link (the world's truth
+/// through a GPS's errors in the virtual flight). It gives what the link gives: the target
+/// relative to this vehicle, which the cue takes as it takes the link's.
 pub trait CueFeed: Send {
-    /// The newest fix at `now_us` on the run's clock, its age set, with the observer's attitude
-    /// then when the feed knows it.
-    fn latest(&mut self, now_us: u64) -> Option<(CueFix, Option<[f64; 3]>)>;
+    /// The newest relative position heard by `now_us` on the run's clock (its `t_us` the time it
+    /// is for, on that clock), with the observer's attitude then when the feed knows it.
+    fn latest(&mut self, now_us: u64) -> Option<(TargetSample, Option<[f64; 3]>)>;
 }
 
 /// The cue's settings and what it needs of the frames before.
@@ -25,9 +26,9 @@ pub struct Cueing {
     /// The attitude the link placed the last frame at (the cue of the next one uses it: the frame's
     /// own is known only after its tracking).
     rpy_deg: Option<[f64; 3]>,
-    /// The target's own position, when something sends it.
+    /// The target's own position, when something other than the link sends it.
     feed: Option<Box<dyn CueFeed>>,
-    /// The target's newest position heard on the `[mavlink]` link.
+    /// The target's newest position heard (on the `[mavlink]` link, or from the feed).
     heard: Option<TargetSample>,
 }
 
@@ -97,18 +98,14 @@ impl Cueing {
         if !self.cfg.enabled {
             return None;
         }
+        if let Some((sample, rpy)) = self.feed.as_mut().and_then(|f| f.latest(now_us)) {
+            self.saw_link(rpy, Some(sample));
+        }
         let max_age = self.cfg.max_age_ms;
-        let fed = match self.feed.as_mut() {
-            Some(f) => f.latest(now_us),
-            None => self.heard_fix(now_us).map(|fix| (fix, None)),
-        };
-        let fed = fed.filter(|(fix, _)| fix.age_ms <= max_age);
-        let rpy = fed
-            .and_then(|(_, rpy)| rpy)
-            .or(self.rpy_deg)
-            .unwrap_or([0.0; 3]);
+        let fed = self.heard_fix(now_us).filter(|fix| fix.age_ms <= max_age);
+        let rpy = self.rpy_deg.unwrap_or([0.0; 3]);
         let formation = || self.cfg.formation.map(|f| f.formation().fix(rpy[2]));
-        let fix = fed.map(|(fix, _)| fix).or_else(formation)?;
+        let fix = fed.or_else(formation)?;
         let pose = self.cfg.pose_sigma();
         let view = cue::view(
             &fix,
@@ -227,14 +224,13 @@ mod tests {
     struct Ahead(u64);
 
     impl CueFeed for Ahead {
-        fn latest(&mut self, _now_us: u64) -> Option<(CueFix, Option<[f64; 3]>)> {
-            let fix = CueFix {
+        fn latest(&mut self, now_us: u64) -> Option<(TargetSample, Option<[f64; 3]>)> {
+            let sample = TargetSample {
+                t_us: now_us.checked_sub(self.0 * 1000)?,
                 rel_ned_m: [15.0, 0.0, 0.0],
-                sigma_m: 2.0,
-                age_ms: self.0,
-                source: cue::CueSource::Mavlink,
+                rel_vel_m_s: [0.0; 3],
             };
-            Some((fix, None))
+            Some((sample, None))
         }
     }
 
@@ -244,18 +240,18 @@ mod tests {
         let mut cfg = config(true);
         let mut fresh = Cueing::new(&cfg);
         fresh.set_feed(Box::new(Ahead(100)));
-        let f = fresh.frame(0, (0.0, 0.0), &intr).unwrap();
+        let f = fresh.frame(10_000_000, (0.0, 0.0), &intr).unwrap();
         assert_eq!(f.fix.source, cue::CueSource::Mavlink);
         assert!((f.view.unwrap().x - intr.cx).abs() < 1e-6);
         // Stale: the formation's geometry stands in (20 degrees right), and without one, nothing.
         let mut stale = Cueing::new(&cfg);
         stale.set_feed(Box::new(Ahead(5000)));
-        let f = stale.frame(0, (0.0, 0.0), &intr).unwrap();
+        let f = stale.frame(10_000_000, (0.0, 0.0), &intr).unwrap();
         assert_eq!(f.fix.source, cue::CueSource::Formation);
         cfg.cue.formation = None;
         let mut stale = Cueing::new(&cfg);
         stale.set_feed(Box::new(Ahead(5000)));
-        assert_eq!(stale.frame(0, (0.0, 0.0), &intr), None);
+        assert_eq!(stale.frame(10_000_000, (0.0, 0.0), &intr), None);
         assert_eq!(stale.gate(None), None);
     }
 

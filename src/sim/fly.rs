@@ -64,9 +64,10 @@ pub fn flight_config(s: &Scenario, base: &Config, run_dir: &Path) -> Config {
         ShotMode::Rapid => LaserMode::Rapid,
     };
     cfg.log.dir = run_dir.to_path_buf();
-    if s.target.gps.is_some() {
+    if let Some(gps) = &s.target.gps {
         // The formation's nominal geometry stands in while the target's fixes are late.
         cfg.cue.enabled = true;
+        cfg.cue.gps_sigma_m = gps.gps_sigma_m();
         cfg.cue.formation = Some(crate::config::cue::FormationConfig {
             bearing_deg: s.target.bearing_deg,
             elevation_deg: s.target.elevation_deg,

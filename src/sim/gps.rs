@@ -6,7 +6,7 @@ use super::motion::Motion;
 use super::rng::SimRng;
 use super::scenario::{GpsSpec, Scenario};
 use crate::flight::cue::CueFeed;
-use crate::geometry::cue::{CueFix, CueSource};
+use gimbal::mavlink::target::TargetSample;
 
 /// The feed of a scenario's `[target.gps]`.
 pub struct SimGps {
@@ -36,23 +36,33 @@ impl SimGps {
 }
 
 impl CueFeed for SimGps {
-    fn latest(&mut self, now_us: u64) -> Option<(CueFix, Option<[f64; 3]>)> {
+    /// The newest fix that has arrived, stamped with the time it was taken (the receiver sends no
+    /// velocity).
+    fn latest(&mut self, now_us: u64) -> Option<(TargetSample, Option<[f64; 3]>)> {
         let now = now_us as f64 / 1e6;
         let arrived = now - self.spec.latency_s.max(0.0);
         if arrived < 0.0 {
             return None;
         }
         let k = (arrived * self.spec.rate_hz).floor() as u64;
-        let taken = k as f64 / self.spec.rate_hz;
-        let fix = CueFix {
+        let taken_us = (k as f64 / self.spec.rate_hz * 1e6).round() as u64;
+        let sample = TargetSample {
+            t_us: taken_us,
             rel_ned_m: self.fix(k),
-            sigma_m: (self.spec.noise_m.powi(2)
-                + self.spec.bias_m.iter().map(|b| b * b).sum::<f64>())
-            .sqrt(),
-            age_ms: ((now - taken) * 1000.0).round() as u64,
-            source: CueSource::Mavlink,
+            rel_vel_m_s: [0.0; 3],
         };
-        Some((fix, Some(self.motion.at(now).rpy_deg)))
+        Some((sample, Some(self.motion.at(now).rpy_deg)))
+    }
+}
+
+impl GpsSpec {
+    /// One standard deviation of one aircraft's position as `[cue] gps_sigma_m` takes it (the
+    /// relative position's is √2 times that): this receiver's noise and bias together stand for
+    /// the relative position's error.
+    pub fn gps_sigma_m(&self) -> f64 {
+        let relative =
+            (self.noise_m.powi(2) + self.bias_m.iter().map(|b| b * b).sum::<f64>()).sqrt();
+        relative / std::f64::consts::SQRT_2
     }
 }
 
@@ -73,7 +83,7 @@ mod tests {
         let (a, rpy) = g.latest(1_000_000).unwrap();
         assert!(rpy.is_some());
         // At 5 Hz with 0.2 s of latency, the fix of 0.8 s: 200 ms old.
-        assert_eq!(a.age_ms, 200);
+        assert_eq!(a.t_us, 800_000);
         let truth = Motion::new(&s).at(0.8).ball;
         let off: f64 = (0..3)
             .map(|i| (a.rel_ned_m[i] - truth[i]).powi(2))
@@ -81,10 +91,6 @@ mod tests {
             .sqrt();
         assert!(off < 6.0 * 1.5, "{off} m off");
         let (b, _) = g.latest(1_100_000).unwrap();
-        assert_eq!(
-            (b.rel_ned_m, b.age_ms),
-            (a.rel_ned_m, 300),
-            "the same fix, older"
-        );
+        assert_eq!(b, a, "the same fix, older");
     }
 }
