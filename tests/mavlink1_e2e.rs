@@ -66,7 +66,16 @@ fn check(side: &str) {
         "--pty" => hello["path"].as_str().expect("a pty path").to_string(),
         _ => format!("udp:127.0.0.1:{}", hello["udp_port"]),
     };
-    let args = ["mavlink", "--port", &port, "--baud", "115200", "status"];
+    let args = [
+        "mavlink",
+        "--port",
+        &port,
+        "--baud",
+        "115200",
+        "--target-system-id",
+        "2",
+        "status",
+    ];
     let run = common::command(env!("CARGO_BIN_EXE_balltrack"), &args)
         .args(["--seconds", "4", "--json"])
         .output()
@@ -130,6 +139,17 @@ fn check(side: &str) {
         ned[0].as_f64().unwrap() > 390.0,
         "far enough from home to matter"
     );
+    // The other aircraft, forwarded onto the link with its own id: placed relative to this one
+    // (both built at one boot time, arriving up to the jitter apart: 5 m/s x 8 ms at most), and
+    // not counted as another system's messages.
+    assert_eq!(f(s, &["faults", "wrong_system"]), 0.0, "{s}");
+    assert!(f(s, &["target_positions"]) >= 50.0, "{s}");
+    let rel = s["target"]["rel_ned_m"].as_array().unwrap();
+    let offset = summary["target_offset"].as_array().unwrap();
+    for i in 0..3 {
+        let d = rel[i].as_f64().unwrap() - offset[i].as_f64().unwrap();
+        assert!(d.abs() <= 0.06, "{rel:?} vs {offset:?}");
+    }
 }
 
 #[test]

@@ -11,7 +11,10 @@ to --jitter-ms (seeded: the known jitter). It prints first, as one JSON line:
 
 Its boot clock reads, at CLOCK_MONOTONIC time k (us): boot_age_us + (k - k0_us) * (1 + drift_ppm/1e6).
 The vehicle holds --roll/--pitch/--yaw-deg and flies north at 5 m/s from a point 400 m north,
-300 m east and 60 m above home (at 47.3977 N, 8.5456 E, 488 m). After --seconds it prints a second
+300 m east and 60 m above home (at 47.3977 N, 8.5456 E, 488 m). The ball-carrying aircraft of the
+formation, system --target-system-id, as a telemetry mesh forwards it onto the link, flies with it
+TARGET_OFFSET north, east, down of it: its HEARTBEAT every second, its GLOBAL_POSITION_INT with the
+vehicle's, built at the same boot time. After --seconds it prints a second
 line: what it decoded from balltrack (by pymavlink's MAVLink 1 parser), the ATTITUDE it sent (as
 float32, exactly), and every GLOBAL_POSITION_INT sent as [time_boot_ms, lat, lon, alt, n, e, d] with
 n, e, d its own conversion (WGS-84 through earth-centred coordinates, written here) about home.
@@ -39,6 +42,7 @@ from peer_common import PtyLine, UdpLine, geodetic, kernel_us, ned  # noqa: E402
 HOME = (47.3977, 8.5456, 488.0)
 START_NED = (400.0, 300.0, -60.0)
 SPEED_N = 5.0
+TARGET_OFFSET = (20.0, -10.0, -5.0)
 
 
 def f32(x):
@@ -51,6 +55,7 @@ def main():
     side.add_argument("--pty", action="store_true")
     side.add_argument("--udp", action="store_true")
     ap.add_argument("--system-id", type=int, default=1)
+    ap.add_argument("--target-system-id", type=int, default=2)
     ap.add_argument("--boot-age-us", type=int, default=123_456_789)
     ap.add_argument("--drift-ppm", type=float, default=0.0)
     ap.add_argument("--hz", type=float, default=25.0)
@@ -70,6 +75,7 @@ def main():
 
     link = mav1.MAVLink(line, srcSystem=a.system_id, srcComponent=1)
     link.robust_parsing = True
+    target = mav1.MAVLink(line, srcSystem=a.target_system_id, srcComponent=1)
     where = {"path": line.path} if a.pty else {"udp_port": line.port}
     where.update(k0_us=k0, boot_age_us=a.boot_age_us, drift_ppm=a.drift_ppm, home=HOME)
     print(json.dumps(where), flush=True)
@@ -82,10 +88,10 @@ def main():
     queue, seq = [], 0  # (send time, n, encoded frame)
     globals_sent = []
 
-    def later(msg):
+    def later(msg, sender=link):
         nonlocal seq
         seq += 1
-        frame = msg.pack(link)
+        frame = msg.pack(sender)
         heapq.heappush(queue, (time.monotonic() + rng.uniform(0, a.jitter_ms) / 1000, seq, frame))
 
     def stamped():
@@ -99,6 +105,12 @@ def main():
         later(mav1.MAVLink_global_position_int_message(ms, g[0], g[1], g[2], 60_000,
                                                        int(SPEED_N * 100), 0, 0, 0))
         globals_sent.append([ms, g[0], g[1], g[2], *truth])
+        tn, te, td = (n + TARGET_OFFSET[0], START_NED[1] + TARGET_OFFSET[1],
+                      START_NED[2] + TARGET_OFFSET[2])
+        lat, lon, h = geodetic(tn, te, td, home)
+        later(mav1.MAVLink_global_position_int_message(
+            ms, round(lat * 1e7), round(lon * 1e7), round(h * 1e3), 60_000,
+            int(SPEED_N * 100), 0, 0, 0), target)
 
     seen, versions = {}, {}
     onboard_heartbeats = 0
@@ -110,8 +122,10 @@ def main():
         now = time.monotonic()
         if now >= next_second:
             next_second += 1.0
-            line.write(link.heartbeat_encode(mav1.MAV_TYPE_QUADROTOR, mav1.MAV_AUTOPILOT_ARDUPILOTMEGA,
-                                             0, 0, mav1.MAV_STATE_ACTIVE).pack(link))
+            for sender in (link, target):
+                line.write(sender.heartbeat_encode(mav1.MAV_TYPE_QUADROTOR,
+                                                   mav1.MAV_AUTOPILOT_ARDUPILOTMEGA, 0, 0,
+                                                   mav1.MAV_STATE_ACTIVE).pack(sender))
             later(mav1.MAVLink_system_time_message(int(time.time() * 1e6), int(boot_us() // 1000)))
             line.write(mav1.MAVLink_home_position_message(
                 home_e7[0], home_e7[1], home_e7[2], 0, 0, 0, [1, 0, 0, 0], 0, 0, 0).pack(link))
@@ -137,7 +151,7 @@ def main():
                 onboard_heartbeats += 1
     print(json.dumps({"decoded": seen, "first_bytes": versions,
                       "onboard_heartbeats": onboard_heartbeats, "attitude": attitude,
-                      "globals": globals_sent}), flush=True)
+                      "globals": globals_sent, "target_offset": TARGET_OFFSET}), flush=True)
     return 0
 
 

@@ -31,6 +31,10 @@ pub struct MavlinkArgs {
     /// The MAVLink version to send in: auto (the autopilot's), 1 or 2.
     #[arg(long, default_value = "auto", value_parser = ["auto", "1", "2"])]
     pub link_version: String,
+    /// The other aircraft's system id (`[cue] system_id`): its GLOBAL_POSITION_INT is shown
+    /// relative to this vehicle's; 0: none.
+    #[arg(long, default_value_t = 0)]
+    pub target_system_id: u8,
     #[command(subcommand)]
     pub action: MavlinkAction,
 }
@@ -110,6 +114,7 @@ pub fn mavlink(args: &MavlinkArgs) -> Result<ExitCode> {
             "2" => LinkVersion::V2,
             _ => LinkVersion::Auto,
         },
+        target_system_id: args.target_system_id,
         ..Default::default()
     };
     cfg.validate()?;
@@ -223,6 +228,21 @@ fn print_status(endpoint: &Endpoint, s: &LinkStatus) {
             p.ned_m[0], p.ned_m[1], p.ned_m[2], from.name(), s.positions, s.global_positions
         ),
         _ => println!("position   none ({} GLOBAL_POSITION_INT without a fix)", s.global_positions),
+    }
+    match s.target {
+        Some(t) => println!(
+            "target     north {:.2} m, east {:.2} m, down {:.2} m of this vehicle, {:.1} s ago ({} received)",
+            t.rel_ned_m[0],
+            t.rel_ned_m[1],
+            t.rel_ned_m[2],
+            s.t_us.saturating_sub(t.t_us) as f64 / 1e6,
+            s.target_positions
+        ),
+        None if s.target_positions > 0 => println!(
+            "target     {} GLOBAL_POSITION_INT, none placed yet (no fix of this vehicle's, or of its)",
+            s.target_positions
+        ),
+        None => {}
     }
     let f = &s.frames;
     println!(
