@@ -445,7 +445,6 @@ impl Tracker {
         self.cue_search = self
             .det
             .track_search(width, height, x, y, r as f32, margin)
-            .map(on_scale_grid)
             .filter(small);
     }
 
@@ -819,21 +818,6 @@ mod tests {
         t.reset();
         assert!(t.of_remembered_size(&of_radius(4.0)));
     }
-}
-
-/// `s` with its step the power of two at or below it (at most 8) and its corner on that step's
-/// grid, so that a frame decoded at 1/step holds it exactly
-/// ([`crate::vision::detect::Detector::scale_for`]): the cue's window can then be searched on a
-/// DCT-scaled decode, as the sweep's bands are.
-fn on_scale_grid(mut s: Search) -> Search {
-    let step = [8, 4, 2, 1].into_iter().find(|&k| k <= s.step).unwrap_or(1);
-    let (x1, y1) = (s.rect.x + s.rect.w, s.rect.y + s.rect.h);
-    s.rect.x -= s.rect.x % step;
-    s.rect.y -= s.rect.y % step;
-    s.rect.w = x1 - s.rect.x;
-    s.rect.h = y1 - s.rect.y;
-    s.step = step;
-    s
 }
 
 #[cfg(test)]

@@ -32,17 +32,10 @@ impl Tracker {
         let Some((width, height)) = self.frame_size else {
             return DecodeRequest::WHOLE;
         };
-        let mut region = self.next_region(width, height);
+        let region = self.next_region(width, height);
         let (mut scale, mut rows) = (1, None);
-        if scale_ok && self.state() == TrackState::Acquire {
-            if let Some(cue) = self.cue_search {
-                // The cue's window: its rows, at the scale its step allows, rather than the
-                // window at full resolution.
-                region = None;
-                (scale, rows) = decode_for(&[cue], width, height);
-            } else if region.is_none() {
-                (scale, rows) = self.acquire_decode(width, height);
-            }
+        if scale_ok && region.is_none() && self.state() == TrackState::Acquire {
+            (scale, rows) = self.acquire_decode(width, height);
         }
         DecodeRequest {
             region,
@@ -58,9 +51,14 @@ impl Tracker {
     fn acquire_decode(&mut self, w: usize, h: usize) -> (usize, Option<(usize, usize)>) {
         let mut searches = std::mem::take(&mut self.searches);
         self.det.acquire_sweep_into(w, h, self.band, &mut searches);
-        let planned = decode_for(&searches, w, h);
+        let scale = Detector::scale_for(&searches);
+        let mut rows = rows_searched(&searches, Rect::full(w, h));
+        if scale == 1 {
+            rows = widened_by_reach(rows, &searches, h);
+        }
         self.searches = searches;
-        planned
+        let all = rows.y == 0 && rows.h == h;
+        (scale, (!all).then_some((rows.y, rows.y + rows.h)))
     }
 
     /// The searches of the sweep's current frame ([`Detector::acquire_sweep_into`]) of a frame
@@ -121,8 +119,7 @@ impl Tracker {
     ) -> TrackResult {
         let (width, height) = (frame.full().width, frame.full().height);
         let whole = Rect::full(width, height);
-        let cue = self.cue_search.filter(|_| self.state == TrackState::Acquire);
-        if cue.is_none() && self.window(width, height).is_some() {
+        if self.window(width, height).is_some() {
             let decoded = frame.decode_regions(&[whole]);
             let valid = decoded.is_err().then_some(Rect::full(0, 0));
             return self.process_at(frame.full(), valid, t_us, probe);
@@ -132,15 +129,7 @@ impl Tracker {
         self.set_band(width, height);
         let mut searches = std::mem::take(&mut self.searches);
         // The copy holds only its decoded rows: a search is kept to them.
-        match cue {
-            Some(c) => {
-                searches.clear();
-                searches.push(c);
-                searches.iter_mut().for_each(|s| clip_rows(&mut s.rect, scaled.rows));
-                searches.retain(|s| s.rect.h > 0);
-            }
-            None => self.sweep_rows_into(width, height, scaled.rows, &mut searches),
-        }
+        self.sweep_rows_into(width, height, scaled.rows, &mut searches);
         // A frame whose regions cannot be decoded is a frame without a ball.
         let found = self
             .det
@@ -149,12 +138,10 @@ impl Tracker {
         self.searches = searches;
         let (found, range_consistent) = self.check_range(found, frame.full());
         let raw = self.judge(TrackState::Acquire, found);
-        if cue.is_none() {
-            let weak_seen = self.pending.iter().any(|p| p.age == 0);
-            self.band_held = weak_seen && !self.band_held;
-            if !self.band_held {
-                self.band = self.band.wrapping_add(1);
-            }
+        let weak_seen = self.pending.iter().any(|p| p.age == 0);
+        self.band_held = weak_seen && !self.band_held;
+        if !self.band_held {
+            self.band = self.band.wrapping_add(1);
         }
         probe.stage(Stage::Filter);
         let filtered = self.update(TrackState::Acquire, raw, dt);
@@ -170,23 +157,6 @@ impl Tracker {
             range_consistent,
         }
     }
-}
-
-/// How a `w` x `h` frame whose only searches are `searches` can be decoded: the largest scale that
-/// divides every one's grid, and the rows they read (`None`: all of them), widened by a
-/// candidate's reach at full resolution.
-fn decode_for(
-    searches: &[crate::vision::detect::Search],
-    w: usize,
-    h: usize,
-) -> (usize, Option<(usize, usize)>) {
-    let scale = Detector::scale_for(searches);
-    let mut rows = rows_searched(searches, Rect::full(w, h));
-    if scale == 1 {
-        rows = widened_by_reach(rows, searches, h);
-    }
-    let all = rows.y == 0 && rows.h == h;
-    (scale, (!all).then_some((rows.y, rows.y + rows.h)))
 }
 
 /// `rows` widened, within the frame's `height`, by the farthest a candidate found in `searches` is
