@@ -4,8 +4,9 @@ use anyhow::{bail, Context, Result};
 use balltrack::frames::decode_image_bytes;
 use balltrack::training::verifier::{
     add_as_shot, build_as_shot, build_dataset, choose_thresholds, choose_tiny_threshold,
-    cross_validate, fit_logistic, folds_of, frame_figures, pr_curve, Dataset, FrameFigures,
-    Instance, LabelledFrame, PrPoint, Search, TINY_RADIUS_PX,
+    class_totals, cross_validate, fit_logistic_weighted, folds_of, frame_figures, pr_curve,
+    sample_weights, Dataset, FrameFigures, Instance, LabelledFrame, PrPoint, Search, Weighting,
+    TINY_RADIUS_PX,
 };
 use balltrack::vision::detect::{Detector, DetectorConfig, FINE_MIN_RADIUS_PX};
 use balltrack::vision::image::{Image, PixelFormat};
@@ -59,6 +60,14 @@ pub struct VerifierArgs {
     /// candidates of a labelled set; the model written is fitted on those alone.
     #[arg(long)]
     pub as_shot: bool,
+    /// Weigh a source frame's candidates of one class as N at most (a long corpus video searched
+    /// frame by frame then counts as much as a few of its frames; default: every candidate alike).
+    #[arg(long, value_name = "N")]
+    pub group_cap: Option<f64>,
+    /// Give the shared labelled frames (with their re-makes) this fraction of each class's weight,
+    /// the corpus the rest (default: in proportion to their candidates).
+    #[arg(long, value_name = "F")]
+    pub shared_share: Option<f64>,
 }
 
 /// Regularisation strengths tried; the one with the lowest out-of-fold log loss is kept.
@@ -88,6 +97,14 @@ struct Report {
 pub fn train_verifier(a: &VerifierArgs) -> Result<ExitCode> {
     if a.folds < 2 {
         bail!("--folds must be at least 2, got {}", a.folds);
+    }
+    if a.group_cap.is_some_and(|c| c.is_nan() || c <= 0.0) {
+        bail!("--group-cap must be positive");
+    }
+    if a.shared_share
+        .is_some_and(|f| f.is_nan() || f <= 0.0 || f >= 1.0)
+    {
+        bail!("--shared-share must be between 0 and 1");
     }
     let mut frames = Vec::new();
     for dir in &a.sets {
@@ -142,11 +159,16 @@ pub fn train_verifier(a: &VerifierArgs) -> Result<ExitCode> {
             ds.samples.len()
         );
     }
+    let weighting = Weighting {
+        group_cap: a.group_cap,
+        shared_share: a.shared_share,
+    };
+    let weights = sample_weights(&ds, weighting);
     let (lambda, oof, _) = LAMBDAS
         .iter()
         .map(|&l| {
-            let oof = cross_validate(&ds, a.folds, a.seed, l);
-            let loss = log_loss(&ds, &oof);
+            let oof = cross_validate(&ds, &weights, a.folds, a.seed, l);
+            let loss = log_loss(&ds, &weights, &oof);
             (l, oof, loss)
         })
         .min_by(|x, y| x.2.total_cmp(&y.2))
@@ -154,7 +176,7 @@ pub fn train_verifier(a: &VerifierArgs) -> Result<ExitCode> {
     let (threshold, weak) = choose_thresholds(&ds, &oof);
     let tiny = choose_tiny_threshold(&ds, &oof, threshold);
     let all: Vec<_> = ds.samples.iter().collect();
-    let mut model = fit_logistic(&all, lambda);
+    let mut model = fit_logistic_weighted(&all, &weights, lambda);
     model.threshold = threshold;
     model.weak_threshold = weak;
     model.tiny_radius_px = TINY_RADIUS_PX;
@@ -186,6 +208,9 @@ pub fn train_verifier(a: &VerifierArgs) -> Result<ExitCode> {
         "seed": a.seed, "folds": a.folds, "lambda": lambda,
         "groups": report.groups, "candidates": report.candidates, "ball_candidates": positives,
     });
+    if !weighting.is_default() {
+        model.trained["weighting"] = serde_json::to_value(weighting)?;
+    }
     model.validate().context("the trained verifier")?;
     let text = serde_json::to_string_pretty(&model)? + "\n";
     std::fs::write(&a.output, text).with_context(|| format!("writing {}", a.output.display()))?;
@@ -222,18 +247,19 @@ fn last_two(p: &Path) -> String {
     parts.into_iter().rev().collect::<Vec<_>>().join("/")
 }
 
-fn log_loss(ds: &Dataset, p: &[f32]) -> f64 {
-    let pos = ds.samples.iter().filter(|s| s.label).count().max(1) as f64;
-    let neg = (ds.samples.len() as f64 - pos).max(1.0);
+/// The out-of-fold log loss, each class weighing one half, its samples weighed as in the fit.
+fn log_loss(ds: &Dataset, weights: &[f64], p: &[f32]) -> f64 {
+    let (pos, neg) = class_totals(ds.samples.iter(), weights);
     ds.samples
         .iter()
         .zip(p)
-        .map(|(s, &q)| {
+        .zip(weights)
+        .map(|((s, &q), w)| {
             let q = (q as f64).clamp(1e-6, 1.0 - 1e-6);
             if s.label {
-                -q.ln() / pos
+                -q.ln() * w / pos
             } else {
-                -(1.0 - q).ln() / neg
+                -(1.0 - q).ln() * w / neg
             }
         })
         .sum()

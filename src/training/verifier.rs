@@ -365,8 +365,15 @@ fn standardise(samples: &[&Sample]) -> (Vec<f64>, Vec<f64>) {
 }
 
 /// Fits an L2-regularised logistic regression (penalty `lambda` per unit of total sample weight,
-/// on the standardised weights, not the bias), classes weighed equally.
+/// on the standardised weights, not the bias), classes weighed equally, every sample alike.
 pub fn fit_logistic(samples: &[&Sample], lambda: f64) -> Verifier {
+    fit_logistic_weighted(samples, &vec![1.0; samples.len()], lambda)
+}
+
+/// [`fit_logistic`] with a weight for each sample: within its class, a sample counts in proportion
+/// to its weight (each class's total is still one half).
+pub fn fit_logistic_weighted(samples: &[&Sample], weights: &[f64], lambda: f64) -> Verifier {
+    assert_eq!(samples.len(), weights.len(), "one weight per sample");
     let (mean, scale) = standardise(samples);
     let d = N_FEATURES + 1;
     let n = samples.len();
@@ -378,11 +385,17 @@ pub fn fit_logistic(samples: &[&Sample], lambda: f64) -> Verifier {
         let v = if v.is_finite() { v as f64 } else { mean[k] };
         (v - mean[k]) / scale[k]
     });
-    let pos = samples.iter().filter(|s| s.label).count().max(1) as f64;
-    let neg = (n as f64 - pos).max(1.0);
+    let (pos, neg) = class_totals(samples.iter().copied(), weights);
     let wt: Vec<f64> = samples
         .iter()
-        .map(|s| if s.label { 0.5 / pos } else { 0.5 / neg })
+        .zip(weights)
+        .map(|(s, w)| {
+            if s.label {
+                0.5 * w / pos
+            } else {
+                0.5 * w / neg
+            }
+        })
         .collect();
     let mut beta = DVector::<f64>::zeros(d);
     for _ in 0..50 {
@@ -439,14 +452,92 @@ pub fn folds_of(groups: &[String], k: usize, seed: u64) -> Vec<usize> {
     fold
 }
 
-/// Out-of-fold `p_ball` of every sample: each predicted by a model fitted without its group's fold.
-pub fn cross_validate(ds: &Dataset, k: usize, seed: u64, lambda: f64) -> Vec<f32> {
+/// The total weight of each class, (ball, not the ball); a class without weight counts as 1.
+pub fn class_totals<'a>(samples: impl Iterator<Item = &'a Sample>, weights: &[f64]) -> (f64, f64) {
+    let (mut pos, mut neg) = (0.0, 0.0);
+    for (s, w) in samples.zip(weights) {
+        if s.label {
+            pos += w;
+        } else {
+            neg += w;
+        }
+    }
+    let floor = |t: f64| if t > 0.0 { t } else { 1.0 };
+    (floor(pos), floor(neg))
+}
+
+/// How the samples of one class are weighed against each other in the fit (each class weighs one
+/// half whatever is chosen here). The default weighs every sample alike.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct Weighting {
+    /// A source frame's (a group's) samples of one class count as this many at most, shared out
+    /// equally among them: one long corpus video, searched frame by frame, then weighs no more
+    /// than a few of its frames would.
+    pub group_cap: Option<f64>,
+    /// The fraction of each class's weight given to the shared labelled frames' samples (their
+    /// re-makes and composites with them), the rest to the corpus's; otherwise their numbers decide.
+    pub shared_share: Option<f64>,
+}
+
+impl Weighting {
+    /// True when every sample is weighed alike.
+    pub fn is_default(&self) -> bool {
+        *self == Weighting::default()
+    }
+}
+
+/// True for an image of the corpus (searched as shot, [`add_as_shot`]).
+pub fn is_corpus(inst: &Instance) -> bool {
+    inst.variant.starts_with("corpus")
+}
+
+/// Each sample's weight under `w` (all 1 by default), deterministically.
+pub fn sample_weights(ds: &Dataset, w: Weighting) -> Vec<f64> {
+    let mut out = vec![1.0; ds.samples.len()];
+    let class = |s: &Sample| s.label as usize;
+    if let Some(cap) = w.group_cap {
+        let mut count = vec![[0usize; 2]; ds.groups.len()];
+        for s in &ds.samples {
+            count[ds.instances[s.instance].group][class(s)] += 1;
+        }
+        for (s, o) in ds.samples.iter().zip(&mut out) {
+            let n = count[ds.instances[s.instance].group][class(s)] as f64;
+            *o *= (cap / n).min(1.0);
+        }
+    }
+    if let Some(share) = w.shared_share {
+        // Per class: the corpus's total and the shared frames' total, then each side scaled to its share.
+        let mut total = [[0.0f64; 2]; 2];
+        for (s, o) in ds.samples.iter().zip(&out) {
+            total[is_corpus(&ds.instances[s.instance]) as usize][class(s)] += o;
+        }
+        for (s, o) in ds.samples.iter().zip(&mut out) {
+            let corpus = is_corpus(&ds.instances[s.instance]) as usize;
+            let t = total[corpus][class(s)];
+            let other = total[1 - corpus][class(s)];
+            if other > 0.0 {
+                let part = if corpus == 1 { 1.0 - share } else { share };
+                *o *= part / t;
+            }
+        }
+    }
+    out
+}
+
+/// Out-of-fold `p_ball` of every sample: each predicted by a model fitted without its group's fold,
+/// the samples weighed by `weights` (one per sample of `ds`).
+pub fn cross_validate(ds: &Dataset, weights: &[f64], k: usize, seed: u64, lambda: f64) -> Vec<f32> {
     let fold = folds_of(&ds.groups, k, seed);
     let fold_of = |s: &Sample| fold[ds.instances[s.instance].group];
     let mut out = vec![0.0f32; ds.samples.len()];
     for f in 0..k {
-        let train: Vec<&Sample> = ds.samples.iter().filter(|s| fold_of(s) != f).collect();
-        let m = fit_logistic(&train, lambda);
+        let (train, w): (Vec<&Sample>, Vec<f64>) = ds
+            .samples
+            .iter()
+            .zip(weights)
+            .filter(|(s, _)| fold_of(s) != f)
+            .unzip();
+        let m = fit_logistic_weighted(&train, &w, lambda);
         for (i, s) in ds.samples.iter().enumerate() {
             if fold_of(s) == f {
                 out[i] = m.p_ball(&s.features);
@@ -706,6 +797,56 @@ mod tests {
             .iter()
             .zip(&again.samples)
             .all(|(a, b)| a.features == b.features && a.label == b.label));
+    }
+
+    #[test]
+    fn sample_weights_cap_a_group_and_share_out_the_shared_frames_and_the_corpus() {
+        let mut ds = Dataset {
+            groups: vec!["stills/a.jpg".into(), "corpus/video.mp4".into()],
+            ..Dataset::default()
+        };
+        for (group, variant) in [(0, "original"), (1, "corpus, ball")] {
+            ds.instances.push(Instance {
+                group,
+                variant: variant.into(),
+                present: true,
+                truth_r: Some(10.0),
+                search: Search::Whole,
+                pasted: Vec::new(),
+            });
+        }
+        // The frame: 1 ball, 1 not; the video: 3 balls, 6 not.
+        ds.samples = [(0, true), (0, false)]
+            .into_iter()
+            .chain([(1, true); 3])
+            .chain([(1, false); 6])
+            .map(|(i, l)| sample(i, 0.0, l))
+            .collect();
+        let w = sample_weights(&ds, Weighting::default());
+        assert!(w.iter().all(|&x| x == 1.0));
+        let capped = Weighting {
+            group_cap: Some(2.0),
+            shared_share: None,
+        };
+        let w = sample_weights(&ds, capped);
+        assert_eq!(w[..2], [1.0, 1.0]);
+        assert!(w[2..5].iter().all(|&x| (x - 2.0 / 3.0).abs() < 1e-12));
+        assert!(w[5..].iter().all(|&x| (x - 1.0 / 3.0).abs() < 1e-12));
+        let shared = Weighting {
+            group_cap: None,
+            shared_share: Some(0.75),
+        };
+        let w = sample_weights(&ds, shared);
+        let (pos, neg) = class_totals(ds.samples.iter(), &w);
+        assert!((pos - 1.0).abs() < 1e-12 && (neg - 1.0).abs() < 1e-12);
+        assert!((w[1] - 0.75).abs() < 1e-12 && (w[5] - 0.25 / 6.0).abs() < 1e-12);
+        // Weights of one are the unweighted fit, to the bit.
+        let refs: Vec<&Sample> = ds.samples.iter().collect();
+        let ones = vec![1.0; refs.len()];
+        assert_eq!(
+            fit_logistic(&refs, 1e-2),
+            fit_logistic_weighted(&refs, &ones, 1e-2)
+        );
     }
 
     #[test]
