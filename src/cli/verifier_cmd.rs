@@ -10,7 +10,7 @@ use balltrack::training::verifier::{
 };
 use balltrack::vision::detect::{Detector, DetectorConfig, FINE_MIN_RADIUS_PX};
 use balltrack::vision::image::{Image, PixelFormat};
-use balltrack::vision::verifier::Bar;
+use balltrack::vision::verifier::{Bar, Verifier};
 use clap::Args;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -95,6 +95,65 @@ struct Report {
 }
 
 pub fn train_verifier(a: &VerifierArgs) -> Result<ExitCode> {
+    check_args(a)?;
+    let ds = candidates(a)?;
+    let positives = ds.samples.iter().filter(|s| s.label).count();
+    let weighting = Weighting {
+        group_cap: a.group_cap,
+        shared_share: a.shared_share,
+    };
+    let weights = sample_weights(&ds, weighting);
+    let (mut model, oof, lambda) = fit(a, &ds, &weights);
+    let (threshold, weak, tiny) = (model.threshold, model.weak_threshold, model.tiny_threshold);
+    let fitted: Vec<f32> = ds
+        .samples
+        .iter()
+        .map(|s| model.p_ball(&s.features))
+        .collect();
+    let report = Report {
+        groups: ds.groups.len(),
+        instances: ds.instances.len(),
+        candidates: ds.samples.len(),
+        ball_candidates: positives,
+        lambda,
+        fingerprint: format!("{:016x}", model.fingerprint()),
+        threshold,
+        weak_threshold: weak,
+        tiny_threshold: tiny,
+        tiny_radius_px: TINY_RADIUS_PX,
+        out_of_sample: by_variant(&ds, &oof, model.bar()),
+        in_sample: by_variant(&ds, &fitted, model.bar()),
+        pr_curve: pr_curve(&ds, &oof),
+    };
+    model.trained = serde_json::json!({
+        "by": "balltrack train-verifier",
+        "sets": a.sets.iter().map(|p| file_name(p)).collect::<Vec<_>>(),
+        "corpus": a.corpus.iter().map(|p| last_two(p)).collect::<Vec<_>>(),
+        "seed": a.seed, "folds": a.folds, "lambda": lambda,
+        "groups": report.groups, "candidates": report.candidates, "ball_candidates": positives,
+    });
+    if !weighting.is_default() {
+        model.trained["weighting"] = serde_json::to_value(weighting)?;
+    }
+    model.validate().context("the trained verifier")?;
+    let text = serde_json::to_string_pretty(&model)? + "\n";
+    std::fs::write(&a.output, text).with_context(|| format!("writing {}", a.output.display()))?;
+    if let Some(svg) = &a.pr_curve {
+        super::pr_plot::draw(
+            svg,
+            "verifier, out of sample: candidates' precision vs recall",
+            &report.pr_curve,
+            threshold,
+        )?;
+    }
+    if let Some(path) = &a.dump {
+        dump(path, &ds, &oof, &folds_of(&ds.groups, a.folds, a.seed))?;
+    }
+    print_report(&report, a.json)?;
+    Ok(ExitCode::SUCCESS)
+}
+
+fn check_args(a: &VerifierArgs) -> Result<()> {
     if a.folds < 2 {
         bail!("--folds must be at least 2, got {}", a.folds);
     }
@@ -106,6 +165,12 @@ pub fn train_verifier(a: &VerifierArgs) -> Result<ExitCode> {
     {
         bail!("--shared-share must be between 0 and 1");
     }
+    Ok(())
+}
+
+/// The candidates of every set, labelled: the labelled frames with their re-makes (or as shot),
+/// then the corpus's frames as shot. Both kinds must be there.
+fn candidates(a: &VerifierArgs) -> Result<Dataset> {
     let mut frames = Vec::new();
     for dir in &a.sets {
         frames.extend(load_set(dir)?);
@@ -159,74 +224,30 @@ pub fn train_verifier(a: &VerifierArgs) -> Result<ExitCode> {
             ds.samples.len()
         );
     }
-    let weighting = Weighting {
-        group_cap: a.group_cap,
-        shared_share: a.shared_share,
-    };
-    let weights = sample_weights(&ds, weighting);
+    Ok(ds)
+}
+
+/// The model with the regularisation of the lowest out-of-fold log loss, its operating points
+/// chosen on the out-of-fold scores; with those scores and the regularisation.
+fn fit(a: &VerifierArgs, ds: &Dataset, weights: &[f64]) -> (Verifier, Vec<f32>, f64) {
     let (lambda, oof, _) = LAMBDAS
         .iter()
         .map(|&l| {
-            let oof = cross_validate(&ds, &weights, a.folds, a.seed, l);
-            let loss = log_loss(&ds, &weights, &oof);
+            let oof = cross_validate(ds, weights, a.folds, a.seed, l);
+            let loss = log_loss(ds, weights, &oof);
             (l, oof, loss)
         })
         .min_by(|x, y| x.2.total_cmp(&y.2))
         .expect("LAMBDAS is not empty");
-    let (threshold, weak) = choose_thresholds(&ds, &oof);
-    let tiny = choose_tiny_threshold(&ds, &oof, threshold);
+    let (threshold, weak) = choose_thresholds(ds, &oof);
+    let tiny = choose_tiny_threshold(ds, &oof, threshold);
     let all: Vec<_> = ds.samples.iter().collect();
-    let mut model = fit_logistic_weighted(&all, &weights, lambda);
+    let mut model = fit_logistic_weighted(&all, weights, lambda);
     model.threshold = threshold;
     model.weak_threshold = weak;
     model.tiny_radius_px = TINY_RADIUS_PX;
     model.tiny_threshold = tiny;
-    let fitted: Vec<f32> = ds
-        .samples
-        .iter()
-        .map(|s| model.p_ball(&s.features))
-        .collect();
-    let report = Report {
-        groups: ds.groups.len(),
-        instances: ds.instances.len(),
-        candidates: ds.samples.len(),
-        ball_candidates: positives,
-        lambda,
-        fingerprint: format!("{:016x}", model.fingerprint()),
-        threshold,
-        weak_threshold: weak,
-        tiny_threshold: tiny,
-        tiny_radius_px: TINY_RADIUS_PX,
-        out_of_sample: by_variant(&ds, &oof, model.bar()),
-        in_sample: by_variant(&ds, &fitted, model.bar()),
-        pr_curve: pr_curve(&ds, &oof),
-    };
-    model.trained = serde_json::json!({
-        "by": "balltrack train-verifier",
-        "sets": a.sets.iter().map(|p| file_name(p)).collect::<Vec<_>>(),
-        "corpus": a.corpus.iter().map(|p| last_two(p)).collect::<Vec<_>>(),
-        "seed": a.seed, "folds": a.folds, "lambda": lambda,
-        "groups": report.groups, "candidates": report.candidates, "ball_candidates": positives,
-    });
-    if !weighting.is_default() {
-        model.trained["weighting"] = serde_json::to_value(weighting)?;
-    }
-    model.validate().context("the trained verifier")?;
-    let text = serde_json::to_string_pretty(&model)? + "\n";
-    std::fs::write(&a.output, text).with_context(|| format!("writing {}", a.output.display()))?;
-    if let Some(svg) = &a.pr_curve {
-        super::pr_plot::draw(
-            svg,
-            "verifier, out of sample: candidates' precision vs recall",
-            &report.pr_curve,
-            threshold,
-        )?;
-    }
-    if let Some(path) = &a.dump {
-        dump(path, &ds, &oof, &folds_of(&ds.groups, a.folds, a.seed))?;
-    }
-    print_report(&report, a.json)?;
-    Ok(ExitCode::SUCCESS)
+    (model, oof, lambda)
 }
 
 fn file_name(p: &Path) -> String {
