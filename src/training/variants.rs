@@ -307,7 +307,7 @@ const CLUTTER: [[f32; 3]; 6] = [
 const PINKISH: [[f32; 3]; 2] = [[185.0, 70.0, 90.0], [210.0, 60.0, 110.0]];
 
 /// Pastes a distractor of size about `r` at `(cx, cy)` into an RGB frame. `patches` are the RGB
-/// background patches drawn from for [`Distractor::Patch`].
+/// background patches drawn from for [`Distractor::Patch`]; without any, a patch is a disc.
 pub fn paste(
     img: &mut Image,
     kind: Distractor,
@@ -316,6 +316,10 @@ pub fn paste(
     patches: &[Image],
     rng: &mut SplitMix,
 ) {
+    let kind = match kind {
+        Distractor::Patch if patches.is_empty() => Distractor::Disc,
+        k => k,
+    };
     let pick = rng.below(CLUTTER.len() + PINKISH.len());
     let colour = match (kind, pick.checked_sub(CLUTTER.len())) {
         (Distractor::Ellipse | Distractor::Dots | Distractor::Checks, Some(k)) => PINKISH[k],
@@ -461,6 +465,32 @@ mod tests {
 
     fn grey(w: usize, h: usize, v: u8) -> Image {
         Image::from_raw(w, h, PixelFormat::Rgb24, vec![v; w * h * 3]).unwrap()
+    }
+
+    /// Without background patches (`train-verifier` given no `--patches`) a patch distractor is a
+    /// disc, not a panic.
+    #[test]
+    fn a_patch_distractor_without_patches_is_a_disc() {
+        let mut img = grey(64, 64, 128);
+        paste(
+            &mut img,
+            Distractor::Patch,
+            (32.0, 32.0),
+            8.0,
+            &[],
+            &mut SplitMix::new(3),
+        );
+        let mut disc = grey(64, 64, 128);
+        paste(
+            &mut disc,
+            Distractor::Disc,
+            (32.0, 32.0),
+            8.0,
+            &[],
+            &mut SplitMix::new(3),
+        );
+        assert_eq!(img.data, disc.data);
+        assert_ne!(img.data, grey(64, 64, 128).data, "nothing pasted");
     }
 
     #[test]
